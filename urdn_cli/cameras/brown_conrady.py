@@ -1,0 +1,185 @@
+"""Brown-Conrady (OpenCV ``plumb_bob`` / ``radtan``) model.
+
+Parameters ``fx fy cx cy k1 k2 p1 p2 k3``. x = X/Z, y = Y/Z, r² = x² + y²;
+x_d = x·(1 + k1r² + k2r⁴ + k3r⁶) + 2p1xy + p2(r² + 2x²), y_d likewise with p1 ↔ p2 (OpenCV).
+Domain: z > 0 and r below the radius where the radial map r·(1 + k1r² + …) stops growing.
+The inverse is Newton on the 2-D map with an analytic Jacobian and a convergence test.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from .model import _MAX_THETA, CONVERGED_PX, TINY, CameraModel, Tensor, fold_theta, newton_dtype
+
+
+def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor]:
+    """distort(x, y) − (xd, yd) with constant parameters, fused in place (the solver's hot loop)."""
+    _, _, _, _, k1, k2, p1, p2, k3 = (float(t) for t in p)
+    x2, y2, xy = x * x, y * y, x * y
+    r2 = x2 + y2
+    rad = (k3 * r2).add_(k2).mul_(r2).add_(k1).mul_(r2).add_(1.0)
+    ex = (x * rad).add_(xy, alpha=2 * p1).add_(r2, alpha=p2).add_(x2, alpha=2 * p2).sub_(xd)
+    ey = rad.mul_(y).add_(xy, alpha=2 * p2).add_(r2, alpha=p1).add_(y2, alpha=2 * p1).sub_(yd)
+    return ex, ey
+
+
+class BrownConrady(CameraModel):
+    name = "brown_conrady"
+    params = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+    aliases = ("opencv", "radtan", "plumb_bob", "pinhole_radtan")
+    iterative = True
+
+    @classmethod
+    def radius(cls, p: Tensor, theta: Tensor) -> Tensor:
+        """Radial part only: r_d(θ) = tan θ·(1 + k1 tan²θ + k2 tan⁴θ + k3 tan⁶θ). Shape preserved."""
+        r = torch.tan(theta)
+        s = r * r
+        return r * (1 + s * (p[4] + s * (p[5] + s * p[8])))
+
+    @classmethod
+    def max_theta(cls, p: Tensor) -> float:
+        key = (cls.name, tuple(p.detach().double().cpu().tolist()))
+        if key not in _MAX_THETA:
+            pd = p.detach().double().cpu()
+            _MAX_THETA[key] = fold_theta(lambda t: cls.radius(pd, t), math.pi / 2)
+        return _MAX_THETA[key]
+
+    @classmethod
+    def max_r2(cls, p: Tensor) -> float:
+        t = cls.max_theta(p)
+        return math.tan(t) ** 2 if t < math.pi / 2 else math.inf
+
+    @classmethod
+    def distort(cls, p: Tensor, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
+        """Normalised undistorted (x, y) -> distorted (x_d, y_d). ``(...) -> (...), (...)``."""
+        k1, k2, p1, p2, k3 = p[4], p[5], p[6], p[7], p[8]
+        r2 = x * x + y * y
+        rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+        yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+        return xd, yd
+
+    @classmethod
+    def project(cls, p: Tensor, points: Tensor) -> tuple[Tensor, Tensor]:
+        """``(..., 3) -> (..., 2), (...)``. Valid for z > 0 inside the radial fold."""
+        fx, fy, cx, cy = p[0], p[1], p[2], p[3]
+        z = points[..., 2]
+        front = z > TINY
+        zs = torch.where(front, z, torch.ones_like(z))
+        x = points[..., 0] / zs
+        y = points[..., 1] / zs
+        valid = front & (x * x + y * y < cls.max_r2(p))
+        x = torch.where(valid, x, torch.zeros_like(x))
+        y = torch.where(valid, y, torch.zeros_like(y))
+        xd, yd = cls.distort(p, x, y)
+        return torch.stack([fx * xd + cx, fy * yd + cy], -1), valid
+
+    @classmethod
+    def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
+        """``(..., 2) -> (..., 3), (...)``. Newton on the 2-D map, run in float64.
+
+        Converged means the reprojection error is <= 1e-9 px; the solution must also lie inside the
+        radial fold. A final differentiable Newton step gives implicit-function gradients.
+        """
+        fx, fy, cx, cy = p[0], p[1], p[2], p[3]
+        work = newton_dtype(uv.dtype)
+        pd = p.detach().to(work)
+        xd = ((uv[..., 0] - cx) / fx).detach().to(work)
+        yd = ((uv[..., 1] - cy) / fy).detach().to(work)
+        with torch.no_grad():
+            x, y, err = cls._solve(pd, xd, yd)
+            converged = torch.isfinite(err) & (err <= CONVERGED_PX[torch.float64])
+            converged &= (x * x + y * y) < cls.max_r2(pd)
+        x = x.to(uv.dtype)
+        y = y.to(uv.dtype)
+        if torch.is_grad_enabled() and (uv.requires_grad or p.requires_grad):
+            xn = (uv[..., 0] - cx) / fx
+            yn = (uv[..., 1] - cy) / fy
+            fxd, fyd = cls.distort(p, x, y)
+            ex, ey = fxd - xn, fyd - yn
+            a, b, c, d = (t.detach() for t in cls._jacobian(p.detach(), x, y))
+            det = a * d - b * c
+            det = torch.where(det.abs() > TINY, det, torch.ones_like(det))
+            x = x - (d * ex - b * ey) / det
+            y = y - (a * ey - c * ex) / det
+        x = torch.where(converged, x, torch.zeros_like(x))
+        y = torch.where(converged, y, torch.zeros_like(y))
+        inv = torch.rsqrt(x * x + y * y + 1)
+        return torch.stack([x * inv, y * inv, inv], -1), converged
+
+    @classmethod
+    def _solve(cls, p: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """Newton on the 2-D map: float32 iterations to float32 precision, then float64 polish.
+
+        Returns undistorted (x, y) and the final reprojection error in pixels (max over u, v).
+        Float32 arithmetic is ~5× faster per element on CPU; in the float64 polish only the residual
+        is float64 (a float32 Jacobian still contracts the error by ~1e-7 per step).
+        """
+        fx, fy, _, _, k1, k2, p1, p2, k3 = (float(t) for t in p)
+        fmax = max(fx, fy)
+        rd2 = xd * xd + yd * yd
+        rad0 = 1 + rd2 * (k1 + rd2 * (k2 + rd2 * k3))
+        rad0 = torch.where(rad0 > 0.1, rad0, torch.ones_like(rad0))
+        x, y = xd / rad0, yd / rad0
+        low = torch.float32 if xd.dtype == torch.float64 else xd.dtype
+        x32, y32, xd32, yd32 = x.to(low), y.to(low), xd.to(low), yd.to(low)
+        if low != xd.dtype:
+            for _ in range(30):
+                ex, ey = _residual(p, x32, y32, xd32, yd32)
+                x32, y32 = cls._newton_update(p, x32, y32, ex, ey, damp=True)
+                # float32 rounding is ~1e-4 px here: stop once the step was taken from 2e-3 px
+                if float(torch.maximum(ex.abs(), ey.abs()).max()) * fmax <= 2e-3:
+                    break
+            good = torch.isfinite(x32) & torch.isfinite(y32)
+            x = torch.where(good, x32.to(xd.dtype), x)
+            y = torch.where(good, y32.to(xd.dtype), y)
+        tol = CONVERGED_PX[torch.float64]
+        for i in range(50):
+            ex, ey = _residual(p, x, y, xd, yd)
+            err = torch.maximum(ex.abs().mul_(fx), ey.abs().mul_(fy))
+            worst = float(err.max()) if err.numel() else 0.0
+            if worst <= 1e-2 * tol or (i > 0 and worst <= tol) or (not math.isfinite(worst) and i > 8):
+                break
+            if i < 2:  # float32 Jacobian, float64 residual
+                dx, dy = cls._newton_delta(p, x.to(low), y.to(low), ex, ey)
+                x, y = x - dx, y - dy
+            else:
+                x, y = cls._newton_update(p, x, y, ex, ey, damp=True)
+        return x, y, err
+
+    @classmethod
+    def _newton_delta(cls, p: Tensor, x: Tensor, y: Tensor, ex: Tensor, ey: Tensor) -> tuple[Tensor, Tensor]:
+        """J⁻¹·(ex, ey) with J evaluated at (x, y)."""
+        a, b, c, d = cls._jacobian(p, x, y)
+        det = a * d - b * c
+        det = torch.where(det.abs() > TINY, det, torch.full_like(det, TINY))
+        return (d * ex - b * ey) / det, (a * ey - c * ex) / det
+
+    @classmethod
+    def _newton_update(
+        cls, p: Tensor, x: Tensor, y: Tensor, ex: Tensor, ey: Tensor, damp: bool
+    ) -> tuple[Tensor, Tensor]:
+        """One Newton step on the residual (ex, ey); damped steps never cross the radial fold."""
+        dx, dy = cls._newton_delta(p, x, y, ex, ey)
+        if damp:
+            n = torch.sqrt(dx * dx + dy * dy)
+            lim = 0.5 * torch.clamp(torch.sqrt(x * x + y * y), min=0.05)
+            sc = torch.where(n > lim, lim / torch.clamp(n, min=TINY), torch.ones_like(n))
+            dx, dy = sc * dx, sc * dy
+        return x - dx, y - dy
+
+    @classmethod
+    def _jacobian(cls, p: Tensor, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """∂(x_d, y_d)/∂(x, y) as (a, b, c, d) = (∂xd/∂x, ∂xd/∂y, ∂yd/∂x, ∂yd/∂y); constant p."""
+        _, _, _, _, k1, k2, p1, p2, k3 = (float(t) for t in p)
+        x2, y2, xy = x * x, y * y, x * y
+        r2 = x2 + y2
+        rad = (k3 * r2).add_(k2).mul_(r2).add_(k1).mul_(r2).add_(1.0)
+        drad = (3 * k3 * r2).add_(2 * k2).mul_(r2).add_(k1).mul_(2.0)  # 2·d rad / d r2
+        a = (x2 * drad).add_(rad).add_(y, alpha=2 * p1).add_(x, alpha=6 * p2)
+        b = (xy * drad).add_(x, alpha=2 * p1).add_(y, alpha=2 * p2)
+        d = (y2 * drad).add_(rad).add_(y, alpha=6 * p1).add_(x, alpha=2 * p2)
+        return a, b, b, d

@@ -1,0 +1,45 @@
+"""Double Sphere model (Usenko et al. 2018).
+
+Parameters ``fx fy cx cy xi alpha``; r = sin θ / (α√(sin²θ + (ξ + cos θ)²) + (1−α)(ξ + cos θ)).
+Closed-form inverse from the paper; the domain ends where r(θ) stops growing (z > −w2·‖X‖).
+"""
+
+from __future__ import annotations
+
+import torch
+
+from .model import RadialModel, Tensor
+
+
+class DoubleSphere(RadialModel):
+    name = "double_sphere"
+    params = ("fx", "fy", "cx", "cy", "xi", "alpha")
+    aliases = ("ds",)
+    wide = True
+
+    @classmethod
+    def radius(cls, p: Tensor, theta: Tensor) -> Tensor:
+        xi, a = p[4], p[5]
+        s, c = torch.sin(theta), torch.cos(theta)
+        zc = xi + c
+        return s / (a * torch.sqrt(s * s + zc * zc) + (1 - a) * zc)
+
+    @classmethod
+    def theta_of_radius(cls, p: Tensor, r: Tensor) -> tuple[Tensor, Tensor]:
+        """mz = (1 − α²r²)/(α√(1 − (2α−1)r²) + 1 − α); ray ∝ k·(m, mz) − (0, 0, ξ)."""
+        xi, a = p[4], p[5]
+        r2 = r * r
+        disc = 1 - (2 * a - 1) * r2
+        mz = (1 - a * a * r2) / (a * torch.sqrt(torch.clamp(disc, min=0)) + 1 - a)
+        disc2 = mz * mz + (1 - xi * xi) * r2
+        k = (mz * xi + torch.sqrt(torch.clamp(disc2, min=0))) / (mz * mz + r2)
+        theta = torch.atan2(k * r, k * mz - xi)
+        return theta, (disc >= 0) & (disc2 >= 0) & (theta < cls.max_theta(p))
+
+    @classmethod
+    def validate(cls, values: dict[str, float]) -> None:
+        super().validate(values)
+        if not 0 <= values["alpha"] <= 1:
+            raise ValueError(f"double_sphere: parameter alpha must be in [0, 1], got {values['alpha']}")
+        if values["xi"] <= -1:
+            raise ValueError(f"double_sphere: parameter xi must be > -1, got {values['xi']}")

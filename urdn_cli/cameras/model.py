@@ -1,0 +1,249 @@
+"""The contract every camera model implements, and the maths shared by the radial models.
+
+A model is a stateless class with class methods working on torch tensors. Parameters travel as a
+1-D tensor ``p`` of shape ``(P,)`` in the model's canonical order, so that autograd can reach them
+(calibration fitting differentiates with respect to ``p``).
+
+Conventions (DESIGN.md): OpenCV camera frame (x right, y down, z forward); pixel (u, v) with the
+centre of the top-left pixel at (0, 0); θ is the angle between the ray and +z.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import torch
+
+Tensor = torch.Tensor
+
+# Newton's convergence test, in pixels, by working dtype.
+CONVERGED_PX = {torch.float64: 1e-9, torch.float32: 1e-3}
+TINY = 1e-12
+_MAX_THETA: dict[tuple, float] = {}
+
+
+def newton_dtype(dtype: torch.dtype) -> torch.dtype:
+    """Iterative inverses run in float64 (when the device has it) and return the input's dtype."""
+    return torch.float64 if dtype in (torch.float32, torch.float64, torch.float16, torch.bfloat16) else dtype
+
+
+def safe_norm(x: Tensor, dim: int = -1, eps: float = TINY) -> Tensor:
+    """Euclidean norm with a finite gradient at zero. ``(..., n) -> (...)``."""
+    sq = (x * x).sum(dim)
+    return torch.sqrt(torch.where(sq > eps * eps, sq, torch.full_like(sq, eps * eps)))
+
+
+def normalize(x: Tensor) -> Tensor:
+    """Unit vectors along the last axis, finite for zero input. ``(..., 3) -> (..., 3)``."""
+    return x / safe_norm(x).unsqueeze(-1)
+
+
+class CameraModel:
+    """Base class of the eight lens models.
+
+    Subclasses set ``name``, ``params``, ``aliases`` and implement ``project`` and ``unproject``.
+    """
+
+    name: ClassVar[str]
+    params: ClassVar[tuple[str, ...]]
+    aliases: ClassVar[tuple[str, ...]] = ()
+    #: models whose unprojection is an iterative solve (and so worth a lookup table)
+    iterative: ClassVar[bool] = False
+    #: True when the model maps rays past 90° (fisheye models)
+    wide: ClassVar[bool] = False
+
+    # ----- contract -----
+    @classmethod
+    def project(cls, p: Tensor, points: Tensor) -> tuple[Tensor, Tensor]:
+        """3-D points ``(..., 3)`` in the camera frame -> pixels ``(..., 2)`` and valid ``(...)``."""
+        raise NotImplementedError
+
+    @classmethod
+    def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
+        """Pixels ``(..., 2)`` -> unit rays ``(..., 3)`` and valid ``(...)``."""
+        raise NotImplementedError
+
+    @classmethod
+    def max_theta(cls, p: Tensor) -> float:
+        """Largest incidence angle (radians) inside the model's domain (a supremum)."""
+        raise NotImplementedError
+
+    # ----- parameter handling -----
+    @classmethod
+    def validate(cls, values: dict[str, float]) -> None:
+        """Raise ValueError naming the parameter and the model for a bad value."""
+        for k in cls.params:
+            v = values[k]
+            if not math.isfinite(v):
+                raise ValueError(f"{cls.name}: parameter {k} must be finite, got {v}")
+        for k in ("fx", "fy"):
+            if k in values and values[k] <= 0:
+                raise ValueError(f"{cls.name}: parameter {k} must be > 0, got {values[k]}")
+
+    @classmethod
+    def scale_params(cls, values: dict[str, float], sx: float, sy: float) -> dict[str, float]:
+        """Parameters of the same lens after resizing by (sx, sy) with DESIGN.md's pixel-centre rule."""
+        out = dict(values)
+        out["fx"] = values["fx"] * sx
+        out["fy"] = values["fy"] * sy
+        out["cx"] = (values["cx"] + 0.5) * sx - 0.5
+        out["cy"] = (values["cy"] + 0.5) * sy - 0.5
+        return out
+
+
+class RadialModel(CameraModel):
+    """Models with u = cx + fx·r(θ)·cos φ, v = cy + fy·r(θ)·sin φ (r radially symmetric).
+
+    Subclasses implement ``radius(p, theta)`` and optionally a closed-form ``theta_of_radius``;
+    otherwise the inverse is Newton on θ with a bisection safeguard and a convergence test.
+    """
+
+    @classmethod
+    def focal(cls, p: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """(fx, fy, cx, cy) as 0-d tensors."""
+        return p[0], p[1], p[2], p[3]
+
+    @classmethod
+    def radius(cls, p: Tensor, theta: Tensor) -> Tensor:
+        """r(θ) in units of the focal length (pixels for ``polynomial``). Shape preserved."""
+        raise NotImplementedError
+
+    @classmethod
+    def radius_derivative(cls, p: Tensor, theta: Tensor) -> Tensor:
+        """dr/dθ, by autograd unless a subclass gives it in closed form. Shape preserved."""
+        with torch.enable_grad():
+            t = theta.detach().requires_grad_(True)
+            (g,) = torch.autograd.grad(cls.radius(p.detach(), t).sum(), t)
+        return g
+
+    @classmethod
+    def theta_of_radius(cls, p: Tensor, r: Tensor) -> tuple[Tensor, Tensor] | None:
+        """Closed-form θ(r) and valid, or None to use Newton."""
+        return None
+
+    @classmethod
+    def max_theta(cls, p: Tensor) -> float:
+        key = (cls.name, tuple(p.detach().double().cpu().tolist()))
+        if key not in _MAX_THETA:
+            if len(_MAX_THETA) > 4096:
+                _MAX_THETA.clear()
+            pd = p.detach().double().cpu()
+            _MAX_THETA[key] = fold_theta(lambda t: cls.radius(pd, t), math.pi)
+        return _MAX_THETA[key]
+
+    @classmethod
+    def max_radius(cls, p: Tensor) -> float:
+        """r at ``max_theta`` (inf when r grows without bound)."""
+        t = cls.max_theta(p)
+        with torch.no_grad():
+            r = float(cls.radius(p.detach().double(), torch.tensor(t, dtype=torch.float64)))
+        return r if math.isfinite(r) else math.inf
+
+    @classmethod
+    def project(cls, p: Tensor, points: Tensor) -> tuple[Tensor, Tensor]:
+        fx, fy, cx, cy = cls.focal(p)
+        x, y, z = points[..., 0], points[..., 1], points[..., 2]
+        rho = safe_norm(points[..., :2])
+        theta = torch.atan2(rho, z)
+        tmax = cls.max_theta(p)
+        valid = (theta < tmax) & (safe_norm(points) > TINY)
+        # keep the radius finite outside the domain
+        theta_c = torch.where(valid, theta, torch.zeros_like(theta))
+        r = cls.radius(p, theta_c)
+        s = r / rho
+        u = cx + fx * s * x
+        v = cy + fy * s * y
+        return torch.stack([u, v], -1), valid
+
+    @classmethod
+    def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
+        fx, fy, cx, cy = cls.focal(p)
+        mx = (uv[..., 0] - cx) / fx
+        my = (uv[..., 1] - cy) / fy
+        r = safe_norm(torch.stack([mx, my], -1))
+        closed = cls.theta_of_radius(p, r)
+        if closed is not None:
+            theta, valid = closed
+        else:
+            theta, valid = solve_theta(cls, p, r, pixel_scale=torch.minimum(fx, fy))
+        st, ct = torch.sin(theta), torch.cos(theta)
+        ray = torch.stack([st * mx / r, st * my / r, ct], -1)
+        # exactly at the principal point the azimuth is undefined: the ray is the optical axis
+        axis = torch.zeros_like(ray)
+        axis[..., 2] = 1.0
+        ray = torch.where((r > TINY).unsqueeze(-1), ray, axis)
+        ray = torch.where(valid.unsqueeze(-1), ray, axis)
+        return ray, valid
+
+
+def fold_theta(radius, upper: float, samples: int = 4097) -> float:
+    """First θ in (0, upper] where r(θ) stops growing or stops being finite and positive.
+
+    ``radius`` maps a float64 tensor of θ to r(θ). Refined by bisection to ~1e-15 rad.
+    """
+    with torch.no_grad():
+        t = torch.linspace(0.0, upper, samples, dtype=torch.float64)
+        r = radius(t)
+        ok = torch.isfinite(r) & (r >= 0)
+        grows = torch.ones_like(ok)
+        grows[1:] = (r[1:] > r[:-1]) & ok[1:] & ok[:-1]
+        bad = torch.nonzero(~grows[1:]).flatten()
+        if len(bad) == 0:
+            return upper
+        i = int(bad[0]) + 1  # first sample index where the step into it does not grow
+        lo, hi = float(t[max(i - 2, 0)]), float(t[i])
+
+        def slope_ok(a: float) -> bool:
+            h = 1e-7
+            ta = torch.tensor([a - h, a], dtype=torch.float64)
+            ra = radius(ta)
+            return bool(torch.isfinite(ra).all() and ra[1] > ra[0] and ra[1] >= 0)
+
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            if slope_ok(mid):
+                lo = mid
+            else:
+                hi = mid
+        return lo
+
+
+def solve_theta(cls: type[RadialModel], p: Tensor, r: Tensor, pixel_scale: Tensor) -> tuple[Tensor, Tensor]:
+    """Solve r(θ) = r for θ in [0, max_theta) by safeguarded Newton. ``(...) -> (...), (...)``.
+
+    Runs in float64 without autograd until every pixel's step is at machine precision (bisection
+    takes over where Newton would leave the bracket), then tests convergence: |r(θ) − r|·f <= 1e-9 px.
+    A last Newton step taken with autograd on gives the implicit-function gradients for ``r``, ``p``.
+    """
+    work = newton_dtype(r.dtype)
+    tmax = cls.max_theta(p)
+    pd = p.detach().to(work)
+    rd = r.detach().to(work)
+    with torch.no_grad():
+        rmax = float(cls.radius(pd, torch.tensor(tmax, dtype=work, device=r.device)))
+        inside = rd < rmax if math.isfinite(rmax) else torch.ones_like(rd, dtype=torch.bool)
+        lo = torch.zeros_like(rd)
+        hi = torch.full_like(rd, tmax)
+        slope0 = float(cls.radius_derivative(pd, torch.zeros((), dtype=work, device=r.device)))
+        th = torch.clamp(rd / max(slope0, TINY), 0.0, tmax * (1 - 1e-12))
+        for _ in range(60):
+            f = cls.radius(pd, th) - rd
+            df = cls.radius_derivative(pd, th)
+            lo = torch.where(f < 0, th, lo)
+            hi = torch.where(f > 0, th, hi)
+            nxt = th - f / torch.where(df.abs() > TINY, df, torch.full_like(df, TINY))
+            out = (nxt <= lo) | (nxt >= hi) | ~torch.isfinite(nxt)
+            nxt = torch.where(out, 0.5 * (lo + hi), nxt)
+            done = bool(((nxt - th).abs() <= 4e-16 * torch.clamp(th.abs(), min=1.0)).all())
+            th = nxt
+            if done:
+                break
+        f = cls.radius(pd, th) - rd
+        tol = CONVERGED_PX[torch.float64] / pixel_scale.detach().to(work)
+        converged = (f.abs() <= tol) & inside
+    th = th.to(r.dtype)
+    if torch.is_grad_enabled() and (r.requires_grad or p.requires_grad):
+        df = cls.radius_derivative(p.detach(), th)
+        th = th - (cls.radius(p, th) - r) / torch.where(df.abs() > TINY, df, torch.ones_like(df))
+    return th, converged

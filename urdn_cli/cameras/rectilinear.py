@@ -1,0 +1,48 @@
+"""Rectilinear (pinhole) model: r = tan θ. Parameters ``fx fy cx cy``."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from .model import TINY, RadialModel, Tensor, normalize
+
+
+class Rectilinear(RadialModel):
+    name = "rectilinear"
+    params = ("fx", "fy", "cx", "cy")
+    aliases = ("pinhole",)
+
+    @classmethod
+    def radius(cls, p: Tensor, theta: Tensor) -> Tensor:
+        return torch.tan(theta)
+
+    @classmethod
+    def radius_derivative(cls, p: Tensor, theta: Tensor) -> Tensor:
+        return 1.0 / torch.cos(theta) ** 2
+
+    @classmethod
+    def max_theta(cls, p: Tensor) -> float:
+        return math.pi / 2
+
+    @classmethod
+    def project(cls, p: Tensor, points: Tensor) -> tuple[Tensor, Tensor]:
+        """``(..., 3) -> (..., 2), (...)``: u = fx·x/z + cx. Valid for z > 0."""
+        fx, fy, cx, cy = cls.focal(p)
+        z = points[..., 2]
+        valid = z > TINY
+        zs = torch.where(valid, z, torch.ones_like(z))
+        u = fx * points[..., 0] / zs + cx
+        v = fy * points[..., 1] / zs + cy
+        uv = torch.stack([u, v], -1)
+        return torch.where(valid.unsqueeze(-1), uv, torch.stack([cx + 0 * u, cy + 0 * v], -1)), valid
+
+    @classmethod
+    def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
+        """``(..., 2) -> (..., 3), (...)``: the normalised (mx, my, 1). Valid everywhere."""
+        fx, fy, cx, cy = cls.focal(p)
+        mx = (uv[..., 0] - cx) / fx
+        my = (uv[..., 1] - cy) / fy
+        ray = normalize(torch.stack([mx, my, torch.ones_like(mx)], -1))
+        return ray, torch.isfinite(ray).all(-1)

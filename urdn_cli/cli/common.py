@@ -1,0 +1,80 @@
+"""Shared CLI plumbing: error handling (exit codes), size parsing, output helpers.
+
+Exit codes: 0 done; 1 ran but a check failed (``CheckFailed``); 2 bad input (``UserError``): one
+line on stderr naming the file and the problem, no traceback.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import typer
+
+from ..errors import CheckFailed, UserError
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def fail(message: str, code: int = 2) -> typer.Exit:
+    """Print ``error: message`` on one line of stderr and return the Exit to raise."""
+    line = " ".join(str(message).split())
+    typer.echo(f"error: {line}", err=True)
+    return typer.Exit(code)
+
+
+def handle_errors(fn: F) -> F:
+    """Decorator for command bodies: UserError -> exit 2, CheckFailed -> exit 1, one line each."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except UserError as e:
+            raise fail(str(e), 2) from None
+        except CheckFailed as e:
+            raise fail(str(e), 1) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def parse_size(text: str, what: str = "--size") -> tuple[int, int]:
+    """``"608x224"`` -> (608, 224); UserError naming the option otherwise."""
+    try:
+        w, h = str(text).lower().split("x")
+        size = int(w), int(h)
+    except ValueError:
+        raise UserError(f"{what} must be WxH, e.g. 608x224, got {text!r}") from None
+    if size[0] <= 0 or size[1] <= 0:
+        raise UserError(f"{what} must be positive, got {text!r}")
+    return size
+
+
+def print_json(data: Any) -> None:
+    """Machine output on stdout."""
+    sys.stdout.write(json.dumps(data, indent=2, default=_jsonable) + "\n")
+
+
+def _jsonable(o: Any) -> Any:
+    try:
+        import numpy as np
+
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+    except ImportError:  # pragma: no cover
+        pass
+    if hasattr(o, "__fspath__"):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def console(stderr: bool = False):
+    """A rich console (progress goes to stderr so that ``--json`` stdout stays clean)."""
+    from rich.console import Console
+
+    return Console(stderr=stderr)

@@ -1,0 +1,9 @@
+"""`urdn synth` (not yet implemented: registers nothing)."""
+
+from __future__ import annotations
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    """Add this module's commands to the root app."""
