@@ -2,7 +2,9 @@
 
 Parameters ``fx fy cx cy k1 k2 p1 p2 k3``. x = X/Z, y = Y/Z, r² = x² + y²;
 x_d = x·(1 + k1r² + k2r⁴ + k3r⁶) + 2p1xy + p2(r² + 2x²), y_d likewise with p1 ↔ p2 (OpenCV).
-Domain: z > 0 and r below the radius where the radial map r·(1 + k1r² + …) stops growing.
+Domain: z > 0, r below the radius where the radial map r·(1 + k1r² + …) stops growing (that
+radius gives ``max_theta``), and a positive Jacobian determinant of the 2-D map (tangential terms
+bend the fold slightly away from the radial one; past it the map is not one-to-one).
 The inverse is Newton on the 2-D map with an analytic Jacobian and a convergence test.
 """
 
@@ -72,6 +74,9 @@ class BrownConrady(CameraModel):
         x = points[..., 0] / zs
         y = points[..., 1] / zs
         valid = front & (x * x + y * y < cls.max_r2(p))
+        with torch.no_grad():
+            a, b, c, d = cls._jacobian(p, x.detach(), y.detach())
+            valid &= a * d - b * c > 0  # past the 2-D fold (tangential terms bend the radial one)
         x = torch.where(valid, x, torch.zeros_like(x))
         y = torch.where(valid, y, torch.zeros_like(y))
         xd, yd = cls.distort(p, x, y)
@@ -93,6 +98,8 @@ class BrownConrady(CameraModel):
             x, y, err = cls._solve(pd, xd, yd)
             converged = torch.isfinite(err) & (err <= CONVERGED_PX[torch.float64])
             converged &= (x * x + y * y) < cls.max_r2(pd)
+            a, b, c, d = cls._jacobian(pd, x, y)
+            converged &= a * d - b * c > 0
         x = x.to(uv.dtype)
         y = y.to(uv.dtype)
         if torch.is_grad_enabled() and (uv.requires_grad or p.requires_grad):

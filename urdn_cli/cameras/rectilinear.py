@@ -23,6 +23,10 @@ class Rectilinear(RadialModel):
         return 1.0 / torch.cos(theta) ** 2
 
     @classmethod
+    def max_radius(cls, p: Tensor) -> float:
+        return math.inf
+
+    @classmethod
     def max_theta(cls, p: Tensor) -> float:
         return math.pi / 2
 

@@ -23,6 +23,10 @@ class Stereographic(RadialModel):
         return 1.0 / torch.cos(0.5 * theta) ** 2
 
     @classmethod
+    def max_radius(cls, p: Tensor) -> float:
+        return math.inf
+
+    @classmethod
     def max_theta(cls, p: Tensor) -> float:
         return math.pi
 

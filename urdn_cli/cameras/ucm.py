@@ -25,7 +25,7 @@ class UCM(RadialModel):
 
     @classmethod
     def max_theta(cls, p: Tensor) -> float:
-        xi = float(p[4])
+        xi = float(p[4].detach())
         m = min(xi, 1.0 / xi) if xi > 0 else 0.0
         return math.acos(-m)
 

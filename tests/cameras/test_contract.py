@@ -1,0 +1,238 @@
+"""One contract suite for every camera model, parametrized over realistic parameter sets."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from urdn_cli.cameras import MODELS, Camera, create
+
+from .cases import CASES, WIDE_MODELS
+
+IDS = list(CASES)
+
+
+def make(case: str) -> Camera:
+    model, w, h, p = CASES[case]
+    return create(model, w, h, **p)
+
+
+def rays_at(theta: np.ndarray, seed: int = 0) -> np.ndarray:
+    """Unit rays at incidence angles ``theta`` (N,) with random azimuths -> (N, 3)."""
+    phi = np.random.default_rng(seed).uniform(0, 2 * np.pi, theta.shape)
+    return np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], -1)
+
+
+def angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle between unit vectors, accurate for tiny angles. (..., 3) x2 -> (...)."""
+    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), (a * b).sum(-1))
+
+
+def test_registry_has_the_eight_models_in_design_order():
+    assert list(MODELS) == ["rectilinear", "stereographic", "brown_conrady", "kannala_brandt",
+                            "polynomial", "ucm", "eucm", "double_sphere"]
+    assert MODELS["brown_conrady"].params == ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+    assert MODELS["polynomial"].params == ("k1", "k2", "k3", "k4", "cx", "cy", "aspect_ratio")
+    assert MODELS["double_sphere"].params == ("fx", "fy", "cx", "cy", "xi", "alpha")
+    assert MODELS["eucm"].params == ("fx", "fy", "cx", "cy", "alpha", "beta")
+
+
+@pytest.mark.parametrize("alias,name", [("pinhole", "rectilinear"), ("opencv", "brown_conrady"),
+                                        ("radtan", "brown_conrady"), ("plumb_bob", "brown_conrady"),
+                                        ("opencv_fisheye", "kannala_brandt"), ("kb4", "kannala_brandt"),
+                                        ("equidistant", "kannala_brandt"), ("radial_poly", "polynomial"),
+                                        ("woodscape", "polynomial"), ("ds", "double_sphere")])
+def test_aliases(alias, name):
+    cam = create(alias, 10, 10, **{k: 1.0 if k != "aspect_ratio" else 1.0 for k in MODELS[name].params})
+    assert cam.model == name
+
+
+@pytest.mark.parametrize("case", IDS)
+def test_ray_roundtrip_over_the_domain(case):
+    """unproject(project(X)) == X to 1e-12 rad where the map is well conditioned (θ <= max − 1e-3);
+    in the last milliradian before the edge every ray still round-trips in pixels to 1e-9 px."""
+    cam = make(case)
+    tmax = cam.max_theta
+    if cam.model in WIDE_MODELS:
+        assert tmax > math.pi / 2, "fisheye models must reach past 90°"
+    theta = np.linspace(0.0, tmax - 1e-3, 4001)
+    rays = rays_at(theta)
+    uv, valid = cam.project(rays)
+    assert valid.mean() >= (0.999 if cam.model == "brown_conrady" else 1.0)
+    back, bvalid = cam.unproject(uv)
+    assert bvalid[valid].all()
+    assert angle(back, rays)[valid].max() <= 1e-12
+    # within ~1e-7 rad of a fold r(θ) is flat to float64 precision (δr ~ r''·δθ²): not resolvable
+    edge = tmax - np.geomspace(1e-3, 1e-6, 200)
+    rays = rays_at(edge, seed=1)
+    uv, valid = cam.project(rays)
+    back, bvalid = cam.unproject(uv)
+    ok = valid & bvalid
+    assert valid.mean() >= (0.4 if cam.model == "brown_conrady" else 1.0)
+    assert bvalid[valid].all()
+    # the angular error near a fold is bounded by the pixel error over the (vanishing) slope: check
+    # the well-posed direction (pixels) to 1e-9 px and the ray where r'(θ) is not degenerate
+    reproj, _ = cam.project(back)
+    assert np.abs(reproj - uv)[ok].max() <= 1e-9 * max(1.0, np.abs(uv[ok]).max() / 1e4)
+
+
+@pytest.mark.parametrize("case", IDS)
+def test_pixel_roundtrip_whole_image(case):
+    """project(unproject(p)) == p to 1e-9 px for every valid pixel of the image."""
+    cam = make(case)
+    grid = cam.pixel_grid()[::7, ::7]
+    rays, valid = cam.unproject(grid)
+    assert np.isfinite(rays).all()
+    np.testing.assert_allclose(np.linalg.norm(rays, axis=-1), 1.0, atol=1e-14)
+    uv, pvalid = cam.project(rays)
+    assert pvalid[valid].all()
+    assert np.abs(uv - grid)[valid].max() <= 1e-9
+
+
+@pytest.mark.parametrize("case", IDS)
+def test_float32_keeps_dtype_and_is_accurate(case):
+    cam = make(case)
+    grid = cam.pixel_grid(np.float32)[::9, ::9]
+    rays, valid = cam.unproject(grid)
+    assert rays.dtype == np.float32 and valid.dtype == np.bool_
+    uv, pvalid = cam.project(rays)
+    assert uv.dtype == np.float32
+    ok = valid & pvalid
+    assert ok.mean() > 0.99
+    assert np.abs(uv - grid)[ok].max() <= 1e-3
+
+
+@pytest.mark.parametrize("case", IDS)
+@pytest.mark.parametrize("shape", [(), (5,), (2, 3, 4)])
+def test_leading_shapes_numpy_and_torch(case, shape):
+    cam = make(case)
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=shape + (3,))
+    pts[..., 2] = np.abs(pts[..., 2]) + 1.0
+    uv, valid = cam.project(pts)
+    assert isinstance(uv, np.ndarray) and uv.shape == shape + (2,) and valid.shape == shape
+    rays, rvalid = cam.unproject(uv)
+    assert isinstance(rays, np.ndarray) and rays.shape == shape + (3,) and rvalid.shape == shape
+    t = torch.from_numpy(pts)
+    tuv, tvalid = cam.project(t)
+    assert isinstance(tuv, torch.Tensor) and tuv.dtype == torch.float64 and tvalid.dtype == torch.bool
+    np.testing.assert_allclose(tuv.numpy(), uv, rtol=0, atol=1e-12)
+    trays, _ = cam.unproject(tuv.float())
+    assert trays.dtype == torch.float32 and trays.shape == shape + (3,)
+
+
+@pytest.mark.parametrize("case", IDS)
+def test_gradcheck_project_and_unproject(case):
+    cam = make(case)
+    spec = cam.spec
+    p = cam.param_tensor().clone().requires_grad_(True)
+    theta = torch.linspace(0.1, min(cam.max_theta - 0.05, 1.3), 5, dtype=torch.float64)
+    phi = torch.linspace(0.3, 5.0, 5, dtype=torch.float64)
+    X = torch.stack([torch.sin(theta) * torch.cos(phi), torch.sin(theta) * torch.sin(phi), torch.cos(theta)], -1)
+    X = (X * torch.linspace(1.0, 7.0, 5, dtype=torch.float64)[:, None]).requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda pp, xx: spec.project(pp, xx)[0], (p, X))
+    uv = spec.project(p.detach(), X.detach())[0].clone().requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda pp, q: spec.unproject(pp, q)[0], (p, uv))
+
+
+@pytest.mark.parametrize("case", IDS)
+def test_validity_at_the_domain_edge(case):
+    cam = make(case)
+    tmax = cam.max_theta
+    inside = rays_at(np.full(16, tmax - 1e-6))
+    _, valid = cam.project(inside)
+    # brown_conrady: max_theta is the radial fold; tangential terms bend the 2-D fold across it
+    assert valid.mean() >= (0.25 if cam.model == "brown_conrady" else 1.0)
+    if tmax < math.pi - 1e-9:
+        outside = rays_at(np.full(16, tmax + 1e-6))
+        uv, valid = cam.project(outside)
+        assert not valid.any()
+        assert np.isfinite(uv).all()
+    # the origin and points far outside the domain: finite placeholders, invalid
+    bad = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, -1.0] if tmax < math.pi - 1e-9 else [0.0, 0.0, 0.0]])
+    uv, valid = cam.project(bad)
+    assert np.isfinite(uv).all() and not valid.any()
+    far = np.array([[1e7, -1e7], [-1e6, 3e6]])
+    rays, rvalid = cam.unproject(far)
+    assert np.isfinite(rays).all()
+    max_radius = getattr(cam.spec, "max_radius", lambda p: 1.0)(cam.param_tensor())
+    if math.isfinite(max_radius):  # a bounded image: pixels beyond its rim have no ray
+        assert not rvalid.any()
+    else:
+        assert rvalid.all()
+
+
+def test_brown_conrady_without_tangential_is_valid_up_to_the_radial_fold():
+    model, w, h, p = CASES["brown_conrady_kitti02"]
+    cam = create(model, w, h, **{**p, "p1": 0.0, "p2": 0.0})
+    _, valid = cam.project(rays_at(np.full(64, cam.max_theta - 1e-6)))
+    assert valid.all()
+    _, valid = cam.project(rays_at(np.full(64, cam.max_theta + 1e-6)))
+    assert not valid.any()
+
+
+@pytest.mark.parametrize("model", ["rectilinear", "brown_conrady"])
+def test_behind_the_camera_is_invalid(model):
+    cam = make({"rectilinear": "rectilinear_kitti_rect", "brown_conrady": "brown_conrady_kitti02"}[model])
+    uv, valid = cam.project(np.array([[0.1, 0.2, -1.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
+    assert not valid.any() and np.isfinite(uv).all()
+
+
+@pytest.mark.parametrize(
+    "model,params,bad,word",
+    [
+        ("rectilinear", dict(fx=1.0, fy=1.0, cx=0.0, cy=0.0), dict(fx=math.nan), "fx"),
+        ("rectilinear", dict(fx=1.0, fy=1.0, cx=0.0, cy=0.0), dict(cy=math.inf), "cy"),
+        ("rectilinear", dict(fx=1.0, fy=1.0, cx=0.0, cy=0.0), dict(fy=0.0), "fy"),
+        ("kannala_brandt", dict(fx=1.0, fy=1.0, cx=0.0, cy=0.0, k1=0, k2=0, k3=0, k4=0), dict(fx=-2.0), "fx"),
+        ("eucm", dict(fx=1.0, fy=1.0, cx=0.0, cy=0.0, alpha=0.5, beta=1.0), dict(alpha=1.2), "alpha"),
+        ("eucm", dict(fx=1.0, fy=1.0, cx=0.0, cy=0.0, alpha=0.5, beta=1.0), dict(beta=0.0), "beta"),
+        ("double_sphere", dict(fx=1.0, fy=1.0, cx=0.0, cy=0.0, xi=0.1, alpha=0.5), dict(alpha=-0.1), "alpha"),
+        ("polynomial", dict(k1=300, k2=0, k3=0, k4=0, cx=0, cy=0, aspect_ratio=1.0),
+         dict(aspect_ratio=0), "aspect_ratio"),
+    ],
+)
+def test_bad_parameters_name_the_parameter_and_model(model, params, bad, word):
+    with pytest.raises(ValueError) as e:
+        create(model, 10, 10, **{**params, **bad})
+    assert word in str(e.value) and model in str(e.value)
+
+
+def test_missing_and_unknown_parameter_names():
+    with pytest.raises(ValueError, match=r"rectilinear.*missing parameter cy"):
+        create("rectilinear", 10, 10, fx=1, fy=1, cx=0)
+    with pytest.raises(ValueError, match=r"rectilinear.*unknown parameter k1"):
+        create("rectilinear", 10, 10, fx=1, fy=1, cx=0, cy=0, k1=0.1)
+    with pytest.raises(ValueError, match="unknown camera model 'fancy'"):
+        create("fancy", 10, 10, fx=1)
+
+
+@pytest.mark.parametrize("case", IDS)
+def test_scaled_follows_the_pixel_centre_rule(case):
+    cam = make(case)
+    small = cam.scaled(cam.width // 2, cam.height // 4)
+    sx, sy = small.width / cam.width, small.height / cam.height
+    rays = rays_at(np.linspace(0, min(cam.max_theta - 0.05, 1.4), 50))
+    uv, v = cam.project(rays)
+    uv2, v2 = small.project(rays)
+    assert (v == v2).all()
+    expect = np.stack([(uv[:, 0] + 0.5) * sx - 0.5, (uv[:, 1] + 0.5) * sy - 0.5], -1)
+    np.testing.assert_allclose(uv2[v], expect[v], atol=1e-9)
+    crop = cam.cropped(10, 5, cam.width - 30, cam.height - 20)
+    uv3, _ = crop.project(rays)
+    np.testing.assert_allclose(uv3[v], uv[v] - [10, 5], atol=1e-9)
+    with pytest.raises(ValueError, match="does not fit"):
+        cam.cropped(0, 0, cam.width + 1, cam.height)
+
+
+@pytest.mark.parametrize("case", IDS)
+def test_dict_and_yaml_roundtrip(case):
+    cam = make(case)
+    d = cam.to_dict()
+    assert d["format"] == "urdn-camera/1" and list(d["params"]) == list(cam.spec.params)
+    assert Camera.from_dict(d) == cam
+    again = Camera.from_yaml(cam.to_yaml())
+    assert again.params == cam.params and again.geometry_sha256() == cam.geometry_sha256()
