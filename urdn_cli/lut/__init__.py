@@ -1,0 +1,46 @@
+"""Ray lookup tables: the unit ray of every pixel centre at every training scale, stored in HDF5.
+
+The paper's training needs the unprojection of every pixel at the training resolution. For models
+without a closed-form inverse (brown_conrady, kannala_brandt, polynomial) that is a per-pixel solve,
+done once here and stored. Training must never run with a table that belongs to another camera or
+size, so ``load`` compares geometry and raises ``LutMismatch`` naming what differs.
+
+Public API (interface 2)::
+
+    bake(camera, size=(W, H), scales=4, crop=None) -> Lut
+    Lut.save(path) -> Path                                  # atomic (temporary name + rename)
+    load(path, expect=None, size=None, crop=None) -> Lut    # LutMismatch (a ValueError) on mismatch
+    Lut.camera, Lut.size, Lut.num_scales, Lut.rays(s), Lut.valid(s)
+    default_path(camera, size) -> Path                      # luts/<camera.name>_<W>x<H>.h5
+    get_or_bake(camera, size, scales=4, folder="luts") -> Lut
+    check(path, calibration=None) -> CheckReport
+
+What ``load(expect=...)`` compares is always the *training camera*: the lens at the table's size,
+the geometry the rays were solved for. A camera at the table's size is compared as it is; a camera
+at any other size is taken to be the whole (uncropped) image at another resolution and brought to the
+table's size by DESIGN.md's resize rule first, after ``crop`` (native pixels) when one is given.
+"""
+
+from .bake import bake, divisibility_problem, nearest_divisible_sizes, scale_sizes, training_camera
+from .cache import default_path, get_or_bake
+from .store import FORMAT, load
+from .table import Lut, LutMismatch, ScaleInfo, compare_cameras
+from .verify import CheckReport, check
+
+__all__ = [
+    "FORMAT",
+    "CheckReport",
+    "Lut",
+    "LutMismatch",
+    "ScaleInfo",
+    "bake",
+    "check",
+    "compare_cameras",
+    "default_path",
+    "divisibility_problem",
+    "get_or_bake",
+    "load",
+    "nearest_divisible_sizes",
+    "scale_sizes",
+    "training_camera",
+]

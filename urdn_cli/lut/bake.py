@@ -1,0 +1,130 @@
+"""Baking: solve the unit ray of every pixel centre of every scale of a training camera.
+
+Per scale s the camera is ``train.scaled(W/2^s, H/2^s)`` (DESIGN.md's pixel-centre rule); its
+pixel centres are unprojected once, in float64, by ``Camera.unproject`` (the same code that training,
+ground truth and calibration use), and stored as float32. The round trip is measured on what is
+stored: the float32 rays, widened to float64, are projected back and compared with the pixel centres
+(one ``project`` per scale, about a sixth of the cost of the solve).
+
+A pixel is valid when the model unprojects it and its stored ray projects back inside the model's
+domain; every valid pixel's round trip enters ``roundtrip_max_px``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from .. import __version__
+from ..cameras import Camera
+from .table import Lut
+
+
+def scale_sizes(size: Sequence[int], scales: int) -> list[tuple[int, int]]:
+    """[(W, H), (W/2, H/2), ...] for ``scales`` scales (integer division)."""
+    w, h = int(size[0]), int(size[1])
+    return [(w >> s, h >> s) for s in range(scales)]
+
+
+def nearest_divisible_sizes(size: Sequence[int], scales: int) -> list[tuple[int, int]]:
+    """The sizes closest to ``size`` whose W and H are multiples of 2^(scales−1), nearest first."""
+    m = 1 << max(scales - 1, 0)
+
+    def options(x: int) -> list[int]:
+        lo, hi = (x // m) * m, -(-x // m) * m
+        return sorted({v for v in (lo, hi) if v > 0}, key=lambda v: (abs(v - x), v))
+
+    w, h = int(size[0]), int(size[1])
+    combos = [(a, b) for a in options(w) for b in options(h)]
+    return sorted(combos, key=lambda c: (abs(c[0] - w) + abs(c[1] - h), c))
+
+
+def divisibility_problem(size: Sequence[int], scales: int) -> str | None:
+    """None when W and H are divisible by 2^(scales−1), else one line naming the nearest sizes that are."""
+    if scales < 1:
+        return f"--scales must be at least 1, got {scales}"
+    m = 1 << (scales - 1)
+    w, h = int(size[0]), int(size[1])
+    if w % m == 0 and h % m == 0:
+        return None
+    near = ", ".join(f"{a}x{b}" for a, b in nearest_divisible_sizes(size, scales))
+    return (
+        f"size {w}x{h} is not divisible by {m} (2^(scales-1) for {scales} scales); "
+        f"nearest sizes that are: {near} (or use fewer scales)"
+    )
+
+
+def training_camera(camera: Camera, size: Sequence[int],
+                    crop: Sequence[int] | None = None) -> Camera:
+    """``camera`` cropped to ``crop`` (x0, y0, w, h, in its own pixels) when given, then resized to
+    ``size`` (W, H) by DESIGN.md's rule. ValueError for a crop that does not fit."""
+    cam = camera.cropped(*(int(c) for c in crop)) if crop is not None else camera
+    w, h = int(size[0]), int(size[1])
+    if (cam.width, cam.height) != (w, h):
+        cam = cam.scaled(w, h)
+    return cam
+
+
+def pixel_centres(width: int, height: int):
+    """Every pixel centre as a float64 torch tensor ``(H, W, 2)`` of (u, v)."""
+    import torch
+
+    v, u = torch.meshgrid(torch.arange(height, dtype=torch.float64),
+                          torch.arange(width, dtype=torch.float64), indexing="ij")
+    return torch.stack([u, v], -1)
+
+
+def solve_scale(cam: Camera) -> tuple[np.ndarray, np.ndarray, float]:
+    """Rays float32 ``(H, W, 3)``, valid bool ``(H, W)`` and the round-trip maximum in px of ``cam``.
+
+    The round trip is the Euclidean distance between each valid pixel centre and the float64
+    projection of its stored float32 ray (0.0 when no pixel is valid).
+    """
+    import torch
+
+    with torch.no_grad():
+        grid = pixel_centres(cam.width, cam.height)
+        rays, valid = cam.unproject(grid)
+        rays32 = rays.to(torch.float32)
+        uv, back = cam.project(rays32.to(torch.float64))
+        valid = valid & back
+        err = torch.linalg.vector_norm(uv - grid, dim=-1)
+        rt = float(err[valid].max()) if bool(valid.any()) else 0.0
+        # invalid pixels hold the optical axis (finite placeholder, never NaN)
+        axis = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float32)
+        rays32 = torch.where(valid.unsqueeze(-1), rays32, axis)
+    if not math.isfinite(rt):
+        rt = math.inf
+    return rays32.numpy(), valid.numpy(), rt
+
+
+def bake(camera: Camera, size: Sequence[int] = (0, 0), scales: int = 4,
+         crop: Sequence[int] | None = None,
+         progress: Callable[[int, int], None] | None = None) -> Lut:
+    """Bake the table of ``camera`` at ``size`` (W, H) with ``scales`` scales.
+
+    ``camera`` is the calibration as read (its own size); ``crop`` (x0, y0, w, h) is in its pixels
+    and applied before the resize. ``progress(done, total)`` is called after each scale.
+    Raises ValueError for a size not divisible by 2^(scales−1) or a crop that does not fit.
+    """
+    size = (int(size[0]), int(size[1]))
+    if size[0] <= 0 or size[1] <= 0:
+        raise ValueError(f"size must be positive, got {size[0]}x{size[1]}")
+    problem = divisibility_problem(size, scales)
+    if problem is not None:
+        raise ValueError(problem)
+    crop_t = tuple(int(c) for c in crop) if crop is not None else None
+    train = training_camera(camera, size, crop_t)
+    rays, valid, rts = [], [], []
+    for s, (w, h) in enumerate(scale_sizes(size, scales)):
+        cam = train if s == 0 else train.scaled(w, h)
+        r, v, rt = solve_scale(cam)
+        rays.append(r)
+        valid.append(v)
+        rts.append(rt)
+        if progress is not None:
+            progress(s + 1, scales)
+    return Lut(camera=train, calibration=camera, crop=crop_t, rays_list=tuple(rays),
+               valid_list=tuple(valid), roundtrip_list=tuple(rts), urdn_version=__version__)

@@ -1,0 +1,157 @@
+"""The ``Lut`` object: per-scale unit rays and valid masks of one training camera, in memory.
+
+Scale s of a table of size (W, H) is W/2^s × H/2^s; its camera is ``camera.scaled(W/2^s, H/2^s)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..cameras import Camera
+
+#: relative tolerance when comparing camera parameters (YAML round trips floats exactly; this only
+#: absorbs arithmetic done in another order by the caller, e.g. scaling then cropping)
+PARAM_RTOL = 1e-9
+
+
+class LutMismatch(ValueError):
+    """A table belongs to another camera or size than the caller expects; the message says what differs."""
+
+
+@dataclass(frozen=True)
+class ScaleInfo:
+    """Summary of one scale: size (W_s, H_s), valid fraction, maximum incidence angle, round trip."""
+
+    scale: int
+    size: tuple[int, int]
+    valid_fraction: float
+    max_incidence_deg: float
+    roundtrip_max_px: float
+
+    def to_dict(self) -> dict:
+        return {
+            "scale": self.scale,
+            "size": list(self.size),
+            "valid_fraction": self.valid_fraction,
+            "max_incidence_deg": self.max_incidence_deg,
+            "roundtrip_max_px": self.roundtrip_max_px,
+        }
+
+
+@dataclass(frozen=True)
+class Lut:
+    """A baked ray table.
+
+    ``camera`` is the training camera at ``size``; ``calibration`` the camera as it was given (its
+    own size, before crop and resize), embedded in the file; ``crop`` (x0, y0, w, h) in the
+    calibration's pixels or None. ``rays_list[s]`` is float32 (H_s, W_s, 3), ``valid_list[s]`` bool
+    (H_s, W_s); ``roundtrip_list[s]`` is the largest distance in px between a valid pixel centre and
+    the projection of its stored (float32) ray.
+    """
+
+    camera: Camera
+    calibration: Camera
+    crop: tuple[int, int, int, int] | None
+    rays_list: tuple[np.ndarray, ...] = field(repr=False)
+    valid_list: tuple[np.ndarray, ...] = field(repr=False)
+    roundtrip_list: tuple[float, ...]
+    urdn_version: str = ""
+    path: Path | None = None
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(W, H) of scale 0."""
+        return (self.camera.width, self.camera.height)
+
+    @property
+    def num_scales(self) -> int:
+        return len(self.rays_list)
+
+    def _check_scale(self, s: int) -> int:
+        if not isinstance(s, (int, np.integer)) or not 0 <= s < self.num_scales:
+            raise IndexError(f"scale {s!r} out of range: this table has scales 0..{self.num_scales - 1}")
+        return int(s)
+
+    def rays(self, s: int = 0) -> np.ndarray:
+        """Unit rays of scale ``s``, float32 ``(H_s, W_s, 3)`` (invalid pixels hold the optical axis)."""
+        return self.rays_list[self._check_scale(s)]
+
+    def valid(self, s: int = 0) -> np.ndarray:
+        """Valid mask of scale ``s``, bool ``(H_s, W_s)``."""
+        return self.valid_list[self._check_scale(s)]
+
+    def scale_size(self, s: int) -> tuple[int, int]:
+        """(W_s, H_s) = (W/2^s, H/2^s)."""
+        s = self._check_scale(s)
+        return (self.size[0] >> s, self.size[1] >> s)
+
+    def scale_camera(self, s: int) -> Camera:
+        """The camera of scale ``s``: ``camera.scaled(W/2^s, H/2^s)``."""
+        s = self._check_scale(s)
+        return self.camera if s == 0 else self.camera.scaled(*self.scale_size(s))
+
+    def info(self, s: int) -> ScaleInfo:
+        """Summary of scale ``s`` computed from the stored arrays (round trip from the bake)."""
+        rays, valid = self.rays(s), self.valid(s)
+        z = rays[..., 2][valid].astype(np.float64)
+        max_deg = float(np.degrees(np.arccos(np.clip(z.min(), -1.0, 1.0)))) if z.size else math.nan
+        return ScaleInfo(s, self.scale_size(s), float(valid.mean()), max_deg, float(self.roundtrip_list[s]))
+
+    def table(self) -> list[ScaleInfo]:
+        """``info(s)`` for every scale."""
+        return [self.info(s) for s in range(self.num_scales)]
+
+    def save(self, path: str | Path) -> Path:
+        """Write the DESIGN.md HDF5 schema atomically (temporary name + rename); returns the path."""
+        from .store import save
+
+        return save(self, path)
+
+    def check_matches(self, expect: Camera | None = None, size: tuple[int, int] | None = None,
+                      crop: tuple[int, int, int, int] | None = None) -> None:
+        """Raise ``LutMismatch`` unless this table is for ``size`` and for ``expect``'s geometry.
+
+        ``expect`` at the table's size is compared as it is; at another size it is brought to the
+        table's size first (``crop`` applied first when given), see the package docstring.
+        """
+        where = f"{self.path}: " if self.path is not None else ""
+        if size is not None and tuple(int(x) for x in size) != self.size:
+            raise LutMismatch(
+                f"{where}table was baked for {self.size[0]}x{self.size[1]}, expected {size[0]}x{size[1]}"
+            )
+        if expect is None:
+            return
+        target = expect
+        if crop is not None:
+            try:
+                target = target.cropped(*crop)
+            except ValueError as e:
+                raise LutMismatch(f"{where}{e}") from None
+        if (target.width, target.height) != self.size:
+            target = target.scaled(*self.size)
+        problem = compare_cameras(self.camera, target)
+        if problem is not None:
+            hint = ""
+            if crop is None and self.crop is not None and (expect.width, expect.height) != self.size:
+                c = self.crop
+                hint = (f" (the table was baked with crop {c[0]},{c[1]},{c[2]},{c[3]}:"
+                        " pass crop= or the training camera)")
+            raise LutMismatch(f"{where}table belongs to another camera: {problem}{hint}")
+
+
+def compare_cameras(have: Camera, want: Camera, rtol: float = PARAM_RTOL) -> str | None:
+    """None when both cameras have the same geometry (model, size, parameters within ``rtol``),
+    else one phrase saying the first difference (``have`` is the table's, ``want`` the expected)."""
+    if have.model != want.model:
+        return f"model {have.model} in the table vs {want.model} expected"
+    if (have.width, have.height) != (want.width, want.height):
+        return f"size {have.width}x{have.height} in the table vs {want.width}x{want.height} expected"
+    for k in have.spec.params:
+        a, b = have.params[k], want.params[k]
+        if abs(a - b) > rtol * max(1.0, abs(a), abs(b)):
+            return f"parameter {k} is {a!r} in the table vs {b!r} expected"
+    return None
