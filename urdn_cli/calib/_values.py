@@ -1,0 +1,152 @@
+"""Checks shared by the format readers: numbers, counts, keys, rigid transforms.
+
+Every helper raises ``UserError(message, path)`` naming the file and the problem, so a reader never
+lets a KeyError, a NaN or a ragged list through to the ``Camera``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import UserError
+
+
+def numbers(
+    value: Any, what: str, path: Path | str | None, count: int | Sequence[int] | None = None
+) -> np.ndarray:
+    """``value`` (a list of numbers, a number, or a whitespace-separated string) as finite float64 ``(n,)``.
+
+    ``count`` is the required length (or the allowed lengths).
+    """
+    if isinstance(value, str):
+        parts = value.split()
+    elif isinstance(value, (list, tuple, np.ndarray)):
+        parts = list(np.asarray(value, dtype=object).ravel())
+    else:
+        parts = [value]
+    out = []
+    for x in parts:
+        if isinstance(x, bool):
+            raise UserError(f"{what}: expected numbers, got {x!r}", path)
+        try:
+            out.append(float(x))
+        except (TypeError, ValueError):
+            raise UserError(f"{what}: expected numbers, got {x!r}", path) from None
+    arr = np.asarray(out, dtype=np.float64)
+    if count is not None:
+        allowed = (count,) if isinstance(count, int) else tuple(count)
+        if len(arr) not in allowed:
+            want = " or ".join(str(c) for c in allowed)
+            raise UserError(f"{what}: expected {want} values, got {len(arr)}", path)
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        raise UserError(f"{what}: value {int(np.argmax(bad)) + 1} is {arr[bad][0]} (must be finite)", path)
+    return arr
+
+
+def number(value: Any, what: str, path: Path | str | None) -> float:
+    """One finite float."""
+    return float(numbers(value, what, path, 1)[0])
+
+
+def size(value: Any, what: str, path: Path | str | None) -> int:
+    """A positive integer image dimension (``966.0`` is accepted)."""
+    x = number(value, what, path)
+    if x <= 0 or not float(x).is_integer():
+        raise UserError(f"{what}: must be a positive whole number of pixels, got {x:g}", path)
+    return int(x)
+
+
+def key(mapping: Mapping, name: str, path: Path | str | None, where: str = "") -> Any:
+    """``mapping[name]`` or UserError ``missing key``."""
+    if not isinstance(mapping, Mapping):
+        raise UserError(f"{where or 'file'}: expected a mapping, got {type(mapping).__name__}", path)
+    if name not in mapping:
+        at = f" in {where}" if where else ""
+        raise UserError(f"missing key {name!r}{at}", path)
+    return mapping[name]
+
+
+def rigid(T: np.ndarray, what: str, path: Path | str | None) -> np.ndarray:
+    """Check a 4×4 rigid transform (orthonormal rotation to 1e-4, last row 0 0 0 1)."""
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape != (4, 4):
+        raise UserError(f"{what}: expected a 4x4 matrix, got shape {T.shape}", path)
+    R = T[:3, :3]
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) <= 0:
+        raise UserError(f"{what}: the rotation is not orthonormal", path)
+    if not np.allclose(T[3], [0, 0, 0, 1]):
+        raise UserError(f"{what}: last row must be 0 0 0 1", path)
+    return T
+
+
+def invert_rigid(T: np.ndarray) -> np.ndarray:
+    """Inverse of a 4×4 transform (the exact matrix inverse: published rotations are rounded, so
+    their transpose is only approximately their inverse)."""
+    out = np.linalg.inv(np.asarray(T, dtype=np.float64))
+    out[3] = [0.0, 0.0, 0.0, 1.0]
+    return out
+
+
+def from_rt(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """4×4 from a rotation (9,) or (3, 3) and a translation (3,)."""
+    T = np.eye(4)
+    T[:3, :3] = np.asarray(R, dtype=np.float64).reshape(3, 3)
+    T[:3, 3] = np.asarray(t, dtype=np.float64).reshape(3)
+    return T
+
+
+def quat_to_matrix(q_xyzw: Sequence[float]) -> np.ndarray:
+    """Unit quaternion (x, y, z, w), scalar last (Hamilton) -> rotation (3, 3). Normalises the input."""
+    x, y, z, w = (float(v) for v in q_xyzw)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if n == 0 or not math.isfinite(n):
+        raise ValueError("quaternion has zero or non-finite norm")
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def matrix_to_quat(R: np.ndarray) -> np.ndarray:
+    """Rotation (3, 3) -> unit quaternion (x, y, z, w) with w >= 0 (Shepperd's method)."""
+    R = np.asarray(R, dtype=np.float64)
+    tr = np.trace(R)
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s]
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+        q = [0.0, 0.0, 0.0, (R[k, j] - R[j, k]) / s]
+        q[i] = 0.25 * s
+        q[j] = (R[j, i] + R[i, j]) / s
+        q[k] = (R[k, i] + R[i, k]) / s
+    q = np.asarray(q)
+    return q if q[3] >= 0 else -q
+
+
+def extrinsics(T_ref_from_cam: np.ndarray, reference: str, **extra: Any) -> dict:
+    """The ``Camera.extrinsics`` mapping: ``{"T_ref_from_cam": 4×4 list, "reference": name, ...}``."""
+    d = {"T_ref_from_cam": np.asarray(T_ref_from_cam, dtype=np.float64).tolist(), "reference": reference}
+    for k, v in extra.items():
+        d[k] = np.asarray(v, dtype=np.float64).tolist() if isinstance(v, np.ndarray) else v
+    return d
+
+
+def T_ref_from_cam(camera, reference: str | None = None) -> np.ndarray | None:
+    """The camera's 4×4 ``T_ref_from_cam`` (None when it has none or another reference)."""
+    ex = camera.extrinsics
+    if not ex or "T_ref_from_cam" not in ex:
+        return None
+    if reference is not None and ex.get("reference") != reference:
+        return None
+    return np.asarray(ex["T_ref_from_cam"], dtype=np.float64)

@@ -1,0 +1,96 @@
+"""WoodScape calibration JSON (``radial_poly``) <-> ``polynomial``.
+
+``intrinsic``: ρ(θ) = k1θ + k2θ² + k3θ³ + k4θ⁴ in pixels, principal point = image centre +
+(cx_offset, cy_offset) where WoodScape's centre is W/2, H/2 in a frame whose top-left pixel *corner*
+is 0: so cx = W/2 − 0.5 + cx_offset, cy = H/2 − 0.5 + cy_offset in urdn's pixel-centre convention.
+``aspect_ratio`` scales v only. ``extrinsic``: ``quaternion`` (x, y, z, w, scalar last) and
+``translation`` of the camera in the vehicle frame (ISO 8855: x forward, y left, z up), i.e.
+T_vehicle_from_cam = [R(q) | t] with the camera frame the OpenCV one.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..cameras import Camera
+from ..errors import UserError
+from . import _values as V
+
+
+def looks_like(data: object) -> bool:
+    return isinstance(data, dict) and "intrinsic" in data
+
+
+def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
+    if rectified:
+        raise UserError("--rectified applies to KITTI calibrations only", path)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise UserError(f"not valid JSON: {e.msg} at line {e.lineno}", path) from None
+    intr = V.key(data, "intrinsic", path)
+    model = V.key(intr, "model", path, "intrinsic")
+    if model != "radial_poly":
+        raise UserError(f"intrinsic.model {model!r} is not supported (expected 'radial_poly')", path)
+    order = intr.get("poly_order", 4)
+    if V.number(order, "intrinsic.poly_order", path) > 4:
+        raise UserError(f"intrinsic.poly_order {order} > 4 is not supported", path)
+    if camera is not None and data.get("name") is not None and str(camera) != str(data["name"]):
+        raise UserError(f"no camera {camera!r} (the file holds camera {data['name']!r})", path)
+
+    def num(k: str) -> float:
+        return V.number(V.key(intr, k, path, "intrinsic"), f"intrinsic.{k}", path)
+
+    w = V.size(V.key(intr, "width", path, "intrinsic"), "intrinsic.width", path)
+    h = V.size(V.key(intr, "height", path, "intrinsic"), "intrinsic.height", path)
+    params = {
+        "k1": num("k1"), "k2": num("k2"), "k3": num("k3"), "k4": num("k4"),
+        "cx": w / 2 - 0.5 + num("cx_offset"),
+        "cy": h / 2 - 0.5 + num("cy_offset"),
+        "aspect_ratio": num("aspect_ratio"),
+    }
+    extr = None
+    if "extrinsic" in data:
+        e = data["extrinsic"]
+        q = V.numbers(V.key(e, "quaternion", path, "extrinsic"), "extrinsic.quaternion", path, 4)
+        t = V.numbers(V.key(e, "translation", path, "extrinsic"), "extrinsic.translation", path, 3)
+        if not 0.9 < float(np.linalg.norm(q)) < 1.1:
+            raise UserError(f"extrinsic.quaternion has norm {np.linalg.norm(q):.4g}, not a rotation", path)
+        extr = V.extrinsics(V.from_rt(V.quat_to_matrix(q), t), "vehicle")
+    name = str(data.get("name", "camera"))
+    try:
+        return Camera("polynomial", params, w, h, name=name, extrinsics=extr,
+                      source={"file": str(path), "format": "woodscape", "camera": name})
+    except ValueError as e:
+        raise UserError(str(e), path) from None
+
+
+def can_hold(camera: Camera) -> str | None:
+    if camera.model != "polynomial":
+        return f"WoodScape JSON holds polynomial (radial_poly) cameras, not {camera.model}"
+    return None
+
+
+def write(camera: Camera) -> str:
+    p = camera.params
+    T = V.T_ref_from_cam(camera, "vehicle")
+    if T is None:
+        T = np.eye(4)
+    data = {
+        "extrinsic": {"quaternion": V.matrix_to_quat(T[:3, :3]).tolist(), "translation": T[:3, 3].tolist()},
+        "intrinsic": {
+            "aspect_ratio": p["aspect_ratio"],
+            "cx_offset": p["cx"] - (camera.width / 2 - 0.5),
+            "cy_offset": p["cy"] - (camera.height / 2 - 0.5),
+            "height": float(camera.height),
+            "k1": p["k1"], "k2": p["k2"], "k3": p["k3"], "k4": p["k4"],
+            "model": "radial_poly",
+            "poly_order": 4,
+            "width": float(camera.width),
+        },
+        "name": camera.name,
+    }
+    return json.dumps(data, indent=2) + "\n"
