@@ -10,11 +10,19 @@ Layout::
     calib = "calib.yaml" # calibration file
     camera = "02"        # camera id inside the calibration file
     size = "608x224"     # training size
+    luts = "luts/"       # folder of ray lookup tables (default: luts/ beside urdn.toml)
+    [lut]                # `urdn lut bake` defaults
+    scales = 4
+    crop = "0,0,1392,512"
     [train]              # any train config key (see `urdn train --help`)
+
+``write`` (used by ``urdn init``) merges keys into the file, storing paths relative to its folder
+so that a workspace can be moved; other tables and keys are kept (comments are not).
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -68,3 +76,68 @@ def default(key: str, given: Any = None, start: str | Path | None = None) -> Any
     if given is not None:
         return given
     return load(start).get("workspace", {}).get(key)
+
+
+def section(name: str, start: str | Path | None = None) -> dict[str, Any]:
+    """The ``[name]`` table of the nearest urdn.toml (``{}`` when absent). UserError if not a table."""
+    data = load(start)
+    sec = data.get(name, {})
+    if not isinstance(sec, dict):
+        raise UserError(f"[{name}] must be a table", data.get("_path"))
+    return sec
+
+
+def folder(start: str | Path | None = None) -> Path | None:
+    """The folder holding the nearest urdn.toml, or None outside a workspace."""
+    f = find(start)
+    return None if f is None else f.parent
+
+
+def luts_folder(start: str | Path | None = None) -> Path:
+    """``[workspace].luts``, else ``luts/`` beside the nearest urdn.toml, else ``luts`` (relative)."""
+    given = default("luts", None, start)
+    if given:
+        return Path(given)
+    ws = folder(start)
+    return ws / "luts" if ws is not None else Path("luts")
+
+
+def write(directory: str | Path, values: dict[str, Any], table: str = "workspace",
+          remove: tuple[str, ...] = ()) -> Path:
+    """Merge ``values`` into ``[table]`` of ``<directory>/urdn.toml`` (created when missing); None
+    values are skipped, keys in ``remove`` deleted. Path keys are stored relative to ``directory``.
+    Atomic; returns the file. UserError when an existing file does not parse."""
+    import tomli_w
+
+    from .fsutil import write_text_atomic
+
+    d = Path(directory).resolve()
+    f = d / FILENAME
+    data: dict[str, Any] = {}
+    if f.is_file():
+        try:
+            data = tomllib.loads(f.read_text())
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+            raise UserError(f"cannot parse workspace file: {e}".replace("\n", " "), f) from None
+    sec = data.setdefault(table, {})
+    if not isinstance(sec, dict):
+        raise UserError(f"[{table}] must be a table", f)
+    for k in remove:
+        sec.pop(k, None)
+    for k, v in values.items():
+        if v is None:
+            continue
+        if k in PATH_KEYS and table == "workspace":
+            v = _relative(Path(v), d)
+        sec[k] = v
+    d.mkdir(parents=True, exist_ok=True)
+    return write_text_atomic(f, tomli_w.dumps(data))
+
+
+def _relative(p: Path, base: Path) -> str:
+    """``p`` relative to ``base`` when it is on the same drive, else absolute; POSIX separators."""
+    p = p.resolve()
+    try:
+        return Path(os.path.relpath(p, base)).as_posix()
+    except ValueError:  # pragma: no cover - another drive on Windows
+        return p.as_posix()

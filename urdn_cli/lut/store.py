@@ -165,11 +165,17 @@ def read(path: str | Path) -> RawLut:
     return RawLut(path=path, attrs=attrs, rays=rays, valid=valid, scale_attrs=sattrs)
 
 
-def from_raw(raw: RawLut) -> Lut:
-    """Build a ``Lut`` from a file's contents, verifying the embedded calibration's sha256."""
+def sha_ok(raw: RawLut) -> bool:
+    """True when the embedded calibration text hashes to ``calibration_sha256``."""
+    return sha256_text(raw.calibration_text) == str(raw.attrs["calibration_sha256"])
+
+
+def from_raw(raw: RawLut, verify_sha: bool = True) -> Lut:
+    """Build a ``Lut`` from a file's contents (UserError when the embedded calibration fails its
+    sha256, unless ``verify_sha`` is False, as for ``info`` and ``check`` which report it)."""
     from .bake import training_camera
 
-    if sha256_text(raw.calibration_text) != raw.attrs["calibration_sha256"]:
+    if verify_sha and not sha_ok(raw):
         raise UserError("embedded calibration does not match its calibration_sha256 (file modified?)",
                         raw.path)
     calib = raw.calibration()

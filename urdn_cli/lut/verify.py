@@ -21,9 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from ..cameras import Camera
-from ..errors import UserError
 from .bake import solve_scale, training_camera
-from .store import read, sha256_text
+from .store import from_raw, read, sha_ok
 from .table import Lut, LutMismatch, ScaleInfo
 
 #: largest allowed distance (px) between a valid pixel centre and its stored ray's projection
@@ -89,20 +88,14 @@ def check(path: str | Path, calibration: Camera | None = None) -> CheckReport:
     """Verify the table at ``path``; see the module docstring. UserError for an unreadable file."""
     raw = read(path)
     rep = CheckReport(Path(path))
-    sha_ok = sha256_text(raw.calibration_text) == raw.attrs["calibration_sha256"]
-    rep.add("sha256", sha_ok, "embedded calibration matches calibration_sha256" if sha_ok
+    good = sha_ok(raw)
+    rep.add("sha256", good, "embedded calibration matches calibration_sha256" if good
             else "embedded calibration does not hash to calibration_sha256: the file was modified")
     embedded = raw.calibration()
     rep.add("model", raw.attrs["model"] == embedded.model,
             f"model attribute {raw.attrs['model']!r}, calibration {embedded.model!r}")
-    try:
-        train = training_camera(embedded, raw.size, raw.crop)
-    except ValueError as e:
-        raise UserError(f"cannot rebuild the training camera: {e}", raw.path) from None
-    # the table as stored (sha not enforced here: that is the check above)
-    lut = Lut(camera=train, calibration=embedded, crop=raw.crop, rays_list=tuple(raw.rays),
-              valid_list=tuple(raw.valid),
-              roundtrip_list=tuple(a["roundtrip_max_px"] for a in raw.scale_attrs), path=raw.path)
+    lut = from_raw(raw, verify_sha=False)
+    train = lut.camera
     if calibration is not None:
         native = (calibration.width, calibration.height) == (embedded.width, embedded.height)
         crop = raw.crop if native else None
