@@ -1,0 +1,113 @@
+"""COLMAP ``cameras.txt``: ``CAMERA_ID MODEL WIDTH HEIGHT PARAMS...`` per line, ``#`` comments.
+
+COLMAP puts the centre of the top-left pixel at (0.5, 0.5): cx_urdn = cx_colmap − 0.5 (and cy), in this
+module only. Models: SIMPLE_PINHOLE (f cx cy), PINHOLE (fx fy cx cy) -> rectilinear; SIMPLE_RADIAL
+(f cx cy k), RADIAL (f cx cy k1 k2), OPENCV (fx fy cx cy k1 k2 p1 p2), FULL_OPENCV (… k3 k4 k5 k6 with
+k4 = k5 = k6 = 0) -> brown_conrady; OPENCV_FISHEYE (fx fy cx cy k1 k2 k3 k4) -> kannala_brandt.
+``--camera`` is the CAMERA_ID (default: the first line).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from ..cameras import Camera
+from ..errors import UserError
+from . import _values as V
+
+_NPARAMS = {"SIMPLE_PINHOLE": 3, "PINHOLE": 4, "SIMPLE_RADIAL": 4, "RADIAL": 5, "OPENCV": 8,
+            "FULL_OPENCV": 12, "OPENCV_FISHEYE": 8}
+_LINE = re.compile(r"^\s*\d+\s+[A-Z_]+\s+\d+\s+\d+(\s+\S+)+\s*$")
+
+
+def looks_like(text: str) -> bool:
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    return bool(lines) and all(_LINE.match(ln) for ln in lines)
+
+
+def _lines(text: str, path: Path) -> list[tuple[int, list[str]]]:
+    out = []
+    for n, ln in enumerate(text.splitlines(), 1):
+        s = ln.strip()
+        if s and not s.startswith("#"):
+            out.append((n, s.split()))
+    if not out:
+        raise UserError("no camera lines (only comments or blank lines)", path)
+    return out
+
+
+def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
+    if rectified:
+        raise UserError("--rectified applies to KITTI calibrations only", path)
+    rows = _lines(text, path)
+    ids = [r[1][0] for r in rows]
+    if camera is None:
+        n, parts = rows[0]
+    else:
+        want = str(camera).strip()
+        match = [r for r in rows if r[1][0] == want]
+        if not match:
+            raise UserError(f"no camera {want!r} (the file has {', '.join(ids)})", path)
+        n, parts = match[0]
+    where = f"line {n}"
+    if len(parts) < 4:
+        raise UserError(f"{where}: expected CAMERA_ID MODEL WIDTH HEIGHT PARAMS...", path)
+    cid, cmodel = parts[0], parts[1]
+    if cmodel not in _NPARAMS:
+        raise UserError(f"{where}: camera model {cmodel!r} is not supported (expected {', '.join(_NPARAMS)})",
+                        path)
+    w, h = V.size(parts[2], f"{where} WIDTH", path), V.size(parts[3], f"{where} HEIGHT", path)
+    x = V.numbers(parts[4:], f"{where} {cmodel} params", path, _NPARAMS[cmodel])
+    if cmodel in ("SIMPLE_PINHOLE", "SIMPLE_RADIAL", "RADIAL"):
+        f = {"fx": x[0], "fy": x[0], "cx": x[1] - 0.5, "cy": x[2] - 0.5}
+        rest = x[3:]
+    else:
+        f = {"fx": x[0], "fy": x[1], "cx": x[2] - 0.5, "cy": x[3] - 0.5}
+        rest = x[4:]
+    if cmodel in ("SIMPLE_PINHOLE", "PINHOLE"):
+        model, params = "rectilinear", f
+    elif cmodel == "OPENCV_FISHEYE":
+        model, params = "kannala_brandt", {**f, "k1": rest[0], "k2": rest[1], "k3": rest[2], "k4": rest[3]}
+    else:
+        d = {"k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0, "k3": 0.0}
+        if cmodel == "SIMPLE_RADIAL":
+            d["k1"] = rest[0]
+        elif cmodel == "RADIAL":
+            d["k1"], d["k2"] = rest
+        else:
+            d.update(k1=rest[0], k2=rest[1], p1=rest[2], p2=rest[3])
+            if cmodel == "FULL_OPENCV":
+                if any(rest[5:8]):
+                    raise UserError(f"{where}: FULL_OPENCV k4 k5 k6 (rational terms) must be 0; urdn has no "
+                                    "rational model", path)
+                d["k3"] = rest[4]
+        model, params = "brown_conrady", {**f, **d}
+    try:
+        return Camera(model, params, w, h, name=f"colmap_{cid}",
+                      source={"file": str(path), "format": "colmap", "camera": cid})
+    except ValueError as e:
+        raise UserError(str(e), path) from None
+
+
+def can_hold(camera: Camera) -> str | None:
+    if camera.model not in ("rectilinear", "brown_conrady", "kannala_brandt"):
+        return f"COLMAP holds rectilinear, brown_conrady or kannala_brandt cameras, not {camera.model}"
+    return None
+
+
+def write(camera: Camera) -> str:
+    p = camera.params
+    f = [p["fx"], p["fy"], p["cx"] + 0.5, p["cy"] + 0.5]
+    if camera.model == "rectilinear":
+        cm, x = "PINHOLE", f
+    elif camera.model == "kannala_brandt":
+        cm, x = "OPENCV_FISHEYE", f + [p["k1"], p["k2"], p["k3"], p["k4"]]
+    elif p["k3"] == 0:
+        cm, x = "OPENCV", f + [p["k1"], p["k2"], p["p1"], p["p2"]]
+    else:
+        cm, x = "FULL_OPENCV", f + [p["k1"], p["k2"], p["p1"], p["p2"], p["k3"], 0.0, 0.0, 0.0]
+    head = ("# Camera list with one line of data per camera:\n"
+            "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
+            "# Number of cameras: 1\n")
+    return head + f"1 {cm} {camera.width} {camera.height} " + " ".join(repr(float(v)) for v in x) + "\n"
