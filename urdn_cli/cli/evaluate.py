@@ -1,9 +1,97 @@
-"""`urdn evaluate` (not yet implemented: registers nothing)."""
+"""``urdn eval``: Eigen metrics of predictions (a file, or a checkpoint run on the split) against
+LiDAR, improved or dense ground truth, with Monodepth2's protocol."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
+
+from .common import console, handle_errors, print_json
+
+
+def _eval(
+    split: str = typer.Option("eigen", "--split", help="Split name: <data>/splits/<name>/test_files.txt."),
+    data: Path | None = typer.Option(None, "--data", help="Dataset root (default: urdn.toml [workspace].data)."),
+    predictions: Path | None = typer.Option(None, "--predictions", help=".npy/.npz N×H×W, split order."),
+    checkpoint: Path | None = typer.Option(None, "--checkpoint", help="Run this checkpoint on the split's frames."),
+    gt: str | None = typer.Option(None, "--gt", help="Ground truth: velodyne (default), improved, dense."),
+    camera: str | None = typer.Option(None, "--camera", help="raw (distorted) or rectified frames and projection."),
+    median_scaling: bool = typer.Option(False, "--median-scaling", help="Per-image median scaling."),
+    min_depth: float | None = typer.Option(None, "--min-depth", help="Default 1e-3 m."),
+    max_depth: float | None = typer.Option(None, "--max-depth", help="Default 80 m (fisheye: 40 m)."),
+    kind: str | None = typer.Option(None, "--kind", help="What --predictions holds: depth or disparity."),
+    split_file: Path | None = typer.Option(None, "--split-file", help="A split file instead of --split."),
+    cache_dir: Path | None = typer.Option(None, "--cache-dir", help="GT cache (default <data>/.urdn_cache)."),
+    no_cache: bool = typer.Option(False, "--no-cache", help="Project the ground truth again, store nothing."),
+    device: str = typer.Option("cpu", "--device", help="Device for --checkpoint (cpu, cuda)."),
+    batch: int = typer.Option(8, "--batch", min=1, help="Batch size for --checkpoint."),
+    as_json: bool = typer.Option(False, "--json", help="Print the JSON report on stdout."),
+    report_path: Path | None = typer.Option(None, "--report", help="Write the JSON report here."),
+    per_image: Path | None = typer.Option(None, "--per-image", help="Write per-image metrics (CSV) here."),
+    plot: Path | None = typer.Option(None, "--plot", help="Write error-vs-distance and an error map (PNG)."),
+) -> None:
+    """Evaluate depth predictions on a split (Monodepth2's protocol; KITTI raw, rectified or fisheye)."""
+    from .. import workspace
+    from ..errors import UserError
+    from ..evaluate import evaluate
+    from ..evaluate import report as R
+
+    sec = workspace.section("eval")
+    root = workspace.default("data", data)
+    if root is None:
+        raise UserError("no dataset: give --data ROOT (or set [workspace].data in urdn.toml)")
+    gt = gt or sec.get("gt") or "velodyne"
+    camera = camera or sec.get("camera")
+    cache_dir = cache_dir if cache_dir is not None else sec.get("cache_dir")
+    err = console(stderr=True)
+    track = _tracker(err, quiet=False)
+    result = evaluate(
+        root, split=split, predictions=predictions, checkpoint=checkpoint, gt=gt, camera=camera,
+        median_scaling=median_scaling,
+        min_depth=min_depth if min_depth is not None else sec.get("min_depth"),
+        max_depth=max_depth if max_depth is not None else sec.get("max_depth"),
+        kind=kind, split_file=split_file, cache_dir=cache_dir, use_cache=not no_cache,
+        device=device, batch=batch, track=track,
+    )
+    if report_path is not None:
+        R.write_report(result.report, report_path)
+    if per_image is not None:
+        R.write_per_image_csv(result.per_image, per_image)
+    if plot is not None:
+        R.write_plot(result, plot)
+    for w in result.warnings:
+        err.print(f"[yellow]warning:[/] {w}")
+    if as_json:
+        print_json(result.report)
+        return
+    out = console()
+    out.print(R.table(result.report))
+    rep = result.report
+    if rep["median_ratio"]:
+        mr = rep["median_ratio"]
+        out.print(f"median scaling ratio: mean {mr['mean']:.3f}, std/mean {mr['std']:.3f}")
+    if rep["scale_aware"] is False:
+        out.print("[yellow]note:[/] the model is scale-ambiguous (trained without odometry)")
+    gtinfo = rep["ground_truth"]
+    if gtinfo["cache"]:
+        out.print(f"ground truth {'read from' if gtinfo['from_cache'] else 'cached in'} {gtinfo['cache']}")
+
+
+def _tracker(err, quiet: bool):
+    """A ``track(items, description)`` showing a rich progress bar on stderr."""
+
+    def track(items, description):
+        if quiet or len(items) < 2:
+            yield from items
+            return
+        from rich.progress import track as rich_track
+
+        yield from rich_track(items, description=description, console=err, transient=True)
+
+    return track
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the root app."""
+    """Add ``urdn eval``."""
+    app.command("eval")(handle_errors(_eval))

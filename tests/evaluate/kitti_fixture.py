@@ -1,0 +1,130 @@
+"""Fixtures in KITTI's real formats: calibration texts (the 2011_09_26 numbers written in), velodyne
+``.bin`` scans of a synthetic street, and the raw-data folder layout with a Monodepth2 split file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+DATE = "2011_09_26"
+
+# calib_cam_to_cam.txt of the 2011_09_26 drives (cameras 00 and 02; the real values).
+CAM_TO_CAM = """calib_time: 09-Jan-2012 13:57:47
+corner_dist: 9.950000e-02
+S_00: 1.392000e+03 5.120000e+02
+K_00: 9.842439e+02 0.000000e+00 6.900000e+02 0.000000e+00 9.808141e+02 2.331966e+02 0.000000e+00 0.000000e+00 1.000000e+00
+D_00: -3.728755e-01 2.037299e-01 2.219027e-03 1.383707e-03 -7.233722e-02
+R_00: 1.000000e+00 0.000000e+00 0.000000e+00 0.000000e+00 1.000000e+00 0.000000e+00 0.000000e+00 0.000000e+00 1.000000e+00
+T_00: 2.573699e-16 -1.059758e-16 1.614870e-16
+S_rect_00: 1.242000e+03 3.750000e+02
+R_rect_00: 9.999239e-01 9.837760e-03 -7.445048e-03 -9.869795e-03 9.999421e-01 -4.278459e-03 7.402527e-03 4.351614e-03 9.999631e-01
+P_rect_00: 7.215377e+02 0.000000e+00 6.095593e+02 0.000000e+00 0.000000e+00 7.215377e+02 1.728540e+02 0.000000e+00 0.000000e+00 0.000000e+00 1.000000e+00 0.000000e+00
+S_02: 1.392000e+03 5.120000e+02
+K_02: 9.597910e+02 0.000000e+00 6.960217e+02 0.000000e+00 9.569251e+02 2.241806e+02 0.000000e+00 0.000000e+00 1.000000e+00
+D_02: -3.691481e-01 1.968681e-01 1.353473e-03 5.677587e-04 -6.770705e-02
+R_02: 9.999758e-01 -5.267463e-03 -4.552439e-03 5.251945e-03 9.999804e-01 -3.413835e-03 4.570332e-03 3.389843e-03 9.999838e-01
+T_02: 5.956621e-02 2.900141e-04 2.577209e-03
+S_rect_02: 1.242000e+03 3.750000e+02
+R_rect_02: 9.998817e-01 1.511453e-02 -2.841595e-03 -1.511724e-02 9.998853e-01 -9.338510e-04 2.827154e-03 9.766976e-04 9.999955e-01
+P_rect_02: 7.215377e+02 0.000000e+00 6.095593e+02 4.485728e+01 0.000000e+00 7.215377e+02 1.728540e+02 2.163791e-01 0.000000e+00 0.000000e+00 1.000000e+00 2.745884e-03
+"""
+
+VELO_TO_CAM = """calib_time: 15-Mar-2012 11:37:16
+R: 7.533745e-03 -9.999714e-01 -6.166020e-04 1.480249e-02 7.280733e-04 -9.998902e-01 9.998621e-01 7.523790e-03 1.480755e-02
+T: -4.069766e-03 -7.631618e-02 -2.717806e-01
+delta_f: 0.000000e+00 0.000000e+00
+delta_c: 0.000000e+00 0.000000e+00
+"""
+
+
+def fmt(values) -> str:
+    return " ".join(f"{float(v):.6e}" for v in np.ravel(values))
+
+
+def ideal_calibration(fx=721.5377, cx=609.5593, cy=172.854, t02=(0.06, 0.0, 0.0), size=(1242, 375)):
+    """(cam_to_cam, velo_to_cam) texts of an ideal rig: zero distortion, identity rectification,
+    LiDAR axes permuted onto the camera's (x_c = −y_v, y_c = −z_v, z_c = x_v, no offset),
+    camera 02 = camera 00 shifted by ``t02``; P_rect_02 = K·[I | t02]; S = S_rect = ``size``."""
+    k = np.array([[fx, 0, cx], [0, fx, cy], [0, 0, 1.0]])
+    p = k @ np.hstack([np.eye(3), np.reshape(t02, (3, 1))])
+    w, h = size
+    c2c = "\n".join([
+        "calib_time: 09-Jan-2012 13:57:47",
+        f"S_00: {fmt([w, h])}", f"K_00: {fmt(k)}", f"D_00: {fmt(np.zeros(5))}",
+        f"R_00: {fmt(np.eye(3))}", f"T_00: {fmt(np.zeros(3))}",
+        f"S_rect_00: {fmt([w, h])}", f"R_rect_00: {fmt(np.eye(3))}",
+        f"P_rect_00: {fmt(np.hstack([k, np.zeros((3, 1))]))}",
+        f"S_02: {fmt([w, h])}", f"K_02: {fmt(k)}", f"D_02: {fmt(np.zeros(5))}",
+        f"R_02: {fmt(np.eye(3))}", f"T_02: {fmt(t02)}",
+        f"S_rect_02: {fmt([w, h])}", f"R_rect_02: {fmt(np.eye(3))}", f"P_rect_02: {fmt(p)}",
+    ]) + "\n"
+    r = np.array([[0, -1, 0], [0, 0, -1], [1, 0, 0.0]])
+    v2c = f"calib_time: 15-Mar-2012 11:37:16\nR: {fmt(r)}\nT: {fmt(np.zeros(3))}\n"
+    return c2c, v2c
+
+
+def street_scan(rng: np.random.Generator, beams: int = 64, azimuths: int = 1900) -> np.ndarray:
+    """A (beams·azimuths, 4) float32 HDL-64-like scan of a street: ground at z = −1.73 m, façades at
+    |y| = 6–9 m, a few cars; ranges capped at 100 m with 2 cm noise. ~120k points at the defaults."""
+    elev = np.deg2rad(np.linspace(-24.8, 2.0, beams))[:, None]
+    az = np.linspace(-np.pi, np.pi, azimuths, endpoint=False)[None, :] + rng.uniform(-1e-3, 1e-3, (beams, 1))
+    d = np.stack(np.broadcast_arrays(np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)), -1)
+    rng_ground = np.where(d[..., 2] < -1e-6, -1.73 / np.minimum(d[..., 2], -1e-6), np.inf)
+    wall = rng.uniform(6.0, 9.0)
+    rng_wall = np.where(np.abs(d[..., 1]) > 1e-6, wall / np.maximum(np.abs(d[..., 1]), 1e-6), np.inf)
+    r = np.minimum(rng_ground, rng_wall)
+    for _ in range(4):  # cars: boxes seen as vertical planes facing the sensor
+        cx, cy = rng.uniform(5, 40), rng.uniform(-4, 4)
+        t = cx / np.maximum(d[..., 0], 1e-6)
+        hit = (d[..., 0] > 0) & (np.abs(t * d[..., 1] - cy) < 1.0) & (t * d[..., 2] > -1.73) & (t * d[..., 2] < -0.3)
+        r = np.where(hit & (t < r), t, r)
+    r = np.minimum(r, 100.0) + rng.normal(0, 0.02, r.shape)
+    xyz = d * r[..., None]
+    refl = rng.uniform(0, 1, r.shape)
+    return np.concatenate([xyz, refl[..., None]], -1).reshape(-1, 4).astype(np.float32)
+
+
+def write_layout(root: Path, scans: list[np.ndarray], c2c: str = CAM_TO_CAM, v2c: str = VELO_TO_CAM,
+                 drive: str = "2011_09_26_drive_0001", images: bool = False, split: str = "eigen") -> list[str]:
+    """KITTI raw layout: calibration, ``<drive>_sync/velodyne_points/data/<frame>.bin`` per scan,
+    optional ``image_02`` PNGs (``_sync`` 1242×375 and ``_extract`` 1392×512), and
+    ``splits/<split>/test_files.txt``. Returns the split lines."""
+    import cv2
+
+    root = Path(root)
+    day = root / DATE
+    day.mkdir(parents=True, exist_ok=True)
+    (day / "calib_cam_to_cam.txt").write_text(c2c)
+    (day / "calib_velo_to_cam.txt").write_text(v2c)
+    lines = []
+    for i, scan in enumerate(scans):
+        frame = 3 * i + 1
+        d = day / f"{drive}_sync" / "velodyne_points" / "data"
+        d.mkdir(parents=True, exist_ok=True)
+        scan.astype(np.float32).tofile(d / f"{frame:010d}.bin")
+        if images:
+            for kind, (w, h) in (("sync", (1242, 375)), ("extract", (1392, 512))):
+                idir = day / f"{drive}_{kind}" / "image_02" / "data"
+                idir.mkdir(parents=True, exist_ok=True)
+                img = (np.random.default_rng(i).uniform(0, 255, (h, w, 3))).astype(np.uint8)
+                cv2.imwrite(str(idir / f"{frame:010d}.png"), img)
+        lines.append(f"{DATE}/{drive}_sync {frame:010d} l")
+    sdir = root / "splits" / split
+    sdir.mkdir(parents=True, exist_ok=True)
+    (sdir / "test_files.txt").write_text("\n".join(lines) + "\n")
+    return lines
+
+
+def smooth_disparities(rng: np.random.Generator, n: int, size=(640, 192)) -> np.ndarray:
+    """(n, H, W) float32 plausible disparities (1/depth) of a street: ground rows and a far band."""
+    w, h = size
+    v = np.arange(h, dtype=np.float32)[:, None]
+    out = []
+    for _ in range(n):
+        horizon = rng.uniform(0.42, 0.5) * h
+        depth_ground = 1.73 * 0.58 * w / np.maximum(v - horizon, 0.5) / 1.9
+        depth = np.clip(depth_ground, 2.0, rng.uniform(25, 60)) * np.ones((1, w), np.float32)
+        depth *= 1 + 0.05 * np.sin(np.arange(w, dtype=np.float32) / rng.uniform(20, 60))[None, :]
+        out.append((1.0 / depth).astype(np.float32))
+    return np.stack(out)

@@ -1,0 +1,107 @@
+"""On-disk cache of ground-truth maps, so that a second evaluation skips the LiDAR projection.
+
+One ``.npz`` per (split lines, ground-truth source, camera, calibration) holding every map in sparse
+form: ``index`` (ΣM,) int32 flat pixels, ``value`` (ΣM,) float32, ``offsets`` (N+1,) int64,
+``shapes`` (N, 2) int32, ``key`` (the sha256 it was stored under). The key hashes everything the maps
+depend on: the algorithm version, the source and camera mode, every split line, the content of
+every calibration file, and the size and modification time of every scan or depth file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from ..fsutil import atomic_path
+from .groundtruth import SparseDepth
+
+CACHE_VERSION = "urdn-gt-cache/1"
+
+
+class KeyBuilder:
+    """Accumulates what the maps depend on; ``hexdigest()`` is the cache key."""
+
+    def __init__(self, *parts: object) -> None:
+        self._h = hashlib.sha256(CACHE_VERSION.encode())
+        self._seen: set[Path] = set()
+        for p in parts:
+            self.add(p)
+
+    def add(self, part: object) -> None:
+        self._h.update(b"\0" + repr(part).encode())
+
+    def add_file_stat(self, path: Path | None) -> None:
+        """A data file, by path, size and modification time (cheap for thousands of scans)."""
+        if path is None:
+            self.add(None)
+            return
+        try:
+            st = os.stat(path)
+            self.add((str(path), st.st_size, st.st_mtime_ns))
+        except OSError:
+            self.add((str(path), "missing"))
+
+    def add_file_content(self, path: Path) -> None:
+        """A small file (calibration), by content; each path hashed once."""
+        path = Path(path)
+        if path in self._seen:
+            return
+        self._seen.add(path)
+        try:
+            self._h.update(hashlib.sha256(path.read_bytes()).digest())
+        except OSError:
+            self.add((str(path), "unreadable"))
+
+    def hexdigest(self) -> str:
+        return self._h.hexdigest()
+
+
+def default_dir(data_root: Path) -> Path:
+    """``<data_root>/.urdn_cache`` when the data folder is writable, else ``~/.cache/urdn``."""
+    d = Path(data_root) / ".urdn_cache"
+    if os.access(data_root, os.W_OK) or d.is_dir() and os.access(d, os.W_OK):
+        return d
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "urdn"
+
+
+def cache_path(folder: Path, label: str, key: str) -> Path:
+    safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
+    return Path(folder) / f"gt_{safe}_{key[:16]}.npz"
+
+
+def save(path: Path, key: str, maps: Iterable[SparseDepth]) -> Path:
+    """Write the maps atomically."""
+    maps = list(maps)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    offsets = np.zeros(len(maps) + 1, np.int64)
+    offsets[1:] = np.cumsum([m.index.size for m in maps])
+    index = np.concatenate([m.index for m in maps]).astype(np.int32) if maps else np.zeros(0, np.int32)
+    value = np.concatenate([m.value for m in maps]).astype(np.float32) if maps else np.zeros(0, np.float32)
+    shapes = np.array([m.shape for m in maps], np.int32).reshape(-1, 2)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez(f, key=np.array(key), index=index, value=value, offsets=offsets, shapes=shapes)
+    return path
+
+
+def load(path: Path, key: str) -> list[SparseDepth] | None:
+    """The cached maps, or None when the file is absent, unreadable or stored under another key."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["key"]) != key:
+                return None
+            index, value, offsets, shapes = z["index"], z["value"], z["offsets"], z["shapes"]
+    except (OSError, ValueError, KeyError):
+        return None
+    out = []
+    for i in range(len(shapes)):
+        a, b = int(offsets[i]), int(offsets[i + 1])
+        out.append(SparseDepth((int(shapes[i][0]), int(shapes[i][1])), index[a:b].astype(np.int64), value[a:b]))
+    return out

@@ -1,0 +1,203 @@
+"""LiDAR scans -> sparse ground-truth depth maps, through the evaluated camera.
+
+Two projections, both vectorised over the whole scan:
+
+* ``rectified_gt`` is Monodepth2's ``generate_depth_map(calib_dir, velo, cam, vel_depth=True)``:
+  drop points with LiDAR forward ``x < 0``; project with ``P_velo2im = P_rect_0c · R_rect_00 ·
+  velo_to_cam``; depth = the LiDAR's forward ``x``; pixel = ``round(u) − 1, round(v) − 1`` (KITTI's
+  MATLAB rounding, numpy's half-to-even ``round``); keep the nearest point per pixel.
+  One deliberate difference: Monodepth2 groups duplicates with ``sub2ind(shape, r, c) =
+  r·(W−1) + c − 1``, which also merges pixel (r, W−1) with (r+1, 0); urdn keeps the nearest point of
+  each pixel. The two maps therefore agree everywhere except possibly in the first and last column,
+  which the Garg crop excludes, so Eigen-split metrics are identical.
+* ``raw_gt`` transforms the scan into the camera frame with a 4×4 ``T_cam_from_velo`` and projects
+  it with ``Camera.project`` (any lens model, e.g. brown_conrady with KITTI's K_02/D_02 at the raw
+  1392×512). The value is the camera z-depth, or the distance along the ray for ``value="distance"``
+  (fisheye). The pixel is ``round(u) + index_offset``: ``-1`` reproduces the KITTI rounding above
+  (so a camera with zero distortion and identity rectification gives the rectified map exactly),
+  ``0`` is urdn's own convention (centre of the top-left pixel at (0, 0)).
+
+Maps are returned as ``SparseDepth`` (flat pixel indices and values): a KITTI scan fills ~5 % of
+the pixels, so a 697-frame set caches in ~100 MB instead of 1.3 GB.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+
+KITTI_INDEX_OFFSET = -1
+"""Monodepth2/KITTI devkit: pixel index = round(coordinate) − 1."""
+
+
+@dataclass(frozen=True)
+class SparseDepth:
+    """A depth map stored as its non-zero pixels.
+
+    ``shape`` (H, W); ``index`` (M,) int64 flat indices ``v·W + u``, unique and sorted;
+    ``value`` (M,) float32 metres (> 0).
+    """
+
+    shape: tuple[int, int]
+    index: np.ndarray
+    value: np.ndarray
+
+    def dense(self) -> np.ndarray:
+        """(H, W) float32, 0 where there is no value."""
+        out = np.zeros(self.shape[0] * self.shape[1], np.float32)
+        out[self.index] = self.value
+        return out.reshape(self.shape)
+
+    @property
+    def rows(self) -> np.ndarray:
+        """(M,) int64 row of every value."""
+        return self.index // self.shape[1]
+
+    @property
+    def cols(self) -> np.ndarray:
+        """(M,) int64 column of every value."""
+        return self.index % self.shape[1]
+
+    @classmethod
+    def from_dense(cls, depth: np.ndarray) -> SparseDepth:
+        """From an (H, W) map; non-finite and non-positive values mean "no value"."""
+        depth = np.asarray(depth)
+        if depth.ndim != 2:
+            raise ValueError(f"a depth map must be (H, W), got shape {depth.shape}")
+        flat = depth.reshape(-1)
+        good = np.isfinite(flat) & (flat > 0)
+        index = np.flatnonzero(good)
+        return cls((int(depth.shape[0]), int(depth.shape[1])), index.astype(np.int64),
+                   flat[index].astype(np.float32))
+
+
+def load_velodyne(path: str | Path) -> np.ndarray:
+    """A KITTI ``.bin`` scan -> (N, 4) float32 (x forward, y left, z up, reflectance)."""
+    path = Path(path)
+    try:
+        nbytes = path.stat().st_size
+        if nbytes % 16:
+            raise UserError(f"not a KITTI velodyne scan ({nbytes} bytes is not a multiple of 16)", path)
+        raw = np.fromfile(path, dtype=np.float32)
+    except OSError as e:
+        raise UserError(f"cannot read LiDAR scan: {e.strerror or e}", path) from None
+    return raw.reshape(-1, 4)
+
+
+def nearest_per_pixel(flat: np.ndarray, value: np.ndarray, shape: tuple[int, int]) -> SparseDepth:
+    """Keep the smallest ``value`` of every pixel. ``flat`` (M,) int flat indices, ``value`` (M,)."""
+    order = np.lexsort((value, flat))
+    f = flat[order]
+    keep = np.ones(f.shape, bool)
+    keep[1:] = f[1:] != f[:-1]
+    return SparseDepth(shape, f[keep].astype(np.int64), value[order][keep].astype(np.float32))
+
+
+def _to_pixels(u: np.ndarray, v: np.ndarray, value: np.ndarray, shape: tuple[int, int],
+               index_offset: int) -> SparseDepth:
+    h, w = shape
+    with np.errstate(invalid="ignore"):
+        ui = np.round(u) + index_offset
+        vi = np.round(v) + index_offset
+        ok = (ui >= 0) & (vi >= 0) & (ui < w) & (vi < h)
+    ui, vi, val = ui[ok].astype(np.int64), vi[ok].astype(np.int64), value[ok]
+    val = np.where(val < 0, 0, val)  # Monodepth2: depth[depth < 0] = 0
+    sparse = nearest_per_pixel(vi * w + ui, val, shape)
+    pos = sparse.value > 0
+    return SparseDepth(shape, sparse.index[pos], sparse.value[pos])
+
+
+def kitti_rect_projection(cam2cam: dict[str, np.ndarray], cam_from_velo: np.ndarray,
+                          cam: str = "02") -> np.ndarray:
+    """``P_velo2im = P_rect_<cam> · R_rect_00 · velo_to_cam`` -> (3, 4) float64.
+
+    ``cam2cam``: the keys of calib_cam_to_cam.txt (``P_rect_02`` (12,), ``R_rect_00`` (9,));
+    ``cam_from_velo``: (4, 4) LiDAR -> unrectified camera 00.
+    """
+    r_rect = np.eye(4)
+    r_rect[:3, :3] = np.asarray(cam2cam["R_rect_00"], np.float64).reshape(3, 3)
+    p_rect = np.asarray(cam2cam[f"P_rect_{cam}"], np.float64).reshape(3, 4)
+    return p_rect @ r_rect @ np.asarray(cam_from_velo, np.float64)
+
+
+def kitti_raw_extrinsic(cam2cam: dict[str, np.ndarray], cam_from_velo: np.ndarray,
+                        cam: str = "02") -> np.ndarray:
+    """(4, 4) LiDAR -> unrectified camera ``cam``: ``[R_cam | T_cam] · velo_to_cam``.
+
+    KITTI's ``R_xx``/``T_xx`` map camera-00 coordinates into camera xx: X_xx = R_xx·X_00 + T_xx.
+    """
+    t = np.eye(4)
+    t[:3, :3] = np.asarray(cam2cam[f"R_{cam}"], np.float64).reshape(3, 3)
+    t[:3, 3] = np.asarray(cam2cam[f"T_{cam}"], np.float64).reshape(3)
+    return t @ np.asarray(cam_from_velo, np.float64)
+
+
+def rect_image_shape(cam2cam: dict[str, np.ndarray], cam: str = "02") -> tuple[int, int]:
+    """(H, W) of the rectified image from ``S_rect_<cam>`` (stored as W H)."""
+    w, h = np.asarray(cam2cam[f"S_rect_{cam}"]).astype(np.int32)[:2]
+    return int(h), int(w)
+
+
+def rectified_gt(velo: np.ndarray, p_velo2im: np.ndarray, shape: tuple[int, int]) -> SparseDepth:
+    """Monodepth2's generate_depth_map with ``vel_depth=True`` (see module docstring).
+
+    ``velo`` (N, 4) or (N, 3) LiDAR points; ``p_velo2im`` (3, 4); ``shape`` (H, W).
+    """
+    velo = np.asarray(velo)
+    velo = velo[velo[:, 0] >= 0]
+    xyz = velo[:, :3].astype(np.float64)
+    p = np.asarray(p_velo2im, np.float64)
+    im = xyz @ p[:, :3].T + p[:, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = im[:, 0] / im[:, 2]
+        v = im[:, 1] / im[:, 2]
+    return _to_pixels(u, v, xyz[:, 0], shape, KITTI_INDEX_OFFSET)
+
+
+def raw_gt(velo: np.ndarray, cam_from_velo: np.ndarray, camera, value: str = "depth",
+           index_offset: int = KITTI_INDEX_OFFSET) -> SparseDepth:
+    """LiDAR points through any ``Camera`` at its own size.
+
+    ``velo`` (N, 4) or (N, 3); ``cam_from_velo`` (4, 4); ``value``: ``"depth"`` (camera z) or
+    ``"distance"`` (range along the ray). Points outside the model's domain are dropped.
+    """
+    if value not in ("depth", "distance"):
+        raise ValueError(f"value must be 'depth' or 'distance', got {value!r}")
+    t = np.asarray(cam_from_velo, np.float64)
+    xyz = np.asarray(velo)[:, :3].astype(np.float64) @ t[:3, :3].T + t[:3, 3]
+    if not camera.spec.wide:
+        xyz = xyz[xyz[:, 2] > 0]
+    uv, valid = camera.project(xyz)
+    xyz, uv = xyz[valid], uv[valid]
+    val = xyz[:, 2] if value == "depth" else np.linalg.norm(xyz, axis=1)
+    return _to_pixels(uv[:, 0], uv[:, 1], val, (camera.height, camera.width), index_offset)
+
+
+def read_depth_png(path: str | Path) -> SparseDepth:
+    """KITTI's annotated depth (uint16 PNG, metres × 256, 0 = none) -> SparseDepth."""
+    import cv2
+
+    path = Path(path)
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
+    if img is None:
+        raise UserError("cannot read depth PNG", path)
+    if img.dtype != np.uint16 or img.ndim != 2:
+        raise UserError(f"a KITTI depth PNG must be single-channel uint16, got {img.dtype} {img.shape}", path)
+    return SparseDepth.from_dense(img.astype(np.float32) / 256.0)
+
+
+def read_depth_npy(path: str | Path) -> SparseDepth:
+    """Synthetic dense ground truth (.npy (H, W) float, metres, 0/NaN = none) -> SparseDepth."""
+    path = Path(path)
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as e:
+        raise UserError(f"cannot read dense ground truth: {e}", path) from None
+    arr = np.squeeze(arr)
+    if arr.ndim != 2:
+        raise UserError(f"dense ground truth must be (H, W), got shape {arr.shape}", path)
+    return SparseDepth.from_dense(arr)

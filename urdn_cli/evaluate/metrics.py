@@ -1,0 +1,59 @@
+"""Eigen et al. (2014) depth metrics with Monodepth2's exact formulas.
+
+``compute_errors(gt, pred)`` takes the valid pixels of one image as 1-D arrays (metres, both > 0)
+and returns abs_rel, sq_rel, rmse, rmse_log, a1, a2, a3::
+
+    thresh   = max(gt / pred, pred / gt);  a_k = mean(thresh < 1.25 ** k)
+    rmse     = sqrt(mean((gt - pred) ** 2))
+    rmse_log = sqrt(mean((log gt - log pred) ** 2))
+    abs_rel  = mean(|gt - pred| / gt)
+    sq_rel   = mean((gt - pred) ** 2 / gt)
+
+Computed in float64 whatever the input dtype. A dataset score is the mean of the per-image values
+(``mean_errors``), as in Monodepth2's evaluate_depth.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+METRICS: tuple[str, ...] = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
+"""Metric names in Monodepth2's (and the paper's Table 1) column order."""
+
+LOWER_IS_BETTER = {"abs_rel": True, "sq_rel": True, "rmse": True, "rmse_log": True,
+                   "a1": False, "a2": False, "a3": False}
+
+
+def compute_errors(gt: np.ndarray, pred: np.ndarray) -> dict[str, float]:
+    """Metrics of one image. ``gt``, ``pred``: (N,) positive depths of the valid pixels.
+
+    Raises ValueError when the shapes differ, N is 0, or a value is not positive and finite.
+    """
+    gt = np.asarray(gt, dtype=np.float64).reshape(-1)
+    pred = np.asarray(pred, dtype=np.float64).reshape(-1)
+    if gt.shape != pred.shape:
+        raise ValueError(f"gt and pred differ in size: {gt.size} vs {pred.size}")
+    if gt.size == 0:
+        raise ValueError("no valid pixels to evaluate")
+    if not (np.isfinite(gt).all() and np.isfinite(pred).all() and (gt > 0).all() and (pred > 0).all()):
+        raise ValueError("gt and pred must be positive and finite")
+    thresh = np.maximum(gt / pred, pred / gt)
+    diff = gt - pred
+    sq = diff * diff
+    log_diff = np.log(gt) - np.log(pred)
+    return {
+        "abs_rel": float(np.mean(np.abs(diff) / gt)),
+        "sq_rel": float(np.mean(sq / gt)),
+        "rmse": float(np.sqrt(sq.mean())),
+        "rmse_log": float(np.sqrt(np.mean(log_diff * log_diff))),
+        "a1": float(np.mean(thresh < 1.25)),
+        "a2": float(np.mean(thresh < 1.25**2)),
+        "a3": float(np.mean(thresh < 1.25**3)),
+    }
+
+
+def mean_errors(per_image: list[dict[str, float]]) -> dict[str, float]:
+    """Average of per-image metrics (each image weighs the same, as in Monodepth2)."""
+    if not per_image:
+        raise ValueError("no images to average")
+    return {k: float(np.mean([e[k] for e in per_image])) for k in METRICS}

@@ -1,0 +1,250 @@
+"""``evaluate(...)``: a split's ground truth against predictions (a file, or a checkpoint run on the
+split's frames) under Monodepth2's protocol; returns the DESIGN.md report and per-image results.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+from . import sources as S
+from .metrics import METRICS, mean_errors
+from .protocol import Protocol, evaluate_image
+
+REPORT_FORMAT = "urdn-eval/1"
+DISTANCE_BINS = 2.0
+"""Width (m) of the ground-truth distance bins of the error-against-distance curve."""
+
+
+@dataclass
+class EvalResult:
+    """``report`` (DESIGN.md's JSON), ``per_image`` rows (line, n_pixels, ratio, metrics),
+    ``by_distance`` bins (edges (B+1,), abs_rel sum (B,), squared-error sum (B,), count (B,)),
+    ``sample`` one image's (shape, index, gt, pred) for an error map."""
+
+    report: dict
+    per_image: list[dict]
+    by_distance: dict
+    sample: dict | None = None
+    warnings: list[str] = field(default_factory=list)
+
+
+def _no_track(items, _desc):
+    return iter(items)
+
+
+def evaluate(
+    data_root: str | Path,
+    split: str = "eigen",
+    predictions: str | Path | None = None,
+    checkpoint: str | Path | None = None,
+    gt: str = "velodyne",
+    camera: str | None = None,
+    median_scaling: bool = False,
+    min_depth: float | None = None,
+    max_depth: float | None = None,
+    kind: str | None = None,
+    split_file: str | Path | None = None,
+    cache_dir: str | Path | None = None,
+    use_cache: bool = True,
+    device: str = "cpu",
+    batch: int = 8,
+    track: Callable[[list, str], Iterator] | None = None,
+) -> EvalResult:
+    """Evaluate one split (see the module docstring). Raises UserError on any bad input, before any
+    long work where the problem can be seen up front (missing files, wrong prediction count)."""
+    from .. import data
+
+    track = track or _no_track
+    if (predictions is None) == (checkpoint is None):
+        raise UserError("give exactly one of --predictions FILE or --checkpoint CKPT")
+    if camera is not None and camera not in S.CAMERA_MODES:
+        raise UserError(f"--camera must be raw or rectified, got {camera!r}")
+    if kind is not None and kind not in ("depth", "disparity"):
+        raise UserError(f"--kind must be depth or disparity, got {kind!r}")
+    root = Path(data_root)
+    if not root.is_dir():
+        raise UserError("data root not found", root)
+    split_path, lines = S.resolve_split(root, split, None if split_file is None else Path(split_file))
+    texts = [S.line_text(ln) for ln in lines]
+    layout = data.detect_layout(root)
+    warnings: list[str] = []
+
+    predictor = None
+    scale_aware = None
+    if checkpoint is not None:
+        from ..nets import load_predictor
+        from ..nets.predictor import read_checkpoint
+
+        predictor = load_predictor(checkpoint, device=device)
+        cfg = read_checkpoint(checkpoint).get("config", {}) or {}
+        scale_aware = not (bool(getattr(predictor, "scale_ambiguous", False))
+                           or _cfg_get(cfg, "scale_aware", True) is False)
+        if camera is None:
+            camera = "rectified" if predictor.camera.model == "rectilinear" and layout == "kitti" else "raw"
+    if camera is None:
+        camera = "rectified" if layout == "kitti" else "raw"
+    if layout != "kitti" and camera == "rectified":
+        raise UserError(f"--camera rectified needs a KITTI layout; {root} is a {layout} dataset")
+
+    fps = S.frame_paths(root, lines, raw=camera == "raw")
+    if predictor is not None:
+        S.check_missing(split_path, lines, [(t, fp.image) for t, fp in zip(texts, fps, strict=True)])
+    preds = None
+    if predictions is not None:
+        preds = S.load_predictions(Path(predictions), len(lines), kind, texts)
+
+    gtruth = S.build_groundtruth(root, split_path, lines, fps, gt, camera, layout,
+                                 None if cache_dir is None else Path(cache_dir), use_cache, track)
+    fisheye = gtruth.fisheye
+    split_name = split if split_file is None else Path(split_file).parent.name or split
+    protocol = Protocol(
+        min_depth=1e-3 if min_depth is None else float(min_depth),
+        max_depth=(40.0 if fisheye else 80.0) if max_depth is None else float(max_depth),
+        crop="garg" if (split_name == "eigen" and not fisheye) else None,
+        median_scaling=median_scaling,
+        kind=preds.kind if preds is not None else "depth",
+    ) if _valid_range(min_depth, max_depth) else None
+    if protocol is None:
+        raise UserError(f"need 0 < --min-depth < --max-depth, got {min_depth}, {max_depth}")
+    if predictor is not None:
+        if camera == "rectified" and predictor.camera.model != "rectilinear":
+            warnings.append(f"the checkpoint was trained on a {predictor.camera.model} camera but is evaluated "
+                            "on rectified frames")
+        if scale_aware is False and not median_scaling:
+            warnings.append("the model is scale-ambiguous (trained without odometry): consider --median-scaling")
+
+    pred_iter = (_predictions_from_file(preds) if preds is not None
+                 else _predictions_from_checkpoint(predictor, fps, gtruth.value, batch))
+    edges = np.arange(0.0, protocol.max_depth + DISTANCE_BINS, DISTANCE_BINS)
+    nb = len(edges) - 1
+    abs_sum, sq_sum, count = np.zeros(nb), np.zeros(nb), np.zeros(nb, np.int64)
+    per_image: list[dict] = []
+    sample = None
+    for i, pred in zip(track(list(range(len(lines))), "evaluating"), pred_iter, strict=False):
+        if not np.isfinite(pred).all():
+            where = preds.path if preds is not None else checkpoint
+            raise UserError(f"prediction {i} (split line {texts[i]!r}) holds non-finite values", where)
+        try:
+            res = evaluate_image(gtruth.maps[i], pred, protocol)
+        except ValueError as e:
+            raise UserError(f"split line {i + 1} {texts[i]!r}: {e}", split_path) from None
+        per_image.append({"index": i, "line": texts[i], "n_pixels": res.n_pixels, "ratio": res.ratio,
+                          **res.errors})
+        b = np.clip((res.gt // DISTANCE_BINS).astype(np.int64), 0, nb - 1)
+        abs_sum += np.bincount(b, np.abs(res.gt - res.pred) / res.gt, nb)
+        sq_sum += np.bincount(b, (res.gt - res.pred) ** 2, nb)
+        count += np.bincount(b, minlength=nb)
+        if sample is None:
+            sample = {"shape": gtruth.maps[i].shape, "index": res.index, "gt": res.gt, "pred": res.pred,
+                      "line": texts[i]}
+    if len(per_image) != len(lines):
+        raise UserError(f"got {len(per_image)} predictions for {len(lines)} split lines")
+
+    metrics = mean_errors(per_image)
+    ratios = np.array([r["ratio"] for r in per_image])
+    report = {
+        "format": REPORT_FORMAT,
+        "split": split_name,
+        "split_file": str(split_path),
+        "data": str(root),
+        "layout": layout,
+        "n_images": len(per_image),
+        "min_depth": protocol.min_depth,
+        "max_depth": protocol.max_depth,
+        "crop": protocol.crop,
+        "median_scaling": protocol.median_scaling,
+        "median_ratio": ({"mean": float(ratios.mean()), "std": float(ratios.std() / ratios.mean())}
+                         if median_scaling else None),
+        "ground_truth": {"source": gtruth.source, "camera": gtruth.camera, "value": gtruth.value,
+                         "fisheye": gtruth.fisheye, "pixel_rounding": gtruth.pixel_rounding,
+                         "cache": gtruth.cache_file, "from_cache": gtruth.from_cache},
+        "prediction_kind": protocol.kind,
+        "evaluated": ({"checkpoint": str(checkpoint), "output": predictor.output,
+                       "size": list(predictor.size), "camera_model": predictor.camera.model}
+                      if predictor is not None else {"predictions": str(predictions)}),
+        "scale_aware": scale_aware,
+        "metrics": {k: metrics[k] for k in METRICS},
+        "warnings": warnings,
+    }
+    by_distance = {"edges": edges, "abs_rel_sum": abs_sum, "sq_sum": sq_sum, "count": count}
+    return EvalResult(report, per_image, by_distance, sample, warnings)
+
+
+def _valid_range(lo, hi) -> bool:
+    lo = 1e-3 if lo is None else lo
+    hi = 80.0 if hi is None else hi
+    return math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi
+
+
+def _cfg_get(cfg, key: str, default):
+    """A key of a (possibly nested) config mapping: top level first, then any sub-table."""
+    if not isinstance(cfg, dict):
+        return default
+    if key in cfg:
+        return cfg[key]
+    for v in cfg.values():
+        if isinstance(v, dict) and key in v:
+            return v[key]
+    return default
+
+
+def _predictions_from_file(preds: S.Predictions) -> Iterator[np.ndarray]:
+    for i in range(preds.arrays.shape[0]):
+        yield np.asarray(preds.arrays[i], dtype=np.float32)
+
+
+def read_image(path: Path) -> np.ndarray:
+    """An image file -> (H, W, 3) uint8 RGB; UserError when unreadable."""
+    import cv2
+
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise UserError("cannot read image", path)
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def images_to_batch(images: list[np.ndarray], size: tuple[int, int]):
+    """RGB uint8 images (any size) -> (B, 3, H, W) float32 tensor in [0, 1] at ``size`` (W, H)."""
+    import cv2
+    import torch
+
+    w, h = size
+    arr = np.stack([cv2.resize(im, (w, h), interpolation=cv2.INTER_AREA) if im.shape[:2] != (h, w) else im
+                    for im in images])
+    return torch.from_numpy(arr).permute(0, 3, 1, 2).float().div_(255.0)
+
+
+def ray_z(camera) -> np.ndarray:
+    """(H, W) z component of every pixel's unit ray (0 where the pixel is outside the model)."""
+    rays, valid = camera.unproject(camera.pixel_grid())
+    return np.where(valid, rays[..., 2], 0.0).astype(np.float32)
+
+
+def convert_output(metres: np.ndarray, output: str, want: str, rz: np.ndarray) -> np.ndarray:
+    """(B, H, W) network output (``output``: depth | distance) -> ``want`` using ray z ``rz`` (H, W)."""
+    if output == want:
+        return metres
+    if output == "distance" and want == "depth":
+        return metres * rz
+    with np.errstate(divide="ignore"):
+        return np.where(rz > 0, metres / np.maximum(rz, 1e-6), 0.0).astype(np.float32)
+
+
+def _predictions_from_checkpoint(predictor, fps: list, want: str, batch: int) -> Iterator[np.ndarray]:
+    import torch
+
+    rz = ray_z(predictor.camera) if predictor.output != want else None
+    batch = max(1, int(batch))
+    for s in range(0, len(fps), batch):
+        imgs = [read_image(Path(fp.image)) for fp in fps[s:s + batch]]
+        x = images_to_batch(imgs, predictor.size)
+        with torch.no_grad():
+            out = predictor(x.to(predictor.device))[:, 0].cpu().numpy()
+        out = convert_output(out, predictor.output, want, rz)
+        yield from out

@@ -1,0 +1,255 @@
+"""Where an evaluation's inputs come from: the split, the frames' files, ground-truth maps, predictions.
+
+Dataset layout and split parsing go through ``urdn_cli.data`` (``read_split``, ``split_path``,
+``detect_layout``, ``frame_paths``); calibrations through ``urdn_cli.calib``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+from . import cache as gt_cache
+from . import groundtruth as G
+
+GT_KINDS = ("velodyne", "improved", "dense")
+CAMERA_MODES = ("raw", "rectified")
+
+
+@dataclass
+class GroundTruth:
+    """Ground-truth maps of a split, in split order, and how they were made."""
+
+    maps: list[G.SparseDepth]
+    source: str  # velodyne | improved | dense
+    camera: str  # raw | rectified
+    value: str  # depth | distance
+    fisheye: bool
+    pixel_rounding: str
+    cache_file: str | None = None
+    from_cache: bool = False
+    info: dict = field(default_factory=dict)
+
+
+def line_text(line) -> str:
+    """A split line as written in the split file."""
+    if getattr(line, "folder", ""):
+        return f"{line.folder} {int(line.frame):010d} {line.side}".strip()
+    return f"{int(line.frame):05d}_{line.side}"
+
+
+def resolve_split(root: Path, split: str, split_file: Path | None):
+    """(split file path, list of SplitLine). UserError when the file is absent or empty."""
+    from .. import data
+
+    path = Path(split_file) if split_file is not None else Path(data.split_path(root, split, "test"))
+    if not path.is_file():
+        raise UserError("split file not found", path)
+    lines = data.read_split(path)
+    if not lines:
+        raise UserError("split file lists no frames", path)
+    return path, lines
+
+
+def frame_paths(root: Path, lines, raw: bool) -> list:
+    """FramePaths of every line (``urdn_cli.data.frame_paths``)."""
+    from .. import data
+
+    return [data.frame_paths(root, ln, raw=raw) for ln in lines]
+
+
+def check_missing(split_path: Path, lines, paths: list[tuple[str, Path | None]]) -> None:
+    """UserError listing every missing file (``paths``: (split line text, path or None))."""
+    missing = [(ln, p) for ln, p in paths if p is None or not Path(p).exists()]
+    if not missing:
+        return
+    shown = "; ".join(f"{ln!r}: {p if p is not None else 'no such file in the layout'}" for ln, p in missing[:3])
+    more = f" (and {len(missing) - 3} more)" if len(missing) > 3 else ""
+    raise UserError(f"{len(missing)} file(s) of the split are missing: {shown}{more}", split_path)
+
+
+def _kitti_cid(fp) -> str:
+    cid = str(getattr(fp, "camera_id", "02"))
+    return cid if len(cid) == 2 else cid.zfill(2)
+
+
+class _KittiCalib:
+    """Per-drive-date KITTI calibration, parsed once."""
+
+    def __init__(self) -> None:
+        self._cache: dict[tuple[str, str], dict] = {}
+
+    def get(self, calib_dir: Path, cid: str) -> dict:
+        key = (str(calib_dir), cid)
+        if key not in self._cache:
+            from ..calib import read_camera
+            from ..calib.kitti import read_kitti_calib, velo_to_cam
+
+            c2c = Path(calib_dir) / "calib_cam_to_cam.txt"
+            v2c = Path(calib_dir) / "calib_velo_to_cam.txt"
+            cam2cam = read_kitti_calib(c2c)
+            cam_from_velo = velo_to_cam(v2c)
+            need = [f"P_rect_{cid}", "R_rect_00", f"S_rect_{cid}", f"R_{cid}", f"T_{cid}"]
+            absent = [k for k in need if k not in cam2cam]
+            if absent:
+                raise UserError(f"missing key {absent[0]} for camera {cid}", c2c)
+            try:
+                raw_cam = read_camera(c2c, camera=cid)
+            except UserError:
+                raise
+            self._cache[key] = {
+                "cam2cam": cam2cam,
+                "p_velo2im": G.kitti_rect_projection(cam2cam, cam_from_velo, cid),
+                "rect_shape": G.rect_image_shape(cam2cam, cid),
+                "raw_extrinsic": G.kitti_raw_extrinsic(cam2cam, cam_from_velo, cid),
+                "raw_camera": raw_cam,
+                "files": (c2c, v2c),
+            }
+        return self._cache[key]
+
+
+def _woodscape_calib(path: Path) -> dict:
+    """Camera and T_cam_from_vehicle of a WoodScape calibration JSON (LiDAR points in the vehicle frame)."""
+    from ..calib import read_camera
+
+    cam = read_camera(path)
+    ex = cam.extrinsics or {}
+    if "T_ref_from_cam" in ex:
+        t_ref_from_cam = np.asarray(ex["T_ref_from_cam"], np.float64).reshape(4, 4)
+        t = np.linalg.inv(t_ref_from_cam)
+    else:
+        t = np.eye(4)
+    return {"raw_camera": cam, "raw_extrinsic": t, "files": (Path(path),)}
+
+
+def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: str, camera_mode: str,
+                      layout: str, cache_dir: Path | None, use_cache: bool,
+                      track: Callable[[list, str], Iterator] | None = None) -> GroundTruth:
+    """The ground-truth map of every line, from the cache when it holds them.
+
+    ``fps``: FramePaths of every line (``raw`` per ``camera_mode``). Raises UserError for missing
+    files or bad calibrations before anything is projected.
+    """
+    if source not in GT_KINDS:
+        raise UserError(f"--gt must be one of {', '.join(GT_KINDS)}, got {source!r}")
+    track = track or (lambda items, _desc: iter(items))
+    texts = [line_text(ln) for ln in lines]
+    kitti = layout == "kitti"
+    calib = _KittiCalib()
+    calibs = []
+    for fp in fps:
+        calibs.append(calib.get(Path(fp.calib_dir), _kitti_cid(fp)) if kitti else _woodscape_calib(Path(fp.calib_dir)))
+    raw_cams = [c["raw_camera"] for c in calibs]
+    fisheye = (not kitti) or any(c.spec.wide for c in raw_cams)
+    value = "distance" if fisheye and camera_mode == "raw" else "depth"
+    offset = G.KITTI_INDEX_OFFSET if kitti else 0
+    rounding = "round(x) - 1 (KITTI/Monodepth2)" if offset == -1 else "round(x) (urdn: top-left pixel centre at 0)"
+    if source == "velodyne":
+        files = [fp.velodyne for fp in fps]
+    elif source == "improved":
+        files = [fp.improved_gt for fp in fps]
+    else:
+        files = [(fp.dense_distance if value == "distance" else fp.dense_depth) for fp in fps]
+    check_missing(split_path, lines, list(zip(texts, files, strict=True)))
+
+    key = gt_cache.KeyBuilder(source, camera_mode, layout, offset, value)
+    for t, f, c in zip(texts, files, calibs, strict=True):
+        key.add(t)
+        key.add_file_stat(Path(f))
+        for cf in c["files"]:
+            key.add_file_content(cf)
+    digest = key.hexdigest()
+    cfile = None
+    if use_cache:
+        folder = Path(cache_dir) if cache_dir is not None else gt_cache.default_dir(root)
+        cfile = gt_cache.cache_path(folder, f"{split_path.parent.name}_{source}_{camera_mode}", digest)
+        maps = gt_cache.load(cfile, digest)
+        if maps is not None and len(maps) == len(lines):
+            return GroundTruth(maps, source, camera_mode, value, fisheye, rounding, str(cfile), True)
+
+    maps: list[G.SparseDepth] = []
+    for i in track(list(range(len(lines))), f"ground truth ({source}, {camera_mode})"):
+        f, c = Path(files[i]), calibs[i]
+        if source == "velodyne":
+            velo = G.load_velodyne(f)
+            if camera_mode == "rectified":
+                if not kitti:
+                    raise UserError("--camera rectified needs a KITTI layout (WoodScape has no rectified camera)")
+                maps.append(G.rectified_gt(velo, c["p_velo2im"], c["rect_shape"]))
+            else:
+                maps.append(G.raw_gt(velo, c["raw_extrinsic"], c["raw_camera"], value, offset))
+        elif source == "improved":
+            maps.append(G.read_depth_png(f))
+        else:
+            maps.append(G.read_depth_npy(f))
+    if cfile is not None:
+        try:
+            gt_cache.save(cfile, digest, maps)
+        except OSError:
+            cfile = None
+    return GroundTruth(maps, source, camera_mode, value, fisheye, rounding, str(cfile) if cfile else None, False)
+
+
+# ----- predictions -----
+
+
+@dataclass
+class Predictions:
+    """``arrays`` (N, h, w) (possibly memory-mapped) and what they hold."""
+
+    arrays: np.ndarray
+    kind: str  # depth | disparity
+    path: Path
+
+
+def load_predictions(path: Path, n_expected: int, kind: str | None, split_texts: list[str]) -> Predictions:
+    """Read ``.npy`` (N, H, W) or ``.npz`` (``depth``/``disparity``, optional ``files``); validate.
+
+    UserError when the file is unreadable, not N×H×W, holds non-finite values, or its count (or
+    ``files``) differs from the split.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UserError("predictions file not found", path)
+    files = None
+    try:
+        if path.suffix == ".npz":
+            z = np.load(path, allow_pickle=False)
+            keys = set(z.files)
+            if kind is None:
+                kind = "depth" if "depth" in keys else "disparity" if "disparity" in keys else None
+            if kind is None or kind not in keys:
+                want = kind or "depth or disparity"
+                raise UserError(f"no {want!r} array in the .npz (it has {', '.join(sorted(keys)) or 'nothing'})", path)
+            arr = z[kind]
+            if "files" in keys:
+                files = [str(s) for s in z["files"].reshape(-1)]
+        else:
+            arr = np.load(path, mmap_mode="r", allow_pickle=False)
+            kind = kind or "depth"
+    except UserError:
+        raise
+    except (OSError, ValueError, EOFError) as e:
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise UserError(f"cannot read predictions: {msg}", path) from None
+    if arr.ndim == 4 and arr.shape[1] == 1:
+        arr = arr[:, 0]
+    if arr.ndim != 3:
+        raise UserError(f"predictions must be N×H×W, got shape {tuple(arr.shape)}", path)
+    if not np.issubdtype(arr.dtype, np.floating) and not np.issubdtype(arr.dtype, np.integer):
+        raise UserError(f"predictions must be numbers, got dtype {arr.dtype}", path)
+    if arr.shape[0] != n_expected:
+        raise UserError(f"holds {arr.shape[0]} predictions but the split has {n_expected} frames", path)
+    if min(arr.shape[1:]) < 2:
+        raise UserError(f"predictions of {arr.shape[2]}x{arr.shape[1]} pixels are too small", path)
+    if files is not None:
+        if len(files) != n_expected:
+            raise UserError(f"'files' names {len(files)} frames but the split has {n_expected}", path)
+        for i, (a, b) in enumerate(zip(files, split_texts, strict=True)):
+            if " ".join(a.split()) != " ".join(b.split()):
+                raise UserError(f"'files'[{i}] is {a!r} but split line {i + 1} is {b!r} (not in split order)", path)
+    return Predictions(arr, kind, path)
