@@ -1,3 +1,4 @@
+# ruff: noqa: E501  (calibration lines are kept exactly as KITTI writes them)
 """Fixtures in KITTI's real formats: calibration texts (the 2011_09_26 numbers written in), velodyne
 ``.bin`` scans of a synthetic street, and the raw-data folder layout with a Monodepth2 split file."""
 

@@ -56,7 +56,7 @@ def _splat(velo_pts_im, im_shape):
     val_inds = (velo_pts_im[:, 0] >= 0) & (velo_pts_im[:, 1] >= 0)
     val_inds = val_inds & (velo_pts_im[:, 0] < im_shape[1]) & (velo_pts_im[:, 1] < im_shape[0])
     velo_pts_im = velo_pts_im[val_inds, :]
-    depth = np.zeros((im_shape[:2]))
+    depth = np.zeros((im_shape[:2]))  # noqa: UP034 (as published)
     depth[velo_pts_im[:, 1].astype(int), velo_pts_im[:, 0].astype(int)] = velo_pts_im[:, 2]
     inds = sub2ind(depth.shape, velo_pts_im[:, 1], velo_pts_im[:, 0])
     dupe_inds = [item for item, count in Counter(inds).items() if count > 1]

@@ -61,7 +61,7 @@ def _eval(
     if plot is not None:
         R.write_plot(result, plot)
     for w in result.warnings:
-        err.print(f"[yellow]warning:[/] {w}")
+        typer.echo(f"warning: {w}", err=True)
     if as_json:
         print_json(result.report)
         return

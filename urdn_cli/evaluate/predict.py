@@ -1,0 +1,79 @@
+"""Running a trained depth network on image files (``urdn predict``), and comparing a calibration
+with the camera a checkpoint was trained on."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm")
+
+
+def collect_images(inputs: Iterable[str | Path]) -> list[Path]:
+    """Image files named directly, or found (sorted, not recursive) in folders. UserError when a path
+    is missing, a file is not an image, or nothing is found; also when two outputs would collide."""
+    out: list[Path] = []
+    for p in map(Path, inputs):
+        if p.is_dir():
+            found = sorted(q for q in p.iterdir() if q.is_file() and q.suffix.lower() in IMAGE_SUFFIXES)
+            if not found:
+                raise UserError("folder holds no image (png, jpg, ...)", p)
+            out.extend(found)
+        elif p.is_file():
+            if p.suffix.lower() not in IMAGE_SUFFIXES:
+                raise UserError(f"not an image file (expected one of {', '.join(IMAGE_SUFFIXES)})", p)
+            out.append(p)
+        else:
+            raise UserError("no such file or folder", p)
+    if not out:
+        raise UserError("no input images given")
+    seen: dict[str, Path] = {}
+    for p in out:
+        if p.stem in seen and seen[p.stem] != p:
+            raise UserError(f"two inputs share the name {p.stem!r} ({seen[p.stem]}); their outputs would collide", p)
+        seen[p.stem] = p
+    return out
+
+
+def camera_difference(trained, given, step: int = 4) -> dict:
+    """How far ``given`` (any size; compared at the training size) is from ``trained``.
+
+    Every ``step``-th pixel of the training image is unprojected with ``trained`` and projected with
+    ``given``: ``max_px`` / ``mean_px`` are the displacements (pixels at the training size) over the
+    pixels valid in both, ``invalid_fraction`` the share of pixels one camera cannot map,
+    ``focal_ratio`` given/trained of fx (of k1 for polynomial), ``same_model``.
+    """
+    g = given.scaled(trained.width, trained.height) if (given.width, given.height) != (
+        trained.width, trained.height) else given
+    uv = trained.pixel_grid()[::step, ::step].reshape(-1, 2)
+    rays, ok1 = trained.unproject(uv)
+    uv2, ok2 = g.project(rays)
+    ok = ok1 & ok2
+    d = np.linalg.norm(uv2 - uv, axis=-1)[ok]
+    key = "fx" if "fx" in trained.params and "fx" in g.params else "k1" if "k1" in g.params else None
+    ratio = (g.params[key] / trained.params[key]) if key and key in trained.params and trained.params[key] else None
+    return {
+        "max_px": float(d.max()) if d.size else float("inf"),
+        "mean_px": float(d.mean()) if d.size else float("inf"),
+        "invalid_fraction": float(1.0 - ok.mean()),
+        "focal_ratio": None if ratio is None else float(ratio),
+        "same_model": trained.model == g.model,
+        "size": [trained.width, trained.height],
+    }
+
+
+def colorize(metres: np.ndarray, valid_max: float | None = None) -> np.ndarray:
+    """(H, W) metres -> (H, W, 3) uint8 BGR: magma of inverse depth, the 95th percentile as white
+    (Monodepth2's visualisation); 0 stays black."""
+    import matplotlib
+
+    m = np.asarray(metres, np.float64)
+    inv = np.where(m > 0, 1.0 / np.maximum(m, 1e-6), 0.0)
+    top = np.percentile(inv[inv > 0], 95) if (inv > 0).any() else 1.0
+    rgba = matplotlib.colormaps["magma"](np.clip(inv / max(top, 1e-12), 0, 1))
+    rgb = (rgba[..., :3] * 255).round().astype(np.uint8)
+    return rgb[..., ::-1].copy()
