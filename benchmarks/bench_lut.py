@@ -1,0 +1,104 @@
+"""Baking speed of ``urdn_cli.lut.bake`` against the usual baselines, as ratios in one process.
+
+1. KITTI raw camera 02 (brown_conrady) at 1392×512: the whole 4-scale bake (one float64 unproject
+   per scale, float32 storage, round trip of the stored rays) versus ``cv2.undistortPoints`` with
+   criteria (COUNT+EPS, 100, 1e-12) on scale 0 alone. Target: ≥ 4×.
+2. WoodScape FV (polynomial) at 1280×966: the whole bake (2 scales: 966 = 2·483 allows no more)
+   versus per-pixel ``np.roots`` of k4θ⁴ + k3θ³ + k2θ² + k1θ − ρ over the same pixels. np.roots on
+   1.5 M pixels takes minutes, so it is timed on a random subset and extrapolated per pixel (said in
+   the output). Target: ≥ 200×.
+
+Timings are the best of a few runs (the machine is shared). Also printed: the time to save the table
+(HDF5, atomic) and the bake's own round trip. Run: ``python benchmarks/bench_lut.py``.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from urdn_cli import lut
+from urdn_cli.cameras import create
+
+KITTI02 = dict(fx=959.791, fy=956.9251, cx=696.0217, cy=224.1806,
+               k1=-0.3691481, k2=0.1968681, p1=0.001353473, p2=0.0005677587, k3=-0.06770705)
+WOODSCAPE_FV = dict(k1=339.749, k2=-31.988, k3=48.275, k4=-7.201, cx=640 - 0.5 + 3.942, cy=483 - 0.5 - 3.093,
+                    aspect_ratio=1.0)
+
+
+def best_of(fn, repeat: int = 5) -> float:
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def save_time(table: lut.Lut) -> float:
+    with tempfile.TemporaryDirectory() as d:
+        return best_of(lambda: table.save(Path(d) / "t.h5"), 3)
+
+
+def kitti(repeat: int) -> float:
+    cam = create("brown_conrady", 1392, 512, name="kitti_02", **KITTI02)
+    p = cam.params
+    K = np.array([[p["fx"], 0, p["cx"]], [0, p["fy"], p["cy"]], [0, 0, 1]])
+    D = np.array([p["k1"], p["k2"], p["p1"], p["p2"], p["k3"]])
+    crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+    pts = cam.pixel_grid().reshape(-1, 1, 2)
+    t_cv = best_of(lambda: cv2.undistortPoints(pts, K, D, criteria=crit), repeat)
+    t_bake = best_of(lambda: lut.bake(cam, (1392, 512), scales=4), repeat)
+    table = lut.bake(cam, (1392, 512), scales=4)
+    t_one = best_of(lambda: lut.bake(cam, (1392, 512), scales=1), repeat)
+    print(f"KITTI 02 1392x512: cv2.undistortPoints scale 0 only {t_cv * 1e3:.1f} ms; "
+          f"urdn bake 4 scales {t_bake * 1e3:.1f} ms (scale 0 alone {t_one * 1e3:.1f} ms), "
+          f"save {save_time(table) * 1e3:.1f} ms; round trip max {max(table.roundtrip_list):.1e} px, "
+          f"valid {table.valid(0).mean():.4f}")
+    ratio = t_cv / t_bake
+    print(f"  ratio cv2 (1 scale) / urdn bake (4 scales) = {ratio:.2f}x  (target >= 4x)")
+    return ratio
+
+
+def woodscape(repeat: int, subset: int = 3000) -> float:
+    cam = create("polynomial", 1280, 966, name="woodscape_FV", **WOODSCAPE_FV)
+    t_bake = best_of(lambda: lut.bake(cam, (1280, 966), scales=2), repeat)
+    table = lut.bake(cam, (1280, 966), scales=2)
+    n_pixels = sum(w * h for w, h in lut.scale_sizes((1280, 966), 2))
+    p = cam.params
+    rng = np.random.default_rng(0)
+    grid = cam.pixel_grid().reshape(-1, 2)
+    pick = grid[rng.choice(len(grid), subset, replace=False)]
+    rho = np.hypot(pick[:, 0] - p["cx"], (pick[:, 1] - p["cy"]) / p["aspect_ratio"])
+    coeffs = [p["k4"], p["k3"], p["k2"], p["k1"], 0.0]
+
+    def roots() -> None:
+        for r in rho:
+            coeffs[4] = -r
+            rt = np.roots(coeffs)
+            rt.real[(np.abs(rt.imag) < 1e-9) & (rt.real >= 0)].min()
+
+    t_sub = best_of(roots, 2)
+    per_px = t_sub / subset
+    t_roots = per_px * n_pixels
+    print(f"WoodScape FV 1280x966: np.roots {per_px * 1e6:.1f} us/pixel (timed on {subset} random pixels, "
+          f"extrapolated to the {n_pixels} pixels of both scales: {t_roots:.1f} s); "
+          f"urdn bake 2 scales {t_bake * 1e3:.1f} ms, save {save_time(table) * 1e3:.1f} ms; "
+          f"round trip max {max(table.roundtrip_list):.1e} px, max incidence {table.info(0).max_incidence_deg:.2f} deg")
+    ratio = t_roots / t_bake
+    print(f"  ratio np.roots (extrapolated) / urdn bake = {ratio:.0f}x  (target >= 200x)")
+    return ratio
+
+
+if __name__ == "__main__":
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args()
+    kitti(args.repeat)
+    woodscape(args.repeat)
