@@ -89,12 +89,21 @@ def load_velodyne(path: str | Path) -> np.ndarray:
 
 
 def nearest_per_pixel(flat: np.ndarray, value: np.ndarray, shape: tuple[int, int]) -> SparseDepth:
-    """Keep the smallest ``value`` of every pixel. ``flat`` (M,) int flat indices, ``value`` (M,)."""
-    order = np.lexsort((value, flat))
-    f = flat[order]
+    """Keep the smallest ``value`` of every pixel. ``flat`` (M,) int flat indices, ``value`` (M,) ≥ 0.
+
+    One sort of the 64-bit key ``flat << 32 | bits(float32 value)``: the bit pattern of a
+    non-negative float32 orders like the float, so the first entry of each pixel is its nearest.
+    """
+    val = np.maximum(np.asarray(value, np.float32), np.float32(0)) + np.float32(0)  # no -0.0
+    if val.size and np.isnan(val).any():
+        raise ValueError("depth values must not be NaN")
+    key = (np.asarray(flat, np.int64) << 32) | val.view(np.uint32).astype(np.int64)
+    key.sort()
+    f = key >> 32
     keep = np.ones(f.shape, bool)
     keep[1:] = f[1:] != f[:-1]
-    return SparseDepth(shape, f[keep].astype(np.int64), value[order][keep].astype(np.float32))
+    kept = key[keep]
+    return SparseDepth(shape, kept >> 32, (kept & 0xFFFFFFFF).astype(np.uint32).view(np.float32))
 
 
 def _to_pixels(u: np.ndarray, v: np.ndarray, value: np.ndarray, shape: tuple[int, int],
@@ -105,7 +114,7 @@ def _to_pixels(u: np.ndarray, v: np.ndarray, value: np.ndarray, shape: tuple[int
         vi = np.round(v) + index_offset
         ok = (ui >= 0) & (vi >= 0) & (ui < w) & (vi < h)
     ui, vi, val = ui[ok].astype(np.int64), vi[ok].astype(np.int64), value[ok]
-    val = np.where(val < 0, 0, val)  # Monodepth2: depth[depth < 0] = 0
+    # Monodepth2: depth[depth < 0] = 0 (a pixel whose nearest point is behind stays empty)
     sparse = nearest_per_pixel(vi * w + ui, val, shape)
     pos = sparse.value > 0
     return SparseDepth(shape, sparse.index[pos], sparse.value[pos])
@@ -148,14 +157,17 @@ def rectified_gt(velo: np.ndarray, p_velo2im: np.ndarray, shape: tuple[int, int]
     ``velo`` (N, 4) or (N, 3) LiDAR points; ``p_velo2im`` (3, 4); ``shape`` (H, W).
     """
     velo = np.asarray(velo)
-    velo = velo[velo[:, 0] >= 0]
-    xyz = velo[:, :3].astype(np.float64)
+    keep = velo[:, 0] >= 0
+    # column-wise float64 arithmetic: an (N, 3) @ (3, 3) matmul is ~30x slower for skinny inputs
+    x, y, z = (velo[:, i][keep].astype(np.float64) for i in range(3))
     p = np.asarray(p_velo2im, np.float64)
-    im = xyz @ p[:, :3].T + p[:, 3]
+    num_u = p[0, 0] * x + p[0, 1] * y + p[0, 2] * z + p[0, 3]
+    num_v = p[1, 0] * x + p[1, 1] * y + p[1, 2] * z + p[1, 3]
+    den = p[2, 0] * x + p[2, 1] * y + p[2, 2] * z + p[2, 3]
     with np.errstate(divide="ignore", invalid="ignore"):
-        u = im[:, 0] / im[:, 2]
-        v = im[:, 1] / im[:, 2]
-    return _to_pixels(u, v, xyz[:, 0], shape, KITTI_INDEX_OFFSET)
+        u = num_u / den
+        v = num_v / den
+    return _to_pixels(u, v, x, shape, KITTI_INDEX_OFFSET)
 
 
 def raw_gt(velo: np.ndarray, cam_from_velo: np.ndarray, camera, value: str = "depth",
