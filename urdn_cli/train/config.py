@@ -1,0 +1,367 @@
+"""Typed, validated training configuration (TOML), with the ``tiny`` and ``paper`` presets.
+
+Layered, later wins: built-in defaults (the paper's settings) → preset → ``urdn.toml`` ``[train]`` →
+``--config FILE`` → ``--set section.key=value`` → explicit command-line flags. Every key is typed;
+an unknown key or a bad value raises ``ConfigError`` (a UserError: exit 2) naming it. The resolved
+config is written to the run folder as ``config.toml`` with a ``[resolved]`` table (size, output,
+camera, scale_ambiguous, world size) that ``load`` accepts back and ignores.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from ..errors import UserError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+class ConfigError(UserError):
+    """A bad training configuration: names the key (and file) and the problem."""
+
+
+@dataclass
+class DataConfig:
+    root: str = ""  # dataset root (default: urdn.toml [workspace].data)
+    calib: str = ""  # calibration file overriding the dataset's own camera
+    camera: str = ""  # camera id inside the calibration file
+    split: str = "eigen"
+    size: str = "auto"  # "WxH", or "auto": the preset's size for the camera's aspect
+    raw: bool = True  # raw distorted images (False: the rectified pinhole images, for comparison)
+    augment: bool = True
+    min_speed: float = 0.5
+    num_workers: int = 0
+    luts: str = "luts"
+
+
+@dataclass
+class ModelConfig:
+    encoder_layers: int = 18
+    pretrained: str = ""  # local torchvision-format ResNet state dict ("" = from scratch)
+    output: str = "auto"  # auto | depth | distance (auto: distance for fisheye models)
+    min_depth: float = 0.1
+    max_depth: float = 100.0
+
+
+@dataclass
+class LossConfig:
+    ssim_weight: float = 0.85
+    smoothness: float = 0.001
+    consistency: float = 0.001
+    percentile: float = 95.0
+    num_scales: int = 4
+
+
+@dataclass
+class AblationConfig:
+    backward_sequence: bool = True
+    super_resolution: bool = True
+    cross_sequence: bool = True
+    automask: bool = True
+    clipping: bool = True
+
+
+@dataclass
+class OptimConfig:
+    lr: float = 4e-4  # one-cycle peak
+    batch_size: int = 20
+    epochs: int = 20
+    max_steps: int = 0  # 0: epochs × steps per epoch
+    weight_decay: float = 0.0
+    lookahead_k: int = 5
+    lookahead_alpha: float = 0.5
+    pct_start: float = 0.3
+    div_factor: float = 25.0
+    final_div_factor: float = 1e3
+    grad_clip: float = 0.0  # 0: off
+
+
+@dataclass
+class RunConfig:
+    preset: str = "paper"
+    seed: int = 0
+    device: str = "auto"  # auto | cpu | cuda | cuda:N
+    log_every: int = 10
+    sample_every: int = 200
+    checkpoint_every: int = 100  # steps between last.pt writes (and every epoch end)
+    keep_epochs: int = 0  # per-epoch weight checkpoints kept (newest first); 0 keeps all
+    validate: bool = True
+    val_max_images: int = 200
+    amp: bool = True  # bf16 autocast, CUDA only
+    channels_last: bool = True  # CUDA only
+
+
+@dataclass
+class TrainConfig:
+    data: DataConfig = field(default_factory=DataConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    ablation: AblationConfig = field(default_factory=AblationConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def to_toml(self, resolved: dict | None = None) -> str:
+        import tomli_w
+
+        d = self.to_dict()
+        if resolved:
+            d["resolved"] = resolved
+        return tomli_w.dumps(d)
+
+
+SECTIONS = {f.name: f.type for f in fields(TrainConfig)}
+
+PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    # the paper: batch 20, 20 epochs, 608×224 KITTI raw / 512×256 WoodScape
+    "paper": {"run": {"preset": "paper"}},
+    # learns in minutes on a laptop CPU: ResNet-18 at ~192×64, batch 4
+    "tiny": {
+        "run": {
+            "preset": "tiny",
+            "log_every": 5,
+            "sample_every": 100,
+            "checkpoint_every": 50,
+            "val_max_images": 16,
+            "keep_epochs": 2,
+        },
+        "optim": {"batch_size": 4, "epochs": 40, "max_steps": 500, "lr": 4e-4, "pct_start": 0.2},
+    },
+}
+
+CHOICES = {
+    ("model", "encoder_layers"): (18, 34, 50),
+    ("model", "output"): ("auto", "depth", "distance"),
+    ("run", "preset"): tuple(PRESETS),
+}
+POSITIVE = {
+    ("optim", "lr"),
+    ("optim", "batch_size"),
+    ("optim", "epochs"),
+    ("optim", "lookahead_k"),
+    ("model", "min_depth"),
+    ("model", "max_depth"),
+    ("loss", "num_scales"),
+    ("run", "log_every"),
+    ("run", "sample_every"),
+    ("run", "checkpoint_every"),
+    ("run", "val_max_images"),
+    ("optim", "div_factor"),
+    ("optim", "final_div_factor"),
+}
+NON_NEGATIVE = {
+    ("optim", "max_steps"),
+    ("optim", "weight_decay"),
+    ("optim", "grad_clip"),
+    ("loss", "smoothness"),
+    ("loss", "consistency"),
+    ("data", "min_speed"),
+    ("data", "num_workers"),
+    ("run", "seed"),
+    ("run", "keep_epochs"),
+}
+UNIT = {("loss", "ssim_weight"), ("optim", "lookahead_alpha"), ("optim", "pct_start")}
+
+
+def _field_types(section: str) -> dict[str, type]:
+    cls = {
+        "data": DataConfig,
+        "model": ModelConfig,
+        "loss": LossConfig,
+        "ablation": AblationConfig,
+        "optim": OptimConfig,
+        "run": RunConfig,
+    }[section]
+    return {f.name: {"str": str, "int": int, "float": float, "bool": bool}[f.type] for f in fields(cls)}
+
+
+def _coerce(section: str, key: str, value: Any, where: str) -> Any:
+    types = _field_types(section)
+    name = f"{section}.{key}"
+    if key not in types:
+        raise ConfigError(f"unknown key {name!r} (known in [{section}]: {', '.join(types)})", where or None)
+    t = types[key]
+    bad = ConfigError(f"{name} must be {t.__name__}, got {value!r}", where or None)
+    if t is bool:
+        if isinstance(value, str) and value.lower() in ("true", "false"):
+            value = value.lower() == "true"
+        if not isinstance(value, bool):
+            raise bad
+    elif t is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad
+    elif t is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise bad
+        value = float(value)
+    elif t is str:
+        if not isinstance(value, str):
+            raise bad
+    sk = (section, key)
+    if sk in CHOICES and value not in CHOICES[sk]:
+        raise ConfigError(f"{name} must be one of {', '.join(map(str, CHOICES[sk]))}, got {value!r}", where or None)
+    if sk in POSITIVE and not value > 0:
+        raise ConfigError(f"{name} must be > 0, got {value!r}", where or None)
+    if sk in NON_NEGATIVE and value < 0:
+        raise ConfigError(f"{name} must be >= 0, got {value!r}", where or None)
+    if sk in UNIT and not 0 <= value <= 1:
+        raise ConfigError(f"{name} must be in [0, 1], got {value!r}", where or None)
+    if sk == ("loss", "percentile") and not 0 < value <= 100:
+        raise ConfigError(f"{name} must be in (0, 100], got {value!r}", where or None)
+    if sk == ("loss", "num_scales") and value > 4:
+        raise ConfigError(f"{name} must be 1..4, got {value!r}", where or None)
+    if sk == ("data", "size") and value != "auto":
+        parse_size(value, where)
+    if sk == ("run", "device") and not (value in ("auto", "cpu", "cuda") or value.startswith("cuda:")):
+        raise ConfigError(f"{name} must be auto, cpu, cuda or cuda:N, got {value!r}", where or None)
+    return value
+
+
+def parse_size(text: str, where: str = "") -> tuple[int, int]:
+    """``"192x64"`` -> (192, 64); ConfigError naming data.size otherwise."""
+    try:
+        w, h = str(text).lower().split("x")
+        size = int(w), int(h)
+    except ValueError:
+        raise ConfigError(f"data.size must be WxH (e.g. 608x224) or auto, got {text!r}", where or None) from None
+    if size[0] < 32 or size[1] < 32 or size[0] % 32 or size[1] % 32:
+        raise ConfigError(f"data.size must be multiples of 32 of at least 32x32, got {text!r}", where or None)
+    return size
+
+
+def apply(cfg: TrainConfig, updates: dict, where: str = "") -> TrainConfig:
+    """Merge a nested mapping ``{section: {key: value}}`` into ``cfg`` (validated, in place)."""
+    if not isinstance(updates, dict):
+        raise ConfigError("a training config must be a table of sections", where or None)
+    for section, table in updates.items():
+        if section == "resolved":
+            continue
+        if section not in SECTIONS:
+            raise ConfigError(f"unknown section [{section}] (known: {', '.join(SECTIONS)})", where or None)
+        if not isinstance(table, dict):
+            raise ConfigError(f"[{section}] must be a table", where or None)
+        target = getattr(cfg, section)
+        for key, value in table.items():
+            setattr(target, key, _coerce(section, key, value, where))
+    return cfg
+
+
+def parse_set(item: str) -> dict:
+    """``"optim.lr=1e-4"`` (or a bare unique key ``"lr=1e-4"``) -> ``{"optim": {"lr": 0.0001}}``.
+
+    The value is read as a TOML literal (numbers, true/false, quoted strings); anything else is a string."""
+    if "=" not in item:
+        raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+    key, raw = item.split("=", 1)
+    key = key.strip()
+    if "." in key:
+        section, name = key.split(".", 1)
+        if section not in SECTIONS:
+            raise ConfigError(f"--set: unknown section {section!r} in {key!r} (known: {', '.join(SECTIONS)})")
+    else:
+        owners = [s for s in SECTIONS if key in _field_types(s)]
+        if len(owners) != 1:
+            what = "unknown key" if not owners else "ambiguous key (use section.key)"
+            raise ConfigError(f"--set: {what} {key!r}")
+        section, name = owners[0], key
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return {section: {name: value}}
+
+
+def preset(name: str) -> TrainConfig:
+    """A fresh config with the named preset applied."""
+    if name not in PRESETS:
+        raise ConfigError(f"unknown preset {name!r} (known: {', '.join(PRESETS)})")
+    return apply(TrainConfig(), PRESETS[name], f"preset {name}")
+
+
+def load_file(path: str | Path) -> dict:
+    """Parse a TOML config file -> nested mapping; ConfigError naming the file when it does not parse."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError("config file not found", path) from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+        raise ConfigError(f"cannot parse config: {e}".replace("\n", " "), path) from None
+
+
+def build(
+    preset_name: str | None = None,
+    workspace: dict | None = None,
+    config_file: str | Path | None = None,
+    sets: list[str] | tuple[str, ...] = (),
+    overrides: dict | None = None,
+) -> TrainConfig:
+    """Resolve the layers (see module docstring) into one validated TrainConfig."""
+    file_d = load_file(config_file) if config_file else {}
+    name = preset_name or (file_d.get("run", {}) or {}).get("preset") or "paper"
+    if not isinstance(name, str) or name not in PRESETS:
+        raise ConfigError(f"unknown preset {name!r} (known: {', '.join(PRESETS)})", config_file)
+    cfg = preset(name)
+    ws = workspace or {}
+    if ws.get("train"):
+        apply(cfg, _flat_or_nested(ws["train"]), str(ws.get("_path", "urdn.toml")))
+    wsd = ws.get("workspace", {}) or {}
+    for key, section in (("data", "data"), ("calib", "data"), ("camera", "data"), ("size", "data")):
+        if wsd.get(key) not in (None, ""):
+            target = "root" if key == "data" else key
+            apply(cfg, {section: {target: str(wsd[key])}}, str(ws.get("_path", "urdn.toml")))
+    if file_d:
+        apply(cfg, file_d, str(config_file))
+    for item in sets:
+        apply(cfg, parse_set(item), "--set")
+    if overrides:
+        apply(cfg, overrides, "command line")
+    if preset_name:
+        cfg.run.preset = preset_name
+    if cfg.model.min_depth >= cfg.model.max_depth:
+        raise ConfigError(
+            f"model.min_depth ({cfg.model.min_depth}) must be below model.max_depth ({cfg.model.max_depth})"
+        )
+    return cfg
+
+
+def _flat_or_nested(d: dict) -> dict:
+    """urdn.toml ``[train]`` may hold sections (``[train.optim]``) or bare unique keys."""
+    out: dict = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.setdefault(k, {}).update(v)
+        else:
+            for s, t in parse_set(f"{k}={_toml_literal(v)}").items():
+                out.setdefault(s, {}).update(t)
+    return out
+
+
+def _toml_literal(v: Any) -> str:
+    import tomli_w
+
+    return tomli_w.dumps({"v": v})[4:].strip()
+
+
+def auto_size(preset_name: str, width: int, height: int) -> tuple[int, int]:
+    """The training size for a camera of ``width×height`` when data.size is "auto".
+
+    paper: 608×224 for wide (KITTI-like, aspect > 2) images, else 512×256 (WoodScape).
+    tiny: the camera's aspect at about 192×64 = 12288 pixels, rounded to multiples of 32."""
+    aspect = width / height
+    if preset_name == "paper":
+        return (608, 224) if aspect > 2 else (512, 256)
+    area = 192 * 64
+    w = max(32, int(round(math.sqrt(area * aspect) / 32)) * 32)
+    h = max(32, int(round(math.sqrt(area / aspect) / 32)) * 32)
+    return w, h

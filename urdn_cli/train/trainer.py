@@ -1,0 +1,501 @@
+"""The training loop: data, LUT, networks, Ranger + one-cycle, logging, samples, validation,
+atomic checkpoints and exact resume.
+
+Determinism: every step reseeds torch/numpy/random from (seed, step, rank) before its batch is
+built, and the batch order comes from ``DistributedSampler(seed, epoch)``; so a run resumed from
+``last.pt`` at step k draws the same batches and augmentations as one that never stopped (checked
+by the resume-equality test). Checkpoints are written to a temporary name and renamed.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..cameras import Camera
+from ..errors import UserError
+from ..fsutil import atomic_path, write_text_atomic
+from ..nets import DepthNet, PoseNet, default_output, load_pretrained
+from ..nets.predictor import CHECKPOINT_FORMAT
+from . import ddp
+from .config import TrainConfig
+from .objective import ObjectiveSettings, compute
+from .optim import one_cycle, ranger
+from .samples import write_sample
+from .validate import validate
+from .view_synthesis import WarpGeometry
+
+
+@dataclass
+class TrainData:
+    """What the loop trains on: ``train`` (and ``val``) datasets with the MonoDataset item layout, the
+    ``camera`` at the training size, and the dataset ``root`` (for ground truth files) when on disk."""
+
+    train: torch.utils.data.Dataset
+    camera: Camera
+    val: torch.utils.data.Dataset | None = None
+    root: Path | None = None
+    raw: bool = True
+
+    @property
+    def has_odometry(self) -> bool:
+        return bool(getattr(self.train, "has_odometry", True))
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise UserError(f"run.device = {name!r} but CUDA is not available")
+    return torch.device(name)
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed % (2**32))  # noqa: NPY002 - the legacy global RNG is what datasets use
+    torch.manual_seed(seed)
+
+
+def step_seed(seed: int, step: int, rank: int) -> int:
+    return (seed * 1_000_003 + step * 7919 + rank * 104_729) % (2**31 - 1)
+
+
+def collate(items: list[dict]) -> dict:
+    return torch.utils.data.default_collate(items)
+
+
+def read_metrics(path: Path) -> list[dict]:
+    """Parsed lines of metrics.jsonl (a torn last line from a kill is dropped)."""
+    out = []
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            try:
+                out.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+    return out
+
+
+class Trainer:
+    """``Trainer(cfg, run_dir, data).run()`` trains and returns a summary dict.
+
+    ``resume=True`` continues from ``run_dir/checkpoints/last.pt``. ``stop_after`` (steps) ends the
+    run early after writing ``last.pt`` (used to test resumption)."""
+
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        run_dir: str | Path,
+        data: TrainData,
+        resume: bool = False,
+        show_progress: bool = True,
+        console=None,
+    ):
+        self.cfg = cfg
+        self.run_dir = Path(run_dir)
+        self.data = data
+        self.resume = resume
+        self.show_progress = show_progress
+        self.console = console
+        self.device = resolve_device(cfg.run.device)
+        self.dist = ddp.setup(self.device.type)
+        if self.device.type == "cuda" and self.dist.enabled:
+            self.device = torch.device("cuda", self.dist.local_rank)
+        self.camera = data.camera
+        self.size = (self.camera.width, self.camera.height)
+        self.output = default_output(self.camera.model) if cfg.model.output == "auto" else cfg.model.output
+        self.scale_ambiguous = not data.has_odometry
+        self.use_amp = self.device.type == "cuda" and cfg.run.amp
+        self.channels_last = self.device.type == "cuda" and cfg.run.channels_last
+        self.ckpt_dir = self.run_dir / "checkpoints"
+        self.metrics_path = self.run_dir / "metrics.jsonl"
+
+    # ----- setup -----
+    def _geometry(self) -> WarpGeometry:
+        from ..lut import get_or_bake
+
+        folder = Path(self.cfg.data.luts)
+        try:
+            lut = get_or_bake(self.camera, self.size, scales=1, folder=folder)
+        except OSError as e:
+            raise UserError(f"cannot write the ray table: {e}", folder) from None
+        return WarpGeometry.build(self.camera, lut.rays(0), lut.valid(0), self.device)
+
+    def _models(self):
+        cfg = self.cfg
+        seed_everything(cfg.run.seed)
+        depth = DepthNet(
+            cfg.model.encoder_layers,
+            self.output,
+            (cfg.model.min_depth, cfg.model.max_depth),
+            cfg.ablation.super_resolution,
+            tuple(range(cfg.loss.num_scales)),
+        )
+        pose = PoseNet(18)
+        if cfg.model.pretrained:
+            load_pretrained(depth.encoder, cfg.model.pretrained)
+            if cfg.model.encoder_layers == 18:
+                load_pretrained(pose.encoder, cfg.model.pretrained)
+        depth, pose = depth.to(self.device), pose.to(self.device)
+        if self.channels_last:
+            depth = depth.to(memory_format=torch.channels_last)
+            pose = pose.to(memory_format=torch.channels_last)
+        return depth, pose
+
+    def resolved(self) -> dict:
+        return {
+            "size": list(self.size),
+            "output": self.output,
+            "camera_model": self.camera.model,
+            "camera_name": self.camera.name,
+            "scale_ambiguous": self.scale_ambiguous,
+            "world_size": self.dist.world_size,
+            "device": str(self.device),
+            "amp_bf16": self.use_amp,
+            "channels_last": self.channels_last,
+        }
+
+    # ----- checkpoints -----
+    def _state(self, depth, pose, opt, sched, step, epoch, batch_in_epoch, counters) -> dict:
+        cfg = self.cfg
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "config": cfg.to_dict(),
+            "camera": self.camera.to_dict(),
+            "size": list(self.size),
+            "output": self.output,
+            "depth_range": [cfg.model.min_depth, cfg.model.max_depth],
+            "scale_ambiguous": self.scale_ambiguous,
+            "arch": {
+                "encoder_layers": cfg.model.encoder_layers,
+                "super_resolution": cfg.ablation.super_resolution,
+                "scales": list(range(cfg.loss.num_scales)),
+                "pose_layers": 18,
+            },
+            "models": {"depth": ddp.unwrap(depth).state_dict(), "pose": ddp.unwrap(pose).state_dict()},
+            "optimizer": opt.state_dict(),
+            "scheduler": sched.state_dict(),
+            "step": step,
+            "epoch": epoch,
+            "batch_in_epoch": batch_in_epoch,
+            "counters": dict(counters),
+            "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),  # noqa: NPY002 "python": random.getstate()},
+        }
+
+    def _save(self, state: dict, *names: str) -> None:
+        if not self.dist.is_main:
+            return
+        for name in names:
+            with atomic_path(self.ckpt_dir / name, suffix=".pt") as tmp:
+                torch.save(state, tmp)
+
+    def _save_epoch(self, state: dict, epoch: int) -> None:
+        """``epoch_NNN.pt``: the weights, config and step (no optimiser state: a quarter of the size;
+        resume from ``last.pt``). Only the newest ``run.keep_epochs`` are kept (0 keeps all)."""
+        light = {k: v for k, v in state.items() if k not in ("optimizer", "scheduler", "rng")}
+        self._save(light, f"epoch_{epoch:03d}.pt")
+        keep = self.cfg.run.keep_epochs
+        if self.dist.is_main and keep:
+            for old in sorted(self.ckpt_dir.glob("epoch_*.pt"))[:-keep]:
+                old.unlink(missing_ok=True)
+
+    # ----- logging -----
+    def _log(self, record: dict) -> None:
+        if not self.dist.is_main:
+            return
+        with open(self.metrics_path, "a") as f:
+            f.write(json.dumps(record) + "\n")
+            f.flush()
+
+    def _truncate_metrics(self, step: int) -> None:
+        """Drop metrics lines written after the checkpoint we resume from (and any torn line)."""
+        if not self.dist.is_main or not self.metrics_path.exists():
+            return
+        keep = [r for r in read_metrics(self.metrics_path) if r.get("step", 0) <= step]
+        write_text_atomic(self.metrics_path, "".join(json.dumps(r) + "\n" for r in keep))
+
+    # ----- the loop -----
+    def run(self, stop_after: int | None = None) -> dict:
+        cfg = self.cfg
+        d = self.dist
+        if d.is_main:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            write_text_atomic(self.run_dir / "config.toml", cfg.to_toml(self.resolved()))
+        geom = self._geometry()
+        depth, pose = self._models()
+        params = list(depth.parameters()) + list(pose.parameters())
+        opt = ranger(params, cfg.optim.lr, cfg.optim.weight_decay, cfg.optim.lookahead_k, cfg.optim.lookahead_alpha)
+        bs = cfg.optim.batch_size
+        sampler = torch.utils.data.DistributedSampler(
+            self.data.train, num_replicas=d.world_size, rank=d.rank, shuffle=True, seed=cfg.run.seed, drop_last=True
+        )
+        steps_per_epoch = len(sampler) // bs
+        if steps_per_epoch == 0:
+            raise UserError(
+                f"the training split has {len(self.data.train)} samples: too few for batch size {bs}"
+                + (f" on {d.world_size} processes" if d.enabled else "")
+            )
+        total = cfg.optim.epochs * steps_per_epoch
+        if cfg.optim.max_steps:
+            total = min(total, cfg.optim.max_steps)
+        sched = one_cycle(
+            opt, cfg.optim.lr, total, cfg.optim.pct_start, cfg.optim.div_factor, cfg.optim.final_div_factor
+        )
+        step, epoch, start_b = 0, 0, 0
+        counters = {"skipped_steps": 0, "empty_steps": 0, "nonfinite_steps": 0}
+        last = self.ckpt_dir / "last.pt"
+        if self.resume:
+            if not last.is_file():
+                raise UserError("--resume: no checkpoint to resume from", last)
+            ck = torch.load(last, map_location=self.device, weights_only=False)
+            if list(ck.get("size", [])) != list(self.size) or ck.get("camera") != self.camera.to_dict():
+                raise UserError("--resume: the checkpoint belongs to another camera or size", last)
+            ddp.unwrap(depth).load_state_dict(ck["models"]["depth"])
+            ddp.unwrap(pose).load_state_dict(ck["models"]["pose"])
+            opt.load_state_dict(ck["optimizer"])
+            sched.load_state_dict(ck["scheduler"])
+            step, epoch, start_b = int(ck["step"]), int(ck["epoch"]), int(ck["batch_in_epoch"])
+            counters.update(ck.get("counters", {}))
+            torch.set_rng_state(ck["rng"]["torch"].cpu())
+            np.random.set_state(ck["rng"]["numpy"])  # noqa: NPY002
+            random.setstate(ck["rng"]["python"])
+            self._truncate_metrics(step)
+        depth_m, pose_m = ddp.wrap(depth, d, self.device), ddp.wrap(pose, d, self.device)
+        depth_m.train()
+        pose_m.train()
+        settings = ObjectiveSettings.from_config(cfg, self.output, scale_aware=not self.scale_ambiguous)
+        autocast = (lambda: torch.autocast("cuda", dtype=torch.bfloat16)) if self.use_amp else None
+        progress, task = self._progress(total, step)
+        last_val = None
+        self._t_log, self._n_log = time.perf_counter(), 0
+        stopped = False
+        try:
+            while step < total and epoch < cfg.optim.epochs and not stopped:
+                sampler.set_epoch(epoch)
+                order = list(iter(sampler))
+                batches = [order[i * bs : (i + 1) * bs] for i in range(steps_per_epoch)]
+                b = start_b
+                while b < steps_per_epoch and step < total and not stopped:
+                    self._train_step(
+                        batches[b],
+                        depth_m,
+                        pose_m,
+                        geom,
+                        settings,
+                        autocast,
+                        opt,
+                        sched,
+                        params,
+                        counters,
+                        step,
+                        epoch,
+                        progress,
+                        task,
+                    )
+                    step += 1
+                    b += 1
+                    pos = (epoch, b) if b < steps_per_epoch else (epoch + 1, 0)
+                    stopped = stop_after is not None and step >= stop_after
+                    if step % cfg.run.checkpoint_every == 0 or stopped:
+                        self._save(self._state(depth, pose, opt, sched, step, *pos, counters), "last.pt")
+                if b < steps_per_epoch:
+                    start_b = b  # stopped or out of steps mid-epoch
+                    break
+                # end of epoch: validation and the per-epoch checkpoint
+                last_val = self._validate(depth_m, step, epoch) or last_val
+                epoch += 1
+                start_b = 0
+                state = self._state(depth, pose, opt, sched, step, epoch, 0, counters)
+                self._save(state, "last.pt")
+                self._save_epoch(state, epoch)
+            if not stopped:
+                if last_val is None or last_val.get("step") != step:
+                    last_val = self._validate(depth_m, step, epoch, final=True) or last_val
+                self._save(self._state(depth, pose, opt, sched, step, epoch, start_b, counters), "last.pt")
+        finally:
+            if progress is not None:
+                progress.stop()
+            ddp.barrier(d)
+        return {
+            "run_dir": str(self.run_dir),
+            "steps": step,
+            "total_steps": total,
+            "epochs_done": epoch,
+            "output": self.output,
+            "size": list(self.size),
+            "scale_ambiguous": self.scale_ambiguous,
+            **counters,
+            "validation": last_val,
+            "checkpoint": str(last),
+            "stopped_early": stopped,
+        }
+
+    def _train_step(
+        self, idx, depth_m, pose_m, geom, settings, autocast, opt, sched, params, counters, step, epoch, progress, task
+    ) -> None:
+        cfg, d = self.cfg, self.dist
+        seed_everything(step_seed(cfg.run.seed, step, d.rank))
+        batch = collate([self.data.train[i] for i in idx])
+        batch = {k: (v.to(self.device) if torch.is_tensor(v) else v) for k, v in batch.items()}
+        opt.zero_grad()
+        res = compute(batch, depth_m, pose_m, geom, settings, autocast)
+        res["loss"].backward()
+        bad = res["empty"] or not all(p.grad is None or bool(torch.isfinite(p.grad).all()) for p in params)
+        if ddp.any_flag(bad, d, self.device):
+            counters["skipped_steps"] += 1
+            counters["empty_steps" if res["empty"] else "nonfinite_steps"] += 1
+            opt.zero_grad()
+        else:
+            if cfg.optim.grad_clip:
+                torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip)
+            opt.step()
+        lr = sched.get_last_lr()[0]
+        sched.step()
+        done = step + 1
+        self._n_log += len(idx) * d.world_size
+        if done % cfg.run.log_every == 0 or done == sched.total_steps:
+            dt = time.perf_counter() - self._t_log
+            rec = {
+                "step": done,
+                "epoch": epoch,
+                "lr": lr,
+                **res["terms"],
+                "img_per_s": self._n_log / max(dt, 1e-9),
+                **counters,
+            }
+            self._log(rec)
+            self._t_log, self._n_log = time.perf_counter(), 0
+            self._update(progress, task, done, epoch, rec)
+        elif progress is not None:
+            progress.update(task, completed=done)
+        if d.is_main and (done % cfg.run.sample_every == 0 or done == 1):
+            self._sample(batch, res, done)
+
+    def _validate(self, depth_m, step: int, epoch: int, final: bool = False) -> dict | None:
+        cfg, d = self.cfg, self.dist
+        val = None
+        if cfg.run.validate and self.data.val is not None and d.is_main:
+            val = validate(
+                depth_m,
+                self.data.val,
+                self.output,
+                (cfg.model.min_depth, cfg.model.max_depth),
+                self.device,
+                cfg.run.val_max_images,
+                self.data.root,
+                self.data.raw,
+            )
+            if val is not None:
+                val["step"] = step
+                self._log({"step": step, "epoch": epoch, "val": val, **({"final": True} if final else {})})
+                self._print_val(val, epoch)
+        ddp.barrier(d)
+        return val
+
+    # ----- display -----
+    def _progress(self, total: int, step: int):
+        if not (self.show_progress and self.dist.is_main):
+            return None, None
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+        from ..cli.common import console
+
+        p = Progress(
+            TextColumn("[bold]train[/] epoch {task.fields[epoch]}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]} img/s {task.fields[terms]}"),
+            TimeRemainingColumn(),
+            console=self.console or console(stderr=True),
+            transient=False,
+        )
+        task = p.add_task("train", total=total, completed=step, epoch=0, rate="-", terms="")
+        p.start()
+        return p, task
+
+    def _update(self, progress, task, step, epoch, rec) -> None:
+        if progress is None:
+            return
+        terms = " ".join(f"{k}={rec[k]:.4f}" for k in ("loss", "photo", "photo_bwd", "smooth", "consist"))
+        progress.update(task, completed=step, epoch=epoch, rate=f"{rec['img_per_s']:.1f}", terms=terms)
+
+    def _print_val(self, val: dict, epoch: int) -> None:
+        if not self.show_progress:
+            return
+        from ..cli.common import console
+
+        m, c = val["metrics"], val["best_constant"]
+        (self.console or console(stderr=True)).print(
+            f"val epoch {epoch}: abs_rel {m['abs_rel']:.3f} (best constant {c['abs_rel']:.3f}) "
+            f"rmse {m['rmse']:.2f} a1 {m['a1']:.3f}  [{val['n_images']} images, no median scaling]"
+        )
+
+    def _sample(self, batch, res, step) -> None:
+        try:
+            write_sample(
+                self.run_dir / "samples" / f"step_{step:06d}.png",
+                batch["color"][0, 1],
+                res["depth"][0],
+                res["recon"][0],
+                res["mask"][0].float(),
+                f"step {step}",
+            )
+        except (OSError, ValueError) as e:  # a sample is never worth stopping a run
+            self._log({"step": step, "warning": f"sample not written: {e}"})
+
+
+def native_camera(cfg: TrainConfig) -> Camera | None:
+    """The calibration at its own size: ``data.calib`` when given, else the dataset's own calibration
+    file of the first training line (KITTI ``calib_cam_to_cam.txt`` / WoodScape JSON), or None."""
+    from ..calib import read_camera
+
+    if cfg.data.calib:
+        return read_camera(cfg.data.calib, camera=cfg.data.camera or None, rectified=not cfg.data.raw)
+    from .. import data as D
+
+    lines = D.read_split(D.split_path(cfg.data.root, cfg.data.split, "train"))
+    if not lines:
+        return None
+    fp = D.frame_paths(cfg.data.root, lines[0], raw=cfg.data.raw)
+    calib = Path(fp.calib_dir)
+    if calib.is_dir():
+        calib = calib / "calib_cam_to_cam.txt"
+    return read_camera(calib, camera=fp.camera_id, rectified=not cfg.data.raw)
+
+
+def open_training_data(cfg: TrainConfig) -> TrainData:
+    """Open the train (and, when its split file exists, val) datasets of ``cfg.data`` (interface 3).
+
+    Resolves ``data.size = "auto"`` from the calibration's aspect ratio and the preset. The training
+    camera is the dataset's (or ``data.calib``'s, when given) at the training size."""
+    from .. import data as D
+    from ..lut import training_camera
+    from .config import auto_size, parse_size
+
+    root = Path(cfg.data.root) if cfg.data.root else None
+    if root is None:
+        raise UserError("no dataset: pass --data ROOT (or set [workspace].data in urdn.toml)")
+    if not root.is_dir():
+        raise UserError("dataset root not found", root)
+    native = None
+    if cfg.data.size == "auto" or cfg.data.calib:
+        native = native_camera(cfg)
+    if cfg.data.size == "auto":
+        if native is None:
+            raise UserError("data.size = auto needs a calibration; pass --set data.size=WxH", root)
+        size = auto_size(cfg.run.preset, native.width, native.height)
+    else:
+        size = parse_size(cfg.data.size)
+    kw = dict(split=cfg.data.split, size=size, raw=cfg.data.raw, min_speed=cfg.data.min_speed)
+    train = D.open_dataset(root, kind="train", augment=cfg.data.augment, **kw)
+    val = None
+    if D.split_path(root, cfg.data.split, "val").is_file():
+        val = D.open_dataset(root, kind="val", augment=False, **kw)
+    camera = train.camera if not cfg.data.calib else training_camera(native, size)
+    return TrainData(train, camera, val, root, cfg.data.raw)

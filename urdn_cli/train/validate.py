@@ -1,0 +1,114 @@
+"""Per-epoch validation with the Eigen metrics against dense ground truth, no median scaling.
+
+Ground truth: the item's own ``distance``/``depth`` maps when present (analytic scenes), else the
+split line's dense ``.npy`` from ``urdn_cli.data.frame_paths`` (synthetic datasets). Predictions are
+resized to the ground-truth resolution (bilinear) and compared in the network's own quantity
+(z-depth or distance along the ray), clipped to the model's depth range. Alongside, the best
+constant predictor: the single value c minimising abs rel over every valid pixel of the split
+(the 1/g-weighted median of the ground truth), as the floor a model must beat to show it learnt.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+
+def compute_errors_local(gt: np.ndarray, pred: np.ndarray) -> dict[str, float]:
+    """Monodepth2's ``compute_errors`` on 1-D arrays of valid pixels (fallback copy)."""
+    thresh = np.maximum(gt / pred, pred / gt)
+    a1, a2, a3 = ((thresh < 1.25**k).mean() for k in (1, 2, 3))
+    rmse = np.sqrt(((gt - pred) ** 2).mean())
+    rmse_log = np.sqrt(((np.log(gt) - np.log(pred)) ** 2).mean())
+    abs_rel = np.mean(np.abs(gt - pred) / gt)
+    sq_rel = np.mean(((gt - pred) ** 2) / gt)
+    return {
+        k: float(v)
+        for k, v in dict(abs_rel=abs_rel, sq_rel=sq_rel, rmse=rmse, rmse_log=rmse_log, a1=a1, a2=a2, a3=a3).items()
+    }
+
+
+def compute_errors(gt: np.ndarray, pred: np.ndarray) -> dict[str, float]:
+    """The eval engineer's ``urdn_cli.evaluate.metrics.compute_errors`` when present, else the local copy."""
+    try:
+        from ..evaluate.metrics import compute_errors as ce
+    except ImportError:
+        return compute_errors_local(gt, pred)
+    return {k: float(v) for k, v in ce(gt, pred).items()}
+
+
+def best_constant(gts: list[np.ndarray]) -> float:
+    """argmin_c Σ|g − c|/g over all pixels: the median of g weighted by 1/g."""
+    g = np.concatenate(gts)
+    order = np.argsort(g)
+    g, w = g[order], 1.0 / g[order]
+    cw = np.cumsum(w)
+    return float(g[np.searchsorted(cw, 0.5 * cw[-1])])
+
+
+def ground_truth(item: dict, output: str, dataset_root=None, raw: bool = True) -> np.ndarray | None:
+    """Dense GT ``(H, W)`` float32 for a dataset item (0 = no value) or None when the split has none."""
+    key = "distance" if output == "distance" else "depth"
+    if key in item:
+        return np.asarray(item[key], dtype=np.float32).reshape(item[key].shape[-2:])
+    if dataset_root is None:
+        return None
+    try:
+        from ..data import frame_paths, read_split  # noqa: F401
+    except ImportError:
+        return None
+    from ..data import SplitLine  # type: ignore[attr-defined]
+
+    line = item["line"]
+    parts = str(line).split()
+    sl = SplitLine(parts[0], int(parts[1]), parts[2]) if len(parts) == 3 else SplitLine("", 0, parts[0])
+    fp = frame_paths(dataset_root, sl, raw=raw)
+    path = fp.dense_distance if output == "distance" else fp.dense_depth
+    if path is None or not path.exists():
+        return None
+    return np.load(path).astype(np.float32)
+
+
+@torch.no_grad()
+def validate(
+    depth_net, dataset, output: str, depth_range, device, max_images: int = 200, dataset_root=None, raw: bool = True
+) -> dict | None:
+    """Eigen metrics (mean over images) of ``depth_net`` on ``dataset`` -> report dict, or None without GT."""
+    net = getattr(depth_net, "module", depth_net)
+    was_training = net.training
+    net.eval()
+    lo, hi = depth_range
+    per, gts, preds = [], [], []
+    try:
+        for i in range(min(len(dataset), max_images)):
+            item = dataset[i]
+            gt = ground_truth(item, output, dataset_root, raw)
+            if gt is None:
+                return None
+            img = item["color"][1].unsqueeze(0).to(device)
+            pred = net(img)[("metres", 0)].float()
+            if tuple(pred.shape[-2:]) != gt.shape:
+                pred = F.interpolate(pred, size=gt.shape, mode="bilinear", align_corners=False)
+            p = pred[0, 0].cpu().numpy()
+            m = (gt > lo) & (gt < hi)
+            if not m.any():
+                continue
+            g, q = gt[m].astype(np.float64), np.clip(p[m], lo, hi).astype(np.float64)
+            per.append(compute_errors(g, q))
+            gts.append(g)
+            preds.append(q)
+    finally:
+        net.train(was_training)
+    if not per:
+        return None
+    metrics = {k: float(np.mean([e[k] for e in per])) for k in per[0]}
+    c = best_constant(gts)
+    const = {k: float(np.mean([compute_errors(g, np.full_like(g, c))[k] for g in gts])) for k in ("abs_rel", "a1")}
+    return {
+        "n_images": len(per),
+        "quantity": output,
+        "median_scaling": False,
+        "metrics": metrics,
+        "best_constant": {"value_m": c, **const},
+    }

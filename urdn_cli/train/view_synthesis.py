@@ -1,0 +1,125 @@
+"""View synthesis for any camera model: back-project with LUT rays, move, project, sample.
+
+Target pixel (u, v) with ray r (unit, from the LUT) and predicted D:
+X = r·D (D a distance along the ray) or X = r/r_z·D (D a z-depth); X' = R·X + t; p' = Π(X') through
+the camera model's own torch ``project``; the source is sampled bilinearly at p' with
+``grid_sample(align_corners=True)``, normalised so that u = 0 (centre of the first pixel) maps to −1
+and u = W − 1 to +1 (DESIGN.md's pixel-centre convention). Valid = projection-valid ∧ inside the
+image ∧ the target's ray valid ∧ the ego mask (target pixel usable and the sample lands on usable
+pixels of the source).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+from ..cameras import MODELS, Camera
+
+
+@dataclass
+class WarpGeometry:
+    """Per-camera constants on one device: rays ``(H, W, 3)``, ray validity ``(H, W)``, the model's
+    parameter tensor ``(P,)`` and the camera's projection function."""
+
+    camera: Camera
+    rays: torch.Tensor
+    ray_valid: torch.Tensor
+    params: torch.Tensor
+
+    @classmethod
+    def build(cls, camera: Camera, rays, valid, device="cpu", dtype=torch.float32) -> WarpGeometry:
+        """From LUT arrays ``rays (H, W, 3)`` and ``valid (H, W)`` (numpy or torch)."""
+        r = torch.as_tensor(rays).to(device=device, dtype=dtype)
+        v = torch.as_tensor(valid).to(device=device, dtype=torch.bool)
+        if tuple(r.shape) != (camera.height, camera.width, 3):
+            raise ValueError(f"rays must be ({camera.height}, {camera.width}, 3), got {tuple(r.shape)}")
+        return cls(camera, r, v, camera.param_tensor(dtype, device))
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self.camera.width, self.camera.height
+
+    def project(self, X: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(..., 3) -> (..., 2), (...)`` via ``MODELS[model].project`` (differentiable in X)."""
+        return MODELS[self.camera.model].project(self.params, X)
+
+
+def backproject(D: torch.Tensor, rays: torch.Tensor, output: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """D ``(B, 1, H, W)`` metres, rays ``(H, W, 3)`` -> points ``(B, H, W, 3)`` and valid ``(1, H, W)``.
+
+    ``output="distance"``: X = r·D. ``output="depth"``: X = r/r_z·D, valid only where r_z > 0."""
+    d = D[:, 0].unsqueeze(-1)
+    if output == "distance":
+        return rays * d, torch.ones(rays.shape[:2], dtype=torch.bool, device=rays.device).unsqueeze(0)
+    rz = rays[..., 2:3]
+    ok = rz > 1e-6
+    scaled = rays / torch.where(ok, rz, torch.ones_like(rz))
+    return scaled * d, ok[..., 0].unsqueeze(0)
+
+
+def transform(T: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
+    """Rigid transform ``T (B, 4, 4)`` applied to points ``(B, H, W, 3)`` -> ``(B, H, W, 3)``."""
+    R = T[:, :3, :3]
+    t = T[:, :3, 3]
+    return torch.einsum("bij,bhwj->bhwi", R, X) + t[:, None, None, :]
+
+
+def pixels_to_grid(uv: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """Pixels ``(..., 2)`` -> grid_sample coordinates with align_corners=True: u=0 -> −1, u=W−1 -> +1."""
+    W, H = size
+    scale = uv.new_tensor([2.0 / max(W - 1, 1), 2.0 / max(H - 1, 1)])
+    return uv * scale - 1.0
+
+
+def inside_image(uv: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """``(..., 2) -> (...)``: u in [0, W−1] and v in [0, H−1] (where bilinear sampling has 4 taps)."""
+    W, H = size
+    u, v = uv[..., 0], uv[..., 1]
+    return (u >= 0) & (u <= W - 1) & (v >= 0) & (v <= H - 1)
+
+
+def warp(
+    source: torch.Tensor,
+    D: torch.Tensor,
+    T_src_from_tgt: torch.Tensor,
+    geom: WarpGeometry,
+    output: str,
+    mask_tgt: torch.Tensor | None = None,
+    mask_src: torch.Tensor | None = None,
+    source_extra: torch.Tensor | None = None,
+) -> dict:
+    """Reconstruct the target from ``source (B, C, H, W)`` using the target's D ``(B, 1, H, W)``.
+
+    Returns ``"image"`` ``(B, C, H, W)``, ``"valid"`` ``(B, 1, H, W)`` bool, ``"uv"`` ``(B, H, W, 2)``,
+    ``"points"`` X' in the source frame ``(B, H, W, 3)``, and ``"extra"`` (``source_extra``
+    ``(B, k, H, W)`` sampled at the same places, e.g. the source's own D) when given.
+    """
+    X, ok_back = backproject(D, geom.rays, output)
+    Xs = transform(T_src_from_tgt, X)
+    uv, ok_proj = geom.project(Xs)
+    grid = pixels_to_grid(uv, geom.size)
+    valid = ok_proj & inside_image(uv, geom.size) & ok_back & geom.ray_valid.unsqueeze(0)
+    # points outside the domain get finite placeholders from project; clamp the grid to keep
+    # grid_sample's work and its gradients bounded there (they are masked anyway)
+    grid = torch.where(valid.unsqueeze(-1), grid, grid.detach().clamp(-2, 2))
+    stack = source if source_extra is None else torch.cat([source, source_extra], 1)
+    # source pixels are usable where their own ray is valid and the ego mask allows
+    usable = geom.ray_valid.to(stack.dtype).expand(stack.shape[0], 1, -1, -1)
+    if mask_src is not None:
+        usable = usable * mask_src.to(stack.dtype)
+    stack = torch.cat([stack, usable], 1)
+    sampled = F.grid_sample(stack, grid.to(stack.dtype), mode="bilinear", padding_mode="border", align_corners=True)
+    C = source.shape[1]
+    out = {"image": sampled[:, :C], "uv": uv, "points": Xs}
+    k = C
+    if source_extra is not None:
+        out["extra"] = sampled[:, k : k + source_extra.shape[1]]
+        k += source_extra.shape[1]
+    valid = valid.unsqueeze(1) & (sampled[:, k : k + 1] > 0.999)
+    if mask_tgt is not None:
+        valid = valid & (mask_tgt > 0.5)
+    out["valid"] = valid
+    return out
