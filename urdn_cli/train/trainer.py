@@ -185,7 +185,11 @@ class Trainer:
             "epoch": epoch,
             "batch_in_epoch": batch_in_epoch,
             "counters": dict(counters),
-            "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),  # noqa: NPY002 "python": random.getstate()},
+            "rng": {
+                "torch": torch.get_rng_state(),
+                "numpy": np.random.get_state(),  # noqa: NPY002
+                "python": random.getstate(),
+            },
         }
 
     def _save(self, state: dict, *names: str) -> None:
