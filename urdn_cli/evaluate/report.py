@@ -76,7 +76,8 @@ def write_plot(result, path: str | Path) -> Path:
         h, w = s["shape"]
         rows, cols = s["index"] // w, s["index"] % w
         err = np.abs(s["gt"] - s["pred"]) / s["gt"]
-        sc = ax2.scatter(cols, rows, c=err, s=2, cmap="magma", vmin=0, vmax=max(0.3, float(np.percentile(err, 95))))
+        sc = ax2.scatter(cols, rows, c=err, s=2, cmap="magma", vmin=0,
+                         vmax=min(1.0, max(0.3, float(np.percentile(err, 95)))))
         ax2.set_xlim(0, w)
         ax2.set_ylim(h, 0)
         ax2.set_aspect("equal")
