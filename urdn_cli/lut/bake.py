@@ -88,13 +88,17 @@ def solve_scale(cam: Camera) -> tuple[np.ndarray, np.ndarray, float]:
         grid = pixel_centres(cam.width, cam.height)
         rays, valid = cam.unproject(grid)
         rays32 = rays.to(torch.float32)
+        del rays
         uv, back = cam.project(rays32.to(torch.float64))
-        valid = valid & back
-        err = torch.linalg.vector_norm(uv - grid, dim=-1)
-        rt = float(err[valid].max()) if bool(valid.any()) else 0.0
-        # invalid pixels hold the optical axis (finite placeholder, never NaN)
-        axis = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float32)
-        rays32 = torch.where(valid.unsqueeze(-1), rays32, axis)
+        valid &= back
+        d = uv.sub_(grid)
+        err2 = d.mul_(d).sum(-1)  # squared distance, px²
+        everywhere = bool(valid.all())
+        if not everywhere:
+            err2.masked_fill_(~valid, 0.0)
+            # invalid pixels hold the optical axis (finite placeholder, never NaN)
+            rays32[~valid] = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float32)
+        rt = math.sqrt(float(err2.max())) if bool(valid.any()) else 0.0
     if not math.isfinite(rt):
         rt = math.inf
     return rays32.numpy(), valid.numpy(), rt

@@ -77,7 +77,9 @@ class Lut:
         return int(s)
 
     def rays(self, s: int = 0) -> np.ndarray:
-        """Unit rays of scale ``s``, float32 ``(H_s, W_s, 3)`` (invalid pixels hold the optical axis)."""
+        """Unit rays of scale ``s``, float32 ``(H_s, W_s, 3)`` (invalid pixels hold the optical axis).
+
+        The array is the table's own (not a copy, so ``torch.from_numpy`` shares it): don't edit it."""
         return self.rays_list[self._check_scale(s)]
 
     def valid(self, s: int = 0) -> np.ndarray:
