@@ -12,7 +12,7 @@ from .common import console, handle_errors, print_json
 
 def _eval(
     split: str = typer.Option("eigen", "--split", help="Split name: <data>/splits/<name>/test_files.txt."),
-    data: Path | None = typer.Option(None, "--data", help="Dataset root (default: urdn.toml [workspace].data)."),
+    data: Path | None = typer.Option(None, "--data", help="Dataset root (default: data in urdn.toml)."),
     predictions: Path | None = typer.Option(None, "--predictions", help=".npy/.npz N×H×W, split order."),
     checkpoint: Path | None = typer.Option(None, "--checkpoint", help="Run this checkpoint on the split's frames."),
     gt: str | None = typer.Option(None, "--gt", help="Ground truth: velodyne (default), improved, dense."),
