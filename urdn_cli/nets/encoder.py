@@ -128,7 +128,7 @@ def load_pretrained(encoder: ResnetEncoder, path: str | Path) -> ResnetEncoder:
     path = Path(path)
     try:
         sd = torch.load(path, map_location="cpu", weights_only=True)
-    except (OSError, RuntimeError, EOFError, ValueError) as e:  # pickle errors are RuntimeError/ValueError
+    except Exception as e:  # noqa: BLE001 - OSError, EOFError, UnpicklingError, RuntimeError: all "unreadable"
         raise UserError(f"cannot read pretrained weights: {e}".split("\n")[0], path) from None
     if isinstance(sd, dict) and "state_dict" in sd and isinstance(sd["state_dict"], dict):
         sd = sd["state_dict"]

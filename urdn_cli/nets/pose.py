@@ -49,8 +49,8 @@ class PoseNet(nn.Module):
 def rotation_from_axisangle(aa: torch.Tensor) -> torch.Tensor:
     """Rodrigues: axis-angle ``(B, 3)`` (angle = norm) -> rotation ``(B, 3, 3)``; smooth at 0."""
     theta2 = (aa * aa).sum(-1, keepdim=True)
-    theta = torch.sqrt(theta2 + 1e-12)
     small = theta2 < 1e-8
+    theta = torch.sqrt(torch.where(small, torch.ones_like(theta2), theta2))
     # sin(θ)/θ and (1 − cos θ)/θ² with Taylor series near 0
     a = torch.where(small, 1 - theta2 / 6, torch.sin(theta) / theta)
     b = torch.where(small, 0.5 - theta2 / 24, (1 - torch.cos(theta)) / torch.where(small, 1, theta2))

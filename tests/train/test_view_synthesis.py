@@ -1,0 +1,119 @@
+"""View synthesis: with the true distance and pose, warping the source reconstructs the target."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+from train_cameras import camera
+
+from urdn_cli.lut import bake
+from urdn_cli.nets import distance_to_depth
+from urdn_cli.train.analytic import Scene, relative_pose, render, yaw_pose
+from urdn_cli.train.view_synthesis import WarpGeometry, backproject, inside_image, pixels_to_grid, warp
+
+SCENE = Scene(room=(6.0, 2.0, 12.0), freq=0.6, seed=3)
+T_TGT = yaw_pose((0.3, 0.1, 0.0), 0.02)
+T_SRC = yaw_pose((0.35, 0.05, 0.6), 0.06)
+
+
+def _pair(cam, rays, valid):
+    tgt, dist, _ = render(SCENE, cam, T_TGT, rays, valid)
+    src, _, _ = render(SCENE, cam, T_SRC, rays, valid)
+    T = torch.tensor(relative_pose(T_TGT, T_SRC), dtype=torch.float32)[None]
+    return torch.from_numpy(tgt)[None], torch.from_numpy(src)[None], dist, T
+
+
+def test_true_depth_and_pose_reconstruct_the_target(any_camera):
+    cam = any_camera
+    lut = bake(cam, (cam.width, cam.height), scales=1)
+    rays, valid = lut.rays(0), lut.valid(0)
+    tgt, src, dist, T = _pair(cam, rays, valid)
+    geom = WarpGeometry.build(cam, rays, valid)
+    out = warp(src, torch.from_numpy(dist).float()[None, None], T, geom, "distance")
+    v = out["valid"][0, 0]
+    assert v.float().mean() > 0.5  # most of the view is seen from 0.6 m further on
+    err = (out["image"][0] - tgt[0]).abs().mean(0)[v]
+    identity = (src[0] - tgt[0]).abs().mean(0)[v]
+    assert float(err.mean()) < 3e-3, f"{cam.model}: mean photometric error {float(err.mean()):.4f}"
+    assert float(err.mean()) < 0.08 * float(identity.mean())
+    assert float(torch.quantile(err, 0.99)) < 0.03
+
+
+def test_wide_fisheye_warps_rays_past_90_degrees():
+    cam = camera("polynomial")
+    assert cam.fov_deg()["horizontal"] > 189
+    lut = bake(cam, (cam.width, cam.height), scales=1)
+    rays, valid = lut.rays(0), lut.valid(0)
+    tgt, src, dist, T = _pair(cam, rays, valid)
+    out = warp(src, torch.from_numpy(dist).float()[None, None], T, WarpGeometry.build(cam, rays, valid), "distance")
+    behind = torch.from_numpy(rays[..., 2] < -0.05) & out["valid"][0, 0]
+    assert int(behind.sum()) > 20  # rays behind the image plane take part
+    err = (out["image"][0] - tgt[0]).abs().mean(0)[behind]
+    assert float(err.mean()) < 5e-3
+
+
+@pytest.mark.parametrize("model", ["rectilinear", "brown_conrady"])
+def test_z_depth_path_equals_distance_path(model):
+    cam = camera(model)
+    lut = bake(cam, (cam.width, cam.height), scales=1)
+    rays, valid = lut.rays(0), lut.valid(0)
+    tgt, src, dist, T = _pair(cam, rays, valid)
+    geom = WarpGeometry.build(cam, rays, valid)
+    D = torch.from_numpy(dist).float()[None, None]
+    z = distance_to_depth(D, geom.rays)
+    a = warp(src, D, T, geom, "distance")
+    b = warp(src, z, T, geom, "depth")
+    torch.testing.assert_close(a["uv"], b["uv"], atol=2e-3, rtol=0)
+    err = (b["image"][0] - tgt[0]).abs().mean(0)[b["valid"][0, 0]]
+    assert float(err.mean()) < 3e-3
+
+
+def test_pixel_centre_normalisation():
+    uv = torch.tensor([[0.0, 0.0], [63.0, 47.0], [31.5, 23.5]])
+    g = pixels_to_grid(uv, (64, 48))
+    torch.testing.assert_close(g, torch.tensor([[-1.0, -1.0], [1.0, 1.0], [0.0, 0.0]]))
+    assert inside_image(torch.tensor([[0.0, 0.0], [63.0, 47.0], [63.01, 1.0], [-0.01, 2.0]]), (64, 48)).tolist() == [
+        True,
+        True,
+        False,
+        False,
+    ]
+    # sampling at integer pixels returns those pixels exactly; at a half pixel the mean of the two
+    img = torch.arange(12.0).view(1, 1, 3, 4)
+    pts = torch.tensor([[[[2.0, 1.0], [0.5, 0.0]]]])
+    s = F.grid_sample(img, pixels_to_grid(pts, (4, 3)), align_corners=True)
+    torch.testing.assert_close(s.flatten(), torch.tensor([6.0, 0.5]))
+
+
+def test_backproject_depth_and_distance():
+    rays = torch.tensor([[[0.0, 0.0, 1.0], [0.6, 0.0, 0.8], [1.0, 0.0, 0.0]]])  # (1, 3, 3)
+    D = torch.full((1, 1, 1, 3), 2.0)
+    X, ok = backproject(D, rays, "distance")
+    torch.testing.assert_close(X[0, 0], torch.tensor([[0.0, 0, 2], [1.2, 0, 1.6], [2.0, 0, 0]]))
+    assert ok.all()
+    X, ok = backproject(D, rays, "depth")
+    torch.testing.assert_close(X[0, 0, :2], torch.tensor([[0.0, 0, 2], [1.5, 0, 2]]))
+    assert ok[0, 0].tolist() == [True, True, False]
+
+
+def test_invalid_projection_and_ego_mask_leave_no_nan():
+    cam = camera("rectilinear")
+    lut = bake(cam, (cam.width, cam.height), scales=1)
+    geom = WarpGeometry.build(cam, lut.rays(0), lut.valid(0))
+    src = torch.rand(1, 3, 48, 64)
+    D = torch.full((1, 1, 48, 64), 1.0, requires_grad=True)
+    T = torch.eye(4)[None].clone()
+    T[0, 2, 3] = -5.0  # everything ends up behind the source camera
+    out = warp(src, D, T, geom, "depth", mask_tgt=torch.ones(1, 1, 48, 64), mask_src=torch.zeros(1, 1, 48, 64))
+    assert not out["valid"].any()
+    out["image"].sum().backward()
+    assert torch.isfinite(out["image"]).all() and torch.isfinite(D.grad).all()
+    # the ego mask alone: a source mask of zeros over the left half invalidates samples landing there
+    T = torch.eye(4)[None]
+    m = torch.ones(1, 1, 48, 64)
+    m[..., :32] = 0
+    out = warp(src, D.detach(), T, geom, "depth", mask_src=m)
+    assert not out["valid"][0, 0, :, :31].any() and out["valid"][0, 0, :, 33:].all()
+    np.testing.assert_allclose(out["image"][0, :, :, 40].numpy(), src[0, :, :, 40].numpy(), atol=1e-5)

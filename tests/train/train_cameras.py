@@ -1,0 +1,36 @@
+"""Cameras for the training tests: one small camera of every model (190° fisheye included)."""
+
+from __future__ import annotations
+
+from urdn_cli.cameras import create
+
+# every lens model, small enough for CPU tests; the wide ones see past 90°
+CAMERAS = {
+    "rectilinear": dict(width=64, height=48, fx=40.0, fy=40.0, cx=31.5, cy=23.5),
+    "stereographic": dict(width=64, height=48, fx=18.0, fy=18.0, cx=31.5, cy=23.5),
+    "brown_conrady": dict(
+        width=96, height=32, fx=54.0, fy=54.0, cx=47.5, cy=15.5, k1=-0.37, k2=0.2, p1=0.001, p2=0.0005, k3=-0.07
+    ),
+    "kannala_brandt": dict(
+        width=64, height=48, fx=20.0, fy=20.0, cx=31.5, cy=23.5, k1=0.02, k2=-0.005, k3=0.001, k4=-0.0002
+    ),
+    # WoodScape front camera (00000_FV.json's polynomial) at 96×72: 190° horizontal field of view
+    "polynomial": dict(
+        width=96,
+        height=72,
+        k1=339.749 * 0.075,
+        k2=-31.988 * 0.075,
+        k3=48.275 * 0.075,
+        k4=-7.201 * 0.075,
+        cx=47.5,
+        cy=35.5,
+        aspect_ratio=1.0,
+    ),
+    "ucm": dict(width=64, height=48, fx=30.0, fy=30.0, cx=31.5, cy=23.5, xi=0.9),
+    "eucm": dict(width=64, height=48, fx=25.0, fy=25.0, cx=31.5, cy=23.5, alpha=0.6, beta=1.1),
+    "double_sphere": dict(width=64, height=48, fx=22.0, fy=22.0, cx=31.5, cy=23.5, xi=-0.18, alpha=0.59),
+}
+
+
+def camera(model: str, name: str | None = None):
+    return create(model, name=name or model, **CAMERAS[model])
