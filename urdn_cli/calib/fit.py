@@ -1,0 +1,326 @@
+"""Fit one lens model to another (or to correspondences) by nonlinear least squares on pixels.
+
+``convert(source, model)``: sample a grid of the source's pixels (``nx × ny`` plus a denser border),
+unproject each valid one to its ray X, and find the target parameters p minimising
+Σ ‖Π_target(p, X) − uv‖² with ``scipy.optimize.least_squares`` (trust region reflective, bounds where
+a model needs them, Jacobian by torch forward-mode autograd through the model's own formulas), from
+several model-specific starts; the best one wins. Every parameter is fitted, the principal point
+included; the image size is fixed.
+
+Inside the solver the projection is the model's formula without its domain mask (``raw_project``), so
+that the objective is smooth; afterwards the fitted ``Camera`` is evaluated with its real
+``project``: ``coverage`` is the fraction of the source's valid grid pixels whose ray the fitted
+camera can project at all, and rms/p99/max are over those pixels. A rectilinear or Brown-Conrady
+target can only hold rays in front of the camera (θ < 90°): it is fitted there and its coverage says
+what it lost.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from ..cameras import MODELS, Camera, canonical
+from ..cameras.model import RadialModel, safe_norm
+
+#: models whose domain ends at θ = 90° whatever their parameters
+NARROW = ("rectilinear", "brown_conrady")
+_FOCAL = {"fx", "fy"}
+
+
+def sample_grid(camera: Camera, nx: int = 100, ny: int | None = None, border: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels ``(N, 2)`` of an ``nx × ny`` grid over the whole image (edge pixels included) plus the
+    image border at ``border``× the grid density, and each one's valid flag ``(N,)`` (source unprojects it)."""
+    w, h = camera.width, camera.height
+    ny = ny or max(int(round(nx * h / w)), 2)
+    us, vs = np.linspace(0, w - 1, nx), np.linspace(0, h - 1, ny)
+    g = np.stack(np.meshgrid(us, vs), -1).reshape(-1, 2)
+    bu, bv = np.linspace(0, w - 1, nx * border), np.linspace(0, h - 1, ny * border)
+    edge = np.concatenate([
+        np.stack([bu, np.zeros_like(bu)], -1), np.stack([bu, np.full_like(bu, h - 1)], -1),
+        np.stack([np.zeros_like(bv), bv], -1), np.stack([np.full_like(bv, w - 1), bv], -1),
+    ])
+    uv = np.unique(np.concatenate([g, edge]), axis=0)
+    _, ok = camera.unproject(uv)
+    return uv, ok
+
+
+def raw_project(model: str, p: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
+    """The model's projection formula without its domain mask: ``(N, 3) -> (N, 2)``, smooth in ``p``."""
+    spec = MODELS[model]
+    if model == "brown_conrady":
+        x, y = X[:, 0] / X[:, 2], X[:, 1] / X[:, 2]
+        xd, yd = spec.distort(p, x, y)
+        return torch.stack([p[0] * xd + p[2], p[1] * yd + p[3]], -1)
+    if model == "rectilinear":
+        return torch.stack([p[0] * X[:, 0] / X[:, 2] + p[2], p[1] * X[:, 1] / X[:, 2] + p[3]], -1)
+    assert issubclass(spec, RadialModel)
+    fx, fy, cx, cy = spec.focal(p)
+    rho = safe_norm(X[:, :2])
+    s = spec.radius(p, torch.atan2(rho, X[:, 2])) / rho
+    return torch.stack([cx + fx * s * X[:, 0], cy + fy * s * X[:, 1]], -1)
+
+
+def bounds(model: str) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds ``(P,)`` keeping the parameters inside the model's validation."""
+    names = MODELS[model].params
+    lo = np.full(len(names), -np.inf)
+    hi = np.full(len(names), np.inf)
+    for i, n in enumerate(names):
+        if n in _FOCAL:
+            lo[i] = 1e-3
+        elif model == "polynomial" and n in ("k1", "aspect_ratio"):
+            lo[i] = 1e-6
+        elif model in ("eucm", "double_sphere") and n == "alpha":
+            lo[i], hi[i] = 0.0, 1.0
+        elif model == "eucm" and n == "beta":
+            lo[i] = 1e-6
+        elif model == "ucm" and n == "xi":
+            lo[i] = 0.0
+        elif model == "double_sphere" and n == "xi":
+            lo[i] = -1.0 + 1e-6
+    return lo, hi
+
+
+def _theta(rays: np.ndarray) -> np.ndarray:
+    return np.arctan2(np.hypot(rays[:, 0], rays[:, 1]), rays[:, 2])
+
+
+def starts(
+    model: str, f: tuple[float, float], c: tuple[float, float], rays: np.ndarray, uv: np.ndarray
+) -> list[np.ndarray]:
+    """Model-specific initial parameter vectors (canonical order).
+
+    ``f`` = (fx, fy) of the data near the axis (pixels per radian), ``c`` = (cx, cy). Distortion
+    coefficients of KB, Brown-Conrady and the polynomial start from a linear least-squares fit of
+    the radial profile (exact for a radially symmetric source); UCM, EUCM and DS start from a few
+    shape parameters spanning their families, each with the focal length that matches near the axis.
+    """
+    fx, fy = f
+    cx, cy = c
+    th = _theta(rays)
+    rn = np.hypot((uv[:, 0] - cx) / fx, (uv[:, 1] - cy) / fy)  # measured radius in focal units
+    out: list[list[float]] = []
+
+    def lin(basis: np.ndarray, target: np.ndarray) -> np.ndarray:
+        k, *_ = np.linalg.lstsq(basis, target, rcond=None)
+        return k
+
+    if model in ("rectilinear", "stereographic"):
+        out = [[fx, fy, cx, cy]]
+    elif model == "brown_conrady":
+        m = th < math.radians(85)
+        t = np.tan(th[m])
+        k = lin(np.stack([t**3, t**5, t**7], -1), rn[m] - t) if m.sum() > 3 else np.zeros(3)
+        out = [[fx, fy, cx, cy, 0, 0, 0, 0, 0], [fx, fy, cx, cy, k[0], k[1], 0, 0, k[2]]]
+    elif model == "kannala_brandt":
+        k = lin(np.stack([th**3, th**5, th**7, th**9], -1), rn - th)
+        out = [[fx, fy, cx, cy, 0, 0, 0, 0], [fx, fy, cx, cy, *k]]
+    elif model == "polynomial":
+        k = lin(np.stack([th, th**2, th**3, th**4], -1), rn * fx)
+        k[0] = max(k[0], 1e-3)
+        out = [[fx, 0, 0, 0, cx, cy, fy / fx], [*k, cx, cy, fy / fx]]
+    elif model == "ucm":
+        out = [[fx * (1 + xi), fy * (1 + xi), cx, cy, xi] for xi in (0.0, 0.5, 1.0, 2.0)]
+    elif model == "eucm":
+        out = [[fx, fy, cx, cy, a, b] for a, b in ((0.5, 1.0), (0.6, 1.1), (0.3, 1.0), (0.8, 0.5))]
+    elif model == "double_sphere":
+        out = [[fx * (1 + xi), fy * (1 + xi), cx, cy, xi, a]
+               for xi, a in ((0.0, 0.5), (-0.2, 0.57), (0.3, 0.6), (0.0, 0.7))]
+    else:  # pragma: no cover - every registered model is listed above
+        raise ValueError(f"no initialisation for {model}")
+    lo, hi = bounds(model)
+    lo = np.array([v + 1e-9 * (abs(v) + 1) if math.isfinite(v) else v for v in lo])
+    hi = np.array([v - 1e-9 * (abs(v) + 1) if math.isfinite(v) else v for v in hi])
+    return [np.clip(np.asarray(s, dtype=np.float64), lo, hi) for s in out]
+
+
+@dataclass
+class FitResult:
+    """A fitted camera and its residual report over the grid (or the correspondences)."""
+
+    camera: Camera
+    rms_px: float
+    p99_px: float
+    max_px: float
+    coverage: float
+    n_points: int
+    uv: np.ndarray = field(repr=False)        # (N, 2) the pixels the report is over
+    residual_px: np.ndarray = field(repr=False)  # (N,) ‖Π(X) − uv‖, NaN where the target cannot project
+    starts: list[dict] = field(default_factory=list, repr=False)
+
+    def report(self) -> dict:
+        return {"model": self.camera.model, "rms_px": self.rms_px, "p99_px": self.p99_px,
+                "max_px": self.max_px, "coverage": self.coverage, "n_points": self.n_points}
+
+
+def residuals(camera: Camera, rays: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """``‖camera.project(rays) − uv‖`` ``(N,)`` in pixels, NaN where ``camera`` cannot project the ray."""
+    proj, ok = camera.project(np.asarray(rays, dtype=np.float64))
+    r = np.linalg.norm(proj - uv, axis=-1)
+    return np.where(ok, r, np.nan)
+
+
+def summarise(res: np.ndarray) -> dict:
+    """rms, p99, max over the finite entries of ``res`` ``(N,)``, and coverage = their fraction."""
+    good = np.isfinite(res)
+    if not good.any():
+        return {"rms_px": math.nan, "p99_px": math.nan, "max_px": math.nan, "coverage": 0.0}
+    r = res[good]
+    return {"rms_px": float(np.sqrt(np.mean(r * r))), "p99_px": float(np.percentile(r, 99)),
+            "max_px": float(r.max()), "coverage": float(good.mean())}
+
+
+def solve(model: str, rays: np.ndarray, uv: np.ndarray, x0s: list[np.ndarray], loss: str = "linear",
+          f_scale: float = 1.0, max_nfev: int = 200) -> tuple[np.ndarray, list[dict]]:
+    """Least squares from each start; returns the best parameters ``(P,)`` and a log per start."""
+    from scipy.optimize import least_squares
+
+    X = torch.from_numpy(np.ascontiguousarray(rays, dtype=np.float64))
+    target = torch.from_numpy(np.ascontiguousarray(uv, dtype=np.float64))
+
+    def fun_t(p: torch.Tensor) -> torch.Tensor:
+        return (raw_project(model, p, X) - target).reshape(-1)
+
+    jac_t = torch.func.jacfwd(fun_t)
+
+    def fun(p: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            r = fun_t(torch.from_numpy(p)).numpy()
+        return np.where(np.isfinite(r), r, 1e6)
+
+    def jac(p: np.ndarray) -> np.ndarray:
+        J = jac_t(torch.from_numpy(p)).numpy()
+        return np.where(np.isfinite(J), J, 0.0)
+
+    lo, hi = bounds(model)
+    best, log = None, []
+    for i, x0 in enumerate(x0s):
+        try:
+            sol = least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac", loss=loss,
+                                f_scale=f_scale, max_nfev=max_nfev, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        except ValueError as e:  # a start outside the model's finite region
+            log.append({"start": i, "error": str(e)})
+            continue
+        log.append({"start": i, "cost": float(sol.cost), "nfev": int(sol.nfev), "status": int(sol.status)})
+        if best is None or sol.cost < best.cost:
+            best = sol
+    if best is None:
+        raise ValueError(f"every start of the {model} fit failed")
+    return best.x, log
+
+
+def _make(model: str, x: np.ndarray, like: Camera | None, width: int, height: int, fit: dict) -> Camera:
+    params = dict(zip(MODELS[model].params, (float(v) for v in x), strict=True))
+    if like is None:
+        return Camera(model, params, width, height, name="camera", fit=fit)
+    return Camera(model, params, width, height, name=like.name, extrinsics=like.extrinsics,
+                  source=like.source, fit=fit)
+
+
+def _axis_focal(camera: Camera) -> tuple[float, float]:
+    p = camera.params
+    if camera.model == "polynomial":
+        return p["k1"], p["k1"] * p["aspect_ratio"]
+    return p["fx"], p["fy"]
+
+
+def convert(source: Camera, model: str, nx: int = 100, ny: int | None = None, border: int = 4,
+            max_nfev: int = 200) -> FitResult:
+    """``source`` as a ``model`` camera (same size), fitted over its grid; the result carries a ``fit`` block.
+
+    ``model`` equal to the source's returns the source unchanged (residual 0, coverage 1)."""
+    model = canonical(model)
+    uv_all, ok = sample_grid(source, nx, ny, border)
+    uv = uv_all[ok]
+    rays, _ = source.unproject(uv)
+    if model == source.model:
+        res = np.zeros(len(uv))
+        return FitResult(source, 0.0, 0.0, 0.0, 1.0, len(uv), uv, res)
+    use = rays[:, 2] > 1e-6 if model in NARROW else np.ones(len(rays), dtype=bool)
+    if use.sum() < len(MODELS[model].params):
+        raise ValueError(f"the source has too few pixels that a {model} camera can hold")
+    x0s = starts(model, _axis_focal(source), (source.params["cx"], source.params["cy"]), rays[use], uv[use])
+    x, log = solve(model, rays[use], uv[use], x0s, max_nfev=max_nfev)
+    grid = [nx, ny or max(int(round(nx * source.height / source.width)), 2)]
+    stats_fit = {"source_model": source.model, "grid": grid, "n_points": int(len(uv))}
+    cam = _make(model, x, source, source.width, source.height, {})
+    res = residuals(cam, rays, uv)
+    s = summarise(res)
+    fit = {**stats_fit, **s}
+    cam = _make(model, x, source, source.width, source.height, fit)
+    return FitResult(cam, s["rms_px"], s["p99_px"], s["max_px"], s["coverage"], len(uv), uv, res, log)
+
+
+def read_points(path) -> tuple[np.ndarray, np.ndarray]:
+    """Correspondences CSV with a header naming u, v, x, y, z (any order, extra columns ignored)
+    -> pixels ``(N, 2)``, unit rays ``(N, 3)``. UserError on bad input."""
+    import csv
+    from pathlib import Path
+
+    from ..errors import UserError
+
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise UserError(f"cannot read points: {getattr(e, 'strerror', None) or e.__class__.__name__}", path) from None
+    rows = list(csv.reader(line for line in text.splitlines() if line.strip() and not line.startswith("#")))
+    if not rows:
+        raise UserError("empty file: expected a CSV header u,v,x,y,z and rows", path)
+    head = [h.strip().lower() for h in rows[0]]
+    missing = [c for c in "uvxyz" if c not in head]
+    if missing:
+        raise UserError(f"missing column {missing[0]!r} (the header must name u, v, x, y, z)", path)
+    idx = [head.index(c) for c in "uvxyz"]
+    data = []
+    for n, row in enumerate(rows[1:], 2):
+        if len(row) != len(head):
+            raise UserError(f"line {n}: expected {len(head)} values, got {len(row)}", path)
+        try:
+            vals = [float(row[i]) for i in idx]
+        except ValueError:
+            raise UserError(f"line {n}: not a number in {row!r}", path) from None
+        if not all(math.isfinite(v) for v in vals):
+            raise UserError(f"line {n}: values must be finite, got {row!r}", path)
+        data.append(vals)
+    if len(data) < 10:
+        raise UserError(f"only {len(data)} correspondences; a fit needs at least 10", path)
+    a = np.asarray(data)
+    xyz = a[:, 2:]
+    n = np.linalg.norm(xyz, axis=1)
+    if np.any(n == 0):
+        raise UserError(f"line {int(np.argmax(n == 0)) + 2}: the point (0, 0, 0) has no direction", path)
+    return a[:, :2], xyz / n[:, None]
+
+
+def fit_points(uv: np.ndarray, rays: np.ndarray, model: str, size: tuple[int, int], loss: str = "soft_l1",
+               f_scale: float = 1.0, max_nfev: int = 300) -> FitResult:
+    """A ``model`` camera of ``size`` (W, H) fitted to pixels ``(N, 2)`` and rays ``(N, 3)`` with a robust
+    loss (``soft_l1``, 1 px scale); the report is over every correspondence."""
+    model = canonical(model)
+    w, h = size
+    uv = np.asarray(uv, dtype=np.float64)
+    rays = np.asarray(rays, dtype=np.float64)
+    rays = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+    use = rays[:, 2] > 1e-6 if model in NARROW else np.ones(len(rays), dtype=bool)
+    c = ((w - 1) / 2, (h - 1) / 2)
+    th = _theta(rays)
+    rho = np.hypot(uv[:, 0] - c[0], uv[:, 1] - c[1])
+    m = (th > 0.02) & use
+    if m.sum() < 3:
+        raise ValueError("the correspondences are all on the optical axis; nothing to fit")
+    x0s = []
+    for fr in (np.median(rho[m] / th[m]), np.median(rho[m & (th < 1.4)] / np.tan(th[m & (th < 1.4)]))
+               if (m & (th < 1.4)).any() else np.median(rho[m] / th[m])):
+        if np.isfinite(fr) and fr > 0:
+            x0s += starts(model, (fr, fr), c, rays[use], uv[use])
+    x, log = solve(model, rays[use], uv[use], x0s, loss=loss, f_scale=f_scale, max_nfev=max_nfev)
+    cam = _make(model, x, None, w, h, {})
+    res = residuals(cam, rays, uv)
+    s = summarise(res)
+    cam = _make(model, x, None, w, h, {"source_model": "points", "loss": loss, "n_points": int(len(uv)), **s})
+    return FitResult(cam, s["rms_px"], s["p99_px"], s["max_px"], s["coverage"], len(uv), uv, res, log)
