@@ -8,8 +8,11 @@
    1.5 M pixels takes minutes, so it is timed on a random subset and extrapolated per pixel (said in
    the output). Target: ≥ 200×.
 
-Timings are the best of a few runs (the machine is shared). Also printed: the time to save the table
-(HDF5, atomic) and the bake's own round trip. Run: ``python benchmarks/bench_lut.py``.
+Timings are the best of a few runs (the machine is shared); besides wall-clock ratios, CPU-time
+ratios (``time.process_time``, all threads summed) are printed, which stay meaningful when other jobs
+load the machine. ``--threads N`` sets torch's intra-op threads (cv2.undistortPoints and np.roots are
+single-threaded). Also printed: the time to save the table (HDF5, atomic) and the bake's round trip.
+Run: ``python benchmarks/bench_lut.py [--threads 1] [--repeat 5]``.
 """
 
 from __future__ import annotations
@@ -30,13 +33,20 @@ WOODSCAPE_FV = dict(k1=339.749, k2=-31.988, k3=48.275, k4=-7.201, cx=640 - 0.5 +
                     aspect_ratio=1.0)
 
 
-def best_of(fn, repeat: int = 5) -> float:
-    times = []
+CPU: dict[str, float] = {}
+
+
+def best_of(fn, repeat: int = 5, key: str | None = None) -> float:
+    """Best wall-clock seconds of ``repeat`` runs; the best CPU seconds go to ``CPU[key]``."""
+    walls, cpus = [], []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    if key is not None:
+        CPU[key] = min(cpus)
+    return min(walls)
 
 
 def save_time(table: lut.Lut) -> float:
@@ -51,8 +61,8 @@ def kitti(repeat: int) -> float:
     D = np.array([p["k1"], p["k2"], p["p1"], p["p2"], p["k3"]])
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
     pts = cam.pixel_grid().reshape(-1, 1, 2)
-    t_cv = best_of(lambda: cv2.undistortPoints(pts, K, D, criteria=crit), repeat)
-    t_bake = best_of(lambda: lut.bake(cam, (1392, 512), scales=4), repeat)
+    t_cv = best_of(lambda: cv2.undistortPoints(pts, K, D, criteria=crit), repeat, "cv2")
+    t_bake = best_of(lambda: lut.bake(cam, (1392, 512), scales=4), repeat, "kitti")
     table = lut.bake(cam, (1392, 512), scales=4)
     t_one = best_of(lambda: lut.bake(cam, (1392, 512), scales=1), repeat)
     print(f"KITTI 02 1392x512: cv2.undistortPoints scale 0 only {t_cv * 1e3:.1f} ms; "
@@ -60,13 +70,14 @@ def kitti(repeat: int) -> float:
           f"save {save_time(table) * 1e3:.1f} ms; round trip max {max(table.roundtrip_list):.1e} px, "
           f"valid {table.valid(0).mean():.4f}")
     ratio = t_cv / t_bake
-    print(f"  ratio cv2 (1 scale) / urdn bake (4 scales) = {ratio:.2f}x  (target >= 4x)")
+    print(f"  ratio cv2 (1 scale) / urdn bake (4 scales) = {ratio:.2f}x wall, "
+          f"{CPU['cv2'] / CPU['kitti']:.2f}x CPU time  (target >= 4x)")
     return ratio
 
 
 def woodscape(repeat: int, subset: int = 3000) -> float:
     cam = create("polynomial", 1280, 966, name="woodscape_FV", **WOODSCAPE_FV)
-    t_bake = best_of(lambda: lut.bake(cam, (1280, 966), scales=2), repeat)
+    t_bake = best_of(lambda: lut.bake(cam, (1280, 966), scales=2), repeat, "fv")
     table = lut.bake(cam, (1280, 966), scales=2)
     n_pixels = sum(w * h for w, h in lut.scale_sizes((1280, 966), 2))
     p = cam.params
@@ -82,7 +93,7 @@ def woodscape(repeat: int, subset: int = 3000) -> float:
             rt = np.roots(coeffs)
             rt.real[(np.abs(rt.imag) < 1e-9) & (rt.real >= 0)].min()
 
-    t_sub = best_of(roots, 2)
+    t_sub = best_of(roots, 2, "roots")
     per_px = t_sub / subset
     t_roots = per_px * n_pixels
     print(f"WoodScape FV 1280x966: np.roots {per_px * 1e6:.1f} us/pixel (timed on {subset} random pixels, "
@@ -90,7 +101,9 @@ def woodscape(repeat: int, subset: int = 3000) -> float:
           f"urdn bake 2 scales {t_bake * 1e3:.1f} ms, save {save_time(table) * 1e3:.1f} ms; "
           f"round trip max {max(table.roundtrip_list):.1e} px, max incidence {table.info(0).max_incidence_deg:.2f} deg")
     ratio = t_roots / t_bake
-    print(f"  ratio np.roots (extrapolated) / urdn bake = {ratio:.0f}x  (target >= 200x)")
+    cpu_ratio = CPU["roots"] / subset * n_pixels / CPU["fv"]
+    print(f"  ratio np.roots (extrapolated) / urdn bake = {ratio:.0f}x wall, {cpu_ratio:.0f}x CPU time"
+          "  (target >= 200x)")
     return ratio
 
 
@@ -99,6 +112,12 @@ if __name__ == "__main__":
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default: torch's)")
     args = ap.parse_args()
+    import torch
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    print(f"torch threads: {torch.get_num_threads()}")
     kitti(args.repeat)
     woodscape(args.repeat)
