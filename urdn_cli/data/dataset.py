@@ -1,0 +1,210 @@
+"""``MonoDataset``: frames t−1, t, t+1 with odometry displacements, for self-supervised training.
+
+Item ``i`` (a dict):
+- ``color`` float32 (3, 3, H, W) in [0, 1]: frames t−1, t, t+1 resized to the training size
+  (``cv2.INTER_AREA`` when shrinking, linear otherwise; the pixel-centre rule of ``Camera.scaled``);
+- ``color_aug``: the same frames colour-jittered (brightness, contrast, saturation ±0.2, hue ±0.1,
+  one draw per sample for all three frames) when ``augment``, else equal to ``color``; no flips (a
+  flipped off-centre principal point would be another camera);
+- ``displacement`` float32 (2,): metres travelled t−1→t and t→t+1 (NaN without odometry);
+- ``mask`` float32 (1, H, W): 1 = usable (car-body masks when present, else all ones);
+- ``index`` int, ``line`` str (the split line).
+
+Every file a sample needs is checked when the dataset opens; all missing paths are reported in one
+UserError. Training splits leave out static frames (mean speed under ``min_speed`` m/s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..cameras import Camera
+from ..errors import UserError
+from . import kitti as K
+from . import woodscape as WS
+from .splits import SplitLine, read_split, split_path
+
+
+@dataclass
+class Sample:
+    line: SplitLine
+    images: tuple[Path, Path, Path]
+    displacement: np.ndarray
+    mask: Path | None
+    camera_key: str
+
+
+def _missing(paths) -> list[str]:
+    return sorted({str(p) for p in paths if not Path(p).is_file() or Path(p).stat().st_size == 0})
+
+
+def _raise_missing(missing: list[str]) -> None:
+    if missing:
+        raise UserError(f"{len(missing)} missing or empty file(s): " + ", ".join(missing))
+
+
+def load_image(path: Path, size: tuple[int, int]) -> np.ndarray:
+    """PNG -> float32 (3, H, W) RGB in [0, 1] at ``size`` = (W, H). UserError if unreadable."""
+    import cv2
+
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise UserError("cannot decode image (corrupt or not an image)", path)
+    W, H = size
+    if (img.shape[1], img.shape[0]) != (W, H):
+        shrink = img.shape[1] > W or img.shape[0] > H
+        img = cv2.resize(img, (W, H), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+    return np.ascontiguousarray(img[..., ::-1].transpose(2, 0, 1), dtype=np.float32) / 255.0
+
+
+def colour_jitter(x: torch.Tensor, gen: torch.Generator | None = None, brightness: float = 0.2,
+                  contrast: float = 0.2, saturation: float = 0.2, hue: float = 0.1) -> torch.Tensor:
+    """Colour jitter of (..., 3, H, W) images in [0, 1], one random draw for the whole batch.
+    Hue turns the chroma plane of YIQ by ``2π·h`` (h uniform in ±``hue``)."""
+    r = torch.rand(4, generator=gen)
+    b = 1 + brightness * (2 * r[0] - 1)
+    c = 1 + contrast * (2 * r[1] - 1)
+    s = 1 + saturation * (2 * r[2] - 1)
+    h = hue * (2 * r[3] - 1)
+    x = (x * b).clamp(0, 1)
+    grey = (0.299 * x[..., 0, :, :] + 0.587 * x[..., 1, :, :] + 0.114 * x[..., 2, :, :])[..., None, :, :]
+    x = ((x - grey.mean((-1, -2), keepdim=True)) * c + grey.mean((-1, -2), keepdim=True)).clamp(0, 1)
+    grey = (0.299 * x[..., 0, :, :] + 0.587 * x[..., 1, :, :] + 0.114 * x[..., 2, :, :])[..., None, :, :]
+    x = (grey + (x - grey) * s).clamp(0, 1)
+    if h != 0:
+        to_yiq = torch.tensor([[0.299, 0.587, 0.114], [0.596, -0.274, -0.322], [0.211, -0.523, 0.312]])
+        a = float(2 * np.pi * h)
+        rot = torch.tensor([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]], dtype=torch.float32)
+        M = torch.linalg.inv(to_yiq) @ rot @ to_yiq
+        x = torch.einsum("ij,...jhw->...ihw", M.to(x.dtype), x).clamp(0, 1)
+    return x
+
+
+class MonoDataset(torch.utils.data.Dataset):
+    """See the module docstring. Built by ``open_dataset``."""
+
+    def __init__(self, root: Path, samples: list[Sample], cameras: dict[str, Camera], size: tuple[int, int],
+                 augment: bool, has_odometry: bool, layout: str, raw: bool) -> None:
+        self.root, self.samples, self.size = root, samples, size
+        self.cameras = cameras
+        self.camera = next(iter(cameras.values())) if cameras else None
+        self.augment, self.has_odometry, self.layout, self.raw = augment, has_odometry, layout, raw
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    def __getitem__(self, i: int) -> dict:
+        if not 0 <= i < len(self.samples):
+            raise IndexError(i)
+        s = self.samples[i]
+        color = torch.from_numpy(np.stack([load_image(p, self.size) for p in s.images]))
+        aug = colour_jitter(color) if self.augment else color.clone()
+        W, H = self.size
+        if s.mask is not None:
+            import cv2
+
+            m = cv2.imread(str(s.mask), cv2.IMREAD_GRAYSCALE)
+            if m is None:
+                raise UserError("cannot decode mask image", s.mask)
+            m = cv2.resize(m, (W, H), interpolation=cv2.INTER_NEAREST)
+            mask = torch.from_numpy((m > 0).astype(np.float32))[None]
+        else:
+            mask = torch.ones((1, H, W), dtype=torch.float32)
+        return {"color": color, "color_aug": aug, "displacement": torch.from_numpy(s.displacement.copy()),
+                "mask": mask, "index": i, "line": str(s.line)}
+
+
+def _kitti_samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_speed: float):
+    missing: list[Path] = []
+    samples, cams = [], {}
+    prelim = []
+    for ln in lines:
+        cam = K.camera_id(ln.side)
+        date_dir, sync, extract = K.drive_dirs(root, ln.folder)
+        need = [date_dir / "calib_cam_to_cam.txt", sync / f"image_{cam}" / "timestamps.txt",
+                sync / "oxts" / "timestamps.txt"]
+        if raw:
+            need.append(extract / f"image_{cam}" / "timestamps.txt")
+        miss = _missing(need)
+        if miss:
+            missing += miss
+            continue
+        frames = [ln.frame - 1, ln.frame, ln.frame + 1]
+        oxts = [sync / "oxts" / "data" / f"{f:010d}.txt" for f in frames]
+        if raw:
+            imgs = []
+            for f in frames:
+                try:
+                    j = K.extract_frame(root, ln.folder, cam, f)
+                    imgs.append(extract / f"image_{cam}" / "data" / f"{j:010d}.png")
+                except UserError:
+                    imgs.append(extract / f"image_{cam}" / "data" / f"(timestamp of sync frame {f:010d})")
+        else:
+            imgs = [sync / f"image_{cam}" / "data" / f"{f:010d}.png" for f in frames]
+        miss = _missing(imgs + oxts)
+        missing += miss
+        if not miss:
+            prelim.append((ln, tuple(imgs), date_dir, cam, sync))
+    _raise_missing(sorted(set(map(str, missing))))
+    for ln, imgs, date_dir, cam, sync in prelim:
+        disp, speed = K.displacements(sync, ln.frame)
+        if train and speed < min_speed:
+            continue
+        key = f"{date_dir.name}/{cam}/{'raw' if raw else 'rect'}"
+        if key not in cams:
+            cams[key] = K.kitti_camera(date_dir, cam, raw=raw)
+        samples.append(Sample(ln, imgs, disp, None, key))
+    return samples, cams
+
+
+def _woodscape_samples(root: Path, lines: list[SplitLine], train: bool, min_speed: float):
+    missing: list[str] = []
+    prelim = []
+    for ln in lines:
+        files = WS.frame_files(root, ln)
+        miss = _missing(files.values())
+        missing += miss
+        if not miss:
+            prelim.append((ln, files))
+    _raise_missing(sorted(set(missing)))
+    samples, cams = [], {}
+    for ln, files in prelim:
+        disp, speed = WS.displacements(files)
+        if train and speed < min_speed:
+            continue
+        key = str(files["calib"])
+        cam = WS.woodscape_camera(files["calib"])
+        gk = f"{ln.side}/{cam.geometry_sha256()}"
+        cams.setdefault(gk, cam)
+        samples.append(Sample(ln, (files["prev"], files["cur"], files["next"]), disp,
+                              WS.mask_path(root, ln.side), gk))
+        del key
+    return samples, cams
+
+
+def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", size: tuple[int, int] = (608, 224),
+                 raw: bool = True, augment: bool = False, min_speed: float = 0.5) -> MonoDataset:
+    """Open split ``<root>/splits/<split>/<kind>_files.txt`` at training ``size`` (W, H).
+
+    ``raw``: distorted images and the raw camera (KITTI ``_extract``; WoodScape is always raw), else the
+    rectified ``_sync`` images and pinhole. ``MonoDataset.camera`` is that camera scaled to ``size``.
+    """
+    from . import detect_layout
+
+    root = Path(root)
+    layout = detect_layout(root)
+    lines = read_split(split_path(root, split, kind))
+    if not lines:
+        raise UserError("split file lists no frames", split_path(root, split, kind))
+    train = kind == "train"
+    if layout == "kitti":
+        samples, cams = _kitti_samples(root, lines, raw, train, min_speed)
+    else:
+        samples, cams = _woodscape_samples(root, lines, train, min_speed)
+    W, H = int(size[0]), int(size[1])
+    scaled = {k: c.scaled(W, H) for k, c in cams.items()}
+    return MonoDataset(root, samples, scaled, (W, H), augment, True, layout, raw or layout == "woodscape")

@@ -1,0 +1,73 @@
+"""Split files: Monodepth2's ``<date>/<drive>_sync <frame> <l|r>`` lines and WoodScape's ``00012_FV`` ids."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import UserError
+
+_WOODSCAPE = re.compile(r"^(\d+)_([A-Za-z]{2,3})(?:\.png)?$")
+
+
+@dataclass(frozen=True)
+class SplitLine:
+    """One sample. KITTI: ``folder`` "<date>/<drive>_sync", ``frame`` index, ``side`` "l" or "r".
+    WoodScape: ``folder`` "", ``frame`` the numeric id, ``side`` the camera ("FV", "MVL", ...)."""
+
+    folder: str
+    frame: int
+    side: str
+
+    def __str__(self) -> str:
+        if self.folder:
+            return f"{self.folder} {self.frame:010d} {self.side}"
+        return f"{self.frame:05d}_{self.side}"
+
+    @property
+    def woodscape_id(self) -> str:
+        """``00012_FV`` (WoodScape lines only)."""
+        return f"{self.frame:05d}_{self.side}"
+
+
+def parse_line(text: str, where: str = "") -> SplitLine:
+    """One split line -> SplitLine (ValueError naming the problem)."""
+    parts = text.split()
+    if len(parts) == 3:
+        folder, frame, side = parts
+        if side not in ("l", "r"):
+            raise ValueError(f"{where}side must be 'l' or 'r', got {side!r}")
+        if not frame.isdigit():
+            raise ValueError(f"{where}frame must be an integer, got {frame!r}")
+        return SplitLine(folder.strip("/"), int(frame), side)
+    if len(parts) == 1:
+        m = _WOODSCAPE.match(parts[0])
+        if m:
+            return SplitLine("", int(m.group(1)), m.group(2))
+    raise ValueError(f"{where}expected '<date>/<drive>_sync <frame> <l|r>' or '<id>_<camera>', got {text[:60]!r}")
+
+
+def read_split(path: str | Path) -> list[SplitLine]:
+    """Every non-blank line of a split file. UserError naming the file (and line) when it is bad."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise UserError("split file not found", path) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise UserError(f"cannot read split file: {e.__class__.__name__}", path) from None
+    out = []
+    for n, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            out.append(parse_line(line, f"line {n}: "))
+        except ValueError as e:
+            raise UserError(str(e), path) from None
+    return out
+
+
+def split_path(root: str | Path, name: str, kind: str) -> Path:
+    """``<root>/splits/<name>/<kind>_files.txt``."""
+    return Path(root) / "splits" / name / f"{kind}_files.txt"

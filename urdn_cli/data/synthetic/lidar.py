@@ -1,0 +1,47 @@
+"""A simulated 64-beam spinning LiDAR (HDL-64E-like): elevations +2° to −24.8°, ~0.09° in azimuth, 120 m.
+
+The scan is taken at one instant (no rolling-shutter motion), so points and the camera frame rendered
+at the same time agree exactly. Output is KITTI's ``.bin`` layout: float32 rows x, y, z, reflectance
+in the LiDAR frame (x forward, y left, z up); reflectance is the surface albedo's grey level.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from .raycast import cast
+from .texture import albedo
+from .world import World
+
+ELEVATION_DEG = (2.0, -24.8)
+BEAMS = 64
+AZIMUTH_STEP_DEG = 0.09
+MAX_RANGE = 120.0
+MIN_RANGE = 0.9
+
+
+def beam_rays(azimuth_step_deg: float = AZIMUTH_STEP_DEG, beams: int = BEAMS) -> np.ndarray:
+    """Unit rays (beams, n_azimuth, 3) in the LiDAR frame; azimuth runs from +180° down to −180°."""
+    el = np.radians(np.linspace(ELEVATION_DEG[0], ELEVATION_DEG[1], beams))
+    n_az = int(round(360.0 / azimuth_step_deg))
+    az = np.radians(180.0 - (np.arange(n_az) + 0.5) * 360.0 / n_az)
+    ce = np.cos(el)[:, None]
+    return np.stack([ce * np.cos(az)[None], ce * np.sin(az)[None],
+                     np.broadcast_to(np.sin(el)[:, None], (beams, n_az))], -1)
+
+
+def scan(world: World, time: float, T_world_from_lidar: np.ndarray,
+         azimuth_step_deg: float = AZIMUTH_STEP_DEG, device: str = "cpu") -> np.ndarray:
+    """One sweep at ``time``: float32 (N, 4) x, y, z, reflectance in the LiDAR frame."""
+    rays_l = beam_rays(azimuth_step_deg)
+    R = T_world_from_lidar[:3, :3]
+    rays_w = torch.as_tensor(rays_l @ R.T, dtype=torch.float32, device=device)
+    valid = torch.ones(rays_w.shape[:2], dtype=torch.bool, device=device)
+    hits = cast(world, time, T_world_from_lidar[:3, 3], rays_w, valid)
+    dist = hits.distance
+    keep = (hits.prim >= 0) & (dist <= MAX_RANGE) & (dist >= MIN_RANGE)
+    refl = albedo(world, hits.prim[keep], hits.normal[keep], hits.local[keep]).mean(-1)
+    d = dist[keep].double().cpu().numpy()
+    pts = rays_l[keep.cpu().numpy()] * d[:, None]
+    return np.column_stack([pts, refl.cpu().numpy()]).astype(np.float32)

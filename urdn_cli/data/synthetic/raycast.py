@@ -1,0 +1,170 @@
+"""Vectorised ray casting against the street world (torch, CPU or GPU).
+
+Rays come as a 2-D grid ``(h, w, 3)`` of unit directions in the world frame from one origin (a camera
+or LiDAR centre). The grid is cut into ``tile × tile`` blocks; each block's rays fit in a cone (axis,
+half-angle), each primitive in a bounding sphere, and a primitive is intersected only with the blocks
+whose cone meets its sphere and that the ground does not hide first. The result is exact (the culling
+is conservative); the work scales with what each primitive covers, not with rays × primitives.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from .world import World
+
+EPS_T = 1e-4
+
+
+@dataclass
+class Hits:
+    """Per ray, shapes ``(h, w)`` / ``(h, w, 3)``: ``distance`` along the unit ray (``inf`` on a miss),
+    ``prim`` (−1 miss, 0 ground, 1..B boxes, B+1..B+C cylinders), ``normal`` (world frame) and
+    ``local`` (hit point in the primitive's own frame: box corner ``lo``, cylinder base centre;
+    world coordinates for the ground)."""
+
+    distance: torch.Tensor
+    prim: torch.Tensor
+    normal: torch.Tensor
+    local: torch.Tensor
+
+
+def _tiles(x: torch.Tensor, tile: int, fill: float | bool) -> torch.Tensor:
+    """(h, w, ...) -> (T, tile·tile, ...) padded with ``fill``."""
+    h, w = x.shape[:2]
+    H, W = -(-h // tile) * tile, -(-w // tile) * tile
+    rest = x.shape[2:]
+    pad = torch.full((H, W, *rest), fill, dtype=x.dtype, device=x.device)
+    pad[:h, :w] = x
+    pad = pad.reshape(H // tile, tile, W // tile, tile, *rest).transpose(1, 2)
+    return pad.reshape((H // tile) * (W // tile), tile * tile, *rest)
+
+
+def _untile(x: torch.Tensor, h: int, w: int, tile: int) -> torch.Tensor:
+    H, W = -(-h // tile) * tile, -(-w // tile) * tile
+    rest = x.shape[2:]
+    x = x.reshape(H // tile, W // tile, tile, tile, *rest).transpose(1, 2).reshape(H, W, *rest)
+    return x[:h, :w]
+
+
+def cast(world: World, time: float, origin: np.ndarray, rays: torch.Tensor, valid: torch.Tensor,
+         tile: int = 8) -> Hits:
+    """Nearest hit of every ray. ``origin`` (3,) world metres; ``rays`` (h, w, 3) unit, world frame;
+    ``valid`` (h, w) bool (invalid rays miss)."""
+    h, w = valid.shape
+    dev, dt = rays.device, rays.dtype
+    origin = np.asarray(origin, dtype=np.float64)
+    d = _tiles(rays, tile, 0.0)  # (T, K, 3)
+    ok = _tiles(valid, tile, False)  # (T, K)
+    T, K = ok.shape
+    inf = torch.tensor(math.inf, dtype=dt, device=dev)
+
+    # ground plane z = 0; invalid rays start at distance 0 so that nothing ever "hits" them
+    dz = d[..., 2]
+    tg = (-float(origin[2])) / torch.where(dz < -1e-9, dz, torch.full_like(dz, -1e-9))
+    hit_g = ok & (dz < -1e-9) & bool(origin[2] > 0)
+    zero = torch.zeros((), dtype=dt, device=dev)
+    best = torch.where(hit_g, tg, torch.where(ok, inf, zero))
+    prim = torch.where(hit_g, 0, -1).to(torch.int64)
+
+    # tile cones
+    axis = (d * ok[..., None]).sum(1)
+    n_ok = ok.sum(1)
+    axis = axis / axis.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+    cosang = torch.where(ok, (d * axis[:, None, :]).sum(-1), torch.ones((), dtype=dt, device=dev))
+    alpha = torch.arccos(cosang.min(1).values.clamp(-1, 1))  # (T,)
+    tile_far = best.amax(1)  # the farthest surface hit so far in each tile: farther primitives are hidden
+    live = n_ok > 0
+
+    lo, hi = world.boxes_at(time)
+    B, C = len(lo), len(world.cyl_radius)
+    if B + C:
+        centres = np.concatenate([(lo + hi) / 2, np.column_stack(
+            [world.cyl_centre, world.cyl_height / 2]).reshape(-1, 3)]) - origin
+        radii = np.concatenate([np.linalg.norm(hi - lo, axis=1) / 2,
+                                np.sqrt(world.cyl_radius ** 2 + world.cyl_height ** 2 / 4)])
+        c = torch.as_tensor(centres, dtype=dt, device=dev)
+        r = torch.as_tensor(radii, dtype=dt, device=dev)
+        dist = c.norm(dim=-1)
+        chat = c / dist.clamp_min(1e-9)[:, None]
+        beta = torch.arccos((axis @ chat.T).clamp(-1, 1))  # (T, P)
+        gamma = torch.arcsin((r / dist.clamp_min(1e-9)).clamp(max=1.0))
+        inside = dist <= r
+        cand = (inside[None, :] | (beta <= alpha[:, None] + gamma[None, :] + 1e-3))
+        cand &= live[:, None]
+        near_np = np.asarray(dist.cpu()) - radii
+        order = np.argsort(near_np)  # near first, so that near surfaces hide far primitives
+        safe = torch.where(d.abs() < 1e-12, torch.full_like(d, 1e-12), d)
+        inv = 1.0 / safe
+        lo_r = (lo - origin).tolist()
+        hi_r = (hi - origin).tolist()
+        cyl_c = (world.cyl_centre - origin[:2]).reshape(-1, 2).tolist()
+        oz = float(origin[2])
+        for j in order.tolist():
+            idx = torch.nonzero(cand[:, j]).squeeze(1)
+            if idx.numel() == 0:
+                continue
+            idx = idx[tile_far[idx] > float(near_np[j])]  # hidden behind what is already hit
+            if idx.numel() == 0:
+                continue
+            if j < B:
+                iv = inv[idx]  # (n, K, 3)
+                t1 = iv * torch.tensor(lo_r[j], dtype=dt, device=dev)
+                t2 = iv * torch.tensor(hi_r[j], dtype=dt, device=dev)
+                t = torch.minimum(t1, t2).amax(-1)
+                tf = torch.maximum(t1, t2).amin(-1)
+                hit = (t <= tf) & (t > EPS_T)
+            else:
+                dd = d[idx]
+                cx, cy = cyl_c[j - B]
+                rad, height = float(world.cyl_radius[j - B]), float(world.cyl_height[j - B])
+                dx, dy = dd[..., 0], dd[..., 1]
+                a = dx * dx + dy * dy
+                b = dx * cx + dy * cy
+                disc = b * b - a * (cx * cx + cy * cy - rad * rad)
+                t = (b - disc.clamp_min(0).sqrt()) / a.clamp_min(1e-12)
+                z = oz + t * dd[..., 2]
+                hit = (disc > 0) & (a > 1e-12) & (t > EPS_T) & (z >= 0) & (z <= height)
+            cur = best[idx]
+            better = hit & (t < cur)
+            nb = torch.where(better, t, cur)
+            best[idx] = nb
+            prim[idx] = torch.where(better, j + 1, prim[idx])
+            tile_far[idx] = nb.amax(1)
+
+    best = torch.where(ok, best, inf)
+    prim = torch.where(ok, prim, -1)
+    # local coordinates: hit − anchor (anchor: 0 for ground, box lo, cylinder base centre)
+    anchors = np.zeros((1 + B + C, 3))
+    anchors[1:1 + B] = lo
+    anchors[1 + B:, :2] = world.cyl_centre
+    shift = torch.as_tensor(origin - anchors, dtype=dt, device=dev)  # (P + 1, 3)
+    pc = prim.clamp_min(0)
+    tt = torch.where(torch.isfinite(best), best, zero)
+    local = tt[..., None] * d + shift[pc]
+    # normals: the ground's is +z; a box's is that of the face the hit lies on; a cylinder's radial
+    normal = torch.zeros_like(local)
+    normal[..., 2] = 1.0
+    if B:
+        size = torch.as_tensor(np.concatenate([np.zeros((1, 3)), hi - lo, np.ones((C, 3))]), dtype=dt,
+                               device=dev)[pc]
+        gap = torch.cat([local.abs(), (size - local).abs()], -1)  # distance to the 6 faces
+        face = gap.argmin(-1)
+        axis_i = face % 3
+        sign = torch.where(face >= 3, 1.0, -1.0).to(dt)
+        nb = torch.zeros_like(local).scatter_(-1, axis_i[..., None], sign[..., None])
+        is_box = (prim >= 1) & (prim <= B)
+        normal = torch.where(is_box[..., None], nb, normal)
+    if C:
+        rad = torch.as_tensor(np.concatenate([np.ones(1 + B), world.cyl_radius]), dtype=dt, device=dev)[pc]
+        nc = torch.stack([local[..., 0] / rad, local[..., 1] / rad, torch.zeros_like(rad)], -1)
+        normal = torch.where((prim > B)[..., None], nc, normal)
+    normal = torch.where((prim >= 0)[..., None], normal, zero)
+    return Hits(
+        distance=_untile(best, h, w, tile), prim=_untile(prim, h, w, tile),
+        normal=_untile(normal, h, w, tile), local=_untile(local, h, w, tile),
+    )

@@ -1,0 +1,95 @@
+"""Rendering a camera frame by ray casting every pixel through ``camera.unproject``.
+
+Colour is anti-aliased. The default is quincunx supersampling: five taps per pixel, its centre
+(weight 1/2) and its four corners (u ± 0.5, v ± 0.5; weight 1/8 each, shared with the neighbours),
+so about two rays per pixel buy a filter as wide as 2×2 supersampling, symmetric about the pixel
+centre (no sub-pixel shift). ``antialias="grid"`` uses ``s × s`` sub-pixel samples at
+``u + (i + 0.5)/s − 0.5`` instead (s² + 1 rays per pixel).
+Dense ground truth is cast through the pixel centres themselves, so it is exact at each pixel:
+``distance`` along the unit ray and ``depth`` = distance · ray_z (z-depth), float32 metres, 0 where
+nothing is hit (sky), where the pixel is outside the lens's domain, and (for ``depth``) where the ray
+points at or past 90° from the optical axis. Any model renders, a 190° fisheye included.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ...cameras import Camera
+from .raycast import cast
+from .texture import shade
+from .world import World
+
+
+@dataclass
+class Frame:
+    """``rgb`` (H, W, 3) float32 in [0, 1]; ``depth`` and ``distance`` (H, W) float32 metres."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    distance: np.ndarray
+
+
+class CameraRenderer:
+    """Renders one camera (rays cached: an iterative ``unproject`` runs once, not per frame).
+
+    ``T_vehicle_from_cam`` (4, 4) mounts the camera (OpenCV frame) on the vehicle; ``antialias`` is
+    ``"quincunx"`` or ``"grid"`` (``supersample`` × ``supersample`` samples per pixel).
+    """
+
+    def __init__(self, camera: Camera, T_vehicle_from_cam: np.ndarray, antialias: str = "quincunx",
+                 supersample: int = 2, device: str = "cpu") -> None:
+        if antialias not in ("quincunx", "grid"):
+            raise ValueError(f"antialias must be 'quincunx' or 'grid', got {antialias!r}")
+        self.camera = camera
+        self.T_vehicle_from_cam = np.asarray(T_vehicle_from_cam, dtype=np.float64)
+        self.antialias = antialias
+        self.s = int(supersample)
+        self.device = device
+        W, H, s = camera.width, camera.height, self.s
+        rays, valid = camera.unproject(camera.pixel_grid())
+        self.rays_c = torch.as_tensor(rays, dtype=torch.float32, device=device)
+        self.valid_c = torch.as_tensor(valid, device=device)
+        if antialias == "quincunx":
+            us, vs = np.arange(W + 1) - 0.5, np.arange(H + 1) - 0.5
+        else:
+            sub = (np.arange(s) + 0.5) / s - 0.5
+            us = (np.arange(W)[:, None] + sub[None]).reshape(-1)
+            vs = (np.arange(H)[:, None] + sub[None]).reshape(-1)
+        uvs = np.stack(np.meshgrid(us, vs), -1)
+        rays_s, valid_s = camera.unproject(uvs)
+        self.rays_s = torch.as_tensor(rays_s, dtype=torch.float32, device=device)
+        self.valid_s = torch.as_tensor(valid_s, device=device)
+
+    def _colour(self, world: World, time: float, origin: np.ndarray, R: torch.Tensor,
+                rays: torch.Tensor, valid: torch.Tensor, hits=None) -> torch.Tensor:
+        rw = rays @ R.T
+        if hits is None:
+            hits = cast(world, time, origin, rw, valid)
+        h, w = valid.shape
+        n = h * w
+        col = shade(world, hits.prim.reshape(n), hits.normal.reshape(n, 3), hits.local.reshape(n, 3),
+                    rw.reshape(n, 3))
+        return (col * valid.reshape(n, 1)).reshape(h, w, 3)
+
+    def render(self, world: World, time: float, T_world_from_vehicle: np.ndarray) -> Frame:
+        """Render at ``time`` seconds with the vehicle at ``T_world_from_vehicle`` (4, 4)."""
+        T = np.asarray(T_world_from_vehicle, dtype=np.float64) @ self.T_vehicle_from_cam
+        R = torch.as_tensor(T[:3, :3], dtype=torch.float32, device=self.device)
+        origin = T[:3, 3]
+        H, W, s = self.camera.height, self.camera.width, self.s
+        hc = cast(world, time, origin, self.rays_c @ R.T, self.valid_c)
+        dist = torch.where(torch.isfinite(hc.distance) & self.valid_c, hc.distance, torch.zeros(()))
+        depth = (dist * self.rays_c[..., 2]).clamp_min(0)
+        sub = self._colour(world, time, origin, R, self.rays_s, self.valid_s)
+        if self.antialias == "quincunx":
+            centre = self._colour(world, time, origin, R, self.rays_c, self.valid_c, hits=hc)
+            corners = sub[:-1, :-1] + sub[1:, :-1] + sub[:-1, 1:] + sub[1:, 1:]
+            rgb = 0.5 * centre + 0.125 * corners
+        else:
+            rgb = sub.reshape(H, s, W, s, 3).mean((1, 3))
+        return Frame(rgb=rgb.cpu().numpy().astype(np.float32), depth=depth.cpu().numpy().astype(np.float32),
+                     distance=dist.cpu().numpy().astype(np.float32))

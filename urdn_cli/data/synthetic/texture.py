@@ -1,0 +1,179 @@
+"""Procedural textures and Lambertian shading, constant in time (photometric consistency holds).
+
+Colour = albedo(material, primitive-local coordinates) × (ambient + sun · max(0, n·s)). Albedos are
+multi-octave hashed value noise (several frequencies, so there is texture at every scale) with
+structure per material: asphalt with lane markings, paving slabs, brick façades with windows, cars
+with dark windows, poles, clutter, yards. The sky (a miss) depends on the ray direction only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from .world import LANE_HALF, MATERIALS, ROAD_HALF_WIDTH, World
+
+SUN = np.array([0.45, 0.3, 0.84]) / np.linalg.norm([0.45, 0.3, 0.84])
+AMBIENT = 0.45
+
+
+_TABLE: dict = {}
+
+
+def _table(device) -> torch.Tensor:
+    """65 536 fixed pseudo-random values in [0, 1) (the same on every run and device)."""
+    key = str(device)
+    if key not in _TABLE:
+        g = torch.Generator().manual_seed(20240607)
+        _TABLE[key] = torch.rand(1 << 16, generator=g).to(device)
+    return _TABLE[key]
+
+
+def value_noise(x: torch.Tensor, y: torch.Tensor, seed: torch.Tensor) -> torch.Tensor:
+    """Smooth value noise in [0, 1), same shape as ``x``: lattice values from a hashed table,
+    smoothstep-interpolated."""
+    fx, fy = torch.floor(x), torch.floor(y)
+    tx, ty = x - fx, y - fy
+    tx = tx * tx * (3 - 2 * tx)
+    ty = ty * ty * (3 - 2 * ty)
+    h = fx.to(torch.int32) * 1619 + fy.to(torch.int32) * 31337 + (seed.to(torch.int32) * 6971)
+    tab = _table(x.device)
+    m = 0xFFFF
+    a = tab[(h & m).long()]
+    b = tab[((h + 1619) & m).long()]
+    c = tab[((h + 31337) & m).long()]
+    d = tab[((h + 32956) & m).long()]
+    ab = a + (b - a) * tx
+    return ab + (c + (d - c) * tx - ab) * ty
+
+
+def fbm(x: torch.Tensor, y: torch.Tensor, seed: torch.Tensor, base: float, octaves: int = 5) -> torch.Tensor:
+    """Sum of value noise at ``base``·2^k cycles per metre, amplitudes 2^−k, normalised to [0, 1)."""
+    out = torch.zeros_like(x)
+    amp, total, f = 1.0, 0.0, base
+    for k in range(octaves):
+        out = out + amp * value_noise(x * f, y * f, seed + 101 * k)
+        total += amp
+        amp *= 0.55
+        f *= 2.0
+    return out / total
+
+
+def _face_uv(local: torch.Tensor, normal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """In-plane coordinates of a hit: (horizontal along the face, height) for walls, (x, y) for tops."""
+    nz = normal[..., 2].abs() > 0.5
+    nx = normal[..., 0].abs() > 0.5
+    u = torch.where(nz, local[..., 0], torch.where(nx, local[..., 1], local[..., 0]))
+    v = torch.where(nz, local[..., 1], local[..., 2])
+    return u, v
+
+
+def sky(rays: torch.Tensor) -> torch.Tensor:
+    """Sky colour from the ray direction, (N, 3) -> (N, 3)."""
+    up = rays[..., 2:3].clamp(0, 1)
+    horizon = torch.tensor([0.78, 0.84, 0.9], dtype=rays.dtype, device=rays.device)
+    zenith = torch.tensor([0.32, 0.5, 0.82], dtype=rays.dtype, device=rays.device)
+    return horizon + (zenith - horizon) * up.sqrt()
+
+
+def albedo(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
+    """Albedo (N, 3) of hits given ``prim`` (N,), ``normal`` (N, 3), ``local`` (N, 3) (see raycast.Hits)."""
+    dev, dt = local.device, local.dtype
+    mats = np.concatenate([[MATERIALS["ground"]], world.box_material, world.cyl_material]).astype(np.int64)
+    cols = np.concatenate([[[0.3, 0.3, 0.3]], world.box_colour.reshape(-1, 3), world.cyl_colour.reshape(-1, 3)])
+    seeds = np.concatenate([[world.seed * 7 + 3], world.box_seed, world.cyl_seed]).astype(np.int64) % (1 << 20)
+    p = prim.clamp_min(0)
+    mat_all = torch.as_tensor(mats, device=dev)[p]
+    # group the hits by material (one sort) so that each material works on contiguous slices
+    perm = torch.argsort(mat_all)
+    counts = torch.bincount(mat_all, minlength=len(MATERIALS)).tolist()
+    p = p[perm]
+    mat = mat_all[perm]
+    normal, local = normal[perm], local[perm]
+    base = torch.as_tensor(cols, dtype=dt, device=dev)[p]
+    seed = torch.as_tensor(seeds, device=dev)[p]
+    out = torch.zeros_like(local)
+    u, v = _face_uv(local, normal)
+    bounds = np.concatenate([[0], np.cumsum(counts)]).tolist()
+
+    def group(name: str) -> slice:
+        k = MATERIALS[name]
+        return slice(bounds[k], bounds[k + 1])
+
+    m = group("ground")
+    if m.stop > m.start:
+        x, y, s = local[m, 0], local[m, 1], seed[m]
+        n = fbm(x, y, s, 0.5, 6)
+        grit = value_noise(x * 23.0, y * 23.0, s + 31)
+        patch = value_noise(x * 0.15, y * 0.15, s + 7)
+        ay = y.abs()
+        asphalt = 0.13 + 0.32 * n + 0.06 * grit + 0.08 * (patch > 0.6).to(dt)
+        g = torch.stack([asphalt, asphalt, asphalt * 1.04], -1)
+        dash = (torch.remainder(x, 9.0) < 3.0) & (ay < 0.075)
+        edge = ((ay - LANE_HALF).abs() < 0.075)
+        park = (ay > LANE_HALF) & (ay <= ROAD_HALF_WIDTH)
+        g = torch.where(park[:, None], g * torch.tensor([1.1, 1.05, 1.0], dtype=dt, device=dev), g)
+        paint = (0.75 + 0.15 * n)[:, None].expand(-1, 3)
+        g = torch.where((dash | edge)[:, None], paint, g)
+        yard = ay > ROAD_HALF_WIDTH
+        grass = torch.stack([0.18 + 0.2 * n, 0.3 + 0.25 * n, 0.12 + 0.1 * n], -1)
+        g = torch.where(yard[:, None], grass, g)
+        out[m] = g
+    m = group("pavement")
+    if m.stop > m.start:
+        uu, vv, s = u[m], v[m], seed[m]
+        n = fbm(uu, vv, s, 0.8, 5)
+        joint = ((torch.remainder(uu, 0.6) < 0.03) | (torch.remainder(vv, 0.6) < 0.03)).to(dt)
+        slab = value_noise(torch.floor(uu / 0.6), torch.floor(vv / 0.6), s + 17)
+        out[m] = base[m] * ((0.7 + 0.35 * n + 0.15 * slab) * (1 - 0.35 * joint))[:, None]
+    m = group("facade")
+    if m.stop > m.start:
+        uu, vv, s = u[m], v[m], seed[m]
+        n = fbm(uu, vv, s, 0.5, 6)
+        row = torch.floor(vv / 0.3)
+        brick_u = uu + 0.3 * torch.remainder(row, 2)
+        mortar = ((torch.remainder(vv, 0.3) < 0.03) | (torch.remainder(brick_u, 0.6) < 0.03)).to(dt)
+        brick = value_noise(torch.floor(brick_u / 0.6), row, s + 5)
+        wall = base[m] * ((0.65 + 0.3 * n + 0.2 * brick) * (1 - 0.3 * mortar))[:, None]
+        fu, fv = torch.remainder(uu, 3.0), torch.remainder(vv, 3.2)
+        window = (fu > 0.7) & (fu < 2.3) & (fv > 0.9) & (fv < 2.6) & (vv > 0.5)
+        lit = value_noise(torch.floor(uu / 3.0), torch.floor(vv / 3.2), s + 9)
+        glass = torch.stack([0.08 + 0.2 * lit * n, 0.1 + 0.2 * lit * n, 0.14 + 0.22 * lit], -1)
+        frame = window & ((fu < 0.8) | (fu > 2.2) | (fv < 1.0) | (fv > 2.5) | ((fu - 1.5).abs() < 0.05))
+        glass = torch.where(frame[:, None], torch.full_like(glass, 0.85), glass)
+        vert = normal[m, 2].abs() < 0.5
+        out[m] = torch.where((window & vert)[:, None], glass, wall)
+    m = group("car")
+    if m.stop > m.start:
+        uu, vv, s, z = u[m], v[m], seed[m], local[m, 2]
+        n = fbm(uu, vv, s, 1.5, 4)
+        body = base[m] * (0.8 + 0.3 * n)[:, None]
+        glass = torch.stack([0.06 + 0.1 * n, 0.07 + 0.1 * n, 0.09 + 0.1 * n], -1)
+        side = normal[m, 2].abs() < 0.5
+        wheel = (z < 0.3) & side
+        win = (z > 1.0) & side & (torch.remainder(uu, 1.6) > 0.15)
+        dark = torch.full_like(glass, 0.05) + 0.05 * n[:, None]
+        out[m] = torch.where(win[:, None], glass, torch.where(wheel[:, None], dark, body))
+    m = slice(group("pole").start, group("clutter").stop)
+    if m.stop > m.start:
+        uu, vv, s = u[m] + local[m, 0] + local[m, 1], v[m], seed[m]
+        n = fbm(uu, vv, s, 2.0, 4)
+        stripe = (torch.remainder(vv, 1.0) < 0.12).to(dt)
+        out[m] = base[m] * (0.7 + 0.4 * n - 0.2 * stripe)[:, None]
+    del mat
+    res = torch.empty_like(out)
+    res[perm] = out.clamp(0, 1)
+    return res
+
+
+def shade(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor,
+          rays: torch.Tensor) -> torch.Tensor:
+    """Colour (N, 3) in [0, 1] of hits (and sky for ``prim < 0``); ``rays`` (N, 3) world frame."""
+    hit = prim >= 0
+    out = sky(rays)
+    if bool(hit.any()):
+        a = albedo(world, prim[hit], normal[hit], local[hit])
+        s = torch.as_tensor(SUN, dtype=rays.dtype, device=rays.device)
+        lam = (normal[hit] @ s).clamp_min(0)
+        out[hit] = (a * (AMBIENT + (1 - AMBIENT) * lam)[:, None] * 1.25).clamp(0, 1)
+    return out

@@ -1,0 +1,467 @@
+"""``urdn synth``: render sequences and write them in the KITTI raw or the WoodScape layout.
+
+KITTI layout (``OUT/``)::
+
+    2011_09_26/calib_cam_to_cam.txt, calib_velo_to_cam.txt     (KITTI's text, sizes scaled to --size)
+    2011_09_26/calib_cam_02.yaml        (only when camera 02 is not brown_conrady: its native calibration)
+    2011_09_26/2011_09_26_drive_NNNN_sync/      rectified frames 0..N-1
+        image_02/data/%010d.png, image_02/timestamps.txt
+        velodyne_points/data/%010d.bin, velodyne_points/timestamps.txt
+        oxts/data/%010d.txt, oxts/timestamps.txt, oxts/dataformat.txt
+        dense_depth/image_02/%010d.npy, dense_distance/image_02/%010d.npy   (synthetic extra)
+        proj_depth/groundtruth/image_02/%010d.png                            (uint16, depth·256)
+    2011_09_26/2011_09_26_drive_NNNN_extract/   raw distorted frames: one more before and after, so
+        extract frame e is sync frame e − 1; its timestamps are 1–6 ms later than the sync ones
+        (the same exposures, stamped by another clock), so matching goes by nearest timestamp.
+    splits/eigen/{train,val,test}_files.txt    ("<date>/<drive>_sync %010d l"; whole drives per split)
+
+WoodScape layout (``OUT/``): ids are consecutive frames of a sequence; ``previous_images`` holds the
+frame before each id (the same picture as the previous id's, when there is one)::
+
+    rgb_images/{id}_FV.png, previous_images/{id}_FV_prev.png
+    calibration_data/calibration/{id}_FV.json   ({id}_FV.yaml instead when the model is not radial_poly)
+    vehicle_data/{rgb_images,previous_images}/{id}_FV.json   {"timestamp": µs, "ego_speed": km/h}
+    synthetic_gt/dense_depth/{id}_FV.npy, synthetic_gt/dense_distance/{id}_FV.npy
+    synthetic_gt/lidar/{id}_FV.bin    (float32 x, y, z, reflectance in the ISO 8855 vehicle frame)
+    splits/eigen/{train,val,test}_files.txt   ("00012_FV"; ids with both neighbours in their sequence)
+
+Timing: frame k of a sequence is exposed at k/fps plus a jitter of up to ±2 ms; the LiDAR sweep and
+the OXTS record are taken at the same instant. The OXTS unit sits at the vehicle origin.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import shutil
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ...cameras import Camera
+from ...errors import UserError
+from .. import kitti_files as KF
+from . import presets as P
+
+DATE = "2011_09_26"
+BASE_TIME = _dt.datetime(2011, 9, 26, 13, 2, 25)
+LAT0, LON0, ALT0 = 49.011212804408, 8.4228850417969, 112.83
+WOODSCAPE_SIDE = "FV"
+
+
+@dataclass
+class SynthOptions:
+    """Everything ``urdn synth`` needs. ``camera`` is a preset name or a calibration file path."""
+
+    out: Path
+    camera: str = "kitti"
+    layout: str | None = None  # default: woodscape for woodscape_fv, kitti otherwise
+    size: tuple[int, int] | None = None
+    sequences: int = 3
+    frames: int = 20
+    seed: int = 0
+    fps: float = 10.0
+    dynamic: bool = False
+    lidar_azimuth_step: float = 0.09
+    antialias: str = "quincunx"
+    overwrite: bool = False
+    device: str = "cpu"
+    threads: int = 1
+    extra: dict = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------- camera set-up
+def _scale_K(K: list[float], sx: float, sy: float) -> list[float]:
+    k = list(K)
+    k[0], k[2] = K[0] * sx, (K[2] + 0.5) * sx - 0.5
+    k[4], k[5] = K[4] * sy, (K[5] + 0.5) * sy - 0.5
+    return k
+
+
+def _scale_P(Pm: list[float], sx: float, sy: float) -> list[float]:
+    M = np.asarray(Pm, dtype=np.float64).reshape(3, 4)
+    S = np.array([[sx, 0, 0.5 * sx - 0.5], [0, sy, 0.5 * sy - 0.5], [0, 0, 1]])
+    return (S @ M).reshape(-1).tolist()
+
+
+@dataclass
+class Setup:
+    """The cameras to render. ``raw``: the (distorted) camera and its mount; ``rect``: KITTI's
+    rectified camera 02 and mount (kitti layout only); ``kitti_cams``: scaled KITTI calibration
+    entries per camera id; ``scale``: (sx, sy) applied to KITTI's numbers."""
+
+    raw: P.Rig
+    rect: P.Rig | None
+    kitti_cams: dict
+    scale: tuple[float, float]
+    preset: str | None
+
+
+def resolve_camera(camera: str) -> tuple[Camera, str | None]:
+    """A preset name or calibration file -> (Camera at its native size, preset name or None)."""
+    if camera == "kitti":
+        return P.kitti_raw_camera(), "kitti"
+    if camera == "kitti_rect":
+        return P.kitti_rect_camera(), "kitti_rect"
+    if camera == "woodscape_fv":
+        return P.woodscape_camera(), "woodscape_fv"
+    path = Path(camera)
+    if not path.exists():
+        raise UserError(f"no such camera preset or calibration file (presets: {', '.join(P.PRESETS)})", camera)
+    from ...calib import read_camera
+
+    return read_camera(path), None
+
+
+def make_setup(opts: SynthOptions, layout: str) -> Setup:
+    cam, preset = resolve_camera(opts.camera)
+    W, H = opts.size or (cam.width, cam.height)
+    raw_rig, rect_rig = P.kitti_rigs()
+    if preset == "kitti_rect":
+        sx, sy = W / 1242.0, H / 375.0
+        raw_cam = P.kitti_raw_camera()
+        raw_cam = raw_cam.scaled(round(1392 * sx), round(512 * sy))
+    else:
+        sx, sy = W / cam.width, H / cam.height  # KITTI's numbers scale as the chosen camera does
+        raw_cam = cam.scaled(W, H)
+    kitti_cams = {}
+    for cid, c in P.KITTI_CAM.items():
+        e = dict(c)
+        e["S"] = [round(c["S"][0] * sx), round(c["S"][1] * sy)]
+        e["K"] = _scale_K(c["K"], sx, sy)
+        e["S_rect"] = [round(c["S_rect"][0] * sx), round(c["S_rect"][1] * sy)]
+        e["P_rect"] = _scale_P(c["P_rect"], sx, sy)
+        kitti_cams[cid] = e
+    if raw_cam.model == "brown_conrady":
+        p = raw_cam.params
+        kitti_cams["02"]["S"] = [raw_cam.width, raw_cam.height]
+        kitti_cams["02"]["K"] = [p["fx"], 0.0, p["cx"], 0.0, p["fy"], p["cy"], 0.0, 0.0, 1.0]
+        kitti_cams["02"]["D"] = [p["k1"], p["k2"], p["p1"], p["p2"], p["k3"]]
+    Pr = kitti_cams["02"]["P_rect"]
+    rect_cam = Camera("rectilinear", dict(fx=Pr[0], fy=Pr[5], cx=Pr[2], cy=Pr[6]),
+                      kitti_cams["02"]["S_rect"][0], kitti_cams["02"]["S_rect"][1], name="kitti_rect_02")
+    raw_cam = Camera(raw_cam.model, raw_cam.params, raw_cam.width, raw_cam.height,
+                     name=raw_cam.name, source=raw_cam.source)
+    if layout == "kitti":
+        return Setup(P.Rig(raw_cam, raw_rig.T_vehicle_from_cam, raw_rig.T_vehicle_from_lidar),
+                     P.Rig(rect_cam, rect_rig.T_vehicle_from_cam, rect_rig.T_vehicle_from_lidar),
+                     kitti_cams, (sx, sy), preset)
+    # woodscape: the FV mount for the WoodScape preset (and files without a vehicle extrinsic),
+    # KITTI's camera-02 mount for the KITTI presets
+    ws = P.woodscape_rig()
+    if preset in ("kitti", "kitti_rect"):
+        mount = raw_rig.T_vehicle_from_cam if preset == "kitti" else rect_rig.T_vehicle_from_cam
+        render_cam = raw_cam if preset == "kitti" else rect_cam.scaled(W, H)
+    else:
+        mount, render_cam = ws.T_vehicle_from_cam, raw_cam
+        ext = cam.extrinsics or {}
+        if preset is None and str(ext.get("reference", "")).lower() == "vehicle" and "T_ref_from_cam" in ext:
+            mount = np.asarray(ext["T_ref_from_cam"], dtype=np.float64)
+    return Setup(P.Rig(render_cam, mount, ws.T_vehicle_from_lidar), None, kitti_cams, (sx, sy), preset)
+
+
+# ---------------------------------------------------------------- file formats
+def _fmt(vals) -> str:
+    return " ".join(f"{float(v):e}" for v in vals)
+
+
+def kitti_cam_to_cam_text(cams: dict) -> str:
+    """``calib_cam_to_cam.txt`` exactly as KITTI writes it."""
+    lines = [f"calib_time: {P.KITTI_CALIB_TIME}", f"corner_dist: {P.KITTI_CORNER_DIST:e}"]
+    for cid in ("00", "01", "02", "03"):
+        c = cams[cid]
+        for key in ("S", "K", "D", "R", "T", "S_rect", "R_rect", "P_rect"):
+            lines.append(f"{key}_{cid}: {_fmt(c[key])}")
+    return "\n".join(lines) + "\n"
+
+
+def kitti_velo_to_cam_text() -> str:
+    return (f"calib_time: {P.KITTI_VELO_CALIB_TIME}\nR: {_fmt(P.KITTI_VELO_R)}\nT: {_fmt(P.KITTI_VELO_T)}\n"
+            "delta_f: 0.000000e+00 0.000000e+00\ndelta_c: 0.000000e+00 0.000000e+00\n")
+
+
+def woodscape_json(camera: Camera, T_vehicle_from_cam: np.ndarray, preset: str | None) -> dict:
+    """WoodScape calibration JSON of a ``polynomial`` camera (as ``00000_FV.json``)."""
+    p = camera.params
+    if preset == "woodscape_fv" and np.allclose(T_vehicle_from_cam, P.woodscape_T_vehicle_from_cam()):
+        q = list(P.WOODSCAPE_FV["quaternion"])
+    else:
+        q = P.matrix_to_quat(T_vehicle_from_cam[:3, :3]).tolist()
+    return {
+        "extrinsic": {"quaternion": q, "translation": [float(v) for v in T_vehicle_from_cam[:3, 3]]},
+        "intrinsic": {
+            "aspect_ratio": p["aspect_ratio"], "cx_offset": p["cx"] - (camera.width / 2 - 0.5),
+            "cy_offset": p["cy"] - (camera.height / 2 - 0.5), "height": float(camera.height),
+            "k1": p["k1"], "k2": p["k2"], "k3": p["k3"], "k4": p["k4"], "model": "radial_poly",
+            "poly_order": 4, "width": float(camera.width),
+        },
+        "name": WOODSCAPE_SIDE,
+    }
+
+
+def oxts_record(state: dict, i: int, scale: float, mx0: float, my0: float) -> str:
+    """OXTS line for sample ``i`` of a trajectory state (world x east, y north, origin at LAT0/LON0)."""
+    x, y, _ = state["position"][i]
+    lat, lon = KF.mercator_to_latlon(mx0 + x, my0 + y, scale)
+    yaw, v, w = state["yaw"][i], state["speed"][i], state["yaw_rate"][i]
+    af, al = state["accel_forward"][i], state["accel_left"][i]
+    return KF.format_oxts(dict(
+        lat=lat, lon=lon, alt=ALT0, roll=0.0, pitch=0.0, yaw=yaw, vn=v * np.sin(yaw), ve=v * np.cos(yaw),
+        vf=v, vl=0.0, vu=0.0, ax=af, ay=al, az=9.80665, af=af, al=al, au=0.0, wx=0.0, wy=0.0, wz=w,
+        wf=0.0, wl=0.0, wu=w, pos_accuracy=0.35, vel_accuracy=0.05, navstat=4, numsats=10, posmode=5,
+        velmode=5, orimode=6,
+    )) + "\n"
+
+
+def _png(path: Path, rgb: np.ndarray) -> None:
+    import cv2
+
+    img = np.clip(np.rint(rgb[..., ::-1] * 255.0), 0, 255).astype(np.uint8)
+    if not cv2.imwrite(str(path), img, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
+        raise OSError(f"cannot write {path}")
+
+
+def _png16(path: Path, depth: np.ndarray) -> None:
+    import cv2
+
+    d = np.where((depth > 0) & (depth < 255.0), np.rint(depth * 256.0), 0).astype(np.uint16)
+    if not cv2.imwrite(str(path), d):
+        raise OSError(f"cannot write {path}")
+
+
+def split_sequences(n: int) -> dict[str, list[int]]:
+    """Whole sequences per split: test is the last, val the one before, train the rest (small n share)."""
+    if n <= 1:
+        return {"train": [0], "val": [0], "test": [0]}
+    if n == 2:
+        return {"train": [0], "val": [1], "test": [1]}
+    n_test = max(1, round(n * 0.2))
+    return {"train": list(range(n - n_test - 1)), "val": [n - n_test - 1], "test": list(range(n - n_test, n))}
+
+
+# ---------------------------------------------------------------- the generator
+class _Sequence:
+    """One sequence: its world, trajectory and capture times (k = first..last)."""
+
+    def __init__(self, opts: SynthOptions, s: int, first: int, last: int):
+        from . import trajectory, world
+
+        self.traj = trajectory.make(opts.seed * 1000 + s)
+        rng = np.random.default_rng(np.random.SeedSequence([opts.seed, s, 99]))
+        ks = np.arange(first, last + 1)
+        self.k = ks
+        self.jitter = rng.uniform(-0.002, 0.002, len(ks))
+        self.times = ks / opts.fps + self.jitter
+        self.extract_delay = rng.uniform(0.001, 0.006, len(ks))
+        self.state = self.traj.state(self.times)
+        x_end = float(self.traj.x(self.times[-1]))
+        self.world = world.generate(opts.seed * 1000 + s, -90.0, x_end + 160.0, dynamic=opts.dynamic,
+                                    ego_lane_y=self.traj.y_lane)
+        self.t0_ns = int((BASE_TIME - _dt.datetime(1970, 1, 1)).total_seconds()) * 10**9 + s * 600 * 10**9
+
+    def ns(self, i: int, delay: float = 0.0) -> int:
+        return self.t0_ns + int(round((self.times[i] - self.times[0] + 0.05 + delay) * 1e9))
+
+    def pose(self, i: int) -> np.ndarray:
+        return self.traj.T_world_from_vehicle(float(self.times[i]))
+
+
+def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None = None) -> dict:
+    """Write the dataset under ``opts.out`` (atomically: built beside it, renamed at the end).
+
+    ``progress(done, total)`` is called after each rendered frame. Returns a summary dict.
+    """
+    cam, preset = resolve_camera(opts.camera)
+    layout = opts.layout or ("woodscape" if preset == "woodscape_fv" else "kitti")
+    if layout not in ("kitti", "woodscape"):
+        raise UserError(f"--layout must be kitti or woodscape, got {layout!r}")
+    if opts.frames < 3:
+        raise UserError(f"--frames must be at least 3 (each sample needs t-1 and t+1), got {opts.frames}")
+    if opts.sequences < 1:
+        raise UserError(f"--sequences must be at least 1, got {opts.sequences}")
+    if opts.fps <= 0:
+        raise UserError(f"--fps must be positive, got {opts.fps}")
+    out = Path(opts.out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not opts.overwrite:
+        raise UserError("output exists and is not empty (choose another folder)", out)
+    setup = make_setup(opts, layout)
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(max(1, int(opts.threads)))  # small ops: more threads mostly contend
+    tmp = out.parent / f".{out.name}.partial-{os.getpid()}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    try:
+        fn = _write_kitti if layout == "kitti" else _write_woodscape
+        summary = fn(opts, setup, tmp, progress)
+        if out.exists():
+            shutil.rmtree(out) if out.is_dir() else out.unlink()
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    finally:
+        torch.set_num_threads(threads)
+    summary.update(out=str(out), layout=layout, seed=opts.seed, fps=opts.fps, dynamic=opts.dynamic)
+    return summary
+
+
+def _write_splits(root: Path, lines: dict[str, list[str]]) -> None:
+    d = root / "splits" / "eigen"
+    d.mkdir(parents=True, exist_ok=True)
+    for kind, ls in lines.items():
+        (d / f"{kind}_files.txt").write_text("".join(x + "\n" for x in ls))
+
+
+def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
+    from . import lidar
+    from .render import CameraRenderer
+
+    date_dir = root / DATE
+    date_dir.mkdir(parents=True)
+    (date_dir / "calib_cam_to_cam.txt").write_text(kitti_cam_to_cam_text(setup.kitti_cams))
+    (date_dir / "calib_velo_to_cam.txt").write_text(kitti_velo_to_cam_text())
+    if setup.raw.camera.model != "brown_conrady":
+        from ...calib import write_camera
+
+        write_camera(setup.raw.camera, date_dir / "calib_cam_02.yaml")
+    raw_r = CameraRenderer(setup.raw.camera, setup.raw.T_vehicle_from_cam, opts.antialias, device=opts.device)
+    rect_r = CameraRenderer(setup.rect.camera, setup.rect.T_vehicle_from_cam, opts.antialias,
+                            device=opts.device)
+    T_vehicle_from_velo = setup.raw.T_vehicle_from_lidar
+    N = opts.frames
+    total = opts.sequences * (2 * N + 2)
+    done = 0
+    split_of = split_sequences(opts.sequences)
+    lines: dict[str, list[str]] = {k: [] for k in split_of}
+    scale = np.cos(LAT0 * np.pi / 180)
+    mx0, my0 = KF.latlon_to_mercator(LAT0, LON0, scale)
+    drives = []
+    for s in range(opts.sequences):
+        seq = _Sequence(opts, s, -1, N)
+        drive = f"{DATE}_drive_{s + 1:04d}"
+        drives.append(drive)
+        for kind, part in (("sync", range(1, N + 1)), ("extract", range(0, N + 2))):
+            d = date_dir / f"{drive}_{kind}"
+            for sub in ("image_02/data", "velodyne_points/data", "oxts/data", "dense_depth/image_02",
+                        "dense_distance/image_02"):
+                (d / sub).mkdir(parents=True)
+            if kind == "sync":
+                (d / "proj_depth/groundtruth/image_02").mkdir(parents=True)
+            (d / "oxts" / "dataformat.txt").write_text(KF.OXTS_DATAFORMAT)
+            delays = seq.extract_delay if kind == "extract" else np.zeros(len(seq.k))
+            stamps = [seq.ns(i, float(delays[i])) for i in part]
+            for stream in ("image_02", "velodyne_points", "oxts"):
+                KF.write_timestamps(d / stream / "timestamps.txt", stamps)
+            state = seq.traj.state(seq.times + (seq.extract_delay if kind == "extract" else 0.0))
+            renderer = rect_r if kind == "sync" else raw_r
+            for f, i in enumerate(part):
+                name = f"{f:010d}"
+                frame = renderer.render(seq.world, float(seq.times[i]), seq.pose(i))
+                _png(d / "image_02" / "data" / f"{name}.png", frame.rgb)
+                np.save(d / "dense_depth" / "image_02" / f"{name}.npy", frame.depth)
+                np.save(d / "dense_distance" / "image_02" / f"{name}.npy", frame.distance)
+                if kind == "sync":
+                    _png16(d / "proj_depth/groundtruth/image_02" / f"{name}.png", frame.depth)
+                    pts = lidar.scan(seq.world, float(seq.times[i]), seq.pose(i) @ T_vehicle_from_velo,
+                                     opts.lidar_azimuth_step, device=opts.device)
+                    seq.__dict__.setdefault("scans", {})[i] = pts
+                else:
+                    pts = seq.__dict__.get("scans", {}).get(i)
+                    if pts is None:
+                        pts = lidar.scan(seq.world, float(seq.times[i]), seq.pose(i) @ T_vehicle_from_velo,
+                                         opts.lidar_azimuth_step, device=opts.device)
+                pts.astype(np.float32).tofile(d / "velodyne_points" / "data" / f"{name}.bin")
+                (d / "oxts" / "data" / f"{name}.txt").write_text(oxts_record(state, i, scale, mx0, my0))
+                done += 1
+                if progress:
+                    progress(done, total)
+        for kind, seqs in split_of.items():
+            if s in seqs:
+                lines[kind] += [f"{DATE}/{drive}_sync {f:010d} l" for f in range(1, N - 1)]
+    _write_splits(root, lines)
+    return {"sequences": opts.sequences, "frames": N, "drives": drives,
+            "camera": setup.raw.camera.to_dict(), "rectified_camera": setup.rect.camera.to_dict(),
+            "splits": {k: len(v) for k, v in lines.items()}, "rendered": done}
+
+
+def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
+    from . import lidar
+    from .render import CameraRenderer
+
+    side = WOODSCAPE_SIDE
+    dirs = {k: root / k for k in ("rgb_images", "previous_images", "calibration_data/calibration",
+                                  "vehicle_data/rgb_images", "vehicle_data/previous_images",
+                                  "synthetic_gt/dense_depth", "synthetic_gt/dense_distance",
+                                  "synthetic_gt/lidar")}
+    for d in dirs.values():
+        d.mkdir(parents=True)
+    cam = setup.raw.camera
+    calib_json = json.dumps(woodscape_json(cam, setup.raw.T_vehicle_from_cam, setup.preset), indent=2,
+                            sort_keys=True) + "\n" if cam.model == "polynomial" else None
+    if calib_json is None:
+        cam = Camera(cam.model, cam.params, cam.width, cam.height, name=side,
+                     extrinsics={"T_ref_from_cam": setup.raw.T_vehicle_from_cam.tolist(), "reference": "vehicle"})
+    renderer = CameraRenderer(cam, setup.raw.T_vehicle_from_cam, opts.antialias, device=opts.device)
+    N = opts.frames
+    total = opts.sequences * (N + 1)
+    done = 0
+    split_of = split_sequences(opts.sequences)
+    lines: dict[str, list[str]] = {k: [] for k in split_of}
+    next_id = 0
+    for s in range(opts.sequences):
+        seq = _Sequence(opts, s, -1, N - 1)  # index 0 is the frame before the first id
+        prev_png: Path | None = None
+        ids = []
+        for i in range(len(seq.k)):
+            frame = renderer.render(seq.world, float(seq.times[i]), seq.pose(i))
+            us = seq.ns(i) // 1000
+            vehicle = {"timestamp": int(us), "ego_speed": float(seq.state["speed"][i] * 3.6)}
+            if i == 0:
+                prev_rgb, prev_vehicle = frame.rgb, vehicle
+                done += 1
+                if progress:
+                    progress(done, total)
+                continue
+            fid = f"{next_id:05d}"
+            next_id += 1
+            ids.append(fid)
+            name = f"{fid}_{side}"
+            png = dirs["rgb_images"] / f"{name}.png"
+            _png(png, frame.rgb)
+            prev_path = dirs["previous_images"] / f"{name}_prev.png"
+            if prev_png is None:
+                _png(prev_path, prev_rgb)
+            else:
+                shutil.copyfile(prev_png, prev_path)
+            prev_png = png
+            (dirs["vehicle_data/rgb_images"] / f"{name}.json").write_text(json.dumps(vehicle, indent=2) + "\n")
+            (dirs["vehicle_data/previous_images"] / f"{name}.json").write_text(
+                json.dumps(prev_vehicle, indent=2) + "\n")
+            prev_vehicle = vehicle
+            if calib_json is not None:
+                (dirs["calibration_data/calibration"] / f"{name}.json").write_text(calib_json)
+            else:
+                (dirs["calibration_data/calibration"] / f"{name}.yaml").write_text(cam.to_yaml())
+            np.save(dirs["synthetic_gt/dense_depth"] / f"{name}.npy", frame.depth)
+            np.save(dirs["synthetic_gt/dense_distance"] / f"{name}.npy", frame.distance)
+            T_world_from_vehicle = seq.pose(i)
+            pts = lidar.scan(seq.world, float(seq.times[i]), T_world_from_vehicle @ setup.raw.T_vehicle_from_lidar,
+                             opts.lidar_azimuth_step, device=opts.device)
+            Tl = setup.raw.T_vehicle_from_lidar
+            xyz = pts[:, :3].astype(np.float64) @ Tl[:3, :3].T + Tl[:3, 3]
+            np.column_stack([xyz, pts[:, 3]]).astype(np.float32).tofile(dirs["synthetic_gt/lidar"] / f"{name}.bin")
+            done += 1
+            if progress:
+                progress(done, total)
+        for kind, seqs in split_of.items():
+            if s in seqs:
+                lines[kind] += [f"{fid}_{side}" for fid in ids[1:-1]]
+    _write_splits(root, lines)
+    return {"sequences": opts.sequences, "frames": N, "ids": next_id, "camera": cam.to_dict(),
+            "splits": {k: len(v) for k, v in lines.items()}, "rendered": done}

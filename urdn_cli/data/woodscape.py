@@ -1,0 +1,94 @@
+"""WoodScape reader: ``rgb_images``, ``previous_images``, ``vehicle_data`` and per-image calibration.
+
+Frames t−1, t, t+1 of id ``k``: ``previous_images/k_FV_prev.png``, ``rgb_images/k_FV.png`` and
+``rgb_images/(k+1)_FV.png`` when id k+1 continues id k (its previous frame's timestamp equals id k's
+timestamp, as ``urdn synth`` writes consecutive ids). Displacements come from ``ego_speed`` (km/h) and
+``timestamp`` (µs) in ``vehicle_data``: the mean of two speeds × Δt. A car-body mask is
+``masks/<camera>.png`` (non-zero = usable), when present. Synthetic ground truth and LiDAR live in
+``synthetic_gt/`` (WoodScape has released neither): ``dense_depth``, ``dense_distance`` (``.npy``) and
+``lidar`` (``.bin``, float32 x, y, z, reflectance in the ISO 8855 vehicle frame).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..cameras import Camera
+from ..errors import UserError
+from .paths import FramePaths, _opt
+from .splits import SplitLine
+
+
+def image_id(frame: int, side: str) -> str:
+    return f"{frame:05d}_{side}"
+
+
+def calibration_path(root: Path, iid: str) -> Path:
+    d = Path(root) / "calibration_data" / "calibration"
+    native = d / f"{iid}.yaml"
+    return native if native.exists() else d / f"{iid}.json"
+
+
+def woodscape_paths(root: str | Path, line: SplitLine) -> FramePaths:
+    root = Path(root)
+    iid = image_id(line.frame, line.side)
+    gt = root / "synthetic_gt"
+    return FramePaths(
+        image=root / "rgb_images" / f"{iid}.png", velodyne=_opt(gt / "lidar" / f"{iid}.bin"),
+        dense_depth=_opt(gt / "dense_depth" / f"{iid}.npy"),
+        dense_distance=_opt(gt / "dense_distance" / f"{iid}.npy"), improved_gt=None,
+        calib_dir=calibration_path(root, iid), camera_id=line.side,
+    )
+
+
+def woodscape_camera(path: Path) -> Camera:
+    from ..calib import read_camera
+
+    return read_camera(path)
+
+
+def read_vehicle(path: Path) -> tuple[float, float]:
+    """(timestamp in seconds, speed in m/s) of a ``vehicle_data`` JSON. UserError names the file."""
+    try:
+        d = json.loads(Path(path).read_text())
+        return float(d["timestamp"]) / 1e6, float(d["ego_speed"]) / 3.6
+    except FileNotFoundError:
+        raise UserError("vehicle data not found", path) from None
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise UserError(f"bad vehicle data ({e.__class__.__name__}: {e})", path) from None
+
+
+def frame_files(root: Path, line: SplitLine) -> dict[str, Path]:
+    """The files a training sample of ``line`` needs (t−1, t, t+1 images and their vehicle data)."""
+    root = Path(root)
+    iid, nid = image_id(line.frame, line.side), image_id(line.frame + 1, line.side)
+    return {
+        "prev": root / "previous_images" / f"{iid}_prev.png",
+        "cur": root / "rgb_images" / f"{iid}.png",
+        "next": root / "rgb_images" / f"{nid}.png",
+        "v_prev": root / "vehicle_data" / "previous_images" / f"{iid}.json",
+        "v_cur": root / "vehicle_data" / "rgb_images" / f"{iid}.json",
+        "v_next": root / "vehicle_data" / "rgb_images" / f"{nid}.json",
+        "v_next_prev": root / "vehicle_data" / "previous_images" / f"{nid}.json",
+        "calib": calibration_path(root, iid),
+    }
+
+
+def displacements(files: dict[str, Path]) -> tuple[np.ndarray, float]:
+    """Metres t−1→t and t→t+1 (float32 (2,)) and the mean speed; UserError if id k+1 does not follow k."""
+    tp, vp = read_vehicle(files["v_prev"])
+    tc, vc = read_vehicle(files["v_cur"])
+    tn, vn = read_vehicle(files["v_next"])
+    tnp, _ = read_vehicle(files["v_next_prev"])
+    if abs(tnp - tc) > 1e-4:
+        raise UserError("the next id does not continue this one (its previous frame is not this frame)",
+                        files["v_next_prev"])
+    d = np.array([0.5 * (vp + vc) * (tc - tp), 0.5 * (vc + vn) * (tn - tc)], dtype=np.float32)
+    return d, float(np.mean([vp, vc, vn]))
+
+
+def mask_path(root: Path, side: str) -> Path | None:
+    return _opt(Path(root) / "masks" / f"{side}.png")
