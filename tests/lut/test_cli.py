@@ -6,6 +6,7 @@ import json
 import os
 
 import h5py
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -195,3 +196,24 @@ def test_init_merges_into_an_existing_file(ws):
     assert d["workspace"]["calib"] == str(ws / "kitti_02.yaml")
     text = (target / "urdn.toml").read_text()
     assert 'calib = "../kitti_02.yaml"' in text and "epochs = 3" in text
+
+
+def test_info_plot_writes_a_png(ws):
+    from urdn_cli import lut
+    from urdn_cli.lut.plot import incidence_deg
+
+    from .fixtures import folding_kb
+
+    write_camera(folding_kb(), ws / "kb.yaml")
+    r = urdn("lut", "bake", "--calib", "kb.yaml", "--size", "160x120", "--scales", "1", "--out", "kb.h5")
+    assert r.exit_code == 0, r.stderr
+    r = urdn("lut", "info", "kb.h5", "--plot", "kb.png", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["plot"] == "kb.png"
+    assert (ws / "kb.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    theta = incidence_deg(lut.load(ws / "kb.h5"))
+    valid = lut.load(ws / "kb.h5").valid(0)
+    assert np.isnan(theta[~valid]).all() and np.isfinite(theta[valid]).all() and (~valid).any()
+    assert 90 < np.nanmax(theta) < 104.6
+    line = one_line_error(urdn("lut", "info", "kb.h5", "--plot", "kb.yaml/x.png"))  # a file as folder
+    assert "x.png" in line

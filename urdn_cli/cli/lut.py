@@ -132,13 +132,14 @@ def _bake(calib, camera, size, scales, crop, out, force, json_out) -> None:
 def info_cmd(
     path: Path = typer.Argument(..., help="A table written by `urdn lut bake`."),
     json_out: bool = typer.Option(False, "--json", help="Machine output on stdout."),
+    plot: Path | None = typer.Option(None, "--plot", help="Write a PNG of scale 0's incidence angles."),
 ) -> None:
     """Describe a table: its attributes and the per-scale table."""
-    _info(path, json_out)
+    _info(path, json_out, plot)
 
 
 @handle_errors
-def _info(path: Path, json_out: bool) -> None:
+def _info(path: Path, json_out: bool, plot: Path | None = None) -> None:
     from ..lut.store import from_raw, read, sha_ok
 
     raw = read(path)
@@ -152,6 +153,13 @@ def _info(path: Path, json_out: bool) -> None:
         "urdn_version": raw.attrs["urdn_version"], "params": table.camera.params,
     }
     infos = table.table()
+    if plot is not None:
+        from ..lut.plot import plot_incidence
+
+        try:
+            attrs["plot"] = str(plot_incidence(table, plot))
+        except OSError as e:
+            raise UserError(f"cannot write plot: {e.strerror or e}", plot) from None
     if json_out:
         print_json({**attrs, "scales": [i.to_dict() for i in infos]})
         return
