@@ -217,3 +217,13 @@ def test_info_plot_writes_a_png(ws):
     assert 90 < np.nanmax(theta) < 104.6
     line = one_line_error(urdn("lut", "info", "kb.h5", "--plot", "kb.yaml/x.png"))  # a file as folder
     assert "x.png" in line
+
+
+def test_cli_modules_import_no_heavy_libraries():
+    import subprocess
+    import sys
+
+    code = ("import sys, urdn_cli.cli.lut, urdn_cli.cli.init, urdn_cli.workspace; "
+            "print(sorted(m for m in ('torch', 'h5py', 'cv2', 'numpy', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

@@ -104,7 +104,7 @@ def solve_scale(cam: Camera) -> tuple[np.ndarray, np.ndarray, float]:
     return rays32.numpy(), valid.numpy(), rt
 
 
-def bake(camera: Camera, size: Sequence[int] = (0, 0), scales: int = 4,
+def bake(camera: Camera, size: Sequence[int], scales: int = 4,
          crop: Sequence[int] | None = None,
          progress: Callable[[int, int], None] | None = None) -> Lut:
     """Bake the table of ``camera`` at ``size`` (W, H) with ``scales`` scales.
