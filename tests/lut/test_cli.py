@@ -227,3 +227,17 @@ def test_cli_modules_import_no_heavy_libraries():
             "print(sorted(m for m in ('torch', 'h5py', 'cv2', 'numpy', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_bad_lut_settings_in_toml_exit_2(ws):
+    urdn("init", "--calib", "kitti_02.yaml", "--size", "152x56")
+    base = (ws / "urdn.toml").read_text()
+    (ws / "urdn.toml").write_text(base + '\n[lut]\nscales = "many"\n')
+    line = one_line_error(urdn("lut", "bake"))
+    assert "scales" in line and "urdn.toml" in line
+    (ws / "urdn.toml").write_text(base + "\n[lut]\ncrop = [96, 32, 1200, 448]\nscales = 1\n")
+    r = urdn("lut", "bake", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["crop"] == [96, 32, 1200, 448]
+    (ws / "urdn.toml").write_text(base.replace('"152x56"', "[152, 56]"))
+    assert "size in urdn.toml must be WxH" in one_line_error(urdn("lut", "bake", "--force"))

@@ -47,8 +47,13 @@ def resolve_bake_options(calib: Path | None, camera: str | None, size: str | Non
         raise UserError("no size: pass --size WxH (e.g. 608x224) or set one with `urdn init --size WxH`")
     wh = parse_size(str(size_text), "--size" if size is not None else "size in urdn.toml")
     if scales is None:
-        scales = int(lut_sec.get("scales", DEFAULT_SCALES))
+        scales = lut_sec.get("scales", DEFAULT_SCALES)
+        if not isinstance(scales, int) or isinstance(scales, bool) or scales < 1:
+            raise UserError(f"[lut] scales must be a positive integer, got {scales!r}",
+                            workspace.find())
     crop_text = crop if crop is not None else lut_sec.get("crop")
+    if isinstance(crop_text, list):  # crop = [x, y, w, h] in urdn.toml
+        crop_text = ",".join(str(c) for c in crop_text)
     crop_t = parse_crop(crop_text) if crop_text is not None else None
     return {"calib": Path(calib), "camera": camera, "size": wh, "scales": int(scales), "crop": crop_t}
 
