@@ -203,3 +203,16 @@ def test_default_path_and_get_or_bake(tmp_path):
     assert lut.load(path, expect=other).calibration == other
     # more scales than stored: rebaked
     assert lut.get_or_bake(other, (152, 56), scales=4, folder=folder).num_scales == 4
+
+
+def test_get_or_bake_accepts_a_cropped_table_for_the_training_camera(tmp_path):
+    crop = (96, 32, 1200, 448)
+    train = kitti02().cropped(*crop).scaled(150, 56)
+    path = tmp_path / "kitti_02_150x56.h5"
+    lut.bake(kitti02(), (150, 56), scales=2, crop=crop).save(path)
+    stamp = path.stat().st_mtime_ns
+    got = lut.get_or_bake(train, (150, 56), scales=2, folder=tmp_path)
+    assert got.crop == crop and path.stat().st_mtime_ns == stamp
+    # the native camera without a crop is another geometry: rebaked
+    fresh = lut.get_or_bake(kitti02(), (150, 56), scales=2, folder=tmp_path)
+    assert fresh.crop is None and fresh.camera == kitti02().scaled(150, 56)

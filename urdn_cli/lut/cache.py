@@ -30,14 +30,15 @@ def get_or_bake(camera: Camera, size: Sequence[int], scales: int = 4,
     """The table of ``camera`` at ``size`` from ``default_path`` when that file is a readable table
     of this geometry with at least ``scales`` scales; otherwise bake it (no crop) and save it there.
 
-    ``camera`` may be the calibration at its own size or the training camera at ``size``.
+    ``camera`` may be the calibration at its own size or the training camera at ``size`` (then a
+    table baked with a crop is accepted too: its training camera is compared as it is).
     """
     size = (int(size[0]), int(size[1]))
     path = default_path(camera, size, folder)
     if path.is_file():
         try:
             lut = load(path, expect=camera, size=size)
-            if lut.num_scales >= scales and lut.crop is None:
+            if lut.num_scales >= scales:
                 return lut
         except (LutMismatch, UserError):
             pass
