@@ -86,11 +86,25 @@ def street_scan(rng: np.random.Generator, beams: int = 64, azimuths: int = 1900)
     return np.concatenate([xyz, refl[..., None]], -1).reshape(-1, 4).astype(np.float32)
 
 
+EXTRACT_OFFSET = 2
+"""``_extract`` frame j = sync frame + 2 (the raw stream starts two exposures earlier), as matched by timestamps."""
+
+
+def _timestamps(n: int, t0: float) -> str:
+    out = []
+    for i in range(n):
+        t = t0 + 0.1036 * i
+        sec = int(t)
+        out.append(f"2011-09-26 13:{2 + sec // 60:02d}:{sec % 60:02d}.{int(round((t - sec) * 1e9)):09d}")
+    return "\n".join(out) + "\n"
+
+
 def write_layout(root: Path, scans: list[np.ndarray], c2c: str = CAM_TO_CAM, v2c: str = VELO_TO_CAM,
                  drive: str = "2011_09_26_drive_0001", images: bool = False, split: str = "eigen") -> list[str]:
     """KITTI raw layout: calibration, ``<drive>_sync/velodyne_points/data/<frame>.bin`` per scan,
-    optional ``image_02`` PNGs (``_sync`` 1242×375 and ``_extract`` 1392×512), and
-    ``splits/<split>/test_files.txt``. Returns the split lines."""
+    ``image_02/timestamps.txt`` of both streams (the ``_extract`` one starting ``EXTRACT_OFFSET``
+    frames earlier, 3 ms jitter), optional ``image_02`` PNGs (``_sync`` 1242×375, ``_extract``
+    1392×512), and ``splits/<split>/test_files.txt``. Returns the split lines."""
     import cv2
 
     root = Path(root)
@@ -98,6 +112,12 @@ def write_layout(root: Path, scans: list[np.ndarray], c2c: str = CAM_TO_CAM, v2c
     day.mkdir(parents=True, exist_ok=True)
     (day / "calib_cam_to_cam.txt").write_text(c2c)
     (day / "calib_velo_to_cam.txt").write_text(v2c)
+    n_frames = 3 * len(scans) + 1
+    for kind, n, t0 in (("sync", n_frames, 5.0), ("extract", n_frames + EXTRACT_OFFSET, 5.0 - 0.1036 * EXTRACT_OFFSET
+                                                                                      + 0.003)):
+        d = day / f"{drive}_{kind}" / "image_02"
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "timestamps.txt").write_text(_timestamps(n, t0))
     lines = []
     for i, scan in enumerate(scans):
         frame = 3 * i + 1
@@ -105,11 +125,11 @@ def write_layout(root: Path, scans: list[np.ndarray], c2c: str = CAM_TO_CAM, v2c
         d.mkdir(parents=True, exist_ok=True)
         scan.astype(np.float32).tofile(d / f"{frame:010d}.bin")
         if images:
-            for kind, (w, h) in (("sync", (1242, 375)), ("extract", (1392, 512))):
+            for kind, (w, h), j in (("sync", (1242, 375), frame), ("extract", (1392, 512), frame + EXTRACT_OFFSET)):
                 idir = day / f"{drive}_{kind}" / "image_02" / "data"
                 idir.mkdir(parents=True, exist_ok=True)
                 img = (np.random.default_rng(i).uniform(0, 255, (h, w, 3))).astype(np.uint8)
-                cv2.imwrite(str(idir / f"{frame:010d}.png"), img)
+                cv2.imwrite(str(idir / f"{j:010d}.png"), img)
         lines.append(f"{DATE}/{drive}_sync {frame:010d} l")
     sdir = root / "splits" / split
     sdir.mkdir(parents=True, exist_ok=True)

@@ -94,7 +94,7 @@ def evaluate(
 
     fps = S.frame_paths(root, lines, raw=camera == "raw")
     if predictor is not None:
-        S.check_missing(split_path, lines, [(t, fp.image) for t, fp in zip(texts, fps, strict=True)])
+        S.check_missing(split_path, [(t, fp.image) for t, fp in zip(texts, fps, strict=True)], "image")
     preds = None
     if predictions is not None:
         preds = S.load_predictions(Path(predictions), len(lines), kind, texts)

@@ -36,10 +36,8 @@ class GroundTruth:
 
 
 def line_text(line) -> str:
-    """A split line as written in the split file."""
-    if getattr(line, "folder", ""):
-        return f"{line.folder} {int(line.frame):010d} {line.side}".strip()
-    return f"{int(line.frame):05d}_{line.side}"
+    """A split line as written in the split file (``SplitLine.__str__``)."""
+    return str(line)
 
 
 def resolve_split(root: Path, split: str, split_file: Path | None):
@@ -62,14 +60,15 @@ def frame_paths(root: Path, lines, raw: bool) -> list:
     return [data.frame_paths(root, ln, raw=raw) for ln in lines]
 
 
-def check_missing(split_path: Path, lines, paths: list[tuple[str, Path | None]]) -> None:
-    """UserError listing every missing file (``paths``: (split line text, path or None))."""
+def check_missing(split_path: Path, paths: list[tuple[str, Path | None]], what: str) -> None:
+    """UserError listing every missing file: ``paths`` (split line text, path or None), ``what`` the
+    kind of file ("velodyne scan", "image", ...)."""
     missing = [(ln, p) for ln, p in paths if p is None or not Path(p).exists()]
     if not missing:
         return
-    shown = "; ".join(f"{ln!r}: {p if p is not None else 'no such file in the layout'}" for ln, p in missing[:3])
+    shown = "; ".join(f"{ln!r}: {p if p is not None else 'not in the dataset'}" for ln, p in missing[:3])
     more = f" (and {len(missing) - 3} more)" if len(missing) > 3 else ""
-    raise UserError(f"{len(missing)} file(s) of the split are missing: {shown}{more}", split_path)
+    raise UserError(f"{len(missing)} split line(s) have no {what}: {shown}{more}", split_path)
 
 
 def _kitti_cid(fp) -> str:
@@ -78,37 +77,46 @@ def _kitti_cid(fp) -> str:
 
 
 class _KittiCalib:
-    """Per-drive-date KITTI calibration, parsed once."""
+    """Per-drive-date KITTI calibration, parsed once. The raw camera is ``urdn_cli.data.kitti.kitti_camera``
+    (``calib_cam_to_cam.txt``, or the native ``calib_cam_XX.yaml`` that overrides it)."""
 
     def __init__(self) -> None:
         self._cache: dict[tuple[str, str], dict] = {}
 
-    def get(self, calib_dir: Path, cid: str) -> dict:
+    def get(self, calib_dir: Path, cid: str, camera_mode: str) -> dict:
         key = (str(calib_dir), cid)
         if key not in self._cache:
-            from ..calib import read_camera
             from ..calib.kitti import read_kitti_calib, velo_to_cam
+            from ..data.kitti import kitti_camera
 
             c2c = Path(calib_dir) / "calib_cam_to_cam.txt"
             v2c = Path(calib_dir) / "calib_velo_to_cam.txt"
             cam2cam = read_kitti_calib(c2c)
             cam_from_velo = velo_to_cam(v2c)
-            need = [f"P_rect_{cid}", "R_rect_00", f"S_rect_{cid}", f"R_{cid}", f"T_{cid}"]
-            absent = [k for k in need if k not in cam2cam]
-            if absent:
-                raise UserError(f"missing key {absent[0]} for camera {cid}", c2c)
-            try:
-                raw_cam = read_camera(c2c, camera=cid)
-            except UserError:
-                raise
-            self._cache[key] = {
-                "cam2cam": cam2cam,
-                "p_velo2im": G.kitti_rect_projection(cam2cam, cam_from_velo, cid),
-                "rect_shape": G.rect_image_shape(cam2cam, cid),
-                "raw_extrinsic": G.kitti_raw_extrinsic(cam2cam, cam_from_velo, cid),
-                "raw_camera": raw_cam,
-                "files": (c2c, v2c),
-            }
+            files = [c2c, v2c]
+            entry: dict = {"files": files}
+            if camera_mode == "rectified":
+                need = [f"P_rect_{cid}", "R_rect_00", f"S_rect_{cid}"]
+                absent = [k for k in need if k not in cam2cam]
+                if absent:
+                    raise UserError(f"missing key {absent[0]} for rectified camera {cid}", c2c)
+                entry["p_velo2im"] = G.kitti_rect_projection(cam2cam, cam_from_velo, cid)
+                entry["rect_shape"] = G.rect_image_shape(cam2cam, cid)
+            else:
+                cam = kitti_camera(Path(calib_dir), cid, raw=True)
+                native = Path(calib_dir) / f"calib_cam_{cid}.yaml"
+                if native.exists():
+                    files.append(native)
+                ex = cam.extrinsics or {}
+                if ex.get("reference") == "camera_00" and "T_ref_from_cam" in ex:
+                    t_cam_from_00 = np.linalg.inv(np.asarray(ex["T_ref_from_cam"], np.float64).reshape(4, 4))
+                    entry["raw_extrinsic"] = t_cam_from_00 @ cam_from_velo
+                elif f"R_{cid}" in cam2cam and f"T_{cid}" in cam2cam:
+                    entry["raw_extrinsic"] = G.kitti_raw_extrinsic(cam2cam, cam_from_velo, cid)
+                else:
+                    raise UserError(f"no R_{cid}/T_{cid} (camera {cid} from camera 00)", c2c)
+                entry["raw_camera"] = cam
+            self._cache[key] = entry
         return self._cache[key]
 
 
@@ -140,11 +148,13 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
     texts = [line_text(ln) for ln in lines]
     kitti = layout == "kitti"
     calib = _KittiCalib()
+    if not kitti and camera_mode == "rectified":
+        raise UserError(f"--camera rectified needs a KITTI layout; {root} is a {layout} dataset")
     calibs = []
     for fp in fps:
-        calibs.append(calib.get(Path(fp.calib_dir), _kitti_cid(fp)) if kitti else _woodscape_calib(Path(fp.calib_dir)))
-    raw_cams = [c["raw_camera"] for c in calibs]
-    fisheye = (not kitti) or any(c.spec.wide for c in raw_cams)
+        calibs.append(calib.get(Path(fp.calib_dir), _kitti_cid(fp), camera_mode) if kitti
+                      else _woodscape_calib(Path(fp.calib_dir)))
+    fisheye = (not kitti) or (camera_mode == "raw" and any(c["raw_camera"].spec.wide for c in calibs))
     value = "distance" if fisheye and camera_mode == "raw" else "depth"
     offset = G.KITTI_INDEX_OFFSET if kitti else 0
     rounding = "round(x) - 1 (KITTI/Monodepth2)" if offset == -1 else "round(x) (urdn: top-left pixel centre at 0)"
@@ -154,7 +164,9 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
         files = [fp.improved_gt for fp in fps]
     else:
         files = [(fp.dense_distance if value == "distance" else fp.dense_depth) for fp in fps]
-    check_missing(split_path, lines, list(zip(texts, files, strict=True)))
+    what = {"velodyne": "velodyne scan", "improved": "improved ground truth (proj_depth PNG)",
+            "dense": f"dense ground truth ({value} .npy)"}[source]
+    check_missing(split_path, list(zip(texts, files, strict=True)), what)
 
     key = gt_cache.KeyBuilder(source, camera_mode, layout, offset, value)
     for t, f, c in zip(texts, files, calibs, strict=True):
@@ -177,8 +189,6 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
         if source == "velodyne":
             velo = G.load_velodyne(f)
             if camera_mode == "rectified":
-                if not kitti:
-                    raise UserError("--camera rectified needs a KITTI layout (WoodScape has no rectified camera)")
                 maps.append(G.rectified_gt(velo, c["p_velo2im"], c["rect_shape"]))
             else:
                 maps.append(G.raw_gt(velo, c["raw_extrinsic"], c["raw_camera"], value, offset))

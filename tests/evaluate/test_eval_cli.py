@@ -1,0 +1,188 @@
+"""``urdn eval`` end to end on synthetic KITTI-layout splits: equal to Monodepth2's export + evaluate
+(rectified and raw), the cache, the report files, and bad input (exit 2, one line)."""
+
+import csv
+import json
+
+import cv2
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from urdn_cli.cameras import create
+from urdn_cli.cli.main import app
+from urdn_cli.evaluate.metrics import METRICS
+
+from . import kitti_fixture as K
+from . import monodepth2_reference as md2
+from .checkpoint_fixture import make_checkpoint
+
+N = 3
+
+
+def _layout(root, images=False, n=N, seed=11):
+    rng = np.random.default_rng(seed)
+    lines = K.write_layout(root, [K.street_scan(rng, beams=64, azimuths=900) for _ in range(n)], images=images)
+    disp = K.smooth_disparities(rng, n)
+    np.save(root / "disp.npy", disp)
+    return lines, disp
+
+
+def _eval(*args):
+    r = CliRunner().invoke(app, ["eval", *map(str, args)])
+    return r
+
+
+@pytest.fixture(scope="module")
+def kitti(tmp_path_factory):
+    root = tmp_path_factory.mktemp("kitti")
+    lines, disp = _layout(root)
+    return root, lines, disp
+
+
+@pytest.mark.parametrize("camera", ["rectified", "raw"])
+def test_cli_equals_monodepth2(kitti, tmp_path, camera):
+    root, lines, disp = kitti
+    ref = md2.evaluate(md2.export_gt_depths(lines, str(root), raw=camera == "raw"), disp, "eigen",
+                       median_scaling=True)
+    r = _eval("--data", root, "--predictions", root / "disp.npy", "--kind", "disparity", "--camera", camera,
+              "--median-scaling", "--cache-dir", tmp_path / "cache", "--json")
+    assert r.exit_code == 0, r.stderr
+    rep = json.loads(r.stdout)
+    np.testing.assert_allclose([rep["metrics"][k] for k in METRICS], ref, rtol=1e-6, atol=0)
+    assert rep["n_images"] == N and rep["split"] == "eigen" and rep["crop"] == "garg"
+    assert rep["min_depth"] == 1e-3 and rep["max_depth"] == 80 and rep["median_scaling"] is True
+    assert rep["ground_truth"] == {**rep["ground_truth"], "source": "velodyne", "camera": camera, "value": "depth",
+                                   "from_cache": False}
+    assert rep["evaluated"] == {"predictions": str(root / "disp.npy")}
+    # second run: ground truth from the cache, same numbers
+    r2 = _eval("--data", root, "--predictions", root / "disp.npy", "--kind", "disparity", "--camera", camera,
+               "--median-scaling", "--cache-dir", tmp_path / "cache", "--json")
+    rep2 = json.loads(r2.stdout)
+    assert rep2["ground_truth"]["from_cache"] is True and rep2["metrics"] == rep["metrics"]
+
+
+def test_metric_depth_npz_and_outputs(kitti, tmp_path):
+    root, lines, disp = kitti
+    depth = (1.0 / disp).astype(np.float32)
+    np.savez(tmp_path / "pred.npz", depth=depth, files=np.array(lines))
+    ref = md2.evaluate(md2.export_gt_depths(lines, str(root)), disp, "eigen", median_scaling=False)
+    r = _eval("--data", root, "--predictions", tmp_path / "pred.npz", "--no-cache",
+              "--report", tmp_path / "rep.json", "--per-image", tmp_path / "per.csv", "--plot", tmp_path / "p.png")
+    assert r.exit_code == 0, r.stderr
+    assert "Abs Rel" in r.stdout and "RMSE" in r.stdout  # the rich table
+    rep = json.loads((tmp_path / "rep.json").read_text())
+    # depth resized (instead of disparity, then inverted): close to, not equal to, the disparity path
+    np.testing.assert_allclose([rep["metrics"][k] for k in METRICS], ref, rtol=0.05)
+    rows = list(csv.DictReader((tmp_path / "per.csv").open()))
+    assert [r["line"] for r in rows] == lines
+    assert np.mean([float(r["abs_rel"]) for r in rows]) == pytest.approx(rep["metrics"]["abs_rel"], rel=1e-6)
+    png = cv2.imread(str(tmp_path / "p.png"))
+    assert png is not None and png.shape[1] > 600
+
+
+def test_improved_ground_truth_png(kitti, tmp_path):
+    root, lines, disp = kitti
+    # KITTI's annotated depth: <drive>_sync/proj_depth/groundtruth/image_02/<frame>.png, uint16 metres × 256;
+    # here the Monodepth2 LiDAR map of every line
+    gts = md2.export_gt_depths(lines, str(root))
+    for ln, gt in zip(lines, gts, strict=True):
+        folder, frame, _ = ln.split()
+        p = root / folder / "proj_depth" / "groundtruth" / "image_02" / f"{frame}.png"
+        p.parent.mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(p), np.round(gt * 256).astype(np.uint16))
+    ref = md2.evaluate([np.round(g * 256).astype(np.uint16) / 256.0 for g in gts], disp, "eigen",
+                       median_scaling=True)
+    r = _eval("--data", root, "--predictions", root / "disp.npy", "--kind", "disparity", "--gt", "improved",
+              "--median-scaling", "--no-cache", "--json")
+    assert r.exit_code == 0, r.stderr
+    rep = json.loads(r.stdout)
+    assert rep["ground_truth"]["source"] == "improved"
+    np.testing.assert_allclose([rep["metrics"][k] for k in METRICS], ref, rtol=1e-6)
+
+
+def test_checkpoint_eval_and_scale_ambiguity_note(tmp_path):
+    lines, _ = _layout(tmp_path / "d", images=True, n=2)
+    cam = create("rectilinear", width=1242, height=375, fx=721.5377, fy=721.5377, cx=609.5593, cy=172.854)
+    ck = make_checkpoint(tmp_path / "rect.pt", cam, size=(128, 64), scale_aware=False)
+    r = _eval("--data", tmp_path / "d", "--checkpoint", ck, "--no-cache", "--json")
+    assert r.exit_code == 0, r.stderr
+    rep = json.loads(r.stdout)
+    assert rep["ground_truth"]["camera"] == "rectified"  # from the checkpoint's camera
+    assert rep["evaluated"]["checkpoint"] == str(ck) and rep["scale_aware"] is False
+    assert "scale-ambiguous" in r.stderr
+    assert all(np.isfinite(rep["metrics"][k]) for k in METRICS)
+    r = _eval("--data", tmp_path / "d", "--checkpoint", ck, "--no-cache", "--median-scaling")
+    assert r.exit_code == 0 and "scale-ambiguous" in r.stdout
+
+
+def _one_error_line(r, *needles):
+    assert r.exit_code == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:"), r.stderr
+    for n in needles:
+        assert n in lines[0], lines[0]
+    assert "Traceback" not in r.stderr
+
+
+def test_missing_scan_of_a_split_line(tmp_path):
+    lines, _ = _layout(tmp_path, n=3)
+    folder, frame, _ = lines[1].split()
+    (tmp_path / folder / "velodyne_points" / "data" / f"{frame}.bin").unlink()
+    r = _eval("--data", tmp_path, "--predictions", tmp_path / "disp.npy", "--no-cache",
+              "--report", tmp_path / "rep.json")
+    _one_error_line(r, "test_files.txt", "1 split line(s) have no velodyne scan", lines[1])
+    assert not (tmp_path / "rep.json").exists()
+
+
+@pytest.mark.parametrize("case", ["count", "shape", "nan", "files", "not_npy"])
+def test_bad_predictions(kitti, tmp_path, case):
+    root, lines, disp = kitti
+    p = tmp_path / "pred.npy"
+    if case == "count":
+        np.save(p, disp[:2])
+        need = ["holds 2 predictions", "3 frames"]
+    elif case == "shape":
+        np.save(p, disp[0])
+        need = ["N×H×W", "(192, 640)"]
+    elif case == "nan":
+        bad = disp.copy()
+        bad[2, 5, 5] = np.nan
+        np.save(p, bad)
+        need = ["prediction 2", "non-finite"]
+    elif case == "files":
+        p = tmp_path / "pred.npz"
+        np.savez(p, disparity=disp, files=np.array(lines[::-1]))
+        need = ["not in split order"]
+    else:
+        p.write_bytes(b"not numpy")
+        need = ["cannot read predictions"]
+    r = _eval("--data", root, "--predictions", p, "--kind", "disparity", "--no-cache", "--report",
+              tmp_path / "rep.json")
+    _one_error_line(r, p.name, *need)
+    assert not (tmp_path / "rep.json").exists()
+
+
+def test_unreadable_calibration(tmp_path):
+    _layout(tmp_path, n=2)
+    (tmp_path / K.DATE / "calib_cam_to_cam.txt").write_bytes(b"\x00\x01garbage")
+    r = _eval("--data", tmp_path, "--predictions", tmp_path / "disp.npy", "--no-cache")
+    _one_error_line(r, "calib_cam_to_cam.txt")
+
+
+@pytest.mark.parametrize("args,need", [
+    ([], "exactly one of"),
+    (["--checkpoint", "x.pt"], "exactly one of"),
+    (["--camera", "fisheye"], "--camera"),
+    (["--min-depth", "90"], "min-depth"),
+])
+def test_bad_options(kitti, args, need):
+    root, _, _ = kitti
+    pred = [] if args == [] else ["--predictions", str(root / "disp.npy")]
+    r = _eval("--data", root, *pred, *args, "--no-cache")
+    _one_error_line(r, need)
+
+
+def test_missing_split_file(tmp_path):
+    r = _eval("--data", tmp_path, "--predictions", tmp_path / "p.npy", "--split", "nosuch")
+    _one_error_line(r, "split file not found", "nosuch")
