@@ -49,6 +49,18 @@ def best_of(fn, repeat: int = 5, key: str | None = None) -> float:
     return min(walls)
 
 
+def interleaved(fns: dict, repeat: int) -> dict[str, float]:
+    """Best wall seconds of each function, run in turn ``repeat`` times (so that a burst of load on
+    the shared machine hits baseline and candidate alike); best CPU seconds go to ``CPU``."""
+    best = {k: float("inf") for k in fns}
+    for _ in range(repeat):
+        for k, fn in fns.items():
+            w = best_of(fn, 1, k + "_last")
+            best[k] = min(best[k], w)
+            CPU[k] = min(CPU.get(k, float("inf")), CPU[k + "_last"])
+    return best
+
+
 def save_time(table: lut.Lut) -> float:
     with tempfile.TemporaryDirectory() as d:
         return best_of(lambda: table.save(Path(d) / "t.h5"), 3)
@@ -61,10 +73,11 @@ def kitti(repeat: int) -> float:
     D = np.array([p["k1"], p["k2"], p["p1"], p["p2"], p["k3"]])
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
     pts = cam.pixel_grid().reshape(-1, 1, 2)
-    t_cv = best_of(lambda: cv2.undistortPoints(pts, K, D, criteria=crit), repeat, "cv2")
-    t_bake = best_of(lambda: lut.bake(cam, (1392, 512), scales=4), repeat, "kitti")
+    t = interleaved({"cv2": lambda: cv2.undistortPoints(pts, K, D, criteria=crit),
+                     "kitti": lambda: lut.bake(cam, (1392, 512), scales=4),
+                     "kitti1": lambda: lut.bake(cam, (1392, 512), scales=1)}, repeat)
+    t_cv, t_bake, t_one = t["cv2"], t["kitti"], t["kitti1"]
     table = lut.bake(cam, (1392, 512), scales=4)
-    t_one = best_of(lambda: lut.bake(cam, (1392, 512), scales=1), repeat)
     print(f"KITTI 02 1392x512: cv2.undistortPoints scale 0 only {t_cv * 1e3:.1f} ms; "
           f"urdn bake 4 scales {t_bake * 1e3:.1f} ms (scale 0 alone {t_one * 1e3:.1f} ms), "
           f"save {save_time(table) * 1e3:.1f} ms; round trip max {max(table.roundtrip_list):.1e} px, "
@@ -75,9 +88,8 @@ def kitti(repeat: int) -> float:
     return ratio
 
 
-def woodscape(repeat: int, subset: int = 3000) -> float:
+def woodscape(repeat: int, subset: int = 2000) -> float:
     cam = create("polynomial", 1280, 966, name="woodscape_FV", **WOODSCAPE_FV)
-    t_bake = best_of(lambda: lut.bake(cam, (1280, 966), scales=2), repeat, "fv")
     table = lut.bake(cam, (1280, 966), scales=2)
     n_pixels = sum(w * h for w, h in lut.scale_sizes((1280, 966), 2))
     p = cam.params
@@ -93,7 +105,8 @@ def woodscape(repeat: int, subset: int = 3000) -> float:
             rt = np.roots(coeffs)
             rt.real[(np.abs(rt.imag) < 1e-9) & (rt.real >= 0)].min()
 
-    t_sub = best_of(roots, 2, "roots")
+    t = interleaved({"roots": roots, "fv": lambda: lut.bake(cam, (1280, 966), scales=2)}, repeat)
+    t_sub, t_bake = t["roots"], t["fv"]
     per_px = t_sub / subset
     t_roots = per_px * n_pixels
     print(f"WoodScape FV 1280x966: np.roots {per_px * 1e6:.1f} us/pixel (timed on {subset} random pixels, "
