@@ -24,6 +24,8 @@ def _eval(
     split_file: Path | None = typer.Option(None, "--split-file", help="A split file instead of --split."),
     cache_dir: Path | None = typer.Option(None, "--cache-dir", help="GT cache (default <data>/.urdn_cache)."),
     no_cache: bool = typer.Option(False, "--no-cache", help="Project the ground truth again, store nothing."),
+    rounding: str | None = typer.Option(None, "--rounding", help="LiDAR pixel rounding: kitti (Monodepth2's "
+                                        "round−1, KITTI default) or centre (urdn's, WoodScape default)."),
     device: str = typer.Option("cpu", "--device", help="Device for --checkpoint (cpu, cuda)."),
     batch: int = typer.Option(8, "--batch", min=1, help="Batch size for --checkpoint."),
     as_json: bool = typer.Option(False, "--json", help="Print the JSON report on stdout."),
@@ -52,7 +54,7 @@ def _eval(
         min_depth=min_depth if min_depth is not None else sec.get("min_depth"),
         max_depth=max_depth if max_depth is not None else sec.get("max_depth"),
         kind=kind, split_file=split_file, cache_dir=cache_dir, use_cache=not no_cache,
-        device=device, batch=batch, track=track,
+        device=device, batch=batch, track=track, rounding=rounding or sec.get("rounding"),
     )
     if report_path is not None:
         R.write_report(result.report, report_path)

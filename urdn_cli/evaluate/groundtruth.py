@@ -33,6 +33,10 @@ from ..errors import UserError
 KITTI_INDEX_OFFSET = -1
 """Monodepth2/KITTI devkit: pixel index = round(coordinate) − 1."""
 
+ROUNDING = {"kitti": -1, "centre": 0}
+"""``--rounding``: ``kitti`` = Monodepth2's round(x) − 1; ``centre`` = round(x), urdn's convention
+(centre of the top-left pixel at (0, 0), which is how ``urdn synth`` renders its images)."""
+
 
 @dataclass(frozen=True)
 class SparseDepth:
@@ -151,10 +155,12 @@ def rect_image_shape(cam2cam: dict[str, np.ndarray], cam: str = "02") -> tuple[i
     return int(h), int(w)
 
 
-def rectified_gt(velo: np.ndarray, p_velo2im: np.ndarray, shape: tuple[int, int]) -> SparseDepth:
+def rectified_gt(velo: np.ndarray, p_velo2im: np.ndarray, shape: tuple[int, int],
+                 index_offset: int = KITTI_INDEX_OFFSET) -> SparseDepth:
     """Monodepth2's generate_depth_map with ``vel_depth=True`` (see module docstring).
 
-    ``velo`` (N, 4) or (N, 3) LiDAR points; ``p_velo2im`` (3, 4); ``shape`` (H, W).
+    ``velo`` (N, 4) or (N, 3) LiDAR points; ``p_velo2im`` (3, 4); ``shape`` (H, W);
+    ``index_offset`` −1 for Monodepth2's rounding (the default), 0 for urdn's pixel centres.
     """
     velo = np.asarray(velo)
     keep = velo[:, 0] >= 0
@@ -167,7 +173,7 @@ def rectified_gt(velo: np.ndarray, p_velo2im: np.ndarray, shape: tuple[int, int]
     with np.errstate(divide="ignore", invalid="ignore"):
         u = num_u / den
         v = num_v / den
-    return _to_pixels(u, v, x, shape, KITTI_INDEX_OFFSET)
+    return _to_pixels(u, v, x, shape, index_offset)
 
 
 def raw_gt(velo: np.ndarray, cam_from_velo: np.ndarray, camera, value: str = "depth",

@@ -55,6 +55,7 @@ def evaluate(
     device: str = "cpu",
     batch: int = 8,
     track: Callable[[list, str], Iterator] | None = None,
+    rounding: str | None = None,
 ) -> EvalResult:
     """Evaluate one split (see the module docstring). Raises UserError on any bad input, before any
     long work where the problem can be seen up front (missing files, wrong prediction count)."""
@@ -100,7 +101,7 @@ def evaluate(
         preds = S.load_predictions(Path(predictions), len(lines), kind, texts)
 
     gtruth = S.build_groundtruth(root, split_path, lines, fps, gt, camera, layout,
-                                 None if cache_dir is None else Path(cache_dir), use_cache, track)
+                                 None if cache_dir is None else Path(cache_dir), use_cache, track, rounding)
     fisheye = gtruth.fisheye
     split_name = split if split_file is None else Path(split_file).parent.name or split
     protocol = Protocol(

@@ -136,11 +136,13 @@ def _woodscape_calib(path: Path) -> dict:
 
 def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: str, camera_mode: str,
                       layout: str, cache_dir: Path | None, use_cache: bool,
-                      track: Callable[[list, str], Iterator] | None = None) -> GroundTruth:
+                      track: Callable[[list, str], Iterator] | None = None,
+                      rounding: str | None = None) -> GroundTruth:
     """The ground-truth map of every line, from the cache when it holds them.
 
-    ``fps``: FramePaths of every line (``raw`` per ``camera_mode``). Raises UserError for missing
-    files or bad calibrations before anything is projected.
+    ``fps``: FramePaths of every line (``raw`` per ``camera_mode``); ``rounding`` of LiDAR pixel
+    coordinates: ``kitti`` (Monodepth2, the default for KITTI layouts) or ``centre`` (the default for
+    WoodScape). Raises UserError for missing files or bad calibrations before anything is projected.
     """
     if source not in GT_KINDS:
         raise UserError(f"--gt must be one of {', '.join(GT_KINDS)}, got {source!r}")
@@ -156,8 +158,10 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
                       else _woodscape_calib(Path(fp.calib_dir)))
     fisheye = (not kitti) or (camera_mode == "raw" and any(c["raw_camera"].spec.wide for c in calibs))
     value = "distance" if fisheye and camera_mode == "raw" else "depth"
-    offset = G.KITTI_INDEX_OFFSET if kitti else 0
-    rounding = "round(x) - 1 (KITTI/Monodepth2)" if offset == -1 else "round(x) (urdn: top-left pixel centre at 0)"
+    rounding = rounding or ("kitti" if kitti else "centre")
+    if rounding not in G.ROUNDING:
+        raise UserError(f"--rounding must be one of {', '.join(G.ROUNDING)}, got {rounding!r}")
+    offset = G.ROUNDING[rounding]
     if source == "velodyne":
         files = [fp.velodyne for fp in fps]
     elif source == "improved":
@@ -189,7 +193,7 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
         if source == "velodyne":
             velo = G.load_velodyne(f)
             if camera_mode == "rectified":
-                maps.append(G.rectified_gt(velo, c["p_velo2im"], c["rect_shape"]))
+                maps.append(G.rectified_gt(velo, c["p_velo2im"], c["rect_shape"], offset))
             else:
                 maps.append(G.raw_gt(velo, c["raw_extrinsic"], c["raw_camera"], value, offset))
         elif source == "improved":
