@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import random
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -233,6 +234,7 @@ class Trainer:
             write_text_atomic(self.run_dir / "config.toml", cfg.to_toml(self.resolved()))
         geom = self._geometry()
         depth, pose = self._models()
+        self.depth, self.pose = depth, pose  # the trained networks, for callers (and the DDP test)
         params = list(depth.parameters()) + list(pose.parameters())
         opt = ranger(params, cfg.optim.lr, cfg.optim.weight_decay, cfg.optim.lookahead_k, cfg.optim.lookahead_alpha)
         bs = cfg.optim.batch_size
@@ -360,7 +362,9 @@ class Trainer:
                 torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip)
             opt.step()
         lr = sched.get_last_lr()[0]
-        sched.step()
+        with warnings.catch_warnings():  # a skipped first step is deliberate: keep the schedule on the step count
+            warnings.filterwarnings("ignore", message="Detected call of `lr_scheduler.step", category=UserWarning)
+            sched.step()
         done = step + 1
         self._n_log += len(idx) * d.world_size
         if done % cfg.run.log_every == 0 or done == sched.total_steps:

@@ -1,0 +1,76 @@
+"""DistributedDataParallel with 2 CPU processes (gloo) under torchrun."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import textwrap
+
+import torch
+
+SCRIPT = textwrap.dedent(
+    """
+    import json, os, sys
+    import torch
+    from urdn_cli.cameras import create
+    from urdn_cli.train.analytic import SceneDataset
+    from urdn_cli.train.config import build
+    from urdn_cli.train.trainer import Trainer, TrainData
+
+    out = sys.argv[1]
+    cam = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
+    cfg = build("tiny", sets=["batch_size=2", "max_steps=2", "epochs=2", "log_every=1", "validate=false",
+                              "sample_every=1000", f'luts="{out}/luts"'])
+    tr = Trainer(cfg, out + "/run", TrainData(SceneDataset(cam, n=4, seed=2), cam), show_progress=False)
+    res = tr.run()
+    rank = int(os.environ["RANK"])
+    w = {k: v for k, v in tr.depth.state_dict().items()}
+    torch.save(w, f"{out}/weights_{rank}.pt")
+    with open(f"{out}/summary_{rank}.json", "w") as f:
+        json.dump({"steps": res["steps"], "world": tr.dist.world_size, "main": tr.dist.is_main}, f)
+    """
+)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_two_process_ddp_keeps_replicas_in_sync(tmp_path):
+    script = tmp_path / "ddp_run.py"
+    script.write_text(SCRIPT)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--nproc_per_node",
+        "2",
+        "--master_port",
+        str(_free_port()),
+        str(script),
+        str(tmp_path),
+    ]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    s0 = json.loads((tmp_path / "summary_0.json").read_text())
+    s1 = json.loads((tmp_path / "summary_1.json").read_text())
+    assert s0 == {"steps": 2, "world": 2, "main": True} and s1 == {"steps": 2, "world": 2, "main": False}
+    w0 = torch.load(tmp_path / "weights_0.pt")
+    w1 = torch.load(tmp_path / "weights_1.pt")
+    for k in w0:
+        if "running" in k or "num_batches" in k:  # BN statistics are per replica (not synchronised)
+            continue
+        torch.testing.assert_close(w0[k], w1[k], rtol=0, atol=1e-6, msg=k)
+    # the replicas trained (not just sat at the initial weights) and rank 0 alone logged
+    ck = torch.load(tmp_path / "run" / "checkpoints" / "last.pt", weights_only=False)
+    assert ck["step"] == 2
+    lines = [json.loads(x) for x in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in lines] == [1, 2]
+    assert int(ck["optimizer"]["inner"]["state"][0]["step"]) == 2  # two real optimiser steps, none skipped
+    assert ck["counters"]["skipped_steps"] == 0

@@ -1,0 +1,113 @@
+"""The training loop on analytic scenes: resume equality, skipped steps, checkpoints, predictor."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import tomllib
+import torch
+from train_cameras import camera
+
+from urdn_cli.nets import load_predictor
+from urdn_cli.train.analytic import SceneDataset
+from urdn_cli.train.config import build
+from urdn_cli.train.trainer import TrainData, Trainer, read_metrics
+
+
+def _cam():
+    from urdn_cli.cameras import create
+
+    return create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
+
+
+def _cfg(tmp_path, *extra):
+    return build(
+        "tiny",
+        sets=[
+            "batch_size=2",
+            "max_steps=4",
+            "epochs=3",
+            "checkpoint_every=100",
+            "log_every=1",
+            "sample_every=1000",
+            "validate=false",
+            f'luts="{tmp_path / "luts"}"',
+            *extra,
+        ],
+    )
+
+
+def _weights(path):
+    ck = torch.load(path, map_location="cpu", weights_only=False)
+    return ck, {
+        **{"d." + k: v for k, v in ck["models"]["depth"].items()},
+        **{"p." + k: v for k, v in ck["models"]["pose"].items()},
+    }
+
+
+def test_resume_gives_the_same_weights(tmp_path):
+    cam = _cam()
+    data = TrainData(SceneDataset(cam, n=6, seed=1), cam)  # 3 steps per epoch: the resume is mid-epoch
+    a = Trainer(_cfg(tmp_path), tmp_path / "a", data, show_progress=False).run()
+    assert a["steps"] == 4 and not a["stopped_early"]
+    b1 = Trainer(_cfg(tmp_path), tmp_path / "b", data, show_progress=False).run(stop_after=2)
+    assert b1["stopped_early"] and b1["steps"] == 2
+    ck_mid, _ = _weights(tmp_path / "b" / "checkpoints" / "last.pt")
+    assert (ck_mid["step"], ck_mid["epoch"], ck_mid["batch_in_epoch"]) == (2, 0, 2)
+    b2 = Trainer(_cfg(tmp_path), tmp_path / "b", data, resume=True, show_progress=False).run()
+    assert b2["steps"] == 4
+    cka, wa = _weights(tmp_path / "a" / "checkpoints" / "last.pt")
+    ckb, wb = _weights(tmp_path / "b" / "checkpoints" / "last.pt")
+    assert wa.keys() == wb.keys()
+    for k in wa:
+        assert torch.equal(wa[k], wb[k]), k
+    assert cka["scheduler"]["last_epoch"] == ckb["scheduler"]["last_epoch"] == 4
+    # the metrics log of the resumed run reads as one run: steps 1..4 once each
+    steps = [r["step"] for r in read_metrics(tmp_path / "b" / "metrics.jsonl") if "loss" in r]
+    assert steps == [1, 2, 3, 4]
+    la = [r["loss"] for r in read_metrics(tmp_path / "a" / "metrics.jsonl") if "loss" in r]
+    lb = [r["loss"] for r in read_metrics(tmp_path / "b" / "metrics.jsonl") if "loss" in r]
+    assert la == lb
+    # the checkpoint is what interface 4 promises, and the predictor runs on it
+    for k in ("config", "camera", "size", "output", "depth_range", "models", "optimizer"):
+        assert k in cka
+    assert cka["size"] == [64, 32] and cka["output"] == "depth" and cka["depth_range"] == [0.1, 100.0]
+    assert (tmp_path / "a" / "checkpoints" / "epoch_001.pt").is_file()
+    pred = load_predictor(tmp_path / "a" / "checkpoints" / "last.pt")
+    assert pred.size == (64, 32) and pred.camera == cam and pred.output == "depth"
+    img = data.train[0]["color"][1][None]
+    d = pred(img)
+    assert d.shape == (1, 1, 32, 64) and float(d.min()) >= 0.1 and float(d.max()) <= 100
+    with pytest.raises(ValueError, match="64x32"):
+        pred(torch.rand(1, 3, 64, 64))
+    resolved = tomllib.loads((tmp_path / "a" / "config.toml").read_text())["resolved"]
+    assert resolved["scale_ambiguous"] is False and resolved["size"] == [64, 32]
+
+
+def test_zero_displacement_steps_are_skipped_and_counted(tmp_path):
+    cam = _cam()
+    data = TrainData(SceneDataset(cam, n=2, speed=0.0), cam)
+    tr = Trainer(_cfg(tmp_path, "max_steps=2"), tmp_path / "r", data, show_progress=False)
+    out = tr.run()
+    assert out["steps"] == 2 and out["skipped_steps"] == 2 and out["empty_steps"] == 2
+    recs = [r for r in read_metrics(tmp_path / "r" / "metrics.jsonl") if "loss" in r]
+    assert all(r["loss"] == 0.0 for r in recs)
+    ck, _ = _weights(tmp_path / "r" / "checkpoints" / "last.pt")
+    init = Trainer(_cfg(tmp_path), tmp_path / "x", data, show_progress=False)._models()[0]
+    torch.testing.assert_close(ck["models"]["depth"]["encoder.conv1.weight"], init.encoder.conv1.weight)
+
+
+def test_no_odometry_marks_the_run_scale_ambiguous(tmp_path):
+    cam = camera("double_sphere")
+    data = TrainData(SceneDataset(cam, n=2, odometry=False), cam, val=SceneDataset(cam, n=1, seed=9))
+    out = Trainer(_cfg(tmp_path, "max_steps=1", "validate=true"), tmp_path / "r", data, show_progress=False).run()
+    assert out["scale_ambiguous"] and out["output"] == "distance" and out["skipped_steps"] == 0
+    cfg = tomllib.loads((tmp_path / "r" / "config.toml").read_text())
+    assert cfg["resolved"]["scale_ambiguous"] is True and cfg["resolved"]["camera_model"] == "double_sphere"
+    val = out["validation"]
+    assert val["median_scaling"] is False and val["quantity"] == "distance" and val["n_images"] == 1
+    assert 0 < val["metrics"]["abs_rel"] and 0 < val["best_constant"]["abs_rel"] < 1
+    assert load_predictor(tmp_path / "r" / "checkpoints" / "last.pt").scale_ambiguous
+    lines = (tmp_path / "r" / "metrics.jsonl").read_text().splitlines()
+    assert any("val" in json.loads(x) for x in lines)
