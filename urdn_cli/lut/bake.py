@@ -91,8 +91,11 @@ def solve_scale(cam: Camera) -> tuple[np.ndarray, np.ndarray, float]:
         del rays
         uv, back = cam.project(rays32.to(torch.float64))
         valid &= back
-        d = uv.sub_(grid)
-        err2 = d.mul_(d).sum(-1)  # squared distance, px²
+        # squared distance to the pixel centre, px²; two strided planes (a sum over the last axis
+        # of size 2 is several times slower in torch)
+        du = uv[..., 0] - grid[0, :, 0]
+        dv = uv[..., 1] - grid[:, :1, 1]
+        err2 = du.mul_(du).addcmul_(dv, dv)
         everywhere = bool(valid.all())
         if not everywhere:
             err2.masked_fill_(~valid, 0.0)
