@@ -186,3 +186,30 @@ def test_bad_options(kitti, args, need):
 def test_missing_split_file(tmp_path):
     r = _eval("--data", tmp_path, "--predictions", tmp_path / "p.npy", "--split", "nosuch")
     _one_error_line(r, "split file not found", "nosuch")
+
+
+def test_distance_output_is_converted_to_depth_by_ray_z():
+    from urdn_cli.evaluate.pipeline import convert_output, ray_z
+
+    cam = create("rectilinear", width=3, height=3, fx=1.0, fy=1.0, cx=1.0, cy=1.0)
+    rz = ray_z(cam)
+    # pixel (0, 0) is the direction (−1, −1, 1): z of the unit ray = 1/√3; the centre pixel looks straight on
+    assert rz[1, 1] == pytest.approx(1.0) and rz[0, 0] == pytest.approx(1 / np.sqrt(3))
+    dist = np.full((1, 3, 3), 6.0, np.float32)
+    depth = convert_output(dist, "distance", "depth", rz)
+    assert depth[0, 0, 0] == pytest.approx(6 / np.sqrt(3)) and depth[0, 1, 1] == pytest.approx(6.0)
+    np.testing.assert_allclose(convert_output(depth, "depth", "distance", rz), dist, rtol=1e-6)
+
+
+def test_checkpoint_raw_camera_distance_output(tmp_path):
+    lines, _ = _layout(tmp_path / "d", images=True, n=2)
+    from urdn_cli.calib import read_camera
+
+    cam = read_camera(tmp_path / "d" / K.DATE / "calib_cam_to_cam.txt", camera="02")
+    ck = make_checkpoint(tmp_path / "raw.pt", cam, size=(128, 64), output="distance")
+    r = _eval("--data", tmp_path / "d", "--checkpoint", ck, "--no-cache", "--json", "--batch", "1")
+    assert r.exit_code == 0, r.stderr
+    rep = json.loads(r.stdout)
+    assert rep["ground_truth"]["camera"] == "raw" and rep["ground_truth"]["value"] == "depth"
+    assert rep["evaluated"]["output"] == "distance" and rep["evaluated"]["camera_model"] == "brown_conrady"
+    assert rep["scale_aware"] is True and rep["n_images"] == 2
