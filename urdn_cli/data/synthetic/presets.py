@@ -203,8 +203,10 @@ def woodscape_T_vehicle_from_cam() -> np.ndarray:
     return rigid(quat_to_matrix(w["quaternion"]), w["translation"])
 
 
-# a roof LiDAR for the WoodScape layout (WoodScape has released none): 1.2 m behind the front axle
-WOODSCAPE_LIDAR_POSITION = (1.3, 0.0, 1.9)
+# a LiDAR for the WoodScape layout (WoodScape has released none), mounted just above and behind the FV
+# camera (as KITTI's Velodyne is close to its cameras), so that it sees what the camera sees: a roof
+# LiDAR 2.5 m behind and 1.2 m above a bumper camera sees over parked cars the camera cannot see past
+WOODSCAPE_LIDAR_POSITION = (3.55, 0.0, 1.0)
 
 
 def woodscape_rig() -> Rig:
