@@ -13,8 +13,8 @@ def _predict(
     inputs: list[Path] = typer.Argument(..., help="Images, or folders of images.", show_default=False),
     checkpoint: Path = typer.Option(..., "--checkpoint", help="A urdn training checkpoint (.pt)."),
     out: Path = typer.Option(Path("predictions"), "--out", help="Output folder."),
-    calib: Path | None = typer.Option(None, "--calib", help="The images' calibration: warns how far it is "
-                                      "from the training camera."),
+    calib: Path | None = typer.Option(None, "--calib", help="The images' calibration (default: calib in "
+                                      "urdn.toml): warns how far it is from the training camera."),
     camera_id: str | None = typer.Option(None, "--camera", help="Camera id inside --calib (KITTI 02, ...)."),
     batch: int = typer.Option(4, "--batch", min=1, help="Images per forward pass."),
     device: str = typer.Option("cpu", "--device", help="cpu, cuda, cuda:1, ..."),
@@ -24,6 +24,7 @@ def _predict(
     """Predict metric depth (distance for fisheye models) on raw frames at the checkpoint's training size."""
     import numpy as np
 
+    from .. import workspace
     from ..errors import UserError
     from ..evaluate import predict as P
     from ..evaluate.pipeline import images_to_batch, read_image
@@ -31,6 +32,8 @@ def _predict(
     from ..nets import load_predictor
 
     images = P.collect_images(inputs)
+    calib = workspace.default("calib", calib)
+    camera_id = workspace.default("camera", camera_id) if calib is not None else camera_id
     if device.startswith("cuda"):
         import torch
 
