@@ -50,11 +50,11 @@ def woodscape_camera(path: Path) -> Camera:
     return read_camera(path)
 
 
-def read_vehicle(path: Path) -> tuple[float, float]:
-    """(timestamp in seconds, speed in m/s) of a ``vehicle_data`` JSON. UserError names the file."""
+def read_vehicle(path: Path) -> tuple[int, float]:
+    """(timestamp in µs, speed in m/s) of a ``vehicle_data`` JSON. UserError names the file."""
     try:
         d = json.loads(Path(path).read_text())
-        return float(d["timestamp"]) / 1e6, float(d["ego_speed"]) / 3.6
+        return int(round(float(d["timestamp"]))), float(d["ego_speed"]) / 3.6
     except FileNotFoundError:
         raise UserError("vehicle data not found", path) from None
     except (OSError, ValueError, KeyError, TypeError) as e:
@@ -83,10 +83,10 @@ def displacements(files: dict[str, Path]) -> tuple[np.ndarray, float]:
     tc, vc = read_vehicle(files["v_cur"])
     tn, vn = read_vehicle(files["v_next"])
     tnp, _ = read_vehicle(files["v_next_prev"])
-    if abs(tnp - tc) > 1e-4:
+    if abs(tnp - tc) > 100:
         raise UserError("the next id does not continue this one (its previous frame is not this frame)",
                         files["v_next_prev"])
-    d = np.array([0.5 * (vp + vc) * (tc - tp), 0.5 * (vc + vn) * (tn - tc)], dtype=np.float32)
+    d = np.array([0.5 * (vp + vc) * (tc - tp) * 1e-6, 0.5 * (vc + vn) * (tn - tc) * 1e-6], dtype=np.float32)
     return d, float(np.mean([vp, vc, vn]))
 
 
