@@ -26,6 +26,8 @@ def _eval(
     no_cache: bool = typer.Option(False, "--no-cache", help="Project the ground truth again, store nothing."),
     rounding: str | None = typer.Option(None, "--rounding", help="LiDAR pixel rounding: kitti (Monodepth2's "
                                         "round−1, KITTI default) or centre (urdn's, WoodScape default)."),
+    workers: int | None = typer.Option(None, "--workers", min=1, help="Threads projecting LiDAR scans "
+                                       "(default: one per core, at most 8)."),
     device: str = typer.Option("cpu", "--device", help="Device for --checkpoint (cpu, cuda)."),
     batch: int = typer.Option(8, "--batch", min=1, help="Batch size for --checkpoint."),
     as_json: bool = typer.Option(False, "--json", help="Print the JSON report on stdout."),
@@ -55,6 +57,7 @@ def _eval(
         max_depth=max_depth if max_depth is not None else sec.get("max_depth"),
         kind=kind, split_file=split_file, cache_dir=cache_dir, use_cache=not no_cache,
         device=device, batch=batch, track=track, rounding=rounding or sec.get("rounding"),
+        workers=workers, details=plot is not None,
     )
     if report_path is not None:
         R.write_report(result.report, report_path)

@@ -56,9 +56,12 @@ def evaluate(
     batch: int = 8,
     track: Callable[[list, str], Iterator] | None = None,
     rounding: str | None = None,
+    workers: int | None = None,
+    details: bool = False,
 ) -> EvalResult:
     """Evaluate one split (see the module docstring). Raises UserError on any bad input, before any
-    long work where the problem can be seen up front (missing files, wrong prediction count)."""
+    long work where the problem can be seen up front (missing files, wrong prediction count).
+    ``details``: also fill ``by_distance`` and ``sample`` (for ``--plot``)."""
     from .. import data
 
     track = track or _no_track
@@ -93,7 +96,7 @@ def evaluate(
     if layout != "kitti" and camera == "rectified":
         raise UserError(f"--camera rectified needs a KITTI layout; {root} is a {layout} dataset")
 
-    fps = S.frame_paths(root, lines, raw=camera == "raw")
+    fps = S.frame_paths(root, lines, raw=camera == "raw", layout=layout)
     if predictor is not None:
         S.check_missing(split_path, [(t, fp.image) for t, fp in zip(texts, fps, strict=True)], "image")
     preds = None
@@ -101,7 +104,7 @@ def evaluate(
         preds = S.load_predictions(Path(predictions), len(lines), kind, texts)
 
     gtruth = S.build_groundtruth(root, split_path, lines, fps, gt, camera, layout,
-                                 None if cache_dir is None else Path(cache_dir), use_cache, track, rounding)
+                                 None if cache_dir is None else Path(cache_dir), use_cache, track, rounding, workers)
     fisheye = gtruth.fisheye
     split_name = split if split_file is None else Path(split_file).parent.name or split
     protocol = Protocol(
@@ -137,6 +140,8 @@ def evaluate(
             raise UserError(f"split line {i + 1} {texts[i]!r}: {e}", split_path) from None
         per_image.append({"index": i, "line": texts[i], "n_pixels": res.n_pixels, "ratio": res.ratio,
                           **res.errors})
+        if not details:
+            continue
         b = np.clip((res.gt // DISTANCE_BINS).astype(np.int64), 0, nb - 1)
         abs_sum += np.bincount(b, np.abs(res.gt - res.pred) / res.gt, nb)
         sq_sum += np.bincount(b, (res.gt - res.pred) ** 2, nb)

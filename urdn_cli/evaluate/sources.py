@@ -53,10 +53,19 @@ def resolve_split(root: Path, split: str, split_file: Path | None):
     return path, lines
 
 
-def frame_paths(root: Path, lines, raw: bool) -> list:
-    """FramePaths of every line (``urdn_cli.data.frame_paths``)."""
+def frame_paths(root: Path, lines, raw: bool, layout: str | None = None) -> list:
+    """FramePaths of every line: ``urdn_cli.data.frame_paths``, or when ``layout`` is known, the
+    layout's own function that it dispatches to (it would detect the layout again for every line)."""
     from .. import data
 
+    if layout == "kitti":
+        from ..data.kitti import kitti_paths
+
+        return [kitti_paths(root, ln, raw=raw) for ln in lines]
+    if layout == "woodscape":
+        from ..data.woodscape import woodscape_paths
+
+        return [woodscape_paths(root, ln) for ln in lines]
     return [data.frame_paths(root, ln, raw=raw) for ln in lines]
 
 
@@ -137,12 +146,13 @@ def _woodscape_calib(path: Path) -> dict:
 def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: str, camera_mode: str,
                       layout: str, cache_dir: Path | None, use_cache: bool,
                       track: Callable[[list, str], Iterator] | None = None,
-                      rounding: str | None = None) -> GroundTruth:
+                      rounding: str | None = None, workers: int | None = None) -> GroundTruth:
     """The ground-truth map of every line, from the cache when it holds them.
 
     ``fps``: FramePaths of every line (``raw`` per ``camera_mode``); ``rounding`` of LiDAR pixel
     coordinates: ``kitti`` (Monodepth2, the default for KITTI layouts) or ``centre`` (the default for
-    WoodScape). Raises UserError for missing files or bad calibrations before anything is projected.
+    WoodScape); ``workers`` threads project scans in parallel (default: up to 8, one per core).
+    Raises UserError for missing files or bad calibrations before anything is projected.
     """
     if source not in GT_KINDS:
         raise UserError(f"--gt must be one of {', '.join(GT_KINDS)}, got {source!r}")
@@ -187,25 +197,43 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
         if maps is not None and len(maps) == len(lines):
             return GroundTruth(maps, source, camera_mode, value, fisheye, rounding, str(cfile), True)
 
-    maps: list[G.SparseDepth] = []
-    for i in track(list(range(len(lines))), f"ground truth ({source}, {camera_mode})"):
+    def one(i: int) -> G.SparseDepth:
         f, c = Path(files[i]), calibs[i]
         if source == "velodyne":
             velo = G.load_velodyne(f)
             if camera_mode == "rectified":
-                maps.append(G.rectified_gt(velo, c["p_velo2im"], c["rect_shape"], offset))
-            else:
-                maps.append(G.raw_gt(velo, c["raw_extrinsic"], c["raw_camera"], value, offset))
-        elif source == "improved":
-            maps.append(G.read_depth_png(f))
-        else:
-            maps.append(G.read_depth_npy(f))
+                return G.rectified_gt(velo, c["p_velo2im"], c["rect_shape"], offset)
+            return G.raw_gt(velo, c["raw_extrinsic"], c["raw_camera"], value, offset)
+        if source == "improved":
+            return G.read_depth_png(f)
+        return G.read_depth_npy(f)
+
+    desc = f"ground truth ({source}, {camera_mode})"
+    workers = default_workers() if workers is None else max(1, int(workers))
+    if workers == 1 or len(lines) < 4:
+        maps = [one(i) for i in track(list(range(len(lines))), desc)]
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        ex = ThreadPoolExecutor(workers)  # numpy and torch release the GIL in the heavy parts
+        try:
+            futures = [ex.submit(one, i) for i in range(len(lines))]
+            maps = [fut.result() for fut in track(futures, desc)]
+        finally:
+            ex.shutdown(wait=True, cancel_futures=True)
     if cfile is not None:
         try:
             gt_cache.save(cfile, digest, maps)
         except OSError:
             cfile = None
     return GroundTruth(maps, source, camera_mode, value, fisheye, rounding, str(cfile) if cfile else None, False)
+
+
+def default_workers() -> int:
+    """Threads for projecting scans: one per core, at most 8."""
+    import os
+
+    return max(1, min(8, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
 
 
 # ----- predictions -----
