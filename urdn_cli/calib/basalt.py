@@ -83,6 +83,10 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
         raise UserError(str(e), path) from None
 
 
+#: the models this format can hold (values may restrict further: see ``can_hold``)
+HOLDS = tuple(_BACK)
+
+
 def can_hold(camera: Camera) -> str | None:
     if camera.model not in _BACK:
         return f"Basalt has no {camera.model} model (it has {', '.join(_BACK)})"

@@ -49,7 +49,9 @@ def sample_grid(camera: Camera, nx: int = 100, ny: int | None = None, border: in
 
 
 def raw_project(model: str, p: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
-    """The model's projection formula without its domain mask: ``(N, 3) -> (N, 2)``, smooth in ``p``."""
+    """The model's projection formula without its domain mask: ``(N, 3) -> (N, 2)``, smooth in ``p``.
+
+    ``p`` is ``(P,)`` or ``(P, N)`` (one parameter column per point, for the Jacobian)."""
     spec = MODELS[model]
     if model == "brown_conrady":
         x, y = X[:, 0] / X[:, 2], X[:, 1] / X[:, 2]
@@ -185,7 +187,16 @@ def solve(model: str, rays: np.ndarray, uv: np.ndarray, x0s: list[np.ndarray], l
     def fun_t(p: torch.Tensor) -> torch.Tensor:
         return (raw_project(model, p, X) - target).reshape(-1)
 
-    jac_t = torch.func.jacfwd(fun_t)
+    def jac_t(p: torch.Tensor) -> torch.Tensor:
+        """∂residual/∂p ``(2N, P)`` by two reverse passes: each point gets its own copy of p
+        (``(P, N)``, the model formulas broadcast over it), so ∂Σu/∂p_copy is the per-point row.
+        (Forward mode through torch.autograd.functional / torch.func is ~100x slower here.)"""
+        with torch.enable_grad():
+            pe = p[:, None].expand(len(p), X.shape[0]).clone().requires_grad_(True)
+            uv_ = raw_project(model, pe, X)
+            (gu,) = torch.autograd.grad(uv_[:, 0].sum(), pe, retain_graph=True)
+            (gv,) = torch.autograd.grad(uv_[:, 1].sum(), pe)
+        return torch.stack([gu.T, gv.T], 1).reshape(-1, len(p))
 
     def fun(p: np.ndarray) -> np.ndarray:
         with torch.no_grad():
@@ -197,19 +208,33 @@ def solve(model: str, rays: np.ndarray, uv: np.ndarray, x0s: list[np.ndarray], l
         return np.where(np.isfinite(J), J, 0.0)
 
     lo, hi = bounds(model)
-    best, log = None, []
+
+    def run(x0: np.ndarray, nfev: int):
+        return least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac", loss=loss,
+                             f_scale=f_scale, max_nfev=nfev, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+
+    # every start for a few iterations, then the most promising ones to convergence
+    scout, log = [], []
     for i, x0 in enumerate(x0s):
         try:
-            sol = least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac", loss=loss,
-                                f_scale=f_scale, max_nfev=max_nfev, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+            sol = run(x0, 12)
         except ValueError as e:  # a start outside the model's finite region
             log.append({"start": i, "error": str(e)})
             continue
-        log.append({"start": i, "cost": float(sol.cost), "nfev": int(sol.nfev), "status": int(sol.status)})
+        scout.append((sol.cost, i, sol))
+    if not scout:
+        raise ValueError(f"every start of the {model} fit failed")
+    scout.sort(key=lambda t: t[0])
+    best = None
+    for cost0, i, sol in scout[:2]:
+        if sol.status == 0:  # stopped by the iteration limit: go on from there
+            sol = run(sol.x, max_nfev)
+        log.append({"start": i, "scout_cost": float(cost0), "cost": float(sol.cost), "nfev": int(sol.nfev),
+                    "status": int(sol.status)})
         if best is None or sol.cost < best.cost:
             best = sol
-    if best is None:
-        raise ValueError(f"every start of the {model} fit failed")
+    for cost0, i, _ in scout[2:]:
+        log.append({"start": i, "scout_cost": float(cost0)})
     return best.x, log
 
 

@@ -23,6 +23,7 @@ class Format:
     read: Reader
     write: Callable[[Camera], str] | None
     can_hold: Callable[[Camera], str | None]
+    holds: tuple[str, ...] = ()
 
 
 #: (format name, module name, writer attribute, description); a module holds ``read``, ``can_hold``
@@ -50,7 +51,7 @@ def _fill() -> dict[str, Format]:
                 m = importlib.import_module(f"{__package__}.{mod}")
             except ModuleNotFoundError:
                 continue
-            FORMATS[name] = Format(name, desc, m.read, getattr(m, writer), m.can_hold)
+            FORMATS[name] = Format(name, desc, m.read, getattr(m, writer), m.can_hold, tuple(m.HOLDS))
     return FORMATS
 
 
@@ -71,6 +72,14 @@ def get_format(name: str) -> Format:
 def writable_formats(camera: Camera) -> list[str]:
     """Names of the formats whose writer can hold ``camera`` (native always first)."""
     return [f.name for f in _fill().values() if f.write is not None and f.can_hold(camera) is None]
+
+
+def check_model(fmt: str, model: str) -> None:
+    """UserError, before any work, when format ``fmt`` cannot hold a ``model`` camera at all."""
+    spec = get_format(fmt)
+    if model not in spec.holds:
+        can = [f.name for f in _fill().values() if model in f.holds]
+        raise UserError(f"--format {spec.name} cannot hold a {model} camera; formats that can: {', '.join(can)}")
 
 
 def read_text(path: Path) -> str:
@@ -134,7 +143,7 @@ def detect(text: str, path: Path) -> Format:
                     "Kalibr, Basalt or COLMAP); use --format to force one", path)
 
 
-def format_for_path(path: Path, camera: Camera) -> str:
+def format_for_path(path: Path, camera: Camera | None) -> str:
     """Default output format from a file name: *.xml -> opencv-xml, cameras*.txt -> colmap,
     calib_cam_to_cam*.txt -> kitti, camchain*.yaml -> kalibr, *.json -> woodscape for polynomial
     cameras else basalt; anything else native YAML."""
@@ -148,5 +157,5 @@ def format_for_path(path: Path, camera: Camera) -> str:
     if "camchain" in name and name.endswith((".yaml", ".yml")):
         return "kalibr"
     if name.endswith(".json"):
-        return "woodscape" if camera.model == "polynomial" else "basalt"
+        return "woodscape" if camera is not None and camera.model == "polynomial" else "basalt"
     return "native"

@@ -91,6 +91,10 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
         raise UserError(str(e), path) from None
 
 
+#: the models this format can hold (values may restrict further: see ``can_hold``)
+HOLDS = ("rectilinear", "brown_conrady", "kannala_brandt", "ucm", "eucm", "double_sphere")
+
+
 def can_hold(camera: Camera) -> str | None:
     if camera.model == "brown_conrady" and camera.params["k3"] != 0:
         return "Kalibr's radtan has no k3 (this camera's k3 is not zero)"

@@ -181,6 +181,10 @@ def write(camera: Camera) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: the models this format can hold (values may restrict further: see ``can_hold``)
+HOLDS = ("brown_conrady", "rectilinear")
+
+
 def can_hold(camera: Camera) -> str | None:
     """None when the KITTI writer can hold ``camera``, else the reason."""
     if camera.model not in ("brown_conrady", "rectilinear"):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..cameras import Camera
+from ..cameras import MODELS, Camera
 from ..errors import UserError
 
 
@@ -34,6 +34,10 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
     if camera is not None and str(camera) != cam.name:
         raise UserError(f"no camera {camera!r} (the file holds camera {cam.name!r})", path)
     return cam
+
+
+#: the models this format can hold (values may restrict further: see ``can_hold``)
+HOLDS = tuple(MODELS)
 
 
 def can_hold(camera: Camera) -> str | None:

@@ -124,6 +124,10 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
         raise UserError(str(e), path) from None
 
 
+#: the models this format can hold (values may restrict further: see ``can_hold``)
+HOLDS = ("rectilinear", "brown_conrady", "kannala_brandt")
+
+
 def can_hold(camera: Camera) -> str | None:
     if camera.model not in ("rectilinear", "brown_conrady", "kannala_brandt"):
         return f"OpenCV files hold rectilinear, brown_conrady or kannala_brandt cameras, not {camera.model}"

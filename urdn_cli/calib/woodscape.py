@@ -68,6 +68,10 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
         raise UserError(str(e), path) from None
 
 
+#: the models this format can hold (values may restrict further: see ``can_hold``)
+HOLDS = ("polynomial",)
+
+
 def can_hold(camera: Camera) -> str | None:
     if camera.model != "polynomial":
         return f"WoodScape JSON holds polynomial (radial_poly) cameras, not {camera.model}"
