@@ -82,3 +82,10 @@ def test_woodscape_has_no_rectified_camera(woodscape, tmp_path):
     pred = _dense_predictions(woodscape, tmp_path / "p.npz", True, "dense_distance")
     r = CliRunner().invoke(app, ["eval", "--data", str(woodscape), "--predictions", str(pred), "--camera", "rectified"])
     assert r.exit_code == 2 and "rectified needs a KITTI layout" in r.stderr
+
+
+def test_min_depth_above_the_fisheye_default_cap(woodscape, tmp_path):
+    pred = _dense_predictions(woodscape, tmp_path / "p.npz", True, "dense_distance")
+    r = CliRunner().invoke(app, ["eval", "--data", str(woodscape), "--predictions", str(pred), "--min-depth", "50",
+                                 "--no-cache"])
+    assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1 and "--min-depth" in r.stderr

@@ -71,6 +71,11 @@ def evaluate(
         raise UserError(f"--camera must be raw or rectified, got {camera!r}")
     if kind is not None and kind not in ("depth", "disparity"):
         raise UserError(f"--kind must be depth or disparity, got {kind!r}")
+    for name, v in (("--min-depth", min_depth), ("--max-depth", max_depth)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise UserError(f"{name} must be a positive number, got {v}")
+    if min_depth is not None and max_depth is not None and not min_depth < max_depth:
+        raise UserError(f"need --min-depth < --max-depth, got {min_depth} and {max_depth}")
     root = Path(data_root)
     if not root.is_dir():
         raise UserError("data root not found", root)
@@ -107,15 +112,16 @@ def evaluate(
                                  None if cache_dir is None else Path(cache_dir), use_cache, track, rounding, workers)
     fisheye = gtruth.fisheye
     split_name = split if split_file is None else Path(split_file).parent.name or split
-    protocol = Protocol(
-        min_depth=1e-3 if min_depth is None else float(min_depth),
-        max_depth=(40.0 if fisheye else 80.0) if max_depth is None else float(max_depth),
-        crop="garg" if (split_name == "eigen" and not fisheye) else None,
-        median_scaling=median_scaling,
-        kind=preds.kind if preds is not None else "depth",
-    ) if _valid_range(min_depth, max_depth) else None
-    if protocol is None:
-        raise UserError(f"need 0 < --min-depth < --max-depth, got {min_depth}, {max_depth}")
+    try:
+        protocol = Protocol(
+            min_depth=1e-3 if min_depth is None else float(min_depth),
+            max_depth=(40.0 if fisheye else 80.0) if max_depth is None else float(max_depth),
+            crop="garg" if (split_name == "eigen" and not fisheye) else None,
+            median_scaling=median_scaling,
+            kind=preds.kind if preds is not None else "depth",
+        )
+    except ValueError as e:
+        raise UserError(f"--min-depth/--max-depth: {e}") from None
     if predictor is not None:
         if camera == "rectified" and predictor.camera.model != "rectilinear":
             warnings.append(f"the checkpoint was trained on a {predictor.camera.model} camera but is evaluated "
@@ -180,12 +186,6 @@ def evaluate(
     }
     by_distance = {"edges": edges, "abs_rel_sum": abs_sum, "sq_sum": sq_sum, "count": count}
     return EvalResult(report, per_image, by_distance, sample, warnings)
-
-
-def _valid_range(lo, hi) -> bool:
-    lo = 1e-3 if lo is None else lo
-    hi = 80.0 if hi is None else hi
-    return math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi
 
 
 def _cfg_get(cfg, key: str, default):
