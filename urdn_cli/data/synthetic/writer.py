@@ -135,7 +135,11 @@ def make_setup(opts: SynthOptions, layout: str) -> Setup:
         e["S_rect"] = [round(c["S_rect"][0] * sx), round(c["S_rect"][1] * sy)]
         e["P_rect"] = _scale_P(c["P_rect"], sx, sy)
         kitti_cams[cid] = e
+    for e in kitti_cams.values():  # render exactly what the text (7 significant digits) will say
+        for key in ("S", "K", "D", "R", "T", "S_rect", "R_rect", "P_rect"):
+            e[key] = [float(f"{float(v):e}") for v in e[key]]
     if raw_cam.model == "brown_conrady":
+        raw_cam = raw_cam.with_params(**{k: float(f"{v:e}") for k, v in raw_cam.params.items()})
         p = raw_cam.params
         kitti_cams["02"]["S"] = [raw_cam.width, raw_cam.height]
         kitti_cams["02"]["K"] = [p["fx"], 0.0, p["cx"], 0.0, p["fy"], p["cy"], 0.0, 0.0, 1.0]
