@@ -62,8 +62,6 @@ def main() -> None:
         t = time.perf_counter()
         scans = (K.street_scan(rng) for _ in range(args.frames))
         lines = K.write_layout(tmp, list(scans))
-        preds = K.smooth_disparities(rng, len(lines))
-        np.save(tmp / "pred_disps.npy", preds)
         n_pts = np.mean([(tmp / ln.split()[0] / "velodyne_points" / "data" / f"{int(ln.split()[1]):010d}.bin")
                          .stat().st_size / 16 for ln in lines[:20]])
         print(f"dataset: {len(lines)} scans of {n_pts:,.0f} points at 1242x375, built in "
@@ -72,6 +70,8 @@ def main() -> None:
         t = time.perf_counter()
         gt = md2.export_gt_depths(lines, str(tmp))
         t_export = time.perf_counter() - t
+        preds = K.disparities_from_gt(gt, rng)  # a plausible network's output (not timed)
+        np.save(tmp / "pred_disps.npy", preds)
         t = time.perf_counter()
         ref = md2.evaluate(gt, preds, "eigen", median_scaling=True)
         t_md2_eval = time.perf_counter() - t

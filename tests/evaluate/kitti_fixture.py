@@ -137,15 +137,25 @@ def write_layout(root: Path, scans: list[np.ndarray], c2c: str = CAM_TO_CAM, v2c
     return lines
 
 
-def smooth_disparities(rng: np.random.Generator, n: int, size=(640, 192)) -> np.ndarray:
-    """(n, H, W) float32 plausible disparities (1/depth) of a street: ground rows and a far band."""
+def disparities_from_gt(gt_maps: list[np.ndarray], rng: np.random.Generator, size=(640, 192)) -> np.ndarray:
+    """(n, H, W) float32 disparities of a plausible network: each sparse LiDAR map (H0, W0) filled with
+    its nearest point, rows above the scan at 60 m, ×exp(N(0, 0.15)) noise smoothed over ~15 px and a
+    per-image scale of exp(N(0, 0.05)), resized to ``size`` (W, H). Metrics come out near Monodepth2's."""
+    import cv2
+    from scipy import ndimage
+
     w, h = size
-    v = np.arange(h, dtype=np.float32)[:, None]
     out = []
-    for _ in range(n):
-        horizon = rng.uniform(0.42, 0.5) * h
-        depth_ground = 1.73 * 0.58 * w / np.maximum(v - horizon, 0.5) / 1.9
-        depth = np.clip(depth_ground, 2.0, rng.uniform(25, 60)) * np.ones((1, w), np.float32)
-        depth *= 1 + 0.05 * np.sin(np.arange(w, dtype=np.float32) / rng.uniform(20, 60))[None, :]
-        out.append((1.0 / depth).astype(np.float32))
+    for gt in gt_maps:
+        gt = np.asarray(gt, np.float64)
+        empty = gt <= 0
+        _, (ri, ci) = ndimage.distance_transform_edt(empty, return_indices=True)
+        dense = gt[ri, ci]
+        top = np.argmax((~empty).any(1))
+        dense[:top] = 60.0
+        noise = ndimage.gaussian_filter(rng.normal(0, 1, gt.shape), 15)
+        noise *= 0.15 / noise.std()
+        dense = dense * np.exp(noise + rng.normal(0, 0.05))
+        small = cv2.resize(dense.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA)
+        out.append((1.0 / np.maximum(small, 0.5)).astype(np.float32))
     return np.stack(out)

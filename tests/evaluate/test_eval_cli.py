@@ -23,7 +23,7 @@ N = 3
 def _layout(root, images=False, n=N, seed=11):
     rng = np.random.default_rng(seed)
     lines = K.write_layout(root, [K.street_scan(rng, beams=64, azimuths=900) for _ in range(n)], images=images)
-    disp = K.smooth_disparities(rng, n)
+    disp = K.disparities_from_gt(md2.export_gt_depths(lines, str(root)), rng)
     np.save(root / "disp.npy", disp)
     return lines, disp
 
@@ -49,7 +49,7 @@ def test_cli_equals_monodepth2(kitti, tmp_path, camera):
               "--median-scaling", "--cache-dir", tmp_path / "cache", "--json")
     assert r.exit_code == 0, r.stderr
     rep = json.loads(r.stdout)
-    np.testing.assert_allclose([rep["metrics"][k] for k in METRICS], ref, rtol=1e-6, atol=0)
+    np.testing.assert_allclose([rep["metrics"][k] for k in METRICS], ref, rtol=1e-6, atol=1e-6)
     assert rep["n_images"] == N and rep["split"] == "eigen" and rep["crop"] == "garg"
     assert rep["min_depth"] == 1e-3 and rep["max_depth"] == 80 and rep["median_scaling"] is True
     assert rep["ground_truth"] == {**rep["ground_truth"], "source": "velodyne", "camera": camera, "value": "depth",

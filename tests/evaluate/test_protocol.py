@@ -19,7 +19,7 @@ def layout(tmp_path_factory):
     rng = np.random.default_rng(7)
     scans = [K.street_scan(rng, beams=64, azimuths=1000) for _ in range(4)]
     lines = K.write_layout(root, scans)
-    return root, lines, K.smooth_disparities(rng, len(lines))
+    return root, lines, K.disparities_from_gt(md2.export_gt_depths(lines, str(root)), rng)
 
 
 def _ours(root, lines, preds, raw, **kw):
@@ -45,9 +45,10 @@ def test_equals_monodepth2_evaluate_depth(layout, raw, median):
     root, lines, preds = layout
     ref = md2.evaluate(md2.export_gt_depths(lines, str(root), raw=raw), preds, "eigen", median_scaling=median)
     ours = _ours(root, lines, preds, raw, median_scaling=median)
-    # Monodepth2 computes in float32 (7 significant digits); urdn in float64: equal to 1e-6 relative
+    # Monodepth2 computes in float32, urdn in float64: equal to 1e-6, absolute and relative
+    np.testing.assert_allclose([ours[k] for k in METRICS], ref, rtol=0, atol=1e-6)
     np.testing.assert_allclose([ours[k] for k in METRICS], ref, rtol=1e-6, atol=0)
-    assert 0 < ours["a1"] < 1  # a real comparison, not a degenerate one
+    assert 0.05 < ours["abs_rel"] < 0.3 and 0.5 < ours["a1"] < 1  # a realistic comparison, not a degenerate one
 
 
 def test_garg_crop_bounds_for_kitti_sizes():
