@@ -147,9 +147,11 @@ def compute_errors(gt, pred):
 
 
 def evaluate(gt_depths, pred_disps, eval_split="eigen", median_scaling=True, min_depth=MIN_DEPTH,
-             max_depth=MAX_DEPTH):
-    """evaluate_depth.py's loop on disparities ``pred_disps`` (N, h, w); returns the 7 mean errors."""
+             max_depth=MAX_DEPTH, return_ratios=False):
+    """evaluate_depth.py's loop on disparities ``pred_disps`` (N, h, w); returns the 7 mean errors
+    (and, with ``return_ratios``, the printed ``med`` and ``std`` of the median-scaling ratios)."""
     errors = []
+    ratios = []
     for i in range(pred_disps.shape[0]):
         gt_depth = gt_depths[i]
         gt_height, gt_width = gt_depth.shape[:2]
@@ -169,8 +171,14 @@ def evaluate(gt_depths, pred_disps, eval_split="eigen", median_scaling=True, min
         gt_depth = gt_depth[mask]
         if median_scaling:
             ratio = np.median(gt_depth) / np.median(pred_depth)
+            ratios.append(ratio)
             pred_depth *= ratio
         pred_depth[pred_depth < min_depth] = min_depth
         pred_depth[pred_depth > max_depth] = max_depth
         errors.append(compute_errors(gt_depth, pred_depth))
-    return np.array(errors).mean(0)
+    mean_errors = np.array(errors).mean(0)
+    if return_ratios:
+        ratios = np.array(ratios)
+        med = np.median(ratios)
+        return mean_errors, med, np.std(ratios / med)
+    return mean_errors

@@ -43,13 +43,15 @@ def kitti(tmp_path_factory):
 @pytest.mark.parametrize("camera", ["rectified", "raw"])
 def test_cli_equals_monodepth2(kitti, tmp_path, camera):
     root, lines, disp = kitti
-    ref = md2.evaluate(md2.export_gt_depths(lines, str(root), raw=camera == "raw"), disp, "eigen",
-                       median_scaling=True)
+    ref, med, std = md2.evaluate(md2.export_gt_depths(lines, str(root), raw=camera == "raw"), disp, "eigen",
+                                 median_scaling=True, return_ratios=True)
     r = _eval("--data", root, "--predictions", root / "disp.npy", "--kind", "disparity", "--camera", camera,
               "--median-scaling", "--cache-dir", tmp_path / "cache", "--json")
     assert r.exit_code == 0, r.stderr
     rep = json.loads(r.stdout)
     np.testing.assert_allclose([rep["metrics"][k] for k in METRICS], ref, rtol=1e-6, atol=1e-6)
+    assert rep["median_ratio"]["median"] == pytest.approx(med, rel=1e-6)
+    assert rep["median_ratio"]["std"] == pytest.approx(std, rel=1e-4, abs=1e-7)
     assert rep["n_images"] == N and rep["split"] == "eigen" and rep["crop"] == "garg"
     assert rep["min_depth"] == 1e-3 and rep["max_depth"] == 80 and rep["median_scaling"] is True
     assert rep["ground_truth"] == {**rep["ground_truth"], "source": "velodyne", "camera": camera, "value": "depth",

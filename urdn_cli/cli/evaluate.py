@@ -75,7 +75,7 @@ def _eval(
     rep = result.report
     if rep["median_ratio"]:
         mr = rep["median_ratio"]
-        out.print(f"median scaling ratio: mean {mr['mean']:.3f}, std/mean {mr['std']:.3f}")
+        out.print(f"scaling ratios: med {mr['median']:.3f} | std {mr['std']:.3f}")
     if rep["scale_aware"] is False:
         out.print("[yellow]note:[/] the model is scale-ambiguous (trained without odometry)")
     gtinfo = rep["ground_truth"]

@@ -171,7 +171,8 @@ def evaluate(
         "max_depth": protocol.max_depth,
         "crop": protocol.crop,
         "median_scaling": protocol.median_scaling,
-        "median_ratio": ({"mean": float(ratios.mean()), "std": float(ratios.std() / ratios.mean())}
+        # as Monodepth2 prints it: med = median of the ratios, std = std(ratios / med)
+        "median_ratio": ({"median": float(np.median(ratios)), "std": float(np.std(ratios / np.median(ratios)))}
                          if median_scaling else None),
         "ground_truth": {"source": gtruth.source, "camera": gtruth.camera, "value": gtruth.value,
                          "fisheye": gtruth.fisheye, "pixel_rounding": gtruth.pixel_rounding,
