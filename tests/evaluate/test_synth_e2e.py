@@ -89,3 +89,18 @@ def test_min_depth_above_the_fisheye_default_cap(woodscape, tmp_path):
     r = CliRunner().invoke(app, ["eval", "--data", str(woodscape), "--predictions", str(pred), "--min-depth", "50",
                                  "--no-cache"])
     assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1 and "--min-depth" in r.stderr
+
+
+def test_woodscape_checkpoint_eval(woodscape, tmp_path):
+    from urdn_cli.calib import read_camera
+
+    from .checkpoint_fixture import make_checkpoint
+
+    line = data.read_split(data.split_path(woodscape, "eigen", "test"))[0]
+    cam = read_camera(data.frame_paths(woodscape, line).calib_dir)
+    ck = make_checkpoint(tmp_path / "fe.pt", cam, size=(128, 96), output="distance")
+    rep = _eval("--data", woodscape, "--checkpoint", ck, "--batch", "2")
+    assert rep["evaluated"]["camera_model"] == "polynomial" and rep["evaluated"]["output"] == "distance"
+    assert rep["ground_truth"]["value"] == "distance" and rep["max_depth"] == 40 and rep["crop"] is None
+    # an untrained net predicts ~10 m everywhere, the fisheye sees road 1-3 m away: a real, poor score
+    assert 0.5 < rep["metrics"]["abs_rel"] < 20 and 0 < rep["metrics"]["a1"] < 0.5
