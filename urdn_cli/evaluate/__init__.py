@@ -2,7 +2,20 @@
 
 ``compute_errors(gt, pred)`` (metrics.py) and ``evaluate(...)`` (pipeline.py, the DESIGN.md report)
 are the public API; groundtruth.py projects scans through a Camera, protocol.py is one image's
-Monodepth2 evaluation, cache.py stores ground-truth maps, report.py formats results.
+Monodepth2 evaluation, sources.py finds a split's files and builds its ground truth, cache.py stores
+ground-truth maps, report.py formats results, predict.py runs a checkpoint on image files.
+
+Conventions (each is stated in the report):
+
+* ``--camera rectified`` (KITTI): Monodepth2's generate_depth_map exactly; the value is the LiDAR's
+  forward x (``vel_depth``), not the camera z, as in every published Eigen-split number.
+* ``--camera raw`` (KITTI): LiDAR → camera 00 → camera xx (R_xx/T_xx) → the raw lens model (or a
+  native ``calib_cam_xx.yaml``); the value is the camera z (distance along the ray for wide-angle
+  models). The Garg crop fractions are applied to the raw image for the ``eigen`` split.
+* WoodScape layout: LiDAR in the vehicle frame, the calibration's extrinsic, distance along the ray,
+  40 m cap, no crop.
+* Pixel rounding ``kitti`` (round(x) − 1, Monodepth2; the KITTI default so raw and rectified rows
+  stay comparable) or ``centre`` (round(x), urdn's convention and ``urdn synth``'s).
 """
 
 from __future__ import annotations
