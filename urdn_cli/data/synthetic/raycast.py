@@ -55,11 +55,17 @@ def cast(world: World, time: float, origin: np.ndarray, rays: torch.Tensor, vali
          tile: int = 8) -> Hits:
     """Nearest hit of every ray. ``origin`` (3,) world metres; ``rays`` (h, w, 3) unit, world frame;
     ``valid`` (h, w) bool (invalid rays miss)."""
-    h, w = valid.shape
-    dev, dt = rays.device, rays.dtype
+    return cast_many(world, time, origin, [(rays, valid)], tile)[0]
+
+
+def cast_many(world: World, time: float, origin: np.ndarray,
+              grids: list[tuple[torch.Tensor, torch.Tensor]], tile: int = 8) -> list[Hits]:
+    """``cast`` for several ray grids from one origin in one pass (one loop over the primitives)."""
+    dev, dt = grids[0][0].device, grids[0][0].dtype
     origin = np.asarray(origin, dtype=np.float64)
-    d = _tiles(rays, tile, 0.0)  # (T, K, 3)
-    ok = _tiles(valid, tile, False)  # (T, K)
+    parts = [(_tiles(r, tile, 0.0), _tiles(v, tile, False)) for r, v in grids]
+    d = torch.cat([p[0] for p in parts])  # (T, K, 3)
+    ok = torch.cat([p[1] for p in parts])  # (T, K)
     T, K = ok.shape
     inf = torch.tensor(math.inf, dtype=dt, device=dev)
 
@@ -99,42 +105,43 @@ def cast(world: World, time: float, origin: np.ndarray, rays: torch.Tensor, vali
         near_np = np.asarray(dist.cpu()) - radii
         order = np.argsort(near_np)  # near first, so that near surfaces hide far primitives
         safe = torch.where(d.abs() < 1e-12, torch.full_like(d, 1e-12), d)
-        inv = 1.0 / safe
-        lo_r = (lo - origin).tolist()
-        hi_r = (hi - origin).tolist()
+        inv3 = (1.0 / safe).permute(2, 0, 1).contiguous()  # (3, T, K): per-axis planes gather fast
+        d3 = d.permute(2, 0, 1).contiguous()
+        lo3 = torch.as_tensor(lo - origin, dtype=dt, device=dev).reshape(-1, 3, 1, 1)
+        hi3 = torch.as_tensor(hi - origin, dtype=dt, device=dev).reshape(-1, 3, 1, 1)
         cyl_c = (world.cyl_centre - origin[:2]).reshape(-1, 2).tolist()
         oz = float(origin[2])
+        cand_t = cand.T.contiguous()
         for j in order.tolist():
-            idx = torch.nonzero(cand[:, j]).squeeze(1)
+            idx = torch.nonzero(cand_t[j]).squeeze(1)
             if idx.numel() == 0:
                 continue
-            idx = idx[tile_far[idx] > float(near_np[j])]  # hidden behind what is already hit
+            idx = idx[tile_far.index_select(0, idx) > float(near_np[j])]  # hidden behind what is already hit
             if idx.numel() == 0:
                 continue
             if j < B:
-                iv = inv[idx]  # (n, K, 3)
-                t1 = iv * torch.tensor(lo_r[j], dtype=dt, device=dev)
-                t2 = iv * torch.tensor(hi_r[j], dtype=dt, device=dev)
-                t = torch.minimum(t1, t2).amax(-1)
-                tf = torch.maximum(t1, t2).amin(-1)
+                g = inv3.index_select(1, idx)  # (3, n, K)
+                t1, t2 = g * lo3[j], g * hi3[j]
+                tn, tx = torch.minimum(t1, t2), torch.maximum(t1, t2)
+                t = torch.maximum(torch.maximum(tn[0], tn[1]), tn[2])
+                tf = torch.minimum(torch.minimum(tx[0], tx[1]), tx[2])
                 hit = (t <= tf) & (t > EPS_T)
             else:
-                dd = d[idx]
+                dx, dy, dz3 = d3.index_select(1, idx).unbind(0)
                 cx, cy = cyl_c[j - B]
                 rad, height = float(world.cyl_radius[j - B]), float(world.cyl_height[j - B])
-                dx, dy = dd[..., 0], dd[..., 1]
                 a = dx * dx + dy * dy
                 b = dx * cx + dy * cy
                 disc = b * b - a * (cx * cx + cy * cy - rad * rad)
                 t = (b - disc.clamp_min(0).sqrt()) / a.clamp_min(1e-12)
-                z = oz + t * dd[..., 2]
+                z = oz + t * dz3
                 hit = (disc > 0) & (a > 1e-12) & (t > EPS_T) & (z >= 0) & (z <= height)
-            cur = best[idx]
+            cur = best.index_select(0, idx)
             better = hit & (t < cur)
             nb = torch.where(better, t, cur)
-            best[idx] = nb
-            prim[idx] = torch.where(better, j + 1, prim[idx])
-            tile_far[idx] = nb.amax(1)
+            best.index_copy_(0, idx, nb)
+            prim.index_copy_(0, idx, torch.where(better, j + 1, prim.index_select(0, idx)))
+            tile_far.index_copy_(0, idx, nb.amax(1))
 
     best = torch.where(ok, best, inf)
     prim = torch.where(ok, prim, -1)
@@ -164,7 +171,11 @@ def cast(world: World, time: float, origin: np.ndarray, rays: torch.Tensor, vali
         nc = torch.stack([local[..., 0] / rad, local[..., 1] / rad, torch.zeros_like(rad)], -1)
         normal = torch.where((prim > B)[..., None], nc, normal)
     normal = torch.where((prim >= 0)[..., None], normal, zero)
-    return Hits(
-        distance=_untile(best, h, w, tile), prim=_untile(prim, h, w, tile),
-        normal=_untile(normal, h, w, tile), local=_untile(local, h, w, tile),
-    )
+    out, start = [], 0
+    for (tiles_d, _), (_, v) in zip(parts, grids, strict=True):
+        h, w = v.shape
+        sl = slice(start, start + tiles_d.shape[0])
+        start = sl.stop
+        out.append(Hits(distance=_untile(best[sl], h, w, tile), prim=_untile(prim[sl], h, w, tile),
+                        normal=_untile(normal[sl], h, w, tile), local=_untile(local[sl], h, w, tile)))
+    return out

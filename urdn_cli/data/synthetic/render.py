@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from ...cameras import Camera
-from .raycast import cast
+from .raycast import cast_many
 from .texture import shade
 from .world import World
 
@@ -64,32 +64,30 @@ class CameraRenderer:
         self.rays_s = torch.as_tensor(rays_s, dtype=torch.float32, device=device)
         self.valid_s = torch.as_tensor(valid_s, device=device)
 
-    def _colour(self, world: World, time: float, origin: np.ndarray, R: torch.Tensor,
-                rays: torch.Tensor, valid: torch.Tensor, hits=None) -> torch.Tensor:
-        rw = rays @ R.T
-        if hits is None:
-            hits = cast(world, time, origin, rw, valid)
-        h, w = valid.shape
-        n = h * w
-        col = shade(world, hits.prim.reshape(n), hits.normal.reshape(n, 3), hits.local.reshape(n, 3),
-                    rw.reshape(n, 3))
-        return (col * valid.reshape(n, 1)).reshape(h, w, 3)
-
     def render(self, world: World, time: float, T_world_from_vehicle: np.ndarray) -> Frame:
         """Render at ``time`` seconds with the vehicle at ``T_world_from_vehicle`` (4, 4)."""
         T = np.asarray(T_world_from_vehicle, dtype=np.float64) @ self.T_vehicle_from_cam
         R = torch.as_tensor(T[:3, :3], dtype=torch.float32, device=self.device)
         origin = T[:3, 3]
         H, W, s = self.camera.height, self.camera.width, self.s
-        hc = cast(world, time, origin, self.rays_c @ R.T, self.valid_c)
+        rc, rs = self.rays_c @ R.T, self.rays_s @ R.T
+        hc, hs = cast_many(world, time, origin, [(rc, self.valid_c), (rs, self.valid_s)])
         dist = torch.where(torch.isfinite(hc.distance) & self.valid_c, hc.distance, torch.zeros(()))
         depth = (dist * self.rays_c[..., 2]).clamp_min(0)
-        sub = self._colour(world, time, origin, R, self.rays_s, self.valid_s)
-        if self.antialias == "quincunx":
-            centre = self._colour(world, time, origin, R, self.rays_c, self.valid_c, hits=hc)
+        quincunx = self.antialias == "quincunx"
+        grids = [(hc, rc, self.valid_c), (hs, rs, self.valid_s)] if quincunx else [(hs, rs, self.valid_s)]
+        prim = torch.cat([g[0].prim.reshape(-1) for g in grids])
+        normal = torch.cat([g[0].normal.reshape(-1, 3) for g in grids])
+        local = torch.cat([g[0].local.reshape(-1, 3) for g in grids])
+        rays = torch.cat([g[1].reshape(-1, 3) for g in grids])
+        valid = torch.cat([g[2].reshape(-1) for g in grids])
+        col = shade(world, prim, normal, local, rays) * valid[:, None]
+        if quincunx:
+            centre = col[: H * W].reshape(H, W, 3)
+            sub = col[H * W:].reshape(H + 1, W + 1, 3)
             corners = sub[:-1, :-1] + sub[1:, :-1] + sub[:-1, 1:] + sub[1:, 1:]
             rgb = 0.5 * centre + 0.125 * corners
         else:
-            rgb = sub.reshape(H, s, W, s, 3).mean((1, 3))
+            rgb = col.reshape(H, s, W, s, 3).mean((1, 3))
         return Frame(rgb=rgb.cpu().numpy().astype(np.float32), depth=depth.cpu().numpy().astype(np.float32),
                      distance=dist.cpu().numpy().astype(np.float32))

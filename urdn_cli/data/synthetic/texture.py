@@ -85,7 +85,7 @@ def albedo(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.
     p = prim.clamp_min(0)
     mat_all = torch.as_tensor(mats, device=dev)[p]
     # group the hits by material (one sort) so that each material works on contiguous slices
-    perm = torch.argsort(mat_all)
+    perm = torch.sort(mat_all.to(torch.int16), stable=False).indices  # small keys: a fast sort
     counts = torch.bincount(mat_all, minlength=len(MATERIALS)).tolist()
     p = p[perm]
     mat = mat_all[perm]
@@ -103,7 +103,7 @@ def albedo(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.
     m = group("ground")
     if m.stop > m.start:
         x, y, s = local[m, 0], local[m, 1], seed[m]
-        n = fbm(x, y, s, 0.5, 6)
+        n = fbm(x, y, s, 0.5, 5)
         grit = value_noise(x * 23.0, y * 23.0, s + 31)
         patch = value_noise(x * 0.15, y * 0.15, s + 7)
         ay = y.abs()
@@ -129,7 +129,7 @@ def albedo(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.
     m = group("facade")
     if m.stop > m.start:
         uu, vv, s = u[m], v[m], seed[m]
-        n = fbm(uu, vv, s, 0.5, 6)
+        n = fbm(uu, vv, s, 0.5, 5)
         row = torch.floor(vv / 0.3)
         brick_u = uu + 0.3 * torch.remainder(row, 2)
         mortar = ((torch.remainder(vv, 0.3) < 0.03) | (torch.remainder(brick_u, 0.6) < 0.03)).to(dt)
@@ -170,10 +170,14 @@ def shade(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.T
           rays: torch.Tensor) -> torch.Tensor:
     """Colour (N, 3) in [0, 1] of hits (and sky for ``prim < 0``); ``rays`` (N, 3) world frame."""
     hit = prim >= 0
-    out = sky(rays)
-    if bool(hit.any()):
-        a = albedo(world, prim[hit], normal[hit], local[hit])
+    out = torch.empty_like(rays)
+    miss = torch.nonzero(~hit).squeeze(1)
+    out[miss] = sky(rays[miss])
+    idx = torch.nonzero(hit).squeeze(1)
+    if idx.numel():
+        n = normal[idx]
+        a = albedo(world, prim[idx], n, local[idx])
         s = torch.as_tensor(SUN, dtype=rays.dtype, device=rays.device)
-        lam = (normal[hit] @ s).clamp_min(0)
-        out[hit] = (a * (AMBIENT + (1 - AMBIENT) * lam)[:, None] * 1.25).clamp(0, 1)
+        lam = (n @ s).clamp_min(0)
+        out[idx] = (a * (AMBIENT + (1 - AMBIENT) * lam)[:, None] * 1.25).clamp(0, 1)
     return out
