@@ -38,8 +38,11 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
     order = intr.get("poly_order", 4)
     if V.number(order, "intrinsic.poly_order", path) > 4:
         raise UserError(f"intrinsic.poly_order {order} > 4 is not supported", path)
-    if camera is not None and data.get("name") is not None and str(camera) != str(data["name"]):
-        raise UserError(f"no camera {camera!r} (the file holds camera {data['name']!r})", path)
+    if camera is not None:
+        name = str(data.get("name", ""))
+        cam_id = str(camera).strip()
+        if cam_id != name and not path.stem.endswith(f"_{cam_id}"):
+            raise UserError(f"no camera {cam_id!r} (the file holds camera {name or path.stem!r})", path)
 
     def num(k: str) -> float:
         return V.number(V.key(intr, k, path, "intrinsic"), f"intrinsic.{k}", path)

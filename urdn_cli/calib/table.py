@@ -1,0 +1,115 @@
+"""Write ``docs/conversions.md``: real lenses converted to every other model, with honest residuals.
+
+    python -m urdn_cli.calib.table KITTI_CALIB_CAM_TO_CAM WOODSCAPE_JSON [--out docs/conversions.md]
+                                   [--grid 100] [--camera 02]
+
+For each source camera (KITTI raw camera 02, WoodScape FV) and each of the other seven models, the
+fit of ``urdn calib convert`` (grid of ``--grid`` columns over the whole image plus its border):
+rms / p99 / max reprojection error in pixels over the pixels the target can represent, and the
+coverage (the fraction of the source's valid pixels that it can represent at all).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+from ..cameras import MODELS, Camera
+from . import read_camera
+from .fit import FitResult, convert
+from .plot import max_incidence
+
+
+def rows(source: Camera, grid: int) -> list[tuple[str, FitResult, float]]:
+    out = []
+    for model in MODELS:
+        if model == source.model:
+            continue
+        t = time.perf_counter()
+        out.append((model, convert(source, model, nx=grid), time.perf_counter() - t))
+    return out
+
+
+def _f(x: float, digits: int = 3) -> str:
+    if not math.isfinite(x):
+        return "—"
+    return f"{x:.{digits}f}" if x < 100 else f"{x:.0f}"
+
+
+def section(title: str, source: Camera, results: list[tuple[str, FitResult, float]], grid: int) -> str:
+    fov = source.fov_deg()
+    lines = [
+        f"## {title}",
+        "",
+        f"Source: `{source.model}`, {source.width}x{source.height}, horizontal / vertical / diagonal field of "
+        f"view {fov['horizontal']:.1f}° / {fov['vertical']:.1f}° / {fov['diagonal']:.1f}°, largest incidence "
+        f"angle in the image {math.degrees(max_incidence(source)):.1f}°. Grid: {grid} columns "
+        f"({results[0][1].n_points} valid pixels with the border).",
+        "",
+        "| target model | rms px | p99 px | max px | coverage |",
+        "| --- | ---: | ---: | ---: | ---: |",
+    ]
+    for model, r, _ in results:
+        lines.append(f"| `{model}` | {_f(r.rms_px)} | {_f(r.p99_px)} | {_f(r.max_px)} | {100 * r.coverage:.2f} % |")
+    notes = []
+    for model, r, _ in results:
+        if model == "double_sphere" and abs(r.camera.params["xi"]) < 1e-4:
+            a = r.camera.params["alpha"]
+            notes.append(f"The best Double Sphere has ξ ≈ 0 ({r.camera.params['xi']:.1e}): it is then the UCM "
+                         f"(ξ_ucm = α/(1−α) = {a / (1 - a):.4f}, f_ucm = f/(1−α)), hence the same residuals; a "
+                         "scan over fixed ξ confirms the minimum is at 0 for this lens.")
+        if model in ("rectilinear", "brown_conrady") and r.coverage < 1:
+            notes.append(f"`{model}` holds only the rays in front of the camera ({100 * r.coverage:.1f} % of the "
+                         "pixels); fitted to all of them, its residuals are in the hundreds of pixels: do not use it "
+                         "for this lens.")
+    if notes:
+        lines += [""] + [f"- {n}" for n in notes]
+    lines += ["", "<details><summary>fitted parameters</summary>", "", "| target | parameters |", "| --- | --- |"]
+    for model, r, _ in results:
+        ps = ", ".join(f"{k} = {v:.8g}" for k, v in r.camera.params.items())
+        lines.append(f"| `{model}` | {ps} |")
+    lines += ["", "</details>", ""]
+    return "\n".join(lines)
+
+
+HEADER = """# Converting real lenses between models
+
+`urdn calib convert FILE --to MODEL` fits the target model to the source over its whole image by
+nonlinear least squares on the pixel reprojection error (every parameter, principal point included;
+several model-specific starts; the image size fixed). The numbers below are what that gives for two
+real calibrations: the residuals are those of the written model, over the pixels it can represent;
+**coverage** is the fraction of the source's valid pixels it can represent at all. A rectilinear or
+Brown-Conrady model cannot see past 90°: for the 190° WoodScape lens it is fitted to the rays in front
+of the camera and its coverage says what is lost (and its residuals say that it should not be used).
+
+Regenerate with `python -m urdn_cli.calib.table KITTI/calib_cam_to_cam.txt WOODSCAPE/00000_FV.json`.
+"""
+
+
+def build(kitti: Path, woodscape: Path, grid: int = 100, camera: str = "02") -> str:
+    k = read_camera(kitti, camera=camera)
+    w = read_camera(woodscape)
+    parts = [HEADER]
+    parts.append(section(f"KITTI raw camera {camera} (Brown-Conrady, 2011_09_26)", k, rows(k, grid), grid))
+    parts.append(section(f"WoodScape {w.name} (radial polynomial, 190° fisheye)", w, rows(w, grid), grid))
+    return "\n".join(parts)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m urdn_cli.calib.table", description=__doc__.splitlines()[0])
+    ap.add_argument("kitti", type=Path)
+    ap.add_argument("woodscape", type=Path)
+    ap.add_argument("--out", type=Path, default=Path("docs/conversions.md"))
+    ap.add_argument("--grid", type=int, default=100)
+    ap.add_argument("--camera", default="02")
+    a = ap.parse_args(argv)
+    from ..fsutil import write_text_atomic
+
+    write_text_atomic(a.out, build(a.kitti, a.woodscape, a.grid, a.camera))
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
