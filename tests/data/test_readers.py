@@ -244,3 +244,29 @@ def test_augmentation_jitters_colour_only(kitti_root):
     x = torch.rand(3, 3, 4, 4)
     y = colour_jitter(torch.stack([x[0], x[0], x[0]]), g)
     assert torch.allclose(y[0], y[1]) and torch.allclose(y[1], y[2])
+
+
+def test_without_odometry_displacements_are_nan(kitti_root, woodscape_root, tmp_path):
+    root = tmp_path / "k"
+    shutil.copytree(kitti_root, root)
+    shutil.rmtree(root / f"{DRIVE}_sync/oxts")
+    ds = open_dataset(root, "eigen", "train", size=(64, 24), raw=False)
+    assert not ds.has_odometry and len(ds) == 2 and torch.isnan(ds[0]["displacement"]).all()
+    ws = tmp_path / "w"
+    shutil.copytree(woodscape_root, ws)
+    shutil.rmtree(ws / "vehicle_data")
+    ds = open_dataset(ws, "eigen", "train", size=(64, 48))
+    assert not ds.has_odometry and torch.isnan(ds[0]["displacement"]).all()
+
+
+def test_car_body_mask_is_read_when_present(woodscape_root, tmp_path):
+    root = tmp_path / "w"
+    shutil.copytree(woodscape_root, root)
+    mask = np.full((242, 320), 255, np.uint8)
+    mask[200:] = 0  # the bonnet at the bottom of the image
+    (root / "masks").mkdir()
+    cv2.imwrite(str(root / "masks/FV.png"), mask)
+    item = open_dataset(root, "eigen", "train", size=(160, 121))[0]
+    m = item["mask"]
+    assert m.shape == (1, 121, 160) and m.dtype == torch.float32
+    assert m[0, :95].eq(1).all() and m[0, 105:].eq(0).all()

@@ -149,3 +149,20 @@ def test_existing_output_is_not_overwritten(tmp_path):
     r = _run(out, *SMALL)
     assert r.exit_code == 2 and "output exists and is not empty" in r.stderr
     assert (out / "keep.txt").read_text() == "mine" and len(list(out.iterdir())) == 1
+
+
+def test_defaults_come_from_urdn_toml(tmp_path, monkeypatch):
+    (tmp_path / "urdn.toml").write_text('[workspace]\ndata = "ds"\n[synth]\nsize = "96x36"\nframes = 3\n'
+                                        'sequences = 1\nlidar_step = 2.0\nseed = 9\n')
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(app, ["synth", "--json", "--frames", "4"])
+    assert r.exit_code == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["out"] == str(tmp_path / "ds") and s["seed"] == 9 and s["frames"] == 4  # flag beats file
+    assert s["camera"]["width"] == 96
+    (tmp_path / "urdn.toml").write_text("[synth]\nsizes = 3\n")
+    r = CliRunner().invoke(app, ["synth", "x"])
+    assert r.exit_code == 2 and "unknown key 'sizes'" in r.stderr
+    (tmp_path / "urdn.toml").write_text("[synth]\n")
+    r = CliRunner().invoke(app, ["synth"])
+    assert r.exit_code == 2 and "give OUT" in r.stderr

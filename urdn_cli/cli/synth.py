@@ -1,4 +1,8 @@
-"""`urdn synth OUT`: write a synthetic driving dataset in the KITTI raw or WoodScape layout."""
+"""`urdn synth [OUT]`: write a synthetic driving dataset in the KITTI raw or WoodScape layout.
+
+Defaults: flags, then ``urdn.toml`` (``[synth]`` table: camera, layout, size, sequences, frames, seed,
+fps, dynamic, lidar_step; OUT defaults to ``[workspace].data``), then the built-ins below.
+"""
 
 from __future__ import annotations
 
@@ -10,43 +14,65 @@ from .. import workspace
 from ..errors import UserError
 from .common import console, handle_errors, parse_size, print_json
 
+BUILTIN = {"camera": "kitti", "layout": None, "size": None, "sequences": 3, "frames": 20, "seed": 0,
+           "fps": 10.0, "dynamic": False, "lidar_step": 0.09}
+
 
 def synth(
-    out: Path = typer.Argument(..., help="Output folder (must not exist, or be empty)."),
-    camera: str = typer.Option("kitti", "--camera",
-                               help="Preset (kitti, kitti_rect, woodscape_fv) or a calibration file."),
+    out: Path = typer.Argument(None, help="Output folder (must not exist, or be empty); "
+                                           "default: [workspace].data of urdn.toml."),
+    camera: str = typer.Option(None, "--camera",
+                               help="Preset (kitti, kitti_rect, woodscape_fv) or a calibration file. [kitti]"),
     layout: str = typer.Option(None, "--layout",
                                help="kitti or woodscape (default: woodscape for woodscape_fv, else kitti)."),
     size: str = typer.Option(None, "--size",
                              help="Render the same lens at WxH (camera scaled by the pixel-centre rule)."),
-    sequences: int = typer.Option(3, "--sequences",
-                                  help="Number of sequences (drives); the last is held out for test."),
-    frames: int = typer.Option(20, "--frames", help="Frames per sequence."),
-    seed: int = typer.Option(0, "--seed", help="Random seed (the output is deterministic for a seed)."),
-    fps: float = typer.Option(10.0, "--fps", help="Frame rate (KITTI: 10)."),
-    dynamic: bool = typer.Option(False, "--dynamic", help="Add one independently moving car."),
-    lidar_step: float = typer.Option(0.09, "--lidar-step",
-                                     help="LiDAR azimuth step in degrees (thin it for small tests)."),
+    sequences: int = typer.Option(None, "--sequences",
+                                  help="Sequences (drives); whole ones are held out for val/test. [3]"),
+    frames: int = typer.Option(None, "--frames", help="Frames per sequence. [20]"),
+    seed: int = typer.Option(None, "--seed", help="Random seed (the output is deterministic for a seed). [0]"),
+    fps: float = typer.Option(None, "--fps", help="Frame rate (KITTI: 10). [10]"),
+    dynamic: bool = typer.Option(None, "--dynamic/--static", help="Add one independently moving car. [static]"),
+    lidar_step: float = typer.Option(None, "--lidar-step",
+                                     help="LiDAR azimuth step in degrees (thin it for small tests). [0.09]"),
     threads: int = typer.Option(1, "--threads", help="Torch CPU threads while rendering."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
 ) -> None:
     """Render a procedural street (road, pavements, façades, cars, poles) along an ego trajectory and write
     images, dense depth/distance, LiDAR, odometry, timestamps, calibration and Eigen-style splits."""
-    _synth(out, camera, layout, size, sequences, frames, seed, fps, dynamic, lidar_step, threads, as_json)
+    _synth(out, dict(camera=camera, layout=layout, size=size, sequences=sequences, frames=frames, seed=seed,
+                     fps=fps, dynamic=dynamic, lidar_step=lidar_step), threads, as_json)
+
+
+def _resolve(given: dict, out: Path | None) -> tuple[Path, dict]:
+    ws = workspace.load()
+    table = ws.get("synth", {})
+    if not isinstance(table, dict):
+        raise UserError("[synth] must be a table", ws.get("_path"))
+    unknown = sorted(set(table) - set(BUILTIN))
+    if unknown:
+        raise UserError(f"[synth] has unknown key {unknown[0]!r} (known: {', '.join(BUILTIN)})", ws.get("_path"))
+    opts = {k: given[k] if given[k] is not None else table.get(k, BUILTIN[k]) for k in BUILTIN}
+    out = out if out is not None else ws.get("workspace", {}).get("data")
+    if out is None:
+        raise UserError("give OUT (the folder to write), or set [workspace].data in urdn.toml")
+    return Path(out), opts
 
 
 @handle_errors
-def _synth(out, camera, layout, size, sequences, frames, seed, fps, dynamic, lidar_step, threads, as_json):
+def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from ..data.synthetic.writer import SynthOptions, synthesize
 
-    size = size if size is not None else workspace.default("synth_size", None)
-    wh = parse_size(size) if size else None
-    if lidar_step <= 0 or lidar_step > 10:
-        raise UserError(f"--lidar-step must be in (0, 10] degrees, got {lidar_step}")
-    opts = SynthOptions(out=Path(out), camera=camera, layout=layout, size=wh, sequences=sequences, frames=frames,
-                        seed=seed, fps=fps, dynamic=dynamic, lidar_azimuth_step=lidar_step, threads=threads)
+    out, o = _resolve(given, out)
+    wh = parse_size(o["size"]) if o["size"] else None
+    step = float(o["lidar_step"])
+    if step <= 0 or step > 10:
+        raise UserError(f"--lidar-step must be in (0, 10] degrees, got {step}")
+    opts = SynthOptions(out=out, camera=str(o["camera"]), layout=o["layout"], size=wh, sequences=int(o["sequences"]),
+                        frames=int(o["frames"]), seed=int(o["seed"]), fps=float(o["fps"]), dynamic=bool(o["dynamic"]),
+                        lidar_azimuth_step=step, threads=threads)
     bar = Progress(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                    console=console(stderr=True), transient=as_json)
     task = None

@@ -11,7 +11,9 @@ Item ``i`` (a dict):
 - ``index`` int, ``line`` str (the split line).
 
 Every file a sample needs is checked when the dataset opens; all missing paths are reported in one
-UserError. Training splits leave out static frames (mean speed under ``min_speed`` m/s).
+UserError. Training splits leave out static frames (mean speed under ``min_speed`` m/s). A dataset
+spanning several calibrations keeps one camera per calibration in ``.cameras`` (``.camera`` is the
+first); a drive without odometry gives NaN displacements and ``has_odometry`` False.
 """
 
 from __future__ import annotations
@@ -119,14 +121,17 @@ class MonoDataset(torch.utils.data.Dataset):
 
 
 def _kitti_samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_speed: float):
+    """Samples of KITTI split lines; a drive without an ``oxts/`` folder has no odometry (NaN)."""
     missing: list[Path] = []
     samples, cams = [], {}
     prelim = []
     for ln in lines:
         cam = K.camera_id(ln.side)
         date_dir, sync, extract = K.drive_dirs(root, ln.folder)
-        need = [date_dir / "calib_cam_to_cam.txt", sync / f"image_{cam}" / "timestamps.txt",
-                sync / "oxts" / "timestamps.txt"]
+        odometry = (sync / "oxts").is_dir()
+        need = [date_dir / "calib_cam_to_cam.txt", sync / f"image_{cam}" / "timestamps.txt"]
+        if odometry:
+            need.append(sync / "oxts" / "timestamps.txt")
         if raw:
             need.append(extract / f"image_{cam}" / "timestamps.txt")
         miss = _missing(need)
@@ -134,7 +139,7 @@ def _kitti_samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, m
             missing += miss
             continue
         frames = [ln.frame - 1, ln.frame, ln.frame + 1]
-        oxts = [sync / "oxts" / "data" / f"{f:010d}.txt" for f in frames]
+        oxts = [sync / "oxts" / "data" / f"{f:010d}.txt" for f in frames] if odometry else []
         if raw:
             imgs = []
             for f in frames:
@@ -148,24 +153,32 @@ def _kitti_samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, m
         miss = _missing(imgs + oxts)
         missing += miss
         if not miss:
-            prelim.append((ln, tuple(imgs), date_dir, cam, sync))
+            prelim.append((ln, tuple(imgs), date_dir, cam, sync, odometry))
     _raise_missing(sorted(set(map(str, missing))))
-    for ln, imgs, date_dir, cam, sync in prelim:
-        disp, speed = K.displacements(sync, ln.frame)
-        if train and speed < min_speed:
-            continue
+    all_odometry = True
+    for ln, imgs, date_dir, cam, sync, odometry in prelim:
+        if odometry:
+            disp, speed = K.displacements(sync, ln.frame)
+            if train and speed < min_speed:
+                continue
+        else:
+            disp, all_odometry = np.full(2, np.nan, dtype=np.float32), False
         key = f"{date_dir.name}/{cam}/{'raw' if raw else 'rect'}"
         if key not in cams:
             cams[key] = K.kitti_camera(date_dir, cam, raw=raw)
         samples.append(Sample(ln, imgs, disp, None, key))
-    return samples, cams
+    return samples, cams, all_odometry
 
 
 def _woodscape_samples(root: Path, lines: list[SplitLine], train: bool, min_speed: float):
+    """Samples of WoodScape ids; without a ``vehicle_data/`` folder there is no odometry (NaN)."""
+    odometry = (root / "vehicle_data").is_dir()
     missing: list[str] = []
     prelim = []
     for ln in lines:
         files = WS.frame_files(root, ln)
+        if not odometry:
+            files = {k: v for k, v in files.items() if not k.startswith("v_")}
         miss = _missing(files.values())
         missing += miss
         if not miss:
@@ -173,17 +186,18 @@ def _woodscape_samples(root: Path, lines: list[SplitLine], train: bool, min_spee
     _raise_missing(sorted(set(missing)))
     samples, cams = [], {}
     for ln, files in prelim:
-        disp, speed = WS.displacements(files)
-        if train and speed < min_speed:
-            continue
-        key = str(files["calib"])
+        if odometry:
+            disp, speed = WS.displacements(files)
+            if train and speed < min_speed:
+                continue
+        else:
+            disp = np.full(2, np.nan, dtype=np.float32)
         cam = WS.woodscape_camera(files["calib"])
-        gk = f"{ln.side}/{cam.geometry_sha256()}"
-        cams.setdefault(gk, cam)
+        key = f"{ln.side}/{cam.geometry_sha256()}"
+        cams.setdefault(key, cam)
         samples.append(Sample(ln, (files["prev"], files["cur"], files["next"]), disp,
-                              WS.mask_path(root, ln.side), gk))
-        del key
-    return samples, cams
+                              WS.mask_path(root, ln.side), key))
+    return samples, cams, odometry
 
 
 def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", size: tuple[int, int] = (608, 224),
@@ -202,9 +216,9 @@ def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", si
         raise UserError("split file lists no frames", split_path(root, split, kind))
     train = kind == "train"
     if layout == "kitti":
-        samples, cams = _kitti_samples(root, lines, raw, train, min_speed)
+        samples, cams, odometry = _kitti_samples(root, lines, raw, train, min_speed)
     else:
-        samples, cams = _woodscape_samples(root, lines, train, min_speed)
+        samples, cams, odometry = _woodscape_samples(root, lines, train, min_speed)
     W, H = int(size[0]), int(size[1])
     scaled = {k: c.scaled(W, H) for k, c in cams.items()}
-    return MonoDataset(root, samples, scaled, (W, H), augment, True, layout, raw or layout == "woodscape")
+    return MonoDataset(root, samples, scaled, (W, H), augment, odometry, layout, raw or layout == "woodscape")
