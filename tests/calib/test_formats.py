@@ -251,6 +251,18 @@ BAD = {
     "colmap-count": (COLMAP_TXT.replace(" -3.555907e-05", ""), "line 4 OPENCV params: expected 8 values, got 7"),
     "colmap-model": (COLMAP_TXT.replace("1 OPENCV", "1 FOV"), "'FOV' is not supported"),
     "kitti-garbage": (KITTI_CAM_TO_CAM + "this is not a key\n", "expected 'KEY: values'"),
+    "woodscape-nan": (WOODSCAPE_FV.replace('"k2": -31.988', '"k2": NaN'), "intrinsic.k2: value 1 is nan"),
+    "woodscape-size": (WOODSCAPE_FV.replace('"width": 1280.0', '"width": 1280.5'), "intrinsic.width: must be"),
+    "basalt-nan": (BASALT_DS.replace('"fx": 349.7560023050409', '"fx": NaN'), "intrinsics.fx: value 1 is nan"),
+    "basalt-resolution": (BASALT_DS.replace("[[752, 480], [752, 480]]", "[[752], [752, 480]]"),
+                          r"resolution\[0\]: expected 2 values, got 1"),
+    "colmap-nan": (COLMAP_TXT.replace("457.587 456.134", "nan 456.134"), "value 1 is nan"),
+    "opencv-nan": (OPENCV_KITTI_YAML.replace("9.597910e+02,", ".nan,"), "camera_matrix: value 1 is nan"),
+    "opencv-fisheye-count": (OPENCV_FISHEYE_YAML.replace("cols: 4", "cols: 5").replace(
+        "0.00996706581016977 ]", "0.00996706581016977, 0. ]"), "fisheye model needs 4 values"),
+    "kalibr-resolution": (KALIBR_CAMCHAIN.replace("resolution: [752, 480]\n  rostopic: /cam0",
+                                                  "resolution: [752]\n  rostopic: /cam0"),
+                          "cam0.resolution: expected 2 values, got 1"),
 }
 
 
@@ -267,6 +279,20 @@ def test_bad_input_is_one_line_naming_the_file(name, tmp_path):
     msg = str(e.value)
     assert msg.startswith(str(p)) and "\n" not in msg
     assert __import__("re").search(message, msg), msg
+
+
+def test_rectified_is_for_kitti_only(tmp_path):
+    with pytest.raises(UserError, match="--rectified applies to KITTI"):
+        read_camera(write(tmp_path, "c.json", BASALT_DS), rectified=True)
+
+
+def test_extrinsics_survive_kalibr_and_basalt_writers(tmp_path):
+    cam = read_camera(write(tmp_path, "calib.json", BASALT_DS))  # T_imu_cam of EuRoC cam0
+    T = np.array(cam.extrinsics["T_ref_from_cam"])
+    for fmt in ("basalt", "kalibr"):
+        back = read_camera(write_camera(cam, tmp_path / f"out_{fmt}", fmt=fmt))
+        assert back.extrinsics["reference"] == "imu"
+        np.testing.assert_allclose(back.extrinsics["T_ref_from_cam"], T, atol=1e-12)
 
 
 def test_missing_file_and_forced_format(tmp_path):

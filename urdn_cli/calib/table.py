@@ -58,8 +58,7 @@ def section(title: str, source: Camera, results: list[tuple[str, FitResult, floa
         if model == "double_sphere" and abs(r.camera.params["xi"]) < 1e-4:
             a = r.camera.params["alpha"]
             notes.append(f"The best Double Sphere has ξ ≈ 0 ({r.camera.params['xi']:.1e}): it is then the UCM "
-                         f"(ξ_ucm = α/(1−α) = {a / (1 - a):.4f}, f_ucm = f/(1−α)), hence the same residuals; a "
-                         "scan over fixed ξ confirms the minimum is at 0 for this lens.")
+                         f"(ξ_ucm = α/(1−α) = {a / (1 - a):.4f}, f_ucm = f/(1−α)), hence the same residuals.")
         if model in ("rectilinear", "brown_conrady") and r.coverage < 1:
             notes.append(f"`{model}` holds only the rays in front of the camera ({100 * r.coverage:.1f} % of the "
                          "pixels); fitted to all of them, its residuals are in the hundreds of pixels: do not use it "
