@@ -40,6 +40,7 @@ class DataConfig:
     min_speed: float = 0.5
     num_workers: int = 0
     luts: str = "luts"
+    cache: bool = False  # keep decoded samples in memory (only when augment is off: items are then fixed)
 
 
 @dataclass
@@ -94,6 +95,7 @@ class RunConfig:
     checkpoint_every: int = 100  # steps between last.pt writes (and every epoch end)
     keep_epochs: int = 0  # per-epoch weight checkpoints kept (newest first); 0 keeps all
     validate: bool = True
+    val_every_steps: int = 0  # 0: validate after every epoch; N: at an epoch end once N steps have passed
     val_max_images: int = 200
     amp: bool = True  # bf16 autocast, CUDA only
     channels_last: bool = True  # CUDA only
@@ -168,7 +170,7 @@ NON_NEGATIVE = {
     ("data", "min_speed"),
     ("data", "num_workers"),
     ("run", "seed"),
-    ("run", "keep_epochs"),
+    ("run", "keep_epochs"), ("run", "val_every_steps"),
 }
 UNIT = {("loss", "ssim_weight"), ("optim", "lookahead_alpha"), ("optim", "pct_start")}
 

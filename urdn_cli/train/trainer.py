@@ -71,6 +71,24 @@ def collate(items: list[dict]) -> dict:
     return torch.utils.data.default_collate(items)
 
 
+class CachedDataset(torch.utils.data.Dataset):
+    """Memoises a dataset's items (for datasets whose items never change: no augmentation)."""
+
+    def __init__(self, base):
+        self.base = base
+        self.cache: dict[int, dict] = {}
+        self.camera = getattr(base, "camera", None)
+        self.has_odometry = getattr(base, "has_odometry", True)
+
+    def __len__(self) -> int:
+        return len(self.base)
+
+    def __getitem__(self, i: int) -> dict:
+        if i not in self.cache:
+            self.cache[i] = self.base[i]
+        return self.cache[i]
+
+
 def read_metrics(path: Path) -> list[dict]:
     """Parsed lines of metrics.jsonl (a torn last line from a kill is dropped)."""
     out = []
@@ -114,6 +132,12 @@ class Trainer:
         self.scale_ambiguous = not data.has_odometry
         self.use_amp = self.device.type == "cuda" and cfg.run.amp
         self.channels_last = self.device.type == "cuda" and cfg.run.channels_last
+        if cfg.data.cache and not cfg.data.augment and not isinstance(data.train, CachedDataset):
+            data.train = CachedDataset(data.train)
+        if data.val is not None and not isinstance(data.val, CachedDataset):
+            data.val = CachedDataset(data.val)
+        self._gt_cache: dict = {}
+        self._last_val_step = -1
         self.ckpt_dir = self.run_dir / "checkpoints"
         self.metrics_path = self.run_dir / "metrics.jsonl"
 
@@ -388,7 +412,9 @@ class Trainer:
     def _validate(self, depth_m, step: int, epoch: int, final: bool = False) -> dict | None:
         cfg, d = self.cfg, self.dist
         val = None
-        if cfg.run.validate and self.data.val is not None and d.is_main:
+        due = final or not cfg.run.val_every_steps or step - self._last_val_step >= cfg.run.val_every_steps
+        if cfg.run.validate and self.data.val is not None and d.is_main and due:
+            self._last_val_step = step
             val = validate(
                 depth_m,
                 self.data.val,
@@ -398,6 +424,7 @@ class Trainer:
                 cfg.run.val_max_images,
                 self.data.root,
                 self.data.raw,
+                self._gt_cache,
             )
             if val is not None:
                 val["step"] = step

@@ -72,7 +72,15 @@ def ground_truth(item: dict, output: str, dataset_root=None, raw: bool = True) -
 
 @torch.no_grad()
 def validate(
-    depth_net, dataset, output: str, depth_range, device, max_images: int = 200, dataset_root=None, raw: bool = True
+    depth_net,
+    dataset,
+    output: str,
+    depth_range,
+    device,
+    max_images: int = 200,
+    dataset_root=None,
+    raw: bool = True,
+    gt_cache: dict | None = None,
 ) -> dict | None:
     """Eigen metrics (mean over images) of ``depth_net`` on ``dataset`` -> report dict, or None without GT."""
     net = getattr(depth_net, "module", depth_net)
@@ -83,7 +91,12 @@ def validate(
     try:
         for i in range(min(len(dataset), max_images)):
             item = dataset[i]
-            gt = ground_truth(item, output, dataset_root, raw)
+            if gt_cache is not None and i in gt_cache:
+                gt = gt_cache[i]
+            else:
+                gt = ground_truth(item, output, dataset_root, raw)
+                if gt_cache is not None:
+                    gt_cache[i] = gt
             if gt is None:
                 return None
             img = item["color"][1].unsqueeze(0).to(device)
