@@ -236,6 +236,14 @@ def _png16(path: Path, depth: np.ndarray) -> None:
         raise OSError(f"cannot write {path}")
 
 
+def _link_or_copy(src: Path, dst: Path) -> None:
+    """Hard-link ``dst`` to ``src`` (the same bytes, no extra space), copying where links are not allowed."""
+    try:
+        os.link(src, dst)
+    except OSError:
+        shutil.copyfile(src, dst)
+
+
 def split_sequences(n: int) -> dict[str, list[int]]:
     """Whole sequences per split: test is the last, val the one before, train the rest (small n share)."""
     if n <= 1:
@@ -348,6 +356,7 @@ def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict
     drives = []
     for s in range(opts.sequences):
         seq = _Sequence(opts, s, -1, N)
+        scans: dict[int, Path] = {}
         drive = f"{DATE}_drive_{s + 1:04d}"
         drives.append(drive)
         for kind, part in (("sync", range(1, N + 1)), ("extract", range(0, N + 2))):
@@ -370,17 +379,16 @@ def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict
                 _png(d / "image_02" / "data" / f"{name}.png", frame.rgb)
                 np.save(d / "dense_depth" / "image_02" / f"{name}.npy", frame.depth)
                 np.save(d / "dense_distance" / "image_02" / f"{name}.npy", frame.distance)
+                bin_path = d / "velodyne_points" / "data" / f"{name}.bin"
                 if kind == "sync":
                     _png16(d / "proj_depth/groundtruth/image_02" / f"{name}.png", frame.depth)
+                if i in scans:  # the same sweep as the sync frame's (the same instant)
+                    _link_or_copy(scans[i], bin_path)
+                else:
                     pts = lidar.scan(seq.world, float(seq.times[i]), seq.pose(i) @ T_vehicle_from_velo,
                                      opts.lidar_azimuth_step, device=opts.device)
-                    seq.__dict__.setdefault("scans", {})[i] = pts
-                else:
-                    pts = seq.__dict__.get("scans", {}).get(i)
-                    if pts is None:
-                        pts = lidar.scan(seq.world, float(seq.times[i]), seq.pose(i) @ T_vehicle_from_velo,
-                                         opts.lidar_azimuth_step, device=opts.device)
-                pts.astype(np.float32).tofile(d / "velodyne_points" / "data" / f"{name}.bin")
+                    pts.astype(np.float32).tofile(bin_path)
+                    scans[i] = bin_path
                 (d / "oxts" / "data" / f"{name}.txt").write_text(oxts_record(state, i, scale, mx0, my0))
                 done += 1
                 if progress:
@@ -442,7 +450,7 @@ def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> 
             if prev_png is None:
                 _png(prev_path, prev_rgb)
             else:
-                shutil.copyfile(prev_png, prev_path)
+                _link_or_copy(prev_png, prev_path)
             prev_png = png
             (dirs["vehicle_data/rgb_images"] / f"{name}.json").write_text(json.dumps(vehicle, indent=2) + "\n")
             (dirs["vehicle_data/previous_images"] / f"{name}.json").write_text(
