@@ -54,7 +54,14 @@ def test_mean_errors_is_per_image_average():
     assert m["abs_rel"] == pytest.approx(0.2) and m["rmse"] == pytest.approx(3) and m["a1"] == pytest.approx(0.7)
 
 
-@pytest.mark.parametrize("gt,pred", [([], []), ([1.0], [1.0, 2.0]), ([1.0], [0.0]), ([np.nan], [1.0])])
+@pytest.mark.parametrize("gt,pred", [([], []), ([1.0], [1.0, 2.0]), ([0.0], [1.0]), ([np.nan], [1.0])])
 def test_rejects_bad_input(gt, pred):
     with pytest.raises(ValueError):
         compute_errors(np.array(gt), np.array(pred))
+
+
+def test_nan_prediction_gives_nan_like_monodepth2():
+    gt, pred = np.array([1.0, 2.0]), np.array([1.0, np.nan])
+    e = compute_errors(gt, pred)
+    ref = md2.compute_errors(gt, pred)
+    assert np.isnan(e["rmse"]) and np.isnan(e["abs_rel"]) and e["a1"] == ref[4] == 0.5

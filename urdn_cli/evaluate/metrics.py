@@ -27,7 +27,10 @@ LOWER_IS_BETTER = {"abs_rel": True, "sq_rel": True, "rmse": True, "rmse_log": Tr
 def compute_errors(gt: np.ndarray, pred: np.ndarray) -> dict[str, float]:
     """Metrics of one image. ``gt``, ``pred``: (N,) positive depths of the valid pixels.
 
-    Raises ValueError when the shapes differ, N is 0, or a value is not positive and finite.
+    Raises ValueError when the shapes differ, N is 0, or a ground-truth value is not positive and
+    finite. A non-finite or non-positive prediction follows the formulas (NaN metrics), as in
+    Monodepth2, so that a diverged network shows up in a training log instead of stopping it;
+    ``urdn eval`` rejects such predictions before evaluating.
     """
     gt = np.asarray(gt, dtype=np.float64).reshape(-1)
     pred = np.asarray(pred, dtype=np.float64).reshape(-1)
@@ -35,12 +38,13 @@ def compute_errors(gt: np.ndarray, pred: np.ndarray) -> dict[str, float]:
         raise ValueError(f"gt and pred differ in size: {gt.size} vs {pred.size}")
     if gt.size == 0:
         raise ValueError("no valid pixels to evaluate")
-    if not (np.isfinite(gt).all() and np.isfinite(pred).all() and (gt > 0).all() and (pred > 0).all()):
-        raise ValueError("gt and pred must be positive and finite")
-    thresh = np.maximum(gt / pred, pred / gt)
-    diff = gt - pred
-    sq = diff * diff
-    log_diff = np.log(gt) - np.log(pred)
+    if not (np.isfinite(gt).all() and (gt > 0).all()):
+        raise ValueError("ground truth must be positive and finite")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        thresh = np.maximum(gt / pred, pred / gt)
+        diff = gt - pred
+        sq = diff * diff
+        log_diff = np.log(gt) - np.log(pred)
     return {
         "abs_rel": float(np.mean(np.abs(diff) / gt)),
         "sq_rel": float(np.mean(sq / gt)),
