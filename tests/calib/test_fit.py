@@ -188,3 +188,17 @@ def test_fit_from_correspondences_is_robust_to_outliers():
     clean = residuals(res.camera, rays, uv)
     assert np.sqrt(np.mean(clean**2)) < 0.3  # against the noise-free pixels
     assert res.max_px > 30  # the report is honest about the outliers
+
+
+def test_max_angle_fits_the_centre_and_reports_what_is_given_up():
+    full = convert(FV, "rectilinear", nx=NX)
+    c60 = convert(FV, "rectilinear", nx=NX, max_angle_deg=60)
+    uv_all, ok = sample_grid(FV, NX)
+    rays, _ = FV.unproject(uv_all[ok])
+    within = (np.degrees(np.arccos(rays[:, 2])) < 60).mean()
+    assert c60.coverage == pytest.approx(within) and c60.coverage < full.coverage
+    assert c60.rms_px < full.rms_px / 5  # a usable pinhole for the centre of the fisheye
+    assert c60.camera.fit["max_angle_deg"] == 60
+    # the pinhole's f·tan θ must sit between the fisheye's ρ(θ) slopes: k1 = 339.7 px at the axis and
+    # ρ(60°)/tan 60° = (339.749·1.0472 − 31.988·1.0966 + 48.275·1.1484 − 7.201·1.2026)/1.7321 ≈ 212 px at the edge
+    assert 212 < c60.camera.params["fx"] < 339.749

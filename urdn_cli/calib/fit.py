@@ -254,10 +254,13 @@ def _axis_focal(camera: Camera) -> tuple[float, float]:
 
 
 def convert(source: Camera, model: str, nx: int = 100, ny: int | None = None, border: int = 4,
-            max_nfev: int = 200) -> FitResult:
+            max_nfev: int = 200, max_angle_deg: float | None = None) -> FitResult:
     """``source`` as a ``model`` camera (same size), fitted over its grid; the result carries a ``fit`` block.
 
-    ``model`` equal to the source's returns the source unchanged (residual 0, coverage 1)."""
+    ``model`` equal to the source's returns the source unchanged (residual 0, coverage 1).
+    ``max_angle_deg`` restricts the fit (and the report) to rays within that angle of the optical axis,
+    e.g. to get the pinhole that best matches a fisheye's centre; coverage stays relative to every
+    valid source pixel, so it says how much of the image was given up."""
     model = canonical(model)
     uv_all, ok = sample_grid(source, nx, ny, border)
     uv = uv_all[ok]
@@ -266,14 +269,22 @@ def convert(source: Camera, model: str, nx: int = 100, ny: int | None = None, bo
         res = np.zeros(len(uv))
         return FitResult(source, 0.0, 0.0, 0.0, 1.0, len(uv), uv, res)
     use = rays[:, 2] > 1e-6 if model in NARROW else np.ones(len(rays), dtype=bool)
-    if use.sum() < len(MODELS[model].params):
+    inside = np.ones(len(rays), dtype=bool)
+    if max_angle_deg is not None:
+        if not 0 < max_angle_deg <= 180:
+            raise ValueError(f"the maximum angle must be in (0, 180] degrees, got {max_angle_deg}")
+        inside = _theta(rays) < math.radians(max_angle_deg)
+        use &= inside
+    if use.sum() < 2 * len(MODELS[model].params):
         raise ValueError(f"the source has too few pixels that a {model} camera can hold")
     x0s = starts(model, _axis_focal(source), (source.params["cx"], source.params["cy"]), rays[use], uv[use])
     x, log = solve(model, rays[use], uv[use], x0s, max_nfev=max_nfev)
     grid = [nx, ny or max(int(round(nx * source.height / source.width)), 2)]
     stats_fit = {"source_model": source.model, "grid": grid, "n_points": int(len(uv))}
+    if max_angle_deg is not None:
+        stats_fit["max_angle_deg"] = float(max_angle_deg)
     cam = _make(model, x, source, source.width, source.height, {})
-    res = residuals(cam, rays, uv)
+    res = np.where(inside, residuals(cam, rays, uv), np.nan)
     s = summarise(res)
     fit = {**stats_fit, **s}
     cam = _make(model, x, source, source.width, source.height, fit)

@@ -22,13 +22,18 @@ from .fit import FitResult, convert
 from .plot import max_incidence
 
 
-def rows(source: Camera, grid: int) -> list[tuple[str, FitResult, float]]:
+def rows(source: Camera, grid: int, extra_angles: tuple[float, ...] = ()) -> list[tuple[str, FitResult, float]]:
+    """Every other model over the whole image, then rectilinear within each of ``extra_angles``."""
     out = []
     for model in MODELS:
         if model == source.model:
             continue
         t = time.perf_counter()
-        out.append((model, convert(source, model, nx=grid), time.perf_counter() - t))
+        out.append((f"`{model}`", convert(source, model, nx=grid), time.perf_counter() - t))
+    for a in extra_angles:
+        t = time.perf_counter()
+        out.append((f"`rectilinear`, θ < {a:g}° only", convert(source, "rectilinear", nx=grid, max_angle_deg=a),
+                    time.perf_counter() - t))
     return out
 
 
@@ -52,15 +57,15 @@ def section(title: str, source: Camera, results: list[tuple[str, FitResult, floa
         "| --- | ---: | ---: | ---: | ---: |",
     ]
     for model, r, _ in results:
-        lines.append(f"| `{model}` | {_f(r.rms_px)} | {_f(r.p99_px)} | {_f(r.max_px)} | {100 * r.coverage:.2f} % |")
+        lines.append(f"| {model} | {_f(r.rms_px)} | {_f(r.p99_px)} | {_f(r.max_px)} | {100 * r.coverage:.2f} % |")
     notes = []
     for model, r, _ in results:
-        if model == "double_sphere" and abs(r.camera.params["xi"]) < 1e-4:
+        if model == "`double_sphere`" and abs(r.camera.params["xi"]) < 1e-4:
             a = r.camera.params["alpha"]
             notes.append(f"The best Double Sphere has ξ ≈ 0 ({r.camera.params['xi']:.1e}): it is then the UCM "
                          f"(ξ_ucm = α/(1−α) = {a / (1 - a):.4f}, f_ucm = f/(1−α)), hence the same residuals.")
-        if model in ("rectilinear", "brown_conrady") and r.coverage < 1:
-            notes.append(f"`{model}` holds only the rays in front of the camera ({100 * r.coverage:.1f} % of the "
+        if model in ("`rectilinear`", "`brown_conrady`") and r.coverage < 1:
+            notes.append(f"{model} holds only the rays in front of the camera ({100 * r.coverage:.1f} % of the "
                          "pixels); fitted to all of them, its residuals are in the hundreds of pixels: do not use it "
                          "for this lens.")
     if notes:
@@ -68,7 +73,7 @@ def section(title: str, source: Camera, results: list[tuple[str, FitResult, floa
     lines += ["", "<details><summary>fitted parameters</summary>", "", "| target | parameters |", "| --- | --- |"]
     for model, r, _ in results:
         ps = ", ".join(f"{k} = {v:.8g}" for k, v in r.camera.params.items())
-        lines.append(f"| `{model}` | {ps} |")
+        lines.append(f"| {model} | {ps} |")
     lines += ["", "</details>", ""]
     return "\n".join(lines)
 
@@ -83,6 +88,9 @@ real calibrations: the residuals are those of the written model, over the pixels
 Brown-Conrady model cannot see past 90°: for the 190° WoodScape lens it is fitted to the rays in front
 of the camera and its coverage says what is lost (and its residuals say that it should not be used).
 
+The last rows of the WoodScape table are `--max-angle`: the pinhole that best matches the centre of
+the fisheye; their coverage is what the crop gives up.
+
 Regenerate with `python -m urdn_cli.calib.table KITTI/calib_cam_to_cam.txt WOODSCAPE/00000_FV.json`.
 """
 
@@ -92,7 +100,8 @@ def build(kitti: Path, woodscape: Path, grid: int = 100, camera: str = "02") -> 
     w = read_camera(woodscape)
     parts = [HEADER]
     parts.append(section(f"KITTI raw camera {camera} (Brown-Conrady, 2011_09_26)", k, rows(k, grid), grid))
-    parts.append(section(f"WoodScape {w.name} (radial polynomial, 190° fisheye)", w, rows(w, grid), grid))
+    parts.append(section(f"WoodScape {w.name} (radial polynomial, 190° fisheye)", w, rows(w, grid, (45.0, 60.0)),
+                         grid))
     return "\n".join(parts)
 
 

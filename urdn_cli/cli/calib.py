@@ -130,6 +130,8 @@ def convert_cmd(
     plot: Path | None = typer.Option(None, "--plot", help="PNG: r(θ) of source and target, residual heat map."),
     rectified: bool = typer.Option(False, "--rectified", help="KITTI: start from the rectified pinhole camera."),
     grid: int = typer.Option(100, "--grid", min=8, help="Grid columns over the image (rows follow the aspect)."),
+    max_angle: float | None = typer.Option(None, "--max-angle", help="Fit only rays within this many degrees "
+                                           "of the optical axis (coverage reports what is given up)."),
     json_out: bool = typer.Option(False, "--json", help="Machine output on stdout."),
 ) -> None:
     """Fit another lens model to a calibration over its whole image, or change its file format."""
@@ -156,7 +158,7 @@ def convert_cmd(
     else:
         try:
             with console(stderr=True).status(f"fitting {model} to {src.model} ({grid}-column grid)…"):
-                result = convert(src, model, nx=grid)
+                result = convert(src, model, nx=grid, max_angle_deg=max_angle)
         except ValueError as e:
             raise UserError(f"{file}: cannot fit {model}: {e}") from None
     cam = result.camera
