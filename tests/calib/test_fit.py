@@ -137,20 +137,21 @@ def test_reported_residuals_are_those_of_the_written_model(tmp_path):
         out = write_camera(res.camera, tmp_path / f"{source.name}_{model}.yaml")
         back = read_camera(out)
         assert back.fit["rms_px"] == res.rms_px and back.fit["source_model"] == source.model
-        uv_all, ok = sample_grid(source, NX)
+        uv_all, ok, regular = sample_grid(source, NX, with_regular=True)
         rays, _ = source.unproject(uv_all[ok])
-        again = summarise(residuals(back, rays, uv_all[ok]))
+        again = summarise(residuals(back, rays, uv_all[ok]), regular[ok])
         for k in ("rms_px", "p99_px", "max_px", "coverage"):
             assert again[k] == pytest.approx(back.fit[k], rel=1e-12, abs=1e-12), k
 
 
 def test_coverage_is_honest_for_a_190_degree_lens():
     res = convert(FV, "rectilinear", nx=NX)
-    uv_all, ok = sample_grid(FV, NX)
-    rays, _ = FV.unproject(uv_all[ok])
+    uv_all, ok, regular = sample_grid(FV, NX, with_regular=True)
+    rays, _ = FV.unproject(uv_all[ok & regular])
     in_front = (rays[:, 2] > 1e-6).mean()
     assert res.coverage == pytest.approx(in_front)
-    assert 0.5 < res.coverage < 0.8  # the FV lens sees far past 90°: a pinhole holds ~2/3 of it
+    # the FV lens sees far past 90°: the pixels in front are ~82 % of the image (every 2nd pixel: 81.9 %)
+    assert 0.79 < res.coverage < 0.85
     assert res.rms_px > 50  # and badly
 
 
@@ -193,8 +194,8 @@ def test_fit_from_correspondences_is_robust_to_outliers():
 def test_max_angle_fits_the_centre_and_reports_what_is_given_up():
     full = convert(FV, "rectilinear", nx=NX)
     c60 = convert(FV, "rectilinear", nx=NX, max_angle_deg=60)
-    uv_all, ok = sample_grid(FV, NX)
-    rays, _ = FV.unproject(uv_all[ok])
+    uv_all, ok, regular = sample_grid(FV, NX, with_regular=True)
+    rays, _ = FV.unproject(uv_all[ok & regular])
     within = (np.degrees(np.arccos(rays[:, 2])) < 60).mean()
     assert c60.coverage == pytest.approx(within) and c60.coverage < full.coverage
     assert c60.rms_px < full.rms_px / 5  # a usable pinhole for the centre of the fisheye

@@ -10,7 +10,8 @@ included; the image size is fixed.
 Inside the solver the projection is the model's formula without its domain mask (``raw_project``), so
 that the objective is smooth; afterwards the fitted ``Camera`` is evaluated with its real
 ``project``: ``coverage`` is the fraction of the source's valid grid pixels whose ray the fitted
-camera can project at all, and rms/p99/max are over those pixels. A rectilinear or Brown-Conrady
+camera can project at all (measured on the regular grid, which samples the area uniformly), and
+rms/p99/max are over those pixels, border included. A rectilinear or Brown-Conrady
 target can only hold rays in front of the camera (θ < 90°): it is fitted there and its coverage says
 what it lost.
 """
@@ -31,20 +32,26 @@ NARROW = ("rectilinear", "brown_conrady")
 _FOCAL = {"fx", "fy"}
 
 
-def sample_grid(camera: Camera, nx: int = 100, ny: int | None = None, border: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    """Pixels ``(N, 2)`` of an ``nx × ny`` grid over the whole image (edge pixels included) plus the
-    image border at ``border``× the grid density, and each one's valid flag ``(N,)`` (source unprojects it)."""
+def sample_grid(camera: Camera, nx: int = 100, ny: int | None = None, border: int = 4,
+                with_regular: bool = False):
+    """Pixels ``(N, 2)`` of an ``nx × ny`` grid of cell centres over the whole image followed by the
+    image border (its outermost pixel centres) at ``border``× the grid density, and each one's valid
+    flag ``(N,)`` (the source unprojects it). With ``with_regular`` also a mask ``(N,)`` of the regular
+    grid's pixels: they sample the image area uniformly, so coverage is measured on them (the border
+    points would bias it)."""
     w, h = camera.width, camera.height
     ny = ny or max(int(round(nx * h / w)), 2)
-    us, vs = np.linspace(0, w - 1, nx), np.linspace(0, h - 1, ny)
+    us, vs = (np.arange(nx) + 0.5) * w / nx - 0.5, (np.arange(ny) + 0.5) * h / ny - 0.5
     g = np.stack(np.meshgrid(us, vs), -1).reshape(-1, 2)
     bu, bv = np.linspace(0, w - 1, nx * border), np.linspace(0, h - 1, ny * border)
     edge = np.concatenate([
         np.stack([bu, np.zeros_like(bu)], -1), np.stack([bu, np.full_like(bu, h - 1)], -1),
         np.stack([np.zeros_like(bv), bv], -1), np.stack([np.full_like(bv, w - 1), bv], -1),
     ])
-    uv = np.unique(np.concatenate([g, edge]), axis=0)
+    uv = np.concatenate([g, np.unique(edge, axis=0)])
     _, ok = camera.unproject(uv)
+    if with_regular:
+        return uv, ok, np.arange(len(uv)) < len(g)
     return uv, ok
 
 
@@ -166,14 +173,17 @@ def residuals(camera: Camera, rays: np.ndarray, uv: np.ndarray) -> np.ndarray:
     return np.where(ok, r, np.nan)
 
 
-def summarise(res: np.ndarray) -> dict:
-    """rms, p99, max over the finite entries of ``res`` ``(N,)``, and coverage = their fraction."""
+def summarise(res: np.ndarray, area: np.ndarray | None = None) -> dict:
+    """rms, p99, max over the finite entries of ``res`` ``(N,)``; coverage = the finite fraction of the
+    entries selected by ``area`` ``(N,)`` bool (the area-uniform ones; default all)."""
     good = np.isfinite(res)
+    area = np.ones(len(res), dtype=bool) if area is None else np.asarray(area, dtype=bool)
+    cov = float(good[area].mean()) if area.any() else 0.0
     if not good.any():
-        return {"rms_px": math.nan, "p99_px": math.nan, "max_px": math.nan, "coverage": 0.0}
+        return {"rms_px": math.nan, "p99_px": math.nan, "max_px": math.nan, "coverage": cov}
     r = res[good]
     return {"rms_px": float(np.sqrt(np.mean(r * r))), "p99_px": float(np.percentile(r, 99)),
-            "max_px": float(r.max()), "coverage": float(good.mean())}
+            "max_px": float(r.max()), "coverage": cov}
 
 
 def solve(model: str, rays: np.ndarray, uv: np.ndarray, x0s: list[np.ndarray], loss: str = "linear",
@@ -262,8 +272,8 @@ def convert(source: Camera, model: str, nx: int = 100, ny: int | None = None, bo
     e.g. to get the pinhole that best matches a fisheye's centre; coverage stays relative to every
     valid source pixel, so it says how much of the image was given up."""
     model = canonical(model)
-    uv_all, ok = sample_grid(source, nx, ny, border)
-    uv = uv_all[ok]
+    uv_all, ok, regular = sample_grid(source, nx, ny, border, with_regular=True)
+    uv, regular = uv_all[ok], regular[ok]
     rays, _ = source.unproject(uv)
     if model == source.model:
         res = np.zeros(len(uv))
@@ -285,7 +295,7 @@ def convert(source: Camera, model: str, nx: int = 100, ny: int | None = None, bo
         stats_fit["max_angle_deg"] = float(max_angle_deg)
     cam = _make(model, x, source, source.width, source.height, {})
     res = np.where(inside, residuals(cam, rays, uv), np.nan)
-    s = summarise(res)
+    s = summarise(res, regular)
     fit = {**stats_fit, **s}
     cam = _make(model, x, source, source.width, source.height, fit)
     return FitResult(cam, s["rms_px"], s["p99_px"], s["max_px"], s["coverage"], len(uv), uv, res, log)
