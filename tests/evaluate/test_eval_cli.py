@@ -215,3 +215,19 @@ def test_checkpoint_raw_camera_distance_output(tmp_path):
     assert rep["ground_truth"]["camera"] == "raw" and rep["ground_truth"]["value"] == "depth"
     assert rep["evaluated"]["output"] == "distance" and rep["evaluated"]["camera_model"] == "brown_conrady"
     assert rep["scale_aware"] is True and rep["n_images"] == 2
+
+
+def test_defaults_from_urdn_toml(kitti, tmp_path, monkeypatch):
+    root, lines, disp = kitti
+    (tmp_path / "urdn.toml").write_text(f'[workspace]\ndata = "{root}"\n\n[eval]\ncamera = "raw"\nmax_depth = 50.0\n'
+                                        'rounding = "centre"\n')
+    monkeypatch.chdir(tmp_path)
+    r = _eval("--predictions", root / "disp.npy", "--kind", "disparity", "--no-cache", "--json")
+    assert r.exit_code == 0, r.stderr
+    rep = json.loads(r.stdout)
+    assert rep["data"] == str(root) and rep["ground_truth"]["camera"] == "raw" and rep["max_depth"] == 50.0
+    assert rep["ground_truth"]["pixel_rounding"] == "centre"
+    r = _eval("--predictions", root / "disp.npy", "--kind", "disparity", "--no-cache", "--json",
+              "--camera", "rectified", "--max-depth", "80")  # flags win
+    rep = json.loads(r.stdout)
+    assert rep["ground_truth"]["camera"] == "rectified" and rep["max_depth"] == 80.0
