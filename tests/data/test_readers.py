@@ -270,3 +270,13 @@ def test_car_body_mask_is_read_when_present(woodscape_root, tmp_path):
     m = item["mask"]
     assert m.shape == (1, 121, 160) and m.dtype == torch.float32
     assert m[0, :95].eq(1).all() and m[0, 105:].eq(0).all()
+
+
+def test_image_size_must_match_its_calibration(kitti_root, tmp_path):
+    root = tmp_path / "k"
+    shutil.copytree(kitti_root, root)
+    p = root / f"{DRIVE}_sync/image_02/data/0000000001.png"
+    cv2.imwrite(str(p), np.zeros((50, 60, 3), np.uint8))
+    ds = open_dataset(root, "eigen", "train", size=(64, 24), raw=False)
+    with pytest.raises(UserError, match=r"0000000001\.png: image is 60x50 but its calibration is 310x94"):
+        ds[0]

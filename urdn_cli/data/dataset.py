@@ -49,13 +49,17 @@ def _raise_missing(missing: list[str]) -> None:
         raise UserError(f"{len(missing)} missing or empty file(s): " + ", ".join(missing))
 
 
-def load_image(path: Path, size: tuple[int, int]) -> np.ndarray:
-    """PNG -> float32 (3, H, W) RGB in [0, 1] at ``size`` = (W, H). UserError if unreadable."""
+def load_image(path: Path, size: tuple[int, int], expect: tuple[int, int] | None = None) -> np.ndarray:
+    """PNG -> float32 (3, H, W) RGB in [0, 1] at ``size`` = (W, H). UserError if unreadable, or if its
+    size is not ``expect`` (the calibration's: the camera is scaled from there, so they must agree)."""
     import cv2
 
     img = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if img is None:
         raise UserError("cannot decode image (corrupt or not an image)", path)
+    if expect is not None and (img.shape[1], img.shape[0]) != tuple(expect):
+        raise UserError(f"image is {img.shape[1]}x{img.shape[0]} but its calibration is {expect[0]}x{expect[1]}",
+                        path)
     W, H = size
     if (img.shape[1], img.shape[0]) != (W, H):
         shrink = img.shape[1] > W or img.shape[0] > H
@@ -87,12 +91,14 @@ def colour_jitter(x: torch.Tensor, gen: torch.Generator | None = None, brightnes
 
 
 class MonoDataset(torch.utils.data.Dataset):
-    """See the module docstring. Built by ``open_dataset``."""
+    """See the module docstring. Built by ``open_dataset`` (``cameras``: at their calibration size)."""
 
     def __init__(self, root: Path, samples: list[Sample], cameras: dict[str, Camera], size: tuple[int, int],
                  augment: bool, has_odometry: bool, layout: str, raw: bool) -> None:
         self.root, self.samples, self.size = root, samples, size
-        self.cameras = cameras
+        self.native = {k: (c.width, c.height) for k, c in cameras.items()}  # calibration sizes
+        self.cameras = {k: c.scaled(*size) for k, c in cameras.items()}
+        cameras = self.cameras
         self.camera = next(iter(cameras.values())) if cameras else None
         self.augment, self.has_odometry, self.layout, self.raw = augment, has_odometry, layout, raw
 
@@ -103,7 +109,8 @@ class MonoDataset(torch.utils.data.Dataset):
         if not 0 <= i < len(self.samples):
             raise IndexError(i)
         s = self.samples[i]
-        color = torch.from_numpy(np.stack([load_image(p, self.size) for p in s.images]))
+        native = self.native[s.camera_key]
+        color = torch.from_numpy(np.stack([load_image(p, self.size, native) for p in s.images]))
         aug = colour_jitter(color) if self.augment else color.clone()
         W, H = self.size
         if s.mask is not None:
@@ -220,5 +227,4 @@ def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", si
     else:
         samples, cams, odometry = _woodscape_samples(root, lines, train, min_speed)
     W, H = int(size[0]), int(size[1])
-    scaled = {k: c.scaled(W, H) for k, c in cams.items()}
-    return MonoDataset(root, samples, scaled, (W, H), augment, odometry, layout, raw or layout == "woodscape")
+    return MonoDataset(root, samples, cams, (W, H), augment, odometry, layout, raw or layout == "woodscape")

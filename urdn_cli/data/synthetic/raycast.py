@@ -33,7 +33,7 @@ class Hits:
     local: torch.Tensor
 
 
-def _tiles(x: torch.Tensor, tile: int, fill: float | bool) -> torch.Tensor:
+def tiles(x: torch.Tensor, tile: int, fill: float | bool) -> torch.Tensor:
     """(h, w, ...) -> (T, tile·tile, ...) padded with ``fill``."""
     h, w = x.shape[:2]
     H, W = -(-h // tile) * tile, -(-w // tile) * tile
@@ -44,7 +44,7 @@ def _tiles(x: torch.Tensor, tile: int, fill: float | bool) -> torch.Tensor:
     return pad.reshape((H // tile) * (W // tile), tile * tile, *rest)
 
 
-def _untile(x: torch.Tensor, h: int, w: int, tile: int) -> torch.Tensor:
+def untile(x: torch.Tensor, h: int, w: int, tile: int) -> torch.Tensor:
     H, W = -(-h // tile) * tile, -(-w // tile) * tile
     rest = x.shape[2:]
     x = x.reshape(H // tile, W // tile, tile, tile, *rest).transpose(1, 2).reshape(H, W, *rest)
@@ -61,11 +61,23 @@ def cast(world: World, time: float, origin: np.ndarray, rays: torch.Tensor, vali
 def cast_many(world: World, time: float, origin: np.ndarray,
               grids: list[tuple[torch.Tensor, torch.Tensor]], tile: int = 8) -> list[Hits]:
     """``cast`` for several ray grids from one origin in one pass (one loop over the primitives)."""
-    dev, dt = grids[0][0].device, grids[0][0].dtype
+    parts = [(tiles(r, tile, 0.0), tiles(v, tile, False)) for r, v in grids]
+    hits = cast_tiles(world, time, origin, torch.cat([p[0] for p in parts]), torch.cat([p[1] for p in parts]))
+    out, start = [], 0
+    for (tiles_d, _), (_, v) in zip(parts, grids, strict=True):
+        h, w = v.shape
+        sl = slice(start, start + tiles_d.shape[0])
+        start = sl.stop
+        out.append(Hits(*(untile(x[sl], h, w, tile) for x in (hits.distance, hits.prim, hits.normal,
+                                                                  hits.local))))
+    return out
+
+
+def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, ok: torch.Tensor) -> Hits:
+    """The caster itself, on rays already cut into tiles: ``d`` (T, K, 3) unit world-frame rays, ``ok``
+    (T, K) valid. Returns Hits of shape (T, K) / (T, K, 3) (``tiles``/``untile`` map to and from grids)."""
+    dev, dt = d.device, d.dtype
     origin = np.asarray(origin, dtype=np.float64)
-    parts = [(_tiles(r, tile, 0.0), _tiles(v, tile, False)) for r, v in grids]
-    d = torch.cat([p[0] for p in parts])  # (T, K, 3)
-    ok = torch.cat([p[1] for p in parts])  # (T, K)
     T, K = ok.shape
     inf = torch.tensor(math.inf, dtype=dt, device=dev)
 
@@ -171,11 +183,4 @@ def cast_many(world: World, time: float, origin: np.ndarray,
         nc = torch.stack([local[..., 0] / rad, local[..., 1] / rad, torch.zeros_like(rad)], -1)
         normal = torch.where((prim > B)[..., None], nc, normal)
     normal = torch.where((prim >= 0)[..., None], normal, zero)
-    out, start = [], 0
-    for (tiles_d, _), (_, v) in zip(parts, grids, strict=True):
-        h, w = v.shape
-        sl = slice(start, start + tiles_d.shape[0])
-        start = sl.stop
-        out.append(Hits(distance=_untile(best[sl], h, w, tile), prim=_untile(prim[sl], h, w, tile),
-                        normal=_untile(normal[sl], h, w, tile), local=_untile(local[sl], h, w, tile)))
-    return out
+    return Hits(distance=best, prim=prim, normal=normal, local=local)

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from ...cameras import Camera
-from .raycast import cast_many
+from .raycast import cast_tiles, tiles, untile
 from .texture import shade
 from .world import World
 
@@ -63,31 +63,38 @@ class CameraRenderer:
         rays_s, valid_s = camera.unproject(uvs)
         self.rays_s = torch.as_tensor(rays_s, dtype=torch.float32, device=device)
         self.valid_s = torch.as_tensor(valid_s, device=device)
+        # both grids cut into tiles once: centre tiles first, then the anti-aliasing samples
+        self.tile = 8
+        tc, ts = tiles(self.rays_c, self.tile, 0.0), tiles(self.rays_s, self.tile, 0.0)
+        self.n_centre_tiles = tc.shape[0]
+        self.rays_t = torch.cat([tc, ts])
+        self.valid_t = torch.cat([tiles(self.valid_c, self.tile, False), tiles(self.valid_s, self.tile, False)])
+        self.z_c = self.rays_c[..., 2]
 
     def render(self, world: World, time: float, T_world_from_vehicle: np.ndarray) -> Frame:
         """Render at ``time`` seconds with the vehicle at ``T_world_from_vehicle`` (4, 4)."""
         T = np.asarray(T_world_from_vehicle, dtype=np.float64) @ self.T_vehicle_from_cam
         R = torch.as_tensor(T[:3, :3], dtype=torch.float32, device=self.device)
-        origin = T[:3, 3]
-        H, W, s = self.camera.height, self.camera.width, self.s
-        rc, rs = self.rays_c @ R.T, self.rays_s @ R.T
-        hc, hs = cast_many(world, time, origin, [(rc, self.valid_c), (rs, self.valid_s)])
-        dist = torch.where(torch.isfinite(hc.distance) & self.valid_c, hc.distance, torch.zeros(()))
-        depth = (dist * self.rays_c[..., 2]).clamp_min(0)
+        H, W, s, tile = self.camera.height, self.camera.width, self.s, self.tile
+        rays = self.rays_t @ R.T  # (T, K, 3) world frame
+        hits = cast_tiles(world, time, T[:3, 3], rays, self.valid_t)
+        nc = self.n_centre_tiles
+        dist = untile(hits.distance[:nc], H, W, tile)
+        dist = torch.where(torch.isfinite(dist) & self.valid_c, dist, torch.zeros(()))
+        depth = (dist * self.z_c).clamp_min(0)
         quincunx = self.antialias == "quincunx"
-        grids = [(hc, rc, self.valid_c), (hs, rs, self.valid_s)] if quincunx else [(hs, rs, self.valid_s)]
-        prim = torch.cat([g[0].prim.reshape(-1) for g in grids])
-        normal = torch.cat([g[0].normal.reshape(-1, 3) for g in grids])
-        local = torch.cat([g[0].local.reshape(-1, 3) for g in grids])
-        rays = torch.cat([g[1].reshape(-1, 3) for g in grids])
-        valid = torch.cat([g[2].reshape(-1) for g in grids])
-        col = shade(world, prim, normal, local, rays) * valid[:, None]
+        first = 0 if quincunx else nc
+        n = (hits.prim.shape[0] - first) * hits.prim.shape[1]
+        col = shade(world, hits.prim[first:].reshape(n), hits.normal[first:].reshape(n, 3),
+                    hits.local[first:].reshape(n, 3), rays[first:].reshape(n, 3))
+        col = (col * self.valid_t[first:].reshape(n, 1)).reshape(-1, self.valid_t.shape[1], 3)
+        hs, ws = self.valid_s.shape
+        sub = untile(col[nc - first:], hs, ws, tile)
         if quincunx:
-            centre = col[: H * W].reshape(H, W, 3)
-            sub = col[H * W:].reshape(H + 1, W + 1, 3)
+            centre = untile(col[:nc], H, W, tile)
             corners = sub[:-1, :-1] + sub[1:, :-1] + sub[:-1, 1:] + sub[1:, 1:]
             rgb = 0.5 * centre + 0.125 * corners
         else:
-            rgb = col.reshape(H, s, W, s, 3).mean((1, 3))
+            rgb = sub.reshape(H, s, W, s, 3).mean((1, 3))
         return Frame(rgb=rgb.cpu().numpy().astype(np.float32), depth=depth.cpu().numpy().astype(np.float32),
                      distance=dist.cpu().numpy().astype(np.float32))
