@@ -170,7 +170,8 @@ NON_NEGATIVE = {
     ("data", "min_speed"),
     ("data", "num_workers"),
     ("run", "seed"),
-    ("run", "keep_epochs"), ("run", "val_every_steps"),
+    ("run", "keep_epochs"),
+    ("run", "val_every_steps"),
 }
 UNIT = {("loss", "ssim_weight"), ("optim", "lookahead_alpha"), ("optim", "pct_start")}
 

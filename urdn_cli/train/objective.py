@@ -122,6 +122,7 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
     B, _, _, H, W = color.shape
     disp = batch["displacement"].to(color.device)
     ego = batch["mask"].to(color.device)
+    ego_w = None if bool((ego > 0.5).all()) else ego  # no ego mask to apply: skip its sampling
     need_all = s.backward_sequence or s.cross_sequence
     inputs = color_aug.transpose(0, 1).reshape(3 * B, 3, H, W) if need_all else color_aug[:, 1]
     ctx = autocast or contextlib.nullcontext
@@ -149,8 +150,8 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
         extra_prev = frame_D(Dn, 0) if s.cross_sequence else None
         extra_next = frame_D(Dn, 2) if s.cross_sequence else None
         # forward sequence: sources t−1 (T_{t−1←t} = T_a⁻¹) and t+1 (T_{t+1←t} = T_b) reconstruct t
-        wp = warp(frames[0], D_t, invert_pose(T_a), geom, s.output, ego, ego, extra_prev)
-        wn = warp(frames[2], D_t, T_b, geom, s.output, ego, ego, extra_next)
+        wp = warp(frames[0], D_t, invert_pose(T_a), geom, s.output, ego_w, ego_w, extra_prev)
+        wn = warp(frames[2], D_t, T_b, geom, s.output, ego_w, ego_w, extra_next)
         vp, vn = wp["valid"] & mv_a, wn["valid"] & mv_b
         iv = ego > 0.5
         idv = geom.ray_valid.view(1, 1, H, W) & iv
@@ -171,7 +172,7 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
             D_prev, D_next = frame_D(Dn, 0), frame_D(Dn, 2)
             # t reconstructs t−1 (T_{t←t−1} = T_a) and t+1 (T_{t←t+1} = T_b⁻¹), each on its own
             for D_k, T_k, tgt_k, mv in ((D_prev, T_a, frames[0], mv_a), (D_next, invert_pose(T_b), frames[2], mv_b)):
-                wk = warp(tgt, D_k, T_k, geom, s.output, ego, ego, frame_D(Dn, 1) if s.cross_sequence else None)
+                wk = warp(tgt, D_k, T_k, geom, s.output, ego_w, ego_w, frame_D(Dn, 1) if s.cross_sequence else None)
                 vk = wk["valid"] & mv
                 pb, cb, _, _ = _photometric_term([wk["image"]], [vk], tgt_k, [tgt], [idv & mv], s)
                 photo_b = photo_b + pb / 2

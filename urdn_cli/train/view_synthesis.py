@@ -22,12 +22,17 @@ from ..cameras import MODELS, Camera
 @dataclass
 class WarpGeometry:
     """Per-camera constants on one device: rays ``(H, W, 3)``, ray validity ``(H, W)``, the model's
-    parameter tensor ``(P,)`` and the camera's projection function."""
+    parameter tensor ``(P,)``, and the rays stored channel-first ``(3, H, W)`` (as they are, and divided
+    by r_z for z-depth) so that every per-component operation of the warp runs on contiguous memory."""
 
     camera: Camera
     rays: torch.Tensor
     ray_valid: torch.Tensor
     params: torch.Tensor
+    rays_cf: torch.Tensor
+    rays_over_z_cf: torch.Tensor
+    front: torch.Tensor
+    all_valid: bool
 
     @classmethod
     def build(cls, camera: Camera, rays, valid, device="cpu", dtype=torch.float32) -> WarpGeometry:
@@ -36,7 +41,11 @@ class WarpGeometry:
         v = torch.as_tensor(valid).to(device=device, dtype=torch.bool)
         if tuple(r.shape) != (camera.height, camera.width, 3):
             raise ValueError(f"rays must be ({camera.height}, {camera.width}, 3), got {tuple(r.shape)}")
-        return cls(camera, r, v, camera.param_tensor(dtype, device))
+        cf = r.permute(2, 0, 1).contiguous()
+        rz = cf[2:3]
+        front = rz > 1e-6
+        over_z = (cf / torch.where(front, rz, torch.ones_like(rz))).contiguous()
+        return cls(camera, r, v, camera.param_tensor(dtype, device), cf, over_z, front[0], bool(v.all()))
 
     @property
     def size(self) -> tuple[int, int]:
@@ -58,6 +67,13 @@ def backproject(D: torch.Tensor, rays: torch.Tensor, output: str) -> tuple[torch
     ok = rz > 1e-6
     scaled = rays / torch.where(ok, rz, torch.ones_like(rz))
     return scaled * d, ok[..., 0].unsqueeze(0)
+
+
+def _backproject_cf(D: torch.Tensor, geom: WarpGeometry, output: str) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Channel-first back-projection: D ``(B, 1, H, W)`` -> X ``(B, 3, H, W)``, valid ``(H, W)`` or None."""
+    if output == "distance":
+        return geom.rays_cf.unsqueeze(0) * D, None
+    return geom.rays_over_z_cf.unsqueeze(0) * D, geom.front
 
 
 def transform(T: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
@@ -98,28 +114,40 @@ def warp(
     ``"points"`` X' in the source frame ``(B, H, W, 3)``, and ``"extra"`` (``source_extra``
     ``(B, k, H, W)`` sampled at the same places, e.g. the source's own D) when given.
     """
-    X, ok_back = backproject(D, geom.rays, output)
-    Xs = transform(T_src_from_tgt, X)
-    uv, ok_proj = geom.project(Xs)
+    B, _, H, W = D.shape
+    X, ok_back = _backproject_cf(D, geom, output)
+    R, t = T_src_from_tgt[:, :3, :3].to(X.dtype), T_src_from_tgt[:, :3, 3:].to(X.dtype)
+    Xs = torch.baddbmm(t, R, X.reshape(B, 3, H * W)).view(B, 3, H, W)
+    # a (B, H, W, 3) view of channel-first memory: each component the model reads is contiguous
+    pts = Xs.permute(0, 2, 3, 1)
+    uv, ok_proj = geom.project(pts)
     grid = pixels_to_grid(uv, geom.size)
-    valid = ok_proj & inside_image(uv, geom.size) & ok_back & geom.ray_valid.unsqueeze(0)
-    # points outside the domain get finite placeholders from project; clamp the grid to keep
-    # grid_sample's work and its gradients bounded there (they are masked anyway)
-    grid = torch.where(valid.unsqueeze(-1), grid, grid.detach().clamp(-2, 2))
-    stack = source if source_extra is None else torch.cat([source, source_extra], 1)
+    valid = ok_proj & inside_image(uv, geom.size)
+    if ok_back is not None:
+        valid = valid & ok_back
+    if not geom.all_valid:
+        valid = valid & geom.ray_valid
+    # out-of-domain points carry finite placeholders: clamping bounds grid_sample's work there
+    # (identity on every valid sample, which lies in [−1, 1]; the rest is masked)
+    grid = grid.clamp(-2.0, 2.0)
+    parts = [source] if source_extra is None else [source, source_extra]
     # source pixels are usable where their own ray is valid and the ego mask allows
-    usable = geom.ray_valid.to(stack.dtype).expand(stack.shape[0], 1, -1, -1)
-    if mask_src is not None:
-        usable = usable * mask_src.to(stack.dtype)
-    stack = torch.cat([stack, usable], 1)
+    if mask_src is not None or not geom.all_valid:
+        usable = geom.ray_valid.to(source.dtype).expand(B, 1, H, W)
+        if mask_src is not None:
+            usable = usable * mask_src.to(source.dtype)
+        parts.append(usable)
+    stack = parts[0] if len(parts) == 1 else torch.cat(parts, 1)
     sampled = F.grid_sample(stack, grid.to(stack.dtype), mode="bilinear", padding_mode="border", align_corners=True)
     C = source.shape[1]
-    out = {"image": sampled[:, :C], "uv": uv, "points": Xs}
+    out = {"image": sampled[:, :C], "uv": uv, "points": pts}
     k = C
     if source_extra is not None:
         out["extra"] = sampled[:, k : k + source_extra.shape[1]]
         k += source_extra.shape[1]
-    valid = valid.unsqueeze(1) & (sampled[:, k : k + 1] > 0.999)
+    valid = valid.unsqueeze(1)
+    if len(parts) > (1 if source_extra is None else 2):
+        valid = valid & (sampled[:, k : k + 1] > 0.999)
     if mask_tgt is not None:
         valid = valid & (mask_tgt > 0.5)
     out["valid"] = valid
