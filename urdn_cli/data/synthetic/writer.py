@@ -125,7 +125,8 @@ def make_setup(opts: SynthOptions, layout: str) -> Setup:
         raw_cam = P.kitti_raw_camera()
         raw_cam = raw_cam.scaled(round(1392 * sx), round(512 * sy))
     else:
-        sx, sy = W / cam.width, H / cam.height  # KITTI's numbers scale as the chosen camera does
+        # KITTI's numbers scale as KITTI's 1392×512 raw image would to the raw size rendered
+        sx, sy = W / 1392.0, H / 512.0
         raw_cam = cam.scaled(W, H)
     kitti_cams = {}
     for cid, c in P.KITTI_CAM.items():
