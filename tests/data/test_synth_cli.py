@@ -166,3 +166,44 @@ def test_defaults_come_from_urdn_toml(tmp_path, monkeypatch):
     (tmp_path / "urdn.toml").write_text("[synth]\n")
     r = CliRunner().invoke(app, ["synth"])
     assert r.exit_code == 2 and "give OUT" in r.stderr
+
+
+def test_stereo_writes_camera_03(tmp_path):
+    """--stereo: image_03 from KITTI's camera 03 (0.54 m to the right); 'r' lines read image_03, and the
+    LiDAR lands on its rectified dense depth through P_rect_03 (whose baseline term has the other sign)."""
+    from urdn_cli.data import SplitLine, frame_paths
+    from urdn_cli.data import kitti as K
+
+    out = tmp_path / "k"
+    r = _run(out, "--stereo", "--size", "348x128", "--sequences", "1", "--frames", "4", "--lidar-step", "0.72",
+             "--json")
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["rendered"] == 2 * (4 + 6)
+    drive = out / "2011_09_26/2011_09_26_drive_0001"
+    assert (out / "splits/eigen/train_files.txt").read_text().split("\n")[:2] == [
+        "2011_09_26/2011_09_26_drive_0001_sync 0000000001 l", "2011_09_26/2011_09_26_drive_0001_sync 0000000001 r"]
+    ds = open_dataset(out, "eigen", "train", size=(174, 64), raw=True)
+    assert len(ds) == 4
+    right = [i for i in range(len(ds)) if ds[i]["line"].endswith(" r")]
+    assert len(right) == 2
+    fp = frame_paths(out, SplitLine("2011_09_26/2011_09_26_drive_0001_sync", 1, "r"), raw=False)
+    assert fp.image == drive.with_name(drive.name + "_sync") / "image_03/data/0000000001.png"
+    cam3 = K.kitti_camera(out / "2011_09_26", "03", raw=True)
+    assert cam3.params["fx"] == pytest.approx(903.7596 * 348 / 1392, rel=1e-6)
+    c = read_kitti_calib(out / "2011_09_26/calib_cam_to_cam.txt")
+    R0 = np.eye(4)
+    R0[:3, :3] = c["R_rect_00"].reshape(3, 3)
+    M = c["P_rect_03"].reshape(3, 4) @ R0 @ velo_to_cam(out / "2011_09_26/calib_velo_to_cam.txt")
+    pts = K.read_velodyne(fp.velodyne)
+    X = np.c_[pts[:, :3], np.ones(len(pts))] @ M.T
+    keep = X[:, 2] > 1.0
+    uv, z = X[keep, :2] / X[keep, 2:3], X[keep, 2]
+    gt = np.load(fp.dense_depth)
+    u, v = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
+    inside = (u >= 0) & (u < gt.shape[1]) & (v >= 0) & (v < gt.shape[0])
+    rel = np.abs(gt[v[inside], u[inside]] - z[inside]) / z[inside]
+    assert inside.sum() > 1000 and np.median(rel) < 0.01
+    # the left image's depth at those pixels is off: the cameras are half a metre apart
+    gl = np.load(frame_paths(out, SplitLine("2011_09_26/2011_09_26_drive_0001_sync", 1, "l"), raw=False).dense_depth)
+    rel_l = np.abs(gl[v[inside], u[inside]] - z[inside]) / z[inside]
+    assert np.median(rel_l) > 3 * np.median(rel)

@@ -1,7 +1,7 @@
 """`urdn synth [OUT]`: write a synthetic driving dataset in the KITTI raw or WoodScape layout.
 
 Defaults: flags, then ``urdn.toml`` (``[synth]`` table: camera, layout, size, sequences, frames, seed,
-fps, dynamic, lidar_step; OUT defaults to ``[workspace].data``), then the built-ins below.
+fps, dynamic, stereo, lidar_step; OUT defaults to ``[workspace].data``), then the built-ins below.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from ..errors import UserError
 from .common import console, handle_errors, parse_size, print_json
 
 BUILTIN = {"camera": "kitti", "layout": None, "size": None, "sequences": 3, "frames": 20, "seed": 0,
-           "fps": 10.0, "dynamic": False, "lidar_step": 0.09}
+           "fps": 10.0, "dynamic": False, "stereo": False, "lidar_step": 0.09}
 
 
 def synth(
@@ -33,6 +33,8 @@ def synth(
     seed: int = typer.Option(None, "--seed", help="Random seed (the output is deterministic for a seed). [0]"),
     fps: float = typer.Option(None, "--fps", help="Frame rate (KITTI: 10). [10]"),
     dynamic: bool = typer.Option(None, "--dynamic/--static", help="Add one independently moving car. [static]"),
+    stereo: bool = typer.Option(None, "--stereo/--mono",
+                                help="KITTI layout: also render camera 03 (image_03, 'r' training lines). [mono]"),
     lidar_step: float = typer.Option(None, "--lidar-step",
                                      help="LiDAR azimuth step in degrees (thin it for small tests). [0.09]"),
     threads: int = typer.Option(1, "--threads", help="Torch CPU threads while rendering."),
@@ -41,7 +43,7 @@ def synth(
     """Render a procedural street (road, pavements, façades, cars, poles) along an ego trajectory and write
     images, dense depth/distance, LiDAR, odometry, timestamps, calibration and Eigen-style splits."""
     _synth(out, dict(camera=camera, layout=layout, size=size, sequences=sequences, frames=frames, seed=seed,
-                     fps=fps, dynamic=dynamic, lidar_step=lidar_step), threads, as_json)
+                     fps=fps, dynamic=dynamic, stereo=stereo, lidar_step=lidar_step), threads, as_json)
 
 
 def _resolve(given: dict, out: Path | None) -> tuple[Path, dict]:
@@ -72,7 +74,7 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
         raise UserError(f"--lidar-step must be in (0, 10] degrees, got {step}")
     opts = SynthOptions(out=out, camera=str(o["camera"]), layout=o["layout"], size=wh, sequences=int(o["sequences"]),
                         frames=int(o["frames"]), seed=int(o["seed"]), fps=float(o["fps"]), dynamic=bool(o["dynamic"]),
-                        lidar_azimuth_step=step, threads=threads)
+                        stereo=bool(o["stereo"]), lidar_azimuth_step=step, threads=threads)
     bar = Progress(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                    console=console(stderr=True), transient=as_json)
     task = None

@@ -131,6 +131,7 @@ def kitti_T_cam00_from_velo() -> np.ndarray:
 
 
 def kitti_T_cam02_from_cam00(cam: str = "02") -> np.ndarray:
+    """Camera ``cam`` (raw) from camera 00: [R_xx | T_xx]."""
     c = KITTI_CAM[cam]
     return rigid(c["R"], c["T"])
 
@@ -188,14 +189,14 @@ def woodscape_camera() -> Camera:
                   w["width"], w["height"], name="woodscape_fv")
 
 
-def kitti_rigs() -> tuple[Rig, Rig]:
-    """(raw camera 02 rig, rectified camera 02 rig), both with KITTI's Velodyne."""
+def kitti_rigs(cam: str = "02") -> tuple[Rig, Rig]:
+    """(raw camera ``cam`` rig, rectified camera ``cam`` rig), both with KITTI's Velodyne."""
     T_vehicle_from_velo = kitti_T_vehicle_from_velo()
     T_vehicle_from_cam00 = T_vehicle_from_velo @ np.linalg.inv(kitti_T_cam00_from_velo())
-    raw = T_vehicle_from_cam00 @ np.linalg.inv(kitti_T_cam02_from_cam00())
-    rect = T_vehicle_from_cam00 @ np.linalg.inv(kitti_T_rect_from_cam00())
-    return (Rig(kitti_raw_camera(), raw, T_vehicle_from_velo),
-            Rig(kitti_rect_camera(), rect, T_vehicle_from_velo))
+    raw = T_vehicle_from_cam00 @ np.linalg.inv(kitti_T_cam02_from_cam00(cam))
+    rect = T_vehicle_from_cam00 @ np.linalg.inv(kitti_T_rect_from_cam00(cam))
+    return (Rig(kitti_raw_camera(cam), raw, T_vehicle_from_velo),
+            Rig(kitti_rect_camera(cam), rect, T_vehicle_from_velo))
 
 
 def woodscape_T_vehicle_from_cam() -> np.ndarray:

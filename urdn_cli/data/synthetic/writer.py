@@ -65,6 +65,7 @@ class SynthOptions:
     seed: int = 0
     fps: float = 10.0
     dynamic: bool = False
+    stereo: bool = False  # kitti layout: also camera 03 (image_03) and "r" training lines
     lidar_azimuth_step: float = 0.09
     antialias: str = "quincunx"
     overwrite: bool = False
@@ -98,6 +99,7 @@ class Setup:
     kitti_cams: dict
     scale: tuple[float, float]
     preset: str | None
+    right: tuple[P.Rig, P.Rig] | None = None  # camera 03 (raw, rect) with --stereo
 
 
 def resolve_camera(camera: str) -> tuple[Camera, str | None]:
@@ -151,9 +153,25 @@ def make_setup(opts: SynthOptions, layout: str) -> Setup:
     raw_cam = Camera(raw_cam.model, raw_cam.params, raw_cam.width, raw_cam.height,
                      name=raw_cam.name, source=raw_cam.source)
     if layout == "kitti":
+        right = None
+        if opts.stereo:  # camera 03: KITTI's own raw camera for the KITTI presets, else the same lens
+            c3 = kitti_cams["03"]
+            if preset in ("kitti", "kitti_rect"):
+                K3, D3 = c3["K"], c3["D"]
+                raw3 = Camera("brown_conrady", dict(fx=K3[0], fy=K3[4], cx=K3[2], cy=K3[5], k1=D3[0], k2=D3[1],
+                                                    p1=D3[2], p2=D3[3], k3=D3[4]),
+                              c3["S"][0], c3["S"][1], name="kitti_03")
+            else:
+                raw3 = Camera(raw_cam.model, raw_cam.params, raw_cam.width, raw_cam.height, name="camera_03")
+            P3 = c3["P_rect"]
+            rect3 = Camera("rectilinear", dict(fx=P3[0], fy=P3[5], cx=P3[2], cy=P3[6]), c3["S_rect"][0],
+                           c3["S_rect"][1], name="kitti_rect_03")
+            raw_r3, rect_r3 = P.kitti_rigs("03")
+            right = (P.Rig(raw3, raw_r3.T_vehicle_from_cam, raw_r3.T_vehicle_from_lidar),
+                     P.Rig(rect3, rect_r3.T_vehicle_from_cam, rect_r3.T_vehicle_from_lidar))
         return Setup(P.Rig(raw_cam, raw_rig.T_vehicle_from_cam, raw_rig.T_vehicle_from_lidar),
                      P.Rig(rect_cam, rect_rig.T_vehicle_from_cam, rect_rig.T_vehicle_from_lidar),
-                     kitti_cams, (sx, sy), preset)
+                     kitti_cams, (sx, sy), preset, right)
     # woodscape: the FV mount for the WoodScape preset (and files without a vehicle extrinsic),
     # KITTI's camera-02 mount for the KITTI presets
     ws = P.woodscape_rig()
@@ -343,12 +361,17 @@ def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict
         from ...calib import write_camera
 
         write_camera(setup.raw.camera, date_dir / "calib_cam_02.yaml")
-    raw_r = CameraRenderer(setup.raw.camera, setup.raw.T_vehicle_from_cam, opts.antialias, device=opts.device)
-    rect_r = CameraRenderer(setup.rect.camera, setup.rect.T_vehicle_from_cam, opts.antialias,
-                            device=opts.device)
+        if setup.right is not None:
+            write_camera(setup.right[0].camera, date_dir / "calib_cam_03.yaml")
+    rigs = {"02": (setup.raw, setup.rect)}
+    if setup.right is not None:
+        rigs["03"] = setup.right
+    renderers = {cid: (CameraRenderer(raw.camera, raw.T_vehicle_from_cam, opts.antialias, device=opts.device),
+                       CameraRenderer(rect.camera, rect.T_vehicle_from_cam, opts.antialias, device=opts.device))
+                 for cid, (raw, rect) in rigs.items()}
     T_vehicle_from_velo = setup.raw.T_vehicle_from_lidar
     N = opts.frames
-    total = opts.sequences * (2 * N + 2)
+    total = opts.sequences * (2 * N + 2) * len(rigs)
     done = 0
     split_of = split_sequences(opts.sequences)
     lines: dict[str, list[str]] = {k: [] for k in split_of}
@@ -362,27 +385,35 @@ def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict
         drives.append(drive)
         for kind, part in (("sync", range(1, N + 1)), ("extract", range(0, N + 2))):
             d = date_dir / f"{drive}_{kind}"
-            for sub in ("image_02/data", "velodyne_points/data", "oxts/data", "dense_depth/image_02",
-                        "dense_distance/image_02"):
+            for sub in ("velodyne_points/data", "oxts/data"):
                 (d / sub).mkdir(parents=True)
-            if kind == "sync":
-                (d / "proj_depth/groundtruth/image_02").mkdir(parents=True)
             (d / "oxts" / "dataformat.txt").write_text(KF.OXTS_DATAFORMAT)
             delays = seq.extract_delay if kind == "extract" else np.zeros(len(seq.k))
             stamps = [seq.ns(i, float(delays[i])) for i in part]
-            for stream in ("image_02", "velodyne_points", "oxts"):
+            for stream in ("velodyne_points", "oxts", *(f"image_{c}" for c in rigs)):
+                (d / stream).mkdir(parents=True, exist_ok=True)
                 KF.write_timestamps(d / stream / "timestamps.txt", stamps)
-            state = seq.traj.state(seq.times + (seq.extract_delay if kind == "extract" else 0.0))
-            renderer = rect_r if kind == "sync" else raw_r
+            state = seq.traj.state(seq.times + delays)
+            for cid, (raw_r, rect_r) in renderers.items():
+                for sub in (f"image_{cid}/data", f"dense_depth/image_{cid}", f"dense_distance/image_{cid}"):
+                    (d / sub).mkdir(parents=True)
+                if kind == "sync":
+                    (d / f"proj_depth/groundtruth/image_{cid}").mkdir(parents=True)
+                renderer = rect_r if kind == "sync" else raw_r
+                for f, i in enumerate(part):
+                    name = f"{f:010d}"
+                    frame = renderer.render(seq.world, float(seq.times[i]), seq.pose(i))
+                    _png(d / f"image_{cid}" / "data" / f"{name}.png", frame.rgb)
+                    np.save(d / "dense_depth" / f"image_{cid}" / f"{name}.npy", frame.depth)
+                    np.save(d / "dense_distance" / f"image_{cid}" / f"{name}.npy", frame.distance)
+                    if kind == "sync":
+                        _png16(d / f"proj_depth/groundtruth/image_{cid}" / f"{name}.png", frame.depth)
+                    done += 1
+                    if progress:
+                        progress(done, total)
             for f, i in enumerate(part):
                 name = f"{f:010d}"
-                frame = renderer.render(seq.world, float(seq.times[i]), seq.pose(i))
-                _png(d / "image_02" / "data" / f"{name}.png", frame.rgb)
-                np.save(d / "dense_depth" / "image_02" / f"{name}.npy", frame.depth)
-                np.save(d / "dense_distance" / "image_02" / f"{name}.npy", frame.distance)
                 bin_path = d / "velodyne_points" / "data" / f"{name}.bin"
-                if kind == "sync":
-                    _png16(d / "proj_depth/groundtruth/image_02" / f"{name}.png", frame.depth)
                 if i in scans:  # the same sweep as the sync frame's (the same instant)
                     _link_or_copy(scans[i], bin_path)
                 else:
@@ -391,12 +422,10 @@ def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict
                     pts.astype(np.float32).tofile(bin_path)
                     scans[i] = bin_path
                 (d / "oxts" / "data" / f"{name}.txt").write_text(oxts_record(state, i, scale, mx0, my0))
-                done += 1
-                if progress:
-                    progress(done, total)
         for kind, seqs in split_of.items():
             if s in seqs:
-                lines[kind] += [f"{DATE}/{drive}_sync {f:010d} l" for f in range(1, N - 1)]
+                sides = ("l", "r") if kind == "train" and "03" in rigs else ("l",)
+                lines[kind] += [f"{DATE}/{drive}_sync {f:010d} {side}" for f in range(1, N - 1) for side in sides]
     _write_splits(root, lines)
     return {"sequences": opts.sequences, "frames": N, "drives": drives,
             "camera": setup.raw.camera.to_dict(), "rectified_camera": setup.rect.camera.to_dict(),
