@@ -45,6 +45,8 @@ class BrownConrady(CameraModel):
     def max_theta(cls, p: Tensor) -> float:
         key = (cls.name, tuple(p.detach().double().cpu().tolist()))
         if key not in _MAX_THETA:
+            if len(_MAX_THETA) > 4096:
+                _MAX_THETA.clear()
             pd = p.detach().double().cpu()
             _MAX_THETA[key] = fold_theta(lambda t: cls.radius(pd, t), math.pi / 2)
         return _MAX_THETA[key]
