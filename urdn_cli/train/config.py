@@ -135,8 +135,10 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
             "sample_every": 100,
             "checkpoint_every": 50,
             "val_max_images": 16,
-            "keep_epochs": 2,
+            "keep_epochs": 1,
+            "val_every_steps": 100,
         },
+        "data": {"augment": False, "cache": True},
         "optim": {"batch_size": 4, "epochs": 40, "max_steps": 500, "lr": 4e-4, "pct_start": 0.2},
     },
 }

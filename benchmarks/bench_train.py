@@ -1,0 +1,90 @@
+"""Training throughput (images/s) of the ``tiny`` and ``paper`` presets on this machine.
+
+One optimisation step = depth net on the frames it needs, pose net on both pairs, view synthesis at
+4 scales, every loss term, backward, Ranger step. Batches come from an analytic scene rendered
+through the KITTI raw camera (brown_conrady) at the preset's size, so no dataset is needed. The
+baseline, run in the same process, is the Monodepth2-equivalent objective on the same camera (no
+backward sequence, no cross-sequence consistency, plain upsampling): the ratio is what the paper's
+extra components cost.
+
+    python benchmarks/bench_train.py [--presets tiny,paper] [--steps 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from urdn_cli.cameras import create
+from urdn_cli.lut import bake
+from urdn_cli.nets import DepthNet, PoseNet
+from urdn_cli.train.analytic import SceneDataset
+from urdn_cli.train.config import auto_size, preset
+from urdn_cli.train.objective import ObjectiveSettings, compute
+from urdn_cli.train.optim import ranger
+from urdn_cli.train.trainer import collate
+from urdn_cli.train.view_synthesis import WarpGeometry
+
+KITTI = create(
+    "brown_conrady",
+    width=1392,
+    height=512,
+    fx=959.791,
+    fy=956.9251,
+    cx=696.0217,
+    cy=224.1806,
+    k1=-0.3691481,
+    k2=0.1968681,
+    p1=0.001353473,
+    p2=0.0005677587,
+    k3=-0.06770705,
+    name="kitti_02",
+)
+
+
+def throughput(name: str, steps: int, full: bool) -> float:
+    cfg = preset(name)
+    W, H = auto_size(name, KITTI.width, KITTI.height)
+    cam = KITTI.scaled(W, H)
+    B = cfg.optim.batch_size
+    ds = SceneDataset(cam, n=B, seed=0)
+    batch = collate([ds[i] for i in range(B)])
+    lut = bake(cam, (W, H), scales=1)
+    geom = WarpGeometry.build(cam, lut.rays(0), lut.valid(0))
+    torch.manual_seed(0)
+    depth = DepthNet(18, "depth", super_resolution=full)
+    pose = PoseNet()
+    opt = ranger(list(depth.parameters()) + list(pose.parameters()))
+    s = ObjectiveSettings(output="depth", backward_sequence=full, cross_sequence=full)
+
+    def step():
+        opt.zero_grad()
+        compute(batch, depth, pose, geom, s)["loss"].backward()
+        opt.step()
+
+    step()  # warm-up
+    t = time.perf_counter()
+    for _ in range(steps):
+        step()
+    return steps * B / (time.perf_counter() - t)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--presets", default="tiny,paper")
+    ap.add_argument("--steps", type=int, default=3)
+    a = ap.parse_args()
+    print(f"training throughput, CPU, {torch.get_num_threads()} threads (images/s; higher is better)")
+    print(f"{'preset':8s} {'size':>8s} {'batch':>5s} {'urdn img/s':>11s} {'md2-like img/s':>15s} {'cost ratio':>10s}")
+    for name in a.presets.split(","):
+        cfg = preset(name)
+        W, H = auto_size(name, KITTI.width, KITTI.height)
+        ours = throughput(name, a.steps, True)
+        base = throughput(name, a.steps, False)
+        print(f"{name:8s} {f'{W}x{H}':>8s} {cfg.optim.batch_size:5d} {ours:11.2f} {base:15.2f} {base / ours:10.2f}")
+
+
+if __name__ == "__main__":
+    main()
