@@ -289,13 +289,22 @@ class Trainer:
             ddp.unwrap(depth).load_state_dict(ck["models"]["depth"])
             ddp.unwrap(pose).load_state_dict(ck["models"]["pose"])
             opt.load_state_dict(ck["optimizer"])
-            sched.load_state_dict(ck["scheduler"])
+            old_total = ck["scheduler"].get("total_steps")
+            if old_total == sched.total_steps:
+                sched.load_state_dict(ck["scheduler"])
+            else:  # the run is being extended (or shortened): the one-cycle schedule for the new length
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    for _ in range(int(ck["step"])):
+                        sched.step()
             step, epoch, start_b = int(ck["step"]), int(ck["epoch"]), int(ck["batch_in_epoch"])
             counters.update(ck.get("counters", {}))
             torch.set_rng_state(ck["rng"]["torch"].cpu())
             np.random.set_state(ck["rng"]["numpy"])  # noqa: NPY002
             random.setstate(ck["rng"]["python"])
             self._truncate_metrics(step)
+            if old_total != sched.total_steps:
+                self._log({"step": step, "note": f"schedule length changed from {old_total} to {total} steps"})
         depth_m, pose_m = ddp.wrap(depth, d, self.device), ddp.wrap(pose, d, self.device)
         depth_m.train()
         pose_m.train()
