@@ -255,6 +255,9 @@ class Trainer:
         d = self.dist
         if d.is_main:
             self.run_dir.mkdir(parents=True, exist_ok=True)
+            # temporary files of a checkpoint write cut short by a kill (the real files are whole)
+            for stale in self.ckpt_dir.glob(".*.pt") if self.ckpt_dir.is_dir() else ():
+                stale.unlink(missing_ok=True)
             write_text_atomic(self.run_dir / "config.toml", cfg.to_toml(self.resolved()))
         geom = self._geometry()
         depth, pose = self._models()
@@ -541,5 +544,12 @@ def open_training_data(cfg: TrainConfig) -> TrainData:
     val = None
     if D.split_path(root, cfg.data.split, "val").is_file():
         val = D.open_dataset(root, kind="val", augment=False, **kw)
+    cams = getattr(train, "cameras", None) or {}
+    if len(cams) > 1 and not cfg.data.calib:
+        raise UserError(
+            f"the training split spans {len(cams)} camera calibrations ({', '.join(sorted(cams))}); "
+            "train one camera per run (a split of one calibration, or pass --calib)",
+            root,
+        )
     camera = train.camera if not cfg.data.calib else training_camera(native, size)
     return TrainData(train, camera, val, root, cfg.data.raw)

@@ -1,0 +1,59 @@
+"""A run killed with SIGKILL resumes cleanly: the checkpoint is whole, the run finishes, weights match."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import torch
+
+SCRIPT = textwrap.dedent(
+    """
+    import sys
+    from urdn_cli.cameras import create
+    from urdn_cli.train.analytic import SceneDataset
+    from urdn_cli.train.config import build
+    from urdn_cli.train.trainer import Trainer, TrainData
+
+    out, resume = sys.argv[1], sys.argv[2] == "1"
+    cam = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
+    cfg = build("tiny", sets=["batch_size=2", "max_steps=4", "epochs=3", "checkpoint_every=1", "log_every=1",
+                              "validate=false", "sample_every=1000", f'luts="{out}/luts"'])
+    Trainer(cfg, out + "/run", TrainData(SceneDataset(cam, n=6, seed=1), cam), resume=resume,
+            show_progress=False).run()
+    """
+)
+
+
+def test_sigkill_then_resume(tmp_path):
+    script = tmp_path / "run.py"
+    script.write_text(SCRIPT)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    ref = tmp_path / "ref"
+    subprocess.run([sys.executable, str(script), str(ref), "0"], env=env, check=True, timeout=300)
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, str(script), str(killed), "0"], env=env)
+    last = killed / "run" / "checkpoints" / "last.pt"
+    deadline = time.time() + 300
+    while not last.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(0.3)  # mid-way through the next step (or its checkpoint write)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert last.exists()
+    ck = torch.load(last, weights_only=False)  # whole, never truncated
+    assert 1 <= ck["step"] <= 4
+    # a temporary file from the killed write may remain; the resumed run is unaffected by it
+    subprocess.run([sys.executable, str(script), str(killed), "1"], env=env, check=True, timeout=300)
+    a = torch.load(ref / "run" / "checkpoints" / "last.pt", weights_only=False)
+    b = torch.load(last, weights_only=False)
+    assert a["step"] == b["step"] == 4
+    for k, v in a["models"]["depth"].items():
+        assert torch.equal(v, b["models"]["depth"][k]), k
+    for k, v in a["models"]["pose"].items():
+        assert torch.equal(v, b["models"]["pose"][k]), k
+    assert not [p.name for p in last.parent.iterdir() if p.name.startswith(".")]  # killed temporaries removed
