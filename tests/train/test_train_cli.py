@@ -86,3 +86,40 @@ def test_train_resume_and_predict(kitti_tiny, tmp_path, monkeypatch):
     )
     assert r.exit_code == 0, r.stderr
     assert "trained 1 steps" in r.stdout and "no median scaling" in r.stdout
+
+
+def test_woodscape_fisheye_trains_on_distance_and_validates(tmp_path_factory, tmp_path, monkeypatch):
+    root = tmp_path_factory.mktemp("synth_train") / "woodscape"
+    synthesize(
+        SynthOptions(
+            out=root, camera="woodscape_fv", size=(160, 121), sequences=3, frames=5, seed=6, lidar_azimuth_step=0.72
+        )
+    )
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--preset",
+            "tiny",
+            "--data",
+            str(root),
+            "--run-dir",
+            str(tmp_path / "r"),
+            "--set",
+            "data.size=64x64",
+            "--set",
+            "optim.batch_size=2",
+            "--set",
+            "optim.max_steps=1",
+            "--json",
+        ],
+    )
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["output"] == "distance" and out["size"] == [64, 64]
+    val = out["validation"]
+    assert val is not None and val["quantity"] == "distance" and val["n_images"] >= 1
+    assert 0 < val["best_constant"]["abs_rel"] < 1
+    ck = torch.load(tmp_path / "r" / "checkpoints" / "last.pt", weights_only=False)
+    assert ck["camera"]["model"] == "polynomial"

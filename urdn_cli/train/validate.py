@@ -55,14 +55,10 @@ def ground_truth(item: dict, output: str, dataset_root=None, raw: bool = True) -
     if dataset_root is None:
         return None
     try:
-        from ..data import frame_paths, read_split  # noqa: F401
+        from ..data import frame_paths, parse_line
     except ImportError:
         return None
-    from ..data import SplitLine  # type: ignore[attr-defined]
-
-    line = item["line"]
-    parts = str(line).split()
-    sl = SplitLine(parts[0], int(parts[1]), parts[2]) if len(parts) == 3 else SplitLine("", 0, parts[0])
+    sl = parse_line(str(item["line"]))
     fp = frame_paths(dataset_root, sl, raw=raw)
     path = fp.dense_distance if output == "distance" else fp.dense_depth
     if path is None or not path.exists():
