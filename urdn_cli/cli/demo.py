@@ -1,9 +1,65 @@
-"""`urdn demo` (not yet implemented: registers nothing)."""
+"""``urdn demo``: synthesise, bake, train, evaluate and predict on built-in synthetic data; write a report."""
 
 from __future__ import annotations
 
+import contextlib
+from pathlib import Path
+
 import typer
+
+from .common import console, handle_errors, print_json
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the root app."""
+    """Add ``urdn demo`` to the root app."""
+    app.command("demo")(demo)
+
+
+@handle_errors
+def demo(
+    folder: Path = typer.Argument(Path("urdn-demo"), help="Where to write data, runs and report.md."),
+    minutes: float = typer.Option(10.0, "--minutes", help="Total budget in minutes (training gets ~70%)."),
+    camera: list[str] = typer.Option([], "--camera", help="kitti and/or woodscape_fv (default: both)."),
+    seed: int = typer.Option(0, "--seed", help="Random seed for data and training."),
+    sequences: int = typer.Option(5, "--sequences", help="Sequences per dataset (the last is held out)."),
+    frames: int = typer.Option(30, "--frames", help="Frames per sequence."),
+    json_out: bool = typer.Option(False, "--json", help="Print the result as JSON on stdout."),
+) -> None:
+    """Run the whole pipeline on a KITTI-like distorted camera and a 190° fisheye; write DIR/report.md."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from ..demo import run_demo
+
+    err = console(stderr=True)
+
+    @contextlib.contextmanager
+    def progress_factory(label: str):
+        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                      TimeElapsedColumn(), console=err, transient=True) as p:
+            task = p.add_task(label, total=None)
+
+            def cb(done: int, total: int) -> None:
+                p.update(task, completed=done, total=total)
+
+            yield cb
+
+    report, results = run_demo(folder, minutes, camera or None, seed, log=err.print,
+                               progress_factory=None if json_out else progress_factory,
+                               sequences=sequences, frames=frames)
+    if json_out:
+        print_json({"report": str(report), "cameras": [
+            {"preset": r.preset, "metrics": r.report["metrics"], "checkpoint": str(r.checkpoint),
+             "steps": r.steps} for r in results]})
+        return
+    from rich.table import Table
+
+    t = Table(title="urdn demo: held-out sequence vs LiDAR, no median scaling")
+    for col in ("camera", "abs_rel", "rmse", "a1", "best constant abs_rel"):
+        t.add_column(col)
+    for r in results:
+        m = r.report["metrics"]
+        bc = "" if r.best_constant_abs_rel is None else f"{r.best_constant_abs_rel:.3f}"
+        t.add_row(r.preset, f"{m['abs_rel']:.3f}", f"{m['rmse']:.2f}", f"{m['a1']:.3f}", bc)
+    c = console()
+    c.print(t)
+    c.print(f"report: {report}")

@@ -1,0 +1,255 @@
+"""``urdn demo``: the whole pipeline on built-in synthetic data, in one command.
+
+For each camera (KITTI-like raw brown_conrady, WoodScape-like 190° polynomial fisheye): synthesise a
+small dataset, bake its ray LUT, train the ``tiny`` preset within a time budget, evaluate on the
+held-out sequence against its LiDAR, predict a few frames, and write ``DIR/report.md`` with the
+metrics table and PNGs. Every step is a library call; this module only sequences them.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+
+#: preset -> (label, render size, training size)
+CAMERAS: dict[str, tuple[str, tuple[int, int], tuple[int, int]]] = {
+    "kitti": ("KITTI-like raw frames (brown_conrady, barrel distortion)", (384, 128), (192, 64)),
+    "woodscape_fv": ("WoodScape-like 190° fisheye (polynomial)", (256, 192), (128, 96)),
+}
+
+
+@dataclass
+class DemoResult:
+    """What one camera's run produced."""
+
+    preset: str
+    data: Path
+    run_dir: Path
+    checkpoint: Path
+    lut: Path
+    report: dict
+    steps: int
+    train_seconds: float
+    images_per_second: float
+    best_constant_abs_rel: float | None
+    pngs: dict[str, Path] = field(default_factory=dict)
+
+
+def _say(log: Callable[[str], None] | None, msg: str) -> None:
+    if log is not None:
+        log(msg)
+
+
+def synth_dataset(out: Path, preset: str, size: tuple[int, int], sequences: int, frames: int, seed: int,
+                  progress: Callable[[int, int], None] | None = None) -> Path:
+    """Render the dataset (skipped when ``out`` already holds one). Returns ``out``."""
+    from .data.synthetic.writer import SynthOptions, synthesize
+
+    if (out / "splits").is_dir():
+        return out
+    synthesize(SynthOptions(out=out, camera=preset, size=size, sequences=sequences, frames=frames, seed=seed,
+                            lidar_azimuth_step=0.18), progress=progress)
+    return out
+
+
+def train_config(data: Path, size: tuple[int, int], max_steps: int, seed: int, extra: list[str] = ()):
+    """The tiny preset on ``data`` at ``size`` for ``max_steps`` steps."""
+    from .train.config import build
+
+    sets = [f"data.size={size[0]}x{size[1]}", f"optim.max_steps={max_steps}", f"run.seed={seed}",
+            "run.sample_every=100000", *extra]
+    return build("tiny", {}, None, sets, {"data": {"root": str(data)}})
+
+
+def steps_for_budget(data: Path, size: tuple[int, int], seconds: float, scratch: Path, seed: int) -> tuple[int, float]:
+    """Time a few training steps and return (steps that fit in ``seconds``, seconds per step)."""
+    import shutil
+
+    from .train.trainer import Trainer, open_training_data
+
+    probe = 6
+    cfg = train_config(data, size, 20, seed, ["run.validate=false"])
+    td = open_training_data(cfg)
+    tr = Trainer(cfg, scratch, td, resume=False, show_progress=False)
+    t0 = time.perf_counter()
+    tr.run(stop_after=1)  # warm-up: first step pays for allocation and the LUT
+    t1 = time.perf_counter()
+    tr2 = Trainer(cfg, scratch, td, resume=True, show_progress=False)
+    tr2.run(stop_after=probe + 1)
+    per_step = (time.perf_counter() - t1) / probe
+    shutil.rmtree(scratch, ignore_errors=True)
+    del t0
+    # validation, checkpoints and the final evaluation take a share of the budget
+    return max(10, int(0.85 * seconds / per_step)), per_step
+
+
+def run_camera(root: Path, preset: str, seconds: float, seed: int = 0, sequences: int = 5, frames: int = 30,
+               log: Callable[[str], None] | None = None, progress_factory=None) -> DemoResult:
+    """Synthesise, bake, train, evaluate and predict for one camera preset under ``root/preset``."""
+    from .evaluate.pipeline import evaluate
+    from .evaluate.report import write_plot
+    from .lut import get_or_bake
+    from .train.trainer import Trainer, open_training_data
+
+    label, render_size, train_size = CAMERAS[preset]
+    base = root / preset
+    data = base / "data"
+    _say(log, f"[{preset}] synthesising {sequences}×{frames} frames at {render_size[0]}x{render_size[1]} → {data}")
+    if progress_factory is not None:
+        with progress_factory(f"synth {preset}") as cb:
+            synth_dataset(data, preset, render_size, sequences, frames, seed, cb)
+    else:
+        synth_dataset(data, preset, render_size, sequences, frames, seed)
+
+    steps, per_step = steps_for_budget(data, train_size, seconds, base / ".probe", seed)
+    cfg = train_config(data, train_size, steps, seed, [f"data.luts={base / 'luts'}"])
+    td = open_training_data(cfg)
+    lut = get_or_bake(td.camera, train_size, scales=4, folder=base / "luts")
+    lut_path = Path(lut.path) if getattr(lut, "path", None) else base / "luts"
+    _say(log, f"[{preset}] training tiny: {steps} steps (~{per_step:.2f} s/step measured) at "
+              f"{train_size[0]}x{train_size[1]}")
+    run_dir = base / "run"
+    resume = (run_dir / "checkpoints" / "last.pt").exists()
+    t0 = time.perf_counter()
+    summary = Trainer(cfg, run_dir, td, resume=resume, show_progress=progress_factory is not None).run()
+    train_seconds = time.perf_counter() - t0
+    ckpt = Path(summary["checkpoint"])
+
+    _say(log, f"[{preset}] evaluating on the held-out sequence against LiDAR")
+    res = evaluate(data, split="eigen", checkpoint=ckpt, gt="velodyne", camera="raw", details=True)
+    pngs = {"errors": write_plot(res, base / "eval.png")}
+    pngs["curve"] = plot_training_curve(run_dir / "metrics.jsonl", base / "training_curve.png")
+    pngs["predictions"] = predict_panel(ckpt, data, base / "predictions.png")
+    val = summary.get("validation") or {}
+    best_const = (val.get("best_constant") or {}).get("abs_rel")
+    return DemoResult(preset=preset, data=data, run_dir=run_dir, checkpoint=ckpt, lut=lut_path, report=res.report,
+                      steps=int(summary["steps"]), train_seconds=train_seconds,
+                      images_per_second=cfg.optim.batch_size * summary["steps"] / max(train_seconds, 1e-9),
+                      best_constant_abs_rel=best_const, pngs=pngs)
+
+
+def plot_training_curve(metrics: Path, out: Path) -> Path:
+    """PNG of the training loss (and validation abs rel where present) against the step."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [json.loads(line) for line in metrics.read_text().splitlines() if line.strip()]
+    tr = [(r["step"], r["loss"]) for r in rows if "loss" in r and r.get("kind", "train") == "train"]
+    va = [(r["step"], r["abs_rel"]) for r in rows if "abs_rel" in r]
+    if not va:
+        va = [(r["step"], r["metrics"]["abs_rel"]) for r in rows if isinstance(r.get("metrics"), dict)]
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    if tr:
+        s, v = zip(*tr, strict=True)
+        ax.plot(s, v, lw=1, label="training loss")
+    ax.set_xlabel("step")
+    ax.set_ylabel("loss")
+    ax.grid(alpha=0.3)
+    if va:
+        ax2 = ax.twinx()
+        s, v = zip(*va, strict=True)
+        ax2.plot(s, v, "o-", color="tab:red", label="validation abs rel")
+        ax2.set_ylabel("validation abs rel", color="tab:red")
+    ax.set_title("training curve")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def predict_panel(checkpoint: Path, data: Path, out: Path, n: int = 3) -> Path:
+    """PNG: a few held-out raw frames beside their predicted depth and the dense ground truth."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import torch
+
+    from . import data as D
+    from .evaluate.pipeline import images_to_batch, read_image
+    from .nets import load_predictor
+
+    pred = load_predictor(checkpoint)
+    lines = D.read_split(D.split_path(data, "eigen", "test"))
+    pick = [lines[i] for i in np.linspace(0, len(lines) - 1, n).round().astype(int)]
+    fig, axes = plt.subplots(n, 3, figsize=(12, 2.2 * n * max(1.0, pred.size[1] / pred.size[0] * 3)))
+    for row, line in zip(np.atleast_2d(axes), pick, strict=True):
+        fp = D.frame_paths(data, line, raw=True)
+        img = read_image(fp.image)
+        with torch.no_grad():
+            d = pred(images_to_batch([img], pred.size))[0, 0].cpu().numpy()
+        gt_path = fp.dense_distance if pred.output == "distance" else fp.dense_depth
+        gt = np.load(gt_path) if gt_path is not None and Path(gt_path).exists() else None
+        vmax = float(np.percentile(d, 95))
+        row[0].imshow(img)
+        row[0].set_title("raw input")
+        row[1].imshow(d, cmap="magma_r", vmin=0, vmax=vmax)
+        row[1].set_title(f"predicted {pred.output} (m)")
+        if gt is not None:
+            row[2].imshow(np.where(gt > 0, gt, np.nan), cmap="magma_r", vmin=0, vmax=vmax)
+            row[2].set_title(f"ground-truth {pred.output} (m)")
+        for a in row:
+            a.axis("off")
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
+METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
+
+
+def write_report(root: Path, results: list[DemoResult], minutes: float) -> Path:
+    """``root/report.md``: the metrics table (a row of the paper's Table 1 per camera) and the PNGs."""
+    from .fsutil import write_text_atomic
+
+    lines = ["# urdn demo report", "",
+             f"Synthetic data, `tiny` preset, about {minutes:g} minutes of CPU training in all. Metrics on the "
+             "held-out sequence against its simulated 64-beam LiDAR, projected through the raw lens model, "
+             "**without median scaling** (the pose translation is scaled by odometry).", "",
+             "| camera | model | GT | images | abs_rel | sq_rel | rmse | rmse_log | a1 | a2 | a3 "
+             "| best constant abs_rel |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in results:
+        m = r.report["metrics"]
+        const = "" if r.best_constant_abs_rel is None else f"{r.best_constant_abs_rel:.3f}"
+        model = r.report["evaluated"].get("camera_model", "")
+        gt = f"{r.report['ground_truth']['source']} ({r.report['ground_truth']['value']})"
+        cells = [CAMERAS[r.preset][0], model, gt, str(r.report["n_images"]), *(f"{m[k]:.3f}" for k in METRICS), const]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "The best constant predictor is the single depth that minimises abs_rel on the validation "
+              "split; a model that learned geometry beats it by a wide margin.", ""]
+    for r in results:
+        lines += [f"## {CAMERAS[r.preset][0]}", "",
+                  f"- data: `{r.data}`; LUT: `{r.lut}`; checkpoint: `{r.checkpoint}`",
+                  f"- {r.steps} training steps in {r.train_seconds:.0f} s ({r.images_per_second:.1f} images/s)",
+                  "", f"![training curve]({r.pngs['curve'].relative_to(root)})", "",
+                  f"![predictions]({r.pngs['predictions'].relative_to(root)})", "",
+                  f"![errors]({r.pngs['errors'].relative_to(root)})", ""]
+    return write_text_atomic(root / "report.md", "\n".join(lines) + "\n")
+
+
+def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None, seed: int = 0,
+             log: Callable[[str], None] | None = None, progress_factory=None,
+             sequences: int = 5, frames: int = 30) -> tuple[Path, list[DemoResult]]:
+    """The whole demo. ``minutes`` is the total training budget, shared by the cameras."""
+    cams = cameras or list(CAMERAS)
+    for c in cams:
+        if c not in CAMERAS:
+            raise UserError(f"--camera must be one of {', '.join(CAMERAS)}, got {c!r}")
+    if minutes <= 0:
+        raise UserError(f"--minutes must be positive, got {minutes}")
+    root.mkdir(parents=True, exist_ok=True)
+    # about 70% of the budget trains; the rest synthesises, bakes, evaluates and plots
+    per_cam = 60.0 * minutes * 0.7 / len(cams)
+    results = [run_camera(root, c, per_cam, seed, sequences, frames, log, progress_factory) for c in cams]
+    return write_report(root, results, minutes), results
