@@ -29,12 +29,12 @@ def train(
 ) -> None:
     """Train the depth and pose networks on raw distorted (or fisheye) video.
 
-    Config sections and keys: [data] root calib camera split size raw augment min_speed num_workers luts;
+    Config sections and keys: [data] root calib camera split size raw augment min_speed luts cache;
     [model] encoder_layers pretrained output min_depth max_depth; [loss] ssim_weight smoothness
     consistency percentile num_scales; [ablation] backward_sequence super_resolution cross_sequence
     automask clipping; [optim] lr batch_size epochs max_steps weight_decay lookahead_k lookahead_alpha
     pct_start div_factor final_div_factor grad_clip; [run] preset seed device log_every sample_every
-    checkpoint_every keep_epochs validate val_max_images amp channels_last.
+    checkpoint_every keep_epochs validate val_every_steps val_max_images amp channels_last.
     """
     from .. import workspace
     from ..errors import UserError

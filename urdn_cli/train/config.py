@@ -38,7 +38,6 @@ class DataConfig:
     raw: bool = True  # raw distorted images (False: the rectified pinhole images, for comparison)
     augment: bool = True
     min_speed: float = 0.5
-    num_workers: int = 0
     luts: str = "luts"
     cache: bool = False  # keep decoded samples in memory (only when augment is off: items are then fixed)
 
@@ -170,7 +169,6 @@ NON_NEGATIVE = {
     ("loss", "smoothness"),
     ("loss", "consistency"),
     ("data", "min_speed"),
-    ("data", "num_workers"),
     ("run", "seed"),
     ("run", "keep_epochs"),
     ("run", "val_every_steps"),
