@@ -1,0 +1,322 @@
+"""Reproduce the paper's claims in miniature on synthetic data and regenerate ``docs/results.md``.
+
+    python experiments/reproduce.py [--minutes-per-run 4] [--seed 0] [--out experiments/runs]
+
+1. Table 1 analogue: training on raw distorted frames (brown_conrady) vs on their rectified
+   pinhole counterpart vs on a 190° fisheye (polynomial), each evaluated against its own LiDAR;
+   and the share of the raw field of view that rectification crops away.
+2. Table 2 analogue: the ablation ladder on raw frames (full; no backward sequence; no
+   super-resolution; no cross-sequence consistency).
+3. Deployment: the raw and the rectified models evaluated on frames rendered with the focal length
+   perturbed by ±2 % and ±5 %; the raw model sees the raw frames, the rectified model sees them
+   rectified with the nominal calibration (as a deployed rectifying pipeline would).
+
+Every run of one camera trains for the same number of steps with the same seed (the step count is
+measured once so that one run fits ``--minutes-per-run`` on this machine). All numbers are written
+with their seed and budget.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from urdn_cli import demo  # noqa: E402
+from urdn_cli.evaluate.metrics import METRICS, compute_errors, mean_errors  # noqa: E402
+
+KITTI_RENDER = (384, 128)
+FISHEYE_RENDER = (256, 192)
+PERTURB = (-0.05, -0.02, 0.0, 0.02, 0.05)
+ABLATIONS = {
+    "full": [],
+    "no backward sequence": ["ablation.backward_sequence=false"],
+    "no super-resolution": ["ablation.super_resolution=false"],
+    "no cross-sequence consistency": ["ablation.cross_sequence=false"],
+}
+
+
+def log(msg: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+def train(name: str, data: Path, out: Path, steps: int, seed: int, sets: list[str]) -> tuple[Path, dict]:
+    """Train the tiny preset (auto size) for ``steps`` steps; reuse a finished run."""
+    from urdn_cli.train.config import build
+    from urdn_cli.train.trainer import Trainer, open_training_data
+
+    run_dir = out / name.replace(" ", "_")
+    done = run_dir / "summary.json"
+    if done.exists():
+        return run_dir / "checkpoints" / "last.pt", json.loads(done.read_text())
+    cfg = build("tiny", {}, None, [f"optim.max_steps={steps}", f"run.seed={seed}", "run.sample_every=100000",
+                                   f"data.luts={out / 'luts'}", *sets], {"data": {"root": str(data)}})
+    td = open_training_data(cfg)
+    resume = (run_dir / "checkpoints" / "last.pt").exists()
+    t0 = time.perf_counter()
+    summary = Trainer(cfg, run_dir, td, resume=resume, show_progress=False).run()
+    summary["seconds"] = time.perf_counter() - t0
+    done.write_text(json.dumps(summary, default=str))
+    return Path(summary["checkpoint"]), summary
+
+
+def evaluate(data: Path, ckpt: Path, camera: str) -> dict:
+    from urdn_cli.evaluate.pipeline import evaluate as ev
+
+    return ev(data, split="eigen", checkpoint=ckpt, gt="velodyne", camera=camera).report
+
+
+def probe_steps(data: Path, out: Path, seconds: float, seed: int) -> int:
+    from urdn_cli.train.config import auto_size
+
+    cam = native_camera(data)
+    size = auto_size("tiny", cam.width, cam.height)
+    steps, per = demo.steps_for_budget(data, size, seconds, out / ".probe", seed)
+    log(f"  {per:.2f} s/step at {size[0]}x{size[1]} -> {steps} steps per run")
+    return steps
+
+
+def native_camera(data: Path):
+    """The dataset's raw camera at its rendered size."""
+    from urdn_cli.calib import read_camera
+    from urdn_cli.data import detect_layout
+
+    if detect_layout(data) == "kitti":
+        return read_camera(next(data.glob("*/calib_cam_to_cam.txt")), camera="02")
+    return read_camera(next((data / "calibration_data" / "calibration").glob("*.json")))
+
+
+# ------------------------------------------------------------------ field of view
+def fov_rows(kitti: Path, fisheye: Path) -> list[tuple[str, float]]:
+    """Share of each raw camera's field of view that rectification crops away."""
+    from urdn_cli.calib import read_camera
+    from urdn_cli.cameras import create
+    from urdn_cli.data.synthetic import presets as P
+    from urdn_cli.rectify import fov_share_kept, rotation_between
+
+    raw = P.kitti_raw_camera()
+    rect = P.kitti_rect_camera()
+    rows = [("KITTI camera 02, raw 1392x512 → KITTI's rectified 1242x375",
+             1 - fov_share_kept(raw, rect, rotation_between(raw, rect)))]
+    calib = next(kitti.glob("*/calib_cam_to_cam.txt"))
+    sraw, srect = read_camera(calib, camera="02"), read_camera(calib, camera="02", rectified=True)
+    rows.append((f"synthetic KITTI raw {sraw.width}x{sraw.height} → rectified {srect.width}x{srect.height}",
+                 1 - fov_share_kept(sraw, srect, rotation_between(sraw, srect))))
+    fe = P.woodscape_camera()
+    k1 = fe.params["k1"]
+    pin = create("rectilinear", fe.width, fe.height, fx=k1, fy=k1 * fe.params["aspect_ratio"],
+                 cx=fe.params["cx"], cy=fe.params["cy"])
+    rows.append(("WoodScape FV 1280x966 → pinhole of the same size and centre focal length",
+                 1 - fov_share_kept(fe, pin)))
+    del fisheye
+    return rows
+
+
+# ------------------------------------------------------------------ deployment
+def deployment(nominal: Path, out: Path, raw_ckpt: Path, rect_ckpt: Path, seed: int, frames: int) -> list[dict]:
+    """Evaluate both models on frames rendered with a perturbed focal length (dense ground truth)."""
+    import cv2
+    import torch
+
+    from urdn_cli import data as D
+    from urdn_cli.calib import read_camera
+    from urdn_cli.data.synthetic import presets as P
+    from urdn_cli.data.synthetic.writer import SynthOptions, synthesize
+    from urdn_cli.evaluate.pipeline import images_to_batch, read_image
+    from urdn_cli.nets import load_predictor
+    from urdn_cli.rectify import remap_grid, rotation_between
+
+    calib = next(nominal.glob("*/calib_cam_to_cam.txt"))
+    nom_raw = read_camera(calib, camera="02")
+    nom_rect = read_camera(calib, camera="02", rectified=True)
+    R = rotation_between(nom_raw, nom_rect)
+    grid, gvalid = remap_grid(nom_raw, nom_rect, R)
+    raw_model, rect_model = load_predictor(raw_ckpt), load_predictor(rect_ckpt)
+    rows = []
+    for d in PERTURB:
+        folder = out / f"deploy_{d:+.2f}"
+        if not (folder / "splits").is_dir():
+            base = P.kitti_raw_camera()
+            cam = base.with_params(fx=base.params["fx"] * (1 + d), fy=base.params["fy"] * (1 + d))
+            f = out / f"deploy_{d:+.2f}.yaml"
+            f.write_text(cam.to_yaml())
+            synthesize(SynthOptions(out=folder, camera=str(f), size=KITTI_RENDER, sequences=1, frames=frames,
+                                    seed=seed + 1000, lidar_azimuth_step=0.72))
+        true_raw = read_camera(next(folder.glob("*/calib_cam_to_cam.txt")), camera="02")
+        true_rays, _ = true_raw.unproject(true_raw.pixel_grid())
+        lines = D.read_split(D.split_path(folder, "eigen", "test"))
+        per_a, per_b = [], []
+        for line in lines:
+            fp = D.frame_paths(folder, line, raw=True)
+            img = read_image(fp.image)
+            gt_depth = np.load(fp.dense_depth)
+            gt_dist = np.load(fp.dense_distance)
+            with torch.no_grad():
+                pa = raw_model(images_to_batch([img], raw_model.size))[0, 0].numpy()
+            pa = cv2.resize(pa, (gt_depth.shape[1], gt_depth.shape[0]), interpolation=cv2.INTER_LINEAR)
+            m = (gt_depth > 1e-3) & (gt_depth < 80)
+            per_a.append(compute_errors(gt_depth[m], np.clip(pa[m], 1e-3, 80)))
+            # rectified pipeline: resample with the nominal calibration, predict, compare with the true
+            # z-depth (in the nominal rectified frame) of the point that each rectified pixel really sees
+            rimg = cv2.remap(img, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+            with torch.no_grad():
+                pb = rect_model(images_to_batch([rimg], rect_model.size))[0, 0].numpy()
+            pb = cv2.resize(pb, (nom_rect.width, nom_rect.height), interpolation=cv2.INTER_LINEAR)
+            q = np.rint(grid).astype(int)
+            qu = np.clip(q[..., 0], 0, true_raw.width - 1)
+            qv = np.clip(q[..., 1], 0, true_raw.height - 1)
+            X = gt_dist[qv, qu][..., None] * true_rays[qv, qu]
+            z = X @ R[2]
+            mb = gvalid & (gt_dist[qv, qu] > 0) & (z > 1e-3) & (z < 80)
+            per_b.append(compute_errors(z[mb], np.clip(pb[mb], 1e-3, 80)))
+        rows.append({"focal": d, "raw": mean_errors(per_a), "rectified": mean_errors(per_b), "n": len(lines)})
+        log(f"  focal {d:+.0%}: raw abs_rel {rows[-1]['raw']['abs_rel']:.3f}, "
+            f"rectified-by-nominal abs_rel {rows[-1]['rectified']['abs_rel']:.3f}")
+    return rows
+
+
+# ------------------------------------------------------------------ report
+def fmt_row(label: str, m: dict, extra: str = "") -> str:
+    return f"| {label} | " + " | ".join(f"{m[k]:.3f}" for k in METRICS) + f" |{extra}"
+
+
+def plots(docs: Path, table1: dict, table2: dict, deploy: list[dict]) -> dict[str, str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = {}
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
+    for ax, (title, tab) in zip(axes, (("Table 1 analogue", table1), ("Table 2 analogue (raw KITTI-like)", table2)),
+                                strict=True):
+        names = list(tab)
+        ax.barh(names, [tab[n]["metrics"]["abs_rel"] for n in names], color="tab:blue")
+        ax.set_xlabel("abs rel (lower is better)")
+        ax.set_title(title)
+        ax.invert_yaxis()
+    fig.tight_layout()
+    fig.savefig(docs / "results_tables.png", dpi=110)
+    plt.close(fig)
+    out["tables"] = "results_tables.png"
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    f = [100 * r["focal"] for r in deploy]
+    ax.plot(f, [r["raw"]["abs_rel"] for r in deploy], "o-", label="raw model on raw frames")
+    ax.plot(f, [r["rectified"]["abs_rel"] for r in deploy], "s--", label="rectified model, nominal rectification")
+    ax.set_xlabel("focal length perturbation (%)")
+    ax.set_ylabel("abs rel")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(docs / "results_deployment.png", dpi=110)
+    plt.close(fig)
+    out["deployment"] = "results_deployment.png"
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=ROOT / "experiments" / "runs")
+    ap.add_argument("--docs", type=Path, default=ROOT / "docs")
+    ap.add_argument("--minutes-per-run", type=float, default=4.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--sequences", type=int, default=5)
+    ap.add_argument("--frames", type=int, default=30)
+    ap.add_argument("--skip-ablations", action="store_true")
+    a = ap.parse_args()
+    out, docs = a.out, a.docs
+    out.mkdir(parents=True, exist_ok=True)
+    docs.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+
+    log("synthesising the KITTI-like and fisheye datasets")
+    kitti = demo.synth_dataset(out / "kitti", "kitti", KITTI_RENDER, a.sequences, a.frames, a.seed)
+    fisheye = demo.synth_dataset(out / "fisheye", "woodscape_fv", FISHEYE_RENDER, a.sequences, a.frames, a.seed)
+    budget = 60 * a.minutes_per_run
+    log("measuring training speed")
+    k_steps = probe_steps(kitti, out, budget, a.seed)
+    f_steps = probe_steps(fisheye, out, budget, a.seed)
+
+    table1, table2, runs = {}, {}, {}
+    log("Table 1: raw")
+    ck, s = train("raw", kitti, out, k_steps, a.seed, [])
+    runs["raw"] = (ck, s)
+    table1["raw distorted (brown_conrady), eval raw"] = evaluate(kitti, ck, "raw")
+    table2["full"] = table1["raw distorted (brown_conrady), eval raw"]
+    log("Table 1: rectified")
+    ck, s = train("rectified", kitti, out, k_steps, a.seed, ["data.raw=false"])
+    runs["rectified"] = (ck, s)
+    table1["rectified pinhole (rectilinear), eval rectified"] = evaluate(kitti, ck, "rectified")
+    log("Table 1: fisheye")
+    ck, s = train("fisheye", fisheye, out, f_steps, a.seed, [])
+    runs["fisheye"] = (ck, s)
+    table1["190° fisheye (polynomial), eval raw distance"] = evaluate(fisheye, ck, "raw")
+    if not a.skip_ablations:
+        for name, sets in ABLATIONS.items():
+            if name == "full":
+                continue
+            log(f"Table 2: {name}")
+            ck, s = train(name, kitti, out, k_steps, a.seed, sets)
+            runs[name] = (ck, s)
+            table2[name] = evaluate(kitti, ck, "raw")
+    log("deployment: perturbed focal length")
+    deploy = deployment(kitti, out, runs["raw"][0], runs["rectified"][0], a.seed, a.frames)
+    fov = fov_rows(kitti, fisheye)
+    pngs = plots(docs, table1, table2, deploy)
+    write_results(docs, a, table1, table2, deploy, fov, runs, k_steps, f_steps, pngs, time.perf_counter() - t_start)
+    log(f"wrote {docs / 'results.md'}")
+
+
+def write_results(docs, a, table1, table2, deploy, fov, runs, k_steps, f_steps, pngs, seconds) -> None:
+    head = "| run | " + " | ".join(METRICS) + " |\n| --- |" + " --- |" * len(METRICS)
+    L = ["# Results: the paper's claims in miniature", "",
+         "Regenerate with `python experiments/reproduce.py "
+         f"--minutes-per-run {a.minutes_per_run:g} --seed {a.seed}` (this file was written by it).", "",
+         f"Setup: synthetic data from `urdn synth` (seed {a.seed}; {a.sequences} sequences × {a.frames} frames, "
+         "the last sequence held out for test), the `tiny` preset (ResNet-18, batch 4, Ranger with one-cycle), "
+         f"seed {a.seed}; every KITTI-like run trains {k_steps} steps and the fisheye run {f_steps} steps "
+         f"(the number that fits {a.minutes_per_run:g} minutes on this 2-core CPU). Metrics: Eigen, "
+         "Monodepth2's protocol against the simulated 64-beam LiDAR projected through each run's own camera, "
+         "**no median scaling** (scale from odometry). Tiny budgets: these numbers show trends, not the "
+         f"paper's absolute values. Total wall time {seconds / 60:.0f} min.", "",
+         "## 1. Raw distorted vs rectified vs fisheye (Table 1 analogue)", "", head]
+    for k, rep in table1.items():
+        L.append(fmt_row(k, rep["metrics"]))
+    L += ["", "Share of the raw field of view that rectification crops away:", "",
+          "| camera | cropped |", "| --- | --- |"]
+    L += [f"| {k} | {v:.1%} |" for k, v in fov]
+    L += ["", "## 2. Ablation ladder on raw frames (Table 2 analogue)", "", head]
+    for k, rep in table2.items():
+        L.append(fmt_row(k, rep["metrics"]))
+    L += ["", f"![tables]({pngs['tables']})", "",
+          "## 3. Deployment: focal length perturbed, with and without rectification", "",
+          "Frames of an unseen scene (seed +1000) rendered with fx, fy scaled by the factor below; dense "
+          "ground truth. The raw model sees the raw frames as they are. The rectified model sees them "
+          "rectified with the *nominal* calibration and is scored against the true depth of the point each "
+          "rectified pixel really shows.", "",
+          "| focal | raw model abs_rel | raw a1 | rectified-by-nominal abs_rel | rectified a1 |",
+          "| --- | --- | --- | --- | --- |"]
+    for r in deploy:
+        L.append(f"| {r['focal']:+.0%} | {r['raw']['abs_rel']:.3f} | {r['raw']['a1']:.3f} | "
+                 f"{r['rectified']['abs_rel']:.3f} | {r['rectified']['a1']:.3f} |")
+    L += ["", f"![deployment]({pngs['deployment']})", "", "## Runs", "", "| run | steps | seconds | skipped steps |",
+          "| --- | --- | --- | --- |"]
+    for k, (_ck, s) in runs.items():
+        L.append(f"| {k} | {s['steps']} | {s.get('seconds', 0):.0f} | {s.get('skipped_steps', 0)} |")
+    L += ["", "## Reading", "", "_See the notes below the tables (written by hand after the run)._", ""]
+    (docs / "results.md").write_text("\n".join(L) + "\n")
+    (docs / "results.json").write_text(json.dumps({"table1": {k: v["metrics"] for k, v in table1.items()},
+                                                    "table2": {k: v["metrics"] for k, v in table2.items()},
+                                                    "deployment": deploy, "fov_cropped": fov,
+                                                    "steps": {"kitti": k_steps, "fisheye": f_steps}}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
