@@ -32,8 +32,7 @@ def remap_grid(src: Camera, dst: Camera, R_dst_from_src: np.ndarray | None = Non
     R = np.eye(3) if R_dst_from_src is None else np.asarray(R_dst_from_src, dtype=np.float64)
     rays, valid = dst.unproject(dst.pixel_grid())
     uv, pvalid = src.project(rays @ R)  # X_src = R^T X_dst, row-vector form
-    inside = (uv[..., 0] > -0.5) & (uv[..., 0] < src.width - 0.5) & (uv[..., 1] > -0.5) & (uv[..., 1] < src.height - 0.5)
-    return uv.astype(np.float32), valid & pvalid & inside
+    return uv.astype(np.float32), valid & pvalid & _inside(uv, src.width, src.height)
 
 
 def warp_image(image: np.ndarray, src: Camera, dst: Camera, R_dst_from_src: np.ndarray | None = None) -> np.ndarray:
@@ -56,6 +55,10 @@ def fov_share_kept(raw: Camera, rectified: Camera, R_rect_from_raw: np.ndarray |
     R = np.eye(3) if R_rect_from_raw is None else np.asarray(R_rect_from_raw, dtype=np.float64)
     rays, valid = raw.unproject(raw.pixel_grid())
     uv, pvalid = rectified.project(rays @ R.T)
-    w, h = rectified.width, rectified.height
-    inside = (uv[..., 0] > -0.5) & (uv[..., 0] < w - 0.5) & (uv[..., 1] > -0.5) & (uv[..., 1] < h - 0.5)
+    inside = _inside(uv, rectified.width, rectified.height)
     return float((valid & pvalid & inside).sum() / max(valid.sum(), 1))
+
+
+def _inside(uv: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Pixels (..., 2) inside a width×height image (pixel centres at integers) -> (...) bool."""
+    return (uv[..., 0] > -0.5) & (uv[..., 0] < width - 0.5) & (uv[..., 1] > -0.5) & (uv[..., 1] < height - 0.5)

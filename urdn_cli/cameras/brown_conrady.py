@@ -14,7 +14,7 @@ import math
 
 import torch
 
-from .model import _MAX_THETA, CONVERGED_PX, TINY, CameraModel, Tensor, fold_theta, newton_dtype
+from .model import CONVERGED_PX, TINY, CameraModel, Tensor, cached_fold_theta, newton_dtype
 
 
 def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor]:
@@ -43,13 +43,7 @@ class BrownConrady(CameraModel):
 
     @classmethod
     def max_theta(cls, p: Tensor) -> float:
-        key = (cls.name, tuple(p.detach().double().cpu().tolist()))
-        if key not in _MAX_THETA:
-            if len(_MAX_THETA) > 4096:
-                _MAX_THETA.clear()
-            pd = p.detach().double().cpu()
-            _MAX_THETA[key] = fold_theta(lambda t: cls.radius(pd, t), math.pi / 2)
-        return _MAX_THETA[key]
+        return cached_fold_theta(cls, p, math.pi / 2)
 
     @classmethod
     def max_r2(cls, p: Tensor) -> float:

@@ -124,13 +124,7 @@ class RadialModel(CameraModel):
 
     @classmethod
     def max_theta(cls, p: Tensor) -> float:
-        key = (cls.name, tuple(p.detach().double().cpu().tolist()))
-        if key not in _MAX_THETA:
-            if len(_MAX_THETA) > 4096:
-                _MAX_THETA.clear()
-            pd = p.detach().double().cpu()
-            _MAX_THETA[key] = fold_theta(lambda t: cls.radius(pd, t), math.pi)
-        return _MAX_THETA[key]
+        return cached_fold_theta(cls, p, math.pi)
 
     @classmethod
     def max_radius(cls, p: Tensor) -> float:
@@ -175,6 +169,17 @@ class RadialModel(CameraModel):
         ray = torch.where((r > TINY).unsqueeze(-1), ray, axis)
         ray = torch.where(valid.unsqueeze(-1), ray, axis)
         return ray, valid
+
+
+def cached_fold_theta(cls: type[CameraModel], p: Tensor, upper: float) -> float:
+    """``fold_theta`` of ``cls.radius`` for parameters ``p``, cached per (model, parameters)."""
+    key = (cls.name, tuple(p.detach().double().cpu().tolist()))
+    if key not in _MAX_THETA:
+        if len(_MAX_THETA) > 4096:
+            _MAX_THETA.clear()
+        pd = p.detach().double().cpu()
+        _MAX_THETA[key] = fold_theta(lambda t: cls.radius(pd, t), upper)
+    return _MAX_THETA[key]
 
 
 def fold_theta(radius, upper: float, samples: int = 4097) -> float:
