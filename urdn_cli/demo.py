@@ -181,7 +181,8 @@ def predict_panel(checkpoint: Path, data: Path, out: Path, n: int = 3) -> Path:
     pred = load_predictor(checkpoint)
     lines = D.read_split(D.split_path(data, "eigen", "test"))
     pick = [lines[i] for i in np.linspace(0, len(lines) - 1, n).round().astype(int)]
-    fig, axes = plt.subplots(n, 3, figsize=(12, 2.2 * n * max(1.0, pred.size[1] / pred.size[0] * 3)))
+    h_over_w = pred.size[1] / pred.size[0]
+    fig, axes = plt.subplots(n, 3, figsize=(12, n * (4.0 * h_over_w + 0.5)))
     for row, line in zip(np.atleast_2d(axes), pick, strict=True):
         fp = D.frame_paths(data, line, raw=True)
         img = read_image(fp.image)
@@ -189,14 +190,17 @@ def predict_panel(checkpoint: Path, data: Path, out: Path, n: int = 3) -> Path:
             d = pred(images_to_batch([img], pred.size))[0, 0].cpu().numpy()
         gt_path = fp.dense_distance if pred.output == "distance" else fp.dense_depth
         gt = np.load(gt_path) if gt_path is not None and Path(gt_path).exists() else None
-        vmax = float(np.percentile(d, 95))
+        # inverse depth, as Monodepth2 shows it: near is bright; the ground truth is 0 (white) on the sky
+        inv = 1.0 / np.maximum(d, 1e-3)
+        ref = 1.0 / gt[gt > 0] if gt is not None and (gt > 0).any() else inv
+        vmax = float(np.percentile(ref, 99))
         row[0].imshow(img)
         row[0].set_title("raw input")
-        row[1].imshow(d, cmap="magma_r", vmin=0, vmax=vmax)
-        row[1].set_title(f"predicted {pred.output} (m)")
+        row[1].imshow(inv, cmap="magma", vmin=0, vmax=vmax)
+        row[1].set_title(f"predicted 1/{pred.output}")
         if gt is not None:
-            row[2].imshow(np.where(gt > 0, gt, np.nan), cmap="magma_r", vmin=0, vmax=vmax)
-            row[2].set_title(f"ground-truth {pred.output} (m)")
+            row[2].imshow(np.where(gt > 0, 1.0 / np.maximum(gt, 1e-3), np.nan), cmap="magma", vmin=0, vmax=vmax)
+            row[2].set_title(f"ground-truth 1/{pred.output} (white: sky)")
         for a in row:
             a.axis("off")
     fig.tight_layout()
