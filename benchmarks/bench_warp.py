@@ -1,5 +1,6 @@
 """Warp step cost: rays from the LUT → transform → the model's own project → grid_sample, forward and
-backward, for brown_conrady, polynomial and double_sphere, as a ratio to the same step on a pinhole
+backward, for brown_conrady, polynomial and double_sphere (and rectilinear through the same generic path, which
+separates the pipeline's own overhead from each model's projection cost), as a ratio to the same step on a pinhole
 camera written the Monodepth2 way (K⁻¹ backprojection, K·T projection; layers.py BackprojectDepth
 and Project3D). 608×224, batch 4, float32, CPU. Runs are interleaved (baseline, candidate, baseline…)
 and the ratio is the median of per-round ratios, so load from other processes cancels out.
@@ -50,7 +51,8 @@ def cameras(W: int, H: int):
         aspect_ratio=1.0,
     )
     ds = create("double_sphere", width=752, height=480, fx=349.7, fy=349.6, cx=365.3, cy=249.5, xi=-0.2, alpha=0.59)
-    return {c.model: c.scaled(W, H) for c in (kitti, ws, ds)}
+    pin = create("rectilinear", width=W, height=H, fx=0.58 * W, fy=1.92 * H, cx=(W - 1) / 2, cy=(H - 1) / 2)
+    return {"rectilinear": pin, **{c.model: c.scaled(W, H) for c in (kitti, ws, ds)}}
 
 
 class Monodepth2Warp:

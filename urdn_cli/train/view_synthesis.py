@@ -122,14 +122,16 @@ def warp(
     pts = Xs.permute(0, 2, 3, 1)
     uv, ok_proj = geom.project(pts)
     grid = pixels_to_grid(uv, geom.size)
-    valid = ok_proj & inside_image(uv, geom.size)
+    # inside the image (u in [0, W−1], v in [0, H−1], 1e-3 px slack) tested on the grid: |g| ≤ 1
+    W_, H_ = geom.size
+    slack = 2e-3 / max(min(W_, H_) - 1, 1)
+    valid = ok_proj & (grid.detach().abs().amax(-1) <= 1 + slack)
     if ok_back is not None:
         valid = valid & ok_back
     if not geom.all_valid:
         valid = valid & geom.ray_valid
-    # out-of-domain points carry finite placeholders: clamping bounds grid_sample's work there
-    # (identity on every valid sample, which lies in [−1, 1]; the rest is masked)
-    grid = grid.clamp(-2.0, 2.0)
+    # out-of-domain points carry finite placeholders (the camera contract): grid_sample with border
+    # padding takes them as they are, and the mask drops them
     parts = [source] if source_extra is None else [source, source_extra]
     # source pixels are usable where their own ray is valid and the ego mask allows
     if mask_src is not None or not geom.all_valid:
