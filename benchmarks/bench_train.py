@@ -3,9 +3,10 @@
 One optimisation step = depth net on the frames it needs, pose net on both pairs, view synthesis at
 4 scales, every loss term, backward, Ranger step. Batches come from an analytic scene rendered
 through the KITTI raw camera (brown_conrady) at the preset's size, so no dataset is needed. The
-baseline, run in the same process, is the Monodepth2-equivalent objective on the same camera (no
-backward sequence, no cross-sequence consistency, plain upsampling): the ratio is what the paper's
-extra components cost.
+baseline, run in the same process (steps interleaved, medians), is the Monodepth2-equivalent
+objective on the same camera (no backward sequence, no cross-sequence consistency, plain
+upsampling): the cost ratio (time per
+step, ours / baseline) is what the paper's extra components cost.
 
     python benchmarks/bench_train.py [--presets tiny,paper] [--steps 3]
 """
@@ -13,6 +14,7 @@ extra components cost.
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 import torch
@@ -44,7 +46,8 @@ KITTI = create(
 )
 
 
-def throughput(name: str, steps: int, full: bool) -> float:
+def make_step(name: str, full: bool):
+    """One optimisation step of preset ``name`` (full objective, or the Monodepth2-like baseline)."""
     cfg = preset(name)
     W, H = auto_size(name, KITTI.width, KITTI.height)
     cam = KITTI.scaled(W, H)
@@ -65,10 +68,13 @@ def throughput(name: str, steps: int, full: bool) -> float:
         opt.step()
 
     step()  # warm-up
+    return step, B
+
+
+def timed(fn) -> float:
     t = time.perf_counter()
-    for _ in range(steps):
-        step()
-    return steps * B / (time.perf_counter() - t)
+    fn()
+    return time.perf_counter() - t
 
 
 def main() -> None:
@@ -79,11 +85,15 @@ def main() -> None:
     print(f"training throughput, CPU, {torch.get_num_threads()} threads (images/s; higher is better)")
     print(f"{'preset':8s} {'size':>8s} {'batch':>5s} {'urdn img/s':>11s} {'md2-like img/s':>15s} {'cost ratio':>10s}")
     for name in a.presets.split(","):
-        cfg = preset(name)
         W, H = auto_size(name, KITTI.width, KITTI.height)
-        ours = throughput(name, a.steps, True)
-        base = throughput(name, a.steps, False)
-        print(f"{name:8s} {f'{W}x{H}':>8s} {cfg.optim.batch_size:5d} {ours:11.2f} {base:15.2f} {base / ours:10.2f}")
+        ours, B = make_step(name, True)
+        base, _ = make_step(name, False)
+        to, tb = [], []
+        for _ in range(a.steps):  # interleaved, so that load from elsewhere hits both alike
+            to.append(timed(ours))
+            tb.append(timed(base))
+        mo, mb = statistics.median(to), statistics.median(tb)
+        print(f"{name:8s} {f'{W}x{H}':>8s} {B:5d} {B / mo:11.2f} {B / mb:15.2f} {mo / mb:10.2f}")
 
 
 if __name__ == "__main__":
