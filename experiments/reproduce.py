@@ -67,6 +67,28 @@ def train(name: str, data: Path, out: Path, steps: int, seed: int, sets: list[st
     return Path(summary["checkpoint"]), summary
 
 
+def _train_job(args: tuple) -> tuple[Path, dict]:
+    name, data, out, steps, seed, sets, threads = args
+    import torch
+
+    torch.set_num_threads(threads)
+    t = time.perf_counter()
+    res = train(name, data, out, steps, seed, sets)
+    log(f"  {name}: {res[1]['steps']} steps in {time.perf_counter() - t:.0f} s")
+    return res
+
+
+def run_all(plan: list[tuple], out: Path, seed: int, jobs: int, threads: int) -> list[tuple[Path, dict]]:
+    """Train every (name, data, steps, sets) of ``plan``, ``jobs`` processes at a time."""
+    args = [(n, d, out, st, seed, sets, threads) for n, d, st, sets in plan]
+    if jobs <= 1:
+        return [_train_job(x) for x in args]
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(jobs) as pool:
+        return pool.map(_train_job, args, chunksize=1)
+
+
 def evaluate(data: Path, ckpt: Path, camera: str) -> dict:
     from urdn_cli.evaluate.pipeline import evaluate as ev
 
@@ -230,6 +252,8 @@ def main() -> None:
     ap.add_argument("--sequences", type=int, default=5)
     ap.add_argument("--frames", type=int, default=30)
     ap.add_argument("--skip-ablations", action="store_true")
+    ap.add_argument("--jobs", type=int, default=2, help="training runs in parallel (one process each)")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads per training process")
     a = ap.parse_args()
     out, docs = a.out, a.docs
     out.mkdir(parents=True, exist_ok=True)
@@ -240,32 +264,28 @@ def main() -> None:
     kitti = demo.synth_dataset(out / "kitti", "kitti", KITTI_RENDER, a.sequences, a.frames, a.seed)
     fisheye = demo.synth_dataset(out / "fisheye", "woodscape_fv", FISHEYE_RENDER, a.sequences, a.frames, a.seed)
     budget = 60 * a.minutes_per_run
+    import torch
+
+    torch.set_num_threads(a.threads)
     log("measuring training speed")
     k_steps = probe_steps(kitti, out, budget, a.seed)
     f_steps = probe_steps(fisheye, out, budget, a.seed)
 
-    table1, table2, runs = {}, {}, {}
-    log("Table 1: raw")
-    ck, s = train("raw", kitti, out, k_steps, a.seed, [])
-    runs["raw"] = (ck, s)
-    table1["raw distorted (brown_conrady), eval raw"] = evaluate(kitti, ck, "raw")
-    table2["full"] = table1["raw distorted (brown_conrady), eval raw"]
-    log("Table 1: rectified")
-    ck, s = train("rectified", kitti, out, k_steps, a.seed, ["data.raw=false"])
-    runs["rectified"] = (ck, s)
-    table1["rectified pinhole (rectilinear), eval rectified"] = evaluate(kitti, ck, "rectified")
-    log("Table 1: fisheye")
-    ck, s = train("fisheye", fisheye, out, f_steps, a.seed, [])
-    runs["fisheye"] = (ck, s)
-    table1["190° fisheye (polynomial), eval raw distance"] = evaluate(fisheye, ck, "raw")
+    plan = [("raw", kitti, k_steps, []), ("rectified", kitti, k_steps, ["data.raw=false"]),
+            ("fisheye", fisheye, f_steps, [])]
     if not a.skip_ablations:
-        for name, sets in ABLATIONS.items():
-            if name == "full":
-                continue
-            log(f"Table 2: {name}")
-            ck, s = train(name, kitti, out, k_steps, a.seed, sets)
-            runs[name] = (ck, s)
-            table2[name] = evaluate(kitti, ck, "raw")
+        plan += [(name, kitti, k_steps, sets) for name, sets in ABLATIONS.items() if name != "full"]
+    log(f"training {len(plan)} runs, {a.jobs} at a time, {a.threads} thread(s) each")
+    runs = dict(zip([p[0] for p in plan], run_all(plan, out, a.seed, a.jobs, a.threads), strict=True))
+    table1 = {
+        "raw distorted (brown_conrady), eval raw": evaluate(kitti, runs["raw"][0], "raw"),
+        "rectified pinhole (rectilinear), eval rectified": evaluate(kitti, runs["rectified"][0], "rectified"),
+        "190° fisheye (polynomial), eval raw distance": evaluate(fisheye, runs["fisheye"][0], "raw"),
+    }
+    table2 = {"full": table1["raw distorted (brown_conrady), eval raw"]}
+    for name in ABLATIONS:
+        if name in runs:
+            table2[name] = evaluate(kitti, runs[name][0], "raw")
     log("deployment: perturbed focal length")
     deploy = deployment(kitti, out, runs["raw"][0], runs["rectified"][0], a.seed, a.frames)
     fov = fov_rows(kitti, fisheye)
