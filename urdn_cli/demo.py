@@ -242,10 +242,25 @@ def write_report(root: Path, results: list[DemoResult], minutes: float) -> Path:
     return write_text_atomic(root / "report.md", "\n".join(lines) + "\n")
 
 
+def _camera_job(args: tuple) -> DemoResult:
+    """One camera in a worker process (torch threads capped so that the workers share the cores)."""
+    root, preset, seconds, seed, sequences, frames, threads = args
+    import torch
+
+    torch.set_num_threads(threads)
+    return run_camera(root, preset, seconds, seed, sequences, frames, log=print)
+
+
 def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None, seed: int = 0,
              log: Callable[[str], None] | None = None, progress_factory=None,
-             sequences: int = 5, frames: int = 30) -> tuple[Path, list[DemoResult]]:
-    """The whole demo. ``minutes`` is the total training budget, shared by the cameras."""
+             sequences: int = 5, frames: int = 30, jobs: int | None = None) -> tuple[Path, list[DemoResult]]:
+    """The whole demo within about ``minutes`` of wall time.
+
+    With several cameras and several cores the cameras run side by side in worker processes (one
+    per camera, the cores split between them), each with the whole budget; otherwise one after the
+    other, sharing it.
+    """
+    import os
     cams = cameras or list(CAMERAS)
     for c in cams:
         if c not in CAMERAS:
@@ -253,7 +268,18 @@ def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None
     if minutes <= 0:
         raise UserError(f"--minutes must be positive, got {minutes}")
     root.mkdir(parents=True, exist_ok=True)
+    cores = os.cpu_count() or 1
+    jobs = max(1, min(len(cams), cores if jobs is None else jobs))
     # about 70% of the budget trains; the rest synthesises, bakes, evaluates and plots
-    per_cam = 60.0 * minutes * 0.7 / len(cams)
-    results = [run_camera(root, c, per_cam, seed, sequences, frames, log, progress_factory) for c in cams]
+    if jobs > 1:
+        import multiprocessing as mp
+
+        seconds = 60.0 * minutes * 0.7
+        _say(log, f"running {', '.join(cams)} side by side ({jobs} processes, {max(1, cores // jobs)} thread(s) each)")
+        args = [(root, c, seconds, seed, sequences, frames, max(1, cores // jobs)) for c in cams]
+        with mp.get_context("spawn").Pool(jobs) as pool:
+            results = pool.map(_camera_job, args, chunksize=1)
+    else:
+        per_cam = 60.0 * minutes * 0.7 / len(cams)
+        results = [run_camera(root, c, per_cam, seed, sequences, frames, log, progress_factory) for c in cams]
     return write_report(root, results, minutes), results

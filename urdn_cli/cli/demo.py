@@ -23,6 +23,7 @@ def demo(
     seed: int = typer.Option(0, "--seed", help="Random seed for data and training."),
     sequences: int = typer.Option(5, "--sequences", help="Sequences per dataset (the last is held out)."),
     frames: int = typer.Option(30, "--frames", help="Frames per sequence."),
+    jobs: int | None = typer.Option(None, "--jobs", help="Cameras run side by side (default: one per core)."),
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON on stdout."),
 ) -> None:
     """Run the whole pipeline on a KITTI-like distorted camera and a 190° fisheye; write DIR/report.md."""
@@ -45,7 +46,7 @@ def demo(
 
     report, results = run_demo(folder, minutes, camera or None, seed, log=err.print,
                                progress_factory=None if json_out else progress_factory,
-                               sequences=sequences, frames=frames)
+                               sequences=sequences, frames=frames, jobs=jobs)
     if json_out:
         print_json({"report": str(report), "cameras": [
             {"preset": r.preset, "metrics": r.report["metrics"], "checkpoint": str(r.checkpoint),
