@@ -8,7 +8,7 @@ objective on the same camera (no backward sequence, no cross-sequence consistenc
 upsampling): the cost ratio (time per
 step, ours / baseline) is what the paper's extra components cost.
 
-    python benchmarks/bench_train.py [--presets tiny,paper] [--steps 3]
+    python benchmarks/bench_train.py [--presets tiny,paper] [--steps 3] [--batch N]
 """
 
 from __future__ import annotations
@@ -46,12 +46,12 @@ KITTI = create(
 )
 
 
-def make_step(name: str, full: bool):
+def make_step(name: str, full: bool, batch: int = 0):
     """One optimisation step of preset ``name`` (full objective, or the Monodepth2-like baseline)."""
     cfg = preset(name)
     W, H = auto_size(name, KITTI.width, KITTI.height)
     cam = KITTI.scaled(W, H)
-    B = cfg.optim.batch_size
+    B = batch or cfg.optim.batch_size
     ds = SceneDataset(cam, n=B, seed=0)
     batch = collate([ds[i] for i in range(B)])
     lut = bake(cam, (W, H), scales=1)
@@ -81,13 +81,14 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--presets", default="tiny,paper")
     ap.add_argument("--steps", type=int, default=3)
+    ap.add_argument("--batch", type=int, default=0, help="override the preset's batch (paper's 20 needs >23 GB)")
     a = ap.parse_args()
     print(f"training throughput, CPU, {torch.get_num_threads()} threads (images/s; higher is better)")
     print(f"{'preset':8s} {'size':>8s} {'batch':>5s} {'urdn img/s':>11s} {'md2-like img/s':>15s} {'cost ratio':>10s}")
     for name in a.presets.split(","):
         W, H = auto_size(name, KITTI.width, KITTI.height)
-        ours, B = make_step(name, True)
-        base, _ = make_step(name, False)
+        ours, B = make_step(name, True, a.batch)
+        base, _ = make_step(name, False, a.batch)
         to, tb = [], []
         for _ in range(a.steps):  # interleaved, so that load from elsewhere hits both alike
             to.append(timed(ours))
