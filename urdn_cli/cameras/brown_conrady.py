@@ -16,6 +16,10 @@ import torch
 
 from .model import CONVERGED_PX, TINY, CameraModel, Tensor, cached_fold_theta, newton_dtype
 
+#: pixels per solver chunk: the temporaries stay in cache and the allocator reuses them (measured
+#: ~1.7× faster than one pass over a full 1392×512 grid on this CPU)
+CHUNK = 65536
+
 
 def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor]:
     """distort(x, y) − (xd, yd) with constant parameters, fused in place (the solver's hot loop)."""
@@ -91,11 +95,12 @@ class BrownConrady(CameraModel):
         xd = ((uv[..., 0] - cx) / fx).detach().to(work)
         yd = ((uv[..., 1] - cy) / fy).detach().to(work)
         with torch.no_grad():
-            x, y, err = cls._solve(pd, xd, yd)
-            converged = torch.isfinite(err) & (err <= CONVERGED_PX[torch.float64])
-            converged &= (x * x + y * y) < cls.max_r2(pd)
-            a, b, c, d = cls._jacobian(pd, x, y)
-            converged &= a * d - b * c > 0
+            shape = xd.shape
+            parts = [cls._solve_checked(pd, a, b) for a, b in zip(xd.reshape(-1).split(CHUNK),
+                                                                   yd.reshape(-1).split(CHUNK), strict=True)]
+            x = torch.cat([q[0] for q in parts]).reshape(shape)
+            y = torch.cat([q[1] for q in parts]).reshape(shape)
+            converged = torch.cat([q[2] for q in parts]).reshape(shape)
         x = x.to(uv.dtype)
         y = y.to(uv.dtype)
         if torch.is_grad_enabled() and (uv.requires_grad or p.requires_grad):
@@ -112,6 +117,15 @@ class BrownConrady(CameraModel):
         y = torch.where(converged, y, torch.zeros_like(y))
         inv = torch.rsqrt(x * x + y * y + 1)
         return torch.stack([x * inv, y * inv, inv], -1), converged
+
+    @classmethod
+    def _solve_checked(cls, p: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """``_solve`` plus the convergence and domain tests: (x, y, converged), each (N,)."""
+        x, y, err = cls._solve(p, xd, yd)
+        converged = torch.isfinite(err) & (err <= CONVERGED_PX[torch.float64])
+        converged &= (x * x + y * y) < cls.max_r2(p)
+        a, b, c, d = cls._jacobian(p, x, y)
+        return x, y, converged & (a * d - b * c > 0)
 
     @classmethod
     def _solve(cls, p: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor, Tensor]:
