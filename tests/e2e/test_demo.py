@@ -20,8 +20,8 @@ def test_demo_bad_input_exits_2(tmp_path):
 
 def test_demo_one_camera_writes_a_report(tmp_path):
     out = tmp_path / "demo"
-    res = runner.invoke(app, ["demo", str(out), "--camera", "kitti", "--minutes", "0.05", "--sequences", "3",
-                              "--frames", "5", "--jobs", "1", "--json"])
+    res = runner.invoke(app, ["demo", str(out), "--camera", "kitti", "--minutes", "0.05", "--sequences", "4",
+                              "--frames", "6", "--jobs", "1", "--json"])
     assert res.exit_code == 0, res.output + res.stderr
     summary = json.loads(res.stdout)
     assert summary["report"] == str(out / "report.md")
