@@ -252,6 +252,7 @@ def main() -> None:
     ap.add_argument("--sequences", type=int, default=5)
     ap.add_argument("--frames", type=int, default=30)
     ap.add_argument("--skip-ablations", action="store_true")
+    ap.add_argument("--steps", type=int, default=0, help="steps per run (0: measure what fits --minutes-per-run)")
     ap.add_argument("--jobs", type=int, default=2, help="training runs in parallel (one process each)")
     ap.add_argument("--threads", type=int, default=1, help="torch threads per training process")
     a = ap.parse_args()
@@ -267,9 +268,12 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(a.threads)
-    log("measuring training speed")
-    k_steps = probe_steps(kitti, out, budget, a.seed)
-    f_steps = probe_steps(fisheye, out, budget, a.seed)
+    if a.steps:
+        k_steps = f_steps = a.steps
+    else:
+        log("measuring training speed")
+        k_steps = probe_steps(kitti, out, budget, a.seed)
+        f_steps = probe_steps(fisheye, out, budget, a.seed)
 
     plan = [("raw", kitti, k_steps, []), ("rectified", kitti, k_steps, ["data.raw=false"]),
             ("fisheye", fisheye, f_steps, [])]
@@ -298,11 +302,12 @@ def write_results(docs, a, table1, table2, deploy, fov, runs, k_steps, f_steps, 
     head = "| run | " + " | ".join(METRICS) + " |\n| --- |" + " --- |" * len(METRICS)
     L = ["# Results: the paper's claims in miniature", "",
          "Regenerate with `python experiments/reproduce.py "
-         f"--minutes-per-run {a.minutes_per_run:g} --seed {a.seed}` (this file was written by it).", "",
+         + (f"--steps {a.steps}" if a.steps else f"--minutes-per-run {a.minutes_per_run:g}")
+         + f" --seed {a.seed}` (this file was written by it).", "",
          f"Setup: synthetic data from `urdn synth` (seed {a.seed}; {a.sequences} sequences × {a.frames} frames, "
          "the last sequence held out for test), the `tiny` preset (ResNet-18, batch 4, Ranger with one-cycle), "
          f"seed {a.seed}; every KITTI-like run trains {k_steps} steps and the fisheye run {f_steps} steps "
-         f"(the number that fits {a.minutes_per_run:g} minutes on this 2-core CPU). Metrics: Eigen, "
+         "(two runs at a time, one CPU thread each, on a 2-core machine). Metrics: Eigen, "
          "Monodepth2's protocol against the simulated 64-beam LiDAR projected through each run's own camera, "
          "**no median scaling** (scale from odometry). Tiny budgets: these numbers show trends, not the "
          f"paper's absolute values. Total wall time {seconds / 60:.0f} min.", "",
