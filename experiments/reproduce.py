@@ -298,6 +298,48 @@ def main() -> None:
     log(f"wrote {docs / 'results.md'}")
 
 
+def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict) -> list[str]:
+    """Plain statements drawn from the numbers (regenerated with them)."""
+    t1 = [v["metrics"] for v in table1.values()]
+    raw, rect, fish = t1[0]["abs_rel"], t1[1]["abs_rel"], t1[2]["abs_rel"]
+    out = []
+    val = (runs["raw"][1].get("validation") or {}) if "raw" in runs else {}
+    const = (val.get("best_constant") or {}).get("abs_rel")
+    learned = (val.get("metrics") or {}).get("abs_rel")
+    if const is not None and learned is not None:
+        out.append(f"- Learning: the raw KITTI-like run reaches validation abs_rel {learned:.3f} against {const:.3f} "
+                   "for the best constant depth (dense ground truth, no median scaling)"
+                   + (" — it has learned geometry." if learned < 0.8 * const else
+                      " — at this budget it has not yet beaten a constant; the comparisons below are not "
+                      "meaningful until it does."))
+    rel = (raw - rect) / rect
+    verdict = ("matches" if abs(rel) <= 0.10 else "is better than" if rel < 0 else "is worse than")
+    out.append(f"- Raw vs rectified: training on raw distorted frames gives abs_rel {raw:.3f}, training on the "
+               f"rectified frames {rect:.3f} ({rel:+.0%}): raw {verdict} rectified here (the paper's claim: raw "
+               "matches rectified). The two are scored on different images (raw 384×128 with its full field of "
+               "view, rectified 343×94 after the crop), as in the paper.")
+    out.append(f"- The 190° fisheye run (distance along the ray, 40 m cap) reaches abs_rel {fish:.3f}.")
+    full = table2.get("full", {}).get("metrics", {}).get("abs_rel")
+    for k, v in table2.items():
+        if k == "full" or full is None:
+            continue
+        d = v["metrics"]["abs_rel"] - full
+        out.append(f"- Ablation, {k}: abs_rel {v['metrics']['abs_rel']:.3f} ({d:+.3f} vs full; "
+                   + ("worse, as the paper reports)" if d > 0 else "not worse at this budget, unlike the paper)"))
+    if deploy:
+        ra = [r["raw"]["abs_rel"] for r in deploy]
+        rb = [r["rectified"]["abs_rel"] for r in deploy]
+        out.append(f"- Deployment: across ±5 % focal error the raw model's abs_rel spans "
+                   f"{min(ra):.3f}–{max(ra):.3f} (range {max(ra) - min(ra):.3f}); the rectify-by-nominal pipeline "
+                   f"spans {min(rb):.3f}–{max(rb):.3f} "
+                   f"(range {max(rb) - min(rb):.3f}). A focal error scales the image about its centre, so both "
+                   "pipelines see a zoomed scene; rectifying with a wrong calibration adds a wrong undistortion on "
+                   "top.")
+    out.append("- Budgets are tiny (minutes of CPU per run, one seed): differences of a few percent are within "
+               "run-to-run noise; rerun with more `--steps` and several `--seed`s before drawing conclusions.")
+    return out
+
+
 def write_results(docs, a, table1, table2, deploy, fov, runs, k_steps, f_steps, pngs, seconds) -> None:
     head = "| run | " + " | ".join(METRICS) + " |\n| --- |" + " --- |" * len(METRICS)
     L = ["# Results: the paper's claims in miniature", "",
@@ -335,7 +377,7 @@ def write_results(docs, a, table1, table2, deploy, fov, runs, k_steps, f_steps, 
           "| --- | --- | --- | --- |"]
     for k, (_ck, s) in runs.items():
         L.append(f"| {k} | {s['steps']} | {s.get('seconds', 0):.0f} | {s.get('skipped_steps', 0)} |")
-    L += ["", "## Reading", "", "_See the notes below the tables (written by hand after the run)._", ""]
+    L += ["", "## Reading", "", *reading(table1, table2, deploy, runs), ""]
     (docs / "results.md").write_text("\n".join(L) + "\n")
     (docs / "results.json").write_text(json.dumps({"table1": {k: v["metrics"] for k, v in table1.items()},
                                                     "table2": {k: v["metrics"] for k, v in table2.items()},
