@@ -253,6 +253,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=30)
     ap.add_argument("--skip-ablations", action="store_true")
     ap.add_argument("--steps", type=int, default=0, help="steps per run (0: measure what fits --minutes-per-run)")
+    ap.add_argument("--runs", default="", help="comma-separated subset of runs (raw and rectified always run)")
     ap.add_argument("--jobs", type=int, default=2, help="training runs in parallel (one process each)")
     ap.add_argument("--threads", type=int, default=1, help="torch threads per training process")
     a = ap.parse_args()
@@ -279,13 +280,17 @@ def main() -> None:
             ("fisheye", fisheye, f_steps, [])]
     if not a.skip_ablations:
         plan += [(name, kitti, k_steps, sets) for name, sets in ABLATIONS.items() if name != "full"]
+    if a.runs:
+        keep = {r.strip() for r in a.runs.split(",")} | {"raw", "rectified"}
+        plan = [p for p in plan if p[0] in keep]
     log(f"training {len(plan)} runs, {a.jobs} at a time, {a.threads} thread(s) each")
     runs = dict(zip([p[0] for p in plan], run_all(plan, out, a.seed, a.jobs, a.threads), strict=True))
     table1 = {
         "raw distorted (brown_conrady), eval raw": evaluate(kitti, runs["raw"][0], "raw"),
         "rectified pinhole (rectilinear), eval rectified": evaluate(kitti, runs["rectified"][0], "rectified"),
-        "190° fisheye (polynomial), eval raw distance": evaluate(fisheye, runs["fisheye"][0], "raw"),
     }
+    if "fisheye" in runs:
+        table1["190° fisheye (polynomial), eval raw distance"] = evaluate(fisheye, runs["fisheye"][0], "raw")
     table2 = {"full": table1["raw distorted (brown_conrady), eval raw"]}
     for name in ABLATIONS:
         if name in runs:
@@ -301,7 +306,8 @@ def main() -> None:
 def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict) -> list[str]:
     """Plain statements drawn from the numbers (regenerated with them)."""
     t1 = [v["metrics"] for v in table1.values()]
-    raw, rect, fish = t1[0]["abs_rel"], t1[1]["abs_rel"], t1[2]["abs_rel"]
+    raw, rect = t1[0]["abs_rel"], t1[1]["abs_rel"]
+    fish = t1[2]["abs_rel"] if len(t1) > 2 else None
     out = []
     val = (runs["raw"][1].get("validation") or {}) if "raw" in runs else {}
     const = (val.get("best_constant") or {}).get("abs_rel")
@@ -318,7 +324,10 @@ def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict) -> list[
                f"rectified frames {rect:.3f} ({rel:+.0%}): raw {verdict} rectified here (the paper's claim: raw "
                "matches rectified). The two are scored on different images (raw 384×128 with its full field of "
                "view, rectified 343×94 after the crop), as in the paper.")
-    out.append(f"- The 190° fisheye run (distance along the ray, 40 m cap) reaches abs_rel {fish:.3f}.")
+    if fish is not None:
+        out.append(f"- The 190° fisheye run (distance along the ray, 40 m cap) reaches abs_rel {fish:.3f}.")
+    else:
+        out.append("- The 190° fisheye run and the ablations were not run at this budget (see below).")
     full = table2.get("full", {}).get("metrics", {}).get("abs_rel")
     for k, v in table2.items():
         if k == "full" or full is None:
