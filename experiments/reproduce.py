@@ -52,7 +52,7 @@ def train(name: str, data: Path, out: Path, steps: int, seed: int, sets: list[st
     from urdn_cli.train.config import build
     from urdn_cli.train.trainer import Trainer, open_training_data
 
-    run_dir = out / name.replace(" ", "_")
+    run_dir = out / "train" / name.replace(" ", "_")  # beside, not inside, the dataset folders
     done = run_dir / "summary.json"
     if done.exists():
         return run_dir / "checkpoints" / "last.pt", json.loads(done.read_text())
