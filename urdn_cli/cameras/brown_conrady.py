@@ -16,9 +16,9 @@ import torch
 
 from .model import CONVERGED_PX, TINY, CameraModel, Tensor, cached_fold_theta, newton_dtype
 
-#: pixels per solver chunk: the temporaries stay in cache and the allocator reuses them (measured
-#: ~1.7× faster than one pass over a full 1392×512 grid on this CPU)
-CHUNK = 65536
+#: pixels per solver chunk: smaller temporaries that the allocator reuses (full KITTI grid, idle
+#: 2-core CPU: 83 ms with 2 threads and 165 ms with 1, against 93 ms and 197 ms in one pass)
+CHUNK = 262144
 
 
 def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor]:
