@@ -33,6 +33,8 @@ def read_camera(path: str | Path, camera: str | None = None, fmt: str | None = N
     path = Path(path)
     text = read_text(path)
     spec = get_format(fmt) if fmt is not None else detect(text, path)
+    if rectified and spec.name != "kitti":
+        raise UserError("--rectified applies to KITTI calibrations only", path)
     return spec.read(path, text, camera, rectified)
 
 

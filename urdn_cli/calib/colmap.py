@@ -38,8 +38,6 @@ def _lines(text: str, path: Path) -> list[tuple[int, list[str]]]:
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    if rectified:
-        raise UserError("--rectified applies to KITTI calibrations only", path)
     rows = _lines(text, path)
     ids = [r[1][0] for r in rows]
     if camera is None:

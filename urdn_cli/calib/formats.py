@@ -15,7 +15,8 @@ Reader = Callable[[Path, str, "str | None", bool], Camera]
 
 @dataclass(frozen=True)
 class Format:
-    """One calibration file format: ``read(path, text, camera_id, rectified)``, ``write(camera) -> text``,
+    """One calibration file format: ``read(path, text, camera_id, rectified)`` (``read_camera`` refuses
+    ``rectified`` for every format but KITTI, so readers need not), ``write(camera) -> text``,
     ``can_hold(camera) -> None | reason``."""
 
     name: str

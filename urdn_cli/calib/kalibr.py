@@ -31,8 +31,6 @@ def looks_like(data: object) -> bool:
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
     import yaml
 
-    if rectified:
-        raise UserError("--rectified applies to KITTI calibrations only", path)
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as e:

@@ -15,8 +15,6 @@ def looks_like(data: object) -> bool:
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    if rectified:
-        raise UserError("--rectified applies to KITTI calibrations only", path)
     import yaml
 
     try:

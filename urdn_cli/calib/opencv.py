@@ -80,8 +80,6 @@ def _scalar(fs, name: str, path: Path) -> float:
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    if rectified:
-        raise UserError("--rectified applies to KITTI calibrations only", path)
     if camera is not None:
         raise UserError(f"no camera {camera!r}: an OpenCV calibration file holds one camera", path)
     fs = _open(text, path)

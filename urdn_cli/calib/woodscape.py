@@ -25,8 +25,6 @@ def looks_like(data: object) -> bool:
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    if rectified:
-        raise UserError("--rectified applies to KITTI calibrations only", path)
     try:
         data = json.loads(text)
     except json.JSONDecodeError as e:
