@@ -1,7 +1,8 @@
 """Baking speed of ``urdn_cli.lut.bake`` against the usual baselines, as ratios in one process.
 
-1. KITTI raw camera 02 (brown_conrady) at 1392×512: the whole 4-scale bake (one float64 unproject
-   per scale, float32 storage, round trip of the stored rays) versus ``cv2.undistortPoints`` with
+1. KITTI raw camera 02 (brown_conrady) at 1392×512: the whole 4-scale bake (coarse to fine: a full
+   float64 solve of the coarsest scale, then each finer scale polished from the upsampled coarser
+   one; float32 storage; round trip of the stored rays) versus ``cv2.undistortPoints`` with
    criteria (COUNT+EPS, 100, 1e-12) on scale 0 alone. Target: ≥ 4×.
 2. WoodScape FV (polynomial) at 1280×966: the whole bake (2 scales: 966 = 2·483 allows no more)
    versus per-pixel ``np.roots`` of k4θ⁴ + k3θ³ + k2θ² + k1θ − ρ over the same pixels. np.roots on

@@ -236,3 +236,45 @@ def test_dict_and_yaml_roundtrip(case):
     assert Camera.from_dict(d) == cam
     again = Camera.from_yaml(cam.to_yaml())
     assert again.params == cam.params and again.geometry_sha256() == cam.geometry_sha256()
+
+
+def _generic_stored(cam: Camera, grid: np.ndarray):
+    """unproject → float32 → project, the definition every model's ``stored_rays`` must meet."""
+    rays, valid = cam.unproject(grid)
+    stored = rays.astype(np.float32)
+    uv, ok = cam.project(stored.astype(np.float64))
+    return stored, valid & ok, ((uv - grid) ** 2).sum(-1)
+
+
+@pytest.mark.parametrize("case", IDS)
+def test_stored_rays_match_unproject_round_float32_project(case):
+    """A model's (possibly fused) ``stored_rays`` gives the rays, mask and round trip of the
+    three-step definition; float32 rays project back within 1e-3 px everywhere they are valid."""
+    cam = make(case)
+    grid = cam.pixel_grid()[::5, ::5]
+    rays, valid, err2 = cam.stored_rays(grid)
+    want_rays, want_valid, want_err2 = _generic_stored(cam, grid)
+    assert rays.dtype == np.float32 and rays.shape == grid.shape[:-1] + (3,)
+    assert (valid == want_valid).mean() > 0.999  # the two may differ only on the fold itself
+    both = valid & want_valid
+    assert np.abs(rays - want_rays)[both].max() <= 2e-7
+    np.testing.assert_allclose(np.sqrt(err2[both]), np.sqrt(want_err2[both]), atol=2e-6)
+    assert np.sqrt(err2[valid]).max() <= 1e-3
+
+
+@pytest.mark.parametrize("how", ["close", "crude", "garbage"])
+def test_brown_conrady_stored_rays_from_a_guess_equal_the_full_solve(how):
+    """Starting from a guess changes nothing beyond the solver tolerance, however bad the guess:
+    pixels one Newton step does not certify get a second step, then a full solve."""
+    cam = create("brown_conrady", 320, 120, fx=221.0, fy=220.0, cx=160.2, cy=60.3,
+                 k1=-0.3691481, k2=0.1968681, p1=0.001353473, p2=0.0005677587, k3=-0.06770705)
+    grid = cam.pixel_grid()
+    ref_rays, ref_valid, ref_err2 = cam.stored_rays(grid)
+    rng = np.random.default_rng(0)
+    guess = {"close": ref_rays + rng.normal(0, 1e-4, ref_rays.shape),
+             "crude": ref_rays + rng.normal(0, 2e-2, ref_rays.shape),
+             "garbage": np.tile([0.0, 0.0, 1.0], grid.shape[:-1] + (1,)) + rng.normal(0, 0.5, ref_rays.shape)}[how]
+    rays, valid, err2 = cam.stored_rays(grid, guess.astype(np.float32))
+    assert valid.all() and ref_valid.all()
+    assert np.abs(rays - ref_rays).max() <= 3e-7
+    assert np.sqrt(err2).max() <= 1e-4

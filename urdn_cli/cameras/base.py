@@ -109,6 +109,15 @@ class Camera:
         rays, valid = self.spec.unproject(self.param_tensor(t.dtype, t.device), t)
         return _back(rays, was_np), _back(valid, was_np)
 
+    def stored_rays(self, uv, guess=None):
+        """Float64 pixels ``(..., 2)`` -> float32 rays ``(..., 3)``, valid ``(...)``, squared round trip
+        ``(...)`` px² of the stored rays (the model's ``stored_rays``; what a lookup table holds).
+        ``guess`` ``(..., 3)``: approximate rays an iterative model may start from."""
+        t, was_np = _as_tensor(uv)
+        g = None if guess is None else _as_tensor(guess)[0]
+        out = self.spec.stored_rays(self.param_tensor(t.dtype, t.device), t, g)
+        return tuple(_back(o, was_np) for o in out)
+
     @property
     def max_theta(self) -> float:
         """Largest incidence angle (radians) inside the model's domain (its supremum)."""

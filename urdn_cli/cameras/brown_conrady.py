@@ -19,6 +19,9 @@ from .model import CONVERGED_PX, TINY, CameraModel, Tensor, cached_fold_theta, n
 #: pixels per solver chunk: smaller temporaries that the allocator reuses (full KITTI grid, idle
 #: 2-core CPU: 83 ms with 2 threads and 165 ms with 1, against 93 ms and 197 ms in one pass)
 CHUNK = 262144
+#: stored round trip (px) below which a polish step from a guess is accepted, or 8e-8 px per px of
+#: focal length if larger (float32 rounding of a ray alone is ~4e-5 px at KITTI's 960 px focal length)
+POLISHED_PX = 2e-5
 
 
 def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor]:
@@ -117,6 +120,80 @@ class BrownConrady(CameraModel):
         y = torch.where(converged, y, torch.zeros_like(y))
         inv = torch.rsqrt(x * x + y * y + 1)
         return torch.stack([x * inv, y * inv, inv], -1), converged
+
+    @classmethod
+    def stored_rays(cls, p: Tensor, uv: Tensor, guess: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor]:
+        """The contract's ``stored_rays``, fused: ``(..., 2) -> (..., 3) float32, (...), (...)``.
+
+        The stored ray, widened to float64, goes back through the distortion residual (projection
+        minus pixel, in normalised units) instead of a full ``project``. Valid: the stored ray lies
+        inside the projection domain (radial fold, positive Jacobian determinant) and projects back
+        within float32's tolerance (1e-3 px; float32 rounding of a ray is ~4e-5 px at KITTI's focal
+        length). With a ``guess`` (a coarser table upsampled, within ~0.03 px at 1392×512), one
+        Newton step with a float64 residual takes the solution to ~1e-6 px, far below that rounding,
+        and the stored round trip certifies it; pixels above ``POLISHED_PX`` (or float32's rounding
+        at this focal length) get a second step, and those still above it are solved in full.
+        """
+        fx, fy, cx, cy = (float(t) for t in p[:4])
+        pd = p.detach().to(torch.float64)
+        shape = uv.shape[:-1]
+        xd = ((uv[..., 0].detach().to(torch.float64) - cx) / fx).reshape(-1)
+        yd = ((uv[..., 1].detach().to(torch.float64) - cy) / fy).reshape(-1)
+        inits: list = [None] * len(xd.split(CHUNK))
+        if guess is not None:
+            g = guess.detach().to(torch.float64)
+            gx, gy = (g[..., 0] / g[..., 2]).reshape(-1), (g[..., 1] / g[..., 2]).reshape(-1)
+            inits = list(zip(gx.split(CHUNK), gy.split(CHUNK), strict=True))
+        tol2 = CONVERGED_PX[torch.float32] ** 2
+        polished2 = max(POLISHED_PX, 8e-8 * max(fx, fy)) ** 2
+        n = xd.numel()
+        rays = torch.empty(n, 3, dtype=torch.float32)
+        valid = torch.empty(n, dtype=torch.bool)
+        err2 = torch.empty(n, dtype=torch.float64)
+        with torch.no_grad():
+            for k, (a, b, init) in enumerate(zip(xd.split(CHUNK), yd.split(CHUNK), inits, strict=True)):
+                if init is None:
+                    r32, ok, e2 = cls._stored(pd, *cls._solve(pd, a, b)[:2], a, b)
+                else:
+                    x, y = cls._polish(pd, a, b, *init)
+                    r32, ok, e2 = cls._stored(pd, x, y, a, b)
+                    # not certified by one step: a second step there, then a full solve
+                    for full in (False, True):
+                        idx = (~(ok & (e2 <= polished2))).nonzero().squeeze(1)
+                        if not idx.numel():
+                            break
+                        ai, bi = a[idx], b[idx]
+                        xi, yi = cls._solve(pd, ai, bi)[:2] if full else cls._polish(pd, ai, bi, x[idx], y[idx])
+                        x[idx], y[idx] = xi, yi
+                        r32[idx], ok[idx], e2[idx] = cls._stored(pd, xi, yi, ai, bi)
+                sl = slice(k * CHUNK, k * CHUNK + a.numel())
+                rays[sl] = r32
+                torch.logical_and(ok, e2 <= tol2, out=valid[sl])
+                err2[sl] = e2
+        return rays.reshape(*shape, 3), valid.reshape(shape), err2.reshape(shape)
+
+    @classmethod
+    def _polish(cls, p: Tensor, xd: Tensor, yd: Tensor, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
+        """One Newton step from a close start (x, y): float64 residual, float32 Jacobian. ``(N,)``."""
+        ex, ey = _residual(p, x, y, xd, yd)
+        dx, dy = cls._newton_delta(p, x.to(torch.float32), y.to(torch.float32), ex, ey)
+        return x - dx, y - dy
+
+    @classmethod
+    def _stored(cls, p: Tensor, x: Tensor, y: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """Undistorted (x, y) ``(N,)`` -> float32 unit rays ``(N, 3)``, in-domain ``(N,)`` and the
+        squared round trip ``(N,)`` px² of those stored rays against the pixels (xd, yd)."""
+        inv = torch.rsqrt(x * x + y * y + 1)
+        x32, y32, z32 = (x * inv).to(torch.float32), (y * inv).to(torch.float32), inv.to(torch.float32)
+        z64 = z32.to(torch.float64)
+        xs, ys = x32.to(torch.float64).div_(z64), y32.to(torch.float64).div_(z64)
+        ex, ey = _residual(p, xs, ys, xd, yd)
+        ja, jb, jc, jd = cls._jacobian(p, xs, ys)
+        # NaN and inf fail the callers' round-trip test (e2 <= tol), so they need no test here
+        ok = ((xs * xs + ys * ys) < cls.max_r2(p)) & (ja * jd - jb * jc > 0)
+        e2 = ex.mul_(float(p[0])).square_().add_(ey.mul_(float(p[1])).square_())
+        r32 = torch.stack([x32, y32, z32], -1)
+        return r32, ok, e2
 
     @classmethod
     def _solve_checked(cls, p: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor, Tensor]:

@@ -69,6 +69,22 @@ class CameraModel:
         """Largest incidence angle (radians) inside the model's domain (a supremum)."""
         raise NotImplementedError
 
+    @classmethod
+    def stored_rays(cls, p: Tensor, uv: Tensor, guess: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor]:
+        """Float64 pixels ``(..., 2)`` -> rays stored as float32 ``(..., 3)``, valid ``(...)`` and the
+        squared round trip ``(...)`` in px² of each stored ray, widened to float64 and projected back.
+
+        Valid: the model unprojects the pixel and projects its stored ray back inside its domain.
+        ``guess`` ``(..., 3)``: rays near the answer (an upsampled coarser table) that an iterative
+        model may start from; the result does not depend on it beyond the solver's tolerance. This
+        default is unproject, round to float32, project; models may fuse it.
+        """
+        rays, valid = cls.unproject(p, uv)
+        stored = rays.to(torch.float32)
+        back, ok = cls.project(p, stored.to(uv.dtype))
+        d = back - uv
+        return stored, valid & ok, d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
+
     # ----- parameter handling -----
     @classmethod
     def validate(cls, values: dict[str, float]) -> None:

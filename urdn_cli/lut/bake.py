@@ -1,10 +1,12 @@
 """Baking: solve the unit ray of every pixel centre of every scale of a training camera.
 
 Per scale s the camera is ``train.scaled(W/2^s, H/2^s)`` (DESIGN.md's pixel-centre rule); its
-pixel centres are unprojected once, in float64, by ``Camera.unproject`` (the same code that training,
-ground truth and calibration use), and stored as float32. The round trip is measured on what is
-stored: the float32 rays, widened to float64, are projected back and compared with the pixel centres
-(one ``project`` per scale, about a sixth of the cost of the solve).
+pixel centres are unprojected once, in float64, by the model's solver (the same code that
+``Camera.unproject`` runs for training, ground truth and calibration), and stored as float32
+(``Camera.stored_rays``). The round trip is measured on what is stored: the float32 rays, widened to
+float64, are projected back and compared with the pixel centres. Scales are solved coarse to fine:
+an iterative model starts each scale from the bilinearly upsampled coarser table (within a few
+hundredths of a pixel), so its float64 Newton polish needs two steps instead of a full solve.
 
 A pixel is valid when the model unprojects it and its stored ray projects back inside the model's
 domain; every valid pixel's round trip enters ``roundtrip_max_px``.
@@ -76,26 +78,45 @@ def pixel_centres(width: int, height: int):
     return torch.stack([u, v], -1)
 
 
-def solve_scale(cam: Camera) -> tuple[np.ndarray, np.ndarray, float]:
+def upsample_rays(rays, width: int, height: int):
+    """A coarser table's rays ``(h, w, 3)`` at ``(width, height)`` = (2w, 2h), as a starting guess.
+
+    Bilinear at the finer pixel centres (DESIGN.md's rule: fine u sits at coarse (u + 0.5)/2 − 0.5,
+    so fine pixels 2i and 2i+1 weigh coarse i by 3/4 and i∓1 by 1/4), the border extrapolated
+    linearly instead of clamped, applied to x/z and y/z. Returns ``(height, width, 3)`` float32 rays
+    (x/z, y/z, 1), not normalised; None when the sizes are not exactly twice or too small.
+    """
+    import torch
+
+    r = torch.as_tensor(rays, dtype=torch.float32)
+    h, w = r.shape[0], r.shape[1]
+    if h < 2 or w < 2 or (2 * w, 2 * h) != (width, height):
+        return None
+    q = r[..., :2] / r[..., 2:]
+
+    def double(a, dim: int):
+        n = a.shape[dim]
+        prev = torch.cat([2 * a.narrow(dim, 0, 1) - a.narrow(dim, 1, 1), a.narrow(dim, 0, n - 1)], dim)
+        nxt = torch.cat([a.narrow(dim, 1, n - 1), 2 * a.narrow(dim, n - 1, 1) - a.narrow(dim, n - 2, 1)], dim)
+        lo, hi = 0.75 * a + 0.25 * prev, 0.75 * a + 0.25 * nxt
+        return torch.stack([lo, hi], dim + 1).flatten(dim, dim + 1)
+
+    q = double(double(q, 0), 1)
+    return torch.cat([q, torch.ones_like(q[..., :1])], -1)
+
+
+def solve_scale(cam: Camera, guess=None) -> tuple[np.ndarray, np.ndarray, float]:
     """Rays float32 ``(H, W, 3)``, valid bool ``(H, W)`` and the round-trip maximum in px of ``cam``.
 
     The round trip is the Euclidean distance between each valid pixel centre and the float64
-    projection of its stored float32 ray (0.0 when no pixel is valid).
+    projection of its stored float32 ray (0.0 when no pixel is valid). ``guess`` ``(H, W, 3)``:
+    approximate rays (``upsample_rays`` of the next coarser scale) for the iterative solvers.
     """
     import torch
 
     with torch.no_grad():
         grid = pixel_centres(cam.width, cam.height)
-        rays, valid = cam.unproject(grid)
-        rays32 = rays.to(torch.float32)
-        del rays
-        uv, back = cam.project(rays32.to(torch.float64))
-        valid &= back
-        # squared distance to the pixel centre, px²; two strided planes (a sum over the last axis
-        # of size 2 is several times slower in torch)
-        du = uv[..., 0] - grid[0, :, 0]
-        dv = uv[..., 1] - grid[:, :1, 1]
-        err2 = du.mul_(du).addcmul_(dv, dv)
+        rays32, valid, err2 = cam.stored_rays(grid, guess)
         everywhere = bool(valid.all())
         if not everywhere:
             err2.masked_fill_(~valid, 0.0)
@@ -124,14 +145,16 @@ def bake(camera: Camera, size: Sequence[int], scales: int = 4,
         raise ValueError(problem)
     crop_t = tuple(int(c) for c in crop) if crop is not None else None
     train = training_camera(camera, size, crop_t)
-    rays, valid, rts = [], [], []
-    for s, (w, h) in enumerate(scale_sizes(size, scales)):
+    sizes = scale_sizes(size, scales)
+    rays, valid, rts = [None] * scales, [None] * scales, [0.0] * scales
+    guess = None
+    for s in reversed(range(scales)):  # coarse to fine: each scale starts from the coarser one
+        w, h = sizes[s]
         cam = train if s == 0 else train.scaled(w, h)
-        r, v, rt = solve_scale(cam)
-        rays.append(r)
-        valid.append(v)
-        rts.append(rt)
+        if train.spec.iterative and s + 1 < scales:
+            guess = upsample_rays(rays[s + 1], w, h)
+        rays[s], valid[s], rts[s] = solve_scale(cam, guess)
         if progress is not None:
-            progress(s + 1, scales)
+            progress(scales - s, scales)
     return Lut(camera=train, calibration=camera, crop=crop_t, rays_list=tuple(rays),
                valid_list=tuple(valid), roundtrip_list=tuple(rts), urdn_version=__version__)
