@@ -278,3 +278,33 @@ def test_brown_conrady_stored_rays_from_a_guess_equal_the_full_solve(how):
     assert valid.all() and ref_valid.all()
     assert np.abs(rays - ref_rays).max() <= 3e-7
     assert np.sqrt(err2).max() <= 1e-4
+
+
+@pytest.mark.parametrize("case", IDS)
+def test_project_vjp_matches_project_and_its_autograd(case):
+    """The fused projection of training's warp: same pixels and mask as ``project`` (through an
+    affine output map), and a vector-Jacobian product equal to autograd's through ``project``,
+    zero where invalid, finite everywhere (also behind the camera and past the fold)."""
+    cam = make(case)
+    spec = MODELS[cam.model]
+    assert spec.has_project_vjp()  # every model has one; the warp's autograd fallback is for new models
+    p = cam.param_tensor(torch.float64)
+    rng = np.random.default_rng(3)
+    theta = rng.uniform(0, min(cam.max_theta * 1.15, math.pi), 4000)
+    pts = torch.from_numpy(rays_at(theta) * rng.uniform(0.5, 50, (4000, 1)))
+    pts[:7] = torch.tensor([[0, 0, 1.0], [0, 0, 0], [1, 2, -3.0], [0, 0, -1.0], [1e-9, 0, 1], [3, 1, 1e-13], [5, 0, 0]])
+    affine = (0.01, -1.0, 0.02, -1.0)
+    uv, valid, vjp = spec.project_vjp(p, pts, affine)
+    want, want_valid = spec.project(p, pts)
+    assert torch.equal(valid, want_valid)
+    assert torch.isfinite(uv).all()
+    torch.testing.assert_close(uv[valid, 0], want[valid, 0] * 0.01 - 1, atol=1e-10, rtol=1e-10)
+    torch.testing.assert_close(uv[valid, 1], want[valid, 1] * 0.02 - 1, atol=1e-10, rtol=1e-10)
+    g = torch.from_numpy(rng.normal(size=(4000, 2)))
+    x = pts.clone().requires_grad_(True)
+    out, ok = spec.project(p, x)
+    ((out[:, 0] * 0.01 * g[:, 0] + out[:, 1] * 0.02 * g[:, 1]) * ok).sum().backward()
+    got = torch.stack(vjp(g[:, 0], g[:, 1]), -1)
+    assert torch.isfinite(got).all()
+    assert (got[~valid] == 0).all()
+    torch.testing.assert_close(got[valid], x.grad[valid], atol=1e-9, rtol=1e-7)

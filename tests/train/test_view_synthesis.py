@@ -117,3 +117,36 @@ def test_invalid_projection_and_ego_mask_leave_no_nan():
     out = warp(src, D.detach(), T, geom, "depth", mask_src=m)
     assert not out["valid"][0, 0, :, :31].any() and out["valid"][0, 0, :, 33:].all()
     np.testing.assert_allclose(out["image"][0, :, :, 40].numpy(), src[0, :, :, 40].numpy(), atol=1e-5)
+
+
+def test_fused_projection_backward_equals_autograd_through_project(any_camera, monkeypatch):
+    """The warp's fused projection (the model's ``project_vjp``) gives the images, masks and
+    gradients (depth and pose) of plain autograd through the model's ``project``."""
+    from urdn_cli.cameras import MODELS
+
+    cam = any_camera
+    lut = bake(cam, (cam.width, cam.height), scales=1)
+    geom = WarpGeometry.build(cam, lut.rays(0), lut.valid(0))
+    output = "distance" if cam.spec.wide else "depth"
+    tgt, src, dist, T = _pair(cam, lut.rays(0), lut.valid(0))
+    D0 = torch.from_numpy(dist).float()[None, None] * 1.1 + 0.2  # not the truth: nonzero gradients
+    spec = MODELS[cam.model]
+    assert spec.has_project_vjp()
+
+    def run():
+        D = D0.clone().requires_grad_(True)
+        Tg = T.clone().requires_grad_(True)
+        out = warp(src, D, Tg, geom, output)
+        ((out["image"] - tgt).abs() * out["valid"]).sum().backward()
+        return out["image"].detach(), out["valid"], out["uv"].detach(), D.grad, Tg.grad
+
+    fused = run()
+    monkeypatch.setattr(spec, "has_project_vjp", classmethod(lambda cls: False))
+    plain = run()
+    assert torch.equal(fused[1], plain[1]) and fused[1].float().mean() > 0.5
+    v = fused[1][:, 0]  # placeholders where invalid may differ (finite, masked)
+    torch.testing.assert_close(fused[0].permute(0, 2, 3, 1)[v], plain[0].permute(0, 2, 3, 1)[v], atol=1e-4, rtol=0)
+    torch.testing.assert_close(fused[2][v], plain[2][v], atol=1e-3, rtol=0)
+    for a, b in zip(fused[3:], plain[3:], strict=True):
+        assert torch.isfinite(a).all() and b.abs().max() > 0
+        torch.testing.assert_close(a, b, atol=1e-4 * float(b.abs().max()), rtol=1e-3)

@@ -14,7 +14,17 @@ import math
 
 import torch
 
-from .model import CONVERGED_PX, TINY, CameraModel, Tensor, cached_fold_theta, newton_dtype
+from .model import (
+    CONVERGED_PX,
+    IDENTITY,
+    TINY,
+    Affine,
+    CameraModel,
+    ProjectVJP,
+    Tensor,
+    cached_fold_theta,
+    newton_dtype,
+)
 
 #: pixels per solver chunk: smaller temporaries that the allocator reuses (full KITTI grid, idle
 #: 2-core CPU: 83 ms with 2 threads and 165 ms with 1, against 93 ms and 197 ms in one pass)
@@ -24,7 +34,7 @@ CHUNK = 262144
 POLISHED_PX = 2e-5
 
 
-def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor]:
+def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor | float, yd: Tensor | float) -> tuple[Tensor, Tensor]:
     """distort(x, y) − (xd, yd) with constant parameters, fused in place (the solver's hot loop)."""
     _, _, _, _, k1, k2, p1, p2, k3 = (float(t) for t in p)
     x2, y2, xy = x * x, y * y, x * y
@@ -84,6 +94,48 @@ class BrownConrady(CameraModel):
         y = torch.where(valid, y, torch.zeros_like(y))
         xd, yd = cls.distort(p, x, y)
         return torch.stack([fx * xd + cx, fy * yd + cy], -1), valid
+
+    @classmethod
+    def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP:
+        """With x = X/Z, y = Y/Z and the distortion Jacobian (a, b; b, d) that the validity test
+        needs anyway: ∂u/∂X = fx·a/Z, ∂u/∂Y = fx·b/Z, ∂v/∂X = fy·b/Z, ∂v/∂Y = fy·d/Z, and
+        gZ = −(x·gX + y·gY). x and y are clamped to the fold radius first, which changes no valid
+        point and keeps every intermediate finite."""
+        su, ou, sv, ov = affine
+        with torch.no_grad():
+            fx, fy, cx, cy, k1, k2, p1, p2, k3 = (float(t) for t in p.tolist())
+            z = points[..., 2]
+            front = z > TINY
+            iz = torch.where(front, z, math.inf).reciprocal_()  # 0 behind the camera
+            max_r2 = cls.max_r2(p)
+            lim = math.sqrt(max_r2) if math.isfinite(max_r2) else 1e3
+            x = torch.mul(points[..., 0], iz).clamp_(-lim, lim)
+            y = torch.mul(points[..., 1], iz).clamp_(-lim, lim)
+            x2, y2, xy = x * x, y * y, x * y
+            r2 = x2 + y2
+            rad = (k3 * r2).add_(k2).mul_(r2).add_(k1).mul_(r2).add_(1.0)
+            drad = (3 * k3 * r2).add_(2 * k2).mul_(r2).add_(k1).mul_(2.0)  # 2·d rad / d r2
+            a = torch.addcmul(rad, x2, drad).add_(y, alpha=2 * p1).add_(x, alpha=6 * p2)
+            b = torch.mul(xy, drad).add_(x, alpha=2 * p1).add_(y, alpha=2 * p2)
+            d = torch.addcmul(rad, y2, drad).add_(y, alpha=6 * p1).add_(x, alpha=2 * p2)
+            valid = front & (r2 < max_r2) & (torch.mul(a, d).addcmul_(b, b, value=-1.0) > 0)
+            uv = points.new_empty(*z.shape, 2)
+            xd = torch.mul(x, rad).add_(xy, alpha=2 * p1).add_(r2, alpha=p2).add_(x2, alpha=2 * p2)
+            torch.add(xd.new_tensor(su * cx + ou), xd, alpha=su * fx, out=uv[..., 0])
+            yd = rad.mul_(y).add_(xy, alpha=2 * p2).add_(r2, alpha=p1).add_(y2, alpha=2 * p1)
+            torch.add(yd.new_tensor(sv * cy + ov), yd, alpha=sv * fy, out=uv[..., 1])
+            izv = iz.masked_fill_(~valid, 0.0)
+            a.mul_(izv)
+            b.mul_(izv)
+            d.mul_(izv)
+
+        def vjp(gu: Tensor, gv: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+            gu, gv = gu * (su * fx), gv * (sv * fy)
+            gx = torch.mul(a, gu).addcmul_(b, gv)
+            gy = torch.mul(b, gu).addcmul_(d, gv)
+            return gx, gy, torch.mul(x, gx).addcmul_(y, gy).neg_()
+
+        return uv, valid, vjp
 
     @classmethod
     def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:

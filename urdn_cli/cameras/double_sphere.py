@@ -25,6 +25,24 @@ class DoubleSphere(RadialModel):
         return s / (a * torch.sqrt(s * s + zc * zc) + (1 - a) * zc)
 
     @classmethod
+    def radius_derivative(cls, p: Tensor, theta: Tensor) -> Tensor:
+        return cls.radius_and_derivative(p, theta)[1]
+
+    @classmethod
+    def radius_and_derivative(cls, p: Tensor, theta: Tensor) -> tuple[Tensor, Tensor]:
+        """r and dr/dθ = (cos θ·den − sin θ·den′)/den², den′ = −sin θ·(αξ/q + 1 − α),
+        q = √(sin²θ + (ξ + cos θ)²), den = α·q + (1 − α)(ξ + cos θ)."""
+        xi, a = float(p[4]), float(p[5])
+        s, c = torch.sin(theta), torch.cos(theta)
+        zc = c + xi
+        q = torch.addcmul(s * s, zc, zc).sqrt_()
+        den = torch.add(zc, q, alpha=a / (1 - a)).mul_(1 - a) if a < 1 else q * a
+        r = s / den
+        dden = torch.reciprocal(q).mul_(a * xi).add_(1 - a).mul_(s).neg_()
+        dr = (c * den).addcmul_(s, dden, value=-1.0).div_(den.square_())
+        return r, dr
+
+    @classmethod
     def theta_of_radius(cls, p: Tensor, r: Tensor) -> tuple[Tensor, Tensor]:
         """mz = (1 − α²r²)/(α√(1 − (2α−1)r²) + 1 − α); ray ∝ k·(m, mz) − (0, 0, ξ)."""
         xi, a = p[4], p[5]

@@ -11,6 +11,7 @@ centre of the top-left pixel at (0, 0); θ is the angle between the ray and +z.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import ClassVar
 
 import torch
@@ -20,6 +21,11 @@ Tensor = torch.Tensor
 # Newton's convergence test, in pixels, by working dtype.
 CONVERGED_PX = {torch.float64: 1e-9, torch.float32: 1e-3}
 TINY = 1e-12
+#: (su, ou, sv, ov): an output map (u, v) -> (su·u + ou, sv·v + ov)
+Affine = tuple[float, float, float, float]
+IDENTITY: Affine = (1.0, 0.0, 1.0, 0.0)
+#: (uv, valid, vjp) of ``CameraModel.project_vjp``
+ProjectVJP = tuple[torch.Tensor, torch.Tensor, Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, ...]]]
 _MAX_THETA: dict[tuple, float] = {}
 
 
@@ -68,6 +74,25 @@ class CameraModel:
     def max_theta(cls, p: Tensor) -> float:
         """Largest incidence angle (radians) inside the model's domain (a supremum)."""
         raise NotImplementedError
+
+    @classmethod
+    def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP | None:
+        """``project`` with a hand-written vector-Jacobian product, for a constant ``p``, no autograd.
+
+        ``points (..., 3)`` -> ``(uv, valid, vjp)``: uv ``(..., 2)`` mapped by ``affine`` = (su, ou,
+        sv, ov) to (su·u + ou, sv·v + ov) (so a caller gets grid_sample coordinates in the same
+        pass), equal to ``project``'s where valid and finite elsewhere; valid ``(...)`` as
+        ``project``'s; ``vjp(gu, gv)`` maps gradients ``(...)`` on the two output planes to
+        (gX, gY, gZ), each ``(...)``, zero where invalid. None when a model has none; callers then
+        differentiate ``project``. Training's warp uses it: one fused backward instead of autograd
+        through some thirty small ops.
+        """
+        return None
+
+    @classmethod
+    def has_project_vjp(cls) -> bool:
+        """Whether this model overrides ``project_vjp``."""
+        return cls.project_vjp.__func__ is not CameraModel.project_vjp.__func__
 
     @classmethod
     def stored_rays(cls, p: Tensor, uv: Tensor, guess: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor]:
@@ -134,6 +159,11 @@ class RadialModel(CameraModel):
         return g
 
     @classmethod
+    def radius_and_derivative(cls, p: Tensor, theta: Tensor) -> tuple[Tensor, Tensor]:
+        """(r(θ), dr/dθ), fresh tensors of θ's shape; models may share work between the two."""
+        return cls.radius(p, theta), cls.radius_derivative(p, theta)
+
+    @classmethod
     def theta_of_radius(cls, p: Tensor, r: Tensor) -> tuple[Tensor, Tensor] | None:
         """Closed-form θ(r) and valid, or None to use Newton."""
         return None
@@ -165,6 +195,40 @@ class RadialModel(CameraModel):
         u = cx + fx * s * x
         v = cy + fy * s * y
         return torch.stack([u, v], -1), valid
+
+    @classmethod
+    def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP:
+        """Closed form through r(θ) and r′(θ): with ρ = √(x² + y²), n² = ρ² + z², s = r/ρ,
+        u = cx + fx·s·x, ∂s/∂x = x·k, ∂s/∂y = y·k with k = (r′·z/n² − s)/ρ², ∂s/∂z = −r′/n²."""
+        su, ou, sv, ov = affine
+        with torch.no_grad():
+            fx, fy, cx, cy = (float(t) for t in cls.focal(p))
+            x, y, z = points[..., 0], points[..., 1], points[..., 2]
+            rho2 = torch.addcmul(x * x, y, y)
+            n2 = torch.addcmul(rho2, z, z)
+            rho2.clamp_(min=TINY * TINY)
+            rho = torch.sqrt(rho2)
+            theta = torch.atan2(rho, z)
+            valid = (theta < cls.max_theta(p)) & (n2 > TINY * TINY)
+            n2.clamp_(min=TINY * TINY)
+            theta.masked_fill_(~valid, 0.0)  # keeps r(θ) finite; s = 0 there, so uv = (cx, cy)
+            r, dr = cls.radius_and_derivative(p, theta)
+            s = r.div_(rho)
+            sz = dr.div_(n2).neg_()  # ∂s/∂z = −r′/n²
+            k = torch.addcmul(s, sz, z).neg_().div_(rho2)  # (r′z/n² − s)/ρ², finite (ρ² ≥ 1e-24)
+            uv = points.new_empty(*x.shape, 2)
+            torch.addcmul(x.new_tensor(su * cx + ou), x, s, value=su * fx, out=uv[..., 0])
+            torch.addcmul(x.new_tensor(sv * cy + ov), y, s, value=sv * fy, out=uv[..., 1])
+            mu = valid.to(x.dtype).mul_(su * fx)
+            mv = valid.to(x.dtype).mul_(sv * fy)
+
+        def vjp(gu: Tensor, gv: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+            gu, gv = gu * mu, gv * mv  # zero where invalid
+            w = torch.mul(x, gu).addcmul_(y, gv)  # x·gu + y·gv
+            kw = k * w
+            return torch.addcmul(s * gu, x, kw), torch.addcmul(s * gv, y, kw), w.mul_(sz)
+
+        return uv, valid, vjp
 
     @classmethod
     def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:

@@ -6,7 +6,7 @@ import math
 
 import torch
 
-from .model import TINY, RadialModel, Tensor, normalize
+from .model import IDENTITY, TINY, Affine, ProjectVJP, RadialModel, Tensor, normalize
 
 
 class Rectilinear(RadialModel):
@@ -41,6 +41,28 @@ class Rectilinear(RadialModel):
         v = fy * points[..., 1] / zs + cy
         uv = torch.stack([u, v], -1)
         return torch.where(valid.unsqueeze(-1), uv, torch.stack([cx + 0 * u, cy + 0 * v], -1)), valid
+
+    @classmethod
+    def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP:
+        """u = fx·X/Z + cx: ∂u/∂X = fx/Z, ∂u/∂Z = −fx·x/Z with x = X/Z (v likewise), zero for Z ≤ 0."""
+        su, ou, sv, ov = affine
+        with torch.no_grad():
+            fx, fy, cx, cy = (float(t) for t in cls.focal(p))
+            z = points[..., 2]
+            valid = z > TINY
+            iz = torch.where(valid, z, math.inf).reciprocal_()  # 0 where invalid
+            x, y = points[..., 0] * iz, points[..., 1] * iz
+            uv = points.new_empty(*z.shape, 2)
+            torch.add(x.new_tensor(su * cx + ou), x, alpha=su * fx, out=uv[..., 0])
+            torch.add(y.new_tensor(sv * cy + ov), y, alpha=sv * fy, out=uv[..., 1])
+
+        def vjp(gu: Tensor, gv: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+            gx, gy = gu * iz, gv * iz
+            gx.mul_(su * fx)
+            gy.mul_(sv * fy)
+            return gx, gy, torch.mul(x, gx).addcmul_(y, gy).neg_()
+
+        return uv, valid, vjp
 
     @classmethod
     def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:

@@ -56,6 +56,50 @@ class WarpGeometry:
         return MODELS[self.camera.model].project(self.params, X)
 
 
+class _ProjectToGrid(torch.autograd.Function):
+    """Points ``(B, H, W, 3)`` -> grid_sample coordinates ``(B, H, W, 2)`` and valid ``(B, H, W)``
+    (projection-valid ∧ inside the image) through the model's ``project_vjp``: the grid comes out of
+    the projection's own pass, and the backward pass is the model's fused vector-Jacobian product
+    instead of autograd through every elementwise step of the projection."""
+
+    @staticmethod
+    def forward(ctx, pts, spec, params, size, slack):  # noqa: D102 (autograd API)
+        W, H = size
+        su, sv = 2.0 / max(W - 1, 1), 2.0 / max(H - 1, 1)
+        grid, ok, vjp = spec.project_vjp(params, pts, (su, -1.0, sv, -1.0))
+        lim = 1.0 + slack
+        ok &= grid[..., 0].abs() <= lim
+        ok &= grid[..., 1].abs() <= lim
+        ctx.vjp = vjp
+        ctx.mark_non_differentiable(ok)
+        return grid, ok
+
+    @staticmethod
+    def backward(ctx, g_grid, _g_ok):  # noqa: D102
+        gx, gy, gz = ctx.vjp(g_grid[..., 0], g_grid[..., 1])
+        del ctx.vjp
+        # channel-first memory, viewed as (B, H, W, 3) like the points it came from
+        return torch.stack([gx, gy, gz], 1).permute(0, 2, 3, 1), None, None, None, None
+
+
+def project_to_grid(pts: torch.Tensor, geom: WarpGeometry, slack: float
+                    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Points ``(B, H, W, 3)`` -> grid ``(B, H, W, 2)`` (align_corners=True coordinates), pixels
+    ``(B, H, W, 2)`` and valid ``(B, H, W)``: projection-valid and inside [0, W−1] × [0, H−1] widened
+    by ``slack`` in grid units. The model's fused backward where it has one (the pixels are then
+    for inspection, without gradient); autograd through ``project`` otherwise."""
+    spec = MODELS[geom.camera.model]
+    W, H = geom.size
+    if spec.has_project_vjp() and not geom.params.requires_grad and pts.dim() == 4:
+        X = pts.float() if pts.dtype not in (torch.float32, torch.float64) else pts  # not in bf16
+        grid, ok = _ProjectToGrid.apply(X, spec, geom.params.to(X.dtype), geom.size, slack)
+        uv = (grid.detach() + 1.0) * grid.new_tensor([(W - 1) / 2.0, (H - 1) / 2.0])
+        return grid, uv, ok
+    uv, ok = geom.project(pts)
+    grid = pixels_to_grid(uv, geom.size)
+    return grid, uv, ok & (grid.detach().abs().amax(-1) <= 1 + slack)
+
+
 def backproject(D: torch.Tensor, rays: torch.Tensor, output: str) -> tuple[torch.Tensor, torch.Tensor]:
     """D ``(B, 1, H, W)`` metres, rays ``(H, W, 3)`` -> points ``(B, H, W, 3)`` and valid ``(1, H, W)``.
 
@@ -120,12 +164,9 @@ def warp(
     Xs = torch.baddbmm(t, R, X.reshape(B, 3, H * W)).view(B, 3, H, W)
     # a (B, H, W, 3) view of channel-first memory: each component the model reads is contiguous
     pts = Xs.permute(0, 2, 3, 1)
-    uv, ok_proj = geom.project(pts)
-    grid = pixels_to_grid(uv, geom.size)
     # inside the image (u in [0, W−1], v in [0, H−1], 1e-3 px slack) tested on the grid: |g| ≤ 1
     W_, H_ = geom.size
-    slack = 2e-3 / max(min(W_, H_) - 1, 1)
-    valid = ok_proj & (grid.detach().abs().amax(-1) <= 1 + slack)
+    grid, uv, valid = project_to_grid(pts, geom, 2e-3 / max(min(W_, H_) - 1, 1))
     if ok_back is not None:
         valid = valid & ok_back
     if not geom.all_valid:
