@@ -6,9 +6,11 @@ Closed-form inverse from the paper; the domain ends where r(θ) stops growing (z
 
 from __future__ import annotations
 
+import math
+
 import torch
 
-from .model import RadialModel, Tensor
+from .model import IDENTITY, TINY, Affine, ProjectVJP, RadialModel, Tensor
 
 
 class DoubleSphere(RadialModel):
@@ -53,6 +55,47 @@ class DoubleSphere(RadialModel):
         k = (mz * xi + torch.sqrt(torch.clamp(disc2, min=0))) / (mz * mz + r2)
         theta = torch.atan2(k * r, k * mz - xi)
         return theta, (disc >= 0) & (disc2 >= 0) & (theta < cls.max_theta(p))
+
+    @classmethod
+    def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP:
+        """Usenko's trigonometry-free form: n = ‖X‖, q = ξn + z, d2 = √(x² + y² + q²),
+        den = α·d2 + (1 − α)·q, u = cx + fx·x/den. With s = 1/den, A = α/d2, C = α·q/d2 + 1 − α and
+        E = A + C·ξ/n: ∂s/∂x = −s²·E·x, ∂s/∂y = −s²·E·y, ∂s/∂z = −s²·C·(ξ·z/n + 1).
+        Valid as ``project``: θ below the fold, tested as z > cos(θmax)·n."""
+        su, ou, sv, ov = affine
+        with torch.no_grad():
+            fx, fy, cx, cy, xi, a = (float(t) for t in p.tolist())
+            x, y, z = points[..., 0], points[..., 1], points[..., 2]
+            rho2 = torch.addcmul(x * x, y, y)
+            n = torch.addcmul(rho2, z, z).sqrt_()
+            tmax = cls.max_theta(p)
+            valid = n > TINY
+            if tmax < math.pi:
+                valid &= z > math.cos(tmax) * n
+            n.clamp_(min=TINY)
+            q = torch.add(z, n, alpha=xi)
+            d2 = torch.addcmul(rho2, q, q).sqrt_().clamp_(min=TINY)
+            s = torch.add(q, d2, alpha=a / (1 - a)).mul_(1 - a) if a < 1 else d2 * a
+            valid &= s > TINY
+            s.masked_fill_(~valid, math.inf).reciprocal_()  # s = 1/den; 0 where invalid: uv = (cx, cy)
+            uv = points.new_empty(*x.shape, 2)
+            torch.addcmul(x.new_tensor(su * cx + ou), x, s, value=su * fx, out=uv[..., 0])
+            torch.addcmul(x.new_tensor(sv * cy + ov), y, s, value=sv * fy, out=uv[..., 1])
+            c = (q * a).div_(d2).add_(1 - a)  # C
+            s2 = s * s
+            e = torch.reciprocal(d2).mul_(a).addcmul_(c, n.reciprocal(), value=xi).mul_(s2)  # s²·E
+            cz = torch.div(z, n).mul_(xi).add_(1.0).mul_(c).mul_(s2)  # s²·C·(ξz/n + 1)
+            mu = valid.to(x.dtype).mul_(su * fx)
+            mv = valid.to(x.dtype).mul_(sv * fy)
+
+        def vjp(gu: Tensor, gv: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+            gu, gv = gu * mu, gv * mv  # zero where invalid
+            ew = torch.mul(x, gu).addcmul_(y, gv)  # x·gu + y·gv
+            gz = cz * ew
+            ew.mul_(e)
+            return torch.addcmul(s * gu, x, ew, value=-1.0), torch.addcmul(s * gv, y, ew, value=-1.0), gz.neg_()
+
+        return uv, valid, vjp
 
     @classmethod
     def validate(cls, values: dict[str, float]) -> None:
