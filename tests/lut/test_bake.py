@@ -187,3 +187,47 @@ def test_nearest_divisible_sizes_named():
     msg = lut.divisibility_problem((610, 224), 4)
     assert "608x224" in msg and "616x224" in msg and "by 8" in msg
     assert lut.divisibility_problem((608, 224), 0) is not None
+
+
+def _folding_brown_conrady():
+    """Barrel strong enough that the radial fold (normalised radius 0.57) lies inside the image:
+    about 13 % of the pixels are valid, the rest past the fold."""
+    return create("brown_conrady", 320, 240, fx=100.0, fy=100.0, cx=159.5, cy=119.5,
+                  k1=-0.45, k2=0.0, p1=0.001, p2=0.0, k3=0.0)
+
+
+@pytest.mark.parametrize("case", ["kitti_96x32", "kitti_696x256", "folding_320x240"])
+def test_coarse_to_fine_equals_solving_every_scale_on_its_own(case):
+    """Each finer scale starts from the upsampled coarser table; the result is the table a fresh
+    full solve of that scale gives: same masks (also ``unproject``'s, past a fold inside the
+    image), rays within 1e-6 (float32 storage), also for tiny coarsest scales with a poor guess."""
+    from urdn_cli.lut.bake import solve_scale
+
+    cam, size = {"kitti_96x32": (kitti02(), (96, 32)), "kitti_696x256": (kitti02(), (696, 256)),
+                 "folding_320x240": (_folding_brown_conrady(), (320, 240))}[case]
+    table = lut.bake(cam, size, scales=4)
+    for s in range(4):
+        scam = table.camera if s == 0 else table.camera.scaled(*table.scale_size(s))
+        rays, valid, rt = solve_scale(scam)
+        assert np.array_equal(valid, table.valid(s))
+        assert np.array_equal(scam.unproject(scam.pixel_grid())[1], table.valid(s))
+        both = valid & table.valid(s)
+        assert both.mean() > 0.1
+        assert np.abs(rays - table.rays(s))[both].max() <= 1e-6
+        assert table.roundtrip_list[s] <= 1e-4 and rt <= 1e-4
+
+
+def test_upsample_rays_is_bilinear_at_the_finer_pixel_centres():
+    """The guess: a linear field in pixel coordinates comes back exactly, border included
+    (extrapolated, not clamped), at DESIGN.md's pixel centres u = (u' + 0.5)/2 − 0.5."""
+    from urdn_cli.lut.bake import upsample_rays
+
+    v, u = np.mgrid[0:5, 0:7].astype(np.float32)
+    coarse = np.stack([0.1 * u - 0.02 * v, 0.03 * u + 0.2 * v, np.full_like(u, 2.0)], -1)
+    up = upsample_rays(coarse, 14, 10).numpy()
+    V, U = np.mgrid[0:10, 0:14].astype(np.float64)
+    uc, vc = (U + 0.5) / 2 - 0.5, (V + 0.5) / 2 - 0.5
+    np.testing.assert_allclose(up[..., 0], (0.1 * uc - 0.02 * vc) / 2, atol=1e-6)
+    np.testing.assert_allclose(up[..., 1], (0.03 * uc + 0.2 * vc) / 2, atol=1e-6)
+    assert (up[..., 2] == 1).all()
+    assert upsample_rays(coarse, 15, 10) is None

@@ -29,9 +29,10 @@ from .model import (
 #: pixels per solver chunk: smaller temporaries that the allocator reuses (full KITTI grid, idle
 #: 2-core CPU: 83 ms with 2 threads and 165 ms with 1, against 93 ms and 197 ms in one pass)
 CHUNK = 262144
-#: stored round trip (px) below which a polish step from a guess is accepted, or 8e-8 px per px of
-#: focal length if larger (float32 rounding of a ray alone is ~4e-5 px at KITTI's 960 px focal length)
-POLISHED_PX = 2e-5
+#: stored round trip, in px per px of focal length, below which a polish step from a guess is
+#: accepted (float32 rounding of a ray alone is up to ~4e-8 of it: 4e-5 px at KITTI's 960 px focal
+#: length); in normalised units, so that tiny tables are held to the same ray accuracy (~1e-7)
+POLISHED = 8e-8
 
 
 def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor | float, yd: Tensor | float) -> tuple[Tensor, Tensor]:
@@ -183,8 +184,8 @@ class BrownConrady(CameraModel):
         within float32's tolerance (1e-3 px; float32 rounding of a ray is ~4e-5 px at KITTI's focal
         length). With a ``guess`` (a coarser table upsampled, within ~0.03 px at 1392×512), one
         Newton step with a float64 residual takes the solution to ~1e-6 px, far below that rounding,
-        and the stored round trip certifies it; pixels above ``POLISHED_PX`` (or float32's rounding
-        at this focal length) get a second step, and those still above it are solved in full.
+        and the stored round trip certifies it; pixels above ``POLISHED`` (times the focal length)
+        get a second step, and those still above it are solved in full.
         """
         fx, fy, cx, cy = (float(t) for t in p[:4])
         pd = p.detach().to(torch.float64)
@@ -197,7 +198,7 @@ class BrownConrady(CameraModel):
             gx, gy = (g[..., 0] / g[..., 2]).reshape(-1), (g[..., 1] / g[..., 2]).reshape(-1)
             inits = list(zip(gx.split(CHUNK), gy.split(CHUNK), strict=True))
         tol2 = CONVERGED_PX[torch.float32] ** 2
-        polished2 = max(POLISHED_PX, 8e-8 * max(fx, fy)) ** 2
+        polished2 = (POLISHED * max(fx, fy)) ** 2
         n = xd.numel()
         rays = torch.empty(n, 3, dtype=torch.float32)
         valid = torch.empty(n, dtype=torch.bool)
