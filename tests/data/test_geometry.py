@@ -338,3 +338,15 @@ def test_raycast_matches_brute_force():
     assert finite.mean() > 0.3
     np.testing.assert_array_equal(np.isfinite(got), finite)
     np.testing.assert_allclose(got[finite], ref[finite], rtol=1e-4)
+
+
+def test_read_velodyne_rejects_a_truncated_scan(tmp_path):
+    """18 bytes hold four whole float32 values, but not a whole 16-byte point: a truncated file,
+    which np.fromfile alone would read as one point."""
+    from urdn_cli.errors import UserError
+
+    (tmp_path / "cut.bin").write_bytes(np.arange(4, dtype=np.float32).tobytes() + b"\0\0")
+    with pytest.raises(UserError, match="cut.bin.*18 bytes|18 bytes.*cut.bin"):
+        K.read_velodyne(tmp_path / "cut.bin")
+    (tmp_path / "ok.bin").write_bytes(np.arange(8, dtype=np.float32).tobytes())
+    assert K.read_velodyne(tmp_path / "ok.bin").tolist() == [[0, 1, 2, 3], [4, 5, 6, 7]]

@@ -118,14 +118,18 @@ def kitti_camera(date_dir: Path, cam: str = "02", raw: bool = True) -> Camera:
 
 
 def read_velodyne(path: str | Path) -> np.ndarray:
-    """KITTI ``.bin`` -> float32 (N, 4) x, y, z, reflectance (LiDAR frame). UserError when malformed."""
+    """KITTI ``.bin`` -> float32 (N, 4) x forward, y left, z up, reflectance (LiDAR frame).
+
+    UserError when unreadable or when its byte count is not a multiple of 16 (a truncated scan:
+    ``np.fromfile`` alone would drop the trailing bytes silently)."""
     path = Path(path)
     try:
+        nbytes = path.stat().st_size
+        if nbytes % 16:
+            raise UserError(f"not a KITTI velodyne scan ({nbytes} bytes is not a multiple of 16)", path)
         data = np.fromfile(path, dtype=np.float32)
     except OSError as e:
-        raise UserError(f"cannot read LiDAR scan: {e.__class__.__name__}", path) from None
-    if data.size % 4:
-        raise UserError(f"LiDAR scan size {data.size * 4} bytes is not a multiple of 16", path)
+        raise UserError(f"cannot read LiDAR scan: {e.strerror or e.__class__.__name__}", path) from None
     return data.reshape(-1, 4)
 
 

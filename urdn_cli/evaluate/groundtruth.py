@@ -80,16 +80,11 @@ class SparseDepth:
 
 
 def load_velodyne(path: str | Path) -> np.ndarray:
-    """A KITTI ``.bin`` scan -> (N, 4) float32 (x forward, y left, z up, reflectance)."""
-    path = Path(path)
-    try:
-        nbytes = path.stat().st_size
-        if nbytes % 16:
-            raise UserError(f"not a KITTI velodyne scan ({nbytes} bytes is not a multiple of 16)", path)
-        raw = np.fromfile(path, dtype=np.float32)
-    except OSError as e:
-        raise UserError(f"cannot read LiDAR scan: {e.strerror or e}", path) from None
-    return raw.reshape(-1, 4)
+    """A KITTI ``.bin`` scan -> (N, 4) float32 (x forward, y left, z up, reflectance); the dataset
+    reader's, which rejects truncated files."""
+    from ..data.kitti import read_velodyne
+
+    return read_velodyne(path)
 
 
 def nearest_per_pixel(flat: np.ndarray, value: np.ndarray, shape: tuple[int, int]) -> SparseDepth:
