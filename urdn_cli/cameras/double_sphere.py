@@ -10,7 +10,7 @@ import math
 
 import torch
 
-from .model import IDENTITY, TINY, Affine, ProjectVJP, RadialModel, Tensor
+from .model import IDENTITY, TINY, Affine, ProjectVJP, RadialModel, Tensor, scaled_radial_uv
 
 
 class DoubleSphere(RadialModel):
@@ -62,7 +62,6 @@ class DoubleSphere(RadialModel):
         den = α·d2 + (1 − α)·q, u = cx + fx·x/den. With s = 1/den, A = α/d2, C = α·q/d2 + 1 − α and
         E = A + C·ξ/n: ∂s/∂x = −s²·E·x, ∂s/∂y = −s²·E·y, ∂s/∂z = −s²·C·(ξ·z/n + 1).
         Valid as ``project``: θ below the fold, tested as z > cos(θmax)·n."""
-        su, ou, sv, ov = affine
         with torch.no_grad():
             fx, fy, cx, cy, xi, a = (float(t) for t in p.tolist())
             x, y, z = points[..., 0], points[..., 1], points[..., 2]
@@ -78,15 +77,11 @@ class DoubleSphere(RadialModel):
             s = torch.add(q, d2, alpha=a / (1 - a)).mul_(1 - a) if a < 1 else d2 * a
             valid &= s > TINY
             s.masked_fill_(~valid, math.inf).reciprocal_()  # s = 1/den; 0 where invalid: uv = (cx, cy)
-            uv = points.new_empty(*x.shape, 2)
-            torch.addcmul(x.new_tensor(su * cx + ou), x, s, value=su * fx, out=uv[..., 0])
-            torch.addcmul(x.new_tensor(sv * cy + ov), y, s, value=sv * fy, out=uv[..., 1])
+            uv, mu, mv = scaled_radial_uv(x, y, s, valid, (fx, fy, cx, cy), affine)
             c = (q * a).div_(d2).add_(1 - a)  # C
             s2 = s * s
             e = torch.reciprocal(d2).mul_(a).addcmul_(c, n.reciprocal(), value=xi).mul_(s2)  # s²·E
             cz = torch.div(z, n).mul_(xi).add_(1.0).mul_(c).mul_(s2)  # s²·C·(ξz/n + 1)
-            mu = valid.to(x.dtype).mul_(su * fx)
-            mv = valid.to(x.dtype).mul_(sv * fy)
 
         def vjp(gu: Tensor, gv: Tensor) -> tuple[Tensor, Tensor, Tensor]:
             gu, gv = gu * mu, gv * mv  # zero where invalid

@@ -200,7 +200,6 @@ class RadialModel(CameraModel):
     def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP:
         """Closed form through r(θ) and r′(θ): with ρ = √(x² + y²), n² = ρ² + z², s = r/ρ,
         u = cx + fx·s·x, ∂s/∂x = x·k, ∂s/∂y = y·k with k = (r′·z/n² − s)/ρ², ∂s/∂z = −r′/n²."""
-        su, ou, sv, ov = affine
         with torch.no_grad():
             fx, fy, cx, cy = (float(t) for t in cls.focal(p))
             x, y, z = points[..., 0], points[..., 1], points[..., 2]
@@ -216,11 +215,7 @@ class RadialModel(CameraModel):
             s = r.div_(rho)
             sz = dr.div_(n2).neg_()  # ∂s/∂z = −r′/n²
             k = torch.addcmul(s, sz, z).neg_().div_(rho2)  # (r′z/n² − s)/ρ², finite (ρ² ≥ 1e-24)
-            uv = points.new_empty(*x.shape, 2)
-            torch.addcmul(x.new_tensor(su * cx + ou), x, s, value=su * fx, out=uv[..., 0])
-            torch.addcmul(x.new_tensor(sv * cy + ov), y, s, value=sv * fy, out=uv[..., 1])
-            mu = valid.to(x.dtype).mul_(su * fx)
-            mv = valid.to(x.dtype).mul_(sv * fy)
+            uv, mu, mv = scaled_radial_uv(x, y, s, valid, (fx, fy, cx, cy), affine)
 
         def vjp(gu: Tensor, gv: Tensor) -> tuple[Tensor, Tensor, Tensor]:
             gu, gv = gu * mu, gv * mv  # zero where invalid
@@ -249,6 +244,19 @@ class RadialModel(CameraModel):
         ray = torch.where((r > TINY).unsqueeze(-1), ray, axis)
         ray = torch.where(valid.unsqueeze(-1), ray, axis)
         return ray, valid
+
+
+def scaled_radial_uv(x: Tensor, y: Tensor, s: Tensor, valid: Tensor, focal: tuple[float, float, float, float],
+                     affine: Affine) -> tuple[Tensor, Tensor, Tensor]:
+    """u = cx + fx·s·x, v = cy + fy·s·y through ``affine``, written straight into one ``(..., 2)``
+    tensor, and the gradient factors ``(...)`` su·fx and sv·fy that are zero where invalid (for a
+    ``project_vjp`` whose outputs are s·x and s·y)."""
+    fx, fy, cx, cy = focal
+    su, ou, sv, ov = affine
+    uv = x.new_empty(*x.shape, 2)
+    torch.addcmul(x.new_tensor(su * cx + ou), x, s, value=su * fx, out=uv[..., 0])
+    torch.addcmul(x.new_tensor(sv * cy + ov), y, s, value=sv * fy, out=uv[..., 1])
+    return uv, valid.to(x.dtype).mul_(su * fx), valid.to(x.dtype).mul_(sv * fy)
 
 
 def cached_fold_theta(cls: type[CameraModel], p: Tensor, upper: float) -> float:
