@@ -24,15 +24,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from lenses import KITTI02, WOODSCAPE_FV
 
 from urdn_cli import lut
 from urdn_cli.cameras import create
-
-KITTI02 = dict(fx=959.791, fy=956.9251, cx=696.0217, cy=224.1806,
-               k1=-0.3691481, k2=0.1968681, p1=0.001353473, p2=0.0005677587, k3=-0.06770705)
-WOODSCAPE_FV = dict(k1=339.749, k2=-31.988, k3=48.275, k4=-7.201, cx=640 - 0.5 + 3.942, cy=483 - 0.5 - 3.093,
-                    aspect_ratio=1.0)
-
 
 CPU: dict[str, float] = {}
 

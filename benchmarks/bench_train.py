@@ -18,8 +18,8 @@ import statistics
 import time
 
 import torch
+from lenses import kitti02
 
-from urdn_cli.cameras import create
 from urdn_cli.lut import bake
 from urdn_cli.nets import DepthNet, PoseNet
 from urdn_cli.train.analytic import SceneDataset
@@ -29,21 +29,7 @@ from urdn_cli.train.optim import ranger
 from urdn_cli.train.trainer import collate
 from urdn_cli.train.view_synthesis import WarpGeometry
 
-KITTI = create(
-    "brown_conrady",
-    width=1392,
-    height=512,
-    fx=959.791,
-    fy=956.9251,
-    cx=696.0217,
-    cy=224.1806,
-    k1=-0.3691481,
-    k2=0.1968681,
-    p1=0.001353473,
-    p2=0.0005677587,
-    k3=-0.06770705,
-    name="kitti_02",
-)
+KITTI = kitti02()
 
 
 def make_step(name: str, full: bool, batch: int = 0):

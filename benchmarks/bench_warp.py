@@ -16,6 +16,7 @@ import time
 
 import torch
 import torch.nn.functional as F
+from lenses import euroc_ds, kitti02, woodscape_fv
 
 from urdn_cli.cameras import create
 from urdn_cli.lut import bake
@@ -24,33 +25,7 @@ from urdn_cli.train.view_synthesis import WarpGeometry, warp
 
 def cameras(W: int, H: int):
     """Real lenses scaled to W×H: KITTI raw 02, WoodScape FV, EuRoC double sphere (Basalt)."""
-    kitti = create(
-        "brown_conrady",
-        width=1392,
-        height=512,
-        fx=959.791,
-        fy=956.9251,
-        cx=696.0217,
-        cy=224.1806,
-        k1=-0.3691481,
-        k2=0.1968681,
-        p1=0.001353473,
-        p2=0.0005677587,
-        k3=-0.06770705,
-    )
-    ws = create(
-        "polynomial",
-        width=1280,
-        height=966,
-        k1=339.749,
-        k2=-31.988,
-        k3=48.275,
-        k4=-7.201,
-        cx=639.5 + 3.942,
-        cy=482.5 - 3.093,
-        aspect_ratio=1.0,
-    )
-    ds = create("double_sphere", width=752, height=480, fx=349.7, fy=349.6, cx=365.3, cy=249.5, xi=-0.2, alpha=0.59)
+    kitti, ws, ds = kitti02(), woodscape_fv(), euroc_ds()
     pin = create("rectilinear", width=W, height=H, fx=0.58 * W, fy=1.92 * H, cx=(W - 1) / 2, cy=(H - 1) / 2)
     return {"rectilinear": pin, **{c.model: c.scaled(W, H) for c in (kitti, ws, ds)}}
 
