@@ -35,6 +35,32 @@ def test_ssim_window_by_hand():
     assert float(L.ssim_dissimilarity(x, y)[0, 0, 1, 1]) == pytest.approx((1 - n / dd) / 2, rel=1e-5)
 
 
+def test_ssim_equals_monodepth2s_avg_pool_formulation_with_gradients():
+    """Monodepth2's layers.SSIM (ReflectionPad2d(1), AvgPool2d(3, 1) of x, y, x², y², xy),
+    transcribed with F.avg_pool2d, against ours (separable box sums): values and gradients."""
+    import torch.nn.functional as F
+
+    def monodepth2_ssim(x, y):
+        x, y = F.pad(x, (1, 1, 1, 1), mode="reflect"), F.pad(y, (1, 1, 1, 1), mode="reflect")
+        mu_x, mu_y = F.avg_pool2d(x, 3, 1), F.avg_pool2d(y, 3, 1)
+        sigma_x = F.avg_pool2d(x**2, 3, 1) - mu_x**2
+        sigma_y = F.avg_pool2d(y**2, 3, 1) - mu_y**2
+        sigma_xy = F.avg_pool2d(x * y, 3, 1) - mu_x * mu_y
+        n = (2 * mu_x * mu_y + L.C1) * (2 * sigma_xy + L.C2)
+        d = (mu_x**2 + mu_y**2 + L.C1) * (sigma_x + sigma_y + L.C2)
+        return torch.clamp((1 - n / d) / 2, 0, 1)
+
+    g = torch.Generator().manual_seed(0)
+    x = torch.rand(2, 3, 9, 13, generator=g, dtype=torch.float64)
+    y = (x + 0.2 * torch.rand(2, 3, 9, 13, generator=g, dtype=torch.float64)).clamp(0, 1)
+    xa, xb = x.clone().requires_grad_(True), x.clone().requires_grad_(True)
+    a, b = L.ssim_dissimilarity(xa, y), monodepth2_ssim(xb, y)
+    torch.testing.assert_close(a, b, atol=1e-12, rtol=0)
+    a.sum().backward()
+    b.sum().backward()
+    torch.testing.assert_close(xa.grad, xb.grad, atol=1e-10, rtol=0)
+
+
 def test_photometric_mix():
     p = L.photometric(const(0.5), const(0.3), 0.85)
     expect = 0.85 * (1 - 0.3001 / 0.3401) / 2 + 0.15 * 0.2

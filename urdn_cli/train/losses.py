@@ -19,15 +19,23 @@ C1, C2 = 0.01**2, 0.03**2
 BIG = 1e4
 
 
+def box3(a: torch.Tensor) -> torch.Tensor:
+    """Mean over 3×3 windows without padding: ``(..., H, W) -> (..., H − 2, W − 2)``. Separable sums
+    of shifted views; on CPU about twice as fast as ``avg_pool2d(a, 3, 1)`` (forward and backward),
+    equal to it to float rounding."""
+    h = a[..., :, :-2] + a[..., :, 1:-1] + a[..., :, 2:]
+    return (h[..., :-2, :] + h[..., 1:-1, :] + h[..., 2:, :]) * (1.0 / 9.0)
+
+
 def ssim_dissimilarity(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-    """``(B, C, H, W) × 2 -> (B, C, H, W)``: clamp((1 − SSIM)/2, 0, 1), 3×3 mean windows, reflect pad."""
+    """``(B, C, H, W) × 2 -> (B, C, H, W)``: clamp((1 − SSIM)/2, 0, 1), 3×3 mean windows, reflect pad
+    (Monodepth2's SSIM; the five window means in one pass over a stacked tensor)."""
+    C = x.shape[1]
     xp, yp = F.pad(x, (1, 1, 1, 1), mode="reflect"), F.pad(y, (1, 1, 1, 1), mode="reflect")
-    mu_x, mu_y = F.avg_pool2d(xp, 3, 1), F.avg_pool2d(yp, 3, 1)
-    sxx = F.avg_pool2d(xp * xp, 3, 1) - mu_x * mu_x
-    syy = F.avg_pool2d(yp * yp, 3, 1) - mu_y * mu_y
-    sxy = F.avg_pool2d(xp * yp, 3, 1) - mu_x * mu_y
-    n = (2 * mu_x * mu_y + C1) * (2 * sxy + C2)
-    d = (mu_x * mu_x + mu_y * mu_y + C1) * (sxx + syy + C2)
+    mu_x, mu_y, exx, eyy, exy = box3(torch.cat([xp, yp, xp * xp, yp * yp, xp * yp], 1)).split(C, 1)
+    mxy, mxx, myy = mu_x * mu_y, mu_x * mu_x, mu_y * mu_y
+    n = (2 * mxy + C1) * (2 * (exy - mxy) + C2)
+    d = (mxx + myy + C1) * (exx - mxx + eyy - myy + C2)
     return torch.clamp((1 - n / d) / 2, 0, 1)
 
 
