@@ -325,7 +325,15 @@ def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict) -> list[
                "matches rectified). The two are scored on different images (raw 384×128 with its full field of "
                "view, rectified 343×94 after the crop), as in the paper.")
     if fish is not None:
-        out.append(f"- The 190° fisheye run (distance along the ray, 40 m cap) reaches abs_rel {fish:.3f}.")
+        fval = (runs["fisheye"][1].get("validation") or {}) if "fisheye" in runs else {}
+        fconst = (fval.get("best_constant") or {}).get("abs_rel")
+        flearned = (fval.get("metrics") or {}).get("abs_rel")
+        line = f"- The 190° fisheye run (distance along the ray, 40 m cap) reaches abs_rel {fish:.3f} against LiDAR"
+        if fconst is not None and flearned is not None:
+            line += (f"; on validation {flearned:.3f} against {fconst:.3f} for the best constant distance"
+                     + (" — it has learned geometry." if flearned < 0.8 * fconst else
+                        " — at this budget it has not beaten a constant: the fisheye claim is not shown here."))
+        out.append(line + ("" if line.endswith(".") else "."))
     else:
         out.append("- The 190° fisheye run and the ablations were not run at this budget (see below).")
     full = table2.get("full", {}).get("metrics", {}).get("abs_rel")
