@@ -115,7 +115,8 @@ def test_woodscape_dataset_reads_back(woodscape_root):
     d0 = 0.5 * (v[0]["ego_speed"] + v[1]["ego_speed"]) / 3.6 * (v[1]["timestamp"] - v[0]["timestamp"]) / 1e6
     d1 = 0.5 * (v[1]["ego_speed"] + v[2]["ego_speed"]) / 3.6 * (v[2]["timestamp"] - v[1]["timestamp"]) / 1e6
     np.testing.assert_allclose(item["displacement"].numpy(), [d0, d1], rtol=1e-6)
-    assert 0.3 < d0 < 1.5  # 3-15 m/s at 10 fps
+    assert 0.1 < d0 < 0.5  # 3-15 m/s at WoodScape's 30 fps
+    assert 0.030 < (v[1]["timestamp"] - v[0]["timestamp"]) / 1e6 < 0.037
     fp = frame_paths(root, read_split(split_path(root, "eigen", "test"))[0])
     assert fp.camera_id == "FV" and fp.calib_dir.suffix == ".json" and fp.velodyne.is_file()
     assert fp.dense_depth.is_file() and fp.dense_distance.is_file()

@@ -15,7 +15,7 @@ from ..errors import UserError
 from .common import console, handle_errors, parse_size, print_json
 
 BUILTIN = {"camera": "kitti", "layout": None, "size": None, "sequences": 3, "frames": 20, "seed": 0,
-           "fps": 10.0, "dynamic": False, "stereo": False, "lidar_step": 0.09}
+           "fps": None, "dynamic": False, "stereo": False, "lidar_step": 0.09}
 
 
 def synth(
@@ -31,7 +31,8 @@ def synth(
                                   help="Sequences (drives); whole ones are held out for val/test. (default: 3)"),
     frames: int = typer.Option(None, "--frames", help="Frames per sequence. (default: 20)"),
     seed: int = typer.Option(None, "--seed", help="Random seed (the output is deterministic for a seed). (default: 0)"),
-    fps: float = typer.Option(None, "--fps", help="Frame rate (KITTI: 10). (default: 10)"),
+    fps: float = typer.Option(None, "--fps",
+                              help="Frame rate. (default: 10 for the KITTI layout, as KITTI raw; 30 for WoodScape)"),
     dynamic: bool = typer.Option(None, "--dynamic/--static",
                                  help="Add one independently moving car. (default: static)"),
     stereo: bool = typer.Option(None, "--stereo/--mono",
@@ -74,7 +75,8 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
     if step <= 0 or step > 10:
         raise UserError(f"--lidar-step must be in (0, 10] degrees, got {step}")
     opts = SynthOptions(out=out, camera=str(o["camera"]), layout=o["layout"], size=wh, sequences=int(o["sequences"]),
-                        frames=int(o["frames"]), seed=int(o["seed"]), fps=float(o["fps"]), dynamic=bool(o["dynamic"]),
+                        frames=int(o["frames"]), seed=int(o["seed"]),
+                        fps=None if o["fps"] is None else float(o["fps"]), dynamic=bool(o["dynamic"]),
                         stereo=bool(o["stereo"]), lidar_azimuth_step=step, threads=threads)
     bar = Progress(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                    console=console(stderr=True), transient=as_json)

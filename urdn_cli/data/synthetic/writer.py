@@ -36,7 +36,7 @@ import json
 import os
 import shutil
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +52,12 @@ LAT0, LON0, ALT0 = 49.011212804408, 8.4228850417969, 112.83
 WOODSCAPE_SIDE = "FV"
 
 
+#: frame rate by layout: KITTI raw records at 10 Hz; WoodScape's cameras at 30 fps (a front fisheye
+#: 0.66 m above the road sees most of its pixels within 2 m, where 10 Hz at 38 km/h would move the
+#: scene by half its distance between frames)
+LAYOUT_FPS = {"kitti": 10.0, "woodscape": 30.0}
+
+
 @dataclass
 class SynthOptions:
     """Everything ``urdn synth`` needs. ``camera`` is a preset name or a calibration file path."""
@@ -63,7 +69,7 @@ class SynthOptions:
     sequences: int = 3
     frames: int = 20
     seed: int = 0
-    fps: float = 10.0
+    fps: float | None = None  # default: the layout's (LAYOUT_FPS)
     dynamic: bool = False
     stereo: bool = False  # kitti layout: also camera 03 (image_03) and "r" training lines
     lidar_azimuth_step: float = 0.09
@@ -313,6 +319,8 @@ def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None =
         raise UserError(f"--frames must be at least 3 (each sample needs t-1 and t+1), got {opts.frames}")
     if opts.sequences < 1:
         raise UserError(f"--sequences must be at least 1, got {opts.sequences}")
+    if opts.fps is None:
+        opts = replace(opts, fps=LAYOUT_FPS[layout])
     if opts.fps <= 0:
         raise UserError(f"--fps must be positive, got {opts.fps}")
     out = Path(opts.out)
