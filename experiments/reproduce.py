@@ -332,7 +332,10 @@ def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict) -> list[
         if fconst is not None and flearned is not None:
             line += (f"; on validation {flearned:.3f} against {fconst:.3f} for the best constant distance"
                      + (" — it has learned geometry." if flearned < 0.8 * fconst else
-                        " — at this budget it has not beaten a constant: the fisheye claim is not shown here."))
+                        " — at this budget it has not beaten a constant: the fisheye claim is not shown here. Why: the "
+                        "road within 2 m fills half the frame, and at full resolution the photometric loss gives no "
+                        "gradient towards it from a far start ([fisheye_basin.md](fisheye_basin.md), "
+                        "`python experiments/fisheye_basin.py`)."))
         out.append(line + ("" if line.endswith(".") else "."))
     else:
         out.append("- The 190° fisheye run and the ablations were not run at this budget (see below).")
