@@ -372,7 +372,9 @@ def write_results(docs, a, table1, table2, deploy, fov, runs, k_steps, f_steps, 
          "(two runs at a time, one CPU thread each, on a 2-core machine). Metrics: Eigen, "
          "Monodepth2's protocol against the simulated 64-beam LiDAR projected through each run's own camera, "
          "**no median scaling** (scale from odometry). Tiny budgets: these numbers show trends, not the "
-         f"paper's absolute values. Total wall time {seconds / 60:.0f} min.", "",
+         f"paper's absolute values. Frame rates: 10 Hz KITTI-like, 30 fps fisheye (`urdn synth`'s layout defaults). "
+         f"This pass took {seconds / 60:.1f} min (finished runs are reused; each run's training time is under Runs).",
+         "",
          "## 1. Raw distorted vs rectified vs fisheye (Table 1 analogue)", "", head]
     for k, rep in table1.items():
         L.append(fmt_row(k, rep["metrics"]))
