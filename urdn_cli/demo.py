@@ -25,6 +25,11 @@ CAMERAS: dict[str, tuple[str, tuple[int, int], tuple[int, int]]] = {
 }
 
 
+#: share of the budget given to training (with the 0.85 of ``steps_for_budget``): the default
+#: 10-minute demo took 6.8 min on an idle 2-core machine at 0.7, so 0.8 brings it nearer 9
+TRAIN_SHARE = 0.8
+
+
 @dataclass
 class DemoResult:
     """What one camera's run produced."""
@@ -127,8 +132,7 @@ def run_camera(root: Path, preset: str, seconds: float, seed: int = 0, sequences
     pngs = {"errors": write_plot(res, base / "eval.png")}
     pngs["curve"] = plot_training_curve(run_dir / "metrics.jsonl", base / "training_curve.png")
     pngs["predictions"] = predict_panel(ckpt, data, base / "predictions.png")
-    val = summary.get("validation") or {}
-    best_const = (val.get("best_constant") or {}).get("abs_rel")
+    best_const = (res.report.get("best_constant") or {}).get("abs_rel")  # same images, GT and protocol
     return DemoResult(preset=preset, data=data, run_dir=run_dir, checkpoint=ckpt, lut=lut_path, report=res.report,
                       steps=int(summary["steps"]), train_seconds=train_seconds,
                       images_per_second=cfg.optim.batch_size * summary["steps"] / max(train_seconds, 1e-9),
@@ -230,8 +234,17 @@ def write_report(root: Path, results: list[DemoResult], minutes: float) -> Path:
         gt = f"{r.report['ground_truth']['source']} ({r.report['ground_truth']['value']})"
         cells = [CAMERAS[r.preset][0], model, gt, str(r.report["n_images"]), *(f"{m[k]:.3f}" for k in METRICS), const]
         lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", "The best constant predictor is the single depth that minimises abs_rel on the validation "
-              "split; a model that learned geometry beats it by a wide margin.", ""]
+    lines += ["", "The best constant is the single depth (distance for the fisheye) that minimises abs_rel on the "
+              "same test images and LiDAR points under the same protocol: the floor a model that learned geometry "
+              "beats by a wide margin.", ""]
+    for r in results:
+        m, c = r.report["metrics"]["abs_rel"], r.best_constant_abs_rel
+        if c is not None:
+            lines.append(f"- {CAMERAS[r.preset][0]}: " + (
+                f"abs_rel {m:.3f} against {c:.3f} for the best constant: it has learned geometry." if m < 0.8 * c
+                else f"abs_rel {m:.3f} against {c:.3f} for the best constant: not beaten clearly within "
+                     f"{r.steps} steps. Give it more time (`urdn demo --minutes 30`)."))
+    lines.append("")
     for r in results:
         lines += [f"## {CAMERAS[r.preset][0]}", "",
                   f"- data: `{r.data}`; LUT: `{r.lut}`; checkpoint: `{r.checkpoint}`",
@@ -270,16 +283,16 @@ def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None
     root.mkdir(parents=True, exist_ok=True)
     cores = os.cpu_count() or 1
     jobs = max(1, min(len(cams), cores if jobs is None else jobs))
-    # about 70% of the budget trains; the rest synthesises, bakes, evaluates and plots
+    # most of the budget trains; the rest synthesises, bakes, evaluates and plots
     if jobs > 1:
         import multiprocessing as mp
 
-        seconds = 60.0 * minutes * 0.7
+        seconds = 60.0 * minutes * TRAIN_SHARE
         _say(log, f"running {', '.join(cams)} side by side ({jobs} processes, {max(1, cores // jobs)} thread(s) each)")
         args = [(root, c, seconds, seed, sequences, frames, max(1, cores // jobs)) for c in cams]
         with mp.get_context("spawn").Pool(jobs) as pool:
             results = pool.map(_camera_job, args, chunksize=1)
     else:
-        per_cam = 60.0 * minutes * 0.7 / len(cams)
+        per_cam = 60.0 * minutes * TRAIN_SHARE / len(cams)
         results = [run_camera(root, c, per_cam, seed, sequences, frames, log, progress_factory) for c in cams]
     return write_report(root, results, minutes), results

@@ -65,3 +65,25 @@ def test_nan_prediction_gives_nan_like_monodepth2():
     e = compute_errors(gt, pred)
     ref = md2.compute_errors(gt, pred)
     assert np.isnan(e["rmse"]) and np.isnan(e["abs_rel"]) and e["a1"] == ref[4] == 0.5
+
+
+def test_best_constant_minimises_monodepth2s_image_averaged_abs_rel():
+    """The floor of the demo's table: per-image mean, then mean over images, as Monodepth2 averages;
+    checked against a brute-force search over c."""
+    from urdn_cli.evaluate.pipeline import best_constant
+
+    rng = np.random.default_rng(4)
+    gts = [rng.uniform(2, 60, 500), rng.uniform(1, 8, 40), np.array([10.0, 12.0])]
+
+    def f(c):
+        return np.mean([np.mean(np.abs(c - g) / g) for g in gts])
+
+    got = best_constant(gts)
+    grid = np.linspace(0.5, 60, 20001)
+    brute = min(f(c) for c in grid)
+    assert got["abs_rel"] == pytest.approx(f(got["value_m"]), rel=1e-12)
+    assert got["abs_rel"] <= brute + 1e-9
+    # by hand: one image [1, 2, 4], weights 1/g = 1, 1/2, 1/4: the weight of 1 alone is more than half,
+    # so c = 1, abs_rel = (0 + 1/2 + 3/4)/3 (c = 2 would give (1 + 0 + 1/2)/3)
+    one = best_constant([np.array([1.0, 2.0, 4.0])])
+    assert one["value_m"] == 1.0 and one["abs_rel"] == pytest.approx((0 + 1 / 2 + 3 / 4) / 3)

@@ -50,7 +50,7 @@ def demo(
     if json_out:
         print_json({"report": str(report), "cameras": [
             {"preset": r.preset, "metrics": r.report["metrics"], "checkpoint": str(r.checkpoint),
-             "steps": r.steps} for r in results]})
+             "steps": r.steps, "best_constant_abs_rel": r.best_constant_abs_rel} for r in results]})
         return
     from rich.table import Table
 

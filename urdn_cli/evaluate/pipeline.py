@@ -135,6 +135,7 @@ def evaluate(
     nb = len(edges) - 1
     abs_sum, sq_sum, count = np.zeros(nb), np.zeros(nb), np.zeros(nb, np.int64)
     per_image: list[dict] = []
+    gts: list[np.ndarray] = []
     sample = None
     for i, pred in zip(track(list(range(len(lines))), "evaluating"), pred_iter, strict=False):
         if not np.isfinite(pred).all():
@@ -148,6 +149,7 @@ def evaluate(
                           **res.errors})
         if not details:
             continue
+        gts.append(res.gt)
         b = np.clip((res.gt // DISTANCE_BINS).astype(np.int64), 0, nb - 1)
         abs_sum += np.bincount(b, np.abs(res.gt - res.pred) / res.gt, nb)
         sq_sum += np.bincount(b, (res.gt - res.pred) ** 2, nb)
@@ -185,8 +187,23 @@ def evaluate(
         "metrics": {k: metrics[k] for k in METRICS},
         "warnings": warnings,
     }
+    if details and gts and not median_scaling:
+        report["best_constant"] = best_constant(gts)
     by_distance = {"edges": edges, "abs_rel_sum": abs_sum, "sq_sum": sq_sum, "count": count}
     return EvalResult(report, per_image, by_distance, sample, warnings)
+
+
+def best_constant(gts: list[np.ndarray]) -> dict:
+    """The one depth c that minimises abs_rel as Monodepth2 averages it (per image, then over images),
+    on the ground truth values the protocol kept, ``gts`` [(N_i,)]: the median of all values weighted
+    by 1/(g·N_i). Returns {"value_m": c, "abs_rel": its abs_rel} (the floor a model must beat)."""
+    g = np.concatenate(gts).astype(np.float64)
+    w = np.concatenate([np.full(len(x), 1.0 / max(len(x), 1)) for x in gts]) / g
+    order = np.argsort(g)
+    cw = np.cumsum(w[order])
+    c = float(g[order][np.searchsorted(cw, 0.5 * cw[-1])])
+    abs_rel = float(np.mean([np.mean(np.abs(c - x) / x) for x in gts if len(x)]))
+    return {"value_m": c, "abs_rel": abs_rel}
 
 
 def _cfg_get(cfg, key: str, default):
