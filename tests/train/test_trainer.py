@@ -111,3 +111,26 @@ def test_no_odometry_marks_the_run_scale_ambiguous(tmp_path):
     assert load_predictor(tmp_path / "r" / "checkpoints" / "last.pt").scale_ambiguous
     lines = (tmp_path / "r" / "metrics.jsonl").read_text().splitlines()
     assert any("val" in json.loads(x) for x in lines)
+
+
+def test_native_resolution_scores_each_scale_with_its_own_rays(tmp_path):
+    """loss.resolution = native: the table is baked with every scale, scale n is warped with the rays
+    of its own size, and the steps train (finite, none skipped); the default stays "full"."""
+    import h5py
+
+    from urdn_cli.train.objective import ObjectiveSettings, compute
+
+    cam = _cam()
+    data = TrainData(SceneDataset(cam, n=2), cam)
+    tr = Trainer(_cfg(tmp_path, "loss.resolution=native", "max_steps=2"), tmp_path / "r", data, show_progress=False)
+    out = tr.run()
+    assert out["steps"] == 2 and out["skipped_steps"] == 0 and out["nonfinite_steps"] == 0
+    assert [(g.camera.width, g.camera.height) for g in tr.geoms] == [(64, 32), (32, 16), (16, 8), (8, 4)]
+    (table,) = (tmp_path / "luts").glob("*.h5")
+    with h5py.File(table) as f:
+        assert sum(k.startswith("scale_") for k in f) >= 4
+    recs = [r for r in read_metrics(tmp_path / "r" / "metrics.jsonl") if "loss" in r]
+    assert recs and all(torch.isfinite(torch.tensor(r["loss"])) and r["loss"] > 0 for r in recs)
+    assert _cfg(tmp_path).loss.resolution == "full"
+    with pytest.raises(ValueError, match="every scale"):
+        compute({}, None, None, tr.geoms[0], ObjectiveSettings(resolution="native"), geoms=None)

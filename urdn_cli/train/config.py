@@ -58,6 +58,10 @@ class LossConfig:
     consistency: float = 0.001
     percentile: float = 95.0
     num_scales: int = 4
+    #: "full": every scale's output upsampled and scored at the input size (Monodepth2, the paper);
+    #: "native": each scale scored at its own size with that scale's rays (Monodepth's way: a wider
+    #: basin for large displacements, e.g. a fisheye's near field)
+    resolution: str = "full"
 
 
 @dataclass
@@ -145,6 +149,7 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
 CHOICES = {
     ("model", "encoder_layers"): (18, 34, 50),
     ("model", "output"): ("auto", "depth", "distance"),
+    ("loss", "resolution"): ("full", "native"),
     ("run", "preset"): tuple(PRESETS),
 }
 POSITIVE = {

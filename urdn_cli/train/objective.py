@@ -41,6 +41,7 @@ class ObjectiveSettings:
     automask: bool = True
     clipping: bool = True
     scale_aware: bool = True
+    resolution: str = "full"  # or "native": each scale's loss at its own size (needs per-scale geometry)
 
     @classmethod
     def from_config(cls, cfg, output: str, scale_aware: bool) -> ObjectiveSettings:
@@ -56,6 +57,7 @@ class ObjectiveSettings:
             automask=cfg.ablation.automask,
             clipping=cfg.ablation.clipping,
             scale_aware=scale_aware,
+            resolution=cfg.loss.resolution,
         )
 
 
@@ -109,20 +111,25 @@ def _photometric_term(recons, valids, target, identities, id_valids, s: Objectiv
     return value, n, mask, loss
 
 
-def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSettings, autocast=None) -> dict:
+def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSettings, autocast=None,
+            geoms: list[WarpGeometry] | None = None) -> dict:
     """Run the networks on ``batch`` and return the loss terms.
 
     batch: ``color`` / ``color_aug`` ``(B, 3, 3, H, W)``, ``displacement`` ``(B, 2)``, ``mask``
     ``(B, 1, H, W)``. Returns ``"loss"`` (scalar), ``"terms"`` {name: float}, ``"valid_pixels"`` int,
     ``"empty"`` bool, ``"moving"`` ``(B, 2)`` bool, and tensors for sample images (``"depth"``,
     ``"recon"``, ``"mask"``) at scale 0. ``autocast``: a context-manager factory wrapped around the
-    two networks only (bf16 on CUDA); geometry and losses always run in float32.
+    two networks only (bf16 on CUDA); geometry and losses always run in float32. ``geoms``: the
+    geometry of every scale (``geoms[n]`` at (W/2^n, H/2^n)), needed when ``s.resolution`` is
+    ``"native"``: scale n is then scored at its own size, on area-downsampled frames and ego mask.
     """
+    native = s.resolution == "native"
+    if native and (geoms is None or len(geoms) < s.num_scales):
+        raise ValueError("loss.resolution = native needs the geometry of every scale")
     color, color_aug = batch["color"], batch["color_aug"]
     B, _, _, H, W = color.shape
     disp = batch["displacement"].to(color.device)
     ego = batch["mask"].to(color.device)
-    ego_w = None if bool((ego > 0.5).all()) else ego  # no ego mask to apply: skip its sampling
     need_all = s.backward_sequence or s.cross_sequence
     inputs = color_aug.transpose(0, 1).reshape(3 * B, 3, H, W) if need_all else color_aug[:, 1]
     ctx = autocast or contextlib.nullcontext
@@ -134,8 +141,7 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
     moving = torch.isnan(disp) | (disp > MIN_DISPLACEMENT) if s.scale_aware else torch.ones_like(disp, dtype=torch.bool)
     mv_a = moving[:, 0].view(B, 1, 1, 1)
     mv_b = moving[:, 1].view(B, 1, 1, 1)
-    tgt = color[:, 1]
-    frames = [color[:, 0], color[:, 1], color[:, 2]]
+    frames_full = [color[:, 0], color[:, 1], color[:, 2]]
 
     def frame_D(o, k):  # D of frame k (0, 1, 2) from the stacked output
         return o[k * B : (k + 1) * B] if need_all else o
@@ -145,16 +151,26 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
     valid_pixels = 0
     vis: dict = {}
     for n in range(s.num_scales):
+        g, frames, ego_n = geom, frames_full, ego
         Dn = out[("metres", n)].float()
+        if native and n > 0:
+            g = geoms[n]
+            hw = (g.camera.height, g.camera.width)
+            Dn = sigmoid_to_metres(out[("sigmoid", n)].float(), s.output, *depth_net_range(depth_net))
+            frames = [F.interpolate(f_, size=hw, mode="area") for f_ in frames_full]
+            ego_n = (F.interpolate(ego, size=hw, mode="area") > 0.999).to(ego.dtype)
+        H, W = frames[1].shape[-2:]
+        tgt = frames[1]
+        ego_w = None if bool((ego_n > 0.5).all()) else ego_n  # no ego mask to apply: skip its sampling
         D_t = frame_D(Dn, 1) if need_all else Dn
         extra_prev = frame_D(Dn, 0) if s.cross_sequence else None
         extra_next = frame_D(Dn, 2) if s.cross_sequence else None
         # forward sequence: sources t−1 (T_{t−1←t} = T_a⁻¹) and t+1 (T_{t+1←t} = T_b) reconstruct t
-        wp = warp(frames[0], D_t, invert_pose(T_a), geom, s.output, ego_w, ego_w, extra_prev)
-        wn = warp(frames[2], D_t, T_b, geom, s.output, ego_w, ego_w, extra_next)
+        wp = warp(frames[0], D_t, invert_pose(T_a), g, s.output, ego_w, ego_w, extra_prev)
+        wn = warp(frames[2], D_t, T_b, g, s.output, ego_w, ego_w, extra_next)
         vp, vn = wp["valid"] & mv_a, wn["valid"] & mv_b
-        iv = ego > 0.5
-        idv = geom.ray_valid.view(1, 1, H, W) & iv
+        iv = ego_n > 0.5
+        idv = g.ray_valid.view(1, 1, H, W) & iv
         photo_f, cnt, mask_f, _ = _photometric_term(
             [wp["image"], wn["image"]], [vp, vn], tgt, [frames[0], frames[2]], [idv & mv_a, idv & mv_b], s
         )
@@ -172,7 +188,7 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
             D_prev, D_next = frame_D(Dn, 0), frame_D(Dn, 2)
             # t reconstructs t−1 (T_{t←t−1} = T_a) and t+1 (T_{t←t+1} = T_b⁻¹), each on its own
             for D_k, T_k, tgt_k, mv in ((D_prev, T_a, frames[0], mv_a), (D_next, invert_pose(T_b), frames[2], mv_b)):
-                wk = warp(tgt, D_k, T_k, geom, s.output, ego_w, ego_w, frame_D(Dn, 1) if s.cross_sequence else None)
+                wk = warp(tgt, D_k, T_k, g, s.output, ego_w, ego_w, frame_D(Dn, 1) if s.cross_sequence else None)
                 vk = wk["valid"] & mv
                 pb, cb, _, _ = _photometric_term([wk["image"]], [vk], tgt_k, [tgt], [idv & mv], s)
                 photo_b = photo_b + pb / 2
@@ -186,7 +202,8 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
         sig = out[("sigmoid", n)].float()
         metres_native = sigmoid_to_metres(sig, s.output, *depth_net_range(depth_net))
         imgs = torch.cat([color[:, 0], color[:, 1], color[:, 2]], 0) if need_all else color[:, 1]
-        imgs_n = F.interpolate(imgs, size=sig.shape[-2:], mode="area") if sig.shape[-2:] != (H, W) else imgs
+        imgs_n = (F.interpolate(imgs, size=sig.shape[-2:], mode="area") if sig.shape[-2:] != color.shape[-2:]
+                  else imgs)
         if s.backward_sequence or not need_all:
             smooth = L.smoothness(1.0 / metres_native, imgs_n)
         else:

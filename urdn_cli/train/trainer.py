@@ -146,11 +146,16 @@ class Trainer:
         from ..lut import get_or_bake
 
         folder = Path(self.cfg.data.luts)
+        native = self.cfg.loss.resolution == "native"
+        scales = self.cfg.loss.num_scales if native else 1
         try:
-            lut = get_or_bake(self.camera, self.size, scales=1, folder=folder)
+            lut = get_or_bake(self.camera, self.size, scales=scales, folder=folder)
         except OSError as e:
             raise UserError(f"cannot write the ray table: {e}", folder) from None
-        return WarpGeometry.build(self.camera, lut.rays(0), lut.valid(0), self.device)
+        # every scale's own rays when each scale is scored at its own size (loss.resolution = native)
+        self.geoms = [WarpGeometry.build(self.camera if s == 0 else self.camera.scaled(*lut.scale_size(s)),
+                                         lut.rays(s), lut.valid(s), self.device) for s in range(scales)]
+        return self.geoms[0]
 
     def _models(self):
         cfg = self.cfg
@@ -386,7 +391,7 @@ class Trainer:
         batch = collate([self.data.train[i] for i in idx])
         batch = {k: (v.to(self.device) if torch.is_tensor(v) else v) for k, v in batch.items()}
         opt.zero_grad()
-        res = compute(batch, depth_m, pose_m, geom, settings, autocast)
+        res = compute(batch, depth_m, pose_m, geom, settings, autocast, self.geoms)
         res["loss"].backward()
         bad = res["empty"] or not all(p.grad is None or bool(torch.isfinite(p.grad).all()) for p in params)
         if ddp.any_flag(bad, d, self.device):
