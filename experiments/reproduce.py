@@ -277,7 +277,8 @@ def main() -> None:
         f_steps = probe_steps(fisheye, out, budget, a.seed)
 
     plan = [("raw", kitti, k_steps, []), ("rectified", kitti, k_steps, ["data.raw=false"]),
-            ("fisheye", fisheye, f_steps, [])]
+            ("fisheye", fisheye, f_steps, ["loss.resolution=full"]),
+            ("fisheye native", fisheye, f_steps, ["loss.resolution=native"])]
     if not a.skip_ablations:
         plan += [(name, kitti, k_steps, sets) for name, sets in ABLATIONS.items() if name != "full"]
     if a.runs:
@@ -290,7 +291,11 @@ def main() -> None:
         "rectified pinhole (rectilinear), eval rectified": evaluate(kitti, runs["rectified"][0], "rectified"),
     }
     if "fisheye" in runs:
-        table1["190° fisheye (polynomial), eval raw distance"] = evaluate(fisheye, runs["fisheye"][0], "raw")
+        table1["190° fisheye (polynomial), full-resolution loss (the paper's), eval raw distance"] = evaluate(
+            fisheye, runs["fisheye"][0], "raw")
+    if "fisheye native" in runs:
+        table1["190° fisheye, each scale's loss at its own size (urdn's default for fisheye)"] = evaluate(
+            fisheye, runs["fisheye native"][0], "raw")
     table2 = {"full": table1["raw distorted (brown_conrady), eval raw"]}
     for name in ABLATIONS:
         if name in runs:
@@ -308,6 +313,7 @@ def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict) -> list[
     t1 = [v["metrics"] for v in table1.values()]
     raw, rect = t1[0]["abs_rel"], t1[1]["abs_rel"]
     fish = t1[2]["abs_rel"] if len(t1) > 2 else None
+    fish_native = t1[3]["abs_rel"] if len(t1) > 3 else None
     out = []
     val = (runs["raw"][1].get("validation") or {}) if "raw" in runs else {}
     const = (val.get("best_constant") or {}).get("abs_rel")
@@ -332,11 +338,23 @@ def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict) -> list[
         if fconst is not None and flearned is not None:
             line += (f"; on validation {flearned:.3f} against {fconst:.3f} for the best constant distance"
                      + (" — it has learned geometry." if flearned < 0.8 * fconst else
-                        " — at this budget it has not beaten a constant: the fisheye claim is not shown here. Why: the "
+                        " — with the paper's full-resolution loss it has not beaten a constant at this budget. "
+                        "Why: the "
                         "road within 2 m fills half the frame, and at full resolution the photometric loss gives no "
                         "gradient towards it from a far start ([fisheye_basin.md](fisheye_basin.md), "
                         "`python experiments/fisheye_basin.py`)."))
         out.append(line + ("" if line.endswith(".") else "."))
+        nval = (runs["fisheye native"][1].get("validation") or {}) if "fisheye native" in runs else {}
+        nconst = (nval.get("best_constant") or {}).get("abs_rel")
+        nlearned = (nval.get("metrics") or {}).get("abs_rel")
+        if fish_native is not None and nconst is not None and nlearned is not None:
+            out.append(f"- The same fisheye run with each scale's loss computed at its own size "
+                       f"(`loss.resolution=native`, Monodepth's way rather than Monodepth2's; `auto`, the default, "
+                       f"picks it for fisheye models) reaches abs_rel "
+                       f"{fish_native:.3f} against LiDAR; on validation {nlearned:.3f} against {nconst:.3f} for the "
+                       "best constant"
+                       + (" — it learns: the wider basin of the coarse scales reaches the near field."
+                          if nlearned < 0.8 * nconst else " — not beaten clearly either."))
     else:
         out.append("- The 190° fisheye run and the ablations were not run at this budget (see below).")
     full = table2.get("full", {}).get("metrics", {}).get("abs_rel")

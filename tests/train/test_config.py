@@ -43,7 +43,7 @@ def test_auto_sizes():
         ("model.encoder_layers=101", "model.encoder_layers must be one of 18, 34, 50"),
         ("model.output=disparity", "model.output must be one of auto, depth, distance"),
         ("loss.ssim_weight=1.5", r"loss.ssim_weight must be in \[0, 1\]"),
-        ("loss.resolution=half", r"loss.resolution must be one of full, native"),
+        ("loss.resolution=half", r"loss.resolution must be one of auto, full, native"),
         ("data.size=100x64", "data.size must be multiples of 32"),
         ("ablation.automask=maybe", "ablation.automask must be bool"),
         ("optim.nope=1", "unknown key 'optim.nope'"),

@@ -131,6 +131,11 @@ def test_native_resolution_scores_each_scale_with_its_own_rays(tmp_path):
         assert sum(k.startswith("scale_") for k in f) >= 4
     recs = [r for r in read_metrics(tmp_path / "r" / "metrics.jsonl") if "loss" in r]
     assert recs and all(torch.isfinite(torch.tensor(r["loss"])) and r["loss"] > 0 for r in recs)
-    assert _cfg(tmp_path).loss.resolution == "full"
+    # the default, auto: native for fisheye models, full (the paper's way) for the others
+    assert _cfg(tmp_path).loss.resolution == "auto"
+    assert Trainer(_cfg(tmp_path), tmp_path / "a", data, show_progress=False).resolved()["loss_resolution"] == "full"
+    fish = camera("polynomial")
+    fdata = TrainData(SceneDataset(fish, n=2), fish)
+    assert Trainer(_cfg(tmp_path), tmp_path / "b", fdata, show_progress=False).resolved()["loss_resolution"] == "native"
     with pytest.raises(ValueError, match="every scale"):
         compute({}, None, None, tr.geoms[0], ObjectiveSettings(resolution="native"), geoms=None)

@@ -60,8 +60,9 @@ class LossConfig:
     num_scales: int = 4
     #: "full": every scale's output upsampled and scored at the input size (Monodepth2, the paper);
     #: "native": each scale scored at its own size with that scale's rays (Monodepth's way: a wider
-    #: basin for large displacements, e.g. a fisheye's near field)
-    resolution: str = "full"
+    #: basin for large displacements, e.g. a fisheye's near field); "auto": native for the wide-angle
+    #: (fisheye) models, full otherwise (docs/fisheye_basin.md, docs/results.md)
+    resolution: str = "auto"
 
 
 @dataclass
@@ -149,7 +150,7 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
 CHOICES = {
     ("model", "encoder_layers"): (18, 34, 50),
     ("model", "output"): ("auto", "depth", "distance"),
-    ("loss", "resolution"): ("full", "native"),
+    ("loss", "resolution"): ("auto", "full", "native"),
     ("run", "preset"): tuple(PRESETS),
 }
 POSITIVE = {

@@ -44,7 +44,8 @@ class ObjectiveSettings:
     resolution: str = "full"  # or "native": each scale's loss at its own size (needs per-scale geometry)
 
     @classmethod
-    def from_config(cls, cfg, output: str, scale_aware: bool) -> ObjectiveSettings:
+    def from_config(cls, cfg, output: str, scale_aware: bool, resolution: str | None = None) -> ObjectiveSettings:
+        """``resolution``: loss.resolution resolved for the camera ("auto" alone counts as "full")."""
         return cls(
             output=output,
             ssim_weight=cfg.loss.ssim_weight,
@@ -57,7 +58,7 @@ class ObjectiveSettings:
             automask=cfg.ablation.automask,
             clipping=cfg.ablation.clipping,
             scale_aware=scale_aware,
-            resolution=cfg.loss.resolution,
+            resolution=resolution or ("full" if cfg.loss.resolution == "auto" else cfg.loss.resolution),
         )
 
 

@@ -130,6 +130,10 @@ class Trainer:
         self.size = (self.camera.width, self.camera.height)
         self.output = default_output(self.camera.model) if cfg.model.output == "auto" else cfg.model.output
         self.scale_ambiguous = not data.has_odometry
+        # loss.resolution = auto: each scale at its own size for fisheye models (their near field moves
+        # too far between frames for a full-resolution loss), at full size otherwise (the paper's way)
+        self.loss_resolution = (("native" if self.camera.spec.wide else "full") if cfg.loss.resolution == "auto"
+                                else cfg.loss.resolution)
         self.use_amp = self.device.type == "cuda" and cfg.run.amp
         self.channels_last = self.device.type == "cuda" and cfg.run.channels_last
         if cfg.data.cache and not cfg.data.augment and not isinstance(data.train, CachedDataset):
@@ -146,7 +150,7 @@ class Trainer:
         from ..lut import get_or_bake
 
         folder = Path(self.cfg.data.luts)
-        native = self.cfg.loss.resolution == "native"
+        native = self.loss_resolution == "native"
         scales = self.cfg.loss.num_scales if native else 1
         try:
             lut = get_or_bake(self.camera, self.size, scales=scales, folder=folder)
@@ -185,6 +189,7 @@ class Trainer:
             "camera_model": self.camera.model,
             "camera_name": self.camera.name,
             "scale_ambiguous": self.scale_ambiguous,
+            "loss_resolution": self.loss_resolution,
             "world_size": self.dist.world_size,
             "device": str(self.device),
             "amp_bf16": self.use_amp,
@@ -316,7 +321,8 @@ class Trainer:
         depth_m, pose_m = ddp.wrap(depth, d, self.device), ddp.wrap(pose, d, self.device)
         depth_m.train()
         pose_m.train()
-        settings = ObjectiveSettings.from_config(cfg, self.output, scale_aware=not self.scale_ambiguous)
+        settings = ObjectiveSettings.from_config(cfg, self.output, scale_aware=not self.scale_ambiguous,
+                                                 resolution=self.loss_resolution)
         autocast = (lambda: torch.autocast("cuda", dtype=torch.bfloat16)) if self.use_amp else None
         progress, task = self._progress(total, step)
         last_val = None
