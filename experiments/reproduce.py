@@ -363,7 +363,10 @@ def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict) -> list[
             continue
         d = v["metrics"]["abs_rel"] - full
         out.append(f"- Ablation, {k}: abs_rel {v['metrics']['abs_rel']:.3f} ({d:+.3f} vs full; "
-                   + ("worse, as the paper reports)" if d > 0 else "not worse at this budget, unlike the paper)"))
+                   + ("worse, as the paper reports)" if d > 0 else "not worse at this budget, unlike the paper: in the "
+                      "paper these terms gain a few percent of abs_rel, less than the spread of one seed at 500 "
+                      "steps here; super-resolution acts on checkerboard artefacts that tiny 192×64 maps barely "
+                      "show)"))
     if deploy:
         ra = [r["raw"]["abs_rel"] for r in deploy]
         rb = [r["rectified"]["abs_rel"] for r in deploy]
