@@ -35,7 +35,7 @@ CHUNK = 262144
 POLISHED = 8e-8
 
 
-def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor | float, yd: Tensor | float) -> tuple[Tensor, Tensor]:
+def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor]:
     """distort(x, y) − (xd, yd) with constant parameters, fused in place (the solver's hot loop)."""
     _, _, _, _, k1, k2, p1, p2, k3 = (float(t) for t in p)
     x2, y2, xy = x * x, y * y, x * y
@@ -51,6 +51,7 @@ class BrownConrady(CameraModel):
     params = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
     aliases = ("opencv", "radtan", "plumb_bob", "pinhole_radtan")
     iterative = True
+    uses_guess = True
 
     @classmethod
     def radius(cls, p: Tensor, theta: Tensor) -> Tensor:
@@ -87,10 +88,8 @@ class BrownConrady(CameraModel):
         zs = torch.where(front, z, torch.ones_like(z))
         x = points[..., 0] / zs
         y = points[..., 1] / zs
-        valid = front & (x * x + y * y < cls.max_r2(p))
         with torch.no_grad():
-            a, b, c, d = cls._jacobian(p, x.detach(), y.detach())
-            valid &= a * d - b * c > 0  # past the 2-D fold (tangential terms bend the radial one)
+            valid = front & cls._in_domain(p, x.detach(), y.detach())
         x = torch.where(valid, x, torch.zeros_like(x))
         y = torch.where(valid, y, torch.zeros_like(y))
         xd, yd = cls.distort(p, x, y)
@@ -241,9 +240,8 @@ class BrownConrady(CameraModel):
         z64 = z32.to(torch.float64)
         xs, ys = x32.to(torch.float64).div_(z64), y32.to(torch.float64).div_(z64)
         ex, ey = _residual(p, xs, ys, xd, yd)
-        ja, jb, jc, jd = cls._jacobian(p, xs, ys)
         # NaN and inf fail the callers' round-trip test (e2 <= tol), so they need no test here
-        ok = ((xs * xs + ys * ys) < cls.max_r2(p)) & (ja * jd - jb * jc > 0)
+        ok = cls._in_domain(p, xs, ys)
         e2 = ex.mul_(float(p[0])).square_().add_(ey.mul_(float(p[1])).square_())
         r32 = torch.stack([x32, y32, z32], -1)
         return r32, ok, e2
@@ -253,9 +251,14 @@ class BrownConrady(CameraModel):
         """``_solve`` plus the convergence and domain tests: (x, y, converged), each (N,)."""
         x, y, err = cls._solve(p, xd, yd)
         converged = torch.isfinite(err) & (err <= CONVERGED_PX[torch.float64])
-        converged &= (x * x + y * y) < cls.max_r2(p)
+        return x, y, converged & cls._in_domain(p, x, y)
+
+    @classmethod
+    def _in_domain(cls, p: Tensor, x: Tensor, y: Tensor) -> Tensor:
+        """Normalised undistorted (x, y) ``(...)`` inside the radial fold and with a positive Jacobian
+        determinant (the tangential terms bend the 2-D fold away from the radial one). ``(...)``."""
         a, b, c, d = cls._jacobian(p, x, y)
-        return x, y, converged & (a * d - b * c > 0)
+        return ((x * x + y * y) < cls.max_r2(p)) & (a * d - b * c > 0)
 
     @classmethod
     def _solve(cls, p: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor, Tensor]:

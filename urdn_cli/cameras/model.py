@@ -58,6 +58,8 @@ class CameraModel:
     iterative: ClassVar[bool] = False
     #: True when the model maps rays past 90° (fisheye models)
     wide: ClassVar[bool] = False
+    #: True when ``stored_rays`` starts from its ``guess`` (lookup tables then bake coarse to fine)
+    uses_guess: ClassVar[bool] = False
 
     # ----- contract -----
     @classmethod

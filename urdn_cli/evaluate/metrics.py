@@ -61,3 +61,10 @@ def mean_errors(per_image: list[dict[str, float]]) -> dict[str, float]:
     if not per_image:
         raise ValueError("no images to average")
     return {k: float(np.mean([e[k] for e in per_image])) for k in METRICS}
+
+
+def weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
+    """The value at half the total weight: argmin_c Σ w·|v − c|. ``(N,) × 2 -> float``."""
+    order = np.argsort(values)
+    cw = np.cumsum(weights[order])
+    return float(values[order][np.searchsorted(cw, 0.5 * cw[-1])])

@@ -197,11 +197,10 @@ def best_constant(gts: list[np.ndarray]) -> dict:
     """The one depth c that minimises abs_rel as Monodepth2 averages it (per image, then over images),
     on the ground truth values the protocol kept, ``gts`` [(N_i,)]: the median of all values weighted
     by 1/(g·N_i). Returns {"value_m": c, "abs_rel": its abs_rel} (the floor a model must beat)."""
+    from .metrics import weighted_median
+
     g = np.concatenate(gts).astype(np.float64)
-    w = np.concatenate([np.full(len(x), 1.0 / max(len(x), 1)) for x in gts]) / g
-    order = np.argsort(g)
-    cw = np.cumsum(w[order])
-    c = float(g[order][np.searchsorted(cw, 0.5 * cw[-1])])
+    c = weighted_median(g, np.concatenate([np.full(len(x), 1.0 / max(len(x), 1)) for x in gts]) / g)
     abs_rel = float(np.mean([np.mean(np.abs(c - x) / x) for x in gts if len(x)]))
     return {"value_m": c, "abs_rel": abs_rel}
 

@@ -5,8 +5,8 @@ pixel centres are unprojected once, in float64, by the model's solver (the same 
 ``Camera.unproject`` runs for training, ground truth and calibration), and stored as float32
 (``Camera.stored_rays``). The round trip is measured on what is stored: the float32 rays, widened to
 float64, are projected back and compared with the pixel centres. Scales are solved coarse to fine:
-an iterative model starts each scale from the bilinearly upsampled coarser table (within a few
-hundredths of a pixel), so its float64 Newton polish needs two steps instead of a full solve.
+a model that ``uses_guess`` (brown_conrady) starts each scale from the bilinearly upsampled coarser
+table (within a few hundredths of a pixel), so one float64 Newton step replaces a full solve.
 
 A pixel is valid when the model unprojects it and its stored ray projects back inside the model's
 domain; every valid pixel's round trip enters ``roundtrip_max_px``.
@@ -151,7 +151,7 @@ def bake(camera: Camera, size: Sequence[int], scales: int = 4,
     for s in reversed(range(scales)):  # coarse to fine: each scale starts from the coarser one
         w, h = sizes[s]
         cam = train if s == 0 else train.scaled(w, h)
-        if train.spec.iterative and s + 1 < scales:
+        if train.spec.uses_guess and s + 1 < scales:
             guess = upsample_rays(rays[s + 1], w, h)
         rays[s], valid[s], rts[s] = solve_scale(cam, guess)
         if progress is not None:

@@ -153,11 +153,13 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
     vis: dict = {}
     for n in range(s.num_scales):
         g, frames, ego_n = geom, frames_full, ego
+        sig = out[("sigmoid", n)].float()
+        metres_native = sigmoid_to_metres(sig, s.output, *depth_net_range(depth_net))
         Dn = out[("metres", n)].float()
         if native and n > 0:
             g = geoms[n]
             hw = (g.camera.height, g.camera.width)
-            Dn = sigmoid_to_metres(out[("sigmoid", n)].float(), s.output, *depth_net_range(depth_net))
+            Dn = metres_native
             frames = [F.interpolate(f_, size=hw, mode="area") for f_ in frames_full]
             ego_n = (F.interpolate(ego, size=hw, mode="area") > 0.999).to(ego.dtype)
         H, W = frames[1].shape[-2:]
@@ -200,11 +202,10 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
                         consist_vals.append(c)
             Ln = Ln + photo_b
         # smoothness on the native-resolution inverse depth of every frame used as a target
-        sig = out[("sigmoid", n)].float()
-        metres_native = sigmoid_to_metres(sig, s.output, *depth_net_range(depth_net))
-        imgs = torch.cat([color[:, 0], color[:, 1], color[:, 2]], 0) if need_all else color[:, 1]
-        imgs_n = (F.interpolate(imgs, size=sig.shape[-2:], mode="area") if sig.shape[-2:] != color.shape[-2:]
-                  else imgs)
+        # (frames are already at this scale's size when it is scored natively)
+        imgs_n = torch.cat(frames, 0) if need_all else frames[1]
+        if imgs_n.shape[-2:] != sig.shape[-2:]:
+            imgs_n = F.interpolate(imgs_n, size=sig.shape[-2:], mode="area")
         if s.backward_sequence or not need_all:
             smooth = L.smoothness(1.0 / metres_native, imgs_n)
         else:

@@ -40,11 +40,10 @@ def compute_errors(gt: np.ndarray, pred: np.ndarray) -> dict[str, float]:
 
 def best_constant(gts: list[np.ndarray]) -> float:
     """argmin_c Σ|g − c|/g over all pixels: the median of g weighted by 1/g."""
+    from ..evaluate.metrics import weighted_median
+
     g = np.concatenate(gts)
-    order = np.argsort(g)
-    g, w = g[order], 1.0 / g[order]
-    cw = np.cumsum(w)
-    return float(g[np.searchsorted(cw, 0.5 * cw[-1])])
+    return weighted_median(g, 1.0 / g)
 
 
 def ground_truth(item: dict, output: str, dataset_root=None, raw: bool = True) -> np.ndarray | None:
