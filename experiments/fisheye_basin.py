@@ -19,7 +19,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from urdn_cli.data.synthetic.writer import SynthOptions, _Sequence, make_setup
+from urdn_cli.data.synthetic.writer import SyntheticSequence, SynthOptions, make_setup
 from urdn_cli.evaluate.pipeline import images_to_batch, read_image
 from urdn_cli.lut import bake
 from urdn_cli.nets import load_predictor
@@ -49,7 +49,7 @@ def main() -> None:
                         frames=a.frames, seed=a.seed, fps=a.fps)
     setup = make_setup(opts, "woodscape")
     s, i = divmod(a.id, a.frames)
-    seq = _Sequence(opts, s, -1, a.frames - 1)  # index 0 is the frame before the sequence's first id
+    seq = SyntheticSequence(opts, s, -1, a.frames - 1)  # index 0 is the frame before the sequence's first id
     T_wc = [seq.pose(j) @ setup.raw.T_vehicle_from_cam for j in (i, i + 1)]
     T = torch.tensor(np.linalg.inv(T_wc[0]) @ T_wc[1], dtype=torch.float32)[None]
     name = f"{a.id:05d}_FV"

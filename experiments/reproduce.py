@@ -1,6 +1,6 @@
 """Reproduce the paper's claims in miniature on synthetic data and regenerate ``docs/results.md``.
 
-    python experiments/reproduce.py [--minutes-per-run 4] [--seed 0] [--out experiments/runs]
+    python experiments/reproduce.py [--minutes-per-run 4] [--seeds 0,1] [--out experiments/runs]
 
 1. Table 1 analogue: training on raw distorted frames (brown_conrady) vs on their rectified
    pinhole counterpart vs on a 190° fisheye (polynomial), each evaluated against its own LiDAR;
@@ -11,9 +11,11 @@
    perturbed by ±2 % and ±5 %; the raw model sees the raw frames, the rectified model sees them
    rectified with the nominal calibration (as a deployed rectifying pipeline would).
 
-Every run of one camera trains for the same number of steps with the same seed (the step count is
-measured once so that one run fits ``--minutes-per-run`` on this machine). All numbers are written
-with their seed and budget.
+Every run of one camera trains for the same number of steps with the same training seeds (the step
+count is measured once so that one run fits ``--minutes-per-run`` on this machine); the data are
+rendered once, with ``--seed``. Each table gives the mean over the seeds and every seed's abs_rel,
+and the reading compares differences with the seed-to-seed spread. All numbers are written with
+their seeds and budget.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 
 from urdn_cli import demo  # noqa: E402
 from urdn_cli.evaluate.metrics import METRICS, compute_errors, mean_errors  # noqa: E402
+from urdn_cli.fsutil import write_text_atomic  # noqa: E402
 
 KITTI_RENDER = (384, 128)
 FISHEYE_RENDER = (256, 192)
@@ -52,7 +55,7 @@ def train(name: str, data: Path, out: Path, steps: int, seed: int, sets: list[st
     from urdn_cli.train.config import build
     from urdn_cli.train.trainer import Trainer, open_training_data
 
-    run_dir = out / "train" / name.replace(" ", "_")  # beside, not inside, the dataset folders
+    run_dir = out / "train" / f"seed{seed}" / name.replace(" ", "_")  # beside, not inside, the dataset folders
     done = run_dir / "summary.json"
     if done.exists():
         return run_dir / "checkpoints" / "last.pt", json.loads(done.read_text())
@@ -78,15 +81,37 @@ def _train_job(args: tuple) -> tuple[Path, dict]:
     return res
 
 
-def run_all(plan: list[tuple], out: Path, seed: int, jobs: int, threads: int) -> list[tuple[Path, dict]]:
-    """Train every (name, data, steps, sets) of ``plan``, ``jobs`` processes at a time."""
-    args = [(n, d, out, st, seed, sets, threads) for n, d, st, sets in plan]
-    if jobs <= 1:
-        return [_train_job(x) for x in args]
-    import multiprocessing as mp
+def run_all(plan: list[tuple], out: Path, seeds: list[int], jobs: int, threads: int) -> dict[str, dict[int, tuple]]:
+    """Train every (name, data, steps, sets) of ``plan`` with every seed, ``jobs`` processes at a time.
 
-    with mp.get_context("spawn").Pool(jobs) as pool:
-        return pool.map(_train_job, args, chunksize=1)
+    Returns ``{name: {seed: (checkpoint, summary)}}``; finished runs are reused.
+    """
+    args = [(n, d, out, st, seed, sets, threads) for seed in seeds for n, d, st, sets in plan]
+    if jobs <= 1:
+        done = [_train_job(x) for x in args]
+    else:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(jobs) as pool:
+            done = pool.map(_train_job, args, chunksize=1)
+    runs: dict[str, dict[int, tuple]] = {}
+    for x, res in zip(args, done, strict=True):
+        runs.setdefault(x[0], {})[x[4]] = res
+    return runs
+
+
+def per_seed(runs: dict[str, dict[int, tuple]], name: str, data: Path, camera: str) -> list[dict]:
+    """Evaluation reports of run ``name``, one per seed (in seed order)."""
+    return [evaluate(data, ck, camera) for _s, (ck, _summary) in sorted(runs[name].items())]
+
+
+def mean_metrics(reports: list[dict]) -> dict[str, float]:
+    """Each metric averaged over the seeds' reports."""
+    return mean_errors([r["metrics"] for r in reports])
+
+
+def abs_rels(reports: list[dict]) -> list[float]:
+    return [float(r["metrics"]["abs_rel"]) for r in reports]
 
 
 def evaluate(data: Path, ckpt: Path, camera: str) -> dict:
@@ -142,8 +167,9 @@ def fov_rows(kitti: Path, fisheye: Path) -> list[tuple[str, float]]:
 
 
 # ------------------------------------------------------------------ deployment
-def deployment(nominal: Path, out: Path, raw_ckpt: Path, rect_ckpt: Path, seed: int, frames: int) -> list[dict]:
-    """Evaluate both models on frames rendered with a perturbed focal length (dense ground truth)."""
+def deployment(nominal: Path, out: Path, pairs: list[tuple[Path, Path]], seed: int, frames: int) -> list[dict]:
+    """Evaluate (raw, rectified) model pairs, one per training seed, on frames rendered with a perturbed
+    focal length (dense ground truth). Each row holds the mean over the pairs and every pair's abs_rel."""
     import cv2
     import torch
 
@@ -160,7 +186,7 @@ def deployment(nominal: Path, out: Path, raw_ckpt: Path, rect_ckpt: Path, seed: 
     nom_rect = read_camera(calib, camera="02", rectified=True)
     R = rotation_between(nom_raw, nom_rect)
     grid, gvalid = remap_grid(nom_raw, nom_rect, R)
-    raw_model, rect_model = load_predictor(raw_ckpt), load_predictor(rect_ckpt)
+    models = [(load_predictor(a), load_predictor(b)) for a, b in pairs]
     rows = []
     for d in PERTURB:
         folder = out / f"deploy_{d:+.2f}"
@@ -174,42 +200,51 @@ def deployment(nominal: Path, out: Path, raw_ckpt: Path, rect_ckpt: Path, seed: 
         true_raw = read_camera(next(folder.glob("*/calib_cam_to_cam.txt")), camera="02")
         true_rays, _ = true_raw.unproject(true_raw.pixel_grid())
         lines = D.read_split(D.split_path(folder, "eigen", "test"))
-        per_a, per_b = [], []
+        per_a: list[list[dict]] = [[] for _ in models]
+        per_b: list[list[dict]] = [[] for _ in models]
         for line in lines:
             fp = D.frame_paths(folder, line, raw=True)
             img = read_image(fp.image)
             gt_depth = np.load(fp.dense_depth)
             gt_dist = np.load(fp.dense_distance)
-            with torch.no_grad():
-                pa = raw_model(images_to_batch([img], raw_model.size))[0, 0].numpy()
-            pa = cv2.resize(pa, (gt_depth.shape[1], gt_depth.shape[0]), interpolation=cv2.INTER_LINEAR)
             m = (gt_depth > 1e-3) & (gt_depth < 80)
-            per_a.append(compute_errors(gt_depth[m], np.clip(pa[m], 1e-3, 80)))
             # rectified pipeline: resample with the nominal calibration, predict, compare with the true
             # z-depth (in the nominal rectified frame) of the point that each rectified pixel really sees
             rimg = cv2.remap(img, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-            with torch.no_grad():
-                pb = rect_model(images_to_batch([rimg], rect_model.size))[0, 0].numpy()
-            pb = cv2.resize(pb, (nom_rect.width, nom_rect.height), interpolation=cv2.INTER_LINEAR)
             q = np.rint(grid).astype(int)
             qu = np.clip(q[..., 0], 0, true_raw.width - 1)
             qv = np.clip(q[..., 1], 0, true_raw.height - 1)
             X = gt_dist[qv, qu][..., None] * true_rays[qv, qu]
             z = X @ R[2]
             mb = gvalid & (gt_dist[qv, qu] > 0) & (z > 1e-3) & (z < 80)
-            per_b.append(compute_errors(z[mb], np.clip(pb[mb], 1e-3, 80)))
-        rows.append({"focal": d, "raw": mean_errors(per_a), "rectified": mean_errors(per_b), "n": len(lines)})
+            for i, (raw_model, rect_model) in enumerate(models):
+                with torch.no_grad():
+                    pa = raw_model(images_to_batch([img], raw_model.size))[0, 0].numpy()
+                    pb = rect_model(images_to_batch([rimg], rect_model.size))[0, 0].numpy()
+                pa = cv2.resize(pa, (gt_depth.shape[1], gt_depth.shape[0]), interpolation=cv2.INTER_LINEAR)
+                pb = cv2.resize(pb, (nom_rect.width, nom_rect.height), interpolation=cv2.INTER_LINEAR)
+                per_a[i].append(compute_errors(gt_depth[m], np.clip(pa[m], 1e-3, 80)))
+                per_b[i].append(compute_errors(z[mb], np.clip(pb[mb], 1e-3, 80)))
+        ra = [mean_errors(x) for x in per_a]
+        rb = [mean_errors(x) for x in per_b]
+        rows.append({"focal": d, "n": len(lines),
+                     "raw": mean_errors(ra), "rectified": mean_errors(rb),
+                     "raw_seeds": [r["abs_rel"] for r in ra], "rectified_seeds": [r["abs_rel"] for r in rb]})
         log(f"  focal {d:+.0%}: raw abs_rel {rows[-1]['raw']['abs_rel']:.3f}, "
             f"rectified-by-nominal abs_rel {rows[-1]['rectified']['abs_rel']:.3f}")
     return rows
 
 
 # ------------------------------------------------------------------ report
-def fmt_row(label: str, m: dict, extra: str = "") -> str:
-    return f"| {label} | " + " | ".join(f"{m[k]:.3f}" for k in METRICS) + f" |{extra}"
+def fmt_row(label: str, reports: list[dict]) -> str:
+    """Mean metrics over the seeds, then every seed's abs_rel."""
+    m = mean_metrics(reports)
+    return (f"| {label} | " + " | ".join(f"{m[k]:.3f}" for k in METRICS) + " | "
+            + " / ".join(f"{v:.3f}" for v in abs_rels(reports)) + " |")
 
 
 def plots(docs: Path, table1: dict, table2: dict, deploy: list[dict]) -> dict[str, str]:
+    """``results_tables.png`` (mean abs_rel per run, every seed as a dot) and ``results_deployment.png``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -220,8 +255,11 @@ def plots(docs: Path, table1: dict, table2: dict, deploy: list[dict]) -> dict[st
     for ax, (title, tab) in zip(axes, (("Table 1 analogue", table1), ("Table 2 analogue (raw KITTI-like)", table2)),
                                 strict=True):
         names = list(tab)
-        ax.barh(names, [tab[n]["metrics"]["abs_rel"] for n in names], color="tab:blue")
-        ax.set_xlabel("abs rel (lower is better)")
+        ax.barh(names, [mean_metrics(tab[n])["abs_rel"] for n in names], color="tab:blue", alpha=0.7)
+        for y, n in enumerate(names):
+            v = abs_rels(tab[n])
+            ax.plot(v, [y] * len(v), "k.", ms=6)
+        ax.set_xlabel("abs rel (lower is better); dots: seeds")
         ax.set_title(title)
         ax.invert_yaxis()
     fig.tight_layout()
@@ -230,10 +268,14 @@ def plots(docs: Path, table1: dict, table2: dict, deploy: list[dict]) -> dict[st
     out["tables"] = "results_tables.png"
     fig, ax = plt.subplots(figsize=(6, 3.6))
     f = [100 * r["focal"] for r in deploy]
-    ax.plot(f, [r["raw"]["abs_rel"] for r in deploy], "o-", label="raw model on raw frames")
-    ax.plot(f, [r["rectified"]["abs_rel"] for r in deploy], "s--", label="rectified model, nominal rectification")
+    for key, style, label in (("raw", "o-", "raw model on raw frames"),
+                              ("rectified", "s--", "rectified model, nominal rectification")):
+        line, = ax.plot(f, [r[key]["abs_rel"] for r in deploy], style, label=label)
+        lo = [min(r[f"{key}_seeds"]) for r in deploy]
+        hi = [max(r[f"{key}_seeds"]) for r in deploy]
+        ax.fill_between(f, lo, hi, color=line.get_color(), alpha=0.15)
     ax.set_xlabel("focal length perturbation (%)")
-    ax.set_ylabel("abs rel")
+    ax.set_ylabel("abs rel (band: seeds)")
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
@@ -243,12 +285,24 @@ def plots(docs: Path, table1: dict, table2: dict, deploy: list[dict]) -> dict[st
     return out
 
 
+def parse_seeds(text: str) -> list[int]:
+    """``"0,1,2"`` -> ``[0, 1, 2]`` (sorted, no repeats)."""
+    try:
+        seeds = sorted({int(v) for v in text.split(",") if v.strip()})
+    except ValueError:
+        raise SystemExit(f"error: --seeds expects comma-separated integers, got {text!r}") from None
+    if not seeds:
+        raise SystemExit("error: --seeds names no seed")
+    return seeds
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "experiments" / "runs")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs")
     ap.add_argument("--minutes-per-run", type=float, default=4.0)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="seed of the synthetic data")
+    ap.add_argument("--seeds", default="0", help="comma-separated training seeds; every run trains once per seed")
     ap.add_argument("--sequences", type=int, default=5)
     ap.add_argument("--frames", type=int, default=30)
     ap.add_argument("--skip-ablations", action="store_true")
@@ -257,6 +311,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2, help="training runs in parallel (one process each)")
     ap.add_argument("--threads", type=int, default=1, help="torch threads per training process")
     a = ap.parse_args()
+    seeds = parse_seeds(a.seeds)
     out, docs = a.out, a.docs
     out.mkdir(parents=True, exist_ok=True)
     docs.mkdir(parents=True, exist_ok=True)
@@ -284,148 +339,185 @@ def main() -> None:
     if a.runs:
         keep = {r.strip() for r in a.runs.split(",")} | {"raw", "rectified"}
         plan = [p for p in plan if p[0] in keep]
-    log(f"training {len(plan)} runs, {a.jobs} at a time, {a.threads} thread(s) each")
-    runs = dict(zip([p[0] for p in plan], run_all(plan, out, a.seed, a.jobs, a.threads), strict=True))
+    log(f"training {len(plan)} runs × {len(seeds)} seed(s), {a.jobs} at a time, {a.threads} thread(s) each")
+    runs = run_all(plan, out, seeds, a.jobs, a.threads)
     table1 = {
-        "raw distorted (brown_conrady), eval raw": evaluate(kitti, runs["raw"][0], "raw"),
-        "rectified pinhole (rectilinear), eval rectified": evaluate(kitti, runs["rectified"][0], "rectified"),
+        "raw distorted (brown_conrady), eval raw": per_seed(runs, "raw", kitti, "raw"),
+        "rectified pinhole (rectilinear), eval rectified": per_seed(runs, "rectified", kitti, "rectified"),
     }
     if "fisheye" in runs:
-        table1["190° fisheye (polynomial), full-resolution loss (the paper's), eval raw distance"] = evaluate(
-            fisheye, runs["fisheye"][0], "raw")
+        table1[FISHEYE_FULL] = per_seed(runs, "fisheye", fisheye, "raw")
     if "fisheye native" in runs:
-        table1["190° fisheye, each scale's loss at its own size (urdn's default for fisheye)"] = evaluate(
-            fisheye, runs["fisheye native"][0], "raw")
+        table1[FISHEYE_NATIVE] = per_seed(runs, "fisheye native", fisheye, "raw")
     table2 = {"full": table1["raw distorted (brown_conrady), eval raw"]}
     for name in ABLATIONS:
         if name in runs:
-            table2[name] = evaluate(kitti, runs[name][0], "raw")
+            table2[name] = per_seed(runs, name, kitti, "raw")
     log("deployment: perturbed focal length")
-    deploy = deployment(kitti, out, runs["raw"][0], runs["rectified"][0], a.seed, a.frames)
+    pairs = [(runs["raw"][s][0], runs["rectified"][s][0]) for s in seeds]
+    deploy = deployment(kitti, out, pairs, a.seed, a.frames)
     fov = fov_rows(kitti, fisheye)
     pngs = plots(docs, table1, table2, deploy)
-    write_results(docs, a, table1, table2, deploy, fov, runs, k_steps, f_steps, pngs, time.perf_counter() - t_start)
+    write_results(docs, a, seeds, table1, table2, deploy, fov, runs, k_steps, f_steps, pngs,
+                  time.perf_counter() - t_start)
     log(f"wrote {docs / 'results.md'}")
 
 
-def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict) -> list[str]:
-    """Plain statements drawn from the numbers (regenerated with them)."""
-    t1 = [v["metrics"] for v in table1.values()]
-    raw, rect = t1[0]["abs_rel"], t1[1]["abs_rel"]
-    fish = t1[2]["abs_rel"] if len(t1) > 2 else None
-    fish_native = t1[3]["abs_rel"] if len(t1) > 3 else None
+FISHEYE_FULL = "190° fisheye (polynomial), full-resolution loss (the paper's), eval raw distance"
+FISHEYE_NATIVE = "190° fisheye, each scale's loss at its own size (urdn's default for fisheye)"
+
+
+def _validation(runs: dict, name: str) -> list[tuple[float, float]]:
+    """(validation abs_rel, best-constant abs_rel) of run ``name``, one per seed that has both."""
     out = []
-    val = (runs["raw"][1].get("validation") or {}) if "raw" in runs else {}
-    const = (val.get("best_constant") or {}).get("abs_rel")
-    learned = (val.get("metrics") or {}).get("abs_rel")
-    if const is not None and learned is not None:
-        out.append(f"- Learning: the raw KITTI-like run reaches validation abs_rel {learned:.3f} against {const:.3f} "
-                   "for the best constant depth (dense ground truth, no median scaling)"
-                   + (" — it has learned geometry." if learned < 0.8 * const else
-                      " — at this budget it has not yet beaten a constant; the comparisons below are not "
-                      "meaningful until it does."))
+    for _s, (_ck, summary) in sorted(runs.get(name, {}).items()):
+        val = summary.get("validation") or {}
+        learned = (val.get("metrics") or {}).get("abs_rel")
+        const = (val.get("best_constant") or {}).get("abs_rel")
+        if learned is not None and const is not None:
+            out.append((float(learned), float(const)))
+    return out
+
+
+def _vals(pairs: list[tuple[float, float]]) -> str:
+    return ", ".join(f"{a:.3f} against {c:.3f}" for a, c in pairs)
+
+
+def _learned(pairs: list[tuple[float, float]]) -> bool:
+    return bool(pairs) and all(a < 0.8 * c for a, c in pairs)
+
+
+def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict, seeds: list[int]) -> list[str]:
+    """Plain statements drawn from the numbers (regenerated with them)."""
+    n = len(seeds)
+    per = "per seed" if n > 1 else "seed"
+    out = []
+    val = _validation(runs, "raw")
+    if val:
+        out.append(f"- Learning: the raw KITTI-like run's validation abs_rel against the best constant depth (dense "
+                   f"ground truth, no median scaling), {per} {', '.join(map(str, seeds))}: {_vals(val)}"
+                   + (" — it has learned geometry." if _learned(val) else
+                      " — at this budget it has not beaten a constant for every seed; the comparisons below are "
+                      "not meaningful until it does."))
+    raw_r, rect_r = table1["raw distorted (brown_conrady), eval raw"], table1[
+        "rectified pinhole (rectilinear), eval rectified"]
+    raw, rect = mean_metrics(raw_r)["abs_rel"], mean_metrics(rect_r)["abs_rel"]
     rel = (raw - rect) / rect
     verdict = ("matches" if abs(rel) <= 0.10 else "is better than" if rel < 0 else "is worse than")
+    wins = sum(a <= b for a, b in zip(abs_rels(raw_r), abs_rels(rect_r), strict=True))
     out.append(f"- Raw vs rectified: training on raw distorted frames gives abs_rel {raw:.3f}, training on the "
-               f"rectified frames {rect:.3f} ({rel:+.0%}): raw {verdict} rectified here (the paper's claim: raw "
-               "matches rectified). The two are scored on different images (raw 384×128 with its full field of "
-               "view, rectified 343×94 after the crop), as in the paper.")
-    if fish is not None:
-        fval = (runs["fisheye"][1].get("validation") or {}) if "fisheye" in runs else {}
-        fconst = (fval.get("best_constant") or {}).get("abs_rel")
-        flearned = (fval.get("metrics") or {}).get("abs_rel")
+               f"rectified frames {rect:.3f} ({rel:+.0%}; mean of {n} seed(s), raw at or below rectified for {wins} "
+               f"of {n}): raw {verdict} rectified here (the paper's claim: raw matches rectified). The two are "
+               "scored on different images (raw 384×128 with its full field of view, rectified 343×94 after the "
+               "crop), as in the paper.")
+    if FISHEYE_FULL in table1:
+        fish = mean_metrics(table1[FISHEYE_FULL])["abs_rel"]
+        fval = _validation(runs, "fisheye")
         line = f"- The 190° fisheye run (distance along the ray, 40 m cap) reaches abs_rel {fish:.3f} against LiDAR"
-        if fconst is not None and flearned is not None:
-            line += (f"; on validation {flearned:.3f} against {fconst:.3f} for the best constant distance"
-                     + (" — it has learned geometry." if flearned < 0.8 * fconst else
+        if fval:
+            line += (f"; on validation {_vals(fval)} for the best constant distance"
+                     + (" — it has learned geometry." if _learned(fval) else
                         " — with the paper's full-resolution loss it has not beaten a constant at this budget. "
-                        "Why: the "
-                        "road within 2 m fills half the frame, and at full resolution the photometric loss gives no "
-                        "gradient towards it from a far start ([fisheye_basin.md](fisheye_basin.md), "
+                        "Why: the road within 2 m fills half the frame, and at full resolution the photometric loss "
+                        "gives no gradient towards it from a far start ([fisheye_basin.md](fisheye_basin.md), "
                         "`python experiments/fisheye_basin.py`)."))
         out.append(line + ("" if line.endswith(".") else "."))
-        nval = (runs["fisheye native"][1].get("validation") or {}) if "fisheye native" in runs else {}
-        nconst = (nval.get("best_constant") or {}).get("abs_rel")
-        nlearned = (nval.get("metrics") or {}).get("abs_rel")
-        if fish_native is not None and nconst is not None and nlearned is not None:
-            out.append(f"- The same fisheye run with each scale's loss computed at its own size "
-                       f"(`loss.resolution=native`, Monodepth's way rather than Monodepth2's; `auto`, the default, "
-                       f"picks it for fisheye models) reaches abs_rel "
-                       f"{fish_native:.3f} against LiDAR; on validation {nlearned:.3f} against {nconst:.3f} for the "
-                       "best constant"
-                       + (" — it learns: the wider basin of the coarse scales reaches the near field."
-                          if nlearned < 0.8 * nconst else " — not beaten clearly either."))
-    else:
-        out.append("- The 190° fisheye run and the ablations were not run at this budget (see below).")
-    full = table2.get("full", {}).get("metrics", {}).get("abs_rel")
+    if FISHEYE_NATIVE in table1:
+        nat = mean_metrics(table1[FISHEYE_NATIVE])["abs_rel"]
+        nval = _validation(runs, "fisheye native")
+        out.append("- The same fisheye run with each scale's loss computed at its own size (`loss.resolution=native`, "
+                   "Monodepth's way rather than Monodepth2's; `auto`, the default, picks it for fisheye models) "
+                   f"reaches abs_rel {nat:.3f} against LiDAR; on validation {_vals(nval)} for the best constant"
+                   + (" — it learns: the wider basin of the coarse scales reaches the near field."
+                      if _learned(nval) else " — not beaten clearly for every seed either."))
+    if FISHEYE_FULL not in table1 and FISHEYE_NATIVE not in table1:
+        out.append("- The 190° fisheye runs were not run at this budget (see below).")
+    full_r = table2.get("full")
+    full_v = abs_rels(full_r) if full_r else []
+    spread = max(full_v) - min(full_v) if len(full_v) > 1 else None
     for k, v in table2.items():
-        if k == "full" or full is None:
+        if k == "full" or not full_v:
             continue
-        d = v["metrics"]["abs_rel"] - full
-        out.append(f"- Ablation, {k}: abs_rel {v['metrics']['abs_rel']:.3f} ({d:+.3f} vs full; "
-                   + ("worse, as the paper reports)" if d > 0 else "not worse at this budget, unlike the paper: in the "
-                      "paper these terms gain a few percent of abs_rel, less than the spread of one seed at 500 "
-                      "steps here; super-resolution acts on checkerboard artefacts that tiny 192×64 maps barely "
-                      "show)"))
+        d = mean_metrics(v)["abs_rel"] - float(np.mean(full_v))
+        head = f"- Ablation, {k}: abs_rel {mean_metrics(v)['abs_rel']:.3f} ({d:+.3f} vs full"
+        if spread is None:
+            out.append(head + "; one seed) — " + (
+                "worse, as the paper reports, but one seed cannot tell this from run-to-run noise." if d > 0 else
+                "not worse at this budget, unlike the paper; with one seed this may be run-to-run noise."))
+        elif abs(d) <= spread:
+            out.append(head + f"; the full model alone spans {min(full_v):.3f}–{max(full_v):.3f} over its {n} seeds) "
+                       "— within the seed-to-seed spread: no measurable effect at this budget. In the paper these "
+                       "terms gain a few percent of abs_rel; super-resolution acts on checkerboard artefacts that "
+                       "tiny 192×64 maps barely show.")
+        else:
+            out.append(head + f"; beyond the full model's seed spread of {spread:.3f}) — "
+                       + ("worse, as the paper reports." if d > 0 else "better than the full model, unlike the "
+                          "paper."))
     if deploy:
         ra = [r["raw"]["abs_rel"] for r in deploy]
         rb = [r["rectified"]["abs_rel"] for r in deploy]
         out.append(f"- Deployment: across ±5 % focal error the raw model's abs_rel spans "
                    f"{min(ra):.3f}–{max(ra):.3f} (range {max(ra) - min(ra):.3f}); the rectify-by-nominal pipeline "
                    f"spans {min(rb):.3f}–{max(rb):.3f} "
-                   f"(range {max(rb) - min(rb):.3f}). A focal error scales the image about its centre, so both "
-                   "pipelines see a zoomed scene; rectifying with a wrong calibration adds a wrong undistortion on "
-                   "top.")
-    out.append("- Budgets are tiny (minutes of CPU per run, one seed): differences of a few percent are within "
-               "run-to-run noise; rerun with more `--steps` and several `--seed`s before drawing conclusions.")
+                   f"(range {max(rb) - min(rb):.3f}); means over {n} seed(s). A focal error scales the image about its "
+                   "centre, so both pipelines see a zoomed scene; rectifying with a wrong calibration adds a wrong "
+                   "undistortion on top.")
+    out.append(f"- Budgets are tiny (minutes of CPU per run, {n} seed(s)): rerun with more `--steps` and `--seeds` "
+               "before drawing conclusions from differences of a few percent.")
     return out
 
 
-def write_results(docs, a, table1, table2, deploy, fov, runs, k_steps, f_steps, pngs, seconds) -> None:
-    head = "| run | " + " | ".join(METRICS) + " |\n| --- |" + " --- |" * len(METRICS)
+def write_results(docs, a, seeds, table1, table2, deploy, fov, runs, k_steps, f_steps, pngs, seconds) -> None:
+    tag = ",".join(map(str, seeds))
+    head = ("| run | " + " | ".join(METRICS) + f" | abs_rel, seed {tag} |\n| --- |"
+            + " --- |" * (len(METRICS) + 1))
     L = ["# Results: the paper's claims in miniature", "",
          "Regenerate with `python experiments/reproduce.py "
          + (f"--steps {a.steps}" if a.steps else f"--minutes-per-run {a.minutes_per_run:g}")
-         + f" --seed {a.seed}` (this file was written by it).", "",
+         + f" --seed {a.seed} --seeds {tag}` (this file was written by it).", "",
          f"Setup: synthetic data from `urdn synth` (seed {a.seed}; {a.sequences} sequences × {a.frames} frames, "
          "the last sequence held out for test), the `tiny` preset (ResNet-18, batch 4, Ranger with one-cycle), "
-         f"seed {a.seed}; every KITTI-like run trains {k_steps} steps and the fisheye run {f_steps} steps "
+         f"training seeds {tag}; every KITTI-like run trains {k_steps} steps and every fisheye run {f_steps} steps "
          "(two runs at a time, one CPU thread each, on a 2-core machine). Metrics: Eigen, "
          "Monodepth2's protocol against the simulated 64-beam LiDAR projected through each run's own camera, "
-         "**no median scaling** (scale from odometry). Tiny budgets: these numbers show trends, not the "
-         f"paper's absolute values. Frame rates: 10 Hz KITTI-like, 30 fps fisheye (`urdn synth`'s layout defaults). "
+         "**no median scaling** (scale from odometry); each row is the mean over the seeds, and the last column "
+         "gives every seed's abs_rel. Tiny budgets: these numbers show trends, not the "
+         "paper's absolute values. Frame rates: 10 Hz KITTI-like, 30 fps fisheye (`urdn synth`'s layout defaults). "
          f"This pass took {seconds / 60:.1f} min (finished runs are reused; each run's training time is under Runs).",
          "",
          "## 1. Raw distorted vs rectified vs fisheye (Table 1 analogue)", "", head]
-    for k, rep in table1.items():
-        L.append(fmt_row(k, rep["metrics"]))
+    L += [fmt_row(k, reps) for k, reps in table1.items()]
     L += ["", "Share of the raw field of view that rectification crops away:", "",
           "| camera | cropped |", "| --- | --- |"]
     L += [f"| {k} | {v:.1%} |" for k, v in fov]
     L += ["", "## 2. Ablation ladder on raw frames (Table 2 analogue)", "", head]
-    for k, rep in table2.items():
-        L.append(fmt_row(k, rep["metrics"]))
+    L += [fmt_row(k, reps) for k, reps in table2.items()]
     L += ["", f"![tables]({pngs['tables']})", "",
           "## 3. Deployment: focal length perturbed, with and without rectification", "",
           "Frames of an unseen scene (seed +1000) rendered with fx, fy scaled by the factor below; dense "
           "ground truth. The raw model sees the raw frames as they are. The rectified model sees them "
           "rectified with the *nominal* calibration and is scored against the true depth of the point each "
-          "rectified pixel really shows.", "",
-          "| focal | raw model abs_rel | raw a1 | rectified-by-nominal abs_rel | rectified a1 |",
-          "| --- | --- | --- | --- | --- |"]
+          "rectified pixel really shows. Means over the training seeds; the last two columns give every seed.", "",
+          "| focal | raw model abs_rel | raw a1 | rectified-by-nominal abs_rel | rectified a1 "
+          f"| raw abs_rel, seed {tag} | rectified abs_rel, seed {tag} |",
+          "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in deploy:
         L.append(f"| {r['focal']:+.0%} | {r['raw']['abs_rel']:.3f} | {r['raw']['a1']:.3f} | "
-                 f"{r['rectified']['abs_rel']:.3f} | {r['rectified']['a1']:.3f} |")
-    L += ["", f"![deployment]({pngs['deployment']})", "", "## Runs", "", "| run | steps | seconds | skipped steps |",
-          "| --- | --- | --- | --- |"]
-    for k, (_ck, s) in runs.items():
-        L.append(f"| {k} | {s['steps']} | {s.get('seconds', 0):.0f} | {s.get('skipped_steps', 0)} |")
-    L += ["", "## Reading", "", *reading(table1, table2, deploy, runs), ""]
-    (docs / "results.md").write_text("\n".join(L) + "\n")
-    (docs / "results.json").write_text(json.dumps({"table1": {k: v["metrics"] for k, v in table1.items()},
-                                                    "table2": {k: v["metrics"] for k, v in table2.items()},
-                                                    "deployment": deploy, "fov_cropped": fov,
-                                                    "steps": {"kitti": k_steps, "fisheye": f_steps}}, indent=1))
+                 f"{r['rectified']['abs_rel']:.3f} | {r['rectified']['a1']:.3f} | "
+                 + " / ".join(f"{v:.3f}" for v in r["raw_seeds"]) + " | "
+                 + " / ".join(f"{v:.3f}" for v in r["rectified_seeds"]) + " |")
+    L += ["", f"![deployment]({pngs['deployment']})", "", "## Runs", "",
+          "| run | seed | steps | seconds | skipped steps |", "| --- | --- | --- | --- | --- |"]
+    for k, by_seed in runs.items():
+        for seed, (_ck, s) in sorted(by_seed.items()):
+            L.append(f"| {k} | {seed} | {s['steps']} | {s.get('seconds', 0):.0f} | {s.get('skipped_steps', 0)} |")
+    L += ["", "## Reading", "", *reading(table1, table2, deploy, runs, seeds), ""]
+    write_text_atomic(docs / "results.md", "\n".join(L) + "\n")
+    write_text_atomic(docs / "results.json", json.dumps({
+        "seeds": seeds, "data_seed": a.seed, "steps": {"kitti": k_steps, "fisheye": f_steps},
+        "table1": {k: {"mean": mean_metrics(v), "per_seed": [r["metrics"] for r in v]} for k, v in table1.items()},
+        "table2": {k: {"mean": mean_metrics(v), "per_seed": [r["metrics"] for r in v]} for k, v in table2.items()},
+        "deployment": deploy, "fov_cropped": fov}, indent=1))
 
 
 if __name__ == "__main__":

@@ -280,8 +280,9 @@ def split_sequences(n: int) -> dict[str, list[int]]:
 
 
 # ---------------------------------------------------------------- the generator
-class _Sequence:
-    """One sequence: its world, trajectory and capture times (k = first..last)."""
+class SyntheticSequence:
+    """One sequence: its world, trajectory and capture times (k = first..last); ``pose(i)`` is the true
+    ``(4, 4)`` world-from-vehicle pose at capture ``i`` (public so that experiments can use the true motion)."""
 
     def __init__(self, opts: SynthOptions, s: int, first: int, last: int):
         from . import trajectory, world
@@ -387,7 +388,7 @@ def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict
     mx0, my0 = KF.latlon_to_mercator(LAT0, LON0, scale)
     drives = []
     for s in range(opts.sequences):
-        seq = _Sequence(opts, s, -1, N)
+        seq = SyntheticSequence(opts, s, -1, N)
         scans: dict[int, Path] = {}
         drive = f"{DATE}_drive_{s + 1:04d}"
         drives.append(drive)
@@ -465,7 +466,7 @@ def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> 
     lines: dict[str, list[str]] = {k: [] for k in split_of}
     next_id = 0
     for s in range(opts.sequences):
-        seq = _Sequence(opts, s, -1, N - 1)  # index 0 is the frame before the first id
+        seq = SyntheticSequence(opts, s, -1, N - 1)  # index 0 is the frame before the first id
         prev_png: Path | None = None
         ids = []
         for i in range(len(seq.k)):
