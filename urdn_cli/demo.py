@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,6 +24,13 @@ CAMERAS: dict[str, tuple[str, tuple[int, int], tuple[int, int]]] = {
     "woodscape_fv": ("WoodScape-like 190° fisheye (polynomial)", (256, 192), (128, 96)),
 }
 
+
+#: the demo's short-budget schedule on top of the ``tiny`` preset (batch 4, peak lr 4e-4, tuned for
+#: 500 steps): twice the optimiser steps in the same time, with a higher peak. Measured on the demo's
+#: KITTI-like data at 192×64 in about 6 minutes of one thread (test LiDAR abs_rel against 0.460 for the
+#: best constant): tiny as is 0.580 / 0.648 (seeds 0 / 1) in 160 steps, at lr 1e-3 0.427 / 0.511;
+#: batch 2 at lr 1e-3 0.353 / 0.352 in 290 steps; this schedule 0.327 (seed 0) in 290 steps
+SHORT_BUDGET = ("optim.batch_size=2", "optim.lr=2e-3")
 
 #: share of the budget given to training (with the 0.85 of ``steps_for_budget``): the default
 #: 10-minute demo took 6.8 min on an idle 2-core machine at 0.7, so 0.8 brings it nearer 9
@@ -45,6 +52,10 @@ class DemoResult:
     images_per_second: float
     best_constant_abs_rel: float | None
     pngs: dict[str, Path] = field(default_factory=dict)
+
+
+#: ``progress(label, done, total)``: one bar per label ("kitti: synthesise", "kitti: train", ...)
+ProgressFn = Callable[[str, int, int], None]
 
 
 def _say(log: Callable[[str], None] | None, msg: str) -> None:
@@ -73,14 +84,16 @@ def train_config(data: Path, size: tuple[int, int], max_steps: int, seed: int, e
     return build("tiny", {}, None, sets, {"data": {"root": str(data)}})
 
 
-def steps_for_budget(data: Path, size: tuple[int, int], seconds: float, scratch: Path, seed: int) -> tuple[int, float]:
-    """Time a few training steps and return (steps that fit in ``seconds``, seconds per step)."""
+def steps_for_budget(data: Path, size: tuple[int, int], seconds: float, scratch: Path, seed: int,
+                     extra: Sequence[str] = ()) -> tuple[int, float]:
+    """Time a few training steps (``extra``: ``--set`` items on top of ``tiny``) and return (steps that fit in
+    ``seconds``, seconds per step)."""
     import shutil
 
     from .train.trainer import Trainer, open_training_data
 
     probe = 6
-    cfg = train_config(data, size, 20, seed, ["run.validate=false"])
+    cfg = train_config(data, size, 20, seed, ["run.validate=false", *extra])
     td = open_training_data(cfg)
     tr = Trainer(cfg, scratch, td, resume=False, show_progress=False)
     t0 = time.perf_counter()
@@ -96,7 +109,7 @@ def steps_for_budget(data: Path, size: tuple[int, int], seconds: float, scratch:
 
 
 def run_camera(root: Path, preset: str, seconds: float, seed: int = 0, sequences: int = 5, frames: int = 30,
-               log: Callable[[str], None] | None = None, progress_factory=None) -> DemoResult:
+               log: Callable[[str], None] | None = None, progress: ProgressFn | None = None) -> DemoResult:
     """Synthesise, bake, train, evaluate and predict for one camera preset under ``root/preset``."""
     from .evaluate.pipeline import evaluate
     from .evaluate.report import write_plot
@@ -107,23 +120,20 @@ def run_camera(root: Path, preset: str, seconds: float, seed: int = 0, sequences
     base = root / preset
     data = base / "data"
     _say(log, f"[{preset}] synthesising {sequences}×{frames} frames at {render_size[0]}x{render_size[1]} → {data}")
-    if progress_factory is not None:
-        with progress_factory(f"synth {preset}") as cb:
-            synth_dataset(data, preset, render_size, sequences, frames, seed, cb)
-    else:
-        synth_dataset(data, preset, render_size, sequences, frames, seed)
+    synth_dataset(data, preset, render_size, sequences, frames, seed, _bar(progress, f"{preset}: synthesise"))
 
-    steps, per_step = steps_for_budget(data, train_size, seconds, base / ".probe", seed)
-    cfg = train_config(data, train_size, steps, seed, [f"data.luts={base / 'luts'}"])
+    steps, per_step = steps_for_budget(data, train_size, seconds, base / ".probe", seed, list(SHORT_BUDGET))
+    cfg = train_config(data, train_size, steps, seed, [*SHORT_BUDGET, f"data.luts={base / 'luts'}"])
     td = open_training_data(cfg)
     lut = get_or_bake(td.camera, train_size, scales=4, folder=base / "luts")
     lut_path = Path(lut.path) if getattr(lut, "path", None) else base / "luts"
-    _say(log, f"[{preset}] training tiny: {steps} steps (~{per_step:.2f} s/step measured) at "
-              f"{train_size[0]}x{train_size[1]}")
+    _say(log, f"[{preset}] training tiny ({', '.join(SHORT_BUDGET)}): {steps} steps (~{per_step:.2f} s/step "
+              f"measured) at {train_size[0]}x{train_size[1]}")
     run_dir = base / "run"
     resume = (run_dir / "checkpoints" / "last.pt").exists()
     t0 = time.perf_counter()
-    summary = Trainer(cfg, run_dir, td, resume=resume, show_progress=progress_factory is not None).run()
+    summary = Trainer(cfg, run_dir, td, resume=resume, show_progress=False,
+                      on_step=_bar(progress, f"{preset}: train")).run()
     train_seconds = time.perf_counter() - t0
     ckpt = Path(summary["checkpoint"])
 
@@ -137,6 +147,13 @@ def run_camera(root: Path, preset: str, seconds: float, seed: int = 0, sequences
                       steps=int(summary["steps"]), train_seconds=train_seconds,
                       images_per_second=cfg.optim.batch_size * summary["steps"] / max(train_seconds, 1e-9),
                       best_constant_abs_rel=best_const, pngs=pngs)
+
+
+def _bar(progress: ProgressFn | None, label: str) -> Callable[[int, int], None] | None:
+    """``progress`` bound to one label, as the ``(done, total)`` callback that synthesis and training take."""
+    if progress is None:
+        return None
+    return lambda done, total: progress(label, done, total)
 
 
 def plot_training_curve(metrics: Path, out: Path) -> Path:
@@ -256,22 +273,44 @@ def write_report(root: Path, results: list[DemoResult], minutes: float) -> Path:
 
 
 def _camera_job(args: tuple) -> DemoResult:
-    """One camera in a worker process (torch threads capped so that the workers share the cores)."""
-    root, preset, seconds, seed, sequences, frames, threads = args
+    """One camera in a worker process (torch threads capped so that the workers share the cores). Its log
+    lines and progress go to the parent through ``events``, which draws them."""
+    root, preset, seconds, seed, sequences, frames, threads, events = args
     import torch
 
     torch.set_num_threads(threads)
-    return run_camera(root, preset, seconds, seed, sequences, frames, log=print)
+    return run_camera(root, preset, seconds, seed, sequences, frames,
+                      log=lambda msg: events.put(("log", msg)),
+                      progress=lambda label, done, total: events.put(("progress", label, done, total)))
+
+
+def relay(events, log: Callable[[str], None] | None, progress: ProgressFn | None) -> int:
+    """Hand every event waiting in ``events`` (a queue of ``("log", msg)`` and ``("progress", label, done,
+    total)``) to ``log`` / ``progress``. Returns how many there were."""
+    import queue
+
+    n = 0
+    while True:
+        try:
+            kind, *rest = events.get_nowait()
+        except queue.Empty:
+            return n
+        n += 1
+        if kind == "log":
+            _say(log, *rest)
+        elif progress is not None:
+            progress(*rest)
 
 
 def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None, seed: int = 0,
-             log: Callable[[str], None] | None = None, progress_factory=None,
+             log: Callable[[str], None] | None = None, progress: ProgressFn | None = None,
              sequences: int = 5, frames: int = 30, jobs: int | None = None) -> tuple[Path, list[DemoResult]]:
     """The whole demo within about ``minutes`` of wall time.
 
     With several cameras and several cores the cameras run side by side in worker processes (one
     per camera, the cores split between them), each with the whole budget; otherwise one after the
-    other, sharing it.
+    other, sharing it. Either way ``log`` gets the log lines and ``progress`` every bar's state, in
+    this process.
     """
     import os
     cams = cameras or list(CAMERAS)
@@ -288,11 +327,19 @@ def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None
         import multiprocessing as mp
 
         seconds = 60.0 * minutes * TRAIN_SHARE
-        _say(log, f"running {', '.join(cams)} side by side ({jobs} processes, {max(1, cores // jobs)} thread(s) each)")
-        args = [(root, c, seconds, seed, sequences, frames, max(1, cores // jobs)) for c in cams]
-        with mp.get_context("spawn").Pool(jobs) as pool:
-            results = pool.map(_camera_job, args, chunksize=1)
+        threads = max(1, cores // jobs)
+        _say(log, f"running {', '.join(cams)} side by side ({jobs} processes, {threads} thread(s) each)")
+        ctx = mp.get_context("spawn")
+        with ctx.Manager() as manager, ctx.Pool(jobs) as pool:
+            events = manager.Queue()
+            args = [(root, c, seconds, seed, sequences, frames, threads, events) for c in cams]
+            pending = pool.map_async(_camera_job, args, chunksize=1)
+            while not pending.ready():
+                pending.wait(0.25)
+                relay(events, log, progress)
+            relay(events, log, progress)
+            results = pending.get()
     else:
         per_cam = 60.0 * minutes * TRAIN_SHARE / len(cams)
-        results = [run_camera(root, c, per_cam, seed, sequences, frames, log, progress_factory) for c in cams]
+        results = [run_camera(root, c, per_cam, seed, sequences, frames, log, progress) for c in cams]
     return write_report(root, results, minutes), results

@@ -36,3 +36,32 @@ def test_demo_one_camera_writes_a_report(tmp_path):
     for png in ("training_curve.png", "predictions.png", "eval.png"):
         assert (out / "kitti" / png).stat().st_size > 1000
         assert f"kitti/{png}" in text
+
+
+def test_relay_hands_worker_events_to_log_and_progress():
+    import queue
+
+    from urdn_cli.demo import relay
+
+    q: queue.Queue = queue.Queue()
+    for item in [("log", "[kitti] training"), ("progress", "kitti: train", 1, 250),
+                 ("progress", "kitti: train", 2, 250)]:
+        q.put(item)
+    logs, bars = [], []
+    assert relay(q, logs.append, lambda *a: bars.append(a)) == 3
+    assert logs == ["[kitti] training"] and bars == [("kitti: train", 1, 250), ("kitti: train", 2, 250)]
+    assert relay(q, logs.append, None) == 0
+    q.put(("progress", "x", 1, 2))
+    assert relay(q, None, None) == 1  # drained even with nobody drawing
+
+
+def test_demo_reports_progress_for_synthesis_and_every_training_step(tmp_path):
+    from urdn_cli.demo import run_demo
+
+    events: list[tuple[str, int, int]] = []
+    _report, (res,) = run_demo(tmp_path / "d", 0.05, ["kitti"], sequences=4, frames=6, jobs=1,
+                               progress=lambda *a: events.append(a))
+    train = [(d, t) for label, d, t in events if label == "kitti: train"]
+    synth = [(d, t) for label, d, t in events if label == "kitti: synthesise"]
+    assert [d for d, _ in train] == list(range(1, res.steps + 1)) and {t for _, t in train} == {res.steps}
+    assert synth and [d for d, _ in synth] == list(range(1, synth[-1][1] + 1))  # every rendered frame

@@ -11,7 +11,7 @@ from train_cameras import camera
 from urdn_cli.lut import bake
 from urdn_cli.nets import distance_to_depth
 from urdn_cli.train.analytic import Scene, relative_pose, render, yaw_pose
-from urdn_cli.train.view_synthesis import WarpGeometry, backproject, inside_image, pixels_to_grid, warp
+from urdn_cli.train.view_synthesis import WarpGeometry, backproject, pixels_to_grid, warp
 
 SCENE = Scene(room=(6.0, 2.0, 12.0), freq=0.6, seed=3)
 T_TGT = yaw_pose((0.3, 0.1, 0.0), 0.02)
@@ -74,12 +74,6 @@ def test_pixel_centre_normalisation():
     uv = torch.tensor([[0.0, 0.0], [63.0, 47.0], [31.5, 23.5]])
     g = pixels_to_grid(uv, (64, 48))
     torch.testing.assert_close(g, torch.tensor([[-1.0, -1.0], [1.0, 1.0], [0.0, 0.0]]))
-    assert inside_image(torch.tensor([[0.0, 0.0], [63.0, 47.0], [63.01, 1.0], [-0.01, 2.0]]), (64, 48)).tolist() == [
-        True,
-        True,
-        False,
-        False,
-    ]
     # sampling at integer pixels returns those pixels exactly; at a half pixel the mean of the two
     img = torch.arange(12.0).view(1, 1, 3, 4)
     pts = torch.tensor([[[[2.0, 1.0], [0.5, 0.0]]]])

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import contextlib
 from pathlib import Path
 
 import typer
 
+from ..demo import TRAIN_SHARE
 from .common import console, handle_errors, print_json
 
 
@@ -18,7 +18,8 @@ def register(app: typer.Typer) -> None:
 @handle_errors
 def demo(
     folder: Path = typer.Argument(Path("urdn-demo"), help="Where to write data, runs and report.md."),
-    minutes: float = typer.Option(10.0, "--minutes", help="Total budget in minutes (training gets ~70%)."),
+    minutes: float = typer.Option(10.0, "--minutes",
+                                  help=f"Total budget in minutes (training gets ~{TRAIN_SHARE:.0%})."),
     camera: list[str] = typer.Option([], "--camera", help="kitti and/or woodscape_fv (default: both)."),
     seed: int = typer.Option(0, "--seed", help="Random seed for data and training."),
     sequences: int = typer.Option(5, "--sequences", help="Sequences per dataset (the last is held out)."),
@@ -27,26 +28,22 @@ def demo(
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON on stdout."),
 ) -> None:
     """Run the whole pipeline on a KITTI-like distorted camera and a 190° fisheye; write DIR/report.md."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from ..demo import run_demo
 
     err = console(stderr=True)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  console=err, disable=json_out) as bars:
+        tasks: dict[str, int] = {}
 
-    @contextlib.contextmanager
-    def progress_factory(label: str):
-        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                      TimeElapsedColumn(), console=err, transient=True) as p:
-            task = p.add_task(label, total=None)
+        def progress(label: str, done: int, total: int) -> None:
+            if label not in tasks:
+                tasks[label] = bars.add_task(label, total=total)
+            bars.update(tasks[label], completed=done, total=total)
 
-            def cb(done: int, total: int) -> None:
-                p.update(task, completed=done, total=total)
-
-            yield cb
-
-    report, results = run_demo(folder, minutes, camera or None, seed, log=err.print,
-                               progress_factory=None if json_out else progress_factory,
-                               sequences=sequences, frames=frames, jobs=jobs)
+        report, results = run_demo(folder, minutes, camera or None, seed, log=err.print, progress=progress,
+                                   sequences=sequences, frames=frames, jobs=jobs)
     if json_out:
         print_json({"report": str(report), "cameras": [
             {"preset": r.preset, "metrics": r.report["metrics"], "checkpoint": str(r.checkpoint),

@@ -13,6 +13,7 @@ import json
 import random
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -105,7 +106,8 @@ class Trainer:
     """``Trainer(cfg, run_dir, data).run()`` trains and returns a summary dict.
 
     ``resume=True`` continues from ``run_dir/checkpoints/last.pt``. ``stop_after`` (steps) ends the
-    run early after writing ``last.pt`` (used to test resumption)."""
+    run early after writing ``last.pt`` (used to test resumption). ``on_step(done, total)`` is called
+    after every optimiser step on the main rank (for a caller's own progress display)."""
 
     def __init__(
         self,
@@ -115,8 +117,10 @@ class Trainer:
         resume: bool = False,
         show_progress: bool = True,
         console=None,
+        on_step: Callable[[int, int], None] | None = None,
     ):
         self.cfg = cfg
+        self.on_step = on_step
         self.run_dir = Path(run_dir)
         self.data = data
         self.resume = resume
@@ -429,6 +433,8 @@ class Trainer:
             self._update(progress, task, done, epoch, rec)
         elif progress is not None:
             progress.update(task, completed=done)
+        if self.on_step is not None and d.is_main:
+            self.on_step(done, sched.total_steps)
         if d.is_main and (done % cfg.run.sample_every == 0 or done == 1):
             self._sample(batch, res, done)
 

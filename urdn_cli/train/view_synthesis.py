@@ -134,14 +134,6 @@ def pixels_to_grid(uv: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     return uv * scale - 1.0
 
 
-def inside_image(uv: torch.Tensor, size: tuple[int, int], tol: float = 1e-3) -> torch.Tensor:
-    """``(..., 2) -> (...)``: u in [0, W−1] and v in [0, H−1] (where bilinear sampling has 4 taps),
-    widened by ``tol`` pixels so that the border pixels' own round trip stays inside."""
-    W, H = size
-    u, v = uv[..., 0], uv[..., 1]
-    return (u >= -tol) & (u <= W - 1 + tol) & (v >= -tol) & (v <= H - 1 + tol)
-
-
 def warp(
     source: torch.Tensor,
     D: torch.Tensor,
