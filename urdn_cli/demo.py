@@ -95,15 +95,12 @@ def steps_for_budget(data: Path, size: tuple[int, int], seconds: float, scratch:
     probe = 6
     cfg = train_config(data, size, 20, seed, ["run.validate=false", *extra])
     td = open_training_data(cfg)
-    tr = Trainer(cfg, scratch, td, resume=False, show_progress=False)
-    t0 = time.perf_counter()
-    tr.run(stop_after=1)  # warm-up: first step pays for allocation and the LUT
-    t1 = time.perf_counter()
-    tr2 = Trainer(cfg, scratch, td, resume=True, show_progress=False)
-    tr2.run(stop_after=probe + 1)
-    per_step = (time.perf_counter() - t1) / probe
+    stamps: list[float] = []
+    # steps 1 and 2 pay for allocation, the LUT and the first sample PNG: time steps 3 .. probe + 2
+    Trainer(cfg, scratch, td, resume=False, show_progress=False,
+            on_step=lambda done, total: stamps.append(time.perf_counter())).run(stop_after=probe + 2)
+    per_step = (stamps[-1] - stamps[1]) / probe
     shutil.rmtree(scratch, ignore_errors=True)
-    del t0
     # validation, checkpoints and the final evaluation take a share of the budget
     return max(10, int(0.85 * seconds / per_step)), per_step
 

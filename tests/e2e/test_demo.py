@@ -25,6 +25,7 @@ def test_demo_one_camera_writes_a_report(tmp_path):
     assert res.exit_code == 0, res.output + res.stderr
     summary = json.loads(res.stdout)
     assert summary["report"] == str(out / "report.md")
+    assert "[kitti] synthesising 4×6 frames" in res.stderr  # log lines are text, not rich markup
     m = summary["cameras"][0]["metrics"]
     assert 0 < m["abs_rel"] < 10 and 0 <= m["a1"] <= 1
     text = (out / "report.md").read_text()

@@ -37,12 +37,15 @@ def demo(
                   console=err, disable=json_out) as bars:
         tasks: dict[str, int] = {}
 
+        def log(msg: str) -> None:
+            err.print(msg, markup=False, highlight=False)  # "[kitti] ..." is text, not rich markup
+
         def progress(label: str, done: int, total: int) -> None:
             if label not in tasks:
                 tasks[label] = bars.add_task(label, total=total)
             bars.update(tasks[label], completed=done, total=total)
 
-        report, results = run_demo(folder, minutes, camera or None, seed, log=err.print, progress=progress,
+        report, results = run_demo(folder, minutes, camera or None, seed, log=log, progress=progress,
                                    sequences=sequences, frames=frames, jobs=jobs)
     if json_out:
         print_json({"report": str(report), "cameras": [
