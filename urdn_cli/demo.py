@@ -33,7 +33,7 @@ CAMERAS: dict[str, tuple[str, tuple[int, int], tuple[int, int]]] = {
 SHORT_BUDGET = ("optim.batch_size=2", "optim.lr=2e-3")
 
 #: share of the budget given to training (with the 0.85 of ``steps_for_budget``): the default
-#: 10-minute demo took 6.8 min on an idle 2-core machine at 0.7, so 0.8 brings it nearer 9
+#: 10-minute demo takes 8.6 min on an idle 2-core machine
 TRAIN_SHARE = 0.8
 
 
@@ -230,12 +230,15 @@ def predict_panel(checkpoint: Path, data: Path, out: Path, n: int = 3) -> Path:
 METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
 
 
-def write_report(root: Path, results: list[DemoResult], minutes: float) -> Path:
-    """``root/report.md``: the metrics table (a row of the paper's Table 1 per camera) and the PNGs."""
+def write_report(root: Path, results: list[DemoResult], minutes: float, wall_seconds: float | None = None) -> Path:
+    """``root/report.md``: the metrics table (a row of the paper's Table 1 per camera) and the PNGs.
+    ``wall_seconds``: how long the whole demo took, where known."""
     from .fsutil import write_text_atomic
 
     lines = ["# urdn demo report", "",
-             f"Synthetic data, `tiny` preset, about {minutes:g} minutes of CPU training in all. Metrics on the "
+             f"Synthetic data, `tiny` preset, a budget of {minutes:g} minutes"
+             + (f" (this run took {wall_seconds / 60:.1f} minutes of wall time)" if wall_seconds else "")
+             + ". Metrics on the "
              "held-out sequence against its simulated 64-beam LiDAR, projected through the raw lens model, "
              "**without median scaling** (the pose translation is scaled by odometry).", "",
              "| camera | model | GT | images | abs_rel | sq_rel | rmse | rmse_log | a1 | a2 | a3 "
@@ -317,6 +320,7 @@ def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None
     if minutes <= 0:
         raise UserError(f"--minutes must be positive, got {minutes}")
     root.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
     cores = os.cpu_count() or 1
     jobs = max(1, min(len(cams), cores if jobs is None else jobs))
     # most of the budget trains; the rest synthesises, bakes, evaluates and plots
@@ -339,4 +343,4 @@ def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None
     else:
         per_cam = 60.0 * minutes * TRAIN_SHARE / len(cams)
         results = [run_camera(root, c, per_cam, seed, sequences, frames, log, progress) for c in cams]
-    return write_report(root, results, minutes), results
+    return write_report(root, results, minutes, time.perf_counter() - t0), results

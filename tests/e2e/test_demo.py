@@ -30,6 +30,7 @@ def test_demo_one_camera_writes_a_report(tmp_path):
     assert 0 < m["abs_rel"] < 10 and 0 <= m["a1"] <= 1
     text = (out / "report.md").read_text()
     assert "| KITTI-like raw frames" in text and "abs_rel" in text
+    assert "a budget of 0.05 minutes (this run took " in text
     # the floor is computed on the same test images and LiDAR points, and the report judges against it
     const = summary["cameras"][0]["best_constant_abs_rel"]
     assert 0 < const < 10
