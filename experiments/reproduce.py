@@ -462,8 +462,9 @@ def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict, seeds: l
                    f"(range {max(rb) - min(rb):.3f}); means over {n} seed(s). A focal error scales the image about its "
                    "centre, so both pipelines see a zoomed scene; rectifying with a wrong calibration adds a wrong "
                    "undistortion on top.")
-    out.append(f"- Budgets are tiny (minutes of CPU per run, {n} seed(s)): rerun with more `--steps` and `--seeds` "
-               "before drawing conclusions from differences of a few percent.")
+    steps = sorted({s["steps"] for by_seed in runs.values() for _ck, s in by_seed.values()})
+    out.append(f"- Budgets are tiny ({'/'.join(map(str, steps))} steps per run, {n} seed(s)): rerun with more "
+               "`--steps` and `--seeds` before drawing conclusions from differences of a few percent.")
     return out
 
 
@@ -478,7 +479,7 @@ def write_results(docs, a, seeds, table1, table2, deploy, fov, runs, k_steps, f_
          f"Setup: synthetic data from `urdn synth` (seed {a.seed}; {a.sequences} sequences × {a.frames} frames, "
          "the last sequence held out for test), the `tiny` preset (ResNet-18, batch 4, Ranger with one-cycle), "
          f"training seeds {tag}; every KITTI-like run trains {k_steps} steps and every fisheye run {f_steps} steps "
-         "(two runs at a time, one CPU thread each, on a 2-core machine). Metrics: Eigen, "
+         f"({a.jobs} run(s) at a time, {a.threads} CPU thread(s) each). Metrics: Eigen, "
          "Monodepth2's protocol against the simulated 64-beam LiDAR projected through each run's own camera, "
          "**no median scaling** (scale from odometry); each row is the mean over the seeds, and the last column "
          "gives every seed's abs_rel. Tiny budgets: these numbers show trends, not the "

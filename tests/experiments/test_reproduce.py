@@ -92,13 +92,14 @@ def test_write_results_tables_and_json(rep, tmp_path):
     runs = runs_for(["raw", "rectified"], seeds)
     pngs = rep.plots(tmp_path, t1, t2, deploy)
     assert all((tmp_path / p).stat().st_size > 1000 for p in pngs.values())
-    args = Namespace(steps=500, minutes_per_run=4.0, seed=0, sequences=5, frames=30)
+    args = Namespace(steps=500, minutes_per_run=4.0, seed=0, sequences=5, frames=30, jobs=2, threads=1)
     rep.write_results(tmp_path, args, seeds, t1, t2, deploy, [("cam", 0.15)], runs, 500, 500, pngs, 60.0)
     md = (tmp_path / "results.md").read_text()
     assert "--steps 500 --seed 0 --seeds 0,1" in md
     assert "| abs_rel, seed 0,1 |" in md
     assert "| +2% | 0.300 | 0.700 | 0.350 | 0.700 | 0.290 / 0.310 | 0.340 / 0.360 |" in md
     assert "| raw | 1 | 500 | 100 | 0 |" in md
+    assert "(2 run(s) at a time, 1 CPU thread(s) each)" in md and "(500 steps per run, 2 seed(s))" in md
     js = json.loads((tmp_path / "results.json").read_text())
     assert js["seeds"] == [0, 1]
     assert js["table1"][RAW]["mean"]["abs_rel"] == pytest.approx(0.32)
