@@ -16,6 +16,9 @@ def test_demo_bad_input_exits_2(tmp_path):
     assert res.exit_code == 2 and "gopro" in res.stderr and len(res.stderr.strip().splitlines()) == 1
     res = runner.invoke(app, ["demo", str(tmp_path / "d"), "--minutes", "0"])
     assert res.exit_code == 2 and "--minutes" in res.stderr
+    (tmp_path / "file").write_text("")
+    res = runner.invoke(app, ["demo", str(tmp_path / "file"), "--camera", "kitti"])
+    assert res.exit_code == 2 and res.stderr.strip() == f"error: {tmp_path / 'file'}: File exists"
 
 
 def test_demo_one_camera_writes_a_report(tmp_path):

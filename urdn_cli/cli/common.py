@@ -27,7 +27,7 @@ def fail(message: str, code: int = 2) -> typer.Exit:
 
 
 def handle_errors(fn: F) -> F:
-    """Decorator for command bodies: UserError -> exit 2, CheckFailed -> exit 1, one line each."""
+    """Decorator for command bodies: UserError and OSError -> exit 2, CheckFailed -> exit 1, one line each."""
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -37,6 +37,9 @@ def handle_errors(fn: F) -> F:
             raise fail(str(e), 2) from None
         except CheckFailed as e:
             raise fail(str(e), 1) from None
+        except OSError as e:  # a folder that cannot be created, a disk that is full: name the path
+            where = f"{e.filename}: " if e.filename else ""
+            raise fail(f"{where}{e.strerror or e}", 2) from None
 
     return wrapper  # type: ignore[return-value]
 
