@@ -66,7 +66,7 @@ def train(name: str, data: Path, out: Path, steps: int, seed: int, sets: list[st
     t0 = time.perf_counter()
     summary = Trainer(cfg, run_dir, td, resume=resume, show_progress=False).run()
     summary["seconds"] = time.perf_counter() - t0
-    done.write_text(json.dumps(summary, default=str))
+    write_text_atomic(done, json.dumps(summary, default=str))  # its presence marks the run finished
     return Path(summary["checkpoint"]), summary
 
 
