@@ -75,7 +75,7 @@ def synth_dataset(out: Path, preset: str, size: tuple[int, int], sequences: int,
     return out
 
 
-def train_config(data: Path, size: tuple[int, int], max_steps: int, seed: int, extra: list[str] = ()):
+def train_config(data: Path, size: tuple[int, int], max_steps: int, seed: int, extra: Sequence[str] = ()):
     """The tiny preset on ``data`` at ``size`` for ``max_steps`` steps."""
     from .train.config import build
 
