@@ -248,20 +248,26 @@ def plots(docs: Path, table1: dict, table2: dict, deploy: list[dict]) -> dict[st
     import matplotlib
 
     matplotlib.use("Agg")
+    import textwrap
+
     import matplotlib.pyplot as plt
 
     out = {}
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
+    # one above the other, sharing the abs_rel axis: the run names are long, so they get the width
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6.4), sharex=True,
+                             gridspec_kw={"height_ratios": [len(table1), len(table2)]})
     for ax, (title, tab) in zip(axes, (("Table 1 analogue", table1), ("Table 2 analogue (raw KITTI-like)", table2)),
                                 strict=True):
         names = list(tab)
-        ax.barh(names, [mean_metrics(tab[n])["abs_rel"] for n in names], color="tab:blue", alpha=0.7)
+        ax.barh([textwrap.fill(n, 48) for n in names], [mean_metrics(tab[n])["abs_rel"] for n in names],
+                color="tab:blue", alpha=0.7)
         for y, n in enumerate(names):
             v = abs_rels(tab[n])
             ax.plot(v, [y] * len(v), "k.", ms=6)
-        ax.set_xlabel("abs rel (lower is better); dots: seeds")
         ax.set_title(title)
         ax.invert_yaxis()
+        ax.grid(axis="x", alpha=0.3)
+    axes[-1].set_xlabel("abs rel against LiDAR (lower is better); bars: seed mean, dots: each seed")
     fig.tight_layout()
     fig.savefig(docs / "results_tables.png", dpi=110)
     plt.close(fig)
