@@ -437,7 +437,7 @@ def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict, seeds: l
                    + (" — it learns: the wider basin of the coarse scales reaches the near field."
                       if _learned(nval) else " — not beaten clearly for every seed either."))
     if FISHEYE_FULL not in table1 and FISHEYE_NATIVE not in table1:
-        out.append("- The 190° fisheye runs were not run at this budget (see below).")
+        out.append("- The 190° fisheye runs were not part of this pass (`--runs`, `--skip-ablations`).")
     full_r = table2.get("full")
     full_v = abs_rels(full_r) if full_r else []
     spread = max(full_v) - min(full_v) if len(full_v) > 1 else None
