@@ -474,6 +474,18 @@ def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict, seeds: l
     return out
 
 
+def _docs_flag(docs: Path) -> str:
+    """`` --docs DIR`` for the regenerate line (relative to the repository where inside it), or nothing for
+    the default."""
+    docs = docs.resolve()
+    if docs == (ROOT / "docs").resolve():
+        return ""
+    try:
+        return f" --docs {docs.relative_to(ROOT.resolve())}"
+    except ValueError:
+        return f" --docs {docs}"
+
+
 def write_results(docs, a, seeds, table1, table2, deploy, fov, runs, k_steps, f_steps, pngs, seconds) -> None:
     tag = ",".join(map(str, seeds))
     head = ("| run | " + " | ".join(METRICS) + f" | abs_rel, seed {tag} |\n| --- |"
@@ -481,7 +493,10 @@ def write_results(docs, a, seeds, table1, table2, deploy, fov, runs, k_steps, f_
     L = ["# Results: the paper's claims in miniature", "",
          "Regenerate with `python experiments/reproduce.py "
          + (f"--steps {a.steps}" if a.steps else f"--minutes-per-run {a.minutes_per_run:g}")
-         + f" --seed {a.seed} --seeds {tag}` (this file was written by it).", "",
+         + f" --seed {a.seed} --seeds {tag}"
+         + (f" --runs {a.runs}" if getattr(a, "runs", "") else "")
+         + (" --skip-ablations" if getattr(a, "skip_ablations", False) else "")
+         + _docs_flag(Path(a.docs)) + "` (this file was written by it).", "",
          f"Setup: synthetic data from `urdn synth` (seed {a.seed}; {a.sequences} sequences × {a.frames} frames, "
          "the last sequence held out for test), the `tiny` preset (ResNet-18, batch 4, Ranger with one-cycle), "
          f"training seeds {tag}; every KITTI-like run trains {k_steps} steps and every fisheye run {f_steps} steps "

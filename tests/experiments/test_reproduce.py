@@ -92,10 +92,14 @@ def test_write_results_tables_and_json(rep, tmp_path):
     runs = runs_for(["raw", "rectified"], seeds)
     pngs = rep.plots(tmp_path, t1, t2, deploy)
     assert all((tmp_path / p).stat().st_size > 1000 for p in pngs.values())
-    args = Namespace(steps=500, minutes_per_run=4.0, seed=0, sequences=5, frames=30, jobs=2, threads=1)
+    args = Namespace(steps=500, minutes_per_run=4.0, seed=0, sequences=5, frames=30, jobs=2, threads=1, docs=tmp_path)
     rep.write_results(tmp_path, args, seeds, t1, t2, deploy, [("cam", 0.15)], runs, 500, 500, pngs, 60.0)
     md = (tmp_path / "results.md").read_text()
-    assert "--steps 500 --seed 0 --seeds 0,1" in md
+    assert f"--steps 500 --seed 0 --seeds 0,1 --docs {tmp_path.resolve()}`" in md
+    args.runs = "raw,rectified"
+    rep.write_results(tmp_path, args, seeds, t1, t2, deploy, [("cam", 0.15)], runs, 500, 500, pngs, 60.0)
+    assert f"--seeds 0,1 --runs raw,rectified --docs {tmp_path.resolve()}`" in (tmp_path / "results.md").read_text()
+    assert rep._docs_flag(ROOT / "docs") == "" and rep._docs_flag(ROOT / "docs" / "x") == " --docs docs/x"
     assert "| abs_rel, seed 0,1 |" in md
     assert "| +2% | 0.300 | 0.700 | 0.350 | 0.700 | 0.290 / 0.310 | 0.340 / 0.360 |" in md
     assert "| raw | 1 | 500 | 100 | 0 |" in md
