@@ -499,8 +499,9 @@ def write_results(docs, a, seeds, table1, table2, deploy, fov, runs, k_steps, f_
          + _docs_flag(Path(a.docs)) + "` (this file was written by it).", "",
          f"Setup: synthetic data from `urdn synth` (seed {a.seed}; {a.sequences} sequences × {a.frames} frames, "
          "the last sequence held out for test), the `tiny` preset (ResNet-18, batch 4, Ranger with one-cycle), "
-         f"training seeds {tag}; every KITTI-like run trains {k_steps} steps and every fisheye run {f_steps} steps "
-         f"({a.jobs} run(s) at a time, {a.threads} CPU thread(s) each). Metrics: Eigen, "
+         f"training seeds {tag}; every KITTI-like run trains {k_steps} steps"
+         + (f" and every fisheye run {f_steps} steps " if any("fisheye" in k for k in runs) else " ")
+         + f"({a.jobs} run(s) at a time, {a.threads} CPU thread(s) each). Metrics: Eigen, "
          "Monodepth2's protocol against the simulated 64-beam LiDAR projected through each run's own camera, "
          "**no median scaling** (scale from odometry); each row is the mean over the seeds, and the last column "
          "gives every seed's abs_rel. Tiny budgets: these numbers show trends, not the "
