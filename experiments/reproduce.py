@@ -423,9 +423,10 @@ def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict, seeds: l
         if fval:
             line += (f"; on validation {_vals(fval)} for the best constant distance"
                      + (" — it has learned geometry." if _learned(fval) else
-                        " — with the paper's full-resolution loss it has not beaten a constant at this budget. "
+                        " — with the paper's full-resolution loss not every seed beats the constant clearly "
+                        "(by 20 % on validation) at this budget. "
                         "Why: the road within 2 m fills half the frame, and at full resolution the photometric loss "
-                        "gives no gradient towards it from a far start ([fisheye_basin.md](fisheye_basin.md), "
+                        "gives no gradient towards it from a far start (`docs/fisheye_basin.md`, "
                         "`python experiments/fisheye_basin.py`)."))
         out.append(line + ("" if line.endswith(".") else "."))
     if FISHEYE_NATIVE in table1:
@@ -435,7 +436,8 @@ def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict, seeds: l
                    "Monodepth's way rather than Monodepth2's; `auto`, the default, picks it for fisheye models) "
                    f"reaches abs_rel {nat:.3f} against LiDAR; on validation {_vals(nval)} for the best constant"
                    + (" — it learns: the wider basin of the coarse scales reaches the near field."
-                      if _learned(nval) else " — not beaten clearly for every seed either."))
+                      if _learned(nval) else
+                      " — not every seed beats the constant clearly (by 20 % on validation) either."))
     if FISHEYE_FULL not in table1 and FISHEYE_NATIVE not in table1:
         out.append("- The 190° fisheye runs were not part of this pass (`--runs`, `--skip-ablations`).")
     full_r = table2.get("full")
