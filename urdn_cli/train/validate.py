@@ -15,26 +15,10 @@ import torch
 import torch.nn.functional as F
 
 
-def compute_errors_local(gt: np.ndarray, pred: np.ndarray) -> dict[str, float]:
-    """Monodepth2's ``compute_errors`` on 1-D arrays of valid pixels (fallback copy)."""
-    thresh = np.maximum(gt / pred, pred / gt)
-    a1, a2, a3 = ((thresh < 1.25**k).mean() for k in (1, 2, 3))
-    rmse = np.sqrt(((gt - pred) ** 2).mean())
-    rmse_log = np.sqrt(((np.log(gt) - np.log(pred)) ** 2).mean())
-    abs_rel = np.mean(np.abs(gt - pred) / gt)
-    sq_rel = np.mean(((gt - pred) ** 2) / gt)
-    return {
-        k: float(v)
-        for k, v in dict(abs_rel=abs_rel, sq_rel=sq_rel, rmse=rmse, rmse_log=rmse_log, a1=a1, a2=a2, a3=a3).items()
-    }
-
-
 def compute_errors(gt: np.ndarray, pred: np.ndarray) -> dict[str, float]:
-    """The eval engineer's ``urdn_cli.evaluate.metrics.compute_errors`` when present, else the local copy."""
-    try:
-        from ..evaluate.metrics import compute_errors as ce
-    except ImportError:
-        return compute_errors_local(gt, pred)
+    """Monodepth2's Eigen metrics on 1-D arrays of valid pixels ``(N,)`` (``evaluate.metrics``'s, as floats)."""
+    from ..evaluate.metrics import compute_errors as ce
+
     return {k: float(v) for k, v in ce(gt, pred).items()}
 
 
