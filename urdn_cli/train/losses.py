@@ -4,7 +4,8 @@
 - ``photometric``: ω·(1 − SSIM)/2 + (1 − ω)·L1, channel mean, ω = 0.85.
 - ``min_over_sources``: per-pixel minimum over the source frames, invalid sources excluded.
 - ``automask``: keep pixels where the warped source beats every un-warped source (Monodepth2).
-- ``percentile_clip``: per image, clip the per-pixel loss at its q-th percentile over valid pixels.
+- ``percentile_clip``: per image, clip the per-pixel loss at its q-th percentile over valid pixels
+  (batched over the images, on the device).
 - ``smoothness``: edge-aware smoothness of the mean-normalised inverse depth.
 - ``consistency``: cross-sequence depth consistency (FisheyeDistanceNet): |D_tgt→src − D_src(p')|.
 """
@@ -65,24 +66,39 @@ def automask(reprojection: torch.Tensor, identity: torch.Tensor) -> torch.Tensor
 
 def percentile_clip(loss: torch.Tensor, mask: torch.Tensor, q: float = 95.0) -> torch.Tensor:
     """Clip each image's per-pixel loss at its q-th percentile over masked pixels (linear
-    interpolation, as numpy's default). ``(B, 1, H, W), (B, 1, H, W) bool -> (B, 1, H, W)``."""
-    out = []
-    for b in range(loss.shape[0]):
-        lb, mb = loss[b], mask[b]
-        vals = lb[mb]
-        if vals.numel() == 0:
-            out.append(lb)
-            continue
-        thr = torch.quantile(vals.detach().float(), q / 100.0).to(lb.dtype)
-        out.append(torch.minimum(lb, thr))
-    return torch.stack(out)
+    interpolation, as numpy's default). ``(B, 1, H, W), (B, 1, H, W) bool -> (B, 1, H, W)``; an image
+    with no masked pixel is left alone.
+
+    Batched over the images with no host synchronisation: unmasked pixels sort to the end as +inf,
+    the per-image count n gives the position q/100·(n − 1) between two order statistics."""
+    thr = masked_percentile(loss.detach().float(), mask, q).to(loss.dtype)
+    return torch.minimum(loss, thr.view(-1, *([1] * (loss.dim() - 1))))
 
 
-def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, int]:
-    """(mean of x over mask, count); 0 (finite, graph kept) when the mask is empty."""
+def masked_percentile(x: torch.Tensor, mask: torch.Tensor, q: float) -> torch.Tensor:
+    """Per-image q-th percentile of ``x`` over ``mask`` (numpy's linear method): ``(B, ...) × 2 -> (B,)``;
+    +inf for an image with an empty mask. Runs on the device, no ``.item()``."""
+    B = x.shape[0]
+    flat = torch.where(mask.reshape(B, -1), x.reshape(B, -1), torch.full_like(x.reshape(B, -1), torch.inf))
+    srt = flat.sort(1).values
+    n = mask.reshape(B, -1).sum(1)
+    pos = (n - 1).clamp(min=0).to(srt.dtype) * (q / 100.0)
+    lo = pos.floor()
+    hi = torch.minimum(lo + 1, (n - 1).clamp(min=0).to(srt.dtype))
+    a = srt.gather(1, lo.long().unsqueeze(1))[:, 0]
+    b = srt.gather(1, hi.long().unsqueeze(1))[:, 0]
+    frac = pos - lo
+    # a + (b − a)·frac, written so that frac = 0 never multiplies an infinite b
+    val = torch.where(frac > 0, a + (b - a) * frac, a)
+    return torch.where(n > 0, val, torch.full_like(val, torch.inf))
+
+
+def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(mean of x over mask, count as a 0-dim integer tensor); 0 (finite, graph kept) when the mask
+    is empty. Nothing leaves the device (no host synchronisation)."""
     m = mask.to(x.dtype)
-    n = int(mask.sum())
-    return (x * m).sum() / max(n, 1), n
+    n = mask.sum()
+    return (x * m).sum() / n.clamp(min=1).to(x.dtype), n
 
 
 def smoothness(inv_depth: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
@@ -99,5 +115,6 @@ def smoothness(inv_depth: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
 
 def consistency(predicted_in_source: torch.Tensor, source_sampled: torch.Tensor, valid: torch.Tensor):
     """Cross-sequence depth consistency: ``(B, 1, H, W)`` D of the target's points seen from the
-    source (‖X'‖ or z'), the source's own D sampled at p', valid mask -> (masked mean |a − b|, count)."""
+    source (‖X'‖ or z'), the source's own D sampled at p', valid mask -> (masked mean |a − b|,
+    count as a 0-dim tensor)."""
     return masked_mean((predicted_in_source - source_sampled).abs(), valid)
