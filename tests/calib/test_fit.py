@@ -27,7 +27,7 @@ NX = 20  # a small grid (20 × 7 or 20 × 15, plus the border) keeps the suite f
 GENERIC = {
     "rectilinear": [1.0, 1.0], "stereographic": [1.0, 1.0], "brown_conrady": [1.0, 1.0, 0, 0, 0, 0, 0],
     "kannala_brandt": [1.0, 1.0, 0, 0, 0, 0], "ucm": [1.0, 1.0, 0.8], "eucm": [1.0, 1.0, 0.5, 1.0],
-    "double_sphere": [1.0, 1.0, 0.1, 0.5],
+    "double_sphere": [1.0, 1.0, 0.1, 0.5], "mei": [1.0, 1.0, 0.8, 0, 0, 0, 0],
 }
 
 
@@ -40,6 +40,13 @@ def _project_np(model: str, x: np.ndarray, X: np.ndarray) -> np.ndarray:
         K = np.array([[x[0], 0, x[2]], [0, x[1], x[3]], [0, 0, 1.0]])
         D = np.array([x[4], x[5], x[6], x[7], x[8]]) if model == "brown_conrady" else np.zeros(5)
         uv, _ = cv2.projectPoints(X.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, D)
+        return uv.reshape(-1, 2)
+    if model == "mei":  # cv2.omnidir (Mei's unified model with radtan), zero skew
+        import cv2
+
+        K = np.array([[x[0], 0, x[2]], [0, x[1], x[3]], [0, 0, 1.0]])
+        uv, _ = cv2.omnidir.projectPoints(X.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, float(x[4]),
+                                          np.asarray(x[5:9], dtype=np.float64))
         return uv.reshape(-1, 2)
     px, py, pz = X[:, 0], X[:, 1], X[:, 2]
     rho = np.hypot(px, py)
@@ -101,7 +108,7 @@ def _independent(source: Camera, model: str, seed: int = 0, n_starts: int = 2) -
         else:
             g = GENERIC[model]
             x0 = np.array([f0 * g[0], f0 * g[1], (w - 1) / 2, (h - 1) / 2, *g[2:]], dtype=float)
-            if model in ("ucm", "double_sphere"):
+            if model in ("ucm", "double_sphere", "mei"):
                 x0[:2] *= 1 + x0[4]
         x0 = x0 * rng.uniform(0.9, 1.1, x0.shape) + (x0 == 0) * rng.normal(0, 0.01, x0.shape)
         x0 = np.clip(x0, lo + 1e-6, hi - 1e-6)

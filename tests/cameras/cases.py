@@ -30,7 +30,16 @@ CASES: dict[str, tuple[str, int, int, dict[str, float]]] = {
     "double_sphere_euroc": ("double_sphere", 752, 480, dict(fx=349.7560023050409, fy=348.72454229977035,
                                                            cx=365.89440762590147, cy=249.32995565708703,
                                                            xi=-0.2409573942178872, alpha=0.566996899163044)),
+    # VINS-Fusion config/euroc/cam0_mei.yaml (CamOdoCal MEI of the EuRoC cam0): xi > 1, the sphere's rim binds
+    "mei_euroc_vins": ("mei", 752, 480, dict(fx=2.1387619122017772e+03, fy=2.1315886210259278e+03,
+                                             cx=3.6119856633263799e+02, cy=2.4827644773395667e+02,
+                                             xi=3.6313355285286337e+00, k1=1.1757726639872075e+00,
+                                             k2=1.5491281051140213e+01, p1=-8.1237172954550494e-04,
+                                             p2=6.7297684030310243e-04)),
+    # xi < 1 with the distortion's radial fold at |m| ≈ 1.95 (θ ≈ 116°), outside the image
+    "mei_xi_below_1": ("mei", 752, 480, dict(fx=500.0, fy=498.0, cx=376.0, cy=240.0, xi=0.9, k1=-0.1, k2=0.002,
+                                             p1=0.0, p2=0.0)),
 }
 
-WIDE_MODELS = {"stereographic", "kannala_brandt", "polynomial", "ucm", "eucm", "double_sphere"}
+WIDE_MODELS = {"stereographic", "kannala_brandt", "polynomial", "ucm", "eucm", "double_sphere", "mei"}
 DEG = math.pi / 180

@@ -31,9 +31,9 @@ def angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), (a * b).sum(-1))
 
 
-def test_registry_has_the_eight_models_in_design_order():
+def test_registry_has_the_nine_models_in_design_order():
     assert list(MODELS) == ["rectilinear", "stereographic", "brown_conrady", "kannala_brandt",
-                            "polynomial", "ucm", "eucm", "double_sphere"]
+                            "polynomial", "ucm", "eucm", "double_sphere", "mei"]
     assert MODELS["brown_conrady"].params == ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
     assert MODELS["polynomial"].params == ("k1", "k2", "k3", "k4", "cx", "cy", "aspect_ratio")
     assert MODELS["double_sphere"].params == ("fx", "fy", "cx", "cy", "xi", "alpha")
@@ -44,7 +44,8 @@ def test_registry_has_the_eight_models_in_design_order():
                                         ("radtan", "brown_conrady"), ("plumb_bob", "brown_conrady"),
                                         ("opencv_fisheye", "kannala_brandt"), ("kb4", "kannala_brandt"),
                                         ("equidistant", "kannala_brandt"), ("radial_poly", "polynomial"),
-                                        ("woodscape", "polynomial"), ("ds", "double_sphere")])
+                                        ("woodscape", "polynomial"), ("ds", "double_sphere"),
+                                        ("omni_radtan", "mei"), ("mei", "mei"), ("omni", "ucm")])
 def test_aliases(alias, name):
     cam = create(alias, 10, 10, **{k: 1.0 if k != "aspect_ratio" else 1.0 for k in MODELS[name].params})
     assert cam.model == name

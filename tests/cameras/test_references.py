@@ -146,3 +146,46 @@ def test_real_euroc_double_sphere_unprojects_every_pixel():
     rays, valid = cam.unproject(grid)
     assert valid.all()
     assert np.abs(cam.project(rays)[0] - grid).max() <= 1e-9
+
+
+@pytest.mark.parametrize("case", ["mei_euroc_vins", "mei_xi_below_1"])
+def test_mei_matches_cv2_omnidir_project_points(case):
+    cam = cam_of(case)
+    p = cam.params
+    K = np.array([[p["fx"], 0, p["cx"]], [0, p["fy"], p["cy"]], [0, 0, 1]])
+    D = np.array([p["k1"], p["k2"], p["p1"], p["p2"]])
+    X = random_points(3000, cam.max_theta - 1e-3, seed=4)
+    ref, _ = cv2.omnidir.projectPoints(X.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, p["xi"], D)
+    uv, valid = cam.project(X)
+    assert valid.all()
+    np.testing.assert_allclose(uv, ref.reshape(-1, 2), rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("case", ["mei_euroc_vins", "mei_xi_below_1"])
+def test_mei_unproject_matches_cv2_omnidir_undistort_points(case):
+    """cv2.omnidir.undistortPoints with R = I gives the ray's perspective (x/z, y/z); compared in
+    pixels of a unit-focal plane where z > 0 (all of EuRoC's image, the front of the wide one)."""
+    cam = cam_of(case)
+    p = cam.params
+    K = np.array([[p["fx"], 0, p["cx"]], [0, p["fy"], p["cy"]], [0, 0, 1]])
+    D = np.array([p["k1"], p["k2"], p["p1"], p["p2"]])
+    grid = cam.pixel_grid()[::8, ::8].reshape(-1, 2)
+    ref = cv2.omnidir.undistortPoints(grid.reshape(-1, 1, 2), K, D, np.array([[p["xi"]]]), np.eye(3)).reshape(-1, 2)
+    rays, valid = cam.unproject(grid)
+    assert valid.all()
+    front = rays[:, 2] > 0.2
+    assert front.mean() > 0.9
+    np.testing.assert_allclose((rays[:, :2] / rays[:, 2:])[front], ref[front], rtol=0, atol=1e-9)
+    # and back through cv2's projection: every pixel to 1e-9 px, behind-the-plane rays included
+    back, _ = cv2.omnidir.projectPoints(rays.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, p["xi"], D)
+    np.testing.assert_allclose(back.reshape(-1, 2), grid, rtol=0, atol=1e-9)
+
+
+def test_mei_without_distortion_is_ucm():
+    mei = create("mei", 752, 480, fx=700, fy=698, cx=376, cy=240, xi=0.9, k1=0, k2=0, p1=0, p2=0)
+    ucm = create("ucm", 752, 480, fx=700, fy=698, cx=376, cy=240, xi=0.9)
+    X = random_points(500, ucm.max_theta - 0.01)
+    np.testing.assert_allclose(mei.project(X)[0], ucm.project(X)[0], rtol=0, atol=1e-9)
+    grid = mei.pixel_grid()[::13, ::13]
+    np.testing.assert_allclose(mei.unproject(grid)[0], ucm.unproject(grid)[0], rtol=0, atol=1e-12)
+    assert abs(mei.max_theta - ucm.max_theta) < 1e-12

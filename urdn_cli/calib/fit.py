@@ -66,6 +66,10 @@ def raw_project(model: str, p: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
         return torch.stack([p[0] * xd + p[2], p[1] * yd + p[3]], -1)
     if model == "rectilinear":
         return torch.stack([p[0] * X[:, 0] / X[:, 2] + p[2], p[1] * X[:, 1] / X[:, 2] + p[3]], -1)
+    if model == "mei":
+        q = X[:, 2] + p[4] * torch.linalg.vector_norm(X, dim=-1)
+        xd, yd = MODELS["brown_conrady"].distort(spec.radtan(p), X[:, 0] / q, X[:, 1] / q)
+        return torch.stack([p[0] * xd + p[2], p[1] * yd + p[3]], -1)
     assert issubclass(spec, RadialModel)
     fx, fy, cx, cy = spec.focal(p)
     rho = safe_norm(X[:, :2])
@@ -87,7 +91,7 @@ def bounds(model: str) -> tuple[np.ndarray, np.ndarray]:
             lo[i], hi[i] = 0.0, 1.0
         elif model == "eucm" and n == "beta":
             lo[i] = 1e-6
-        elif model == "ucm" and n == "xi":
+        elif model in ("ucm", "mei") and n == "xi":
             lo[i] = 0.0
         elif model == "double_sphere" and n == "xi":
             lo[i] = -1.0 + 1e-6
@@ -134,6 +138,8 @@ def starts(
         out = [[fx, 0, 0, 0, cx, cy, fy / fx], [*k, cx, cy, fy / fx]]
     elif model == "ucm":
         out = [[fx * (1 + xi), fy * (1 + xi), cx, cy, xi] for xi in (0.0, 0.5, 1.0, 2.0)]
+    elif model == "mei":
+        out = [[fx * (1 + xi), fy * (1 + xi), cx, cy, xi, 0, 0, 0, 0] for xi in (0.0, 0.5, 1.0, 2.0)]
     elif model == "eucm":
         out = [[fx, fy, cx, cy, a, b] for a, b in ((0.5, 1.0), (0.6, 1.1), (0.3, 1.0), (0.8, 0.5))]
     elif model == "double_sphere":

@@ -46,7 +46,7 @@ def normalize(x: Tensor) -> Tensor:
 
 
 class CameraModel:
-    """Base class of the eight lens models.
+    """Base class of the nine lens models.
 
     Subclasses set ``name``, ``params``, ``aliases`` and implement ``project`` and ``unproject``.
     """

@@ -6,6 +6,7 @@ from .brown_conrady import BrownConrady
 from .double_sphere import DoubleSphere
 from .eucm import EUCM
 from .kannala_brandt import KannalaBrandt
+from .mei import Mei
 from .model import CameraModel
 from .polynomial import Polynomial
 from .rectilinear import Rectilinear
@@ -15,7 +16,7 @@ from .ucm import UCM
 #: canonical name -> model class (``.params`` the parameter order, ``.aliases`` accepted names)
 MODELS: dict[str, type[CameraModel]] = {
     m.name: m
-    for m in (Rectilinear, Stereographic, BrownConrady, KannalaBrandt, Polynomial, UCM, EUCM, DoubleSphere)
+    for m in (Rectilinear, Stereographic, BrownConrady, KannalaBrandt, Polynomial, UCM, EUCM, DoubleSphere, Mei)
 }
 
 _ALIASES: dict[str, str] = {}

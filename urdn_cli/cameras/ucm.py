@@ -1,6 +1,7 @@
 """Unified camera model (Mei / Geyer, the paper's form): r = sin θ / (cos θ + ξ).
 
-Parameters ``fx fy cx cy xi``; Kalibr's ``omni`` with no distortion. Domain cos θ > −min(ξ, 1/ξ).
+Parameters ``fx fy cx cy xi``; Kalibr's ``omni`` with no distortion (with radtan it is ``mei``).
+Domain cos θ > −min(ξ, 1/ξ).
 Basalt's α form converts as ξ = α/(1−α), f = f_basalt/(1−α) (in ``urdn_cli.calib``).
 """
 
@@ -16,7 +17,7 @@ from .model import RadialModel, Tensor
 class UCM(RadialModel):
     name = "ucm"
     params = ("fx", "fy", "cx", "cy", "xi")
-    aliases = ("omni", "mei", "unified")
+    aliases = ("omni", "unified")
     wide = True
 
     @classmethod

@@ -54,6 +54,9 @@ def train(
     if config is not None and not config.is_file():
         raise UserError("config file not found", config)
     cfg = build(preset, ws, config, set_, overrides)
+    from ..nets.encoder import check_pretrained
+
+    check_pretrained(cfg.model.pretrained, cfg.model.pose_pretrained, cfg.model.encoder_layers)  # before any work
     if run_dir is None:
         given = (ws.get("workspace", {}) or {}).get("run_dir")
         run_dir = Path(given) if given else Path("runs") / cfg.run.preset

@@ -176,10 +176,15 @@ class Trainer:
             tuple(range(cfg.loss.num_scales)),
         )
         pose = PoseNet(18)
-        if cfg.model.pretrained:
-            load_pretrained(depth.encoder, cfg.model.pretrained)
-            if cfg.model.encoder_layers == 18:
-                load_pretrained(pose.encoder, cfg.model.pretrained)
+        from ..nets.encoder import pretrained_files
+
+        # the depth and the (ResNet-18) pose encoder start from their own weights; "imagenet" is
+        # torchvision's file in the torch hub cache (one line saying what to download when absent)
+        depth_w, pose_w = pretrained_files(cfg.model.pretrained, cfg.model.pose_pretrained, cfg.model.encoder_layers)
+        if depth_w is not None:
+            load_pretrained(depth.encoder, depth_w)
+        if pose_w is not None:
+            load_pretrained(pose.encoder, pose_w)
         depth, pose = depth.to(self.device), pose.to(self.device)
         if self.channels_last:
             depth = depth.to(memory_format=torch.channels_last)

@@ -1,0 +1,190 @@
+"""Mei's unified model with radial-tangential distortion (Mei & Rives 2007; ``cv2.omnidir``).
+
+Parameters ``fx fy cx cy xi k1 k2 p1 p2``. The point goes to the unit sphere, then through the
+centre shifted by ξ onto the normalised plane: m = (x, y) / (z + ξ‖X‖); the plane is distorted by
+Brown-Conrady's radtan with k3 = 0 (x_d = x(1 + k1r² + k2r⁴) + 2p1xy + p2(r² + 2x²), y_d likewise
+with p1 ↔ p2); u = fx·x_d + cx, v = fy·y_d + cy. It is Kalibr's ``omni-radtan``, CamOdoCal's
+``MEI`` (gamma1 gamma2 u0 v0) and ``cv2.omnidir`` with zero skew; with k = p = 0 it is ``ucm``.
+
+Domain: cos θ > −min(ξ, 1/ξ) (the unified sphere's fold), and on the plane |m|² below both the
+sphere's rim (1/(ξ² − 1) for ξ > 1) and the radial fold of the distortion, with a positive Jacobian
+determinant of the distortion (tangential terms bend the 2-D fold), as ``brown_conrady``'s.
+The inverse undistorts the plane with Brown-Conrady's Newton solver (1e-9 px), then lifts m to the
+sphere in closed form: factor = (ξ + √(1 + (1 − ξ²)|m|²)) / (1 + |m|²), ray = (factor·m, factor − ξ).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from .brown_conrady import CHUNK, BrownConrady, _residual
+from .model import CONVERGED_PX, IDENTITY, TINY, Affine, CameraModel, ProjectVJP, Tensor, newton_dtype
+
+#: largest |m| the fused projection keeps (clamping changes no valid point of a real lens)
+_M_LIMIT = 1e6
+
+
+def _cos_limit(xi: float) -> float:
+    """Rays are in the domain when z/‖X‖ > this: −min(ξ, 1/ξ) (0 for ξ = 0)."""
+    return -min(xi, 1.0 / xi) if xi > 0 else 0.0
+
+
+class Mei(CameraModel):
+    name = "mei"
+    params = ("fx", "fy", "cx", "cy", "xi", "k1", "k2", "p1", "p2")
+    aliases = ("omni_radtan", "unified_radtan", "omnidir")
+    iterative = True
+    wide = True
+
+    # ----- pieces shared with Brown-Conrady -----
+    @classmethod
+    def radtan(cls, p: Tensor) -> Tensor:
+        """Brown-Conrady parameters (fx fy cx cy k1 k2 p1 p2 k3=0) of the distortion: ``(9,)`` or
+        ``(9, N)`` for ``p`` ``(9,)`` or ``(9, N)``."""
+        return torch.cat([p[:4], p[5:9], p.new_zeros((1,) + tuple(p.shape[1:]))])
+
+    @classmethod
+    def max_r2(cls, p: Tensor) -> float:
+        """Largest |m|² on the normalised plane: the sphere's rim or the distortion's radial fold."""
+        xi = float(p[4])
+        rim = 1.0 / (xi * xi - 1.0) if xi > 1 else math.inf
+        return min(rim, BrownConrady.max_r2(cls.radtan(p.detach().double().cpu())))
+
+    @classmethod
+    def max_theta(cls, p: Tensor) -> float:
+        xi = float(p[4])
+        r2 = cls.max_r2(p)
+        if not math.isfinite(r2):
+            return math.acos(-min(xi, 1.0))
+        factor = (xi + math.sqrt(max(1.0 + (1.0 - xi * xi) * r2, 0.0))) / (1.0 + r2)
+        return min(math.atan2(factor * math.sqrt(r2), factor - xi), math.acos(_cos_limit(xi)))
+
+    @classmethod
+    def max_radius(cls, p: Tensor) -> float:
+        """Distorted radius (focal units) at the edge of the plane's domain; inf when unbounded."""
+        r2 = cls.max_r2(p)
+        if not math.isfinite(r2):
+            return math.inf
+        k1, k2 = float(p[5]), float(p[6])
+        return math.sqrt(r2) * (1 + r2 * (k1 + r2 * k2))
+
+    @classmethod
+    def _in_domain(cls, p: Tensor, x: Tensor, y: Tensor) -> Tensor:
+        """Plane points (x, y) ``(...)`` inside |m|² < ``max_r2`` with a positive distortion Jacobian."""
+        a, b, c, d = BrownConrady._jacobian(cls.radtan(p), x, y)
+        return ((x * x + y * y) < cls.max_r2(p)) & (a * d - b * c > 0)
+
+    # ----- contract -----
+    @classmethod
+    def project(cls, p: Tensor, points: Tensor) -> tuple[Tensor, Tensor]:
+        """``(..., 3) -> (..., 2), (...)``."""
+        xi = p[4]
+        x, y, z = points[..., 0], points[..., 1], points[..., 2]
+        n = torch.sqrt(x * x + y * y + z * z)
+        q = z + xi * n
+        with torch.no_grad():
+            valid = (n > TINY) & (z > _cos_limit(float(xi)) * n) & (q > TINY)
+        qs = torch.where(valid, q, torch.ones_like(q))
+        mx, my = x / qs, y / qs
+        with torch.no_grad():
+            valid = valid & cls._in_domain(p.detach(), mx.detach(), my.detach())
+        mx = torch.where(valid, mx, torch.zeros_like(mx))
+        my = torch.where(valid, my, torch.zeros_like(my))
+        xd, yd = BrownConrady.distort(cls.radtan(p), mx, my)
+        return torch.stack([p[0] * xd + p[2], p[1] * yd + p[3]], -1), valid
+
+    @classmethod
+    def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP:
+        """With n = ‖X‖, q = z + ξn, m = (x, y)/q and the distortion Jacobian (a, b; b, d):
+        ga = (a·Gu + b·Gv)/q, gb = (b·Gu + d·Gv)/q for Gu = su·fx·gu, Gv = sv·fy·gv, w = ga·mx + gb·my,
+        then gX = ga − w·ξx/n, gY = gb − w·ξy/n, gZ = −w·(1 + ξz/n)."""
+        su, ou, sv, ov = affine
+        with torch.no_grad():
+            fx, fy, cx, cy, xi, k1, k2, p1, p2 = (float(t) for t in p.tolist())
+            x, y, z = points[..., 0], points[..., 1], points[..., 2]
+            n = torch.addcmul(torch.addcmul(x * x, y, y), z, z).sqrt_()
+            q = torch.add(z, n, alpha=xi)
+            valid = (n > TINY) & (z > _cos_limit(xi) * n) & (q > TINY)
+            iq = torch.where(valid, q, math.inf).reciprocal_()  # 0 where invalid
+            mx = torch.mul(x, iq).clamp_(-_M_LIMIT, _M_LIMIT)
+            my = torch.mul(y, iq).clamp_(-_M_LIMIT, _M_LIMIT)
+            x2, y2, xy = mx * mx, my * my, mx * my
+            r2 = x2 + y2
+            rad = (k2 * r2).add_(k1).mul_(r2).add_(1.0)
+            drad = (2 * k2 * r2).add_(k1).mul_(2.0)  # 2·d rad / d r²
+            a = torch.addcmul(rad, x2, drad).add_(my, alpha=2 * p1).add_(mx, alpha=6 * p2)
+            b = torch.mul(xy, drad).add_(mx, alpha=2 * p1).add_(my, alpha=2 * p2)
+            d = torch.addcmul(rad, y2, drad).add_(my, alpha=6 * p1).add_(mx, alpha=2 * p2)
+            valid &= (r2 < cls.max_r2(p)) & (torch.mul(a, d).addcmul_(b, b, value=-1.0) > 0)
+            uv = points.new_empty(*z.shape, 2)
+            xd = torch.mul(mx, rad).add_(xy, alpha=2 * p1).add_(r2, alpha=p2).add_(x2, alpha=2 * p2)
+            torch.add(xd.new_tensor(su * cx + ou), xd, alpha=su * fx, out=uv[..., 0])
+            yd = rad.mul_(my).add_(xy, alpha=2 * p2).add_(r2, alpha=p1).add_(y2, alpha=2 * p1)
+            torch.add(yd.new_tensor(sv * cy + ov), yd, alpha=sv * fy, out=uv[..., 1])
+            izv = iq.masked_fill_(~valid, 0.0)
+            a.mul_(izv)
+            b.mul_(izv)
+            d.mul_(izv)
+            inv_n = n.clamp_(min=TINY).reciprocal_().mul_(xi)  # ξ/n
+            ex, ey = x * inv_n, y * inv_n
+            ez = torch.mul(z, inv_n).add_(1.0)
+
+        def vjp(gu: Tensor, gv: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+            gu, gv = gu * (su * fx), gv * (sv * fy)
+            ga = torch.mul(a, gu).addcmul_(b, gv)
+            gb = torch.mul(b, gu).addcmul_(d, gv)
+            w = torch.mul(ga, mx).addcmul_(gb, my)
+            return torch.addcmul(ga, w, ex, value=-1.0), torch.addcmul(gb, w, ey, value=-1.0), (w * ez).neg_()
+
+        return uv, valid, vjp
+
+    @classmethod
+    def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
+        """``(..., 2) -> (..., 3), (...)``: undistort the plane (Newton, float64, 1e-9 px), lift to the
+        sphere. A final differentiable Newton step gives implicit-function gradients."""
+        fx, fy, cx, cy, xi = p[0], p[1], p[2], p[3], p[4]
+        work = newton_dtype(uv.dtype)
+        pd = p.detach().to(work)
+        bc = cls.radtan(pd)
+        xd = ((uv[..., 0] - cx) / fx).detach().to(work)
+        yd = ((uv[..., 1] - cy) / fy).detach().to(work)
+        with torch.no_grad():
+            shape = xd.shape
+            xs, ys, oks = [], [], []
+            for a, b in zip(xd.reshape(-1).split(CHUNK), yd.reshape(-1).split(CHUNK), strict=True):
+                x, y, err = BrownConrady._solve(bc, a, b)
+                # one more float64 step: near the sphere's rim the lift amplifies the plane's error
+                x, y = BrownConrady._newton_update(bc, x, y, *_residual(bc, x, y, a, b), damp=False)
+                xs.append(x)
+                ys.append(y)
+                oks.append(torch.isfinite(err) & (err <= CONVERGED_PX[torch.float64]) & cls._in_domain(pd, x, y))
+            x = torch.cat(xs).reshape(shape)
+            y = torch.cat(ys).reshape(shape)
+            converged = torch.cat(oks).reshape(shape)
+        x = x.to(uv.dtype)
+        y = y.to(uv.dtype)
+        if torch.is_grad_enabled() and (uv.requires_grad or p.requires_grad):
+            xn = (uv[..., 0] - cx) / fx
+            yn = (uv[..., 1] - cy) / fy
+            fxd, fyd = BrownConrady.distort(cls.radtan(p), x, y)
+            ex, ey = fxd - xn, fyd - yn
+            a, b, c, d = (t.detach() for t in BrownConrady._jacobian(cls.radtan(p.detach()), x, y))
+            det = a * d - b * c
+            det = torch.where(det.abs() > TINY, det, torch.ones_like(det))
+            x = x - (d * ex - b * ey) / det
+            y = y - (a * ey - c * ex) / det
+        x = torch.where(converged, x, torch.zeros_like(x))
+        y = torch.where(converged, y, torch.zeros_like(y))
+        r2 = x * x + y * y
+        factor = (xi + torch.sqrt(torch.clamp(1 + (1 - xi * xi) * r2, min=0))) / (1 + r2)
+        ray = torch.stack([factor * x, factor * y, factor - xi], -1)
+        ray = ray / torch.sqrt((ray * ray).sum(-1, keepdim=True))
+        return ray, converged
+
+    @classmethod
+    def validate(cls, values: dict[str, float]) -> None:
+        super().validate(values)
+        if values["xi"] < 0:
+            raise ValueError(f"mei: parameter xi must be >= 0, got {values['xi']}")
