@@ -54,15 +54,15 @@ def train(
     if config is not None and not config.is_file():
         raise UserError("config file not found", config)
     cfg = build(preset, ws, config, set_, overrides)
-    from ..nets.encoder import check_pretrained
-
-    check_pretrained(cfg.model.pretrained, cfg.model.pose_pretrained, cfg.model.encoder_layers)  # before any work
     if run_dir is None:
         given = (ws.get("workspace", {}) or {}).get("run_dir")
         run_dir = Path(given) if given else Path("runs") / cfg.run.preset
     if not resume and (run_dir / "checkpoints" / "last.pt").exists():
         raise UserError("this run folder already holds a run; pass --resume or choose another --run-dir", run_dir)
     td = open_training_data(cfg)
+    from ..nets.encoder import check_pretrained
+
+    check_pretrained(cfg.model.pretrained, cfg.model.pose_pretrained, cfg.model.encoder_layers)  # before training
     summary = Trainer(cfg, run_dir, td, resume=resume, show_progress=not quiet and not json_out).run()
     if json_out:
         print_json(summary)

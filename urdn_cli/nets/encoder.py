@@ -1,9 +1,11 @@
 """ResNet encoders (18, 34, 50) returning the five feature maps a U-Net decoder needs.
 
 Our own implementation with torchvision's module names, so a torchvision-format ImageNet state dict
-(``resnet18-f37072fd.pth`` etc., a local file) loads directly. ``num_input_images`` > 1 widens the
-first convolution (the pose network sees a frame pair, 6 channels); pretrained first-layer weights
-are then tiled and divided by the number of images (Monodepth2's rule).
+(``resnet18-f37072fd.pth`` etc.: a local file, or ``"imagenet"`` for the torch hub cache) or timm's
+``.safetensors`` loads directly; the missing ``num_batches_tracked`` buffers of torchvision's files
+are filled in. ``num_input_images`` > 1 widens the first convolution (the pose network sees a frame
+pair, 6 channels); pretrained first-layer weights are then tiled and divided by the number of
+images (Monodepth2's rule).
 """
 
 from __future__ import annotations
@@ -120,25 +122,97 @@ class ResnetEncoder(nn.Module):
         return [f0, f1, f2, f3, f4]
 
 
-def load_pretrained(encoder: ResnetEncoder, path: str | Path) -> ResnetEncoder:
-    """Load a local torchvision-format ResNet state dict into ``encoder`` (``fc.*`` ignored).
+#: torchvision's ImageNet file names per depth (IMAGENET1K_V1 first, then the older names and V2),
+#: as ``torch.hub`` stores them in ``torch.hub.get_dir()/checkpoints`` once downloaded
+IMAGENET_FILES: dict[int, tuple[str, ...]] = {
+    18: ("resnet18-f37072fd.pth", "resnet18-5c106cde.pth"),
+    34: ("resnet34-b627a593.pth", "resnet34-333f7ec4.pth"),
+    50: ("resnet50-0676ba61.pth", "resnet50-19c8e357.pth", "resnet50-11ad3fa6.pth"),
+}
+IMAGENET_URL = "https://download.pytorch.org/models/"
 
-    Raises UserError naming the file when it cannot be read or does not match the architecture.
-    """
+
+def imagenet_path(num_layers: int, hub_dir: str | Path | None = None) -> Path:
+    """The torchvision ImageNet file for ResNet-``num_layers`` in the torch hub cache
+    (``hub_dir`` or ``torch.hub.get_dir()``, then ``checkpoints/``). UserError saying what to download
+    and where to put it when none is there."""
+    folder = Path(hub_dir if hub_dir is not None else torch.hub.get_dir()) / "checkpoints"
+    names = IMAGENET_FILES[num_layers]
+    for name in names:
+        if (folder / name).is_file():
+            return folder / name
+    raise UserError(
+        f"ImageNet weights for ResNet-{num_layers} not found: download {IMAGENET_URL}{names[0]} "
+        f"to {folder / names[0]} (or set model.pretrained to a file, or to \"\" to train from scratch)"
+    )
+
+
+def read_state_dict(path: str | Path) -> dict[str, torch.Tensor]:
+    """A weights file -> ``{name: tensor}``: torch ``.pth``/``.pt`` (read with ``weights_only``; a
+    ``state_dict`` or ``model`` entry is unwrapped) or ``.safetensors`` (timm's format; needs the
+    ``safetensors`` package). UserError naming the file when it is missing, corrupt or truncated."""
     path = Path(path)
-    try:
-        sd = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # noqa: BLE001 - OSError, EOFError, UnpicklingError, RuntimeError: all "unreadable"
-        raise UserError(f"cannot read pretrained weights: {e}".split("\n")[0], path) from None
-    if isinstance(sd, dict) and "state_dict" in sd and isinstance(sd["state_dict"], dict):
-        sd = sd["state_dict"]
-    if not isinstance(sd, dict):
+    if not path.is_file():
+        raise UserError("pretrained weights not found", path)
+    if path.suffix == ".safetensors":
+        try:
+            from safetensors.torch import load_file
+        except ImportError:
+            raise UserError("reading .safetensors needs the safetensors package (pip install safetensors)",
+                            path) from None
+        try:
+            sd = load_file(str(path), device="cpu")
+        except Exception as e:  # noqa: BLE001 - SafetensorError, OSError: all "unreadable"
+            raise UserError(f"cannot read pretrained weights: {_first_line(e)}", path) from None
+    else:
+        try:
+            sd = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:  # noqa: BLE001 - OSError, EOFError, UnpicklingError, RuntimeError: all "unreadable"
+            raise UserError(f"cannot read pretrained weights: {_first_line(e)}", path) from None
+    for key in ("state_dict", "model"):
+        if isinstance(sd, dict) and isinstance(sd.get(key), dict):
+            sd = sd[key]
+    if not isinstance(sd, dict) or not all(isinstance(k, str) and torch.is_tensor(v) for k, v in sd.items()):
         raise UserError("pretrained weights must be a state dict (name -> tensor)", path)
+    return sd
+
+
+def _first_line(e: Exception) -> str:
+    text = str(e).strip()
+    return text.splitlines()[0] if text else type(e).__name__
+
+
+def resnet_depth(sd: dict[str, torch.Tensor]) -> int | None:
+    """Which ResNet (18, 34, 50) a torchvision-named state dict is, from its block counts and block
+    type; None when it is none of them."""
+    counts = []
+    for i in range(1, 5):
+        blocks = {k.split(".")[1] for k in sd if k.startswith(f"layer{i}.")}
+        counts.append(len(blocks))
+    bottleneck = any(k.endswith("conv3.weight") for k in sd)
+    for n, (block, layout) in LAYOUTS.items():
+        if tuple(counts) == layout and (block is Bottleneck) == bottleneck:
+            return n
+    return None
+
+
+def adapt_state_dict(sd: dict[str, torch.Tensor], encoder: ResnetEncoder, path: str | Path) -> dict:
+    """A torchvision-format ResNet state dict made to fit ``encoder``: ``fc.*`` dropped, missing
+    ``num_batches_tracked`` buffers (torchvision's own files lack them) filled with the encoder's,
+    and for an encoder of n > 1 input images the first convolution repeated over the n frames and
+    divided by n (Monodepth2's rule: ``(64, 3, 7, 7) -> (64, 3n, 7, 7)``). UserError naming ``path``
+    when it is another architecture."""
     sd = {k: v for k, v in sd.items() if not k.startswith("fc.")}
-    n = encoder.num_input_images
-    if n > 1 and "conv1.weight" in sd:
-        sd["conv1.weight"] = torch.cat([sd["conv1.weight"]] * n, 1) / n
     own = encoder.state_dict()
+    arch = resnet_depth(sd)
+    if arch is not None and arch != encoder.num_layers:
+        raise UserError(f"these are ResNet-{arch} weights, but the encoder is a ResNet-{encoder.num_layers}", path)
+    for k, v in own.items():
+        if k.endswith("num_batches_tracked") and k not in sd:
+            sd[k] = v.clone()
+    n = encoder.num_input_images
+    if n > 1 and "conv1.weight" in sd and sd["conv1.weight"].dim() == 4 and sd["conv1.weight"].shape[1] == 3:
+        sd["conv1.weight"] = torch.cat([sd["conv1.weight"]] * n, 1) / n
     missing = sorted(set(own) - set(sd))
     unexpected = sorted(set(sd) - set(own))
     if missing or unexpected:
@@ -151,5 +225,59 @@ def load_pretrained(encoder: ResnetEncoder, path: str | Path) -> ResnetEncoder:
                 f"expected {tuple(own[k].shape)})",
                 path,
             )
-    encoder.load_state_dict(sd)
+        if not v.is_floating_point() and own[k].is_floating_point():
+            raise UserError(f"not a ResNet state dict ({k} is {v.dtype})", path)
+    return sd
+
+
+def load_pretrained(encoder: ResnetEncoder, source: str | Path, hub_dir: str | Path | None = None) -> ResnetEncoder:
+    """Load torchvision-format ResNet weights into ``encoder`` (in place; returned).
+
+    ``source``: ``"imagenet"`` (torchvision's file for the encoder's depth in the torch hub cache,
+    see ``imagenet_path``) or a path to a ``.pth``/``.pt``/``.safetensors`` file. Raises UserError
+    naming the file when it cannot be read or is another architecture."""
+    path = imagenet_path(encoder.num_layers, hub_dir) if str(source) == "imagenet" else Path(source)
+    sd = adapt_state_dict(read_state_dict(path), encoder, path)
+    own = encoder.state_dict()
+    encoder.load_state_dict({k: v.to(own[k].dtype) for k, v in sd.items()})
     return encoder
+
+
+def pretrained_sources(pretrained: str, pose_pretrained: str, encoder_layers: int) -> tuple[str, str]:
+    """(depth encoder source, pose encoder source) from ``model.pretrained`` and
+    ``model.pose_pretrained`` ("" = from scratch). The pose encoder is a ResNet-18; its ``"auto"``
+    follows ``model.pretrained``: ImageNet when that is ImageNet, the same file when the depth
+    encoder is a ResNet-18 too, else from scratch (a ResNet-34/50 file does not fit it)."""
+    if pose_pretrained != "auto":
+        return pretrained, pose_pretrained
+    if pretrained in ("", "imagenet") or encoder_layers == 18:
+        return pretrained, pretrained
+    return pretrained, ""
+
+
+def pretrained_files(pretrained: str, pose_pretrained: str, encoder_layers: int,
+                     hub_dir: str | Path | None = None) -> tuple[Path | None, Path | None]:
+    """The weights files the depth and pose encoders start from (None: from scratch), with
+    ``"imagenet"`` resolved in the torch hub cache; UserError (one line: what to download and where)
+    when a file is not there. Cheap: run it before any other work."""
+    out = []
+    for source, layers in zip(pretrained_sources(pretrained, pose_pretrained, encoder_layers),
+                              (encoder_layers, 18), strict=True):
+        if not source:
+            out.append(None)
+            continue
+        path = imagenet_path(layers, hub_dir) if source == "imagenet" else Path(source)
+        if not path.is_file():
+            raise UserError("pretrained weights not found", path)
+        out.append(path)
+    return out[0], out[1]
+
+
+def check_pretrained(pretrained: str, pose_pretrained: str, encoder_layers: int,
+                     hub_dir: str | Path | None = None) -> None:
+    """``pretrained_files`` plus a read of each file against its encoder's architecture, so a bad
+    file (another ResNet, corrupt, truncated) is a one-line UserError before any other work."""
+    depth_w, pose_w = pretrained_files(pretrained, pose_pretrained, encoder_layers, hub_dir)
+    for path, layers, n in ((depth_w, encoder_layers, 1), (pose_w, 18, 2)):
+        if path is not None:
+            adapt_state_dict(read_state_dict(path), ResnetEncoder(layers, n), path)

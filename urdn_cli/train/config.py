@@ -40,12 +40,18 @@ class DataConfig:
     min_speed: float = 0.5
     luts: str = "luts"
     cache: bool = False  # keep decoded samples in memory (only when augment is off: items are then fixed)
+    crop: str = "default"  # WoodScape car-body crops: default (OmniDet's, 1280x966 images), none, or boxes
+    workers: int = -1  # DataLoader worker processes; -1: from the core count (train/loader.py); 0: in-process
 
 
 @dataclass
 class ModelConfig:
     encoder_layers: int = 18
-    pretrained: str = ""  # local torchvision-format ResNet state dict ("" = from scratch)
+    #: depth encoder start: "" (from scratch), "imagenet" (torchvision's file in the torch hub cache) or a
+    #: torchvision-format ResNet file (.pth/.pt, or timm's .safetensors)
+    pretrained: str = ""
+    #: pose encoder (a ResNet-18) start, as pretrained; "auto" follows model.pretrained
+    pose_pretrained: str = "auto"
     output: str = "auto"  # auto | depth | distance (auto: distance for fisheye models)
     min_depth: float = 0.1
     max_depth: float = 100.0
@@ -129,8 +135,8 @@ class TrainConfig:
 SECTIONS = {f.name: f.type for f in fields(TrainConfig)}
 
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    # the paper: batch 20, 20 epochs, 608×224 KITTI raw / 512×256 WoodScape
-    "paper": {"run": {"preset": "paper"}},
+    # the paper: batch 20, 20 epochs, 608×224 KITTI raw / 512×256 WoodScape, ImageNet-initialised encoders
+    "paper": {"run": {"preset": "paper"}, "model": {"pretrained": "imagenet"}},
     # learns in minutes on a laptop CPU: ResNet-18 at ~192×64, batch 4
     "tiny": {
         "run": {
@@ -227,6 +233,8 @@ def _coerce(section: str, key: str, value: Any, where: str) -> Any:
         raise ConfigError(f"{name} must be in [0, 1], got {value!r}", where or None)
     if sk == ("loss", "percentile") and not 0 < value <= 100:
         raise ConfigError(f"{name} must be in (0, 100], got {value!r}", where or None)
+    if sk == ("data", "workers") and value < -1:
+        raise ConfigError(f"{name} must be >= 0, or -1 for one per core, got {value!r}", where or None)
     if sk == ("loss", "num_scales") and value > 4:
         raise ConfigError(f"{name} must be 1..4, got {value!r}", where or None)
     if sk == ("data", "size") and value != "auto":
