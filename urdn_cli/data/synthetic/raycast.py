@@ -51,6 +51,44 @@ def untile(x: torch.Tensor, h: int, w: int, tile: int) -> torch.Tensor:
     return x[:h, :w]
 
 
+#: margins of the packet–box test (metres, direction units): far wider than float32 rounding, so that
+#: the test never drops a box that the exact per-ray test would hit
+BOX_MARGIN, DIR_MARGIN = 1e-3, 1e-6
+
+
+def packet_bounds(d: torch.Tensor, ok: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per tile, the box of its valid ray directions: (min (T, 3), max (T, 3)), float64 (empty tiles:
+    min +inf, max −inf)."""
+    d = d.double()
+    inf = torch.tensor(math.inf, dtype=d.dtype, device=d.device)
+    m = ok[..., None]
+    return torch.where(m, d, inf).amin(1), torch.where(m, d, -inf).amax(1)
+
+
+def packet_box_near(dn: torch.Tensor, dx: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
+    """A lower bound on the distance at which any ray of a packet meets a box, per pair: ``dn``, ``dx``
+    (N, 3) the packet's direction bounds (see ``packet_bounds``), ``lo``, ``hi`` (N, 3) the box corners
+    relative to the rays' origin. Returns (N,) float64, ``inf`` where no ray of the packet can meet the box.
+
+    Interval arithmetic: a unit ray ``t·d`` with ``d`` in ``[dn, dx]`` (per axis) lies in the box at ``t``
+    only if, on every axis, ``t·dn <= hi`` and ``t·dx >= lo``; each is a bound on ``t`` from below or above.
+    The box is grown by ``BOX_MARGIN`` and the directions by ``DIR_MARGIN`` so that rounding never drops a hit.
+    """
+    dn, dx = dn - DIR_MARGIN, dx + DIR_MARGIN
+    lo, hi = lo - BOX_MARGIN, hi + BOX_MARGIN
+    inf = torch.full_like(dn, math.inf)
+    zero = torch.zeros_like(dn)
+    # t·dn <= hi: from above when dn > 0; from below when hi < 0 (then only dn < 0 can reach it)
+    exit1 = torch.where(dn > 0, hi / dn, inf)
+    enter1 = torch.where(hi < 0, torch.where(dn < 0, hi / dn, inf), zero)
+    # t·dx >= lo: from above when dx < 0; from below when lo > 0 (then only dx > 0 can reach it)
+    exit2 = torch.where(dx < 0, lo / dx, inf)
+    enter2 = torch.where(lo > 0, torch.where(dx > 0, lo / dx, inf), zero)
+    enter = torch.maximum(enter1, enter2).amax(-1)
+    leave = torch.minimum(exit1, exit2).amin(-1)
+    return torch.where((enter <= leave) & (leave > 0), enter, torch.full_like(enter, math.inf))
+
+
 def cast(world: World, time: float, origin: np.ndarray, rays: torch.Tensor, valid: torch.Tensor,
          tile: int = 8) -> Hits:
     """Nearest hit of every ray. ``origin`` (3,) world metres; ``rays`` (h, w, 3) unit, world frame;
@@ -116,6 +154,24 @@ def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, o
         cand &= live[:, None]
         near_np = np.asarray(dist.cpu()) - radii
         order = np.argsort(near_np)  # near first, so that near surfaces hide far primitives
+        # per (tile, primitive) candidate: a lower bound on where any of the tile's rays can meet the
+        # primitive's box (packet–box interval test), tighter than the bounding sphere's near distance
+        box_lo = np.concatenate([lo, np.column_stack([world.cyl_centre - world.cyl_radius[:, None],
+                                                      np.zeros(C)]).reshape(-1, 3)]) - origin
+        box_hi = np.concatenate([hi, np.column_stack([world.cyl_centre + world.cyl_radius[:, None],
+                                                      world.cyl_height]).reshape(-1, 3)]) - origin
+        ti, pj = torch.nonzero(cand, as_tuple=True)
+        dn, dx = packet_bounds(d, ok)
+        f64 = dict(dtype=torch.float64, device=dev)
+        near_pair = packet_box_near(dn[ti], dx[ti], torch.as_tensor(box_lo, **f64)[pj],
+                                    torch.as_tensor(box_hi, **f64)[pj])
+        near_pair = torch.maximum(near_pair, torch.as_tensor(near_np, **f64)[pj])
+        keep = torch.isfinite(near_pair)
+        ti, pj, near_pair = ti[keep], pj[keep], near_pair[keep].to(dt)
+        by_prim = torch.argsort(pj, stable=True)
+        ti, near_pair = ti[by_prim], near_pair[by_prim]
+        counts = torch.bincount(pj, minlength=B + C).tolist()
+        starts = np.concatenate([[0], np.cumsum(counts)]).tolist()
         safe = torch.where(d.abs() < 1e-12, torch.full_like(d, 1e-12), d)
         inv3 = (1.0 / safe).permute(2, 0, 1).contiguous()  # (3, T, K): per-axis planes gather fast
         d3 = d.permute(2, 0, 1).contiguous()
@@ -123,12 +179,11 @@ def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, o
         hi3 = torch.as_tensor(hi - origin, dtype=dt, device=dev).reshape(-1, 3, 1, 1)
         cyl_c = (world.cyl_centre - origin[:2]).reshape(-1, 2).tolist()
         oz = float(origin[2])
-        cand_t = cand.T.contiguous()
         for j in order.tolist():
-            idx = torch.nonzero(cand_t[j]).squeeze(1)
-            if idx.numel() == 0:
+            if counts[j] == 0:
                 continue
-            idx = idx[tile_far.index_select(0, idx) > float(near_np[j])]  # hidden behind what is already hit
+            idx = ti[starts[j]:starts[j + 1]]
+            idx = idx[tile_far.index_select(0, idx) > near_pair[starts[j]:starts[j + 1]]]  # hidden: already hit
             if idx.numel() == 0:
                 continue
             if j < B:
@@ -163,14 +218,19 @@ def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, o
     anchors[1 + B:, :2] = world.cyl_centre
     shift = torch.as_tensor(origin - anchors, dtype=dt, device=dev)  # (P + 1, 3)
     pc = prim.clamp_min(0)
+    flat = pc.reshape(-1)
+
+    def per_prim(table: torch.Tensor) -> torch.Tensor:  # table (P + 1, ...) -> per ray (T, K, ...)
+        return table.index_select(0, flat).reshape(*pc.shape, *table.shape[1:])
+
     tt = torch.where(torch.isfinite(best), best, zero)
-    local = tt[..., None] * d + shift[pc]
+    local = tt[..., None] * d + per_prim(shift)
     # normals: the ground's is +z; a box's is that of the face the hit lies on; a cylinder's radial
     normal = torch.zeros_like(local)
     normal[..., 2] = 1.0
     if B:
-        size = torch.as_tensor(np.concatenate([np.zeros((1, 3)), hi - lo, np.ones((C, 3))]), dtype=dt,
-                               device=dev)[pc]
+        size = per_prim(torch.as_tensor(np.concatenate([np.zeros((1, 3)), hi - lo, np.ones((C, 3))]), dtype=dt,
+                                         device=dev))
         gap = torch.cat([local.abs(), (size - local).abs()], -1)  # distance to the 6 faces
         face = gap.argmin(-1)
         axis_i = face % 3
@@ -179,7 +239,7 @@ def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, o
         is_box = (prim >= 1) & (prim <= B)
         normal = torch.where(is_box[..., None], nb, normal)
     if C:
-        rad = torch.as_tensor(np.concatenate([np.ones(1 + B), world.cyl_radius]), dtype=dt, device=dev)[pc]
+        rad = per_prim(torch.as_tensor(np.concatenate([np.ones(1 + B), world.cyl_radius]), dtype=dt, device=dev))
         nc = torch.stack([local[..., 0] / rad, local[..., 1] / rad, torch.zeros_like(rad)], -1)
         normal = torch.where((prim > B)[..., None], nc, normal)
     normal = torch.where((prim >= 0)[..., None], normal, zero)

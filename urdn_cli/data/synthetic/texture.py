@@ -39,10 +39,8 @@ def value_noise(x: torch.Tensor, y: torch.Tensor, seed: torch.Tensor) -> torch.T
     h = fx.to(torch.int32) * 1619 + fy.to(torch.int32) * 31337 + (seed.to(torch.int32) * 6971)
     tab = _table(x.device)
     m = 0xFFFF
-    a = tab[(h & m).long()]
-    b = tab[((h + 1619) & m).long()]
-    c = tab[((h + 31337) & m).long()]
-    d = tab[((h + 32956) & m).long()]
+    # int32 gathers (index_select takes them as they are): the same values as ``tab[index.long()]``
+    a, b, c, d = (tab.index_select(0, ((h + k) & m).reshape(-1)).reshape(h.shape) for k in (0, 1619, 31337, 32956))
     ab = a + (b - a) * tx
     return ab + (c + (d - c) * tx - ab) * ty
 
@@ -83,15 +81,14 @@ def albedo(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.
     cols = np.concatenate([[[0.3, 0.3, 0.3]], world.box_colour.reshape(-1, 3), world.cyl_colour.reshape(-1, 3)])
     seeds = np.concatenate([[world.seed * 7 + 3], world.box_seed, world.cyl_seed]).astype(np.int64) % (1 << 20)
     p = prim.clamp_min(0)
-    mat_all = torch.as_tensor(mats, device=dev)[p]
+    mat_all = torch.as_tensor(mats, device=dev).index_select(0, p)
     # group the hits by material (one sort) so that each material works on contiguous slices
     perm = torch.sort(mat_all.to(torch.int16), stable=False).indices  # small keys: a fast sort
     counts = torch.bincount(mat_all, minlength=len(MATERIALS)).tolist()
-    p = p[perm]
-    mat = mat_all[perm]
-    normal, local = normal[perm], local[perm]
-    base = torch.as_tensor(cols, dtype=dt, device=dev)[p]
-    seed = torch.as_tensor(seeds, device=dev)[p]
+    p = p.index_select(0, perm)
+    normal, local = normal.index_select(0, perm), local.index_select(0, perm)
+    base = torch.as_tensor(cols, dtype=dt, device=dev).index_select(0, p)
+    seed = torch.as_tensor(seeds, device=dev).index_select(0, p)
     out = torch.zeros_like(local)
     u, v = _face_uv(local, normal)
     bounds = np.concatenate([[0], np.cumsum(counts)]).tolist()
@@ -160,10 +157,7 @@ def albedo(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.
         n = fbm(uu, vv, s, 2.0, 4)
         stripe = (torch.remainder(vv, 1.0) < 0.12).to(dt)
         out[m] = base[m] * (0.7 + 0.4 * n - 0.2 * stripe)[:, None]
-    del mat
-    res = torch.empty_like(out)
-    res[perm] = out.clamp(0, 1)
-    return res
+    return torch.empty_like(out).index_copy_(0, perm, out.clamp(0, 1))
 
 
 def shade(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor,
@@ -172,12 +166,12 @@ def shade(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.T
     hit = prim >= 0
     out = torch.empty_like(rays)
     miss = torch.nonzero(~hit).squeeze(1)
-    out[miss] = sky(rays[miss])
+    out.index_copy_(0, miss, sky(rays.index_select(0, miss)))
     idx = torch.nonzero(hit).squeeze(1)
     if idx.numel():
-        n = normal[idx]
-        a = albedo(world, prim[idx], n, local[idx])
+        n = normal.index_select(0, idx)
+        a = albedo(world, prim.index_select(0, idx), n, local.index_select(0, idx))
         s = torch.as_tensor(SUN, dtype=rays.dtype, device=rays.device)
         lam = (n @ s).clamp_min(0)
-        out[idx] = (a * (AMBIENT + (1 - AMBIENT) * lam)[:, None] * 1.25).clamp(0, 1)
+        out.index_copy_(0, idx, (a * (AMBIENT + (1 - AMBIENT) * lam)[:, None] * 1.25).clamp(0, 1))
     return out
