@@ -190,7 +190,7 @@ def test_read_split_formats(tmp_path):
     assert split_path("/d", "eigen", "test").as_posix() == "/d/splits/eigen/test_files.txt"
 
 
-def test_missing_files_are_all_listed(kitti_root, tmp_path):
+def test_missing_files_are_counted_and_the_first_named(kitti_root, tmp_path):
     root = tmp_path / "k"
     shutil.copytree(kitti_root, root)
     gone = [root / f"{DRIVE}_extract/image_02/data/0000000002.png", root / f"{DRIVE}_sync/oxts/data/0000000003.txt"]
@@ -199,9 +199,9 @@ def test_missing_files_are_all_listed(kitti_root, tmp_path):
     with pytest.raises(UserError) as e:
         open_dataset(root, "eigen", "train", size=(64, 24), raw=True)
     msg = str(e.value)
-    assert "2 missing or empty file(s)" in msg
-    for p in gone:
-        assert str(p) in msg
+    # one line: the first missing file, what it is, the split line that names it, and the count of the rest
+    assert "\n" not in msg and "1 more file(s) of the split are missing too" in msg
+    assert msg.startswith(str(gone[0]) + ": image not found or empty (split line '2011_09_26/")
     with pytest.raises(UserError, match="not a KITTI raw"):
         detect_layout(tmp_path)
 

@@ -8,12 +8,17 @@ Item ``i`` (a dict):
   flipped off-centre principal point would be another camera);
 - ``displacement`` float32 (2,): metres travelled t−1→t and t→t+1 (NaN without odometry);
 - ``mask`` float32 (1, H, W): 1 = usable (car-body masks when present, else all ones);
-- ``index`` int, ``line`` str (the split line).
+- ``index`` int, ``line`` str (the split line);
+- ``calib`` int: the sample's calibration, an index into ``.calibrations`` (the training-size cameras);
+- ``pair`` bool: True when there is no frame t+1 (a WoodScape (previous, current) pair; frame t+1
+  is then a copy of frame t and its displacement 0, and the objective leaves it out).
 
-Every file a sample needs is checked when the dataset opens; all missing paths are reported in one
-UserError. Training splits leave out static frames (mean speed under ``min_speed`` m/s). A dataset
-spanning several calibrations keeps one camera per calibration in ``.cameras`` (``.camera`` is the
-first); a drive without odometry gives NaN displacements and ``has_odometry`` False.
+Every file a sample needs is checked when the dataset opens, for the whole split; the first
+problem is reported in one UserError naming the file (with the count of the others). Training splits
+leave out static frames (mean speed under ``min_speed`` m/s). A dataset spanning several calibrations
+keeps one camera per calibration in ``.cameras`` (key -> camera, first-seen order; ``.camera`` is the
+first); a drive without odometry gives NaN displacements and ``has_odometry`` False. WoodScape frames
+are cropped to their car-body box (``crops``) before resizing, and their camera is the cropped one.
 """
 
 from __future__ import annotations
@@ -38,20 +43,39 @@ class Sample:
     displacement: np.ndarray
     mask: Path | None
     camera_key: str
+    crop: tuple[int, int, int, int] | None = None  # (x0, y0, width, height) in the image's own pixels
+    pair: bool = False
+    image_size: tuple[int, int] | None = None  # the whole image's (W, H) when cropped
 
 
 def _missing(paths) -> list[str]:
     return sorted({str(p) for p in paths if not Path(p).is_file() or Path(p).stat().st_size == 0})
 
 
-def _raise_missing(missing: list[str]) -> None:
+def _raise_missing(missing: list[tuple[str, str, str]]) -> None:
+    """``missing`` [(path, what, split line)]: one UserError naming the first file and counting the rest."""
     if missing:
-        raise UserError(f"{len(missing)} missing or empty file(s): " + ", ".join(missing))
+        path, what, line = missing[0]
+        more = len({m[0] for m in missing}) - 1
+        raise UserError(f"{what} not found or empty (split line {line!r})"
+                        + (f"; {more} more file(s) of the split are missing too" if more else ""), path)
 
 
-def load_image(path: Path, size: tuple[int, int], expect: tuple[int, int] | None = None) -> np.ndarray:
-    """PNG -> float32 (3, H, W) RGB in [0, 1] at ``size`` = (W, H). UserError if unreadable, or if its
-    size is not ``expect`` (the calibration's: the camera is scaled from there, so they must agree)."""
+def image_file(path: Path) -> Path:
+    """``path`` (a ``.png``) or, when only that exists, its ``.jpg`` copy (Monodepth2's suggested
+    conversion of KITTI to JPEG)."""
+    if not path.is_file():
+        jpg = path.with_suffix(".jpg")
+        if jpg.is_file():
+            return jpg
+    return path
+
+
+def load_image(path: Path, size: tuple[int, int], expect: tuple[int, int] | None = None,
+               crop: tuple[int, int, int, int] | None = None) -> np.ndarray:
+    """PNG/JPEG -> float32 (3, H, W) RGB in [0, 1] at ``size`` = (W, H). UserError if unreadable, or if
+    its size is not ``expect`` (the calibration's: the camera is scaled from there, so they must agree).
+    ``crop`` (x0, y0, width, height): the window kept before resizing."""
     import cv2
 
     img = cv2.imread(str(path), cv2.IMREAD_COLOR)
@@ -60,6 +84,9 @@ def load_image(path: Path, size: tuple[int, int], expect: tuple[int, int] | None
     if expect is not None and (img.shape[1], img.shape[0]) != tuple(expect):
         raise UserError(f"image is {img.shape[1]}x{img.shape[0]} but its calibration is {expect[0]}x{expect[1]}",
                         path)
+    if crop is not None:
+        x0, y0, w, h = crop
+        img = img[y0:y0 + h, x0:x0 + w]
     W, H = size
     if (img.shape[1], img.shape[0]) != (W, H):
         shrink = img.shape[1] > W or img.shape[0] > H
@@ -97,10 +124,22 @@ class MonoDataset(torch.utils.data.Dataset):
                  augment: bool, has_odometry: bool, layout: str, raw: bool) -> None:
         self.root, self.samples, self.size = root, samples, size
         self.native = {k: (c.width, c.height) for k, c in cameras.items()}  # calibration sizes
+        self.native_cameras = dict(cameras)
         self.cameras = {k: c.scaled(*size) for k, c in cameras.items()}
         cameras = self.cameras
         self.camera = next(iter(cameras.values())) if cameras else None
+        self.calib_index = {k: i for i, k in enumerate(cameras)}
         self.augment, self.has_odometry, self.layout, self.raw = augment, has_odometry, layout, raw
+
+    def at_size(self, size: tuple[int, int]) -> MonoDataset:
+        """The same samples at another training size (W, H)."""
+        return MonoDataset(self.root, self.samples, self.native_cameras, (int(size[0]), int(size[1])), self.augment,
+                           self.has_odometry, self.layout, self.raw)
+
+    @property
+    def calibrations(self) -> list[Camera]:
+        """The training-size camera of every calibration, indexed by an item's ``calib``."""
+        return list(self.cameras.values())
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -110,7 +149,9 @@ class MonoDataset(torch.utils.data.Dataset):
             raise IndexError(i)
         s = self.samples[i]
         native = self.native[s.camera_key]
-        color = torch.from_numpy(np.stack([load_image(p, self.size, native) for p in s.images]))
+        if s.crop is not None:  # the calibration is the cropped window's; the file is the whole image
+            native = s.image_size
+        color = torch.from_numpy(np.stack([load_image(p, self.size, native, s.crop) for p in s.images]))
         aug = colour_jitter(color) if self.augment else color.clone()
         W, H = self.size
         if s.mask is not None:
@@ -119,31 +160,44 @@ class MonoDataset(torch.utils.data.Dataset):
             m = cv2.imread(str(s.mask), cv2.IMREAD_GRAYSCALE)
             if m is None:
                 raise UserError("cannot decode mask image", s.mask)
+            if s.crop is not None:
+                x0, y0, w, h = s.crop
+                m = m[y0:y0 + h, x0:x0 + w]
             m = cv2.resize(m, (W, H), interpolation=cv2.INTER_NEAREST)
             mask = torch.from_numpy((m > 0).astype(np.float32))[None]
         else:
             mask = torch.ones((1, H, W), dtype=torch.float32)
         return {"color": color, "color_aug": aug, "displacement": torch.from_numpy(s.displacement.copy()),
-                "mask": mask, "index": i, "line": str(s.line)}
+                "mask": mask, "index": i, "line": str(s.line), "calib": self.calib_index[s.camera_key],
+                "pair": s.pair}
 
 
-def _kitti_samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_speed: float):
-    """Samples of KITTI split lines; a drive without an ``oxts/`` folder has no odometry (NaN)."""
-    missing: list[Path] = []
+def _kitti_samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_speed: float,
+                   where: str = ""):
+    """Samples of KITTI split lines; a drive without an ``oxts/`` folder has no odometry (NaN).
+    Every line is checked before any is used: its date's calibration, timestamps, images (PNG, or
+    the JPEG copy) and OXTS records."""
+    missing: list[tuple[str, str, str]] = []
     samples, cams = [], {}
     prelim = []
+
+    def miss(paths, what, ln) -> bool:
+        bad = _missing(paths)
+        missing.extend((b, what, str(ln)) for b in bad)
+        return bool(bad)
+
     for ln in lines:
         cam = K.camera_id(ln.side)
         date_dir, sync, extract = K.drive_dirs(root, ln.folder)
+        if miss([date_dir / "calib_cam_to_cam.txt"], f"calibration of date {date_dir.name}", ln):
+            continue
         odometry = (sync / "oxts").is_dir()
-        need = [date_dir / "calib_cam_to_cam.txt", sync / f"image_{cam}" / "timestamps.txt"]
+        need = [sync / f"image_{cam}" / "timestamps.txt"]
         if odometry:
             need.append(sync / "oxts" / "timestamps.txt")
         if raw:
             need.append(extract / f"image_{cam}" / "timestamps.txt")
-        miss = _missing(need)
-        if miss:
-            missing += miss
+        if miss(need, "timestamps", ln):
             continue
         frames = [ln.frame - 1, ln.frame, ln.frame + 1]
         oxts = [sync / "oxts" / "data" / f"{f:010d}.txt" for f in frames] if odometry else []
@@ -152,16 +206,16 @@ def _kitti_samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, m
             for f in frames:
                 try:
                     j = K.extract_frame(root, ln.folder, cam, f)
-                    imgs.append(extract / f"image_{cam}" / "data" / f"{j:010d}.png")
+                    imgs.append(image_file(extract / f"image_{cam}" / "data" / f"{j:010d}.png"))
                 except UserError:
                     imgs.append(extract / f"image_{cam}" / "data" / f"(timestamp of sync frame {f:010d})")
         else:
-            imgs = [sync / f"image_{cam}" / "data" / f"{f:010d}.png" for f in frames]
-        miss = _missing(imgs + oxts)
-        missing += miss
-        if not miss:
+            imgs = [image_file(sync / f"image_{cam}" / "data" / f"{f:010d}.png") for f in frames]
+        bad = miss(imgs, "image", ln)
+        bad = miss(oxts, "OXTS record", ln) or bad
+        if not bad:
             prelim.append((ln, tuple(imgs), date_dir, cam, sync, odometry))
-    _raise_missing(sorted(set(map(str, missing))))
+    _raise_missing(missing)
     all_odometry = True
     for ln, imgs, date_dir, cam, sync, odometry in prelim:
         if odometry:
@@ -177,44 +231,61 @@ def _kitti_samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, m
     return samples, cams, all_odometry
 
 
-def _woodscape_samples(root: Path, lines: list[SplitLine], train: bool, min_speed: float):
-    """Samples of WoodScape ids; without a ``vehicle_data/`` folder there is no odometry (NaN)."""
+def _woodscape_samples(root: Path, lines: list[SplitLine], train: bool, min_speed: float, crops=None):
+    """Samples of WoodScape ids: (previous, current) pairs, with frame t+1 where the next id continues
+    this one (``urdn synth``'s consecutive ids). Without a ``vehicle_data/`` folder there is no
+    odometry (NaN); with one, every image needs its vehicle data. Every image needs its calibration."""
+    from . import crops as C
+
     odometry = (root / "vehicle_data").is_dir()
-    missing: list[str] = []
+    missing: list[tuple[str, str, str]] = []
     prelim = []
     for ln in lines:
         files = WS.frame_files(root, ln)
-        if not odometry:
-            files = {k: v for k, v in files.items() if not k.startswith("v_")}
-        miss = _missing(files.values())
-        missing += miss
-        if not miss:
-            prelim.append((ln, files))
-    _raise_missing(sorted(set(missing)))
-    samples, cams = [], {}
-    for ln, files in prelim:
+        need = {"calib": "calibration", "prev": "previous image", "cur": "image"}
         if odometry:
-            disp, speed = WS.displacements(files)
+            need.update(v_prev="vehicle data", v_cur="vehicle data")
+        bad = [(str(files[k]), what, str(ln)) for k, what in need.items() if _missing([files[k]])]
+        missing += bad
+        if not bad:
+            prelim.append((ln, files))
+    _raise_missing(missing)
+    samples, cams = [], {}
+    by_file: dict[Path, Camera] = {}
+    for ln, files in prelim:
+        nxt = WS.next_frame(files, odometry)
+        if odometry:
+            disp, speed = WS.displacements(files, nxt)
             if train and speed < min_speed:
                 continue
         else:
             disp = np.full(2, np.nan, dtype=np.float32)
-        cam = WS.woodscape_camera(files["calib"])
+        cam = by_file.get(files["calib"]) or WS.woodscape_camera(files["calib"])
+        full = (cam.width, cam.height)
+        try:
+            box = C.box_for(crops, ln.frame, ln.side, full)
+        except ValueError as e:
+            raise UserError(str(e), files["calib"]) from None
+        cam = C.crop_camera(cam, box)
         key = f"{ln.side}/{cam.geometry_sha256()}"
         cams.setdefault(key, cam)
-        samples.append(Sample(ln, (files["prev"], files["cur"], files["next"]), disp,
-                              WS.mask_path(root, ln.side), key))
+        third = files["next"] if nxt else files["cur"]
+        samples.append(Sample(ln, (files["prev"], files["cur"], third), disp, WS.mask_path(root, ln.side), key,
+                              box, not nxt, full if box else None))
     return samples, cams, odometry
 
 
 def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", size: tuple[int, int] = (608, 224),
-                 raw: bool = True, augment: bool = False, min_speed: float = 0.5) -> MonoDataset:
+                 raw: bool = True, augment: bool = False, min_speed: float = 0.5,
+                 crop: str = "default") -> MonoDataset:
     """Open split ``<root>/splits/<split>/<kind>_files.txt`` at training ``size`` (W, H).
 
     ``raw``: distorted images and the raw camera (KITTI ``_extract``; WoodScape is always raw), else the
     rectified ``_sync`` images and pinhole. ``MonoDataset.camera`` is that camera scaled to ``size``.
+    ``crop``: WoodScape car-body crops (``crops.parse_crops``: "default", "none" or boxes).
     """
     from . import detect_layout
+    from .crops import parse_crops
 
     root = Path(root)
     layout = detect_layout(root)
@@ -225,6 +296,6 @@ def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", si
     if layout == "kitti":
         samples, cams, odometry = _kitti_samples(root, lines, raw, train, min_speed)
     else:
-        samples, cams, odometry = _woodscape_samples(root, lines, train, min_speed)
+        samples, cams, odometry = _woodscape_samples(root, lines, train, min_speed, parse_crops(crop))
     W, H = int(size[0]), int(size[1])
     return MonoDataset(root, samples, cams, (W, H), augment, odometry, layout, raw or layout == "woodscape")

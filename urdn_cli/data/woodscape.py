@@ -1,9 +1,11 @@
 """WoodScape reader: ``rgb_images``, ``previous_images``, ``vehicle_data`` and per-image calibration.
 
-Frames t−1, t, t+1 of id ``k``: ``previous_images/k_FV_prev.png``, ``rgb_images/k_FV.png`` and
-``rgb_images/(k+1)_FV.png`` when id k+1 continues id k (its previous frame's timestamp equals id k's
-timestamp, as ``urdn synth`` writes consecutive ids). Displacements come from ``ego_speed`` (km/h) and
-``timestamp`` (µs) in ``vehicle_data``: the mean of two speeds × Δt. A car-body mask is
+The release holds (previous, current) pairs: frames t−1 and t of id ``k`` are
+``previous_images/k_FV_prev.png`` and ``rgb_images/k_FV.png``. Frame t+1 is ``rgb_images/(k+1)_FV.png``
+only where id k+1 continues id k (its previous frame's timestamp equals id k's timestamp, as the
+consecutive ids of ``urdn synth --layout woodscape`` do); otherwise the sample is a pair.
+Displacements come from ``ego_speed`` (km/h) and ``timestamp`` (µs) in ``vehicle_data``: the mean of
+two speeds × Δt. A car-body mask is
 ``masks/<camera>.png`` (non-zero = usable), when present. Synthetic ground truth and LiDAR live in
 ``synthetic_gt/`` (WoodScape has released neither): ``dense_depth``, ``dense_distance`` (``.npy``) and
 ``lidar`` (``.bin``, float32 x, y, z, reflectance in the ISO 8855 vehicle frame).
@@ -62,7 +64,8 @@ def read_vehicle(path: Path) -> tuple[int, float]:
 
 
 def frame_files(root: Path, line: SplitLine) -> dict[str, Path]:
-    """The files a training sample of ``line`` needs (t−1, t, t+1 images and their vehicle data)."""
+    """The files a training sample of ``line`` may use (t−1, t, t+1 images and their vehicle data;
+    the t+1 ones exist only for consecutive ids)."""
     root = Path(root)
     iid, nid = image_id(line.frame, line.side), image_id(line.frame + 1, line.side)
     return {
@@ -77,15 +80,28 @@ def frame_files(root: Path, line: SplitLine) -> dict[str, Path]:
     }
 
 
-def displacements(files: dict[str, Path]) -> tuple[np.ndarray, float]:
-    """Metres t−1→t and t→t+1 (float32 (2,)) and the mean speed; UserError if id k+1 does not follow k."""
+def next_frame(files: dict[str, Path], odometry: bool) -> bool:
+    """Whether id k+1 is frame t+1 of id k: its image exists and (with vehicle data) its previous
+    frame's timestamp is id k's, within 100 µs. Without vehicle data consecutive ids cannot be told
+    apart from unrelated ones, so every sample is a pair."""
+    if not odometry or not files["next"].is_file():
+        return False
+    if not (files["v_next"].is_file() and files["v_next_prev"].is_file()):
+        return False
+    tnp, _ = read_vehicle(files["v_next_prev"])
+    tc, _ = read_vehicle(files["v_cur"])
+    return abs(tnp - tc) <= 100
+
+
+def displacements(files: dict[str, Path], has_next: bool = True) -> tuple[np.ndarray, float]:
+    """Metres t−1→t and t→t+1 (float32 (2,); the second 0 for a pair) and the mean speed (m/s), from
+    the mean of two ``ego_speed`` values × Δt."""
     tp, vp = read_vehicle(files["v_prev"])
     tc, vc = read_vehicle(files["v_cur"])
+    if not has_next:
+        return (np.array([0.5 * (vp + vc) * (tc - tp) * 1e-6, 0.0], dtype=np.float32),
+                float(np.mean([vp, vc])))
     tn, vn = read_vehicle(files["v_next"])
-    tnp, _ = read_vehicle(files["v_next_prev"])
-    if abs(tnp - tc) > 100:
-        raise UserError("the next id does not continue this one (its previous frame is not this frame)",
-                        files["v_next_prev"])
     d = np.array([0.5 * (vp + vc) * (tc - tp) * 1e-6, 0.5 * (vc + vn) * (tn - tc) * 1e-6], dtype=np.float32)
     return d, float(np.mean([vp, vc, vn]))
 

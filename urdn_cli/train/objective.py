@@ -20,7 +20,7 @@ import torch.nn.functional as F
 from ..nets.output import sigmoid_to_metres
 from ..nets.pose import invert_pose, pose_matrix
 from . import losses as L
-from .view_synthesis import WarpGeometry, warp
+from .view_synthesis import BatchGeometry, WarpGeometry, warp
 
 #: displacements below this (metres) count as "not moving"
 MIN_DISPLACEMENT = 1e-3
@@ -112,8 +112,8 @@ def _photometric_term(recons, valids, target, identities, id_valids, s: Objectiv
     return value, n, mask, loss
 
 
-def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSettings, autocast=None,
-            geoms: list[WarpGeometry] | None = None) -> dict:
+def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry | BatchGeometry, s: ObjectiveSettings,
+            autocast=None, geoms: list[WarpGeometry | BatchGeometry] | None = None) -> dict:
     """Run the networks on ``batch`` and return the loss terms.
 
     batch: ``color`` / ``color_aug`` ``(B, 3, 3, H, W)``, ``displacement`` ``(B, 2)``, ``mask``
@@ -123,6 +123,10 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
     two networks only (bf16 on CUDA); geometry and losses always run in float32. ``geoms``: the
     geometry of every scale (``geoms[n]`` at (W/2^n, H/2^n)), needed when ``s.resolution`` is
     ``"native"``: scale n is then scored at its own size, on area-downsampled frames and ego mask.
+    A ``BatchGeometry`` (``BatchGeometry.select``) warps each sample with its own calibration.
+    ``batch["pair"]`` ``(B,)`` bool, when present, marks samples with no frame t+1 (WoodScape's
+    (previous, current) pairs; frame 2 is then a copy of frame t): their t+1 source is left out of
+    every term, so they train on t−1 ↔ t alone.
     """
     native = s.resolution == "native"
     if native and (geoms is None or len(geoms) < s.num_scales):
@@ -140,6 +144,9 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
         pairs_out = _pose_forward(pose_net, pose_in)
     T_a, T_b, pose_out = _poses_from(pairs_out, B, disp, s.scale_aware)  # T_{t←t−1}, T_{t+1←t}
     moving = torch.isnan(disp) | (disp > MIN_DISPLACEMENT) if s.scale_aware else torch.ones_like(disp, dtype=torch.bool)
+    if "pair" in batch:  # no frame t+1: nothing to learn from the t ↔ t+1 pair
+        moving = moving & torch.stack([torch.ones_like(batch["pair"], dtype=torch.bool),
+                                       ~batch["pair"].to(moving.device).bool()], 1)
     mv_a = moving[:, 0].view(B, 1, 1, 1)
     mv_b = moving[:, 1].view(B, 1, 1, 1)
     frames_full = [color[:, 0], color[:, 1], color[:, 2]]
@@ -158,7 +165,7 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
         Dn = out[("metres", n)].float()
         if native and n > 0:
             g = geoms[n]
-            hw = (g.camera.height, g.camera.width)
+            hw = (g.size[1], g.size[0])
             Dn = metres_native
             frames = [F.interpolate(f_, size=hw, mode="area") for f_ in frames_full]
             ego_n = (F.interpolate(ego, size=hw, mode="area") > 0.999).to(ego.dtype)
@@ -173,7 +180,7 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry, s: ObjectiveSe
         wn = warp(frames[2], D_t, T_b, g, s.output, ego_w, ego_w, extra_next)
         vp, vn = wp["valid"] & mv_a, wn["valid"] & mv_b
         iv = ego_n > 0.5
-        idv = g.ray_valid.view(1, 1, H, W) & iv
+        idv = g.ray_valid_b & iv
         photo_f, cnt, mask_f, _ = _photometric_term(
             [wp["image"], wn["image"]], [vp, vn], tgt, [frames[0], frames[2]], [idv & mv_a, idv & mv_b], s
         )

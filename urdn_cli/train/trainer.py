@@ -30,6 +30,7 @@ from .config import TrainConfig
 from .objective import ObjectiveSettings, compute
 from .optim import one_cycle, ranger
 from .samples import write_sample
+from .table_bank import TableBank
 from .validate import validate
 from .view_synthesis import WarpGeometry
 
@@ -37,13 +38,20 @@ from .view_synthesis import WarpGeometry
 @dataclass
 class TrainData:
     """What the loop trains on: ``train`` (and ``val``) datasets with the MonoDataset item layout, the
-    ``camera`` at the training size, and the dataset ``root`` (for ground truth files) when on disk."""
+    ``camera`` at the training size, and the dataset ``root`` (for ground truth files) when on disk.
+    ``cameras``: every training calibration at the training size, indexed by an item's ``calib``
+    (default: ``[camera]``; one camera means every sample is warped with it)."""
 
     train: torch.utils.data.Dataset
     camera: Camera
     val: torch.utils.data.Dataset | None = None
     root: Path | None = None
     raw: bool = True
+    cameras: list[Camera] | None = None
+
+    def __post_init__(self) -> None:
+        if not self.cameras:
+            self.cameras = [self.camera]
 
     @property
     def has_odometry(self) -> bool:
@@ -136,7 +144,8 @@ class Trainer:
         self.scale_ambiguous = not data.has_odometry
         # loss.resolution = auto: each scale at its own size for fisheye models (their near field moves
         # too far between frames for a full-resolution loss), at full size otherwise (the paper's way)
-        self.loss_resolution = (("native" if self.camera.spec.wide else "full") if cfg.loss.resolution == "auto"
+        wide = any(c.spec.wide for c in data.cameras)
+        self.loss_resolution = (("native" if wide else "full") if cfg.loss.resolution == "auto"
                                 else cfg.loss.resolution)
         self.use_amp = self.device.type == "cuda" and cfg.run.amp
         self.channels_last = self.device.type == "cuda" and cfg.run.channels_last
@@ -151,18 +160,12 @@ class Trainer:
 
     # ----- setup -----
     def _geometry(self) -> WarpGeometry:
-        from ..lut import get_or_bake
-
-        folder = Path(self.cfg.data.luts)
+        """The table bank: one table per distinct training calibration (``table_bank.TableBank``)."""
         native = self.loss_resolution == "native"
-        scales = self.cfg.loss.num_scales if native else 1
-        try:
-            lut = get_or_bake(self.camera, self.size, scales=scales, folder=folder)
-        except OSError as e:
-            raise UserError(f"cannot write the ray table: {e}", folder) from None
         # every scale's own rays when each scale is scored at its own size (loss.resolution = native)
-        self.geoms = [WarpGeometry.build(self.camera if s == 0 else self.camera.scaled(*lut.scale_size(s)),
-                                         lut.rays(s), lut.valid(s), self.device) for s in range(scales)]
+        scales = self.cfg.loss.num_scales if native else 1
+        self.bank = TableBank.build(self.data.cameras, self.size, scales, Path(self.cfg.data.luts), self.device)
+        self.geoms = self.bank.geoms[0]
         return self.geoms[0]
 
     def _models(self):
@@ -197,6 +200,7 @@ class Trainer:
             "output": self.output,
             "camera_model": self.camera.model,
             "camera_name": self.camera.name,
+            "calibrations": len(self.data.cameras),
             "scale_ambiguous": self.scale_ambiguous,
             "loss_resolution": self.loss_resolution,
             "world_size": self.dist.world_size,
@@ -212,6 +216,7 @@ class Trainer:
             "format": CHECKPOINT_FORMAT,
             "config": cfg.to_dict(),
             "camera": self.camera.to_dict(),
+            "cameras": [c.to_dict() for c in self.data.cameras],  # every training calibration (item calib)
             "size": list(self.size),
             "output": self.output,
             "depth_range": [cfg.model.min_depth, cfg.model.max_depth],
@@ -406,7 +411,8 @@ class Trainer:
         batch = collate([self.data.train[i] for i in idx])
         batch = {k: (v.to(self.device) if torch.is_tensor(v) else v) for k, v in batch.items()}
         opt.zero_grad()
-        res = compute(batch, depth_m, pose_m, geom, settings, autocast, self.geoms)
+        geoms = self.bank.for_batch(batch.get("calib"))  # each sample its own calibration
+        res = compute(batch, depth_m, pose_m, geoms[0], settings, autocast, geoms)
         res["loss"].backward()
         bad = res["empty"] or not all(p.grad is None or bool(torch.isfinite(p.grad).all()) for p in params)
         if ddp.any_flag(bad, d, self.device):
@@ -519,59 +525,5 @@ class Trainer:
             self._log({"step": step, "warning": f"sample not written: {e}"})
 
 
-def native_camera(cfg: TrainConfig) -> Camera | None:
-    """The calibration at its own size: ``data.calib`` when given, else the dataset's own calibration
-    file of the first training line (KITTI ``calib_cam_to_cam.txt`` / WoodScape JSON), or None."""
-    from ..calib import read_camera
-
-    if cfg.data.calib:
-        return read_camera(cfg.data.calib, camera=cfg.data.camera or None, rectified=not cfg.data.raw)
-    from .. import data as D
-
-    lines = D.read_split(D.split_path(cfg.data.root, cfg.data.split, "train"))
-    if not lines:
-        return None
-    fp = D.frame_paths(cfg.data.root, lines[0], raw=cfg.data.raw)
-    calib = Path(fp.calib_dir)
-    if calib.is_dir():
-        calib = calib / "calib_cam_to_cam.txt"
-    return read_camera(calib, camera=fp.camera_id, rectified=not cfg.data.raw)
-
-
-def open_training_data(cfg: TrainConfig) -> TrainData:
-    """Open the train (and, when its split file exists, val) datasets of ``cfg.data`` (interface 3).
-
-    Resolves ``data.size = "auto"`` from the calibration's aspect ratio and the preset. The training
-    camera is the dataset's (or ``data.calib``'s, when given) at the training size."""
-    from .. import data as D
-    from ..lut import training_camera
-    from .config import auto_size, parse_size
-
-    root = Path(cfg.data.root) if cfg.data.root else None
-    if root is None:
-        raise UserError("no dataset: pass --data ROOT (or set [workspace].data in urdn.toml)")
-    if not root.is_dir():
-        raise UserError("dataset root not found", root)
-    native = None
-    if cfg.data.size == "auto" or cfg.data.calib:
-        native = native_camera(cfg)
-    if cfg.data.size == "auto":
-        if native is None:
-            raise UserError("data.size = auto needs a calibration; pass --set data.size=WxH", root)
-        size = auto_size(cfg.run.preset, native.width, native.height)
-    else:
-        size = parse_size(cfg.data.size)
-    kw = dict(split=cfg.data.split, size=size, raw=cfg.data.raw, min_speed=cfg.data.min_speed)
-    train = D.open_dataset(root, kind="train", augment=cfg.data.augment, **kw)
-    val = None
-    if D.split_path(root, cfg.data.split, "val").is_file():
-        val = D.open_dataset(root, kind="val", augment=False, **kw)
-    cams = getattr(train, "cameras", None) or {}
-    if len(cams) > 1 and not cfg.data.calib:
-        raise UserError(
-            f"the training split spans {len(cams)} camera calibrations ({', '.join(sorted(cams))}); "
-            "train one camera per run (a split of one calibration, or pass --calib)",
-            root,
-        )
-    camera = train.camera if not cfg.data.calib else training_camera(native, size)
-    return TrainData(train, camera, val, root, cfg.data.raw)
+# the datasets a run reads live in urdn_cli.data (kept importable from here)
+from ..data.training import native_camera, open_training_data  # noqa: E402, F401

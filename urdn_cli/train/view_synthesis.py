@@ -7,6 +7,11 @@ the camera model's own torch ``project``; the source is sampled bilinearly at p'
 and u = W − 1 to +1 (DESIGN.md's pixel-centre convention). Valid = projection-valid ∧ inside the
 image ∧ the target's ray valid ∧ the ego mask (target pixel usable and the sample lands on usable
 pixels of the source).
+
+Mixed batches: a ``BatchGeometry`` gives every sample its own calibration (rays, ray validity and
+projection, of any model). Back-projection broadcasts per-sample rays ``(B, 3, H, W)``; projection
+runs once per distinct calibration present, on that calibration's samples, and the grids are put
+back in batch order. A batch of one calibration is warped by its ``WarpGeometry`` as before.
 """
 
 from __future__ import annotations
@@ -54,6 +59,51 @@ class WarpGeometry:
     def project(self, X: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(..., 3) -> (..., 2), (...)`` via ``MODELS[model].project`` (differentiable in X)."""
         return MODELS[self.camera.model].project(self.params, X)
+
+    @property
+    def ray_valid_b(self) -> torch.Tensor:
+        """Ray validity as ``(1, 1, H, W)`` (broadcasts over the batch)."""
+        return self.ray_valid.view(1, 1, *self.ray_valid.shape)
+
+
+@dataclass
+class BatchGeometry:
+    """Per-sample geometry of a mixed batch: ``geoms`` the distinct calibrations (all of one size),
+    ``groups`` [(geometry, sample indices (b,) long)] for those present, and the per-sample
+    constants ``rays_cf`` / ``rays_over_z_cf`` ``(B, 3, H, W)``, ``ray_valid`` and ``front``
+    ``(B, H, W)``. Built by ``BatchGeometry.select``."""
+
+    groups: list[tuple[WarpGeometry, torch.Tensor]]
+    rays_cf: torch.Tensor
+    rays_over_z_cf: torch.Tensor
+    ray_valid: torch.Tensor
+    front: torch.Tensor
+    all_valid: bool
+    size: tuple[int, int]
+
+    @classmethod
+    def select(cls, geoms: list[WarpGeometry], index) -> WarpGeometry | BatchGeometry:
+        """The geometry of a batch whose sample b has calibration ``geoms[index[b]]``; a
+        ``WarpGeometry`` itself when every sample has the same one (the one-camera path)."""
+        idx = torch.as_tensor(index).long().reshape(-1).cpu()
+        present = torch.unique(idx).tolist()
+        if len(present) == 1:
+            return geoms[int(present[0])]
+        sizes = {geoms[k].size for k in present}
+        if len(sizes) != 1:
+            raise ValueError(f"a batch's calibrations must share one size, got {sorted(sizes)}")
+        dev = geoms[present[0]].rays_cf.device
+        groups = [(geoms[k], torch.nonzero(idx == k)[:, 0].to(dev)) for k in present]
+        pick = [geoms[int(k)] for k in idx.tolist()]
+        return cls(groups,
+                   torch.stack([g.rays_cf for g in pick]), torch.stack([g.rays_over_z_cf for g in pick]),
+                   torch.stack([g.ray_valid for g in pick]), torch.stack([g.front for g in pick]),
+                   all(g.all_valid for g, _ in groups), sizes.pop())
+
+    @property
+    def ray_valid_b(self) -> torch.Tensor:
+        """Ray validity as ``(B, 1, H, W)``."""
+        return self.ray_valid.unsqueeze(1)
 
 
 class _ProjectToGrid(torch.autograd.Function):
@@ -113,11 +163,28 @@ def backproject(D: torch.Tensor, rays: torch.Tensor, output: str) -> tuple[torch
     return scaled * d, ok[..., 0].unsqueeze(0)
 
 
-def _backproject_cf(D: torch.Tensor, geom: WarpGeometry, output: str) -> tuple[torch.Tensor, torch.Tensor | None]:
-    """Channel-first back-projection: D ``(B, 1, H, W)`` -> X ``(B, 3, H, W)``, valid ``(H, W)`` or None."""
-    if output == "distance":
-        return geom.rays_cf.unsqueeze(0) * D, None
-    return geom.rays_over_z_cf.unsqueeze(0) * D, geom.front
+def _backproject_cf(D: torch.Tensor, geom, output: str) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Channel-first back-projection: D ``(B, 1, H, W)`` -> X ``(B, 3, H, W)``, valid ``(H, W)``
+    (``(B, H, W)`` for a ``BatchGeometry``) or None."""
+    rays = geom.rays_cf if output == "distance" else geom.rays_over_z_cf
+    if rays.dim() == 3:
+        rays = rays.unsqueeze(0)
+    return rays * D, (None if output == "distance" else geom.front)
+
+
+def _project_batch(Xs: torch.Tensor, geom, slack: float):
+    """Channel-first points ``(B, 3, H, W)`` -> (grid, uv, valid) as ``project_to_grid``: one
+    projection for a ``WarpGeometry``, one per calibration group (in batch order) for a ``BatchGeometry``."""
+    if isinstance(geom, WarpGeometry):
+        return project_to_grid(Xs.permute(0, 2, 3, 1), geom, slack)
+    outs, order = [], []
+    for g, idx in geom.groups:
+        # a (b, H, W, 3) view of channel-first memory, as on the one-camera path
+        outs.append(project_to_grid(Xs.index_select(0, idx).permute(0, 2, 3, 1), g, slack))
+        order.append(idx)
+    inv = torch.empty_like(torch.cat(order))
+    inv[torch.cat(order)] = torch.arange(len(inv), device=inv.device)
+    return tuple(torch.cat(parts, 0).index_select(0, inv) for parts in zip(*outs, strict=True))
 
 
 def transform(T: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
@@ -138,7 +205,7 @@ def warp(
     source: torch.Tensor,
     D: torch.Tensor,
     T_src_from_tgt: torch.Tensor,
-    geom: WarpGeometry,
+    geom: WarpGeometry | BatchGeometry,
     output: str,
     mask_tgt: torch.Tensor | None = None,
     mask_src: torch.Tensor | None = None,
@@ -148,7 +215,8 @@ def warp(
 
     Returns ``"image"`` ``(B, C, H, W)``, ``"valid"`` ``(B, 1, H, W)`` bool, ``"uv"`` ``(B, H, W, 2)``,
     ``"points"`` X' in the source frame ``(B, H, W, 3)``, and ``"extra"`` (``source_extra``
-    ``(B, k, H, W)`` sampled at the same places, e.g. the source's own D) when given.
+    ``(B, k, H, W)`` sampled at the same places, e.g. the source's own D) when given. ``geom``: one
+    camera for the whole batch, or a ``BatchGeometry`` (each sample its own rays and projection).
     """
     B, _, H, W = D.shape
     X, ok_back = _backproject_cf(D, geom, output)
@@ -158,7 +226,7 @@ def warp(
     pts = Xs.permute(0, 2, 3, 1)
     # inside the image (u in [0, W−1], v in [0, H−1], 1e-3 px slack) tested on the grid: |g| ≤ 1
     W_, H_ = geom.size
-    grid, uv, valid = project_to_grid(pts, geom, 2e-3 / max(min(W_, H_) - 1, 1))
+    grid, uv, valid = _project_batch(Xs, geom, 2e-3 / max(min(W_, H_) - 1, 1))
     if ok_back is not None:
         valid = valid & ok_back
     if not geom.all_valid:
@@ -168,7 +236,7 @@ def warp(
     parts = [source] if source_extra is None else [source, source_extra]
     # source pixels are usable where their own ray is valid and the ego mask allows
     if mask_src is not None or not geom.all_valid:
-        usable = geom.ray_valid.to(source.dtype).expand(B, 1, H, W)
+        usable = geom.ray_valid_b.to(source.dtype).expand(B, 1, H, W)
         if mask_src is not None:
             usable = usable * mask_src.to(source.dtype)
         parts.append(usable)

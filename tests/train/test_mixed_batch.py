@@ -1,0 +1,84 @@
+"""Mixed batches: every sample is warped with its own calibration's rays and projection."""
+
+from __future__ import annotations
+
+import torch
+from train_cameras import camera
+
+from urdn_cli.cameras import create
+from urdn_cli.lut import bake
+from urdn_cli.train.analytic import Scene, relative_pose, render, yaw_pose
+from urdn_cli.train.table_bank import TableBank
+from urdn_cli.train.view_synthesis import BatchGeometry, WarpGeometry, warp
+
+SCENE = Scene(room=(6.0, 2.0, 12.0), freq=0.6, seed=3)
+T_TGT = yaw_pose((0.3, 0.1, 0.0), 0.02)
+T_SRC = yaw_pose((0.35, 0.05, 0.6), 0.06)
+
+
+def _cameras():
+    """Three 64×48 calibrations: two pinholes 6 % apart in focal length and principal point, and a fisheye."""
+    a = create("rectilinear", width=64, height=48, name="a", fx=40.0, fy=40.0, cx=31.5, cy=23.5)
+    b = create("rectilinear", width=64, height=48, name="b", fx=42.4, fy=42.4, cx=33.4, cy=22.1)
+    return [a, b, camera("double_sphere")]
+
+
+def _sample(cam):
+    lut = bake(cam, (cam.width, cam.height), scales=1)
+    rays, valid = lut.rays(0), lut.valid(0)
+    tgt, dist, _ = render(SCENE, cam, T_TGT, rays, valid)
+    src, _, _ = render(SCENE, cam, T_SRC, rays, valid)
+    return (WarpGeometry.build(cam, rays, valid), torch.from_numpy(tgt), torch.from_numpy(src),
+            torch.from_numpy(dist).float()[None])
+
+
+def _errors(out, tgt):
+    """Mean photometric error of every sample over its valid pixels -> (B,)."""
+    v = out["valid"][:, 0]
+    err = (out["image"] - tgt).abs().mean(1)
+    return torch.stack([err[b][v[b]].mean() for b in range(len(err))])
+
+
+def test_each_sample_is_warped_with_its_own_calibration():
+    geoms, tgts, srcs, dists = zip(*[_sample(c) for c in _cameras()], strict=True)
+    tgt, src, D = torch.stack(tgts), torch.stack(srcs), torch.stack(dists)
+    T = torch.tensor(relative_pose(T_TGT, T_SRC), dtype=torch.float32)[None].repeat(3, 1, 1)
+    own = warp(src, D, T, BatchGeometry.select(list(geoms), [0, 1, 2]), "distance")
+    e_own = _errors(own, tgt)
+    assert float(e_own.max()) < 3e-3, e_own
+    # the mixed batch gives each sample exactly what the one-camera path gives it
+    for b, g in enumerate(geoms):
+        alone = warp(src[b:b + 1], D[b:b + 1], T[b:b + 1], g, "distance")
+        torch.testing.assert_close(own["image"][b], alone["image"][0], atol=1e-6, rtol=0)
+        assert torch.equal(own["valid"][b], alone["valid"][0])
+    # another sample's rays and projection: clearly worse (the pinholes differ by 6 %, the fisheye by a model)
+    swapped = warp(src, D, T, BatchGeometry.select(list(geoms), [1, 0, 0]), "distance")
+    e_sw = _errors(swapped, tgt)
+    assert bool((e_sw > 3 * e_own).all()), (e_own, e_sw)  # measured 3.9x, 3.9x and 11x
+    assert float(e_sw.min()) > 0.005
+
+
+def test_mixed_batch_gradients_match_the_one_camera_path():
+    geoms, _, srcs, dists = zip(*[_sample(c) for c in _cameras()[:2]], strict=True)
+    src = torch.stack(srcs)
+    T = torch.tensor(relative_pose(T_TGT, T_SRC), dtype=torch.float32)[None].repeat(2, 1, 1)
+    D = torch.stack(dists).clone().requires_grad_(True)
+    warp(src, D, T, BatchGeometry.select(list(geoms), [1, 0]), "depth")["image"].sum().backward()
+    for b, k in enumerate((1, 0)):
+        Db = torch.stack(dists)[b:b + 1].clone().requires_grad_(True)
+        warp(src[b:b + 1], Db, T[b:b + 1], geoms[k], "depth")["image"].sum().backward()
+        torch.testing.assert_close(D.grad[b], Db.grad[0], atol=1e-5, rtol=1e-4)
+
+
+def test_one_calibration_batch_takes_the_one_camera_path(tmp_path):
+    cams = [c.scaled(32, 24) for c in _cameras()]
+    bank = TableBank.build(cams + [cams[0]], (32, 24), 2, tmp_path, "cpu")
+    assert len(bank) == 4 and bank.geoms[3] is bank.geoms[0]  # the same lens shares one table
+    g = bank.for_batch(torch.tensor([2, 2]))
+    assert g[0] is bank.geoms[2][0] and g[1] is bank.geoms[2][1]
+    mixed = bank.for_batch(torch.tensor([0, 2, 1]))
+    assert isinstance(mixed[0], BatchGeometry) and mixed[1].size == (16, 12)
+    assert mixed[0].rays_cf.shape == (3, 3, 24, 32)
+    # three distinct tables, 2 scales: rays (H, W, 3) + two channel-first copies + masks + params
+    px = 32 * 24 + 16 * 12
+    assert bank.nbytes() == 3 * (px * (9 * 4 + 2)) + sum(4 * len(c.spec.params) * 2 for c in cams)

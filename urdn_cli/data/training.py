@@ -1,0 +1,73 @@
+"""What a training run reads: the datasets of ``cfg.data`` and every calibration they span.
+
+``open_training_data(cfg)`` opens the train split (and val, when its file exists) with the whole
+split checked up front, and returns ``TrainData`` with one training-size camera per distinct
+calibration (``TrainData.cameras``; an item's ``calib`` indexes it). ``data.calib`` forces one
+camera on every sample instead.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..cameras import Camera
+from ..errors import UserError
+
+
+def native_camera(cfg) -> Camera | None:
+    """The calibration at its own size: ``data.calib`` when given, else the dataset's own calibration
+    file of the first training line (KITTI ``calib_cam_to_cam.txt`` / WoodScape JSON), or None."""
+    from ..calib import read_camera
+    from . import frame_paths, read_split, split_path
+
+    if cfg.data.calib:
+        return read_camera(cfg.data.calib, camera=cfg.data.camera or None, rectified=not cfg.data.raw)
+    lines = read_split(split_path(cfg.data.root, cfg.data.split, "train"))
+    if not lines:
+        return None
+    fp = frame_paths(cfg.data.root, lines[0], raw=cfg.data.raw)
+    calib = Path(fp.calib_dir)
+    if calib.is_dir():
+        calib = calib / "calib_cam_to_cam.txt"
+    return read_camera(calib, camera=fp.camera_id, rectified=not cfg.data.raw)
+
+
+def open_training_data(cfg):
+    """Open the train (and, when its split file exists, val) datasets of ``cfg.data`` (interface 3).
+
+    Resolves ``data.size = "auto"`` from the first calibration's aspect ratio and the preset. The
+    training cameras are the dataset's calibrations (or ``data.calib``'s one camera, when given) at the
+    training size."""
+    from ..lut import training_camera
+    from ..train.config import auto_size, parse_size
+    from ..train.trainer import TrainData
+    from . import open_dataset, split_path
+
+    root = Path(cfg.data.root) if cfg.data.root else None
+    if root is None:
+        raise UserError("no dataset: pass --data ROOT (or set [workspace].data in urdn.toml)")
+    if not root.is_dir():
+        raise UserError("dataset root not found", root)
+    kw = dict(split=cfg.data.split, raw=cfg.data.raw, min_speed=cfg.data.min_speed,
+              crop=getattr(cfg.data, "crop", "default"))
+    native = native_camera(cfg) if cfg.data.calib else None
+    train = open_dataset(root, kind="train", augment=cfg.data.augment, size=(64, 64), **kw)
+    if cfg.data.size == "auto":
+        # the first calibration (cropped, for WoodScape) decides the aspect ratio
+        first = (native.width, native.height) if native is not None else next(iter(train.native.values()), None)
+        if first is None:
+            raise UserError("data.size = auto needs a calibration; pass --set data.size=WxH", root)
+        size = auto_size(cfg.run.preset, *first)
+    else:
+        size = parse_size(cfg.data.size)
+    train = train.at_size(size)
+    val = None
+    if split_path(root, cfg.data.split, "val").is_file():
+        val = open_dataset(root, kind="val", augment=False, size=size, **kw)
+    if cfg.data.calib:
+        camera = training_camera(native, size)
+        return TrainData(train, camera, val, root, cfg.data.raw, [camera])
+    cameras = train.calibrations
+    if not cameras:
+        raise UserError("the training split has no usable samples (all static?)", root)
+    return TrainData(train, cameras[0], val, root, cfg.data.raw, cameras)
