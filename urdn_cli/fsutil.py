@@ -1,33 +1,105 @@
-"""Atomic file writing: write to a temporary name beside the target, then rename."""
+"""Atomic file writing and stale temporaries.
+
+Every output is written to a temporary name beside the target, ``.<name>.tmp-<pid>-<token><suffix>``,
+and renamed onto it on success, so a killed or failed write never leaves a truncated file under the
+real name. The temporary is created with mode ``0o666`` filtered by the umask (as ``open`` would),
+not ``mkstemp``'s 0600. Because the writer's pid is in the name, a later write to the same target
+removes the temporaries of processes that no longer exist (``remove_stale``).
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
+import re
+import secrets
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
+
+_STALE = re.compile(r"\.(?:tmp|partial)-(\d+)(?:-|$)")
+
+
+def pid_alive(pid: int) -> bool:
+    """True when a process ``pid`` exists on this machine (ours or another user's)."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def temporary_name(path: Path, suffix: str = ".tmp", kind: str = "tmp") -> Path:
+    """``<folder>/.<name>.<kind>-<pid>-<token><suffix>``: a fresh temporary beside ``path``."""
+    return path.parent / f".{path.name}.{kind}-{os.getpid()}-{secrets.token_hex(4)}{suffix}"
+
+
+def remove_stale(path: str | os.PathLike) -> list[Path]:
+    """Remove the temporaries of ``path`` (files ``.<name>.tmp-PID-*`` and folders
+    ``.<name>.partial-PID*``) whose process ``PID`` is gone; returns what was removed."""
+    path = Path(path)
+    removed: list[Path] = []
+    if not path.parent.is_dir():
+        return removed
+    prefix = f".{path.name}."
+    for p in path.parent.glob(f".{glob_escape(path.name)}.*"):
+        m = _STALE.match(p.name[len(prefix) - 1:])
+        if not m or pid_alive(int(m.group(1))):
+            continue
+        with contextlib.suppress(OSError):
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            else:
+                p.unlink()
+            removed.append(p)
+    return removed
+
+
+def glob_escape(name: str) -> str:
+    return re.sub(r"([*?\[])", r"[\1]", name)
+
+
+def _create(tmp: Path) -> None:
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    os.close(fd)
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path in the target's folder; on success rename it onto ``path``.
 
-    On any exception the temporary file is removed and ``path`` is left untouched, so a killed or
-    failed write never leaves a truncated file under the real name.
+    On any exception the temporary file is removed and ``path`` is left untouched; an OSError
+    raised while writing names ``path``, never the temporary. Stale temporaries of ``path`` left by
+    killed processes are removed first.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or ".tmp", dir=path.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
+    remove_stale(path)
+    tmp = temporary_name(path, suffix or ".tmp")
+    _create(tmp)
     try:
-        yield tmp_path
-        os.replace(tmp_path, path)
-    except BaseException:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException as e:
         with contextlib.suppress(FileNotFoundError):
-            tmp_path.unlink()
+            tmp.unlink()
+        if isinstance(e, OSError):
+            raise _renamed(e, tmp, path) from None
         raise
+
+
+def _renamed(e: OSError, tmp: Path, path: Path) -> OSError:
+    """``e`` with every mention of the temporary replaced by the user's path."""
+    text = (e.strerror or str(e)).replace(str(tmp), str(path)).replace(tmp.name, path.name)
+    out = OSError(e.errno, text, str(path)) if e.errno is not None else OSError(text)
+    if e.errno is None:
+        out.filename = str(path)
+        out.strerror = text
+    return out
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:

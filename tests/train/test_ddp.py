@@ -68,7 +68,7 @@ def test_two_process_ddp_keeps_replicas_in_sync(tmp_path):
             continue
         torch.testing.assert_close(w0[k], w1[k], rtol=0, atol=1e-6, msg=k)
     # the replicas trained (not just sat at the initial weights) and rank 0 alone logged
-    ck = torch.load(tmp_path / "run" / "checkpoints" / "last.pt", weights_only=False)
+    ck = torch.load(tmp_path / "run" / "checkpoints" / "last.pt", weights_only=True)
     assert ck["step"] == 2
     lines = [json.loads(x) for x in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
     assert [r["step"] for r in lines] == [1, 2]

@@ -45,12 +45,12 @@ def test_sigkill_then_resume(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert last.exists()
-    ck = torch.load(last, weights_only=False)  # whole, never truncated
+    ck = torch.load(last, weights_only=True)  # whole, never truncated
     assert 1 <= ck["step"] <= 4
     # a temporary file from the killed write may remain; the resumed run is unaffected by it
     subprocess.run([sys.executable, str(script), str(killed), "1"], env=env, check=True, timeout=300)
-    a = torch.load(ref / "run" / "checkpoints" / "last.pt", weights_only=False)
-    b = torch.load(last, weights_only=False)
+    a = torch.load(ref / "run" / "checkpoints" / "last.pt", weights_only=True)
+    b = torch.load(last, weights_only=True)
     assert a["step"] == b["step"] == 4
     for k, v in a["models"]["depth"].items():
         assert torch.equal(v, b["models"]["depth"][k]), k

@@ -121,5 +121,5 @@ def test_woodscape_fisheye_trains_on_distance_and_validates(tmp_path_factory, tm
     val = out["validation"]
     assert val is not None and val["quantity"] == "distance" and val["n_images"] >= 1
     assert 0 < val["best_constant"]["abs_rel"] < 1
-    ck = torch.load(tmp_path / "r" / "checkpoints" / "last.pt", weights_only=False)
+    ck = torch.load(tmp_path / "r" / "checkpoints" / "last.pt", weights_only=True)
     assert ck["camera"]["model"] == "polynomial"

@@ -39,7 +39,7 @@ def _cfg(tmp_path, *extra):
 
 
 def _weights(path):
-    ck = torch.load(path, map_location="cpu", weights_only=False)
+    ck = torch.load(path, map_location="cpu", weights_only=True)
     return ck, {
         **{"d." + k: v for k, v in ck["models"]["depth"].items()},
         **{"p." + k: v for k, v in ck["models"]["pose"].items()},

@@ -23,8 +23,18 @@ import torch
 from ..cameras import Camera
 from ..errors import UserError
 from ..fsutil import atomic_path, write_text_atomic
+from ..locking import exclusive
 from ..nets import DepthNet, PoseNet, default_output, load_pretrained
-from ..nets.predictor import CHECKPOINT_FORMAT
+from ..nets.checkpoint import FORMAT as CHECKPOINT_FORMAT
+from ..nets.checkpoint import (
+    SCHEMA_VERSION,
+    Checkpoint,
+    check_plain,
+    load_checkpoint,
+    load_weights,
+    rng_state,
+    set_rng_state,
+)
 from . import ddp
 from .config import TrainConfig
 from .objective import ObjectiveSettings, compute
@@ -74,6 +84,11 @@ def seed_everything(seed: int) -> None:
 
 def step_seed(seed: int, step: int, rank: int) -> int:
     return (seed * 1_000_003 + step * 7919 + rank * 104_729) % (2**31 - 1)
+
+
+def list_or(v):
+    """Lists and tuples compare as lists (a checkpoint stores lists)."""
+    return list(v) if isinstance(v, list | tuple) else v
 
 
 def collate(items: list[dict]) -> dict:
@@ -214,6 +229,8 @@ class Trainer:
         cfg = self.cfg
         return {
             "format": CHECKPOINT_FORMAT,
+            "schema_version": SCHEMA_VERSION,
+            "camera_sha256": self.camera.geometry_sha256(),
             "config": cfg.to_dict(),
             "camera": self.camera.to_dict(),
             "cameras": [c.to_dict() for c in self.data.cameras],  # every training calibration (item calib)
@@ -234,19 +251,23 @@ class Trainer:
             "epoch": epoch,
             "batch_in_epoch": batch_in_epoch,
             "counters": dict(counters),
-            "rng": {
-                "torch": torch.get_rng_state(),
-                "numpy": np.random.get_state(),  # noqa: NPY002
-                "python": random.getstate(),
-            },
+            "rng": rng_state(),  # plain data (numpy's state tuple as a dict of a tensor and numbers)
         }
 
     def _save(self, state: dict, *names: str) -> None:
+        """Write ``state`` (plain data only) under each name atomically; beside ``last.pt`` also the
+        small ``model.pt`` (depth weights, camera, size, config, arch: what predict, eval and export need)."""
         if not self.dist.is_main:
             return
+        check_plain(state)
         for name in names:
             with atomic_path(self.ckpt_dir / name, suffix=".pt") as tmp:
                 torch.save(state, tmp)
+            if name == "last.pt":
+                model = {k: v for k, v in state.items() if k not in ("optimizer", "scheduler", "rng")}
+                model["models"] = {"depth": state["models"]["depth"]}
+                with atomic_path(self.ckpt_dir / "model.pt", suffix=".pt") as tmp:
+                    torch.save(model, tmp)
 
     def _save_epoch(self, state: dict, epoch: int) -> None:
         """``epoch_NNN.pt``: the weights, config and step (no optimiser state: a quarter of the size;
@@ -275,14 +296,69 @@ class Trainer:
 
     # ----- the loop -----
     def run(self, stop_after: int | None = None) -> dict:
+        """Train (holding the run folder's lock on the main rank: one writer per run folder)."""
+        if not self.dist.is_main:
+            return self._run(stop_after)
+        with exclusive(self.run_dir, "run folder"):
+            return self._run(stop_after)
+
+    def _resume_checkpoint(self, last: Path) -> Checkpoint:
+        """``last.pt`` read safely and checked against this run (camera content, size, network),
+        before anything in the run folder is written; UserError otherwise."""
+        if not last.is_file():
+            raise UserError("--resume: no checkpoint to resume from", last)
+        ck = load_checkpoint(last, "cpu")
+        if not ck.resumable:
+            raise UserError("--resume: a light checkpoint (no optimiser state); resume from a last.pt", last)
+        if list(ck.size) != list(self.size) or ck.camera_obj().geometry_sha256() != self.camera.geometry_sha256():
+            raise UserError("--resume: the checkpoint belongs to another camera or size "
+                            f"({ck.size[0]}x{ck.size[1]} {ck.camera.get('model')} '{ck.camera.get('name')}')", last)
+        cfg = self.cfg
+        mine = {"encoder_layers": cfg.model.encoder_layers, "super_resolution": cfg.ablation.super_resolution,
+                "scales": list(range(cfg.loss.num_scales))}
+        diff = [f"{k} {ck.arch.get(k)!r} (now {v!r})" for k, v in mine.items() if list_or(ck.arch.get(k)) != list_or(v)]
+        was = (ck.config.get("run") or {}).get("preset")
+        if was and was != cfg.run.preset:
+            diff.insert(0, f"preset {was!r} (now {cfg.run.preset!r})")
+        if diff:
+            raise UserError("--resume: the run was trained with " + ", ".join(diff)
+                            + "; resume it with its own settings", last)
+        return ck
+
+    def _restore(self, ck: Checkpoint, depth, pose, opt, sched) -> None:
+        """Load weights, optimiser, schedule and RNG of ``ck``; UserError when they do not fit."""
+        path = ck.path
+        load_weights(ddp.unwrap(depth), ck.models["depth"], "depth", path)
+        if "pose" not in ck.models:
+            raise UserError("--resume: the checkpoint has no pose network", path)
+        load_weights(ddp.unwrap(pose), ck.models["pose"], "pose", path)
+        try:
+            opt.load_state_dict(ck.optimizer)
+        except (KeyError, ValueError, TypeError, RuntimeError, IndexError) as e:
+            msg = str(e).splitlines()[0][:160] if str(e) else type(e).__name__
+            raise UserError(f"--resume: the optimiser state does not fit this run: {msg}", path) from None
+        old_total = ck.scheduler.get("total_steps")
+        if old_total == sched.total_steps:
+            sched.load_state_dict(ck.scheduler)
+        else:  # the run is being extended (or shortened): the one-cycle schedule for the new length
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                for _ in range(int(ck.step)):
+                    sched.step()
+        try:
+            set_rng_state(ck.rng)
+        except ValueError as e:
+            raise UserError(f"--resume: {e}", path) from None
+
+    def _run(self, stop_after: int | None = None) -> dict:
         cfg = self.cfg
         d = self.dist
+        ck = self._resume_checkpoint(self.ckpt_dir / "last.pt") if self.resume else None
         if d.is_main:
             self.run_dir.mkdir(parents=True, exist_ok=True)
-            # temporary files of a checkpoint write cut short by a kill (the real files are whole)
+            # temporaries of writes cut short by a kill (the real files are whole): ours, and the old mkstemp ones
             for stale in self.ckpt_dir.glob(".*.pt") if self.ckpt_dir.is_dir() else ():
                 stale.unlink(missing_ok=True)
-            write_text_atomic(self.run_dir / "config.toml", cfg.to_toml(self.resolved()))
         geom = self._geometry()
         depth, pose = self._models()
         self.depth, self.pose = depth, pose  # the trained networks, for callers (and the DDP test)
@@ -307,31 +383,20 @@ class Trainer:
         step, epoch, start_b = 0, 0, 0
         counters = {"skipped_steps": 0, "empty_steps": 0, "nonfinite_steps": 0}
         last = self.ckpt_dir / "last.pt"
-        if self.resume:
-            if not last.is_file():
-                raise UserError("--resume: no checkpoint to resume from", last)
-            ck = torch.load(last, map_location=self.device, weights_only=False)
-            if list(ck.get("size", [])) != list(self.size) or ck.get("camera") != self.camera.to_dict():
-                raise UserError("--resume: the checkpoint belongs to another camera or size", last)
-            ddp.unwrap(depth).load_state_dict(ck["models"]["depth"])
-            ddp.unwrap(pose).load_state_dict(ck["models"]["pose"])
-            opt.load_state_dict(ck["optimizer"])
-            old_total = ck["scheduler"].get("total_steps")
-            if old_total == sched.total_steps:
-                sched.load_state_dict(ck["scheduler"])
-            else:  # the run is being extended (or shortened): the one-cycle schedule for the new length
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    for _ in range(int(ck["step"])):
-                        sched.step()
-            step, epoch, start_b = int(ck["step"]), int(ck["epoch"]), int(ck["batch_in_epoch"])
-            counters.update(ck.get("counters", {}))
-            torch.set_rng_state(ck["rng"]["torch"].cpu())
-            np.random.set_state(ck["rng"]["numpy"])  # noqa: NPY002
-            random.setstate(ck["rng"]["python"])
+        if ck is not None:
+            self._restore(ck, depth, pose, opt, sched)
+            step, epoch, start_b = ck.step, ck.epoch, ck.batch_in_epoch
+            counters.update(ck.counters)
+        if d.is_main:  # every check passed: now the run folder is written
+            write_text_atomic(self.run_dir / "config.toml", cfg.to_toml(self.resolved()))
+        if ck is not None:
             self._truncate_metrics(step)
+            old_total = ck.scheduler.get("total_steps")
             if old_total != sched.total_steps:
                 self._log({"step": step, "note": f"schedule length changed from {old_total} to {total} steps"})
+            if start_b == 0 and epoch > 0 and not (self.ckpt_dir / f"epoch_{epoch:03d}.pt").is_file():
+                # the end-of-epoch checkpoint's write was cut short by a kill: write it again
+                self._save_epoch(self._state(depth, pose, opt, sched, step, epoch, 0, counters), epoch)
         depth_m, pose_m = ddp.wrap(depth, d, self.device), ddp.wrap(pose, d, self.device)
         depth_m.train()
         pose_m.train()
