@@ -1,0 +1,91 @@
+"""The training DataLoader: DistributedSampler order, per-sample seeds, worker-count independence, resume."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+import torch
+
+from urdn_cli.train.loader import EpochBatches, TrainLoader, collate, default_workers, resolve_workers
+
+
+class RandomItems(torch.utils.data.Dataset):
+    """Items that draw from all three global RNGs, as augmenting datasets do."""
+
+    def __init__(self, n: int):
+        self.n = n
+
+    def __len__(self):
+        return self.n
+
+    def __getitem__(self, i):
+        return {"index": i, "t": torch.rand(3), "np": torch.tensor(np.random.rand(2)),  # noqa: NPY002
+                "py": torch.tensor(random.random()), "mask": torch.ones(1, 2, 2) if i % 5 else torch.zeros(1, 2, 2)}
+
+
+@pytest.mark.parametrize(("n", "world"), [(10, 1), (10, 3), (9, 3), (7, 2)])
+def test_order_is_distributed_samplers(n, world):
+    for rank in range(world):
+        for epoch in (0, 1, 5):
+            ref = torch.utils.data.DistributedSampler(range(n), num_replicas=world, rank=rank, shuffle=True,
+                                                      seed=11, drop_last=True)
+            ref.set_epoch(epoch)
+            s = EpochBatches(n, 2, seed=11, rank=rank, world_size=world)
+            assert s.order(epoch) == list(ref)
+            assert len(s) == len(ref) // 2
+
+
+def test_ranks_split_an_epoch_without_overlap():
+    orders = [EpochBatches(20, 3, seed=2, rank=r, world_size=4).order(3) for r in range(4)]
+    flat = [i for o in orders for i in o]
+    assert len(flat) == len(set(flat)) == 20
+
+
+def _batches(loader, epoch, start=0):
+    return [b for b in loader.epoch(epoch, start)]
+
+
+def _same(a, b):
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        assert x.keys() == y.keys()
+        for k in x:
+            assert torch.equal(x[k], y[k]) if torch.is_tensor(x[k]) else x[k] == y[k], k
+
+
+def test_batches_do_not_depend_on_workers_and_resume_exactly():
+    data = RandomItems(12)
+    inproc = TrainLoader(data, 2, seed=4, workers=0)
+    pooled = TrainLoader(data, 2, seed=4, workers=2, prefetch=3)
+    try:
+        for epoch in (0, 1):
+            a, b = _batches(inproc, epoch), _batches(pooled, epoch)
+            assert len(a) == 6
+            _same(a, b)
+            # an epoch entered at batch 4 (a resumed run) sees batches 4 and 5 exactly
+            _same(_batches(pooled, epoch, 4), a[4:])
+            _same(_batches(inproc, epoch, 4), a[4:])
+        e0, e1 = _batches(inproc, 0), _batches(inproc, 1)
+        assert not torch.equal(e0[0]["t"], e1[0]["t"])  # another epoch: other draws
+        assert sorted(int(i) for b in e0 for i in b["index"]) == list(range(12))
+        # every sample of an epoch has its own seed: no two draws repeat
+        rows = [tuple(r.tolist()) for b in e0 for r in b["t"]]
+        assert len(set(rows)) == len(rows) == 12
+    finally:
+        pooled.close()
+
+
+def test_mask_full_is_decided_on_the_cpu():
+    full = collate([{"mask": torch.ones(1, 2, 2)}, {"mask": torch.ones(1, 2, 2)}])
+    part = collate([{"mask": torch.ones(1, 2, 2)}, {"mask": torch.zeros(1, 2, 2)}])
+    assert full["mask_full"] is True and part["mask_full"] is False
+    assert "mask_full" not in collate([{"x": torch.ones(1)}])
+
+
+def test_worker_defaults():
+    assert default_workers(1) == 0 and default_workers(2) == 1 and default_workers(16) == 8
+    assert resolve_workers(3) == 3 and resolve_workers(0) == 0
+    assert resolve_workers(-1, cached=True) == 0
+    assert resolve_workers(-1) == default_workers()
