@@ -1,7 +1,7 @@
 """`urdn synth [OUT]`: write a synthetic driving dataset in the KITTI raw or WoodScape layout.
 
 Defaults: flags, then ``urdn.toml`` (``[synth]`` table: camera, layout, size, sequences, frames, seed,
-fps, dynamic, stereo, lidar_step; OUT defaults to ``[workspace].data``), then the built-ins below.
+fps, dynamic, stereo, dates, lidar_step; OUT defaults to ``[workspace].data``), then the built-ins below.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from ..errors import UserError
 from .common import console, handle_errors, parse_size, print_json
 
 BUILTIN = {"camera": "kitti", "layout": None, "size": None, "sequences": 3, "frames": 20, "seed": 0,
-           "fps": None, "dynamic": False, "stereo": False, "lidar_step": 0.09}
+           "fps": None, "dynamic": False, "stereo": False, "dates": 1, "lidar_step": 0.09}
 
 
 def synth(
@@ -24,7 +24,9 @@ def synth(
     camera: str = typer.Option(None, "--camera",
                                help="Preset (kitti, kitti_rect, woodscape_fv) or a calibration file. (default: kitti)"),
     layout: str = typer.Option(None, "--layout",
-                               help="kitti or woodscape (default: woodscape for woodscape_fv, else kitti)."),
+                               help="kitti, woodscape (one camera, consecutive ids) or woodscape_release (four "
+                                    "cameras, (previous, current) pairs, as the release ships). "
+                                    "(default: woodscape for woodscape_fv, else kitti)"),
     size: str = typer.Option(None, "--size",
                              help="Render the same lens at WxH (camera scaled by the pixel-centre rule)."),
     sequences: int = typer.Option(None, "--sequences",
@@ -37,6 +39,9 @@ def synth(
                                  help="Add one independently moving car. (default: static)"),
     stereo: bool = typer.Option(None, "--stereo/--mono",
                                 help="KITTI layout: also camera 03 (image_03, 'r' training lines). (default: mono)"),
+    dates: int = typer.Option(None, "--dates",
+                              help="KITTI layout, kitti camera: recording dates 1..5, each with its own (perturbed) "
+                                   "calibration per camera, and Monodepth2's eigen_zhou split. (default: 1)"),
     lidar_step: float = typer.Option(None, "--lidar-step",
                                      help="LiDAR azimuth step in degrees (thin it for small tests). (default: 0.09)"),
     threads: int = typer.Option(1, "--threads", help="Torch CPU threads while rendering."),
@@ -45,7 +50,7 @@ def synth(
     """Render a procedural street (road, pavements, façades, cars, poles) along an ego trajectory and write
     images, dense depth/distance, LiDAR, odometry, timestamps, calibration and Eigen-style splits."""
     _synth(out, dict(camera=camera, layout=layout, size=size, sequences=sequences, frames=frames, seed=seed,
-                     fps=fps, dynamic=dynamic, stereo=stereo, lidar_step=lidar_step), threads, as_json)
+                     fps=fps, dynamic=dynamic, stereo=stereo, dates=dates, lidar_step=lidar_step), threads, as_json)
 
 
 def _resolve(given: dict, out: Path | None) -> tuple[Path, dict]:
@@ -77,7 +82,7 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
     opts = SynthOptions(out=out, camera=str(o["camera"]), layout=o["layout"], size=wh, sequences=int(o["sequences"]),
                         frames=int(o["frames"]), seed=int(o["seed"]),
                         fps=None if o["fps"] is None else float(o["fps"]), dynamic=bool(o["dynamic"]),
-                        stereo=bool(o["stereo"]), lidar_azimuth_step=step, threads=threads)
+                        stereo=bool(o["stereo"]), dates=int(o["dates"]), lidar_azimuth_step=step, threads=threads)
     bar = Progress(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                    console=console(stderr=True), transient=as_json)
     task = None

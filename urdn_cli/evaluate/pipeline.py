@@ -136,6 +136,8 @@ def evaluate(
     abs_sum, sq_sum, count = np.zeros(nb), np.zeros(nb), np.zeros(nb, np.int64)
     per_image: list[dict] = []
     gts: list[np.ndarray] = []
+    calib_keys = [calibration_key(ln, fp, layout) for ln, fp in zip(lines, fps, strict=True)]
+    gts_by_calib: dict[str, list[np.ndarray]] = {}
     sample = None
     for i, pred in zip(track(list(range(len(lines))), "evaluating"), pred_iter, strict=False):
         if not np.isfinite(pred).all():
@@ -145,8 +147,10 @@ def evaluate(
             res = evaluate_image(gtruth.maps[i], pred, protocol)
         except ValueError as e:
             raise UserError(f"split line {i + 1} {texts[i]!r}: {e}", split_path) from None
-        per_image.append({"index": i, "line": texts[i], "n_pixels": res.n_pixels, "ratio": res.ratio,
-                          **res.errors})
+        per_image.append({"index": i, "line": texts[i], "calibration": calib_keys[i], "n_pixels": res.n_pixels,
+                          "ratio": res.ratio, **res.errors})
+        if not median_scaling:
+            gts_by_calib.setdefault(calib_keys[i], []).append(res.gt)
         if not details:
             continue
         gts.append(res.gt)
@@ -185,12 +189,36 @@ def evaluate(
                       if predictor is not None else {"predictions": str(predictions)}),
         "scale_aware": scale_aware,
         "metrics": {k: metrics[k] for k in METRICS},
+        "by_calibration": by_calibration(per_image, gts_by_calib),
         "warnings": warnings,
     }
     if details and gts and not median_scaling:
         report["best_constant"] = best_constant(gts)
     by_distance = {"edges": edges, "abs_rel_sum": abs_sum, "sq_sum": sq_sum, "count": count}
     return EvalResult(report, per_image, by_distance, sample, warnings)
+
+
+def calibration_key(line, fp, layout: str) -> str:
+    """The calibration a split line is scored under: ``<date>/image_<cam>`` (KITTI: each date and camera
+    its own calibration) or ``<car>/<camera>`` (WoodScape)."""
+    if layout == "kitti":
+        return f"{Path(fp.calib_dir).name}/image_{fp.camera_id}"
+    from ..data.crops import car_of
+
+    return f"{car_of(line.frame)}/{fp.camera_id}"
+
+
+def by_calibration(per_image: list[dict], gts: dict[str, list[np.ndarray]]) -> dict:
+    """Per calibration (first-seen order): its image count, the seven metrics averaged over its images,
+    and (without median scaling) its own best constant depth."""
+    out: dict[str, dict] = {}
+    for key in dict.fromkeys(r["calibration"] for r in per_image):
+        rows = [r for r in per_image if r["calibration"] == key]
+        m = mean_errors(rows)
+        out[key] = {"n_images": len(rows), "metrics": {k: m[k] for k in METRICS}}
+        if gts.get(key):
+            out[key]["best_constant"] = best_constant(gts[key])
+    return out
 
 
 def best_constant(gts: list[np.ndarray]) -> dict:

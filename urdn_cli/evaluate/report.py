@@ -31,6 +31,16 @@ def table(report: dict):
         t.add_column(HEADERS[k] + (" ↓" if LOWER_IS_BETTER[k] else " ↑"), justify="right")
     ev = report["evaluated"]
     name = Path(ev.get("checkpoint") or ev.get("predictions") or "?").name
+    by = report.get("by_calibration") or {}
+    if len(by) > 1:  # one row per calibration, then the total
+        t.add_column("best const. abs rel", justify="right")
+        for key, r in by.items():
+            c = r.get("best_constant")
+            t.add_row(f"{key} ({r['n_images']})", *(f"{r['metrics'][k]:.3f}" for k in METRICS),
+                      f"{c['abs_rel']:.3f}" if c else "-")
+        t.add_row(f"{name} (all {report['n_images']})", *(f"{report['metrics'][k]:.3f}" for k in METRICS), "",
+                  style="bold")
+        return t
     t.add_row(name, *(f"{report['metrics'][k]:.3f}" for k in METRICS))
     return t
 
@@ -43,11 +53,11 @@ def write_report(report: dict, path: str | Path) -> Path:
 def write_per_image_csv(rows: list[dict], path: str | Path) -> Path:
     """One row per image: index, line, n_pixels, ratio and the seven metrics."""
     buf = io.StringIO()
-    cols = ["index", "line", "n_pixels", "ratio", *METRICS]
+    cols = ["index", "line", "calibration", "n_pixels", "ratio", *METRICS]
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: (f"{r[k]:.9g}" if isinstance(r[k], float) else r[k]) for k in cols})
+        w.writerow({k: (f"{r.get(k, '')}" if not isinstance(r.get(k), float) else f"{r[k]:.9g}") for k in cols})
     return write_text_atomic(path, buf.getvalue())
 
 

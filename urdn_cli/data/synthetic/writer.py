@@ -15,6 +15,12 @@ KITTI layout (``OUT/``)::
         (the same exposures, stamped by another clock), so matching goes by nearest timestamp.
     splits/eigen/{train,val,test}_files.txt    ("<date>/<drive>_sync %010d l"; whole drives per split)
 
+With ``dates`` > 1 (the ``kitti`` preset, ``--dates N``): N recording dates (2011_09_26, _28, _29, _30,
+10_03), ``sequences`` drives each, and every date and camera its own calibration: 2011_09_26 keeps
+KITTI's values, the others are perturbed per camera by a few per cent (``perturbed_cameras``). The
+split is Monodepth2's: ``splits/eigen_zhou/{train,val}_files.txt`` and ``splits/eigen/test_files.txt``
+(also ``splits/eigen/{train,val}_files.txt``), every split with both cameras when ``stereo``.
+
 WoodScape layout (``OUT/``): ids are consecutive frames of a sequence; ``previous_images`` holds the
 frame before each id (the same picture as the previous id's, when there is one)::
 
@@ -24,6 +30,17 @@ frame before each id (the same picture as the previous id's, when there is one):
     synthetic_gt/dense_depth/{id}_FV.npy, synthetic_gt/dense_distance/{id}_FV.npy
     synthetic_gt/lidar/{id}_FV.bin    (float32 x, y, z, reflectance in the ISO 8855 vehicle frame)
     splits/eigen/{train,val,test}_files.txt   ("00012_FV"; ids with both neighbours in their sequence)
+
+WoodScape release layout (``--layout woodscape_release``), the shape the public release ships in:
+(previous, current) pairs only, four cameras (FV, MVL, MVR, RV, each its own mount and lens) per id,
+ids sampled ``RELEASE_ID_STRIDE`` frames apart (so id k+1 never continues id k)::
+
+    rgb_images/{id}_{cam}.png, previous_images/{id}_{cam}_prev.png     (the previous frame: 1/fps earlier)
+    calibration_data/calibration/{id}_{cam}.json     (one per image; the same lens on every id)
+    vehicle_data/{rgb_images,previous_images}/{id}_{cam}.json
+    synthetic_gt/{dense_depth,dense_distance}/{id}_{cam}.npy, synthetic_gt/lidar/{id}_{cam}.bin
+        (each camera's sweep from a LiDAR 0.35 m above that camera, points in the vehicle frame)
+    splits/eigen/{train,val,test}_files.txt          (OmniDet's lines: "00012_FV.png")
 
 Timing: frame k of a sequence is exposed at k/fps plus a jitter of up to ±2 ms; the LiDAR sweep and
 the OXTS record are taken at the same instant. The OXTS unit sits at the vehicle origin.
@@ -48,6 +65,8 @@ from . import presets as P
 
 DATE = "2011_09_26"
 BASE_TIME = _dt.datetime(2011, 9, 26, 13, 2, 25)
+#: KITTI raw's five recording dates (the Eigen-Zhou split spans all of them)
+KITTI_DATES = ("2011_09_26", "2011_09_28", "2011_09_29", "2011_09_30", "2011_10_03")
 LAT0, LON0, ALT0 = 49.011212804408, 8.4228850417969, 112.83
 WOODSCAPE_SIDE = "FV"
 
@@ -72,6 +91,7 @@ class SynthOptions:
     fps: float | None = None  # default: the layout's (LAYOUT_FPS)
     dynamic: bool = False
     stereo: bool = False  # kitti layout: also camera 03 (image_03) and "r" training lines
+    dates: int = 1  # kitti layout: recording dates, each with its own calibration (1..5)
     lidar_azimuth_step: float = 0.09
     antialias: str = "quincunx"
     overwrite: bool = False
@@ -212,7 +232,8 @@ def kitti_velo_to_cam_text() -> str:
             "delta_f: 0.000000e+00 0.000000e+00\ndelta_c: 0.000000e+00 0.000000e+00\n")
 
 
-def woodscape_json(camera: Camera, T_vehicle_from_cam: np.ndarray, preset: str | None) -> dict:
+def woodscape_json(camera: Camera, T_vehicle_from_cam: np.ndarray, preset: str | None,
+                   name: str = WOODSCAPE_SIDE) -> dict:
     """WoodScape calibration JSON of a ``polynomial`` camera (as ``00000_FV.json``)."""
     p = camera.params
     if preset == "woodscape_fv" and np.allclose(T_vehicle_from_cam, P.woodscape_T_vehicle_from_cam()):
@@ -227,8 +248,50 @@ def woodscape_json(camera: Camera, T_vehicle_from_cam: np.ndarray, preset: str |
             "k1": p["k1"], "k2": p["k2"], "k3": p["k3"], "k4": p["k4"], "model": "radial_poly",
             "poly_order": 4, "width": float(camera.width),
         },
-        "name": WOODSCAPE_SIDE,
+        "name": name,
     }
+
+
+#: the release layout's four cameras: the FV preset's lens and mount, and the other three with their
+#: own lens (the FV polynomial with k1..k4 scaled and the principal point offset as listed) and mount
+#: (position in the ISO 8855 vehicle frame, yaw left of forward and pitch below the horizon, degrees)
+RELEASE_CAMERAS = {
+    "FV": dict(scale=1.0, offset=(3.942, -3.093), position=(3.7484, 0.0, 0.66017), yaw=0.0, pitch=None),
+    "MVL": dict(scale=0.985, offset=(-2.61, 4.17), position=(2.08, 0.93, 1.01), yaw=90.0, pitch=38.0),
+    "MVR": dict(scale=1.012, offset=(1.87, -5.02), position=(2.08, -0.93, 1.01), yaw=-90.0, pitch=38.0),
+    "RV": dict(scale=0.993, offset=(-4.40, 2.31), position=(-1.02, 0.02, 0.91), yaw=180.0, pitch=28.0),
+}
+RELEASE_ID_STRIDE = 6
+
+
+def look(position, yaw_deg: float, pitch_deg: float) -> np.ndarray:
+    """T_vehicle_from_cam (4, 4) of a camera at ``position`` looking ``yaw_deg`` left of forward and
+    ``pitch_deg`` below the horizon, level (x right, y down, z along the view)."""
+    y, p = np.radians(yaw_deg), np.radians(pitch_deg)
+    f = np.array([np.cos(p) * np.cos(y), np.cos(p) * np.sin(y), -np.sin(p)])
+    r = np.array([np.sin(y), -np.cos(y), 0.0])
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([r, np.cross(f, r), f])
+    T[:3, 3] = position
+    return T
+
+
+def release_rigs(size: tuple[int, int] | None) -> dict[str, tuple[Camera, np.ndarray]]:
+    """(camera at ``size`` (default 1280×966), T_vehicle_from_cam) of each of the release's four cameras."""
+    fv = P.woodscape_camera()
+    out = {}
+    for name, c in RELEASE_CAMERAS.items():
+        p = dict(fv.params)
+        for k in ("k1", "k2", "k3", "k4"):
+            p[k] = float(f"{p[k] * c['scale']:.6g}")
+        p["cx"] = fv.width / 2 - 0.5 + c["offset"][0]
+        p["cy"] = fv.height / 2 - 0.5 + c["offset"][1]
+        cam = Camera("polynomial", p, fv.width, fv.height, name=name)
+        if size is not None:
+            cam = cam.scaled(*size)
+        T = P.woodscape_T_vehicle_from_cam() if c["pitch"] is None else look(c["position"], c["yaw"], c["pitch"])
+        out[name] = (cam, T)
+    return out
 
 
 def oxts_record(state: dict, i: int, scale: float, mx0: float, my0: float) -> str:
@@ -314,20 +377,26 @@ def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None =
     """
     cam, preset = resolve_camera(opts.camera)
     layout = opts.layout or ("woodscape" if preset == "woodscape_fv" else "kitti")
-    if layout not in ("kitti", "woodscape"):
-        raise UserError(f"--layout must be kitti or woodscape, got {layout!r}")
+    if layout not in ("kitti", "woodscape", "woodscape_release"):
+        raise UserError(f"--layout must be kitti, woodscape or woodscape_release, got {layout!r}")
+    if not 1 <= opts.dates <= len(KITTI_DATES):
+        raise UserError(f"--dates must be 1..{len(KITTI_DATES)}, got {opts.dates}")
+    if opts.dates > 1 and (layout != "kitti" or preset != "kitti"):
+        raise UserError("--dates N > 1 perturbs KITTI's own calibration: it needs --layout kitti --camera kitti")
+    if layout == "woodscape_release" and preset != "woodscape_fv":
+        raise UserError("--layout woodscape_release renders the release's four lenses: use --camera woodscape_fv")
     if opts.frames < 3:
         raise UserError(f"--frames must be at least 3 (each sample needs t-1 and t+1), got {opts.frames}")
     if opts.sequences < 1:
         raise UserError(f"--sequences must be at least 1, got {opts.sequences}")
     if opts.fps is None:
-        opts = replace(opts, fps=LAYOUT_FPS[layout])
+        opts = replace(opts, fps=LAYOUT_FPS["woodscape" if layout == "woodscape_release" else layout])
     if opts.fps <= 0:
         raise UserError(f"--fps must be positive, got {opts.fps}")
     out = Path(opts.out)
     if out.exists() and (not out.is_dir() or any(out.iterdir())) and not opts.overwrite:
         raise UserError("output exists and is not empty (choose another folder)", out)
-    setup = make_setup(opts, layout)
+    setup = make_setup(opts, "woodscape" if layout == "woodscape_release" else layout)
     import torch
 
     threads = torch.get_num_threads()
@@ -337,7 +406,7 @@ def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None =
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
     try:
-        fn = _write_kitti if layout == "kitti" else _write_woodscape
+        fn = {"kitti": _write_kitti, "woodscape": _write_woodscape, "woodscape_release": _write_release}[layout]
         summary = fn(opts, setup, tmp, progress)
         if out.exists():
             shutil.rmtree(out) if out.is_dir() else out.unlink()
@@ -351,17 +420,108 @@ def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None =
     return summary
 
 
-def _write_splits(root: Path, lines: dict[str, list[str]]) -> None:
-    d = root / "splits" / "eigen"
+def _write_splits(root: Path, lines: dict[str, list[str]], name: str = "eigen") -> None:
+    d = root / "splits" / name
     d.mkdir(parents=True, exist_ok=True)
     for kind, ls in lines.items():
         (d / f"{kind}_files.txt").write_text("".join(x + "\n" for x in ls))
 
 
+def perturbed_cameras(kitti_cams: dict, rng: np.random.Generator, focal: float = 0.03,
+                      centre: float = 0.015, distortion: float = 0.08) -> dict:
+    """KITTI calibration entries with cameras 02 and 03 perturbed as another recording date's would be:
+    each raw K's focal length scaled by 1 ± ``focal`` (fy with it, ± 0.3 % more), its principal point
+    moved by ± ``centre`` of the image size, each distortion coefficient scaled by 1 ± ``distortion``;
+    the rectified P_rect_02/03 share one perturbed focal length and principal point (they are one
+    rectified camera, 0.54 m apart: P_rect_03[3] = −fx·b scales with fx). Values are rounded to the
+    7 significant digits KITTI's text holds."""
+    out = {cid: {k: list(v) for k, v in e.items()} for cid, e in kitti_cams.items()}
+    for cid in ("02", "03"):
+        e = out[cid]
+        W, H = e["S"]
+        f = 1 + rng.uniform(-focal, focal)
+        K = e["K"]
+        K[0] *= f
+        K[4] *= f * (1 + rng.uniform(-0.003, 0.003))
+        K[2] += rng.uniform(-centre, centre) * W
+        K[5] += rng.uniform(-centre, centre) * H
+        e["D"] = [d * (1 + rng.uniform(-distortion, distortion)) for d in e["D"]]
+    f = 1 + rng.uniform(-focal, focal)
+    du, dv = (rng.uniform(-centre, centre) * v for v in out["02"]["S_rect"])
+    for cid in ("02", "03"):
+        Pm = out[cid]["P_rect"]
+        Pm[0] *= f
+        Pm[5] *= f
+        Pm[3] *= f
+        Pm[2] += du
+        Pm[6] += dv
+    for e in out.values():
+        for key in ("K", "D", "P_rect"):
+            e[key] = [float(f"{float(v):e}") for v in e[key]]
+    return out
+
+
+def date_setup(setup: Setup, kitti_cams: dict) -> Setup:
+    """``setup`` (the kitti preset's, with ``--stereo`` or without) with cameras 02 and 03 rebuilt from
+    ``kitti_cams`` (another date's calibration); the mounts are the same."""
+    def raw(c, name):
+        K, D = c["K"], c["D"]
+        return Camera("brown_conrady", dict(fx=K[0], fy=K[4], cx=K[2], cy=K[5], k1=D[0], k2=D[1], p1=D[2],
+                                            p2=D[3], k3=D[4]), int(c["S"][0]), int(c["S"][1]), name=name)
+
+    def rect(c, name):
+        Pm = c["P_rect"]
+        return Camera("rectilinear", dict(fx=Pm[0], fy=Pm[5], cx=Pm[2], cy=Pm[6]), int(c["S_rect"][0]),
+                      int(c["S_rect"][1]), name=name)
+
+    def rig(r, cam):
+        return P.Rig(cam, r.T_vehicle_from_cam, r.T_vehicle_from_lidar)
+
+    right = None
+    if setup.right is not None:
+        right = (rig(setup.right[0], raw(kitti_cams["03"], "kitti_03")),
+                 rig(setup.right[1], rect(kitti_cams["03"], "kitti_rect_03")))
+    return Setup(rig(setup.raw, raw(kitti_cams["02"], setup.raw.camera.name)),
+                 rig(setup.rect, rect(kitti_cams["02"], "kitti_rect_02")), kitti_cams, setup.scale, setup.preset,
+                 right)
+
+
 def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
+    """Every date's drives (one date unless ``opts.dates`` > 1) and the splits."""
+    multi = opts.dates > 1
+    n_rigs = 2 if setup.right is not None else 1
+    counter = {"done": 0, "total": opts.dates * opts.sequences * (2 * opts.frames + 2) * n_rigs}
+    lines: dict[str, list[str]] = {}
+    drives, cameras = [], {}
+    for d in range(opts.dates):
+        date = KITTI_DATES[d]
+        su = setup
+        if d > 0:
+            rng = np.random.default_rng(np.random.SeedSequence([opts.seed, d, 2011]))
+            su = date_setup(setup, perturbed_cameras(setup.kitti_cams, rng))
+        res = _write_kitti_date(opts, su, root, date, d, progress, counter, multi)
+        drives += res["drives"]
+        cameras[date] = {cid: r.camera.to_dict() for cid, r in (("02", su.raw), *((("03", su.right[0]),)
+                                                                                 if su.right else ()))}
+        for kind, ls in res["lines"].items():
+            lines.setdefault(kind, []).extend(ls)
+    _write_splits(root, lines)
+    if multi:
+        _write_splits(root, {k: lines[k] for k in ("train", "val")}, "eigen_zhou")
+    out = {"sequences": opts.sequences, "frames": opts.frames, "drives": drives,
+           "camera": setup.raw.camera.to_dict(), "rectified_camera": setup.rect.camera.to_dict(),
+           "splits": {k: len(v) for k, v in lines.items()}, "rendered": counter["done"]}
+    if multi:
+        out.update(dates=list(KITTI_DATES[:opts.dates]), cameras=cameras)
+    return out
+
+
+def _write_kitti_date(opts: SynthOptions, setup: Setup, root: Path, date: str, di: int, progress, counter: dict,
+                      multi: bool) -> dict:
     from . import lidar
     from .render import CameraRenderer
 
+    DATE = date
     date_dir = root / DATE
     date_dir.mkdir(parents=True)
     (date_dir / "calib_cam_to_cam.txt").write_text(kitti_cam_to_cam_text(setup.kitti_cams))
@@ -380,15 +540,18 @@ def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict
                  for cid, (raw, rect) in rigs.items()}
     T_vehicle_from_velo = setup.raw.T_vehicle_from_lidar
     N = opts.frames
-    total = opts.sequences * (2 * N + 2) * len(rigs)
-    done = 0
+    total = counter["total"]
+    done = counter["done"]
     split_of = split_sequences(opts.sequences)
     lines: dict[str, list[str]] = {k: [] for k in split_of}
     scale = np.cos(LAT0 * np.pi / 180)
     mx0, my0 = KF.latlon_to_mercator(LAT0, LON0, scale)
     drives = []
     for s in range(opts.sequences):
-        seq = SyntheticSequence(opts, s, -1, N)
+        seq = SyntheticSequence(opts, s + di * opts.sequences, -1, N)  # every date its own streets
+        if di:
+            day = _dt.datetime.strptime(DATE, "%Y_%m_%d") - BASE_TIME.replace(hour=0, minute=0, second=0)
+            seq.t0_ns += int(day.total_seconds()) * 10**9 - di * opts.sequences * 600 * 10**9
         scans: dict[int, Path] = {}
         drive = f"{DATE}_drive_{s + 1:04d}"
         drives.append(drive)
@@ -433,12 +596,10 @@ def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict
                 (d / "oxts" / "data" / f"{name}.txt").write_text(oxts_record(state, i, scale, mx0, my0))
         for kind, seqs in split_of.items():
             if s in seqs:
-                sides = ("l", "r") if kind == "train" and "03" in rigs else ("l",)
+                sides = ("l", "r") if (kind == "train" or multi) and "03" in rigs else ("l",)
                 lines[kind] += [f"{DATE}/{drive}_sync {f:010d} {side}" for f in range(1, N - 1) for side in sides]
-    _write_splits(root, lines)
-    return {"sequences": opts.sequences, "frames": N, "drives": drives,
-            "camera": setup.raw.camera.to_dict(), "rectified_camera": setup.rect.camera.to_dict(),
-            "splits": {k: len(v) for k, v in lines.items()}, "rendered": done}
+    counter["done"] = done
+    return {"drives": drives, "lines": lines}
 
 
 def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
@@ -515,4 +676,63 @@ def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> 
                 lines[kind] += [f"{fid}_{side}" for fid in ids[1:-1]]
     _write_splits(root, lines)
     return {"sequences": opts.sequences, "frames": N, "ids": next_id, "camera": cam.to_dict(),
+            "splits": {k: len(v) for k, v in lines.items()}, "rendered": done}
+
+
+def _write_release(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
+    """The WoodScape release layout (module docstring): ``sequences`` × ``frames`` ids, four cameras each."""
+    from . import lidar
+    from .render import CameraRenderer
+
+    dirs = {k: root / k for k in ("rgb_images", "previous_images", "calibration_data/calibration",
+                                  "vehicle_data/rgb_images", "vehicle_data/previous_images",
+                                  "synthetic_gt/dense_depth", "synthetic_gt/dense_distance",
+                                  "synthetic_gt/lidar")}
+    for d in dirs.values():
+        d.mkdir(parents=True)
+    rigs = release_rigs((setup.raw.camera.width, setup.raw.camera.height))
+    renderers = {n: CameraRenderer(c, T, opts.antialias, device=opts.device) for n, (c, T) in rigs.items()}
+    jsons = {n: json.dumps(woodscape_json(c, T, None, n), indent=2, sort_keys=True) + "\n"
+             for n, (c, T) in rigs.items()}
+    N, stride = opts.frames, RELEASE_ID_STRIDE
+    total = opts.sequences * N * len(rigs) * 2
+    done = 0
+    split_of = split_sequences(opts.sequences)
+    lines: dict[str, list[str]] = {k: [] for k in split_of}
+    next_id = 0
+    for s in range(opts.sequences):
+        # capture k·stride is id k's current frame; the frame 1/fps before it is its previous one
+        seq = SyntheticSequence(opts, s, 0, N * stride)
+        ids = []
+        for n in range(N):
+            i = n * stride + 1
+            fid = f"{next_id:05d}"
+            next_id += 1
+            ids.append(fid)
+            for cam, r in renderers.items():
+                name = f"{fid}_{cam}"
+                for which, j, folder in (("prev", i - 1, "previous_images"), ("cur", i, "rgb_images")):
+                    frame = r.render(seq.world, float(seq.times[j]), seq.pose(j))
+                    vehicle = {"timestamp": int(seq.ns(j) // 1000), "ego_speed": float(seq.state["speed"][j] * 3.6)}
+                    png = dirs[folder] / (f"{name}_prev.png" if which == "prev" else f"{name}.png")
+                    _png(png, frame.rgb)
+                    (dirs[f"vehicle_data/{folder}"] / f"{name}.json").write_text(json.dumps(vehicle, indent=2) + "\n")
+                    done += 1
+                    if progress:
+                        progress(done, total)
+                (dirs["calibration_data/calibration"] / f"{name}.json").write_text(jsons[cam])
+                np.save(dirs["synthetic_gt/dense_depth"] / f"{name}.npy", frame.depth)
+                np.save(dirs["synthetic_gt/dense_distance"] / f"{name}.npy", frame.distance)
+                T_vehicle_from_lidar = np.eye(4)  # level, 0.35 m above the camera
+                T_vehicle_from_lidar[:3, 3] = r.T_vehicle_from_cam[:3, 3] + (0.0, 0.0, 0.35)
+                pts = lidar.scan(seq.world, float(seq.times[i]), seq.pose(i) @ T_vehicle_from_lidar,
+                                 opts.lidar_azimuth_step, device=opts.device)
+                xyz = pts[:, :3].astype(np.float64) + T_vehicle_from_lidar[:3, 3]
+                np.column_stack([xyz, pts[:, 3]]).astype(np.float32).tofile(dirs["synthetic_gt/lidar"] / f"{name}.bin")
+        for kind, seqs in split_of.items():
+            if s in seqs:
+                lines[kind] += [f"{fid}_{cam}.png" for fid in ids for cam in rigs]
+    _write_splits(root, lines)
+    return {"sequences": opts.sequences, "frames": N, "ids": next_id, "cameras": {n: c.to_dict()
+            for n, (c, _) in rigs.items()}, "camera": rigs["FV"][0].to_dict(),
             "splits": {k: len(v) for k, v in lines.items()}, "rendered": done}
