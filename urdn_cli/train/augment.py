@@ -1,0 +1,95 @@
+"""Colour augmentation as Monodepth2 does it: with probability 0.5, one ``ColorJitter`` draw
+(brightness, contrast, saturation ±0.2, hue ±0.1, the four in a random order) applied to every frame
+of a sample; otherwise the frames unchanged.
+
+The operations are torchvision's tensor formulas (torchvision is not needed):
+brightness ``clamp(f·x)``; contrast ``clamp(f·x + (1 − f)·mean(grey(x)))`` with the mean over each
+frame; saturation ``clamp(f·x + (1 − f)·grey(x))``; hue: RGB -> HSV, ``h <- (h + f) mod 1``, HSV -> RGB;
+grey = 0.2989·R + 0.587·G + 0.114·B. Randomness comes from ``torch``'s global RNG unless a generator
+is given (the training loader seeds it per sample).
+"""
+
+from __future__ import annotations
+
+import torch
+
+#: Monodepth2's ranges (factor in [1 − b, 1 + b] for brightness, contrast, saturation; hue in ±h)
+BRIGHTNESS, CONTRAST, SATURATION, HUE = 0.2, 0.2, 0.2, 0.1
+PROBABILITY = 0.5
+
+
+def grey(x: torch.Tensor) -> torch.Tensor:
+    """``(..., 3, H, W) -> (..., 1, H, W)``: ITU-R 601 luma as torchvision's ``rgb_to_grayscale``."""
+    return (0.2989 * x[..., 0, :, :] + 0.587 * x[..., 1, :, :] + 0.114 * x[..., 2, :, :]).unsqueeze(-3)
+
+
+def rgb_to_hsv(x: torch.Tensor) -> torch.Tensor:
+    """``(..., 3, H, W)`` RGB in [0, 1] -> HSV, each in [0, 1] (h = 0 for grey pixels)."""
+    r, g, b = x.unbind(-3)
+    maxc, minc = x.max(-3).values, x.min(-3).values
+    delta = maxc - minc
+    s = torch.where(maxc > 0, delta / torch.where(maxc > 0, maxc, torch.ones_like(maxc)), torch.zeros_like(maxc))
+    d = torch.where(delta > 0, delta, torch.ones_like(delta))
+    rc, gc, bc = (maxc - r) / d, (maxc - g) / d, (maxc - b) / d
+    h = torch.where(maxc == r, bc - gc, torch.where(maxc == g, 2.0 + rc - bc, 4.0 + gc - rc))
+    h = torch.where(delta > 0, (h / 6.0) % 1.0, torch.zeros_like(h))
+    return torch.stack([h, s, maxc], -3)
+
+
+def hsv_to_rgb(x: torch.Tensor) -> torch.Tensor:
+    """Inverse of ``rgb_to_hsv``."""
+    h, s, v = x.unbind(-3)
+    i = torch.floor(h * 6.0)
+    f = h * 6.0 - i
+    i = i.to(torch.int64) % 6
+    p, q, t = v * (1 - s), v * (1 - s * f), v * (1 - s * (1 - f))
+    table = [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)]
+    out = torch.zeros_like(x)
+    for k, (r, g, b) in enumerate(table):
+        m = (i == k).unsqueeze(-3)
+        out = torch.where(m, torch.stack([r, g, b], -3), out)
+    return out
+
+
+def adjust(x: torch.Tensor, op: int, f: float) -> torch.Tensor:
+    """One jitter operation on ``(..., 3, H, W)``: op 0 brightness, 1 contrast, 2 saturation (factor
+    ``f``), 3 hue (shift ``f`` in turns)."""
+    if op == 0:
+        return (x * f).clamp(0, 1)
+    if op == 1:
+        mean = grey(x).mean((-3, -2, -1), keepdim=True)
+        return (f * x + (1 - f) * mean).clamp(0, 1)
+    if op == 2:
+        return (f * x + (1 - f) * grey(x)).clamp(0, 1)
+    hsv = rgb_to_hsv(x)
+    hsv = torch.stack([(hsv[..., 0, :, :] + f) % 1.0, hsv[..., 1, :, :], hsv[..., 2, :, :]], -3)
+    return hsv_to_rgb(hsv)
+
+
+def draw(gen: torch.Generator | None = None) -> tuple[list[int], list[float]] | None:
+    """One Monodepth2 draw: None (no jitter, probability 1 − PROBABILITY) or (order of the four
+    operations, their factors indexed by operation)."""
+    if float(torch.rand((), generator=gen)) >= PROBABILITY:
+        return None
+    order = torch.randperm(4, generator=gen).tolist()
+    u = torch.rand(4, generator=gen).tolist()
+    factors = [1 - BRIGHTNESS + 2 * BRIGHTNESS * u[0], 1 - CONTRAST + 2 * CONTRAST * u[1],
+               1 - SATURATION + 2 * SATURATION * u[2], -HUE + 2 * HUE * u[3]]
+    return order, factors
+
+
+def apply(frames: torch.Tensor, params: tuple[list[int], list[float]] | None) -> torch.Tensor:
+    """``frames (F, 3, H, W)`` (or any ``(..., 3, H, W)``, each leading index one image) jittered by
+    ``params`` from ``draw``; a copy when ``params`` is None."""
+    if params is None:
+        return frames.clone()
+    order, factors = params
+    x = frames
+    for op in order:
+        x = adjust(x, op, factors[op])
+    return x
+
+
+def monodepth2_jitter(frames: torch.Tensor, gen: torch.Generator | None = None) -> torch.Tensor:
+    """``frames (F, 3, H, W)`` in [0, 1] -> the colour-augmented frames (one draw for all F)."""
+    return apply(frames, draw(gen))
