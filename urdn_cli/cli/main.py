@@ -5,7 +5,7 @@ from __future__ import annotations
 import typer
 
 from .. import __version__
-from . import calib, demo, evaluate, init, lut, predict, synth, train
+from . import calib, demo, evaluate, export, init, lut, predict, synth, train
 
 app = typer.Typer(
     name="urdn",
@@ -29,7 +29,7 @@ def _root(
     """urdn: calibrations, ray lookup tables, synthetic data, training, evaluation."""
 
 
-for _module in (calib, lut, init, synth, train, evaluate, predict, demo):
+for _module in (calib, lut, init, synth, train, evaluate, predict, export, demo):
     _module.register(app)
 
 

@@ -1,0 +1,58 @@
+"""``urdn export``: a trained depth network as TorchScript or ONNX, camera and size in the metadata."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from .common import console, handle_errors, print_json
+
+
+def _export(
+    checkpoint: Path = typer.Argument(..., help="A urdn checkpoint: model.pt (or last.pt, epoch_NNN.pt).",
+                                      show_default=False),
+    fmt: str = typer.Option(..., "--format", help="torchscript | onnx (onnx needs `pip install 'urdn[onnx]'`)."),
+    out: Path = typer.Option(..., "--out", help="The file to write (.pt / .onnx)."),
+    verify: bool = typer.Option(True, "--verify/--no-verify",
+                                help="Run the written file once against the PyTorch network."),
+    as_json: bool = typer.Option(False, "--json", help="Print the metadata and the check as JSON on stdout."),
+) -> None:
+    """Write the depth network of CHECKPOINT: images (B, 3, H, W) RGB in [0, 1] at the training size ->
+    metres (B, 1, H, W). The camera, size, output and depth range travel in the file's metadata."""
+    from ..errors import CheckFailed
+    from ..nets import export as E
+    from ..nets.checkpoint import load_checkpoint
+
+    E.require(fmt)  # before reading anything: a format that is not installed is one line
+    ckpt = load_checkpoint(checkpoint, "cpu")
+    meta = E.export(ckpt, fmt, out)
+    check = None
+    if verify and (fmt == "torchscript" or E._importable("onnxruntime")):
+        import torch
+
+        W, H = meta["size"]
+        x = torch.rand(2, 3, H, W, generator=torch.Generator().manual_seed(1))
+        with torch.no_grad():
+            ref = E.MetresHead(ckpt.depth_net("cpu"))(x)
+        got = E.run_exported(out, x)
+        rel = float(((got - ref).abs() / ref.abs().clamp(min=1e-6)).max())
+        check = {"max_relative_difference": rel, "images": 2}
+        if not rel < 1e-3:
+            raise CheckFailed(f"{out}: the exported network differs from the checkpoint's by up to {rel:.2e} "
+                              "(relative)")
+    if as_json:
+        print_json({"out": str(out), "format": fmt, "metadata": meta, "check": check})
+        return
+    W, H = meta["size"]
+    line = f"wrote {out} ({fmt}, {W}x{H}, {meta['output']} in metres, camera {meta['camera'].get('model')})"
+    if check is not None:
+        line += f"; matches the checkpoint to {check['max_relative_difference']:.1e} (relative)"
+    elif verify:
+        line += "; not checked (onnxruntime is not installed)"
+    console().print(line)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``urdn export``."""
+    app.command("export")(handle_errors(_export))
