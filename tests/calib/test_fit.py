@@ -125,14 +125,17 @@ CASES = [(src, m) for src in (KITTI, FV) for m in MODELS if m != src.model]
 def test_fit_reaches_the_least_squares_optimum(source, model):
     ours = convert(source, model, nx=NX)
     ref = _independent(source, model)
-    uv_all, ok = sample_grid(source, NX)
+    uv_all, ok, regular = sample_grid(source, NX, with_regular=True)
     rays, _ = source.unproject(uv_all[ok])
     x = np.array([ours.camera.params[k] for k in MODELS[model].params])
     mine = _objective_rms(model, x, rays, uv_all[ok])
     assert np.isfinite(ref) and np.isfinite(mine)
     assert mine <= max(ref * 1.02, ref + 0.01), (mine, ref)
-    if ours.coverage == 1.0:
-        assert mine == pytest.approx(ours.rms_px, rel=1e-9)
+    if ours.coverage == 1.0:  # the reported rms is over the uniform grid, the border max over the border
+        reg = regular[ok]
+        assert _objective_rms(model, x, rays[reg], uv_all[ok][reg]) == pytest.approx(ours.rms_px, rel=1e-9)
+        border = np.linalg.norm(_project_np(model, x, rays[~reg]) - uv_all[ok][~reg], axis=1)
+        assert border.max() == pytest.approx(ours.border_max_px, rel=1e-9)
     assert 0 < ours.coverage <= 1
     if model not in ("rectilinear", "brown_conrady") or source is KITTI:
         assert ours.coverage == 1.0
@@ -146,7 +149,7 @@ def test_reported_residuals_are_those_of_the_written_model(tmp_path):
         assert back.fit["rms_px"] == res.rms_px and back.fit["source_model"] == source.model
         uv_all, ok, regular = sample_grid(source, NX, with_regular=True)
         rays, _ = source.unproject(uv_all[ok])
-        again = summarise(residuals(back, rays, uv_all[ok]), regular[ok])
+        again = summarise(residuals(back, rays, uv_all[ok])[regular[ok]])
         for k in ("rms_px", "p99_px", "max_px", "coverage"):
             assert again[k] == pytest.approx(back.fit[k], rel=1e-12, abs=1e-12), k
 

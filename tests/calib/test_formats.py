@@ -184,6 +184,9 @@ ALL = [
     create("ucm", 752, 480, fx=500.0, fy=475.0, cx=370.0, cy=250.0, xi=1.5),
     create("eucm", 752, 480, fx=460.97, fy=459.78, cx=365.82, cy=249.33, alpha=0.5984, beta=1.1124),
     create("double_sphere", 752, 480, **BASALT_DS0),
+    create("mei", 752, 480, fx=2138.7619122017772, fy=2131.5886210259278, cx=361.19856633263799,
+           cy=248.27644773395667, xi=3.6313355285286337, k1=1.1757726639872075, k2=15.491281051140213,
+           p1=-8.1237172954550494e-04, p2=6.7297684030310243e-04),
 ]
 
 
@@ -191,20 +194,20 @@ ALL = [
 def test_every_writer_round_trips(cam, tmp_path):
     fmts = writable_formats(cam)
     assert fmts[0] == "native"
-    expect = {"rectilinear": 7, "stereographic": 1, "brown_conrady": 6 if cam.params.get("k3") == 0 else 5,
-              "kannala_brandt": 6, "polynomial": 2, "ucm": 3, "eucm": 3, "double_sphere": 3}[cam.model]
+    expect = {"rectilinear": 8, "stereographic": 1, "brown_conrady": 8 if cam.params.get("k3") == 0 else 6,
+              "kannala_brandt": 8, "polynomial": 2, "ucm": 3, "eucm": 3, "double_sphere": 3, "mei": 3}[cam.model]
     assert len(fmts) == expect, fmts
     for fmt in fmts:
         out = write_camera(cam, tmp_path / f"{fmt}.calib", fmt=fmt)
         back = read_camera(out)  # detected from content
         assert (back.width, back.height) == (cam.width, cam.height), fmt
-        if not (fmt == "kitti" and cam.model == "rectilinear"):
+        if not (fmt in ("kitti", "ros") and cam.model == "rectilinear"):  # zero distortion: brown_conrady
             assert back.model == cam.model, fmt
         _same_projection(cam, back)
 
 
 def test_a_format_that_cannot_hold_the_model_names_those_that_can(tmp_path):
-    cam = ALL[-1]  # double sphere
+    cam = ALL[-2]  # double sphere
     with pytest.raises(UserError, match="formats that can: native, kalibr, basalt"):
         write_camera(cam, tmp_path / "x.yaml", fmt="colmap")
     assert not (tmp_path / "x.yaml").exists()
@@ -229,19 +232,20 @@ BAD = {
     "blank": ("\n  \n", "empty file"),
     "binary": (bytes(range(256)) * 4, "binary data"),
     "not-utf8": (b"\xff\xfe\xfa model: x", "binary data"),
-    "unknown": ("hello: world\n", "unrecognised calibration format"),
-    "json-other": ('{"a": 1}', "neither a Basalt calibration"),
+    "unknown": ("hello: world\n", "a YAML mapping that is none of the calibration formats; tried as urdn-camera/1 "
+                "YAML .*Kalibr camchain YAML .*ROS camera_info YAML .*OpenCV FileStorage YAML"),
+    "json-other": ('{"a": 1}', "a JSON object that is none of the JSON calibration formats: tried as Basalt"),
     "json-broken": ('{"value0": ', "not valid JSON"),
     "native-nan": ("format: urdn-camera/1\nmodel: rectilinear\nwidth: 10\nheight: 10\n"
-                   "params: {fx: .nan, fy: 1, cx: 1, cy: 1}\n", "fx must be finite"),
+                   "params: {fx: .nan, fy: 1, cx: 1, cy: 1}\n", "params.fx: value 1 is nan"),
     "native-model": ("format: urdn-camera/1\nmodel: mystery\nwidth: 10\nheight: 10\nparams: {fx: 1}\n",
                      "unknown camera model 'mystery'"),
     "native-missing": ("format: urdn-camera/1\nmodel: rectilinear\nwidth: 10\nheight: 10\n"
                        "params: {fx: 1, fy: 1, cx: 1}\n", "missing parameter cy"),
     "opencv-count": (OPENCV_KITTI_YAML.replace("rows: 5", "rows: 6"), "camera_matrix|distortion_coefficients"),
     "opencv-missing": (OPENCV_KITTI_YAML.replace("image_height: 512\n", ""), "missing key 'image_height'"),
-    "opencv-rational": (OPENCV_KITTI_YAML.replace("rows: 5", "rows: 8").replace(
-        "-6.770705e-02 ]", "-6.770705e-02, 0.1, 0., 0. ]"), "rational"),
+    "opencv-thin-prism": (OPENCV_KITTI_YAML.replace("rows: 5", "rows: 12").replace(
+        "-6.770705e-02 ]", "-6.770705e-02, 0., 0., 0., 1e-3, 0., 0., 0. ]"), "thin-prism or tilt terms"),
     "kalibr-count": (KALIBR_CAMCHAIN.replace("intrinsics: [-0.2409573942178872, ", "intrinsics: ["),
                      "cam0.intrinsics: expected 6 values, got 5"),
     "kalibr-nan": (KALIBR_CAMCHAIN.replace("0.566996899163044,", ".nan,"), "cam0.intrinsics: value 2 is nan"),
@@ -249,7 +253,10 @@ BAD = {
     "basalt-missing": (BASALT_DS.replace('"xi": -0.2409573942178872,', ""), "missing key 'xi'"),
     "basalt-type": (BASALT_DS.replace('"camera_type": "ds"', '"camera_type": "fov"', 1), "'fov' is not supported"),
     "colmap-count": (COLMAP_TXT.replace(" -3.555907e-05", ""), "line 4 OPENCV params: expected 8 values, got 7"),
-    "colmap-model": (COLMAP_TXT.replace("1 OPENCV", "1 FOV"), "'FOV' is not supported"),
+    "colmap-model": (COLMAP_TXT.replace("1 OPENCV", "1 SIMPLE_FOV"), "'SIMPLE_FOV' is not supported"),
+    "colmap-fov": (COLMAP_TXT.replace("1 OPENCV 752 480 457.587 456.134 380.499 255.738 -0.28368365 0.07451284 "
+                                      "-0.00010473 -3.555907e-05", "1 FOV 752 480 457.587 456.134 380.5 255.7 0.9"),
+                   "FOV model .* is held by no urdn model"),
     "kitti-garbage": (KITTI_CAM_TO_CAM + "this is not a key\n", "expected 'KEY: values'"),
     "woodscape-nan": (WOODSCAPE_FV.replace('"k2": -31.988', '"k2": NaN'), "intrinsic.k2: value 1 is nan"),
     "woodscape-size": (WOODSCAPE_FV.replace('"width": 1280.0', '"width": 1280.5'), "intrinsic.width: must be"),
@@ -257,7 +264,7 @@ BAD = {
     "basalt-resolution": (BASALT_DS.replace("[[752, 480], [752, 480]]", "[[752], [752, 480]]"),
                           r"resolution\[0\]: expected 2 values, got 1"),
     "colmap-nan": (COLMAP_TXT.replace("457.587 456.134", "nan 456.134"), "value 1 is nan"),
-    "opencv-nan": (OPENCV_KITTI_YAML.replace("9.597910e+02,", ".nan,"), "camera_matrix: value 1 is nan"),
+    "opencv-nan": (OPENCV_KITTI_YAML.replace("9.597910e+02,", ".nan,"), "camera_matrix.data: value 1 is nan"),
     "opencv-fisheye-count": (OPENCV_FISHEYE_YAML.replace("cols: 4", "cols: 5").replace(
         "0.00996706581016977 ]", "0.00996706581016977, 0. ]"), "fisheye model needs 4 values"),
     "kalibr-resolution": (KALIBR_CAMCHAIN.replace("resolution: [752, 480]\n  rostopic: /cam0",

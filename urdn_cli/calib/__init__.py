@@ -7,8 +7,10 @@ Public API (stable; other modules rely on it)::
 
 Formats (``fmt`` names): ``native`` (urdn-camera/1 YAML), ``kitti`` (calib_cam_to_cam.txt),
 ``woodscape`` (JSON), ``opencv-yaml`` / ``opencv-xml`` (FileStorage; ``opencv`` = YAML), ``kalibr``
-(camchain YAML), ``basalt`` (calibration JSON), ``colmap`` (cameras.txt). Each module converts its
-format's conventions at its boundary; the registry is in ``formats.py``.
+(camchain YAML, also OpenVINS' ``%YAML:1.0`` imucam chains), ``basalt`` (calibration JSON), ``colmap``
+(cameras.txt), ``ros`` (camera_info YAML), ``camodocal`` (CamOdoCal / VINS camera YAML), ``orbslam``
+(ORB-SLAM3 settings; read only). Each module converts its format's conventions at its boundary; the
+registry and detection by content are in ``formats.py``.
 """
 
 from __future__ import annotations
@@ -17,25 +19,38 @@ from pathlib import Path
 
 from ..cameras import Camera
 from ..errors import UserError
-from .formats import FORMATS, detect, format_for_path, get_format, read_text, writable_formats
+from .formats import FORMATS, Doc, detect, detect_doc, format_for_path, get_format, read_text, writable_formats
 
 __all__ = ["FORMATS", "read_camera", "write_camera", "detect", "writable_formats", "render_camera"]
 
 
 def read_camera(path: str | Path, camera: str | None = None, fmt: str | None = None,
-                rectified: bool = False) -> Camera:
+                rectified: bool = False, size: tuple[int, int] | None = None) -> Camera:
     """Read one camera from a calibration file (format detected from content unless ``fmt``).
 
     ``camera`` picks one camera of a multi-camera file (KITTI ``00``..``03``, default ``02``; Kalibr
-    ``cam0``; Basalt ``0``; COLMAP camera id); ``rectified`` reads KITTI's rectified pinhole camera.
-    Raises ``UserError`` naming the file and the problem.
+    ``cam0``; Basalt ``0``; COLMAP camera id; ORB-SLAM3 ``1``/``2``); ``rectified`` reads KITTI's
+    rectified pinhole camera; ``size`` (W, H) is the image size for a file that holds none (ORB-SLAM3
+    settings of the older style); a file that holds one must agree with it.
+    Raises ``UserError`` naming the file, the format it was read as, and the problem.
     """
     path = Path(path)
-    text = read_text(path)
-    spec = get_format(fmt) if fmt is not None else detect(text, path)
+    doc = Doc(read_text(path), path)
+    spec = get_format(fmt) if fmt is not None else detect_doc(doc)
     if rectified and spec.name != "kitti":
         raise UserError("--rectified applies to KITTI calibrations only", path)
-    return spec.read(path, text, camera, rectified)
+    try:
+        cam = spec.read(path, doc.text, camera, rectified, **({"size": size} if spec.takes_size else {}))
+    except UserError as e:
+        prefix = f"{path}: "
+        msg = str(e)[len(prefix):] if str(e).startswith(prefix) else str(e)
+        how = "forced" if fmt is not None else "recognised"
+        raise UserError(f"{msg} (read as {spec.description}, {how})", path) from None
+    except RecursionError:
+        raise UserError(f"nested too deeply (read as {spec.description})", path) from None
+    if size is not None and not spec.takes_size and (cam.width, cam.height) != tuple(size):
+        raise UserError(f"--size {size[0]}x{size[1]} differs from the file's {cam.width}x{cam.height}", path)
+    return cam
 
 
 def render_camera(camera: Camera, fmt: str) -> str:

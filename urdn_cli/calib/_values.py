@@ -16,27 +16,38 @@ import numpy as np
 from ..errors import UserError
 
 
-def numbers(
-    value: Any, what: str, path: Path | str | None, count: int | Sequence[int] | None = None
-) -> np.ndarray:
-    """``value`` (a list of numbers, a number, or a whitespace-separated string) as finite float64 ``(n,)``.
+def _shown(x: Any) -> str:
+    """A short repr for messages (a huge value never reaches the one-line error whole)."""
+    r = repr(x) if not isinstance(x, (list, dict, tuple)) else f"a {type(x).__name__}"
+    return r if len(r) <= 40 else r[:37] + "..."
 
-    ``count`` is the required length (or the allowed lengths).
+
+def numbers(
+    value: Any, what: str, path: Path | str | None, count: int | Sequence[int] | None = None,
+    text: bool = False,
+) -> np.ndarray:
+    """``value`` (a list of numbers or a number; with ``text``, a whitespace-separated string, as
+    the text formats hold them) as finite float64 ``(n,)``.
+
+    Strict: a boolean, or a string where a structured file (YAML, JSON) should hold a number
+    (``fx: '88.2'``), is refused. ``count`` is the required length (or the allowed lengths).
     """
-    if isinstance(value, str):
-        parts = value.split()
+    if isinstance(value, str) and text:
+        parts: list = value.split()
     elif isinstance(value, (list, tuple, np.ndarray)):
-        parts = list(np.asarray(value, dtype=object).ravel())
+        parts = list(np.asarray(value, dtype=object).ravel()) if not isinstance(value, np.ndarray) else \
+            list(value.ravel())
     else:
         parts = [value]
     out = []
     for x in parts:
-        if isinstance(x, bool):
-            raise UserError(f"{what}: expected numbers, got {x!r}", path)
+        if isinstance(x, (bool, np.bool_)) or (isinstance(x, str) and not text):
+            kind = "a boolean" if isinstance(x, (bool, np.bool_)) else "a string"
+            raise UserError(f"{what}: expected numbers, got {kind} {_shown(x)}", path)
         try:
             out.append(float(x))
         except (TypeError, ValueError):
-            raise UserError(f"{what}: expected numbers, got {x!r}", path) from None
+            raise UserError(f"{what}: expected numbers, got {_shown(x)}", path) from None
     arr = np.asarray(out, dtype=np.float64)
     if count is not None:
         allowed = (count,) if isinstance(count, int) else tuple(count)
@@ -49,14 +60,14 @@ def numbers(
     return arr
 
 
-def number(value: Any, what: str, path: Path | str | None) -> float:
+def number(value: Any, what: str, path: Path | str | None, text: bool = False) -> float:
     """One finite float."""
-    return float(numbers(value, what, path, 1)[0])
+    return float(numbers(value, what, path, 1, text=text)[0])
 
 
-def size(value: Any, what: str, path: Path | str | None) -> int:
+def size(value: Any, what: str, path: Path | str | None, text: bool = False) -> int:
     """A positive integer image dimension (``966.0`` is accepted)."""
-    x = number(value, what, path)
+    x = number(value, what, path, text=text)
     if x <= 0 or not float(x).is_integer():
         raise UserError(f"{what}: must be a positive whole number of pixels, got {x:g}", path)
     return int(x)

@@ -4,15 +4,14 @@ Camera types: ``ds`` (fx fy cx cy xi alpha, as the paper), ``eucm`` (fx fy cx cy
 (fx fy cx cy k1..k4), ``pinhole`` (fx fy cx cy) and ``ucm`` in Basalt's α form: r = sin θ / (α + (1 − α)
 cos θ) with f_basalt, so ξ = α/(1 − α) and f = f_basalt/(1 − α) (inverse: α = ξ/(1 + ξ),
 f_basalt = f/(1 + ξ)). ``T_imu_cam`` (px py pz qx qy qz qw) is the camera in the IMU frame ->
-``T_ref_from_cam`` with reference ``imu``. ``--camera`` is the index (default 0).
+``T_ref_from_cam`` with reference ``imu``; the writer leaves it out for a camera with no IMU extrinsic
+(it never invents an identity). ``--camera`` is the index (default 0).
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-
-import numpy as np
 
 from ..cameras import Camera
 from ..errors import UserError
@@ -28,8 +27,13 @@ _TYPES = {
 _BACK = {model: t for t, (model, _) in _TYPES.items()}
 
 
-def looks_like(data: object) -> bool:
+def looks_like(doc) -> bool:
+    data = doc.json()
     return isinstance(data, dict) and isinstance(data.get("value0"), dict) and "intrinsics" in data["value0"]
+
+
+WANTS = "value0.intrinsics"
+SUFFIXES = ("*.json",)
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
@@ -81,14 +85,8 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
         raise UserError(str(e), path) from None
 
 
-#: the models this format can hold (values may restrict further: see ``can_hold``)
+#: the models this format can hold
 HOLDS = tuple(_BACK)
-
-
-def can_hold(camera: Camera) -> str | None:
-    if camera.model not in _BACK:
-        return f"Basalt has no {camera.model} model (it has {', '.join(_BACK)})"
-    return None
 
 
 def write(camera: Camera) -> str:
@@ -100,11 +98,13 @@ def write(camera: Camera) -> str:
         p = {"fx": p["fx"] / (1 + xi), "fy": p["fy"] / (1 + xi), "cx": p["cx"], "cy": p["cy"], "alpha": a}
     names = _TYPES[ctype][1]
     T = V.T_ref_from_cam(camera, "imu")
-    T = np.eye(4) if T is None else T
-    q = V.matrix_to_quat(T[:3, :3])
+    v0: dict = {}
+    if T is not None:  # a camera with no IMU extrinsic gets none (never an invented identity)
+        q = V.matrix_to_quat(T[:3, :3])
+        v0["T_imu_cam"] = [{"px": T[0, 3], "py": T[1, 3], "pz": T[2, 3],
+                            "qx": q[0], "qy": q[1], "qz": q[2], "qw": q[3]}]
     data = {"value0": {
-        "T_imu_cam": [{"px": T[0, 3], "py": T[1, 3], "pz": T[2, 3],
-                       "qx": q[0], "qy": q[1], "qz": q[2], "qw": q[3]}],
+        **v0,
         "intrinsics": [{"camera_type": ctype, "intrinsics": {k: float(p[k]) for k in names}}],
         "resolution": [[camera.width, camera.height]],
         "calib_accel_bias": [0.0] * 9,

@@ -2,9 +2,13 @@
 
 COLMAP puts the centre of the top-left pixel at (0.5, 0.5): cx_urdn = cx_colmap − 0.5 (and cy), in this
 module only. Models: SIMPLE_PINHOLE (f cx cy), PINHOLE (fx fy cx cy) -> rectilinear; SIMPLE_RADIAL
-(f cx cy k), RADIAL (f cx cy k1 k2), OPENCV (fx fy cx cy k1 k2 p1 p2), FULL_OPENCV (… k3 k4 k5 k6 with
-k4 = k5 = k6 = 0) -> brown_conrady; OPENCV_FISHEYE (fx fy cx cy k1 k2 k3 k4) -> kannala_brandt.
-``--camera`` is the CAMERA_ID (default: the first line).
+(f cx cy k), RADIAL (f cx cy k1 k2), OPENCV (fx fy cx cy k1 k2 p1 p2) -> brown_conrady; FULL_OPENCV
+(… k3 k4 k5 k6) -> brown_conrady, exactly when k4 = k5 = k6 = 0, else fitted to the rational model
+(``rational.py``, with a residual report in the camera's ``fit``); OPENCV_FISHEYE (fx fy cx cy k1..k4),
+SIMPLE_RADIAL_FISHEYE (f cx cy k), RADIAL_FISHEYE (f cx cy k1 k2) and THIN_PRISM_FISHEYE (fx fy cx cy
+k1 k2 p1 p2 k3 k4 sx1 sy1, with p1 = p2 = sx1 = sy1 = 0) -> kannala_brandt (COLMAP's fisheye models are
+θ_d = θ(1 + k1θ² + …)). FOV (fx fy cx cy ω: r_d = atan(2r·tan(ω/2))/ω) is held by no urdn model: refused
+unless ω = 0 (a pinhole). ``--camera`` is the CAMERA_ID (default: the first line).
 """
 
 from __future__ import annotations
@@ -17,13 +21,19 @@ from ..errors import UserError
 from . import _values as V
 
 _NPARAMS = {"SIMPLE_PINHOLE": 3, "PINHOLE": 4, "SIMPLE_RADIAL": 4, "RADIAL": 5, "OPENCV": 8,
-            "FULL_OPENCV": 12, "OPENCV_FISHEYE": 8}
+            "FULL_OPENCV": 12, "OPENCV_FISHEYE": 8, "SIMPLE_RADIAL_FISHEYE": 4, "RADIAL_FISHEYE": 5,
+            "THIN_PRISM_FISHEYE": 12, "FOV": 5}
+_SIMPLE = ("SIMPLE_PINHOLE", "SIMPLE_RADIAL", "RADIAL", "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE")
 _LINE = re.compile(r"^\s*\d+\s+[A-Z_]+\s+\d+\s+\d+(\s+\S+)+\s*$")
 
 
-def looks_like(text: str) -> bool:
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+def looks_like(doc) -> bool:
+    lines = [ln for ln in doc.text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     return bool(lines) and all(_LINE.match(ln) for ln in lines)
+
+
+WANTS = "lines CAMERA_ID MODEL WIDTH HEIGHT PARAMS"
+SUFFIXES = ("cameras*.txt",)
 
 
 def _lines(text: str, path: Path) -> list[tuple[int, list[str]]]:
@@ -55,18 +65,41 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
     if cmodel not in _NPARAMS:
         raise UserError(f"{where}: camera model {cmodel!r} is not supported (expected {', '.join(_NPARAMS)})",
                         path)
-    w, h = V.size(parts[2], f"{where} WIDTH", path), V.size(parts[3], f"{where} HEIGHT", path)
-    x = V.numbers(parts[4:], f"{where} {cmodel} params", path, _NPARAMS[cmodel])
-    if cmodel in ("SIMPLE_PINHOLE", "SIMPLE_RADIAL", "RADIAL"):
+    w = V.size(parts[2], f"{where} WIDTH", path, text=True)
+    h = V.size(parts[3], f"{where} HEIGHT", path, text=True)
+    x = V.numbers(" ".join(parts[4:]), f"{where} {cmodel} params", path, _NPARAMS[cmodel], text=True)
+    if cmodel in _SIMPLE:
         f = {"fx": x[0], "fy": x[0], "cx": x[1] - 0.5, "cy": x[2] - 0.5}
         rest = x[3:]
     else:
         f = {"fx": x[0], "fy": x[1], "cx": x[2] - 0.5, "cy": x[3] - 0.5}
         rest = x[4:]
+    name, source = f"colmap_{cid}", {"file": str(path), "format": "colmap", "camera": cid}
+    kb = None
     if cmodel in ("SIMPLE_PINHOLE", "PINHOLE"):
         model, params = "rectilinear", f
+    elif cmodel == "FOV":
+        if rest[0] != 0:
+            raise UserError(f"{where}: COLMAP's FOV model (r_d = atan(2r·tan(ω/2))/ω, ω = {rest[0]:g}) is held by "
+                            "no urdn model", path)
+        model, params = "rectilinear", f
     elif cmodel == "OPENCV_FISHEYE":
-        model, params = "kannala_brandt", {**f, "k1": rest[0], "k2": rest[1], "k3": rest[2], "k4": rest[3]}
+        kb = rest
+    elif cmodel == "SIMPLE_RADIAL_FISHEYE":
+        kb = [rest[0], 0.0, 0.0, 0.0]
+    elif cmodel == "RADIAL_FISHEYE":
+        kb = [rest[0], rest[1], 0.0, 0.0]
+    elif cmodel == "THIN_PRISM_FISHEYE":
+        k1, k2, p1, p2, k3, k4, sx1, sy1 = rest
+        if any((p1, p2, sx1, sy1)):
+            raise UserError(f"{where}: THIN_PRISM_FISHEYE with tangential or thin-prism terms (p1 p2 sx1 sy1 not "
+                            "all 0) is held by no urdn model", path)
+        kb = [k1, k2, k3, k4]
+    elif cmodel == "FULL_OPENCV":
+        from .rational import to_brown_conrady
+
+        # FULL_OPENCV is k1 k2 p1 p2 k3 k4 k5 k6: OpenCV's rational order
+        return to_brown_conrady(f, rest, w, h, path, name=name, source=source)
     else:
         d = {"k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0, "k3": 0.0}
         if cmodel == "SIMPLE_RADIAL":
@@ -75,27 +108,17 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
             d["k1"], d["k2"] = rest
         else:
             d.update(k1=rest[0], k2=rest[1], p1=rest[2], p2=rest[3])
-            if cmodel == "FULL_OPENCV":
-                if any(rest[5:8]):
-                    raise UserError(f"{where}: FULL_OPENCV k4 k5 k6 (rational terms) must be 0; urdn has no "
-                                    "rational model", path)
-                d["k3"] = rest[4]
         model, params = "brown_conrady", {**f, **d}
+    if kb is not None:
+        model, params = "kannala_brandt", {**f, "k1": kb[0], "k2": kb[1], "k3": kb[2], "k4": kb[3]}
     try:
-        return Camera(model, params, w, h, name=f"colmap_{cid}",
-                      source={"file": str(path), "format": "colmap", "camera": cid})
+        return Camera(model, params, w, h, name=name, source=source)
     except ValueError as e:
         raise UserError(str(e), path) from None
 
 
-#: the models this format can hold (values may restrict further: see ``can_hold``)
+#: the models this format can hold
 HOLDS = ("rectilinear", "brown_conrady", "kannala_brandt")
-
-
-def can_hold(camera: Camera) -> str | None:
-    if camera.model not in ("rectilinear", "brown_conrady", "kannala_brandt"):
-        return f"COLMAP holds rectilinear, brown_conrady or kannala_brandt cameras, not {camera.model}"
-    return None
 
 
 def write(camera: Camera) -> str:

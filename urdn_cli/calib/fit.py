@@ -10,8 +10,12 @@ included; the image size is fixed.
 Inside the solver the projection is the model's formula without its domain mask (``raw_project``), so
 that the objective is smooth; afterwards the fitted ``Camera`` is evaluated with its real
 ``project``: ``coverage`` is the fraction of the source's valid grid pixels whose ray the fitted
-camera can project at all (measured on the regular grid, which samples the area uniformly), and
-rms/p99/max are over those pixels, border included. A rectilinear or Brown-Conrady
+camera can project at all, and rms/p99/max are over those pixels: all on the regular grid, which
+samples the image area uniformly; ``border_max_px`` is the largest residual on the image border
+(sampled at ``border``× the grid density, where a fit is usually worst). When the source was itself
+converted from another model (its ``fit.origin``), the report also gives the residuals of the result
+against that original (``origin_rms_px``, ``origin_max_px``), not only against the intermediate.
+A rectilinear or Brown-Conrady
 target can only hold rays in front of the camera (θ < 90°): it is fitted there and its coverage says
 what it lost.
 """
@@ -166,10 +170,18 @@ class FitResult:
     uv: np.ndarray = field(repr=False)        # (N, 2) the pixels the report is over
     residual_px: np.ndarray = field(repr=False)  # (N,) ‖Π(X) − uv‖, NaN where the target cannot project
     starts: list[dict] = field(default_factory=list, repr=False)
+    #: largest residual on the dense image border (NaN for correspondences, which have none)
+    border_max_px: float = math.nan
+    #: residuals against the source's own origin ({model, rms_px, max_px, border_max_px}) or None
+    origin: dict | None = None
 
     def report(self) -> dict:
-        return {"model": self.camera.model, "rms_px": self.rms_px, "p99_px": self.p99_px,
-                "max_px": self.max_px, "coverage": self.coverage, "n_points": self.n_points}
+        out = {"model": self.camera.model, "rms_px": self.rms_px, "p99_px": self.p99_px,
+               "max_px": self.max_px, "border_max_px": self.border_max_px, "coverage": self.coverage,
+               "n_points": self.n_points}
+        if self.origin is not None:
+            out.update({f"origin_{k}": v for k, v in self.origin.items()})
+        return out
 
 
 def residuals(camera: Camera, rays: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -278,17 +290,17 @@ def convert(source: Camera, model: str, nx: int = 100, ny: int | None = None, bo
     e.g. to get the pinhole that best matches a fisheye's centre; coverage stays relative to every
     valid source pixel, so it says how much of the image was given up."""
     model = canonical(model)
+    if max_angle_deg is not None and not (math.isfinite(max_angle_deg) and 0 < max_angle_deg <= 180):
+        raise ValueError(f"the maximum angle must be in (0, 180] degrees, got {max_angle_deg}")
     uv_all, ok, regular = sample_grid(source, nx, ny, border, with_regular=True)
     uv, regular = uv_all[ok], regular[ok]
     rays, _ = source.unproject(uv)
     if model == source.model:
         res = np.zeros(len(uv))
-        return FitResult(source, 0.0, 0.0, 0.0, 1.0, len(uv), uv, res)
+        return FitResult(source, 0.0, 0.0, 0.0, 1.0, len(uv), uv, res, border_max_px=0.0)
     use = rays[:, 2] > 1e-6 if model in NARROW else np.ones(len(rays), dtype=bool)
     inside = np.ones(len(rays), dtype=bool)
     if max_angle_deg is not None:
-        if not 0 < max_angle_deg <= 180:
-            raise ValueError(f"the maximum angle must be in (0, 180] degrees, got {max_angle_deg}")
         inside = _theta(rays) < math.radians(max_angle_deg)
         use &= inside
     if use.sum() < 2 * len(MODELS[model].params):
@@ -301,10 +313,48 @@ def convert(source: Camera, model: str, nx: int = 100, ny: int | None = None, bo
         stats_fit["max_angle_deg"] = float(max_angle_deg)
     cam = _make(model, x, source, source.width, source.height, {})
     res = np.where(inside, residuals(cam, rays, uv), np.nan)
-    s = summarise(res, regular)
-    fit = {**stats_fit, **s}
+    s = summarise(res[regular])
+    border_res = res[~regular]
+    s["border_max_px"] = float(np.nanmax(border_res)) if np.isfinite(border_res).any() else math.nan
+    origin_cam = origin_of(source)
+    origin = None
+    if origin_cam is not None:
+        o_uv, o_ok, o_reg = sample_grid(origin_cam, nx, ny, border, with_regular=True)
+        o_uv, o_reg = o_uv[o_ok], o_reg[o_ok]
+        o_rays, _ = origin_cam.unproject(o_uv)
+        o_res = residuals(cam, o_rays, o_uv)
+        o = summarise(o_res[o_reg])
+        ob = o_res[~o_reg]
+        origin = {"model": origin_cam.model, "rms_px": o["rms_px"], "max_px": o["max_px"],
+                  "border_max_px": float(np.nanmax(ob)) if np.isfinite(ob).any() else math.nan}
+    fit = {**stats_fit, **s, "origin": _origin_block(source)}
+    if origin is not None:
+        fit.update({f"origin_{k}": v for k, v in origin.items() if k != "model"})
     cam = _make(model, x, source, source.width, source.height, fit)
-    return FitResult(cam, s["rms_px"], s["p99_px"], s["max_px"], s["coverage"], len(uv), uv, res, log)
+    return FitResult(cam, s["rms_px"], s["p99_px"], s["max_px"], s["coverage"], len(uv), uv, res, log,
+                     border_max_px=s["border_max_px"], origin=origin)
+
+
+def _origin_block(source: Camera) -> dict:
+    """The first camera of a conversion chain: the source's own ``fit.origin`` when it was converted,
+    else the source itself ({model, params}; the size is the chain's)."""
+    prev = (source.fit or {}).get("origin")
+    if isinstance(prev, dict) and "model" in prev and isinstance(prev.get("params"), dict):
+        return {"model": prev["model"], "params": dict(prev["params"])}
+    return {"model": source.model, "params": dict(source.params)}
+
+
+def origin_of(source: Camera) -> Camera | None:
+    """The camera that ``source`` was converted from (``fit.origin``), or None when it was not (or the
+    block does not describe a valid camera of the same size)."""
+    prev = (source.fit or {}).get("origin")
+    if not isinstance(prev, dict):
+        return None
+    try:
+        cam = Camera(prev["model"], prev["params"], source.width, source.height, name=source.name)
+    except (KeyError, TypeError, ValueError):
+        return None
+    return None if cam.model == source.model and cam.params == source.params else cam
 
 
 def read_points(path) -> tuple[np.ndarray, np.ndarray]:

@@ -1,33 +1,94 @@
-"""The format registry: detection from content, lookup by name, which formats can hold a camera."""
+"""The format registry: detection from content, lookup by name, which formats can hold a camera.
+
+Each format module declares ``looks_like(doc) -> bool`` (on a ``Doc``: the text, parsed lazily as
+JSON or YAML), ``WANTS`` (what detection looks for, named in messages), ``SUFFIXES`` (file-name
+patterns that choose it as an output format), ``HOLDS`` (the models it can hold), ``read``, an
+optional writer and an optional ``restrict(camera) -> reason | None`` for values a model's file cannot
+hold (Kalibr's radtan has no k3). ``Format.can_hold`` is derived from ``holds`` and ``restrict``.
+"""
 
 from __future__ import annotations
 
+import fnmatch
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ..cameras import Camera
 from ..errors import UserError
 
-Reader = Callable[[Path, str, "str | None", bool], Camera]
+Reader = Callable[..., Camera]
+
+
+@dataclass
+class Doc:
+    """A calibration file's text with its JSON or YAML parse, each done at most once."""
+
+    text: str
+    path: Path
+    _parsed: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def head(self) -> str:
+        return self.text.lstrip("\ufeff \t\r\n")
+
+    @property
+    def kind(self) -> str:
+        """``xml``, ``json`` or ``other`` (YAML or a text format), from the first character."""
+        h = self.head
+        return "xml" if h.startswith("<") else "json" if h[:1] in ("{", "[") else "other"
+
+    def json(self) -> Any:
+        """The JSON value; UserError for invalid JSON."""
+        if "json" not in self._parsed:
+            try:
+                self._parsed["json"] = json.loads(self.text)
+            except json.JSONDecodeError as e:
+                raise UserError(f"not valid JSON: {e.msg} at line {e.lineno}", self.path) from None
+            except RecursionError:
+                raise UserError("JSON nested too deeply: not a calibration file", self.path) from None
+        return self._parsed["json"]
+
+    def yaml(self) -> Any:
+        """The YAML value (``_yaml.load``: OpenCV headers and tags, expansion budget); UserError if invalid."""
+        if "yaml" not in self._parsed:
+            from . import _yaml
+
+            self._parsed["yaml"] = _yaml.load(self.text, self.path)
+        return self._parsed["yaml"]
+
+    def mapping(self) -> dict | None:
+        """The YAML (or JSON) value when it is a mapping with string keys, else None."""
+        data = self.json() if self.kind == "json" else self.yaml()
+        return data if isinstance(data, dict) else None
 
 
 @dataclass(frozen=True)
 class Format:
-    """One calibration file format: ``read(path, text, camera_id, rectified)`` (``read_camera`` refuses
-    ``rectified`` for every format but KITTI, so readers need not), ``write(camera) -> text``,
-    ``can_hold(camera) -> None | reason``."""
+    """One calibration file format (see the module docstring)."""
 
     name: str
     description: str
     read: Reader
     write: Callable[[Camera], str] | None
-    can_hold: Callable[[Camera], str | None]
-    holds: tuple[str, ...] = ()
+    holds: tuple[str, ...]
+    looks_like: Callable[[Doc], bool]
+    wants: str
+    suffixes: tuple[str, ...] = ()
+    restrict: Callable[[Camera], str | None] | None = None
+    #: the reader takes ``size=(W, H)`` (formats that may hold no image size)
+    takes_size: bool = False
+
+    def can_hold(self, camera: Camera) -> str | None:
+        """None when this format can hold ``camera``, else the reason."""
+        if camera.model not in self.holds:
+            return f"{self.description} holds {', '.join(self.holds)} cameras, not {camera.model}"
+        return self.restrict(camera) if self.restrict is not None else None
 
 
-#: (format name, module name, writer attribute, description); a module holds ``read``, ``can_hold``
+#: (format name, module, writer attribute or None, description), in the order messages list them
 _TABLE = (
     ("native", "native", "write", "urdn-camera/1 YAML"),
     ("kitti", "kitti", "write", "KITTI raw calib_cam_to_cam.txt"),
@@ -37,10 +98,17 @@ _TABLE = (
     ("kalibr", "kalibr", "write", "Kalibr camchain YAML"),
     ("basalt", "basalt", "write", "Basalt calibration JSON"),
     ("colmap", "colmap", "write", "COLMAP cameras.txt"),
+    ("ros", "ros", "write", "ROS camera_info YAML"),
+    ("camodocal", "camodocal", "write", "CamOdoCal / VINS camera YAML"),
+    ("orbslam", "orbslam", None, "ORB-SLAM3 settings YAML"),
 )
+#: the order detection tries the YAML formats in (OpenCV last: ROS files hold a camera_matrix too)
+_YAML_ORDER = ("native", "kalibr", "ros", "camodocal", "orbslam", "opencv-yaml")
 FORMATS: dict[str, Format] = {}
 _ALIASES = {"opencv": "opencv-yaml", "opencv_yaml": "opencv-yaml", "opencv_xml": "opencv-xml",
-            "yaml": "native", "urdn": "native", "camchain": "kalibr", "kitti-raw": "kitti"}
+            "yaml": "native", "urdn": "native", "camchain": "kalibr", "kitti-raw": "kitti",
+            "camera_info": "ros", "ros-camera-info": "ros", "vins": "camodocal", "orb-slam3": "orbslam",
+            "orbslam3": "orbslam", "orb_slam3": "orbslam", "openvins": "kalibr"}
 
 
 def _fill() -> dict[str, Format]:
@@ -48,11 +116,12 @@ def _fill() -> dict[str, Format]:
         import importlib
 
         for name, mod, writer, desc in _TABLE:
-            try:
-                m = importlib.import_module(f"{__package__}.{mod}")
-            except ModuleNotFoundError:
-                continue
-            FORMATS[name] = Format(name, desc, m.read, getattr(m, writer), m.can_hold, tuple(m.HOLDS))
+            m = importlib.import_module(f"{__package__}.{mod}")
+            looks = m.looks_like_xml if name == "opencv-xml" else m.looks_like
+            suffixes = m.SUFFIXES_XML if name == "opencv-xml" else m.SUFFIXES
+            FORMATS[name] = Format(name, desc, m.read, getattr(m, writer) if writer else None, tuple(m.HOLDS),
+                                   looks, m.WANTS_XML if name == "opencv-xml" else m.WANTS, tuple(suffixes),
+                                   getattr(m, "restrict", None), bool(getattr(m, "TAKES_SIZE", False)))
     return FORMATS
 
 
@@ -71,16 +140,23 @@ def get_format(name: str) -> Format:
 
 
 def writable_formats(camera: Camera) -> list[str]:
-    """Names of the formats whose writer can hold ``camera`` (native always first)."""
+    """Names of the formats whose writer can hold ``camera`` (native first)."""
     return [f.name for f in _fill().values() if f.write is not None and f.can_hold(camera) is None]
 
 
 def check_model(fmt: str, model: str) -> None:
     """UserError, before any work, when format ``fmt`` cannot hold a ``model`` camera at all."""
     spec = get_format(fmt)
+    if spec.write is None:
+        raise UserError(f"urdn reads {spec.description} files but does not write them; formats that can hold a "
+                        f"{model} camera: {', '.join(_writers_of(model))}")
     if model not in spec.holds:
-        can = [f.name for f in _fill().values() if model in f.holds]
-        raise UserError(f"--format {spec.name} cannot hold a {model} camera; formats that can: {', '.join(can)}")
+        raise UserError(f"--format {spec.name} cannot hold a {model} camera; formats that can: "
+                        f"{', '.join(_writers_of(model))}")
+
+
+def _writers_of(model: str) -> list[str]:
+    return [f.name for f in _fill().values() if f.write is not None and model in f.holds]
 
 
 def read_text(path: Path) -> str:
@@ -102,61 +178,60 @@ def read_text(path: Path) -> str:
 
 
 def detect(text: str, path: Path) -> Format:
-    """The format of a calibration text, from its content."""
-    import importlib
+    """The format of a calibration text, from its content; UserError saying what it was tried as."""
+    return detect_doc(Doc(text, path))
 
+
+def detect_doc(doc: Doc) -> Format:
     reg = _fill()
-    mods = {n: importlib.import_module(f"{__package__}.{n}") for n in ("kitti", "native", "woodscape")}
-    basalt, colmap, kalibr = (reg.get(n) and importlib.import_module(f"{__package__}.{n}")
-                              for n in ("basalt", "colmap", "kalibr"))
-    kitti, native, woodscape = mods["kitti"], mods["native"], mods["woodscape"]
-    head = text.lstrip()
-    if head.startswith("<?xml") or head.startswith("<opencv_storage"):
+    path = doc.path
+    if doc.kind == "xml":
         return reg["opencv-xml"]
-    if head.startswith("%YAML") or "!!opencv-matrix" in text:
-        return reg["opencv-yaml"]
-    if head.startswith("{") or head.startswith("["):
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise UserError(f"not valid JSON: {e.msg} at line {e.lineno}", path) from None
-        if basalt and basalt.looks_like(data):
-            return reg["basalt"]
-        if woodscape.looks_like(data):
-            return reg["woodscape"]
-        raise UserError("JSON that is neither a Basalt calibration (value0) nor a WoodScape one (intrinsic)",
-                        path)
-    if kitti.looks_like(text) or head.startswith("calib_time"):
-        return reg["kitti"]
-    if colmap and colmap.looks_like(text):
-        return reg["colmap"]
-    import yaml
-
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError:
-        data = None
-    if native.looks_like(data):
-        return reg["native"]
-    if kalibr and kalibr.looks_like(data):
-        return reg["kalibr"]
-    raise UserError("unrecognised calibration format (expected native YAML, KITTI, WoodScape, OpenCV, "
-                    "Kalibr, Basalt or COLMAP); use --format to force one", path)
+    if doc.kind == "json":
+        data = doc.json()
+        for name in ("basalt", "woodscape"):
+            if reg[name].looks_like(doc):
+                return reg[name]
+        what = "a JSON object" if isinstance(data, dict) else f"a JSON {type(data).__name__}"
+        raise UserError(f"{what} that is none of the JSON calibration formats: tried as Basalt (wants "
+                        f"{reg['basalt'].wants}) and WoodScape (wants {reg['woodscape'].wants})", path)
+    for name in ("kitti", "colmap"):
+        if reg[name].looks_like(doc):
+            return reg[name]
+    data = doc.yaml()
+    yaml_formats = [reg[n] for n in _YAML_ORDER]
+    if not isinstance(data, dict):
+        kind = "YAML" if data is not None else "empty YAML"
+        shown = type(data).__name__ if data is not None else "nothing"
+        raise UserError(f"{kind} ({shown}, not a mapping) that is none of the calibration formats (KITTI, "
+                        "COLMAP, or a YAML mapping: " + ", ".join(f.description for f in yaml_formats) + ")", path)
+    for f in yaml_formats:
+        if f.looks_like(doc):
+            return f
+    tried = "; ".join(f"{f.description} (wants {f.wants})" for f in yaml_formats)
+    raise UserError(f"a YAML mapping that is none of the calibration formats; tried as {tried}. "
+                    "Use --format to force one", path)
 
 
-def format_for_path(path: Path, camera: Camera | None) -> str:
-    """Default output format from a file name: *.xml -> opencv-xml, cameras*.txt -> colmap,
-    calib_cam_to_cam*.txt -> kitti, camchain*.yaml -> kalibr, *.json -> woodscape for polynomial
-    cameras else basalt; anything else native YAML."""
+def format_for_path(path: Path, camera: Camera | str | None) -> str:
+    """Default output format from a file name: the formats whose ``SUFFIXES`` pattern matches it (the
+    longest pattern first), the first of them that holds the camera's model (``camera`` a Camera or a
+    model name); native YAML when no pattern matches. With several matches and none holding the model,
+    the first (so that ``check_model`` names the problem)."""
     name = path.name.lower()
-    if name.endswith(".xml"):
-        return "opencv-xml"
-    if name.startswith("cameras") and name.endswith(".txt"):
-        return "colmap"
-    if name.startswith("calib_cam_to_cam") and name.endswith(".txt"):
-        return "kitti"
-    if "camchain" in name and name.endswith((".yaml", ".yml")):
-        return "kalibr"
-    if name.endswith(".json"):
-        return "woodscape" if camera is not None and camera.model == "polynomial" else "basalt"
-    return "native"
+    model = camera.model if isinstance(camera, Camera) else camera
+    hits: list[tuple[int, Format]] = []
+    for f in _fill().values():
+        if f.write is None:
+            continue
+        best = max((len(p) for p in f.suffixes if fnmatch.fnmatchcase(name, p)), default=-1)
+        if best >= 0:
+            hits.append((best, f))
+    if not hits:
+        return "native"
+    hits.sort(key=lambda t: -t[0])
+    if model is not None:
+        for _, f in hits:
+            if model in f.holds:
+                return f.name
+    return hits[0][1].name

@@ -1,12 +1,15 @@
-"""Kalibr camchain YAML (``camchain-*.yaml``): ``camN`` blocks with ``camera_model``,
-``distortion_model``, ``intrinsics``, ``distortion_coeffs``, ``resolution`` [W, H].
+"""Kalibr camchain YAML (``camchain-*.yaml``; OpenVINS' ``kalibr_imucam_chain.yaml`` with its
+``%YAML:1.0`` first line): ``camN`` blocks with ``camera_model``, ``distortion_model``, ``intrinsics``,
+``distortion_coeffs``, ``resolution`` [W, H].
 
 Intrinsics orders (Kalibr's, converted here): pinhole ``[fu fv pu pv]``; omni ``[xi fu fv pu pv]`` (the
-paper's ξ, so -> ``ucm``); eucm ``[alpha beta fu fv pu pv]``; ds ``[xi alpha fu fv pu pv]``.
+paper's ξ); eucm ``[alpha beta fu fv pu pv]``; ds ``[xi alpha fu fv pu pv]``.
 Distortion: pinhole+radtan ``[k1 k2 r1 r2]`` -> ``brown_conrady`` (k3 = 0); pinhole+equidistant
-``[k1 k2 k3 k4]`` -> ``kannala_brandt``; pinhole+none -> ``rectilinear``; omni/eucm/ds + none.
-Extrinsics: ``T_cam_imu`` (camera from IMU) or ``T_cn_cnm1`` (camera n from camera n−1), kept as
-``T_ref_from_cam`` with reference ``imu`` or ``camN-1``. Kalibr's pixel origin is urdn's.
+``[k1 k2 k3 k4]`` -> ``kannala_brandt``; pinhole+none -> ``rectilinear``; omni+radtan -> ``mei``;
+omni+none -> ``ucm``; eucm/ds + none.
+Extrinsics: ``T_cam_imu`` (camera from IMU, Kalibr's) or OpenVINS' ``T_imu_cam`` (the camera in the IMU
+frame), kept as ``T_ref_from_cam`` with reference ``imu``; ``T_cn_cnm1`` (camera n from camera n−1) with
+reference ``camN-1``. Kalibr's pixel origin is urdn's.
 """
 
 from __future__ import annotations
@@ -17,25 +20,29 @@ from pathlib import Path
 from ..cameras import Camera
 from ..errors import UserError
 from . import _values as V
+from . import _yaml
 
 _CAM = re.compile(r"^cam\d+$")
 _INTRINSICS = {"pinhole": ("fx", "fy", "cx", "cy"), "omni": ("xi", "fx", "fy", "cx", "cy"),
                "eucm": ("alpha", "beta", "fx", "fy", "cx", "cy"), "ds": ("xi", "alpha", "fx", "fy", "cx", "cy")}
 
 
-def looks_like(data: object) -> bool:
+def _is_camchain(data: object) -> bool:
     return isinstance(data, dict) and any(
         _CAM.match(str(k)) and isinstance(v, dict) and "camera_model" in v for k, v in data.items())
 
 
-def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    import yaml
+def looks_like(doc) -> bool:
+    return _is_camchain(doc.mapping())
 
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise UserError(f"not valid YAML: {str(e).splitlines()[0]}", path) from None
-    if not looks_like(data):
+
+WANTS = "camN blocks with camera_model"
+SUFFIXES = ("*camchain*.yaml", "*camchain*.yml", "*imucam_chain*.yaml")
+
+
+def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
+    data = _yaml.load(text, path)
+    if not _is_camchain(data):
         raise UserError("not a Kalibr camchain (no camN block with camera_model)", path)
     cams = sorted((k for k in data if _CAM.match(str(k))), key=lambda k: int(k[3:]))
     cid = "cam0" if camera is None else str(camera).strip()
@@ -70,17 +77,25 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
             model, params = "rectilinear", f
         else:
             raise UserError(f"{cid}: pinhole + {dm} is not supported (radtan, equidistant or none)", path)
+    elif cm == "omni" and dm == "radtan":
+        dc = V.numbers(dc, f"{cid}.distortion_coeffs", path, 4)
+        model, params = "mei", {**f, "xi": vals["xi"], "k1": dc[0], "k2": dc[1], "p1": dc[2], "p2": dc[3]}
     else:
         if dm != "none" and dc.any():
-            raise UserError(f"{cid}: {cm} + {dm} distortion is not supported (only distortion_model none)", path)
+            extra = "; omni takes radtan" if cm == "omni" else ""
+            raise UserError(f"{cid}: {cm} + {dm} distortion is not supported (only distortion_model none{extra})",
+                            path)
         model = {"omni": "ucm", "eucm": "eucm", "ds": "double_sphere"}[cm]
         params = {**f, **{k: vals[k] for k in names if k not in f}}
     extr = None
-    for key, ref in (("T_cam_imu", "imu"), ("T_cn_cnm1", f"cam{int(cid[3:]) - 1}")):
+    for key, ref in (("T_cam_imu", "imu"), ("T_imu_cam", "imu"), ("T_cn_cnm1", f"cam{int(cid[3:]) - 1}")):
         if key in c:
             T = V.numbers(c[key], f"{cid}.{key}", path, 16).reshape(4, 4)
             T = V.rigid(T, f"{cid}.{key}", path)
-            extr = V.extrinsics(V.invert_rigid(T), ref, **{"T_cam_from_ref": T})
+            if key == "T_imu_cam":  # the camera in the IMU frame: already T_ref_from_cam
+                extr = V.extrinsics(T, ref, **{"T_cam_from_ref": V.invert_rigid(T)})
+            else:
+                extr = V.extrinsics(V.invert_rigid(T), ref, **{"T_cam_from_ref": T})
             break
     try:
         return Camera(model, params, w, h, name=cid, extrinsics=extr,
@@ -89,15 +104,13 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
         raise UserError(str(e), path) from None
 
 
-#: the models this format can hold (values may restrict further: see ``can_hold``)
-HOLDS = ("rectilinear", "brown_conrady", "kannala_brandt", "ucm", "eucm", "double_sphere")
+#: the models this format can hold (values may restrict further: see ``restrict``)
+HOLDS = ("rectilinear", "brown_conrady", "kannala_brandt", "ucm", "eucm", "double_sphere", "mei")
 
 
-def can_hold(camera: Camera) -> str | None:
+def restrict(camera: Camera) -> str | None:
     if camera.model == "brown_conrady" and camera.params["k3"] != 0:
         return "Kalibr's radtan has no k3 (this camera's k3 is not zero)"
-    if camera.model not in ("rectilinear", "brown_conrady", "kannala_brandt", "ucm", "eucm", "double_sphere"):
-        return f"Kalibr has no {camera.model} model"
     return None
 
 
@@ -113,6 +126,7 @@ def write(camera: Camera) -> str:
         "ucm": ("omni", "none", [p.get("xi")] + f, []),
         "eucm": ("eucm", "none", [p.get("alpha"), p.get("beta")] + f, []),
         "double_sphere": ("ds", "none", [p.get("xi"), p.get("alpha")] + f, []),
+        "mei": ("omni", "radtan", [p.get("xi")] + f, [p.get("k1"), p.get("k2"), p.get("p1"), p.get("p2")]),
     }[camera.model]
     block: dict = {"camera_model": cm, "distortion_coeffs": [float(x) for x in dc], "distortion_model": dm,
                    "intrinsics": [float(x) for x in intr], "resolution": [camera.width, camera.height]}

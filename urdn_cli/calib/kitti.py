@@ -80,7 +80,7 @@ def read_kitti_calib(path: str | Path) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     for k, v in raw.items():
         if _is_numeric(v):
-            out[k] = V.numbers(v, k, path)
+            out[k] = V.numbers(v, k, path, text=True)
     return out
 
 
@@ -88,8 +88,8 @@ def velo_to_cam(path: str | Path) -> np.ndarray:
     """``calib_velo_to_cam.txt`` -> ``T_cam00_from_velo`` (4, 4): R (row-major 3×3) and T (3,)."""
     path = Path(path)
     d = parse(_read_text(path), path)
-    R = V.numbers(V.key(d, "R", path), "R", path, 9)
-    T = V.numbers(V.key(d, "T", path), "T", path, 3)
+    R = V.numbers(V.key(d, "R", path), "R", path, 9, text=True)
+    T = V.numbers(V.key(d, "T", path), "T", path, 3, text=True)
     return V.rigid(V.from_rt(R, T), "R/T", path)
 
 
@@ -98,9 +98,13 @@ def camera_ids(text: str) -> list[str]:
     return sorted({m.group(2) for m in _CAMERA_KEY.finditer(text)})
 
 
-def looks_like(text: str) -> bool:
-    """True for a KITTI calibration text (any ``K_xx:``/``P_rect_xx:``… line)."""
-    return bool(_CAMERA_KEY.search(text))
+def looks_like(doc) -> bool:
+    """True for a KITTI calibration text (any ``K_xx:``/``P_rect_xx:``… line, or ``calib_time:`` first)."""
+    return bool(_CAMERA_KEY.search(doc.text)) or doc.head.startswith("calib_time")
+
+
+WANTS = "K_xx / S_xx / P_rect_xx lines"
+SUFFIXES = ("calib_cam_to_cam*.txt",)
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
@@ -117,7 +121,7 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
         raise UserError(f"no camera {cid!r} (the file has {', '.join(have) or 'none'})", path)
 
     def get(name: str, count: int) -> np.ndarray:
-        return V.numbers(V.key(d, name, path), name, path, count)
+        return V.numbers(V.key(d, name, path), name, path, count, text=True)
 
     extr = None
     if rectified:
@@ -181,12 +185,5 @@ def write(camera: Camera) -> str:
     return "\n".join(lines) + "\n"
 
 
-#: the models this format can hold (values may restrict further: see ``can_hold``)
+#: the models this format can hold
 HOLDS = ("brown_conrady", "rectilinear")
-
-
-def can_hold(camera: Camera) -> str | None:
-    """None when the KITTI writer can hold ``camera``, else the reason."""
-    if camera.model not in ("brown_conrady", "rectilinear"):
-        return f"KITTI holds brown_conrady or rectilinear cameras, not {camera.model}"
-    return None

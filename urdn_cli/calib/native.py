@@ -6,25 +6,33 @@ from pathlib import Path
 
 from ..cameras import MODELS, Camera
 from ..errors import UserError
+from . import _values as V
+from . import _yaml
 
 
-def looks_like(data: object) -> bool:
+def looks_like(doc) -> bool:
+    data = doc.mapping()
     return isinstance(data, dict) and (
         str(data.get("format", "")).startswith("urdn-camera") or ("model" in data and "params" in data)
     )
 
 
-def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    import yaml
+WANTS = "format: urdn-camera/1, or model and params"
+SUFFIXES = ("*.yaml", "*.yml")
 
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise UserError(f"not valid YAML: {str(e).splitlines()[0]}", path) from None
+
+def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
+    data = _yaml.load(text, path)
     if isinstance(data, dict):
-        for k, v in (data.get("params") or {}).items() if isinstance(data.get("params"), dict) else ():
-            if isinstance(v, (list, dict)):
-                raise UserError(f"params.{k}: expected one number, got {type(v).__name__}", path)
+        params = data.get("params")
+        if isinstance(params, dict):
+            for k, v in params.items():
+                if isinstance(v, (list, dict)):
+                    raise UserError(f"params.{k}: expected one number, got {type(v).__name__}", path)
+                V.number(v, f"params.{k}", path)  # strict: no booleans, no quoted strings
+        for k in ("width", "height"):
+            if k in data:
+                V.size(data[k], k, path)
     try:
         cam = Camera.from_dict(data)
     except (ValueError, TypeError) as e:
@@ -34,12 +42,8 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
     return cam
 
 
-#: the models this format can hold (values may restrict further: see ``can_hold``)
+#: the models this format can hold
 HOLDS = tuple(MODELS)
-
-
-def can_hold(camera: Camera) -> str | None:
-    return None
 
 
 def write(camera: Camera) -> str:

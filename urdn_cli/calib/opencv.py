@@ -1,15 +1,24 @@
-"""OpenCV FileStorage YAML and XML (the layout of OpenCV's calibration sample).
+"""OpenCV FileStorage YAML and XML (the layouts of OpenCV's calibration samples).
 
-Keys: ``camera_matrix`` (3×3), ``distortion_coefficients`` (1×N or N×1), ``image_width``,
-``image_height``. Plain variant: N = 4, 5, 8, 12 or 14 OpenCV coefficients (k1 k2 p1 p2 [k3 [k4 k5 k6
-[s1..s4 [τx τy]]]]) -> ``brown_conrady`` (the terms past k3 must be zero: urdn has no rational model).
-Fisheye variant (``fisheye_model: 1`` as OpenCV's sample writes it, or ``distortion_model: fisheye``):
-N = 4 (k1..k4 of ``cv2.fisheye``) -> ``kannala_brandt``. No distortion, or ``distortion_model: none``
-with zeros -> ``rectilinear``. OpenCV's pixel origin is urdn's: no shift.
+Keys (either spelling): ``camera_matrix`` / ``Camera_Matrix`` (3×3), ``distortion_coefficients`` /
+``Distortion_Coefficients`` (1×N or N×1), ``image_width`` / ``image_Width``, ``image_height`` /
+``image_Height`` (``samples/cpp/tutorial_code/calib3d/camera_calibration`` writes the capitalised
+ones, ``samples/cpp/calibration.cpp`` the lower-case ones). Plain variant: N = 4, 5, 8, 12 or 14
+OpenCV coefficients (k1 k2 p1 p2 [k3 [k4 k5 k6 [s1..s4 [τx τy]]]]) -> ``brown_conrady``; with k4..k6
+not zero (the rational model) a Brown-Conrady camera fitted to it, with the residuals in its ``fit``
+(``rational.py``); thin-prism and tilt terms must be zero. Fisheye variant (``fisheye_model: 1`` as
+the samples write it, or ``distortion_model: fisheye``): N = 4 (k1..k4 of ``cv2.fisheye``) ->
+``kannala_brandt``. No distortion, or ``distortion_model: none`` with zeros -> ``rectilinear``.
+OpenCV's pixel origin is urdn's: no shift.
+
+Reading does not go through ``cv2.FileStorage`` (which raises ``SystemError`` on truncated input and
+accepts DOCTYPEs): YAML goes through ``_yaml.load``, XML through ``xml.etree`` with any DOCTYPE or
+ENTITY refused before parsing. Writing uses ``cv2.FileStorage``.
 """
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -17,87 +26,122 @@ import numpy as np
 from ..cameras import Camera
 from ..errors import UserError
 from . import _values as V
+from . import _yaml
 
-_K_KEYS = ("camera_matrix", "cameraMatrix", "K")
-_D_KEYS = ("distortion_coefficients", "dist_coeffs", "distCoeffs", "D")
+_K_KEYS = ("camera_matrix", "Camera_Matrix", "cameraMatrix", "K")
+_D_KEYS = ("distortion_coefficients", "Distortion_Coefficients", "dist_coeffs", "distCoeffs", "D")
+_W_KEYS = ("image_width", "image_Width")
+_H_KEYS = ("image_height", "image_Height")
 _FISHEYE = {"fisheye", "equidistant", "kannala_brandt", "opencv_fisheye"}
 _NONE = {"none", "pinhole", "rectilinear"}
+WANTS = "camera_matrix or Camera_Matrix (an opencv-matrix)"
+WANTS_XML = "<opencv_storage>"
+SUFFIXES = ()
+SUFFIXES_XML = ("*.xml",)
 
 
-def _open(text: str, path: Path):
-    import cv2
+def _is_matrix(v: object) -> bool:
+    return isinstance(v, dict) and "data" in v and ("dt" in v or "rows" in v)
 
+
+def looks_like(doc) -> bool:
+    data = doc.mapping()
+    return isinstance(data, dict) and any(_is_matrix(data.get(k)) for k in _K_KEYS)
+
+
+def looks_like_xml(doc) -> bool:
+    return doc.kind == "xml"
+
+
+def parse_xml(text: str, path: Path) -> dict:
+    """An ``<opencv_storage>`` document as the mapping the YAML loader gives: matrices as
+    {rows, cols, dt, data}, numbers as numbers, everything else as strings. UserError on bad XML."""
+    import xml.etree.ElementTree as ET
+
+    if re.search(r"<!\s*(DOCTYPE|ENTITY)", text, re.I):
+        raise UserError("XML with a DOCTYPE or ENTITY declaration: refused (OpenCV files have none)", path)
     try:
-        fs = cv2.FileStorage(text, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY)
-    except cv2.error as e:
-        raise UserError(f"not a valid OpenCV FileStorage file: {_cv_msg(e)}", path) from None
-    if not fs.isOpened():
-        raise UserError("not a valid OpenCV FileStorage file", path)
-    return fs
+        root = ET.fromstring(text)
+    except ET.ParseError as e:
+        raise UserError(f"not valid XML: {str(e).splitlines()[0]}", path) from None
+    if root.tag != "opencv_storage":
+        raise UserError(f"XML whose root is <{root.tag[:40]}>, not <opencv_storage>", path)
+
+    def scalar(t: str | None):
+        t = (t or "").strip()
+        if _yaml.is_float12(t):
+            return int(t) if re.fullmatch(r"[-+]?[0-9]+", t) else float(t)
+        return t.strip('"')
+
+    out: dict = {}
+    for el in root:
+        if el.get("type_id") in ("opencv-matrix", "opencv-nd-matrix"):
+            m = {c.tag: (c.text or "") for c in el}
+            data = m.get("data", "").split()
+            out[el.tag] = {"rows": scalar(m.get("rows")), "cols": scalar(m.get("cols")),
+                           "dt": m.get("dt", "").strip(), "data": [scalar(x) for x in data]}
+        elif len(el) == 0:
+            out[el.tag] = scalar(el.text)
+    return out
 
 
-def _cv_msg(e: Exception) -> str:
-    lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
-    return lines[-1] if lines else e.__class__.__name__
-
-
-def _node(fs, names: tuple[str, ...]):
+def _get(data: dict, names: tuple[str, ...]):
     for n in names:
-        node = fs.getNode(n)
-        if not node.empty():
-            return n, node
+        if n in data:
+            return n, data[n]
     return names[0], None
 
 
-def _matrix(fs, names: tuple[str, ...], path: Path, required: bool) -> tuple[str, np.ndarray | None]:
-    import cv2
-
-    name, node = _node(fs, names)
+def _matrix(data: dict, names: tuple[str, ...], path: Path, required: bool) -> tuple[str, np.ndarray | None]:
+    name, node = _get(data, names)
     if node is None:
         if required:
-            raise UserError(f"missing key {name!r}", path)
+            raise UserError(f"missing key {name!r} (or {', '.join(repr(n) for n in names[1:])})", path)
         return name, None
-    try:
-        m = node.mat() if node.isMap() else None
-    except cv2.error as e:
-        raise UserError(f"{name}: {_cv_msg(e)} (wrong number of values?)", path) from None
-    if m is None:
-        if node.isSeq():
-            m = np.array([node.at(i).real() if node.at(i).isReal() or node.at(i).isInt() else np.nan
-                          for i in range(node.size())])
-        else:
-            raise UserError(f"{name}: expected an opencv-matrix", path)
-    return name, np.asarray(m, dtype=np.float64)
+    if isinstance(node, dict):
+        vals = V.numbers(V.key(node, "data", path, name), f"{name}.data", path)
+        rows, cols = node.get("rows"), node.get("cols")
+        if rows is not None and cols is not None:
+            r, c = V.size(rows, f"{name}.rows", path), V.size(cols, f"{name}.cols", path)
+            if r * c != len(vals):
+                raise UserError(f"{name}: rows x cols = {r}x{c} but data has {len(vals)} values", path)
+        return name, vals
+    return name, V.numbers(node, name, path)
 
 
-def _scalar(fs, name: str, path: Path) -> float:
-    node = fs.getNode(name)
-    if node.empty():
-        raise UserError(f"missing key {name!r}", path)
-    if not (node.isInt() or node.isReal()):
-        raise UserError(f"{name}: expected a number, got {node.string()!r}", path)
-    return node.real()
+def _scalar(data: dict, names: tuple[str, ...], path: Path):
+    name, v = _get(data, names)
+    if v is None:
+        raise UserError(f"missing key {name!r} (or {', '.join(repr(n) for n in names[1:])})", path)
+    return name, v
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
     if camera is not None:
         raise UserError(f"no camera {camera!r}: an OpenCV calibration file holds one camera", path)
-    fs = _open(text, path)
-    kname, K = _matrix(fs, _K_KEYS, path, required=True)
+    head = text.lstrip("\ufeff \t\r\n")
+    data = parse_xml(text, path) if head.startswith("<") else _yaml.load(text, path)
+    if not isinstance(data, dict):
+        raise UserError("not an OpenCV FileStorage mapping", path)
+    kname, K = _matrix(data, _K_KEYS, path, required=True)
     if K.size != 9:
         raise UserError(f"{kname}: expected 3x3 = 9 values, got {K.size}", path)
-    K = V.numbers(K.ravel(), kname, path, 9).reshape(3, 3)
+    K = K.reshape(3, 3)
     if abs(K[0, 1]) > 1e-12 or np.any(K[2] != [0, 0, 1]) or K[1, 0] != 0:
         raise UserError(f"{kname}: expected [fx 0 cx; 0 fy cy; 0 0 1] (skew is not supported)", path)
-    dname, D = _matrix(fs, _D_KEYS, path, required=False)
-    D = np.zeros(0) if D is None else V.numbers(D.ravel(), dname, path)
-    w = V.size(_scalar(fs, "image_width", path), "image_width", path)
-    h = V.size(_scalar(fs, "image_height", path), "image_height", path)
-    dm_node = fs.getNode("distortion_model")
-    dm = dm_node.string().strip().lower() if not dm_node.empty() and dm_node.isString() else ""
-    fm = fs.getNode("fisheye_model")
-    fisheye = dm in _FISHEYE or (not fm.empty() and (fm.isInt() or fm.isReal()) and fm.real() != 0)
+    dname, D = _matrix(data, _D_KEYS, path, required=False)
+    D = np.zeros(0) if D is None else D
+    wname, wv = _scalar(data, _W_KEYS, path)
+    hname, hv = _scalar(data, _H_KEYS, path)
+    w, h = V.size(wv, wname, path), V.size(hv, hname, path)
+    dm = data.get("distortion_model")
+    dm = dm.strip().lower() if isinstance(dm, str) else ""
+    fm = data.get("fisheye_model")
+    fisheye = dm in _FISHEYE or (isinstance(fm, (int, float)) and not isinstance(fm, bool) and fm != 0)
     f = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]}
+    name = data.get("camera_name")
+    name = name if isinstance(name, str) and name else "camera"
+    source = {"file": str(path), "format": "opencv", "camera": None}
     if fisheye:
         if len(D) != 4:
             raise UserError(f"{dname}: the fisheye model needs 4 values (k1 k2 k3 k4), got {len(D)}", path)
@@ -107,29 +151,22 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
     else:
         if len(D) not in (4, 5, 8, 12, 14):
             raise UserError(f"{dname}: expected 4, 5, 8, 12 or 14 values, got {len(D)}", path)
-        if np.any(D[5:] != 0):
-            raise UserError(f"{dname}: rational, thin-prism or tilt terms (values 6-{len(D)}) are not "
-                            "supported; only k1 k2 p1 p2 k3", path)
-        d = np.concatenate([D, np.zeros(5)])[:5]
+        if np.any(D[8:] != 0):
+            raise UserError(f"{dname}: thin-prism or tilt terms (values 9-{len(D)}) are held by no urdn model", path)
+        d = np.concatenate([D, np.zeros(8)])[:8]
+        if d[5:8].any():
+            from .rational import to_brown_conrady
+
+            return to_brown_conrady(f, d, w, h, path, name=name, source=source)
         model, params = "brown_conrady", {**f, "k1": d[0], "k2": d[1], "p1": d[2], "p2": d[3], "k3": d[4]}
-    name_node = fs.getNode("camera_name")
-    name = name_node.string() if not name_node.empty() and name_node.isString() else "camera"
-    fs.release()
     try:
-        return Camera(model, params, w, h, name=name,
-                      source={"file": str(path), "format": "opencv", "camera": None})
+        return Camera(model, params, w, h, name=name, source=source)
     except ValueError as e:
         raise UserError(str(e), path) from None
 
 
-#: the models this format can hold (values may restrict further: see ``can_hold``)
+#: the models this format can hold
 HOLDS = ("rectilinear", "brown_conrady", "kannala_brandt")
-
-
-def can_hold(camera: Camera) -> str | None:
-    if camera.model not in ("rectilinear", "brown_conrady", "kannala_brandt"):
-        return f"OpenCV files hold rectilinear, brown_conrady or kannala_brandt cameras, not {camera.model}"
-    return None
 
 
 def _write(camera: Camera, ext: str) -> str:

@@ -20,8 +20,13 @@ from ..errors import UserError
 from . import _values as V
 
 
-def looks_like(data: object) -> bool:
+def looks_like(doc) -> bool:
+    data = doc.json()
     return isinstance(data, dict) and "intrinsic" in data
+
+
+WANTS = "an 'intrinsic' object"
+SUFFIXES = ("*.json",)
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
@@ -69,23 +74,17 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
         raise UserError(str(e), path) from None
 
 
-#: the models this format can hold (values may restrict further: see ``can_hold``)
+#: the models this format can hold
 HOLDS = ("polynomial",)
-
-
-def can_hold(camera: Camera) -> str | None:
-    if camera.model != "polynomial":
-        return f"WoodScape JSON holds polynomial (radial_poly) cameras, not {camera.model}"
-    return None
 
 
 def write(camera: Camera) -> str:
     p = camera.params
     T = V.T_ref_from_cam(camera, "vehicle")
-    if T is None:
-        T = np.eye(4)
-    data = {
-        "extrinsic": {"quaternion": V.matrix_to_quat(T[:3, :3]).tolist(), "translation": T[:3, 3].tolist()},
+    data: dict = {}
+    if T is not None:  # a camera with no vehicle extrinsic gets none (never an invented identity)
+        data["extrinsic"] = {"quaternion": V.matrix_to_quat(T[:3, :3]).tolist(), "translation": T[:3, 3].tolist()}
+    data.update({
         "intrinsic": {
             "aspect_ratio": p["aspect_ratio"],
             "cx_offset": p["cx"] - (camera.width / 2 - 0.5),
@@ -97,5 +96,5 @@ def write(camera: Camera) -> str:
             "width": float(camera.width),
         },
         "name": camera.name,
-    }
+    })
     return json.dumps(data, indent=2) + "\n"

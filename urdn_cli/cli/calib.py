@@ -27,6 +27,27 @@ def _model(name: str) -> str:
         raise UserError(f"--to/--model: {e}") from None
 
 
+def finite_json(o):
+    """``o`` with every NaN or infinite float replaced by None (``--json`` is strict JSON)."""
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {k: finite_json(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [finite_json(v) for v in o]
+    return o
+
+
+def _out_folder(path: Path | None, what: str) -> None:
+    """UserError (exit 2) when ``path``'s folder does not exist: urdn never creates it silently."""
+    if path is not None and not path.parent.is_dir():
+        raise UserError(f"{what} {path}: the folder {path.parent} does not exist")
+
+
+def _size(size: str | None) -> tuple[int, int] | None:
+    return parse_size(size) if size is not None else None
+
+
 def describe(camera) -> dict:
     """What ``show`` prints: model, params, size, fields of view, max incidence angle, source."""
     from ..calib.plot import max_incidence
@@ -36,7 +57,7 @@ def describe(camera) -> dict:
     return {
         "name": camera.name, "model": camera.model, "width": camera.width, "height": camera.height,
         "params": dict(camera.params),
-        "hfov_deg": fov["horizontal"], "vfov_deg": fov["vertical"], "dfov_deg": fov["diagonal"],
+        "hfov_deg": fov["horizontal"], "vfov_deg": fov["vertical"], "dfov_deg": fov["diagonal"],  # NaN: none
         "max_incidence_deg": math.degrees(inc) if math.isfinite(inc) else None,
         "model_max_theta_deg": math.degrees(camera.max_theta),
         "extrinsics": camera.extrinsics, "source": camera.source, "fit": camera.fit,
@@ -84,15 +105,17 @@ def show_cmd(
     camera: str | None = typer.Option(None, "--camera", help="Camera id (KITTI 00..03, Kalibr cam0, Basalt 0, ...)."),
     fmt: str | None = typer.Option(None, "--format", help="Force the input format."),
     rectified: bool = typer.Option(False, "--rectified", help="KITTI: the rectified pinhole camera."),
-    json_out: bool = typer.Option(False, "--json", help="Machine output on stdout."),
+    size: str | None = typer.Option(None, "--size", help="Image size WxH, for a file that holds none "
+                                    "(older ORB-SLAM settings)."),
+    json_out: bool = typer.Option(False, "--json", help="Machine output on stdout (strict JSON: null, never NaN)."),
 ) -> None:
     """Model, parameters, size, fields of view, maximum incidence angle and provenance of a camera."""
     from ..calib import read_camera
 
-    cam = read_camera(file, camera=camera, fmt=fmt, rectified=rectified)
+    cam = read_camera(file, camera=camera, fmt=fmt, rectified=rectified, size=_size(size))
     d = describe(cam)
     if json_out:
-        print_json(d)
+        print_json(finite_json(d))
     else:
         _print_camera(d, f"{file}")
 
@@ -100,12 +123,24 @@ def show_cmd(
 def _report_table(rep: dict, title: str):
     from rich.table import Table
 
-    t = Table(title=title)
-    for c in ("target", "rms_px", "p99_px", "max_px", "coverage", "points"):
+    t = Table(title=title, caption="rms / p99 / max over a uniform pixel grid; border max over the image "
+              "border at 4x the grid density" + ("; origin: against the model the source was converted from"
+                                                   if rep.get("origin_model") else ""))
+    cols = ["target", "rms_px", "p99_px", "max_px", "border_max_px", "coverage", "points"]
+    if rep.get("origin_model"):
+        cols[5:5] = ["origin rms_px", "origin max_px"]
+    for c in cols:
         t.add_column(c, justify="right")
-    t.add_row(rep["model"], f"{rep['rms_px']:.4g}", f"{rep['p99_px']:.4g}", f"{rep['max_px']:.4g}",
-              f"{100 * rep['coverage']:.2f} %", str(rep["n_points"]))
+    row = [rep["model"], _num4(rep["rms_px"]), _num4(rep["p99_px"]), _num4(rep["max_px"]),
+           _num4(rep.get("border_max_px")), f"{100 * rep['coverage']:.2f} %", str(rep["n_points"])]
+    if rep.get("origin_model"):
+        row[5:5] = [_num4(rep.get("origin_rms_px")), _num4(rep.get("origin_max_px"))]
+    t.add_row(*row)
     return t
+
+
+def _num4(x) -> str:
+    return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.4g}"
 
 
 def _emit(camera, out: Path | None, fmt: str | None) -> tuple[str | None, str]:
@@ -125,10 +160,11 @@ def convert_cmd(
     camera: str | None = typer.Option(None, "--camera", help="Camera id inside the file."),
     out: Path | None = typer.Option(None, "--out", help="Write the result here (format from --format or the name)."),
     fmt: str | None = typer.Option(None, "--format", help="Output format: native, kitti, woodscape, opencv-yaml, "
-                                   "opencv-xml, kalibr, basalt, colmap."),
+                                   "opencv-xml, kalibr, basalt, colmap, ros, camodocal."),
     in_fmt: str | None = typer.Option(None, "--from-format", help="Force the input format."),
     plot: Path | None = typer.Option(None, "--plot", help="PNG: r(θ) of source and target, residual heat map."),
     rectified: bool = typer.Option(False, "--rectified", help="KITTI: start from the rectified pinhole camera."),
+    size: str | None = typer.Option(None, "--size", help="Image size WxH, for a file that holds none."),
     grid: int = typer.Option(100, "--grid", min=8, help="Grid columns over the image (rows follow the aspect)."),
     max_angle: float | None = typer.Option(None, "--max-angle", help="Fit only rays within this many degrees "
                                            "of the optical axis (coverage reports what is given up)."),
@@ -140,32 +176,41 @@ def convert_cmd(
 
     if to is None and fmt is None and out is None:
         raise UserError("nothing to do: give --to MODEL and/or --format FMT (and --out FILE)")
-    src = read_camera(file, camera=camera, fmt=in_fmt, rectified=rectified)
-    model = _model(to) if to is not None else src.model
+    if max_angle is not None and not (math.isfinite(max_angle) and 0 < max_angle <= 180):
+        raise UserError(f"--max-angle must be in (0, 180] degrees, got {max_angle:g}")
+    _out_folder(out, "--out")
+    _out_folder(plot, "--plot")
+    model = _model(to) if to is not None else None
     out_fmt = fmt
+    if out_fmt is not None and model is not None:
+        from ..calib.formats import check_model
+
+        check_model(out_fmt, model)  # an unknown format, or one that cannot hold the model: before reading
+    src = read_camera(file, camera=camera, fmt=in_fmt, rectified=rectified, size=_size(size))
+    model = model or src.model
     if out_fmt is None and out is not None:
         from ..calib.formats import format_for_path
 
-        out_fmt = format_for_path(out, None)
-        if out_fmt == "basalt" and model == "polynomial":  # a .json name: WoodScape for polynomial cameras
-            out_fmt = "woodscape"
+        out_fmt = format_for_path(out, model)
     if out_fmt is not None:
         from ..calib.formats import check_model
 
         check_model(out_fmt, model)  # an unknown format, or one that cannot hold the model: before fitting
-    if model == src.model:
-        result = convert(src, model, nx=grid)
-    else:
-        try:
+    try:
+        if model == src.model:
+            result = convert(src, model, nx=grid, max_angle_deg=max_angle)
+        else:
             with console(stderr=True).status(f"fitting {model} to {src.model} ({grid}-column grid)…"):
                 result = convert(src, model, nx=grid, max_angle_deg=max_angle)
-        except ValueError as e:
-            raise UserError(f"{file}: cannot fit {model}: {e}") from None
+    except ValueError as e:
+        raise UserError(f"{file}: cannot fit {model}: {e}") from None
     cam = result.camera
-    text, used = _emit(cam, out, fmt)
+    text, used = _emit(cam, out, out_fmt)
     rep = {"source": str(file), "source_model": src.model, **result.report(), "format": used,
            "out": str(out) if out else None, "plot": str(plot) if plot else None,
-           "params": dict(cam.params)}
+           "params": dict(cam.params),
+           "residuals_over": {"rms_px": "uniform pixel grid", "p99_px": "uniform pixel grid",
+                              "max_px": "uniform pixel grid", "border_max_px": "image border (4x grid density)"}}
     if plot is not None:
         from ..calib.plot import plot_conversion
 
@@ -175,7 +220,7 @@ def convert_cmd(
 
         write_text_atomic(out, text)
     if json_out:
-        print_json(rep)
+        print_json(finite_json(rep))
         return
     con = console()
     con.print(_report_table(rep, f"{src.model} → {model}  ({file})"))
@@ -203,11 +248,11 @@ def fit_cmd(
         raise UserError(f"--loss must be soft_l1, huber, cauchy, arctan or linear, got {loss!r}")
     m = _model(model)
     wh = parse_size(size)
+    _out_folder(out, "--out")
     if fmt is not None or out is not None:
         from ..calib.formats import check_model, format_for_path
 
-        f = fmt or format_for_path(out, None)
-        check_model("woodscape" if f in ("woodscape", "basalt") and m == "polynomial" else f, m)
+        check_model(fmt or format_for_path(out, m), m)
     uv, rays = read_points(points)
     try:
         with console(stderr=True).status(f"fitting {m} to {len(uv)} correspondences…"):
@@ -221,8 +266,9 @@ def fit_cmd(
         write_text_atomic(out, text)
     rep = {"points": str(points), **result.report(), "loss": loss, "format": used,
            "out": str(out) if out else None, "params": dict(result.camera.params)}
+    rep.pop("border_max_px", None)  # correspondences have no image border
     if json_out:
-        print_json(rep)
+        print_json(finite_json(rep))
         return
     con = console()
     con.print(_report_table(rep, f"{m} fitted to {points}"))

@@ -1,0 +1,109 @@
+"""YAML as calibration files hold it, loaded safely.
+
+One loader for every YAML format (native, Kalibr, ROS camera_info, CamOdoCal/VINS, ORB-SLAM3,
+OpenCV FileStorage): PyYAML's safe loader, plus
+
+- OpenCV's ``%YAML:1.0`` first line (not a YAML 1.1 directive: PyYAML refuses it) is dropped;
+- ``!!opencv-matrix`` mappings load as plain mappings (rows, cols, dt, data);
+- YAML 1.2 numbers: ``1e-5`` (no dot) is a float, as OpenCV and every C++ reader take it; a quoted
+  ``'88.2'`` stays a string and the strict number checks refuse it;
+- an expansion budget: anchors and aliases that expand past ``MAX_NODES`` nodes (a "billion laughs"
+  file of 1 KB) are refused before anything walks the data; nesting deeper than ``MAX_DEPTH`` too.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ..errors import UserError
+
+#: the most nodes a calibration file may expand to (aliases counted at every use)
+MAX_NODES = 200_000
+MAX_DEPTH = 64
+_FLOAT12 = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$")
+
+
+class _Loader(yaml.SafeLoader):
+    """Safe loader with OpenCV's matrix tag and YAML 1.2 floats."""
+
+
+def _opencv_matrix(loader: yaml.SafeLoader, node: yaml.Node) -> dict:
+    if not isinstance(node, yaml.MappingNode):
+        raise yaml.constructor.ConstructorError(None, None, "!!opencv-matrix must be a mapping", node.start_mark)
+    return loader.construct_mapping(node, deep=True)
+
+
+for _tag in ("tag:yaml.org,2002:opencv-matrix", "tag:yaml.org,2002:opencv-nd-matrix"):
+    _Loader.add_constructor(_tag, _opencv_matrix)
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
+                              list("-+0123456789"))
+
+
+def _check_budget(node: yaml.Node, path: Path | str | None) -> None:
+    """Refuse a node graph that expands past MAX_NODES (aliases counted each time) or MAX_DEPTH."""
+    memo: dict[int, int] = {}
+
+    def size(n: yaml.Node, depth: int) -> int:
+        if depth > MAX_DEPTH:
+            raise UserError(f"YAML nested deeper than {MAX_DEPTH} levels: not a calibration file", path)
+        key = id(n)
+        if key in memo:
+            return memo[key]
+        memo[key] = MAX_NODES + 1  # a node that contains itself expands without end
+        if isinstance(n, yaml.SequenceNode):
+            total = 1 + sum(size(c, depth + 1) for c in n.value)
+        elif isinstance(n, yaml.MappingNode):
+            total = 1 + sum(size(k, depth + 1) + size(v, depth + 1) for k, v in n.value)
+        else:
+            total = 1
+        total = min(total, MAX_NODES + 1)
+        memo[key] = total
+        return total
+
+    if size(node, 0) > MAX_NODES:
+        raise UserError(f"YAML anchors and aliases expand past {MAX_NODES} nodes: refused (not a calibration "
+                        "file)", path)
+
+
+def strip_opencv_header(text: str) -> str:
+    """``text`` without OpenCV's ``%YAML:1.0`` (or ``%YAML 1.0``) first line."""
+    head = text.lstrip("\ufeff")
+    first, _, rest = head.partition("\n")
+    if first.strip().startswith("%YAML"):
+        return rest
+    return head
+
+
+def is_float12(s: str) -> bool:
+    """Whether ``s`` spells a number in YAML 1.2 (OpenCV's reading)."""
+    return bool(_FLOAT12.match(s.strip()))
+
+
+def load(text: str, path: Path | str | None = None) -> Any:
+    """The YAML document in ``text`` (OpenCV header and tags allowed); UserError, one line, on bad YAML,
+    a stream of several documents, or input past the expansion budget."""
+    body = strip_opencv_header(text)
+    loader = _Loader(body)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_budget(node, path)
+        return loader.construct_document(node)
+    except yaml.YAMLError as e:
+        raise UserError(f"not valid YAML: {_yaml_msg(e)}", path) from None
+    except RecursionError:
+        raise UserError(f"YAML nested deeper than {MAX_DEPTH} levels: not a calibration file", path) from None
+    finally:
+        loader.dispose()
+
+
+def _yaml_msg(e: yaml.YAMLError) -> str:
+    problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+    mark = getattr(e, "problem_mark", None)
+    where = f" at line {mark.line + 1}" if mark is not None else ""
+    return " ".join(f"{problem}{where}".split())
