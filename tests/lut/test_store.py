@@ -190,19 +190,22 @@ def test_default_path_and_get_or_bake(tmp_path):
     assert lut.default_path(odd, (8, 8)).name == "a_b_c_8x8.h5"
     folder = tmp_path / "luts"
     first = lut.get_or_bake(cam, (152, 56), scales=3, folder=folder)
-    path = folder / "kitti_02_152x56.h5"
+    # training's own table: content-keyed under auto/, never the user's name
+    path = folder / "auto" / f"brown_conrady-152x56-s3-{cam.scaled(152, 56).geometry_sha256()[:12]}.h5"
     assert first.path == path and path.is_file()
+    assert not (folder / "kitti_02_152x56.h5").exists()
     stamp = path.stat().st_mtime_ns
     again = lut.get_or_bake(cam.scaled(152, 56), (152, 56), scales=3, folder=folder)  # training camera
-    assert path.stat().st_mtime_ns == stamp
+    assert again.path == path and path.stat().st_mtime_ns == stamp
     np.testing.assert_array_equal(again.rays(2), first.rays(2))
-    # same name, other lens: the stale table is replaced
+    # same name, other lens: its own table beside the first, which is untouched
     other = cam.with_params(k1=-0.3)
     fresh = lut.get_or_bake(other, (152, 56), scales=3, folder=folder)
-    assert fresh.calibration == other
-    assert lut.load(path, expect=other).calibration == other
-    # more scales than stored: rebaked
+    assert fresh.calibration == other and fresh.path != path and path.stat().st_mtime_ns == stamp
+    assert lut.load(fresh.path, expect=other).calibration == other
+    # more scales than stored: another table
     assert lut.get_or_bake(other, (152, 56), scales=4, folder=folder).num_scales == 4
+    assert not list(folder.rglob(".*"))  # no lock file or temporary left behind
 
 
 def test_get_or_bake_accepts_a_cropped_table_for_the_training_camera(tmp_path):
@@ -213,6 +216,12 @@ def test_get_or_bake_accepts_a_cropped_table_for_the_training_camera(tmp_path):
     stamp = path.stat().st_mtime_ns
     got = lut.get_or_bake(train, (150, 56), scales=2, folder=tmp_path)
     assert got.crop == crop and path.stat().st_mtime_ns == stamp
-    # the native camera without a crop is another geometry: rebaked
-    fresh = lut.get_or_bake(kitti02(), (150, 56), scales=2, folder=tmp_path)
-    assert fresh.crop is None and fresh.camera == kitti02().scaled(150, 56)
+    # the native camera without a crop is another geometry: the user's table is not overwritten;
+    # one line names it and the command that rebakes it
+    with pytest.raises(UserError, match=r"kitti_02_150x56.h5: this table does not fit .*urdn lut bake .*--force"):
+        lut.get_or_bake(kitti02(), (150, 56), scales=2, folder=tmp_path)
+    assert path.stat().st_mtime_ns == stamp
+    # too few scales in the user's table: refused too, with --scales in the command
+    with pytest.raises(UserError, match=r"1 scale\(s\), training needs 3.*--scales 3"):
+        lut.bake(kitti02(), (152, 56), scales=1).save(tmp_path / "kitti_02_152x56.h5")
+        lut.get_or_bake(kitti02(), (152, 56), scales=3, folder=tmp_path)

@@ -48,7 +48,9 @@ def test_train_resume_and_predict(kitti_tiny, tmp_path, monkeypatch):
     assert out["scale_ambiguous"] is False  # the synthetic drives carry odometry (oxts)
     cfg = tomllib.loads((run / "config.toml").read_text())
     assert cfg["data"]["root"] == str(kitti_tiny) and cfg["resolved"]["camera_model"] == "brown_conrady"
-    assert (tmp_path / "luts" / f"{cfg['resolved']['camera_name']}_96x32.h5").is_file()  # the LUT baked on first use
+    # the LUT baked on first use, under training's own content-keyed name (never the user's table name)
+    assert len(list((tmp_path / "luts" / "auto").glob("brown_conrady-96x32-s1-*.h5"))) == 1
+    assert not (tmp_path / "luts" / f"{cfg['resolved']['camera_name']}_96x32.h5").exists()
     val = out["validation"]
     assert val is not None and val["quantity"] == "depth" and val["metrics"]["abs_rel"] > 0
     # a second run into the same folder without --resume is refused, nothing touched

@@ -45,7 +45,8 @@ def handle_errors(fn: F) -> F:
 
 
 def parse_size(text: str, what: str = "--size") -> tuple[int, int]:
-    """``"608x224"`` -> (608, 224); UserError naming the option otherwise."""
+    """``"608x224"`` -> (608, 224); UserError naming the option otherwise (also beyond
+    ``limits.MAX_SIDE`` px a side)."""
     try:
         w, h = str(text).lower().split("x")
         size = int(w), int(h)
@@ -53,7 +54,18 @@ def parse_size(text: str, what: str = "--size") -> tuple[int, int]:
         raise UserError(f"{what} must be WxH, e.g. 608x224, got {text!r}") from None
     if size[0] <= 0 or size[1] <= 0:
         raise UserError(f"{what} must be positive, got {text!r}")
-    return size
+    from ..limits import check_side
+
+    return check_side(size, what)
+
+
+def finite_option(value: float | None, what: str) -> float | None:
+    """``value`` unless it is NaN or infinite (UserError naming the option); None passes."""
+    if value is None:
+        return None
+    from ..limits import finite
+
+    return finite(value, what)
 
 
 def print_json(data: Any) -> None:

@@ -88,15 +88,18 @@ def bake_cmd(
 
 @handle_errors
 def _bake(calib, camera, size, scales, crop, out, force, json_out) -> None:
-    import time
-
     from .. import lut, workspace
     from ..calib import read_camera
 
     opts = resolve_bake_options(calib, camera, size, scales, crop)
+    if opts["scales"] < 1:
+        raise UserError(f"--scales must be at least 1, got {opts['scales']}")
     problem = lut.divisibility_problem(opts["size"], opts["scales"])
     if problem is not None:
         raise UserError(f"--size: {problem}")
+    from ..limits import bake_memory, check_memory
+
+    check_memory(bake_memory(opts["size"]), f"--size {opts['size'][0]}x{opts['size'][1]}: baking")
     cam = read_camera(opts["calib"], camera=opts["camera"])
     if opts["crop"] is not None:
         try:
@@ -104,6 +107,26 @@ def _bake(calib, camera, size, scales, crop, out, force, json_out) -> None:
         except ValueError as e:
             raise UserError(f"--crop: {e}", opts["calib"]) from None
     path = Path(out) if out is not None else lut.default_path(cam, opts["size"], workspace.luts_folder())
+    from ..locking import exclusive
+
+    with exclusive(path, "table"):  # one writer per table file: a second bake exits 2 naming the first
+        table, seconds = _bake_locked(path, cam, opts, force)
+    infos = table.table()
+    if json_out:
+        print_json({"path": str(path), "calibration": str(opts["calib"]), "camera": cam.name,
+                    "model": cam.model, "size": list(table.size), "crop": table.crop,
+                    "num_scales": table.num_scales, "seconds": seconds,
+                    "scales": [i.to_dict() for i in infos]})
+        return
+    con = console()
+    con.print(scale_table(f"{path} ({cam.model} '{cam.name}', {seconds:.2f} s)", infos))
+
+
+def _bake_locked(path: Path, cam, opts: dict, force: bool):
+    import time
+
+    from .. import lut
+
     if path.exists() and not force:
         raise UserError("already exists; pass --force to overwrite", path)
     if path.exists() and path.is_dir():
@@ -122,16 +145,7 @@ def _bake(calib, camera, size, scales, crop, out, force, json_out) -> None:
             table.save(path)
         except OSError as e:
             raise UserError(f"cannot write table: {e.strerror or e}", path) from None
-    seconds = time.perf_counter() - t0
-    infos = table.table()
-    if json_out:
-        print_json({"path": str(path), "calibration": str(opts["calib"]), "camera": cam.name,
-                    "model": cam.model, "size": list(table.size), "crop": table.crop,
-                    "num_scales": table.num_scales, "seconds": seconds,
-                    "scales": [i.to_dict() for i in infos]})
-        return
-    con = console()
-    con.print(scale_table(f"{path} ({cam.model} '{cam.name}', {seconds:.2f} s)", infos))
+    return table, time.perf_counter() - t0
 
 
 def info_cmd(

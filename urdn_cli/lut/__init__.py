@@ -11,8 +11,9 @@ Public API (interface 2)::
     Lut.save(path) -> Path                                  # atomic (temporary name + rename)
     load(path, expect=None, size=None, crop=None) -> Lut    # LutMismatch (a ValueError) on mismatch
     Lut.camera, Lut.size, Lut.num_scales, Lut.rays(s), Lut.valid(s)
-    default_path(camera, size) -> Path                      # luts/<camera.name>_<W>x<H>.h5
-    get_or_bake(camera, size, scales=4, folder="luts") -> Lut
+    default_path(camera, size) -> Path                      # luts/<camera.name>_<W>x<H>.h5 (the user's)
+    auto_path(camera, size, scales) -> Path                 # luts/auto/<model>-<W>x<H>-s<N>-<sha12>.h5
+    get_or_bake(camera, size, scales=4, folder="luts") -> Lut  # never overwrites the user's table
     check(path, calibration=None) -> CheckReport
 
 What ``load(expect=...)`` compares is always the *training camera*: the lens at the table's size,
@@ -22,7 +23,7 @@ table's size by DESIGN.md's resize rule first, after ``crop`` (native pixels) wh
 """
 
 from .bake import bake, divisibility_problem, nearest_divisible_sizes, scale_sizes, training_camera
-from .cache import default_path, get_or_bake
+from .cache import auto_path, default_path, get_or_bake
 from .store import FORMAT, load
 from .table import Lut, LutMismatch, ScaleInfo, compare_cameras
 from .verify import CheckReport, check
@@ -33,6 +34,7 @@ __all__ = [
     "Lut",
     "LutMismatch",
     "ScaleInfo",
+    "auto_path",
     "bake",
     "check",
     "compare_cameras",

@@ -1,0 +1,70 @@
+"""Bounds checked before anything large is allocated: image sides, memory estimates, finite numbers.
+
+``MAX_SIDE`` (16384 px) bounds every image size a command accepts (``--size``, a calibration's own
+size, a checkpoint's training size). ``check_memory(nbytes, what)`` refuses a job whose estimated
+peak memory exceeds the memory available now (``MemAvailable`` of ``/proc/meminfo``, else the
+physical memory), so a huge request fails in a second with one line instead of swapping for minutes.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+
+from .errors import UserError
+
+MAX_SIDE = 16384
+BAKE_BYTES_PER_PX = 160  # measured peak of ``lut.bake`` (4 scales, brown_conrady): ~150 B per scale-0 pixel
+
+
+def check_side(size: Sequence[int], what: str = "--size") -> tuple[int, int]:
+    """``size`` (W, H) as ints when both are in 1..MAX_SIDE; UserError naming ``what`` otherwise."""
+    w, h = int(size[0]), int(size[1])
+    if not (0 < w <= MAX_SIDE and 0 < h <= MAX_SIDE):
+        raise UserError(f"{what}: {w}x{h} is outside the limit of 1..{MAX_SIDE} px a side")
+    return w, h
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation now (None when unknown)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _gib(n: float) -> str:
+    return f"{n / 2**30:.1f} GiB"
+
+
+def check_memory(nbytes: float, what: str) -> None:
+    """UserError when ``nbytes`` (an estimate of a job's peak) exceeds the memory available."""
+    avail = available_memory()
+    if avail is not None and nbytes > avail:
+        raise UserError(f"{what} needs about {_gib(nbytes)} of memory; {_gib(avail)} is available")
+
+
+def bake_memory(size: Sequence[int]) -> float:
+    """Estimated peak bytes of baking a table at ``size`` (W, H)."""
+    return float(BAKE_BYTES_PER_PX) * int(size[0]) * int(size[1])
+
+
+def finite(value: float, what: str) -> float:
+    """``value`` when it is a finite number; UserError naming ``what`` for NaN or infinity."""
+    if isinstance(value, bool):
+        raise UserError(f"{what} must be a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise UserError(f"{what} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise UserError(f"{what} must be a finite number, got {value!r}")
+    return v
