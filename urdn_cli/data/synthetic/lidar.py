@@ -10,8 +10,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .raycast import cast
-from .texture import albedo
+from .parallel import torch_threads
+from .raycast import cast_tiles_parts, tiles, untile
+from .texture import albedo_per_ray
 from .world import World
 
 ELEVATION_DEG = (2.0, -24.8)
@@ -32,16 +33,27 @@ def beam_rays(azimuth_step_deg: float = AZIMUTH_STEP_DEG, beams: int = BEAMS) ->
 
 
 def scan(world: World, time: float, T_world_from_lidar: np.ndarray,
-         azimuth_step_deg: float = AZIMUTH_STEP_DEG, device: str = "cpu") -> np.ndarray:
-    """One sweep at ``time``: float32 (N, 4) x, y, z, reflectance in the LiDAR frame."""
+         azimuth_step_deg: float = AZIMUTH_STEP_DEG, device: str = "cpu", threads: int | None = None) -> np.ndarray:
+    """One sweep at ``time``: float32 (N, 4) x, y, z, reflectance in the LiDAR frame. ``threads``: cores to
+    cast on (None: torch's intra-op thread count); the sweep is the same bit for bit at any count."""
+    threads = threads or torch.get_num_threads()
+    with torch_threads(1):
+        return _scan(world, time, T_world_from_lidar, azimuth_step_deg, device, threads)
+
+
+def _scan(world: World, time: float, T_world_from_lidar: np.ndarray, azimuth_step_deg: float, device: str,
+          threads: int) -> np.ndarray:
     rays_l = beam_rays(azimuth_step_deg)
     R = T_world_from_lidar[:3, :3]
     rays_w = torch.as_tensor(rays_l @ R.T, dtype=torch.float32, device=device)
     valid = torch.ones(rays_w.shape[:2], dtype=torch.bool, device=device)
-    hits = cast(world, time, T_world_from_lidar[:3, 3], rays_w, valid)
-    dist = hits.distance
-    keep = (hits.prim >= 0) & (dist <= MAX_RANGE) & (dist >= MIN_RANGE)
-    refl = albedo(world, hits.prim[keep], hits.normal[keep], hits.local[keep]).mean(-1)
+    tile, (h, w) = 8, valid.shape
+    tiled, alb = cast_tiles_parts(world, time, T_world_from_lidar[:3, 3], tiles(rays_w, tile, 0.0),
+                                  tiles(valid, tile, False), threads,
+                                  then=lambda hh: albedo_per_ray(world, hh.prim, hh.normal, hh.local))
+    prim, dist = untile(tiled.prim, h, w, tile), untile(tiled.distance, h, w, tile)
+    keep = (prim >= 0) & (dist <= MAX_RANGE) & (dist >= MIN_RANGE)
+    refl = untile(alb, h, w, tile)[keep].mean(-1)
     d = dist[keep].double().cpu().numpy()
     pts = rays_l[keep.cpu().numpy()] * d[:, None]
     return np.column_stack([pts, refl.cpu().numpy()]).astype(np.float32)

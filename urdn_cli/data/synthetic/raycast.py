@@ -10,6 +10,7 @@ is conservative); the work scales with what each primitive covers, not with rays
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,6 +95,43 @@ def cast(world: World, time: float, origin: np.ndarray, rays: torch.Tensor, vali
     """Nearest hit of every ray. ``origin`` (3,) world metres; ``rays`` (h, w, 3) unit, world frame;
     ``valid`` (h, w) bool (invalid rays miss)."""
     return cast_many(world, time, origin, [(rays, valid)], tile)[0]
+
+
+def cast_tiles_parts(world: World, time: float, origin: np.ndarray, d: torch.Tensor, ok: torch.Tensor,
+                     threads: int = 1, then: Callable[[Hits], torch.Tensor] | None = None
+                     ) -> tuple[Hits, torch.Tensor | None]:
+    """``cast_tiles`` on ``threads`` strided parts of the tiles at once (see ``parallel``), the same hits
+    as one call. ``then(hits)`` -> (t, K, C) per-ray values (an albedo, say) is computed for each part on
+    its thread. Returns (Hits (T, K) / (T, K, 3), the assembled ``then`` values (T, K, C) or None)."""
+    from .parallel import run_parts, strided_parts
+
+    if threads <= 1:
+        hits = cast_tiles(world, time, origin, d, ok)
+        return hits, (then(hits) if then is not None else None)
+    parts = strided_parts(d.shape[0], threads, d.device)
+
+    def one(idx: torch.Tensor) -> tuple[Hits, torch.Tensor | None]:
+        h = cast_tiles(world, time, origin, d.index_select(0, idx), ok.index_select(0, idx))
+        return h, (then(h) if then is not None else None)
+
+    done = run_parts(one, parts, threads)
+    T, K = ok.shape
+
+    def gather(pick, trail, dtype) -> torch.Tensor:
+        out = torch.empty((T, K, *trail), dtype=dtype, device=d.device)
+        for idx, res in zip(parts, done, strict=True):
+            out.index_copy_(0, idx, pick(res))
+        return out
+
+    hits = Hits(distance=gather(lambda r: r[0].distance, (), d.dtype),
+                prim=gather(lambda r: r[0].prim, (), torch.int64),
+                normal=gather(lambda r: r[0].normal, (3,), d.dtype),
+                local=gather(lambda r: r[0].local, (3,), d.dtype))
+    extra = None
+    if then is not None:
+        first = done[0][1]
+        extra = gather(lambda r: r[1], tuple(first.shape[2:]), first.dtype)
+    return hits, extra
 
 
 def cast_many(world: World, time: float, origin: np.ndarray,
@@ -226,21 +264,21 @@ def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, o
     tt = torch.where(torch.isfinite(best), best, zero)
     local = tt[..., None] * d + per_prim(shift)
     # normals: the ground's is +z; a box's is that of the face the hit lies on; a cylinder's radial
+    # normals (worked out on each kind's own hits only): the ground's is +z; a box's is that of the face
+    # the hit lies on; a cylinder's radial
     normal = torch.zeros_like(local)
-    normal[..., 2] = 1.0
+    normal[..., 2] = (prim == 0).to(dt)
+    flat_n, flat_l = normal.view(-1, 3), local.reshape(-1, 3)
     if B:
-        size = per_prim(torch.as_tensor(np.concatenate([np.zeros((1, 3)), hi - lo, np.ones((C, 3))]), dtype=dt,
-                                         device=dev))
-        gap = torch.cat([local.abs(), (size - local).abs()], -1)  # distance to the 6 faces
-        face = gap.argmin(-1)
-        axis_i = face % 3
+        bi = torch.nonzero((flat >= 1) & (flat <= B)).squeeze(1)
+        size = torch.as_tensor(hi - lo, dtype=dt, device=dev).index_select(0, flat.index_select(0, bi) - 1)
+        lb = flat_l.index_select(0, bi)
+        face = torch.cat([lb.abs(), (size - lb).abs()], -1).argmin(-1)  # the nearest of the 6 faces
         sign = torch.where(face >= 3, 1.0, -1.0).to(dt)
-        nb = torch.zeros_like(local).scatter_(-1, axis_i[..., None], sign[..., None])
-        is_box = (prim >= 1) & (prim <= B)
-        normal = torch.where(is_box[..., None], nb, normal)
+        flat_n.index_copy_(0, bi, torch.zeros_like(lb).scatter_(-1, (face % 3)[:, None], sign[:, None]))
     if C:
-        rad = per_prim(torch.as_tensor(np.concatenate([np.ones(1 + B), world.cyl_radius]), dtype=dt, device=dev))
-        nc = torch.stack([local[..., 0] / rad, local[..., 1] / rad, torch.zeros_like(rad)], -1)
-        normal = torch.where((prim > B)[..., None], nc, normal)
-    normal = torch.where((prim >= 0)[..., None], normal, zero)
+        ci = torch.nonzero(flat > B).squeeze(1)
+        rad = torch.as_tensor(world.cyl_radius, dtype=dt, device=dev).index_select(0, flat.index_select(0, ci) - 1 - B)
+        lc = flat_l.index_select(0, ci)
+        flat_n.index_copy_(0, ci, torch.stack([lc[:, 0] / rad, lc[:, 1] / rad, torch.zeros_like(rad)], -1))
     return Hits(distance=best, prim=prim, normal=normal, local=local)

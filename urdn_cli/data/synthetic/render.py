@@ -19,8 +19,9 @@ import numpy as np
 import torch
 
 from ...cameras import Camera
-from .raycast import cast_tiles, tiles, untile
-from .texture import shade
+from .parallel import torch_threads
+from .raycast import cast_tiles_parts, tiles, untile
+from .texture import albedo_per_ray, light
 from .world import World
 
 
@@ -37,11 +38,13 @@ class CameraRenderer:
     """Renders one camera (rays cached: an iterative ``unproject`` runs once, not per frame).
 
     ``T_vehicle_from_cam`` (4, 4) mounts the camera (OpenCV frame) on the vehicle; ``antialias`` is
-    ``"quincunx"`` or ``"grid"`` (``supersample`` × ``supersample`` samples per pixel).
+    ``"quincunx"`` or ``"grid"`` (``supersample`` × ``supersample`` samples per pixel). ``threads``: the
+    cores a frame is cast on (None: torch's intra-op thread count when ``render`` is called); the frame
+    is the same bit for bit at any count (see ``parallel``).
     """
 
     def __init__(self, camera: Camera, T_vehicle_from_cam: np.ndarray, antialias: str = "quincunx",
-                 supersample: int = 2, device: str = "cpu") -> None:
+                 supersample: int = 2, device: str = "cpu", threads: int | None = None) -> None:
         if antialias not in ("quincunx", "grid"):
             raise ValueError(f"antialias must be 'quincunx' or 'grid', got {antialias!r}")
         self.camera = camera
@@ -49,6 +52,7 @@ class CameraRenderer:
         self.antialias = antialias
         self.s = int(supersample)
         self.device = device
+        self.threads = threads
         W, H, s = camera.width, camera.height, self.s
         rays, valid = camera.unproject(camera.pixel_grid())
         self.rays_c = torch.as_tensor(rays, dtype=torch.float32, device=device)
@@ -73,11 +77,17 @@ class CameraRenderer:
 
     def render(self, world: World, time: float, T_world_from_vehicle: np.ndarray) -> Frame:
         """Render at ``time`` seconds with the vehicle at ``T_world_from_vehicle`` (4, 4)."""
+        threads = self.threads or torch.get_num_threads()
+        with torch_threads(1):  # whole-frame products with one thread: their rounding is then fixed
+            return self._render(world, time, T_world_from_vehicle, threads)
+
+    def _render(self, world: World, time: float, T_world_from_vehicle: np.ndarray, threads: int) -> Frame:
         T = np.asarray(T_world_from_vehicle, dtype=np.float64) @ self.T_vehicle_from_cam
         R = torch.as_tensor(T[:3, :3], dtype=torch.float32, device=self.device)
         H, W, s, tile = self.camera.height, self.camera.width, self.s, self.tile
         rays = self.rays_t @ R.T  # (T, K, 3) world frame
-        hits = cast_tiles(world, time, T[:3, 3], rays, self.valid_t)
+        hits, alb = cast_tiles_parts(world, time, T[:3, 3], rays, self.valid_t, threads,
+                                     then=lambda h: albedo_per_ray(world, h.prim, h.normal, h.local))
         nc = self.n_centre_tiles
         dist = untile(hits.distance[:nc], H, W, tile)
         dist = torch.where(torch.isfinite(dist) & self.valid_c, dist, torch.zeros(()))
@@ -85,8 +95,9 @@ class CameraRenderer:
         quincunx = self.antialias == "quincunx"
         first = 0 if quincunx else nc
         n = (hits.prim.shape[0] - first) * hits.prim.shape[1]
-        col = shade(world, hits.prim[first:].reshape(n), hits.normal[first:].reshape(n, 3),
-                    hits.local[first:].reshape(n, 3), rays[first:].reshape(n, 3))
+        prim = hits.prim[first:].reshape(n)
+        hit_albedo = alb[first:].reshape(n, 3).index_select(0, torch.nonzero(prim >= 0).squeeze(1))
+        col = light(prim, hits.normal[first:].reshape(n, 3), rays[first:].reshape(n, 3), hit_albedo)
         col = (col * self.valid_t[first:].reshape(n, 1)).reshape(-1, self.valid_t.shape[1], 3)
         hs, ws = self.valid_s.shape
         sub = untile(col[nc - first:], hs, ws, tile)

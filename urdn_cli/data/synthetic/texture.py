@@ -163,6 +163,27 @@ def albedo(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.
 def shade(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor,
           rays: torch.Tensor) -> torch.Tensor:
     """Colour (N, 3) in [0, 1] of hits (and sky for ``prim < 0``); ``rays`` (N, 3) world frame."""
+    idx = torch.nonzero(prim >= 0).squeeze(1)
+    a = albedo(world, prim.index_select(0, idx), normal.index_select(0, idx), local.index_select(0, idx)) \
+        if idx.numel() else None
+    return light(prim, normal, rays, a)
+
+
+def albedo_per_ray(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
+    """``albedo`` for rays of any shape: ``prim`` (...), ``normal``, ``local`` (..., 3) -> (..., 3), 0 on a miss."""
+    flat = prim.reshape(-1)
+    out = torch.zeros((flat.numel(), 3), dtype=local.dtype, device=local.device)
+    idx = torch.nonzero(flat >= 0).squeeze(1)
+    if idx.numel():
+        out.index_copy_(0, idx, albedo(world, flat.index_select(0, idx), normal.reshape(-1, 3).index_select(0, idx),
+                                       local.reshape(-1, 3).index_select(0, idx)))
+    return out.reshape(*prim.shape, 3)
+
+
+def light(prim: torch.Tensor, normal: torch.Tensor, rays: torch.Tensor,
+          hit_albedo: torch.Tensor | None) -> torch.Tensor:
+    """Colour (N, 3) in [0, 1]: sky for ``prim < 0``; for the hits, ``hit_albedo`` (n_hits, 3), in ray order,
+    lit by the sun (Lambert) and the ambient term. ``normal``, ``rays`` (N, 3) world frame."""
     hit = prim >= 0
     out = torch.empty_like(rays)
     miss = torch.nonzero(~hit).squeeze(1)
@@ -170,8 +191,7 @@ def shade(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.T
     idx = torch.nonzero(hit).squeeze(1)
     if idx.numel():
         n = normal.index_select(0, idx)
-        a = albedo(world, prim.index_select(0, idx), n, local.index_select(0, idx))
         s = torch.as_tensor(SUN, dtype=rays.dtype, device=rays.device)
-        lam = (n @ s).clamp_min(0)
-        out.index_copy_(0, idx, (a * (AMBIENT + (1 - AMBIENT) * lam)[:, None] * 1.25).clamp(0, 1))
+        lam = (n @ s).clamp_min(0)  # a BLAS product: its rounding depends on the array, so whole frames only
+        out.index_copy_(0, idx, (hit_albedo * (AMBIENT + (1 - AMBIENT) * lam)[:, None] * 1.25).clamp(0, 1))
     return out

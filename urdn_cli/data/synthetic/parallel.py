@@ -1,0 +1,66 @@
+"""Rendering on several cores: a frame's tiles are cut into strided parts, each cast (and textured) on
+its own Python thread. Torch releases the GIL inside its operators, so the parts run side by side.
+
+Why the output does not depend on the thread count: every ray's distance, primitive, normal and albedo
+come from element-wise operations on that ray alone (the per-tile culling is conservative, so which
+tiles share a part never changes a hit), and the few whole-frame operations whose rounding depends on
+how an array is split (the Lambert dot product, a BLAS matrix-vector product) run once on the whole
+frame in the calling thread, with one torch thread. ``tests/data/test_synth_threads.py`` checks it.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from typing import TypeVar
+
+import torch
+
+T = TypeVar("T")
+
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+
+
+def default_threads() -> int:
+    """The cores this process may run on (its CPU affinity where the OS reports one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Torch's intra-op thread count set to ``n`` inside the block, restored after it."""
+    old = torch.get_num_threads()
+    if old != n:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        if torch.get_num_threads() != old:
+            torch.set_num_threads(old)
+
+
+def strided_parts(n: int, parts: int, device: torch.device | str = "cpu") -> list[torch.Tensor]:
+    """Indices ``0..n-1`` dealt into ``parts`` strided subsets (neighbouring tiles cost alike, so the
+    parts do too); empty subsets are left out."""
+    parts = max(1, min(int(parts), n))
+    return [torch.arange(k, n, parts, device=device) for k in range(parts)]
+
+
+def run_parts(fn: Callable[[torch.Tensor], T], parts: Sequence[torch.Tensor], threads: int) -> list[T]:
+    """``[fn(p) for p in parts]``, on up to ``threads`` threads, each with one torch thread."""
+    if threads <= 1 or len(parts) <= 1:
+        return [fn(p) for p in parts]
+    pool = _POOLS.get(threads)
+    if pool is None:
+        pool = _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="urdn-render")
+
+    def one(p: torch.Tensor) -> T:
+        torch.set_num_threads(1)  # OpenMP's thread count is per thread: set it in the worker too
+        return fn(p)
+
+    return list(pool.map(one, parts))
