@@ -371,6 +371,27 @@ class SyntheticSequence:
 
 
 def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None = None) -> dict:
+    """``_synthesize`` holding the dataset folder's lock (one writer per folder: a second exits 2
+    naming the first), after removing the ``.OUT.partial-PID`` folders of killed runs; numbers
+    (--fps, --lidar-step) must be finite and sizes within ``limits.MAX_SIDE``."""
+    from ...fsutil import remove_stale
+    from ...limits import check_side, finite
+    from ...locking import exclusive
+
+    for name in ("fps", "lidar_azimuth_step"):
+        if getattr(opts, name) is not None:
+            finite(getattr(opts, name), {"fps": "--fps", "lidar_azimuth_step": "--lidar-step"}[name])
+    if opts.size is not None:
+        check_side(opts.size, "--size")
+    else:
+        cam, _ = resolve_camera(opts.camera)
+        check_side((cam.width, cam.height), f"{opts.camera}: the calibration's size")
+    with exclusive(Path(opts.out), "dataset folder"):
+        remove_stale(Path(opts.out))
+        return _synthesize(opts, progress)
+
+
+def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None = None) -> dict:
     """Write the dataset under ``opts.out`` (atomically: built beside it, renamed at the end).
 
     ``progress(done, total)`` is called after each rendered frame. Returns a summary dict.
@@ -385,7 +406,7 @@ def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None =
         raise UserError("--dates N > 1 perturbs KITTI's own calibration: it needs --layout kitti --camera kitti")
     if layout == "woodscape_release" and preset != "woodscape_fv":
         raise UserError("--layout woodscape_release renders the release's four lenses: use --camera woodscape_fv")
-    if opts.frames < 3:
+    if opts.frames < (1 if layout == "woodscape_release" else 3):  # the release: ids per sequence
         raise UserError(f"--frames must be at least 3 (each sample needs t-1 and t+1), got {opts.frames}")
     if opts.sequences < 1:
         raise UserError(f"--sequences must be at least 1, got {opts.sequences}")
