@@ -112,13 +112,16 @@ def _photometric_term(recons, valids, target, identities, id_valids, s: Objectiv
     return value, n, mask, loss
 
 
-def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry | BatchGeometry, s: ObjectiveSettings,
-            autocast=None, geoms: list[WarpGeometry | BatchGeometry] | None = None) -> dict:
-    """Run the networks on ``batch`` and return the loss terms.
+def compute_tensors(batch: dict, depth_net, pose_net, geom: WarpGeometry | BatchGeometry, s: ObjectiveSettings,
+                    autocast=None, geoms: list[WarpGeometry | BatchGeometry] | None = None) -> dict:
+    """Run the networks on ``batch`` and return the loss terms, with no host synchronisation when
+    ``batch["mask_full"]`` is given (the training loader's collate sets it): every number stays a
+    device tensor, ``"terms"`` {name: 0-dim tensor}, ``"valid_pixels"`` 0-dim long, ``"empty"``
+    0-dim bool (``compute`` reads them back as Python numbers).
 
     batch: ``color`` / ``color_aug`` ``(B, 3, 3, H, W)``, ``displacement`` ``(B, 2)``, ``mask``
-    ``(B, 1, H, W)``. Returns ``"loss"`` (scalar), ``"terms"`` {name: float}, ``"valid_pixels"`` int,
-    ``"empty"`` bool, ``"moving"`` ``(B, 2)`` bool, and tensors for sample images (``"depth"``,
+    ``(B, 1, H, W)``. Returns ``"loss"`` (scalar), ``"terms"``, ``"valid_pixels"``,
+    ``"empty"`` (see above), ``"moving"`` ``(B, 2)`` bool, and tensors for sample images (``"depth"``,
     ``"recon"``, ``"mask"``) at scale 0. ``autocast``: a context-manager factory wrapped around the
     two networks only (bf16 on CUDA); geometry and losses always run in float32. ``geoms``: the
     geometry of every scale (``geoms[n]`` at (W/2^n, H/2^n)), needed when ``s.resolution`` is
@@ -150,13 +153,19 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry | BatchGeometry
     mv_a = moving[:, 0].view(B, 1, 1, 1)
     mv_b = moving[:, 1].view(B, 1, 1, 1)
     frames_full = [color[:, 0], color[:, 1], color[:, 2]]
+    # every ego-mask pixel usable (then no ego mask is sampled): decided on the CPU by the loader's
+    # collate when it says so (``mask_full``), else read here (a host synchronisation). Area
+    # downsampling keeps a full mask full and a holed one holed, so one answer serves every scale.
+    mask_full = batch.get("mask_full")
+    if mask_full is None:
+        mask_full = bool((ego > 0.5).all())
 
     def frame_D(o, k):  # D of frame k (0, 1, 2) from the stacked output
         return o[k * B : (k + 1) * B] if need_all else o
 
     total = color.new_zeros(())
-    terms: dict[str, float] = {}
-    valid_pixels = 0
+    terms: dict[str, torch.Tensor] = {}
+    valid_pixels = color.new_zeros((), dtype=torch.long)
     vis: dict = {}
     for n in range(s.num_scales):
         g, frames, ego_n = geom, frames_full, ego
@@ -171,7 +180,7 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry | BatchGeometry
             ego_n = (F.interpolate(ego, size=hw, mode="area") > 0.999).to(ego.dtype)
         H, W = frames[1].shape[-2:]
         tgt = frames[1]
-        ego_w = None if bool((ego_n > 0.5).all()) else ego_n  # no ego mask to apply: skip its sampling
+        ego_w = None if mask_full else ego_n  # no ego mask to apply: skip its sampling
         D_t = frame_D(Dn, 1) if need_all else Dn
         extra_prev = frame_D(Dn, 0) if s.cross_sequence else None
         extra_next = frame_D(Dn, 2) if s.cross_sequence else None
@@ -190,9 +199,7 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry | BatchGeometry
         if s.cross_sequence:
             for w_, v_ in ((wp, vp), (wn, vn)):
                 seen = _seen_D(w_["points"], s.output)
-                c, k = L.consistency(seen, w_["extra"], v_)
-                if k:
-                    consist_vals.append(c)
+                consist_vals.append(L.consistency(seen, w_["extra"], v_))
         photo_b = color.new_zeros(())
         if s.backward_sequence:
             D_prev, D_next = frame_D(Dn, 0), frame_D(Dn, 2)
@@ -204,9 +211,7 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry | BatchGeometry
                 photo_b = photo_b + pb / 2
                 valid_pixels += cb
                 if s.cross_sequence:
-                    c, k = L.consistency(_seen_D(wk["points"], s.output), wk["extra"], vk)
-                    if k:
-                        consist_vals.append(c)
+                    consist_vals.append(L.consistency(_seen_D(wk["points"], s.output), wk["extra"], vk))
             Ln = Ln + photo_b
         # smoothness on the native-resolution inverse depth of every frame used as a target
         # (frames are already at this scale's size when it is scored natively)
@@ -218,21 +223,39 @@ def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry | BatchGeometry
         else:
             smooth = L.smoothness(1.0 / frame_D(metres_native, 1), frame_D(imgs_n, 1))
         Ln = Ln + s.smoothness * smooth
-        consist = torch.stack(consist_vals).mean() if consist_vals else color.new_zeros(())
+        consist = _mean_of_nonempty(consist_vals, color)
         Ln = Ln + s.consistency * consist
         total = total + Ln / (2**n)
         for name, v in (("photo", photo_f), ("photo_bwd", photo_b), ("smooth", smooth), ("consist", consist)):
-            terms[name] = terms.get(name, 0.0) + float(v.detach()) / (2**n)
+            terms[name] = terms.get(name, 0.0) + v.detach() / (2**n)
         if n == 0:
             vis = {"depth": D_t.detach(), "recon": wp["image"].detach(), "mask": mask_f.detach()}
-    empty = valid_pixels == 0 or not bool(torch.isfinite(total))
-    if empty:
-        # keep a finite, differentiable zero so every caller can treat the step uniformly
-        # (touching every output of both networks, so DistributedDataParallel sees all gradients)
-        touched = [*_outputs(out), *pose_out]
-        total = sum((p.float().sum() * 0.0 for p in touched), color.new_zeros(()))
-    terms["loss"] = float(total.detach())
+    empty = (valid_pixels == 0) | ~torch.isfinite(total)
+    # an empty step's loss is a finite, differentiable zero so every caller can treat the step
+    # uniformly (touching every output of both networks, so DistributedDataParallel sees all
+    # gradients); chosen on the device, without reading ``empty`` on the host
+    touched = [*_outputs(out), *pose_out]
+    zero = sum((p.float().sum() * 0.0 for p in touched), color.new_zeros(()))
+    total = torch.where(empty, zero, total)
+    terms["loss"] = total.detach()
     return {"loss": total, "terms": terms, "valid_pixels": valid_pixels, "empty": empty, "moving": moving, **vis}
+
+
+def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry | BatchGeometry, s: ObjectiveSettings,
+            autocast=None, geoms: list[WarpGeometry | BatchGeometry] | None = None) -> dict:
+    """``compute_tensors`` with the bookkeeping read back to the host: ``"terms"`` {name: float},
+    ``"valid_pixels"`` int, ``"empty"`` bool (for callers outside the training step)."""
+    res = compute_tensors(batch, depth_net, pose_net, geom, s, autocast, geoms)
+    return {**res, "terms": {k: float(v) for k, v in res["terms"].items()},
+            "valid_pixels": int(res["valid_pixels"]), "empty": bool(res["empty"])}
+
+
+def _mean_of_nonempty(vals: list[tuple[torch.Tensor, torch.Tensor]], like: torch.Tensor) -> torch.Tensor:
+    """Mean of the masked means ``(value, count)`` whose count is > 0; 0 when none is (on the device)."""
+    if not vals:
+        return like.new_zeros(())
+    has = torch.stack([(k > 0).to(like.dtype) for _, k in vals])
+    return (torch.stack([c for c, _ in vals]) * has).sum() / has.sum().clamp(min=1)
 
 
 def _seen_D(points: torch.Tensor, output: str) -> torch.Tensor:
