@@ -1,7 +1,10 @@
 """Per-epoch validation with the Eigen metrics against dense ground truth, no median scaling.
 
 Ground truth: the item's own ``distance``/``depth`` maps when present (analytic scenes), else the
-split line's dense ``.npy`` from ``urdn_cli.data.frame_paths`` (synthetic datasets). Predictions are
+split line's dense ``.npy`` from ``urdn_cli.data.frame_paths`` (synthetic datasets), else (real data:
+no dense ground truth) the frame's LiDAR scan projected through that frame's own calibration, as
+``urdn eval`` projects it (``evaluate.sources.build_groundtruth``; a car-body crop cuts the map to the
+window the network sees). Predictions are
 resized to the ground-truth resolution (bilinear) and compared in the network's own quantity
 (z-depth or distance along the ray), clipped to the model's depth range. Alongside, the best
 constant predictor: the single value c minimising abs rel over every valid pixel of the split
@@ -9,6 +12,8 @@ constant predictor: the single value c minimising abs rel over every valid pixel
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -49,6 +54,48 @@ def ground_truth(item: dict, output: str, dataset_root=None, raw: bool = True) -
     return np.load(path).astype(np.float32)
 
 
+def _samples(dataset) -> list | None:
+    """The ``Sample`` list of a MonoDataset (also inside a ``CachedDataset``), or None."""
+    for d in (dataset, getattr(dataset, "base", None)):
+        if d is not None and hasattr(d, "samples"):
+            return d.samples
+    return None
+
+
+def lidar_ground_truth(dataset, n: int, output: str, dataset_root, raw: bool) -> list[np.ndarray] | None:
+    """LiDAR ground truth ``(H, W)`` float32 (0 = no point) of the first ``n`` samples, each projected
+    through its own calibration in ``output``'s quantity; None when the dataset has no scans (or its
+    quantity is not the network's)."""
+    samples = _samples(dataset)
+    if dataset_root is None or not samples:
+        return None
+    from .. import data
+    from ..errors import UserError
+    from ..evaluate import sources as S
+
+    root = Path(dataset_root)
+    lines = [s.line for s in samples[:n]]
+    layout = data.detect_layout(root)
+    fps = S.frame_paths(root, lines, raw=raw or layout != "kitti", layout=layout)
+    if any(fp.velodyne is None for fp in fps):
+        return None
+    try:
+        gt = S.build_groundtruth(root, root / "splits", lines, fps, "velodyne", "raw" if raw or layout != "kitti"
+                                 else "rectified", layout, None, False, workers=1)
+    except UserError:
+        return None
+    if gt.value != output:
+        return None
+    out = []
+    for s, m in zip(samples[:n], gt.maps, strict=True):
+        d = m.dense()
+        if s.crop is not None:
+            x0, y0, w, h = s.crop
+            d = d[y0:y0 + h, x0:x0 + w]
+        out.append(np.ascontiguousarray(d, dtype=np.float32))
+    return out
+
+
 @torch.no_grad()
 def validate(
     depth_net,
@@ -67,15 +114,25 @@ def validate(
     net.eval()
     lo, hi = depth_range
     per, gts, preds = [], [], []
+    n = min(len(dataset), max_images)
+    cache = gt_cache if gt_cache is not None else {}
+    samples = _samples(dataset)
     try:
-        for i in range(min(len(dataset), max_images)):
+        for i in range(n):
             item = dataset[i]
-            if gt_cache is not None and i in gt_cache:
-                gt = gt_cache[i]
-            else:
+            if i not in cache:
                 gt = ground_truth(item, output, dataset_root, raw)
-                if gt_cache is not None:
-                    gt_cache[i] = gt
+                if gt is None and i == 0:  # no dense ground truth: the LiDAR of every frame
+                    lidar = lidar_ground_truth(dataset, n, output, dataset_root, raw)
+                    if lidar is not None:
+                        cache.update(enumerate(lidar))
+                        cache["source"] = "lidar"
+                        gt = lidar[0]
+                elif gt is not None and samples and samples[i].crop is not None:  # the window the net sees
+                    x0, y0, w, h = samples[i].crop
+                    gt = np.ascontiguousarray(gt[y0:y0 + h, x0:x0 + w])
+                cache[i] = gt
+            gt = cache[i]
             if gt is None:
                 return None
             img = item["color"][1].unsqueeze(0).to(device)
@@ -99,6 +156,7 @@ def validate(
     const = {k: float(np.mean([compute_errors(g, np.full_like(g, c))[k] for g in gts])) for k in ("abs_rel", "a1")}
     return {
         "n_images": len(per),
+        "ground_truth": cache.get("source", "dense"),
         "quantity": output,
         "median_scaling": False,
         "metrics": metrics,
