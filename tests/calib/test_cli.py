@@ -126,3 +126,87 @@ def test_fit_points_cli(tmp_path):
     got = read_camera(out)
     for k, v in cam.params.items():
         assert got.params[k] == pytest.approx(v, rel=1e-5, abs=1e-6), k
+
+
+def test_out_into_a_missing_folder_is_exit_2_and_creates_nothing(tmp_path):
+    src = write(tmp_path, "calib.json", BASALT_DS)
+    for opt in ("--out", "--plot"):
+        target = tmp_path / "no" / "such" / ("x.png" if opt == "--plot" else "x.yaml")
+        r = run("convert", src, "--to", "eucm", "--grid", "8", opt, target)
+        assert r.exit_code == 2 and "does not exist" in r.stderr and r.stderr.count("\n") == 1
+        assert not (tmp_path / "no").exists()
+
+
+def test_same_model_conversion_still_validates_its_options(tmp_path):
+    src = write(tmp_path, "calib.json", BASALT_DS)
+    for bad in ("-5", "0", "181", "nan"):
+        r = run("convert", src, "--to", "ds", "--max-angle", bad)
+        assert r.exit_code == 2 and "--max-angle must be in (0, 180]" in r.stderr, (bad, r.stderr)
+
+
+def test_basalt_writer_invents_no_extrinsic(tmp_path):
+    src = write(tmp_path, "camchain.yaml", KALIBR_CAMCHAIN)  # cam0 has no T_cam_imu
+    out = tmp_path / "ds.json"
+    r = run("convert", src, "--format", "basalt", "--out", out)
+    assert r.exit_code == 0, r.stderr
+    assert "T_imu_cam" not in json.loads(out.read_text())["value0"]
+    assert read_camera(out).extrinsics is None
+    fv = write(tmp_path, "fv.json", WOODSCAPE_FV)
+    cam = read_camera(fv)
+    from dataclasses import replace
+
+    from urdn_cli.calib import render_camera
+
+    assert "extrinsic" not in json.loads(render_camera(replace(cam, extrinsics=None, _cache={}), "woodscape"))
+
+
+def test_a_round_trip_reports_the_residual_against_the_original(tmp_path):
+    src = write(tmp_path, "calib_cam_to_cam.txt", KITTI_CAM_TO_CAM)
+    kb = tmp_path / "kb.yaml"
+    r = run("convert", src, "--to", "kb4", "--grid", "16", "--out", kb, "--json")
+    assert r.exit_code == 0, r.stderr
+    first = json.loads(r.stdout)
+    assert "origin_rms_px" not in first and first["border_max_px"] >= first["max_px"] * 0.5
+    assert first["residuals_over"]["rms_px"] == "uniform pixel grid"
+    r = run("convert", kb, "--to", "brown_conrady", "--grid", "16", "--json")
+    assert r.exit_code == 0, r.stderr
+    back = json.loads(r.stdout)
+    assert back["source_model"] == "kannala_brandt" and back["origin_model"] == "brown_conrady"
+    # against the intermediate KB4 and against the original KITTI camera: both reported, and different
+    assert back["rms_px"] > 0 and back["origin_rms_px"] > 0 and back["origin_rms_px"] != back["rms_px"]
+    from urdn_cli.calib.fit import convert, origin_of, residuals, sample_grid, summarise
+
+    orig = read_camera(src)
+    again = convert(read_camera(kb), "brown_conrady", nx=16)
+    assert origin_of(read_camera(kb)).params == orig.params
+    uv, ok, reg = sample_grid(orig, 16, with_regular=True)
+    rays, _ = orig.unproject(uv[ok])
+    want = summarise(residuals(again.camera, rays, uv[ok])[reg[ok]])
+    assert back["origin_rms_px"] == pytest.approx(want["rms_px"], rel=1e-9)
+    r = runner.invoke(app, ["calib", "convert", str(kb), "--to", "brown_conrady", "--grid", "16"],
+                      env={"COLUMNS": "250"})
+    assert r.exit_code == 0 and "origin rms_px" in r.stdout and "border_max_px" in r.stdout
+    assert "against the model the source was converted from" in r.stdout
+
+
+def test_outputs_honour_the_umask(tmp_path):
+    import os
+
+    src = write(tmp_path, "fv.json", WOODSCAPE_FV)
+    old = os.umask(0o022)
+    try:
+        r = run("convert", src, "--to", "ucm", "--grid", "8", "--out", tmp_path / "u.yaml", "--plot",
+                tmp_path / "u.png")
+    finally:
+        os.umask(old)
+    assert r.exit_code == 0, r.stderr
+    for name in ("u.yaml", "u.png"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o644, name
+
+
+def test_convert_json_is_strict_even_with_nan_residuals(tmp_path):
+    src = write(tmp_path, "fv.json", WOODSCAPE_FV)
+    r = run("convert", src, "--to", "rectilinear", "--grid", "16", "--max-angle", "60", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert "NaN" not in r.stdout and "Infinity" not in r.stdout
+    json.loads(r.stdout, parse_constant=lambda c: (_ for _ in ()).throw(AssertionError(c)))

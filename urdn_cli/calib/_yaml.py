@@ -87,7 +87,10 @@ def load(text: str, path: Path | str | None = None) -> Any:
     """The YAML document in ``text`` (OpenCV header and tags allowed); UserError, one line, on bad YAML,
     a stream of several documents, or input past the expansion budget."""
     body = strip_opencv_header(text)
-    loader = _Loader(body)
+    try:
+        loader = _Loader(body)  # the reader refuses control characters here already
+    except yaml.YAMLError as e:
+        raise UserError(f"not valid YAML: {_yaml_msg(e)}", path) from None
     try:
         node = loader.get_single_node()
         if node is None:

@@ -3,7 +3,7 @@
 x_d = x·(1 + k1r² + k2r⁴ + k3r⁶)/(1 + k4r² + k5r⁴ + k6r⁶) + tangential (OpenCV's ``CALIB_RATIONAL_MODEL``;
 ROS ``rational_polynomial``; COLMAP ``FULL_OPENCV``). urdn has no rational model: the reader fits a
 Brown-Conrady camera to it over the whole image (rays of a ``GRID``-column grid plus the image border,
-from ``cv2.undistortPointsIter`` and certified by ``cv2.projectPoints`` to 1e-6 px) and returns that
+from ``cv2.undistortPoints`` (200 iterations) and certified by ``cv2.projectPoints`` to 1e-6 px) and returns that
 camera with a ``fit`` block: the source's coefficients and the residuals (rms over the uniform grid,
 max over grid and border) of the written model against the rational one. When k4 = k5 = k6 = 0 the file
 is Brown-Conrady exactly and no fit is made (``plain_brown_conrady``).
@@ -19,7 +19,7 @@ import numpy as np
 from ..cameras import Camera
 from ..errors import UserError
 
-GRID = 60
+GRID = 32
 RATIONAL = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
 
 
@@ -52,7 +52,7 @@ def to_brown_conrady(f: dict, D: np.ndarray, width: int, height: int, path: Path
     K = _K(f)
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-15)
     try:
-        xy = cv2.undistortPointsIter(uv.reshape(-1, 1, 2), K, D, None, None, crit).reshape(-1, 2)
+        xy = cv2.undistortPoints(uv.reshape(-1, 1, 2), K, D, criteria=crit).reshape(-1, 2)
         rays = np.concatenate([xy, np.ones((len(xy), 1))], 1)
         back, _ = cv2.projectPoints(rays.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, D)
     except (cv2.error, SystemError) as e:
@@ -62,9 +62,9 @@ def to_brown_conrady(f: dict, D: np.ndarray, width: int, height: int, path: Path
     if ok[regular].mean() < 0.5:
         raise UserError("the rational distortion (k4 k5 k6) folds inside the image: it cannot be converted", path)
     rays = rays / np.linalg.norm(rays, axis=1, keepdims=True)
-    x0s = starts("brown_conrady", (f["fx"], f["fy"]), (f["cx"], f["cy"]), rays[ok], uv[ok])
+    x0s = starts("brown_conrady", (f["fx"], f["fy"]), (f["cx"], f["cy"]), rays[ok], uv[ok])[1:]
     x0s.append(np.array([f["fx"], f["fy"], f["cx"], f["cy"], D[0], D[1], D[2], D[3], D[4]]))
-    x, _ = solve("brown_conrady", rays[ok], uv[ok], x0s)
+    x, _ = solve("brown_conrady", rays[ok], uv[ok], x0s, max_nfev=100)
     params = dict(zip(("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"), (float(v) for v in x), strict=True))
     try:
         cam = Camera("brown_conrady", params, width, height)
