@@ -58,3 +58,12 @@ def test_one_draw_for_every_frame_half_of_the_time():
     a = A.monodepth2_jitter(frames, torch.Generator().manual_seed(9))
     b = A.monodepth2_jitter(frames, torch.Generator().manual_seed(9))
     assert torch.equal(a, b)
+
+
+def test_fast_hue_equals_the_tensor_formulas():
+    x = _img(4, (2, 3, 16, 20)).float()
+    for f in (0.07, -0.09, 0.0999):
+        fast = A.adjust(x, 3, f)  # CPU float32: OpenCV
+        hsv = A.rgb_to_hsv(x.double())  # the tensor formulas (float64), checked against colorsys above
+        ref = A.hsv_to_rgb(torch.stack([(hsv[:, 0] + f) % 1.0, hsv[:, 1], hsv[:, 2]], 1))
+        torch.testing.assert_close(fast.double(), ref, rtol=0, atol=2e-6)

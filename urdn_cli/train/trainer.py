@@ -130,7 +130,9 @@ class Trainer:
 
     ``resume=True`` continues from ``run_dir/checkpoints/last.pt``. ``stop_after`` (steps) ends the
     run early after writing ``last.pt`` (used to test resumption). ``on_step(done, total)`` is called
-    after every optimiser step on the main rank (for a caller's own progress display)."""
+    after every optimiser step on the main rank (for a caller's own progress display). ``deadline`` (a
+    time on ``clock``, seconds) ends the run cleanly at the first step that finishes past it, whatever the
+    steps cost: the final validation and ``last.pt`` as at the schedule's end (``deadline_reached``)."""
 
     def __init__(
         self,
@@ -141,9 +143,12 @@ class Trainer:
         show_progress: bool = True,
         console=None,
         on_step: Callable[[int, int], None] | None = None,
+        deadline: float | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ):
         self.cfg = cfg
         self.on_step = on_step
+        self.deadline, self.clock = deadline, clock
         self.run_dir = Path(run_dir)
         self.data = data
         self.resume = resume
@@ -406,14 +411,14 @@ class Trainer:
         progress, task = self._progress(total, step)
         last_val = None
         self._t_log, self._n_log = time.perf_counter(), 0
-        stopped = False
+        stopped = timed_out = False
         try:
-            while step < total and epoch < cfg.optim.epochs and not stopped:
+            while step < total and epoch < cfg.optim.epochs and not stopped and not timed_out:
                 sampler.set_epoch(epoch)
                 order = list(iter(sampler))
                 batches = [order[i * bs : (i + 1) * bs] for i in range(steps_per_epoch)]
                 b = start_b
-                while b < steps_per_epoch and step < total and not stopped:
+                while b < steps_per_epoch and step < total and not stopped and not timed_out:
                     self._train_step(
                         batches[b],
                         depth_m,
@@ -434,6 +439,7 @@ class Trainer:
                     b += 1
                     pos = (epoch, b) if b < steps_per_epoch else (epoch + 1, 0)
                     stopped = stop_after is not None and step >= stop_after
+                    timed_out = self._past_deadline()
                     if step % cfg.run.checkpoint_every == 0 or stopped:
                         self._save(self._state(depth, pose, opt, sched, step, *pos, counters), "last.pt")
                 if b < steps_per_epoch:
@@ -466,7 +472,14 @@ class Trainer:
             "validation": last_val,
             "checkpoint": str(last),
             "stopped_early": stopped,
+            "deadline_reached": timed_out,
         }
+
+    def _past_deadline(self) -> bool:
+        """Whether ``deadline`` has passed (on any rank, so that all ranks stop at the same step)."""
+        if self.deadline is None:
+            return False
+        return ddp.any_flag(self.clock() >= self.deadline, self.dist, self.device)
 
     def _train_step(
         self, idx, depth_m, pose_m, geom, settings, autocast, opt, sched, params, counters, step, epoch, progress, task
