@@ -1,80 +1,103 @@
-"""Speed of `urdn synth` at the training size 608×224 (run by hand: ``python benchmarks/bench_synth.py``).
+"""Speed of `urdn synth` against the renderer of commit ``BASELINE`` (``python benchmarks/bench_synth.py``).
 
-Prints frames per second (wall clock and per CPU-second) and ratios against a baseline run in the same
-process: the baseline renders with plain 2×2 supersampling (5 rays per pixel: 4 colour samples + the
-pixel centre for the ground truth); the default is quincunx anti-aliasing (about 2 rays per pixel).
+Two jobs, each the whole ``synthesize`` call (rendering, dense ground truth, LiDAR, every file written):
+
+- the KITTI layout at 608×224: raw (extract) and rectified (sync) frames, a 0.09° LiDAR sweep per instant;
+- the WoodScape layout, FV camera at 640×483, with its LiDAR.
+
+The baseline is the package as it was at ``BASELINE`` (taken from git history with ``git archive``), run
+as ``urdn synth`` ran it then (``--threads 1``); the current one runs with its default thread count (the
+cores this process may use). Each run is a fresh subprocess; baseline and current alternate, job by job,
+so that a change in the machine's load hits both. Prints frames per second (wall clock and per CPU
+second) for every run, and the ratios' median with their spread (min..max over the repeats).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import shutil
+import statistics
+import subprocess
+import sys
+import tarfile
 import tempfile
-import time
 from pathlib import Path
 
-import torch
+BASELINE = "40fb0c2"  # the renderer before issue 18 (tile-culled caster, one thread)
+REPO = Path(__file__).resolve().parents[1]
 
-from urdn_cli.data.synthetic import presets as P
-from urdn_cli.data.synthetic import trajectory as TR
-from urdn_cli.data.synthetic import world as Wd
-from urdn_cli.data.synthetic.lidar import scan
-from urdn_cli.data.synthetic.render import CameraRenderer
+JOBS = {
+    "kitti 608x224": dict(camera="kitti", size=(608, 224)),
+    "woodscape FV 640x483": dict(camera="woodscape_fv", size=(640, 483)),
+}
+
+RUN = r"""
+import json, sys, time, tempfile, shutil
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
 from urdn_cli.data.synthetic.writer import SynthOptions, synthesize
-
-
-def _time(fn, n: int) -> tuple[float, float]:
-    fn()  # warm-up
+job = json.loads(sys.argv[2])
+tmp = Path(tempfile.mkdtemp())
+try:
+    opts = SynthOptions(out=tmp / "d", camera=job["camera"], size=tuple(job["size"]), sequences=1,
+                        frames=job["frames"], seed=job["seed"], threads=job["threads"])
     w0, c0 = time.perf_counter(), time.process_time()
-    for i in range(n):
-        fn(i)
-    return (time.perf_counter() - w0) / n, (time.process_time() - c0) / n
+    s = synthesize(opts)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+finally:
+    shutil.rmtree(tmp, ignore_errors=True)
+print(json.dumps({"wall": wall, "cpu": cpu, "rendered": s["rendered"], "frames": job["frames"]}))
+"""
+
+
+def baseline_tree(dest: Path) -> Path:
+    """``urdn_cli`` as it was at ``BASELINE``, unpacked under ``dest``."""
+    tar = dest / "baseline.tar"
+    with open(tar, "wb") as f:
+        subprocess.run(["git", "-C", str(REPO), "archive", BASELINE, "urdn_cli"], stdout=f, check=True)
+    with tarfile.open(tar) as t:
+        t.extractall(dest / "baseline", filter="data")
+    return dest / "baseline"
+
+
+def run(tree: Path, job: dict) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    out = subprocess.run([sys.executable, "-c", RUN, str(tree), json.dumps(job)], capture_output=True, text=True,
+                         env=env, check=True, cwd=tempfile.gettempdir())
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--size", default="608x224")
-    ap.add_argument("--frames", type=int, default=10)
-    ap.add_argument("--threads", type=int, default=1)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=6, help="frames per run (KITTI: sync frames)")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=None, help="current renderer's threads (default: all cores)")
     a = ap.parse_args()
-    torch.set_num_threads(a.threads)
-    W, H = map(int, a.size.split("x"))
-    raw, rect = P.kitti_rigs()
-    cam = raw.camera.scaled(W, H)
-    traj, world = TR.make(0), Wd.generate(0, -90.0, 250.0, dynamic=True)
-    print(f"urdn synth benchmark: {W}x{H}, {a.frames} frames, torch threads {a.threads}")
-    res = {}
-    for aa in ("grid", "quincunx"):
-        r = CameraRenderer(cam, raw.T_vehicle_from_cam, antialias=aa)
-        res[aa] = _time(lambda i=0, r=r: r.render(world, 0.1 * i, traj.T_world_from_vehicle(0.1 * i)), a.frames)
-    base_w, base_c = res["grid"]
-    for aa, (w, c) in res.items():
-        print(f"  render {aa:9s} (brown_conrady): {1 / w:6.2f} frames/s wall, {1 / c:6.2f} per CPU-s; "
-              f"speed vs 2x2 grid x{base_w / w:.2f} wall, x{base_c / c:.2f} CPU")
-    ws = P.woodscape_rig()
-    r = CameraRenderer(ws.camera.scaled(W, round(W * 966 / 1280)), ws.T_vehicle_from_cam)
-    w, c = _time(lambda i=0: r.render(world, 0.1 * i, traj.T_world_from_vehicle(0.1 * i)), a.frames)
-    print(f"  render quincunx (woodscape 190°, {W}x{round(W * 966 / 1280)}): {1 / w:6.2f} frames/s wall, "
-          f"{1 / c:6.2f} per CPU-s")
-    w, c = _time(lambda i=0: scan(world, 0.1 * i, traj.T_world_from_vehicle(0.1 * i) @ raw.T_vehicle_from_lidar),
-                 max(2, a.frames // 2))
-    print(f"  LiDAR 64 x 4000 (0.09°): {1 / w:6.2f} scans/s wall, {1 / c:6.2f} per CPU-s")
+    sys.path.insert(0, str(REPO))
+    from urdn_cli.data.synthetic.parallel import default_threads
+
+    threads = a.threads or default_threads()
+    print(f"urdn synth benchmark: baseline {BASELINE} (1 thread) vs the working tree ({threads} threads); "
+          f"{a.frames} frames per run, {a.repeats} repeats, {os.cpu_count()} cores, "
+          f"load average at start {os.getloadavg()[0]:.2f}")
     tmp = Path(tempfile.mkdtemp())
     try:
-        n = a.frames
-        w0, c0 = time.perf_counter(), time.process_time()
-        s = synthesize(SynthOptions(out=tmp / "k", camera="kitti", size=(W, H), sequences=1, frames=n,
-                                    threads=a.threads))
-        w, c = time.perf_counter() - w0, time.process_time() - c0
-        print(f"  urdn synth kitti layout ({n} sync frames = {s['rendered']} renders + LiDAR + files): "
-              f"{n / w:6.2f} sync frames/s wall, {s['rendered'] / w:6.2f} images/s wall, "
-              f"{s['rendered'] / c:6.2f} images per CPU-s")
-        w0, c0 = time.perf_counter(), time.process_time()
-        s = synthesize(SynthOptions(out=tmp / "w", camera="woodscape_fv", size=(W, round(W * 966 / 1280)),
-                                    sequences=1, frames=n, threads=a.threads))
-        w, c = time.perf_counter() - w0, time.process_time() - c0
-        print(f"  urdn synth woodscape layout ({s['rendered']} renders + LiDAR + files): "
-              f"{s['rendered'] / w:6.2f} images/s wall, {s['rendered'] / c:6.2f} per CPU-s")
+        trees = {"baseline": (baseline_tree(tmp), 1), "current": (REPO, threads)}
+        ratios: dict[str, list[float]] = {name: [] for name in JOBS}
+        for rep in range(a.repeats):
+            for name, job in JOBS.items():
+                res = {}
+                for which, (tree, n) in trees.items():
+                    res[which] = r = run(tree, {**job, "frames": a.frames, "seed": rep, "threads": n})
+                    print(f"  [{rep + 1}] {name:22s} {which:8s}: {r['frames'] / r['wall']:6.2f} frames/s wall "
+                          f"({r['rendered']} images, {r['wall']:.1f} s), {r['frames'] / r['cpu']:6.2f} per CPU-s")
+                ratios[name].append(res["baseline"]["wall"] / res["current"]["wall"])
+        print(f"load average at the end {os.getloadavg()[0]:.2f}")
+        for name, rs in ratios.items():
+            print(f"{name}: current / baseline frames per second x{statistics.median(rs):.2f} "
+                  f"(spread x{min(rs):.2f} .. x{max(rs):.2f} over {len(rs)} interleaved pairs)")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
