@@ -63,6 +63,7 @@ def _first_line(e: BaseException) -> str:
     if m:
         return f"unsupported pickle operand {m.group(1)}"
     line = next((ln.strip() for ln in text.splitlines() if ln.strip()), "")
+    line = line.split(". ")[0].rstrip(".")  # the first sentence: torch's hints run on for lines
     return line[:200] or type(e).__name__
 
 
@@ -321,7 +322,7 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
     try:
         d = torch.load(path, map_location=device, weights_only=True)
     except pickle.UnpicklingError as e:
-        if "Unsupported" not in str(e):
+        if "Unsupported global" not in str(e):
             raise UserError(f"cannot read checkpoint (not a torch file): {_first_line(e)}", path) from None
         raise UserError(f"refused: {_first_line(e)}; a urdn checkpoint holds only tensors, numbers, "
                         "strings, lists and dicts", path) from None

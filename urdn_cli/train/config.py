@@ -254,7 +254,25 @@ def parse_size(text: str, where: str = "") -> tuple[int, int]:
         raise ConfigError(f"data.size must be WxH (e.g. 608x224) or auto, got {text!r}", where or None) from None
     if size[0] < 32 or size[1] < 32 or size[0] % 32 or size[1] % 32:
         raise ConfigError(f"data.size must be multiples of 32 of at least 32x32, got {text!r}", where or None)
+    from ..limits import MAX_SIDE
+
+    if max(size) > MAX_SIDE:
+        raise ConfigError(f"data.size must be at most {MAX_SIDE} px a side, got {text!r}", where or None)
     return size
+
+
+def schedule_problem(total_steps: int, pct_start: float) -> str | None:
+    """Why the one-cycle schedule cannot run ``total_steps`` with ``pct_start`` (None when it can).
+
+    torch's OneCycleLR (at least 2 steps) divides by ``pct_start·T − 1`` (the warm-up's last step)
+    and by ``T·(1 − pct_start)`` (the annealing's length): either being zero is refused here."""
+    t = max(int(total_steps), 2)
+    warm = float(pct_start * t) - 1
+    if warm == 0 or pct_start >= 1:
+        return (f"optim.pct_start = {pct_start:g} of {total_steps} step(s) leaves "
+                + ("no annealing phase" if pct_start >= 1 else "a warm-up of exactly one step")
+                + "; change optim.pct_start (e.g. 0.3) or optim.max_steps")
+    return None
 
 
 def apply(cfg: TrainConfig, updates: dict, where: str = "") -> TrainConfig:
@@ -350,6 +368,10 @@ def build(
         raise ConfigError(
             f"model.min_depth ({cfg.model.min_depth}) must be below model.max_depth ({cfg.model.max_depth})"
         )
+    if cfg.optim.max_steps:  # the options checked together (the trainer checks the run's real length again)
+        problem = schedule_problem(cfg.optim.max_steps, cfg.optim.pct_start)
+        if problem is not None:
+            raise ConfigError(problem)
     return cfg
 
 

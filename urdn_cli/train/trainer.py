@@ -382,6 +382,11 @@ class Trainer:
         total = cfg.optim.epochs * steps_per_epoch
         if cfg.optim.max_steps:
             total = min(total, cfg.optim.max_steps)
+        from .config import schedule_problem
+
+        problem = schedule_problem(total, cfg.optim.pct_start)
+        if problem is not None:
+            raise UserError(f"{problem} (this run has {total} steps: {cfg.optim.epochs} epoch(s) of {steps_per_epoch})")
         sched = one_cycle(
             opt, cfg.optim.lr, total, cfg.optim.pct_start, cfg.optim.div_factor, cfg.optim.final_div_factor
         )
