@@ -88,6 +88,22 @@ def save(path: Path, key: str, maps: Iterable[SparseDepth]) -> Path:
     return path
 
 
+def _consistent(index: np.ndarray, value: np.ndarray, offsets: np.ndarray, shapes: np.ndarray) -> bool:
+    """The arrays describe N sparse maps: offsets rise from 0 to ΣM, every index inside its map."""
+    if (index.ndim != 1 or value.shape != index.shape or offsets.ndim != 1 or shapes.ndim != 2
+            or shapes.shape[1] != 2 or offsets.size != shapes.shape[0] + 1):
+        return False
+    if offsets.size and (offsets[0] != 0 or offsets[-1] != index.size or (np.diff(offsets) < 0).any()):
+        return False
+    if (shapes <= 0).any():
+        return False
+    for i in range(shapes.shape[0]):
+        seg = index[int(offsets[i]):int(offsets[i + 1])]
+        if seg.size and (seg.min() < 0 or seg.max() >= int(shapes[i][0]) * int(shapes[i][1])):
+            return False
+    return bool(np.isfinite(value).all())
+
+
 def load(path: Path, key: str) -> list[SparseDepth] | None:
     """The cached maps, or None when the file is absent, unreadable or stored under another key."""
     path = Path(path)
@@ -98,7 +114,9 @@ def load(path: Path, key: str) -> list[SparseDepth] | None:
             if str(z["key"]) != key:
                 return None
             index, value, offsets, shapes = z["index"], z["value"], z["offsets"], z["shapes"]
-    except (OSError, ValueError, KeyError):
+    except Exception:  # noqa: BLE001 - a truncated or garbage cache is a miss (rebuilt and rewritten), never fatal
+        return None
+    if not _consistent(index, value, offsets, shapes):
         return None
     out = []
     for i in range(len(shapes)):

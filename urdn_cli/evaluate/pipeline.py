@@ -139,6 +139,7 @@ def evaluate(
     calib_keys = [calibration_key(ln, fp, layout) for ln, fp in zip(lines, fps, strict=True)]
     gts_by_calib: dict[str, list[np.ndarray]] = {}
     sample = None
+    clamped_low = compared = 0
     for i, pred in zip(track(list(range(len(lines))), "evaluating"), pred_iter, strict=False):
         if not np.isfinite(pred).all():
             where = preds.path if preds is not None else checkpoint
@@ -149,6 +150,7 @@ def evaluate(
             raise UserError(f"split line {i + 1} {texts[i]!r}: {e}", split_path) from None
         per_image.append({"index": i, "line": texts[i], "calibration": calib_keys[i], "n_pixels": res.n_pixels,
                           "ratio": res.ratio, **res.errors})
+        clamped_low, compared = clamped_low + res.clamped_low, compared + res.n_pixels
         if not median_scaling:
             gts_by_calib.setdefault(calib_keys[i], []).append(res.gt)
         if not details:
@@ -164,6 +166,9 @@ def evaluate(
     if len(per_image) != len(lines):
         raise UserError(f"got {len(per_image)} predictions for {len(lines)} split lines")
 
+    if clamped_low:
+        warnings.append(f"{clamped_low} of {compared} predicted depths ({100 * clamped_low / max(compared, 1):.2f} %) "
+                        f"were below --min-depth {protocol.min_depth:g} m (zero or negative?) and clamped to it")
     metrics = mean_errors(per_image)
     ratios = np.array([r["ratio"] for r in per_image])
     report = {

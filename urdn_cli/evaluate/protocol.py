@@ -9,6 +9,7 @@ image. The dataset's numbers are the mean over images (``metrics.mean_errors``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -61,6 +62,7 @@ class ImageResult:
     gt: np.ndarray
     pred: np.ndarray
     index: np.ndarray
+    clamped_low: int = 0  # predictions below min_depth (zero, negative) before the clamp
 
 
 def resize_prediction(pred: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -95,7 +97,12 @@ def evaluate_image(gt: SparseDepth, pred: np.ndarray, protocol: Protocol) -> Ima
     p = p.astype(np.float64) * protocol.scale_factor
     ratio = 1.0
     if protocol.median_scaling:
-        ratio = float(np.median(gt_v.astype(np.float64)) / np.median(p))
+        med = float(np.median(p))
+        if not (math.isfinite(med) and med > 0):
+            raise ValueError(f"the median predicted depth at the ground-truth pixels is {med:g}: "
+                             "median scaling is undefined for zero or negative predictions")
+        ratio = float(np.median(gt_v.astype(np.float64)) / med)
         p = p * ratio
+    low = int((p < protocol.min_depth).sum())
     p = np.clip(p, protocol.min_depth, protocol.max_depth)
-    return ImageResult(compute_errors(gt_v, p), ratio, int(index.size), gt_v, p, index)
+    return ImageResult(compute_errors(gt_v, p), ratio, int(index.size), gt_v, p, index, low)

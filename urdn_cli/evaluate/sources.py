@@ -275,9 +275,9 @@ def load_predictions(path: Path, n_expected: int, kind: str | None, split_texts:
             kind = kind or "depth"
     except UserError:
         raise
-    except (OSError, ValueError, EOFError) as e:
+    except Exception as e:  # noqa: BLE001 - truncated zip (BadZipFile), bad header, EOF: one line
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise UserError(f"cannot read predictions: {msg}", path) from None
+        raise UserError(f"cannot read predictions (truncated or not a .npy/.npz file): {msg}", path) from None
     if arr.ndim == 4 and arr.shape[1] == 1:
         arr = arr[:, 0]
     if arr.ndim != 3:
