@@ -37,9 +37,10 @@ from ..nets.checkpoint import (
 )
 from . import ddp
 from .config import TrainConfig
-from .objective import ObjectiveSettings, compute
+from .objective import ObjectiveSettings, compute_tensors
 from .optim import one_cycle, ranger
 from .samples import write_sample
+from .step import StepCounters, all_ranks, grads_finite, guarded_step, make_capturable
 from .table_bank import TableBank
 from .validate import validate
 from .view_synthesis import WarpGeometry
@@ -286,16 +287,24 @@ class Trainer:
 
     # ----- logging -----
     def _log(self, record: dict) -> None:
+        """One metrics.jsonl line; its scalars also to TensorBoard when installed (train/logging.py)."""
         if not self.dist.is_main:
             return
-        with open(self.metrics_path, "a") as f:
-            f.write(json.dumps(record) + "\n")
-            f.flush()
+        self._logger().write(record)
+
+    def _logger(self):
+        if getattr(self, "_runlog", None) is None:
+            from .logging import RunLog
+
+            # a resumed run drops the TensorBoard events after its checkpoint, as metrics.jsonl
+            self._runlog = RunLog(self.run_dir, self.dist.is_main, purge_step=getattr(self, "_purge_step", None))
+        return self._runlog
 
     def _truncate_metrics(self, step: int) -> None:
         """Drop metrics lines written after the checkpoint we resume from (and any torn line)."""
         if not self.dist.is_main or not self.metrics_path.exists():
             return
+        self._purge_step = step + 1
         keep = [r for r in read_metrics(self.metrics_path) if r.get("step", 0) <= step]
         write_text_atomic(self.metrics_path, "".join(json.dumps(r) + "\n" for r in keep))
 
@@ -370,10 +379,14 @@ class Trainer:
         params = list(depth.parameters()) + list(pose.parameters())
         opt = ranger(params, cfg.optim.lr, cfg.optim.weight_decay, cfg.optim.lookahead_k, cfg.optim.lookahead_alpha)
         bs = cfg.optim.batch_size
-        sampler = torch.utils.data.DistributedSampler(
-            self.data.train, num_replicas=d.world_size, rank=d.rank, shuffle=True, seed=cfg.run.seed, drop_last=True
-        )
-        steps_per_epoch = len(sampler) // bs
+        # batches in DataLoader workers: DistributedSampler's order, a seed per sample (train/loader.py)
+        from .loader import TrainLoader, resolve_workers
+
+        workers = resolve_workers(cfg.data.workers, cached=isinstance(self.data.train, CachedDataset))
+        loader = TrainLoader(self.data.train, bs, cfg.run.seed, d.rank, d.world_size, workers,
+                             pin_memory=self.device.type == "cuda")
+        self.workers = workers
+        steps_per_epoch = len(loader)
         if steps_per_epoch == 0:
             raise UserError(
                 f"the training split has {len(self.data.train)} samples: too few for batch size {bs}"
@@ -391,7 +404,7 @@ class Trainer:
             opt, cfg.optim.lr, total, cfg.optim.pct_start, cfg.optim.div_factor, cfg.optim.final_div_factor
         )
         step, epoch, start_b = 0, 0, 0
-        counters = {"skipped_steps": 0, "empty_steps": 0, "nonfinite_steps": 0}
+        counters = StepCounters(self.device)  # on the device: read when logged or saved
         last = self.ckpt_dir / "last.pt"
         if ck is not None:
             self._restore(ck, depth, pose, opt, sched)
@@ -407,6 +420,7 @@ class Trainer:
             if start_b == 0 and epoch > 0 and not (self.ckpt_dir / f"epoch_{epoch:03d}.pt").is_file():
                 # the end-of-epoch checkpoint's write was cut short by a kill: write it again
                 self._save_epoch(self._state(depth, pose, opt, sched, step, epoch, 0, counters), epoch)
+        make_capturable(opt, self.device)  # RAdam's step counts on the GPU: the guarded step needs no host read
         depth_m, pose_m = ddp.wrap(depth, d, self.device), ddp.wrap(pose, d, self.device)
         depth_m.train()
         pose_m.train()
@@ -415,17 +429,15 @@ class Trainer:
         autocast = (lambda: torch.autocast("cuda", dtype=torch.bfloat16)) if self.use_amp else None
         progress, task = self._progress(total, step)
         last_val = None
-        self._t_log, self._n_log = time.perf_counter(), 0
+        self._t_log, self._n_log, self._wait = time.perf_counter(), 0, 0.0
         stopped = timed_out = False
         try:
             while step < total and epoch < cfg.optim.epochs and not stopped and not timed_out:
-                sampler.set_epoch(epoch)
-                order = list(iter(sampler))
-                batches = [order[i * bs : (i + 1) * bs] for i in range(steps_per_epoch)]
+                batches = loader.epoch(epoch, start_b)
                 b = start_b
                 while b < steps_per_epoch and step < total and not stopped and not timed_out:
                     self._train_step(
-                        batches[b],
+                        self._next_batch(batches),
                         depth_m,
                         pose_m,
                         geom,
@@ -462,6 +474,10 @@ class Trainer:
                     last_val = self._validate(depth_m, step, epoch, final=True) or last_val
                 self._save(self._state(depth, pose, opt, sched, step, epoch, start_b, counters), "last.pt")
         finally:
+            loader.close()
+            if getattr(self, "_runlog", None) is not None:
+                self._runlog.close()
+                self._runlog = None
             if progress is not None:
                 progress.stop()
             ddp.barrier(d)
@@ -486,44 +502,50 @@ class Trainer:
             return False
         return ddp.any_flag(self.clock() >= self.deadline, self.dist, self.device)
 
+    def _next_batch(self, it) -> dict:
+        """The next batch of the epoch's iterator; the time spent waiting for it is counted."""
+        t = time.perf_counter()
+        batch = next(it)
+        self._wait += time.perf_counter() - t
+        return batch
+
     def _train_step(
-        self, idx, depth_m, pose_m, geom, settings, autocast, opt, sched, params, counters, step, epoch, progress, task
+        self, batch, depth_m, pose_m, geom, settings, autocast, opt, sched, params, counters, step, epoch, progress,
+        task,
     ) -> None:
         cfg, d = self.cfg, self.dist
         seed_everything(step_seed(cfg.run.seed, step, d.rank))
-        batch = collate([self.data.train[i] for i in idx])
-        batch = {k: (v.to(self.device) if torch.is_tensor(v) else v) for k, v in batch.items()}
+        geoms = self.bank.for_batch(batch.get("calib"))  # each sample its own calibration (read on the CPU)
+        batch = {k: (v.to(self.device, non_blocking=True) if torch.is_tensor(v) else v) for k, v in batch.items()}
         opt.zero_grad()
-        geoms = self.bank.for_batch(batch.get("calib"))  # each sample its own calibration
-        res = compute(batch, depth_m, pose_m, geoms[0], settings, autocast, geoms)
+        # no host synchronisation from here to the logging below (tests/train/test_no_sync.py)
+        res = compute_tensors(batch, depth_m, pose_m, geoms[0], settings, autocast, geoms)
         res["loss"].backward()
-        bad = res["empty"] or not all(p.grad is None or bool(torch.isfinite(p.grad).all()) for p in params)
-        if ddp.any_flag(bad, d, self.device):
-            counters["skipped_steps"] += 1
-            counters["empty_steps" if res["empty"] else "nonfinite_steps"] += 1
-            opt.zero_grad()
-        else:
-            if cfg.optim.grad_clip:
-                torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip)
-            opt.step()
+        # a step with nothing to learn or a non-finite gradient is skipped on the device (train/step.py)
+        ok = all_ranks(~res["empty"] & grads_finite(params), d)
+        if cfg.optim.grad_clip:
+            torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip)
+        guarded_step(opt, ok)
+        counters.add(ok, res["empty"])
         lr = sched.get_last_lr()[0]
         with warnings.catch_warnings():  # a skipped first step is deliberate: keep the schedule on the step count
             warnings.filterwarnings("ignore", message="Detected call of `lr_scheduler.step", category=UserWarning)
             sched.step()
         done = step + 1
-        self._n_log += len(idx) * d.world_size
+        self._n_log += cfg.optim.batch_size * d.world_size
         if done % cfg.run.log_every == 0 or done == sched.total_steps:
             dt = time.perf_counter() - self._t_log
             rec = {
                 "step": done,
                 "epoch": epoch,
                 "lr": lr,
-                **res["terms"],
+                **{k: float(v) for k, v in res["terms"].items()},
                 "img_per_s": self._n_log / max(dt, 1e-9),
+                "data_wait": self._wait / max(dt, 1e-9),  # share of the wall time spent waiting for batches
                 **counters,
             }
             self._log(rec)
-            self._t_log, self._n_log = time.perf_counter(), 0
+            self._t_log, self._n_log, self._wait = time.perf_counter(), 0, 0.0
             self._update(progress, task, done, epoch, rec)
         elif progress is not None:
             progress.update(task, completed=done)
@@ -604,6 +626,7 @@ class Trainer:
                 res["mask"][0].float(),
                 f"step {step}",
             )
+            self._logger().images(step, batch["color"][0, 1], res["depth"][0], res["recon"][0])
         except (OSError, ValueError) as e:  # a sample is never worth stopping a run
             self._log({"step": step, "warning": f"sample not written: {e}"})
 
