@@ -59,6 +59,22 @@ def remove_stale(path: str | os.PathLike) -> list[Path]:
     return removed
 
 
+def remove_stale_in(folder: str | os.PathLike) -> list[Path]:
+    """``remove_stale`` for every temporary in ``folder`` (not below it): what a killed writer left."""
+    folder = Path(folder)
+    removed: list[Path] = []
+    if not folder.is_dir():
+        return removed
+    targets = set()
+    for p in folder.glob(".*"):
+        m = re.match(r"\.(.+?)\.(?:tmp|partial)-\d+(?:-|$)", p.name)
+        if m:
+            targets.add(m.group(1))
+    for name in sorted(targets):
+        removed += remove_stale(folder / name)
+    return removed
+
+
 def glob_escape(name: str) -> str:
     return re.sub(r"([*?\[])", r"[\1]", name)
 
@@ -80,8 +96,8 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_stale(path)
     tmp = temporary_name(path, suffix or ".tmp")
-    _create(tmp)
     try:
+        _create(tmp)
         yield tmp
         os.replace(tmp, path)
     except BaseException as e:

@@ -22,7 +22,7 @@ import torch
 
 from ..cameras import Camera
 from ..errors import UserError
-from ..fsutil import atomic_path, write_text_atomic
+from ..fsutil import atomic_path, remove_stale_in, write_text_atomic
 from ..locking import exclusive
 from ..nets import DepthNet, PoseNet, default_output, load_pretrained
 from ..nets.checkpoint import FORMAT as CHECKPOINT_FORMAT
@@ -373,6 +373,8 @@ class Trainer:
             # temporaries of writes cut short by a kill (the real files are whole): ours, and the old mkstemp ones
             for stale in self.ckpt_dir.glob(".*.pt") if self.ckpt_dir.is_dir() else ():
                 stale.unlink(missing_ok=True)
+            for folder in (self.run_dir, self.run_dir / "samples"):  # .NAME.tmp-PID-* of dead processes
+                remove_stale_in(folder)
         geom = self._geometry()
         depth, pose = self._models()
         self.depth, self.pose = depth, pose  # the trained networks, for callers (and the DDP test)
