@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 
 import numpy as np
+import pytest
 import torch
 
 from urdn_cli.train import losses as L
@@ -95,3 +96,129 @@ def test_counters_read_as_a_mapping_and_resume():
     c.update({"empty_steps": 3, "skipped_steps": 3, "unknown": 9})
     assert dict(c) == {"skipped_steps": 3, "empty_steps": 3, "nonfinite_steps": 0}
     assert {**c}["empty_steps"] == 3 and c["nonfinite_steps"] == 0 and len(c) == 3
+
+
+HOST_READS = ("item", "__bool__", "__int__", "__float__", "__index__", "tolist", "nonzero", "unique",
+              "masked_select")
+
+
+def _count_host_reads(monkeypatch, log: list, active: list) -> None:
+    """Patch every Python-level way of reading a tensor back (and the data-dependent-shape ops,
+    which synchronise inside): while ``active`` is non-empty each call is appended to ``log``.
+    RAdam's own reads of its CPU step counter (torch.optim's non-capturable path) are not host
+    reads of device data; on CUDA the trainer makes them capturable (device tensors). Nor are the
+    camera models' reads of their parameters in the fused projection (``urdn_cli/cameras/``): the
+    warp hands them the CPU copy ``WarpGeometry.params_host`` (checked below)."""
+    import sys
+
+    def wrap(name, fn):
+        def inner(self, *a, **kw):
+            if active:
+                f = sys._getframe(1)
+                where = f.f_code.co_filename.replace("\\", "/")
+                if "torch/optim/" not in where and "urdn_cli/cameras/" not in where:
+                    log.append((name, f.f_code.co_filename.rsplit("/", 1)[-1], f.f_lineno))
+            return fn(self, *a, **kw)
+        return inner
+
+    for name in HOST_READS:
+        monkeypatch.setattr(torch.Tensor, name, wrap(name, getattr(torch.Tensor, name)))
+    orig_getitem = torch.Tensor.__getitem__
+
+    def getitem(self, idx):
+        keys = idx if isinstance(idx, tuple) else (idx,)
+        if active and any(torch.is_tensor(k) and k.dtype == torch.bool for k in keys):
+            log.append(("bool-mask indexing", "", 0))
+        return orig_getitem(self, idx)
+
+    monkeypatch.setattr(torch.Tensor, "__getitem__", getitem)
+
+
+def _trainer(tmp_path, *extra):
+    from urdn_cli.cameras import create
+    from urdn_cli.train.analytic import SceneDataset
+    from urdn_cli.train.config import build
+    from urdn_cli.train.trainer import TrainData, Trainer
+
+    cam = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
+    cfg = build("tiny", sets=["batch_size=2", "max_steps=3", "epochs=3", "log_every=100", "sample_every=1000",
+                              "checkpoint_every=100", "validate=false", "device=cpu", f'luts="{tmp_path / "luts"}"',
+                              *extra])
+    return Trainer(cfg, tmp_path / "run", TrainData(SceneDataset(cam, n=6, seed=1), cam), show_progress=False)
+
+
+@pytest.mark.parametrize("sets", [(), ("loss.resolution=native", "optim.grad_clip=1.0")])
+def test_a_cpu_training_step_reads_nothing_back(tmp_path, monkeypatch, sets):
+    """Step 2 of a run (neither a log, sample nor checkpoint step) under a count of host reads."""
+    import inspect
+
+    from urdn_cli.train.trainer import Trainer
+
+    log, active, seen = [], [], []
+    orig = Trainer._train_step
+    sig = inspect.signature(orig)
+
+    def counted(self, *a, **kw):
+        step = sig.bind(self, *a, **kw).arguments["step"]
+        if step == 1:
+            active.append(True)
+        try:
+            return orig(self, *a, **kw)
+        finally:
+            active.clear()
+            seen.append(step)
+
+    monkeypatch.setattr(Trainer, "_train_step", counted)
+    _count_host_reads(monkeypatch, log, active)
+    out = _trainer(tmp_path, *sets).run()
+    assert out["steps"] == 3 and seen == [0, 1, 2] and out["skipped_steps"] == 0
+    assert log == []
+    # the counter does count: the same patch sees the reads of a logging step
+    log.clear()
+    active.append(True)
+    float(torch.ones(()))
+    active.clear()
+    assert log == [("__float__", "test_no_sync.py", log[0][2])]
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA (run by benchmarks/gpu_check.py)")
+def test_a_cuda_training_step_under_sync_debug_mode_error(tmp_path, monkeypatch):
+    from urdn_cli.train.trainer import Trainer
+
+    orig = Trainer._train_step
+
+    def strict(self, batch, *a, **kw):
+        if a[9] == 1:  # step index 1: neither a log, sample nor checkpoint step
+            torch.cuda.synchronize()
+            torch.cuda.set_sync_debug_mode("error")
+        try:
+            return orig(self, batch, *a, **kw)
+        finally:
+            torch.cuda.set_sync_debug_mode(0)
+
+    monkeypatch.setattr(Trainer, "_train_step", strict)
+    out = _trainer(tmp_path, "run.device=cuda").run()
+    assert out["steps"] == 3 and out["skipped_steps"] == 0
+
+
+def test_the_fused_projection_gets_the_parameters_on_the_cpu(monkeypatch):
+    from urdn_cli.cameras import create
+    from urdn_cli.lut import bake
+    from urdn_cli.train import view_synthesis as V
+
+    cam = create("kannala_brandt", width=32, height=16, fx=14.0, fy=14.0, cx=15.5, cy=7.5, k1=0.02, k2=-0.01,
+                 k3=0.0, k4=0.0, name="kb32")
+    lut = bake(cam, (32, 16), scales=1)
+    geom = V.WarpGeometry.build(cam, lut.rays(0), lut.valid(0))
+    assert geom.params_host.device.type == "cpu"
+    torch.testing.assert_close(geom.params_host.float(), geom.params)
+    seen = []
+    orig = V._ProjectToGrid.apply
+
+    def spy(X, spec, params, size, slack):
+        seen.append(params)
+        return orig(X, spec, params, size, slack)
+
+    monkeypatch.setattr(V._ProjectToGrid, "apply", spy)
+    V.project_to_grid(torch.rand(1, 16, 32, 3) + torch.tensor([0.0, 0.0, 1.0]), geom, 0.0)
+    assert len(seen) == 1 and seen[0].device.type == "cpu" and torch.equal(seen[0], geom.params_host.float())

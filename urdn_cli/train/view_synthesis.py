@@ -38,6 +38,9 @@ class WarpGeometry:
     rays_over_z_cf: torch.Tensor
     front: torch.Tensor
     all_valid: bool
+    #: the parameters on the CPU, for the models' fused projection: it reads them as Python numbers
+    #: (a host synchronisation per projection if they were on the GPU) and uses them as CPU scalars
+    params_host: torch.Tensor | None = None
 
     @classmethod
     def build(cls, camera: Camera, rays, valid, device="cpu", dtype=torch.float32) -> WarpGeometry:
@@ -50,7 +53,8 @@ class WarpGeometry:
         rz = cf[2:3]
         front = rz > 1e-6
         over_z = (cf / torch.where(front, rz, torch.ones_like(rz))).contiguous()
-        return cls(camera, r, v, camera.param_tensor(dtype, device), cf, over_z, front[0], bool(v.all()))
+        return cls(camera, r, v, camera.param_tensor(dtype, device), cf, over_z, front[0], bool(v.all()),
+                   camera.param_tensor(torch.float64, "cpu"))
 
     @property
     def size(self) -> tuple[int, int]:
@@ -142,7 +146,8 @@ def project_to_grid(pts: torch.Tensor, geom: WarpGeometry, slack: float
     W, H = geom.size
     if spec.has_project_vjp() and not geom.params.requires_grad and pts.dim() == 4:
         X = pts.float() if pts.dtype not in (torch.float32, torch.float64) else pts  # not in bf16
-        grid, ok = _ProjectToGrid.apply(X, spec, geom.params.to(X.dtype), geom.size, slack)
+        p = geom.params if geom.params_host is None else geom.params_host
+        grid, ok = _ProjectToGrid.apply(X, spec, p.to(X.dtype), geom.size, slack)
         uv = (grid.detach() + 1.0) * grid.new_tensor([(W - 1) / 2.0, (H - 1) / 2.0])
         return grid, uv, ok
     uv, ok = geom.project(pts)
