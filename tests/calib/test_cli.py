@@ -210,3 +210,15 @@ def test_convert_json_is_strict_even_with_nan_residuals(tmp_path):
     assert r.exit_code == 0, r.stderr
     assert "NaN" not in r.stdout and "Infinity" not in r.stdout
     json.loads(r.stdout, parse_constant=lambda c: (_ for _ in ()).throw(AssertionError(c)))
+
+
+def test_markup_in_paths_and_names_is_printed_not_interpreted(tmp_path):
+    folder = tmp_path / "q[b"
+    folder.mkdir()
+    text = KALIBR_CAMCHAIN.replace("cam0:", "cam0:\n  note: x").replace("/cam0/image_raw", "/[red]cam0[/x]")
+    src = write(folder, "[red]camchain[/x].yaml", text)
+    r = runner.invoke(app, ["calib", "show", str(src)], env={"COLUMNS": "400"})
+    assert r.exit_code == 0, r.stderr
+    assert "q[b/[red]camchain[/x].yaml (kalibr, camera cam0)" in r.stdout
+    r = run("convert", src, "--to", "ucm", "--grid", "8", "--out", folder / "[x].yaml")
+    assert r.exit_code == 0, r.stderr

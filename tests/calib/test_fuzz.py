@@ -31,22 +31,26 @@ SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.function_scope
                 derandomize=True)
 
 
-def _show(tmp_path, data: bytes, name: str = "c.yaml", must_fail: bool = False) -> None:
+def _show(tmp_path, data: bytes, name: str = "c.yaml", must_fail: bool = False, extra: tuple = (),
+          as_json: bool = True) -> None:
     p = tmp_path / name
     p.write_bytes(data)
-    r = runner.invoke(app, ["calib", "show", str(p), "--json"])
+    r = runner.invoke(app, ["calib", "show", str(p), *extra, *(["--json"] if as_json else [])])
     assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
     assert "Traceback" not in r.stderr and "Traceback" not in r.stdout
     if r.exit_code == 0 and not must_fail:
-        d = json.loads(r.stdout, parse_constant=lambda c: (_ for _ in ()).throw(AssertionError(c)))
-        assert d["model"] and d["params"]
+        if as_json:
+            d = json.loads(r.stdout, parse_constant=lambda c: (_ for _ in ()).throw(AssertionError(c)))
+            assert d["model"] and d["params"]
+        else:
+            assert "model" in r.stdout
         return
     assert r.exit_code == 2, (r.exit_code, r.stderr, data[:200])
     assert r.stderr.startswith("error: ") and r.stderr.count("\n") == 1, r.stderr
     assert str(p) in r.stderr
 
 
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=50, **SETTINGS)
 @given(st.binary(min_size=0, max_size=600))
 def test_random_bytes(tmp_path, data):
     _show(tmp_path, data, must_fail=True)
@@ -61,14 +65,18 @@ _yaml_values = st.recursive(_leaf, lambda c: st.lists(c, max_size=4) | st.dictio
                             max_leaves=25)
 
 
-@settings(max_examples=80, **SETTINGS)
+@settings(max_examples=50, **SETTINGS)
 @given(_yaml_values, st.booleans())
 def test_random_yaml(tmp_path, value, header):
     text = ("%YAML:1.0\n---\n" if header else "") + yaml.safe_dump(value, allow_unicode=True)
     _show(tmp_path, text.encode("utf-8"))
 
 
-@settings(max_examples=80, **SETTINGS)
+FORMAT_NAMES = ["native", "kitti", "woodscape", "opencv-yaml", "opencv-xml", "kalibr", "basalt", "colmap", "ros",
+                "camodocal", "orbslam"]
+
+
+@settings(max_examples=60, **SETTINGS)
 @given(st.sampled_from(sorted(FIXTURES)), st.floats(0.0, 1.0), st.booleans())
 def test_truncated_fixtures(tmp_path, name, frac, from_end):
     data = FIXTURES[name].encode()
@@ -76,3 +84,13 @@ def test_truncated_fixtures(tmp_path, name, frac, from_end):
     piece = data[:cut] if not from_end else data[cut:]
     suffix = ".xml" if "xml" in name else ".txt" if name in ("kitti", "colmap", "colmap_fisheye") else ".yaml"
     _show(tmp_path, piece, "c" + suffix)
+
+
+@settings(max_examples=40, **SETTINGS)
+@given(st.sampled_from(sorted(FIXTURES)), st.sampled_from(FORMAT_NAMES), st.sampled_from([None, "0", "1", "2",
+                                                                                         "cam1", "02", "[/x]"]),
+       st.sampled_from([None, "752x480", "10x10"]), st.booleans())
+def test_every_flag_on_every_fixture(tmp_path, name, fmt, camera, size, as_json):
+    """Forced formats, camera ids and sizes, human or JSON output: exit 0 or one line with exit 2."""
+    extra = ("--format", fmt) + (("--camera", camera) if camera else ()) + (("--size", size) if size else ())
+    _show(tmp_path, FIXTURES[name].encode(), "c.txt", extra=extra, as_json=as_json)

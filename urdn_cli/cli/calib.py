@@ -44,6 +44,13 @@ def _out_folder(path: Path | None, what: str) -> None:
         raise UserError(f"{what} {path}: the folder {path.parent} does not exist")
 
 
+def escape(text: str) -> str:
+    """``text`` with rich markup escaped: file paths and camera names are printed, never interpreted."""
+    from rich.markup import escape as esc
+
+    return esc(str(text))
+
+
 def _size(size: str | None) -> tuple[int, int] | None:
     return parse_size(size) if size is not None else None
 
@@ -73,7 +80,7 @@ def _num(x) -> str:
 def _print_camera(d: dict, title: str) -> None:
     from rich.table import Table
 
-    t = Table(title=title, show_header=False)
+    t = Table(title=escape(title), show_header=False)
     t.add_column("key", style="bold")
     t.add_column("value")
     t.add_row("model", d["model"])
@@ -86,15 +93,15 @@ def _print_camera(d: dict, title: str) -> None:
     t.add_row("max incidence (image)", "—" if d["max_incidence_deg"] is None else f"{d['max_incidence_deg']:.2f}°")
     t.add_row("model domain", f"θ < {d['model_max_theta_deg']:.2f}°")
     if d.get("extrinsics"):
-        t.add_row("extrinsic", f"T_ref_from_cam, reference {d['extrinsics'].get('reference')}")
+        t.add_row("extrinsic", escape(f"T_ref_from_cam, reference {d['extrinsics'].get('reference')}"))
     if d.get("source"):
         s = d["source"]
-        t.add_row("source", f"{s.get('file')} ({s.get('format')}" + (f", camera {s['camera']}" if s.get("camera")
-                                                                   else "") + ")")
+        cam = f", camera {s['camera']}" if s.get("camera") else ""
+        t.add_row("source", escape(f"{s.get('file')} ({s.get('format')}{cam})"))
     if d.get("fit"):
         f = d["fit"]
-        t.add_row("fit", f"from {f.get('source_model')}: rms {_num(f.get('rms_px'))} px, max {_num(f.get('max_px'))}"
-                  f" px, coverage {_num(f.get('coverage'))}")
+        t.add_row("fit", escape(f"from {f.get('source_model')}: rms {_num(f.get('rms_px'))} px, max "
+                                f"{_num(f.get('max_px'))} px, coverage {_num(f.get('coverage'))}"))
     console().print(t)
 
 
@@ -223,11 +230,11 @@ def convert_cmd(
         print_json(finite_json(rep))
         return
     con = console()
-    con.print(_report_table(rep, f"{src.model} → {model}  ({file})"))
+    con.print(_report_table(rep, escape(f"{src.model} → {model}  ({file})")))
     if out is None:
         typer.echo(text, nl=False)
     else:
-        con.print(f"wrote {out} ({used})" + (f", plot {plot}" if plot else ""))
+        con.print(escape(f"wrote {out} ({used})" + (f", plot {plot}" if plot else "")))
 
 
 @sub.command("fit")
@@ -271,11 +278,11 @@ def fit_cmd(
         print_json(finite_json(rep))
         return
     con = console()
-    con.print(_report_table(rep, f"{m} fitted to {points}"))
+    con.print(_report_table(rep, escape(f"{m} fitted to {points}")))
     if out is None:
         typer.echo(text, nl=False)
     else:
-        con.print(f"wrote {out} ({used})")
+        con.print(escape(f"wrote {out} ({used})"))
 
 
 def register(app: typer.Typer) -> None:
