@@ -172,6 +172,16 @@ HOLDS = ("rectilinear", "brown_conrady", "kannala_brandt")
 def _write(camera: Camera, ext: str) -> str:
     import cv2
 
+    try:
+        return _write_fs(camera, ext)
+    except (cv2.error, SystemError) as e:  # OpenCV 5 raises SystemError where 4 raised cv2.error
+        lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
+        raise UserError(f"OpenCV could not write this camera as FileStorage: {lines[-1] if lines else e}") from None
+
+
+def _write_fs(camera: Camera, ext: str) -> str:
+    import cv2
+
     p = camera.params
     K = np.array([[p["fx"], 0.0, p["cx"]], [0.0, p["fy"], p["cy"]], [0.0, 0.0, 1.0]])
     fs = cv2.FileStorage(ext, cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY)
