@@ -32,14 +32,30 @@ CAMERAS: dict[str, tuple[str, tuple[int, int], tuple[int, int]]] = {
 #: batch 2 at lr 1e-3 0.353 / 0.352 in 290 steps; this schedule 0.327 (seed 0) in 290 steps
 SHORT_BUDGET = ("optim.batch_size=2", "optim.lr=2e-3")
 
-#: share of the budget given to training (with the 0.85 of ``steps_for_budget``): the default
-#: 10-minute demo takes 8.6 min on an idle 2-core machine
-TRAIN_SHARE = 0.8
+#: the most of a camera's budget that rendering its dataset may take (fewer frames per sequence when the
+#: measured render speed says the default would not fit)
+SYNTH_SHARE = 0.3
+
+#: the one-cycle schedule is sized to this share of the training time left after the probe (measured
+#: seconds per step), so that the learning rate has come down when the deadline stops the run
+SCHEDULE_FILL = 0.9
+
+#: LiDAR azimuth step of the demo's datasets (degrees)
+LIDAR_STEP = 0.18
+
+#: seconds the parent keeps for itself after the cameras' deadline (collecting the workers, the report)
+REPORT_RESERVE = 3.0
+
+
+def eval_reserve(seconds: float) -> float:
+    """Seconds a camera keeps after training for evaluation, the prediction panel and the plots."""
+    return 12.0 + 0.05 * seconds
 
 
 @dataclass
 class DemoResult:
-    """What one camera's run produced."""
+    """What one camera's run produced. ``spent``: seconds per phase (synthesis, training probe, training,
+    evaluation); ``frames``: frames per sequence of its data; ``reused``: the data was already there."""
 
     preset: str
     data: Path
@@ -52,6 +68,11 @@ class DemoResult:
     images_per_second: float
     best_constant_abs_rel: float | None
     pngs: dict[str, Path] = field(default_factory=dict)
+    spent: dict[str, float] = field(default_factory=dict)
+    frames: int = 0
+    reused: bool = False
+    deadline_reached: bool = False
+    notes: list[str] = field(default_factory=list)
 
 
 #: ``progress(label, done, total)``: one bar per label ("kitti: synthesise", "kitti: train", ...)
@@ -63,16 +84,98 @@ def _say(log: Callable[[str], None] | None, msg: str) -> None:
         log(msg)
 
 
+def data_options(preset: str, size: tuple[int, int], sequences: int, seed: int) -> dict:
+    """What a demo dataset's manifest records (besides its frames per sequence)."""
+    return {"preset": preset, "size": [int(size[0]), int(size[1])], "sequences": int(sequences), "seed": int(seed),
+            "lidar_azimuth_step": LIDAR_STEP}
+
+
+def reusable(found: dict | None, want: dict, least: int, most: int) -> bool:
+    """Whether a dataset whose manifest options are ``found`` serves a run that wants ``want`` with
+    ``least`` .. ``most`` frames per sequence (the same options, frames within the range)."""
+    if found is None:
+        return False
+    frames = found.get("frames")
+    rest = {k: v for k, v in found.items() if k != "frames"}
+    return rest == want and isinstance(frames, int) and least <= frames <= most
+
+
 def synth_dataset(out: Path, preset: str, size: tuple[int, int], sequences: int, frames: int, seed: int,
                   progress: Callable[[int, int], None] | None = None) -> Path:
-    """Render the dataset (skipped when ``out`` already holds one). Returns ``out``."""
+    """Render the dataset, unless ``out`` already holds this one (its manifest says so and its files are
+    all there). Returns ``out``."""
+    from .data.synthetic import manifest
     from .data.synthetic.writer import SynthOptions, synthesize
 
-    if (out / "splits").is_dir():
+    want = data_options(preset, size, sequences, seed)
+    m = manifest.read(out)
+    if m is not None and reusable(m["options"], want, frames, frames) and manifest.problem(out, m) is None:
         return out
     synthesize(SynthOptions(out=out, camera=preset, size=size, sequences=sequences, frames=frames, seed=seed,
-                            lidar_azimuth_step=0.18), progress=progress)
+                            lidar_azimuth_step=LIDAR_STEP, overwrite=True), progress=progress)
+    manifest.write(out, {**want, "frames": frames})
     return out
+
+
+@dataclass
+class RenderProbe:
+    """Seconds per camera render and per LiDAR sweep at the demo's size, and the share of a core it got."""
+
+    per_render: float
+    per_sweep: float
+    share: float
+
+
+def probe_render(preset: str, size: tuple[int, int], seed: int, clock=time.monotonic) -> RenderProbe:
+    """Time one render and one LiDAR sweep of a demo street (after a warm-up render)."""
+    import torch
+
+    from .budget import cpu_share
+    from .data.synthetic import lidar, trajectory, world
+    from .data.synthetic import presets as P
+    from .data.synthetic.render import CameraRenderer
+
+    rig = P.kitti_rigs()[0] if preset == "kitti" else P.woodscape_rig()
+    r = CameraRenderer(rig.camera.scaled(*size), rig.T_vehicle_from_cam)
+    traj, w = trajectory.make(seed * 1000), world.generate(seed * 1000, -90.0, 200.0)
+    pose = traj.T_world_from_vehicle(1.0)
+    r.render(w, 1.0, pose)
+    t0, c0 = clock(), time.process_time()
+    r.render(w, 1.0, pose)
+    t1 = clock()
+    lidar.scan(w, 1.0, pose @ rig.T_vehicle_from_lidar, LIDAR_STEP)
+    t2, c2 = clock(), time.process_time()
+    threads = torch.get_num_threads()
+    return RenderProbe(t1 - t0, t2 - t1, cpu_share(c2 - c0, t2 - t0, threads))
+
+
+def demo_data(out: Path, preset: str, size: tuple[int, int], sequences: int, frames: int, seed: int,
+              seconds: float, log=None, progress: Callable[[int, int], None] | None = None,
+              clock=time.monotonic) -> tuple[int, bool, RenderProbe]:
+    """The camera's dataset within ``seconds``: reused when ``out`` holds one rendered with the same options
+    and about as many frames as fit now (checked against its manifest), else rendered with the frames per
+    sequence (up to ``frames``) that the measured render speed fits. Returns (frames, reused, probe)."""
+    from .budget import frames_for_budget
+    from .data.synthetic import manifest
+    from .data.synthetic.writer import SynthOptions, synthesize
+
+    probe = probe_render(preset, size, seed, clock)
+    layout = "woodscape" if preset == "woodscape_fv" else "kitti"
+    n = frames_for_budget(seconds, probe.per_render, probe.per_sweep, layout, sequences, frames, least=min(6, frames))
+    want = data_options(preset, size, sequences, seed)
+    m = manifest.read(out)
+    if m is not None and reusable(m["options"], want, min(n, -(-3 * n // 4)), frames):
+        why = manifest.problem(out, m)
+        if why is None:
+            return int(m["options"]["frames"]), True, probe
+        _say(log, f"[{preset}] not reusing {out}: {why}")
+    _say(log, f"[{preset}] synthesising {sequences}×{n} frames at {size[0]}x{size[1]} → {out}"
+              + (f" ({frames} asked; {n} fit in {seconds:.0f} s at the measured {probe.per_render:.2f} s per render)"
+                 if n < frames else ""))
+    synthesize(SynthOptions(out=out, camera=preset, size=size, sequences=sequences, frames=n, seed=seed,
+                            lidar_azimuth_step=LIDAR_STEP, overwrite=True), progress=progress)
+    manifest.write(out, {**want, "frames": n})
+    return n, False, probe
 
 
 def train_config(data: Path, size: tuple[int, int], max_steps: int, seed: int, extra: Sequence[str] = ()):
@@ -84,66 +187,105 @@ def train_config(data: Path, size: tuple[int, int], max_steps: int, seed: int, e
     return build("tiny", {}, None, sets, {"data": {"root": str(data)}})
 
 
-def steps_for_budget(data: Path, size: tuple[int, int], seconds: float, scratch: Path, seed: int,
-                     extra: Sequence[str] = ()) -> tuple[int, float]:
-    """Time a few training steps (``extra``: ``--set`` items on top of ``tiny``) and return (steps that fit in
-    ``seconds``, seconds per step)."""
+def probe_training(data: Path, size: tuple[int, int], scratch: Path, seed: int, extra: Sequence[str] = (),
+                   clock=time.monotonic) -> tuple[float, float]:
+    """Time a few training steps (``extra``: ``--set`` items on top of ``tiny``). Returns (seconds per
+    step, the share of its torch threads' cores the steps got)."""
     import shutil
 
+    import torch
+
+    from .budget import cpu_share
     from .train.trainer import Trainer, open_training_data
 
     probe = 6
     cfg = train_config(data, size, 20, seed, ["run.validate=false", *extra])
     td = open_training_data(cfg)
-    stamps: list[float] = []
+    stamps: list[tuple[float, float]] = []
     # steps 1 and 2 pay for allocation, the LUT and the first sample PNG: time steps 3 .. probe + 2
     Trainer(cfg, scratch, td, resume=False, show_progress=False,
-            on_step=lambda done, total: stamps.append(time.perf_counter())).run(stop_after=probe + 2)
-    per_step = (stamps[-1] - stamps[1]) / probe
+            on_step=lambda done, total: stamps.append((clock(), time.process_time()))).run(stop_after=probe + 2)
     shutil.rmtree(scratch, ignore_errors=True)
-    # validation, checkpoints and the final evaluation take a share of the budget
-    return max(10, int(0.85 * seconds / per_step)), per_step
+    wall, cpu = stamps[-1][0] - stamps[1][0], stamps[-1][1] - stamps[1][1]
+    return wall / probe, cpu_share(cpu, wall, torch.get_num_threads())
 
 
-def run_camera(root: Path, preset: str, seconds: float, seed: int = 0, sequences: int = 5, frames: int = 30,
-               log: Callable[[str], None] | None = None, progress: ProgressFn | None = None) -> DemoResult:
-    """Synthesise, bake, train, evaluate and predict for one camera preset under ``root/preset``."""
+def steps_for_budget(data: Path, size: tuple[int, int], seconds: float, scratch: Path, seed: int,
+                     extra: Sequence[str] = (), fill: float = 0.85) -> tuple[int, float]:
+    """Time a few training steps (``extra``: ``--set`` items on top of ``tiny``) and return (steps that fit in
+    ``fill`` of ``seconds``, seconds per step)."""
+    per_step, _ = probe_training(data, size, scratch, seed, extra)
+    return max(10, int(fill * seconds / per_step)), per_step
+
+
+def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequences: int = 5, frames: int = 30,
+               log: Callable[[str], None] | None = None, progress: ProgressFn | None = None,
+               clock=time.monotonic) -> DemoResult:
+    """Synthesise (or reuse), bake, train, evaluate and predict for one camera preset under ``root/preset``,
+    done by ``deadline`` (a time on ``clock``): rendering takes at most ``SYNTH_SHARE`` of the time, training
+    stops at the deadline less ``eval_reserve``, whatever its steps cost."""
+    import shutil
+
+    from .budget import Budget, is_busy
     from .evaluate.pipeline import evaluate
     from .evaluate.report import write_plot
     from .lut import get_or_bake
     from .train.trainer import Trainer, open_training_data
 
-    label, render_size, train_size = CAMERAS[preset]
+    _, render_size, train_size = CAMERAS[preset]
+    budget = Budget(deadline, clock)
+    total = budget.left()
     base = root / preset
     data = base / "data"
-    _say(log, f"[{preset}] synthesising {sequences}×{frames} frames at {render_size[0]}x{render_size[1]} → {data}")
-    synth_dataset(data, preset, render_size, sequences, frames, seed, _bar(progress, f"{preset}: synthesise"))
+    notes: list[str] = []
+    with budget.phase("synthesis"):
+        n, reused, rprobe = demo_data(data, preset, render_size, sequences, frames, seed, SYNTH_SHARE * total, log,
+                                      _bar(progress, f"{preset}: synthesise"), clock)
+    if reused:
+        _say(log, f"[{preset}] reusing {sequences}×{n} frames at {render_size[0]}x{render_size[1]} in {data} "
+                  "(same seed and sizes; checked against its manifest)")
+    if is_busy(rprobe.share):
+        notes.append(f"busy machine: the render probe got {rprobe.share:.0%} of the core(s) it ran on")
 
-    steps, per_step = steps_for_budget(data, train_size, seconds, base / ".probe", seed, list(SHORT_BUDGET))
+    with budget.phase("training probe"):
+        per_step, tshare = probe_training(data, train_size, base / ".probe", seed, list(SHORT_BUDGET), clock)
+    if is_busy(tshare):
+        notes.append(f"busy machine: the training probe got {tshare:.0%} of the core(s) it ran on")
+    for note in notes:
+        _say(log, f"[{preset}] {note}: sizing to the measured speed; training stops at the deadline")
+    train_deadline = deadline - eval_reserve(total)
+    steps = max(10, int(SCHEDULE_FILL * (train_deadline - clock()) / max(per_step, 1e-3)))
     cfg = train_config(data, train_size, steps, seed, [*SHORT_BUDGET, f"data.luts={base / 'luts'}"])
     td = open_training_data(cfg)
     lut = get_or_bake(td.camera, train_size, scales=4, folder=base / "luts")
     lut_path = Path(lut.path) if getattr(lut, "path", None) else base / "luts"
-    _say(log, f"[{preset}] training tiny ({', '.join(SHORT_BUDGET)}): {steps} steps (~{per_step:.2f} s/step "
-              f"measured) at {train_size[0]}x{train_size[1]}")
+    _say(log, f"[{preset}] training tiny ({', '.join(SHORT_BUDGET)}) at {train_size[0]}x{train_size[1]} until "
+              f"{max(0.0, train_deadline - clock()):.0f} s from now (~{per_step:.2f} s/step measured: a "
+              f"{steps}-step schedule)")
     run_dir = base / "run"
-    resume = (run_dir / "checkpoints" / "last.pt").exists()
-    t0 = time.perf_counter()
-    summary = Trainer(cfg, run_dir, td, resume=resume, show_progress=False,
-                      on_step=_bar(progress, f"{preset}: train")).run()
-    train_seconds = time.perf_counter() - t0
+    shutil.rmtree(run_dir, ignore_errors=True)  # a fresh run for this budget
+    bar = _bar(progress, f"{preset}: train")
+    with budget.phase("training"):
+        t0 = clock()
+        summary = Trainer(cfg, run_dir, td, resume=False, show_progress=False, on_step=bar,
+                          deadline=train_deadline, clock=clock).run()
+        train_seconds = clock() - t0
+    if bar is not None and summary["steps"]:
+        bar(int(summary["steps"]), int(summary["steps"]))  # the bar ends full when the deadline ended the run
     ckpt = Path(summary["checkpoint"])
 
     _say(log, f"[{preset}] evaluating on the held-out sequence against LiDAR")
-    res = evaluate(data, split="eigen", checkpoint=ckpt, gt="velodyne", camera="raw", details=True)
-    pngs = {"errors": write_plot(res, base / "eval.png")}
-    pngs["curve"] = plot_training_curve(run_dir / "metrics.jsonl", base / "training_curve.png")
-    pngs["predictions"] = predict_panel(ckpt, data, base / "predictions.png")
+    with budget.phase("evaluation"):
+        res = evaluate(data, split="eigen", checkpoint=ckpt, gt="velodyne", camera="raw", details=True)
+        pngs = {"errors": write_plot(res, base / "eval.png")}
+        pngs["curve"] = plot_training_curve(run_dir / "metrics.jsonl", base / "training_curve.png")
+        pngs["predictions"] = predict_panel(ckpt, data, base / "predictions.png")
     best_const = (res.report.get("best_constant") or {}).get("abs_rel")  # same images, GT and protocol
     return DemoResult(preset=preset, data=data, run_dir=run_dir, checkpoint=ckpt, lut=lut_path, report=res.report,
                       steps=int(summary["steps"]), train_seconds=train_seconds,
                       images_per_second=cfg.optim.batch_size * summary["steps"] / max(train_seconds, 1e-9),
-                      best_constant_abs_rel=best_const, pngs=pngs)
+                      best_constant_abs_rel=best_const, pngs=pngs, spent=dict(budget.spent), frames=n,
+                      reused=reused, deadline_reached=bool(summary.get("deadline_reached")), notes=notes)
 
 
 def _bar(progress: ProgressFn | None, label: str) -> Callable[[int, int], None] | None:
@@ -231,8 +373,8 @@ METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
 
 
 def write_report(root: Path, results: list[DemoResult], minutes: float, wall_seconds: float | None = None) -> Path:
-    """``root/report.md``: the metrics table (a row of the paper's Table 1 per camera) and the PNGs.
-    ``wall_seconds``: how long the whole demo took, where known."""
+    """``root/report.md``: the metrics table (a row of the paper's Table 1 per camera), how the budget was
+    spent, and the PNGs. ``wall_seconds``: how long the whole demo took, where known."""
     from .fsutil import write_text_atomic
 
     lines = ["# urdn demo report", "",
@@ -261,7 +403,7 @@ def write_report(root: Path, results: list[DemoResult], minutes: float, wall_sec
                 f"abs_rel {m:.3f} against {c:.3f} for the best constant: it has learned geometry." if m < 0.8 * c
                 else f"abs_rel {m:.3f} against {c:.3f} for the best constant: not beaten clearly within "
                      f"{r.steps} steps. Give it more time (`urdn demo --minutes 30`)."))
-    lines.append("")
+    lines += ["", *time_section(results, minutes, wall_seconds), ""]
     for r in results:
         lines += [f"## {CAMERAS[r.preset][0]}", "",
                   f"- data: `{r.data}`; LUT: `{r.lut}`; checkpoint: `{r.checkpoint}`",
@@ -272,14 +414,46 @@ def write_report(root: Path, results: list[DemoResult], minutes: float, wall_sec
     return write_text_atomic(root / "report.md", "\n".join(lines) + "\n")
 
 
+PHASES = ("synthesis", "training probe", "training", "evaluation")
+
+
+def time_section(results: list[DemoResult], minutes: float, wall_seconds: float | None) -> list[str]:
+    """The report's "Time" section: budget, wall time, and each camera's seconds per phase."""
+    out = ["## Time", ""]
+    budget = 60.0 * minutes
+    if wall_seconds:
+        out.append(f"Budget {budget:.0f} s, wall time {wall_seconds:.0f} s "
+                   f"({100 * (wall_seconds / budget - 1):+.0f} % of the budget)"
+                   + (" with the cameras side by side." if len(results) > 1 and _side_by_side(results, wall_seconds)
+                      else "."))
+        out.append("")
+    out += ["| camera | frames/sequence | " + " | ".join(f"{p} (s)" for p in PHASES) + " | steps | stopped by |",
+            "| --- | --- | " + " | ".join("---" for _ in PHASES) + " | --- | --- |"]
+    for r in results:
+        data = f"{r.frames} (reused)" if r.reused else str(r.frames)
+        cells = [r.preset, data, *(f"{r.spent.get(p, 0.0):.0f}" for p in PHASES), str(r.steps),
+                 "the deadline" if r.deadline_reached else "the end of its schedule"]
+        out.append("| " + " | ".join(cells) + " |")
+    notes = [f"- {r.preset}: {n}" for r in results for n in r.notes]
+    if notes:
+        out += ["", "The machine was busy with other work; the demo sized its data and its training schedule to "
+                    "the speed it measured and stopped training at the deadline:", *notes]
+    return out
+
+
+def _side_by_side(results: list[DemoResult], wall_seconds: float) -> bool:
+    return sum(sum(r.spent.values()) for r in results) > 1.2 * wall_seconds
+
+
 def _camera_job(args: tuple) -> DemoResult:
     """One camera in a worker process (torch threads capped so that the workers share the cores). Its log
-    lines and progress go to the parent through ``events``, which draws them."""
-    root, preset, seconds, seed, sequences, frames, threads, events = args
+    lines and progress go to the parent through ``events``, which draws them. ``deadline`` is on
+    ``time.monotonic``, which all processes share."""
+    root, preset, deadline, seed, sequences, frames, threads, events = args
     import torch
 
     torch.set_num_threads(threads)
-    return run_camera(root, preset, seconds, seed, sequences, frames,
+    return run_camera(root, preset, deadline, seed, sequences, frames,
                       log=lambda msg: events.put(("log", msg)),
                       progress=lambda label, done, total: events.put(("progress", label, done, total)))
 
@@ -304,36 +478,42 @@ def relay(events, log: Callable[[str], None] | None, progress: ProgressFn | None
 
 def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None, seed: int = 0,
              log: Callable[[str], None] | None = None, progress: ProgressFn | None = None,
-             sequences: int = 5, frames: int = 30, jobs: int | None = None) -> tuple[Path, list[DemoResult]]:
-    """The whole demo within about ``minutes`` of wall time.
+             sequences: int = 5, frames: int = 30, jobs: int | None = None,
+             clock=time.monotonic) -> tuple[Path, list[DemoResult]]:
+    """The whole demo within ``minutes`` of wall time (a deadline: synthesis, training, evaluation, report).
 
     With several cameras and several cores the cameras run side by side in worker processes (one
-    per camera, the cores split between them), each with the whole budget; otherwise one after the
-    other, sharing it. Either way ``log`` gets the log lines and ``progress`` every bar's state, in
-    this process.
+    per camera, the cores split between them), each to the same deadline; otherwise one after the
+    other, each with its share of the time left. Either way ``log`` gets the log lines and ``progress``
+    every bar's state, in this process. ``clock``: for tests (in-process runs only; worker processes
+    use ``time.monotonic``).
     """
     import os
+
+    from .budget import Budget
+
     cams = cameras or list(CAMERAS)
     for c in cams:
         if c not in CAMERAS:
             raise UserError(f"--camera must be one of {', '.join(CAMERAS)}, got {c!r}")
     if minutes <= 0:
         raise UserError(f"--minutes must be positive, got {minutes}")
+    budget = Budget.of(60.0 * minutes, clock)
+    start = clock()
     root.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
     cores = os.cpu_count() or 1
     jobs = max(1, min(len(cams), cores if jobs is None else jobs))
-    # most of the budget trains; the rest synthesises, bakes, evaluates and plots
+    deadline = budget.deadline - REPORT_RESERVE
     if jobs > 1:
         import multiprocessing as mp
 
-        seconds = 60.0 * minutes * TRAIN_SHARE
         threads = max(1, cores // jobs)
-        _say(log, f"running {', '.join(cams)} side by side ({jobs} processes, {threads} thread(s) each)")
+        _say(log, f"running {', '.join(cams)} side by side ({jobs} processes, {threads} thread(s) each), "
+                  f"all done by the {minutes:g}-minute deadline")
         ctx = mp.get_context("spawn")
         with ctx.Manager() as manager, ctx.Pool(jobs) as pool:
             events = manager.Queue()
-            args = [(root, c, seconds, seed, sequences, frames, threads, events) for c in cams]
+            args = [(root, c, deadline, seed, sequences, frames, threads, events) for c in cams]
             pending = pool.map_async(_camera_job, args, chunksize=1)
             while not pending.ready():
                 pending.wait(0.25)
@@ -341,6 +521,8 @@ def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None
             relay(events, log, progress)
             results = pending.get()
     else:
-        per_cam = 60.0 * minutes * TRAIN_SHARE / len(cams)
-        results = [run_camera(root, c, per_cam, seed, sequences, frames, log, progress) for c in cams]
-    return write_report(root, results, minutes, time.perf_counter() - t0), results
+        results = []
+        for i, c in enumerate(cams):
+            share = (deadline - clock()) / (len(cams) - i)
+            results.append(run_camera(root, c, clock() + share, seed, sequences, frames, log, progress, clock))
+    return write_report(root, results, minutes, clock() - start), results

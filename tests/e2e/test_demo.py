@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from urdn_cli.cli.main import app
@@ -21,6 +22,7 @@ def test_demo_bad_input_exits_2(tmp_path):
     assert res.exit_code == 2 and res.stderr.strip() == f"error: {tmp_path / 'file'}: File exists"
 
 
+@pytest.mark.slow
 def test_demo_one_camera_writes_a_report(tmp_path):
     out = tmp_path / "demo"
     res = runner.invoke(app, ["demo", str(out), "--camera", "kitti", "--minutes", "0.05", "--sequences", "4",
@@ -34,6 +36,9 @@ def test_demo_one_camera_writes_a_report(tmp_path):
     text = (out / "report.md").read_text()
     assert "| KITTI-like raw frames" in text and "abs_rel" in text
     assert "a budget of 0.05 minutes (this run took " in text
+    assert "## Time" in text and "Budget 3 s, wall time " in text and "| kitti | 6 |" in text
+    assert summary["cameras"][0]["frames"] == 6 and set(summary["cameras"][0]["seconds"]) == {
+        "synthesis", "training probe", "training", "evaluation"}
     # the floor is computed on the same test images and LiDAR points, and the report judges against it
     const = summary["cameras"][0]["best_constant_abs_rel"]
     assert 0 < const < 10
@@ -60,13 +65,58 @@ def test_relay_hands_worker_events_to_log_and_progress():
     assert relay(q, None, None) == 1  # drained even with nobody drawing
 
 
-def test_demo_reports_progress_for_synthesis_and_every_training_step(tmp_path):
-    from urdn_cli.demo import run_demo
+class StepClock:
+    """Fake time that moves only with training steps (``seconds_per_step`` each): every phase but training
+    is instant, so the deadline logic alone decides how many steps run."""
 
+    def __init__(self, seconds_per_step: float):
+        self.now, self.per_step = 1000.0, seconds_per_step
+
+    def __call__(self) -> float:
+        return self.now
+
+    def progress(self, events):
+        def on(label: str, done: int, total: int) -> None:
+            events.append((label, done, total))
+            if label.endswith(": train") and done < total:
+                self.now += self.per_step
+        return on
+
+
+@pytest.mark.slow
+def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
+    from urdn_cli.data.synthetic import manifest
+    from urdn_cli.demo import REPORT_RESERVE, eval_reserve, run_demo
+
+    root = tmp_path / "d"
+    clock = StepClock(15.0)
     events: list[tuple[str, int, int]] = []
-    _report, (res,) = run_demo(tmp_path / "d", 0.05, ["kitti"], sequences=4, frames=6, jobs=1,
-                               progress=lambda *a: events.append(a))
+    logs: list[str] = []
+    report, (res,) = run_demo(root, 1.0, ["kitti"], sequences=4, frames=6, jobs=1, log=logs.append,
+                              progress=clock.progress(events), clock=clock)
+    # 60 s budget: the camera's deadline is 57 s, training stops at 57 − eval_reserve(57) = 42.15 s:
+    # the third 15 s step is the first past it, whatever the schedule that the (instant) probe chose
+    assert REPORT_RESERVE == 3.0 and abs(eval_reserve(57.0) - 14.85) < 1e-9
+    assert res.deadline_reached and res.steps == 3
     train = [(d, t) for label, d, t in events if label == "kitti: train"]
     synth = [(d, t) for label, d, t in events if label == "kitti: synthesise"]
-    assert [d for d, _ in train] == list(range(1, res.steps + 1)) and {t for _, t in train} == {res.steps}
+    assert [d for d, _ in train] == [1, 2, 3, 3] and train[-1] == (3, 3)  # the bar ends full
     assert synth and [d for d, _ in synth] == list(range(1, synth[-1][1] + 1))  # every rendered frame
+    assert res.spent["training"] == 45.0 and res.spent["synthesis"] == 0.0 and not res.reused
+    text = report.read_text()
+    assert "Budget 60 s, wall time 45 s (-25 % of the budget)" in text
+    assert "| kitti | 6 | 0 | 0 | 45 | 0 | 3 | the deadline |" in text
+    m = manifest.read(root / "kitti" / "data")
+    assert m["options"] == {"preset": "kitti", "size": [384, 128], "sequences": 4, "seed": 0,
+                            "lidar_azimuth_step": 0.18, "frames": 6}
+
+    # the same seed and sizes again: the data is reused (checked against the manifest), not rendered
+    stamp = (root / "kitti" / "data" / manifest.NAME).stat().st_mtime_ns
+    events.clear()
+    _, (again,) = run_demo(root, 1.0, ["kitti"], sequences=4, frames=6, jobs=1, log=logs.append,
+                           progress=clock.progress(events), clock=clock)
+    assert again.reused and again.frames == 6 and again.steps == 3
+    assert not [e for e in events if e[0] == "kitti: synthesise"]
+    assert any("reusing 4×6 frames" in line for line in logs)
+    assert (root / "kitti" / "data" / manifest.NAME).stat().st_mtime_ns == stamp
+    assert "| kitti | 6 (reused) |" in (root / "report.md").read_text()

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import typer
 
-from ..demo import TRAIN_SHARE
 from .common import console, handle_errors, print_json
 
 
@@ -19,7 +18,9 @@ def register(app: typer.Typer) -> None:
 def demo(
     folder: Path = typer.Argument(Path("urdn-demo"), help="Where to write data, runs and report.md."),
     minutes: float = typer.Option(10.0, "--minutes",
-                                  help=f"Total budget in minutes (training gets ~{TRAIN_SHARE:.0%})."),
+                                  help="Wall-clock budget in minutes for the whole run: synthesis (or reuse of "
+                                       "the data a previous run rendered), training (stopped at a deadline), "
+                                       "evaluation and the report."),
     camera: list[str] = typer.Option([], "--camera", help="kitti and/or woodscape_fv (default: both)."),
     seed: int = typer.Option(0, "--seed", help="Random seed for data and training."),
     sequences: int = typer.Option(5, "--sequences", help="Sequences per dataset (the last is held out)."),
@@ -50,7 +51,9 @@ def demo(
     if json_out:
         print_json({"report": str(report), "cameras": [
             {"preset": r.preset, "metrics": r.report["metrics"], "checkpoint": str(r.checkpoint),
-             "steps": r.steps, "best_constant_abs_rel": r.best_constant_abs_rel} for r in results]})
+             "steps": r.steps, "best_constant_abs_rel": r.best_constant_abs_rel, "seconds": r.spent,
+             "frames": r.frames, "reused_data": r.reused, "deadline_reached": r.deadline_reached,
+             "notes": r.notes} for r in results]})
         return
     from rich.table import Table
 
@@ -63,4 +66,8 @@ def demo(
         t.add_row(r.preset, f"{m['abs_rel']:.3f}", f"{m['rmse']:.2f}", f"{m['a1']:.3f}", bc)
     c = console()
     c.print(t)
+    for r in results:
+        phases = ", ".join(f"{k} {v:.0f} s" for k, v in r.spent.items())
+        c.print(f"{r.preset}: {phases}; {r.steps} steps" + (" (stopped at the deadline)" if r.deadline_reached else "")
+                + "".join(f"; {n}" for n in r.notes), markup=False, highlight=False)
     c.print(f"report: {report}")

@@ -2,19 +2,26 @@
 
 Defaults: flags, then ``urdn.toml`` (``[synth]`` table: camera, layout, size, sequences, frames, seed,
 fps, dynamic, stereo, dates, lidar_step; OUT defaults to ``[workspace].data``), then the built-ins below.
+
+The built-in size is ``half``: the camera's lens at half its native width and height (KITTI 696×256,
+WoodScape FV 640×483), so that a first dataset renders in about a minute; ``--size native`` renders
+the calibration's own size, ``--size WxH`` any other.
 """
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import typer
+from rich.progress import ProgressColumn
+from rich.text import Text
 
 from .. import workspace
 from ..errors import UserError
 from .common import console, handle_errors, parse_size, print_json
 
-BUILTIN = {"camera": "kitti", "layout": None, "size": None, "sequences": 3, "frames": 20, "seed": 0,
+BUILTIN = {"camera": "kitti", "layout": None, "size": "half", "sequences": 3, "frames": 20, "seed": 0,
            "fps": None, "dynamic": False, "stereo": False, "dates": 1, "lidar_step": 0.09}
 
 
@@ -28,7 +35,8 @@ def synth(
                                     "cameras, (previous, current) pairs, as the release ships). "
                                     "(default: woodscape for woodscape_fv, else kitti)"),
     size: str = typer.Option(None, "--size",
-                             help="Render the same lens at WxH (camera scaled by the pixel-centre rule)."),
+                             help="WxH: the same lens at that size (scaled by the pixel-centre rule); 'native': the "
+                                  "calibration's own size; 'half': half of it. (default: half)"),
     sequences: int = typer.Option(None, "--sequences",
                                   help="Sequences (drives); whole ones are held out for val/test. (default: 3)"),
     frames: int = typer.Option(None, "--frames", help="Frames per sequence. (default: 20)"),
@@ -44,7 +52,9 @@ def synth(
                                    "calibration per camera, and Monodepth2's eigen_zhou split. (default: 1)"),
     lidar_step: float = typer.Option(None, "--lidar-step",
                                      help="LiDAR azimuth step in degrees (thin it for small tests). (default: 0.09)"),
-    threads: int = typer.Option(1, "--threads", help="Torch CPU threads while rendering."),
+    threads: int = typer.Option(None, "--threads", min=1,
+                                help="CPU threads for rendering (the output is the same at any count). "
+                                     "(default: every core this process may use)"),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
 ) -> None:
     """Render a procedural street (road, pavements, façades, cars, poles) along an ego trajectory and write
@@ -72,10 +82,12 @@ def _resolve(given: dict, out: Path | None) -> tuple[Path, dict]:
 def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
+    from ..data.synthetic.parallel import default_threads
     from ..data.synthetic.writer import SynthOptions, synthesize
 
     out, o = _resolve(given, out)
-    wh = parse_size(o["size"]) if o["size"] else None
+    wh = resolve_size(o["size"], str(o["camera"]))
+    threads = threads or default_threads()
     step = float(o["lidar_step"])
     if step <= 0 or step > 10:
         raise UserError(f"--lidar-step must be in (0, 10] degrees, got {step}")
@@ -83,7 +95,7 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
                         frames=int(o["frames"]), seed=int(o["seed"]),
                         fps=None if o["fps"] is None else float(o["fps"]), dynamic=bool(o["dynamic"]),
                         stereo=bool(o["stereo"]), dates=int(o["dates"]), lidar_azimuth_step=step, threads=threads)
-    bar = Progress(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+    bar = Progress(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), RateColumn(), TimeRemainingColumn(),
                    console=console(stderr=True), transient=as_json)
     task = None
 
@@ -94,10 +106,14 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
             task = bar.add_task("render", total=total)
         bar.update(task, completed=done, total=total)
 
+    t0 = time.monotonic()
     try:
         summary = synthesize(opts, progress)
     finally:
         bar.stop()
+    seconds = time.monotonic() - t0
+    summary["seconds"] = round(seconds, 3)
+    summary["threads"] = threads
     if as_json:
         print_json(summary)
         return
@@ -111,9 +127,30 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
         rc = summary["rectified_camera"]
         t.add_row("rectified", f"{rc['model']} {rc['width']}x{rc['height']} (_sync drives)")
     t.add_row("sequences x frames", f"{summary['sequences']} x {summary['frames']}")
-    t.add_row("frames rendered", str(summary["rendered"]))
+    t.add_row("frames rendered", f"{summary['rendered']} in {seconds:.1f} s "
+                                 f"({summary['rendered'] / max(seconds, 1e-9):.2f} frames/s, {threads} threads)")
     t.add_row("splits (eigen)", ", ".join(f"{k} {v}" for k, v in summary["splits"].items()))
     console().print(t)
+
+
+def resolve_size(size, camera: str) -> tuple[int, int] | None:
+    """The render size for ``--size``: WxH, ``native`` (None: the calibration's own size) or ``half``."""
+    text = str(size).strip().lower()
+    if text == "native":
+        return None
+    if text == "half":
+        from ..data.synthetic.writer import resolve_camera
+
+        cam, _ = resolve_camera(camera)
+        return max(1, round(cam.width / 2)), max(1, round(cam.height / 2))
+    return parse_size(text)
+
+
+class RateColumn(ProgressColumn):
+    """Frames per second so far (rich's own estimate of the task's speed)."""
+
+    def render(self, task) -> Text:
+        return Text("- frames/s" if not task.speed else f"{task.speed:.2f} frames/s")
 
 
 def register(app: typer.Typer) -> None:

@@ -1,0 +1,62 @@
+"""A manifest beside a rendered dataset (``ROOT/urdn-synth.json``): the options it was rendered with and
+every file's size, so that a later run can reuse the data (``urdn demo``) once it has checked that the
+data is whole and was rendered with the options it wants.
+
+Schema (JSON object): ``format`` (1), ``options`` (the rendering options, JSON values), ``files``
+(relative POSIX path -> size in bytes, every file under ROOT but the manifest itself and hidden ones,
+such as the ``.urdn_cache/`` that evaluation keeps there). Files added later do not make the data
+another dataset (the split files say which frames it has); listed files missing or resized do.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ...fsutil import write_text_atomic
+
+NAME = "urdn-synth.json"
+FORMAT = 1
+
+
+def _files(root: Path) -> dict[str, int]:
+    out = {}
+    for p in sorted(root.rglob("*")):
+        rel = p.relative_to(root)
+        if p.is_file() and p.name != NAME and not any(part.startswith(".") for part in rel.parts):
+            out[rel.as_posix()] = p.stat().st_size
+    return out
+
+
+def write(root: str | Path, options: dict) -> Path:
+    """Write ``root/urdn-synth.json`` for the dataset now under ``root`` (atomically). Returns its path."""
+    root = Path(root)
+    text = json.dumps({"format": FORMAT, "options": options, "files": _files(root)}, indent=1, sort_keys=True)
+    return write_text_atomic(root / NAME, text + "\n")
+
+
+def read(root: str | Path) -> dict | None:
+    """The manifest under ``root``, or None when there is none or it cannot be read as one."""
+    path = Path(root) / NAME
+    try:
+        m = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(m, dict) or m.get("format") != FORMAT or not isinstance(m.get("files"), dict) \
+            or not isinstance(m.get("options"), dict):
+        return None
+    return m
+
+
+def problem(root: str | Path, manifest: dict) -> str | None:
+    """Why the data under ``root`` is not the data ``manifest`` lists (a file missing or of another size),
+    or None when it is."""
+    root = Path(root)
+    have = _files(root) if root.is_dir() else {}
+    want = manifest["files"]
+    for name, size in want.items():
+        if name not in have:
+            return f"{name} is missing"
+        if have[name] != size:
+            return f"{name} has {have[name]} bytes, the manifest says {size}"
+    return None
