@@ -89,3 +89,53 @@ def test_worker_defaults():
     assert resolve_workers(3) == 3 and resolve_workers(0) == 0
     assert resolve_workers(-1, cached=True) == 0
     assert resolve_workers(-1) == default_workers()
+
+
+class Jittered(torch.utils.data.Dataset):
+    """An analytic scene with Monodepth2's colour augmentation (random: drawn from the global RNG)."""
+
+    def __init__(self, base):
+        self.base, self.camera, self.has_odometry = base, base.camera, True
+
+    def __len__(self):
+        return len(self.base)
+
+    def __getitem__(self, i):
+        from urdn_cli.train.augment import monodepth2_jitter
+
+        item = dict(self.base[i])
+        item["color_aug"] = monodepth2_jitter(item["color"])
+        return item
+
+
+@pytest.mark.slow
+def test_resume_with_workers_is_bit_exact_and_worker_count_free(tmp_path):
+    from urdn_cli.cameras import create
+    from urdn_cli.train.analytic import SceneDataset
+    from urdn_cli.train.config import build
+    from urdn_cli.train.trainer import TrainData, Trainer, read_metrics
+
+    cam = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
+    data = TrainData(Jittered(SceneDataset(cam, n=6, seed=1)), cam)
+
+    def cfg(workers):
+        return build("tiny", sets=["batch_size=2", "max_steps=4", "epochs=3", "checkpoint_every=100", "log_every=1",
+                                   "sample_every=1000", "validate=false", "data.cache=false", f"data.workers={workers}",
+                                   "device=cpu", f'luts="{tmp_path / "luts"}"'])
+
+    a = Trainer(cfg(2), tmp_path / "a", data, show_progress=False)
+    assert a.run()["steps"] == 4 and a.workers == 2
+    Trainer(cfg(2), tmp_path / "b", data, show_progress=False).run(stop_after=2)
+    Trainer(cfg(2), tmp_path / "b", data, resume=True, show_progress=False).run()
+    # another worker count gives the same run (each worker computes with one thread; loading in-process,
+    # data.workers = 0, computes with the trainer's threads, whose float reductions may round otherwise)
+    Trainer(cfg(1), tmp_path / "c", data, show_progress=False).run()
+    w = {k: torch.load(tmp_path / k / "checkpoints" / "last.pt", weights_only=True)["models"] for k in "abc"}
+    for k in ("b", "c"):
+        for net in ("depth", "pose"):
+            for name, v in w["a"][net].items():
+                assert torch.equal(v, w[k][net][name]), (k, net, name)
+    la = [r["loss"] for r in read_metrics(tmp_path / "a" / "metrics.jsonl") if "loss" in r]
+    lb = [r["loss"] for r in read_metrics(tmp_path / "b" / "metrics.jsonl") if "loss" in r]
+    assert la == lb and len(la) == 4
+    assert all(0 <= r["data_wait"] <= 1 for r in read_metrics(tmp_path / "a" / "metrics.jsonl") if "loss" in r)

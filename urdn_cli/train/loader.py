@@ -4,8 +4,10 @@
   epoch's permutation; ``drop_last``), cut into batches; an epoch can start at any batch (resume).
 - Randomness: every sample is drawn with its own seed, ``sample_seed(seed, epoch, k, rank)`` for the
   k-th sample of the rank's epoch order: torch, numpy's global RNG and ``random`` are reseeded with it
-  just before ``dataset[i]`` (in whichever worker runs it). So a batch does not depend on the worker
-  count, the prefetch depth, or where a run was resumed: resumption is bit-exact on CPU.
+  just before ``dataset[i]`` (in whichever worker runs it). So a batch does not depend on the prefetch
+  depth or where a run was resumed (resumption is bit-exact on CPU), nor on the number of workers
+  when there are any: each worker computes with one thread. In-process loading (``workers = 0``)
+  computes with the trainer's threads, whose float reductions may round differently.
 - Speed: ``workers`` processes (``default_workers()``: one per core but one, at most 8), persistent
   across epochs, ``prefetch`` batches each, ``pin_memory`` when training on CUDA.
 
