@@ -368,6 +368,9 @@ class Trainer:
         cfg = self.cfg
         d = self.dist
         ck = self._resume_checkpoint(self.ckpt_dir / "last.pt") if self.resume else None
+        if not self.resume and (self.ckpt_dir / "last.pt").exists():  # checked again under the run folder's lock
+            raise UserError("this run folder already holds a run; pass --resume or choose another --run-dir",
+                            self.run_dir)
         if d.is_main:
             self.run_dir.mkdir(parents=True, exist_ok=True)
             # temporaries of writes cut short by a kill (the real files are whole): ours, and the old mkstemp ones
