@@ -78,7 +78,11 @@ def test_one_calibration_batch_takes_the_one_camera_path(tmp_path):
     assert g[0] is bank.geoms[2][0] and g[1] is bank.geoms[2][1]
     mixed = bank.for_batch(torch.tensor([0, 2, 1]))
     assert isinstance(mixed[0], BatchGeometry) and mixed[1].size == (16, 12)
-    assert mixed[0].rays_cf.shape == (3, 3, 24, 32)
+    assert mixed[0].ray_valid.shape == (3, 24, 32)
+    assert [(g is bank.geoms[k][0], a, b) for (g, a, b), k in zip(mixed[0].runs, (0, 2, 1), strict=True)] == [
+        (True, 0, 1), (True, 1, 2), (True, 2, 3)]
+    runs = bank.for_batch(torch.tensor([1, 1, 0, 1]))[0].runs  # runs of consecutive samples
+    assert [(a, b) for _, a, b in runs] == [(0, 2), (2, 3), (3, 4)]
     # three distinct tables, 2 scales: rays (H, W, 3) + two channel-first copies + masks + params
     px = 32 * 24 + 16 * 12
     assert bank.nbytes() == 3 * (px * (9 * 4 + 2)) + sum(4 * len(c.spec.params) * 2 for c in cams)

@@ -9,9 +9,10 @@ image ∧ the target's ray valid ∧ the ego mask (target pixel usable and the s
 pixels of the source).
 
 Mixed batches: a ``BatchGeometry`` gives every sample its own calibration (rays, ray validity and
-projection, of any model). Back-projection broadcasts per-sample rays ``(B, 3, H, W)``; projection
-runs once per distinct calibration present, on that calibration's samples, and the grids are put
-back in batch order. A batch of one calibration is warped by its ``WarpGeometry`` as before.
+projection, of any model). The batch is cut into runs of consecutive samples of one calibration;
+each run is back-projected with its own rays, moved and projected through its own model, and the
+runs are joined with one ``cat`` before sampling. A batch of one calibration is warped by its
+``WarpGeometry`` exactly as before.
 """
 
 from __future__ import annotations
@@ -72,14 +73,13 @@ class WarpGeometry:
 
 @dataclass
 class BatchGeometry:
-    """Per-sample geometry of a mixed batch: ``geoms`` the distinct calibrations (all of one size),
-    ``groups`` [(geometry, sample indices (b,) long)] for those present, and the per-sample
-    constants ``rays_cf`` / ``rays_over_z_cf`` ``(B, 3, H, W)``, ``ray_valid`` and ``front``
-    ``(B, H, W)``. Built by ``BatchGeometry.select``."""
+    """Per-sample geometry of a mixed batch: ``runs`` [(geometry, start, stop)], the batch cut into
+    runs of consecutive samples of one calibration (all of one size), and the per-sample masks
+    ``ray_valid`` and ``front`` ``(B, H, W)``. Built by ``BatchGeometry.select``. The warp goes run by
+    run (back-projection, transform, projection) and joins the runs with one ``cat``: no per-sample
+    copy of the rays, no gather, and split/cat in the backward pass."""
 
-    groups: list[tuple[WarpGeometry, torch.Tensor]]
-    rays_cf: torch.Tensor
-    rays_over_z_cf: torch.Tensor
+    runs: list[tuple[WarpGeometry, int, int]]
     ray_valid: torch.Tensor
     front: torch.Tensor
     all_valid: bool
@@ -89,20 +89,20 @@ class BatchGeometry:
     def select(cls, geoms: list[WarpGeometry], index) -> WarpGeometry | BatchGeometry:
         """The geometry of a batch whose sample b has calibration ``geoms[index[b]]``; a
         ``WarpGeometry`` itself when every sample has the same one (the one-camera path)."""
-        idx = torch.as_tensor(index).long().reshape(-1).cpu()
-        present = torch.unique(idx).tolist()
-        if len(present) == 1:
-            return geoms[int(present[0])]
-        sizes = {geoms[k].size for k in present}
+        idx = [int(k) for k in torch.as_tensor(index).reshape(-1).tolist()]
+        if len(set(idx)) == 1:
+            return geoms[idx[0]]
+        sizes = {geoms[k].size for k in idx}
         if len(sizes) != 1:
             raise ValueError(f"a batch's calibrations must share one size, got {sorted(sizes)}")
-        dev = geoms[present[0]].rays_cf.device
-        groups = [(geoms[k], torch.nonzero(idx == k)[:, 0].to(dev)) for k in present]
-        pick = [geoms[int(k)] for k in idx.tolist()]
-        return cls(groups,
-                   torch.stack([g.rays_cf for g in pick]), torch.stack([g.rays_over_z_cf for g in pick]),
-                   torch.stack([g.ray_valid for g in pick]), torch.stack([g.front for g in pick]),
-                   all(g.all_valid for g, _ in groups), sizes.pop())
+        runs, start = [], 0
+        for b in range(1, len(idx) + 1):
+            if b == len(idx) or idx[b] != idx[start]:
+                runs.append((geoms[idx[start]], start, b))
+                start = b
+        pick = [geoms[k] for k in idx]
+        return cls(runs, torch.stack([g.ray_valid for g in pick]), torch.stack([g.front for g in pick]),
+                   all(g.all_valid for g in pick), sizes.pop())
 
     @property
     def ray_valid_b(self) -> torch.Tensor:
@@ -168,28 +168,37 @@ def backproject(D: torch.Tensor, rays: torch.Tensor, output: str) -> tuple[torch
     return scaled * d, ok[..., 0].unsqueeze(0)
 
 
-def _backproject_cf(D: torch.Tensor, geom, output: str) -> tuple[torch.Tensor, torch.Tensor | None]:
-    """Channel-first back-projection: D ``(B, 1, H, W)`` -> X ``(B, 3, H, W)``, valid ``(H, W)``
-    (``(B, H, W)`` for a ``BatchGeometry``) or None."""
-    rays = geom.rays_cf if output == "distance" else geom.rays_over_z_cf
-    if rays.dim() == 3:
-        rays = rays.unsqueeze(0)
-    return rays * D, (None if output == "distance" else geom.front)
+def _backproject_cf(D: torch.Tensor, geom: WarpGeometry, output: str) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Channel-first back-projection: D ``(B, 1, H, W)`` -> X ``(B, 3, H, W)``, valid ``(H, W)`` or None."""
+    if output == "distance":
+        return geom.rays_cf.unsqueeze(0) * D, None
+    return geom.rays_over_z_cf.unsqueeze(0) * D, geom.front
 
 
-def _project_batch(Xs: torch.Tensor, geom, slack: float):
-    """Channel-first points ``(B, 3, H, W)`` -> (grid, uv, valid) as ``project_to_grid``: one
-    projection for a ``WarpGeometry``, one per calibration group (in batch order) for a ``BatchGeometry``."""
+def _moved_points(D: torch.Tensor, T: torch.Tensor, geom: WarpGeometry, output: str):
+    """D ``(b, 1, H, W)``, T ``(b, 4, 4)`` -> X' = R·X + t channel-first ``(b, 3, H, W)`` and the
+    back-projection validity (``(H, W)`` or None)."""
+    b, _, H, W = D.shape
+    X, ok_back = _backproject_cf(D, geom, output)
+    R, t = T[:, :3, :3].to(X.dtype), T[:, :3, 3:].to(X.dtype)
+    return torch.baddbmm(t, R, X.reshape(b, 3, H * W)).view(b, 3, H, W), ok_back
+
+
+def _move_and_project(D: torch.Tensor, T: torch.Tensor, geom, output: str, slack: float):
+    """(X' ``(B, 3, H, W)``, grid, uv, valid ``(B, H, W)``) for one camera, or run by run for a
+    ``BatchGeometry`` (each run its own rays and projection, joined by ``cat``)."""
     if isinstance(geom, WarpGeometry):
-        return project_to_grid(Xs.permute(0, 2, 3, 1), geom, slack)
-    outs, order = [], []
-    for g, idx in geom.groups:
-        # a (b, H, W, 3) view of channel-first memory, as on the one-camera path
-        outs.append(project_to_grid(Xs.index_select(0, idx).permute(0, 2, 3, 1), g, slack))
-        order.append(idx)
-    inv = torch.empty_like(torch.cat(order))
-    inv[torch.cat(order)] = torch.arange(len(inv), device=inv.device)
-    return tuple(torch.cat(parts, 0).index_select(0, inv) for parts in zip(*outs, strict=True))
+        Xs, ok_back = _moved_points(D, T, geom, output)
+        # a (B, H, W, 3) view of channel-first memory: each component the model reads is contiguous
+        grid, uv, valid = project_to_grid(Xs.permute(0, 2, 3, 1), geom, slack)
+        return Xs, grid, uv, (valid if ok_back is None else valid & ok_back)
+    sizes = [stop - start for _, start, stop in geom.runs]
+    parts = []
+    for (g, _, _), Dk, Tk in zip(geom.runs, D.split(sizes), T.split(sizes), strict=True):
+        Xk, ok_back = _moved_points(Dk, Tk, g, output)
+        grid, uv, valid = project_to_grid(Xk.permute(0, 2, 3, 1), g, slack)
+        parts.append((Xk, grid, uv, valid if ok_back is None else valid & ok_back))
+    return tuple(torch.cat(x, 0) for x in zip(*parts, strict=True))
 
 
 def transform(T: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
@@ -224,16 +233,10 @@ def warp(
     camera for the whole batch, or a ``BatchGeometry`` (each sample its own rays and projection).
     """
     B, _, H, W = D.shape
-    X, ok_back = _backproject_cf(D, geom, output)
-    R, t = T_src_from_tgt[:, :3, :3].to(X.dtype), T_src_from_tgt[:, :3, 3:].to(X.dtype)
-    Xs = torch.baddbmm(t, R, X.reshape(B, 3, H * W)).view(B, 3, H, W)
-    # a (B, H, W, 3) view of channel-first memory: each component the model reads is contiguous
-    pts = Xs.permute(0, 2, 3, 1)
     # inside the image (u in [0, W−1], v in [0, H−1], 1e-3 px slack) tested on the grid: |g| ≤ 1
     W_, H_ = geom.size
-    grid, uv, valid = _project_batch(Xs, geom, 2e-3 / max(min(W_, H_) - 1, 1))
-    if ok_back is not None:
-        valid = valid & ok_back
+    Xs, grid, uv, valid = _move_and_project(D, T_src_from_tgt, geom, output, 2e-3 / max(min(W_, H_) - 1, 1))
+    pts = Xs.permute(0, 2, 3, 1)
     if not geom.all_valid:
         valid = valid & geom.ray_valid
     # out-of-domain points carry finite placeholders (the camera contract): grid_sample with border

@@ -1,0 +1,136 @@
+"""Many calibrations in one batch: the cost of the mixed-batch warp, and the memory of the table bank.
+
+1. The warp step (back-project, move, project, grid_sample; forward and backward) on a batch of 4 with
+   4 distinct KITTI raw calibrations (camera 02 and 03 of two dates: KITTI's 2011_09_26 values and a
+   second date perturbed by a few per cent, as ``urdn synth --dates`` does), each sample warped with
+   its own rays and projection (``BatchGeometry``, built from the bank every step as training does),
+   against the one-camera path (the same batch, every sample with camera 02's geometry). 608×224,
+   float32, CPU. Rounds are interleaved (one-camera, mixed, one-camera) and the ratio is the median of
+   the per-round ratios, with their spread (min–max), so load from other processes cancels out.
+2. The table bank of the 10 Eigen-Zhou calibrations (5 dates × cameras 02 and 03) at 608×224 with 4
+   scales: bytes held by the warp geometry (``TableBank.nbytes``: rays, their two channel-first
+   copies, masks, parameters) and by the loaded tables themselves.
+
+    python benchmarks/bench_many_calibrations.py [--rounds 7] [--reps 3] [--size 608x224]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+import torch
+
+from urdn_cli.cameras import Camera
+from urdn_cli.data.synthetic import presets as P
+from urdn_cli.data.synthetic.writer import perturbed_cameras
+from urdn_cli.lut import bake
+from urdn_cli.train.table_bank import TableBank
+from urdn_cli.train.view_synthesis import BatchGeometry, WarpGeometry, warp
+
+
+def kitti_cameras(dates: int) -> list[Camera]:
+    """Cameras 02 and 03 of ``dates`` recording dates at KITTI's raw 1392×512 (date 0: KITTI's values)."""
+    out = []
+    for d in range(dates):
+        cams = P.KITTI_CAM if d == 0 else perturbed_cameras(P.KITTI_CAM, np.random.default_rng([d, 2011]))
+        for cid in ("02", "03"):
+            K, D = cams[cid]["K"], cams[cid]["D"]
+            out.append(Camera("brown_conrady", dict(fx=K[0], fy=K[4], cx=K[2], cy=K[5], k1=D[0], k2=D[1], p1=D[2],
+                                                    p2=D[3], k3=D[4]), 1392, 512, name=f"date{d}_{cid}"))
+    return out
+
+
+def _pose(B):
+    T = torch.eye(4).repeat(B, 1, 1)
+    T[:, 2, 3] = 0.8
+    T[:, 0, 3] = 0.05
+    return T
+
+
+def _time(fn, reps: int) -> float:
+    best = float("inf")
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def bench_warp(W: int, H: int, rounds: int, reps: int) -> None:
+    cams = [c.scaled(W, H) for c in kitti_cameras(2)]
+    geoms = []
+    for c in cams:
+        lut = bake(c, (W, H), scales=1)
+        geoms.append(WarpGeometry.build(c, lut.rays(0), lut.valid(0)))
+    B = 4
+    torch.manual_seed(0)
+    src = torch.rand(B, 3, H, W)
+    depth0 = 5 + 10 * torch.rand(B, 1, H, W)
+    T0 = _pose(B)
+    calib = torch.arange(B)
+
+    def step(geom_of):
+        d = depth0.clone().requires_grad_(True)
+        T = T0.clone().requires_grad_(True)
+        out = warp(src, d, T, geom_of(), "depth")
+        (out["image"] * out["valid"]).mean().backward()
+
+    def one():
+        step(lambda: geoms[0])
+
+    def mixed():
+        step(lambda: BatchGeometry.select(geoms, calib))
+
+    one()
+    mixed()
+    ratios, tm, to = [], [], []
+    for _ in range(rounds):
+        a = _time(one, reps)
+        m = _time(mixed, reps)
+        b = _time(one, reps)
+        ratios.append(m / min(a, b))
+        tm.append(m)
+        to.append(min(a, b))
+    print(f"warp step, forward+backward, {W}x{H}, batch {B}, {torch.get_num_threads()} threads, "
+          f"{rounds} interleaved rounds of best-of-{reps}")
+    print(f"  one camera      {1e3 * statistics.median(to):8.1f} ms")
+    print(f"  4 calibrations  {1e3 * statistics.median(tm):8.1f} ms")
+    print(f"  ratio           {statistics.median(ratios):8.3f}  (rounds {min(ratios):.3f}–{max(ratios):.3f})")
+
+
+def bench_memory(W: int, H: int, folder) -> None:
+    cams = [c.scaled(W, H) for c in kitti_cameras(5)]
+    t = time.perf_counter()
+    bank = TableBank.build(cams, (W, H), 4, folder, "cpu")
+    dt = time.perf_counter() - t
+    geo = bank.nbytes()
+    one = TableBank.build(cams[:1], (W, H), 4, folder, "cpu").nbytes()
+    lut_bytes = 0
+    for per_scale in {id(g): g for g in bank.geoms}.values():  # the distinct tables: rays float32 + valid bool
+        for g in per_scale:
+            lut_bytes += g.size[0] * g.size[1] * (3 * 4 + 1)
+    print(f"table bank: {len(bank)} KITTI calibrations ({len({c.geometry_sha256() for c in cams})} distinct) at "
+          f"{W}x{H}, 4 scales (built in {dt:.1f} s, tables baked or loaded)")
+    print(f"  warp geometry  {geo / 2**20:8.1f} MiB  ({one / 2**20:.2f} MiB per calibration)")
+    print(f"  tables         {lut_bytes / 2**20:8.1f} MiB  (rays float32 + valid per pixel per scale)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--rounds", type=int, default=7)
+    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--size", default="608x224")
+    a = ap.parse_args()
+    W, H = (int(x) for x in a.size.split("x"))
+    bench_warp(W, H, a.rounds, a.reps)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        bench_memory(W, H, tmp)
+
+
+if __name__ == "__main__":
+    main()
