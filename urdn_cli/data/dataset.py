@@ -275,6 +275,24 @@ def _woodscape_samples(root: Path, lines: list[SplitLine], train: bool, min_spee
     return samples, cams, odometry
 
 
+def distinct_names(cams: dict[str, Camera]) -> dict[str, Camera]:
+    """Cameras whose name another calibration of the split shares get the calibration's key in their
+    name (``kitti_02`` -> ``kitti_02_2011_09_28``; WoodScape ``FV`` -> ``FV_<sha8>``), so that a table
+    named after one (``luts/<name>_<W>x<H>.h5``) is never taken for another's."""
+    from collections import Counter
+    from dataclasses import replace
+
+    count = Counter(c.name for c in cams.values())
+    out = {}
+    for key, c in cams.items():
+        if count[c.name] > 1:
+            date_or_cam, rest = key.split("/", 1)
+            tag = date_or_cam if date_or_cam[:1].isdigit() else rest[:8]  # a KITTI date, or the sha
+            c = replace(c, name=f"{c.name}_{tag}", _cache={})
+        out[key] = c
+    return out
+
+
 def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", size: tuple[int, int] = (608, 224),
                  raw: bool = True, augment: bool = False, min_speed: float = 0.5,
                  crop: str = "default") -> MonoDataset:
@@ -298,4 +316,5 @@ def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", si
     else:
         samples, cams, odometry = _woodscape_samples(root, lines, train, min_speed, parse_crops(crop))
     W, H = int(size[0]), int(size[1])
+    cams = distinct_names(cams)
     return MonoDataset(root, samples, cams, (W, H), augment, odometry, layout, raw or layout == "woodscape")
