@@ -244,3 +244,11 @@ def test_schedule_problem_matches_torch():
             except ZeroDivisionError:
                 crashed = True
             assert (schedule_problem(total, pct) is not None) == (crashed or pct >= 1), (total, pct)
+
+
+def test_synth_memory_estimate_is_checked_before_rendering(tmp_path, monkeypatch):
+    monkeypatch.setattr("urdn_cli.limits.available_memory", lambda: 2**30)
+    out = tmp_path / "o"
+    one_error_line(CliRunner().invoke(app, ["synth", str(out), "--size", "2048x1024"]),
+                   "rendering at 2048x1024 needs about 1.6 GiB", "1.0 GiB is available")
+    assert list(tmp_path.iterdir()) == []

@@ -16,6 +16,7 @@ from .errors import UserError
 
 MAX_SIDE = 16384
 BAKE_BYTES_PER_PX = 160  # measured peak of ``lut.bake`` (4 scales, brown_conrady): ~150 B per scale-0 pixel
+SYNTH_BYTES_PER_PX = 800  # measured peak of ``urdn synth`` (kitti): +264 MB from 256x96 to 1024x384, ~720 B/px
 
 
 def check_side(size: Sequence[int], what: str = "--size") -> tuple[int, int]:
@@ -55,6 +56,11 @@ def check_memory(nbytes: float, what: str) -> None:
 def bake_memory(size: Sequence[int]) -> float:
     """Estimated peak bytes of baking a table at ``size`` (W, H)."""
     return float(BAKE_BYTES_PER_PX) * int(size[0]) * int(size[1])
+
+
+def synth_memory(size: Sequence[int]) -> float:
+    """Estimated peak bytes of rendering a synthetic dataset at ``size`` (W, H)."""
+    return float(SYNTH_BYTES_PER_PX) * int(size[0]) * int(size[1])
 
 
 def finite(value: float, what: str) -> float:

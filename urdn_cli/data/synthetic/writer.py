@@ -375,17 +375,18 @@ def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None =
     naming the first), after removing the ``.OUT.partial-PID`` folders of killed runs; numbers
     (--fps, --lidar-step) must be finite and sizes within ``limits.MAX_SIDE``."""
     from ...fsutil import remove_stale
-    from ...limits import check_side, finite
+    from ...limits import check_memory, check_side, finite, synth_memory
     from ...locking import exclusive
 
     for name in ("fps", "lidar_azimuth_step"):
         if getattr(opts, name) is not None:
             finite(getattr(opts, name), {"fps": "--fps", "lidar_azimuth_step": "--lidar-step"}[name])
     if opts.size is not None:
-        check_side(opts.size, "--size")
+        size = check_side(opts.size, "--size")
     else:
         cam, _ = resolve_camera(opts.camera)
-        check_side((cam.width, cam.height), f"{opts.camera}: the calibration's size")
+        size = check_side((cam.width, cam.height), f"{opts.camera}: the calibration's size")
+    check_memory(synth_memory(size), f"rendering at {size[0]}x{size[1]}")
     with exclusive(Path(opts.out), "dataset folder"):
         remove_stale(Path(opts.out))
         return _synthesize(opts, progress)
