@@ -56,11 +56,7 @@ def run_parts(fn: Callable[[torch.Tensor], T], parts: Sequence[torch.Tensor], th
     if threads <= 1 or len(parts) <= 1:
         return [fn(p) for p in parts]
     pool = _POOLS.get(threads)
-    if pool is None:
-        pool = _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="urdn-render")
-
-    def one(p: torch.Tensor) -> T:
-        torch.set_num_threads(1)  # OpenMP's thread count is per thread: set it in the worker too
-        return fn(p)
-
-    return list(pool.map(one, parts))
+    if pool is None:  # OpenMP's thread count is per thread: one torch thread in each worker, set once
+        pool = _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="urdn-render",
+                                                    initializer=torch.set_num_threads, initargs=(1,))
+    return list(pool.map(fn, parts))

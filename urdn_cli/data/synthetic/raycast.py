@@ -185,7 +185,9 @@ def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, o
         r = torch.as_tensor(radii, dtype=dt, device=dev)
         dist = c.norm(dim=-1)
         chat = c / dist.clamp_min(1e-9)[:, None]
-        beta = torch.arccos((axis @ chat.T).clamp(-1, 1))  # (T, P)
+        # (T, P) angles: element-wise (no BLAS call, so no OpenMP team from a worker thread); only culls
+        cos_b = axis[:, :1] * chat[:, 0] + axis[:, 1:2] * chat[:, 1] + axis[:, 2:] * chat[:, 2]
+        beta = torch.arccos(cos_b.clamp(-1, 1))
         gamma = torch.arcsin((r / dist.clamp_min(1e-9)).clamp(max=1.0))
         inside = dist <= r
         cand = (inside[None, :] | (beta <= alpha[:, None] + gamma[None, :] + 1e-3))
