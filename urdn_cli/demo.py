@@ -40,6 +40,10 @@ SYNTH_SHARE = 0.3
 #: seconds per step), so that the learning rate has come down when the deadline stops the run
 SCHEDULE_FILL = 0.9
 
+#: the run's first steps, which time it, with a one-cycle schedule of FIRST_SCHEDULE steps; it then
+#: resumes from last.pt with the schedule sized to the time left (the trainer re-steps the schedule)
+PROBE_STEPS, FIRST_SCHEDULE = 6, 300
+
 #: LiDAR azimuth step of the demo's datasets (degrees)
 LIDAR_STEP = 0.18
 
@@ -54,8 +58,8 @@ def eval_reserve(seconds: float) -> float:
 
 @dataclass
 class DemoResult:
-    """What one camera's run produced. ``spent``: seconds per phase (synthesis, training probe, training,
-    evaluation); ``frames``: frames per sequence of its data; ``reused``: the data was already there."""
+    """What one camera's run produced. ``spent``: seconds per phase (synthesis, training, evaluation);
+    ``frames``: frames per sequence of its data; ``reused``: the data was already there."""
 
     preset: str
     data: Path
@@ -226,7 +230,9 @@ def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequence
     stops at the deadline less ``eval_reserve``, whatever its steps cost."""
     import shutil
 
-    from .budget import Budget, is_busy
+    import torch
+
+    from .budget import Budget, cpu_share, is_busy
     from .evaluate.pipeline import evaluate
     from .evaluate.report import write_plot
     from .lut import get_or_bake
@@ -246,29 +252,44 @@ def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequence
                   "(same seed and sizes; checked against its manifest)")
     if is_busy(rprobe.share):
         notes.append(f"busy machine: the render probe got {rprobe.share:.0%} of the core(s) it ran on")
+        _say(log, f"[{preset}] {notes[-1]}: sizing to the measured speed; training stops at the deadline")
 
-    with budget.phase("training probe"):
-        per_step, tshare = probe_training(data, train_size, base / ".probe", seed, list(SHORT_BUDGET), clock)
-    if is_busy(tshare):
-        notes.append(f"busy machine: the training probe got {tshare:.0%} of the core(s) it ran on")
-    for note in notes:
-        _say(log, f"[{preset}] {note}: sizing to the measured speed; training stops at the deadline")
     train_deadline = deadline - eval_reserve(total)
-    steps = max(10, int(SCHEDULE_FILL * (train_deadline - clock()) / max(per_step, 1e-3)))
-    cfg = train_config(data, train_size, steps, seed, [*SHORT_BUDGET, f"data.luts={base / 'luts'}"])
+    extra = [*SHORT_BUDGET, f"data.luts={base / 'luts'}"]
+    cfg = train_config(data, train_size, FIRST_SCHEDULE, seed, extra)
     td = open_training_data(cfg)
     lut = get_or_bake(td.camera, train_size, scales=4, folder=base / "luts")
     lut_path = Path(lut.path) if getattr(lut, "path", None) else base / "luts"
     _say(log, f"[{preset}] training tiny ({', '.join(SHORT_BUDGET)}) at {train_size[0]}x{train_size[1]} until "
-              f"{max(0.0, train_deadline - clock()):.0f} s from now (~{per_step:.2f} s/step measured: a "
-              f"{steps}-step schedule)")
+              f"{max(0.0, train_deadline - clock()):.0f} s from now")
     run_dir = base / "run"
     shutil.rmtree(run_dir, ignore_errors=True)  # a fresh run for this budget
     bar = _bar(progress, f"{preset}: train")
+    stamps: list[tuple[float, float]] = []
+
+    def timed(done: int, total: int) -> None:
+        stamps.append((clock(), time.process_time()))
+        if bar is not None:
+            bar(done, total)
+
     with budget.phase("training"):
         t0 = clock()
-        summary = Trainer(cfg, run_dir, td, resume=False, show_progress=False, on_step=bar,
-                          deadline=train_deadline, clock=clock).run()
+        # the run's first steps time it (steps 1 and 2 pay for allocation and the first sample: timed from
+        # step 2 on); it then goes on from last.pt with the one-cycle schedule sized to the time left
+        summary = Trainer(cfg, run_dir, td, resume=False, show_progress=False, on_step=timed,
+                          deadline=train_deadline, clock=clock).run(stop_after=PROBE_STEPS)
+        if summary["stopped_early"]:
+            done = int(summary["steps"])
+            per_step = (stamps[-1][0] - stamps[1][0]) / (done - 2)
+            share = cpu_share(stamps[-1][1] - stamps[1][1], stamps[-1][0] - stamps[1][0], torch.get_num_threads())
+            if is_busy(share):
+                notes.append(f"busy machine: the first training steps got {share:.0%} of the core(s) they ran on")
+            steps = done + max(1, int(SCHEDULE_FILL * (train_deadline - clock()) / max(per_step, 1e-3)))
+            _say(log, f"[{preset}] ~{per_step:.2f} s/step measured over steps 2..{done}: a {steps}-step schedule"
+                      + "".join(f"; {note}" for note in notes))
+            cfg = train_config(data, train_size, steps, seed, extra)
+            summary = Trainer(cfg, run_dir, td, resume=True, show_progress=False, on_step=bar,
+                              deadline=train_deadline, clock=clock).run()
         train_seconds = clock() - t0
     if bar is not None and summary["steps"]:
         bar(int(summary["steps"]), int(summary["steps"]))  # the bar ends full when the deadline ended the run
@@ -414,7 +435,7 @@ def write_report(root: Path, results: list[DemoResult], minutes: float, wall_sec
     return write_text_atomic(root / "report.md", "\n".join(lines) + "\n")
 
 
-PHASES = ("synthesis", "training probe", "training", "evaluation")
+PHASES = ("synthesis", "training", "evaluation")
 
 
 def time_section(results: list[DemoResult], minutes: float, wall_seconds: float | None) -> list[str]:
@@ -479,14 +500,15 @@ def relay(events, log: Callable[[str], None] | None, progress: ProgressFn | None
 def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None, seed: int = 0,
              log: Callable[[str], None] | None = None, progress: ProgressFn | None = None,
              sequences: int = 5, frames: int = 30, jobs: int | None = None,
-             clock=time.monotonic) -> tuple[Path, list[DemoResult]]:
+             clock=time.monotonic, started: float | None = None) -> tuple[Path, list[DemoResult]]:
     """The whole demo within ``minutes`` of wall time (a deadline: synthesis, training, evaluation, report).
 
     With several cameras and several cores the cameras run side by side in worker processes (one
     per camera, the cores split between them), each to the same deadline; otherwise one after the
     other, each with its share of the time left. Either way ``log`` gets the log lines and ``progress``
     every bar's state, in this process. ``clock``: for tests (in-process runs only; worker processes
-    use ``time.monotonic``).
+    use ``time.monotonic``). ``started``: when the budget began on ``clock`` (default: now; the CLI passes
+    the time the command started, so that its own start-up counts).
     """
     import os
 
@@ -498,8 +520,8 @@ def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None
             raise UserError(f"--camera must be one of {', '.join(CAMERAS)}, got {c!r}")
     if minutes <= 0:
         raise UserError(f"--minutes must be positive, got {minutes}")
-    budget = Budget.of(60.0 * minutes, clock)
-    start = clock()
+    start = clock() if started is None else min(float(started), clock())
+    budget = Budget(start + 60.0 * minutes, clock)
     root.mkdir(parents=True, exist_ok=True)
     cores = os.cpu_count() or 1
     jobs = max(1, min(len(cams), cores if jobs is None else jobs))

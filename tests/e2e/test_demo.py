@@ -38,7 +38,7 @@ def test_demo_one_camera_writes_a_report(tmp_path):
     assert "a budget of 0.05 minutes (this run took " in text
     assert "## Time" in text and "Budget 3 s, wall time " in text and "| kitti | 6 |" in text
     assert summary["cameras"][0]["frames"] == 6 and set(summary["cameras"][0]["seconds"]) == {
-        "synthesis", "training probe", "training", "evaluation"}
+        "synthesis", "training", "evaluation"}
     # the floor is computed on the same test images and LiDAR points, and the report judges against it
     const = summary["cameras"][0]["best_constant_abs_rel"]
     assert 0 < const < 10
@@ -95,7 +95,7 @@ def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     report, (res,) = run_demo(root, 1.0, ["kitti"], sequences=4, frames=6, jobs=1, log=logs.append,
                               progress=clock.progress(events), clock=clock)
     # 60 s budget: the camera's deadline is 57 s, training stops at 57 − eval_reserve(57) = 42.15 s:
-    # the third 15 s step is the first past it, whatever the schedule that the (instant) probe chose
+    # the third 15 s step is the first past it, before the run's first steps have even timed it
     assert REPORT_RESERVE == 3.0 and abs(eval_reserve(57.0) - 14.85) < 1e-9
     assert res.deadline_reached and res.steps == 3
     train = [(d, t) for label, d, t in events if label == "kitti: train"]
@@ -105,7 +105,7 @@ def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     assert res.spent["training"] == 45.0 and res.spent["synthesis"] == 0.0 and not res.reused
     text = report.read_text()
     assert "Budget 60 s, wall time 45 s (-25 % of the budget)" in text
-    assert "| kitti | 6 | 0 | 0 | 45 | 0 | 3 | the deadline |" in text
+    assert "| kitti | 6 | 0 | 45 | 0 | 3 | the deadline |" in text
     m = manifest.read(root / "kitti" / "data")
     assert m["options"] == {"preset": "kitti", "size": [384, 128], "sequences": 4, "seed": 0,
                             "lidar_azimuth_step": 0.18, "frames": 6}

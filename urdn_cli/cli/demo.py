@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import typer
@@ -29,6 +30,7 @@ def demo(
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON on stdout."),
 ) -> None:
     """Run the whole pipeline on a KITTI-like distorted camera and a 190° fisheye; write DIR/report.md."""
+    started = time.monotonic()  # the budget counts from here (the command's own imports included)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from ..demo import run_demo
@@ -47,7 +49,7 @@ def demo(
             bars.update(tasks[label], completed=done, total=total)
 
         report, results = run_demo(folder, minutes, camera or None, seed, log=log, progress=progress,
-                                   sequences=sequences, frames=frames, jobs=jobs)
+                                   sequences=sequences, frames=frames, jobs=jobs, started=started)
     if json_out:
         print_json({"report": str(report), "cameras": [
             {"preset": r.preset, "metrics": r.report["metrics"], "checkpoint": str(r.checkpoint),
