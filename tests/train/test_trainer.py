@@ -85,17 +85,20 @@ def test_resume_gives_the_same_weights(tmp_path):
     assert resolved["scale_ambiguous"] is False and resolved["size"] == [64, 32]
 
 
-def test_zero_displacement_steps_are_skipped_and_counted(tmp_path):
+def test_zero_displacement_steps_are_skipped_counted_and_stop_the_run(tmp_path):
+    """Input with nothing to learn (every step skipped) stops with one line, not exit 0 (issue 14)."""
+    from urdn_cli.errors import UserError
+
     cam = _cam()
     data = TrainData(SceneDataset(cam, n=2, speed=0.0), cam)
     tr = Trainer(_cfg(tmp_path, "max_steps=2"), tmp_path / "r", data, show_progress=False)
-    out = tr.run()
-    assert out["steps"] == 2 and out["skipped_steps"] == 2 and out["empty_steps"] == 2
+    with pytest.raises(UserError, match=r"the first 2 training step\(s\) were all skipped \(no pixel passed"):
+        tr.run()
     recs = [r for r in read_metrics(tmp_path / "r" / "metrics.jsonl") if "loss" in r]
+    assert [r["skipped_steps"] for r in recs] == [1, 2] and [r["empty_steps"] for r in recs] == [1, 2]
     assert all(r["loss"] == 0.0 for r in recs)
-    ck, _ = _weights(tmp_path / "r" / "checkpoints" / "last.pt")
     init = Trainer(_cfg(tmp_path), tmp_path / "x", data, show_progress=False)._models()[0]
-    torch.testing.assert_close(ck["models"]["depth"]["encoder.conv1.weight"], init.encoder.conv1.weight)
+    torch.testing.assert_close(tr.depth.encoder.conv1.weight, init.encoder.conv1.weight)  # never stepped
 
 
 def test_no_odometry_marks_the_run_scale_ambiguous(tmp_path):

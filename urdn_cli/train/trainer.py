@@ -87,6 +87,9 @@ def step_seed(seed: int, step: int, rank: int) -> int:
     return (seed * 1_000_003 + step * 7919 + rank * 104_729) % (2**31 - 1)
 
 
+LEARN_CHECK_STEPS = 10  # a fresh run whose first steps (up to this many) are all skipped stops
+
+
 def list_or(v):
     """Lists and tuples compare as lists (a checkpoint stores lists)."""
     return list(v) if isinstance(v, list | tuple) else v
@@ -316,6 +319,17 @@ class Trainer:
         with exclusive(self.run_dir, "run folder"):
             return self._run(stop_after)
 
+    def _check_learning(self, counters, step: int) -> None:
+        """Stop (one line) when every step so far was skipped: the input has nothing to train on."""
+        c = dict(counters)
+        if c.get("skipped_steps", 0) < step:
+            return
+        why = ("no pixel passed the masks: static frames, no overlap between frames, or a calibration "
+               "that does not fit the images" if c.get("empty_steps", 0) == step
+               else "the loss or its gradients were not finite")
+        raise UserError(f"the first {step} training step(s) were all skipped ({why}); nothing was learned",
+                        self.data.root or self.run_dir)
+
     def _resume_checkpoint(self, last: Path) -> Checkpoint:
         """``last.pt`` read safely and checked against this run (camera content, size, network),
         before anything in the run folder is written; UserError otherwise."""
@@ -459,6 +473,8 @@ class Trainer:
                     )
                     step += 1
                     b += 1
+                    if ck is None and step == min(total, LEARN_CHECK_STEPS):
+                        self._check_learning(counters, step)
                     pos = (epoch, b) if b < steps_per_epoch else (epoch + 1, 0)
                     stopped = stop_after is not None and step >= stop_after
                     timed_out = self._past_deadline()
