@@ -11,27 +11,18 @@ Public API (interface 3)::
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
-from ..errors import UserError
 from .paths import FramePaths, frame_paths
 from .splits import SplitLine, parse_line, read_split, split_path
 
-_DATE = re.compile(r"^\d{4}_\d{2}_\d{2}$")
-
 
 def detect_layout(root: str | Path) -> str:
-    """``"woodscape"`` when ``rgb_images/`` is there, ``"kitti"`` when a ``<date>/calib_cam_to_cam.txt`` is."""
-    root = Path(root)
-    if not root.is_dir():
-        raise UserError("dataset folder not found", root)
-    if (root / "rgb_images").is_dir():
-        return "woodscape"
-    for d in root.iterdir():
-        if d.is_dir() and _DATE.match(d.name) and (d / "calib_cam_to_cam.txt").is_file():
-            return "kitti"
-    raise UserError("not a KITTI raw (<date>/calib_cam_to_cam.txt) or WoodScape (rgb_images/) dataset", root)
+    """``"woodscape"`` when ``rgb_images/`` is there, ``"kitti"`` when a ``<date>/calib_cam_to_cam.txt`` is
+    (``layouts.detect``: one module per layout)."""
+    from .layouts import detect
+
+    return detect(root)
 
 
 def open_dataset(*args, **kwargs):

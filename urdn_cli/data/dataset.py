@@ -31,8 +31,6 @@ import torch
 
 from ..cameras import Camera
 from ..errors import UserError
-from . import kitti as K
-from . import woodscape as WS
 from .splits import SplitLine, read_split, split_path
 
 
@@ -172,109 +170,6 @@ class MonoDataset(torch.utils.data.Dataset):
                 "pair": s.pair}
 
 
-def _kitti_samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_speed: float,
-                   where: str = ""):
-    """Samples of KITTI split lines; a drive without an ``oxts/`` folder has no odometry (NaN).
-    Every line is checked before any is used: its date's calibration, timestamps, images (PNG, or
-    the JPEG copy) and OXTS records."""
-    missing: list[tuple[str, str, str]] = []
-    samples, cams = [], {}
-    prelim = []
-
-    def miss(paths, what, ln) -> bool:
-        bad = _missing(paths)
-        missing.extend((b, what, str(ln)) for b in bad)
-        return bool(bad)
-
-    for ln in lines:
-        cam = K.camera_id(ln.side)
-        date_dir, sync, extract = K.drive_dirs(root, ln.folder)
-        if miss([date_dir / "calib_cam_to_cam.txt"], f"calibration of date {date_dir.name}", ln):
-            continue
-        odometry = (sync / "oxts").is_dir()
-        need = [sync / f"image_{cam}" / "timestamps.txt"]
-        if odometry:
-            need.append(sync / "oxts" / "timestamps.txt")
-        if raw:
-            need.append(extract / f"image_{cam}" / "timestamps.txt")
-        if miss(need, "timestamps", ln):
-            continue
-        frames = [ln.frame - 1, ln.frame, ln.frame + 1]
-        oxts = [sync / "oxts" / "data" / f"{f:010d}.txt" for f in frames] if odometry else []
-        if raw:
-            imgs = []
-            for f in frames:
-                try:
-                    j = K.extract_frame(root, ln.folder, cam, f)
-                    imgs.append(image_file(extract / f"image_{cam}" / "data" / f"{j:010d}.png"))
-                except UserError:
-                    imgs.append(extract / f"image_{cam}" / "data" / f"(timestamp of sync frame {f:010d})")
-        else:
-            imgs = [image_file(sync / f"image_{cam}" / "data" / f"{f:010d}.png") for f in frames]
-        bad = miss(imgs, "image", ln)
-        bad = miss(oxts, "OXTS record", ln) or bad
-        if not bad:
-            prelim.append((ln, tuple(imgs), date_dir, cam, sync, odometry))
-    _raise_missing(missing)
-    all_odometry = True
-    for ln, imgs, date_dir, cam, sync, odometry in prelim:
-        if odometry:
-            disp, speed = K.displacements(sync, ln.frame)
-            if train and speed < min_speed:
-                continue
-        else:
-            disp, all_odometry = np.full(2, np.nan, dtype=np.float32), False
-        key = f"{date_dir.name}/{cam}/{'raw' if raw else 'rect'}"
-        if key not in cams:
-            cams[key] = K.kitti_camera(date_dir, cam, raw=raw)
-        samples.append(Sample(ln, imgs, disp, None, key))
-    return samples, cams, all_odometry
-
-
-def _woodscape_samples(root: Path, lines: list[SplitLine], train: bool, min_speed: float, crops=None):
-    """Samples of WoodScape ids: (previous, current) pairs, with frame t+1 where the next id continues
-    this one (``urdn synth``'s consecutive ids). Without a ``vehicle_data/`` folder there is no
-    odometry (NaN); with one, every image needs its vehicle data. Every image needs its calibration."""
-    from . import crops as C
-
-    odometry = (root / "vehicle_data").is_dir()
-    missing: list[tuple[str, str, str]] = []
-    prelim = []
-    for ln in lines:
-        files = WS.frame_files(root, ln)
-        need = {"calib": "calibration", "prev": "previous image", "cur": "image"}
-        if odometry:
-            need.update(v_prev="vehicle data", v_cur="vehicle data")
-        bad = [(str(files[k]), what, str(ln)) for k, what in need.items() if _missing([files[k]])]
-        missing += bad
-        if not bad:
-            prelim.append((ln, files))
-    _raise_missing(missing)
-    samples, cams = [], {}
-    by_file: dict[Path, Camera] = {}
-    for ln, files in prelim:
-        nxt = WS.next_frame(files, odometry)
-        if odometry:
-            disp, speed = WS.displacements(files, nxt)
-            if train and speed < min_speed:
-                continue
-        else:
-            disp = np.full(2, np.nan, dtype=np.float32)
-        cam = by_file.get(files["calib"]) or WS.woodscape_camera(files["calib"])
-        full = (cam.width, cam.height)
-        try:
-            box = C.box_for(crops, ln.frame, ln.side, full)
-        except ValueError as e:
-            raise UserError(str(e), files["calib"]) from None
-        cam = C.crop_camera(cam, box)
-        key = f"{ln.side}/{cam.geometry_sha256()}"
-        cams.setdefault(key, cam)
-        third = files["next"] if nxt else files["cur"]
-        samples.append(Sample(ln, (files["prev"], files["cur"], third), disp, WS.mask_path(root, ln.side), key,
-                              box, not nxt, full if box else None))
-    return samples, cams, odometry
-
-
 def distinct_names(cams: dict[str, Camera]) -> dict[str, Camera]:
     """Cameras whose name another calibration of the split shares get the calibration's key in their
     name (``kitti_02`` -> ``kitti_02_2011_09_28``; WoodScape ``FV`` -> ``FV_<sha8>``), so that a table
@@ -302,19 +197,18 @@ def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", si
     rectified ``_sync`` images and pinhole. ``MonoDataset.camera`` is that camera scaled to ``size``.
     ``crop``: WoodScape car-body crops (``crops.parse_crops``: "default", "none" or boxes).
     """
-    from . import detect_layout
     from .crops import parse_crops
+    from .layouts import get_layout
 
     root = Path(root)
-    layout = detect_layout(root)
+    from .layouts import detect
+
+    layout = detect(root)
     lines = read_split(split_path(root, split, kind))
     if not lines:
         raise UserError("split file lists no frames", split_path(root, split, kind))
     train = kind == "train"
-    if layout == "kitti":
-        samples, cams, odometry = _kitti_samples(root, lines, raw, train, min_speed)
-    else:
-        samples, cams, odometry = _woodscape_samples(root, lines, train, min_speed, parse_crops(crop))
+    samples, cams, odometry = get_layout(layout).samples(root, lines, raw, train, min_speed, parse_crops(crop))
     W, H = int(size[0]), int(size[1])
     cams = distinct_names(cams)
     return MonoDataset(root, samples, cams, (W, H), augment, odometry, layout, raw or layout == "woodscape")

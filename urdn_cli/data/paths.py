@@ -30,16 +30,10 @@ def _opt(p: Path) -> Path | None:
 
 def frame_paths(root: str | Path, line: SplitLine, raw: bool = True) -> FramePaths:
     """The files of ``line``: raw (distorted; KITTI ``_extract`` frame matched by timestamp) or rectified."""
-    from . import detect_layout
+    from .layouts import detect, get_layout
 
     root = Path(root)
-    if detect_layout(root) == "woodscape":
-        from .woodscape import woodscape_paths
-
-        return woodscape_paths(root, line)
-    from .kitti import kitti_paths
-
-    return kitti_paths(root, line, raw=raw)
+    return get_layout(detect(root)).frame_paths(root, line, raw=raw)
 
 
 __all__ = ["FramePaths", "frame_paths", "_opt"]

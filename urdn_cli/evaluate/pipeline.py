@@ -206,11 +206,9 @@ def evaluate(
 def calibration_key(line, fp, layout: str) -> str:
     """The calibration a split line is scored under: ``<date>/image_<cam>`` (KITTI: each date and camera
     its own calibration) or ``<car>/<camera>`` (WoodScape)."""
-    if layout == "kitti":
-        return f"{Path(fp.calib_dir).name}/image_{fp.camera_id}"
-    from ..data.crops import car_of
+    from ..data.layouts import get_layout
 
-    return f"{car_of(line.frame)}/{fp.camera_id}"
+    return get_layout(layout).calibration_key(line, fp)
 
 
 def by_calibration(per_image: list[dict], gts: dict[str, list[np.ndarray]]) -> dict:

@@ -56,17 +56,10 @@ def resolve_split(root: Path, split: str, split_file: Path | None):
 def frame_paths(root: Path, lines, raw: bool, layout: str | None = None) -> list:
     """FramePaths of every line: ``urdn_cli.data.frame_paths``, or when ``layout`` is known, the
     layout's own function that it dispatches to (it would detect the layout again for every line)."""
-    from .. import data
+    from ..data.layouts import detect, get_layout
 
-    if layout == "kitti":
-        from ..data.kitti import kitti_paths
-
-        return [kitti_paths(root, ln, raw=raw) for ln in lines]
-    if layout == "woodscape":
-        from ..data.woodscape import woodscape_paths
-
-        return [woodscape_paths(root, ln) for ln in lines]
-    return [data.frame_paths(root, ln, raw=raw) for ln in lines]
+    lay = get_layout(layout or detect(root))
+    return [lay.frame_paths(root, ln, raw=raw) for ln in lines]
 
 
 def check_missing(split_path: Path, paths: list[tuple[str, Path | None]], what: str) -> None:
