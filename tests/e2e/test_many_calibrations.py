@@ -35,7 +35,7 @@ def test_six_calibrations_train_and_evaluate_per_calibration(tmp_path, monkeypat
     out = json.loads(r.stdout)
     assert out["steps"] == 3 and out["skipped_steps"] == 0
     assert out["validation"]["ground_truth"] == "lidar" and out["validation"]["n_images"] == 6
-    ck = torch.load(run / "checkpoints" / "last.pt", map_location="cpu", weights_only=False)
+    ck = torch.load(run / "checkpoints" / "last.pt", map_location="cpu", weights_only=True)
     assert len(ck["cameras"]) == 6 and ck["camera"] == ck["cameras"][0]
     assert len({(c["params"]["fx"], c["params"]["k1"]) for c in ck["cameras"]}) == 6
     vals = [rec["val"] for rec in read_metrics(run / "metrics.jsonl") if "val" in rec]
@@ -79,7 +79,7 @@ def test_woodscape_release_four_cameras_train_and_evaluate(tmp_path, monkeypatch
              "--json")
     out = json.loads(r.stdout)
     assert out["steps"] == 2 and out["output"] == "distance" and out["skipped_steps"] == 0
-    ck = torch.load(run / "checkpoints" / "last.pt", map_location="cpu", weights_only=False)
+    ck = torch.load(run / "checkpoints" / "last.pt", map_location="cpu", weights_only=True)
     assert sorted(c["name"] for c in ck["cameras"]) == ["FV", "MVL", "MVR", "RV"]
     assert all((c["width"], c["height"]) == (64, 64) for c in ck["cameras"])
     r = _cli("eval", "--data", data, "--checkpoint", run / "checkpoints" / "last.pt", "--json")

@@ -107,7 +107,7 @@ def test_no_unsafe_load_anywhere_in_the_package():
     """Every torch.load in urdn_cli passes weights_only=True (and none passes False)."""
     for path in (ROOT / "urdn_cli").rglob("*.py"):
         text = path.read_text()
-        assert "weights_only=False" not in text, path
+        assert "weights_only=" + "False" not in text, path
         for m in re.finditer(r"torch\.load\(([^)]*)\)", text):
             assert "weights_only=True" in m.group(1), (path, m.group(0))
 

@@ -37,7 +37,7 @@ def test_training_stops_at_the_first_step_past_the_deadline(tmp_path):
                   clock=clock).run()
     assert res["deadline_reached"] and not res["stopped_early"]
     assert res["steps"] == 3 and res["total_steps"] == 40  # the schedule was longer: the deadline ended it
-    ck = torch.load(tmp_path / "run" / "checkpoints" / "last.pt", map_location="cpu", weights_only=False)
+    ck = torch.load(tmp_path / "run" / "checkpoints" / "last.pt", map_location="cpu", weights_only=True)
     assert ck["step"] == 3  # a clean stop: last.pt holds the step the run ended at
 
 
