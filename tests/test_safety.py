@@ -252,3 +252,62 @@ def test_synth_memory_estimate_is_checked_before_rendering(tmp_path, monkeypatch
     one_error_line(CliRunner().invoke(app, ["synth", str(out), "--size", "2048x1024"]),
                    "rendering at 2048x1024 needs about 1.6 GiB", "1.0 GiB is available")
     assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------- eval: honest output
+@pytest.fixture(scope="module")
+def kitti_eval(tmp_path_factory):
+    from .evaluate import kitti_fixture as K
+
+    root = tmp_path_factory.mktemp("kitti")
+    rng = np.random.default_rng(3)
+    lines = K.write_layout(root, [K.street_scan(rng, beams=32, azimuths=400) for _ in range(2)])
+    return root, lines
+
+
+def test_clamped_predictions_are_counted_in_a_warning(kitti_eval, tmp_path):
+    root, lines = kitti_eval
+    depth = np.full((2, 375, 1242), 10.0, np.float32)
+    depth[0, :, :600] = 0.0  # zero and negative depths: clamped to --min-depth by the protocol
+    depth[1, :100] = -3.0
+    np.save(tmp_path / "d.npy", depth)
+    r = CliRunner().invoke(app, ["eval", "--data", str(root), "--predictions", str(tmp_path / "d.npy"),
+                                 "--no-cache", "--camera", "rectified"])
+    assert r.exit_code == 0, r.stderr
+    warn = [ln for ln in r.stderr.splitlines() if "clamped" in ln]
+    assert len(warn) == 1 and "were below --min-depth 0.001 m" in warn[0]
+    n, of = (int(x) for x in warn[0].split("warning: ")[1].split(" predicted")[0].split(" of "))
+    assert 0 < n < of
+    depth[:] = 0.0
+    np.save(tmp_path / "z.npy", depth)
+    r = CliRunner().invoke(app, ["eval", "--data", str(root), "--predictions", str(tmp_path / "z.npy"),
+                                 "--no-cache", "--camera", "rectified", "--median-scaling"])
+    one_error_line(r, "median predicted depth at the ground-truth pixels is 0", "median scaling is undefined")
+
+
+def test_truncated_eval_cache_is_rebuilt(kitti_eval, tmp_path):
+    root, lines = kitti_eval
+    np.save(tmp_path / "d.npy", np.full((2, 375, 1242), 10.0, np.float32))
+    args = ["eval", "--data", str(root), "--predictions", str(tmp_path / "d.npy"), "--camera", "rectified",
+            "--cache-dir", str(tmp_path / "cache"), "--json"]
+    first = CliRunner().invoke(app, args)
+    assert first.exit_code == 0, first.stderr
+    (cached,) = (tmp_path / "cache").glob("*.npz")
+    cached.write_bytes(cached.read_bytes()[:200])
+    import json
+
+    for _ in range(2):  # the damaged cache is a miss, rewritten whole: the next eval reads it again
+        r = CliRunner().invoke(app, args)
+        assert r.exit_code == 0, r.stderr
+        assert json.loads(r.stdout)["metrics"] == json.loads(first.stdout)["metrics"]
+    assert json.loads(r.stdout)["ground_truth"]["from_cache"] is True
+
+
+def test_synth_refuses_a_calibration_claiming_a_huge_size(tmp_path):
+    from urdn_cli.cameras import Camera
+
+    big = Camera.from_dict({**kitti02().to_dict(), "width": 100000, "height": 100000})
+    (tmp_path / "big.yaml").write_text(big.to_yaml())
+    r = CliRunner().invoke(app, ["synth", str(tmp_path / "o"), "--camera", str(tmp_path / "big.yaml")])
+    one_error_line(r, "is outside the limit of 1..16384 px a side")
+    assert not (tmp_path / "o").exists()
