@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 import tomllib
@@ -58,8 +59,11 @@ def test_train_resume_and_predict(kitti_tiny, tmp_path, monkeypatch):
     r = CliRunner().invoke(app, [*common, "--set", "optim.max_steps=3"])
     assert r.exit_code == 2 and "--resume" in r.stderr
     assert (run / "checkpoints" / "last.pt").stat().st_mtime_ns == before
-    # resume carries on to step 3 with the same schedule length
-    r = CliRunner().invoke(app, [*common, "--set", "optim.max_steps=3", "--resume", "--json"])
+    # resume carries on to step 3 with the same schedule length; --data spelled another way (relative)
+    # is the same run: a run is known by its calibration's content, not the path it was read from
+    rel = [os.path.relpath(kitti_tiny, tmp_path) if a == str(kitti_tiny) else a for a in common]
+    assert rel != common
+    r = CliRunner().invoke(app, [*rel, "--set", "optim.max_steps=3", "--resume", "--json"])
     assert r.exit_code == 0, r.stderr
     assert json.loads(r.stdout)["steps"] == 3
     pred = load_predictor(run / "checkpoints" / "last.pt")
