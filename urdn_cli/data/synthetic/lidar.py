@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .parallel import torch_threads
+from .parallel import render_threads, torch_threads
 from .raycast import cast_tiles_parts, tiles, untile
 from .texture import albedo_per_ray
 from .world import World
@@ -35,8 +35,8 @@ def beam_rays(azimuth_step_deg: float = AZIMUTH_STEP_DEG, beams: int = BEAMS) ->
 def scan(world: World, time: float, T_world_from_lidar: np.ndarray,
          azimuth_step_deg: float = AZIMUTH_STEP_DEG, device: str = "cpu", threads: int | None = None) -> np.ndarray:
     """One sweep at ``time``: float32 (N, 4) x, y, z, reflectance in the LiDAR frame. ``threads``: cores to
-    cast on (None: torch's intra-op thread count); the sweep is the same bit for bit at any count."""
-    threads = threads or torch.get_num_threads()
+    cast on (None: ``parallel.render_threads()``); the sweep is the same bit for bit at any count."""
+    threads = threads or render_threads()
     with torch_threads(1):
         return _scan(world, time, T_world_from_lidar, azimuth_step_deg, device, threads)
 

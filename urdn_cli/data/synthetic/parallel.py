@@ -21,6 +21,20 @@ import torch
 T = TypeVar("T")
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}
+_RENDER_THREADS: int | None = None
+
+
+def set_render_threads(n: int | None) -> int | None:
+    """The thread count renderers use when given none (None: torch's intra-op count). Returns the previous
+    setting. ``synthesize`` sets it and keeps torch at one thread, so that no OpenMP team exists to spin."""
+    global _RENDER_THREADS
+    previous, _RENDER_THREADS = _RENDER_THREADS, (None if n is None else max(1, int(n)))
+    return previous
+
+
+def render_threads() -> int:
+    """Threads for a render: ``set_render_threads``' count, else torch's intra-op count."""
+    return _RENDER_THREADS or torch.get_num_threads()
 
 
 def default_threads() -> int:

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from ...cameras import Camera
-from .parallel import torch_threads
+from .parallel import render_threads, torch_threads
 from .raycast import cast_tiles_parts, tiles, untile
 from .texture import albedo_per_ray, light
 from .world import World
@@ -39,7 +39,7 @@ class CameraRenderer:
 
     ``T_vehicle_from_cam`` (4, 4) mounts the camera (OpenCV frame) on the vehicle; ``antialias`` is
     ``"quincunx"`` or ``"grid"`` (``supersample`` × ``supersample`` samples per pixel). ``threads``: the
-    cores a frame is cast on (None: torch's intra-op thread count when ``render`` is called); the frame
+    cores a frame is cast on (None: ``parallel.render_threads()`` when ``render`` is called); the frame
     is the same bit for bit at any count (see ``parallel``).
     """
 
@@ -77,7 +77,7 @@ class CameraRenderer:
 
     def render(self, world: World, time: float, T_world_from_vehicle: np.ndarray) -> Frame:
         """Render at ``time`` seconds with the vehicle at ``T_world_from_vehicle`` (4, 4)."""
-        threads = self.threads or torch.get_num_threads()
+        threads = self.threads or render_threads()
         with torch_threads(1):  # whole-frame products with one thread: their rounding is then fixed
             return self._render(world, time, T_world_from_vehicle, threads)
 

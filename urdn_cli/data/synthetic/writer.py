@@ -421,8 +421,11 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
     setup = make_setup(opts, "woodscape" if layout == "woodscape_release" else layout)
     import torch
 
+    from .parallel import set_render_threads
+
     threads = torch.get_num_threads()
-    torch.set_num_threads(max(1, int(opts.threads)))  # small ops: more threads mostly contend
+    torch.set_num_threads(1)  # the renderer runs its own threads (parallel.py); an OpenMP team would spin
+    render_threads = set_render_threads(opts.threads)
     tmp = out.parent / f".{out.name}.partial-{os.getpid()}"
     if tmp.exists():
         shutil.rmtree(tmp)
@@ -438,6 +441,7 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
         raise
     finally:
         torch.set_num_threads(threads)
+        set_render_threads(render_threads)
     summary.update(out=str(out), layout=layout, seed=opts.seed, fps=opts.fps, dynamic=opts.dynamic)
     return summary
 
