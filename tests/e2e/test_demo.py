@@ -87,6 +87,7 @@ class StepClock:
 def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     from urdn_cli.data.synthetic import manifest
     from urdn_cli.demo import REPORT_RESERVE, eval_reserve, run_demo
+    from urdn_cli.train.trainer import read_metrics
 
     root = tmp_path / "d"
     clock = StepClock(15.0)
@@ -120,3 +121,12 @@ def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     assert any("reusing 4×6 frames" in line for line in logs)
     assert (root / "kitti" / "data" / manifest.NAME).stat().st_mtime_ns == stamp
     assert "| kitti | 6 (reused) |" in (root / "report.md").read_text()
+
+    # 5 s steps: the first 6 (30 s) time the run, which resumes with the schedule sized to 90 % of the
+    # 12.15 s left (2 more steps) and ends with that schedule, before the deadline
+    clock = StepClock(5.0)
+    _, (timed,) = run_demo(root, 1.0, ["kitti"], sequences=4, frames=6, jobs=1, clock=clock,
+                           progress=clock.progress([]))
+    assert timed.reused and timed.steps == 8 and not timed.deadline_reached
+    notes = [r.get("note", "") for r in read_metrics(timed.run_dir / "metrics.jsonl")]
+    assert any(n.startswith("schedule length changed from ") and n.endswith(" to 8 steps") for n in notes)
