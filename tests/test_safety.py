@@ -311,3 +311,17 @@ def test_synth_refuses_a_calibration_claiming_a_huge_size(tmp_path):
     r = CliRunner().invoke(app, ["synth", str(tmp_path / "o"), "--camera", str(tmp_path / "big.yaml")])
     one_error_line(r, "is outside the limit of 1..16384 px a side")
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("content", [b"\x80K" + bytes(range(200)), b"\x80\x02" + b"garbage" * 30, b"PK\x03\x04" * 20],
+                         ids=["protocol-75", "protocol-2", "zip-magic"])
+def test_garbage_checkpoint_to_predict_is_exactly_one_line(tmp_path, content):
+    """torch warns about odd pickle protocols in such files; the user sees only our one line."""
+    import cv2
+
+    cv2.imwrite(str(tmp_path / "x.png"), np.zeros((32, 64, 3), np.uint8))
+    (tmp_path / "bad.pt").write_bytes(content)
+    r = CliRunner().invoke(app, ["predict", "--checkpoint", str(tmp_path / "bad.pt"), str(tmp_path / "x.png"),
+                                 "--out", str(tmp_path / "out")])
+    one_error_line(r, str(tmp_path / "bad.pt"))
+    assert not (tmp_path / "out").exists()

@@ -129,9 +129,22 @@ def test_malformed_checkpoints_are_one_line(run, tmp_path, change, needle):
     torch.save(d, bad)
     with pytest.raises(UserError, match=re.escape(needle)):
         load_checkpoint(bad)
-    r = CliRunner().invoke(app, ["predict", "--checkpoint", str(bad), str(tmp_path / "none.png"),
+    import cv2
+
+    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((32, 64, 3), np.uint8))
+    r = CliRunner().invoke(app, ["predict", "--checkpoint", str(bad), str(tmp_path / "a.png"),
                                  "--out", str(tmp_path / "out")])
-    assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert r.exit_code == 2 and r.stderr.strip().splitlines() == [f"error: {e_line(bad)}"]
+    assert needle in r.stderr and not (tmp_path / "out").exists()
+
+
+def e_line(path):
+    """The one-line message load_checkpoint gives for ``path``."""
+    try:
+        load_checkpoint(path)
+    except UserError as e:
+        return str(e)
+    raise AssertionError("loaded")
 
 
 def test_non_plain_data_is_refused(tmp_path):

@@ -30,6 +30,7 @@ import math
 import pickle
 import random
 import re
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -320,7 +321,9 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
     if not path.is_file():
         raise UserError("checkpoint not found" if not path.exists() else "checkpoint is not a file", path)
     try:
-        d = torch.load(path, map_location=device, weights_only=True)
+        with warnings.catch_warnings():  # torch warns about odd pickle protocols in garbage: one line is ours
+            warnings.simplefilter("ignore")
+            d = torch.load(path, map_location=device, weights_only=True)
     except pickle.UnpicklingError as e:
         if "Unsupported global" not in str(e):
             raise UserError(f"cannot read checkpoint (not a torch file): {_first_line(e)}", path) from None
