@@ -172,7 +172,9 @@ def test_a_cpu_training_step_reads_nothing_back(tmp_path, monkeypatch, sets):
     _count_host_reads(monkeypatch, log, active)
     out = _trainer(tmp_path, *sets).run()
     assert out["steps"] == 3 and seen == [0, 1, 2] and out["skipped_steps"] == 0
-    assert log == []
+    # one read only: on the CPU, apply_step reads ``ok`` (no device to wait for); on CUDA it is the
+    # guarded step instead (no read: unit tests above, and the CUDA test below)
+    assert [(name, f) for name, f, _ in log] == [("__bool__", "step.py")]
     # the counter does count: the same patch sees the reads of a logging step
     log.clear()
     active.append(True)

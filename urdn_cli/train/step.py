@@ -78,6 +78,17 @@ def guarded_step(opt, ok: torch.Tensor) -> None:
                     torch.where(ok, v, torch.zeros_like(v), out=v)
 
 
+def apply_step(opt, ok: torch.Tensor) -> None:
+    """The optimiser step where ``ok``: on a GPU without a host read (``guarded_step``); on the CPU
+    by reading ``ok`` (no device to wait for there), which spares the snapshot's memory traffic
+    (about a quarter of a small CPU step)."""
+    if ok.device.type == "cpu":
+        if bool(ok):  # the one read of a CPU step: not a synchronisation
+            opt.step()
+        return
+    guarded_step(opt, ok)
+
+
 class StepCounters(Mapping):
     """Skipped / empty / non-finite step counts as one device tensor ``(3,)``; a read-only mapping
     name -> int whose reads (``dict(c)``, ``**c``, ``c[name]``) synchronise: use them when logging

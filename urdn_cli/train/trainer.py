@@ -40,7 +40,7 @@ from .config import TrainConfig
 from .objective import ObjectiveSettings, compute_tensors
 from .optim import one_cycle, ranger
 from .samples import write_sample
-from .step import StepCounters, all_ranks, grads_finite, guarded_step, make_capturable
+from .step import StepCounters, all_ranks, apply_step, grads_finite, make_capturable
 from .table_bank import TableBank
 from .validate import validate
 from .view_synthesis import WarpGeometry
@@ -546,7 +546,7 @@ class Trainer:
         ok = all_ranks(~res["empty"] & grads_finite(params), d)
         if cfg.optim.grad_clip:
             torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip)
-        guarded_step(opt, ok)
+        apply_step(opt, ok)
         counters.add(ok, res["empty"])
         lr = sched.get_last_lr()[0]
         with warnings.catch_warnings():  # a skipped first step is deliberate: keep the schedule on the step count
