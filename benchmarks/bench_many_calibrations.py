@@ -4,14 +4,20 @@
    4 distinct KITTI raw calibrations (camera 02 and 03 of two dates: KITTI's 2011_09_26 values and a
    second date perturbed by a few per cent, as ``urdn synth --dates`` does), each sample warped with
    its own rays and projection (``BatchGeometry``, built from the bank every step as training does),
-   against the one-camera path (the same batch, every sample with camera 02's geometry). 608×224,
+   against the one-camera path (the same batch, every sample with one camera's geometry): camera 03,
+   which like the mixed batch has rays outside the lens's domain at this size (so both mask them:
+   the like-for-like baseline), and camera 02, whose rays are all valid (no masking at all). 608×224,
    float32, CPU. Rounds are interleaved (one-camera, mixed, one-camera) and the ratio is the median of
    the per-round ratios, with their spread (min–max), so load from other processes cancels out.
 2. The table bank of the 10 Eigen-Zhou calibrations (5 dates × cameras 02 and 03) at 608×224 with 4
    scales: bytes held by the warp geometry (``TableBank.nbytes``: rays, their two channel-first
    copies, masks, parameters) and by the loaded tables themselves.
 
-    python benchmarks/bench_many_calibrations.py [--rounds 7] [--reps 3] [--size 608x224]
+    python benchmarks/bench_many_calibrations.py [--rounds 7] [--reps 3] [--size 608x224] [--threads N]
+                                                 [--clock wall|cpu]
+
+``--clock cpu`` times the process's CPU time (``time.process_time``) instead of wall time: on a
+machine shared with other processes, with ``--threads 1``, it counts the work done, not the waits.
 """
 
 from __future__ import annotations
@@ -50,12 +56,15 @@ def _pose(B):
     return T
 
 
+CLOCK = time.perf_counter
+
+
 def _time(fn, reps: int) -> float:
     best = float("inf")
     for _ in range(reps):
-        t = time.perf_counter()
+        t = CLOCK()
         fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, CLOCK() - t)
     return best
 
 
@@ -78,27 +87,43 @@ def bench_warp(W: int, H: int, rounds: int, reps: int) -> None:
         out = warp(src, d, T, geom_of(), "depth")
         (out["image"] * out["valid"]).mean().backward()
 
+    valid_all = [g.all_valid for g in geoms]
+    k_masked = next((k for k, v in enumerate(valid_all) if not v), 0)
+
     def one():
+        step(lambda: geoms[k_masked])
+
+    def one_valid():
         step(lambda: geoms[0])
 
     def mixed():
         step(lambda: BatchGeometry.select(geoms, calib))
 
     one()
+    one_valid()
     mixed()
-    ratios, tm, to = [], [], []
+    ratios, ratios_v, tm, to, tv = [], [], [], [], []
     for _ in range(rounds):
         a = _time(one, reps)
+        v = _time(one_valid, reps)
         m = _time(mixed, reps)
         b = _time(one, reps)
         ratios.append(m / min(a, b))
+        ratios_v.append(m / v)
         tm.append(m)
         to.append(min(a, b))
+        tv.append(v)
+    clock = "CPU" if CLOCK is time.process_time else "wall"
     print(f"warp step, forward+backward, {W}x{H}, batch {B}, {torch.get_num_threads()} threads, "
-          f"{rounds} interleaved rounds of best-of-{reps}")
-    print(f"  one camera      {1e3 * statistics.median(to):8.1f} ms")
-    print(f"  4 calibrations  {1e3 * statistics.median(tm):8.1f} ms")
-    print(f"  ratio           {statistics.median(ratios):8.3f}  (rounds {min(ratios):.3f}–{max(ratios):.3f})")
+          f"{rounds} interleaved rounds of best-of-{reps}, {clock} time")
+    print(f"  all rays valid: {valid_all} (cameras 02, 03 of date 0, then of date 1)")
+    print(f"  one camera ({cams[k_masked].name}, masked)   {1e3 * statistics.median(to):8.1f} ms")
+    print(f"  one camera ({cams[0].name}, all valid)  {1e3 * statistics.median(tv):8.1f} ms")
+    print(f"  4 calibrations               {1e3 * statistics.median(tm):8.1f} ms")
+    print(f"  ratio to the masked one-camera path     {statistics.median(ratios):6.3f}  "
+          f"(rounds {min(ratios):.3f}–{max(ratios):.3f})")
+    print(f"  ratio to the all-valid one-camera path  {statistics.median(ratios_v):6.3f}  "
+          f"(rounds {min(ratios_v):.3f}–{max(ratios_v):.3f})")
 
 
 def bench_memory(W: int, H: int, folder) -> None:
@@ -123,9 +148,18 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--size", default="608x224")
+    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall")
+    ap.add_argument("--skip-memory", action="store_true")
     a = ap.parse_args()
+    global CLOCK
+    CLOCK = time.process_time if a.clock == "cpu" else time.perf_counter
+    if a.threads:
+        torch.set_num_threads(a.threads)
     W, H = (int(x) for x in a.size.split("x"))
     bench_warp(W, H, a.rounds, a.reps)
+    if a.skip_memory:
+        return
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
