@@ -19,7 +19,9 @@ import torch
 from scipy.optimize import least_squares
 
 from urdn_cli.calib import fit as F
-from urdn_cli.cameras import create
+from urdn_cli.cameras import MODELS, create
+
+DS = MODELS["double_sphere"]
 
 FV = create("polynomial", 1280, 966, k1=339.749, k2=-31.988, k3=48.275, k4=-7.201, cx=643.442, cy=479.407,
             aspect_ratio=1.0)
@@ -43,11 +45,11 @@ def main() -> None:
     p = torch.tensor([329.5, 329.5, 643.4, 479.4, 0.05, 0.55], dtype=torch.float64)
 
     def fun_t(q):
-        return (F.raw_project("double_sphere", q, X) - T).reshape(-1)
+        return (DS.unmasked_project(q, X) - T).reshape(-1)
 
     def ours():
         pe = p[:, None].expand(6, len(X)).clone().requires_grad_(True)
-        out = F.raw_project("double_sphere", pe, X)
+        out = DS.unmasked_project(pe, X)
         (gu,) = torch.autograd.grad(out[:, 0].sum(), pe, retain_graph=True)
         (gv,) = torch.autograd.grad(out[:, 1].sum(), pe)
         return torch.stack([gu.T, gv.T], 1).reshape(-1, 6)
@@ -73,8 +75,8 @@ def main() -> None:
     print(f"one Jacobian: urdn {t_ours * 1e3:.2f} ms; forward mode {t_fwd / t_ours:.1f}x slower; "
           f"2-point FD {t_fd / t_ours:.1f}x slower")
 
-    lo, hi = F.bounds("double_sphere")
-    x0 = F.starts("double_sphere", (339.749, 339.749), (643.442, 479.407), rays, uv)[1]
+    lo, hi = DS.param_bounds()
+    x0 = DS.initial_guesses((339.749, 339.749), (643.442, 479.407), rays, uv)[1]
 
     def fun(x):
         with torch.no_grad():

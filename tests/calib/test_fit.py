@@ -14,7 +14,7 @@ import pytest
 from scipy.optimize import least_squares
 
 from urdn_cli.calib import read_camera, write_camera
-from urdn_cli.calib.fit import bounds, convert, fit_points, residuals, sample_grid, summarise
+from urdn_cli.calib.fit import convert, fit_points, residuals, sample_grid, summarise
 from urdn_cli.cameras import MODELS, Camera, create
 
 from .fixtures import KITTI_02, WOODSCAPE_FV_PARAMS
@@ -91,7 +91,7 @@ def _independent(source: Camera, model: str, seed: int = 0, n_starts: int = 2) -
     uv_all, ok = sample_grid(source, NX)
     uv = uv_all[ok]
     rays, _ = source.unproject(uv)
-    lo, hi = bounds(model)
+    lo, hi = MODELS[model].param_bounds()
     use = rays[:, 2] > 1e-6 if model in ("rectilinear", "brown_conrady") else np.ones(len(rays), bool)
     w, h = source.width, source.height
 

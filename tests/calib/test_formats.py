@@ -310,3 +310,23 @@ def test_missing_file_and_forced_format(tmp_path):
         read_camera(p, fmt="basalt")
     with pytest.raises(UserError, match="unknown calibration format 'bogus'"):
         read_camera(p, fmt="bogus")
+
+
+def test_registry_imports_its_readers_statically_and_detects_by_declared_syntax():
+    """formats.py names its reader modules in import statements (no importlib / __import__ by a
+    string), and detection tries exactly the formats that declare the document's syntax."""
+    import ast
+    import inspect
+
+    from urdn_cli.calib import formats
+
+    tree = ast.parse(inspect.getsource(formats))
+    names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} | {
+        n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+    assert not {"importlib", "import_module", "__import__"} & names
+    reg = formats._fill()
+    by = {s: [f.name for f in formats._by_syntax(s)] for s in ("xml", "json", "text", "yaml")}
+    assert by == {"xml": ["opencv-xml"], "json": ["basalt", "woodscape"], "text": ["kitti", "colmap"],
+                  "yaml": ["native", "kalibr", "ros", "camodocal", "orbslam", "opencv-yaml"]}
+    assert sum(map(len, by.values())) == len(reg)
+    assert not hasattr(formats, "format_names")

@@ -309,3 +309,46 @@ def test_project_vjp_matches_project_and_its_autograd(case):
     assert torch.isfinite(got).all()
     assert (got[~valid] == 0).all()
     torch.testing.assert_close(got[valid], x.grad[valid], atol=1e-9, rtol=1e-7)
+
+
+# ----- what each model owns for fitting (calib/fit.py asks the model, never names it) -----
+@pytest.mark.parametrize("case", IDS)
+def test_unmasked_project_is_project_inside_the_domain(case):
+    """The fit's smooth objective equals ``project`` wherever the point is valid, also with one
+    parameter column per point (the layout the fit's Jacobian uses)."""
+    cam = make(case)
+    rays = rays_at(np.linspace(0.01, min(cam.max_theta, math.pi * 0.99) * 0.98, 400))
+    uv, ok = cam.project(rays)
+    assert ok.sum() > 300
+    p = cam.param_tensor()
+    X = torch.from_numpy(rays)
+    raw = cam.spec.unmasked_project(p, X).numpy()
+    np.testing.assert_allclose(raw[ok], uv[ok], rtol=0, atol=1e-8)
+    cols = cam.spec.unmasked_project(p[:, None].expand(len(p), len(X)), X).numpy()
+    np.testing.assert_array_equal(cols, raw)
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_bounds_hold_the_valid_parameters_and_the_guesses_are_cameras(model):
+    """``param_bounds`` rejects what ``validate`` rejects (a bound's far side raises), and every
+    ``initial_guesses`` vector of a pinhole-like profile is a valid camera inside the bounds."""
+    spec = MODELS[model]
+    lo, hi = spec.param_bounds()
+    assert lo.shape == hi.shape == (len(spec.params),) and np.all(lo < hi)
+    base = dict(CASES[next(c for c in IDS if CASES[c][0] == model)][3])
+    for i, name in enumerate(spec.params):
+        for edge, step in ((lo[i], -1.0), (hi[i], 1.0)):
+            if math.isfinite(edge) and abs(edge) >= 1e-9:  # 0-edges are inclusive in validate
+                with pytest.raises(ValueError, match=name):
+                    spec.validate({**base, name: edge + step * max(abs(edge), 1e-3)})
+    theta = np.linspace(0.01, 1.2, 200)
+    rays = rays_at(theta)
+    f, c = (300.0, 310.0), (320.0, 240.0)
+    uv = np.stack([c[0] + f[0] * np.tan(theta) * rays[:, 0] / np.sin(theta),
+                   c[1] + f[1] * np.tan(theta) * rays[:, 1] / np.sin(theta)], -1)
+    guesses = spec.initial_guesses(f, c, rays, uv)
+    assert guesses
+    for x in guesses:
+        assert np.all(x >= lo) and np.all(x <= hi)
+        Camera(model, dict(zip(spec.params, x.tolist(), strict=True)), 640, 480)
+    assert [m for m in MODELS if not MODELS[m].wide] == ["rectilinear", "brown_conrady"]

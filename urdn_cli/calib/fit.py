@@ -4,10 +4,11 @@
 unproject each valid one to its ray X, and find the target parameters p minimising
 Σ ‖Π_target(p, X) − uv‖² with ``scipy.optimize.least_squares`` (trust region reflective, bounds where
 a model needs them, Jacobian by torch forward-mode autograd through the model's own formulas), from
-several model-specific starts; the best one wins. Every parameter is fitted, the principal point
+several model-specific starts (the model's ``initial_guesses``, inside its
+``param_bounds``); the best one wins. Every parameter is fitted, the principal point
 included; the image size is fixed.
 
-Inside the solver the projection is the model's formula without its domain mask (``raw_project``), so
+Inside the solver the projection is the model's formula without its domain mask (the model's ``unmasked_project``), so
 that the objective is smooth; afterwards the fitted ``Camera`` is evaluated with its real
 ``project``: ``coverage`` is the fraction of the source's valid grid pixels whose ray the fitted
 camera can project at all, and rms/p99/max are over those pixels: all on the regular grid, which
@@ -29,11 +30,7 @@ import numpy as np
 import torch
 
 from ..cameras import MODELS, Camera, canonical
-from ..cameras.model import RadialModel, safe_norm
-
-#: models whose domain ends at θ = 90° whatever their parameters
-NARROW = ("rectilinear", "brown_conrady")
-_FOCAL = {"fx", "fy"}
+from ..cameras.model import incidence
 
 
 def sample_grid(camera: Camera, nx: int = 100, ny: int | None = None, border: int = 4,
@@ -57,104 +54,6 @@ def sample_grid(camera: Camera, nx: int = 100, ny: int | None = None, border: in
     if with_regular:
         return uv, ok, np.arange(len(uv)) < len(g)
     return uv, ok
-
-
-def raw_project(model: str, p: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
-    """The model's projection formula without its domain mask: ``(N, 3) -> (N, 2)``, smooth in ``p``.
-
-    ``p`` is ``(P,)`` or ``(P, N)`` (one parameter column per point, for the Jacobian)."""
-    spec = MODELS[model]
-    if model == "brown_conrady":
-        x, y = X[:, 0] / X[:, 2], X[:, 1] / X[:, 2]
-        xd, yd = spec.distort(p, x, y)
-        return torch.stack([p[0] * xd + p[2], p[1] * yd + p[3]], -1)
-    if model == "rectilinear":
-        return torch.stack([p[0] * X[:, 0] / X[:, 2] + p[2], p[1] * X[:, 1] / X[:, 2] + p[3]], -1)
-    if model == "mei":
-        q = X[:, 2] + p[4] * torch.linalg.vector_norm(X, dim=-1)
-        xd, yd = MODELS["brown_conrady"].distort(spec.radtan(p), X[:, 0] / q, X[:, 1] / q)
-        return torch.stack([p[0] * xd + p[2], p[1] * yd + p[3]], -1)
-    assert issubclass(spec, RadialModel)
-    fx, fy, cx, cy = spec.focal(p)
-    rho = safe_norm(X[:, :2])
-    s = spec.radius(p, torch.atan2(rho, X[:, 2])) / rho
-    return torch.stack([cx + fx * s * X[:, 0], cy + fy * s * X[:, 1]], -1)
-
-
-def bounds(model: str) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper bounds ``(P,)`` keeping the parameters inside the model's validation."""
-    names = MODELS[model].params
-    lo = np.full(len(names), -np.inf)
-    hi = np.full(len(names), np.inf)
-    for i, n in enumerate(names):
-        if n in _FOCAL:
-            lo[i] = 1e-3
-        elif model == "polynomial" and n in ("k1", "aspect_ratio"):
-            lo[i] = 1e-6
-        elif model in ("eucm", "double_sphere") and n == "alpha":
-            lo[i], hi[i] = 0.0, 1.0
-        elif model == "eucm" and n == "beta":
-            lo[i] = 1e-6
-        elif model in ("ucm", "mei") and n == "xi":
-            lo[i] = 0.0
-        elif model == "double_sphere" and n == "xi":
-            lo[i] = -1.0 + 1e-6
-    return lo, hi
-
-
-def _theta(rays: np.ndarray) -> np.ndarray:
-    return np.arctan2(np.hypot(rays[:, 0], rays[:, 1]), rays[:, 2])
-
-
-def starts(
-    model: str, f: tuple[float, float], c: tuple[float, float], rays: np.ndarray, uv: np.ndarray
-) -> list[np.ndarray]:
-    """Model-specific initial parameter vectors (canonical order).
-
-    ``f`` = (fx, fy) of the data near the axis (pixels per radian), ``c`` = (cx, cy). Distortion
-    coefficients of KB, Brown-Conrady and the polynomial start from a linear least-squares fit of
-    the radial profile (exact for a radially symmetric source); UCM, EUCM and DS start from a few
-    shape parameters spanning their families, each with the focal length that matches near the axis.
-    """
-    fx, fy = f
-    cx, cy = c
-    th = _theta(rays)
-    rn = np.hypot((uv[:, 0] - cx) / fx, (uv[:, 1] - cy) / fy)  # measured radius in focal units
-    out: list[list[float]] = []
-
-    def lin(basis: np.ndarray, target: np.ndarray) -> np.ndarray:
-        k, *_ = np.linalg.lstsq(basis, target, rcond=None)
-        return k
-
-    if model in ("rectilinear", "stereographic"):
-        out = [[fx, fy, cx, cy]]
-    elif model == "brown_conrady":
-        m = th < math.radians(85)
-        t = np.tan(th[m])
-        k = lin(np.stack([t**3, t**5, t**7], -1), rn[m] - t) if m.sum() > 3 else np.zeros(3)
-        out = [[fx, fy, cx, cy, 0, 0, 0, 0, 0], [fx, fy, cx, cy, k[0], k[1], 0, 0, k[2]]]
-    elif model == "kannala_brandt":
-        k = lin(np.stack([th**3, th**5, th**7, th**9], -1), rn - th)
-        out = [[fx, fy, cx, cy, 0, 0, 0, 0], [fx, fy, cx, cy, *k]]
-    elif model == "polynomial":
-        k = lin(np.stack([th, th**2, th**3, th**4], -1), rn * fx)
-        k[0] = max(k[0], 1e-3)
-        out = [[fx, 0, 0, 0, cx, cy, fy / fx], [*k, cx, cy, fy / fx]]
-    elif model == "ucm":
-        out = [[fx * (1 + xi), fy * (1 + xi), cx, cy, xi] for xi in (0.0, 0.5, 1.0, 2.0)]
-    elif model == "mei":
-        out = [[fx * (1 + xi), fy * (1 + xi), cx, cy, xi, 0, 0, 0, 0] for xi in (0.0, 0.5, 1.0, 2.0)]
-    elif model == "eucm":
-        out = [[fx, fy, cx, cy, a, b] for a, b in ((0.5, 1.0), (0.6, 1.1), (0.3, 1.0), (0.8, 0.5))]
-    elif model == "double_sphere":
-        out = [[fx * (1 + xi), fy * (1 + xi), cx, cy, xi, a]
-               for xi, a in ((0.0, 0.5), (-0.2, 0.57), (0.3, 0.6), (0.0, 0.7))]
-    else:  # pragma: no cover - every registered model is listed above
-        raise ValueError(f"no initialisation for {model}")
-    lo, hi = bounds(model)
-    lo = np.array([v + 1e-9 * (abs(v) + 1) if math.isfinite(v) else v for v in lo])
-    hi = np.array([v - 1e-9 * (abs(v) + 1) if math.isfinite(v) else v for v in hi])
-    return [np.clip(np.asarray(s, dtype=np.float64), lo, hi) for s in out]
 
 
 @dataclass
@@ -209,11 +108,12 @@ def solve(model: str, rays: np.ndarray, uv: np.ndarray, x0s: list[np.ndarray], l
     """Least squares from each start; returns the best parameters ``(P,)`` and a log per start."""
     from scipy.optimize import least_squares
 
+    spec = MODELS[model]
     X = torch.from_numpy(np.ascontiguousarray(rays, dtype=np.float64))
     target = torch.from_numpy(np.ascontiguousarray(uv, dtype=np.float64))
 
     def fun_t(p: torch.Tensor) -> torch.Tensor:
-        return (raw_project(model, p, X) - target).reshape(-1)
+        return (spec.unmasked_project(p, X) - target).reshape(-1)
 
     def jac_t(p: torch.Tensor) -> torch.Tensor:
         """∂residual/∂p ``(2N, P)`` by two reverse passes: each point gets its own copy of p
@@ -221,7 +121,7 @@ def solve(model: str, rays: np.ndarray, uv: np.ndarray, x0s: list[np.ndarray], l
         (Forward mode through torch.autograd.functional / torch.func is ~100x slower here.)"""
         with torch.enable_grad():
             pe = p[:, None].expand(len(p), X.shape[0]).clone().requires_grad_(True)
-            uv_ = raw_project(model, pe, X)
+            uv_ = spec.unmasked_project(pe, X)
             (gu,) = torch.autograd.grad(uv_[:, 0].sum(), pe, retain_graph=True)
             (gv,) = torch.autograd.grad(uv_[:, 1].sum(), pe)
         return torch.stack([gu.T, gv.T], 1).reshape(-1, len(p))
@@ -235,7 +135,7 @@ def solve(model: str, rays: np.ndarray, uv: np.ndarray, x0s: list[np.ndarray], l
         J = jac_t(torch.from_numpy(p)).numpy()
         return np.where(np.isfinite(J), J, 0.0)
 
-    lo, hi = bounds(model)
+    lo, hi = spec.param_bounds()
 
     def run(x0: np.ndarray, nfev: int):
         return least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac", loss=loss,
@@ -298,14 +198,15 @@ def convert(source: Camera, model: str, nx: int = 100, ny: int | None = None, bo
     if model == source.model:
         res = np.zeros(len(uv))
         return FitResult(source, 0.0, 0.0, 0.0, 1.0, len(uv), uv, res, border_max_px=0.0)
-    use = rays[:, 2] > 1e-6 if model in NARROW else np.ones(len(rays), dtype=bool)
+    use = np.ones(len(rays), dtype=bool) if MODELS[model].wide else rays[:, 2] > 1e-6
     inside = np.ones(len(rays), dtype=bool)
     if max_angle_deg is not None:
-        inside = _theta(rays) < math.radians(max_angle_deg)
+        inside = incidence(rays) < math.radians(max_angle_deg)
         use &= inside
     if use.sum() < 2 * len(MODELS[model].params):
         raise ValueError(f"the source has too few pixels that a {model} camera can hold")
-    x0s = starts(model, _axis_focal(source), (source.params["cx"], source.params["cy"]), rays[use], uv[use])
+    x0s = MODELS[model].initial_guesses(_axis_focal(source), (source.params["cx"], source.params["cy"]),
+                                        rays[use], uv[use])
     x, log = solve(model, rays[use], uv[use], x0s, max_nfev=max_nfev)
     grid = [nx, ny or max(int(round(nx * source.height / source.width)), 2)]
     stats_fit = {"source_model": source.model, "grid": grid, "n_points": int(len(uv))}
@@ -408,9 +309,9 @@ def fit_points(uv: np.ndarray, rays: np.ndarray, model: str, size: tuple[int, in
     uv = np.asarray(uv, dtype=np.float64)
     rays = np.asarray(rays, dtype=np.float64)
     rays = rays / np.linalg.norm(rays, axis=1, keepdims=True)
-    use = rays[:, 2] > 1e-6 if model in NARROW else np.ones(len(rays), dtype=bool)
+    use = np.ones(len(rays), dtype=bool) if MODELS[model].wide else rays[:, 2] > 1e-6
     c = ((w - 1) / 2, (h - 1) / 2)
-    th = _theta(rays)
+    th = incidence(rays)
     rho = np.hypot(uv[:, 0] - c[0], uv[:, 1] - c[1])
     m = (th > 0.02) & use
     if m.sum() < 3:
@@ -419,7 +320,7 @@ def fit_points(uv: np.ndarray, rays: np.ndarray, model: str, size: tuple[int, in
     for fr in (np.median(rho[m] / th[m]), np.median(rho[m & (th < 1.4)] / np.tan(th[m & (th < 1.4)]))
                if (m & (th < 1.4)).any() else np.median(rho[m] / th[m])):
         if np.isfinite(fr) and fr > 0:
-            x0s += starts(model, (fr, fr), c, rays[use], uv[use])
+            x0s += MODELS[model].initial_guesses((fr, fr), c, rays[use], uv[use])
     x, log = solve(model, rays[use], uv[use], x0s, loss=loss, f_scale=f_scale, max_nfev=max_nfev)
     cam = _make(model, x, None, w, h, {})
     res = residuals(cam, rays, uv)

@@ -5,6 +5,9 @@ JSON or YAML), ``WANTS`` (what detection looks for, named in messages), ``SUFFIX
 patterns that choose it as an output format), ``HOLDS`` (the models it can hold), ``read``, an
 optional writer and an optional ``restrict(camera) -> reason | None`` for values a model's file cannot
 hold (Kalibr's radtan has no k3). ``Format.can_hold`` is derived from ``holds`` and ``restrict``.
+The registry (``_TABLE``) adds each format's ``syntax`` (xml, json, text or yaml) and detection
+``rank``: detection tries the formats of the document's syntax by rank, so a new format is one module
+and one row.
 """
 
 from __future__ import annotations
@@ -80,6 +83,11 @@ class Format:
     restrict: Callable[[Camera], str | None] | None = None
     #: the reader takes ``size=(W, H)`` (formats that may hold no image size)
     takes_size: bool = False
+    #: what the file is written in, which decides the detection pass that tries it: ``xml``,
+    #: ``json``, ``text`` (a line format, tried before YAML) or ``yaml`` (a YAML mapping)
+    syntax: str = "yaml"
+    #: detection tries lower ranks first (then the registry's order)
+    rank: int = 0
 
     def can_hold(self, camera: Camera) -> str | None:
         """None when this format can hold ``camera``, else the reason."""
@@ -88,22 +96,22 @@ class Format:
         return self.restrict(camera) if self.restrict is not None else None
 
 
-#: (format name, module, writer attribute or None, description), in the order messages list them
+#: (format name, module, writer attribute or None, syntax, detection rank, description), in the
+#: order messages list them. Detection tries the formats of the document's syntax by rank, then in
+#: this order: OpenCV's YAML last (ROS files hold a camera_matrix too), Basalt's JSON before WoodScape's.
 _TABLE = (
-    ("native", "native", "write", "urdn-camera/1 YAML"),
-    ("kitti", "kitti", "write", "KITTI raw calib_cam_to_cam.txt"),
-    ("woodscape", "woodscape", "write", "WoodScape calibration JSON"),
-    ("opencv-yaml", "opencv", "write_yaml", "OpenCV FileStorage YAML"),
-    ("opencv-xml", "opencv", "write_xml", "OpenCV FileStorage XML"),
-    ("kalibr", "kalibr", "write", "Kalibr camchain YAML"),
-    ("basalt", "basalt", "write", "Basalt calibration JSON"),
-    ("colmap", "colmap", "write", "COLMAP cameras.txt"),
-    ("ros", "ros", "write", "ROS camera_info YAML"),
-    ("camodocal", "camodocal", "write", "CamOdoCal / VINS camera YAML"),
-    ("orbslam", "orbslam", None, "ORB-SLAM3 settings YAML"),
+    ("native", "native", "write", "yaml", 0, "urdn-camera/1 YAML"),
+    ("kitti", "kitti", "write", "text", 0, "KITTI raw calib_cam_to_cam.txt"),
+    ("woodscape", "woodscape", "write", "json", 1, "WoodScape calibration JSON"),
+    ("opencv-yaml", "opencv", "write_yaml", "yaml", 1, "OpenCV FileStorage YAML"),
+    ("opencv-xml", "opencv", "write_xml", "xml", 0, "OpenCV FileStorage XML"),
+    ("kalibr", "kalibr", "write", "yaml", 0, "Kalibr camchain YAML"),
+    ("basalt", "basalt", "write", "json", 0, "Basalt calibration JSON"),
+    ("colmap", "colmap", "write", "text", 0, "COLMAP cameras.txt"),
+    ("ros", "ros", "write", "yaml", 0, "ROS camera_info YAML"),
+    ("camodocal", "camodocal", "write", "yaml", 0, "CamOdoCal / VINS camera YAML"),
+    ("orbslam", "orbslam", None, "yaml", 0, "ORB-SLAM3 settings YAML"),
 )
-#: the order detection tries the YAML formats in (OpenCV last: ROS files hold a camera_matrix too)
-_YAML_ORDER = ("native", "kalibr", "ros", "camodocal", "orbslam", "opencv-yaml")
 FORMATS: dict[str, Format] = {}
 _ALIASES = {"opencv": "opencv-yaml", "opencv_yaml": "opencv-yaml", "opencv_xml": "opencv-xml",
             "yaml": "native", "urdn": "native", "camchain": "kalibr", "kitti-raw": "kitti",
@@ -112,21 +120,25 @@ _ALIASES = {"opencv": "opencv-yaml", "opencv_yaml": "opencv-yaml", "opencv_xml":
 
 
 def _fill() -> dict[str, Format]:
+    """The registry, built on first use (the reader modules import numpy and torch)."""
     if not FORMATS:
-        import importlib
+        from . import basalt, camodocal, colmap, kalibr, kitti, native, opencv, orbslam, ros, woodscape
 
-        for name, mod, writer, desc in _TABLE:
-            m = importlib.import_module(f"{__package__}.{mod}")
-            looks = m.looks_like_xml if name == "opencv-xml" else m.looks_like
-            suffixes = m.SUFFIXES_XML if name == "opencv-xml" else m.SUFFIXES
+        modules = {m.__name__.rsplit(".", 1)[1]: m for m in
+                   (basalt, camodocal, colmap, kalibr, kitti, native, opencv, orbslam, ros, woodscape)}
+        for name, mod, writer, syntax, rank, desc in _TABLE:
+            m = modules[mod]
+            xml = syntax == "xml"
             FORMATS[name] = Format(name, desc, m.read, getattr(m, writer) if writer else None, tuple(m.HOLDS),
-                                   looks, m.WANTS_XML if name == "opencv-xml" else m.WANTS, tuple(suffixes),
-                                   getattr(m, "restrict", None), bool(getattr(m, "TAKES_SIZE", False)))
+                                   m.looks_like_xml if xml else m.looks_like, m.WANTS_XML if xml else m.WANTS,
+                                   tuple(m.SUFFIXES_XML if xml else m.SUFFIXES), getattr(m, "restrict", None),
+                                   bool(getattr(m, "TAKES_SIZE", False)), syntax, rank)
     return FORMATS
 
 
-def format_names() -> list[str]:
-    return list(_fill())
+def _by_syntax(syntax: str) -> list[Format]:
+    """The formats written in ``syntax``, in the order detection tries them."""
+    return sorted((f for f in _fill().values() if f.syntax == syntax), key=lambda f: f.rank)
 
 
 def get_format(name: str) -> Format:
@@ -183,28 +195,32 @@ def detect(text: str, path: Path) -> Format:
 
 
 def detect_doc(doc: Doc) -> Format:
-    reg = _fill()
+    """The first format of the document's syntax (``Format.syntax``) whose ``looks_like`` accepts it:
+    XML, JSON, else the line formats and then the YAML mappings. UserError naming what each lacked."""
     path = doc.path
     if doc.kind == "xml":
-        return reg["opencv-xml"]
+        return _by_syntax("xml")[0]
     if doc.kind == "json":
         data = doc.json()
-        for name in ("basalt", "woodscape"):
-            if reg[name].looks_like(doc):
-                return reg[name]
+        json_formats = _by_syntax("json")
+        for f in json_formats:
+            if f.looks_like(doc):
+                return f
         what = "a JSON object" if isinstance(data, dict) else f"a JSON {type(data).__name__}"
-        raise UserError(f"{what} that is none of the JSON calibration formats: tried as Basalt (wants "
-                        f"{reg['basalt'].wants}) and WoodScape (wants {reg['woodscape'].wants})", path)
-    for name in ("kitti", "colmap"):
-        if reg[name].looks_like(doc):
-            return reg[name]
+        tried = " and ".join(f"{f.description.split(' calibration')[0]} (wants {f.wants})" for f in json_formats)
+        raise UserError(f"{what} that is none of the JSON calibration formats: tried as {tried}", path)
+    text_formats = _by_syntax("text")
+    for f in text_formats:
+        if f.looks_like(doc):
+            return f
     data = doc.yaml()
-    yaml_formats = [reg[n] for n in _YAML_ORDER]
+    yaml_formats = _by_syntax("yaml")
     if not isinstance(data, dict):
         kind = "YAML" if data is not None else "empty YAML"
         shown = type(data).__name__ if data is not None else "nothing"
-        raise UserError(f"{kind} ({shown}, not a mapping) that is none of the calibration formats (KITTI, "
-                        "COLMAP, or a YAML mapping: " + ", ".join(f.description for f in yaml_formats) + ")", path)
+        lines = ", ".join(f.name.upper() for f in text_formats)
+        raise UserError(f"{kind} ({shown}, not a mapping) that is none of the calibration formats ({lines}, "
+                        "or a YAML mapping: " + ", ".join(f.description for f in yaml_formats) + ")", path)
     for f in yaml_formats:
         if f.looks_like(doc):
             return f

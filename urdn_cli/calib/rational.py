@@ -34,7 +34,8 @@ def to_brown_conrady(f: dict, D: np.ndarray, width: int, height: int, path: Path
     covered."""
     import cv2
 
-    from .fit import sample_grid, solve, starts, summarise
+    from ..cameras import MODELS
+    from .fit import sample_grid, solve, summarise
 
     D = np.asarray(D, dtype=np.float64).reshape(-1)
     bc = {"k1": D[0], "k2": D[1], "p1": D[2], "p2": D[3], "k3": D[4]}
@@ -62,7 +63,7 @@ def to_brown_conrady(f: dict, D: np.ndarray, width: int, height: int, path: Path
     if ok[regular].mean() < 0.5:
         raise UserError("the rational distortion (k4 k5 k6) folds inside the image: it cannot be converted", path)
     rays = rays / np.linalg.norm(rays, axis=1, keepdims=True)
-    x0s = starts("brown_conrady", (f["fx"], f["fy"]), (f["cx"], f["cy"]), rays[ok], uv[ok])[1:]
+    x0s = MODELS["brown_conrady"].initial_guesses((f["fx"], f["fy"]), (f["cx"], f["cy"]), rays[ok], uv[ok])[1:]
     x0s.append(np.array([f["fx"], f["fy"], f["cx"], f["cy"], D[0], D[1], D[2], D[3], D[4]]))
     x, _ = solve("brown_conrady", rays[ok], uv[ok], x0s, max_nfev=100)
     params = dict(zip(("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"), (float(v) for v in x), strict=True))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 
 from .model import (
@@ -23,6 +24,9 @@ from .model import (
     ProjectVJP,
     Tensor,
     cached_fold_theta,
+    focal_radius,
+    incidence,
+    lstsq,
     newton_dtype,
 )
 
@@ -50,8 +54,21 @@ class BrownConrady(CameraModel):
     name = "brown_conrady"
     params = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
     aliases = ("opencv", "radtan", "plumb_bob", "pinhole_radtan")
-    iterative = True
     uses_guess = True
+
+    @classmethod
+    def unmasked_project(cls, p: Tensor, points: Tensor) -> Tensor:
+        xd, yd = cls.distort(p, points[:, 0] / points[:, 2], points[:, 1] / points[:, 2])
+        return torch.stack([p[0] * xd + p[2], p[1] * yd + p[3]], -1)
+
+    @classmethod
+    def guesses(cls, f, c, rays, uv) -> list[list[float]]:
+        """No distortion, and k1 k2 k3 from a linear fit of the radial profile (rays below 85°)."""
+        th = incidence(rays)
+        m = th < math.radians(85)
+        t = np.tan(th[m])
+        k = lstsq(np.stack([t**3, t**5, t**7], -1), focal_radius(uv, f, c)[m] - t) if m.sum() > 3 else np.zeros(3)
+        return [[*f, *c, 0, 0, 0, 0, 0], [*f, *c, k[0], k[1], 0, 0, k[2]]]
 
     @classmethod
     def radius(cls, p: Tensor, theta: Tensor) -> Tensor:

@@ -18,6 +18,14 @@ class DoubleSphere(RadialModel):
     params = ("fx", "fy", "cx", "cy", "xi", "alpha")
     aliases = ("ds",)
     wide = True
+    limits = {"alpha": (0.0, 1.0), "xi": (-1.0 + 1e-6, math.inf)}
+
+    @classmethod
+    def guesses(cls, f, c, rays, uv) -> list[list[float]]:
+        """A few (ξ, α) spanning the family, each with the focal length matching near the axis."""
+        (fx, fy), (cx, cy) = f, c
+        return [[fx * (1 + xi), fy * (1 + xi), cx, cy, xi, a]
+                for xi, a in ((0.0, 0.5), (-0.2, 0.57), (0.3, 0.6), (0.0, 0.7))]
 
     @classmethod
     def radius(cls, p: Tensor, theta: Tensor) -> Tensor:

@@ -6,6 +6,8 @@ Closed-form inverse as Basalt's; the domain ends where r(θ) stops growing.
 
 from __future__ import annotations
 
+import math
+
 import torch
 
 from .model import RadialModel, Tensor
@@ -16,6 +18,12 @@ class EUCM(RadialModel):
     params = ("fx", "fy", "cx", "cy", "alpha", "beta")
     aliases = ("extended_unified",)
     wide = True
+    limits = {"alpha": (0.0, 1.0), "beta": (1e-6, math.inf)}
+
+    @classmethod
+    def guesses(cls, f, c, rays, uv) -> list[list[float]]:
+        """A few (α, β) spanning the family."""
+        return [[*f, *c, a, b] for a, b in ((0.5, 1.0), (0.6, 1.1), (0.3, 1.0), (0.8, 0.5))]
 
     @classmethod
     def radius(cls, p: Tensor, theta: Tensor) -> Tensor:

@@ -6,15 +6,23 @@ where r(θ) stops growing (or at 180°). The inverse is safeguarded Newton on θ
 
 from __future__ import annotations
 
-from .model import RadialModel, Tensor
+import numpy as np
+
+from .model import RadialModel, Tensor, focal_radius, incidence, lstsq
 
 
 class KannalaBrandt(RadialModel):
     name = "kannala_brandt"
     params = ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4")
     aliases = ("opencv_fisheye", "kb4", "equidistant", "fisheye")
-    iterative = True
     wide = True
+
+    @classmethod
+    def guesses(cls, f, c, rays, uv) -> list[list[float]]:
+        """No distortion, and k1..k4 from a linear fit of the radial profile r(θ) − θ."""
+        th = incidence(rays)
+        k = lstsq(np.stack([th**3, th**5, th**7, th**9], -1), focal_radius(uv, f, c) - th)
+        return [[*f, *c, 0, 0, 0, 0], [*f, *c, *k]]
 
     @classmethod
     def radius(cls, p: Tensor, theta: Tensor) -> Tensor:

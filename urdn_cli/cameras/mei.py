@@ -35,8 +35,20 @@ class Mei(CameraModel):
     name = "mei"
     params = ("fx", "fy", "cx", "cy", "xi", "k1", "k2", "p1", "p2")
     aliases = ("omni_radtan", "unified_radtan", "omnidir")
-    iterative = True
     wide = True
+    limits = {"xi": (0.0, math.inf)}
+
+    @classmethod
+    def unmasked_project(cls, p: Tensor, points: Tensor) -> Tensor:
+        q = points[:, 2] + p[4] * torch.linalg.vector_norm(points, dim=-1)
+        xd, yd = BrownConrady.distort(cls.radtan(p), points[:, 0] / q, points[:, 1] / q)
+        return torch.stack([p[0] * xd + p[2], p[1] * yd + p[3]], -1)
+
+    @classmethod
+    def guesses(cls, f, c, rays, uv) -> list[list[float]]:
+        """``ucm``'s starts with no distortion."""
+        (fx, fy), (cx, cy) = f, c
+        return [[fx * (1 + xi), fy * (1 + xi), cx, cy, xi, 0, 0, 0, 0] for xi in (0.0, 0.5, 1.0, 2.0)]
 
     # ----- pieces shared with Brown-Conrady -----
     @classmethod

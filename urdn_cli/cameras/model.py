@@ -14,6 +14,7 @@ import math
 from collections.abc import Callable
 from typing import ClassVar
 
+import numpy as np
 import torch
 
 Tensor = torch.Tensor
@@ -54,10 +55,10 @@ class CameraModel:
     name: ClassVar[str]
     params: ClassVar[tuple[str, ...]]
     aliases: ClassVar[tuple[str, ...]] = ()
-    #: models whose unprojection is an iterative solve (and so worth a lookup table)
-    iterative: ClassVar[bool] = False
-    #: True when the model maps rays past 90° (fisheye models)
+    #: True when the model maps rays past 90° (fisheye models); a narrow one only holds θ < 90°
     wide: ClassVar[bool] = False
+    #: fitting bounds (lo, hi) by parameter name, beyond fx, fy >= 1e-3 (see ``param_bounds``)
+    limits: ClassVar[dict[str, tuple[float, float]]] = {}
     #: True when ``stored_rays`` starts from its ``guess`` (lookup tables then bake coarse to fine)
     uses_guess: ClassVar[bool] = False
 
@@ -111,6 +112,42 @@ class CameraModel:
         back, ok = cls.project(p, stored.to(uv.dtype))
         d = back - uv
         return stored, valid & ok, d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
+
+    # ----- fitting (calib/fit.py): the smooth objective, its bounds and its starts -----
+    @classmethod
+    def unmasked_project(cls, p: Tensor, points: Tensor) -> Tensor:
+        """The projection formula without its domain mask, smooth in ``p``: points ``(N, 3)`` ->
+        pixels ``(N, 2)``; ``p`` is ``(P,)`` or ``(P, N)`` (one parameter column per point, which is
+        how the fit's Jacobian is taken). Equal to ``project`` inside the domain."""
+        raise NotImplementedError
+
+    @classmethod
+    def param_bounds(cls) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds ``(P,)`` that keep fitted parameters inside ``validate``."""
+        lo = np.full(len(cls.params), -np.inf)
+        hi = np.full(len(cls.params), np.inf)
+        for i, n in enumerate(cls.params):
+            if n in ("fx", "fy"):
+                lo[i] = 1e-3
+            if n in cls.limits:
+                lo[i], hi[i] = cls.limits[n]
+        return lo, hi
+
+    @classmethod
+    def guesses(cls, f: tuple[float, float], c: tuple[float, float], rays: np.ndarray,
+                uv: np.ndarray) -> list[list[float]]:
+        """Starting parameter vectors (canonical order) for a fit to unit rays ``(N, 3)`` seen at
+        pixels ``(N, 2)``; ``f`` = (fx, fy) near the axis in pixels per radian, ``c`` = (cx, cy)."""
+        raise NotImplementedError
+
+    @classmethod
+    def initial_guesses(cls, f: tuple[float, float], c: tuple[float, float], rays: np.ndarray,
+                        uv: np.ndarray) -> list[np.ndarray]:
+        """``guesses`` as float64 ``(P,)`` arrays moved just inside ``param_bounds``."""
+        lo, hi = cls.param_bounds()
+        lo = np.array([v + 1e-9 * (abs(v) + 1) if math.isfinite(v) else v for v in lo])
+        hi = np.array([v - 1e-9 * (abs(v) + 1) if math.isfinite(v) else v for v in hi])
+        return [np.clip(np.asarray(s, dtype=np.float64), lo, hi) for s in cls.guesses(f, c, rays, uv)]
 
     # ----- parameter handling -----
     @classmethod
@@ -199,6 +236,13 @@ class RadialModel(CameraModel):
         return torch.stack([u, v], -1), valid
 
     @classmethod
+    def unmasked_project(cls, p: Tensor, points: Tensor) -> Tensor:
+        fx, fy, cx, cy = cls.focal(p)
+        rho = safe_norm(points[:, :2])
+        s = cls.radius(p, torch.atan2(rho, points[:, 2])) / rho
+        return torch.stack([cx + fx * s * points[:, 0], cy + fy * s * points[:, 1]], -1)
+
+    @classmethod
     def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP:
         """Closed form through r(θ) and r′(θ): with ρ = √(x² + y²), n² = ρ² + z², s = r/ρ,
         u = cx + fx·s·x, ∂s/∂x = x·k, ∂s/∂y = y·k with k = (r′·z/n² − s)/ρ², ∂s/∂z = −r′/n²."""
@@ -246,6 +290,22 @@ class RadialModel(CameraModel):
         ray = torch.where((r > TINY).unsqueeze(-1), ray, axis)
         ray = torch.where(valid.unsqueeze(-1), ray, axis)
         return ray, valid
+
+
+def incidence(rays: np.ndarray) -> np.ndarray:
+    """θ ``(N,)``, the angle of each ray ``(N, 3)`` to +z."""
+    return np.arctan2(np.hypot(rays[:, 0], rays[:, 1]), rays[:, 2])
+
+
+def focal_radius(uv: np.ndarray, f: tuple[float, float], c: tuple[float, float]) -> np.ndarray:
+    """Distance ``(N,)`` of pixels ``(N, 2)`` from ``c`` in focal units (x by fx, y by fy)."""
+    return np.hypot((uv[:, 0] - c[0]) / f[0], (uv[:, 1] - c[1]) / f[1])
+
+
+def lstsq(basis: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Coefficients ``(K,)`` of the linear least-squares fit ``basis (N, K) @ k ≈ target (N,)``."""
+    k, *_ = np.linalg.lstsq(basis, target, rcond=None)
+    return k
 
 
 def scaled_radial_uv(x: Tensor, y: Tensor, s: Tensor, valid: Tensor, focal: tuple[float, float, float, float],

@@ -6,17 +6,29 @@ The inverse is safeguarded Newton on θ (never per-pixel polynomial roots).
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import torch
 
-from .model import RadialModel, Tensor
+from .model import RadialModel, Tensor, focal_radius, incidence, lstsq
 
 
 class Polynomial(RadialModel):
     name = "polynomial"
     params = ("k1", "k2", "k3", "k4", "cx", "cy", "aspect_ratio")
     aliases = ("radial_poly", "woodscape")
-    iterative = True
     wide = True
+    limits = {"k1": (1e-6, math.inf), "aspect_ratio": (1e-6, math.inf)}
+
+    @classmethod
+    def guesses(cls, f, c, rays, uv) -> list[list[float]]:
+        """An equidistant lens, and k1..k4 from a linear fit of the radial profile in pixels."""
+        (fx, fy), (cx, cy) = f, c
+        th = incidence(rays)
+        k = lstsq(np.stack([th, th**2, th**3, th**4], -1), focal_radius(uv, f, c) * fx)
+        k[0] = max(k[0], 1e-3)
+        return [[fx, 0, 0, 0, cx, cy, fy / fx], [*k, cx, cy, fy / fx]]
 
     @classmethod
     def focal(cls, p: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:

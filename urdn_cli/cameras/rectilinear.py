@@ -31,6 +31,15 @@ class Rectilinear(RadialModel):
         return math.pi / 2
 
     @classmethod
+    def unmasked_project(cls, p: Tensor, points: Tensor) -> Tensor:
+        z = points[:, 2]
+        return torch.stack([p[0] * points[:, 0] / z + p[2], p[1] * points[:, 1] / z + p[3]], -1)
+
+    @classmethod
+    def guesses(cls, f, c, rays, uv) -> list[list[float]]:
+        return [[*f, *c]]
+
+    @classmethod
     def project(cls, p: Tensor, points: Tensor) -> tuple[Tensor, Tensor]:
         """``(..., 3) -> (..., 2), (...)``: u = fx·x/z + cx. Valid for z > 0."""
         fx, fy, cx, cy = cls.focal(p)

@@ -15,6 +15,10 @@ class Stereographic(RadialModel):
     wide = True
 
     @classmethod
+    def guesses(cls, f, c, rays, uv) -> list[list[float]]:
+        return [[*f, *c]]
+
+    @classmethod
     def radius(cls, p: Tensor, theta: Tensor) -> Tensor:
         return 2.0 * torch.tan(0.5 * theta)
 

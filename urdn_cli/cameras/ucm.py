@@ -19,6 +19,13 @@ class UCM(RadialModel):
     params = ("fx", "fy", "cx", "cy", "xi")
     aliases = ("omni", "unified")
     wide = True
+    limits = {"xi": (0.0, math.inf)}
+
+    @classmethod
+    def guesses(cls, f, c, rays, uv) -> list[list[float]]:
+        """ξ across the family (0: pinhole-like … 2), each with the focal length matching near the axis."""
+        (fx, fy), (cx, cy) = f, c
+        return [[fx * (1 + xi), fy * (1 + xi), cx, cy, xi] for xi in (0.0, 0.5, 1.0, 2.0)]
 
     @classmethod
     def radius(cls, p: Tensor, theta: Tensor) -> Tensor:
