@@ -129,7 +129,7 @@ def test_native_resolution_scores_each_scale_with_its_own_rays(tmp_path):
     out = tr.run()
     assert out["steps"] == 2 and out["skipped_steps"] == 0 and out["nonfinite_steps"] == 0
     assert [(g.camera.width, g.camera.height) for g in tr.geoms] == [(64, 32), (32, 16), (16, 8), (8, 4)]
-    (table,) = (tmp_path / "luts").glob("*.h5")
+    (table,) = (tmp_path / "luts" / "auto").glob("rectilinear-64x32-s4-*.h5")  # training's own, content-keyed
     with h5py.File(table) as f:
         assert sum(k.startswith("scale_") for k in f) >= 4
     recs = [r for r in read_metrics(tmp_path / "r" / "metrics.jsonl") if "loss" in r]
