@@ -61,9 +61,10 @@ def work_per_sequence(layout: str, frames: int) -> tuple[int, int]:
 
 
 def frames_for_budget(seconds: float, per_render: float, per_sweep: float, layout: str, sequences: int,
-                      most: int, least: int = 6, overhead: float = 1.15) -> int:
+                      most: int, least: int = 6, overhead: float = 1.3) -> int:
     """The frames per sequence (``least`` .. ``most``) whose rendering fits in ``seconds``, given the measured
-    seconds per render and per LiDAR sweep; ``overhead`` covers writing the files."""
+    seconds per render and per LiDAR sweep; ``overhead`` covers writing the files and the probe's optimism
+    (on a busy 2-core machine synthesis took 1.3× the probe's estimate)."""
     def cost(n: int) -> float:
         renders, sweeps = work_per_sequence(layout, n)
         return overhead * sequences * (renders * per_render + sweeps * per_sweep)

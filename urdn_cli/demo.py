@@ -284,6 +284,9 @@ def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequence
             share = cpu_share(stamps[-1][1] - stamps[1][1], stamps[-1][0] - stamps[1][0], torch.get_num_threads())
             if is_busy(share):
                 notes.append(f"busy machine: the first training steps got {share:.0%} of the core(s) they ran on")
+            # the step that crosses the deadline ends past it, and the final validation and save follow:
+            # aim one measured step earlier
+            train_deadline -= per_step
             steps = done + max(1, int(SCHEDULE_FILL * (train_deadline - clock()) / max(per_step, 1e-3)))
             _say(log, f"[{preset}] ~{per_step:.2f} s/step measured over steps 2..{done}: a {steps}-step schedule"
                       + "".join(f"; {note}" for note in notes))

@@ -53,11 +53,12 @@ def test_reuse_needs_the_same_options_and_frames_in_range():
 
 def test_frames_are_sized_to_the_budget():
     assert work_per_sequence("kitti", 30) == (62, 32) and work_per_sequence("woodscape", 30) == (31, 30)
-    # KITTI layout, 5 sequences, 0.1 s a render, 0.05 s a sweep: 30 frames cost 1.15·5·(6.2 + 1.6) = 44.85 s
-    assert frames_for_budget(45.0, 0.1, 0.05, "kitti", 5, 30) == 30
+    # KITTI layout, 5 sequences, 0.1 s a render, 0.05 s a sweep: 30 frames cost 1.3·5·(6.2 + 1.6) = 50.7 s
+    assert frames_for_budget(51.0, 0.1, 0.05, "kitti", 5, 30) == 30
+    assert frames_for_budget(50.0, 0.1, 0.05, "kitti", 5, 30) == 29
     n = frames_for_budget(20.0, 0.1, 0.05, "kitti", 5, 30)
-    cost = lambda k: 1.15 * 5 * ((2 * k + 2) * 0.1 + (k + 2) * 0.05)  # noqa: E731
-    assert cost(n) <= 20.0 < cost(n + 1) and n == 12
+    cost = lambda k: 1.3 * 5 * ((2 * k + 2) * 0.1 + (k + 2) * 0.05)  # noqa: E731
+    assert cost(n) <= 20.0 < cost(n + 1) and n == 11
     assert frames_for_budget(0.5, 0.1, 0.05, "kitti", 5, 30) == 6  # never fewer than `least`
     assert frames_for_budget(0.5, 0.1, 0.05, "woodscape", 5, 4, least=4) == 4
 

@@ -30,6 +30,7 @@ def test_demo_one_camera_writes_a_report(tmp_path):
     assert res.exit_code == 0, res.output + res.stderr
     summary = json.loads(res.stdout)
     assert summary["report"] == str(out / "report.md")
+    assert summary["budget_seconds"] == 3.0 and summary["wall_seconds"] > 0
     assert "[kitti] synthesising 4×6 frames" in res.stderr  # log lines are text, not rich markup
     m = summary["cameras"][0]["metrics"]
     assert 0 < m["abs_rel"] < 10 and 0 <= m["a1"] <= 1
@@ -122,11 +123,11 @@ def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     assert (root / "kitti" / "data" / manifest.NAME).stat().st_mtime_ns == stamp
     assert "| kitti | 6 (reused) |" in (root / "report.md").read_text()
 
-    # 5 s steps: the first 6 (30 s) time the run, which resumes with the schedule sized to 90 % of the
-    # 12.15 s left (2 more steps) and ends with that schedule, before the deadline
+    # 5 s steps: the first 6 (30 s) time the run, which resumes aiming one step before the deadline
+    # (37.15 s) with the schedule sized to 90 % of the 7.15 s left (1 more step) and ends with it
     clock = StepClock(5.0)
     _, (timed,) = run_demo(root, 1.0, ["kitti"], sequences=4, frames=6, jobs=1, clock=clock,
                            progress=clock.progress([]))
-    assert timed.reused and timed.steps == 8 and not timed.deadline_reached
+    assert timed.reused and timed.steps == 7 and not timed.deadline_reached
     notes = [r.get("note", "") for r in read_metrics(timed.run_dir / "metrics.jsonl")]
-    assert any(n.startswith("schedule length changed from ") and n.endswith(" to 8 steps") for n in notes)
+    assert any(n.startswith("schedule length changed from ") and n.endswith(" to 7 steps") for n in notes)

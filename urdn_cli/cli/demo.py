@@ -50,8 +50,10 @@ def demo(
 
         report, results = run_demo(folder, minutes, camera or None, seed, log=log, progress=progress,
                                    sequences=sequences, frames=frames, jobs=jobs, started=started)
+    wall = time.monotonic() - started
     if json_out:
-        print_json({"report": str(report), "cameras": [
+        print_json({"report": str(report), "budget_seconds": 60.0 * minutes, "wall_seconds": round(wall, 1),
+                    "cameras": [
             {"preset": r.preset, "metrics": r.report["metrics"], "checkpoint": str(r.checkpoint),
              "steps": r.steps, "best_constant_abs_rel": r.best_constant_abs_rel, "seconds": r.spent,
              "frames": r.frames, "reused_data": r.reused, "deadline_reached": r.deadline_reached,
@@ -72,4 +74,5 @@ def demo(
         phases = ", ".join(f"{k} {v:.0f} s" for k, v in r.spent.items())
         c.print(f"{r.preset}: {phases}; {r.steps} steps" + (" (stopped at the deadline)" if r.deadline_reached else "")
                 + "".join(f"; {n}" for n in r.notes), markup=False, highlight=False)
-    c.print(f"report: {report}")
+    c.print(f"budget {60 * minutes:.0f} s, wall time {wall:.0f} s; report: {report}", markup=False,
+            highlight=False)
