@@ -5,6 +5,7 @@ before it writes and knows a run by its camera's content; an interrupted epoch f
 from __future__ import annotations
 
 import builtins
+import json
 import random
 import re
 from pathlib import Path
@@ -199,6 +200,11 @@ def test_payload_checkpoint_is_refused_by_eval_and_creates_nothing(run, tmp_path
     assert r.exit_code == 2 and "refused" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not marker.exists()
     assert sorted(str(p) for p in tmp_path.rglob("*")) == sorted([*before, str(bad)])
+    # the small model.pt is all eval needs
+    r = CliRunner().invoke(app, ["eval", "--data", str(root), "--checkpoint", str(run / "checkpoints" / "model.pt"),
+                                 "--no-cache", "--json"])
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["n_images"] == 2
 
 
 def test_payload_checkpoint_is_refused_by_resume_and_creates_nothing(run, tmp_path):
