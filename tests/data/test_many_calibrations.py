@@ -42,7 +42,8 @@ def test_three_dates_two_cameras_are_six_calibrations(kitti_dates):
     assert sorted(ds.cameras) == sorted(f"{d}/{c}/raw" for d in KITTI_DATES[:3] for c in ("02", "03"))
     assert len({c.geometry_sha256() for c in ds.cameras.values()}) == 6
     # names follow the date where cameras would share one (a user's luts/<name>_WxH.h5 is one lens's)
-    assert [c.name for c in ds.calibrations][:3] == ["kitti_02_2011_09_26", "kitti_03_2011_09_26", "kitti_02_2011_09_28"]
+    names = [c.name for c in ds.calibrations]
+    assert names[:3] == ["kitti_02_2011_09_26", "kitti_03_2011_09_26", "kitti_02_2011_09_28"]
     calibs = {ds[i]["calib"] for i in range(len(ds))}
     assert calibs == set(range(6))
     for i in range(len(ds)):  # each item's index names its own date and camera
