@@ -75,7 +75,7 @@ def dataset(tmp_path_factory) -> Path:
 
 def _train_cmd(data: Path, run: Path, *extra) -> list[str]:
     return urdn("train", "--preset", "tiny", "--data", data, "--run-dir", run, "--quiet", "--set", "data.size=64x32",
-                "--set", "optim.batch_size=2", "--set", "optim.max_steps=3", "--set", "run.validate=false",
+                "--set", "optim.batch_size=2", "--set", "optim.max_steps=2", "--set", "run.validate=false",
                 "--set", "run.log_every=1", *extra)
 
 
@@ -102,9 +102,9 @@ def test_two_trainings_into_one_run_folder(tmp_path, dataset):
     cmd = _train_cmd(dataset, run)
     one_success_one_refusal(both(cmd, cmd, tmp_path), "another urdn process is writing this run folder",
                             "already holds a run")
-    assert load_checkpoint(run / "checkpoints" / "last.pt").step == 3
+    assert load_checkpoint(run / "checkpoints" / "last.pt").step == 2
     steps = [line for line in (run / "metrics.jsonl").read_text().splitlines() if '"step"' in line]
-    assert len(steps) == 3  # one run's lines, not two interleaved
+    assert len(steps) == 2  # one run's lines, not two interleaved
     assert leftovers(tmp_path) == []
 
 
@@ -152,4 +152,4 @@ def test_train_killed_then_resumed(tmp_path, dataset):
     r = subprocess.run(again, cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     assert leftovers(tmp_path) == [], f"seed {SEED + 3}, kill after {delay:.2f} s"
-    assert load_checkpoint(run / "checkpoints" / "last.pt").step == 3
+    assert load_checkpoint(run / "checkpoints" / "last.pt").step == 2
