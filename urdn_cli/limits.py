@@ -27,6 +27,23 @@ def check_side(size: Sequence[int], what: str = "--size") -> tuple[int, int]:
     return w, h
 
 
+def parse_size(text: object, what: str = "--size", where: object | None = None,
+               error: type[UserError] = UserError, also: str = "") -> tuple[int, int]:
+    """The one ``WxH`` parser: ``"608x224"`` -> (608, 224), both in 1..MAX_SIDE. Otherwise ``error``
+    (a UserError class) naming ``what`` (and the file ``where``); ``also`` names other accepted
+    spellings in the message (e.g. ``" or auto"``)."""
+    try:
+        w, h = str(text).lower().split("x")
+        size = int(w), int(h)
+    except ValueError:
+        raise error(f"{what} must be WxH (e.g. 608x224){also}, got {text!r}", where) from None
+    if size[0] <= 0 or size[1] <= 0:
+        raise error(f"{what} must be positive, got {text!r}", where)
+    if max(size) > MAX_SIDE:
+        raise error(f"{what}: {size[0]}x{size[1]} is outside the limit of 1..{MAX_SIDE} px a side", where)
+    return size
+
+
 def available_memory() -> int | None:
     """Bytes of memory available to a new allocation now (None when unknown)."""
     try:

@@ -137,3 +137,26 @@ def test_woodscape_bad(tmp_path):
         read_camera(write(tmp_path, "b.json", WOODSCAPE_FV.replace("0.5941767906169857,", "")))
     with pytest.raises(UserError, match="not supported"):
         read_camera(write(tmp_path, "c.json", WOODSCAPE_FV.replace('"radial_poly"', '"mei"')))
+
+
+def test_one_quaternion_conversion_matches_scipy_and_the_synthetic_presets_use_it():
+    """calib._values' quaternion <-> matrix (x, y, z, w, scalar last) agrees with scipy's Rotation on
+    random rotations (including ones near 180°, where Shepperd's branches switch), with w >= 0; the
+    synthetic presets (WoodScape's mount) go through the same functions."""
+    from scipy.spatial.transform import Rotation
+
+    from urdn_cli.calib import _values as V
+    from urdn_cli.data.synthetic import presets as P
+
+    rots = Rotation.random(200, random_state=3)
+    axes = np.random.default_rng(1).normal(size=(50, 3))
+    near_pi = Rotation.from_rotvec(axes / np.linalg.norm(axes, axis=1, keepdims=True) * (np.pi - 1e-3))
+    for r in list(rots) + list(near_pi) + [Rotation.from_rotvec([0, np.pi, 0])]:
+        R = r.as_matrix()
+        q = V.matrix_to_quat(R)
+        ref = r.as_quat()
+        ref = ref if ref[3] >= 0 else -ref
+        np.testing.assert_allclose(q, ref, atol=1e-12)
+        np.testing.assert_allclose(V.quat_to_matrix(r.as_quat()), R, atol=1e-12)
+    assert P.quat_to_matrix is V.quat_to_matrix and P.matrix_to_quat is V.matrix_to_quat
+    assert P.rigid is V.from_rt

@@ -87,3 +87,24 @@ def test_best_constant_minimises_monodepth2s_image_averaged_abs_rel():
     # so c = 1, abs_rel = (0 + 1/2 + 3/4)/3 (c = 2 would give (1 + 0 + 1/2)/3)
     one = best_constant([np.array([1.0, 2.0, 4.0])])
     assert one["value_m"] == 1.0 and one["abs_rel"] == pytest.approx((0 + 1 / 2 + 3 / 4) / 3)
+
+
+def test_one_best_constant_for_eval_and_validation():
+    """Training's validation reports the floor through the same function as ``urdn eval`` (weighted per
+    image), and its a1 is the Eigen a1 of the constant prediction averaged over images."""
+    import inspect
+
+    from urdn_cli.evaluate import metrics, pipeline
+    from urdn_cli.train import validate
+
+    assert pipeline.best_constant is metrics.best_constant
+    assert not hasattr(validate, "best_constant") and "metrics import best_constant" in inspect.getsource(validate)
+    gts = [np.array([1.0, 2.0, 4.0]), np.array([30.0, 31.0, 29.0, 50.0, 3.0])]
+    got = metrics.best_constant(gts)
+    c = got["value_m"]
+    ref = np.mean([metrics.compute_errors(g, np.full_like(g, c))["a1"] for g in gts])
+    assert got["a1"] == pytest.approx(ref, rel=1e-12)
+    # the 1/N_i weights matter: one near pixel outweighs a 20-pixel image per image, not per pixel
+    gts = [np.array([0.5]), np.linspace(1.0, 1.5, 20)]
+    g = np.concatenate(gts)
+    assert metrics.best_constant(gts)["value_m"] == 0.5 and metrics.weighted_median(g, 1.0 / g) > 1.0

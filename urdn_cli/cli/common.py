@@ -45,18 +45,10 @@ def handle_errors(fn: F) -> F:
 
 
 def parse_size(text: str, what: str = "--size") -> tuple[int, int]:
-    """``"608x224"`` -> (608, 224); UserError naming the option otherwise (also beyond
-    ``limits.MAX_SIDE`` px a side)."""
-    try:
-        w, h = str(text).lower().split("x")
-        size = int(w), int(h)
-    except ValueError:
-        raise UserError(f"{what} must be WxH, e.g. 608x224, got {text!r}") from None
-    if size[0] <= 0 or size[1] <= 0:
-        raise UserError(f"{what} must be positive, got {text!r}")
-    from ..limits import check_side
+    """``"608x224"`` -> (608, 224); UserError naming the option otherwise (``limits.parse_size``)."""
+    from ..limits import parse_size as parse
 
-    return check_side(size, what)
+    return parse(text, what)
 
 
 def finite_option(value: float | None, what: str) -> float | None:

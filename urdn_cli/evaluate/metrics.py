@@ -68,3 +68,16 @@ def weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
     order = np.argsort(values)
     cw = np.cumsum(weights[order])
     return float(values[order][np.searchsorted(cw, 0.5 * cw[-1])])
+
+
+def best_constant(gts: list[np.ndarray]) -> dict:
+    """The floor a model must beat: the one depth c that minimises abs_rel as Monodepth2 averages it
+    (per image, then over images), on the valid ground-truth values of each image ``gts`` [(N_i,)]:
+    the median of all values weighted by 1/(g·N_i). Returns {"value_m": c, "abs_rel": its abs_rel,
+    "a1": its δ < 1.25}. ``urdn eval`` and training's validation both report it."""
+    gts = [np.asarray(x, dtype=np.float64) for x in gts if len(x)]
+    g = np.concatenate(gts)
+    c = weighted_median(g, np.concatenate([np.full(len(x), 1.0 / len(x)) for x in gts]) / g)
+    abs_rel = float(np.mean([np.mean(np.abs(c - x) / x) for x in gts]))
+    a1 = float(np.mean([np.mean(np.maximum(x / c, c / x) < 1.25) for x in gts]))
+    return {"value_m": c, "abs_rel": abs_rel, "a1": a1}

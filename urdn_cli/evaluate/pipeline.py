@@ -13,7 +13,7 @@ import numpy as np
 
 from ..errors import UserError
 from . import sources as S
-from .metrics import METRICS, mean_errors
+from .metrics import METRICS, best_constant, mean_errors
 from .protocol import Protocol, evaluate_image
 
 REPORT_FORMAT = "urdn-eval/1"
@@ -222,18 +222,6 @@ def by_calibration(per_image: list[dict], gts: dict[str, list[np.ndarray]]) -> d
         if gts.get(key):
             out[key]["best_constant"] = best_constant(gts[key])
     return out
-
-
-def best_constant(gts: list[np.ndarray]) -> dict:
-    """The one depth c that minimises abs_rel as Monodepth2 averages it (per image, then over images),
-    on the ground truth values the protocol kept, ``gts`` [(N_i,)]: the median of all values weighted
-    by 1/(g·N_i). Returns {"value_m": c, "abs_rel": its abs_rel} (the floor a model must beat)."""
-    from .metrics import weighted_median
-
-    g = np.concatenate(gts).astype(np.float64)
-    c = weighted_median(g, np.concatenate([np.full(len(x), 1.0 / max(len(x), 1)) for x in gts]) / g)
-    abs_rel = float(np.mean([np.mean(np.abs(c - x) / x) for x in gts if len(x)]))
-    return {"value_m": c, "abs_rel": abs_rel}
 
 
 def _cfg_get(cfg, key: str, default):

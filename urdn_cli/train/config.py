@@ -246,18 +246,13 @@ def _coerce(section: str, key: str, value: Any, where: str) -> Any:
 
 
 def parse_size(text: str, where: str = "") -> tuple[int, int]:
-    """``"192x64"`` -> (192, 64); ConfigError naming data.size otherwise."""
-    try:
-        w, h = str(text).lower().split("x")
-        size = int(w), int(h)
-    except ValueError:
-        raise ConfigError(f"data.size must be WxH (e.g. 608x224) or auto, got {text!r}", where or None) from None
+    """``"192x64"`` -> (192, 64) (``limits.parse_size``, then multiples of 32); ConfigError naming
+    data.size otherwise."""
+    from ..limits import parse_size as parse
+
+    size = parse(text, "data.size", where or None, ConfigError, " or auto")
     if size[0] < 32 or size[1] < 32 or size[0] % 32 or size[1] % 32:
         raise ConfigError(f"data.size must be multiples of 32 of at least 32x32, got {text!r}", where or None)
-    from ..limits import MAX_SIDE
-
-    if max(size) > MAX_SIDE:
-        raise ConfigError(f"data.size must be at most {MAX_SIDE} px a side, got {text!r}", where or None)
     return size
 
 

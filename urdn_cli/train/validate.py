@@ -7,8 +7,8 @@ no dense ground truth) the frame's LiDAR scan projected through that frame's own
 window the network sees). Predictions are
 resized to the ground-truth resolution (bilinear) and compared in the network's own quantity
 (z-depth or distance along the ray), clipped to the model's depth range. Alongside, the best
-constant predictor: the single value c minimising abs rel over every valid pixel of the split
-(the 1/g-weighted median of the ground truth), as the floor a model must beat to show it learnt.
+constant predictor (``evaluate.metrics.best_constant``, the same floor ``urdn eval`` reports: the
+single value c minimising the image-averaged abs rel), as the floor a model must beat to show it learnt.
 """
 
 from __future__ import annotations
@@ -25,14 +25,6 @@ def compute_errors(gt: np.ndarray, pred: np.ndarray) -> dict[str, float]:
     from ..evaluate.metrics import compute_errors as ce
 
     return {k: float(v) for k, v in ce(gt, pred).items()}
-
-
-def best_constant(gts: list[np.ndarray]) -> float:
-    """argmin_c Σ|g − c|/g over all pixels: the median of g weighted by 1/g."""
-    from ..evaluate.metrics import weighted_median
-
-    g = np.concatenate(gts)
-    return weighted_median(g, 1.0 / g)
 
 
 def ground_truth(item: dict, output: str, dataset_root=None, raw: bool = True) -> np.ndarray | None:
@@ -152,13 +144,12 @@ def validate(
     if not per:
         return None
     metrics = {k: float(np.mean([e[k] for e in per])) for k in per[0]}
-    c = best_constant(gts)
-    const = {k: float(np.mean([compute_errors(g, np.full_like(g, c))[k] for g in gts])) for k in ("abs_rel", "a1")}
+    from ..evaluate.metrics import best_constant
     return {
         "n_images": len(per),
         "ground_truth": cache.get("source", "dense"),
         "quantity": output,
         "median_scaling": False,
         "metrics": metrics,
-        "best_constant": {"value_m": c, **const},
+        "best_constant": best_constant(gts),
     }

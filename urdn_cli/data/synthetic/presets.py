@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...calib._values import from_rt as rigid
+from ...calib._values import matrix_to_quat, quat_to_matrix  # noqa: F401 (the writer's matrix_to_quat)
 from ...cameras import Camera
 
 # ---- KITTI 2011_09_26, calib_cam_to_cam.txt (calib_time 09-Jan-2012 13:57:47) ----
@@ -92,38 +94,6 @@ WOODSCAPE_FV = dict(
 )
 
 PRESETS = ("kitti", "kitti_rect", "woodscape_fv")
-
-
-def rigid(R, t) -> np.ndarray:
-    """4×4 from a 3×3 rotation (or 9 row-major values) and a translation (3,)."""
-    T = np.eye(4)
-    T[:3, :3] = np.asarray(R, dtype=np.float64).reshape(3, 3)
-    T[:3, 3] = np.asarray(t, dtype=np.float64).reshape(3)
-    return T
-
-
-def quat_to_matrix(q) -> np.ndarray:
-    """Unit quaternion (x, y, z, w), scalar last -> 3×3 rotation."""
-    x, y, z, w = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def matrix_to_quat(R) -> np.ndarray:
-    """3×3 rotation -> unit quaternion (x, y, z, w) with w >= 0."""
-    R = np.asarray(R, dtype=np.float64)
-    w = np.sqrt(max(0.0, 1 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
-    x = np.sqrt(max(0.0, 1 + R[0, 0] - R[1, 1] - R[2, 2])) / 2
-    y = np.sqrt(max(0.0, 1 - R[0, 0] + R[1, 1] - R[2, 2])) / 2
-    z = np.sqrt(max(0.0, 1 - R[0, 0] - R[1, 1] + R[2, 2])) / 2
-    x = np.copysign(x, R[2, 1] - R[1, 2])
-    y = np.copysign(y, R[0, 2] - R[2, 0])
-    z = np.copysign(z, R[1, 0] - R[0, 1])
-    q = np.array([x, y, z, w])
-    return q / np.linalg.norm(q)
 
 
 def kitti_T_cam00_from_velo() -> np.ndarray:
