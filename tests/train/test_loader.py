@@ -139,3 +139,26 @@ def test_resume_with_workers_is_bit_exact_and_worker_count_free(tmp_path):
     lb = [r["loss"] for r in read_metrics(tmp_path / "b" / "metrics.jsonl") if "loss" in r]
     assert la == lb and len(la) == 4
     assert all(0 <= r["data_wait"] <= 1 for r in read_metrics(tmp_path / "a" / "metrics.jsonl") if "loss" in r)
+
+
+class Broken(RandomItems):
+    def __getitem__(self, i):
+        from urdn_cli.errors import UserError
+
+        if i == 3:
+            raise UserError("cannot decode image (corrupt or not an image)", "/data/x/0000000003.png")
+        return super().__getitem__(i)
+
+
+@pytest.mark.parametrize("workers", [0, 2])
+def test_a_sample_that_fails_is_its_one_line_error_in_the_main_process(workers):
+    from urdn_cli.errors import UserError
+
+    loader = TrainLoader(Broken(8), 2, seed=0, workers=workers)
+    try:
+        with pytest.raises(UserError) as e:
+            for _ in loader.epoch(0):
+                pass
+        assert str(e.value) == "/data/x/0000000003.png: cannot decode image (corrupt or not an image)"
+    finally:
+        loader.close()

@@ -24,6 +24,8 @@ from collections.abc import Iterator
 import numpy as np
 import torch
 
+from ..errors import UserError
+
 #: most worker processes chosen automatically (decoding 3 PNGs per sample saturates a GPU well before)
 MAX_AUTO_WORKERS = 8
 
@@ -57,6 +59,14 @@ def seed_all(seed: int) -> None:
     torch.manual_seed(seed)
 
 
+class LoadError:
+    """A sample that could not be loaded (a ``UserError`` in a worker), carried to the main process
+    as its one-line message: the DataLoader would re-raise it with the worker's traceback inside."""
+
+    def __init__(self, message: str):
+        self.message = message
+
+
 class SeededItems(torch.utils.data.Dataset):
     """``dataset`` indexed by ``(i, seed)``: the global RNGs are reseeded with ``seed`` first."""
 
@@ -66,10 +76,13 @@ class SeededItems(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.dataset)
 
-    def __getitem__(self, key: tuple[int, int]) -> dict:
+    def __getitem__(self, key: tuple[int, int]) -> dict | LoadError:
         i, seed = key
         seed_all(seed)
-        return self.dataset[i]
+        try:
+            return self.dataset[i]
+        except UserError as e:
+            return LoadError(str(e))
 
 
 class EpochBatches(torch.utils.data.Sampler):
@@ -109,8 +122,12 @@ class EpochBatches(torch.utils.data.Sampler):
             yield [(order[k], sample_seed(self.seed, self.epoch, k, self.rank)) for k in range(b * bs, (b + 1) * bs)]
 
 
-def collate(items: list[dict]) -> dict:
-    """``default_collate`` plus ``mask_full`` (see the module docstring)."""
+def collate(items: list) -> dict | LoadError:
+    """``default_collate`` plus ``mask_full`` (see the module docstring); the first ``LoadError`` of
+    the batch instead when a sample failed."""
+    for it in items:
+        if isinstance(it, LoadError):
+            return it
     batch = torch.utils.data.default_collate(items)
     if "mask" in batch and torch.is_tensor(batch["mask"]):
         batch["mask_full"] = bool((batch["mask"] > 0.5).all())
@@ -141,8 +158,13 @@ class TrainLoader:
         return len(self.sampler)
 
     def epoch(self, epoch: int, start: int = 0) -> Iterator[dict]:
+        """The batches of ``epoch`` from batch ``start``; a sample that failed to load raises its
+        ``UserError`` (one line) here, in the main process."""
         self.sampler.set_epoch(epoch, start)
-        return iter(self.loader)
+        for batch in self.loader:
+            if isinstance(batch, LoadError):
+                raise UserError(batch.message)
+            yield batch
 
     def close(self) -> None:
         """Stop the worker processes (they also stop when the loader is garbage-collected)."""
