@@ -21,6 +21,7 @@ from urdn_cli.errors import UserError
 from urdn_cli.nets import DepthNet, load_predictor
 from urdn_cli.nets.checkpoint import (
     SCHEMA_VERSION,
+    Checkpoint,
     check_plain,
     load_checkpoint,
     rng_state,
@@ -46,7 +47,7 @@ def _cfg(tmp_path, *extra):
 def _train(tmp_path, run, cam=None, resume=False, stop_after=None, *extra):
     cam = cam or _cam()
     data = TrainData(SceneDataset(cam, n=6, seed=1), cam)
-    return Trainer(_cfg(tmp_path, *extra), run, data, resume=resume, show_progress=False).run(stop_after=stop_after)
+    return Trainer(_cfg(tmp_path, *extra), run, data, resume=resume).run(stop_after=stop_after)
 
 
 class Payload:
@@ -252,7 +253,7 @@ def test_resume_checks_before_it_writes(run, tmp_path):
                                "encoder_layers=18", "num_scales=4", f'luts="{tmp_path / "luts"}"'])
     data = TrainData(SceneDataset(_cam(), n=6, seed=1), _cam())
     with pytest.raises(UserError, match="preset 'tiny' \\(now 'paper'\\)"):
-        Trainer(cfg, run, data, resume=True, show_progress=False).run()
+        Trainer(cfg, run, data, resume=True).run()
     assert _stamps(run) == before
 
 
@@ -265,3 +266,21 @@ def test_resume_from_a_broken_last_pt_is_one_line(tmp_path, content):
         _train(tmp_path, tmp_path / "run", resume=True)
     assert "\n" not in str(e.value)
     assert not (tmp_path / "run" / "config.toml").exists()
+
+
+def test_numpy_values_are_saved_as_plain_data(tmp_path):
+    """A camera whose extrinsics hold numpy values is stored as numbers and tensors, not refused later."""
+    from urdn_cli.nets.checkpoint import to_plain
+
+    cam = {**_cam().to_dict(), "extrinsics": {"T_ref_from_cam": np.eye(4), "scale": np.float64(2.0)}}
+    with pytest.raises(ValueError, match="is a (ndarray|float64), not plain data"):
+        check_plain(cam)
+    with pytest.raises(ValueError, match="scale is a float64, not plain data"):
+        check_plain({"scale": np.float64(2.0)})
+    plain = to_plain(cam)
+    check_plain(plain)
+    assert plain["extrinsics"]["scale"] == 2.0 and type(plain["extrinsics"]["scale"]) is float
+    ck = Checkpoint(config={}, camera=cam, size=(64, 32), output="depth", depth_range=(0.1, 100.0),
+                    arch={"encoder_layers": 18}, models={"depth": {"w": torch.zeros(2)}})
+    back = load_checkpoint(ck.save(tmp_path / "c.pt"))
+    assert torch.equal(back.camera["extrinsics"]["T_ref_from_cam"], torch.eye(4, dtype=torch.float64))

@@ -78,7 +78,7 @@ def check_plain(obj: Any, where: str = "checkpoint") -> None:
             if type(o) is not torch.Tensor and not isinstance(o, torch.nn.Parameter):
                 raise ValueError(f"{name} is a {type(o).__name__}, not a plain tensor")
             continue
-        if isinstance(o, _PLAIN_SCALARS):
+        if isinstance(o, _PLAIN_SCALARS) and not isinstance(o, np.generic):  # np.float64 subclasses float
             continue
         if isinstance(o, list | tuple):
             stack.extend((f"{name}[{i}]", v) for i, v in enumerate(o))
@@ -90,6 +90,22 @@ def check_plain(obj: Any, where: str = "checkpoint") -> None:
                 stack.append((f"{name}.{k}", v))
             continue
         raise ValueError(f"{name} is a {type(o).__name__}, not plain data")
+
+
+def to_plain(obj: Any) -> Any:
+    """``obj`` with numpy scalars as Python numbers and numpy arrays as tensors (what a camera's
+    extrinsics or a config may hold); everything else as it is (dicts and lists rebuilt)."""
+    if isinstance(obj, np.generic):  # before the scalars: np.float64 is a float subclass
+        return obj.item()
+    if isinstance(obj, torch.Tensor) or isinstance(obj, _PLAIN_SCALARS):
+        return obj
+    if isinstance(obj, np.ndarray):
+        return torch.from_numpy(np.ascontiguousarray(obj))
+    if isinstance(obj, dict):
+        return {k: to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return type(obj)(to_plain(v) for v in obj)
+    return obj
 
 
 # ----- RNG state as plain data -----
@@ -194,7 +210,7 @@ class Checkpoint:
     # ----- files -----
     def save(self, path: str | Path) -> Path:
         """Write atomically (a temporary name beside ``path``, renamed on success)."""
-        d = self.to_dict()
+        d = to_plain(self.to_dict())
         check_plain(d)
         with atomic_path(path, suffix=".pt") as tmp:
             torch.save(d, tmp)

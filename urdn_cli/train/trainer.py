@@ -34,6 +34,7 @@ from ..nets.checkpoint import (
     load_weights,
     rng_state,
     set_rng_state,
+    to_plain,
 )
 from . import ddp
 from .config import TrainConfig
@@ -268,6 +269,7 @@ class Trainer:
         small ``model.pt`` (depth weights, camera, size, config, arch: what predict, eval and export need)."""
         if not self.dist.is_main:
             return
+        state = to_plain(state)  # numpy scalars or arrays (a camera's extrinsics) as numbers and tensors
         check_plain(state)
         for name in names:
             with atomic_path(self.ckpt_dir / name, suffix=".pt") as tmp:
