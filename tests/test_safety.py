@@ -325,3 +325,9 @@ def test_garbage_checkpoint_to_predict_is_exactly_one_line(tmp_path, content):
                                  "--out", str(tmp_path / "out")])
     one_error_line(r, str(tmp_path / "bad.pt"))
     assert not (tmp_path / "out").exists()
+
+
+def test_lock_file_of_a_folder_given_as_dot_or_with_a_slash(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert lock_path(".") == tmp_path.parent / f".{tmp_path.name}.lock"
+    assert lock_path("runs/tiny/") == tmp_path / "runs" / ".tiny.lock"

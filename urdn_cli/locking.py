@@ -23,7 +23,7 @@ from .errors import UserError
 def lock_path(target: str | os.PathLike) -> Path:
     """The lock file of ``target``: ``<folder>/.<name>.lock`` (beside it, so folders renamed into
     place are covered too)."""
-    target = Path(target)
+    target = Path(os.path.abspath(target))  # "." and "runs/tiny/" have a name and a parent too
     return target.parent / f".{target.name}.lock"
 
 
