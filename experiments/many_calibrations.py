@@ -61,7 +61,7 @@ def train(data: Path, run_dir: Path, steps: int, seed: int) -> dict:
     td = open_training_data(cfg)
     log(f"training on {len(td.train)} samples of {len(td.cameras)} calibrations for {steps} steps")
     t = time.perf_counter()
-    summary = Trainer(cfg, run_dir, td, show_progress=False).run()
+    summary = Trainer(cfg, run_dir, td).run()
     summary["train_seconds"] = time.perf_counter() - t
     summary["calibrations"] = len(td.cameras)
     write_text_atomic(done, json.dumps(summary, indent=2, default=str) + "\n")

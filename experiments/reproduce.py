@@ -64,7 +64,7 @@ def train(name: str, data: Path, out: Path, steps: int, seed: int, sets: list[st
     td = open_training_data(cfg)
     resume = (run_dir / "checkpoints" / "last.pt").exists()
     t0 = time.perf_counter()
-    summary = Trainer(cfg, run_dir, td, resume=resume, show_progress=False).run()
+    summary = Trainer(cfg, run_dir, td, resume=resume).run()
     summary["seconds"] = time.perf_counter() - t0
     write_text_atomic(done, json.dumps(summary, default=str))  # its presence marks the run finished
     return Path(summary["checkpoint"]), summary

@@ -32,3 +32,70 @@ def test_one_wxh_parser_for_options_config_and_limits(text, problem):
         config("608by224")
     with pytest.raises(ConfigError, match="multiples of 32"):
         config("100x64")
+
+
+def _imports(path, package: list[str]):
+    """(line, module) of every import in a file, function-local ones included; relative imports resolved
+    against ``package`` (the dotted parts of the file's package)."""
+    import ast
+
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                yield node.lineno, a.name
+        elif isinstance(node, ast.ImportFrom):
+            base = package[:len(package) - node.level + 1] if node.level else []
+            mod = ".".join(base + ([node.module] if node.module else []))
+            yield node.lineno, mod
+            for a in node.names:
+                yield node.lineno, f"{mod}.{a.name}"
+
+
+def _package_files():
+    from pathlib import Path
+
+    import urdn_cli
+
+    root = Path(urdn_cli.__file__).parent
+    for f in sorted(root.rglob("*.py")):
+        rel = f.relative_to(root)
+        yield rel, f, ["urdn_cli", *rel.with_suffix("").parts][:-1]  # the file's package
+
+
+def test_nothing_below_the_cli_imports_the_cli():
+    """The CLI is the top layer: no module of urdn_cli outside ``cli/`` and ``__main__`` imports
+    ``urdn_cli.cli`` (at module level or inside a function), so the library never reaches up."""
+    found = []
+    for rel, f, package in _package_files():
+        if rel.parts[0] == "cli" or rel.name == "__main__.py":
+            continue
+        found += [f"{rel}:{line} imports {m}" for line, m in _imports(f, package)
+                  if m == "urdn_cli.cli" or m.startswith("urdn_cli.cli.")]
+    assert found == []
+
+
+def test_the_import_graph_check_sees_relative_and_local_imports(tmp_path):
+    """The checker itself: a function-local ``from ..cli.common import console`` two levels down is
+    resolved to urdn_cli.cli.common (so the test above cannot pass by not looking)."""
+    f = tmp_path / "m.py"
+    f.write_text("def show():\n    from ..cli.common import console\n    import urdn_cli.cli.main as m\n")
+    got = list(_imports(f, ["urdn_cli", "train"]))
+    assert (2, "urdn_cli.cli.common") in got and (2, "urdn_cli.cli.common.console") in got
+    assert (3, "urdn_cli.cli.main") in got
+
+
+def test_cli_start_up_loads_no_numpy_torch_or_rich_progress():
+    """``urdn --help`` stays light: importing the app and rendering the root help in a fresh interpreter
+    loads none of numpy, torch, cv2, scipy, h5py (commands import them when they run); timing against a
+    bare typer app is benchmarks/bench_cli_startup.py."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nsys.argv = ['urdn', '--help']\nfrom urdn_cli.cli.main import app\n"
+            "try:\n    app()\nexcept SystemExit:\n    pass\n"
+            "print('LOADED:' + ','.join(m for m in ('numpy', 'torch', 'cv2', 'scipy', 'h5py', 'rich.progress') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "synth" in out.stdout and "train" in out.stdout  # the help was rendered
+    assert out.stdout.rsplit("LOADED:", 1)[1].strip() == ""

@@ -207,7 +207,7 @@ def probe_training(data: Path, size: tuple[int, int], scratch: Path, seed: int, 
     td = open_training_data(cfg)
     stamps: list[tuple[float, float]] = []
     # steps 1 and 2 pay for allocation, the LUT and the first sample PNG: time steps 3 .. probe + 2
-    Trainer(cfg, scratch, td, resume=False, show_progress=False,
+    Trainer(cfg, scratch, td, resume=False,
             on_step=lambda done, total: stamps.append((clock(), time.process_time()))).run(stop_after=probe + 2)
     shutil.rmtree(scratch, ignore_errors=True)
     wall, cpu = stamps[-1][0] - stamps[1][0], stamps[-1][1] - stamps[1][1]
@@ -276,7 +276,7 @@ def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequence
         t0 = clock()
         # the run's first steps time it (steps 1 and 2 pay for allocation and the first sample: timed from
         # step 2 on); it then goes on from last.pt with the one-cycle schedule sized to the time left
-        summary = Trainer(cfg, run_dir, td, resume=False, show_progress=False, on_step=timed,
+        summary = Trainer(cfg, run_dir, td, resume=False, on_step=timed,
                           deadline=train_deadline, clock=clock).run(stop_after=PROBE_STEPS)
         if summary["stopped_early"]:
             done = int(summary["steps"])
@@ -291,7 +291,7 @@ def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequence
             _say(log, f"[{preset}] ~{per_step:.2f} s/step measured over steps 2..{done}: a {steps}-step schedule"
                       + "".join(f"; {note}" for note in notes))
             cfg = train_config(data, train_size, steps, seed, extra)
-            summary = Trainer(cfg, run_dir, td, resume=True, show_progress=False, on_step=bar,
+            summary = Trainer(cfg, run_dir, td, resume=True, on_step=bar,
                               deadline=train_deadline, clock=clock).run()
         train_seconds = clock() - t0
     if bar is not None and summary["steps"]:

@@ -24,7 +24,7 @@ SCRIPT = textwrap.dedent(
     cam = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
     cfg = build("tiny", sets=["batch_size=2", "max_steps=2", "epochs=2", "log_every=1", "validate=false",
                               "sample_every=1000", f'luts="{out}/luts"'])
-    tr = Trainer(cfg, out + "/run", TrainData(SceneDataset(cam, n=4, seed=2), cam), show_progress=False)
+    tr = Trainer(cfg, out + "/run", TrainData(SceneDataset(cam, n=4, seed=2), cam))
     res = tr.run()
     rank = int(os.environ["RANK"])
     w = {k: v for k, v in tr.depth.state_dict().items()}

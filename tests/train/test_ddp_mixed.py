@@ -40,7 +40,7 @@ SCRIPT = textwrap.dedent(
     cfg = build("tiny", sets=["batch_size=2", "max_steps=2", "epochs=2", "log_every=1", "validate=false",
                               "sample_every=1000", f'luts="{out}/luts"'])
     data = Mixed([SceneDataset(a, n=4, seed=2), SceneDataset(b, n=4, seed=3)])
-    tr = Trainer(cfg, out + "/run", TrainData(data, a, cameras=[a, b]), show_progress=False)
+    tr = Trainer(cfg, out + "/run", TrainData(data, a, cameras=[a, b]))
     res = tr.run()
     rank = int(os.environ["RANK"])
     torch.save(dict(tr.depth.state_dict()), f"{out}/weights_{rank}.pt")

@@ -33,7 +33,7 @@ class FakeClock:
 def test_training_stops_at_the_first_step_past_the_deadline(tmp_path):
     cfg, data = _setup(tmp_path, max_steps=40)
     clock = FakeClock([1.0, 0.5, 30.0] + [1.0] * 40)  # a slow 3rd step overshoots the 10 s budget
-    res = Trainer(cfg, tmp_path / "run", data, show_progress=False, on_step=clock.step, deadline=110.0,
+    res = Trainer(cfg, tmp_path / "run", data, on_step=clock.step, deadline=110.0,
                   clock=clock).run()
     assert res["deadline_reached"] and not res["stopped_early"]
     assert res["steps"] == 3 and res["total_steps"] == 40  # the schedule was longer: the deadline ended it
@@ -44,11 +44,11 @@ def test_training_stops_at_the_first_step_past_the_deadline(tmp_path):
 def test_uneven_fast_steps_run_until_the_deadline_and_a_far_deadline_changes_nothing(tmp_path):
     cfg, data = _setup(tmp_path, max_steps=12)
     clock = FakeClock([0.25, 2.0] * 20)  # 0.25, 2.25, 2.5 s: past 2.3 s after step 3
-    res = Trainer(cfg, tmp_path / "a", data, show_progress=False, on_step=clock.step, deadline=102.3,
+    res = Trainer(cfg, tmp_path / "a", data, on_step=clock.step, deadline=102.3,
                   clock=clock).run()
     assert res["deadline_reached"] and res["steps"] == 3
     cfg, _ = _setup(tmp_path, max_steps=2)
     clock = FakeClock([0.25, 2.0] * 20)
-    res = Trainer(cfg, tmp_path / "b", data, show_progress=False, on_step=clock.step, deadline=1e9,
+    res = Trainer(cfg, tmp_path / "b", data, on_step=clock.step, deadline=1e9,
                   clock=clock).run()
     assert not res["deadline_reached"] and res["steps"] == 2

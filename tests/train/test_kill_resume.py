@@ -23,8 +23,7 @@ SCRIPT = textwrap.dedent(
     cam = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
     cfg = build("tiny", sets=["batch_size=2", "max_steps=4", "epochs=3", "checkpoint_every=1", "log_every=1",
                               "validate=false", "sample_every=1000", f'luts="{out}/luts"'])
-    Trainer(cfg, out + "/run", TrainData(SceneDataset(cam, n=6, seed=1), cam), resume=resume,
-            show_progress=False).run()
+    Trainer(cfg, out + "/run", TrainData(SceneDataset(cam, n=6, seed=1), cam), resume=resume).run()
     """
 )
 

@@ -123,13 +123,13 @@ def test_resume_with_workers_is_bit_exact_and_worker_count_free(tmp_path):
                                    "sample_every=1000", "validate=false", "data.cache=false", f"data.workers={workers}",
                                    "device=cpu", f'luts="{tmp_path / "luts"}"'])
 
-    a = Trainer(cfg(2), tmp_path / "a", data, show_progress=False)
+    a = Trainer(cfg(2), tmp_path / "a", data)
     assert a.run()["steps"] == 4 and a.workers == 2
-    Trainer(cfg(2), tmp_path / "b", data, show_progress=False).run(stop_after=2)
-    Trainer(cfg(2), tmp_path / "b", data, resume=True, show_progress=False).run()
+    Trainer(cfg(2), tmp_path / "b", data).run(stop_after=2)
+    Trainer(cfg(2), tmp_path / "b", data, resume=True).run()
     # another worker count gives the same run (each worker computes with one thread; loading in-process,
     # data.workers = 0, computes with the trainer's threads, whose float reductions may round otherwise)
-    Trainer(cfg(1), tmp_path / "c", data, show_progress=False).run()
+    Trainer(cfg(1), tmp_path / "c", data).run()
     w = {k: torch.load(tmp_path / k / "checkpoints" / "last.pt", weights_only=True)["models"] for k in "abc"}
     for k in ("b", "c"):
         for net in ("depth", "pose"):

@@ -144,7 +144,7 @@ def _trainer(tmp_path, *extra):
     cfg = build("tiny", sets=["batch_size=2", "max_steps=3", "epochs=3", "log_every=100", "sample_every=1000",
                               "checkpoint_every=100", "validate=false", "device=cpu", f'luts="{tmp_path / "luts"}"',
                               *extra])
-    return Trainer(cfg, tmp_path / "run", TrainData(SceneDataset(cam, n=6, seed=1), cam), show_progress=False)
+    return Trainer(cfg, tmp_path / "run", TrainData(SceneDataset(cam, n=6, seed=1), cam))
 
 
 @pytest.mark.parametrize("sets", [(), ("loss.resolution=native", "optim.grad_clip=1.0")])

@@ -190,7 +190,7 @@ def _trainer_models(tmp_path, preset_name, *sets):
 
     cam = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
     cfg = build(preset_name, sets=["device=cpu", *sets])
-    tr = Trainer(cfg, tmp_path / "run", TrainData(SceneDataset(cam, n=2, seed=1), cam), show_progress=False)
+    tr = Trainer(cfg, tmp_path / "run", TrainData(SceneDataset(cam, n=2, seed=1), cam))
     return cfg, tr._models()
 
 

@@ -49,13 +49,13 @@ def _weights(path):
 def test_resume_gives_the_same_weights(tmp_path):
     cam = _cam()
     data = TrainData(SceneDataset(cam, n=6, seed=1), cam)  # 3 steps per epoch: the resume is mid-epoch
-    a = Trainer(_cfg(tmp_path), tmp_path / "a", data, show_progress=False).run()
+    a = Trainer(_cfg(tmp_path), tmp_path / "a", data).run()
     assert a["steps"] == 4 and not a["stopped_early"]
-    b1 = Trainer(_cfg(tmp_path), tmp_path / "b", data, show_progress=False).run(stop_after=2)
+    b1 = Trainer(_cfg(tmp_path), tmp_path / "b", data).run(stop_after=2)
     assert b1["stopped_early"] and b1["steps"] == 2
     ck_mid, _ = _weights(tmp_path / "b" / "checkpoints" / "last.pt")
     assert (ck_mid["step"], ck_mid["epoch"], ck_mid["batch_in_epoch"]) == (2, 0, 2)
-    b2 = Trainer(_cfg(tmp_path), tmp_path / "b", data, resume=True, show_progress=False).run()
+    b2 = Trainer(_cfg(tmp_path), tmp_path / "b", data, resume=True).run()
     assert b2["steps"] == 4
     cka, wa = _weights(tmp_path / "a" / "checkpoints" / "last.pt")
     ckb, wb = _weights(tmp_path / "b" / "checkpoints" / "last.pt")
@@ -91,20 +91,20 @@ def test_zero_displacement_steps_are_skipped_counted_and_stop_the_run(tmp_path):
 
     cam = _cam()
     data = TrainData(SceneDataset(cam, n=2, speed=0.0), cam)
-    tr = Trainer(_cfg(tmp_path, "max_steps=2"), tmp_path / "r", data, show_progress=False)
+    tr = Trainer(_cfg(tmp_path, "max_steps=2"), tmp_path / "r", data)
     with pytest.raises(UserError, match=r"the first 2 training step\(s\) were all skipped \(no pixel passed"):
         tr.run()
     recs = [r for r in read_metrics(tmp_path / "r" / "metrics.jsonl") if "loss" in r]
     assert [r["skipped_steps"] for r in recs] == [1, 2] and [r["empty_steps"] for r in recs] == [1, 2]
     assert all(r["loss"] == 0.0 for r in recs)
-    init = Trainer(_cfg(tmp_path), tmp_path / "x", data, show_progress=False)._models()[0]
+    init = Trainer(_cfg(tmp_path), tmp_path / "x", data)._models()[0]
     torch.testing.assert_close(tr.depth.encoder.conv1.weight, init.encoder.conv1.weight)  # never stepped
 
 
 def test_no_odometry_marks_the_run_scale_ambiguous(tmp_path):
     cam = camera("double_sphere")
     data = TrainData(SceneDataset(cam, n=2, odometry=False), cam, val=SceneDataset(cam, n=1, seed=9))
-    out = Trainer(_cfg(tmp_path, "max_steps=1", "validate=true"), tmp_path / "r", data, show_progress=False).run()
+    out = Trainer(_cfg(tmp_path, "max_steps=1", "validate=true"), tmp_path / "r", data).run()
     assert out["scale_ambiguous"] and out["output"] == "distance" and out["skipped_steps"] == 0
     cfg = tomllib.loads((tmp_path / "r" / "config.toml").read_text())
     assert cfg["resolved"]["scale_ambiguous"] is True and cfg["resolved"]["camera_model"] == "double_sphere"
@@ -125,7 +125,7 @@ def test_native_resolution_scores_each_scale_with_its_own_rays(tmp_path):
 
     cam = _cam()
     data = TrainData(SceneDataset(cam, n=2), cam)
-    tr = Trainer(_cfg(tmp_path, "loss.resolution=native", "max_steps=2"), tmp_path / "r", data, show_progress=False)
+    tr = Trainer(_cfg(tmp_path, "loss.resolution=native", "max_steps=2"), tmp_path / "r", data)
     out = tr.run()
     assert out["steps"] == 2 and out["skipped_steps"] == 0 and out["nonfinite_steps"] == 0
     assert [(g.camera.width, g.camera.height) for g in tr.geoms] == [(64, 32), (32, 16), (16, 8), (8, 4)]
@@ -136,9 +136,9 @@ def test_native_resolution_scores_each_scale_with_its_own_rays(tmp_path):
     assert recs and all(torch.isfinite(torch.tensor(r["loss"])) and r["loss"] > 0 for r in recs)
     # the default, auto: native for fisheye models, full (the paper's way) for the others
     assert _cfg(tmp_path).loss.resolution == "auto"
-    assert Trainer(_cfg(tmp_path), tmp_path / "a", data, show_progress=False).resolved()["loss_resolution"] == "full"
+    assert Trainer(_cfg(tmp_path), tmp_path / "a", data).resolved()["loss_resolution"] == "full"
     fish = camera("polynomial")
     fdata = TrainData(SceneDataset(fish, n=2), fish)
-    assert Trainer(_cfg(tmp_path), tmp_path / "b", fdata, show_progress=False).resolved()["loss_resolution"] == "native"
+    assert Trainer(_cfg(tmp_path), tmp_path / "b", fdata).resolved()["loss_resolution"] == "native"
     with pytest.raises(ValueError, match="every scale"):
         compute({}, None, None, tr.geoms[0], ObjectiveSettings(resolution="native"), geoms=None)

@@ -14,8 +14,6 @@ import time
 from pathlib import Path
 
 import typer
-from rich.progress import ProgressColumn
-from rich.text import Text
 
 from .. import workspace
 from ..errors import UserError
@@ -95,7 +93,7 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
                         frames=int(o["frames"]), seed=int(o["seed"]),
                         fps=None if o["fps"] is None else float(o["fps"]), dynamic=bool(o["dynamic"]),
                         stereo=bool(o["stereo"]), dates=int(o["dates"]), lidar_azimuth_step=step, threads=threads)
-    bar = Progress(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), RateColumn(), TimeRemainingColumn(),
+    bar = Progress(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), rate_column(), TimeRemainingColumn(),
                    console=console(stderr=True), transient=as_json)
     task = None
 
@@ -146,11 +144,17 @@ def resolve_size(size, camera: str) -> tuple[int, int] | None:
     return parse_size(text)
 
 
-class RateColumn(ProgressColumn):
-    """Frames per second so far (rich's own estimate of the task's speed)."""
+def rate_column():
+    """A column of frames per second so far (rich's own estimate of the task's speed), built when a bar is
+    (rich.progress stays out of start-up)."""
+    from rich.progress import ProgressColumn
+    from rich.text import Text
 
-    def render(self, task) -> Text:
-        return Text("- frames/s" if not task.speed else f"{task.speed:.2f} frames/s")
+    class Rate(ProgressColumn):
+        def render(self, task) -> Text:
+            return Text("- frames/s" if not task.speed else f"{task.speed:.2f} frames/s")
+
+    return Rate()
 
 
 def register(app: typer.Typer) -> None:

@@ -9,6 +9,48 @@ import typer
 from .common import handle_errors, print_json
 
 
+class TrainDisplay:
+    """``urdn train``'s progress bar and validation lines on stderr, drawn from the trainer's callbacks
+    (``Trainer(on_step=…, on_log=…, on_validate=…)``): the trainer itself prints nothing."""
+
+    def __init__(self, console=None) -> None:
+        from .common import console as make_console
+
+        self.console = console or make_console(stderr=True)
+        self.bar = None
+        self.task = None
+
+    def on_step(self, done: int, total: int) -> None:
+        if self.bar is None:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self.bar = Progress(TextColumn("[bold]train[/] epoch {task.fields[epoch]}"), BarColumn(),
+                                MofNCompleteColumn(), TextColumn("{task.fields[rate]} img/s {task.fields[terms]}"),
+                                TimeRemainingColumn(), console=self.console, transient=False)
+            self.task = self.bar.add_task("train", total=total, completed=done, epoch=0, rate="-", terms="")
+            self.bar.start()
+        else:
+            self.bar.update(self.task, completed=done)
+
+    def on_log(self, rec: dict) -> None:
+        if self.bar is None:
+            return
+        terms = " ".join(f"{k}={rec[k]:.4f}" for k in ("loss", "photo", "photo_bwd", "smooth", "consist") if k in rec)
+        self.bar.update(self.task, completed=rec["step"], epoch=rec["epoch"], rate=f"{rec['img_per_s']:.1f}",
+                        terms=terms)
+
+    def on_validate(self, val: dict, epoch: int) -> None:
+        m, c = val["metrics"], val["best_constant"]
+        self.console.print(
+            f"val epoch {epoch}: abs_rel {m['abs_rel']:.3f} (best constant {c['abs_rel']:.3f}) "
+            f"rmse {m['rmse']:.2f} a1 {m['a1']:.3f}  [{val['n_images']} images, no median scaling]"
+        )
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
 def register(app: typer.Typer) -> None:
     """Add ``urdn train`` to the root app."""
     app.command("train")(train)
@@ -64,7 +106,14 @@ def train(
     from ..nets.encoder import check_pretrained
 
     check_pretrained(cfg.model.pretrained, cfg.model.pose_pretrained, cfg.model.encoder_layers)  # before training
-    summary = Trainer(cfg, run_dir, td, resume=resume, show_progress=not quiet and not json_out).run()
+    display = TrainDisplay() if not (quiet or json_out) else None
+    hooks = {} if display is None else {"on_step": display.on_step, "on_log": display.on_log,
+                                        "on_validate": display.on_validate}
+    try:
+        summary = Trainer(cfg, run_dir, td, resume=resume, **hooks).run()
+    finally:
+        if display is not None:
+            display.close()
     if json_out:
         print_json(summary)
         return

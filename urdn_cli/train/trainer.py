@@ -134,8 +134,11 @@ class Trainer:
     """``Trainer(cfg, run_dir, data).run()`` trains and returns a summary dict.
 
     ``resume=True`` continues from ``run_dir/checkpoints/last.pt``. ``stop_after`` (steps) ends the
-    run early after writing ``last.pt`` (used to test resumption). ``on_step(done, total)`` is called
-    after every optimiser step on the main rank (for a caller's own progress display). ``deadline`` (a
+    run early after writing ``last.pt`` (used to test resumption). Display is the caller's, through
+    callbacks on the main rank: ``on_step(done, total)`` after every optimiser step, ``on_log(record)``
+    with each metrics.jsonl step record (step, epoch, lr, loss terms, img_per_s, …) and
+    ``on_validate(report, epoch)`` with each validation report (``train/validate.py``); the trainer
+    itself prints nothing (``urdn train`` draws its bar from them, ``cli/train.py``). ``deadline`` (a
     time on ``clock``, seconds) ends the run cleanly at the first step that finishes past it, whatever the
     steps cost: the final validation and ``last.pt`` as at the schedule's end (``deadline_reached``)."""
 
@@ -145,20 +148,18 @@ class Trainer:
         run_dir: str | Path,
         data: TrainData,
         resume: bool = False,
-        show_progress: bool = True,
-        console=None,
         on_step: Callable[[int, int], None] | None = None,
+        on_log: Callable[[dict], None] | None = None,
+        on_validate: Callable[[dict, int], None] | None = None,
         deadline: float | None = None,
         clock: Callable[[], float] = time.monotonic,
     ):
         self.cfg = cfg
-        self.on_step = on_step
+        self.on_step, self.on_log, self.on_validate = on_step, on_log, on_validate
         self.deadline, self.clock = deadline, clock
         self.run_dir = Path(run_dir)
         self.data = data
         self.resume = resume
-        self.show_progress = show_progress
-        self.console = console
         self.device = resolve_device(cfg.run.device)
         self.dist = ddp.setup(self.device.type)
         if self.device.type == "cuda" and self.dist.enabled:
@@ -448,7 +449,6 @@ class Trainer:
         settings = ObjectiveSettings.from_config(cfg, self.output, scale_aware=not self.scale_ambiguous,
                                                  resolution=self.loss_resolution)
         autocast = (lambda: torch.autocast("cuda", dtype=torch.bfloat16)) if self.use_amp else None
-        progress, task = self._progress(total, step)
         last_val = None
         self._t_log, self._n_log, self._wait = time.perf_counter(), 0, 0.0
         stopped = timed_out = False
@@ -470,8 +470,6 @@ class Trainer:
                         counters,
                         step,
                         epoch,
-                        progress,
-                        task,
                     )
                     step += 1
                     b += 1
@@ -501,8 +499,6 @@ class Trainer:
             if getattr(self, "_runlog", None) is not None:
                 self._runlog.close()
                 self._runlog = None
-            if progress is not None:
-                progress.stop()
             ddp.barrier(d)
         return {
             "run_dir": str(self.run_dir),
@@ -533,8 +529,7 @@ class Trainer:
         return batch
 
     def _train_step(
-        self, batch, depth_m, pose_m, geom, settings, autocast, opt, sched, params, counters, step, epoch, progress,
-        task,
+        self, batch, depth_m, pose_m, geom, settings, autocast, opt, sched, params, counters, step, epoch,
     ) -> None:
         cfg, d = self.cfg, self.dist
         seed_everything(step_seed(cfg.run.seed, step, d.rank))
@@ -556,6 +551,7 @@ class Trainer:
             sched.step()
         done = step + 1
         self._n_log += cfg.optim.batch_size * d.world_size
+        rec = None
         if done % cfg.run.log_every == 0 or done == sched.total_steps:
             dt = time.perf_counter() - self._t_log
             rec = {
@@ -569,11 +565,10 @@ class Trainer:
             }
             self._log(rec)
             self._t_log, self._n_log, self._wait = time.perf_counter(), 0, 0.0
-            self._update(progress, task, done, epoch, rec)
-        elif progress is not None:
-            progress.update(task, completed=done)
         if self.on_step is not None and d.is_main:
             self.on_step(done, sched.total_steps)
+        if rec is not None and self.on_log is not None and d.is_main:
+            self.on_log(rec)
         if d.is_main and (done % cfg.run.sample_every == 0 or done == 1):
             self._sample(batch, res, done)
 
@@ -597,47 +592,10 @@ class Trainer:
             if val is not None:
                 val["step"] = step
                 self._log({"step": step, "epoch": epoch, "val": val, **({"final": True} if final else {})})
-                self._print_val(val, epoch)
+                if self.on_validate is not None:
+                    self.on_validate(val, epoch)
         ddp.barrier(d)
         return val
-
-    # ----- display -----
-    def _progress(self, total: int, step: int):
-        if not (self.show_progress and self.dist.is_main):
-            return None, None
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-        from ..cli.common import console
-
-        p = Progress(
-            TextColumn("[bold]train[/] epoch {task.fields[epoch]}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("{task.fields[rate]} img/s {task.fields[terms]}"),
-            TimeRemainingColumn(),
-            console=self.console or console(stderr=True),
-            transient=False,
-        )
-        task = p.add_task("train", total=total, completed=step, epoch=0, rate="-", terms="")
-        p.start()
-        return p, task
-
-    def _update(self, progress, task, step, epoch, rec) -> None:
-        if progress is None:
-            return
-        terms = " ".join(f"{k}={rec[k]:.4f}" for k in ("loss", "photo", "photo_bwd", "smooth", "consist"))
-        progress.update(task, completed=step, epoch=epoch, rate=f"{rec['img_per_s']:.1f}", terms=terms)
-
-    def _print_val(self, val: dict, epoch: int) -> None:
-        if not self.show_progress:
-            return
-        from ..cli.common import console
-
-        m, c = val["metrics"], val["best_constant"]
-        (self.console or console(stderr=True)).print(
-            f"val epoch {epoch}: abs_rel {m['abs_rel']:.3f} (best constant {c['abs_rel']:.3f}) "
-            f"rmse {m['rmse']:.2f} a1 {m['a1']:.3f}  [{val['n_images']} images, no median scaling]"
-        )
 
     def _sample(self, batch, res, step) -> None:
         try:
