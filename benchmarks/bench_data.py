@@ -199,7 +199,7 @@ def part2(paths, steps: int, size: tuple[int, int], batch: int, workers: int, ou
                               "run.checkpoint_every=100000", "run.device=cpu", f'data.luts="{out / "luts"}"'])
     data = TrainData(TrainTriplets(paths, 4 * batch * steps, size), cam)
     t = time.perf_counter()
-    Trainer(cfg, out / "run", data, show_progress=False).run()
+    Trainer(cfg, out / "run", data).run()
     wall = time.perf_counter() - t
     recs = [r for r in read_metrics(out / "run" / "metrics.jsonl") if "data_wait" in r]
     waits = [r["data_wait"] for r in recs[1:]]  # the first step includes the workers' start
