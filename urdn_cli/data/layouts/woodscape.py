@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ...cameras import Camera
 from ...errors import UserError
 from .. import crops as C
 from .. import woodscape as WS
@@ -59,7 +58,6 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
             prelim.append((ln, files))
     _raise_missing(missing)
     samples, cams = [], {}
-    by_file: dict[Path, Camera] = {}
     for ln, files in prelim:
         nxt = WS.next_frame(files, odometry)
         if odometry:
@@ -68,7 +66,7 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
                 continue
         else:
             disp = np.full(2, np.nan, dtype=np.float32)
-        cam = by_file.get(files["calib"]) or WS.woodscape_camera(files["calib"])
+        cam = WS.woodscape_camera(files["calib"])  # one JSON per image; equal lenses share a key below
         full = (cam.width, cam.height)
         try:
             box = C.box_for(crops, ln.frame, ln.side, full)
