@@ -205,3 +205,14 @@ def test_vehicle_data_speeds_give_the_displacement(release):
          for k in ("previous_images", "rgb_images")]
     want = 0.5 * (v[0]["ego_speed"] + v[1]["ego_speed"]) / 3.6 * (v[1]["timestamp"] - v[0]["timestamp"]) * 1e-6
     assert float(s.displacement[0]) == pytest.approx(want, rel=1e-6)
+
+
+def test_eval_cuts_ground_truth_to_the_crop():
+    from urdn_cli.evaluate.groundtruth import SparseDepth
+    from urdn_cli.evaluate.pipeline import crop_sparse
+
+    d = np.zeros((6, 8), np.float32)
+    d[1, 2], d[3, 5], d[5, 7], d[0, 0] = 4.0, 7.0, 9.0, 1.0
+    m = crop_sparse(SparseDepth.from_dense(d), (2, 1, 4, 3))  # x0=2, y0=1, 4 wide, 3 high
+    assert m.shape == (3, 4)
+    np.testing.assert_array_equal(m.dense(), d[1:4, 2:6])

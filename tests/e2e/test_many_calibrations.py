@@ -85,5 +85,6 @@ def test_woodscape_release_four_cameras_train_and_evaluate(tmp_path, monkeypatch
     r = _cli("eval", "--data", data, "--checkpoint", run / "checkpoints" / "last.pt", "--json")
     rep = json.loads(r.stdout)
     assert rep["ground_truth"]["value"] == "distance" and rep["max_depth"] == 40.0 and rep["crop"] is None
+    assert rep["car_body_crop"] is True  # predicted on the crops it was trained on, scored inside them
     assert list(rep["by_calibration"]) == ["Car1/FV", "Car1/MVL", "Car1/MVR", "Car1/RV"]
     assert rep["n_images"] == 8 and all(b["n_images"] == 2 for b in rep["by_calibration"].values())

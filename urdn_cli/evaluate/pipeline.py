@@ -1,5 +1,6 @@
 """``evaluate(...)``: a split's ground truth against predictions (a file, or a checkpoint run on the
-split's frames) under Monodepth2's protocol; returns the DESIGN.md report and per-image results.
+split's frames) under Monodepth2's protocol; returns the eval report (docs/design.md, File formats)
+and per-image results.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ DISTANCE_BINS = 2.0
 
 @dataclass
 class EvalResult:
-    """``report`` (DESIGN.md's JSON), ``per_image`` rows (line, n_pixels, ratio, metrics),
+    """``report`` (the eval report JSON, docs/design.md: File formats), ``per_image`` rows (line,
+    n_pixels, ratio, metrics),
     ``by_distance`` bins (edges (B+1,), abs_rel sum (B,), squared-error sum (B,), count (B,)),
     ``sample`` one image's (shape, index, gt, pred) for an error map."""
 
@@ -129,8 +131,14 @@ def evaluate(
         if scale_aware is False and not median_scaling:
             warnings.append("the model is scale-ambiguous (trained without odometry): consider --median-scaling")
 
+    boxes = None
+    if predictor is not None and layout == "woodscape":
+        # the model saw the car-body crops it was trained with: predict on them, score inside them
+        boxes = crop_boxes(lines, [m.shape for m in gtruth.maps], _cfg_get(cfg, "crop", "default"))
+        if any(b is not None for b in boxes):
+            gtruth.maps = [m if b is None else crop_sparse(m, b) for m, b in zip(gtruth.maps, boxes, strict=True)]
     pred_iter = (_predictions_from_file(preds) if preds is not None
-                 else _predictions_from_checkpoint(predictor, fps, gtruth.value, batch))
+                 else _predictions_from_checkpoint(predictor, fps, gtruth.value, batch, boxes))
     edges = np.arange(0.0, protocol.max_depth + DISTANCE_BINS, DISTANCE_BINS)
     nb = len(edges) - 1
     abs_sum, sq_sum, count = np.zeros(nb), np.zeros(nb), np.zeros(nb, np.int64)
@@ -193,6 +201,7 @@ def evaluate(
                        "size": list(predictor.size), "camera_model": predictor.camera.model}
                       if predictor is not None else {"predictions": str(predictions)}),
         "scale_aware": scale_aware,
+        "car_body_crop": bool(boxes) and any(b is not None for b in boxes),
         "metrics": {k: metrics[k] for k in METRICS},
         "by_calibration": by_calibration(per_image, gts_by_calib),
         "warnings": warnings,
@@ -201,6 +210,32 @@ def evaluate(
         report["best_constant"] = best_constant(gts)
     by_distance = {"edges": edges, "abs_rel_sum": abs_sum, "sq_sum": sq_sum, "count": count}
     return EvalResult(report, per_image, by_distance, sample, warnings)
+
+
+def crop_boxes(lines, shapes: list[tuple[int, int]], spec: str) -> list:
+    """The car-body crop (x0, y0, width, height) of every WoodScape line (None where there is none)
+    for its image of ``shapes`` (H, W), from the training config's ``data.crop``."""
+    from ..data import crops as C
+
+    crops = C.parse_crops(spec)
+    out = []
+    for ln, (h, w) in zip(lines, shapes, strict=True):
+        try:
+            out.append(C.box_for(crops, ln.frame, ln.side, (w, h)))
+        except ValueError as e:
+            raise UserError(f"split line {ln}: {e}") from None
+    return out
+
+
+def crop_sparse(m, box):
+    """A ground-truth map (``SparseDepth``) cut to the window ``box`` = (x0, y0, width, height)."""
+    from .groundtruth import SparseDepth
+
+    x0, y0, w, h = box
+    rows, cols = m.rows, m.cols
+    sel = (cols >= x0) & (cols < x0 + w) & (rows >= y0) & (rows < y0 + h)
+    index = (rows[sel] - y0) * w + (cols[sel] - x0)
+    return SparseDepth((int(h), int(w)), index.astype(np.int64), m.value[sel])
 
 
 def calibration_key(line, fp, layout: str) -> str:
@@ -278,13 +313,17 @@ def convert_output(metres: np.ndarray, output: str, want: str, rz: np.ndarray) -
         return np.where(rz > 0, metres / np.maximum(rz, 1e-6), 0.0).astype(np.float32)
 
 
-def _predictions_from_checkpoint(predictor, fps: list, want: str, batch: int) -> Iterator[np.ndarray]:
+def _predictions_from_checkpoint(predictor, fps: list, want: str, batch: int, boxes=None) -> Iterator[np.ndarray]:
+    """``boxes``: per frame, the crop (x0, y0, width, height) the model sees, or None."""
     import torch
 
     rz = ray_z(predictor.camera) if predictor.output != want else None
     batch = max(1, int(batch))
     for s in range(0, len(fps), batch):
         imgs = [read_image(Path(fp.image)) for fp in fps[s:s + batch]]
+        if boxes is not None:
+            imgs = [im if b is None else im[b[1]:b[1] + b[3], b[0]:b[0] + b[2]]
+                    for im, b in zip(imgs, boxes[s:s + batch], strict=True)]
         x = images_to_batch(imgs, predictor.size)
         with torch.no_grad():
             out = predictor(x.to(predictor.device))[:, 0].cpu().numpy()
