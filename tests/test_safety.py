@@ -198,7 +198,7 @@ def test_bake_options(tmp_path, monkeypatch):
     (["optim.pct_start=1"], "no annealing phase"),
     (["optim.lr=nan"], "optim.lr must be float"),
     (["optim.lr=inf"], "optim.lr must be float"),
-    (["data.size=32768x64"], f"at most {MAX_SIDE} px"),
+    (["data.size=32768x64"], f"32768x64 is outside the limit of 1..{MAX_SIDE} px a side"),
     (["model.min_depth=true"], "model.min_depth must be float"),
     (["model.min_depth='0.1'"], "model.min_depth must be float"),
 ])
