@@ -19,12 +19,12 @@ import torch
 from scipy.optimize import least_squares
 
 from urdn_cli.calib import fit as F
-from urdn_cli.cameras import MODELS, create
+from urdn_cli.cameras import MODELS
+from urdn_cli.cameras.catalogue import woodscape_camera
 
 DS = MODELS["double_sphere"]
 
-FV = create("polynomial", 1280, 966, k1=339.749, k2=-31.988, k3=48.275, k4=-7.201, cx=643.442, cy=479.407,
-            aspect_ratio=1.0)
+FV = woodscape_camera()
 
 
 def best_of(fn, repeat: int = 5) -> float:

@@ -15,19 +15,22 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import torch
 from lenses import kitti02
 
-from urdn_cli.lut import bake
-from urdn_cli.nets import DepthNet, PoseNet
-from urdn_cli.train.analytic import SceneDataset
-from urdn_cli.train.config import auto_size, preset
-from urdn_cli.train.objective import ObjectiveSettings, compute
-from urdn_cli.train.optim import ranger
-from urdn_cli.train.trainer import collate
-from urdn_cli.train.view_synthesis import WarpGeometry
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests.analytic (the analytic scenes)
+from tests.analytic import SceneDataset  # noqa: E402
+from urdn_cli.lut import bake  # noqa: E402
+from urdn_cli.nets import DepthNet, PoseNet  # noqa: E402
+from urdn_cli.train.config import auto_size, preset  # noqa: E402
+from urdn_cli.train.objective import ObjectiveSettings, compute  # noqa: E402
+from urdn_cli.train.optim import ranger  # noqa: E402
+from urdn_cli.train.trainer import collate  # noqa: E402
+from urdn_cli.train.view_synthesis import WarpGeometry  # noqa: E402
 
 KITTI = kitti02()
 

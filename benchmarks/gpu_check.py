@@ -32,6 +32,7 @@ import torch
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))  # tests.analytic (the analytic scenes)
 
 
 class Utilisation:
@@ -70,10 +71,10 @@ def make_step(preset_name: str, full: bool, amp: bool, channels_last: bool, devi
     """One training step as the Trainer runs it (compute_tensors + guarded_step) at 608×224."""
     from lenses import kitti02
 
+    from tests.analytic import SceneDataset
     from urdn_cli.cameras import create
     from urdn_cli.lut import bake
     from urdn_cli.nets import DepthNet, PoseNet
-    from urdn_cli.train.analytic import SceneDataset
     from urdn_cli.train.config import preset
     from urdn_cli.train.loader import collate
     from urdn_cli.train.objective import ObjectiveSettings, compute_tensors

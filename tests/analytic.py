@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from ..cameras import Camera
+from urdn_cli.cameras import Camera
 
 
 @dataclass(frozen=True)

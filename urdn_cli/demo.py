@@ -25,11 +25,8 @@ CAMERAS: dict[str, tuple[str, tuple[int, int], tuple[int, int]]] = {
 }
 
 
-#: the demo's short-budget schedule on top of the ``tiny`` preset (batch 4, peak lr 4e-4, tuned for
-#: 500 steps): twice the optimiser steps in the same time, with a higher peak. Measured on the demo's
-#: KITTI-like data at 192×64 in about 6 minutes of one thread (test LiDAR abs_rel against 0.460 for the
-#: best constant): tiny as is 0.580 / 0.648 (seeds 0 / 1) in 160 steps, at lr 1e-3 0.427 / 0.511;
-#: batch 2 at lr 1e-3 0.353 / 0.352 in 290 steps; this schedule 0.327 (seed 0) in 290 steps
+#: the demo's short-budget schedule on top of the ``tiny`` preset: twice the optimiser steps in the same
+#: time, with a higher peak (the runs that chose it: docs/tuning.md, "The demo's short-budget schedule")
 SHORT_BUDGET = ("optim.batch_size=2", "optim.lr=2e-3")
 
 #: the most of a camera's budget that rendering its dataset may take (fewer frames per sequence when the

@@ -35,18 +35,6 @@ def remap_grid(src: Camera, dst: Camera, R_dst_from_src: np.ndarray | None = Non
     return uv.astype(np.float32), valid & pvalid & _inside(uv, src.width, src.height)
 
 
-def warp_image(image: np.ndarray, src: Camera, dst: Camera, R_dst_from_src: np.ndarray | None = None) -> np.ndarray:
-    """Resample ``image`` (H_src, W_src, C) taken by ``src`` into ``dst``'s pixels (bilinear); 0 outside."""
-    import cv2
-
-    if image.shape[:2] != (src.height, src.width):
-        raise ValueError(f"image is {image.shape[1]}x{image.shape[0]}, camera is {src.width}x{src.height}")
-    grid, valid = remap_grid(src, dst, R_dst_from_src)
-    out = cv2.remap(image, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-    out[~valid] = 0
-    return out
-
-
 def fov_share_kept(raw: Camera, rectified: Camera, R_rect_from_raw: np.ndarray | None = None) -> float:
     """Fraction of the raw image's pixels whose ray the rectified image still sees (0..1).
 

@@ -7,6 +7,8 @@ Basalt EuRoC Double Sphere calibration and a Kalibr camchain with the same numbe
 
 from __future__ import annotations
 
+from urdn_cli.cameras.catalogue import euroc_ds_camera, kitti_raw_camera, woodscape_camera
+
 KITTI_CAM_TO_CAM = """\
 calib_time: 09-Jan-2012 13:57:47
 corner_dist: 9.950000e-02
@@ -44,9 +46,8 @@ delta_f: 0.000000e+00 0.000000e+00
 delta_c: 0.000000e+00 0.000000e+00
 """
 
-#: KITTI camera 02 (raw) as the reader must give it
-KITTI_02 = dict(fx=959.791, fy=956.9251, cx=696.0217, cy=224.1806, k1=-0.3691481, k2=0.1968681,
-                p1=0.001353473, p2=0.0005677587, k3=-0.06770705)
+#: KITTI camera 02 (raw) as the reader must give it: the lens catalogue's
+KITTI_02 = dict(kitti_raw_camera().params)
 
 WOODSCAPE_FV = """\
 {
@@ -80,9 +81,9 @@ WOODSCAPE_FV = """\
 }
 """
 
-#: WoodScape FV as the reader must give it (cx = 1280/2 − 0.5 + 3.942, cy = 966/2 − 0.5 − 3.093)
-WOODSCAPE_FV_PARAMS = dict(k1=339.749, k2=-31.988, k3=48.275, k4=-7.201, cx=643.442, cy=479.407,
-                           aspect_ratio=1.0)
+#: WoodScape FV as the reader must give it (cx = 1280/2 − 0.5 + 3.942, cy = 966/2 − 0.5 − 3.093): the
+#: lens catalogue's
+WOODSCAPE_FV_PARAMS = dict(woodscape_camera().params)
 
 BASALT_DS = """\
 {
@@ -146,8 +147,7 @@ BASALT_DS = """\
 }
 """
 
-BASALT_DS0 = dict(fx=349.7560023050409, fy=348.72454229977035, cx=365.89440762590147, cy=249.32995565708703,
-                  xi=-0.2409573942178872, alpha=0.566996899163044)
+BASALT_DS0 = dict(euroc_ds_camera().params)  # cam0 as the reader must give it: the lens catalogue's
 
 KALIBR_CAMCHAIN = """\
 cam0:

@@ -9,6 +9,7 @@ import pytest
 
 from urdn_cli.calib import read_camera, render_camera, writable_formats, write_camera
 from urdn_cli.cameras import create
+from urdn_cli.cameras.catalogue import kitti_rect_camera, woodscape_camera
 from urdn_cli.errors import UserError
 
 from .fixtures import BASALT_DS, BASALT_DS0, KALIBR_CAMCHAIN, KITTI_02, KITTI_CAM_TO_CAM, WOODSCAPE_FV, write
@@ -171,7 +172,7 @@ def test_colmap_half_pixel_origin(tmp_path):
 
 
 ALL = [
-    create("rectilinear", 1242, 375, fx=721.5377, fy=721.5377, cx=609.5593, cy=172.854),
+    create("rectilinear", 1242, 375, **kitti_rect_camera().params),
     create("stereographic", 640, 480, fx=250.0, fy=251.0, cx=320.3, cy=239.1),
     create("brown_conrady", 1392, 512, **KITTI_02),
     create("brown_conrady", 752, 480, fx=457.587, fy=456.134, cx=379.999, cy=255.238, k1=-0.28368365,
@@ -179,8 +180,7 @@ ALL = [
     create("kannala_brandt", 752, 480, fx=460.76484651566468, fy=459.4051018049483, cx=365.8216696303466,
            cy=249.33058113853824, k1=-0.0032436951780087, k2=0.04444751225262828, k3=-0.0408541223452368,
            k4=0.00996706581016977),
-    create("polynomial", 1280, 966, k1=339.749, k2=-31.988, k3=48.275, k4=-7.201, cx=643.442, cy=479.407,
-           aspect_ratio=1.0),
+    create("polynomial", 1280, 966, **woodscape_camera().params),
     create("ucm", 752, 480, fx=500.0, fy=475.0, cx=370.0, cy=250.0, xi=1.5),
     create("eucm", 752, 480, fx=460.97, fy=459.78, cx=365.82, cy=249.33, alpha=0.5984, beta=1.1124),
     create("double_sphere", 752, 480, **BASALT_DS0),

@@ -4,22 +4,22 @@ from __future__ import annotations
 
 import math
 
+from urdn_cli.cameras.catalogue import euroc_ds_camera, kitti_raw_camera, woodscape_camera
+
+_KITTI02, _FV, _DS = kitti_raw_camera(), woodscape_camera(), euroc_ds_camera()
+
 # name -> (model, width, height, params)
 CASES: dict[str, tuple[str, int, int, dict[str, float]]] = {
     "rectilinear_kitti_rect": ("rectilinear", 1242, 375,
                                dict(fx=721.5377, fy=721.5377, cx=609.5593, cy=172.854)),
     "stereographic_wide": ("stereographic", 1280, 960, dict(fx=320.0, fy=318.0, cx=640.2, cy=479.1)),
-    # KITTI raw camera 02 (2011_09_26 calib_cam_to_cam.txt: K_02, D_02)
-    "brown_conrady_kitti02": ("brown_conrady", 1392, 512, dict(
-        fx=959.791, fy=956.9251, cx=696.0217, cy=224.1806,
-        k1=-0.3691481, k2=0.1968681, p1=0.001353473, p2=0.0005677587, k3=-0.06770705)),
+    # KITTI raw camera 02 (2011_09_26 calib_cam_to_cam.txt: K_02, D_02; the lens catalogue's)
+    "brown_conrady_kitti02": ("brown_conrady", _KITTI02.width, _KITTI02.height, dict(_KITTI02.params)),
     # a 190° Kannala-Brandt fisheye (coefficients of a typical automotive lens)
     "kannala_brandt_190": ("kannala_brandt", 1280, 966, dict(
         fx=330.0, fy=329.0, cx=641.2, cy=480.3, k1=0.015, k2=-0.004, k3=0.0012, k4=-0.0002)),
     # WoodScape FV (00000_FV.json): cx = W/2 - 0.5 + cx_offset, cy = H/2 - 0.5 + cy_offset
-    "polynomial_woodscape_fv": ("polynomial", 1280, 966, dict(
-        k1=339.749, k2=-31.988, k3=48.275, k4=-7.201, cx=640 - 0.5 + 3.942, cy=483 - 0.5 - 3.093,
-        aspect_ratio=1.0)),
+    "polynomial_woodscape_fv": ("polynomial", _FV.width, _FV.height, dict(_FV.params)),
     "ucm_xi_below_1": ("ucm", 752, 480, dict(fx=700.0, fy=698.0, cx=376.0, cy=240.0, xi=0.9)),
     "ucm_xi_above_1": ("ucm", 752, 480, dict(fx=900.0, fy=900.0, cx=376.0, cy=240.0, xi=1.6)),
     # Basalt EuRoC EUCM calibration
@@ -27,9 +27,7 @@ CASES: dict[str, tuple[str, int, int, dict[str, float]]] = {
                                          cx=365.8937161309615, cy=249.33499869752445,
                                          alpha=0.5903365915227143, beta=1.127468196965374)),
     # Basalt EuRoC Double Sphere calibration (euroc_ds_calib.json, cam0)
-    "double_sphere_euroc": ("double_sphere", 752, 480, dict(fx=349.7560023050409, fy=348.72454229977035,
-                                                           cx=365.89440762590147, cy=249.32995565708703,
-                                                           xi=-0.2409573942178872, alpha=0.566996899163044)),
+    "double_sphere_euroc": ("double_sphere", _DS.width, _DS.height, dict(_DS.params)),
     # VINS-Fusion config/euroc/cam0_mei.yaml (CamOdoCal MEI of the EuRoC cam0): xi > 1, the sphere's rim binds
     "mei_euroc_vins": ("mei", 752, 480, dict(fx=2.1387619122017772e+03, fy=2.1315886210259278e+03,
                                              cx=3.6119856633263799e+02, cy=2.4827644773395667e+02,

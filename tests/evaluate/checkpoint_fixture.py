@@ -1,4 +1,4 @@
-"""A small but real urdn checkpoint (interface 4): an untrained ResNet-18 depth network."""
+"""A small but real urdn checkpoint (docs/design.md, Checkpoints): an untrained ResNet-18 depth network."""
 
 from __future__ import annotations
 

@@ -9,13 +9,13 @@ from typer.testing import CliRunner
 
 from urdn_cli.calib import write_camera
 from urdn_cli.cameras import create
+from urdn_cli.cameras.catalogue import kitti_raw_camera
 from urdn_cli.cli.main import app
 from urdn_cli.evaluate.predict import camera_difference
 
 from .checkpoint_fixture import make_checkpoint
 
-KITTI_RAW = dict(fx=959.791, fy=956.9251, cx=696.0217, cy=224.1806, k1=-0.3691481, k2=0.1968681,
-                 p1=0.001353473, p2=0.0005677587, k3=-0.06770705)
+KITTI_RAW = dict(kitti_raw_camera().params)  # the lens catalogue's KITTI raw camera 02
 
 
 @pytest.fixture(scope="module")

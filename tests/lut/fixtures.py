@@ -2,22 +2,23 @@
 
 from __future__ import annotations
 
-from urdn_cli.cameras import Camera, create
+from dataclasses import replace
 
-# KITTI raw 2011_09_26 calib_cam_to_cam.txt, camera 02: K_02, D_02 (k1 k2 p1 p2 k3), S_02 1392x512
-KITTI_02 = dict(fx=959.791, fy=956.9251, cx=696.0217, cy=224.1806,
-                k1=-0.3691481, k2=0.1968681, p1=0.001353473, p2=0.0005677587, k3=-0.06770705)
-# WoodScape 00000_FV.json: radial_poly k1..k4 (pixels), principal point = centre + (3.942, -3.093)
-WOODSCAPE_FV = dict(k1=339.749, k2=-31.988, k3=48.275, k4=-7.201,
-                    cx=1280 / 2 - 0.5 + 3.942, cy=966 / 2 - 0.5 - 3.093, aspect_ratio=1.0)
+from urdn_cli.cameras import Camera, create
+from urdn_cli.cameras.catalogue import kitti_raw_camera, woodscape_camera
+
+# the lens catalogue's: KITTI raw 2011_09_26 camera 02 (K_02, D_02, S_02 1392x512) and WoodScape
+# 00000_FV.json (radial_poly k1..k4 in pixels, principal point = centre + (3.942, -3.093))
+KITTI_02 = dict(kitti_raw_camera().params)
+WOODSCAPE_FV = dict(woodscape_camera().params)
 
 
 def kitti02() -> Camera:
-    return create("brown_conrady", width=1392, height=512, name="kitti_02", **KITTI_02)
+    return kitti_raw_camera()
 
 
 def woodscape_fv() -> Camera:
-    return create("polynomial", width=1280, height=966, name="woodscape_FV", **WOODSCAPE_FV)
+    return replace(woodscape_camera(), name="woodscape_FV")
 
 
 def folding_kb() -> Camera:

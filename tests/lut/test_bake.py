@@ -54,8 +54,8 @@ def test_kitti02_roundtrip_through_opencv(kitti_table):
 
 
 def test_kitti02_scale_camera_is_design_resize_rule(kitti_table):
-    """Scale 1 pixel (i, j) sees what scale 0 sees at u = 2i + 0.5, v = 2j + 0.5 (DESIGN.md rule),
-    and K scales as fx/2, (cx + 0.5)/2 − 0.5 (checked by hand)."""
+    """Scale 1 pixel (i, j) sees what scale 0 sees at u = 2i + 0.5, v = 2j + 0.5 (the resize rule of
+    docs/design.md, Conventions), and K scales as fx/2, (cx + 0.5)/2 − 0.5 (checked by hand)."""
     c1 = kitti_table.scale_camera(1)
     assert c1.params["fx"] == pytest.approx(KITTI_02["fx"] / 2)
     assert c1.params["cx"] == pytest.approx((KITTI_02["cx"] + 0.5) / 2 - 0.5)
@@ -142,7 +142,7 @@ def test_valid_mask_covers_every_pixel_the_model_can_unproject():
 
 def test_crop_then_resize():
     """--crop X,Y,W,H in native pixels, then resize: pixel (u, v) of the table sees the native pixel
-    x0 + (u + 0.5)·w/W − 0.5 (hand-derived from DESIGN.md's rule)."""
+    x0 + (u + 0.5)·w/W − 0.5 (hand-derived from the resize rule of docs/design.md, Conventions)."""
     native = kitti02()
     crop = (96, 32, 1200, 448)
     table = lut.bake(native, (600, 224), scales=2, crop=crop)
@@ -219,7 +219,7 @@ def test_coarse_to_fine_equals_solving_every_scale_on_its_own(case):
 
 def test_upsample_rays_is_bilinear_at_the_finer_pixel_centres():
     """The guess: a linear field in pixel coordinates comes back exactly, border included
-    (extrapolated, not clamped), at DESIGN.md's pixel centres u = (u' + 0.5)/2 − 0.5."""
+    (extrapolated, not clamped), at the pixel centres of docs/design.md (Conventions) u = (u' + 0.5)/2 − 0.5."""
     from urdn_cli.lut.bake import upsample_rays
 
     v, u = np.mgrid[0:5, 0:7].astype(np.float32)

@@ -8,8 +8,8 @@ import pytest
 from rich.console import Console
 from train_cameras import camera
 
+from tests.analytic import SceneDataset
 from urdn_cli.cli.train import TrainDisplay
-from urdn_cli.train.analytic import SceneDataset
 from urdn_cli.train.config import build
 from urdn_cli.train.trainer import TrainData, Trainer, read_metrics
 

@@ -15,6 +15,7 @@ import pytest
 import torch
 from typer.testing import CliRunner
 
+from tests.analytic import SceneDataset
 from urdn_cli.cameras import Camera, create
 from urdn_cli.cli.main import app
 from urdn_cli.errors import UserError
@@ -27,7 +28,6 @@ from urdn_cli.nets.checkpoint import (
     rng_state,
     set_rng_state,
 )
-from urdn_cli.train.analytic import SceneDataset
 from urdn_cli.train.config import build
 from urdn_cli.train.trainer import TrainData, Trainer
 

@@ -8,15 +8,17 @@ import socket
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import torch
 
+ROOT = str(Path(__file__).resolve().parents[2])
 SCRIPT = textwrap.dedent(
     """
     import json, os, sys
     import torch
     from urdn_cli.cameras import create
-    from urdn_cli.train.analytic import SceneDataset
+    from tests.analytic import SceneDataset
     from urdn_cli.train.config import build
     from urdn_cli.train.trainer import Trainer, TrainData
 
@@ -30,7 +32,8 @@ SCRIPT = textwrap.dedent(
     w = {k: v for k, v in tr.depth.state_dict().items()}
     torch.save(w, f"{out}/weights_{rank}.pt")
     with open(f"{out}/summary_{rank}.json", "w") as f:
-        json.dump({"steps": res["steps"], "world": tr.dist.world_size, "main": tr.dist.is_main}, f)
+        json.dump({"steps": res["steps"], "world": tr.dist.world_size, "main": tr.dist.is_main,
+                   "group_left": torch.distributed.is_initialized()}, f)
     """
 )
 
@@ -44,7 +47,7 @@ def _free_port() -> int:
 def test_two_process_ddp_keeps_replicas_in_sync(tmp_path):
     script = tmp_path / "ddp_run.py"
     script.write_text(SCRIPT)
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": ROOT}  # the script imports tests.analytic
     cmd = [
         sys.executable,
         "-m",
@@ -60,7 +63,9 @@ def test_two_process_ddp_keeps_replicas_in_sync(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     s0 = json.loads((tmp_path / "summary_0.json").read_text())
     s1 = json.loads((tmp_path / "summary_1.json").read_text())
-    assert s0 == {"steps": 2, "world": 2, "main": True} and s1 == {"steps": 2, "world": 2, "main": False}
+    # ... and the run destroyed the process group it created (ddp.cleanup)
+    assert s0 == {"steps": 2, "world": 2, "main": True, "group_left": False}
+    assert s1 == {"steps": 2, "world": 2, "main": False, "group_left": False}
     w0 = torch.load(tmp_path / "weights_0.pt")
     w1 = torch.load(tmp_path / "weights_1.pt")
     for k in w0:

@@ -8,16 +8,18 @@ import socket
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 import torch
 
+ROOT = str(Path(__file__).resolve().parents[2])
 SCRIPT = textwrap.dedent(
     """
     import json, os, sys
     import torch
     from urdn_cli.cameras import create
-    from urdn_cli.train.analytic import SceneDataset
+    from tests.analytic import SceneDataset
     from urdn_cli.train.config import build
     from urdn_cli.train.trainer import Trainer, TrainData
 
@@ -61,7 +63,7 @@ def _free_port() -> int:
 def test_two_process_ddp_with_two_calibrations_per_batch(tmp_path):
     script = tmp_path / "ddp_mixed.py"
     script.write_text(SCRIPT)
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": ROOT}  # the script imports tests.analytic
     cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port",
            str(_free_port()), str(script), str(tmp_path)]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import torch
 
+from tests.analytic import SceneDataset
 from urdn_cli.cameras import create
-from urdn_cli.train.analytic import SceneDataset
 from urdn_cli.train.config import build
 from urdn_cli.train.trainer import TrainData, Trainer
 

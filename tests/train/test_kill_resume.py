@@ -8,14 +8,16 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import torch
 
+ROOT = str(Path(__file__).resolve().parents[2])
 SCRIPT = textwrap.dedent(
     """
     import sys
     from urdn_cli.cameras import create
-    from urdn_cli.train.analytic import SceneDataset
+    from tests.analytic import SceneDataset
     from urdn_cli.train.config import build
     from urdn_cli.train.trainer import Trainer, TrainData
 
@@ -31,7 +33,7 @@ SCRIPT = textwrap.dedent(
 def test_sigkill_then_resume(tmp_path):
     script = tmp_path / "run.py"
     script.write_text(SCRIPT)
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": ROOT}  # the script imports tests.analytic
     ref = tmp_path / "ref"
     subprocess.run([sys.executable, str(script), str(ref), "0"], env=env, check=True, timeout=300)
     killed = tmp_path / "killed"

@@ -110,8 +110,8 @@ class Jittered(torch.utils.data.Dataset):
 
 @pytest.mark.slow
 def test_resume_with_workers_is_bit_exact_and_worker_count_free(tmp_path):
+    from tests.analytic import SceneDataset
     from urdn_cli.cameras import create
-    from urdn_cli.train.analytic import SceneDataset
     from urdn_cli.train.config import build
     from urdn_cli.train.trainer import TrainData, Trainer, read_metrics
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import torch
 from train_cameras import camera
 
+from tests.analytic import Scene, relative_pose, render, yaw_pose
 from urdn_cli.cameras import create
 from urdn_cli.lut import bake
-from urdn_cli.train.analytic import Scene, relative_pose, render, yaw_pose
 from urdn_cli.train.table_bank import TableBank
 from urdn_cli.train.view_synthesis import BatchGeometry, WarpGeometry, warp
 

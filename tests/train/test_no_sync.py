@@ -135,8 +135,8 @@ def _count_host_reads(monkeypatch, log: list, active: list) -> None:
 
 
 def _trainer(tmp_path, *extra):
+    from tests.analytic import SceneDataset
     from urdn_cli.cameras import create
-    from urdn_cli.train.analytic import SceneDataset
     from urdn_cli.train.config import build
     from urdn_cli.train.trainer import TrainData, Trainer
 

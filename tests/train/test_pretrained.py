@@ -183,8 +183,8 @@ def test_pose_source_follows_the_depth_source():
 
 
 def _trainer_models(tmp_path, preset_name, *sets):
+    from tests.analytic import SceneDataset
     from urdn_cli.cameras import create
-    from urdn_cli.train.analytic import SceneDataset
     from urdn_cli.train.config import build
     from urdn_cli.train.trainer import TrainData, Trainer
 

@@ -9,8 +9,8 @@ import tomllib
 import torch
 from train_cameras import camera
 
+from tests.analytic import SceneDataset
 from urdn_cli.nets import load_predictor
-from urdn_cli.train.analytic import SceneDataset
 from urdn_cli.train.config import build
 from urdn_cli.train.trainer import TrainData, Trainer, read_metrics
 
@@ -69,7 +69,7 @@ def test_resume_gives_the_same_weights(tmp_path):
     la = [r["loss"] for r in read_metrics(tmp_path / "a" / "metrics.jsonl") if "loss" in r]
     lb = [r["loss"] for r in read_metrics(tmp_path / "b" / "metrics.jsonl") if "loss" in r]
     assert la == lb
-    # the checkpoint is what interface 4 promises, and the predictor runs on it
+    # the checkpoint is what docs/design.md (Checkpoints) promises, and the predictor runs on it
     for k in ("config", "camera", "size", "output", "depth_range", "models", "optimizer"):
         assert k in cka
     assert cka["size"] == [64, 32] and cka["output"] == "depth" and cka["depth_range"] == [0.1, 100.0]

@@ -8,9 +8,9 @@ import torch
 import torch.nn.functional as F
 from train_cameras import camera
 
+from tests.analytic import Scene, relative_pose, render, yaw_pose
 from urdn_cli.lut import bake
 from urdn_cli.nets import distance_to_depth
-from urdn_cli.train.analytic import Scene, relative_pose, render, yaw_pose
 from urdn_cli.train.view_synthesis import WarpGeometry, backproject, pixels_to_grid, warp
 
 SCENE = Scene(room=(6.0, 2.0, 12.0), freq=0.6, seed=3)

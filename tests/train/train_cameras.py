@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from urdn_cli.cameras import create
+from urdn_cli.cameras.catalogue import WOODSCAPE_FV as _FV
 
 # every lens model, small enough for CPU tests; the wide ones see past 90°
 CAMERAS = {
@@ -18,10 +19,7 @@ CAMERAS = {
     "polynomial": dict(
         width=96,
         height=72,
-        k1=339.749 * 0.075,
-        k2=-31.988 * 0.075,
-        k3=48.275 * 0.075,
-        k4=-7.201 * 0.075,
+        **{k: _FV[k] * 0.075 for k in ("k1", "k2", "k3", "k4")},
         cx=47.5,
         cy=35.5,
         aspect_ratio=1.0,

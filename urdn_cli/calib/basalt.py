@@ -37,10 +37,9 @@ SUFFIXES = ("*.json",)
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise UserError(f"not valid JSON: {e.msg} at line {e.lineno}", path) from None
+    from .formats import Doc
+
+    data = Doc(text, path).json()  # one line for invalid or too deeply nested JSON
     v0 = V.key(data, "value0", path)
     intr = V.key(v0, "intrinsics", path, "value0")
     if not isinstance(intr, list) or not intr:

@@ -59,24 +59,13 @@ def _is_numeric(s: str) -> bool:
     return True
 
 
-def _read_text(path: Path) -> str:
-    try:
-        data = path.read_bytes()
-    except OSError as e:
-        raise UserError(f"cannot read: {e.strerror or e.__class__.__name__}", path) from None
-    if b"\0" in data:
-        raise UserError("binary data, not a KITTI calibration text file", path)
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise UserError("not UTF-8 text, not a KITTI calibration file", path) from None
-
-
 def read_kitti_calib(path: str | Path) -> dict[str, np.ndarray]:
     """Every numeric key of a KITTI calibration file as a float64 array (``"K_02"`` (9,), ``"P_rect_02"``
     (12,), ``"S_02"`` (2,) ...). Non-numeric values (``calib_time``) are left out. UserError on bad input."""
     path = Path(path)
-    raw = parse(_read_text(path), path)
+    from .formats import read_text
+
+    raw = parse(read_text(path), path)
     out: dict[str, np.ndarray] = {}
     for k, v in raw.items():
         if _is_numeric(v):
@@ -87,7 +76,9 @@ def read_kitti_calib(path: str | Path) -> dict[str, np.ndarray]:
 def velo_to_cam(path: str | Path) -> np.ndarray:
     """``calib_velo_to_cam.txt`` -> ``T_cam00_from_velo`` (4, 4): R (row-major 3×3) and T (3,)."""
     path = Path(path)
-    d = parse(_read_text(path), path)
+    from .formats import read_text
+
+    d = parse(read_text(path), path)
     R = V.numbers(V.key(d, "R", path), "R", path, 9, text=True)
     T = V.numbers(V.key(d, "T", path), "T", path, 3, text=True)
     return V.rigid(V.from_rt(R, T), "R/T", path)

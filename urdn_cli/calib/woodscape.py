@@ -30,10 +30,9 @@ SUFFIXES = ("*.json",)
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise UserError(f"not valid JSON: {e.msg} at line {e.lineno}", path) from None
+    from .formats import Doc
+
+    data = Doc(text, path).json()  # one line for invalid or too deeply nested JSON
     intr = V.key(data, "intrinsic", path)
     model = V.key(intr, "model", path, "intrinsic")
     if model != "radial_poly":

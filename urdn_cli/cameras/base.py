@@ -44,7 +44,7 @@ class Camera:
     """A calibrated camera. ``params`` maps canonical parameter names to floats.
 
     ``extrinsics`` is ``{"T_ref_from_cam": 4×4 nested list, "reference": name}`` or None;
-    ``source`` and ``fit`` carry provenance as in DESIGN.md's native YAML.
+    ``source`` and ``fit`` carry provenance as in the native YAML (docs/design.md, File formats).
     """
 
     model: str

@@ -30,8 +30,7 @@ from .model import (
     newton_dtype,
 )
 
-#: pixels per solver chunk: smaller temporaries that the allocator reuses (full KITTI grid, idle
-#: 2-core CPU: 83 ms with 2 threads and 165 ms with 1, against 93 ms and 197 ms in one pass)
+#: pixels per solver chunk: smaller temporaries that the allocator reuses (measured: docs/tuning.md)
 CHUNK = 262144
 #: stored round trip, in px per px of focal length, below which a polish step from a guess is
 #: accepted (float32 rounding of a ray alone is up to ~4e-8 of it: 4e-5 px at KITTI's 960 px focal
@@ -48,6 +47,23 @@ def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor, yd: Tensor) -> tuple[
     ex = (x * rad).add_(xy, alpha=2 * p1).add_(r2, alpha=p2).add_(x2, alpha=2 * p2).sub_(xd)
     ey = rad.mul_(y).add_(xy, alpha=2 * p2).add_(r2, alpha=p1).add_(y2, alpha=2 * p1).sub_(yd)
     return ex, ey
+
+
+def fused_radtan(x: Tensor, y: Tensor, k: tuple[float, ...]) -> tuple[Tensor, ...]:
+    """The radial-tangential distortion at normalised points x, y ``(...)`` (constant coefficients
+    ``k`` = (k1, k2, p1, p2, k3), no autograd), fused with its Jacobian (a, b; b, d): returns
+    (xd, yd, a, b, d, r²), each ``(...)``. Shared by Brown-Conrady's and Mei's ``project_vjp``."""
+    k1, k2, p1, p2, k3 = k
+    x2, y2, xy = x * x, y * y, x * y
+    r2 = x2 + y2
+    rad = (k3 * r2).add_(k2).mul_(r2).add_(k1).mul_(r2).add_(1.0)
+    drad = (3 * k3 * r2).add_(2 * k2).mul_(r2).add_(k1).mul_(2.0)  # 2·d rad / d r2
+    a = torch.addcmul(rad, x2, drad).add_(y, alpha=2 * p1).add_(x, alpha=6 * p2)
+    b = torch.mul(xy, drad).add_(x, alpha=2 * p1).add_(y, alpha=2 * p2)
+    d = torch.addcmul(rad, y2, drad).add_(y, alpha=6 * p1).add_(x, alpha=2 * p2)
+    xd = torch.mul(x, rad).add_(xy, alpha=2 * p1).add_(r2, alpha=p2).add_(x2, alpha=2 * p2)
+    yd = rad.mul_(y).add_(xy, alpha=2 * p2).add_(r2, alpha=p1).add_(y2, alpha=2 * p1)
+    return xd, yd, a, b, d, r2
 
 
 class BrownConrady(CameraModel):
@@ -128,18 +144,10 @@ class BrownConrady(CameraModel):
             lim = math.sqrt(max_r2) if math.isfinite(max_r2) else 1e3
             x = torch.mul(points[..., 0], iz).clamp_(-lim, lim)
             y = torch.mul(points[..., 1], iz).clamp_(-lim, lim)
-            x2, y2, xy = x * x, y * y, x * y
-            r2 = x2 + y2
-            rad = (k3 * r2).add_(k2).mul_(r2).add_(k1).mul_(r2).add_(1.0)
-            drad = (3 * k3 * r2).add_(2 * k2).mul_(r2).add_(k1).mul_(2.0)  # 2·d rad / d r2
-            a = torch.addcmul(rad, x2, drad).add_(y, alpha=2 * p1).add_(x, alpha=6 * p2)
-            b = torch.mul(xy, drad).add_(x, alpha=2 * p1).add_(y, alpha=2 * p2)
-            d = torch.addcmul(rad, y2, drad).add_(y, alpha=6 * p1).add_(x, alpha=2 * p2)
+            xd, yd, a, b, d, r2 = fused_radtan(x, y, (k1, k2, p1, p2, k3))
             valid = front & (r2 < max_r2) & (torch.mul(a, d).addcmul_(b, b, value=-1.0) > 0)
             uv = points.new_empty(*z.shape, 2)
-            xd = torch.mul(x, rad).add_(xy, alpha=2 * p1).add_(r2, alpha=p2).add_(x2, alpha=2 * p2)
             torch.add(xd.new_tensor(su * cx + ou), xd, alpha=su * fx, out=uv[..., 0])
-            yd = rad.mul_(y).add_(xy, alpha=2 * p2).add_(r2, alpha=p1).add_(y2, alpha=2 * p1)
             torch.add(yd.new_tensor(sv * cy + ov), yd, alpha=sv * fy, out=uv[..., 1])
             izv = iz.masked_fill_(~valid, 0.0)
             a.mul_(izv)

@@ -19,7 +19,7 @@ import math
 
 import torch
 
-from .brown_conrady import CHUNK, BrownConrady, _residual
+from .brown_conrady import CHUNK, BrownConrady, _residual, fused_radtan
 from .model import CONVERGED_PX, IDENTITY, TINY, Affine, CameraModel, ProjectVJP, Tensor, newton_dtype
 
 #: largest |m| the fused projection keeps (clamping changes no valid point of a real lens)
@@ -122,18 +122,10 @@ class Mei(CameraModel):
             iq = torch.where(valid, q, math.inf).reciprocal_()  # 0 where invalid
             mx = torch.mul(x, iq).clamp_(-_M_LIMIT, _M_LIMIT)
             my = torch.mul(y, iq).clamp_(-_M_LIMIT, _M_LIMIT)
-            x2, y2, xy = mx * mx, my * my, mx * my
-            r2 = x2 + y2
-            rad = (k2 * r2).add_(k1).mul_(r2).add_(1.0)
-            drad = (2 * k2 * r2).add_(k1).mul_(2.0)  # 2·d rad / d r²
-            a = torch.addcmul(rad, x2, drad).add_(my, alpha=2 * p1).add_(mx, alpha=6 * p2)
-            b = torch.mul(xy, drad).add_(mx, alpha=2 * p1).add_(my, alpha=2 * p2)
-            d = torch.addcmul(rad, y2, drad).add_(my, alpha=6 * p1).add_(mx, alpha=2 * p2)
+            xd, yd, a, b, d, r2 = fused_radtan(mx, my, (k1, k2, p1, p2, 0.0))
             valid &= (r2 < cls.max_r2(p)) & (torch.mul(a, d).addcmul_(b, b, value=-1.0) > 0)
             uv = points.new_empty(*z.shape, 2)
-            xd = torch.mul(mx, rad).add_(xy, alpha=2 * p1).add_(r2, alpha=p2).add_(x2, alpha=2 * p2)
             torch.add(xd.new_tensor(su * cx + ou), xd, alpha=su * fx, out=uv[..., 0])
-            yd = rad.mul_(my).add_(xy, alpha=2 * p2).add_(r2, alpha=p1).add_(y2, alpha=2 * p1)
             torch.add(yd.new_tensor(sv * cy + ov), yd, alpha=sv * fy, out=uv[..., 1])
             izv = iq.masked_fill_(~valid, 0.0)
             a.mul_(izv)

@@ -4,7 +4,7 @@ A model is a stateless class with class methods working on torch tensors. Parame
 1-D tensor ``p`` of shape ``(P,)`` in the model's canonical order, so that autograd can reach them
 (calibration fitting differentiates with respect to ``p``).
 
-Conventions (DESIGN.md): OpenCV camera frame (x right, y down, z forward); pixel (u, v) with the
+Conventions (docs/design.md, Conventions): OpenCV camera frame (x right, y down, z forward); pixel (u, v) with the
 centre of the top-left pixel at (0, 0); θ is the angle between the ray and +z.
 """
 
@@ -163,7 +163,8 @@ class CameraModel:
 
     @classmethod
     def scale_params(cls, values: dict[str, float], sx: float, sy: float) -> dict[str, float]:
-        """Parameters of the same lens after resizing by (sx, sy) with DESIGN.md's pixel-centre rule."""
+        """Parameters of the same lens after resizing by (sx, sy) with the pixel-centre rule
+        (docs/design.md, Conventions)."""
         out = dict(values)
         out["fx"] = values["fx"] * sx
         out["fy"] = values["fy"] * sy

@@ -222,19 +222,8 @@ def convert_cmd(
         from ..calib.plot import plot_conversion
 
         plot_conversion(src, cam, plot, rep)
-    if out is not None:
-        from ..fsutil import write_text_atomic
-
-        write_text_atomic(out, text)
-    if json_out:
-        print_json(finite_json(rep))
-        return
-    con = console()
-    con.print(_report_table(rep, escape(f"{src.model} → {model}  ({file})")))
-    if out is None:
-        typer.echo(text, nl=False)
-    else:
-        con.print(escape(f"wrote {out} ({used})" + (f", plot {plot}" if plot else "")))
+    _finish(rep, f"{src.model} → {model}  ({file})", text, out,
+            f"wrote {out} ({used})" + (f", plot {plot}" if plot else ""), json_out)
 
 
 @sub.command("fit")
@@ -267,22 +256,28 @@ def fit_cmd(
     except ValueError as e:
         raise UserError(f"{points}: cannot fit {m}: {e}") from None
     text, used = _emit(result.camera, out, fmt)
+    rep = {"points": str(points), **result.report(), "loss": loss, "format": used,
+           "out": str(out) if out else None, "params": dict(result.camera.params)}
+    rep.pop("border_max_px", None)  # correspondences have no image border
+    _finish(rep, f"{m} fitted to {points}", text, out, f"wrote {out} ({used})", json_out)
+
+
+def _finish(rep: dict, title: str, text: str, out: Path | None, wrote: str, json_out: bool) -> None:
+    """Write the camera's file text to ``out`` (atomically), then the report: ``--json`` on stdout, or
+    the table and either the file text (no ``--out``) or the ``wrote`` line."""
     if out is not None:
         from ..fsutil import write_text_atomic
 
         write_text_atomic(out, text)
-    rep = {"points": str(points), **result.report(), "loss": loss, "format": used,
-           "out": str(out) if out else None, "params": dict(result.camera.params)}
-    rep.pop("border_max_px", None)  # correspondences have no image border
     if json_out:
         print_json(finite_json(rep))
         return
     con = console()
-    con.print(_report_table(rep, escape(f"{m} fitted to {points}")))
+    con.print(_report_table(rep, escape(title)))
     if out is None:
         typer.echo(text, nl=False)
     else:
-        con.print(escape(f"wrote {out} ({used})"))
+        con.print(escape(wrote))
 
 
 def register(app: typer.Typer) -> None:

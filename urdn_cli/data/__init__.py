@@ -1,6 +1,6 @@
 """Datasets: KITTI raw and WoodScape readers, split files, and the synthetic generator (``synthetic/``).
 
-Public API (interface 3)::
+Public API (docs/design.md, Dataset layouts)::
 
     read_split(path) -> list[SplitLine]; split_path(root, name, kind) -> Path
     detect_layout(root) -> "kitti" | "woodscape"

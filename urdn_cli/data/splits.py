@@ -25,11 +25,6 @@ class SplitLine:
             return f"{self.folder} {self.frame:010d} {self.side}"
         return f"{self.frame:05d}_{self.side}"
 
-    @property
-    def woodscape_id(self) -> str:
-        """``00012_FV`` (WoodScape lines only)."""
-        return f"{self.frame:05d}_{self.side}"
-
 
 def parse_line(text: str, where: str = "") -> SplitLine:
     """One split line -> SplitLine (ValueError naming the problem)."""

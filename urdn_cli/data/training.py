@@ -33,7 +33,7 @@ def native_camera(cfg) -> Camera | None:
 
 
 def open_training_data(cfg):
-    """Open the train (and, when its split file exists, val) datasets of ``cfg.data`` (interface 3).
+    """Open the train (and, when its split file exists, val) datasets of ``cfg.data`` (docs/design.md, Dataset layouts).
 
     Resolves ``data.size = "auto"`` from the first calibration's aspect ratio and the preset. The
     training cameras are the dataset's calibrations (or ``data.calib``'s one camera, when given) at the

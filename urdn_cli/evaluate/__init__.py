@@ -1,9 +1,10 @@
 """Evaluation against LiDAR and dense ground truth with Monodepth2's protocol.
 
-``compute_errors(gt, pred)`` (metrics.py) and ``evaluate(...)`` (pipeline.py, the DESIGN.md report)
-are the public API; groundtruth.py projects scans through a Camera, protocol.py is one image's
-Monodepth2 evaluation, sources.py finds a split's files and builds its ground truth, cache.py stores
-ground-truth maps, report.py formats results, predict.py runs a checkpoint on image files.
+``compute_errors(gt, pred)`` (metrics.py) and ``evaluate(...)`` (pipeline.py, the eval report of
+docs/design.md, File formats) are the public API; groundtruth.py projects scans through a Camera,
+protocol.py is one image's Monodepth2 evaluation, sources.py finds a split's files and builds its
+ground truth, cache.py stores ground-truth maps, report.py formats results, predict.py runs a
+checkpoint on image files.
 
 Conventions (each is stated in the report):
 

@@ -66,7 +66,7 @@ def camera_difference(trained, given, step: int = 4) -> dict:
     }
 
 
-def colorize(metres: np.ndarray, valid_max: float | None = None) -> np.ndarray:
+def colorize(metres: np.ndarray) -> np.ndarray:
     """(H, W) metres -> (H, W, 3) uint8 BGR: magma of inverse depth, the 95th percentile as white
     (Monodepth2's visualisation); 0 stays black."""
     import matplotlib

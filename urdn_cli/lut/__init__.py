@@ -5,7 +5,7 @@ without a closed-form inverse (brown_conrady, kannala_brandt, polynomial) that i
 done once here and stored. Training must never run with a table that belongs to another camera or
 size, so ``load`` compares geometry and raises ``LutMismatch`` naming what differs.
 
-Public API (interface 2)::
+Public API (docs/design.md, File formats: LUT)::
 
     bake(camera, size=(W, H), scales=4, crop=None) -> Lut
     Lut.save(path) -> Path                                  # atomic (temporary name + rename)
@@ -19,7 +19,7 @@ Public API (interface 2)::
 What ``load(expect=...)`` compares is always the *training camera*: the lens at the table's size,
 the geometry the rays were solved for. A camera at the table's size is compared as it is; a camera
 at any other size is taken to be the whole (uncropped) image at another resolution and brought to the
-table's size by DESIGN.md's resize rule first, after ``crop`` (native pixels) when one is given.
+table's size by the resize rule (docs/design.md, Conventions) first, after ``crop`` (native pixels) when one is given.
 """
 
 from .bake import bake, divisibility_problem, nearest_divisible_sizes, scale_sizes, training_camera

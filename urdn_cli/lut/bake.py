@@ -1,6 +1,6 @@
 """Baking: solve the unit ray of every pixel centre of every scale of a training camera.
 
-Per scale s the camera is ``train.scaled(W/2^s, H/2^s)`` (DESIGN.md's pixel-centre rule); its
+Per scale s the camera is ``train.scaled(W/2^s, H/2^s)`` (the pixel-centre rule of docs/design.md, Conventions); its
 pixel centres are unprojected once, in float64, by the model's solver (the same code that
 ``Camera.unproject`` runs for training, ground truth and calibration), and stored as float32
 (``Camera.stored_rays``). The round trip is measured on what is stored: the float32 rays, widened to
@@ -61,7 +61,7 @@ def divisibility_problem(size: Sequence[int], scales: int) -> str | None:
 def training_camera(camera: Camera, size: Sequence[int],
                     crop: Sequence[int] | None = None) -> Camera:
     """``camera`` cropped to ``crop`` (x0, y0, w, h, in its own pixels) when given, then resized to
-    ``size`` (W, H) by DESIGN.md's rule. ValueError for a crop that does not fit."""
+    ``size`` (W, H) by the resize rule (docs/design.md, Conventions). ValueError for a crop that does not fit."""
     cam = camera.cropped(*(int(c) for c in crop)) if crop is not None else camera
     w, h = int(size[0]), int(size[1])
     if (cam.width, cam.height) != (w, h):
@@ -81,10 +81,11 @@ def pixel_centres(width: int, height: int):
 def upsample_rays(rays, width: int, height: int):
     """A coarser table's rays ``(h, w, 3)`` at ``(width, height)`` = (2w, 2h), as a starting guess.
 
-    Bilinear at the finer pixel centres (DESIGN.md's rule: fine u sits at coarse (u + 0.5)/2 − 0.5,
-    so fine pixels 2i and 2i+1 weigh coarse i by 3/4 and i∓1 by 1/4), the border extrapolated
-    linearly instead of clamped, applied to x/z and y/z. Returns ``(height, width, 3)`` float32 rays
-    (x/z, y/z, 1), not normalised; None when the sizes are not exactly twice or too small.
+    Bilinear at the finer pixel centres (the resize rule of docs/design.md, Conventions: fine u sits at
+    coarse (u + 0.5)/2 − 0.5, so fine pixels 2i and 2i+1 weigh coarse i by 3/4 and i∓1 by 1/4), the
+    border extrapolated linearly instead of clamped, applied to x/z and y/z. Returns ``(height,
+    width, 3)`` float32 rays (x/z, y/z, 1), not normalised; None when the sizes are not exactly
+    twice or too small.
     """
     import torch
 

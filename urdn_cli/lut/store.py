@@ -1,4 +1,4 @@
-"""The HDF5 file of a ray table (DESIGN.md schema ``urdn-lut/1``).
+"""The HDF5 file of a ray table (schema ``urdn-lut/1``, docs/design.md: File formats).
 
 Root attributes: ``format`` = "urdn-lut/1", ``model``, ``calibration`` (native YAML of the camera as
 given, at its own size, before crop and resize), ``calibration_sha256`` (sha256 of that text, UTF-8),

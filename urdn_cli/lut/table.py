@@ -108,7 +108,8 @@ class Lut:
         return [self.info(s) for s in range(self.num_scales)]
 
     def save(self, path: str | Path) -> Path:
-        """Write the DESIGN.md HDF5 schema atomically (temporary name + rename); returns the path."""
+        """Write the HDF5 schema of docs/design.md (File formats) atomically (temporary name +
+        rename); returns the path."""
         from .store import save
 
         return save(self, path)

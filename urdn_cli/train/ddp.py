@@ -19,6 +19,8 @@ class Dist:
     rank: int = 0
     world_size: int = 1
     local_rank: int = 0
+    #: ``setup`` created the process group (so ``cleanup`` destroys it; a caller's own group is left alone)
+    owns_group: bool = False
 
     @property
     def enabled(self) -> bool:
@@ -35,12 +37,13 @@ def setup(device_kind: str) -> Dist:
     if world <= 1:
         return Dist()
     rank, local = int(os.environ["RANK"]), int(os.environ.get("LOCAL_RANK", "0"))
-    if not dist.is_initialized():
+    owns = not dist.is_initialized()
+    if owns:
         backend = "nccl" if device_kind == "cuda" else "gloo"
         if backend == "nccl":
             torch.cuda.set_device(local)
         dist.init_process_group(backend=backend)
-    return Dist(rank, world, local)
+    return Dist(rank, world, local, owns)
 
 
 def wrap(model: torch.nn.Module, d: Dist, device: torch.device) -> torch.nn.Module:
@@ -66,7 +69,8 @@ def barrier(d: Dist) -> None:
 
 
 def cleanup(d: Dist) -> None:
-    if d.enabled and dist.is_initialized():
+    """Destroy the process group that ``setup`` created (after the last collective of a run)."""
+    if d.enabled and d.owns_group and dist.is_initialized():
         dist.destroy_process_group()
 
 

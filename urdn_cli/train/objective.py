@@ -81,12 +81,6 @@ def _pose_forward(pose_net, frames: torch.Tensor):
     return pose_net(pairs)
 
 
-def predict_poses(pose_net, frames: torch.Tensor, displacement: torch.Tensor, scale_aware: bool):
-    """frames ``(B, 3, 3, H, W)``, displacement ``(B, 2)`` -> (T_{t←t−1}, T_{t+1←t}) each ``(B, 4, 4)``
-    and the raw pose outputs (axis-angle, translation) ``(2B, 3)`` each."""
-    return _poses_from(_pose_forward(pose_net, frames), frames.shape[0], displacement, scale_aware)
-
-
 def _poses_from(pose_out, B: int, displacement: torch.Tensor, scale_aware: bool):
     aa, tr = pose_out
     T = pose_matrix(aa.float(), tr.float())

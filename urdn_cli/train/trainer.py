@@ -316,11 +316,15 @@ class Trainer:
 
     # ----- the loop -----
     def run(self, stop_after: int | None = None) -> dict:
-        """Train (holding the run folder's lock on the main rank: one writer per run folder)."""
-        if not self.dist.is_main:
-            return self._run(stop_after)
-        with exclusive(self.run_dir, "run folder"):
-            return self._run(stop_after)
+        """Train (holding the run folder's lock on the main rank: one writer per run folder); the process
+        group that this trainer's ``ddp.setup`` created is destroyed when the run ends."""
+        try:
+            if not self.dist.is_main:
+                return self._run(stop_after)
+            with exclusive(self.run_dir, "run folder"):
+                return self._run(stop_after)
+        finally:
+            ddp.cleanup(self.dist)
 
     def _check_learning(self, counters, step: int) -> None:
         """Stop (one line) when every step so far was skipped: the input has nothing to train on."""

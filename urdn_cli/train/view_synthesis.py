@@ -4,7 +4,7 @@ Target pixel (u, v) with ray r (unit, from the LUT) and predicted D:
 X = r·D (D a distance along the ray) or X = r/r_z·D (D a z-depth); X' = R·X + t; p' = Π(X') through
 the camera model's own torch ``project``; the source is sampled bilinearly at p' with
 ``grid_sample(align_corners=True)``, normalised so that u = 0 (centre of the first pixel) maps to −1
-and u = W − 1 to +1 (DESIGN.md's pixel-centre convention). Valid = projection-valid ∧ inside the
+and u = W − 1 to +1 (the pixel-centre convention of docs/design.md, Conventions). Valid = projection-valid ∧ inside the
 image ∧ the target's ray valid ∧ the ego mask (target pixel usable and the sample lands on usable
 pixels of the source).
 

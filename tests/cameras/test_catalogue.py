@@ -1,0 +1,36 @@
+"""The lens catalogue is what the published files say: each lens read back from its file's verbatim text."""
+
+from __future__ import annotations
+
+import pytest
+
+from urdn_cli.calib import read_camera
+from urdn_cli.cameras.catalogue import LENSES, lens
+
+from ..calib.fixtures import BASALT_DS, KITTI_CAM_TO_CAM, WOODSCAPE_FV, write
+
+
+@pytest.mark.parametrize("name, file, text, kw", [
+    ("kitti_02", "calib_cam_to_cam.txt", KITTI_CAM_TO_CAM, {"camera": "02"}),
+    ("kitti_rect_02", "calib_cam_to_cam.txt", KITTI_CAM_TO_CAM, {"camera": "02", "rectified": True}),
+    ("woodscape_fv", "00000_FV.json", WOODSCAPE_FV, {}),
+    ("euroc_ds", "calibration.json", BASALT_DS, {"camera": "0"}),
+])
+def test_catalogue_lenses_are_the_published_files(tmp_path, name, file, text, kw):
+    want = read_camera(write(tmp_path, file, text), **kw)
+    got = lens(name)
+    assert (got.model, got.width, got.height) == (want.model, want.width, want.height)
+    assert got.params == pytest.approx(want.params, rel=1e-15, abs=1e-12)
+
+
+def test_unknown_lens_names_the_known_ones():
+    with pytest.raises(ValueError, match="known: " + ", ".join(LENSES)):
+        lens("kitti_99")
+
+
+def test_synthetic_presets_and_benchmarks_take_the_catalogues_numbers():
+    from urdn_cli.cameras import catalogue
+    from urdn_cli.data.synthetic import presets as P
+
+    assert P.KITTI_CAM is catalogue.KITTI_CAM and P.WOODSCAPE_FV is catalogue.WOODSCAPE_FV
+    assert P.kitti_rigs()[0].camera == lens("kitti_02") and P.woodscape_rig().camera == lens("woodscape_fv")
