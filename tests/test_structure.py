@@ -99,3 +99,19 @@ def test_cli_start_up_loads_no_numpy_torch_or_rich_progress():
     assert out.returncode == 0, out.stderr
     assert "synth" in out.stdout and "train" in out.stdout  # the help was rendered
     assert out.stdout.rsplit("LOADED:", 1)[1].strip() == ""
+
+
+def test_train_takes_its_presets_from_the_config_and_its_help_keeps_the_section_names():
+    """``urdn train --preset`` accepts exactly ``config.PRESETS`` (defined once), and its help shows
+    the config's ``[section]`` names (rich markup would otherwise swallow them)."""
+    from typer.testing import CliRunner
+
+    from urdn_cli.cli.main import app
+    from urdn_cli.train.config import PRESETS
+
+    r = CliRunner().invoke(app, ["train", "--preset", "huge"])
+    assert r.exit_code == 2 and f"--preset must be one of {', '.join(PRESETS)}, got 'huge'" in r.output
+    text = " ".join(CliRunner().invoke(app, ["train", "--help"], terminal_width=200).output.split())
+    for section in ("[data]", "[model]", "[loss]", "[ablation]", "[optim]", "[run]", "[workspace].data"):
+        assert section in text
+    assert " | ".join(PRESETS) in text

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from ..train.config import PRESETS  # plain data (no torch): the presets are defined once, in train/config.py
 from .common import handle_errors, print_json
 
 
@@ -59,8 +60,9 @@ def register(app: typer.Typer) -> None:
 @handle_errors
 def train(
     config: Path | None = typer.Option(None, "--config", help="TOML training config (see `urdn train --help`)."),
-    preset: str | None = typer.Option(None, "--preset", help="tiny | paper (default: paper, or the config's)."),
-    data: Path | None = typer.Option(None, "--data", help="Dataset root (default: urdn.toml [workspace].data)."),
+    preset: str | None = typer.Option(None, "--preset",
+                                      help=f"{' | '.join(PRESETS)} (default: paper, or the config's)."),
+    data: Path | None = typer.Option(None, "--data", help="Dataset root (default: urdn.toml \\[workspace].data)."),
     calib: Path | None = typer.Option(None, "--calib", help="Calibration file overriding the dataset's camera."),
     camera: str | None = typer.Option(None, "--camera", help="Camera id inside --calib."),
     run_dir: Path | None = typer.Option(None, "--run-dir", help="Run folder (default: runs/<preset>)."),
@@ -69,14 +71,14 @@ def train(
     json_out: bool = typer.Option(False, "--json", help="Print the run summary as JSON on stdout."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress display."),
 ) -> None:
-    """Train the depth and pose networks on raw distorted (or fisheye) video.
+    r"""Train the depth and pose networks on raw distorted (or fisheye) video.
 
-    Config sections and keys: [data] root calib camera split size raw augment min_speed luts cache
-    workers; [model] encoder_layers pretrained (imagenet | PATH) pose_pretrained output min_depth
-    max_depth; [loss] ssim_weight smoothness
-    consistency percentile num_scales; [ablation] backward_sequence super_resolution cross_sequence
-    automask clipping; [optim] lr batch_size epochs max_steps weight_decay lookahead_k lookahead_alpha
-    pct_start div_factor final_div_factor grad_clip; [run] preset seed device log_every sample_every
+    Config sections and keys: \[data] root calib camera split size raw augment min_speed luts cache
+    workers; \[model] encoder_layers pretrained (imagenet | PATH) pose_pretrained output min_depth
+    max_depth; \[loss] ssim_weight smoothness
+    consistency percentile num_scales; \[ablation] backward_sequence super_resolution cross_sequence
+    automask clipping; \[optim] lr batch_size epochs max_steps weight_decay lookahead_k lookahead_alpha
+    pct_start div_factor final_div_factor grad_clip; \[run] preset seed device log_every sample_every
     checkpoint_every keep_epochs validate val_every_steps val_max_images amp channels_last.
     """
     from .. import workspace
@@ -92,8 +94,8 @@ def train(
         overrides["data"]["calib"] = str(calib)
     if camera is not None:
         overrides["data"]["camera"] = camera
-    if preset is not None and preset not in ("tiny", "paper"):
-        raise UserError(f"--preset must be tiny or paper, got {preset!r}")
+    if preset is not None and preset not in PRESETS:
+        raise UserError(f"--preset must be one of {', '.join(PRESETS)}, got {preset!r}")
     if config is not None and not config.is_file():
         raise UserError("config file not found", config)
     cfg = build(preset, ws, config, set_, overrides)
