@@ -107,3 +107,22 @@ def test_bad_input_exits_2_one_line(tmp_path, ckpt, case):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error:") and want in lines[0]
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_the_predict_loop_is_a_library_function(tmp_path, ckpt):
+    """``evaluate.predict.predict_images`` is what ``urdn predict`` runs: the same files, the predictor's
+    own numbers, and ``advance`` called once per batch."""
+    from urdn_cli.evaluate.pipeline import images_to_batch, read_image
+    from urdn_cli.evaluate.predict import predict_images
+    from urdn_cli.nets import load_predictor
+
+    path, _ = ckpt
+    imgs = sorted(_images(tmp_path / "imgs", 3).iterdir())
+    pred = load_predictor(path)
+    steps = []
+    rows = predict_images(pred, imgs, tmp_path / "o", batch=2, advance=steps.append)
+    assert steps == [2, 1] and [r["image"] for r in rows] == [str(p) for p in imgs]
+    want = pred(images_to_batch([read_image(imgs[2])], pred.size))[0, 0].cpu().numpy()
+    got = np.load(tmp_path / "o" / f"{imgs[2].stem}_depth.npy")
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
+    assert rows[2]["median"] == pytest.approx(float(np.median(got)))

@@ -3,7 +3,7 @@ with the camera a checkpoint was trained on."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -77,3 +77,49 @@ def colorize(metres: np.ndarray) -> np.ndarray:
     rgba = matplotlib.colormaps["magma"](np.clip(inv / max(top, 1e-12), 0, 1))
     rgb = (rgba[..., :3] * 255).round().astype(np.uint8)
     return rgb[..., ::-1].copy()
+
+
+def calibration_warning(trained, given, where, max_px: float = 0.5) -> tuple[dict, str | None]:
+    """(``camera_difference(trained, given)``, a one-line warning or None): warns when ``given`` (the
+    images' calibration, read from ``where``) moves pixels by more than ``max_px`` at the training
+    size, is another model, or leaves over 1 % of the pixels unmapped."""
+    diff = camera_difference(trained, given)
+    if diff["max_px"] <= max_px and diff["same_model"] and diff["invalid_fraction"] <= 0.01:
+        return diff, None
+    fr = f", focal ratio {diff['focal_ratio']:.4f}" if diff["focal_ratio"] is not None else ""
+    model = "" if diff["same_model"] else f", model differs ({trained.model} in training)"
+    return diff, (f"{where} differs from the training camera: up to {diff['max_px']:.2f} px (mean "
+                  f"{diff['mean_px']:.2f} px) at {trained.width}x{trained.height}{fr}{model}")
+
+
+def predict_images(predictor, images: list[Path], out: Path, batch: int = 4,
+                   advance: Callable[[int], None] | None = None) -> list[dict]:
+    """Run ``predictor`` (``nets.load_predictor``) on image files, ``batch`` at a time, and write
+    ``out/<stem>_depth.npy`` (metres ``(H, W)`` float32 at the training size) and a colour map
+    ``out/<stem>_depth.png`` for each, atomically. ``advance(n)`` after every batch. Returns one
+    record per image: image, npy, png, output (depth or distance), min, median, max (metres)."""
+    import cv2
+
+    from ..fsutil import atomic_path
+    from .pipeline import images_to_batch, read_image
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for s in range(0, len(images), batch):
+        chunk = images[s:s + batch]
+        x = images_to_batch([read_image(p) for p in chunk], predictor.size)
+        metres = predictor(x)[:, 0].cpu().numpy().astype(np.float32)
+        for p, m in zip(chunk, metres, strict=True):
+            npy, png = out / f"{p.stem}_depth.npy", out / f"{p.stem}_depth.png"
+            with atomic_path(npy, suffix=".npy") as tmp:
+                np.save(tmp, m)
+            ok, buf = cv2.imencode(".png", colorize(m))
+            if not ok:
+                raise UserError("OpenCV could not encode the colour map", png)
+            with atomic_path(png, suffix=".png") as tmp:
+                tmp.write_bytes(buf.tobytes())
+            written.append({"image": str(p), "npy": str(npy), "png": str(png), "output": predictor.output,
+                            "min": float(m.min()), "median": float(np.median(m)), "max": float(m.max())})
+        if advance is not None:
+            advance(len(chunk))
+    return written
