@@ -78,6 +78,42 @@ def default(key: str, given: Any = None, start: str | Path | None = None) -> Any
     return load(start).get("workspace", {}).get(key)
 
 
+def resolve(given: dict[str, Any], table: str | None = None, builtin: dict[str, Any] | None = None,
+            shared: tuple[str, ...] = (), paired: dict[str, str] | None = None,
+            start: str | Path | None = None) -> dict[str, Any]:
+    """The one place the precedence flag > urdn.toml > built-in is decided (lut, eval, predict, synth;
+    training layers its config the same way in ``train/config.py``).
+
+    For each key of ``given`` (the flags, None when not passed): the flag; else ``[table].key``; else,
+    for keys in ``shared``, ``[workspace].key``; else ``builtin[key]`` (None when absent). A key of
+    ``paired`` (e.g. ``{"camera": "calib"}``) is taken from urdn.toml only when its partner came from
+    there too: a camera id in urdn.toml belongs to urdn.toml's calibration, not to a ``--calib`` file.
+    The result also says where each value came from: ``out["_from"][key]`` is ``flag``, ``urdn.toml``
+    or ``default``."""
+    builtin = builtin or {}
+    paired = paired or {}
+    data = load(start) if any(v is None for v in given.values()) else {}
+    sec = data.get(table, {}) if table else {}
+    if not isinstance(sec, dict):
+        raise UserError(f"[{table}] must be a table", data.get("_path"))
+    ws = data.get("workspace", {})
+    out: dict[str, Any] = {}
+    source: dict[str, str] = {}
+    for key in sorted(given, key=lambda k: k in paired):  # partners first
+        if given[key] is not None:
+            out[key], source[key] = given[key], "flag"
+        elif key in paired and source.get(paired[key]) == "flag":
+            out[key], source[key] = builtin.get(key), "default"
+        elif sec.get(key) is not None:
+            out[key], source[key] = sec[key], "urdn.toml"
+        elif key in shared and ws.get(key) is not None:
+            out[key], source[key] = ws[key], "urdn.toml"
+        else:
+            out[key], source[key] = builtin.get(key), "default"
+    out["_from"] = source
+    return out
+
+
 def section(name: str, start: str | Path | None = None) -> dict[str, Any]:
     """The ``[name]`` table of the nearest urdn.toml (``{}`` when absent). UserError if not a table."""
     data = load(start)

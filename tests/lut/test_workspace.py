@@ -55,3 +55,26 @@ def test_bad_file_is_a_user_error(tmp_path):
     (tmp_path / "urdn.toml").write_text("lut = 3\n")
     with pytest.raises(UserError, match=r"\[lut\] must be a table"):
         workspace.section("lut", tmp_path)
+
+
+def test_resolve_is_the_one_precedence_flag_then_urdn_toml_then_builtin(tmp_path):
+    """``workspace.resolve``: a flag wins, then the command's table, then [workspace] for shared keys,
+    then the built-in; a paired key (camera) comes from urdn.toml only with its partner (calib); the
+    result says where each value came from."""
+    (tmp_path / "urdn.toml").write_text('[workspace]\ncalib = "cal.yaml"\ncamera = "02"\nsize = "608x224"\n'
+                                        '[lut]\nscales = 2\n')
+    cal = str((tmp_path / "cal.yaml").resolve())
+    common = dict(table="lut", builtin={"scales": 4, "crop": None}, shared=("calib", "camera", "size"),
+                  paired={"camera": "calib"}, start=tmp_path)
+    r = workspace.resolve({"calib": None, "camera": None, "size": None, "scales": None, "crop": None}, **common)
+    assert (r["calib"], r["camera"], r["size"], r["scales"], r["crop"]) == (cal, "02", "608x224", 2, None)
+    assert r["_from"] == {"calib": "urdn.toml", "camera": "urdn.toml", "size": "urdn.toml", "scales": "urdn.toml",
+                          "crop": "default"}
+    r = workspace.resolve({"calib": "other.txt", "camera": None, "size": "64x32", "scales": 3, "crop": None},
+                          **common)
+    assert (r["calib"], r["camera"], r["size"], r["scales"]) == ("other.txt", None, "64x32", 3)
+    assert r["_from"]["camera"] == "default"  # urdn.toml's camera 02 is not applied to another file
+    # a table that is not a table is one line
+    (tmp_path / "urdn.toml").write_text('lut = 3\n')
+    with pytest.raises(UserError, match=r"\[lut\] must be a table"):
+        workspace.resolve({"scales": None}, "lut", start=tmp_path)

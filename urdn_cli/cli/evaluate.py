@@ -41,22 +41,20 @@ def _eval(
     from ..evaluate import evaluate
     from ..evaluate import report as R
 
-    sec = workspace.section("eval")
-    root = workspace.default("data", data)
+    r = workspace.resolve({"data": data, "gt": gt or None, "camera": camera or None, "cache_dir": cache_dir,
+                           "min_depth": min_depth, "max_depth": max_depth, "rounding": rounding or None}, "eval",
+                          {"gt": "velodyne"}, shared=("data",))
+    root, gt, camera, cache_dir = r["data"], r["gt"], r["camera"], r["cache_dir"]
     if root is None:
         raise UserError("no dataset: give --data ROOT (or set [workspace].data in urdn.toml)")
-    gt = gt or sec.get("gt") or "velodyne"
-    camera = camera or sec.get("camera")
-    cache_dir = cache_dir if cache_dir is not None else sec.get("cache_dir")
     err = console(stderr=True)
     track = _tracker(err, quiet=False)
     result = evaluate(
         root, split=split, predictions=predictions, checkpoint=checkpoint, gt=gt, camera=camera,
         median_scaling=median_scaling,
-        min_depth=min_depth if min_depth is not None else sec.get("min_depth"),
-        max_depth=max_depth if max_depth is not None else sec.get("max_depth"),
+        min_depth=r["min_depth"], max_depth=r["max_depth"],
         kind=kind, split_file=split_file, cache_dir=cache_dir, use_cache=not no_cache,
-        device=device, batch=batch, track=track, rounding=rounding or sec.get("rounding"),
+        device=device, batch=batch, track=track, rounding=r["rounding"],
         workers=workers, details=plot is not None,
     )
     if report_path is not None:

@@ -35,23 +35,17 @@ def resolve_bake_options(calib: Path | None, camera: str | None, size: str | Non
     """Apply the precedence flag > urdn.toml > built-in; UserError for what is missing or bad."""
     from .. import workspace
 
-    ws = workspace.load().get("workspace", {})
-    lut_sec = workspace.section("lut")
-    if calib is None and ws.get("calib"):
-        calib = Path(ws["calib"])
-        camera = camera if camera is not None else ws.get("camera")
+    r = workspace.resolve({"calib": calib, "camera": camera, "size": size, "scales": scales, "crop": crop}, "lut",
+                          {"scales": DEFAULT_SCALES}, shared=("calib", "camera", "size"), paired={"camera": "calib"})
+    calib, camera, size_text, scales = r["calib"], r["camera"], r["size"], r["scales"]
     if calib is None:
         raise UserError(NO_CALIB)
-    size_text = size if size is not None else ws.get("size")
     if size_text is None:
         raise UserError("no size: pass --size WxH (e.g. 608x224) or set one with `urdn init --size WxH`")
-    wh = parse_size(str(size_text), "--size" if size is not None else "size in urdn.toml")
-    if scales is None:
-        scales = lut_sec.get("scales", DEFAULT_SCALES)
-        if not isinstance(scales, int) or isinstance(scales, bool) or scales < 1:
-            raise UserError(f"[lut] scales must be a positive integer, got {scales!r}",
-                            workspace.find())
-    crop_text = crop if crop is not None else lut_sec.get("crop")
+    wh = parse_size(str(size_text), "--size" if r["_from"]["size"] == "flag" else "size in urdn.toml")
+    if r["_from"]["scales"] == "urdn.toml" and (not isinstance(scales, int) or isinstance(scales, bool) or scales < 1):
+        raise UserError(f"[lut] scales must be a positive integer, got {scales!r}", workspace.find())
+    crop_text = r["crop"]
     if isinstance(crop_text, list):  # crop = [x, y, w, h] in urdn.toml
         crop_text = ",".join(str(c) for c in crop_text)
     crop_t = parse_crop(crop_text) if crop_text is not None else None

@@ -28,8 +28,9 @@ def _predict(
     from ..nets import load_predictor
 
     images = P.collect_images(inputs)
-    calib = workspace.default("calib", calib)
-    camera_id = workspace.default("camera", camera_id) if calib is not None else camera_id
+    r = workspace.resolve({"calib": calib, "camera": camera_id}, "predict", shared=("calib", "camera"),
+                          paired={"camera": "calib"})
+    calib, camera_id = r["calib"], r["camera"]
     if device.startswith("cuda"):
         import torch
 

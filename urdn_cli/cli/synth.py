@@ -63,14 +63,13 @@ def synth(
 
 def _resolve(given: dict, out: Path | None) -> tuple[Path, dict]:
     ws = workspace.load()
-    table = ws.get("synth", {})
-    if not isinstance(table, dict):
-        raise UserError("[synth] must be a table", ws.get("_path"))
+    table = workspace.section("synth")
     unknown = sorted(set(table) - set(BUILTIN))
     if unknown:
         raise UserError(f"[synth] has unknown key {unknown[0]!r} (known: {', '.join(BUILTIN)})", ws.get("_path"))
-    opts = {k: given[k] if given[k] is not None else table.get(k, BUILTIN[k]) for k in BUILTIN}
-    out = out if out is not None else ws.get("workspace", {}).get("data")
+    opts = workspace.resolve({k: given[k] for k in BUILTIN}, "synth", BUILTIN)
+    del opts["_from"]
+    out = workspace.resolve({"data": out}, shared=("data",))["data"]
     if out is None:
         raise UserError("give OUT (the folder to write), or set [workspace].data in urdn.toml")
     return Path(out), opts
