@@ -115,3 +115,26 @@ def test_train_takes_its_presets_from_the_config_and_its_help_keeps_the_section_
     for section in ("[data]", "[model]", "[loss]", "[ablation]", "[optim]", "[run]", "[workspace].data"):
         assert section in text
     assert " | ".join(PRESETS) in text
+
+
+def test_commands_are_registered_one_way():
+    """Every command module adds itself with ``register(app)``, and every leaf command's callback is
+    the typer signature wrapped by ``handle_errors`` (bad input is one line and exit 2 everywhere)."""
+    import typer
+
+    from urdn_cli.cli import common
+    from urdn_cli.cli.main import app
+
+    wrapper_code = common.handle_errors(lambda: None).__code__
+
+    def leaves(t: typer.Typer, prefix: str = ""):
+        for c in t.registered_commands:
+            yield prefix + (c.name or c.callback.__name__), c.callback
+        for g in t.registered_groups:
+            yield from leaves(g.typer_instance, prefix + g.name + " ")
+
+    found = dict(leaves(app))
+    assert {"calib show", "calib convert", "calib fit", "lut bake", "lut info", "lut check", "init", "synth",
+            "train", "eval", "predict", "export", "demo"} <= set(found)
+    unwrapped = [n for n, cb in found.items() if cb.__code__ is not wrapper_code]
+    assert unwrapped == []

@@ -14,9 +14,6 @@ import typer
 from ..errors import UserError
 from .common import console, handle_errors, parse_size, print_json
 
-sub = typer.Typer(help="Calibration files: show, convert between formats and lens models, fit.",
-                  no_args_is_help=True)
-
 
 def _model(name: str) -> str:
     from ..cameras import canonical
@@ -105,7 +102,6 @@ def _print_camera(d: dict, title: str) -> None:
     console().print(t)
 
 
-@sub.command("show")
 @handle_errors
 def show_cmd(
     file: Path = typer.Argument(..., help="Calibration file (any supported format)."),
@@ -159,7 +155,6 @@ def _emit(camera, out: Path | None, fmt: str | None) -> tuple[str | None, str]:
     return render_camera(camera, f), f
 
 
-@sub.command("convert")
 @handle_errors
 def convert_cmd(
     file: Path = typer.Argument(..., help="Calibration file (any supported format)."),
@@ -226,7 +221,6 @@ def convert_cmd(
             f"wrote {out} ({used})" + (f", plot {plot}" if plot else ""), json_out)
 
 
-@sub.command("fit")
 @handle_errors
 def fit_cmd(
     points: Path = typer.Option(..., "--points", help="CSV with a header naming u, v, x, y, z."),
@@ -282,4 +276,9 @@ def _finish(rep: dict, title: str, text: str, out: Path | None, wrote: str, json
 
 def register(app: typer.Typer) -> None:
     """Add ``urdn calib`` to the root app."""
+    sub = typer.Typer(help="Calibration files: show, convert between formats and lens models, fit.",
+                      no_args_is_help=True)
+    sub.command("show")(show_cmd)
+    sub.command("convert")(convert_cmd)
+    sub.command("fit")(fit_cmd)
     app.add_typer(sub, name="calib")

@@ -10,6 +10,7 @@ import typer
 from .common import console, handle_errors, print_json
 
 
+@handle_errors
 def _eval(
     split: str = typer.Option("eigen", "--split", help="Split name: <data>/splits/<name>/test_files.txt."),
     data: Path | None = typer.Option(None, "--data", help="Dataset root (default: data in urdn.toml)."),
@@ -97,4 +98,4 @@ def _tracker(err, quiet: bool):
 
 def register(app: typer.Typer) -> None:
     """Add ``urdn eval``."""
-    app.command("eval")(handle_errors(_eval))
+    app.command("eval")(_eval)

@@ -9,6 +9,7 @@ import typer
 from .common import console, handle_errors, print_json
 
 
+@handle_errors
 def _export(
     checkpoint: Path = typer.Argument(..., help="A urdn checkpoint: model.pt (or last.pt, epoch_NNN.pt).",
                                       show_default=False),
@@ -55,4 +56,4 @@ def _export(
 
 def register(app: typer.Typer) -> None:
     """Add ``urdn export``."""
-    app.command("export")(handle_errors(_export))
+    app.command("export")(_export)

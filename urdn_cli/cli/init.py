@@ -16,6 +16,7 @@ from ..errors import UserError
 from .common import console, handle_errors, parse_size, print_json
 
 
+@handle_errors
 def init_cmd(
     directory: Path = typer.Argument(Path("."), help="Workspace folder (created when missing)."),
     data: Path | None = typer.Option(None, "--data", help="Dataset root (KITTI raw or WoodScape layout)."),

@@ -65,6 +65,7 @@ def scale_table(title: str, infos: list) -> object:
     return t
 
 
+@handle_errors
 def bake_cmd(
     calib: Path | None = typer.Option(None, "--calib", help="Calibration file (default: urdn.toml)."),
     camera: str | None = typer.Option(None, "--camera", help="Camera id inside the calibration file."),
@@ -142,6 +143,7 @@ def _bake_locked(path: Path, cam, opts: dict, force: bool):
     return table, time.perf_counter() - t0
 
 
+@handle_errors
 def info_cmd(
     path: Path = typer.Argument(..., help="A table written by `urdn lut bake`."),
     json_out: bool = typer.Option(False, "--json", help="Machine output on stdout."),
@@ -196,6 +198,7 @@ def _info(path: Path, json_out: bool, plot: Path | None = None) -> None:
     con.print(scale_table("scales", infos))
 
 
+@handle_errors
 def check_cmd(
     path: Path = typer.Argument(..., help="A table written by `urdn lut bake`."),
     calib: Path | None = typer.Option(None, "--calib",

@@ -9,6 +9,7 @@ import typer
 from .common import console, handle_errors, print_json
 
 
+@handle_errors
 def _predict(
     inputs: list[Path] = typer.Argument(..., help="Images, or folders of images.", show_default=False),
     checkpoint: Path = typer.Option(..., "--checkpoint", help="A urdn training checkpoint (.pt)."),
@@ -69,4 +70,4 @@ def _predict(
 
 def register(app: typer.Typer) -> None:
     """Add ``urdn predict``."""
-    app.command("predict")(handle_errors(_predict))
+    app.command("predict")(_predict)

@@ -23,6 +23,7 @@ BUILTIN = {"camera": "kitti", "layout": None, "size": "half", "sequences": 3, "f
            "fps": None, "dynamic": False, "stereo": False, "dates": 1, "lidar_step": 0.09}
 
 
+@handle_errors
 def synth(
     out: Path = typer.Argument(None, help="Output folder (must not exist, or be empty); "
                                            "default: the workspace data folder of urdn.toml."),
