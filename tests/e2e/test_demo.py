@@ -34,7 +34,12 @@ def test_demo_one_camera_writes_a_report(tmp_path):
     assert "[kitti] synthesising 4×6 frames" in res.stderr  # log lines are text, not rich markup
     m = summary["cameras"][0]["metrics"]
     assert 0 < m["abs_rel"] < 10 and 0 <= m["a1"] <= 1
+    # the seven Eigen metrics are all there and consistent: the δ thresholds nest, the errors are positive
+    assert set(m) >= {"abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3"}
+    assert m["a1"] <= m["a2"] <= m["a3"] <= 1 and m["sq_rel"] > 0 and m["rmse"] > 0 and m["rmse_log"] > 0
+    assert summary["cameras"][0]["steps"] >= 1
     text = (out / "report.md").read_text()
+    assert f"{m['abs_rel']:.3f}" in text  # the report prints the numbers the JSON gives
     assert "| KITTI-like raw frames" in text and "abs_rel" in text
     assert "a budget of 0.05 minutes (this run took " in text
     assert "## Time" in text and "Budget 3 s, wall time " in text and "| kitti | 6 |" in text

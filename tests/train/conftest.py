@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import pytest
-from train_cameras import CAMERAS, camera
+
+from .train_cameras import CAMERAS, camera
 
 
 @pytest.fixture(params=sorted(CAMERAS))

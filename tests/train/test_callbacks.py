@@ -6,20 +6,19 @@ import io
 
 import pytest
 from rich.console import Console
-from train_cameras import camera
 
 from tests.analytic import SceneDataset
 from urdn_cli.cli.train import TrainDisplay
-from urdn_cli.train.config import build
 from urdn_cli.train.trainer import TrainData, Trainer, read_metrics
+
+from .train_cameras import rect64, tiny_config
 
 
 @pytest.mark.slow  # ~15 s on a busy 2-core machine (3 steps and a validation)
 def test_callbacks_carry_steps_log_records_and_validation(tmp_path, capsys):
-    cam = camera("rectilinear")
+    cam = rect64()
     data = TrainData(SceneDataset(cam, n=6), cam, val=SceneDataset(cam, n=1, seed=9))
-    cfg = build("tiny", sets=["batch_size=2", "max_steps=3", "epochs=1", "log_every=2", "sample_every=1000",
-                              "checkpoint_every=100", "validate=true", f'luts="{tmp_path / "luts"}"'])
+    cfg = tiny_config(tmp_path / "luts", "max_steps=3", "epochs=1", "log_every=2", "validate=true")
     steps, logs, vals = [], [], []
     out = Trainer(cfg, tmp_path / "r", data, on_step=lambda d, t: steps.append((d, t)), on_log=logs.append,
                   on_validate=lambda v, e: vals.append((v, e))).run()

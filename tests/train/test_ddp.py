@@ -10,6 +10,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
 import torch
 
 ROOT = str(Path(__file__).resolve().parents[2])
@@ -17,15 +18,13 @@ SCRIPT = textwrap.dedent(
     """
     import json, os, sys
     import torch
-    from urdn_cli.cameras import create
     from tests.analytic import SceneDataset
-    from urdn_cli.train.config import build
+    from tests.train.train_cameras import rect64, tiny_config
     from urdn_cli.train.trainer import Trainer, TrainData
 
     out = sys.argv[1]
-    cam = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
-    cfg = build("tiny", sets=["batch_size=2", "max_steps=2", "epochs=2", "log_every=1", "validate=false",
-                              "sample_every=1000", f'luts="{out}/luts"'])
+    cam = rect64()
+    cfg = tiny_config(f"{out}/luts", "max_steps=2", "epochs=2")
     tr = Trainer(cfg, out + "/run", TrainData(SceneDataset(cam, n=4, seed=2), cam))
     res = tr.run()
     rank = int(os.environ["RANK"])
@@ -44,6 +43,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow  # 23 s measured on the busy 2-core machine
 def test_two_process_ddp_keeps_replicas_in_sync(tmp_path):
     script = tmp_path / "ddp_run.py"
     script.write_text(SCRIPT)

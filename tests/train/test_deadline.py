@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from tests.analytic import SceneDataset
@@ -30,6 +31,7 @@ class FakeClock:
         self.now += self.costs[done - 1]
 
 
+@pytest.mark.slow  # 9 s measured on the busy 2-core machine
 def test_training_stops_at_the_first_step_past_the_deadline(tmp_path):
     cfg, data = _setup(tmp_path, max_steps=40)
     clock = FakeClock([1.0, 0.5, 30.0] + [1.0] * 40)  # a slow 3rd step overshoots the 10 s budget
@@ -41,6 +43,7 @@ def test_training_stops_at_the_first_step_past_the_deadline(tmp_path):
     assert ck["step"] == 3  # a clean stop: last.pt holds the step the run ended at
 
 
+@pytest.mark.slow  # 12 s measured on the busy 2-core machine
 def test_uneven_fast_steps_run_until_the_deadline_and_a_far_deadline_changes_nothing(tmp_path):
     cfg, data = _setup(tmp_path, max_steps=12)
     clock = FakeClock([0.25, 2.0] * 20)  # 0.25, 2.25, 2.5 s: past 2.3 s after step 3

@@ -10,26 +10,26 @@ import textwrap
 import time
 from pathlib import Path
 
+import pytest
 import torch
 
 ROOT = str(Path(__file__).resolve().parents[2])
 SCRIPT = textwrap.dedent(
     """
     import sys
-    from urdn_cli.cameras import create
     from tests.analytic import SceneDataset
-    from urdn_cli.train.config import build
+    from tests.train.train_cameras import rect64, tiny_config
     from urdn_cli.train.trainer import Trainer, TrainData
 
     out, resume = sys.argv[1], sys.argv[2] == "1"
-    cam = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
-    cfg = build("tiny", sets=["batch_size=2", "max_steps=4", "epochs=3", "checkpoint_every=1", "log_every=1",
-                              "validate=false", "sample_every=1000", f'luts="{out}/luts"'])
+    cam = rect64()
+    cfg = tiny_config(f"{out}/luts", "checkpoint_every=1")
     Trainer(cfg, out + "/run", TrainData(SceneDataset(cam, n=6, seed=1), cam), resume=resume).run()
     """
 )
 
 
+@pytest.mark.slow  # 47 s measured on the busy 2-core machine
 def test_sigkill_then_resume(tmp_path):
     script = tmp_path / "run.py"
     script.write_text(SCRIPT)

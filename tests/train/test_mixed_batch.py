@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import torch
-from train_cameras import camera
 
 from tests.analytic import Scene, relative_pose, render, yaw_pose
 from urdn_cli.cameras import create
 from urdn_cli.lut import bake
 from urdn_cli.train.table_bank import TableBank
 from urdn_cli.train.view_synthesis import BatchGeometry, WarpGeometry, warp
+
+from .train_cameras import camera
 
 SCENE = Scene(room=(6.0, 2.0, 12.0), freq=0.6, seed=3)
 T_TGT = yaw_pose((0.3, 0.1, 0.0), 0.02)

@@ -7,35 +7,20 @@ import json
 import pytest
 import tomllib
 import torch
-from train_cameras import camera
 
 from tests.analytic import SceneDataset
 from urdn_cli.nets import load_predictor
-from urdn_cli.train.config import build
 from urdn_cli.train.trainer import TrainData, Trainer, read_metrics
+
+from .train_cameras import camera, rect64, tiny_config
 
 
 def _cam():
-    from urdn_cli.cameras import create
-
-    return create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
+    return rect64()
 
 
 def _cfg(tmp_path, *extra):
-    return build(
-        "tiny",
-        sets=[
-            "batch_size=2",
-            "max_steps=4",
-            "epochs=3",
-            "checkpoint_every=100",
-            "log_every=1",
-            "sample_every=1000",
-            "validate=false",
-            f'luts="{tmp_path / "luts"}"',
-            *extra,
-        ],
-    )
+    return tiny_config(tmp_path / "luts", *extra)
 
 
 def _weights(path):
@@ -46,6 +31,7 @@ def _weights(path):
     }
 
 
+@pytest.mark.slow  # 35 s measured on the busy 2-core machine
 def test_resume_gives_the_same_weights(tmp_path):
     cam = _cam()
     data = TrainData(SceneDataset(cam, n=6, seed=1), cam)  # 3 steps per epoch: the resume is mid-epoch
@@ -85,6 +71,7 @@ def test_resume_gives_the_same_weights(tmp_path):
     assert resolved["scale_ambiguous"] is False and resolved["size"] == [64, 32]
 
 
+@pytest.mark.slow  # 6 s measured on the busy 2-core machine
 def test_zero_displacement_steps_are_skipped_counted_and_stop_the_run(tmp_path):
     """Input with nothing to learn (every step skipped) stops with one line, not exit 0 (issue 14)."""
     from urdn_cli.errors import UserError
@@ -101,6 +88,7 @@ def test_zero_displacement_steps_are_skipped_counted_and_stop_the_run(tmp_path):
     torch.testing.assert_close(tr.depth.encoder.conv1.weight, init.encoder.conv1.weight)  # never stepped
 
 
+@pytest.mark.slow  # 11 s measured on the busy 2-core machine
 def test_no_odometry_marks_the_run_scale_ambiguous(tmp_path):
     cam = camera("double_sphere")
     data = TrainData(SceneDataset(cam, n=2, odometry=False), cam, val=SceneDataset(cam, n=1, seed=9))
@@ -116,6 +104,7 @@ def test_no_odometry_marks_the_run_scale_ambiguous(tmp_path):
     assert any("val" in json.loads(x) for x in lines)
 
 
+@pytest.mark.slow  # 12 s measured on the busy 2-core machine
 def test_native_resolution_scores_each_scale_with_its_own_rays(tmp_path):
     """loss.resolution = native: the table is baked with every scale, scale n is warped with the rays
     of its own size, and the steps train (finite, none skipped); the default stays "full"."""

@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
-from train_cameras import camera
 
 from tests.analytic import Scene, relative_pose, render, yaw_pose
 from urdn_cli.lut import bake
 from urdn_cli.nets import distance_to_depth
 from urdn_cli.train.view_synthesis import WarpGeometry, backproject, pixels_to_grid, warp
+
+from .train_cameras import camera
 
 SCENE = Scene(room=(6.0, 2.0, 12.0), freq=0.6, seed=3)
 T_TGT = yaw_pose((0.3, 0.1, 0.0), 0.02)

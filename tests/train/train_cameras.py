@@ -1,4 +1,6 @@
-"""Cameras for the training tests: one small camera of every model (190° fisheye included)."""
+"""Cameras and configs for the training tests: one small camera of every model (190° fisheye included),
+and the tiny pinhole and short ``tiny`` schedule the trainer tests share (also from subprocess scripts,
+as ``tests.train.train_cameras``)."""
 
 from __future__ import annotations
 
@@ -32,3 +34,18 @@ CAMERAS = {
 
 def camera(model: str, name: str | None = None):
     return create(model, name=name or model, **CAMERAS[model])
+
+
+def rect64():
+    """The 64×32 pinhole the trainer tests run on (resume, DDP, kill, callbacks)."""
+    return create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
+
+
+def tiny_config(luts, *extra: str):
+    """The ``tiny`` preset on a short schedule: batch 2, 4 steps over at most 3 epochs, a log line per
+    step, no validation, samples or intermediate checkpoints; tables under ``luts``. ``extra``
+    ``--set`` items come last (they win)."""
+    from urdn_cli.train.config import build
+
+    return build("tiny", sets=["batch_size=2", "max_steps=4", "epochs=3", "checkpoint_every=100", "log_every=1",
+                               "sample_every=1000", "validate=false", f'luts="{luts}"', *extra])
