@@ -66,6 +66,25 @@ def fused_radtan(x: Tensor, y: Tensor, k: tuple[float, ...]) -> tuple[Tensor, ..
     return xd, yd, a, b, d, r2
 
 
+def radtan_vjp_parts(x: Tensor, y: Tensor, k: tuple[float, ...], valid: Tensor, max_r2: float,
+                     focal: tuple[float, float, float, float], affine: Affine,
+                     inv_scale: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+    """The shared middle of Brown-Conrady's and Mei's ``project_vjp``: distort normalised x, y
+    ``(...)`` (``fused_radtan``), narrow ``valid`` to r² < ``max_r2`` with a positive Jacobian
+    determinant, map to pixels through ``focal`` = (fx, fy, cx, cy) and ``affine``, and scale the
+    Jacobian (a, b, d) by ``inv_scale`` (1/z or 1/q, zeroed where invalid; modified in place).
+    Returns (uv ``(..., 2)``, valid, a, b, d)."""
+    fx, fy, cx, cy = focal
+    su, ou, sv, ov = affine
+    xd, yd, a, b, d, r2 = fused_radtan(x, y, k)
+    valid = valid & (r2 < max_r2) & (torch.mul(a, d).addcmul_(b, b, value=-1.0) > 0)
+    uv = x.new_empty(*x.shape, 2)
+    torch.add(xd.new_tensor(su * cx + ou), xd, alpha=su * fx, out=uv[..., 0])
+    torch.add(yd.new_tensor(sv * cy + ov), yd, alpha=sv * fy, out=uv[..., 1])
+    s = inv_scale.masked_fill_(~valid, 0.0)
+    return uv, valid, a.mul_(s), b.mul_(s), d.mul_(s)
+
+
 class BrownConrady(CameraModel):
     name = "brown_conrady"
     params = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
@@ -144,15 +163,8 @@ class BrownConrady(CameraModel):
             lim = math.sqrt(max_r2) if math.isfinite(max_r2) else 1e3
             x = torch.mul(points[..., 0], iz).clamp_(-lim, lim)
             y = torch.mul(points[..., 1], iz).clamp_(-lim, lim)
-            xd, yd, a, b, d, r2 = fused_radtan(x, y, (k1, k2, p1, p2, k3))
-            valid = front & (r2 < max_r2) & (torch.mul(a, d).addcmul_(b, b, value=-1.0) > 0)
-            uv = points.new_empty(*z.shape, 2)
-            torch.add(xd.new_tensor(su * cx + ou), xd, alpha=su * fx, out=uv[..., 0])
-            torch.add(yd.new_tensor(sv * cy + ov), yd, alpha=sv * fy, out=uv[..., 1])
-            izv = iz.masked_fill_(~valid, 0.0)
-            a.mul_(izv)
-            b.mul_(izv)
-            d.mul_(izv)
+            uv, valid, a, b, d = radtan_vjp_parts(x, y, (k1, k2, p1, p2, k3), front, max_r2, (fx, fy, cx, cy),
+                                                  affine, iz)
 
         def vjp(gu: Tensor, gv: Tensor) -> tuple[Tensor, Tensor, Tensor]:
             gu, gv = gu * (su * fx), gv * (sv * fy)

@@ -19,7 +19,7 @@ import math
 
 import torch
 
-from .brown_conrady import CHUNK, BrownConrady, _residual, fused_radtan
+from .brown_conrady import CHUNK, BrownConrady, _residual, radtan_vjp_parts
 from .model import CONVERGED_PX, IDENTITY, TINY, Affine, CameraModel, ProjectVJP, Tensor, newton_dtype
 
 #: largest |m| the fused projection keeps (clamping changes no valid point of a real lens)
@@ -122,15 +122,8 @@ class Mei(CameraModel):
             iq = torch.where(valid, q, math.inf).reciprocal_()  # 0 where invalid
             mx = torch.mul(x, iq).clamp_(-_M_LIMIT, _M_LIMIT)
             my = torch.mul(y, iq).clamp_(-_M_LIMIT, _M_LIMIT)
-            xd, yd, a, b, d, r2 = fused_radtan(mx, my, (k1, k2, p1, p2, 0.0))
-            valid &= (r2 < cls.max_r2(p)) & (torch.mul(a, d).addcmul_(b, b, value=-1.0) > 0)
-            uv = points.new_empty(*z.shape, 2)
-            torch.add(xd.new_tensor(su * cx + ou), xd, alpha=su * fx, out=uv[..., 0])
-            torch.add(yd.new_tensor(sv * cy + ov), yd, alpha=sv * fy, out=uv[..., 1])
-            izv = iq.masked_fill_(~valid, 0.0)
-            a.mul_(izv)
-            b.mul_(izv)
-            d.mul_(izv)
+            uv, valid, a, b, d = radtan_vjp_parts(mx, my, (k1, k2, p1, p2, 0.0), valid, cls.max_r2(p),
+                                                  (fx, fy, cx, cy), affine, iq)
             inv_n = n.clamp_(min=TINY).reciprocal_().mul_(xi)  # ξ/n
             ex, ey = x * inv_n, y * inv_n
             ez = torch.mul(z, inv_n).add_(1.0)
