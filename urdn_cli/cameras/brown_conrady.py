@@ -175,6 +175,22 @@ class BrownConrady(CameraModel):
         return uv, valid, vjp
 
     @classmethod
+    def implicit_step(cls, p: Tensor, uv: Tensor, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
+        """The solved undistorted (x, y) ``(...)`` of pixels ``uv`` ``(..., 2)``, with one Newton step
+        taken with autograd on when ``uv`` or ``p`` need gradients: its value is the solution's (the
+        residual is ~0) and its gradients the implicit function's. Mei's unprojection shares it."""
+        if not (torch.is_grad_enabled() and (uv.requires_grad or p.requires_grad)):
+            return x, y
+        xn = (uv[..., 0] - p[2]) / p[0]
+        yn = (uv[..., 1] - p[3]) / p[1]
+        fxd, fyd = cls.distort(p, x, y)
+        ex, ey = fxd - xn, fyd - yn
+        a, b, c, d = (t.detach() for t in cls._jacobian(p.detach(), x, y))
+        det = a * d - b * c
+        det = torch.where(det.abs() > TINY, det, torch.ones_like(det))
+        return x - (d * ex - b * ey) / det, y - (a * ey - c * ex) / det
+
+    @classmethod
     def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
         """``(..., 2) -> (..., 3), (...)``. Newton on the 2-D map, run in float64.
 
@@ -193,18 +209,7 @@ class BrownConrady(CameraModel):
             x = torch.cat([q[0] for q in parts]).reshape(shape)
             y = torch.cat([q[1] for q in parts]).reshape(shape)
             converged = torch.cat([q[2] for q in parts]).reshape(shape)
-        x = x.to(uv.dtype)
-        y = y.to(uv.dtype)
-        if torch.is_grad_enabled() and (uv.requires_grad or p.requires_grad):
-            xn = (uv[..., 0] - cx) / fx
-            yn = (uv[..., 1] - cy) / fy
-            fxd, fyd = cls.distort(p, x, y)
-            ex, ey = fxd - xn, fyd - yn
-            a, b, c, d = (t.detach() for t in cls._jacobian(p.detach(), x, y))
-            det = a * d - b * c
-            det = torch.where(det.abs() > TINY, det, torch.ones_like(det))
-            x = x - (d * ex - b * ey) / det
-            y = y - (a * ey - c * ex) / det
+        x, y = cls.implicit_step(p, uv, x.to(uv.dtype), y.to(uv.dtype))
         x = torch.where(converged, x, torch.zeros_like(x))
         y = torch.where(converged, y, torch.zeros_like(y))
         inv = torch.rsqrt(x * x + y * y + 1)

@@ -160,18 +160,7 @@ class Mei(CameraModel):
             x = torch.cat(xs).reshape(shape)
             y = torch.cat(ys).reshape(shape)
             converged = torch.cat(oks).reshape(shape)
-        x = x.to(uv.dtype)
-        y = y.to(uv.dtype)
-        if torch.is_grad_enabled() and (uv.requires_grad or p.requires_grad):
-            xn = (uv[..., 0] - cx) / fx
-            yn = (uv[..., 1] - cy) / fy
-            fxd, fyd = BrownConrady.distort(cls.radtan(p), x, y)
-            ex, ey = fxd - xn, fyd - yn
-            a, b, c, d = (t.detach() for t in BrownConrady._jacobian(cls.radtan(p.detach()), x, y))
-            det = a * d - b * c
-            det = torch.where(det.abs() > TINY, det, torch.ones_like(det))
-            x = x - (d * ex - b * ey) / det
-            y = y - (a * ey - c * ex) / det
+        x, y = BrownConrady.implicit_step(cls.radtan(p), uv, x.to(uv.dtype), y.to(uv.dtype))
         x = torch.where(converged, x, torch.zeros_like(x))
         y = torch.where(converged, y, torch.zeros_like(y))
         r2 = x * x + y * y
