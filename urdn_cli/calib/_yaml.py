@@ -110,3 +110,14 @@ def _yaml_msg(e: yaml.YAMLError) -> str:
     mark = getattr(e, "problem_mark", None)
     where = f" at line {mark.line + 1}" if mark is not None else ""
     return " ".join(f"{problem}{where}".split())
+
+
+def load_mapping(text: str, path, what: str) -> dict:
+    """``load``, and UserError ``not <what> mapping`` (``what`` with its article: "a ROS camera_info")
+    naming the file unless the document is a mapping."""
+    from ..errors import UserError
+
+    data = load(text, path)
+    if not isinstance(data, dict):
+        raise UserError(f"not {what} mapping", path)
+    return data

@@ -39,9 +39,7 @@ def restrict(camera: Camera) -> str | None:
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    data = _yaml.load(text, path)
-    if not isinstance(data, dict):
-        raise UserError("not a CamOdoCal camera mapping", path)
+    data = _yaml.load_mapping(text, path, "a CamOdoCal camera")
     mt = V.key(data, "model_type", path)
     if not isinstance(mt, str) or mt.strip().upper() not in _TYPES:
         raise UserError(f"model_type {mt!r} is not supported (expected {', '.join(_TYPES)})", path)

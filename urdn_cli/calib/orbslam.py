@@ -32,9 +32,7 @@ def looks_like(doc) -> bool:
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False,
          size: tuple[int, int] | None = None) -> Camera:
-    data = _yaml.load(text, path)
-    if not isinstance(data, dict):
-        raise UserError("not an ORB-SLAM3 settings mapping", path)
+    data = _yaml.load_mapping(text, path, "an ORB-SLAM3 settings")
     ct = V.key(data, "Camera.type", path)
     if not isinstance(ct, str) or ct.strip().lower() not in _TYPES:
         raise UserError(f"Camera.type {ct!r} is not supported (expected {', '.join(_TYPES.values())})", path)

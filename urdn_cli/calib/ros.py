@@ -43,9 +43,7 @@ def _data(m: dict, name: str, path: Path, count: int | tuple[int, ...] | None = 
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    data = _yaml.load(text, path)
-    if not isinstance(data, dict):
-        raise UserError("not a ROS camera_info mapping", path)
+    data = _yaml.load_mapping(text, path, "a ROS camera_info")
     name = data.get("camera_name")
     name = name if isinstance(name, str) and name else "camera"
     if camera is not None and str(camera) != name:
