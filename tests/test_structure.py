@@ -138,3 +138,30 @@ def test_commands_are_registered_one_way():
             "train", "eval", "predict", "export", "demo"} <= set(found)
     unwrapped = [n for n, cb in found.items() if cb.__code__ is not wrapper_code]
     assert unwrapped == []
+
+
+def test_design_map_points_at_files_that_exist():
+    """docs/design.md's "Where things live" is one hop to each model, format, loss term, metric and
+    schema: every file it names exists, and every lens model and calibration format module is named or
+    reachable through a named registry."""
+    import re
+    from pathlib import Path
+
+    import urdn_cli
+    from urdn_cli.cameras import MODELS
+
+    root = Path(urdn_cli.__file__).parent
+    text = (root.parent / "docs" / "design.md").read_text()
+    table = text.split("### Where things live", 1)[1].split("\n\n", 2)[1]
+    named = re.findall(r"`([a-z_/<>.]+\.(?:py|md))`", table)
+    assert len(named) > 15
+    for name in named:
+        if "<" in name:  # a pattern such as cameras/<model>.py: every registered model has its file
+            continue
+        path = root.parent / name if name.startswith(("docs/", "benchmarks/")) else root / name
+        assert path.exists(), name
+    assert "cameras/<model>.py" in table and "calib/<format>.py" in table
+    for spec in MODELS.values():
+        assert (root / "cameras" / f"{spec.__module__.rsplit('.', 1)[1]}.py").exists()
+    for f in ("Camera models", "File formats", "Checkpoints", "Dataset layouts", "Conventions"):
+        assert f"## {f}" in text
