@@ -1,4 +1,5 @@
-"""A small but real urdn checkpoint (docs/design.md, Checkpoints): an untrained ResNet-18 depth network."""
+"""A small but real urdn checkpoint (docs/design.md, Checkpoints): an untrained ResNet-18 depth network,
+written through the one ``Checkpoint`` type the trainer's checkpoints are read as."""
 
 from __future__ import annotations
 
@@ -7,20 +8,19 @@ from pathlib import Path
 import torch
 
 from urdn_cli.nets import DepthNet
+from urdn_cli.nets.checkpoint import Checkpoint
+from urdn_cli.train.config import build
 
 
 def make_checkpoint(path: Path, camera, size=(128, 64), output="depth", scale_aware=True, seed=0) -> Path:
+    """A light checkpoint (weights, camera, config, arch) for ``camera`` scaled to ``size``; a run without
+    odometry (``scale_aware=False``) is marked ``scale_ambiguous``, as the trainer marks it."""
     torch.manual_seed(seed)
     net = DepthNet(18, output=output, depth_range=(0.1, 100.0))
-    torch.save({
-        "format": "urdn-checkpoint/1",
-        "config": {"scale_aware": scale_aware, "size": f"{size[0]}x{size[1]}"},
-        "camera": camera.scaled(*size).to_dict(),
-        "size": list(size),
-        "output": output,
-        "depth_range": [0.1, 100.0],
-        "scale_ambiguous": not scale_aware,
-        "arch": {"encoder_layers": 18, "super_resolution": True, "scales": [0, 1, 2, 3]},
-        "models": {"depth": net.state_dict()},
-    }, path)
-    return path
+    cam = camera.scaled(*size)
+    cfg = build("tiny", sets=[f"data.size={size[0]}x{size[1]}", f'model.output="{output}"'])
+    return Checkpoint(config=cfg.to_dict(), camera=cam.to_dict(), size=tuple(size), output=output,
+                      depth_range=(0.1, 100.0), arch={"encoder_layers": 18, "super_resolution": True,
+                                                      "scales": [0, 1, 2, 3]},
+                      models={"depth": net.state_dict()}, scale_ambiguous=not scale_aware,
+                      camera_sha256=cam.geometry_sha256()).save(path)

@@ -94,8 +94,7 @@ def evaluate(
 
         predictor = load_predictor(checkpoint, device=device)
         cfg = read_checkpoint(checkpoint).get("config", {}) or {}
-        scale_aware = not (bool(getattr(predictor, "scale_ambiguous", False))
-                           or _cfg_get(cfg, "scale_aware", True) is False)
+        scale_aware = not bool(getattr(predictor, "scale_ambiguous", False))
         if camera is None:
             camera = "rectified" if predictor.camera.model == "rectilinear" and layout == "kitti" else "raw"
     if camera is None:
