@@ -137,7 +137,7 @@ def evaluate(
         if any(b is not None for b in boxes):
             gtruth.maps = [m if b is None else crop_sparse(m, b) for m, b in zip(gtruth.maps, boxes, strict=True)]
     pred_iter = (_predictions_from_file(preds) if preds is not None
-                 else _predictions_from_checkpoint(predictor, fps, gtruth.value, batch, boxes))
+                 else _predictions_from_checkpoint(predictor, fps, gtruth.value, batch, boxes, gtruth.cameras))
     edges = np.arange(0.0, protocol.max_depth + DISTANCE_BINS, DISTANCE_BINS)
     nb = len(edges) - 1
     abs_sum, sq_sum, count = np.zeros(nb), np.zeros(nb), np.zeros(nb, np.int64)
@@ -312,11 +312,41 @@ def convert_output(metres: np.ndarray, output: str, want: str, rz: np.ndarray) -
         return np.where(rz > 0, metres / np.maximum(rz, 1e-6), 0.0).astype(np.float32)
 
 
-def _predictions_from_checkpoint(predictor, fps: list, want: str, batch: int, boxes=None) -> Iterator[np.ndarray]:
-    """``boxes``: per frame, the crop (x0, y0, width, height) the model sees, or None."""
+def frame_ray_z(cameras: list, size: tuple[int, int], fallback, boxes=None) -> list[np.ndarray]:
+    """Per frame, the (H, W) ray z at the network's ``size`` (W, H) of that frame's own camera: its
+    native raw camera, cut to its crop box (x0, y0, width, height) when given, scaled to ``size``.
+    Frames without a camera of their own (rectified evaluation) use ``fallback`` (the checkpoint's).
+    Computed once per distinct lens (a split holds a few calibrations over thousands of frames)."""
+    import json
+
+    memo: dict[str, np.ndarray] = {}
+    out = []
+    for i, cam in enumerate(cameras):
+        box = None if boxes is None else boxes[i]
+        if cam is None:
+            cam = fallback
+        else:
+            if box is not None:
+                cam = cam.cropped(*box)
+            cam = cam.scaled(*size)
+        key = json.dumps(cam.to_dict(), sort_keys=True, default=str)
+        if key not in memo:
+            memo[key] = ray_z(cam)
+        out.append(memo[key])
+    return out
+
+
+def _predictions_from_checkpoint(predictor, fps: list, want: str, batch: int, boxes=None,
+                                 cameras: list | None = None) -> Iterator[np.ndarray]:
+    """``boxes``: per frame, the crop (x0, y0, width, height) the model sees, or None. ``cameras``: per
+    frame, its own raw camera at native size (or None): depth and distance are converted with the
+    frame's own rays, not the first training camera's."""
     import torch
 
-    rz = ray_z(predictor.camera) if predictor.output != want else None
+    rzs = None
+    if predictor.output != want:
+        cams = cameras if cameras else [None] * len(fps)
+        rzs = frame_ray_z(cams, predictor.size, predictor.camera, boxes)
     batch = max(1, int(batch))
     for s in range(0, len(fps), batch):
         imgs = [read_image(Path(fp.image)) for fp in fps[s:s + batch]]
@@ -326,5 +356,5 @@ def _predictions_from_checkpoint(predictor, fps: list, want: str, batch: int, bo
         x = images_to_batch(imgs, predictor.size)
         with torch.no_grad():
             out = predictor(x.to(predictor.device))[:, 0].cpu().numpy()
-        out = convert_output(out, predictor.output, want, rz)
-        yield from out
+        for j, o in enumerate(out):
+            yield o if rzs is None else convert_output(o[None], predictor.output, want, rzs[s + j])[0]

@@ -33,6 +33,7 @@ class GroundTruth:
     cache_file: str | None = None
     from_cache: bool = False
     info: dict = field(default_factory=dict)
+    cameras: list = field(default_factory=list)  # per line: its raw Camera at native size (None when rectified)
 
 
 def line_text(line) -> str:
@@ -159,6 +160,7 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
     for fp in fps:
         calibs.append(calib.get(Path(fp.calib_dir), _kitti_cid(fp), camera_mode) if kitti
                       else _woodscape_calib(Path(fp.calib_dir)))
+    cameras = [c.get("raw_camera") for c in calibs]
     fisheye = (not kitti) or (camera_mode == "raw" and any(c["raw_camera"].spec.wide for c in calibs))
     value = "distance" if fisheye and camera_mode == "raw" else "depth"
     rounding = rounding or ("kitti" if kitti else "centre")
@@ -188,7 +190,8 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
         cfile = gt_cache.cache_path(folder, f"{split_path.parent.name}_{source}_{camera_mode}", digest)
         maps = gt_cache.load(cfile, digest)
         if maps is not None and len(maps) == len(lines):
-            return GroundTruth(maps, source, camera_mode, value, fisheye, rounding, str(cfile), True)
+            return GroundTruth(maps, source, camera_mode, value, fisheye, rounding, str(cfile), True,
+                               cameras=cameras)
 
     def one(i: int) -> G.SparseDepth:
         f, c = Path(files[i]), calibs[i]
@@ -219,7 +222,8 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
             gt_cache.save(cfile, digest, maps)
         except OSError:
             cfile = None
-    return GroundTruth(maps, source, camera_mode, value, fisheye, rounding, str(cfile) if cfile else None, False)
+    return GroundTruth(maps, source, camera_mode, value, fisheye, rounding, str(cfile) if cfile else None, False,
+                       cameras=cameras)
 
 
 def default_workers() -> int:
