@@ -30,8 +30,9 @@ FORMAT = "urdn-lut/1"
 
 
 def sha256_text(text: str) -> str:
-    """sha256 hex digest of ``text`` encoded as UTF-8."""
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+    """sha256 hex digest of ``text`` encoded as UTF-8 (undecodable bytes read from a damaged file, held
+    as surrogates, are hashed as the bytes they were: a mismatch, never an exception)."""
+    return hashlib.sha256(text.encode("utf-8", "surrogateescape")).hexdigest()
 
 
 def save(lut: Lut, path: str | Path) -> Path:
