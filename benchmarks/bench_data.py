@@ -6,7 +6,7 @@ about as large as KITTI's), decoded and resized to 608×224 with the colour augm
 through the same ``DataLoader`` machinery (``train/loader.py``: persistent workers, prefetch 2) at 1
 and 4 workers:
 
-- ``urdn``: ``data.dataset.load_image`` (cv2 decode, INTER_AREA) and ``train.augment`` (p = 0.5);
+- ``urdn``: ``data.dataset.load_image`` (cv2 decode, INTER_AREA) and ``data.augment`` (p = 0.5);
 - ``md2``: what Monodepth2's ``MonoDataset`` does, with torchvision's transforms emulated in PIL
   (torchvision is not needed): ``PIL.Image.open(...).convert("RGB")``, ``Resize`` with LANCZOS
   (``Image.ANTIALIAS``) to each of 4 scales, ``ColorJitter`` by ``ImageEnhance`` and an HSV hue
@@ -38,8 +38,8 @@ import cv2
 import numpy as np
 import torch
 
+from urdn_cli.data import augment
 from urdn_cli.data.dataset import load_image
-from urdn_cli.train import augment
 from urdn_cli.train.loader import TrainLoader
 
 SRC = (1392, 512)

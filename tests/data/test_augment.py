@@ -7,7 +7,7 @@ import colorsys
 import pytest
 import torch
 
-from urdn_cli.train import augment as A
+from urdn_cli.data import augment as A
 
 
 def _img(seed=0, shape=(3, 5, 7)):

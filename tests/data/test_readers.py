@@ -13,7 +13,8 @@ import torch
 from urdn_cli.data import SplitLine, detect_layout, frame_paths, open_dataset, read_split, split_path
 from urdn_cli.data import kitti as K
 from urdn_cli.data import kitti_files as KF
-from urdn_cli.data.dataset import colour_jitter, load_image
+from urdn_cli.data.augment import monodepth2_jitter
+from urdn_cli.data.dataset import load_image
 from urdn_cli.data.synthetic import presets as P
 from urdn_cli.errors import UserError
 
@@ -241,10 +242,13 @@ def test_augmentation_jitters_colour_only(kitti_root):
     ec, ea = (gc[..., 1:] - gc[..., :-1]).flatten(), (ga[..., 1:] - ga[..., :-1]).flatten()
     assert torch.corrcoef(torch.stack([ec, ea]))[0, 1] > 0.9
     # one draw for the three frames: the same colour transform (frames t-1 and t+1 see the same jitter)
-    g = torch.Generator().manual_seed(1)
     x = torch.rand(3, 3, 4, 4)
-    y = colour_jitter(torch.stack([x[0], x[0], x[0]]), g)
-    assert torch.allclose(y[0], y[1]) and torch.allclose(y[1], y[2])
+    jittered = 0
+    for seed in range(8):
+        y = monodepth2_jitter(torch.stack([x[0], x[0], x[0]]), torch.Generator().manual_seed(seed))
+        assert torch.allclose(y[0], y[1]) and torch.allclose(y[1], y[2])
+        jittered += int(not torch.equal(y[0], x[0]))
+    assert 0 < jittered < 8  # p = 0.5: some samples are left as they are
 
 
 def test_without_odometry_displacements_are_nan(kitti_root, woodscape_root, tmp_path):

@@ -101,7 +101,7 @@ class Jittered(torch.utils.data.Dataset):
         return len(self.base)
 
     def __getitem__(self, i):
-        from urdn_cli.train.augment import monodepth2_jitter
+        from urdn_cli.data.augment import monodepth2_jitter
 
         item = dict(self.base[i])
         item["color_aug"] = monodepth2_jitter(item["color"])

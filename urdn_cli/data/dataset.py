@@ -3,8 +3,9 @@
 Item ``i`` (a dict):
 - ``color`` float32 (3, 3, H, W) in [0, 1]: frames t−1, t, t+1 resized to the training size
   (``cv2.INTER_AREA`` when shrinking, linear otherwise; the pixel-centre rule of ``Camera.scaled``);
-- ``color_aug``: the same frames colour-jittered (brightness, contrast, saturation ±0.2, hue ±0.1,
-  one draw per sample for all three frames) when ``augment``, else equal to ``color``; no flips (a
+- ``color_aug``: the same frames colour-augmented as Monodepth2 does (``data/augment.py``: with
+  p = 0.5 one ColorJitter draw, brightness, contrast, saturation ±0.2, hue ±0.1 in random order, for
+  all three frames) when ``augment``, else equal to ``color``; no flips (a
   flipped off-centre principal point would be another camera);
 - ``displacement`` float32 (2,): metres travelled t−1→t and t→t+1 (NaN without odometry);
 - ``mask`` float32 (1, H, W): 1 = usable (car-body masks when present, else all ones);
@@ -31,6 +32,7 @@ import torch
 
 from ..cameras import Camera
 from ..errors import UserError
+from .augment import monodepth2_jitter
 from .splits import SplitLine, read_split, split_path
 
 
@@ -92,29 +94,6 @@ def load_image(path: Path, size: tuple[int, int], expect: tuple[int, int] | None
     return np.ascontiguousarray(img[..., ::-1].transpose(2, 0, 1), dtype=np.float32) / 255.0
 
 
-def colour_jitter(x: torch.Tensor, gen: torch.Generator | None = None, brightness: float = 0.2,
-                  contrast: float = 0.2, saturation: float = 0.2, hue: float = 0.1) -> torch.Tensor:
-    """Colour jitter of (..., 3, H, W) images in [0, 1], one random draw for the whole batch.
-    Hue turns the chroma plane of YIQ by ``2π·h`` (h uniform in ±``hue``)."""
-    r = torch.rand(4, generator=gen)
-    b = 1 + brightness * (2 * r[0] - 1)
-    c = 1 + contrast * (2 * r[1] - 1)
-    s = 1 + saturation * (2 * r[2] - 1)
-    h = hue * (2 * r[3] - 1)
-    x = (x * b).clamp(0, 1)
-    grey = (0.299 * x[..., 0, :, :] + 0.587 * x[..., 1, :, :] + 0.114 * x[..., 2, :, :])[..., None, :, :]
-    x = ((x - grey.mean((-1, -2), keepdim=True)) * c + grey.mean((-1, -2), keepdim=True)).clamp(0, 1)
-    grey = (0.299 * x[..., 0, :, :] + 0.587 * x[..., 1, :, :] + 0.114 * x[..., 2, :, :])[..., None, :, :]
-    x = (grey + (x - grey) * s).clamp(0, 1)
-    if h != 0:
-        to_yiq = torch.tensor([[0.299, 0.587, 0.114], [0.596, -0.274, -0.322], [0.211, -0.523, 0.312]])
-        a = float(2 * np.pi * h)
-        rot = torch.tensor([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]], dtype=torch.float32)
-        M = torch.linalg.inv(to_yiq) @ rot @ to_yiq
-        x = torch.einsum("ij,...jhw->...ihw", M.to(x.dtype), x).clamp(0, 1)
-    return x
-
-
 class MonoDataset(torch.utils.data.Dataset):
     """See the module docstring. Built by ``open_dataset`` (``cameras``: at their calibration size)."""
 
@@ -150,7 +129,7 @@ class MonoDataset(torch.utils.data.Dataset):
         if s.crop is not None:  # the calibration is the cropped window's; the file is the whole image
             native = s.image_size
         color = torch.from_numpy(np.stack([load_image(p, self.size, native, s.crop) for p in s.images]))
-        aug = colour_jitter(color) if self.augment else color.clone()
+        aug = monodepth2_jitter(color) if self.augment else color.clone()
         W, H = self.size
         if s.mask is not None:
             import cv2

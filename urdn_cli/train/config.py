@@ -41,7 +41,6 @@ class DataConfig:
     luts: str = "luts"
     cache: bool = False  # keep decoded samples in memory (only when augment is off: items are then fixed)
     crop: str = "default"  # WoodScape car-body crops: default (OmniDet's, 1280x966 images), none, or boxes
-    crop: str = "default"  # WoodScape car-body crops: default (OmniDet's, 1280x966 images), none, or boxes
     workers: int = -1  # DataLoader worker processes; -1: from the core count (train/loader.py); 0: in-process
 
 
