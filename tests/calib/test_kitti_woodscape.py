@@ -158,5 +158,5 @@ def test_one_quaternion_conversion_matches_scipy_and_the_synthetic_presets_use_i
         ref = ref if ref[3] >= 0 else -ref
         np.testing.assert_allclose(q, ref, atol=1e-12)
         np.testing.assert_allclose(V.quat_to_matrix(r.as_quat()), R, atol=1e-12)
-    assert P.quat_to_matrix is V.quat_to_matrix and P.matrix_to_quat is V.matrix_to_quat
+    assert P.quat_to_matrix is V.quat_to_matrix and not hasattr(P, "matrix_to_quat")
     assert P.rigid is V.from_rt

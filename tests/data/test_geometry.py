@@ -248,7 +248,9 @@ def test_woodscape_mount_is_the_json_extrinsic():
     z = T[:3, 2]
     assert z[0] > 0.9 and z[2] < -0.3
     np.testing.assert_allclose(T[:3, 3], [3.7484, 0.0, 0.66017])
-    q = P.matrix_to_quat(T[:3, :3])
+    from urdn_cli.calib._values import matrix_to_quat
+
+    q = matrix_to_quat(T[:3, :3])
     np.testing.assert_allclose(P.quat_to_matrix(q), T[:3, :3], atol=1e-12)
 
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...calib._values import from_rt as rigid
-from ...calib._values import matrix_to_quat, quat_to_matrix  # noqa: F401 (the writer's matrix_to_quat)
+from ...calib._values import quat_to_matrix
 from ...cameras import Camera
 from ...cameras.catalogue import (  # noqa: F401 (the presets' lenses, defined once in the catalogue)
     KITTI_CALIB_TIME,

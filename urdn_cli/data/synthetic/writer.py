@@ -234,22 +234,16 @@ def kitti_velo_to_cam_text() -> str:
 
 def woodscape_json(camera: Camera, T_vehicle_from_cam: np.ndarray, preset: str | None,
                    name: str = WOODSCAPE_SIDE) -> dict:
-    """WoodScape calibration JSON of a ``polynomial`` camera (as ``00000_FV.json``)."""
-    p = camera.params
+    """WoodScape calibration JSON of a ``polynomial`` camera (as ``00000_FV.json``), written by the
+    calibration writer (``calib.render_camera``); the preset's own mount keeps its published quaternion."""
+    from ...calib import render_camera
+
+    cam = Camera(camera.model, camera.params, camera.width, camera.height, name=name,
+                 extrinsics={"T_ref_from_cam": np.asarray(T_vehicle_from_cam).tolist(), "reference": "vehicle"})
+    data = json.loads(render_camera(cam, "woodscape"))
     if preset == "woodscape_fv" and np.allclose(T_vehicle_from_cam, P.woodscape_T_vehicle_from_cam()):
-        q = list(P.WOODSCAPE_FV["quaternion"])
-    else:
-        q = P.matrix_to_quat(T_vehicle_from_cam[:3, :3]).tolist()
-    return {
-        "extrinsic": {"quaternion": q, "translation": [float(v) for v in T_vehicle_from_cam[:3, 3]]},
-        "intrinsic": {
-            "aspect_ratio": p["aspect_ratio"], "cx_offset": p["cx"] - (camera.width / 2 - 0.5),
-            "cy_offset": p["cy"] - (camera.height / 2 - 0.5), "height": float(camera.height),
-            "k1": p["k1"], "k2": p["k2"], "k3": p["k3"], "k4": p["k4"], "model": "radial_poly",
-            "poly_order": 4, "width": float(camera.width),
-        },
-        "name": name,
-    }
+        data["extrinsic"]["quaternion"] = list(P.WOODSCAPE_FV["quaternion"])
+    return data
 
 
 #: the release layout's four cameras: the FV preset's lens and mount, and the other three with their
@@ -628,17 +622,23 @@ def _write_kitti_date(opts: SynthOptions, setup: Setup, root: Path, date: str, d
     return {"drives": drives, "lines": lines}
 
 
-def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
-    from . import lidar
-    from .render import CameraRenderer
-
-    side = WOODSCAPE_SIDE
+def _woodscape_dirs(root: Path) -> dict[str, Path]:
+    """The WoodScape layout's folders under ``root``, created (name -> path)."""
     dirs = {k: root / k for k in ("rgb_images", "previous_images", "calibration_data/calibration",
                                   "vehicle_data/rgb_images", "vehicle_data/previous_images",
                                   "synthetic_gt/dense_depth", "synthetic_gt/dense_distance",
                                   "synthetic_gt/lidar")}
     for d in dirs.values():
         d.mkdir(parents=True)
+    return dirs
+
+
+def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
+    from . import lidar
+    from .render import CameraRenderer
+
+    side = WOODSCAPE_SIDE
+    dirs = _woodscape_dirs(root)
     cam = setup.raw.camera
     calib_json = json.dumps(woodscape_json(cam, setup.raw.T_vehicle_from_cam, setup.preset), indent=2,
                             sort_keys=True) + "\n" if cam.model == "polynomial" else None
@@ -710,12 +710,7 @@ def _write_release(opts: SynthOptions, setup: Setup, root: Path, progress) -> di
     from . import lidar
     from .render import CameraRenderer
 
-    dirs = {k: root / k for k in ("rgb_images", "previous_images", "calibration_data/calibration",
-                                  "vehicle_data/rgb_images", "vehicle_data/previous_images",
-                                  "synthetic_gt/dense_depth", "synthetic_gt/dense_distance",
-                                  "synthetic_gt/lidar")}
-    for d in dirs.values():
-        d.mkdir(parents=True)
+    dirs = _woodscape_dirs(root)
     rigs = release_rigs((setup.raw.camera.width, setup.raw.camera.height))
     renderers = {n: CameraRenderer(c, T, opts.antialias, device=opts.device) for n, (c, T) in rigs.items()}
     jsons = {n: json.dumps(woodscape_json(c, T, None, n), indent=2, sort_keys=True) + "\n"
