@@ -147,6 +147,27 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
         raise UserError(str(e), path) from None
 
 
+def write_cam_to_cam(cams: dict, calib_time: str, corner_dist: float) -> str:
+    """A whole ``calib_cam_to_cam.txt`` as KITTI writes it (``%e`` numbers): ``cams`` maps each id
+    00..03 to its ``S K D R T S_rect R_rect P_rect`` value lists (row-major)."""
+    lines = [f"calib_time: {calib_time}", f"corner_dist: {corner_dist:e}"]
+    for cid in CAMERA_IDS:
+        for key in ("S", "K", "D", "R", "T", "S_rect", "R_rect", "P_rect"):
+            lines.append(f"{key}_{cid}: {_e(cams[cid][key])}")
+    return "\n".join(lines) + "\n"
+
+
+def write_velo_to_cam(R, T, calib_time: str) -> str:
+    """``calib_velo_to_cam.txt`` as KITTI writes it: ``R`` (9,) row-major and ``T`` (3,) of
+    camera 00 from the Velodyne, zero ``delta_f`` and ``delta_c``."""
+    return (f"calib_time: {calib_time}\nR: {_e(R)}\nT: {_e(T)}\n"
+            "delta_f: 0.000000e+00 0.000000e+00\ndelta_c: 0.000000e+00 0.000000e+00\n")
+
+
+def _e(vals) -> str:
+    return " ".join(f"{float(v):e}" for v in vals)
+
+
 def write(camera: Camera) -> str:
     """A ``calib_cam_to_cam.txt`` holding ``camera`` as raw camera xx (its KITTI id, else ``02``).
 

@@ -213,23 +213,18 @@ def make_setup(opts: SynthOptions, layout: str) -> Setup:
 
 
 # ---------------------------------------------------------------- file formats
-def _fmt(vals) -> str:
-    return " ".join(f"{float(v):e}" for v in vals)
-
-
 def kitti_cam_to_cam_text(cams: dict) -> str:
-    """``calib_cam_to_cam.txt`` exactly as KITTI writes it."""
-    lines = [f"calib_time: {P.KITTI_CALIB_TIME}", f"corner_dist: {P.KITTI_CORNER_DIST:e}"]
-    for cid in ("00", "01", "02", "03"):
-        c = cams[cid]
-        for key in ("S", "K", "D", "R", "T", "S_rect", "R_rect", "P_rect"):
-            lines.append(f"{key}_{cid}: {_fmt(c[key])}")
-    return "\n".join(lines) + "\n"
+    """``calib_cam_to_cam.txt`` exactly as KITTI writes it (the calibration writer's, ``calib.kitti``)."""
+    from ...calib.kitti import write_cam_to_cam
+
+    return write_cam_to_cam(cams, P.KITTI_CALIB_TIME, P.KITTI_CORNER_DIST)
 
 
 def kitti_velo_to_cam_text() -> str:
-    return (f"calib_time: {P.KITTI_VELO_CALIB_TIME}\nR: {_fmt(P.KITTI_VELO_R)}\nT: {_fmt(P.KITTI_VELO_T)}\n"
-            "delta_f: 0.000000e+00 0.000000e+00\ndelta_c: 0.000000e+00 0.000000e+00\n")
+    """``calib_velo_to_cam.txt`` exactly as KITTI writes it (``calib.kitti``)."""
+    from ...calib.kitti import write_velo_to_cam
+
+    return write_velo_to_cam(P.KITTI_VELO_R, P.KITTI_VELO_T, P.KITTI_VELO_CALIB_TIME)
 
 
 def woodscape_json(camera: Camera, T_vehicle_from_cam: np.ndarray, preset: str | None,
