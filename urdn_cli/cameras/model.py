@@ -273,10 +273,15 @@ class RadialModel(CameraModel):
         return uv, valid, vjp
 
     @classmethod
-    def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
+    def normalised(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
+        """Pixels ``(..., 2)`` -> (mx, my) ``(...)``: offsets from the principal point in focal units."""
         fx, fy, cx, cy = cls.focal(p)
-        mx = (uv[..., 0] - cx) / fx
-        my = (uv[..., 1] - cy) / fy
+        return (uv[..., 0] - cx) / fx, (uv[..., 1] - cy) / fy
+
+    @classmethod
+    def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
+        fx, fy, _, _ = cls.focal(p)
+        mx, my = cls.normalised(p, uv)
         r = safe_norm(torch.stack([mx, my], -1))
         closed = cls.theta_of_radius(p, r)
         if closed is not None:

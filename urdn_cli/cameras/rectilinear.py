@@ -76,8 +76,6 @@ class Rectilinear(RadialModel):
     @classmethod
     def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
         """``(..., 2) -> (..., 3), (...)``: the normalised (mx, my, 1). Valid everywhere."""
-        fx, fy, cx, cy = cls.focal(p)
-        mx = (uv[..., 0] - cx) / fx
-        my = (uv[..., 1] - cy) / fy
+        mx, my = cls.normalised(p, uv)
         ray = normalize(torch.stack([mx, my, torch.ones_like(mx)], -1))
         return ray, torch.isfinite(ray).all(-1)
