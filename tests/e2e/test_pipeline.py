@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from urdn_cli.cli.main import app
@@ -18,6 +19,7 @@ def run(*args: str):
     return res
 
 
+@pytest.mark.slow  # 20 s measured on the busy 2-core machine
 def test_synth_bake_train_predict_eval(tmp_path):
     data = tmp_path / "data"
     run("synth", data, "--camera", "kitti", "--size", "192x64", "--sequences", "3", "--frames", "6",

@@ -147,6 +147,7 @@ def _trainer(tmp_path, *extra):
     return Trainer(cfg, tmp_path / "run", TrainData(SceneDataset(cam, n=6, seed=1), cam))
 
 
+@pytest.mark.slow  # 8 s each measured on the busy 2-core machine
 @pytest.mark.parametrize("sets", [(), ("loss.resolution=native", "optim.grad_clip=1.0")])
 def test_a_cpu_training_step_reads_nothing_back(tmp_path, monkeypatch, sets):
     """Step 2 of a run (neither a log, sample nor checkpoint step) under a count of host reads."""

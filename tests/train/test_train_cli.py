@@ -24,6 +24,7 @@ def kitti_tiny(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow  # 30 s measured on the busy 2-core machine
 def test_train_resume_and_predict(kitti_tiny, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     run = tmp_path / "run"
@@ -94,6 +95,7 @@ def test_train_resume_and_predict(kitti_tiny, tmp_path, monkeypatch):
     assert "trained 1 steps" in r.stdout and "no median scaling" in r.stdout
 
 
+@pytest.mark.slow  # 11 s measured on the busy 2-core machine
 def test_woodscape_fisheye_trains_on_distance_and_validates(tmp_path_factory, tmp_path, monkeypatch):
     root = tmp_path_factory.mktemp("synth_train") / "woodscape"
     synthesize(
