@@ -83,7 +83,7 @@ def is_float12(s: str) -> bool:
     return bool(_FLOAT12.match(s.strip()))
 
 
-def load(text: str, path: Path | str | None = None) -> Any:
+def safe_load(text: str, path: Path | str | None = None) -> Any:
     """The YAML document in ``text`` (OpenCV header and tags allowed); UserError, one line, on bad YAML,
     a stream of several documents, or input past the expansion budget."""
     body = strip_opencv_header(text)
@@ -117,7 +117,7 @@ def load_mapping(text: str, path, what: str) -> dict:
     naming the file unless the document is a mapping."""
     from ..errors import UserError
 
-    data = load(text, path)
+    data = safe_load(text, path)
     if not isinstance(data, dict):
         raise UserError(f"not {what} mapping", path)
     return data

@@ -55,11 +55,11 @@ class Doc:
         return self._parsed["json"]
 
     def yaml(self) -> Any:
-        """The YAML value (``_yaml.load``: OpenCV headers and tags, expansion budget); UserError if invalid."""
+        """The YAML value (``_yaml.safe_load``: OpenCV headers and tags, expansion budget); UserError if invalid."""
         if "yaml" not in self._parsed:
             from . import _yaml
 
-            self._parsed["yaml"] = _yaml.load(self.text, self.path)
+            self._parsed["yaml"] = _yaml.safe_load(self.text, self.path)
         return self._parsed["yaml"]
 
     def mapping(self) -> dict | None:

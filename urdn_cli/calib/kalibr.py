@@ -41,7 +41,7 @@ SUFFIXES = ("*camchain*.yaml", "*camchain*.yml", "*imucam_chain*.yaml")
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    data = _yaml.load(text, path)
+    data = _yaml.safe_load(text, path)
     if not _is_camchain(data):
         raise UserError("not a Kalibr camchain (no camN block with camera_model)", path)
     cams = sorted((k for k in data if _CAM.match(str(k))), key=lambda k: int(k[3:]))

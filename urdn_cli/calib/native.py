@@ -22,7 +22,7 @@ SUFFIXES = ("*.yaml", "*.yml")
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    data = _yaml.load(text, path)
+    data = _yaml.safe_load(text, path)
     if isinstance(data, dict):
         params = data.get("params")
         if isinstance(params, dict):

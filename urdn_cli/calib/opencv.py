@@ -12,7 +12,7 @@ the samples write it, or ``distortion_model: fisheye``): N = 4 (k1..k4 of ``cv2.
 OpenCV's pixel origin is urdn's: no shift.
 
 Reading does not go through ``cv2.FileStorage`` (which raises ``SystemError`` on truncated input and
-accepts DOCTYPEs): YAML goes through ``_yaml.load``, XML through ``xml.etree`` with any DOCTYPE or
+accepts DOCTYPEs): YAML goes through ``_yaml.safe_load``, XML through ``xml.etree`` with any DOCTYPE or
 ENTITY refused before parsing. Writing uses ``cv2.FileStorage``.
 """
 
@@ -120,7 +120,7 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
     if camera is not None:
         raise UserError(f"no camera {camera!r}: an OpenCV calibration file holds one camera", path)
     head = text.lstrip("\ufeff \t\r\n")
-    data = parse_xml(text, path) if head.startswith("<") else _yaml.load(text, path)
+    data = parse_xml(text, path) if head.startswith("<") else _yaml.safe_load(text, path)
     if not isinstance(data, dict):
         raise UserError("not an OpenCV FileStorage mapping", path)
     kname, K = _matrix(data, _K_KEYS, path, required=True)
