@@ -151,20 +151,17 @@ def _trainer(tmp_path, *extra):
 @pytest.mark.parametrize("sets", [(), ("loss.resolution=native", "optim.grad_clip=1.0")])
 def test_a_cpu_training_step_reads_nothing_back(tmp_path, monkeypatch, sets):
     """Step 2 of a run (neither a log, sample nor checkpoint step) under a count of host reads."""
-    import inspect
-
     from urdn_cli.train.trainer import Trainer
 
     log, active, seen = [], [], []
     orig = Trainer._train_step
-    sig = inspect.signature(orig)
 
-    def counted(self, *a, **kw):
-        step = sig.bind(self, *a, **kw).arguments["step"]
+    def counted(self, loop, batch):
+        step = loop.step
         if step == 1:
             active.append(True)
         try:
-            return orig(self, *a, **kw)
+            return orig(self, loop, batch)
         finally:
             active.clear()
             seen.append(step)
@@ -190,12 +187,12 @@ def test_a_cuda_training_step_under_sync_debug_mode_error(tmp_path, monkeypatch)
 
     orig = Trainer._train_step
 
-    def strict(self, batch, *a, **kw):
-        if a[9] == 1:  # step index 1: neither a log, sample nor checkpoint step
+    def strict(self, loop, batch):
+        if loop.step == 1:  # step index 1: neither a log, sample nor checkpoint step
             torch.cuda.synchronize()
             torch.cuda.set_sync_debug_mode("error")
         try:
-            return orig(self, batch, *a, **kw)
+            return orig(self, loop, batch)
         finally:
             torch.cuda.set_sync_debug_mode(0)
 

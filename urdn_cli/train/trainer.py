@@ -14,6 +14,7 @@ import random
 import time
 import warnings
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,6 +39,7 @@ from ..nets.checkpoint import (
 )
 from . import ddp
 from .config import TrainConfig
+from .loader import TrainLoader, resolve_workers
 from .objective import ObjectiveSettings, compute_tensors
 from .optim import one_cycle, ranger
 from .samples import write_sample
@@ -128,6 +130,50 @@ def read_metrics(path: Path) -> list[dict]:
             except json.JSONDecodeError:
                 continue
     return out
+
+
+@dataclass
+class LoopState:
+    """What the training loop carries from step to step (``Trainer._setup`` builds it at step 0,
+    ``Trainer._resume`` moves it to a checkpoint's position, ``Trainer._arm`` readies it).
+
+    ``depth``/``pose``: the networks (what checkpoints save); ``depth_m``/``pose_m``: the same, wrapped
+    for DistributedDataParallel (what the step runs). ``step``: optimiser steps done; ``epoch`` and
+    ``batch``: the position in the epoch order (``batch`` = ``steps_per_epoch`` once an epoch's last
+    step is done, until the epoch ends). ``total``: the schedule's steps. ``t_log``, ``n_log``,
+    ``wait``: since the last log line, its start (``perf_counter``), images trained, seconds spent
+    waiting for batches."""
+
+    depth: torch.nn.Module
+    pose: torch.nn.Module
+    params: list[torch.nn.Parameter]
+    opt: torch.optim.Optimizer
+    sched: torch.optim.lr_scheduler.LRScheduler
+    loader: TrainLoader
+    geom: WarpGeometry
+    counters: StepCounters
+    steps_per_epoch: int
+    total: int
+    stop_after: int | None = None  # end after writing last.pt at this step (tests of resumption)
+    step: int = 0
+    epoch: int = 0
+    batch: int = 0
+    resumed: bool = False
+    depth_m: torch.nn.Module | None = None
+    pose_m: torch.nn.Module | None = None
+    settings: ObjectiveSettings | None = None
+    autocast: Callable[[], AbstractContextManager] | None = None
+    last_val: dict | None = None
+    stopped: bool = False
+    timed_out: bool = False
+    t_log: float = 0.0
+    n_log: int = 0
+    wait: float = 0.0
+
+    @property
+    def running(self) -> bool:
+        """Steps are left and neither ``stop_after`` nor the deadline ended the run."""
+        return self.step < self.total and not self.stopped and not self.timed_out
 
 
 class Trainer:
@@ -236,8 +282,13 @@ class Trainer:
         }
 
     # ----- checkpoints -----
-    def _state(self, depth, pose, opt, sched, step, epoch, batch_in_epoch, counters) -> dict:
+    def _state(self, loop: LoopState) -> dict:
+        """The checkpoint of ``loop`` now: at (``epoch``, ``batch``), or (``epoch`` + 1, 0) once the
+        epoch's last batch is done."""
         cfg = self.cfg
+        epoch, batch_in_epoch = ((loop.epoch, loop.batch) if loop.batch < loop.steps_per_epoch
+                                 else (loop.epoch + 1, 0))
+        depth, pose = loop.depth, loop.pose
         return {
             "format": CHECKPOINT_FORMAT,
             "schema_version": SCHEMA_VERSION,
@@ -256,12 +307,12 @@ class Trainer:
                 "pose_layers": 18,
             },
             "models": {"depth": ddp.unwrap(depth).state_dict(), "pose": ddp.unwrap(pose).state_dict()},
-            "optimizer": opt.state_dict(),
-            "scheduler": sched.state_dict(),
-            "step": step,
+            "optimizer": loop.opt.state_dict(),
+            "scheduler": loop.sched.state_dict(),
+            "step": loop.step,
             "epoch": epoch,
             "batch_in_epoch": batch_in_epoch,
-            "counters": dict(counters),
+            "counters": dict(loop.counters),
             "rng": rng_state(),  # plain data (numpy's state tuple as a dict of a tensor and numbers)
         }
 
@@ -326,6 +377,159 @@ class Trainer:
         finally:
             ddp.cleanup(self.dist)
 
+    def _run(self, stop_after: int | None = None) -> dict:
+        """The stages of a run: check what it resumes from, set up (``_setup``), resume or start
+        (``_resume``), then epoch after epoch (``_epoch``) and the final validation and checkpoint."""
+        ck = self._resume_checkpoint(self.ckpt_dir / "last.pt") if self.resume else None
+        if not self.resume and (self.ckpt_dir / "last.pt").exists():  # checked again under the run folder's lock
+            raise UserError("this run folder already holds a run; pass --resume or choose another --run-dir",
+                            self.run_dir)
+        self._tidy_run_dir()
+        loop = self._setup(stop_after)
+        if ck is None:
+            self._write_config()
+        else:
+            self._resume(loop, ck)
+        self._arm(loop)
+        try:
+            while loop.epoch < self.cfg.optim.epochs and loop.running:
+                if not self._epoch(loop):
+                    break
+            if not loop.stopped:
+                if loop.last_val is None or loop.last_val.get("step") != loop.step:
+                    loop.last_val = self._validate(loop.depth_m, loop.step, loop.epoch, final=True) or loop.last_val
+                self._save(self._state(loop), "last.pt")
+        finally:
+            loop.loader.close()
+            if getattr(self, "_runlog", None) is not None:
+                self._runlog.close()
+                self._runlog = None
+            ddp.barrier(self.dist)
+        return {
+            "run_dir": str(self.run_dir),
+            "steps": loop.step,
+            "total_steps": loop.total,
+            "epochs_done": loop.epoch,
+            "output": self.output,
+            "size": list(self.size),
+            "scale_ambiguous": self.scale_ambiguous,
+            **loop.counters,
+            "validation": loop.last_val,
+            "checkpoint": str(self.ckpt_dir / "last.pt"),
+            "stopped_early": loop.stopped,
+            "deadline_reached": loop.timed_out,
+        }
+
+    def _tidy_run_dir(self) -> None:
+        """Create the run folder; remove the temporaries of writes a kill cut short (the real files are
+        whole): ours, the old mkstemp ones, and ``.NAME.tmp-PID-*`` of dead processes."""
+        if not self.dist.is_main:
+            return
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        for stale in self.ckpt_dir.glob(".*.pt") if self.ckpt_dir.is_dir() else ():
+            stale.unlink(missing_ok=True)
+        for folder in (self.run_dir, self.run_dir / "samples"):
+            remove_stale_in(folder)
+
+    def _setup(self, stop_after: int | None) -> LoopState:
+        """Tables, networks, optimiser, loader and schedule: the loop at step 0 (UserError when the
+        split is too small for a batch or the schedule too short)."""
+        cfg, d = self.cfg, self.dist
+        geom = self._geometry()
+        depth, pose = self._models()
+        self.depth, self.pose = depth, pose  # the trained networks, for callers (and the DDP test)
+        params = list(depth.parameters()) + list(pose.parameters())
+        opt = ranger(params, cfg.optim.lr, cfg.optim.weight_decay, cfg.optim.lookahead_k, cfg.optim.lookahead_alpha)
+        bs = cfg.optim.batch_size
+        # batches in DataLoader workers: DistributedSampler's order, a seed per sample (train/loader.py)
+        workers = resolve_workers(cfg.data.workers, cached=isinstance(self.data.train, CachedDataset))
+        loader = TrainLoader(self.data.train, bs, cfg.run.seed, d.rank, d.world_size, workers,
+                             pin_memory=self.device.type == "cuda")
+        self.workers = workers
+        steps_per_epoch = len(loader)
+        if steps_per_epoch == 0:
+            raise UserError(
+                f"the training split has {len(self.data.train)} samples: too few for batch size {bs}"
+                + (f" on {d.world_size} processes" if d.enabled else "")
+            )
+        total = cfg.optim.epochs * steps_per_epoch
+        if cfg.optim.max_steps:
+            total = min(total, cfg.optim.max_steps)
+        from .config import schedule_problem
+
+        problem = schedule_problem(total, cfg.optim.pct_start)
+        if problem is not None:
+            raise UserError(f"{problem} (this run has {total} steps: {cfg.optim.epochs} epoch(s) of {steps_per_epoch})")
+        sched = one_cycle(
+            opt, cfg.optim.lr, total, cfg.optim.pct_start, cfg.optim.div_factor, cfg.optim.final_div_factor
+        )
+        return LoopState(depth=depth, pose=pose, params=params, opt=opt, sched=sched, loader=loader, geom=geom,
+                         steps_per_epoch=steps_per_epoch, total=total,
+                         counters=StepCounters(self.device),  # on the device: read when logged or saved
+                         stop_after=stop_after)
+
+    def _write_config(self) -> None:
+        """``config.toml``: the config and what the trainer resolved (written once every check passed)."""
+        if self.dist.is_main:
+            write_text_atomic(self.run_dir / "config.toml", self.cfg.to_toml(self.resolved()))
+
+    def _resume(self, loop: LoopState, ck: Checkpoint) -> None:
+        """Continue ``loop`` from ``ck``: weights, optimiser, schedule, RNG, position and counters
+        (the last checks; then the run folder is written), metrics.jsonl cut back to the checkpoint,
+        a note when the schedule's length changed, and the epoch checkpoint a kill cut short."""
+        self._restore(ck, loop)
+        loop.step, loop.epoch, loop.batch = ck.step, ck.epoch, ck.batch_in_epoch
+        loop.counters.update(ck.counters)
+        loop.resumed = True
+        self._write_config()
+        self._truncate_metrics(loop.step)
+        old_total = ck.scheduler.get("total_steps")
+        if old_total != loop.sched.total_steps:
+            self._log({"step": loop.step, "note": f"schedule length changed from {old_total} to {loop.total} steps"})
+        if loop.batch == 0 and loop.epoch > 0 and not (self.ckpt_dir / f"epoch_{loop.epoch:03d}.pt").is_file():
+            # the end-of-epoch checkpoint's write was cut short by a kill: write it again
+            self._save_epoch(self._state(loop), loop.epoch)
+
+    def _arm(self, loop: LoopState) -> None:
+        """Ready ``loop`` for its first step: device-side optimiser counts, the DDP-wrapped networks in
+        train mode, the objective's settings, autocast, the logging clocks."""
+        make_capturable(loop.opt, self.device)  # RAdam's step counts on the GPU: the guarded step needs no host read
+        loop.depth_m, loop.pose_m = ddp.wrap(loop.depth, self.dist, self.device), ddp.wrap(loop.pose, self.dist,
+                                                                                           self.device)
+        loop.depth_m.train()
+        loop.pose_m.train()
+        loop.settings = ObjectiveSettings.from_config(self.cfg, self.output, scale_aware=not self.scale_ambiguous,
+                                                      resolution=self.loss_resolution)
+        loop.autocast = (lambda: torch.autocast("cuda", dtype=torch.bfloat16)) if self.use_amp else None
+        loop.t_log, loop.n_log, loop.wait = time.perf_counter(), 0, 0.0
+
+    def _epoch(self, loop: LoopState) -> bool:
+        """Train from ``loop.batch`` to the end of ``loop.epoch``, writing ``last.pt`` every
+        ``run.checkpoint_every`` steps; then validate and write the epoch checkpoint. Returns False when
+        the run ended inside the epoch (stopped, out of steps or past the deadline)."""
+        cfg = self.cfg
+        batches = loop.loader.epoch(loop.epoch, loop.batch)
+        while loop.batch < loop.steps_per_epoch and loop.running:
+            self._train_step(loop, self._next_batch(loop, batches))
+            loop.step += 1
+            loop.batch += 1
+            if not loop.resumed and loop.step == min(loop.total, LEARN_CHECK_STEPS):
+                self._check_learning(loop.counters, loop.step)
+            loop.stopped = loop.stop_after is not None and loop.step >= loop.stop_after
+            loop.timed_out = self._past_deadline()
+            if loop.step % cfg.run.checkpoint_every == 0 or loop.stopped:
+                self._save(self._state(loop), "last.pt")
+        if loop.batch < loop.steps_per_epoch:
+            return False  # stopped or out of steps mid-epoch
+        # end of epoch: validation and the per-epoch checkpoint
+        loop.last_val = self._validate(loop.depth_m, loop.step, loop.epoch) or loop.last_val
+        loop.epoch += 1
+        loop.batch = 0
+        state = self._state(loop)
+        self._save(state, "last.pt")
+        self._save_epoch(state, loop.epoch)
+        return True
+
     def _check_learning(self, counters, step: int) -> None:
         """Stop (one line) when every step so far was skipped: the input has nothing to train on."""
         c = dict(counters)
@@ -360,9 +564,10 @@ class Trainer:
                             + "; resume it with its own settings", last)
         return ck
 
-    def _restore(self, ck: Checkpoint, depth, pose, opt, sched) -> None:
-        """Load weights, optimiser, schedule and RNG of ``ck``; UserError when they do not fit."""
+    def _restore(self, ck: Checkpoint, loop: LoopState) -> None:
+        """Load weights, optimiser, schedule and RNG of ``ck`` into ``loop``; UserError when they do not fit."""
         path = ck.path
+        depth, pose, opt, sched = loop.depth, loop.pose, loop.opt, loop.sched
         load_weights(ddp.unwrap(depth), ck.models["depth"], "depth", path)
         if "pose" not in ck.models:
             raise UserError("--resume: the checkpoint has no pose network", path)
@@ -385,196 +590,67 @@ class Trainer:
         except ValueError as e:
             raise UserError(f"--resume: {e}", path) from None
 
-    def _run(self, stop_after: int | None = None) -> dict:
-        cfg = self.cfg
-        d = self.dist
-        ck = self._resume_checkpoint(self.ckpt_dir / "last.pt") if self.resume else None
-        if not self.resume and (self.ckpt_dir / "last.pt").exists():  # checked again under the run folder's lock
-            raise UserError("this run folder already holds a run; pass --resume or choose another --run-dir",
-                            self.run_dir)
-        if d.is_main:
-            self.run_dir.mkdir(parents=True, exist_ok=True)
-            # temporaries of writes cut short by a kill (the real files are whole): ours, and the old mkstemp ones
-            for stale in self.ckpt_dir.glob(".*.pt") if self.ckpt_dir.is_dir() else ():
-                stale.unlink(missing_ok=True)
-            for folder in (self.run_dir, self.run_dir / "samples"):  # .NAME.tmp-PID-* of dead processes
-                remove_stale_in(folder)
-        geom = self._geometry()
-        depth, pose = self._models()
-        self.depth, self.pose = depth, pose  # the trained networks, for callers (and the DDP test)
-        params = list(depth.parameters()) + list(pose.parameters())
-        opt = ranger(params, cfg.optim.lr, cfg.optim.weight_decay, cfg.optim.lookahead_k, cfg.optim.lookahead_alpha)
-        bs = cfg.optim.batch_size
-        # batches in DataLoader workers: DistributedSampler's order, a seed per sample (train/loader.py)
-        from .loader import TrainLoader, resolve_workers
-
-        workers = resolve_workers(cfg.data.workers, cached=isinstance(self.data.train, CachedDataset))
-        loader = TrainLoader(self.data.train, bs, cfg.run.seed, d.rank, d.world_size, workers,
-                             pin_memory=self.device.type == "cuda")
-        self.workers = workers
-        steps_per_epoch = len(loader)
-        if steps_per_epoch == 0:
-            raise UserError(
-                f"the training split has {len(self.data.train)} samples: too few for batch size {bs}"
-                + (f" on {d.world_size} processes" if d.enabled else "")
-            )
-        total = cfg.optim.epochs * steps_per_epoch
-        if cfg.optim.max_steps:
-            total = min(total, cfg.optim.max_steps)
-        from .config import schedule_problem
-
-        problem = schedule_problem(total, cfg.optim.pct_start)
-        if problem is not None:
-            raise UserError(f"{problem} (this run has {total} steps: {cfg.optim.epochs} epoch(s) of {steps_per_epoch})")
-        sched = one_cycle(
-            opt, cfg.optim.lr, total, cfg.optim.pct_start, cfg.optim.div_factor, cfg.optim.final_div_factor
-        )
-        step, epoch, start_b = 0, 0, 0
-        counters = StepCounters(self.device)  # on the device: read when logged or saved
-        last = self.ckpt_dir / "last.pt"
-        if ck is not None:
-            self._restore(ck, depth, pose, opt, sched)
-            step, epoch, start_b = ck.step, ck.epoch, ck.batch_in_epoch
-            counters.update(ck.counters)
-        if d.is_main:  # every check passed: now the run folder is written
-            write_text_atomic(self.run_dir / "config.toml", cfg.to_toml(self.resolved()))
-        if ck is not None:
-            self._truncate_metrics(step)
-            old_total = ck.scheduler.get("total_steps")
-            if old_total != sched.total_steps:
-                self._log({"step": step, "note": f"schedule length changed from {old_total} to {total} steps"})
-            if start_b == 0 and epoch > 0 and not (self.ckpt_dir / f"epoch_{epoch:03d}.pt").is_file():
-                # the end-of-epoch checkpoint's write was cut short by a kill: write it again
-                self._save_epoch(self._state(depth, pose, opt, sched, step, epoch, 0, counters), epoch)
-        make_capturable(opt, self.device)  # RAdam's step counts on the GPU: the guarded step needs no host read
-        depth_m, pose_m = ddp.wrap(depth, d, self.device), ddp.wrap(pose, d, self.device)
-        depth_m.train()
-        pose_m.train()
-        settings = ObjectiveSettings.from_config(cfg, self.output, scale_aware=not self.scale_ambiguous,
-                                                 resolution=self.loss_resolution)
-        autocast = (lambda: torch.autocast("cuda", dtype=torch.bfloat16)) if self.use_amp else None
-        last_val = None
-        self._t_log, self._n_log, self._wait = time.perf_counter(), 0, 0.0
-        stopped = timed_out = False
-        try:
-            while step < total and epoch < cfg.optim.epochs and not stopped and not timed_out:
-                batches = loader.epoch(epoch, start_b)
-                b = start_b
-                while b < steps_per_epoch and step < total and not stopped and not timed_out:
-                    self._train_step(
-                        self._next_batch(batches),
-                        depth_m,
-                        pose_m,
-                        geom,
-                        settings,
-                        autocast,
-                        opt,
-                        sched,
-                        params,
-                        counters,
-                        step,
-                        epoch,
-                    )
-                    step += 1
-                    b += 1
-                    if ck is None and step == min(total, LEARN_CHECK_STEPS):
-                        self._check_learning(counters, step)
-                    pos = (epoch, b) if b < steps_per_epoch else (epoch + 1, 0)
-                    stopped = stop_after is not None and step >= stop_after
-                    timed_out = self._past_deadline()
-                    if step % cfg.run.checkpoint_every == 0 or stopped:
-                        self._save(self._state(depth, pose, opt, sched, step, *pos, counters), "last.pt")
-                if b < steps_per_epoch:
-                    start_b = b  # stopped or out of steps mid-epoch
-                    break
-                # end of epoch: validation and the per-epoch checkpoint
-                last_val = self._validate(depth_m, step, epoch) or last_val
-                epoch += 1
-                start_b = 0
-                state = self._state(depth, pose, opt, sched, step, epoch, 0, counters)
-                self._save(state, "last.pt")
-                self._save_epoch(state, epoch)
-            if not stopped:
-                if last_val is None or last_val.get("step") != step:
-                    last_val = self._validate(depth_m, step, epoch, final=True) or last_val
-                self._save(self._state(depth, pose, opt, sched, step, epoch, start_b, counters), "last.pt")
-        finally:
-            loader.close()
-            if getattr(self, "_runlog", None) is not None:
-                self._runlog.close()
-                self._runlog = None
-            ddp.barrier(d)
-        return {
-            "run_dir": str(self.run_dir),
-            "steps": step,
-            "total_steps": total,
-            "epochs_done": epoch,
-            "output": self.output,
-            "size": list(self.size),
-            "scale_ambiguous": self.scale_ambiguous,
-            **counters,
-            "validation": last_val,
-            "checkpoint": str(last),
-            "stopped_early": stopped,
-            "deadline_reached": timed_out,
-        }
-
     def _past_deadline(self) -> bool:
         """Whether ``deadline`` has passed (on any rank, so that all ranks stop at the same step)."""
         if self.deadline is None:
             return False
         return ddp.any_flag(self.clock() >= self.deadline, self.dist, self.device)
 
-    def _next_batch(self, it) -> dict:
+    def _next_batch(self, loop: LoopState, it) -> dict:
         """The next batch of the epoch's iterator; the time spent waiting for it is counted."""
         t = time.perf_counter()
         batch = next(it)
-        self._wait += time.perf_counter() - t
+        loop.wait += time.perf_counter() - t
         return batch
 
-    def _train_step(
-        self, batch, depth_m, pose_m, geom, settings, autocast, opt, sched, params, counters, step, epoch,
-    ) -> None:
+    def _train_step(self, loop: LoopState, batch: dict) -> None:
+        """Step ``loop.step`` (0-based; ``loop.step`` + 1 steps are done after it) on ``batch``: the
+        objective, backward, the guarded optimiser step, the schedule, then logging, callbacks and the
+        sample image (the caller advances ``loop.step``)."""
         cfg, d = self.cfg, self.dist
-        seed_everything(step_seed(cfg.run.seed, step, d.rank))
+        seed_everything(step_seed(cfg.run.seed, loop.step, d.rank))
         geoms = self.bank.for_batch(batch.get("calib"))  # each sample its own calibration (read on the CPU)
         batch = {k: (v.to(self.device, non_blocking=True) if torch.is_tensor(v) else v) for k, v in batch.items()}
-        opt.zero_grad()
+        loop.opt.zero_grad()
         # no host synchronisation from here to the logging below (tests/train/test_no_sync.py)
-        res = compute_tensors(batch, depth_m, pose_m, geoms[0], settings, autocast, geoms)
+        res = compute_tensors(batch, loop.depth_m, loop.pose_m, geoms[0], loop.settings, loop.autocast, geoms)
         res["loss"].backward()
         # a step with nothing to learn or a non-finite gradient is skipped on the device (train/step.py)
-        ok = all_ranks(~res["empty"] & grads_finite(params), d)
+        ok = all_ranks(~res["empty"] & grads_finite(loop.params), d)
         if cfg.optim.grad_clip:
-            torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip)
-        apply_step(opt, ok)
-        counters.add(ok, res["empty"])
-        lr = sched.get_last_lr()[0]
-        with warnings.catch_warnings():  # a skipped first step is deliberate: keep the schedule on the step count
-            warnings.filterwarnings("ignore", message="Detected call of `lr_scheduler.step", category=UserWarning)
-            sched.step()
-        done = step + 1
-        self._n_log += cfg.optim.batch_size * d.world_size
+            torch.nn.utils.clip_grad_norm_(loop.params, cfg.optim.grad_clip)
+        apply_step(loop.opt, ok)
+        loop.counters.add(ok, res["empty"])
+        lr = loop.sched.get_last_lr()[0]
+        self._advance_schedule(loop)
+        done = loop.step + 1
+        loop.n_log += cfg.optim.batch_size * d.world_size
         rec = None
-        if done % cfg.run.log_every == 0 or done == sched.total_steps:
-            dt = time.perf_counter() - self._t_log
+        if done % cfg.run.log_every == 0 or done == loop.sched.total_steps:
+            dt = time.perf_counter() - loop.t_log
             rec = {
                 "step": done,
-                "epoch": epoch,
+                "epoch": loop.epoch,
                 "lr": lr,
                 **{k: float(v) for k, v in res["terms"].items()},
-                "img_per_s": self._n_log / max(dt, 1e-9),
-                "data_wait": self._wait / max(dt, 1e-9),  # share of the wall time spent waiting for batches
-                **counters,
+                "img_per_s": loop.n_log / max(dt, 1e-9),
+                "data_wait": loop.wait / max(dt, 1e-9),  # share of the wall time spent waiting for batches
+                **loop.counters,
             }
             self._log(rec)
-            self._t_log, self._n_log, self._wait = time.perf_counter(), 0, 0.0
+            loop.t_log, loop.n_log, loop.wait = time.perf_counter(), 0, 0.0
         if self.on_step is not None and d.is_main:
-            self.on_step(done, sched.total_steps)
+            self.on_step(done, loop.sched.total_steps)
         if rec is not None and self.on_log is not None and d.is_main:
             self.on_log(rec)
         if d.is_main and (done % cfg.run.sample_every == 0 or done == 1):
             self._sample(batch, res, done)
+
+    def _advance_schedule(self, loop: LoopState) -> None:
+        """The learning-rate schedule one step on (after the optimiser step, skipped or not)."""
+        with warnings.catch_warnings():  # a skipped first step is deliberate: keep the schedule on the step count
+            warnings.filterwarnings("ignore", message="Detected call of `lr_scheduler.step", category=UserWarning)
+            loop.sched.step()
 
     def _validate(self, depth_m, step: int, epoch: int, final: bool = False) -> dict | None:
         cfg, d = self.cfg, self.dist
