@@ -10,6 +10,7 @@ from urdn_cli.calib.kitti import read_kitti_calib, velo_to_cam
 from urdn_cli.data import kitti as K
 from urdn_cli.data import kitti_files as KF
 from urdn_cli.data import woodscape as WS
+from urdn_cli.data.layouts import kitti_raw as KL
 from urdn_cli.data.synthetic import lidar as L
 from urdn_cli.data.synthetic import presets as P
 from urdn_cli.data.synthetic import render as R
@@ -87,7 +88,7 @@ def test_lidar_lands_on_dense_gt_raw(kitti_root):
     """Raw camera 02 (brown_conrady, read by urdn_cli.calib), x_02 = R_02·(T_velo_to_cam·x) + T_02."""
     date = kitti_root / "2011_09_26"
     c = read_kitti_calib(date / "calib_cam_to_cam.txt")
-    cam = K.kitti_camera(date, "02", raw=True)
+    cam = KL.kitti_camera(date, "02", raw=True)
     T02 = np.eye(4)
     T02[:3, :3], T02[:3, 3] = c["R_02"].reshape(3, 3), c["T_02"]
     Tr = velo_to_cam(date / "calib_velo_to_cam.txt")
@@ -95,7 +96,7 @@ def test_lidar_lands_on_dense_gt_raw(kitti_root):
     Xc = (np.c_[pts[:, :3], np.ones(len(pts))] @ (T02 @ Tr).T)[:, :3]
     uv, valid = cam.project(Xc)
     keep = valid & (Xc[:, 2] > 1.0)
-    j = K.extract_frame(kitti_root, f"{DRIVE}_sync", "02", 1)
+    j = KL.extract_frame(kitti_root, f"{DRIVE}_sync", "02", 1)
     gt = np.load(kitti_root / f"{DRIVE}_extract/dense_depth/image_02/{j:010d}.npy")
     d = _inverse_depth_bilinear(gt, uv[keep])
     seen = d > 0
@@ -132,8 +133,8 @@ def test_raw_and_rectified_frames_agree(kitti_root):
     """Every rectified pixel's 3-D point, moved into raw camera 02, has the raw frame's distance there."""
     date = kitti_root / "2011_09_26"
     c = read_kitti_calib(date / "calib_cam_to_cam.txt")
-    rect = K.kitti_camera(date, "02", raw=False)
-    raw = K.kitti_camera(date, "02", raw=True)
+    rect = KL.kitti_camera(date, "02", raw=False)
+    raw = KL.kitti_camera(date, "02", raw=True)
     Pm = c["P_rect_02"].reshape(3, 4)
     t = np.linalg.solve(Pm[:, :3], Pm[:, 3])
     T_rect_from_00 = np.eye(4)
@@ -142,7 +143,7 @@ def test_raw_and_rectified_frames_agree(kitti_root):
     T_02_from_00[:3, :3], T_02_from_00[:3, 3] = c["R_02"].reshape(3, 3), c["T_02"]
     T = T_02_from_00 @ np.linalg.inv(T_rect_from_00)
     dist_rect = np.load(kitti_root / f"{DRIVE}_sync/dense_distance/image_02/{2:010d}.npy")
-    j = K.extract_frame(kitti_root, f"{DRIVE}_sync", "02", 2)
+    j = KL.extract_frame(kitti_root, f"{DRIVE}_sync", "02", 2)
     dist_raw = np.load(kitti_root / f"{DRIVE}_extract/dense_distance/image_02/{j:010d}.npy")
     rgb_rect = _png(kitti_root / f"{DRIVE}_sync/image_02/data/{2:010d}.png")
     rgb_raw = _png(kitti_root / f"{DRIVE}_extract/image_02/data/{j:010d}.png")
@@ -170,7 +171,7 @@ def _png(path):
 def test_road_plane_matches_analytic_plane(kitti_root):
     """Pixels whose ray meets the road within the ego lane, 3–15 m ahead: GT distance = h / (−ray·up)."""
     date = kitti_root / "2011_09_26"
-    raw = K.kitti_camera(date, "02", raw=True)
+    raw = KL.kitti_camera(date, "02", raw=True)
     raw_rig, _ = P.kitti_rigs()
     Tvc = raw_rig.T_vehicle_from_cam  # the mount written into the calibration (camera 02, 1.65 m up)
     rays, ok = raw.unproject(raw.pixel_grid())
@@ -191,7 +192,7 @@ def test_road_plane_matches_analytic_plane(kitti_root):
 def test_velocities_integrate_to_poses(kitti_root):
     """OXTS speeds integrated over time give the distance between OXTS (lat/lon) poses; yaw rates the
     change of heading; and the vehicle drives at 3–15 m/s."""
-    ts, rec = K.read_drive_oxts(kitti_root / f"{DRIVE}_sync")
+    ts, rec = KL.read_drive_oxts(kitti_root / f"{DRIVE}_sync")
     poses = KF.oxts_poses(rec)
     step = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
     dt = np.diff(ts)
@@ -283,8 +284,8 @@ def test_photometric_consistency_between_frames(kitti_root):
     """Warp frame t+1 into frame t with the dense GT and the OXTS poses: colours agree (Lambertian,
     time-constant shading), as self-supervised training needs."""
     date = kitti_root / "2011_09_26"
-    cam = K.kitti_camera(date, "02", raw=False)
-    ts, rec = K.read_drive_oxts(kitti_root / f"{DRIVE}_sync")
+    cam = KL.kitti_camera(date, "02", raw=False)
+    ts, rec = KL.read_drive_oxts(kitti_root / f"{DRIVE}_sync")
     poses = KF.oxts_poses(rec)
     _, rect = P.kitti_rigs()
     Tvc = rect.T_vehicle_from_cam

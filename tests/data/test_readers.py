@@ -15,6 +15,7 @@ from urdn_cli.data import kitti as K
 from urdn_cli.data import kitti_files as KF
 from urdn_cli.data.augment import monodepth2_jitter
 from urdn_cli.data.dataset import load_image
+from urdn_cli.data.layouts import kitti_raw as KL
 from urdn_cli.data.synthetic import presets as P
 from urdn_cli.errors import UserError
 
@@ -45,7 +46,7 @@ def test_kitti_raw_dataset_reads_back(kitti_root):
     assert torch.equal(item["color_aug"], item["color"])
     assert torch.equal(item["mask"], torch.ones(1, KITTI_SIZE[1], KITTI_SIZE[0]))
     # displacement: mean of the two OXTS speeds × Δt, equal to the distance between the OXTS poses
-    ts, rec = K.read_drive_oxts(kitti_root / f"{DRIVE}_sync")
+    ts, rec = KL.read_drive_oxts(kitti_root / f"{DRIVE}_sync")
     np.testing.assert_allclose(item["displacement"].numpy(),
                                [0.5 * (rec[0, 8] + rec[1, 8]) * (ts[1] - ts[0]),
                                 0.5 * (rec[1, 8] + rec[2, 8]) * (ts[2] - ts[1])], rtol=1e-5)
@@ -153,7 +154,7 @@ def test_extract_frames_matched_by_timestamp(kitti_root):
     assert len(te) == len(ts) + 2
     assert ((te[1:-1] - ts) > 0.0009).all() and ((te[1:-1] - ts) < 0.0061).all()  # offset clocks
     for f in range(len(ts)):
-        assert K.extract_frame(kitti_root, f"{DRIVE}_sync", "02", f) == f + 1
+        assert KL.extract_frame(kitti_root, f"{DRIVE}_sync", "02", f) == f + 1
 
 
 def test_kitti_timestamp_text_round_trip():
@@ -224,7 +225,7 @@ def test_static_frames_are_left_out_of_training(kitti_root, tmp_path):
         vals = p.read_text().split()
         vals[8] = "0.1"  # vf: standing still
         p.write_text(" ".join(vals) + "\n")
-    K._oxts_cached.cache_clear()
+    KL._oxts_cached.cache_clear()
     assert len(open_dataset(root, "eigen", "train", size=(64, 24), raw=False)) == 0
     assert len(open_dataset(root, "eigen", "train", size=(64, 24), raw=False, min_speed=0.05)) == 2
     assert len(open_dataset(root, "eigen", "test", size=(64, 24), raw=False)) == 2  # kept outside training

@@ -173,6 +173,7 @@ def test_stereo_writes_camera_03(tmp_path):
     LiDAR lands on its rectified dense depth through P_rect_03 (whose baseline term has the other sign)."""
     from urdn_cli.data import SplitLine, frame_paths
     from urdn_cli.data import kitti as K
+    from urdn_cli.data.layouts import kitti_raw as KL
 
     out = tmp_path / "k"
     r = _run(out, "--stereo", "--size", "348x128", "--sequences", "1", "--frames", "4", "--lidar-step", "0.72",
@@ -188,7 +189,7 @@ def test_stereo_writes_camera_03(tmp_path):
     assert len(right) == 2
     fp = frame_paths(out, SplitLine("2011_09_26/2011_09_26_drive_0001_sync", 1, "r"), raw=False)
     assert fp.image == drive.with_name(drive.name + "_sync") / "image_03/data/0000000001.png"
-    cam3 = K.kitti_camera(out / "2011_09_26", "03", raw=True)
+    cam3 = KL.kitti_camera(out / "2011_09_26", "03", raw=True)
     assert cam3.params["fx"] == pytest.approx(903.7596 * 348 / 1392, rel=1e-6)
     c = read_kitti_calib(out / "2011_09_26/calib_cam_to_cam.txt")
     R0 = np.eye(4)

@@ -16,20 +16,19 @@ from ..errors import UserError
 
 def native_camera(cfg) -> Camera | None:
     """The calibration at its own size: ``data.calib`` when given, else the dataset's own calibration
-    file of the first training line (KITTI ``calib_cam_to_cam.txt`` / WoodScape JSON), or None."""
+    file of the first training line (the layout's ``calibration_file``), or None."""
     from ..calib import read_camera
-    from . import frame_paths, read_split, split_path
+    from . import read_split, split_path
+    from .layouts import detect, get_layout
 
     if cfg.data.calib:
         return read_camera(cfg.data.calib, camera=cfg.data.camera or None, rectified=not cfg.data.raw)
     lines = read_split(split_path(cfg.data.root, cfg.data.split, "train"))
     if not lines:
         return None
-    fp = frame_paths(cfg.data.root, lines[0], raw=cfg.data.raw)
-    calib = Path(fp.calib_dir)
-    if calib.is_dir():
-        calib = calib / "calib_cam_to_cam.txt"
-    return read_camera(calib, camera=fp.camera_id, rectified=not cfg.data.raw)
+    layout = get_layout(detect(cfg.data.root))
+    fp = layout.frame_paths(Path(cfg.data.root), lines[0], raw=cfg.data.raw)
+    return read_camera(layout.calibration_file(fp), camera=fp.camera_id, rectified=not cfg.data.raw)
 
 
 def open_training_data(cfg):

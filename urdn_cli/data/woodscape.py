@@ -1,14 +1,12 @@
-"""WoodScape reader: ``rgb_images``, ``previous_images``, ``vehicle_data`` and per-image calibration.
+"""WoodScape's formats, without its paths: per-image calibration, ``vehicle_data`` odometry, pairs.
 
-The release holds (previous, current) pairs: frames t−1 and t of id ``k`` are
-``previous_images/k_FV_prev.png`` and ``rgb_images/k_FV.png``. Frame t+1 is ``rgb_images/(k+1)_FV.png``
-only where id k+1 continues id k (its previous frame's timestamp equals id k's timestamp, as the
+The release holds (previous, current) pairs: frames t−1 and t of id ``k``. Frame t+1 is id k+1's
+image only where id k+1 continues id k (its previous frame's timestamp equals id k's, as the
 consecutive ids of ``urdn synth --layout woodscape`` do); otherwise the sample is a pair.
 Displacements come from ``ego_speed`` (km/h) and ``timestamp`` (µs) in ``vehicle_data``: the mean of
-two speeds × Δt. A car-body mask is
-``masks/<camera>.png`` (non-zero = usable), when present. Synthetic ground truth and LiDAR live in
-``synthetic_gt/`` (WoodScape has released neither): ``dense_depth``, ``dense_distance`` (``.npy``) and
-``lidar`` (``.bin``, float32 x, y, z, reflectance in the ISO 8855 vehicle frame).
+two speeds × Δt. The files of a sample (``frame_files``: keys ``prev``, ``cur``, ``next``, ``v_prev``,
+``v_cur``, ``v_next``, ``v_next_prev``, ``calib``) and every other path are the WoodScape layout's
+(``urdn_cli.data.layouts.woodscape``).
 """
 
 from __future__ import annotations
@@ -20,30 +18,6 @@ import numpy as np
 
 from ..cameras import Camera
 from ..errors import UserError
-from .paths import FramePaths, _opt
-from .splits import SplitLine
-
-
-def image_id(frame: int, side: str) -> str:
-    return f"{frame:05d}_{side}"
-
-
-def calibration_path(root: Path, iid: str) -> Path:
-    d = Path(root) / "calibration_data" / "calibration"
-    native = d / f"{iid}.yaml"
-    return native if native.exists() else d / f"{iid}.json"
-
-
-def woodscape_paths(root: str | Path, line: SplitLine) -> FramePaths:
-    root = Path(root)
-    iid = image_id(line.frame, line.side)
-    gt = root / "synthetic_gt"
-    return FramePaths(
-        image=root / "rgb_images" / f"{iid}.png", velodyne=_opt(gt / "lidar" / f"{iid}.bin"),
-        dense_depth=_opt(gt / "dense_depth" / f"{iid}.npy"),
-        dense_distance=_opt(gt / "dense_distance" / f"{iid}.npy"), improved_gt=None,
-        calib_dir=calibration_path(root, iid), camera_id=line.side,
-    )
 
 
 def woodscape_camera(path: Path) -> Camera:
@@ -61,23 +35,6 @@ def read_vehicle(path: Path) -> tuple[int, float]:
         raise UserError("vehicle data not found", path) from None
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise UserError(f"bad vehicle data ({e.__class__.__name__}: {e})", path) from None
-
-
-def frame_files(root: Path, line: SplitLine) -> dict[str, Path]:
-    """The files a training sample of ``line`` may use (t−1, t, t+1 images and their vehicle data;
-    the t+1 ones exist only for consecutive ids)."""
-    root = Path(root)
-    iid, nid = image_id(line.frame, line.side), image_id(line.frame + 1, line.side)
-    return {
-        "prev": root / "previous_images" / f"{iid}_prev.png",
-        "cur": root / "rgb_images" / f"{iid}.png",
-        "next": root / "rgb_images" / f"{nid}.png",
-        "v_prev": root / "vehicle_data" / "previous_images" / f"{iid}.json",
-        "v_cur": root / "vehicle_data" / "rgb_images" / f"{iid}.json",
-        "v_next": root / "vehicle_data" / "rgb_images" / f"{nid}.json",
-        "v_next_prev": root / "vehicle_data" / "previous_images" / f"{nid}.json",
-        "calib": calibration_path(root, iid),
-    }
 
 
 def next_frame(files: dict[str, Path], odometry: bool) -> bool:
@@ -105,6 +62,3 @@ def displacements(files: dict[str, Path], has_next: bool = True) -> tuple[np.nda
     d = np.array([0.5 * (vp + vc) * (tc - tp) * 1e-6, 0.5 * (vc + vn) * (tn - tc) * 1e-6], dtype=np.float32)
     return d, float(np.mean([vp, vc, vn]))
 
-
-def mask_path(root: Path, side: str) -> Path | None:
-    return _opt(Path(root) / "masks" / f"{side}.png")

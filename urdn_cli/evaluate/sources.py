@@ -80,8 +80,9 @@ def _kitti_cid(fp) -> str:
 
 
 class _KittiCalib:
-    """Per-drive-date KITTI calibration, parsed once. The raw camera is ``urdn_cli.data.kitti.kitti_camera``
-    (``calib_cam_to_cam.txt``, or the native ``calib_cam_XX.yaml`` that overrides it)."""
+    """Per-drive-date KITTI calibration, parsed once: the layout's ``calibration_files`` and raw camera
+    (``urdn_cli.data.layouts.kitti_raw.kitti_camera``: ``calib_cam_to_cam.txt``, or the native
+    ``calib_cam_XX.yaml`` that overrides it)."""
 
     def __init__(self) -> None:
         self._cache: dict[tuple[str, str], dict] = {}
@@ -90,10 +91,10 @@ class _KittiCalib:
         key = (str(calib_dir), cid)
         if key not in self._cache:
             from ..calib.kitti import read_kitti_calib, velo_to_cam
-            from ..data.kitti import kitti_camera
+            from ..data.layouts.kitti_raw import calibration_files, kitti_camera
 
-            c2c = Path(calib_dir) / "calib_cam_to_cam.txt"
-            v2c = Path(calib_dir) / "calib_velo_to_cam.txt"
+            named = calibration_files(Path(calib_dir), cid)
+            c2c, v2c = named["cam_to_cam"], named["velo_to_cam"]
             cam2cam = read_kitti_calib(c2c)
             cam_from_velo = velo_to_cam(v2c)
             files = [c2c, v2c]
@@ -107,9 +108,8 @@ class _KittiCalib:
                 entry["rect_shape"] = G.rect_image_shape(cam2cam, cid)
             else:
                 cam = kitti_camera(Path(calib_dir), cid, raw=True)
-                native = Path(calib_dir) / f"calib_cam_{cid}.yaml"
-                if native.exists():
-                    files.append(native)
+                if named["native"].exists():
+                    files.append(named["native"])
                 ex = cam.extrinsics or {}
                 if ex.get("reference") == "camera_00" and "T_ref_from_cam" in ex:
                     t_cam_from_00 = np.linalg.inv(np.asarray(ex["T_ref_from_cam"], np.float64).reshape(4, 4))

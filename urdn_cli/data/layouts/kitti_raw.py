@@ -1,37 +1,186 @@
-"""The KITTI raw layout (Monodepth2's tree): detection, frame paths, training samples, eval grouping.
+"""The KITTI raw layout (Monodepth2's tree): every path it holds, how it is read and how it is written.
 
 Split lines ``<date>/<drive>_sync <frame> <l|r>``; ``l``/``r`` are cameras 02/03, each calibrated by
-its date's ``calib_cam_to_cam.txt`` (``urdn_cli.data.kitti``: drives, timestamps, OXTS, cameras).
-Written by ``urdn synth --layout kitti`` (``data.synthetic.writer``).
+its date's ``calib_cam_to_cam.txt``. This is the one module that knows where KITTI keeps its files::
+
+    <date>/calib_cam_to_cam.txt, calib_velo_to_cam.txt, calib_cam_XX.yaml (urdn's native lens, optional)
+    <date>/<date>_drive_NNNN_{sync,extract}/
+        image_XX/data/%010d.png (or .jpg), image_XX/timestamps.txt
+        velodyne_points/data/%010d.bin, velodyne_points/timestamps.txt
+        oxts/data/%010d.txt, oxts/timestamps.txt, oxts/dataformat.txt
+        dense_depth/image_XX/%010d.npy, dense_distance/image_XX/%010d.npy   (urdn synth's extra)
+        proj_depth/groundtruth/image_XX/%010d.png                            (uint16, depth·256)
+
+Reading: ``detect``, ``frame_paths``, ``samples``, ``calibration_key``, ``kitti_camera``,
+``extract_frame``, ``read_drive_oxts``, ``displacements``; the formats themselves (timestamps, OXTS
+records, LiDAR scans) are ``urdn_cli.data.kitti`` and ``kitti_files``, the calibration text
+``urdn_cli.calib.kitti``. Writing: ``Writer`` (a date's calibration, a drive's streams, the splits),
+used by ``urdn synth --layout kitti``.
 """
 
 from __future__ import annotations
 
+import functools
 import re
 from pathlib import Path
 
 import numpy as np
 
+from ...cameras import Camera
 from ...errors import UserError
 from .. import kitti as K
+from .. import kitti_files as KF
 from ..dataset import Sample, _missing, _raise_missing, image_file
-from ..paths import FramePaths
+from ..paths import FramePaths, _opt
 from ..splits import SplitLine
+from . import _io
 
 NAME = "kitti"
 WRITER = "kitti"
 _DATE = re.compile(r"^\d{4}_\d{2}_\d{2}$")
 
+CAM_TO_CAM = "calib_cam_to_cam.txt"
+VELO_TO_CAM = "calib_velo_to_cam.txt"
+VELODYNE = "velodyne_points"
+OXTS = "oxts"
+TIMESTAMPS = "timestamps.txt"
 
+
+# ---------------------------------------------------------------- paths
+def _name(frame: int) -> str:
+    return f"{frame:010d}"
+
+
+def native_calibration(date_dir: Path, cam: str) -> Path:
+    """``<date>/calib_cam_XX.yaml``: a lens KITTI's text cannot hold, in urdn's native format."""
+    return Path(date_dir) / f"calib_cam_{cam}.yaml"
+
+
+def calibration_files(date_dir: Path, cam: str) -> dict[str, Path]:
+    """A date's calibration files: ``cam_to_cam``, ``velo_to_cam`` and ``native`` (may not exist)."""
+    d = Path(date_dir)
+    return {"cam_to_cam": d / CAM_TO_CAM, "velo_to_cam": d / VELO_TO_CAM, "native": native_calibration(d, cam)}
+
+
+def calibration_file(fp: FramePaths) -> Path:
+    """The file ``calib.read_camera(path, camera=fp.camera_id)`` reads for a frame."""
+    return Path(fp.calib_dir) / CAM_TO_CAM
+
+
+def drive_dirs(root: Path, folder: str) -> tuple[Path, Path, Path]:
+    """(date folder, ``_sync`` folder, ``_extract`` folder) of a split line's folder."""
+    sync = Path(root) / folder
+    name = sync.name
+    base = name[: -len("_sync")] if name.endswith("_sync") else name
+    return sync.parent, sync, sync.parent / f"{base}_extract"
+
+
+def stream_timestamps(drive: Path, stream: str) -> Path:
+    """``<drive>/<stream>/timestamps.txt`` (stream ``image_02``, ``velodyne_points``, ``oxts``)."""
+    return Path(drive) / stream / TIMESTAMPS
+
+
+def image_path(drive: Path, cam: str, frame: int) -> Path:
+    """``<drive>/image_XX/data/%010d.png``."""
+    return Path(drive) / f"image_{cam}" / "data" / f"{_name(frame)}.png"
+
+
+def dense_path(drive: Path, what: str, cam: str, frame: int) -> Path:
+    """``<drive>/<dense_depth|dense_distance>/image_XX/%010d.npy``."""
+    return Path(drive) / what / f"image_{cam}" / f"{_name(frame)}.npy"
+
+
+def groundtruth_path(sync: Path, cam: str, frame: int) -> Path:
+    """``<sync>/proj_depth/groundtruth/image_XX/%010d.png`` (KITTI's improved ground truth)."""
+    return Path(sync) / "proj_depth" / "groundtruth" / f"image_{cam}" / f"{_name(frame)}.png"
+
+
+def velodyne_path(drive: Path, frame: int) -> Path:
+    return Path(drive) / VELODYNE / "data" / f"{_name(frame)}.bin"
+
+
+def oxts_path(drive: Path, frame: int) -> Path:
+    return Path(drive) / OXTS / "data" / f"{_name(frame)}.txt"
+
+
+def split_line(date: str, drive: str, frame: int, side: str) -> str:
+    """Monodepth2's split line of a sync frame: ``<date>/<drive>_sync %010d <l|r>``."""
+    return f"{date}/{drive}_sync {_name(frame)} {side}"
+
+
+# ---------------------------------------------------------------- reading
 def detect(root: Path) -> bool:
     """A ``<date>/calib_cam_to_cam.txt`` is there."""
-    return any(d.is_dir() and _DATE.match(d.name) and (d / "calib_cam_to_cam.txt").is_file()
-               for d in Path(root).iterdir())
+    return any(d.is_dir() and _DATE.match(d.name) and (d / CAM_TO_CAM).is_file() for d in Path(root).iterdir())
+
+
+def extract_frame(root: Path, folder: str, cam: str, frame: int) -> int:
+    """The ``_extract`` frame index that is the same exposure as sync ``frame`` (nearest timestamp)."""
+    _, sync, extract = drive_dirs(root, folder)
+    sync_ts = stream_timestamps(sync, f"image_{cam}")
+    ts = K.timestamps(sync_ts)
+    if not 0 <= frame < len(ts):
+        raise UserError(f"frame {frame} is not in the drive ({len(ts)} timestamps)", sync_ts)
+    ext_ts = stream_timestamps(extract, f"image_{cam}")
+    j = int(K.match_timestamps(ts[frame:frame + 1], K.timestamps(ext_ts))[0])
+    if j < 0:
+        raise UserError(f"no extract frame within half a frame of sync frame {frame}", ext_ts)
+    return j
 
 
 def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
     """The files of one line: the ``_extract`` exposure (raw) or the ``_sync`` frame (rectified)."""
-    return K.kitti_paths(root, line, raw=raw)
+    root = Path(root)
+    cam = K.camera_id(line.side)
+    date_dir, sync, extract = drive_dirs(root, line.folder)
+    if raw:
+        j = extract_frame(root, line.folder, cam, line.frame)
+        drive, improved = extract, None
+    else:
+        j, drive = line.frame, sync
+        improved = _opt(groundtruth_path(sync, cam, j))
+    return FramePaths(image=image_path(drive, cam, j), velodyne=_opt(velodyne_path(sync, line.frame)),
+                      dense_depth=_opt(dense_path(drive, "dense_depth", cam, j)),
+                      dense_distance=_opt(dense_path(drive, "dense_distance", cam, j)), improved_gt=improved,
+                      calib_dir=date_dir, camera_id=cam)
+
+
+def kitti_camera(date_dir: Path, cam: str = "02", raw: bool = True) -> Camera:
+    """Camera ``cam`` of a KITTI date folder: raw (brown_conrady, or ``calib_cam_XX.yaml``) or rectified."""
+    from ...calib import read_camera
+
+    native = native_calibration(date_dir, cam)
+    if raw and native.exists():
+        return read_camera(native)
+    return read_camera(Path(date_dir) / CAM_TO_CAM, camera=cam, rectified=not raw)
+
+
+@functools.lru_cache(maxsize=64)
+def _oxts_cached(folder: str, mtime: float) -> tuple[np.ndarray, np.ndarray]:
+    drive = Path(folder)
+    ts = KF.read_timestamps(stream_timestamps(drive, OXTS))
+    recs = np.stack([KF.read_oxts(oxts_path(drive, i)) for i in range(len(ts))]) if len(ts) else np.zeros((0, 30))
+    return ts, recs
+
+
+def read_drive_oxts(sync_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(timestamps (N,) s, records (N, 30)) of a drive's ``oxts`` folder (cached per file version)."""
+    stamps = stream_timestamps(sync_dir, OXTS)
+    try:
+        mtime = stamps.stat().st_mtime
+    except OSError:
+        raise UserError("OXTS timestamps not found", stamps) from None
+    return _oxts_cached(str(Path(sync_dir)), mtime)
+
+
+def displacements(sync_dir: Path, frame: int) -> tuple[np.ndarray, float]:
+    """Metres travelled t−1→t and t→t+1 (float32 (2,)) and the mean speed, from the drive's OXTS
+    records (``kitti.oxts_displacements``)."""
+    ts, rec = read_drive_oxts(sync_dir)
+    if not 1 <= frame < len(ts) - 1:
+        raise UserError(f"frame {frame} has no OXTS neighbours (drive has {len(ts)} records)",
+                        Path(sync_dir) / OXTS)
+    return K.oxts_displacements(ts, rec, frame)
 
 
 def calibration_key(line: SplitLine, fp: FramePaths) -> str:
@@ -55,29 +204,28 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
 
     for ln in lines:
         cam = K.camera_id(ln.side)
-        date_dir, sync, extract = K.drive_dirs(root, ln.folder)
-        if miss([date_dir / "calib_cam_to_cam.txt"], f"calibration of date {date_dir.name}", ln):
+        date_dir, sync, extract = drive_dirs(root, ln.folder)
+        if miss([date_dir / CAM_TO_CAM], f"calibration of date {date_dir.name}", ln):
             continue
-        odometry = (sync / "oxts").is_dir()
-        need = [sync / f"image_{cam}" / "timestamps.txt"]
+        odometry = (sync / OXTS).is_dir()
+        need = [stream_timestamps(sync, f"image_{cam}")]
         if odometry:
-            need.append(sync / "oxts" / "timestamps.txt")
+            need.append(stream_timestamps(sync, OXTS))
         if raw:
-            need.append(extract / f"image_{cam}" / "timestamps.txt")
+            need.append(stream_timestamps(extract, f"image_{cam}"))
         if miss(need, "timestamps", ln):
             continue
         frames = [ln.frame - 1, ln.frame, ln.frame + 1]
-        oxts = [sync / "oxts" / "data" / f"{f:010d}.txt" for f in frames] if odometry else []
+        oxts = [oxts_path(sync, f) for f in frames] if odometry else []
         if raw:
             imgs = []
             for f in frames:
                 try:
-                    j = K.extract_frame(root, ln.folder, cam, f)
-                    imgs.append(image_file(extract / f"image_{cam}" / "data" / f"{j:010d}.png"))
+                    imgs.append(image_file(image_path(extract, cam, extract_frame(root, ln.folder, cam, f))))
                 except UserError:
-                    imgs.append(extract / f"image_{cam}" / "data" / f"(timestamp of sync frame {f:010d})")
+                    imgs.append(image_path(extract, cam, 0).parent / f"(timestamp of sync frame {_name(f)})")
         else:
-            imgs = [image_file(sync / f"image_{cam}" / "data" / f"{f:010d}.png") for f in frames]
+            imgs = [image_file(image_path(sync, cam, f)) for f in frames]
         bad = miss(imgs, "image", ln)
         bad = miss(oxts, "OXTS record", ln) or bad
         if not bad:
@@ -86,13 +234,90 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
     all_odometry = True
     for ln, imgs, date_dir, cam, sync, odometry in prelim:
         if odometry:
-            disp, speed = K.displacements(sync, ln.frame)
+            disp, speed = displacements(sync, ln.frame)
             if train and speed < min_speed:
                 continue
         else:
             disp, all_odometry = np.full(2, np.nan, dtype=np.float32), False
         key = f"{date_dir.name}/{cam}/{'raw' if raw else 'rect'}"
         if key not in cams:
-            cams[key] = K.kitti_camera(date_dir, cam, raw=raw)
+            cams[key] = kitti_camera(date_dir, cam, raw=raw)
         samples.append(Sample(ln, imgs, disp, None, key))
     return samples, cams, all_odometry
+
+
+# ---------------------------------------------------------------- writing
+class Writer:
+    """Writes a KITTI raw tree under ``root``: ``date`` (its calibration files), ``drive`` (a
+    ``DriveWriter`` for one ``_sync`` or ``_extract`` folder) and ``splits``."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+
+    def date(self, date: str, cam_to_cam: str, velo_to_cam: str, native: dict[str, Camera] | None = None) -> Path:
+        """Make ``<date>/`` with its ``calib_cam_to_cam.txt`` and ``calib_velo_to_cam.txt`` texts
+        (``calib.kitti``'s writers) and a ``calib_cam_XX.yaml`` per camera of ``native``."""
+        d = self.root / date
+        d.mkdir(parents=True)
+        (d / CAM_TO_CAM).write_text(cam_to_cam)
+        (d / VELO_TO_CAM).write_text(velo_to_cam)
+        if native:
+            from ...calib import write_camera
+
+            for cam, c in native.items():
+                write_camera(c, native_calibration(d, cam))
+        return d
+
+    def drive(self, date: str, drive: str, kind: str, cams, stamps_ns: list[int]) -> DriveWriter:
+        """The ``<date>/<drive>_<kind>`` folder (kind ``sync`` or ``extract``) for cameras ``cams``,
+        every stream stamped with ``stamps_ns`` (one per frame, ns since the epoch)."""
+        return DriveWriter(self.root / date / f"{drive}_{kind}", tuple(cams), stamps_ns, kind == "sync")
+
+    def splits(self, lines: dict[str, list[str]], name: str = "eigen") -> None:
+        """``splits/<name>/<kind>_files.txt`` of every kind in ``lines`` (``split_line`` texts)."""
+        _io.write_splits(self.root, lines, name)
+
+
+class DriveWriter:
+    """One drive folder: created with its streams' folders, ``oxts/dataformat.txt`` and every
+    stream's ``timestamps.txt``; then ``frame``, ``lidar`` and ``oxts`` write frame ``f``'s files.
+    ``groundtruth``: also the ``proj_depth/groundtruth`` PNG of each frame (the sync folders)."""
+
+    def __init__(self, folder: Path, cams: tuple[str, ...], stamps_ns: list[int], groundtruth: bool) -> None:
+        self.folder, self.cams, self.groundtruth = Path(folder), cams, groundtruth
+        d = self.folder
+        for stream in (VELODYNE, OXTS):
+            (d / stream / "data").mkdir(parents=True)
+        (d / OXTS / "dataformat.txt").write_text(KF.OXTS_DATAFORMAT)
+        for stream in (VELODYNE, OXTS, *(f"image_{c}" for c in cams)):
+            (d / stream).mkdir(parents=True, exist_ok=True)
+            KF.write_timestamps(stream_timestamps(d, stream), stamps_ns)
+        for c in cams:
+            for p in (image_path(d, c, 0), dense_path(d, "dense_depth", c, 0), dense_path(d, "dense_distance", c, 0)):
+                p.parent.mkdir(parents=True)
+            if groundtruth:
+                groundtruth_path(d, c, 0).parent.mkdir(parents=True)
+
+    def frame(self, cam: str, f: int, rgb: np.ndarray, depth: np.ndarray, distance: np.ndarray) -> None:
+        """Frame ``f`` of camera ``cam``: the image (RGB float (H, W, 3) in [0, 1]), its dense z-depth and
+        distance (float32 (H, W) metres) and, in a sync folder, the uint16 ground-truth PNG."""
+        d = self.folder
+        _io.write_png(image_path(d, cam, f), rgb)
+        np.save(dense_path(d, "dense_depth", cam, f), depth)
+        np.save(dense_path(d, "dense_distance", cam, f), distance)
+        if self.groundtruth:
+            _io.write_depth_png(groundtruth_path(d, cam, f), depth)
+
+    def lidar(self, f: int, points: np.ndarray) -> Path:
+        """Frame ``f``'s LiDAR sweep (N, 4) x, y, z, reflectance in the LiDAR frame, as float32."""
+        path = velodyne_path(self.folder, f)
+        np.asarray(points).astype(np.float32).tofile(path)
+        return path
+
+    def link_lidar(self, f: int, source: Path) -> None:
+        """Frame ``f``'s sweep is ``source`` (the same instant's, in another folder): hard-linked."""
+        _io.link_or_copy(source, velodyne_path(self.folder, f))
+
+    def oxts(self, f: int, values: dict[str, float]) -> None:
+        """Frame ``f``'s OXTS record (the 30 named fields of ``kitti_files.OXTS_FIELDS``)."""
+        oxts_path(self.folder, f).write_text(KF.format_oxts(values) + "\n")

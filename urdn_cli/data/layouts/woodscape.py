@@ -1,36 +1,115 @@
-"""The WoodScape release layout: detection, frame paths, training samples (pairs, crops), eval grouping.
+"""The WoodScape release layout: every path it holds, how it is read (pairs, crops) and how it is written.
 
-``rgb_images/<id>_<cam>.png`` with ``previous_images``, per-image ``calibration_data`` and
-``vehicle_data`` (``urdn_cli.data.woodscape``); car-body crops in ``urdn_cli.data.crops``. Written by
-``urdn synth --layout woodscape`` (consecutive ids) and ``--layout woodscape_release`` (the
-release's shape).
+This is the one module that knows where WoodScape keeps its files (``<iid>`` = ``%05d_<cam>``)::
+
+    rgb_images/<iid>.png                          frame t
+    previous_images/<iid>_prev.png                frame t−1
+    calibration_data/calibration/<iid>.json       one per image (<iid>.yaml: urdn's native format, for
+                                                  lenses WoodScape's JSON cannot hold)
+    vehicle_data/{rgb_images,previous_images}/<iid>.json   {"timestamp": µs, "ego_speed": km/h}
+    masks/<cam>.png                               car-body mask (non-zero = usable), optional
+    synthetic_gt/{dense_depth,dense_distance}/<iid>.npy, synthetic_gt/lidar/<iid>.bin
+        (urdn synth's ground truth, which WoodScape has not released: float32 x, y, z, reflectance
+        in the ISO 8855 vehicle frame)
+
+Reading: ``detect``, ``frame_paths``, ``frame_files``, ``samples``, ``calibration_key``; the formats
+(vehicle data, pairs) are ``urdn_cli.data.woodscape``, car-body crops ``urdn_cli.data.crops``, the
+calibration JSON ``urdn_cli.calib.woodscape``. Writing: ``Writer``, used by ``urdn synth --layout
+woodscape`` (consecutive ids) and ``--layout woodscape_release`` (the release's shape).
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
+from ...cameras import Camera
 from ...errors import UserError
 from .. import crops as C
 from .. import woodscape as WS
 from ..dataset import Sample, _missing, _raise_missing
-from ..paths import FramePaths
+from ..paths import FramePaths, _opt
 from ..splits import SplitLine
+from . import _io
 
 NAME = "woodscape"
 WRITER = "woodscape_release"
 
+IMAGES = "rgb_images"
+PREVIOUS = "previous_images"
+CALIBRATION = "calibration_data/calibration"
+VEHICLE = "vehicle_data"
+GROUND_TRUTH = "synthetic_gt"
+#: every folder of the layout, as ``Writer`` makes them
+FOLDERS = (IMAGES, PREVIOUS, CALIBRATION, f"{VEHICLE}/{IMAGES}", f"{VEHICLE}/{PREVIOUS}",
+           f"{GROUND_TRUTH}/dense_depth", f"{GROUND_TRUTH}/dense_distance", f"{GROUND_TRUTH}/lidar")
 
-def detect(root: Path) -> bool:
-    """``rgb_images/`` is there."""
-    return (Path(root) / "rgb_images").is_dir()
+
+# ---------------------------------------------------------------- paths
+def image_id(frame: int, side: str) -> str:
+    """``%05d_<cam>``: the name every file of one image shares."""
+    return f"{frame:05d}_{side}"
+
+
+def split_line(frame: int, side: str, release: bool = True) -> str:
+    """A split line: OmniDet's ``00012_FV.png`` (``release``) or the bare id ``00012_FV``."""
+    return image_id(frame, side) + (".png" if release else "")
+
+
+def calibration_path(root: Path, iid: str) -> Path:
+    """The image's calibration: its native ``.yaml`` when there is one, else its ``.json``."""
+    d = Path(root) / CALIBRATION
+    native = d / f"{iid}.yaml"
+    return native if native.exists() else d / f"{iid}.json"
+
+
+def mask_path(root: Path, side: str) -> Path | None:
+    """``masks/<cam>.png``, or None when absent."""
+    return _opt(Path(root) / "masks" / f"{side}.png")
 
 
 def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
-    """The files of one id (always the raw fisheye image)."""
-    return WS.woodscape_paths(root, line)
+    """The files of one id (always the raw fisheye image; ``raw`` is unused)."""
+    root = Path(root)
+    iid = image_id(line.frame, line.side)
+    gt = root / GROUND_TRUTH
+    return FramePaths(
+        image=root / IMAGES / f"{iid}.png", velodyne=_opt(gt / "lidar" / f"{iid}.bin"),
+        dense_depth=_opt(gt / "dense_depth" / f"{iid}.npy"),
+        dense_distance=_opt(gt / "dense_distance" / f"{iid}.npy"), improved_gt=None,
+        calib_dir=calibration_path(root, iid), camera_id=line.side,
+    )
+
+
+def calibration_file(fp: FramePaths) -> Path:
+    """The file ``calib.read_camera`` reads for a frame (its own calibration)."""
+    return Path(fp.calib_dir)
+
+
+def frame_files(root: Path, line: SplitLine) -> dict[str, Path]:
+    """The files a training sample of ``line`` may use (t−1, t, t+1 images and their vehicle data;
+    the t+1 ones exist only for consecutive ids), keyed as ``urdn_cli.data.woodscape`` reads them."""
+    root = Path(root)
+    iid, nid = image_id(line.frame, line.side), image_id(line.frame + 1, line.side)
+    v = root / VEHICLE
+    return {
+        "prev": root / PREVIOUS / f"{iid}_prev.png",
+        "cur": root / IMAGES / f"{iid}.png",
+        "next": root / IMAGES / f"{nid}.png",
+        "v_prev": v / PREVIOUS / f"{iid}.json",
+        "v_cur": v / IMAGES / f"{iid}.json",
+        "v_next": v / IMAGES / f"{nid}.json",
+        "v_next_prev": v / PREVIOUS / f"{nid}.json",
+        "calib": calibration_path(root, iid),
+    }
+
+
+# ---------------------------------------------------------------- reading
+def detect(root: Path) -> bool:
+    """``rgb_images/`` is there."""
+    return (Path(root) / IMAGES).is_dir()
 
 
 def calibration_key(line: SplitLine, fp: FramePaths) -> str:
@@ -44,11 +123,11 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
     odometry (NaN); with one, every image needs its vehicle data. Every image needs its calibration.
     ``raw``: unused (always raw). Returns (samples, cameras by key ``<cam>/<sha256>``, odometry)."""
 
-    odometry = (root / "vehicle_data").is_dir()
+    odometry = (root / VEHICLE).is_dir()
     missing: list[tuple[str, str, str]] = []
     prelim = []
     for ln in lines:
-        files = WS.frame_files(root, ln)
+        files = frame_files(root, ln)
         need = {"calib": "calibration", "prev": "previous image", "cur": "image"}
         if odometry:
             need.update(v_prev="vehicle data", v_cur="vehicle data")
@@ -76,6 +155,73 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
         key = f"{ln.side}/{cam.geometry_sha256()}"
         cams.setdefault(key, cam)
         third = files["next"] if nxt else files["cur"]
-        samples.append(Sample(ln, (files["prev"], files["cur"], third), disp, WS.mask_path(root, ln.side), key,
+        samples.append(Sample(ln, (files["prev"], files["cur"], third), disp, mask_path(root, ln.side), key,
                               box, not nxt, full if box else None))
     return samples, cams, odometry
+
+
+# ---------------------------------------------------------------- writing
+def calibration_json(camera: Camera, T_vehicle_from_cam: np.ndarray, name: str,
+                     quaternion: list[float] | None = None) -> str:
+    """The calibration JSON text of a ``polynomial`` camera as WoodScape writes it (``calib.render_camera``'s
+    woodscape writer; keys sorted, two-space indent), mounted at ``T_vehicle_from_cam`` (4, 4);
+    ``quaternion`` (x, y, z, w): the extrinsic's published quaternion, kept as it is written."""
+    from ...calib import render_camera
+
+    cam = Camera(camera.model, camera.params, camera.width, camera.height, name=name,
+                 extrinsics={"T_ref_from_cam": np.asarray(T_vehicle_from_cam).tolist(), "reference": "vehicle"})
+    data = json.loads(render_camera(cam, "woodscape"))
+    if quaternion is not None:
+        data["extrinsic"]["quaternion"] = list(quaternion)
+    return json.dumps(data, indent=2, sort_keys=True) + "\n"
+
+
+def vehicle_json(timestamp_us: int, speed_kmh: float) -> str:
+    """A ``vehicle_data`` JSON: ``{"timestamp": µs, "ego_speed": km/h}``."""
+    return json.dumps({"timestamp": int(timestamp_us), "ego_speed": float(speed_kmh)}, indent=2) + "\n"
+
+
+class Writer:
+    """Writes a WoodScape tree under ``root`` (every folder made on construction), one image id
+    ``iid`` (``image_id``) at a time."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        for f in FOLDERS:
+            (self.root / f).mkdir(parents=True)
+
+    def image(self, iid: str, rgb: np.ndarray) -> Path:
+        """Frame t (RGB float (H, W, 3) in [0, 1]) as ``rgb_images/<iid>.png``."""
+        path = self.root / IMAGES / f"{iid}.png"
+        _io.write_png(path, rgb)
+        return path
+
+    def previous(self, iid: str, rgb: np.ndarray | None = None, same_as: Path | None = None) -> None:
+        """Frame t−1 as ``previous_images/<iid>_prev.png``: ``rgb``, or a hard link to ``same_as`` (the
+        same picture, already written as another id's frame t)."""
+        path = self.root / PREVIOUS / f"{iid}_prev.png"
+        if same_as is not None:
+            _io.link_or_copy(same_as, path)
+        else:
+            _io.write_png(path, rgb)
+
+    def vehicle(self, iid: str, previous: bool, timestamp_us: int, speed_kmh: float) -> None:
+        """Vehicle data of frame t (``previous`` False) or t−1."""
+        (self.root / VEHICLE / (PREVIOUS if previous else IMAGES) / f"{iid}.json").write_text(
+            vehicle_json(timestamp_us, speed_kmh))
+
+    def calibration(self, iid: str, text: str, native: bool = False) -> None:
+        """The image's calibration: ``calibration_json`` text, or (``native``) urdn's YAML."""
+        (self.root / CALIBRATION / f"{iid}.{'yaml' if native else 'json'}").write_text(text)
+
+    def ground_truth(self, iid: str, depth: np.ndarray, distance: np.ndarray, lidar: np.ndarray) -> None:
+        """Dense z-depth and distance (float32 (H, W) metres) and the LiDAR sweep (N, 4) x, y, z,
+        reflectance in the vehicle frame (written as float32)."""
+        gt = self.root / GROUND_TRUTH
+        np.save(gt / "dense_depth" / f"{iid}.npy", depth)
+        np.save(gt / "dense_distance" / f"{iid}.npy", distance)
+        np.asarray(lidar).astype(np.float32).tofile(gt / "lidar" / f"{iid}.bin")
+
+    def splits(self, lines: dict[str, list[str]], name: str = "eigen") -> None:
+        """``splits/<name>/<kind>_files.txt`` of every kind in ``lines`` (``split_line`` texts)."""
+        _io.write_splits(self.root, lines, name)

@@ -1,19 +1,17 @@
-"""``urdn synth``: render sequences and write them in the KITTI raw or the WoodScape layout.
+"""``urdn synth``: render sequences and hand the frames to a dataset layout's writer.
 
-KITTI layout (``OUT/``)::
+Where every file goes, and in which format, is the layout's (``data/layouts/kitti_raw.py``,
+``data/layouts/woodscape.py``: one module per dataset kind, reading and writing); this module
+renders, times and splits.
 
-    2011_09_26/calib_cam_to_cam.txt, calib_velo_to_cam.txt     (KITTI's text, sizes scaled to --size)
-    2011_09_26/calib_cam_02.yaml        (only when camera 02 is not brown_conrady: its native calibration)
-    2011_09_26/2011_09_26_drive_NNNN_sync/      rectified frames 0..N-1
-        image_02/data/%010d.png, image_02/timestamps.txt
-        velodyne_points/data/%010d.bin, velodyne_points/timestamps.txt
-        oxts/data/%010d.txt, oxts/timestamps.txt, oxts/dataformat.txt
-        dense_depth/image_02/%010d.npy, dense_distance/image_02/%010d.npy   (synthetic extra)
-        proj_depth/groundtruth/image_02/%010d.png                            (uint16, depth·256)
-    2011_09_26/2011_09_26_drive_NNNN_extract/   raw distorted frames: one more before and after, so
-        extract frame e is sync frame e − 1; its timestamps are 1–6 ms later than the sync ones
-        (the same exposures, stamped by another clock), so matching goes by nearest timestamp.
-    splits/eigen/{train,val,test}_files.txt    ("<date>/<drive>_sync %010d l"; whole drives per split)
+KITTI layout (``layouts.kitti_raw.Writer``): one date folder per recording date with KITTI's
+calibration text (sizes scaled to --size; ``calib_cam_XX.yaml`` too when the lens is not
+brown_conrady), drives ``<date>_drive_NNNN_sync`` (rectified frames 0..N−1, with the improved
+ground-truth PNG) and ``_extract`` (raw distorted frames: one more before and after, so extract
+frame e is sync frame e − 1; its timestamps are 1–6 ms later than the sync ones, the same exposures
+stamped by another clock, so matching goes by nearest timestamp), each with images, dense depth and
+distance, LiDAR, OXTS and timestamps; ``splits/eigen/{train,val,test}_files.txt`` (whole drives per
+split).
 
 With ``dates`` > 1 (the ``kitti`` preset, ``--dates N``): N recording dates (2011_09_26, _28, _29, _30,
 10_03), ``sequences`` drives each, and every date and camera its own calibration: 2011_09_26 keeps
@@ -21,26 +19,17 @@ KITTI's values, the others are perturbed per camera by a few per cent (``perturb
 split is Monodepth2's: ``splits/eigen_zhou/{train,val}_files.txt`` and ``splits/eigen/test_files.txt``
 (also ``splits/eigen/{train,val}_files.txt``), every split with both cameras when ``stereo``.
 
-WoodScape layout (``OUT/``): ids are consecutive frames of a sequence; ``previous_images`` holds the
-frame before each id (the same picture as the previous id's, when there is one)::
-
-    rgb_images/{id}_FV.png, previous_images/{id}_FV_prev.png
-    calibration_data/calibration/{id}_FV.json   ({id}_FV.yaml instead when the model is not radial_poly)
-    vehicle_data/{rgb_images,previous_images}/{id}_FV.json   {"timestamp": µs, "ego_speed": km/h}
-    synthetic_gt/dense_depth/{id}_FV.npy, synthetic_gt/dense_distance/{id}_FV.npy
-    synthetic_gt/lidar/{id}_FV.bin    (float32 x, y, z, reflectance in the ISO 8855 vehicle frame)
-    splits/eigen/{train,val,test}_files.txt   ("00012_FV"; ids with both neighbours in their sequence)
+WoodScape layout (``layouts.woodscape.Writer``), ``--layout woodscape``: one camera (FV), ids are
+consecutive frames of a sequence; each id's previous image is the frame before it (a hard link to
+the previous id's image, when there is one); a calibration JSON per image (``.yaml`` instead when
+the model is not radial_poly), vehicle data, synthetic ground truth and LiDAR (points in the ISO 8855
+vehicle frame); split lines ``00012_FV`` (ids with both neighbours in their sequence).
 
 WoodScape release layout (``--layout woodscape_release``), the shape the public release ships in:
 (previous, current) pairs only, four cameras (FV, MVL, MVR, RV, each its own mount and lens) per id,
-ids sampled ``RELEASE_ID_STRIDE`` frames apart (so id k+1 never continues id k)::
-
-    rgb_images/{id}_{cam}.png, previous_images/{id}_{cam}_prev.png     (the previous frame: 1/fps earlier)
-    calibration_data/calibration/{id}_{cam}.json     (one per image; the same lens on every id)
-    vehicle_data/{rgb_images,previous_images}/{id}_{cam}.json
-    synthetic_gt/{dense_depth,dense_distance}/{id}_{cam}.npy, synthetic_gt/lidar/{id}_{cam}.bin
-        (each camera's sweep from a LiDAR 0.35 m above that camera, points in the vehicle frame)
-    splits/eigen/{train,val,test}_files.txt          (OmniDet's lines: "00012_FV.png")
+ids sampled ``RELEASE_ID_STRIDE`` frames apart (so id k+1 never continues id k), the previous frame
+1/fps before the current one, the same lens's JSON on every id, each camera's LiDAR sweep from 0.35 m
+above that camera; split lines OmniDet's ``00012_FV.png``.
 
 Timing: frame k of a sequence is exposed at k/fps plus a jitter of up to ±2 ms; the LiDAR sweep and
 the OXTS record are taken at the same instant. The OXTS unit sits at the vehicle origin.
@@ -49,7 +38,6 @@ the OXTS record are taken at the same instant. The OXTS unit sits at the vehicle
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import os
 import shutil
 from collections.abc import Callable
@@ -228,17 +216,15 @@ def kitti_velo_to_cam_text() -> str:
 
 
 def woodscape_json(camera: Camera, T_vehicle_from_cam: np.ndarray, preset: str | None,
-                   name: str = WOODSCAPE_SIDE) -> dict:
-    """WoodScape calibration JSON of a ``polynomial`` camera (as ``00000_FV.json``), written by the
-    calibration writer (``calib.render_camera``); the preset's own mount keeps its published quaternion."""
-    from ...calib import render_camera
+                   name: str = WOODSCAPE_SIDE) -> str:
+    """WoodScape calibration JSON text of a ``polynomial`` camera (as ``00000_FV.json``: the layout's
+    ``calibration_json``); the preset's own mount keeps its published quaternion."""
+    from ..layouts import woodscape as WL
 
-    cam = Camera(camera.model, camera.params, camera.width, camera.height, name=name,
-                 extrinsics={"T_ref_from_cam": np.asarray(T_vehicle_from_cam).tolist(), "reference": "vehicle"})
-    data = json.loads(render_camera(cam, "woodscape"))
+    q = None
     if preset == "woodscape_fv" and np.allclose(T_vehicle_from_cam, P.woodscape_T_vehicle_from_cam()):
-        data["extrinsic"]["quaternion"] = list(P.WOODSCAPE_FV["quaternion"])
-    return data
+        q = P.WOODSCAPE_FV["quaternion"]
+    return WL.calibration_json(camera, T_vehicle_from_cam, name, q)
 
 
 #: the release layout's four cameras: the FV preset's lens and mount, and the other three with their
@@ -283,42 +269,18 @@ def release_rigs(size: tuple[int, int] | None) -> dict[str, tuple[Camera, np.nda
     return out
 
 
-def oxts_record(state: dict, i: int, scale: float, mx0: float, my0: float) -> str:
-    """OXTS line for sample ``i`` of a trajectory state (world x east, y north, origin at LAT0/LON0)."""
+def oxts_values(state: dict, i: int, scale: float, mx0: float, my0: float) -> dict[str, float]:
+    """OXTS fields of sample ``i`` of a trajectory state (world x east, y north, origin at LAT0/LON0)."""
     x, y, _ = state["position"][i]
     lat, lon = KF.mercator_to_latlon(mx0 + x, my0 + y, scale)
     yaw, v, w = state["yaw"][i], state["speed"][i], state["yaw_rate"][i]
     af, al = state["accel_forward"][i], state["accel_left"][i]
-    return KF.format_oxts(dict(
+    return dict(
         lat=lat, lon=lon, alt=ALT0, roll=0.0, pitch=0.0, yaw=yaw, vn=v * np.sin(yaw), ve=v * np.cos(yaw),
         vf=v, vl=0.0, vu=0.0, ax=af, ay=al, az=9.80665, af=af, al=al, au=0.0, wx=0.0, wy=0.0, wz=w,
         wf=0.0, wl=0.0, wu=w, pos_accuracy=0.35, vel_accuracy=0.05, navstat=4, numsats=10, posmode=5,
         velmode=5, orimode=6,
-    )) + "\n"
-
-
-def _png(path: Path, rgb: np.ndarray) -> None:
-    import cv2
-
-    img = np.clip(np.rint(rgb[..., ::-1] * 255.0), 0, 255).astype(np.uint8)
-    if not cv2.imwrite(str(path), img, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
-        raise OSError(f"cannot write {path}")
-
-
-def _png16(path: Path, depth: np.ndarray) -> None:
-    import cv2
-
-    d = np.where((depth > 0) & (depth < 255.0), np.rint(depth * 256.0), 0).astype(np.uint16)
-    if not cv2.imwrite(str(path), d):
-        raise OSError(f"cannot write {path}")
-
-
-def _link_or_copy(src: Path, dst: Path) -> None:
-    """Hard-link ``dst`` to ``src`` (the same bytes, no extra space), copying where links are not allowed."""
-    try:
-        os.link(src, dst)
-    except OSError:
-        shutil.copyfile(src, dst)
+    )
 
 
 def split_sequences(n: int) -> dict[str, list[int]]:
@@ -435,13 +397,6 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
     return summary
 
 
-def _write_splits(root: Path, lines: dict[str, list[str]], name: str = "eigen") -> None:
-    d = root / "splits" / name
-    d.mkdir(parents=True, exist_ok=True)
-    for kind, ls in lines.items():
-        (d / f"{kind}_files.txt").write_text("".join(x + "\n" for x in ls))
-
-
 def perturbed_cameras(kitti_cams: dict, rng: np.random.Generator, focal: float = 0.03,
                       centre: float = 0.015, distortion: float = 0.08) -> dict:
     """KITTI calibration entries with cameras 02 and 03 perturbed as another recording date's would be:
@@ -503,6 +458,9 @@ def date_setup(setup: Setup, kitti_cams: dict) -> Setup:
 
 def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
     """Every date's drives (one date unless ``opts.dates`` > 1) and the splits."""
+    from ..layouts.kitti_raw import Writer
+
+    out_writer = Writer(root)
     multi = opts.dates > 1
     n_rigs = 2 if setup.right is not None else 1
     counter = {"done": 0, "total": opts.dates * opts.sequences * (2 * opts.frames + 2) * n_rigs}
@@ -514,15 +472,15 @@ def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict
         if d > 0:
             rng = np.random.default_rng(np.random.SeedSequence([opts.seed, d, 2011]))
             su = date_setup(setup, perturbed_cameras(setup.kitti_cams, rng))
-        res = _write_kitti_date(opts, su, root, date, d, progress, counter, multi)
+        res = _write_kitti_date(opts, su, out_writer, date, d, progress, counter, multi)
         drives += res["drives"]
         cameras[date] = {cid: r.camera.to_dict() for cid, r in (("02", su.raw), *((("03", su.right[0]),)
                                                                                  if su.right else ()))}
         for kind, ls in res["lines"].items():
             lines.setdefault(kind, []).extend(ls)
-    _write_splits(root, lines)
+    out_writer.splits(lines)
     if multi:
-        _write_splits(root, {k: lines[k] for k in ("train", "val")}, "eigen_zhou")
+        out_writer.splits({k: lines[k] for k in ("train", "val")}, "eigen_zhou")
     out = {"sequences": opts.sequences, "frames": opts.frames, "drives": drives,
            "camera": setup.raw.camera.to_dict(), "rectified_camera": setup.rect.camera.to_dict(),
            "splits": {k: len(v) for k, v in lines.items()}, "rendered": counter["done"]}
@@ -531,25 +489,19 @@ def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict
     return out
 
 
-def _write_kitti_date(opts: SynthOptions, setup: Setup, root: Path, date: str, di: int, progress, counter: dict,
+def _write_kitti_date(opts: SynthOptions, setup: Setup, out_writer, date: str, di: int, progress, counter: dict,
                       multi: bool) -> dict:
+    """One recording date: its calibration and ``opts.sequences`` drives, through the KITTI layout's
+    ``Writer`` ``out_writer``. Returns the drives' names and split lines."""
+    from ..layouts.kitti_raw import split_line
     from . import lidar
     from .render import CameraRenderer
 
-    DATE = date
-    date_dir = root / DATE
-    date_dir.mkdir(parents=True)
-    (date_dir / "calib_cam_to_cam.txt").write_text(kitti_cam_to_cam_text(setup.kitti_cams))
-    (date_dir / "calib_velo_to_cam.txt").write_text(kitti_velo_to_cam_text())
-    if setup.raw.camera.model != "brown_conrady":
-        from ...calib import write_camera
-
-        write_camera(setup.raw.camera, date_dir / "calib_cam_02.yaml")
-        if setup.right is not None:
-            write_camera(setup.right[0].camera, date_dir / "calib_cam_03.yaml")
     rigs = {"02": (setup.raw, setup.rect)}
     if setup.right is not None:
         rigs["03"] = setup.right
+    native = {cid: raw.camera for cid, (raw, _) in rigs.items()} if setup.raw.camera.model != "brown_conrady" else None
+    out_writer.date(date, kitti_cam_to_cam_text(setup.kitti_cams), kitti_velo_to_cam_text(), native)
     renderers = {cid: (CameraRenderer(raw.camera, raw.T_vehicle_from_cam, opts.antialias, device=opts.device),
                        CameraRenderer(rect.camera, rect.T_vehicle_from_cam, opts.antialias, device=opts.device))
                  for cid, (raw, rect) in rigs.items()}
@@ -565,81 +517,52 @@ def _write_kitti_date(opts: SynthOptions, setup: Setup, root: Path, date: str, d
     for s in range(opts.sequences):
         seq = SyntheticSequence(opts, s + di * opts.sequences, -1, N)  # every date its own streets
         if di:
-            day = _dt.datetime.strptime(DATE, "%Y_%m_%d") - BASE_TIME.replace(hour=0, minute=0, second=0)
+            day = _dt.datetime.strptime(date, "%Y_%m_%d") - BASE_TIME.replace(hour=0, minute=0, second=0)
             seq.t0_ns += int(day.total_seconds()) * 10**9 - di * opts.sequences * 600 * 10**9
         scans: dict[int, Path] = {}
-        drive = f"{DATE}_drive_{s + 1:04d}"
+        drive = f"{date}_drive_{s + 1:04d}"
         drives.append(drive)
         for kind, part in (("sync", range(1, N + 1)), ("extract", range(0, N + 2))):
-            d = date_dir / f"{drive}_{kind}"
-            for sub in ("velodyne_points/data", "oxts/data"):
-                (d / sub).mkdir(parents=True)
-            (d / "oxts" / "dataformat.txt").write_text(KF.OXTS_DATAFORMAT)
             delays = seq.extract_delay if kind == "extract" else np.zeros(len(seq.k))
-            stamps = [seq.ns(i, float(delays[i])) for i in part]
-            for stream in ("velodyne_points", "oxts", *(f"image_{c}" for c in rigs)):
-                (d / stream).mkdir(parents=True, exist_ok=True)
-                KF.write_timestamps(d / stream / "timestamps.txt", stamps)
+            dw = out_writer.drive(date, drive, kind, rigs, [seq.ns(i, float(delays[i])) for i in part])
             state = seq.traj.state(seq.times + delays)
             for cid, (raw_r, rect_r) in renderers.items():
-                for sub in (f"image_{cid}/data", f"dense_depth/image_{cid}", f"dense_distance/image_{cid}"):
-                    (d / sub).mkdir(parents=True)
-                if kind == "sync":
-                    (d / f"proj_depth/groundtruth/image_{cid}").mkdir(parents=True)
                 renderer = rect_r if kind == "sync" else raw_r
                 for f, i in enumerate(part):
-                    name = f"{f:010d}"
                     frame = renderer.render(seq.world, float(seq.times[i]), seq.pose(i))
-                    _png(d / f"image_{cid}" / "data" / f"{name}.png", frame.rgb)
-                    np.save(d / "dense_depth" / f"image_{cid}" / f"{name}.npy", frame.depth)
-                    np.save(d / "dense_distance" / f"image_{cid}" / f"{name}.npy", frame.distance)
-                    if kind == "sync":
-                        _png16(d / f"proj_depth/groundtruth/image_{cid}" / f"{name}.png", frame.depth)
+                    dw.frame(cid, f, frame.rgb, frame.depth, frame.distance)
                     done += 1
                     if progress:
                         progress(done, total)
             for f, i in enumerate(part):
-                name = f"{f:010d}"
-                bin_path = d / "velodyne_points" / "data" / f"{name}.bin"
                 if i in scans:  # the same sweep as the sync frame's (the same instant)
-                    _link_or_copy(scans[i], bin_path)
+                    dw.link_lidar(f, scans[i])
                 else:
-                    pts = lidar.scan(seq.world, float(seq.times[i]), seq.pose(i) @ T_vehicle_from_velo,
-                                     opts.lidar_azimuth_step, device=opts.device)
-                    pts.astype(np.float32).tofile(bin_path)
-                    scans[i] = bin_path
-                (d / "oxts" / "data" / f"{name}.txt").write_text(oxts_record(state, i, scale, mx0, my0))
+                    scans[i] = dw.lidar(f, lidar.scan(seq.world, float(seq.times[i]), seq.pose(i) @ T_vehicle_from_velo,
+                                                      opts.lidar_azimuth_step, device=opts.device))
+                dw.oxts(f, oxts_values(state, i, scale, mx0, my0))
         for kind, seqs in split_of.items():
             if s in seqs:
                 sides = ("l", "r") if (kind == "train" or multi) and "03" in rigs else ("l",)
-                lines[kind] += [f"{DATE}/{drive}_sync {f:010d} {side}" for f in range(1, N - 1) for side in sides]
+                lines[kind] += [split_line(date, drive, f, side) for f in range(1, N - 1) for side in sides]
     counter["done"] = done
     return {"drives": drives, "lines": lines}
 
 
-def _woodscape_dirs(root: Path) -> dict[str, Path]:
-    """The WoodScape layout's folders under ``root``, created (name -> path)."""
-    dirs = {k: root / k for k in ("rgb_images", "previous_images", "calibration_data/calibration",
-                                  "vehicle_data/rgb_images", "vehicle_data/previous_images",
-                                  "synthetic_gt/dense_depth", "synthetic_gt/dense_distance",
-                                  "synthetic_gt/lidar")}
-    for d in dirs.values():
-        d.mkdir(parents=True)
-    return dirs
-
-
 def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
+    from ..layouts.woodscape import Writer, image_id, split_line
     from . import lidar
     from .render import CameraRenderer
 
     side = WOODSCAPE_SIDE
-    dirs = _woodscape_dirs(root)
+    out_writer = Writer(root)
     cam = setup.raw.camera
-    calib_json = json.dumps(woodscape_json(cam, setup.raw.T_vehicle_from_cam, setup.preset), indent=2,
-                            sort_keys=True) + "\n" if cam.model == "polynomial" else None
-    if calib_json is None:
+    if cam.model == "polynomial":
+        calib_text, native = woodscape_json(cam, setup.raw.T_vehicle_from_cam, setup.preset), False
+    else:
         cam = Camera(cam.model, cam.params, cam.width, cam.height, name=side,
                      extrinsics={"T_ref_from_cam": setup.raw.T_vehicle_from_cam.tolist(), "reference": "vehicle"})
+        calib_text, native = cam.to_yaml(), True
     renderer = CameraRenderer(cam, setup.raw.T_vehicle_from_cam, opts.antialias, device=opts.device)
     N = opts.frames
     total = opts.sequences * (N + 1)
@@ -647,69 +570,55 @@ def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> 
     split_of = split_sequences(opts.sequences)
     lines: dict[str, list[str]] = {k: [] for k in split_of}
     next_id = 0
+    Tl = setup.raw.T_vehicle_from_lidar
     for s in range(opts.sequences):
         seq = SyntheticSequence(opts, s, -1, N - 1)  # index 0 is the frame before the first id
         prev_png: Path | None = None
         ids = []
         for i in range(len(seq.k)):
             frame = renderer.render(seq.world, float(seq.times[i]), seq.pose(i))
-            us = seq.ns(i) // 1000
-            vehicle = {"timestamp": int(us), "ego_speed": float(seq.state["speed"][i] * 3.6)}
+            vehicle = (seq.ns(i) // 1000, float(seq.state["speed"][i] * 3.6))
             if i == 0:
                 prev_rgb, prev_vehicle = frame.rgb, vehicle
                 done += 1
                 if progress:
                     progress(done, total)
                 continue
-            fid = f"{next_id:05d}"
+            ids.append(next_id)
+            name = image_id(next_id, side)
             next_id += 1
-            ids.append(fid)
-            name = f"{fid}_{side}"
-            png = dirs["rgb_images"] / f"{name}.png"
-            _png(png, frame.rgb)
-            prev_path = dirs["previous_images"] / f"{name}_prev.png"
-            if prev_png is None:
-                _png(prev_path, prev_rgb)
-            else:
-                _link_or_copy(prev_png, prev_path)
+            png = out_writer.image(name, frame.rgb)
+            out_writer.previous(name, prev_rgb if prev_png is None else None, prev_png)
             prev_png = png
-            (dirs["vehicle_data/rgb_images"] / f"{name}.json").write_text(json.dumps(vehicle, indent=2) + "\n")
-            (dirs["vehicle_data/previous_images"] / f"{name}.json").write_text(
-                json.dumps(prev_vehicle, indent=2) + "\n")
+            out_writer.vehicle(name, False, *vehicle)
+            out_writer.vehicle(name, True, *prev_vehicle)
             prev_vehicle = vehicle
-            if calib_json is not None:
-                (dirs["calibration_data/calibration"] / f"{name}.json").write_text(calib_json)
-            else:
-                (dirs["calibration_data/calibration"] / f"{name}.yaml").write_text(cam.to_yaml())
-            np.save(dirs["synthetic_gt/dense_depth"] / f"{name}.npy", frame.depth)
-            np.save(dirs["synthetic_gt/dense_distance"] / f"{name}.npy", frame.distance)
-            T_world_from_vehicle = seq.pose(i)
-            pts = lidar.scan(seq.world, float(seq.times[i]), T_world_from_vehicle @ setup.raw.T_vehicle_from_lidar,
-                             opts.lidar_azimuth_step, device=opts.device)
-            Tl = setup.raw.T_vehicle_from_lidar
+            out_writer.calibration(name, calib_text, native)
+            pts = lidar.scan(seq.world, float(seq.times[i]), seq.pose(i) @ Tl, opts.lidar_azimuth_step,
+                             device=opts.device)
             xyz = pts[:, :3].astype(np.float64) @ Tl[:3, :3].T + Tl[:3, 3]
-            np.column_stack([xyz, pts[:, 3]]).astype(np.float32).tofile(dirs["synthetic_gt/lidar"] / f"{name}.bin")
+            out_writer.ground_truth(name, frame.depth, frame.distance, np.column_stack([xyz, pts[:, 3]]))
             done += 1
             if progress:
                 progress(done, total)
         for kind, seqs in split_of.items():
             if s in seqs:
-                lines[kind] += [f"{fid}_{side}" for fid in ids[1:-1]]
-    _write_splits(root, lines)
+                lines[kind] += [split_line(fid, side, release=False) for fid in ids[1:-1]]
+    out_writer.splits(lines)
     return {"sequences": opts.sequences, "frames": N, "ids": next_id, "camera": cam.to_dict(),
             "splits": {k: len(v) for k, v in lines.items()}, "rendered": done}
 
 
 def _write_release(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
     """The WoodScape release layout (module docstring): ``sequences`` × ``frames`` ids, four cameras each."""
+    from ..layouts.woodscape import Writer, image_id, split_line
     from . import lidar
     from .render import CameraRenderer
 
-    dirs = _woodscape_dirs(root)
+    out_writer = Writer(root)
     rigs = release_rigs((setup.raw.camera.width, setup.raw.camera.height))
     renderers = {n: CameraRenderer(c, T, opts.antialias, device=opts.device) for n, (c, T) in rigs.items()}
-    jsons = {n: json.dumps(woodscape_json(c, T, None, n), indent=2, sort_keys=True) + "\n"
-             for n, (c, T) in rigs.items()}
+    jsons = {n: woodscape_json(c, T, None, n) for n, (c, T) in rigs.items()}
     N, stride = opts.frames, RELEASE_ID_STRIDE
     total = opts.sequences * N * len(rigs) * 2
     done = 0
@@ -722,33 +631,32 @@ def _write_release(opts: SynthOptions, setup: Setup, root: Path, progress) -> di
         ids = []
         for n in range(N):
             i = n * stride + 1
-            fid = f"{next_id:05d}"
+            fid = next_id
             next_id += 1
             ids.append(fid)
             for cam, r in renderers.items():
-                name = f"{fid}_{cam}"
-                for which, j, folder in (("prev", i - 1, "previous_images"), ("cur", i, "rgb_images")):
+                name = image_id(fid, cam)
+                for previous, j in ((True, i - 1), (False, i)):
                     frame = r.render(seq.world, float(seq.times[j]), seq.pose(j))
-                    vehicle = {"timestamp": int(seq.ns(j) // 1000), "ego_speed": float(seq.state["speed"][j] * 3.6)}
-                    png = dirs[folder] / (f"{name}_prev.png" if which == "prev" else f"{name}.png")
-                    _png(png, frame.rgb)
-                    (dirs[f"vehicle_data/{folder}"] / f"{name}.json").write_text(json.dumps(vehicle, indent=2) + "\n")
+                    if previous:
+                        out_writer.previous(name, frame.rgb)
+                    else:
+                        out_writer.image(name, frame.rgb)
+                    out_writer.vehicle(name, previous, seq.ns(j) // 1000, float(seq.state["speed"][j] * 3.6))
                     done += 1
                     if progress:
                         progress(done, total)
-                (dirs["calibration_data/calibration"] / f"{name}.json").write_text(jsons[cam])
-                np.save(dirs["synthetic_gt/dense_depth"] / f"{name}.npy", frame.depth)
-                np.save(dirs["synthetic_gt/dense_distance"] / f"{name}.npy", frame.distance)
+                out_writer.calibration(name, jsons[cam])
                 T_vehicle_from_lidar = np.eye(4)  # level, 0.35 m above the camera
                 T_vehicle_from_lidar[:3, 3] = r.T_vehicle_from_cam[:3, 3] + (0.0, 0.0, 0.35)
                 pts = lidar.scan(seq.world, float(seq.times[i]), seq.pose(i) @ T_vehicle_from_lidar,
                                  opts.lidar_azimuth_step, device=opts.device)
                 xyz = pts[:, :3].astype(np.float64) + T_vehicle_from_lidar[:3, 3]
-                np.column_stack([xyz, pts[:, 3]]).astype(np.float32).tofile(dirs["synthetic_gt/lidar"] / f"{name}.bin")
+                out_writer.ground_truth(name, frame.depth, frame.distance, np.column_stack([xyz, pts[:, 3]]))
         for kind, seqs in split_of.items():
             if s in seqs:
-                lines[kind] += [f"{fid}_{cam}.png" for fid in ids for cam in rigs]
-    _write_splits(root, lines)
+                lines[kind] += [split_line(fid, cam) for fid in ids for cam in rigs]
+    out_writer.splits(lines)
     return {"sequences": opts.sequences, "frames": N, "ids": next_id, "cameras": {n: c.to_dict()
             for n, (c, _) in rigs.items()}, "camera": rigs["FV"][0].to_dict(),
             "splits": {k: len(v) for k, v in lines.items()}, "rendered": done}
