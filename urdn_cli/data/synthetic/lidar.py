@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .parallel import render_threads, torch_threads
+from .parallel import keep_heap, render_threads, torch_threads
 from .raycast import cast_tiles_parts, tiles, untile
 from .texture import albedo_per_ray
 from .world import World
@@ -37,6 +37,7 @@ def scan(world: World, time: float, T_world_from_lidar: np.ndarray,
     """One sweep at ``time``: float32 (N, 4) x, y, z, reflectance in the LiDAR frame. ``threads``: cores to
     cast on (None: ``parallel.render_threads()``); the sweep is the same bit for bit at any count."""
     threads = threads or render_threads()
+    keep_heap()
     with torch_threads(1):
         return _scan(world, time, T_world_from_lidar, azimuth_step_deg, device, threads)
 

@@ -10,6 +10,8 @@ frame in the calling thread, with one torch thread. ``tests/data/test_synth_thre
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -22,6 +24,32 @@ T = TypeVar("T")
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 _RENDER_THREADS: int | None = None
+_HEAP_KEPT = False
+
+#: glibc's ``mallopt`` parameters (malloc.h) and the values ``keep_heap`` sets: blocks up to 256 MiB come
+#: from the heap, and up to 1 GiB of freed heap stays with the process
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+MMAP_THRESHOLD, TRIM_THRESHOLD = 256 << 20, 1 << 30
+
+
+def keep_heap() -> bool:
+    """Serve the renderer's large temporaries from glibc's heap instead of fresh ``mmap`` pages (once per
+    process). A frame allocates hundreds of arrays of a few hundred KiB; above glibc's default threshold
+    each is a new mapping whose pages fault in on first touch and go back to the OS when freed, which cost
+    a third of a frame's CPU time and serialised the render threads on the kernel's mapping lock. Output is
+    unchanged (only where memory comes from). Returns whether the setting took (False where the C library
+    has no ``mallopt``, as on macOS)."""
+    global _HEAP_KEPT
+    if _HEAP_KEPT:
+        return True
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        ok = bool(libc.mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD)) and bool(libc.mallopt(_M_TRIM_THRESHOLD,
+                                                                                          TRIM_THRESHOLD))
+    except (OSError, AttributeError):
+        ok = False
+    _HEAP_KEPT = True
+    return ok
 
 
 def set_render_threads(n: int | None) -> int | None:

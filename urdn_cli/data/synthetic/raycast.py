@@ -60,10 +60,10 @@ BOX_MARGIN, DIR_MARGIN = 1e-3, 1e-6
 def packet_bounds(d: torch.Tensor, ok: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Per tile, the box of its valid ray directions: (min (T, 3), max (T, 3)), float64 (empty tiles:
     min +inf, max −inf)."""
-    d = d.double()
     inf = torch.tensor(math.inf, dtype=d.dtype, device=d.device)
     m = ok[..., None]
-    return torch.where(m, d, inf).amin(1), torch.where(m, d, -inf).amax(1)
+    # the bounds of float32 values are float32 values: reduce first, widen after (the same numbers)
+    return torch.where(m, d, inf).amin(1).double(), torch.where(m, d, -inf).amax(1).double()
 
 
 def packet_box_near(dn: torch.Tensor, dx: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
@@ -88,6 +88,23 @@ def packet_box_near(dn: torch.Tensor, dx: torch.Tensor, lo: torch.Tensor, hi: to
     enter = torch.maximum(enter1, enter2).amax(-1)
     leave = torch.minimum(exit1, exit2).amin(-1)
     return torch.where((enter <= leave) & (leave > 0), enter, torch.full_like(enter, math.inf))
+
+
+def nearest_face_normal(lb: torch.Tensor, size: torch.Tensor) -> torch.Tensor:
+    """Outward normal (N, 3) of the face of a box nearest to each point: ``lb`` (N, 3) the point relative to
+    the box's ``lo`` corner, ``size`` (N, 3) the box's extent. The faces are taken in the order x−, y−, z−,
+    x+, y+, z+ (distances ``|lb|``, then ``|size − lb|``) and the first of equal distances wins (what
+    ``argmin`` over the six gives), worked out column by column on contiguous (N,) arrays."""
+    lo_t, hi_t = lb.T.contiguous(), (size - lb).T.contiguous()
+    lo_t.abs_()
+    hi_t.abs_()
+    best, face = lo_t[0], torch.zeros(lb.shape[0], dtype=torch.int64, device=lb.device)
+    for k, dist in enumerate((lo_t[1], lo_t[2], hi_t[0], hi_t[1], hi_t[2]), start=1):
+        nearer = dist < best
+        best = torch.where(nearer, dist, best)
+        face.masked_fill_(nearer, k)
+    sign = torch.where(face >= 3, 1.0, -1.0).to(lb.dtype)
+    return torch.zeros_like(lb).scatter_(-1, (face % 3)[:, None], sign[:, None])
 
 
 def cast(world: World, time: float, origin: np.ndarray, rays: torch.Tensor, valid: torch.Tensor,
@@ -212,9 +229,8 @@ def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, o
         ti, near_pair = ti[by_prim], near_pair[by_prim]
         counts = torch.bincount(pj, minlength=B + C).tolist()
         starts = np.concatenate([[0], np.cumsum(counts)]).tolist()
-        safe = torch.where(d.abs() < 1e-12, torch.full_like(d, 1e-12), d)
-        inv3 = (1.0 / safe).permute(2, 0, 1).contiguous()  # (3, T, K): per-axis planes gather fast
-        d3 = d.permute(2, 0, 1).contiguous()
+        d3 = d.permute(2, 0, 1).contiguous()  # (3, T, K): per-axis planes gather fast
+        inv3 = torch.where(d3.abs() < 1e-12, torch.full_like(d3, 1e-12), d3).reciprocal_()
         lo3 = torch.as_tensor(lo - origin, dtype=dt, device=dev).reshape(-1, 3, 1, 1)
         hi3 = torch.as_tensor(hi - origin, dtype=dt, device=dev).reshape(-1, 3, 1, 1)
         cyl_c = (world.cyl_centre - origin[:2]).reshape(-1, 2).tolist()
@@ -275,9 +291,7 @@ def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, o
         bi = torch.nonzero((flat >= 1) & (flat <= B)).squeeze(1)
         size = torch.as_tensor(hi - lo, dtype=dt, device=dev).index_select(0, flat.index_select(0, bi) - 1)
         lb = flat_l.index_select(0, bi)
-        face = torch.cat([lb.abs(), (size - lb).abs()], -1).argmin(-1)  # the nearest of the 6 faces
-        sign = torch.where(face >= 3, 1.0, -1.0).to(dt)
-        flat_n.index_copy_(0, bi, torch.zeros_like(lb).scatter_(-1, (face % 3)[:, None], sign[:, None]))
+        flat_n.index_copy_(0, bi, nearest_face_normal(lb, size))
     if C:
         ci = torch.nonzero(flat > B).squeeze(1)
         rad = torch.as_tensor(world.cyl_radius, dtype=dt, device=dev).index_select(0, flat.index_select(0, ci) - 1 - B)

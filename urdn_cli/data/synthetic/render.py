@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from ...cameras import Camera
-from .parallel import render_threads, torch_threads
+from .parallel import keep_heap, render_threads, torch_threads
 from .raycast import cast_tiles_parts, tiles, untile
 from .texture import albedo_per_ray, light
 from .world import World
@@ -78,6 +78,7 @@ class CameraRenderer:
     def render(self, world: World, time: float, T_world_from_vehicle: np.ndarray) -> Frame:
         """Render at ``time`` seconds with the vehicle at ``T_world_from_vehicle`` (4, 4)."""
         threads = self.threads or render_threads()
+        keep_heap()
         with torch_threads(1):  # whole-frame products with one thread: their rounding is then fixed
             return self._render(world, time, T_world_from_vehicle, threads)
 
