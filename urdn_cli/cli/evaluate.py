@@ -31,6 +31,10 @@ def _eval(
                                        "(default: one per core, at most 8)."),
     device: str = typer.Option("cpu", "--device", help="Device for --checkpoint (cpu, cuda)."),
     batch: int = typer.Option(8, "--batch", min=1, help="Batch size for --checkpoint."),
+    crop: str | None = typer.Option(None, "--crop", help="WoodScape: the car-body crops the predictions are "
+                                    "at (data.crop syntax: default, none, [CarN.]CAM=l,t,r,b); the ground "
+                                    "truth is cut to them. (default: a checkpoint's data.crop; whole images "
+                                    "for --predictions)"),
     as_json: bool = typer.Option(False, "--json", help="Print the JSON report on stdout."),
     report_path: Path | None = typer.Option(None, "--report", help="Write the JSON report here."),
     per_image: Path | None = typer.Option(None, "--per-image", help="Write per-image metrics (CSV) here."),
@@ -56,7 +60,7 @@ def _eval(
         min_depth=r["min_depth"], max_depth=r["max_depth"],
         kind=kind, split_file=split_file, cache_dir=cache_dir, use_cache=not no_cache,
         device=device, batch=batch, track=track, rounding=r["rounding"],
-        workers=workers, details=plot is not None,
+        workers=workers, details=plot is not None, crop=crop,
     )
     if report_path is not None:
         R.write_report(result.report, report_path)

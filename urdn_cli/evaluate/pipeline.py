@@ -1,6 +1,13 @@
 """``evaluate(...)``: a split's ground truth against predictions (a file, or a checkpoint run on the
 split's frames) under Monodepth2's protocol; returns the eval report (docs/design.md, File formats)
 and per-image results.
+
+WoodScape's car-body crops (``crop``, the ``data.crop`` syntax): a checkpoint predicts on the crops
+of its own ``data.crop`` (or of ``crop`` when given); a predictions file holds whole images unless
+``crop`` names the crops it was predicted on (``"default"``: OmniDet's boxes, on 1280×966 images;
+``"[CarN.]CAM=l,t,r,b ..."``: those boxes). Either way each ground-truth map is cut to its line's box
+and the prediction, whatever its size, is resized to the box (not to the whole image) and scored
+inside it.
 """
 
 from __future__ import annotations
@@ -60,10 +67,13 @@ def evaluate(
     rounding: str | None = None,
     workers: int | None = None,
     details: bool = False,
+    crop: str | None = None,
 ) -> EvalResult:
     """Evaluate one split (see the module docstring). Raises UserError on any bad input, before any
     long work where the problem can be seen up front (missing files, wrong prediction count).
-    ``details``: also fill ``by_distance`` and ``sample`` (for ``--plot``)."""
+    ``details``: also fill ``by_distance`` and ``sample`` (for ``--plot``). ``crop``: the WoodScape
+    car-body crops the predictions are at (module docstring; default: a checkpoint's ``data.crop``,
+    whole images for a predictions file)."""
     from .. import data
 
     track = track or _no_track
@@ -102,6 +112,8 @@ def evaluate(
     if layout != "kitti" and camera == "rectified":
         raise UserError(f"--camera rectified needs a KITTI layout; {root} is a {layout} dataset")
 
+    if crop is not None and layout != "woodscape" and crop.strip() != "none":
+        raise UserError(f"--crop names WoodScape's car-body crops; {root} is a {layout} dataset")
     fps = S.frame_paths(root, lines, raw=camera == "raw", layout=layout)
     if predictor is not None:
         S.check_missing(split_path, [(t, fp.image) for t, fp in zip(texts, fps, strict=True)], "image")
@@ -131,9 +143,11 @@ def evaluate(
             warnings.append("the model is scale-ambiguous (trained without odometry): consider --median-scaling")
 
     boxes = None
-    if predictor is not None and layout == "woodscape":
-        # the model saw the car-body crops it was trained with: predict on them, score inside them
-        boxes = crop_boxes(lines, [m.shape for m in gtruth.maps], _cfg_get(cfg, "crop", "default"))
+    if layout == "woodscape" and (predictor is not None or crop is not None):
+        # the model saw the car-body crops it was trained with (a checkpoint: its own data.crop) or the
+        # predictions are at the crops named: predict on them / resize to them, score inside them
+        spec = crop if crop is not None else _cfg_get(cfg, "crop", "default")
+        boxes = crop_boxes(lines, [m.shape for m in gtruth.maps], spec)
         if any(b is not None for b in boxes):
             gtruth.maps = [m if b is None else crop_sparse(m, b) for m, b in zip(gtruth.maps, boxes, strict=True)]
     pred_iter = (_predictions_from_file(preds) if preds is not None
