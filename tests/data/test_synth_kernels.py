@@ -8,7 +8,7 @@ import math
 import numpy as np
 import torch
 
-from urdn_cli.data.synthetic import raycast
+from urdn_cli.data.synthetic import raycast, texture
 
 
 def _argmin_face_normal(lb: torch.Tensor, size: torch.Tensor) -> torch.Tensor:
@@ -47,3 +47,39 @@ def test_packet_bounds_reduced_in_float32_equal_the_float64_reduction():
     for new, ref in zip(raycast.packet_bounds(d, ok), _packet_bounds_f64(d, ok), strict=True):
         assert new.dtype == torch.float64 and torch.equal(new, ref)
     assert torch.isinf(raycast.packet_bounds(d, ok)[0][7]).all()
+
+
+def _value_noise_plain(x, y, seed):
+    fx, fy = torch.floor(x), torch.floor(y)
+    tx, ty = x - fx, y - fy
+    tx = tx * tx * (3 - 2 * tx)
+    ty = ty * ty * (3 - 2 * ty)
+    h = fx.to(torch.int32) * 1619 + fy.to(torch.int32) * 31337 + (seed.to(torch.int32) * 6971)
+    tab = texture._table(x.device)
+    a, b, c, d = (tab[((h + k) & 0xFFFF).long()] for k in (0, 1619, 31337, 32956))
+    ab = a + (b - a) * tx
+    return ab + (c + (d - c) * tx - ab) * ty
+
+
+def _fbm_plain(x, y, seed, base, octaves):
+    out = torch.zeros_like(x)
+    amp, total, f = 1.0, 0.0, base
+    for k in range(octaves):
+        out = out + amp * _value_noise_plain(x * f, y * f, seed + 101 * k)
+        total += amp
+        amp *= 0.55
+        f *= 2.0
+    return out / total
+
+
+def test_value_noise_and_fbm_in_place_equal_the_plain_formulas():
+    g = torch.Generator().manual_seed(2)
+    x = torch.rand(20000, generator=g) * 400 - 100
+    y = torch.rand(20000, generator=g) * 40 - 20
+    x[:50] = torch.arange(50.0) - 25  # on the lattice
+    seed = torch.randint(0, 1 << 20, (20000,), generator=g)
+    assert torch.equal(texture.value_noise(x, y, seed), _value_noise_plain(x, y, seed))
+    for base, octaves in ((0.5, 5), (1.5, 4), (2.0, 4)):
+        new = texture.fbm(x, y, seed, base, octaves)
+        assert torch.equal(new, _fbm_plain(x, y, seed, base, octaves))
+        assert 0.0 <= float(new.min()) and float(new.max()) < 1.0 and float(new.std()) > 0.05

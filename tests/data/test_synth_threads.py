@@ -89,11 +89,27 @@ def _digest(root) -> dict[str, str]:
             for p in sorted(root.rglob("*")) if p.is_file()}
 
 
-def test_synth_writes_the_same_bytes_at_1_and_2_threads(tmp_path):
+@pytest.mark.parametrize("camera, size", [("kitti", (96, 36)), ("woodscape_fv", (64, 48))])
+def test_synth_writes_the_same_bytes_at_1_2_and_3_threads(tmp_path, camera, size):
+    """Frames render side by side (``parallel.ahead``): 3 threads on 3-frame sequences leaves some idle."""
     sums = {}
-    for n in (1, 2):
+    for n in (1, 2, 3):
         out = tmp_path / f"t{n}"
-        synthesize(SynthOptions(out=out, camera="kitti", size=(96, 36), sequences=1, frames=3, seed=2,
+        synthesize(SynthOptions(out=out, camera=camera, size=size, sequences=1, frames=3, seed=2,
                                 lidar_azimuth_step=2.0, threads=n))
         sums[n] = _digest(out)
-    assert len(sums[1]) > 20 and sums[1] == sums[2]
+    assert len(sums[1]) > 20 and sums[1] == sums[2] == sums[3]
+
+
+def test_ahead_keeps_the_order_and_stops_cleanly():
+    import time
+
+    def slow(x: int) -> int:
+        time.sleep(0.002 * (x % 3))
+        return x * x
+
+    assert list(parallel.ahead(slow, range(12), threads=3)) == [x * x for x in range(12)]
+    assert list(parallel.ahead(slow, [], threads=2)) == []
+    it = parallel.ahead(slow, range(100), threads=2)
+    assert [next(it), next(it)] == [0, 1]
+    it.close()  # the consumer stops early: what was queued is cancelled, nothing hangs

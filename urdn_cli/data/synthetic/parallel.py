@@ -13,7 +13,8 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from typing import TypeVar
@@ -21,8 +22,9 @@ from typing import TypeVar
 import torch
 
 T = TypeVar("T")
+A = TypeVar("A")
 
-_POOLS: dict[int, ThreadPoolExecutor] = {}
+_POOLS: dict[tuple[str, int], ThreadPoolExecutor] = {}
 _RENDER_THREADS: int | None = None
 _HEAP_KEPT = False
 
@@ -93,12 +95,44 @@ def strided_parts(n: int, parts: int, device: torch.device | str = "cpu") -> lis
     return [torch.arange(k, n, parts, device=device) for k in range(parts)]
 
 
+def _pool(threads: int, kind: str) -> ThreadPoolExecutor:
+    """The process's pool of ``threads`` workers for ``kind`` of work, each with one torch thread (OpenMP's
+    thread count is per thread: set once, in the worker). Frames and tile parts have pools of their own, so
+    that a frame's worker never waits on its own pool."""
+    key = (kind, threads)
+    pool = _POOLS.get(key)
+    if pool is None:
+        pool = _POOLS[key] = ThreadPoolExecutor(threads, thread_name_prefix=f"urdn-{kind}",
+                                                initializer=torch.set_num_threads, initargs=(1,))
+    return pool
+
+
+def ahead(fn: Callable[[A], T], items: Iterable[A], threads: int | None = None) -> Iterator[T]:
+    """``map(fn, items)``, in order, with up to ``threads`` (default ``render_threads()``) items worked on at
+    once on worker threads while the caller consumes the results (writes a frame's files while the next
+    frames render). ``fn`` runs each item whole on one thread, so that its result is what a serial call
+    gives; at one thread this is ``map`` itself."""
+    threads = threads or render_threads()
+    it = iter(items)
+    if threads <= 1:
+        yield from map(fn, it)
+        return
+    pool = _pool(threads, "frame")
+    pending: deque = deque(pool.submit(fn, x) for _, x in zip(range(threads), it, strict=False))
+    try:
+        while pending:
+            result = pending.popleft().result()
+            for x in it:
+                pending.append(pool.submit(fn, x))
+                break
+            yield result
+    finally:
+        for f in pending:
+            f.cancel()
+
+
 def run_parts(fn: Callable[[torch.Tensor], T], parts: Sequence[torch.Tensor], threads: int) -> list[T]:
     """``[fn(p) for p in parts]``, on up to ``threads`` threads, each with one torch thread."""
     if threads <= 1 or len(parts) <= 1:
         return [fn(p) for p in parts]
-    pool = _POOLS.get(threads)
-    if pool is None:  # OpenMP's thread count is per thread: one torch thread in each worker, set once
-        pool = _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="urdn-render",
-                                                    initializer=torch.set_num_threads, initargs=(1,))
-    return list(pool.map(fn, parts))
+    return list(_pool(threads, "render").map(fn, parts))

@@ -75,9 +75,12 @@ class CameraRenderer:
         self.valid_t = torch.cat([tiles(self.valid_c, self.tile, False), tiles(self.valid_s, self.tile, False)])
         self.z_c = self.rays_c[..., 2]
 
-    def render(self, world: World, time: float, T_world_from_vehicle: np.ndarray) -> Frame:
-        """Render at ``time`` seconds with the vehicle at ``T_world_from_vehicle`` (4, 4)."""
-        threads = self.threads or render_threads()
+    def render(self, world: World, time: float, T_world_from_vehicle: np.ndarray, threads: int | None = None
+               ) -> Frame:
+        """Render at ``time`` seconds with the vehicle at ``T_world_from_vehicle`` (4, 4). ``threads``: cores
+        for this frame (default: the renderer's ``threads``, else ``parallel.render_threads()``; 1 where
+        frames render side by side, ``parallel.ahead``)."""
+        threads = threads or self.threads or render_threads()
         keep_heap()
         with torch_threads(1):  # whole-frame products with one thread: their rounding is then fixed
             return self._render(world, time, T_world_from_vehicle, threads)

@@ -29,32 +29,50 @@ def _table(device) -> torch.Tensor:
     return _TABLE[key]
 
 
-def value_noise(x: torch.Tensor, y: torch.Tensor, seed: torch.Tensor) -> torch.Tensor:
+#: the lattice hash: corner (i, j) of a cell, seed s -> table index (i·1619 + j·31337 + s·6971) & 0xFFFF
+HASH_X, HASH_Y, HASH_SEED, HASH_MASK = 1619, 31337, 6971, 0xFFFF
+
+
+def seed_hash(seed: torch.Tensor) -> torch.Tensor:
+    """The seed's term of the lattice hash, int32 (wrapping; only the low 16 bits are used)."""
+    return seed.to(torch.int32) * HASH_SEED
+
+
+def value_noise(x: torch.Tensor, y: torch.Tensor, seed: torch.Tensor, hashed: torch.Tensor | None = None
+                ) -> torch.Tensor:
     """Smooth value noise in [0, 1), same shape as ``x``: lattice values from a hashed table,
-    smoothstep-interpolated."""
+    smoothstep-interpolated. ``hashed``: ``seed_hash(seed)`` when the caller has it already.
+
+    Every step runs in place on one of a few temporaries (a frame calls this some thirty times on arrays
+    of a few hundred thousand values); each is the same IEEE operation, in the same order, as the plain
+    formula ``a + (b − a)·tx`` etc., so the values are the same bit for bit."""
     fx, fy = torch.floor(x), torch.floor(y)
     tx, ty = x - fx, y - fy
-    tx = tx * tx * (3 - 2 * tx)
-    ty = ty * ty * (3 - 2 * ty)
-    h = fx.to(torch.int32) * 1619 + fy.to(torch.int32) * 31337 + (seed.to(torch.int32) * 6971)
+    for t in (tx, ty):  # t·t·(3 − 2t)
+        w = t * -2.0
+        w.add_(3.0)
+        t.mul_(t).mul_(w)
+    h = fx.to(torch.int32).mul_(HASH_X)
+    h.add_(fy.to(torch.int32).mul_(HASH_Y)).add_(seed_hash(seed) if hashed is None else hashed)
     tab = _table(x.device)
-    m = 0xFFFF
     # int32 gathers (index_select takes them as they are): the same values as ``tab[index.long()]``
-    a, b, c, d = (tab.index_select(0, ((h + k) & m).reshape(-1)).reshape(h.shape) for k in (0, 1619, 31337, 32956))
-    ab = a + (b - a) * tx
-    return ab + (c + (d - c) * tx - ab) * ty
+    a, b, c, d = (tab.index_select(0, torch.bitwise_and(h + k if k else h, HASH_MASK).reshape(-1)).reshape(h.shape)
+                  for k in (0, HASH_X, HASH_Y, HASH_X + HASH_Y))
+    ab = b.sub_(a).mul_(tx).add_(a)
+    return d.sub_(c).mul_(tx).add_(c).sub_(ab).mul_(ty).add_(ab)
 
 
 def fbm(x: torch.Tensor, y: torch.Tensor, seed: torch.Tensor, base: float, octaves: int = 5) -> torch.Tensor:
     """Sum of value noise at ``base``·2^k cycles per metre, amplitudes 2^−k, normalised to [0, 1)."""
     out = torch.zeros_like(x)
     amp, total, f = 1.0, 0.0, base
-    for k in range(octaves):
-        out = out + amp * value_noise(x * f, y * f, seed + 101 * k)
+    hashed = seed_hash(seed)
+    for k in range(octaves):  # octave k's seed is seed + 101·k: its hash term, added (wrapping) in int32
+        out.add_(value_noise(x * f, y * f, seed, hashed + 101 * k * HASH_SEED if k else hashed).mul_(amp))
         total += amp
         amp *= 0.55
         f *= 2.0
-    return out / total
+    return out.div_(total)
 
 
 def _face_uv(local: torch.Tensor, normal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -495,6 +495,7 @@ def _write_kitti_date(opts: SynthOptions, setup: Setup, out_writer, date: str, d
     ``Writer`` ``out_writer``. Returns the drives' names and split lines."""
     from ..layouts.kitti_raw import split_line
     from . import lidar
+    from .parallel import ahead
     from .render import CameraRenderer
 
     rigs = {"02": (setup.raw, setup.rect)}
@@ -528,18 +529,21 @@ def _write_kitti_date(opts: SynthOptions, setup: Setup, out_writer, date: str, d
             state = seq.traj.state(seq.times + delays)
             for cid, (raw_r, rect_r) in renderers.items():
                 renderer = rect_r if kind == "sync" else raw_r
-                for f, i in enumerate(part):
-                    frame = renderer.render(seq.world, float(seq.times[i]), seq.pose(i))
+                frames = ahead(lambda i, r=renderer, q=seq: r.render(q.world, float(q.times[i]), q.pose(i), threads=1),
+                               part)  # frames side by side, one thread each (parallel.ahead)
+                for f, frame in enumerate(frames):
                     dw.frame(cid, f, frame.rgb, frame.depth, frame.distance)
                     done += 1
                     if progress:
                         progress(done, total)
+            sweeps = ahead(lambda i, q=seq: lidar.scan(q.world, float(q.times[i]), q.pose(i) @ T_vehicle_from_velo,
+                                                        opts.lidar_azimuth_step, device=opts.device, threads=1),
+                           [i for i in part if i not in scans])
             for f, i in enumerate(part):
                 if i in scans:  # the same sweep as the sync frame's (the same instant)
                     dw.link_lidar(f, scans[i])
                 else:
-                    scans[i] = dw.lidar(f, lidar.scan(seq.world, float(seq.times[i]), seq.pose(i) @ T_vehicle_from_velo,
-                                                      opts.lidar_azimuth_step, device=opts.device))
+                    scans[i] = dw.lidar(f, next(sweeps))
                 dw.oxts(f, oxts_values(state, i, scale, mx0, my0))
         for kind, seqs in split_of.items():
             if s in seqs:
@@ -552,6 +556,7 @@ def _write_kitti_date(opts: SynthOptions, setup: Setup, out_writer, date: str, d
 def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
     from ..layouts.woodscape import Writer, image_id, split_line
     from . import lidar
+    from .parallel import ahead
     from .render import CameraRenderer
 
     side = WOODSCAPE_SIDE
@@ -575,8 +580,12 @@ def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> 
         seq = SyntheticSequence(opts, s, -1, N - 1)  # index 0 is the frame before the first id
         prev_png: Path | None = None
         ids = []
-        for i in range(len(seq.k)):
-            frame = renderer.render(seq.world, float(seq.times[i]), seq.pose(i))
+        def shot(i: int, q: SyntheticSequence = seq) -> tuple:  # a frame and its sweep (none for the first)
+            return (renderer.render(q.world, float(q.times[i]), q.pose(i), threads=1),
+                    lidar.scan(q.world, float(q.times[i]), q.pose(i) @ Tl, opts.lidar_azimuth_step,
+                               device=opts.device, threads=1) if i else None)
+
+        for i, (frame, pts) in enumerate(ahead(shot, range(len(seq.k)))):  # side by side (parallel.ahead)
             vehicle = (seq.ns(i) // 1000, float(seq.state["speed"][i] * 3.6))
             if i == 0:
                 prev_rgb, prev_vehicle = frame.rgb, vehicle
@@ -594,8 +603,6 @@ def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> 
             out_writer.vehicle(name, True, *prev_vehicle)
             prev_vehicle = vehicle
             out_writer.calibration(name, calib_text, native)
-            pts = lidar.scan(seq.world, float(seq.times[i]), seq.pose(i) @ Tl, opts.lidar_azimuth_step,
-                             device=opts.device)
             xyz = pts[:, :3].astype(np.float64) @ Tl[:3, :3].T + Tl[:3, 3]
             out_writer.ground_truth(name, frame.depth, frame.distance, np.column_stack([xyz, pts[:, 3]]))
             done += 1
