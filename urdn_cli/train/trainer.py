@@ -23,20 +23,10 @@ import torch
 
 from ..cameras import Camera
 from ..errors import UserError
-from ..fsutil import atomic_path, remove_stale_in, write_text_atomic
+from ..fsutil import remove_stale_in, write_text_atomic
 from ..locking import exclusive
 from ..nets import DepthNet, PoseNet, default_output, load_pretrained
-from ..nets.checkpoint import FORMAT as CHECKPOINT_FORMAT
-from ..nets.checkpoint import (
-    SCHEMA_VERSION,
-    Checkpoint,
-    check_plain,
-    load_checkpoint,
-    load_weights,
-    rng_state,
-    set_rng_state,
-    to_plain,
-)
+from ..nets.checkpoint import Checkpoint, load_checkpoint, load_weights, rng_state, set_rng_state
 from . import ddp
 from .config import TrainConfig
 from .loader import TrainLoader, resolve_workers
@@ -282,61 +272,52 @@ class Trainer:
         }
 
     # ----- checkpoints -----
-    def _state(self, loop: LoopState) -> dict:
-        """The checkpoint of ``loop`` now: at (``epoch``, ``batch``), or (``epoch`` + 1, 0) once the
-        epoch's last batch is done."""
+    def _checkpoint(self, loop: LoopState) -> Checkpoint:
+        """The full (resumable) ``Checkpoint`` of ``loop`` now: at (``epoch``, ``batch``), or
+        (``epoch`` + 1, 0) once the epoch's last batch is done."""
         cfg = self.cfg
         epoch, batch_in_epoch = ((loop.epoch, loop.batch) if loop.batch < loop.steps_per_epoch
                                  else (loop.epoch + 1, 0))
-        depth, pose = loop.depth, loop.pose
-        return {
-            "format": CHECKPOINT_FORMAT,
-            "schema_version": SCHEMA_VERSION,
-            "camera_sha256": self.camera.geometry_sha256(),
-            "config": cfg.to_dict(),
-            "camera": self.camera.to_dict(),
-            "cameras": [c.to_dict() for c in self.data.cameras],  # every training calibration (item calib)
-            "size": list(self.size),
-            "output": self.output,
-            "depth_range": [cfg.model.min_depth, cfg.model.max_depth],
-            "scale_ambiguous": self.scale_ambiguous,
-            "arch": {
+        return Checkpoint(
+            config=cfg.to_dict(),
+            camera=self.camera.to_dict(),
+            camera_sha256=self.camera.geometry_sha256(),
+            size=self.size,
+            output=self.output,
+            depth_range=(cfg.model.min_depth, cfg.model.max_depth),
+            scale_ambiguous=self.scale_ambiguous,
+            arch={
                 "encoder_layers": cfg.model.encoder_layers,
                 "super_resolution": cfg.ablation.super_resolution,
                 "scales": list(range(cfg.loss.num_scales)),
                 "pose_layers": 18,
             },
-            "models": {"depth": ddp.unwrap(depth).state_dict(), "pose": ddp.unwrap(pose).state_dict()},
-            "optimizer": loop.opt.state_dict(),
-            "scheduler": loop.sched.state_dict(),
-            "step": loop.step,
-            "epoch": epoch,
-            "batch_in_epoch": batch_in_epoch,
-            "counters": dict(loop.counters),
-            "rng": rng_state(),  # plain data (numpy's state tuple as a dict of a tensor and numbers)
-        }
+            models={"depth": ddp.unwrap(loop.depth).state_dict(), "pose": ddp.unwrap(loop.pose).state_dict()},
+            optimizer=loop.opt.state_dict(),
+            scheduler=loop.sched.state_dict(),
+            step=loop.step,
+            epoch=epoch,
+            batch_in_epoch=batch_in_epoch,
+            counters=dict(loop.counters),
+            rng=rng_state(),  # plain data (numpy's state tuple as a dict of a tensor and numbers)
+            extra={"cameras": [c.to_dict() for c in self.data.cameras]},  # every training calibration (item calib)
+        )
 
-    def _save(self, state: dict, *names: str) -> None:
-        """Write ``state`` (plain data only) under each name atomically; beside ``last.pt`` also the
-        small ``model.pt`` (depth weights, camera, size, config, arch: what predict, eval and export need)."""
+    def _save(self, ck: Checkpoint, *names: str) -> None:
+        """Write ``ck`` under each name (``Checkpoint.save``: plain data, atomically); beside ``last.pt``
+        also the small ``model.pt`` (``ck.light(pose=False)``: depth weights, camera, size, config, arch:
+        what predict, eval and export need)."""
         if not self.dist.is_main:
             return
-        state = to_plain(state)  # numpy scalars or arrays (a camera's extrinsics) as numbers and tensors
-        check_plain(state)
         for name in names:
-            with atomic_path(self.ckpt_dir / name, suffix=".pt") as tmp:
-                torch.save(state, tmp)
+            ck.save(self.ckpt_dir / name)
             if name == "last.pt":
-                model = {k: v for k, v in state.items() if k not in ("optimizer", "scheduler", "rng")}
-                model["models"] = {"depth": state["models"]["depth"]}
-                with atomic_path(self.ckpt_dir / "model.pt", suffix=".pt") as tmp:
-                    torch.save(model, tmp)
+                ck.light(pose=False).save(self.ckpt_dir / "model.pt")
 
-    def _save_epoch(self, state: dict, epoch: int) -> None:
-        """``epoch_NNN.pt``: the weights, config and step (no optimiser state: a quarter of the size;
-        resume from ``last.pt``). Only the newest ``run.keep_epochs`` are kept (0 keeps all)."""
-        light = {k: v for k, v in state.items() if k not in ("optimizer", "scheduler", "rng")}
-        self._save(light, f"epoch_{epoch:03d}.pt")
+    def _save_epoch(self, ck: Checkpoint, epoch: int) -> None:
+        """``epoch_NNN.pt``: ``ck.light()``, the weights, config and step (no optimiser state: a quarter of
+        the size; resume from ``last.pt``). Only the newest ``run.keep_epochs`` are kept (0 keeps all)."""
+        self._save(ck.light(), f"epoch_{epoch:03d}.pt")
         keep = self.cfg.run.keep_epochs
         if self.dist.is_main and keep:
             for old in sorted(self.ckpt_dir.glob("epoch_*.pt"))[:-keep]:
@@ -398,7 +379,7 @@ class Trainer:
             if not loop.stopped:
                 if loop.last_val is None or loop.last_val.get("step") != loop.step:
                     loop.last_val = self._validate(loop.depth_m, loop.step, loop.epoch, final=True) or loop.last_val
-                self._save(self._state(loop), "last.pt")
+                self._save(self._checkpoint(loop), "last.pt")
         finally:
             loop.loader.close()
             if getattr(self, "_runlog", None) is not None:
@@ -488,7 +469,7 @@ class Trainer:
             self._log({"step": loop.step, "note": f"schedule length changed from {old_total} to {loop.total} steps"})
         if loop.batch == 0 and loop.epoch > 0 and not (self.ckpt_dir / f"epoch_{loop.epoch:03d}.pt").is_file():
             # the end-of-epoch checkpoint's write was cut short by a kill: write it again
-            self._save_epoch(self._state(loop), loop.epoch)
+            self._save_epoch(self._checkpoint(loop), loop.epoch)
 
     def _arm(self, loop: LoopState) -> None:
         """Ready ``loop`` for its first step: device-side optimiser counts, the DDP-wrapped networks in
@@ -518,16 +499,16 @@ class Trainer:
             loop.stopped = loop.stop_after is not None and loop.step >= loop.stop_after
             loop.timed_out = self._past_deadline()
             if loop.step % cfg.run.checkpoint_every == 0 or loop.stopped:
-                self._save(self._state(loop), "last.pt")
+                self._save(self._checkpoint(loop), "last.pt")
         if loop.batch < loop.steps_per_epoch:
             return False  # stopped or out of steps mid-epoch
         # end of epoch: validation and the per-epoch checkpoint
         loop.last_val = self._validate(loop.depth_m, loop.step, loop.epoch) or loop.last_val
         loop.epoch += 1
         loop.batch = 0
-        state = self._state(loop)
-        self._save(state, "last.pt")
-        self._save_epoch(state, loop.epoch)
+        ck = self._checkpoint(loop)
+        self._save(ck, "last.pt")
+        self._save_epoch(ck, loop.epoch)
         return True
 
     def _check_learning(self, counters, step: int) -> None:
