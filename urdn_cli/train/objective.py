@@ -7,6 +7,16 @@ replace each translation by t/‖t‖·Δx from the odometry displacement. A sou
 motion) has nothing to teach and is excluded; a step where nothing is valid is reported as empty.
 L = Σ_n L_n / 2^(n−1) over the scales n = 1..4, with
 L_n = photometric (forward [+ backward]) + β·smoothness + γ·cross-sequence consistency.
+
+The paper's stages, one function each (``compute_tensors`` strings them together):
+
+- ``run_networks``: depth of t (or of t−1, t, t+1) and the poses of both pairs (``Poses``);
+- ``scale_inputs``: what scale n is scored on (``ScaleInputs``): the super-resolution output
+  upsampled to the input size, or each scale at its own size (``loss.resolution = native``);
+- ``forward_sequence``: t−1 and t+1 reconstruct t (with ``automask`` and percentile clipping);
+- ``backward_sequence``: t reconstructs t−1 and t+1;
+- ``cross_sequence_consistency``: each warp's D against the D the source frame's own depth map gives;
+- ``smoothness_term``: edge-aware smoothness of the inverse depth.
 """
 
 from __future__ import annotations
@@ -90,20 +100,168 @@ def _poses_from(pose_out, B: int, displacement: torch.Tensor, scale_aware: bool)
 
 
 def _photometric_term(recons, valids, target, identities, id_valids, s: ObjectiveSettings):
-    """Min over sources, auto-mask, percentile clipping, masked mean -> (loss, mask, per-pixel)."""
+    """Min over sources, auto-mask, percentile clipping, masked mean -> (loss, count, mask, per-pixel).
+
+    ``recons``/``identities``: the warped and the unwarped sources ``(B, 3, h, w)``; ``valids``/
+    ``id_valids`` their masks ``(B, 1, h, w)`` bool; ``target`` ``(B, 3, h, w)``. Returns the masked
+    mean (0-dim), the pixels it is over (0-dim long), the mask and the per-pixel loss ``(B, 1, h, w)``.
+    """
     w = s.ssim_weight
     per = [L.photometric(r, target, w) for r in recons]
     loss, valid = L.min_over_sources(per, valids)
     mask = valid
     if s.automask:
-        ident = [L.photometric(i, target, w) for i in identities]
-        ident_min, ident_valid = L.min_over_sources(ident, id_valids)
-        ident_min = torch.where(ident_valid, ident_min, torch.full_like(ident_min, L.BIG))
-        mask = mask & L.automask(loss, ident_min)
+        mask = mask & automask(loss, identities, id_valids, target, s)
     if s.clipping:
         loss = L.percentile_clip(loss, mask, s.percentile)
     value, n = L.masked_mean(loss, mask)
     return value, n, mask, loss
+
+
+def automask(loss: torch.Tensor, identities, id_valids, target: torch.Tensor, s: ObjectiveSettings) -> torch.Tensor:
+    """Monodepth2's auto-mask ``(B, 1, h, w)`` bool: pixels whose reconstruction ``loss`` ``(B, 1, h, w)``
+    beats the best unwarped source (``identities`` ``(B, 3, h, w)`` each, valid where ``id_valids``)."""
+    ident = [L.photometric(i, target, s.ssim_weight) for i in identities]
+    ident_min, ident_valid = L.min_over_sources(ident, id_valids)
+    ident_min = torch.where(ident_valid, ident_min, torch.full_like(ident_min, L.BIG))
+    return L.automask(loss, ident_min)
+
+
+@dataclass
+class Poses:
+    """The pose network's answer for a batch of B: ``T_a`` = T_{t←t−1} and ``T_b`` = T_{t+1←t}
+    ``(B, 4, 4)`` (translations rescaled by odometry when scale-aware), ``moving_a``/``moving_b``
+    ``(B, 1, 1, 1)`` bool (the pair moved: it has something to teach), ``moving`` ``(B, 2)`` and the raw
+    outputs ``raw`` (axis-angle, translation; kept so an empty step touches them)."""
+
+    T_a: torch.Tensor
+    T_b: torch.Tensor
+    moving: torch.Tensor
+    moving_a: torch.Tensor
+    moving_b: torch.Tensor
+    raw: tuple
+
+
+@dataclass
+class ScaleInputs:
+    """What scale n is scored on, at the scored size (h, w): the input size, or scale n's own size
+    when ``loss.resolution`` is native.
+
+    ``geom``: the warp geometry of that size; ``frames``: t−1, t, t+1, each ``(B, 3, h, w)``; ``ego``
+    ``(B, 1, h, w)`` (the ego mask) and ``ego_w`` (the same, or None when every pixel is usable: then
+    none is sampled); ``ident_valid`` ``(B, 1, h, w)`` bool (a ray and not the ego mask); ``D(k)``: D
+    of frame k ``(B, 1, h, w)`` metres; ``native``: D of every frame the network ran on, at its own
+    scale-n size ``(kB, 1, H/2^n, W/2^n)`` (k = 3, or 1 when only t ran); ``stacked``: k = 3."""
+
+    geom: WarpGeometry | BatchGeometry
+    frames: list[torch.Tensor]
+    ego: torch.Tensor
+    ego_w: torch.Tensor | None
+    ident_valid: torch.Tensor
+    metres: torch.Tensor
+    native: torch.Tensor
+    stacked: bool
+    B: int
+
+    def D(self, k: int) -> torch.Tensor:
+        """D of frame k (0, 1, 2: t−1, t, t+1) ``(B, 1, h, w)`` metres from the stacked output."""
+        return self.metres[k * self.B : (k + 1) * self.B] if self.stacked else self.metres
+
+
+def run_networks(batch: dict, depth_net, pose_net, s: ObjectiveSettings, autocast=None) -> tuple[dict, Poses]:
+    """The depth network on the frames the objective needs (t alone, or t−1, t, t+1 stacked frame-major
+    ``(3B, 3, H, W)`` when the backward sequence or cross-sequence consistency is on) and the pose
+    network on both pairs. Returns the depth network's outputs and the ``Poses``."""
+    color_aug = batch["color_aug"]
+    B, _, _, H, W = color_aug.shape
+    disp = batch["displacement"].to(color_aug.device)
+    stacked = s.backward_sequence or s.cross_sequence
+    inputs = color_aug.transpose(0, 1).reshape(3 * B, 3, H, W) if stacked else color_aug[:, 1]
+    ctx = autocast or contextlib.nullcontext
+    with ctx():
+        out = depth_net(inputs)
+        pairs_out = _pose_forward(pose_net, color_aug)
+    T_a, T_b, raw = _poses_from(pairs_out, B, disp, s.scale_aware)  # T_{t←t−1}, T_{t+1←t}
+    moving = torch.isnan(disp) | (disp > MIN_DISPLACEMENT) if s.scale_aware else torch.ones_like(disp, dtype=torch.bool)
+    if "pair" in batch:  # no frame t+1: nothing to learn from the t ↔ t+1 pair
+        moving = moving & torch.stack([torch.ones_like(batch["pair"], dtype=torch.bool),
+                                       ~batch["pair"].to(moving.device).bool()], 1)
+    return out, Poses(T_a, T_b, moving, moving[:, 0].view(B, 1, 1, 1), moving[:, 1].view(B, 1, 1, 1), raw)
+
+
+def scale_inputs(n: int, out: dict, batch: dict, geom, geoms, s: ObjectiveSettings, mask_full: bool,
+                 depth_range: tuple[float, float]) -> ScaleInputs:
+    """Scale n's frames, ego mask, geometry and D. Full resolution (the paper's super-resolution
+    multi-scale): the depth network's scale-n output upsampled to the input size ``("metres", n)``,
+    scored against the full-size frames. Native (``s.resolution``): scale n's own output, scored at its
+    size on area-downsampled frames and ego mask with ``geoms[n]``."""
+    color, ego = batch["color"], batch["mask"].to(batch["color"].device)
+    B = color.shape[0]
+    frames = [color[:, 0], color[:, 1], color[:, 2]]
+    g, ego_n = geom, ego
+    native = sigmoid_to_metres(out[("sigmoid", n)].float(), s.output, *depth_range)
+    D = out[("metres", n)].float()
+    if s.resolution == "native" and n > 0:
+        g = geoms[n]
+        hw = (g.size[1], g.size[0])
+        D = native
+        frames = [F.interpolate(f_, size=hw, mode="area") for f_ in frames]
+        ego_n = (F.interpolate(ego, size=hw, mode="area") > 0.999).to(ego.dtype)
+    return ScaleInputs(geom=g, frames=frames, ego=ego_n, ego_w=None if mask_full else ego_n,
+                       ident_valid=g.ray_valid_b & (ego_n > 0.5), metres=D, native=native,
+                       stacked=s.backward_sequence or s.cross_sequence, B=B)
+
+
+def forward_sequence(x: ScaleInputs, p: Poses, s: ObjectiveSettings):
+    """Sources t−1 (T_{t−1←t} = T_a⁻¹) and t+1 (T_{t+1←t} = T_b) reconstruct t with D_t; per pixel the
+    better of the two (``_photometric_term``). With cross-sequence consistency each warp also samples
+    the source frame's own D. Returns (loss 0-dim, pixels 0-dim long, mask ``(B, 1, h, w)``, warps:
+    [(warp dict, valid ``(B, 1, h, w)``)] for t−1 and t+1)."""
+    D_t = x.D(1)
+    g, f, ego_w = x.geom, x.frames, x.ego_w
+    wp = warp(f[0], D_t, invert_pose(p.T_a), g, s.output, ego_w, ego_w, x.D(0) if s.cross_sequence else None)
+    wn = warp(f[2], D_t, p.T_b, g, s.output, ego_w, ego_w, x.D(2) if s.cross_sequence else None)
+    vp, vn = wp["valid"] & p.moving_a, wn["valid"] & p.moving_b
+    idv = x.ident_valid
+    loss, count, mask, _ = _photometric_term([wp["image"], wn["image"]], [vp, vn], f[1], [f[0], f[2]],
+                                             [idv & p.moving_a, idv & p.moving_b], s)
+    return loss, count, mask, [(wp, vp), (wn, vn)]
+
+
+def backward_sequence(x: ScaleInputs, p: Poses, s: ObjectiveSettings, like: torch.Tensor):
+    """t reconstructs t−1 (with D_{t−1}, T_{t←t−1} = T_a) and t+1 (with D_{t+1}, T_{t←t+1} = T_b⁻¹), each
+    on its own; the loss is their mean. With cross-sequence consistency each warp also samples D_t.
+    Returns (loss 0-dim, pixels 0-dim long, warps [(warp dict, valid ``(B, 1, h, w)``)])."""
+    f, g, ego_w = x.frames, x.geom, x.ego_w
+    loss, count, warps = like.new_zeros(()), like.new_zeros((), dtype=torch.long), []
+    for D_k, T_k, tgt_k, mv in ((x.D(0), p.T_a, f[0], p.moving_a), (x.D(2), invert_pose(p.T_b), f[2], p.moving_b)):
+        wk = warp(f[1], D_k, T_k, g, s.output, ego_w, ego_w, x.D(1) if s.cross_sequence else None)
+        vk = wk["valid"] & mv
+        pb, cb, _, _ = _photometric_term([wk["image"]], [vk], tgt_k, [f[1]], [x.ident_valid & mv], s)
+        loss = loss + pb / 2
+        count = count + cb
+        warps.append((wk, vk))
+    return loss, count, warps
+
+
+def cross_sequence_consistency(warps, output: str) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """Per warp (``"points"`` the target's points in the source camera ``(B, h, w, 3)``, ``"extra"`` the
+    source frame's own D sampled there ``(B, 1, h, w)``) the masked mean of their disagreement
+    (``losses.consistency``): (value 0-dim, pixels 0-dim)."""
+    return [L.consistency(_seen_D(w["points"], output), w["extra"], v) for w, v in warps]
+
+
+def smoothness_term(x: ScaleInputs, s: ObjectiveSettings) -> torch.Tensor:
+    """Edge-aware smoothness (``losses.smoothness``, 0-dim) of the inverse depth at the network's own
+    scale-n size, of every frame used as a target (t alone without the backward sequence), against its
+    image area-downsampled to that size."""
+    imgs = torch.cat(x.frames, 0) if x.stacked else x.frames[1]
+    if imgs.shape[-2:] != x.native.shape[-2:]:
+        imgs = F.interpolate(imgs, size=x.native.shape[-2:], mode="area")
+    if s.backward_sequence or not x.stacked:
+        return L.smoothness(1.0 / x.native, imgs)
+    B = x.B
+    return L.smoothness(1.0 / x.native[B : 2 * B], imgs[B : 2 * B])
 
 
 def compute_tensors(batch: dict, depth_net, pose_net, geom: WarpGeometry | BatchGeometry, s: ObjectiveSettings,
@@ -112,6 +270,10 @@ def compute_tensors(batch: dict, depth_net, pose_net, geom: WarpGeometry | Batch
     ``batch["mask_full"]`` is given (the training loader's collate sets it): every number stays a
     device tensor, ``"terms"`` {name: 0-dim tensor}, ``"valid_pixels"`` 0-dim long, ``"empty"``
     0-dim bool (``compute`` reads them back as Python numbers).
+
+    The stages, per scale n (``scale_inputs``): ``forward_sequence``, ``backward_sequence``,
+    ``cross_sequence_consistency``, ``smoothness_term``; L_n = photo + photo_bwd + β·smooth +
+    γ·consist, L = Σ_n L_n / 2^n.
 
     batch: ``color`` / ``color_aug`` ``(B, 3, 3, H, W)``, ``displacement`` ``(B, 2)``, ``mask``
     ``(B, 1, H, W)``. Returns ``"loss"`` (scalar), ``"terms"``, ``"valid_pixels"``,
@@ -125,97 +287,35 @@ def compute_tensors(batch: dict, depth_net, pose_net, geom: WarpGeometry | Batch
     (previous, current) pairs; frame 2 is then a copy of frame t): their t+1 source is left out of
     every term, so they train on t−1 ↔ t alone.
     """
-    native = s.resolution == "native"
-    if native and (geoms is None or len(geoms) < s.num_scales):
+    if s.resolution == "native" and (geoms is None or len(geoms) < s.num_scales):
         raise ValueError("loss.resolution = native needs the geometry of every scale")
-    color, color_aug = batch["color"], batch["color_aug"]
-    B, _, _, H, W = color.shape
-    disp = batch["displacement"].to(color.device)
-    ego = batch["mask"].to(color.device)
-    need_all = s.backward_sequence or s.cross_sequence
-    inputs = color_aug.transpose(0, 1).reshape(3 * B, 3, H, W) if need_all else color_aug[:, 1]
-    ctx = autocast or contextlib.nullcontext
-    with ctx():
-        out = depth_net(inputs)
-        pose_in = color_aug
-        pairs_out = _pose_forward(pose_net, pose_in)
-    T_a, T_b, pose_out = _poses_from(pairs_out, B, disp, s.scale_aware)  # T_{t←t−1}, T_{t+1←t}
-    moving = torch.isnan(disp) | (disp > MIN_DISPLACEMENT) if s.scale_aware else torch.ones_like(disp, dtype=torch.bool)
-    if "pair" in batch:  # no frame t+1: nothing to learn from the t ↔ t+1 pair
-        moving = moving & torch.stack([torch.ones_like(batch["pair"], dtype=torch.bool),
-                                       ~batch["pair"].to(moving.device).bool()], 1)
-    mv_a = moving[:, 0].view(B, 1, 1, 1)
-    mv_b = moving[:, 1].view(B, 1, 1, 1)
-    frames_full = [color[:, 0], color[:, 1], color[:, 2]]
+    color = batch["color"]
+    out, poses = run_networks(batch, depth_net, pose_net, s, autocast)
     # every ego-mask pixel usable (then no ego mask is sampled): decided on the CPU by the loader's
     # collate when it says so (``mask_full``), else read here (a host synchronisation). Area
     # downsampling keeps a full mask full and a holed one holed, so one answer serves every scale.
     mask_full = batch.get("mask_full")
     if mask_full is None:
-        mask_full = bool((ego > 0.5).all())
-
-    def frame_D(o, k):  # D of frame k (0, 1, 2) from the stacked output
-        return o[k * B : (k + 1) * B] if need_all else o
-
+        mask_full = bool((batch["mask"].to(color.device) > 0.5).all())
+    depth_range = depth_net_range(depth_net)
     total = color.new_zeros(())
     terms: dict[str, torch.Tensor] = {}
     valid_pixels = color.new_zeros((), dtype=torch.long)
     vis: dict = {}
     for n in range(s.num_scales):
-        g, frames, ego_n = geom, frames_full, ego
-        sig = out[("sigmoid", n)].float()
-        metres_native = sigmoid_to_metres(sig, s.output, *depth_net_range(depth_net))
-        Dn = out[("metres", n)].float()
-        if native and n > 0:
-            g = geoms[n]
-            hw = (g.size[1], g.size[0])
-            Dn = metres_native
-            frames = [F.interpolate(f_, size=hw, mode="area") for f_ in frames_full]
-            ego_n = (F.interpolate(ego, size=hw, mode="area") > 0.999).to(ego.dtype)
-        H, W = frames[1].shape[-2:]
-        tgt = frames[1]
-        ego_w = None if mask_full else ego_n  # no ego mask to apply: skip its sampling
-        D_t = frame_D(Dn, 1) if need_all else Dn
-        extra_prev = frame_D(Dn, 0) if s.cross_sequence else None
-        extra_next = frame_D(Dn, 2) if s.cross_sequence else None
-        # forward sequence: sources t−1 (T_{t−1←t} = T_a⁻¹) and t+1 (T_{t+1←t} = T_b) reconstruct t
-        wp = warp(frames[0], D_t, invert_pose(T_a), g, s.output, ego_w, ego_w, extra_prev)
-        wn = warp(frames[2], D_t, T_b, g, s.output, ego_w, ego_w, extra_next)
-        vp, vn = wp["valid"] & mv_a, wn["valid"] & mv_b
-        iv = ego_n > 0.5
-        idv = g.ray_valid_b & iv
-        photo_f, cnt, mask_f, _ = _photometric_term(
-            [wp["image"], wn["image"]], [vp, vn], tgt, [frames[0], frames[2]], [idv & mv_a, idv & mv_b], s
-        )
+        x = scale_inputs(n, out, batch, geom, geoms, s, mask_full, depth_range)
+        photo_f, cnt, mask_f, fwd = forward_sequence(x, poses, s)
         Ln = photo_f
         valid_pixels += cnt
-        consist_vals = []
-        if s.cross_sequence:
-            for w_, v_ in ((wp, vp), (wn, vn)):
-                seen = _seen_D(w_["points"], s.output)
-                consist_vals.append(L.consistency(seen, w_["extra"], v_))
+        consist_vals = cross_sequence_consistency(fwd, s.output) if s.cross_sequence else []
         photo_b = color.new_zeros(())
         if s.backward_sequence:
-            D_prev, D_next = frame_D(Dn, 0), frame_D(Dn, 2)
-            # t reconstructs t−1 (T_{t←t−1} = T_a) and t+1 (T_{t←t+1} = T_b⁻¹), each on its own
-            for D_k, T_k, tgt_k, mv in ((D_prev, T_a, frames[0], mv_a), (D_next, invert_pose(T_b), frames[2], mv_b)):
-                wk = warp(tgt, D_k, T_k, g, s.output, ego_w, ego_w, frame_D(Dn, 1) if s.cross_sequence else None)
-                vk = wk["valid"] & mv
-                pb, cb, _, _ = _photometric_term([wk["image"]], [vk], tgt_k, [tgt], [idv & mv], s)
-                photo_b = photo_b + pb / 2
-                valid_pixels += cb
-                if s.cross_sequence:
-                    consist_vals.append(L.consistency(_seen_D(wk["points"], s.output), wk["extra"], vk))
+            photo_b, cb, bwd = backward_sequence(x, poses, s, color)
+            valid_pixels += cb
+            if s.cross_sequence:
+                consist_vals += cross_sequence_consistency(bwd, s.output)
             Ln = Ln + photo_b
-        # smoothness on the native-resolution inverse depth of every frame used as a target
-        # (frames are already at this scale's size when it is scored natively)
-        imgs_n = torch.cat(frames, 0) if need_all else frames[1]
-        if imgs_n.shape[-2:] != sig.shape[-2:]:
-            imgs_n = F.interpolate(imgs_n, size=sig.shape[-2:], mode="area")
-        if s.backward_sequence or not need_all:
-            smooth = L.smoothness(1.0 / metres_native, imgs_n)
-        else:
-            smooth = L.smoothness(1.0 / frame_D(metres_native, 1), frame_D(imgs_n, 1))
+        smooth = smoothness_term(x, s)
         Ln = Ln + s.smoothness * smooth
         consist = _mean_of_nonempty(consist_vals, color)
         Ln = Ln + s.consistency * consist
@@ -223,16 +323,17 @@ def compute_tensors(batch: dict, depth_net, pose_net, geom: WarpGeometry | Batch
         for name, v in (("photo", photo_f), ("photo_bwd", photo_b), ("smooth", smooth), ("consist", consist)):
             terms[name] = terms.get(name, 0.0) + v.detach() / (2**n)
         if n == 0:
-            vis = {"depth": D_t.detach(), "recon": wp["image"].detach(), "mask": mask_f.detach()}
+            vis = {"depth": x.D(1).detach(), "recon": fwd[0][0]["image"].detach(), "mask": mask_f.detach()}
     empty = (valid_pixels == 0) | ~torch.isfinite(total)
     # an empty step's loss is a finite, differentiable zero so every caller can treat the step
     # uniformly (touching every output of both networks, so DistributedDataParallel sees all
     # gradients); chosen on the device, without reading ``empty`` on the host
-    touched = [*_outputs(out), *pose_out]
+    touched = [*_outputs(out), *poses.raw]
     zero = sum((p.float().sum() * 0.0 for p in touched), color.new_zeros(()))
     total = torch.where(empty, zero, total)
     terms["loss"] = total.detach()
-    return {"loss": total, "terms": terms, "valid_pixels": valid_pixels, "empty": empty, "moving": moving, **vis}
+    return {"loss": total, "terms": terms, "valid_pixels": valid_pixels, "empty": empty, "moving": poses.moving,
+            **vis}
 
 
 def compute(batch: dict, depth_net, pose_net, geom: WarpGeometry | BatchGeometry, s: ObjectiveSettings,
