@@ -1,181 +1,375 @@
 """Reproduce the paper's claims in miniature on synthetic data and regenerate ``docs/results.md``.
 
-    python experiments/reproduce.py [--minutes-per-run 4] [--seeds 0,1] [--out experiments/runs]
+    python experiments/reproduce.py [--steps 500] [--seeds 0,1] [--out runs/reproduce] [--jobs 2]
 
-1. Table 1 analogue: training on raw distorted frames (brown_conrady) vs on their rectified
-   pinhole counterpart vs on a 190° fisheye (polynomial), each evaluated against its own LiDAR;
-   and the share of the raw field of view that rectification crops away.
-2. Table 2 analogue: the ablation ladder on raw frames (full; no backward sequence; no
-   super-resolution; no cross-sequence consistency).
-3. Deployment: the raw and the rectified models evaluated on frames rendered with the focal length
-   perturbed by ±2 % and ±5 %; the raw model sees the raw frames, the rectified model sees them
-   rectified with the nominal calibration (as a deployed rectifying pipeline would).
+1. Table 1, like for like: raw distorted frames (brown_conrady) against their rectified pinhole
+   counterpart, both trained at 224×64 (the same number of pixels), both scored on camera-frame z with
+   pixel-centre rounding (``urdn_cli.evaluate.compare``), in each camera's own full view and on the
+   LiDAR points both see; each view's floor (the perfect predictor's abs rel) beside it.
+2. Table 2 as the paper has it, cumulative: full; −BS; −BS −SR; −BS −SR −CSDCL
+   (``--leave-one-out`` adds the leave-one-out rows as a second table).
+3. The 190° fisheye, with the paper's full-resolution loss and with each scale's loss at its own size,
+   reported against LiDAR and, on validation, against the best constant distance.
+4. Six KITTI-like calibrations trained together against one calibration, at the same steps, each
+   scored on its own test frames.
+5. Deployment: the raw and the rectified models on frames rendered with the focal length off by
+   ±2 % and ±5 %; and the share of the field of view that rectification crops away.
 
-Every run of one camera trains for the same number of steps with the same training seeds (the step
-count is measured once so that one run fits ``--minutes-per-run`` on this machine); the data are
-rendered once, with ``--seed``. Each table gives the mean over the seeds and every seed's abs_rel,
-and the reading compares differences with the seed-to-seed spread. All numbers are written with
-their seeds and budget.
+Every row trains once per seed; the reading compares each difference with the seed spread
+(``experiments/reading.py``). Runs train in ``--jobs`` processes (one per run, ``--threads`` torch
+threads each) in the order of ``experiments/plan.py`` (both seeds of raw and rectified first). A finished
+run is reused when its key (the full resolved config and the dataset) and its code stamp (the sources
+that affect training) both match; an interrupted run resumes from its ``last.pt``. docs/results.md and
+docs/results.json are written only when every run of the plan has finished; otherwise the report of the
+runs so far goes to ``OUT/results_partial.md`` (and ``.json``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import resource
+import shutil
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import plan as P  # noqa: E402
+
+ROOT = P.ROOT
 sys.path.insert(0, str(ROOT))
 
-from urdn_cli import demo  # noqa: E402
+import reading as R  # noqa: E402
+
 from urdn_cli.evaluate.metrics import METRICS, compute_errors, mean_errors  # noqa: E402
 from urdn_cli.fsutil import write_text_atomic  # noqa: E402
 
-KITTI_RENDER = (384, 128)
-FISHEYE_RENDER = (256, 192)
 PERTURB = (-0.05, -0.02, 0.0, 0.02, 0.05)
-ABLATIONS = {
-    "full": [],
-    "no backward sequence": ["ablation.backward_sequence=false"],
-    "no super-resolution": ["ablation.super_resolution=false"],
-    "no cross-sequence consistency": ["ablation.cross_sequence=false"],
-}
+DONE = "done.json"
+READY = ".reproduce_ready.json"
 
 
 def log(msg: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
 
 
-def train(name: str, data: Path, out: Path, steps: int, seed: int, sets: list[str]) -> tuple[Path, dict]:
-    """Train the tiny preset (auto size) for ``steps`` steps; reuse a finished run."""
+def cpu_seconds() -> float:
+    """User + system CPU of this process and its waited-for children (DataLoader workers)."""
+    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+
+
+# ------------------------------------------------------------------ datasets
+def ensure_dataset(spec: P.DataSpec, out: Path, threads: int = 1) -> Path:
+    """Render ``spec`` once (one process at a time; the others wait for it) and return its folder."""
+    from urdn_cli.data.synthetic.writer import SynthOptions, synthesize
+    from urdn_cli.locking import exclusive
+
+    folder = spec.folder(out)
+    want = asdict(spec)
+    with exclusive(folder.parent / f"{spec.name}.prep", "dataset preparation", wait=6 * 3600):
+        ready = folder / READY
+        if ready.is_file() and json.loads(ready.read_text()) == json.loads(json.dumps(want)):
+            return folder
+        log(f"rendering dataset {spec.name}")
+        synthesize(SynthOptions(out=folder, camera=spec.preset, size=spec.size, sequences=spec.sequences,
+                                frames=spec.frames, seed=spec.seed, dates=spec.dates, stereo=spec.stereo,
+                                lidar_azimuth_step=spec.lidar_step, overwrite=True, threads=threads))
+        if spec.name == "many":
+            write_one_calibration_split(folder)
+        write_text_atomic(ready, json.dumps(want))
+    return folder
+
+
+def one_calibration_lines(lines: list[str]) -> list[str]:
+    """The split lines of the first date's camera 02 (``l``) of a multi-date KITTI split."""
+    parsed = [ln.split() for ln in lines if ln.strip()]
+    if not parsed:
+        return []
+    first = sorted(p[0].split("/")[0] for p in parsed)[0]
+    return [" ".join(p) for p in parsed if p[0].split("/")[0] == first and p[2] == "l"]
+
+
+def write_one_calibration_split(root: Path) -> None:
+    """``splits/one_calibration/{train,val,test}_files.txt`` from the ``eigen`` split
+    (``plan.ONE_CALIBRATION_SPLIT``)."""
+    for part in ("train", "val", "test"):
+        src = root / "splits" / "eigen" / f"{part}_files.txt"
+        keep = one_calibration_lines(src.read_text().splitlines())
+        write_text_atomic(root / "splits" / P.ONE_CALIBRATION_SPLIT / f"{part}_files.txt", "\n".join(keep) + "\n")
+
+
+# ------------------------------------------------------------------ training
+def resolved_config(run: P.RunSpec, data_root: Path, out: Path):
     from urdn_cli.train.config import build
-    from urdn_cli.train.trainer import Trainer, open_training_data
 
-    run_dir = out / "train" / f"seed{seed}" / name.replace(" ", "_")  # beside, not inside, the dataset folders
-    done = run_dir / "summary.json"
-    if done.exists():
-        return run_dir / "checkpoints" / "last.pt", json.loads(done.read_text())
-    cfg = build("tiny", {}, None, [f"optim.max_steps={steps}", f"run.seed={seed}", "run.sample_every=100000",
-                                   f"data.luts={out / 'luts'}", *sets], {"data": {"root": str(data)}})
-    td = open_training_data(cfg)
-    resume = (run_dir / "checkpoints" / "last.pt").exists()
-    t0 = time.perf_counter()
-    summary = Trainer(cfg, run_dir, td, resume=resume).run()
-    summary["seconds"] = time.perf_counter() - t0
-    write_text_atomic(done, json.dumps(summary, default=str))  # its presence marks the run finished
-    return Path(summary["checkpoint"]), summary
+    return build("tiny", {}, None, [*run.settings(), f"data.luts={out / 'luts'}"], {"data": {"root": str(data_root)}})
 
 
-def _train_job(args: tuple) -> tuple[Path, dict]:
-    name, data, out, steps, seed, sets, threads = args
+def finished(folder: Path, key: str, stamps: set[str] | str) -> dict | None:
+    """The run's summary when it finished with this key under one of ``stamps`` (code stamps), or was
+    verified under one (``verified_stamps``: see ``_verify_job``)."""
+    f = folder / DONE
+    if not f.is_file():
+        return None
+    s = json.loads(f.read_text())
+    stamps = {stamps} if isinstance(stamps, str) else set(stamps)
+    ok = s.get("code_stamp") in stamps or bool(stamps & set(s.get("verified_stamps", [])))
+    return s if s.get("key") == key and ok else None
+
+
+def stale(folder: Path, key: str, stamp: str) -> bool:
+    """The run finished with this key under other code that nobody has verified against ``stamp``."""
+    f = folder / DONE
+    if not f.is_file():
+        return False
+    s = json.loads(f.read_text())
+    return s.get("key") == key and finished(folder, key, stamp) is None
+
+
+LOSS_FIELDS = ("photo", "photo_bwd", "smooth", "consist", "loss", "lr")
+VERIFY_STEPS = 2
+
+
+def step_losses(metrics: Path, n: int) -> list[dict]:
+    """The loss terms of the first ``n`` step records of a metrics.jsonl."""
+    out = []
+    for line in metrics.read_text().splitlines():
+        r = json.loads(line)
+        if "val" in r or "loss" not in r:
+            continue
+        out.append({k: r.get(k) for k in ("step", *LOSS_FIELDS)})
+        if len(out) == n:
+            break
+    return out
+
+
+def _verify_job(job: dict) -> str | None:
+    """Train a finished run's first ``VERIFY_STEPS`` steps again with the code as it is now (a scratch
+    folder, the same config, seed and schedule); when every logged loss term equals the finished run's,
+    bit for bit, add this code stamp to its ``verified_stamps`` (the run is then reused: a refactor that
+    keeps training bit-identical does not cost the pass its runs). Returns the stamp when it matched."""
     import torch
 
-    torch.set_num_threads(threads)
-    t = time.perf_counter()
-    res = train(name, data, out, steps, seed, sets)
-    log(f"  {name}: {res[1]['steps']} steps in {time.perf_counter() - t:.0f} s")
+    torch.set_num_threads(job["threads"])
+    stamp = P.code_stamp()
+    out, folder = Path(job["out"]), Path(job["folder"])
+    run = P.RunSpec(**{k: (tuple(v) if k == "sets" else v) for k, v in job["run"].items()})
+    spec = P.DataSpec(**{k: (tuple(v) if k == "size" else v) for k, v in job["data"].items()})
+    from urdn_cli.train.trainer import Trainer, open_training_data
+
+    data = ensure_dataset(spec, out, job["threads"])
+    cfg = resolved_config(run, data, out)
+    scratch = out / "verify" / folder.name
+    shutil.rmtree(scratch, ignore_errors=True)
+    try:
+        Trainer(cfg, scratch, open_training_data(cfg)).run(stop_after=VERIFY_STEPS)
+        new = step_losses(scratch / "metrics.jsonl", VERIFY_STEPS)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    old = step_losses(folder / "metrics.jsonl", VERIFY_STEPS)
+    same = same_steps(old, new)
+    if same:
+        s = json.loads((folder / DONE).read_text())
+        s["verified_stamps"] = sorted(set(s.get("verified_stamps", [])) | {stamp})
+        write_text_atomic(folder / DONE, json.dumps(s, default=str))
+    log(f"  {run.row} seed {run.seed}: its first {VERIFY_STEPS} steps with code {stamp} "
+        + ("match bit for bit: reused" if same else "differ: it trains again"))
+    return stamp if same else None
+
+
+def same_steps(old: list[dict], new: list[dict]) -> bool:
+    """Whether two runs' first ``VERIFY_STEPS`` step records (``step_losses``) are identical."""
+    return len(new) == VERIFY_STEPS and new == old
+
+
+def _train_job(job: dict) -> dict:
+    """Train one run in this (fresh) process; returns its summary (also written to ``folder/done.json``)."""
+    import torch
+
+    torch.set_num_threads(job["threads"])
+    stamp = P.code_stamp()  # the sources this process is about to import
+    out, folder = Path(job["out"]), Path(job["folder"])
+    run = P.RunSpec(**{k: (tuple(v) if k == "sets" else v) for k, v in job["run"].items()})
+    spec = P.DataSpec(**{k: (tuple(v) if k == "size" else v) for k, v in job["data"].items()})
+    c0, t0 = cpu_seconds(), time.perf_counter()
+    data = ensure_dataset(spec, out, job["threads"])
+    c_data = cpu_seconds() - c0
+    from urdn_cli.train.trainer import Trainer, open_training_data
+
+    cfg = resolved_config(run, data, out)
+    stamp_file = folder / "code_stamp.json"
+    resume = (folder / "checkpoints" / "last.pt").exists()
+    if folder.exists() and (not stamp_file.is_file() or json.loads(stamp_file.read_text()).get("code_stamp") != stamp):
+        # a partial run of other code: start again, keeping the old folder aside
+        shutil.move(str(folder), str(folder) + f".stale-{int(time.time())}")
+        resume = False
+    folder.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(stamp_file, json.dumps({"code_stamp": stamp, "key": job["key"]}))
+    log(f"  training {run.row} seed {run.seed}{' (resumed)' if resume else ''} → {folder.name}")
+    c1, t1 = cpu_seconds(), time.perf_counter()
+    summary = Trainer(cfg, folder, open_training_data(cfg), resume=resume).run()
+    summary.update(row=run.row, seed=run.seed, key=job["key"], code_stamp=stamp, resumed=resume,
+                   cpu_seconds=cpu_seconds() - c1, wall_seconds=time.perf_counter() - t1,
+                   data_cpu_seconds=c_data, data_wall_seconds=t1 - t0)
+    write_text_atomic(folder / DONE, json.dumps(summary, default=str))
+    log(f"  {run.row} seed {run.seed}: {summary['steps']} steps, {summary['cpu_seconds']:.0f} s CPU, "
+        f"{summary['wall_seconds']:.0f} s wall")
+    return summary
+
+
+def jobs_for(runs: list[P.RunSpec], specs: dict[str, P.DataSpec], out: Path, threads: int) -> list[dict]:
+    """Each run with its key and folder (keys come from the resolved config, built here without data)."""
+    jobs = []
+    for r in runs:
+        spec = specs[r.data]
+        cfg = resolved_config(r, spec.folder(out), out)
+        key = P.run_key(cfg.to_dict(), spec)
+        jobs.append({"run": asdict(r), "data": asdict(spec), "out": str(out), "key": key,
+                     "folder": str(P.run_folder(out, r, key)), "threads": threads})
+    return jobs
+
+
+def in_pool(fn, jobs: list[dict], jobs_at_once: int) -> list:
+    """``fn`` over the jobs in order, ``jobs_at_once`` fresh processes at a time (one process per job, so
+    each imports the code as it is when the job starts and its CPU time is its own)."""
+    if not jobs:
+        return []
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(jobs_at_once, maxtasksperchild=1) as pool:
+        return list(pool.imap_unordered(fn, jobs, chunksize=1))
+
+
+class _guarded:
+    """A pool job that logs its failure (``folder/error.txt``) and returns None: one bad run must not end
+    a pass of hours."""
+
+    def __init__(self, fn) -> None:
+        self.fn = fn
+
+    def __call__(self, job: dict):
+        import traceback
+
+        try:
+            return self.fn(job)
+        except Exception:  # noqa: BLE001 - logged with its traceback
+            text = traceback.format_exc()
+            folder = Path(job["folder"])
+            folder.mkdir(parents=True, exist_ok=True)
+            write_text_atomic(folder / "error.txt", text)
+            log(f"  {job['run']['row']} seed {job['run']['seed']} FAILED: {text.strip().splitlines()[-1]}")
+            return None
+
+
+# ------------------------------------------------------------------ evaluation
+def evaluate_pass(out: Path, specs: dict[str, P.DataSpec], jobs: list[dict], stamps: set[str]) -> dict:
+    """Every finished run's numbers (runs finished under one of ``stamps``): ``results.json``'s content
+    (``render`` writes it as markdown)."""
+    from urdn_cli.evaluate import compare as C
+    from urdn_cli.evaluate.pipeline import evaluate
+
+    done = {}
+    for j in jobs:
+        s = finished(Path(j["folder"]), j["key"], stamps)
+        if s is not None:
+            done[(j["run"]["row"], j["run"]["seed"])] = (j, s)
+    res: dict = {"runs": [], "table1": {}, "table2": {}, "leave_one_out": {}, "fisheye": {}, "many": {}}
+    for (row, seed), (j, s) in done.items():
+        res["runs"].append({"row": row, "seed": seed, "key": j["key"], "folder": j["folder"],
+                            **{k: s.get(k) for k in ("steps", "cpu_seconds", "wall_seconds", "skipped_steps",
+                                                     "resumed", "code_stamp", "data_cpu_seconds")}})
+    kitti = specs["kitti"].folder(out)
+    if (kitti / READY).is_file():
+        log("evaluating: the comparison protocol's ground truth and floors")
+        cs = C.build(kitti)
+        res["floors"] = C.floors(cs)
+        md2 = C.build(kitti, rounding="kitti", rect_value="lidar_x")
+        res["floors_monodepth2_defaults"] = {c: C.score(md2.maps["own"][c], C.perfect(md2.frames[c]), "own")
+                                             for c in C.CAMERAS}
+        res["n_test_frames"] = len(cs.lines)
+        for (row, seed), (j, s) in sorted(done.items(), key=lambda x: (x[0][1], x[0][0])):
+            table = j["run"]["table"]
+            if table not in ("table1", "table2", "leave_one_out"):
+                continue
+            ck = Path(s["checkpoint"])
+            camera = "rectified" if row == "rectified" else "raw"
+            m = C.evaluate_model(cs, ck, camera)
+            res["table1" if row in ("raw", "rectified") else table].setdefault(row, {})[str(seed)] = {
+                **m, "validation": _validation(s)}
+            log(f"  {row} seed {seed}: own {m['own']['abs_rel']:.3f}, shared {m['shared']['abs_rel']:.3f}")
+    for (row, seed), (j, s) in done.items():
+        if j["run"]["table"] == "fisheye":
+            ev = evaluate(specs["fisheye"].folder(out), split="eigen", checkpoint=s["checkpoint"], gt="velodyne",
+                          camera="raw").report
+            res["fisheye"].setdefault(row, {})[str(seed)] = {"lidar": ev["metrics"], "validation": _validation(s)}
+        elif j["run"]["table"] == "many":
+            # both on the whole test split (Garg crop as for "eigen"); each row reads its own calibrations
+            ev = evaluate(specs["many"].folder(out), split="eigen", checkpoint=s["checkpoint"],
+                          gt="velodyne", details=True).report
+            res["many"].setdefault(row, {})[str(seed)] = {
+                "all": ev["metrics"], "best_constant": ev.get("best_constant"),
+                "by_calibration": ev["by_calibration"], "validation": _validation(s)}
+    pairs = [(done[("raw", s)][1]["checkpoint"], done[("rectified", s)][1]["checkpoint"])
+             for s in sorted({k[1] for k in done}) if ("raw", s) in done and ("rectified", s) in done]
+    if pairs:
+        log("deployment: perturbed focal length")
+        res["deployment"] = deployment(kitti, out, [(Path(a), Path(b)) for a, b in pairs],
+                                       specs["kitti"].seed, specs["kitti"].frames)
+        res["deployment_seeds"] = [s for s in sorted({k[1] for k in done})
+                                   if ("raw", s) in done and ("rectified", s) in done]
+    res["fov_cropped"] = fov_rows(kitti) if (kitti / READY).is_file() else []
     return res
 
 
-def run_all(plan: list[tuple], out: Path, seeds: list[int], jobs: int, threads: int) -> dict[str, dict[int, tuple]]:
-    """Train every (name, data, steps, sets) of ``plan`` with every seed, ``jobs`` processes at a time.
-
-    Returns ``{name: {seed: (checkpoint, summary)}}``; finished runs are reused.
-    """
-    args = [(n, d, out, st, seed, sets, threads) for seed in seeds for n, d, st, sets in plan]
-    if jobs <= 1:
-        done = [_train_job(x) for x in args]
-    else:
-        import multiprocessing as mp
-
-        with mp.get_context("spawn").Pool(jobs) as pool:
-            done = pool.map(_train_job, args, chunksize=1)
-    runs: dict[str, dict[int, tuple]] = {}
-    for x, res in zip(args, done, strict=True):
-        runs.setdefault(x[0], {})[x[4]] = res
-    return runs
-
-
-def per_seed(runs: dict[str, dict[int, tuple]], name: str, data: Path, camera: str) -> list[dict]:
-    """Evaluation reports of run ``name``, one per seed (in seed order)."""
-    return [evaluate(data, ck, camera) for _s, (ck, _summary) in sorted(runs[name].items())]
-
-
-def mean_metrics(reports: list[dict]) -> dict[str, float]:
-    """Each metric averaged over the seeds' reports."""
-    return mean_errors([r["metrics"] for r in reports])
-
-
-def abs_rels(reports: list[dict]) -> list[float]:
-    return [float(r["metrics"]["abs_rel"]) for r in reports]
-
-
-def evaluate(data: Path, ckpt: Path, camera: str) -> dict:
-    from urdn_cli.evaluate.pipeline import evaluate as ev
-
-    return ev(data, split="eigen", checkpoint=ckpt, gt="velodyne", camera=camera).report
-
-
-def probe_steps(data: Path, out: Path, seconds: float, seed: int) -> int:
-    from urdn_cli.train.config import auto_size
-
-    cam = native_camera(data)
-    size = auto_size("tiny", cam.width, cam.height)
-    steps, per = demo.steps_for_budget(data, size, seconds, out / ".probe", seed)
-    log(f"  {per:.2f} s/step at {size[0]}x{size[1]} -> {steps} steps per run")
-    return steps
-
-
-def native_camera(data: Path):
-    """The dataset's raw camera at its rendered size."""
-    from urdn_cli.calib import read_camera
-    from urdn_cli.data import detect_layout
-
-    if detect_layout(data) == "kitti":
-        return read_camera(next(data.glob("*/calib_cam_to_cam.txt")), camera="02")
-    return read_camera(next((data / "calibration_data" / "calibration").glob("*.json")))
+def _validation(summary: dict) -> dict | None:
+    """(validation abs_rel, best-constant abs_rel) of a run's last validation, or None."""
+    val = summary.get("validation") or {}
+    a = (val.get("metrics") or {}).get("abs_rel")
+    c = (val.get("best_constant") or {}).get("abs_rel")
+    return None if a is None or c is None else {"abs_rel": float(a), "best_constant_abs_rel": float(c)}
 
 
 # ------------------------------------------------------------------ field of view
-def fov_rows(kitti: Path, fisheye: Path) -> list[tuple[str, float]]:
+def fov_rows(kitti: Path) -> list[tuple[str, float]]:
     """Share of each raw camera's field of view that rectification crops away."""
     from urdn_cli.calib import read_camera
     from urdn_cli.cameras import create
-    from urdn_cli.data.synthetic import presets as P
+    from urdn_cli.data.synthetic import presets as SP
     from urdn_cli.rectify import fov_share_kept, rotation_between
 
-    raw = P.kitti_raw_camera()
-    rect = P.kitti_rect_camera()
+    raw, rect = SP.kitti_raw_camera(), SP.kitti_rect_camera()
     rows = [("KITTI camera 02, raw 1392x512 → KITTI's rectified 1242x375",
              1 - fov_share_kept(raw, rect, rotation_between(raw, rect)))]
     calib = next(kitti.glob("*/calib_cam_to_cam.txt"))
     sraw, srect = read_camera(calib, camera="02"), read_camera(calib, camera="02", rectified=True)
     rows.append((f"synthetic KITTI raw {sraw.width}x{sraw.height} → rectified {srect.width}x{srect.height}",
                  1 - fov_share_kept(sraw, srect, rotation_between(sraw, srect))))
-    fe = P.woodscape_camera()
+    fe = SP.woodscape_camera()
     k1 = fe.params["k1"]
     pin = create("rectilinear", fe.width, fe.height, fx=k1, fy=k1 * fe.params["aspect_ratio"],
                  cx=fe.params["cx"], cy=fe.params["cy"])
     rows.append(("WoodScape FV 1280x966 → pinhole of the same size and centre focal length",
                  1 - fov_share_kept(fe, pin)))
-    del fisheye
     return rows
 
 
 # ------------------------------------------------------------------ deployment
 def deployment(nominal: Path, out: Path, pairs: list[tuple[Path, Path]], seed: int, frames: int) -> list[dict]:
     """Evaluate (raw, rectified) model pairs, one per training seed, on frames rendered with a perturbed
-    focal length (dense ground truth). Each row holds the mean over the pairs and every pair's abs_rel."""
+    focal length (dense ground truth, camera z). Each row holds the mean over the pairs and every pair's
+    abs_rel."""
     import cv2
     import torch
 
     from urdn_cli import data as D
     from urdn_cli.calib import read_camera
-    from urdn_cli.data.synthetic import presets as P
+    from urdn_cli.data.synthetic import presets as SP
     from urdn_cli.data.synthetic.writer import SynthOptions, synthesize
     from urdn_cli.evaluate.pipeline import images_to_batch, read_image
     from urdn_cli.nets import load_predictor
@@ -184,19 +378,21 @@ def deployment(nominal: Path, out: Path, pairs: list[tuple[Path, Path]], seed: i
     calib = next(nominal.glob("*/calib_cam_to_cam.txt"))
     nom_raw = read_camera(calib, camera="02")
     nom_rect = read_camera(calib, camera="02", rectified=True)
-    R = rotation_between(nom_raw, nom_rect)
-    grid, gvalid = remap_grid(nom_raw, nom_rect, R)
+    Rm = rotation_between(nom_raw, nom_rect)
+    grid, gvalid = remap_grid(nom_raw, nom_rect, Rm)
     models = [(load_predictor(a), load_predictor(b)) for a, b in pairs]
     rows = []
     for d in PERTURB:
-        folder = out / f"deploy_{d:+.2f}"
-        if not (folder / "splits").is_dir():
-            base = P.kitti_raw_camera()
+        folder = out / "data" / f"deploy_{d:+.2f}"
+        if not (folder / READY).is_file():
+            base = SP.kitti_raw_camera()
             cam = base.with_params(fx=base.params["fx"] * (1 + d), fy=base.params["fy"] * (1 + d))
-            f = out / f"deploy_{d:+.2f}.yaml"
+            f = out / "data" / f"deploy_{d:+.2f}.yaml"
+            f.parent.mkdir(parents=True, exist_ok=True)
             f.write_text(cam.to_yaml())
-            synthesize(SynthOptions(out=folder, camera=str(f), size=KITTI_RENDER, sequences=1, frames=frames,
-                                    seed=seed + 1000, lidar_azimuth_step=0.72))
+            synthesize(SynthOptions(out=folder, camera=str(f), size=P.KITTI_RENDER, sequences=1, frames=frames,
+                                    seed=seed + 1000, lidar_azimuth_step=0.72, overwrite=True))
+            write_text_atomic(folder / READY, json.dumps({"focal": d}))
         true_raw = read_camera(next(folder.glob("*/calib_cam_to_cam.txt")), camera="02")
         true_rays, _ = true_raw.unproject(true_raw.pixel_grid())
         lines = D.read_split(D.split_path(folder, "eigen", "test"))
@@ -215,7 +411,7 @@ def deployment(nominal: Path, out: Path, pairs: list[tuple[Path, Path]], seed: i
             qu = np.clip(q[..., 0], 0, true_raw.width - 1)
             qv = np.clip(q[..., 1], 0, true_raw.height - 1)
             X = gt_dist[qv, qu][..., None] * true_rays[qv, qu]
-            z = X @ R[2]
+            z = X @ Rm[2]
             mb = gvalid & (gt_dist[qv, qu] > 0) & (z > 1e-3) & (z < 80)
             for i, (raw_model, rect_model) in enumerate(models):
                 with torch.no_grad():
@@ -228,67 +424,321 @@ def deployment(nominal: Path, out: Path, pairs: list[tuple[Path, Path]], seed: i
         ra = [mean_errors(x) for x in per_a]
         rb = [mean_errors(x) for x in per_b]
         rows.append({"focal": d, "n": len(lines),
-                     "raw": mean_errors(ra), "rectified": mean_errors(rb),
-                     "raw_seeds": [r["abs_rel"] for r in ra], "rectified_seeds": [r["abs_rel"] for r in rb]})
+                     "raw": {k: float(v) for k, v in mean_errors(ra).items()},
+                     "rectified": {k: float(v) for k, v in mean_errors(rb).items()},
+                     "raw_seeds": [float(r["abs_rel"]) for r in ra],
+                     "rectified_seeds": [float(r["abs_rel"]) for r in rb]})
         log(f"  focal {d:+.0%}: raw abs_rel {rows[-1]['raw']['abs_rel']:.3f}, "
             f"rectified-by-nominal abs_rel {rows[-1]['rectified']['abs_rel']:.3f}")
     return rows
 
 
 # ------------------------------------------------------------------ report
-def fmt_row(label: str, reports: list[dict]) -> str:
-    """Mean metrics over the seeds, then every seed's abs_rel."""
-    m = mean_metrics(reports)
-    return (f"| {label} | " + " | ".join(f"{m[k]:.3f}" for k in METRICS) + " | "
-            + " / ".join(f"{v:.3f}" for v in abs_rels(reports)) + " |")
+def seed_values(per_seed: dict, *path: str) -> list[float]:
+    """One metric of every seed of a row (seed order): ``per_seed[seed][path...]``."""
+    out = []
+    for _s, v in sorted(per_seed.items(), key=lambda kv: int(kv[0])):
+        for p in path:
+            v = v[p]
+        out.append(float(v))
+    return out
 
 
-def plots(docs: Path, table1: dict, table2: dict, deploy: list[dict]) -> dict[str, str]:
-    """``results_tables.png`` (mean abs_rel per run, every seed as a dot) and ``results_deployment.png``."""
+def _seeds(per_seed: dict) -> str:
+    return ", ".join(sorted(per_seed, key=int))
+
+
+def _vals(v: list[float]) -> str:
+    return " / ".join(f"{x:.3f}" for x in v)
+
+
+TABLE1_PAPER = "training on raw distorted frames matches training on rectified ones (Table 1)"
+TABLE2_PAPER = "each term removed makes abs rel worse (Table 2, cumulative)"
+
+
+def render(res: dict) -> str:
+    """docs/results.md from ``results.json``'s content (every number in it comes from ``res``)."""
+    p = res["pass"]
+    seeds = ",".join(map(str, p["seeds"]))
+    L = ["# Results: the paper's claims in miniature", "",
+         f"Regenerate with `python experiments/reproduce.py --steps {p['steps']} --seeds {seeds} "
+         f"--seed {p['data_seed']}{' --leave-one-out' if p.get('leave_one_out') else ''}` (this file and "
+         "`results.json`, which holds every number below with every seed's, were written by it).", "",
+         f"Setup: synthetic data from `urdn synth` (seed {p['data_seed']}; KITTI-like 384×128 and fisheye 256×192, "
+         f"{p['sequences']} sequences × {p['frames']} frames, the last sequence held out for test), the `tiny` "
+         f"preset (ResNet-18, batch 4, Ranger with one-cycle), {p['steps']} steps per run, training seeds "
+         f"{seeds}, {p['jobs']} run(s) at a time with {p['threads']} torch thread(s) each, code stamp "
+         f"`{p['code_stamp']}`. Raw and rectified both train at {P.TRAIN_SIZE[0]}×{P.TRAIN_SIZE[1]} "
+         f"({P.TRAIN_SIZE[0] * P.TRAIN_SIZE[1]} pixels each: the same number of training pixels, not the "
+         "paper's 608×224 against 640×192). No median scaling anywhere (scale from odometry). Tiny budgets: "
+         "these numbers show trends, not the paper's absolute values.", "",
+         f"CPU time of the pass: {p['cpu_seconds_train'] / 3600:.2f} h of training (the sum of every run's "
+         f"process CPU time, DataLoader workers included, {p['runs_finished']} runs) and "
+         f"{p['cpu_seconds_eval'] / 60:.1f} min of evaluation and reporting in this invocation.", ""]
+    L += _table1(res) + _table2(res, "table2", "## 2. Ablation, cumulative (the paper's Table 2)")
+    if res.get("leave_one_out"):
+        L += _table2(res, "leave_one_out", "### Leave-one-out (each term removed alone)")
+    L += _fisheye(res) + _many(res) + _deploy(res) + _fov(res) + _runs(res)
+    return "\n".join(L) + "\n"
+
+
+def _table1(res: dict) -> list[str]:
+    t1, fl = res.get("table1", {}), res.get("floors")
+    L = ["## 1. Raw distorted vs rectified, like for like (Table 1)", "",
+         "Scored on camera-frame z (each camera's own frame) with pixel-centre rounding of the LiDAR points "
+         "(`round(u)`, as `urdn synth` renders), 1e-3–80 m, against the simulated 64-beam LiDAR on "
+         f"{res.get('n_test_frames', '?')} test frames (`urdn_cli/evaluate/compare.py`). Views: **own** — "
+         "each camera's full image, its own Garg crop; **shared** — only the LiDAR points both cameras see "
+         "(nearest in both images, inside both crops). The floor is the perfect predictor's abs rel (the "
+         "rendered dense z-depth): what the protocol itself costs.", "",
+         "| view | floor raw | floor rectified | raw abs rel (mean; each seed) | rectified abs rel (mean; each seed) "
+         "| raw − rectified | seed spread | reading |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    verdicts = []
+    for view in ("own", "shared"):
+        a = seed_values(t1["raw"], view, "abs_rel") if "raw" in t1 else []
+        b = seed_values(t1["rectified"], view, "abs_rel") if "rectified" in t1 else []
+        f = fl[view] if fl else None
+        fr = f"{f['raw']['abs_rel']:.3f}" if f else "–"
+        fb = f"{f['rectified']['abs_rel']:.3f}" if f else "–"
+        if a and b:
+            d = R.difference(b, a)
+            text, _ok = R.match_claim(d, TABLE1_PAPER)
+            verdicts.append(f"- Table 1, {view} view: raw against rectified, {text}")
+            short = ("raw better" if d.diff < 0 else "raw worse") + (" beyond the spread" if d.exceeds
+                                                                    else ", within the spread")
+            if d.spread is None:
+                short = "one seed"
+            L.append(f"| {view} | {fr} | {fb} | {np.mean(a):.3f}; {_vals(a)} | {np.mean(b):.3f}; {_vals(b)} | "
+                     f"{d.diff:+.3f} | {'–' if d.spread is None else f'{d.spread:.3f}'} | {short} |")
+        else:
+            L.append(f"| {view} | {fr} | {fb} | {_vals(a) or 'not run'} | {_vals(b) or 'not run'} | – | – | – |")
+    md2 = res.get("floors_monodepth2_defaults")
+    if md2:
+        L += ["", f"Under Monodepth2's defaults (KITTI's `round(u) − 1` pixels; LiDAR forward x for the rectified "
+              f"camera, camera z for the raw one) the floors are {md2['raw']['abs_rel']:.3f} raw and "
+              f"{md2['rectified']['abs_rel']:.3f} rectified: that protocol alone costs the rectified model "
+              f"{md2['rectified']['abs_rel'] - md2['raw']['abs_rel']:+.3f} abs rel against the raw one."]
+    L += ["", "All metrics, mean over the seeds:", "", "| run | view | " + " | ".join(METRICS) + " |",
+          "| --- | --- |" + " --- |" * len(METRICS)]
+    for row in ("raw", "rectified"):
+        for view in ("own", "shared"):
+            if row in t1:
+                m = {k: np.mean(seed_values(t1[row], view, k)) for k in METRICS}
+                L.append(f"| {row} | {view} | " + " | ".join(f"{m[k]:.3f}" for k in METRICS) + " |")
+    if fl:
+        for view in ("own", "shared"):
+            for cam in ("raw", "rectified"):
+                L.append(f"| perfect predictor, {cam} | {view} | "
+                         + " | ".join(f"{fl[view][cam][k]:.3f}" for k in METRICS) + " |")
+    L += ["", "Reading:", "", *(verdicts or ["- Table 1: raw and rectified have not both finished."])]
+    for row in ("raw", "rectified"):
+        if row in t1:
+            v = [x["validation"] for _s, x in sorted(t1[row].items(), key=lambda kv: int(kv[0]))]
+            if all(v):
+                L.append(f"- Learning, {row}: validation abs rel against the best constant depth (dense ground "
+                         f"truth), seed {_seeds(t1[row])}: "
+                         + R.beats_constant([x["abs_rel"] for x in v], [x["best_constant_abs_rel"] for x in v]) + ".")
+    return L + [""]
+
+
+def _table2(res: dict, table: str, title: str) -> list[str]:
+    t1, t2 = res.get("table1", {}), res.get(table, {})
+    rows = P.cumulative_rows() if table == "table2" else [("full", "raw")] + [(n, n) for n, _ in P.LEAVE_ONE_OUT]
+    L = [title, "", "Raw frames, own view of the comparison protocol (section 1).", "",
+         "| run | abs rel (mean) | each seed | against | difference | seed spread | reading |",
+         "| --- | --- | --- | --- | --- | --- | --- |"]
+    reading = []
+    prev = None
+    for label, row in rows:
+        per = t1.get("raw") if row == "raw" else t2.get(row)
+        if not per:
+            L.append(f"| {label} | not run | | | | | |")
+            prev = None if table == "table2" else prev
+            continue
+        v = seed_values(per, "own", "abs_rel")
+        base_label, base = (prev if table == "table2" else ("full", seed_values(t1["raw"], "own", "abs_rel")
+                                                            if "raw" in t1 else None)) or (None, None)
+        if label == "full" or base is None:
+            L.append(f"| {label} | {np.mean(v):.3f} | {_vals(v)} | | | {_spread(v)} | |")
+        else:
+            d = R.difference(base, v)
+            text, ok = R.worse_claim(d, TABLE2_PAPER)
+            reading.append(f"- {label} against {base_label}: {text}")
+            L.append(f"| {label} | {np.mean(v):.3f} | {_vals(v)} | {base_label} | {d.diff:+.3f} | "
+                     f"{'–' if d.spread is None else f'{d.spread:.3f}'} | {'reproduced' if ok else 'not reproduced'} |")
+        prev = (label, v)
+    return L + ["", "Reading (a row counts as reproducing the paper only when it is worse than the row it is "
+                "compared with by more than the seed spread):", "", *reading, ""]
+
+
+def _spread(v: list[float]) -> str:
+    s = R.spread(v)
+    return "–" if s is None else f"{s:.3f}"
+
+
+FISHEYE_ROWS = {"fisheye": "190° fisheye, full-resolution loss (the paper's)",
+                "fisheye native": "190° fisheye, each scale's loss at its own size (urdn's default for fisheye)"}
+
+
+def _fisheye(res: dict) -> list[str]:
+    fe = res.get("fisheye", {})
+    L = ["## 3. The 190° fisheye (polynomial), distance along the ray", "",
+         "Against the simulated LiDAR (distance along the ray, 40 m cap, pixel centres, no crop) and, on the "
+         "validation frames, against the best constant distance (the single distance that minimises abs rel "
+         "on dense ground truth).", "",
+         "| run | LiDAR abs rel (mean; each seed) | validation abs rel, each seed | best constant, each seed | "
+         "validation / constant |", "| --- | --- | --- | --- | --- |"]
+    lines = []
+    for row, label in FISHEYE_ROWS.items():
+        per = fe.get(row)
+        if not per:
+            L.append(f"| {label} | not run | | | |")
+            continue
+        lid = seed_values(per, "lidar", "abs_rel")
+        vals = [x["validation"] for _s, x in sorted(per.items(), key=lambda kv: int(kv[0]))]
+        va = [x["abs_rel"] for x in vals if x]
+        vc = [x["best_constant_abs_rel"] for x in vals if x]
+        L.append(f"| {label} | {np.mean(lid):.3f}; {_vals(lid)} | {_vals(va)} | {_vals(vc)} | "
+                 + " / ".join(f"{a / c:.2f}×" for a, c in zip(va, vc, strict=True)) + " |")
+        lines.append(f"- {label}, seed {_seeds(per)}: on validation {R.beats_constant(va, vc)}.")
+    if "fisheye" in fe:
+        lines.append("- With the paper's full-resolution loss the fisheye model is measured as above, not as a "
+                     "learned model when its validation abs rel is above the constant's: the road within 2 m fills "
+                     "half the frame, and at full resolution the photometric loss gives no gradient towards it "
+                     "from a far start (`docs/fisheye_basin.md`).")
+    return L + ["", *lines, ""]
+
+
+def _many(res: dict) -> list[str]:
+    mc = res.get("many", {})
+    L = ["## 4. Six calibrations in one run against one calibration", "",
+         "`urdn synth --dates 3 --stereo`: 3 dates × cameras 02 and 03, 4 drives per date, each its own raw "
+         "calibration. **six calibrations**: one run on all six (mixed batches, each sample warped with its own "
+         "calibration). **one calibration**: one run on the first date's camera 02 only (split "
+         f"`{P.ONE_CALIBRATION_SPLIT}`), the same steps. Each is scored on its own test frames (the fourth drive), "
+         "LiDAR through each frame's own calibration, Garg crop, Monodepth2's rounding.", "",
+         "| run | calibration | test images | abs rel (mean; each seed) | best constant |",
+         "| --- | --- | --- | --- | --- |"]
+    for row in ("six calibrations", "one calibration"):
+        per = mc.get(row)
+        if not per:
+            L.append(f"| {row} | | | not run | |")
+            continue
+        first = next(iter(per.values()))
+        for cal, info in first["by_calibration"].items():
+            v = seed_values(per, "by_calibration", cal, "metrics", "abs_rel")
+            c = (info.get("best_constant") or {}).get("abs_rel")
+            L.append(f"| {row} | {cal} | {info['n_images']} | {np.mean(v):.3f}; {_vals(v)} | "
+                     f"{'' if c is None else f'{c:.3f}'} |")
+        v = seed_values(per, "all", "abs_rel")
+        c = (first.get("best_constant") or {}).get("abs_rel")
+        L.append(f"| {row} | **all** | | {np.mean(v):.3f}; {_vals(v)} | {'' if c is None else f'{c:.3f}'} |")
+    out = []
+    if "six calibrations" in mc and "one calibration" in mc:
+        one = mc["one calibration"]
+        cal = next(iter(next(iter(one.values()))["by_calibration"]))
+        six = mc["six calibrations"]
+        if cal in next(iter(six.values()))["by_calibration"]:
+            d = R.difference(seed_values(one, "by_calibration", cal, "metrics", "abs_rel"),
+                             seed_values(six, "by_calibration", cal, "metrics", "abs_rel"))
+            text, _ok = R.match_claim(d, "one model serves many calibrations")
+            out.append(f"- On {cal}'s test frames, six calibrations against one: {text}")
+    return L + ["", *out, ""]
+
+
+def _deploy(res: dict) -> list[str]:
+    dep = res.get("deployment")
+    if not dep:
+        return ["## 5. Deployment: focal length perturbed", "", "Not run (needs raw and rectified runs).", ""]
+    seeds = ",".join(map(str, res.get("deployment_seeds", [])))
+    L = ["## 5. Deployment: focal length perturbed, with and without rectification", "",
+         "Frames of an unseen scene (seed +1000) rendered with fx, fy scaled by the factor below; dense "
+         "ground truth (camera z). The raw model sees the raw frames as they are. The rectified model sees them "
+         "rectified with the *nominal* calibration and is scored against the true depth of the point each "
+         "rectified pixel really shows. Means over the training seeds; the last two columns give every seed.", "",
+         f"| focal | raw abs rel | raw a1 | rectified-by-nominal abs rel | rectified a1 | raw, seed {seeds} "
+         f"| rectified, seed {seeds} |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in dep:
+        L.append(f"| {r['focal']:+.0%} | {r['raw']['abs_rel']:.3f} | {r['raw']['a1']:.3f} | "
+                 f"{r['rectified']['abs_rel']:.3f} | {r['rectified']['a1']:.3f} | {_vals(r['raw_seeds'])} | "
+                 f"{_vals(r['rectified_seeds'])} |")
+    ra, rb = [r["raw"]["abs_rel"] for r in dep], [r["rectified"]["abs_rel"] for r in dep]
+    L += ["", f"Across ±5 % focal error the raw model spans {min(ra):.3f}–{max(ra):.3f}, the rectify-by-nominal "
+          f"pipeline {min(rb):.3f}–{max(rb):.3f}.", "", "![plots](results_tables.png)", ""]
+    return L
+
+
+def _fov(res: dict) -> list[str]:
+    if not res.get("fov_cropped"):
+        return []
+    L = ["## 6. Share of the raw field of view that rectification crops away", "", "| camera | cropped |",
+         "| --- | --- |"]
+    return L + [f"| {k} | {v:.1%} |" for k, v in res["fov_cropped"]] + [""]
+
+
+def _runs(res: dict) -> list[str]:
+    L = ["## Runs", "", "| row | seed | steps | CPU s | wall s | skipped steps | key |",
+         "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in sorted(res["runs"], key=lambda r: (r["row"], r["seed"])):
+        L.append(f"| {r['row']} | {r['seed']} | {r['steps']} | {r['cpu_seconds']:.0f} | {r['wall_seconds']:.0f} | "
+                 f"{r.get('skipped_steps') or 0} | `{r['key']}` |")
+    return L + [""]
+
+
+def plots(docs: Path, res: dict) -> list[str]:
+    """``results_tables.png``: Table 1 (both views, floors marked), Table 2 and the deployment curve;
+    every seed as a dot."""
     import matplotlib
 
     matplotlib.use("Agg")
-    import textwrap
-
     import matplotlib.pyplot as plt
 
-    out = {}
-    # one above the other, sharing the abs_rel axis: the run names are long, so they get the width
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6.4), sharex=True,
-                             gridspec_kw={"height_ratios": [len(table1), len(table2)]})
-    for ax, (title, tab) in zip(axes, (("Table 1 analogue", table1), ("Table 2 analogue (raw KITTI-like)", table2)),
-                                strict=True):
-        names = list(tab)
-        ax.barh([textwrap.fill(n, 48) for n in names], [mean_metrics(tab[n])["abs_rel"] for n in names],
-                color="tab:blue", alpha=0.7)
-        for y, n in enumerate(names):
-            v = abs_rels(tab[n])
-            ax.plot(v, [y] * len(v), "k.", ms=6)
-        ax.set_title(title)
-        ax.invert_yaxis()
-        ax.grid(axis="x", alpha=0.3)
-    axes[-1].set_xlabel("abs rel against LiDAR (lower is better); bars: seed mean, dots: each seed")
-    fig.tight_layout()
-    fig.savefig(docs / "results_tables.png", dpi=110)
-    plt.close(fig)
-    out["tables"] = "results_tables.png"
-    fig, ax = plt.subplots(figsize=(6, 3.6))
-    f = [100 * r["focal"] for r in deploy]
-    for key, style, label in (("raw", "o-", "raw model on raw frames"),
-                              ("rectified", "s--", "rectified model, nominal rectification")):
-        line, = ax.plot(f, [r[key]["abs_rel"] for r in deploy], style, label=label)
-        lo = [min(r[f"{key}_seeds"]) for r in deploy]
-        hi = [max(r[f"{key}_seeds"]) for r in deploy]
-        ax.fill_between(f, lo, hi, color=line.get_color(), alpha=0.15)
-    ax.set_xlabel("focal length perturbation (%)")
-    ax.set_ylabel("abs rel (band: seeds)")
-    ax.grid(alpha=0.3)
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    ax = axes[0]
+    t1 = res.get("table1", {})
+    for i, view in enumerate(("own", "shared")):
+        for j, row in enumerate(("raw", "rectified")):
+            if row not in t1:
+                continue
+            v = seed_values(t1[row], view, "abs_rel")
+            x = i * 3 + j
+            ax.bar(x, np.mean(v), color=("tab:blue", "tab:orange")[j], alpha=0.7, label=row if i == 0 else None)
+            ax.plot([x] * len(v), v, "k.")
+            if res.get("floors"):
+                ax.plot([x - 0.4, x + 0.4], [res["floors"][view][row]["abs_rel"]] * 2, "k--", lw=1)
+    ax.set_xticks([0.5, 3.5], ["own view", "shared points"])
+    ax.set_ylabel("abs rel (bars: mean, dots: seeds, dashes: floor)")
+    ax.set_title("Table 1, like for like")
     ax.legend()
+    ax = axes[1]
+    names = [(lab, row) for lab, row in P.cumulative_rows()
+             if (row == "raw" and "raw" in t1) or row in res.get("table2", {})]
+    for y, (_lab, row) in enumerate(names):
+        per = t1["raw"] if row == "raw" else res["table2"][row]
+        v = seed_values(per, "own", "abs_rel")
+        ax.barh(y, np.mean(v), color="tab:blue", alpha=0.7)
+        ax.plot(v, [y] * len(v), "k.")
+    ax.set_yticks(range(len(names)), [n for n, _ in names])
+    ax.invert_yaxis()
+    ax.set_xlabel("abs rel, own view")
+    ax.set_title("Table 2, cumulative")
+    ax = axes[2]
+    dep = res.get("deployment") or []
+    if dep:
+        f = [100 * r["focal"] for r in dep]
+        for key, style in (("raw", "o-"), ("rectified", "s--")):
+            line, = ax.plot(f, [r[key]["abs_rel"] for r in dep], style, label=key)
+            ax.fill_between(f, [min(r[f"{key}_seeds"]) for r in dep], [max(r[f"{key}_seeds"]) for r in dep],
+                            color=line.get_color(), alpha=0.15)
+        ax.legend()
+    ax.set_xlabel("focal length error (%)")
+    ax.set_title("Deployment (band: seeds)")
+    for a in axes:
+        a.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(docs / "results_deployment.png", dpi=110)
+    fig.savefig(docs / "results_tables.png", dpi=100)
     plt.close(fig)
-    out["deployment"] = "results_deployment.png"
-    return out
+    return ["results_tables.png"]
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -302,248 +752,75 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "experiments" / "runs")
-    ap.add_argument("--docs", type=Path, default=ROOT / "docs")
-    ap.add_argument("--minutes-per-run", type=float, default=4.0)
-    ap.add_argument("--seed", type=int, default=0, help="seed of the synthetic data")
-    ap.add_argument("--seeds", default="0", help="comma-separated training seeds; every run trains once per seed")
+    ap.add_argument("--steps", type=int, default=500, help="training steps of every run")
+    ap.add_argument("--seeds", default="0,1", help="comma-separated training seeds; every row trains once per seed")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the rendered datasets")
     ap.add_argument("--sequences", type=int, default=5)
     ap.add_argument("--frames", type=int, default=30)
-    ap.add_argument("--skip-ablations", action="store_true")
-    ap.add_argument("--steps", type=int, default=0, help="steps per run (0: measure what fits --minutes-per-run)")
-    ap.add_argument("--runs", default="", help="comma-separated subset of runs (raw and rectified always run)")
+    ap.add_argument("--rows", default="", help=f"comma-separated subset of rows ({', '.join(P.ROWS)})")
+    ap.add_argument("--leave-one-out", action="store_true", help="also the leave-one-out ablation rows")
     ap.add_argument("--jobs", type=int, default=2, help="training runs in parallel (one process each)")
     ap.add_argument("--threads", type=int, default=1, help="torch threads per training process")
-    a = ap.parse_args()
+    ap.add_argument("--no-train", action="store_true", help="report the finished runs only")
+    ap.add_argument("--cpu-per-run", default="1000,2200",
+                    help="CPU seconds of one run (low,high) for the printed estimate (a 500-step run: 1000–2200)")
+    ap.add_argument("--out", type=Path, default=ROOT / "runs" / "reproduce")
+    ap.add_argument("--docs", type=Path, default=ROOT / "docs")
+    a = ap.parse_args(argv)
     seeds = parse_seeds(a.seeds)
-    out, docs = a.out, a.docs
-    out.mkdir(parents=True, exist_ok=True)
-    docs.mkdir(parents=True, exist_ok=True)
-    t_start = time.perf_counter()
-
-    log("synthesising the KITTI-like and fisheye datasets")
-    kitti = demo.synth_dataset(out / "kitti", "kitti", KITTI_RENDER, a.sequences, a.frames, a.seed)
-    fisheye = demo.synth_dataset(out / "fisheye", "woodscape_fv", FISHEYE_RENDER, a.sequences, a.frames, a.seed)
-    budget = 60 * a.minutes_per_run
-    import torch
-
-    torch.set_num_threads(a.threads)
-    if a.steps:
-        k_steps = f_steps = a.steps
-    else:
-        log("measuring training speed")
-        k_steps = probe_steps(kitti, out, budget, a.seed)
-        f_steps = probe_steps(fisheye, out, budget, a.seed)
-
-    plan = [("raw", kitti, k_steps, []), ("rectified", kitti, k_steps, ["data.raw=false"]),
-            ("fisheye", fisheye, f_steps, ["loss.resolution=full"]),
-            ("fisheye native", fisheye, f_steps, ["loss.resolution=native"])]
-    if not a.skip_ablations:
-        plan += [(name, kitti, k_steps, sets) for name, sets in ABLATIONS.items() if name != "full"]
-    if a.runs:
-        keep = {r.strip() for r in a.runs.split(",")} | {"raw", "rectified"}
-        plan = [p for p in plan if p[0] in keep]
-    log(f"training {len(plan)} runs × {len(seeds)} seed(s), {a.jobs} at a time, {a.threads} thread(s) each")
-    runs = run_all(plan, out, seeds, a.jobs, a.threads)
-    table1 = {
-        "raw distorted (brown_conrady), eval raw": per_seed(runs, "raw", kitti, "raw"),
-        "rectified pinhole (rectilinear), eval rectified": per_seed(runs, "rectified", kitti, "rectified"),
-    }
-    if "fisheye" in runs:
-        table1[FISHEYE_FULL] = per_seed(runs, "fisheye", fisheye, "raw")
-    if "fisheye native" in runs:
-        table1[FISHEYE_NATIVE] = per_seed(runs, "fisheye native", fisheye, "raw")
-    table2 = {"full": table1["raw distorted (brown_conrady), eval raw"]}
-    for name in ABLATIONS:
-        if name in runs:
-            table2[name] = per_seed(runs, name, kitti, "raw")
-    log("deployment: perturbed focal length")
-    pairs = [(runs["raw"][s][0], runs["rectified"][s][0]) for s in seeds]
-    deploy = deployment(kitti, out, pairs, a.seed, a.frames)
-    fov = fov_rows(kitti, fisheye)
-    pngs = plots(docs, table1, table2, deploy)
-    write_results(docs, a, seeds, table1, table2, deploy, fov, runs, k_steps, f_steps, pngs,
-                  time.perf_counter() - t_start)
-    log(f"wrote {docs / 'results.md'}")
-
-
-FISHEYE_FULL = "190° fisheye (polynomial), full-resolution loss (the paper's), eval raw distance"
-FISHEYE_NATIVE = "190° fisheye, each scale's loss at its own size (urdn's default for fisheye)"
-
-
-def _validation(runs: dict, name: str) -> list[tuple[float, float]]:
-    """(validation abs_rel, best-constant abs_rel) of run ``name``, one per seed that has both."""
-    out = []
-    for _s, (_ck, summary) in sorted(runs.get(name, {}).items()):
-        val = summary.get("validation") or {}
-        learned = (val.get("metrics") or {}).get("abs_rel")
-        const = (val.get("best_constant") or {}).get("abs_rel")
-        if learned is not None and const is not None:
-            out.append((float(learned), float(const)))
-    return out
-
-
-def _vals(pairs: list[tuple[float, float]]) -> str:
-    return ", ".join(f"{a:.3f} against {c:.3f}" for a, c in pairs)
-
-
-def _learned(pairs: list[tuple[float, float]]) -> bool:
-    return bool(pairs) and all(a < 0.8 * c for a, c in pairs)
-
-
-def reading(table1: dict, table2: dict, deploy: list[dict], runs: dict, seeds: list[int]) -> list[str]:
-    """Plain statements drawn from the numbers (regenerated with them)."""
-    n = len(seeds)
-    per = "per seed" if n > 1 else "seed"
-    out = []
-    val = _validation(runs, "raw")
-    if val:
-        out.append(f"- Learning: the raw KITTI-like run's validation abs_rel against the best constant depth (dense "
-                   f"ground truth, no median scaling), {per} {', '.join(map(str, seeds))}: {_vals(val)}"
-                   + (" — it has learned geometry." if _learned(val) else
-                      " — at this budget it has not beaten a constant for every seed; the comparisons below are "
-                      "not meaningful until it does."))
-    raw_r, rect_r = table1["raw distorted (brown_conrady), eval raw"], table1[
-        "rectified pinhole (rectilinear), eval rectified"]
-    raw, rect = mean_metrics(raw_r)["abs_rel"], mean_metrics(rect_r)["abs_rel"]
-    rel = (raw - rect) / rect
-    verdict = ("matches" if abs(rel) <= 0.10 else "is better than" if rel < 0 else "is worse than")
-    wins = sum(a <= b for a, b in zip(abs_rels(raw_r), abs_rels(rect_r), strict=True))
-    out.append(f"- Raw vs rectified: training on raw distorted frames gives abs_rel {raw:.3f}, training on the "
-               f"rectified frames {rect:.3f} ({rel:+.0%}; mean of {n} seed(s), raw at or below rectified for {wins} "
-               f"of {n}): raw {verdict} rectified here (the paper's claim: raw matches rectified). The two are "
-               "scored on different images (raw 384×128 with its full field of view, rectified 343×94 after the "
-               "crop), as in the paper.")
-    if FISHEYE_FULL in table1:
-        fish = mean_metrics(table1[FISHEYE_FULL])["abs_rel"]
-        fval = _validation(runs, "fisheye")
-        line = f"- The 190° fisheye run (distance along the ray, 40 m cap) reaches abs_rel {fish:.3f} against LiDAR"
-        if fval:
-            line += (f"; on validation {_vals(fval)} for the best constant distance"
-                     + (" — it has learned geometry." if _learned(fval) else
-                        " — with the paper's full-resolution loss not every seed beats the constant clearly "
-                        "(by 20 % on validation) at this budget. "
-                        "Why: the road within 2 m fills half the frame, and at full resolution the photometric loss "
-                        "gives no gradient towards it from a far start (`docs/fisheye_basin.md`, "
-                        "`python experiments/fisheye_basin.py`)."))
-        out.append(line + ("" if line.endswith(".") else "."))
-    if FISHEYE_NATIVE in table1:
-        nat = mean_metrics(table1[FISHEYE_NATIVE])["abs_rel"]
-        nval = _validation(runs, "fisheye native")
-        out.append("- The same fisheye run with each scale's loss computed at its own size (`loss.resolution=native`, "
-                   "Monodepth's way rather than Monodepth2's; `auto`, the default, picks it for fisheye models) "
-                   f"reaches abs_rel {nat:.3f} against LiDAR; on validation {_vals(nval)} for the best constant"
-                   + (" — it learns: the wider basin of the coarse scales reaches the near field."
-                      if _learned(nval) else
-                      " — not every seed beats the constant clearly (by 20 % on validation) either."))
-    if FISHEYE_FULL not in table1 and FISHEYE_NATIVE not in table1:
-        out.append("- The 190° fisheye runs were not part of this pass (`--runs`, `--skip-ablations`).")
-    full_r = table2.get("full")
-    full_v = abs_rels(full_r) if full_r else []
-    spread = max(full_v) - min(full_v) if len(full_v) > 1 else None
-    for k, v in table2.items():
-        if k == "full" or not full_v:
-            continue
-        d = mean_metrics(v)["abs_rel"] - float(np.mean(full_v))
-        head = f"- Ablation, {k}: abs_rel {mean_metrics(v)['abs_rel']:.3f} ({d:+.3f} vs full"
-        if spread is None:
-            out.append(head + "; one seed) — " + (
-                "worse, as the paper reports, but one seed cannot tell this from run-to-run noise." if d > 0 else
-                "not worse at this budget, unlike the paper; with one seed this may be run-to-run noise."))
-        elif abs(d) <= spread:
-            out.append(head + f"; the full model alone spans {min(full_v):.3f}–{max(full_v):.3f} over its {n} seeds) "
-                       "— within the seed-to-seed spread: no measurable effect at this budget. In the paper these "
-                       "terms gain a few percent of abs_rel; super-resolution acts on checkerboard artefacts that "
-                       "tiny 192×64 maps barely show.")
-        else:
-            out.append(head + f"; beyond the full model's seed spread of {spread:.3f}) — "
-                       + ("worse, as the paper reports." if d > 0 else "better than the full model, unlike the "
-                          "paper."))
-    if deploy:
-        ra = [r["raw"]["abs_rel"] for r in deploy]
-        rb = [r["rectified"]["abs_rel"] for r in deploy]
-        out.append(f"- Deployment: across ±5 % focal error the raw model's abs_rel spans "
-                   f"{min(ra):.3f}–{max(ra):.3f} (range {max(ra) - min(ra):.3f}); the rectify-by-nominal pipeline "
-                   f"spans {min(rb):.3f}–{max(rb):.3f} "
-                   f"(range {max(rb) - min(rb):.3f}); means over {n} seed(s). A focal error scales the image about its "
-                   "centre, so both pipelines see a zoomed scene; rectifying with a wrong calibration adds a wrong "
-                   "undistortion on top.")
-    steps = sorted({s["steps"] for by_seed in runs.values() for _ck, s in by_seed.values()})
-    out.append(f"- Budgets are tiny ({'/'.join(map(str, steps))} steps per run, {n} seed(s)): rerun with more "
-               "`--steps` and `--seeds` before drawing conclusions from differences of a few percent.")
-    return out
-
-
-def _docs_flag(docs: Path) -> str:
-    """`` --docs DIR`` for the regenerate line (relative to the repository where inside it), or nothing for
-    the default."""
-    docs = docs.resolve()
-    if docs == (ROOT / "docs").resolve():
-        return ""
+    rows = [r.strip() for r in a.rows.split(",") if r.strip()] or None
     try:
-        return f" --docs {docs.relative_to(ROOT.resolve())}"
-    except ValueError:
-        return f" --docs {docs}"
-
-
-def write_results(docs, a, seeds, table1, table2, deploy, fov, runs, k_steps, f_steps, pngs, seconds) -> None:
-    tag = ",".join(map(str, seeds))
-    head = ("| run | " + " | ".join(METRICS) + f" | abs_rel, seed {tag} |\n| --- |"
-            + " --- |" * (len(METRICS) + 1))
-    L = ["# Results: the paper's claims in miniature", "",
-         "Regenerate with `python experiments/reproduce.py "
-         + (f"--steps {a.steps}" if a.steps else f"--minutes-per-run {a.minutes_per_run:g}")
-         + f" --seed {a.seed} --seeds {tag}"
-         + (f" --runs {a.runs}" if getattr(a, "runs", "") else "")
-         + (" --skip-ablations" if getattr(a, "skip_ablations", False) else "")
-         + _docs_flag(Path(a.docs)) + "` (this file was written by it).", "",
-         f"Setup: synthetic data from `urdn synth` (seed {a.seed}; {a.sequences} sequences × {a.frames} frames, "
-         "the last sequence held out for test), the `tiny` preset (ResNet-18, batch 4, Ranger with one-cycle), "
-         f"training seeds {tag}; every KITTI-like run trains {k_steps} steps"
-         + (f" and every fisheye run {f_steps} steps " if any("fisheye" in k for k in runs) else " ")
-         + f"({a.jobs} run(s) at a time, {a.threads} CPU thread(s) each). Metrics: Eigen, "
-         "Monodepth2's protocol against the simulated 64-beam LiDAR projected through each run's own camera, "
-         "**no median scaling** (scale from odometry); each row is the mean over the seeds, and the last column "
-         "gives every seed's abs_rel. Tiny budgets: these numbers show trends, not the "
-         "paper's absolute values. Frame rates: 10 Hz KITTI-like, 30 fps fisheye (`urdn synth`'s layout defaults). "
-         f"This pass took {seconds / 60:.1f} min (finished runs are reused; each run's training time is under Runs).",
-         "",
-         "## 1. Raw distorted vs rectified vs fisheye (Table 1 analogue)", "", head]
-    L += [fmt_row(k, reps) for k, reps in table1.items()]
-    L += ["", "Share of the raw field of view that rectification crops away:", "",
-          "| camera | cropped |", "| --- | --- |"]
-    L += [f"| {k} | {v:.1%} |" for k, v in fov]
-    L += ["", "## 2. Ablation ladder on raw frames (Table 2 analogue)", "", head]
-    L += [fmt_row(k, reps) for k, reps in table2.items()]
-    L += ["", f"![tables]({pngs['tables']})", "",
-          "## 3. Deployment: focal length perturbed, with and without rectification", "",
-          "Frames of an unseen scene (seed +1000) rendered with fx, fy scaled by the factor below; dense "
-          "ground truth. The raw model sees the raw frames as they are. The rectified model sees them "
-          "rectified with the *nominal* calibration and is scored against the true depth of the point each "
-          "rectified pixel really shows. Means over the training seeds; the last two columns give every seed.", "",
-          "| focal | raw model abs_rel | raw a1 | rectified-by-nominal abs_rel | rectified a1 "
-          f"| raw abs_rel, seed {tag} | rectified abs_rel, seed {tag} |",
-          "| --- | --- | --- | --- | --- | --- | --- |"]
-    for r in deploy:
-        L.append(f"| {r['focal']:+.0%} | {r['raw']['abs_rel']:.3f} | {r['raw']['a1']:.3f} | "
-                 f"{r['rectified']['abs_rel']:.3f} | {r['rectified']['a1']:.3f} | "
-                 + " / ".join(f"{v:.3f}" for v in r["raw_seeds"]) + " | "
-                 + " / ".join(f"{v:.3f}" for v in r["rectified_seeds"]) + " |")
-    L += ["", f"![deployment]({pngs['deployment']})", "", "## Runs", "",
-          "| run | seed | steps | seconds | skipped steps |", "| --- | --- | --- | --- | --- |"]
-    for k, by_seed in runs.items():
-        for seed, (_ck, s) in sorted(by_seed.items()):
-            L.append(f"| {k} | {seed} | {s['steps']} | {s.get('seconds', 0):.0f} | {s.get('skipped_steps', 0)} |")
-    L += ["", "## Reading", "", *reading(table1, table2, deploy, runs, seeds), ""]
-    write_text_atomic(docs / "results.md", "\n".join(L) + "\n")
-    write_text_atomic(docs / "results.json", json.dumps({
-        "seeds": seeds, "data_seed": a.seed, "steps": {"kitti": k_steps, "fisheye": f_steps},
-        "table1": {k: {"mean": mean_metrics(v), "per_seed": [r["metrics"] for r in v]} for k, v in table1.items()},
-        "table2": {k: {"mean": mean_metrics(v), "per_seed": [r["metrics"] for r in v]} for k, v in table2.items()},
-        "deployment": deploy, "fov_cropped": fov}, indent=1))
+        runs = P.plan(seeds, a.steps, rows, a.leave_one_out)
+    except ValueError as e:
+        print(f"error: --rows: {e}", file=sys.stderr)
+        return 2
+    out = a.out.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    specs = P.datasets(a.seed, a.sequences, a.frames)
+    stamp = P.code_stamp()
+    c_start = cpu_seconds()
+    jobs = jobs_for(runs, specs, out, a.threads)
+    accepted = {stamp}
+    if not a.no_train:
+        old = [j for j in jobs if stale(Path(j["folder"]), j["key"], stamp)]
+        if old:
+            log(f"{len(old)} finished run(s) of other code: checking their first {VERIFY_STEPS} steps")
+            accepted |= {s for s in in_pool(_guarded(_verify_job), old, a.jobs) if s}
+    todo = [j for j in jobs if finished(Path(j["folder"]), j["key"], accepted) is None]
+    lo, hi = (float(x) for x in a.cpu_per_run.split(","))
+    log(f"plan: {len(jobs)} runs ({len(jobs) - len(todo)} finished with code stamp {stamp}, {len(todo)} to train); "
+        f"estimated CPU {len(todo) * lo / 3600:.1f}–{len(todo) * hi / 3600:.1f} h for those at {lo:.0f}–{hi:.0f} s "
+        f"each, ~{len(todo) * (lo + hi) / 2 / max(a.jobs, 1) / 3600:.1f} h wall on {a.jobs} free cores")
+    for j in todo:
+        log(f"  to train: {j['run']['row']} seed {j['run']['seed']} ({Path(j['folder']).name})")
+    trained = [] if a.no_train else [s for s in in_pool(_guarded(_train_job), todo, a.jobs) if s]
+    stamps = {*accepted, P.code_stamp(), *(s["code_stamp"] for s in trained)}
+    if len(stamps) > 1:
+        log(f"note: the training code changed during the pass (stamps {', '.join(sorted(stamps))}); each run "
+            "records the stamp its own process saw")
+    res = evaluate_pass(out, specs, jobs, stamps)
+    n_done = len(res["runs"])
+    complete = n_done == len(jobs)
+    res["pass"] = {"steps": a.steps, "seeds": seeds, "data_seed": a.seed, "sequences": a.sequences,
+                   "frames": a.frames, "jobs": a.jobs, "threads": a.threads, "code_stamp": stamp,
+                   "leave_one_out": a.leave_one_out, "rows": [r.row for r in runs],
+                   "runs_total": len(jobs), "runs_finished": n_done, "complete": complete,
+                   "cpu_seconds_train": float(sum(r["cpu_seconds"] or 0 for r in res["runs"])),
+                   "cpu_seconds_eval": cpu_seconds() - c_start}
+    docs = a.docs if complete else out
+    docs.mkdir(parents=True, exist_ok=True)
+    name = "results" if complete else "results_partial"
+    write_text_atomic(docs / f"{name}.json", json.dumps(res, indent=1, default=str) + "\n")
+    if complete:
+        plots(docs, res)
+    write_text_atomic(docs / f"{name}.md", render(res))
+    log(f"{n_done} of {len(jobs)} runs finished ({res['pass']['cpu_seconds_train'] / 3600:.2f} h CPU); "
+        f"wrote {docs / (name + '.md')}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    os.environ.setdefault("PYTHONPATH", str(ROOT))
+    sys.exit(main())

@@ -1,10 +1,11 @@
-"""experiments/reproduce.py: seeds, seed means, and the generated reading, on fabricated results."""
+"""experiments/reproduce.py: seeds, the one-calibration split, the run-reuse checks, and docs/results.md
+rendered from a fabricated results.json (every number in it comes from there)."""
 
 from __future__ import annotations
 
 import importlib.util
 import json
-from argparse import Namespace
+import sys
 from pathlib import Path
 
 import pytest
@@ -14,24 +15,11 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="module")
 def rep():
+    sys.path.insert(0, str(ROOT / "experiments"))
     spec = importlib.util.spec_from_file_location("reproduce", ROOT / "experiments" / "reproduce.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
-
-
-def report(abs_rel: float, a1: float = 0.7) -> dict:
-    m = {"abs_rel": abs_rel, "sq_rel": 2.0, "rmse": 6.0, "rmse_log": 0.35, "a1": a1, "a2": 0.85, "a3": 0.9}
-    return {"metrics": m}
-
-
-def runs_for(names: list[str], seeds: list[int], val: float = 0.25, const: float = 0.5) -> dict:
-    summary = {"steps": 500, "seconds": 100.0,
-               "validation": {"metrics": {"abs_rel": val}, "best_constant": {"abs_rel": const}}}
-    return {n: {s: (Path(f"/x/{n}/{s}.pt"), summary) for s in seeds} for n in names}
-
-
-RAW, RECT = "raw distorted (brown_conrady), eval raw", "rectified pinhole (rectilinear), eval rectified"
 
 
 def test_parse_seeds(rep):
@@ -42,69 +30,99 @@ def test_parse_seeds(rep):
         rep.parse_seeds(" , ")
 
 
-def test_seed_mean_and_row(rep):
-    reps = [report(0.30, a1=0.6), report(0.34, a1=0.8)]
-    m = rep.mean_metrics(reps)
-    assert m["abs_rel"] == pytest.approx(0.32)
-    assert m["a1"] == pytest.approx(0.7)
-    row = rep.fmt_row("full", reps)
-    assert row.startswith("| full | 0.320 | 2.000 |")
-    assert row.endswith("| 0.300 / 0.340 |")
+def test_one_calibration_lines(rep):
+    lines = ["2011_09_28/2011_09_28_drive_0001_sync 0000000003 l", "2011_09_26/2011_09_26_drive_0001_sync 0000000001 l",
+             "2011_09_26/2011_09_26_drive_0001_sync 0000000001 r", "2011_09_26/2011_09_26_drive_0002_sync 0000000004 l",
+             ""]
+    assert rep.one_calibration_lines(lines) == ["2011_09_26/2011_09_26_drive_0001_sync 0000000001 l",
+                                                "2011_09_26/2011_09_26_drive_0002_sync 0000000004 l"]
+    assert rep.one_calibration_lines([]) == []
 
 
-def test_reading_compares_ablations_with_the_seed_spread(rep):
-    seeds = [0, 1]
-    full = [report(0.30), report(0.34)]  # spread 0.04
-    t1 = {RAW: full, RECT: [report(0.36), report(0.33)]}
-    t2 = {"full": full, "no backward sequence": [report(0.40), report(0.41)],
-          "no super-resolution": [report(0.31), report(0.33)],
-          "no cross-sequence consistency": [report(0.25), report(0.26)]}
-    runs = runs_for(["raw", "rectified"], seeds)
-    text = "\n".join(rep.reading(t1, t2, [], runs, seeds))
-    assert "0.250 against 0.500, 0.250 against 0.500 — it has learned geometry" in text
-    # raw 0.320 vs rectified 0.345: -7 %, within 10 %: matches; raw wins on seed 0 only
-    assert "raw at or below rectified for 1 of 2" in text and "raw matches rectified here" in text
-    assert "no backward sequence: abs_rel 0.405 (+0.085 vs full; beyond the full model's seed spread of 0.040) " \
-           "— worse, as the paper reports." in text
-    assert "no super-resolution: abs_rel 0.320 (+0.000 vs full; the full model alone spans 0.300–0.340" in text
-    assert "within the seed-to-seed spread" in text
-    assert "no cross-sequence consistency: abs_rel 0.255 (-0.065 vs full; beyond" in text
-    assert "better than the full model, unlike the paper." in text
+def _done(folder: Path, key: str, stamp: str, **extra) -> None:
+    folder.mkdir(parents=True)
+    (folder / "done.json").write_text(json.dumps({"key": key, "code_stamp": stamp, **extra}))
 
 
-def test_reading_with_one_seed_does_not_claim_a_spread(rep):
-    t1 = {RAW: [report(0.30)], RECT: [report(0.40)]}
-    t2 = {"full": [report(0.30)], "no super-resolution": [report(0.29)]}
-    text = "\n".join(rep.reading(t1, t2, [], runs_for(["raw"], [0], val=0.45), [0]))
-    assert "has not beaten a constant for every seed" in text
-    assert "raw is better than rectified" in text
-    assert "(-0.010 vs full; one seed) — not worse at this budget" in text
-    assert "seed-to-seed spread" not in text
+def test_finished_runs_are_reused_only_with_their_key_and_a_known_code_stamp(rep, tmp_path):
+    _done(tmp_path / "a", "k1", "s1")
+    assert rep.finished(tmp_path / "a", "k1", "s1")["key"] == "k1"
+    assert rep.finished(tmp_path / "a", "k2", "s1") is None  # another config
+    assert rep.finished(tmp_path / "a", "k1", "s2") is None  # other code
+    assert rep.stale(tmp_path / "a", "k1", "s2") and not rep.stale(tmp_path / "a", "k1", "s1")
+    assert not rep.stale(tmp_path / "a", "k2", "s2") and not rep.stale(tmp_path / "none", "k1", "s1")
+    _done(tmp_path / "b", "k1", "s1", verified_stamps=["s3"])
+    assert rep.finished(tmp_path / "b", "k1", {"s3", "s9"}) is not None
 
 
-def test_write_results_tables_and_json(rep, tmp_path):
-    seeds = [0, 1]
-    full = [report(0.30), report(0.34)]
-    t1 = {RAW: full, RECT: [report(0.36), report(0.33)]}
-    t2 = {"full": full}
-    deploy = [{"focal": f, "n": 3, "raw": report(0.3)["metrics"], "rectified": report(0.35)["metrics"],
-               "raw_seeds": [0.29, 0.31], "rectified_seeds": [0.34, 0.36]} for f in rep.PERTURB]
-    runs = runs_for(["raw", "rectified"], seeds)
-    pngs = rep.plots(tmp_path, t1, t2, deploy)
-    assert all((tmp_path / p).stat().st_size > 1000 for p in pngs.values())
-    args = Namespace(steps=500, minutes_per_run=4.0, seed=0, sequences=5, frames=30, jobs=2, threads=1, docs=tmp_path)
-    rep.write_results(tmp_path, args, seeds, t1, t2, deploy, [("cam", 0.15)], runs, 500, 500, pngs, 60.0)
-    md = (tmp_path / "results.md").read_text()
-    assert f"--steps 500 --seed 0 --seeds 0,1 --docs {tmp_path.resolve()}`" in md
-    args.runs = "raw,rectified"
-    rep.write_results(tmp_path, args, seeds, t1, t2, deploy, [("cam", 0.15)], runs, 500, 500, pngs, 60.0)
-    assert f"--seeds 0,1 --runs raw,rectified --docs {tmp_path.resolve()}`" in (tmp_path / "results.md").read_text()
-    assert rep._docs_flag(ROOT / "docs") == "" and rep._docs_flag(ROOT / "docs" / "x") == " --docs docs/x"
-    assert "| abs_rel, seed 0,1 |" in md
-    assert "| +2% | 0.300 | 0.700 | 0.350 | 0.700 | 0.290 / 0.310 | 0.340 / 0.360 |" in md
-    assert "| raw | 1 | 500 | 100 | 0 |" in md
-    assert "(2 run(s) at a time, 1 CPU thread(s) each)" in md and "(500 steps per run, 2 seed(s))" in md
-    js = json.loads((tmp_path / "results.json").read_text())
-    assert js["seeds"] == [0, 1]
-    assert js["table1"][RAW]["mean"]["abs_rel"] == pytest.approx(0.32)
-    assert [r["abs_rel"] for r in js["table1"][RAW]["per_seed"]] == [0.30, 0.34]
+def test_step_losses_and_same_steps(rep, tmp_path):
+    recs = [{"step": 1, "lr": 1e-4, "photo": 0.3, "photo_bwd": 0.4, "smooth": 0.2, "consist": 1.9, "loss": 0.79,
+             "img_per_s": 3.0},
+            {"step": 2, "lr": 2e-4, "photo": 0.29, "photo_bwd": 0.4, "smooth": 0.2, "consist": 1.9, "loss": 0.78,
+             "img_per_s": 9.0},
+            {"step": 2, "val": {"metrics": {}}}, {"step": 3, "loss": 0.7}]
+    f = tmp_path / "metrics.jsonl"
+    f.write_text("\n".join(json.dumps(r) for r in recs) + "\n")
+    got = rep.step_losses(f, 2)
+    assert [r["step"] for r in got] == [1, 2] and "img_per_s" not in got[0] and got[1]["loss"] == 0.78
+    other = [dict(r) for r in got]
+    assert rep.same_steps(got, other)
+    other[1]["photo"] = 0.29000001
+    assert not rep.same_steps(got, other)
+    assert not rep.same_steps(got, got[:1])
+
+
+def _m(abs_rel: float) -> dict:
+    return {"abs_rel": abs_rel, "sq_rel": 2.0, "rmse": 6.0, "rmse_log": 0.35, "a1": 0.7, "a2": 0.85, "a3": 0.9}
+
+
+def _results() -> dict:
+    val = {"abs_rel": 0.25, "best_constant_abs_rel": 0.5}
+    t1 = {"raw": {"0": {"own": _m(0.30), "shared": _m(0.28), "validation": val},
+                  "1": {"own": _m(0.34), "shared": _m(0.30), "validation": val}},
+          "rectified": {"0": {"own": _m(0.40), "shared": _m(0.29), "validation": val},
+                        "1": {"own": _m(0.41), "shared": _m(0.31), "validation": val}}}
+    t2 = {"−BS": {"0": {"own": _m(0.40)}, "1": {"own": _m(0.41)}},
+          "−BS −SR": {"0": {"own": _m(0.40)}, "1": {"own": _m(0.42)}}}
+    floors = {v: {c: {**_m(0.015), "n_pixels": 100} for c in ("raw", "rectified")} for v in ("own", "shared")}
+    runs = [{"row": "raw", "seed": 0, "key": "abc", "steps": 500, "cpu_seconds": 1500.0, "wall_seconds": 3000.0,
+             "skipped_steps": 0}]
+    return {"pass": {"steps": 500, "seeds": [0, 1], "data_seed": 0, "sequences": 5, "frames": 30, "jobs": 2,
+                     "threads": 1, "code_stamp": "st", "runs_finished": 1, "runs_total": 18,
+                     "cpu_seconds_train": 7200.0, "cpu_seconds_eval": 60.0},
+            "runs": runs, "table1": t1, "table2": t2, "floors": floors,
+            "floors_monodepth2_defaults": {"raw": _m(0.045), "rectified": _m(0.062)}, "n_test_frames": 28,
+            "fisheye": {"fisheye": {"0": {"lidar": _m(0.46), "validation": {"abs_rel": 1.878,
+                                                                            "best_constant_abs_rel": 0.483}},
+                                    "1": {"lidar": _m(0.50), "validation": {"abs_rel": 1.5,
+                                                                            "best_constant_abs_rel": 0.483}}}},
+            "many": {}, "fov_cropped": [["cam", 0.15]]}
+
+
+def test_render_reads_every_row_against_the_seed_spread(rep):
+    md = rep.render(_results())
+    assert "--steps 500 --seeds 0,1 --seed 0`" in md
+    assert "2.00 h of training" in md and "1 runs" in md
+    # table 1: own view, raw better by 0.085 beyond the spread 0.04 (0.30/0.34 against 0.40/0.41)
+    assert "| own | 0.015 | 0.015 | 0.320; 0.300 / 0.340 | 0.405; 0.400 / 0.410 | -0.085 | 0.040 | raw better beyond " \
+           "the spread |" in md
+    assert "| shared | 0.015 | 0.015 | 0.290; 0.280 / 0.300 | 0.300; 0.290 / 0.310 | -0.010 | 0.020 | raw better, " \
+           "within the spread |" in md
+    assert "the floors are 0.045 raw and 0.062 rectified" in md and "+0.017 abs rel" in md
+    # table 2, cumulative: each row against the row above
+    assert "| −BS | 0.405 | 0.400 / 0.410 | full | +0.085 | 0.040 | reproduced |" in md
+    assert "| −BS −SR | 0.410 | 0.400 / 0.420 | −BS | +0.005 | 0.020 | not reproduced |" in md
+    assert "| −BS −SR −CSDCL | not run |" in md
+    assert "- −BS −SR against −BS: 0.410 against 0.405 (+0.005; seed spread 0.020) — within the seed spread" in md
+    # the fisheye run as measured
+    assert "1.878 against 0.483 (3.9×), 1.500 against 0.483 (3.1×): every seed is worse than the constant" in md
+    assert "| 3.89× / 3.11× |" in md
+    assert "| raw | 0 | 500 | 1500 | 3000 | 0 | `abc` |" in md
+
+
+def test_plots_write_a_png(rep, tmp_path):
+    res = _results()
+    res["deployment"] = [{"focal": f, "raw": _m(0.3), "rectified": _m(0.35), "raw_seeds": [0.29, 0.31],
+                          "rectified_seeds": [0.34, 0.36]} for f in rep.PERTURB]
+    names = rep.plots(tmp_path, res)
+    assert all((tmp_path / n).stat().st_size > 5000 for n in names)

@@ -150,13 +150,15 @@ def rect_image_shape(cam2cam: dict[str, np.ndarray], cam: str = "02") -> tuple[i
     return int(h), int(w)
 
 
-def rectified_gt(velo: np.ndarray, p_velo2im: np.ndarray, shape: tuple[int, int],
-                 index_offset: int = KITTI_INDEX_OFFSET) -> SparseDepth:
-    """Monodepth2's generate_depth_map with ``vel_depth=True`` (see module docstring).
+RECT_VALUES = ("lidar_x", "depth")
+"""What a rectified map holds: ``lidar_x`` = the LiDAR's forward x (Monodepth2's ``vel_depth=True``),
+``depth`` = the z of the point in the rectified camera's own frame (the third row of ``P_velo2im``,
+since ``P_rect = K·[I | t]`` with K's last row (0, 0, 1)): the quantity a depth network predicts."""
 
-    ``velo`` (N, 4) or (N, 3) LiDAR points; ``p_velo2im`` (3, 4); ``shape`` (H, W);
-    ``index_offset`` −1 for Monodepth2's rounding (the default), 0 for urdn's pixel centres.
-    """
+
+def _rect_project(velo: np.ndarray, p_velo2im: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(u, v, z, lidar x, kept) of the points with LiDAR ``x >= 0``: pixel coordinates through ``p_velo2im``
+    (3, 4), camera z (the homogeneous denominator), forward x, and the (N,) bool mask of kept points."""
     velo = np.asarray(velo)
     keep = velo[:, 0] >= 0
     # column-wise float64 arithmetic: an (N, 3) @ (3, 3) matmul is ~30x slower for skinny inputs
@@ -168,7 +170,21 @@ def rectified_gt(velo: np.ndarray, p_velo2im: np.ndarray, shape: tuple[int, int]
     with np.errstate(divide="ignore", invalid="ignore"):
         u = num_u / den
         v = num_v / den
-    return _to_pixels(u, v, x, shape, index_offset)
+    return u, v, den, x, keep
+
+
+def rectified_gt(velo: np.ndarray, p_velo2im: np.ndarray, shape: tuple[int, int],
+                 index_offset: int = KITTI_INDEX_OFFSET, value: str = "lidar_x") -> SparseDepth:
+    """Monodepth2's generate_depth_map with ``vel_depth=True`` (see module docstring).
+
+    ``velo`` (N, 4) or (N, 3) LiDAR points; ``p_velo2im`` (3, 4); ``shape`` (H, W);
+    ``index_offset`` −1 for Monodepth2's rounding (the default), 0 for urdn's pixel centres;
+    ``value`` one of ``RECT_VALUES`` (``lidar_x``, Monodepth2's, is the default).
+    """
+    if value not in RECT_VALUES:
+        raise ValueError(f"value must be one of {', '.join(RECT_VALUES)}, got {value!r}")
+    u, v, den, x, _keep = _rect_project(velo, p_velo2im)
+    return _to_pixels(u, v, x if value == "lidar_x" else den, shape, index_offset)
 
 
 def raw_gt(velo: np.ndarray, cam_from_velo: np.ndarray, camera, value: str = "depth",
@@ -214,3 +230,89 @@ def read_depth_npy(path: str | Path) -> SparseDepth:
     if arr.ndim != 2:
         raise UserError(f"dense ground truth must be (H, W), got shape {arr.shape}", path)
     return SparseDepth.from_dense(arr)
+
+
+def _pixel_winners(u: np.ndarray, v: np.ndarray, value: np.ndarray, shape: tuple[int, int],
+                   index_offset: int) -> tuple[np.ndarray, np.ndarray]:
+    """The points that ``_to_pixels`` keeps: (ids (K,) into the inputs, flat pixels (K,)).
+
+    ``u``, ``v``, ``value`` (N,); a pixel keeps its smallest value (negative counted as 0, as in
+    Monodepth2), and only when it is positive.
+    """
+    h, w = shape
+    with np.errstate(invalid="ignore"):
+        ui = np.round(u) + index_offset
+        vi = np.round(v) + index_offset
+        ok = (ui >= 0) & (vi >= 0) & (ui < w) & (vi < h)
+    ids = np.flatnonzero(ok)
+    flat = vi[ok].astype(np.int64) * w + ui[ok].astype(np.int64)
+    val = np.maximum(np.asarray(value, np.float64)[ok], 0.0)
+    order = np.lexsort((val, flat))  # by pixel, nearest first
+    flat, val, ids = flat[order], val[order], ids[order]
+    first = np.ones(flat.shape, bool)
+    first[1:] = flat[1:] != flat[:-1]
+    pos = first & (val > 0)
+    return ids[pos], flat[pos]
+
+
+def _in_window(flat: np.ndarray, shape: tuple[int, int], window: tuple[int, int, int, int] | None) -> np.ndarray:
+    """(K,) bool: flat pixels of an (H, W) image inside ``window`` (row0, row1, col0, col1), all when None."""
+    if window is None:
+        return np.ones(flat.shape, bool)
+    r, c = flat // shape[1], flat % shape[1]
+    return (r >= window[0]) & (r < window[1]) & (c >= window[2]) & (c < window[3])
+
+
+def shared_gt(velo: np.ndarray, cam_from_velo: np.ndarray, camera, p_velo2im: np.ndarray,
+              rect_shape: tuple[int, int], index_offset: int = 0, crop: str | None = None,
+              min_depth: float = 1e-3, max_depth: float = 80.0) -> tuple[SparseDepth, SparseDepth]:
+    """The LiDAR points that both the raw and the rectified camera see, as one map per camera.
+
+    ``velo`` (N, 4) or (N, 3); ``cam_from_velo`` (4, 4) LiDAR -> raw camera and ``camera`` (any
+    non-wide ``Camera`` at its native size); ``p_velo2im`` (3, 4) and ``rect_shape`` (H, W) of the
+    rectified camera. A point is kept when it is its pixel's nearest in *both* images
+    (``index_offset`` as ``raw_gt``), inside both images' evaluation windows (``crop``: ``"garg"`` or
+    None) and inside (min_depth, max_depth) in both cameras. Values are camera z in each camera's own
+    frame. Returns (raw map at (camera.height, camera.width), rectified map at ``rect_shape``), which
+    hold the same physical points; score them with ``Protocol(crop=None)`` (the crop is applied here).
+    """
+    from .protocol import crop_bounds
+
+    pts = np.asarray(velo)[:, :3].astype(np.float64)
+    t = np.asarray(cam_from_velo, np.float64)
+    xyz = pts @ t[:3, :3].T + t[:3, 3]
+    n = len(pts)
+    raw_ok = xyz[:, 2] > 0
+    uv = np.full((n, 2), np.nan)
+    uv_ok, valid = camera.project(xyz[raw_ok])
+    sub = np.flatnonzero(raw_ok)
+    uv[sub[valid]] = uv_ok[valid]
+    raw_z = np.where(np.isfinite(uv[:, 0]), xyz[:, 2], -1.0)
+    raw_shape = (camera.height, camera.width)
+    ids_a, flat_a = _pixel_winners(uv[:, 0], uv[:, 1], raw_z, raw_shape, index_offset)
+
+    u, v, den, _x, keep = _rect_project(pts, p_velo2im)
+    kept = np.flatnonzero(keep)
+    ids_b, flat_b = _pixel_winners(u, v, den, rect_shape, index_offset)
+    ids_b = kept[ids_b]
+    rect_z = np.full(n, -1.0)
+    rect_z[kept] = den
+
+    def window(shape):
+        return crop_bounds(shape) if crop == "garg" else None
+
+    sel_a = _in_window(flat_a, raw_shape, window(raw_shape))
+    sel_b = _in_window(flat_b, rect_shape, window(rect_shape))
+    pix_a = dict(zip(ids_a[sel_a].tolist(), flat_a[sel_a].tolist(), strict=True))
+    pix_b = dict(zip(ids_b[sel_b].tolist(), flat_b[sel_b].tolist(), strict=True))
+    both = np.array(sorted(set(pix_a) & set(pix_b)), np.int64)
+    if both.size:
+        za, zb = raw_z[both], rect_z[both]
+        both = both[(za > min_depth) & (za < max_depth) & (zb > min_depth) & (zb < max_depth)]
+
+    def as_map(pix: dict, z: np.ndarray, shape) -> SparseDepth:
+        flat = np.array([pix[i] for i in both.tolist()], np.int64)
+        order = np.argsort(flat)
+        return SparseDepth(shape, flat[order], z[both][order].astype(np.float32))
+
+    return as_map(pix_a, raw_z, raw_shape), as_map(pix_b, rect_z, rect_shape)

@@ -1,0 +1,166 @@
+"""The run list of ``experiments/reproduce.py``: datasets, rows, seeds, the order they train in, and the
+key that identifies a finished run (its full resolved config, its dataset, and a stamp of the code that
+affects training).
+
+Pure functions over frozen specs; nothing here trains or renders.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+
+def repo_root(start: Path) -> Path:
+    """The first folder at or above ``start`` that holds the ``urdn_cli`` package (the pass can run from
+    a copy of these scripts, e.g. under ``runs/``, and still stamps the checkout's code)."""
+    for d in (start, *start.parents):
+        if (d / "urdn_cli" / "__init__.py").is_file():
+            return d
+    return start.parent
+
+
+ROOT = repo_root(Path(__file__).resolve().parent)
+
+KITTI_RENDER = (384, 128)
+FISHEYE_RENDER = (256, 192)
+TRAIN_SIZE = (224, 64)
+"""Raw and rectified train at the same size, 224×64 = 14336 pixels each (the raw 384×128 frames and the
+rectified 343×94 ones are both resized to it), instead of each camera's own aspect (192×64 against
+224×64)."""
+
+BS, SR, CS = ("ablation.backward_sequence=false", "ablation.super_resolution=false",
+              "ablation.cross_sequence=false")
+CUMULATIVE = (("full", ()), ("−BS", (BS,)), ("−BS −SR", (BS, SR)), ("−BS −SR −CSDCL", (BS, SR, CS)))
+"""The paper's Table 2: each row removes one more term (BS backward sequence, SR super-resolution,
+CSDCL cross-sequence depth consistency loss)."""
+LEAVE_ONE_OUT = (("no backward sequence", (BS,)), ("no super-resolution", (SR,)),
+                 ("no cross-sequence consistency", (CS,)))
+
+ONE_CALIBRATION_SPLIT = "one_calibration"
+"""Split written into the many-calibrations dataset: the lines of its first date's camera 02 only."""
+
+
+@dataclass(frozen=True)
+class DataSpec:
+    """A synthetic dataset of the pass (``urdn synth`` options)."""
+
+    name: str
+    preset: str  # urdn synth --camera
+    size: tuple[int, int]
+    sequences: int
+    frames: int
+    seed: int
+    dates: int = 1
+    stereo: bool = False
+    lidar_step: float = 0.72
+
+    def folder(self, out: Path) -> Path:
+        return Path(out) / "data" / self.name
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run: a table row trained with one seed.
+
+    ``row``: the row's id; ``data``: a ``DataSpec`` name; ``sets``: ``--set`` items on top of the
+    ``tiny`` preset (the seed and the step count are added by ``settings``)."""
+
+    row: str
+    data: str
+    sets: tuple[str, ...]
+    seed: int
+    steps: int
+    split: str = "eigen"
+    table: str = field(default="", compare=False)
+
+    def settings(self) -> list[str]:
+        """Every ``--set`` item of the run (paths excluded: they are the pass's own)."""
+        # log_every=1: metrics.jsonl holds every step's losses, so a later pass can check that new code
+        # still trains a finished run's first steps bit for bit
+        return [f"optim.max_steps={self.steps}", f"run.seed={self.seed}", "run.sample_every=100000", "run.log_every=1",
+                f"data.split={self.split}", *self.sets]
+
+
+def datasets(data_seed: int = 0, sequences: int = 5, frames: int = 30) -> dict[str, DataSpec]:
+    """The pass's datasets by name."""
+    specs = [DataSpec("kitti", "kitti", KITTI_RENDER, sequences, frames, data_seed),
+             DataSpec("fisheye", "woodscape_fv", FISHEYE_RENDER, sequences, frames, data_seed),
+             # many_calibrations.py's dataset: 3 dates × cameras 02 and 03, 4 drives per date
+             DataSpec("many", "kitti", KITTI_RENDER, 4, 20, data_seed, dates=3, stereo=True, lidar_step=0.18)]
+    return {s.name: s for s in specs}
+
+
+SIZE = f"data.size={TRAIN_SIZE[0]}x{TRAIN_SIZE[1]}"
+ROWS: dict[str, tuple[str, str, tuple[str, ...], str]] = {
+    # row id: (table, dataset, sets, split)
+    "raw": ("table1", "kitti", (SIZE,), "eigen"),
+    "rectified": ("table1", "kitti", (SIZE, "data.raw=false"), "eigen"),
+    **{name: ("table2", "kitti", (SIZE, *sets), "eigen") for name, sets in CUMULATIVE if name != "full"},
+    "fisheye": ("fisheye", "fisheye", ("loss.resolution=full",), "eigen"),
+    "fisheye native": ("fisheye", "fisheye", ("loss.resolution=native",), "eigen"),
+    "six calibrations": ("many", "many", (SIZE,), "eigen"),
+    "one calibration": ("many", "many", (SIZE,), ONE_CALIBRATION_SPLIT),
+    **{name: ("leave_one_out", "kitti", (SIZE, *sets), "eigen") for name, sets in LEAVE_ONE_OUT},
+}
+"""Every row the pass can train. Table 2's ``full`` row is the ``raw`` run."""
+
+PRIORITY = (("raw", "rectified"), ("−BS",), ("−BS −SR",), ("−BS −SR −CSDCL",), ("fisheye",),
+            ("six calibrations", "one calibration"), ("fisheye native",),
+            ("no backward sequence",), ("no super-resolution",), ("no cross-sequence consistency",))
+"""Training order: groups first to last; inside a group seed by seed (so that both seeds of the
+most informative rows, raw and rectified like for like, finish first)."""
+
+
+def cumulative_rows() -> list[tuple[str, str]]:
+    """Table 2 as the paper has it: (label, run row) — ``full`` is the raw run."""
+    return [(name, "raw" if name == "full" else name) for name, _sets in CUMULATIVE]
+
+
+def plan(seeds: list[int], steps: int, rows: list[str] | None = None, leave_one_out: bool = False) -> list[RunSpec]:
+    """Every run of the pass in training order. ``rows``: a subset of ``ROWS`` (default: all but the
+    leave-one-out rows, which ``leave_one_out`` adds)."""
+    if rows is None:
+        rows = [r for r, v in ROWS.items() if v[0] != "leave_one_out" or leave_one_out]
+    unknown = [r for r in rows if r not in ROWS]
+    if unknown:
+        raise ValueError(f"unknown row(s) {', '.join(unknown)}; the rows are {', '.join(ROWS)}")
+    out = []
+    for group in PRIORITY:
+        for seed in sorted(seeds):
+            for r in group:
+                if r in rows:
+                    table, data, sets, split = ROWS[r]
+                    out.append(RunSpec(r, data, sets, seed, steps, split, table))
+    return out
+
+
+def code_stamp(root: Path = ROOT) -> str:
+    """sha256 (16 hex) of every source file that can change what a training run computes: the package
+    less its command line (``cli/``), its evaluation (``evaluate/``) and the demo driver."""
+    pkg = Path(root) / "urdn_cli"
+    h = hashlib.sha256()
+    for p in sorted(pkg.rglob("*.py")):
+        rel = p.relative_to(pkg).as_posix()
+        if rel.startswith(("cli/", "evaluate/")) or rel in ("demo.py", "workspace.py"):
+            continue
+        h.update(rel.encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def run_key(config: dict, data: DataSpec) -> str:
+    """sha256 (16 hex) of a run's resolved config (``TrainConfig.to_dict()``, its folder paths left out)
+    and its dataset's options."""
+    cfg = json.loads(json.dumps(config, default=str))
+    for k in ("root", "luts"):
+        cfg.get("data", {}).pop(k, None)
+    blob = json.dumps({"config": cfg, "data": asdict(data)}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def run_folder(out: Path, run: RunSpec, key: str) -> Path:
+    """``OUT/train/<row>-s<seed>-<key>``: a changed config trains in a new folder."""
+    slug = "".join(c if c.isalnum() else "_" for c in run.row).strip("_") or "run"
+    return Path(out) / "train" / f"{slug}-s{run.seed}-{key}"
