@@ -1,11 +1,13 @@
-"""End to end, as a user runs it: synth → lut bake → train → predict → eval, through the CLI."""
+"""End to end, as a user runs it: synth → lut bake → train (on that table) → predict → eval, through the CLI."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 
 import numpy as np
 import pytest
+import tomllib
 from typer.testing import CliRunner
 
 from urdn_cli.cli.main import app
@@ -31,11 +33,15 @@ def test_synth_bake_train_predict_eval(tmp_path):
     run_dir = tmp_path / "run"
     res = run("train", "--preset", "tiny", "--data", data, "--run-dir", run_dir, "--quiet", "--json",
               "--set", "data.size=96x32", "--set", "optim.max_steps=6", "--set", "optim.batch_size=2",
-              "--set", f"data.luts={tmp_path / 'luts'}", "--set", "run.validate=false")
+              "--set", f"data.luts={tmp_path / 'luts'}", "--set", f"data.lut={lut}", "--set", "run.validate=false")
     summary = json.loads(res.stdout)
     ckpt = run_dir / "checkpoints" / "last.pt"
     assert summary["steps"] == 6 and ckpt.is_file()
-    assert (run_dir / "config.toml").is_file() and (run_dir / "metrics.jsonl").is_file()
+    assert (run_dir / "metrics.jsonl").is_file()
+    # the run trained on exactly the table baked above: config.toml names it by path and content
+    resolved = tomllib.loads((run_dir / "config.toml").read_text())["resolved"]
+    assert resolved["tables"] == [{"path": str(lut), "sha256": hashlib.sha256(lut.read_bytes()).hexdigest()}]
+    assert not (tmp_path / "luts").exists()  # and baked none of its own
     frames = sorted((data / "2011_09_26").glob("*_extract/image_02/data/*.png"))[:2]
     out = tmp_path / "pred"
     run("predict", "--checkpoint", ckpt, *frames, "--out", out)

@@ -73,8 +73,8 @@ def train(
 ) -> None:
     r"""Train the depth and pose networks on raw distorted (or fisheye) video.
 
-    Config sections and keys: \[data] root calib camera split size raw augment min_speed luts cache
-    workers; \[model] encoder_layers pretrained (imagenet | PATH) pose_pretrained output min_depth
+    Config sections and keys: \[data] root calib camera split size raw augment min_speed luts lut
+    cache workers; \[model] encoder_layers pretrained (imagenet | PATH) pose_pretrained output min_depth
     max_depth; \[loss] ssim_weight smoothness
     consistency percentile num_scales; \[ablation] backward_sequence super_resolution cross_sequence
     automask clipping; \[optim] lr batch_size epochs max_steps weight_decay lookahead_k lookahead_alpha

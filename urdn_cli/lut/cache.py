@@ -105,18 +105,23 @@ def _usable(path: Path, camera: Camera, size: tuple[int, int], scales: int) -> L
 
 
 def get_or_bake(camera: Camera, size: Sequence[int], scales: int = 4,
-                folder: str | Path = "luts") -> Lut:
+                folder: str | Path = "luts", table: str | Path | None = None) -> Lut:
     """The table of ``camera`` at ``size`` (W, H) with at least ``scales`` scales.
 
-    The user's table ``default_path`` when it exists (UserError with the rebake command when it
-    does not fit); else training's own content-keyed ``auto_path`` table, baked (no crop) under its
-    lock when missing or unusable. ``camera`` may be the calibration at its own size or the training
-    camera at ``size`` (then a user's table baked with a crop is accepted too).
+    ``table`` (a file the user named, ``data.lut``) when given: that one or UserError (missing, or
+    it does not fit). Else the user's table ``default_path`` when it exists (UserError with the
+    rebake command when it does not fit); else training's own content-keyed ``auto_path`` table,
+    baked (no crop) under its lock when missing or unusable. ``camera`` may be the calibration at its
+    own size or the training camera at ``size`` (then a user's table baked with a crop is accepted too).
     """
     size = check_side(size, "training size")
     problem = divisibility_problem(size, scales)
     if problem is not None:
         raise UserError(f"cannot bake the ray table: {problem}")
+    if table is not None:
+        if not Path(table).is_file():
+            raise UserError("data.lut: no such table (bake it with `urdn lut bake --out` first)", table)
+        return _user_table(camera, size, scales, Path(table))
     user = default_path(camera, size, folder)
     if user.exists():
         return _user_table(camera, size, scales, user)

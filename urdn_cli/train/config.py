@@ -39,6 +39,9 @@ class DataConfig:
     augment: bool = True
     min_speed: float = 0.5
     luts: str = "luts"
+    #: a table baked by `urdn lut bake` to train on (it must fit the training camera and size); "": the
+    #: user's table at luts/<camera name>_<W>x<H>.h5 when there is one, else training's own (lut/cache.py)
+    lut: str = ""
     cache: bool = False  # keep decoded samples in memory (only when augment is off: items are then fixed)
     crop: str = "default"  # WoodScape car-body crops: default (OmniDet's, 1280x966 images), none, or boxes
     workers: int = -1  # DataLoader worker processes; -1: from the core count (train/loader.py); 0: in-process
@@ -343,9 +346,11 @@ def build(
         raise ConfigError(f"unknown preset {name!r} (known: {', '.join(PRESETS)})", config_file)
     cfg = preset(name)
     ws = workspace or {}
+    wsd = ws.get("workspace", {}) or {}
+    if ws.get("_path"):  # the tables folder `urdn lut bake` writes to: [workspace].luts, else luts/ beside urdn.toml
+        apply(cfg, {"data": {"luts": str(wsd.get("luts") or Path(ws["_path"]).parent / "luts")}}, str(ws["_path"]))
     if ws.get("train"):
         apply(cfg, _flat_or_nested(ws["train"]), str(ws.get("_path", "urdn.toml")))
-    wsd = ws.get("workspace", {}) or {}
     for key, section in (("data", "data"), ("calib", "data"), ("camera", "data"), ("size", "data")):
         if wsd.get(key) not in (None, ""):
             target = "root" if key == "data" else key

@@ -226,7 +226,8 @@ class Trainer:
         native = self.loss_resolution == "native"
         # every scale's own rays when each scale is scored at its own size (loss.resolution = native)
         scales = self.cfg.loss.num_scales if native else 1
-        self.bank = TableBank.build(self.data.cameras, self.size, scales, Path(self.cfg.data.luts), self.device)
+        self.bank = TableBank.build(self.data.cameras, self.size, scales, Path(self.cfg.data.luts), self.device,
+                                    table=Path(self.cfg.data.lut) if self.cfg.data.lut else None)
         self.geoms = self.bank.geoms[0]
         return self.geoms[0]
 
@@ -269,6 +270,8 @@ class Trainer:
             "device": str(self.device),
             "amp_bf16": self.use_amp,
             "channels_last": self.channels_last,
+            # the ray table of each calibration, by file and content (once the run has built them)
+            **({"tables": self.bank.files()} if getattr(self, "bank", None) is not None else {}),
         }
 
     # ----- checkpoints -----
