@@ -79,11 +79,23 @@ class Triplets(torch.utils.data.Dataset):
 class UrdnTriplets(Triplets):
     def __getitem__(self, k: int) -> dict:
         color = torch.from_numpy(np.stack([load_image(p, DST) for p in self.frames(k)]))
-        return {"color": color, "color_aug": augment.monodepth2_jitter(color)}
+        return {"color": color, "color_aug": augment.monodepth2_jitter(color), "index": k}
 
 
 class Md2Triplets(Triplets):
-    """Monodepth2's ``MonoDataset.__getitem__`` + ``preprocess`` with torchvision emulated in PIL."""
+    """Monodepth2's ``MonoDataset.__getitem__`` + ``preprocess`` (``datasets/mono_dataset.py``,
+    ``KITTIDataset.get_color``) with torchvision emulated in PIL, step for step:
+
+    - the two draws (colour augmentation, flip: each p = 0.5); every frame ``pil_loader``-ed
+      (``Image.open(...).convert("RGB")``) and flipped left-right when drawn;
+    - ``K`` and ``pinv(K)`` at every scale;
+    - scale s resized (LANCZOS, ``Image.ANTIALIAS``) from scale s − 1, the native image being −1;
+    - every image, the native one included, ``to_tensor``-ed and jittered-then-``to_tensor``-ed (the
+      same ``ColorJitter`` draw for all); the native ones then deleted;
+    - one tensor per (frame, scale) key, stacked by the collate function.
+    """
+
+    K = np.array([[0.58, 0, 0.5, 0], [0, 1.92, 0.5, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float32)
 
     def __init__(self, paths, n, scales: int = 4):
         super().__init__(paths, n)
@@ -92,19 +104,32 @@ class Md2Triplets(Triplets):
     def __getitem__(self, k: int) -> dict:
         from PIL import Image
 
-        do_aug = random.random() > 0.5
-        jitter = _pil_jitter_params() if do_aug else None
-        out = {}
+        inputs: dict = {}
+        do_color_aug = random.random() > 0.5
+        do_flip = random.random() > 0.5
         for j, p in enumerate(self.frames(k)):
             with open(p, "rb") as f, Image.open(f) as img:
                 im = img.convert("RGB")
-            for s in range(self.scales):  # Monodepth2 resizes each scale from the one before
-                im = im.resize((DST[0] // 2**s, DST[1] // 2**s), Image.LANCZOS)
-                out[("color", j, s)] = _to_tensor(im)
-                out[("color_aug", j, s)] = _to_tensor(_pil_jitter(im, jitter) if jitter else im)
-        return {"color": torch.stack([out[("color", j, 0)] for j in range(3)]),
-                "color_aug": torch.stack([out[("color_aug", j, 0)] for j in range(3)]),
-                **{f"s{s}": torch.stack([out[("color_aug", j, s)] for j in range(3)]) for s in range(1, self.scales)}}
+            inputs[("color", j, -1)] = im.transpose(Image.FLIP_LEFT_RIGHT) if do_flip else im
+        for s in range(self.scales):
+            K = self.K.copy()
+            K[0, :] *= DST[0] // 2**s
+            K[1, :] *= DST[1] // 2**s
+            inputs[("K", s)] = torch.from_numpy(K)
+            inputs[("inv_K", s)] = torch.from_numpy(np.linalg.pinv(K))
+        jitter = _pil_jitter_params() if do_color_aug else None
+        for j in range(3):
+            for s in range(self.scales):
+                inputs[("color", j, s)] = inputs[("color", j, s - 1)].resize((DST[0] // 2**s, DST[1] // 2**s),
+                                                                             Image.LANCZOS)
+        for key in [key for key in inputs if key[0] == "color"]:
+            im = inputs[key]
+            inputs[key] = _to_tensor(im)
+            inputs[("color_aug", *key[1:])] = _to_tensor(_pil_jitter(im, jitter) if jitter else im)
+        for j in range(3):
+            del inputs[("color", j, -1)], inputs[("color_aug", j, -1)]
+        inputs["index"] = k  # (for counting)
+        return inputs
 
 
 def _to_tensor(im) -> torch.Tensor:
@@ -114,10 +139,13 @@ def _to_tensor(im) -> torch.Tensor:
 
 
 def _pil_jitter_params():
-    """torchvision ``ColorJitter.get_params`` with Monodepth2's (0.2, 0.2, 0.2, 0.1)."""
-    order = list(torch.randperm(4).tolist())
-    return order, [random.uniform(0.8, 1.2), random.uniform(0.8, 1.2), random.uniform(0.8, 1.2),
-                   random.uniform(-0.1, 0.1)]
+    """torchvision 0.2's ``ColorJitter.get_params(0.2, 0.2, 0.2, 0.1)`` (Monodepth2's pinned version):
+    the four factors drawn in order, then the operations shuffled."""
+    factors = [random.uniform(0.8, 1.2), random.uniform(0.8, 1.2), random.uniform(0.8, 1.2),
+               random.uniform(-0.1, 0.1)]
+    order = [0, 1, 2, 3]
+    random.shuffle(order)
+    return order, factors
 
 
 def _pil_jitter(im, params):
@@ -144,7 +172,7 @@ def one_epoch(loader: TrainLoader, epoch: int) -> float:
     t = time.perf_counter()
     n = 0
     for b in loader.epoch(epoch):
-        n += b["color"].shape[0]
+        n += len(b["index"])
     return n / (time.perf_counter() - t)
 
 

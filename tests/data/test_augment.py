@@ -67,3 +67,31 @@ def test_fast_hue_equals_the_tensor_formulas():
         hsv = A.rgb_to_hsv(x.double())  # the tensor formulas (float64), checked against colorsys above
         ref = A.hsv_to_rgb(torch.stack([(hsv[:, 0] + f) % 1.0, hsv[:, 1], hsv[:, 2]], 1))
         torch.testing.assert_close(fast.double(), ref, rtol=0, atol=2e-6)
+
+
+def test_cpu_fast_path_is_bit_identical_to_the_operations_one_by_one():
+    # apply() on CPU float32 frames works in place in one buffer: the floats must be exactly adjust()'s
+    g = torch.Generator().manual_seed(3)
+    frames = [torch.rand(3, 3, 24, 40, generator=g), torch.randint(0, 256, (2, 3, 7, 13), generator=g).float() / 255]
+    frames[0][:, :, :4] = 0.5  # grey pixels (hue and saturation 0)
+    frames[0][:, 0, 4:8] = 1.0  # saturated red: hue wraps around 0
+    draws = 0
+    for seed in range(40):
+        p = A.draw(torch.Generator().manual_seed(seed))
+        if p is None:
+            continue
+        draws += 1
+        for x in frames:
+            before = x.clone()
+            ref = x
+            for op in p[0]:
+                ref = A.adjust(ref, op, p[1][op])
+            out = A.apply(x, p)
+            assert torch.equal(out, ref), (seed, p)
+            assert torch.equal(x, before)  # the input is left alone
+            assert out.data_ptr() != x.data_ptr()
+    assert draws > 10
+    # the order matters (a check that the comparison can fail)
+    x = frames[0]
+    f = [1.2, 0.8, 1.2, 0.1]
+    assert not torch.equal(A.apply(x, ([0, 1, 2, 3], f)), A.apply(x, ([3, 2, 1, 0], f)))

@@ -62,30 +62,66 @@ def adjust(x: torch.Tensor, op: int, f: float) -> torch.Tensor:
     if op == 2:
         return (f * x + (1 - f) * grey(x)).clamp(0, 1)
     if x.device.type == "cpu" and x.dtype == torch.float32:
-        return _hue_cv2(x, f)
+        return _hue_cv2(x, f, torch.empty_like(x))
     hsv = rgb_to_hsv(x)
     hsv = torch.stack([(hsv[..., 0, :, :] + f) % 1.0, hsv[..., 1, :, :], hsv[..., 2, :, :]], -3)
     return hsv_to_rgb(hsv)
 
 
-def _hue_cv2(x: torch.Tensor, f: float) -> torch.Tensor:
+def _hue_cv2(x: torch.Tensor, f: float, out: torch.Tensor) -> torch.Tensor:
     """The hue shift through OpenCV's float32 HSV conversion (the same formulas, H in degrees; about
-    twenty times faster than the tensor version on a CPU): ``(..., 3, H, W)`` float32."""
+    twenty times faster than the tensor version on a CPU): ``(..., 3, H, W)`` float32 into ``out``
+    (same shape; may be ``x``), which is returned."""
     import cv2
     import numpy as np
 
-    flat = x.reshape(-1, *x.shape[-3:])
-    out = torch.empty_like(flat)
-    shift = 360.0 * f
+    flat, dst = x.reshape(-1, *x.shape[-3:]), out.view(-1, *out.shape[-3:])
+    shift = np.float32(360.0 * f)
     for i in range(flat.shape[0]):
-        hsv = cv2.cvtColor(np.ascontiguousarray(flat[i].permute(1, 2, 0).numpy()), cv2.COLOR_RGB2HSV)
-        h, sat, val = cv2.split(hsv)
+        planes = flat[i].contiguous().numpy()
+        hsv = cv2.cvtColor(cv2.merge(list(planes)), cv2.COLOR_RGB2HSV)  # merge: CHW -> HWC
+        h = hsv[..., 0]  # a view: no split / merge copies
         h += shift
-        h[h >= 360.0] -= 360.0
-        h[h < 0.0] += 360.0
-        rgb = cv2.cvtColor(cv2.merge([h, sat, val]), cv2.COLOR_HSV2RGB)
-        out[i] = torch.from_numpy(rgb).permute(2, 0, 1)
-    return out.reshape(x.shape).clamp_(0, 1)
+        np.subtract(h, np.float32(360.0), out=h, where=h >= 360.0)
+        np.add(h, np.float32(360.0), out=h, where=h < 0.0)
+        rgb = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+        if dst[i].is_contiguous():
+            cv2.split(rgb, list(dst[i].numpy()))  # HWC -> CHW, straight into the output
+        else:
+            dst[i].copy_(torch.from_numpy(rgb).permute(2, 0, 1))
+    return out.clamp_(0, 1)
+
+
+def _grey_into(x: torch.Tensor, tmp: torch.Tensor) -> torch.Tensor:
+    """``grey(x)`` with the same float operations in the same order, in fewer passes: ``x (F, 3, H, W)``
+    -> a new ``(F, 1, H, W)``; ``tmp (F, H, W)`` scratch."""
+    g = torch.mul(x[:, 0], 0.2989)
+    g += torch.mul(x[:, 1], 0.587, out=tmp)
+    g += torch.mul(x[:, 2], 0.114, out=tmp)
+    return g.unsqueeze(-3)
+
+
+def _apply_cpu(frames: torch.Tensor, order: list[int], factors: list[float]) -> torch.Tensor:
+    """``apply`` for CPU float32 ``(F, 3, H, W)`` frames: each operation's float arithmetic exactly as
+    ``adjust`` does it (bit-identical results), written into one output buffer in place instead of a
+    new tensor per elementary operation (the time is memory traffic and fresh pages)."""
+    y = torch.empty_like(frames)
+    tmp = torch.empty(frames.shape[:1] + frames.shape[2:], dtype=frames.dtype)
+    src = frames
+    for op in order:
+        f = factors[op]
+        if op == 0:
+            torch.mul(src, f, out=y).clamp_(0, 1)
+        elif op == 1:
+            mean = _grey_into(src, tmp).mean((-3, -2, -1), keepdim=True)
+            torch.mul(src, f, out=y).add_((1 - f) * mean).clamp_(0, 1)
+        elif op == 2:
+            g = _grey_into(src, tmp).mul_(1 - f)
+            torch.mul(src, f, out=y).add_(g).clamp_(0, 1)
+        else:
+            _hue_cv2(src, f, y)
+        src = y
+    return y
 
 
 def draw(gen: torch.Generator | None = None) -> tuple[list[int], list[float]] | None:
@@ -106,6 +142,8 @@ def apply(frames: torch.Tensor, params: tuple[list[int], list[float]] | None) ->
     if params is None:
         return frames.clone()
     order, factors = params
+    if frames.device.type == "cpu" and frames.dtype == torch.float32 and frames.dim() == 4:
+        return _apply_cpu(frames.contiguous(), order, factors)
     x = frames
     for op in order:
         x = adjust(x, op, factors[op])
