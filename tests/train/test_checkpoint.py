@@ -1,6 +1,7 @@
 """Checkpoints (``urdn_cli.nets.checkpoint``): plain data only, read with ``weights_only=True``; a pickle
 payload runs nowhere (predict, eval, train --resume) and creates no file; ``model.pt``; resume checks
-before it writes and knows a run by its camera's content; an interrupted epoch file is rewritten."""
+before it writes and knows a run by its camera's content; an interrupted epoch file is rewritten.
+Only the schema test trains (slow); the others read the trainer's checkpoint of untrained networks."""
 
 from __future__ import annotations
 
@@ -61,10 +62,28 @@ class Payload:
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
+def trained(tmp_path_factory):
     """A finished 4-step run (epoch 1 of 3 steps, then 1 step): last.pt, model.pt, epoch_001.pt."""
     tmp = tmp_path_factory.mktemp("ck")
     _train(tmp, tmp / "run")
+    return tmp / "run"
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """The files of a 4-step run without its training (a second, not ten): the trainer's own
+    ``Checkpoint`` (``Trainer._checkpoint``) of its untrained networks, optimiser, schedule and RNG at
+    the run's end (step 4, epoch 1, batch 1), written as the trainer writes them: last.pt, model.pt,
+    epoch_001.pt."""
+    tmp = tmp_path_factory.mktemp("ck")
+    cam = _cam()
+    tr = Trainer(_cfg(tmp), tmp / "run", TrainData(SceneDataset(cam, n=6, seed=1), cam))
+    loop = tr._setup(None)
+    loop.loader.close()
+    loop.step, loop.epoch, loop.batch = 4, 1, 1
+    ck = tr._checkpoint(loop)
+    tr._save(ck, "last.pt")
+    tr._save_epoch(ck, 1)
     return tmp / "run"
 
 
@@ -78,8 +97,8 @@ def _poisoned(src: Path, dst: Path, marker: Path) -> Path:
 
 # ---------------------------------------------------------------- schema
 @pytest.mark.slow
-def test_trainer_writes_plain_checkpoints_and_model_pt(run):
-    ck_dir = run / "checkpoints"
+def test_trainer_writes_plain_checkpoints_and_model_pt(trained):
+    ck_dir = trained / "checkpoints"
     assert sorted(p.name for p in ck_dir.iterdir()) == ["epoch_001.pt", "last.pt", "model.pt"]
     last, model = load_checkpoint(ck_dir / "last.pt"), load_checkpoint(ck_dir / "model.pt")
     for ck in (last, model, load_checkpoint(ck_dir / "epoch_001.pt")):
