@@ -2,10 +2,14 @@
 
 Lookahead keeps slow weights φ beside the fast weights θ that RAdam updates; every k steps
 φ ← φ + α·(θ − φ) and θ ← φ. RAdam itself is PyTorch's (not rewritten here). The schedule is
-``torch.optim.lr_scheduler.OneCycleLR`` on the inner RAdam, peaking at ``max_lr`` (4e-4).
+``torch.optim.lr_scheduler.OneCycleLR`` on the inner RAdam, peaking at ``max_lr`` (4e-4), on the step
+count; with a deadline (``urdn demo``) the same curve on the time left (``TimedOneCycle``).
 """
 
 from __future__ import annotations
+
+import math
+from collections.abc import Callable
 
 import torch
 
@@ -86,3 +90,76 @@ def one_cycle(
         div_factor=div_factor,
         final_div_factor=final_div_factor,
     )
+
+
+def one_cycle_at(fraction: float, max_lr: float, pct_start: float = 0.3, div_factor: float = 25.0,
+                 final_div_factor: float = 1e3) -> float:
+    """The one-cycle (cosine) learning rate at ``fraction`` (0..1, clipped) of the schedule: from
+    ``max_lr / div_factor`` up to ``max_lr`` over the first ``pct_start``, then down to
+    ``max_lr / (div_factor · final_div_factor)`` at 1 — ``OneCycleLR``'s two phases, on a continuous axis."""
+    f = min(max(float(fraction), 0.0), 1.0)
+    lo = max_lr / div_factor
+    if f < pct_start:
+        start, end, pct = lo, max_lr, f / pct_start
+    else:
+        start, end, pct = max_lr, lo / final_div_factor, (f - pct_start) / max(1.0 - pct_start, 1e-12)
+    return end + (start - end) / 2.0 * (math.cos(math.pi * pct) + 1.0)
+
+
+class TimedOneCycle:
+    """The one-cycle schedule on the time to a deadline: after each step the learning rate is
+    ``one_cycle_at(f)`` with ``f`` the larger of the share of the time from the start to ``deadline``
+    that has passed and the share of ``total_steps`` done (so a run that reaches its step cap first still
+    ends annealed). Time on ``clock`` (seconds; tests inject one). A run resumed from this schedule's
+    ``state_dict`` goes on from the share it had reached, the time left now mapped to the share left.
+
+    The scheduler interface the trainer uses: ``step()``, ``get_last_lr()``, ``state_dict()``,
+    ``load_state_dict()``, ``total_steps``; ``fraction`` is the share reached."""
+
+    kind = "timed_one_cycle"
+
+    def __init__(self, opt: Lookahead, max_lr: float, total_steps: int, deadline: float,
+                 clock: Callable[[], float], pct_start: float = 0.3, div_factor: float = 25.0,
+                 final_div_factor: float = 1e3):
+        self.inner = opt.inner
+        self.max_lr, self.pct_start = float(max_lr), float(pct_start)
+        self.div_factor, self.final_div_factor = float(div_factor), float(final_div_factor)
+        self.total_steps = max(int(total_steps), 2)
+        self.deadline, self.clock = float(deadline), clock
+        self.start, self.start_fraction = clock(), 0.0
+        self.steps, self.fraction = 0, 0.0
+        self._set(self.fraction)
+
+    def _set(self, fraction: float) -> None:
+        lr = one_cycle_at(fraction, self.max_lr, self.pct_start, self.div_factor, self.final_div_factor)
+        for g in self.inner.param_groups:
+            g["lr"] = lr
+        self._last_lr = [lr for _ in self.inner.param_groups]
+
+    def time_fraction(self) -> float:
+        """The share of the schedule the clock says has passed (0..1)."""
+        span = self.deadline - self.start
+        if span <= 0:
+            return 1.0
+        f = self.start_fraction + (1.0 - self.start_fraction) * (self.clock() - self.start) / span
+        return min(max(f, 0.0), 1.0)
+
+    def step(self) -> None:
+        self.steps += 1
+        self.fraction = max(self.fraction, self.time_fraction(), min(self.steps / self.total_steps, 1.0))
+        self._set(self.fraction)
+
+    def get_last_lr(self) -> list[float]:
+        return list(self._last_lr)
+
+    def state_dict(self) -> dict:
+        return {"kind": self.kind, "total_steps": self.total_steps, "steps": self.steps, "fraction": self.fraction,
+                "max_lr": self.max_lr, "pct_start": self.pct_start, "div_factor": self.div_factor,
+                "final_div_factor": self.final_div_factor, "_last_lr": list(self._last_lr)}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Go on from ``state``'s share (time restarts now, towards this schedule's deadline)."""
+        self.steps = int(state.get("steps", 0))
+        self.fraction = self.start_fraction = float(state.get("fraction", 0.0))
+        self.start = self.clock()
+        self._set(self.fraction)

@@ -31,7 +31,7 @@ from . import ddp
 from .config import TrainConfig
 from .loader import TrainLoader, resolve_workers
 from .objective import ObjectiveSettings, compute_tensors
-from .optim import one_cycle, ranger
+from .optim import TimedOneCycle, one_cycle, ranger
 from .samples import write_sample
 from .step import StepCounters, all_ranks, apply_step, grads_finite, make_capturable
 from .table_bank import TableBank
@@ -176,7 +176,10 @@ class Trainer:
     ``on_validate(report, epoch)`` with each validation report (``train/validate.py``); the trainer
     itself prints nothing (``urdn train`` draws its bar from them, ``cli/train.py``). ``deadline`` (a
     time on ``clock``, seconds) ends the run cleanly at the first step that finishes past it, whatever the
-    steps cost: the final validation and ``last.pt`` as at the schedule's end (``deadline_reached``)."""
+    steps cost: the final validation and ``last.pt`` as at the schedule's end (``deadline_reached``); with a
+    deadline the one-cycle learning rate follows the share of the time to it that has passed
+    (``optim.TimedOneCycle``), so the run anneals by the deadline whatever its steps cost. Without one the
+    schedule is torch's ``OneCycleLR`` on the step count."""
 
     def __init__(
         self,
@@ -444,9 +447,13 @@ class Trainer:
         problem = schedule_problem(total, cfg.optim.pct_start)
         if problem is not None:
             raise UserError(f"{problem} (this run has {total} steps: {cfg.optim.epochs} epoch(s) of {steps_per_epoch})")
-        sched = one_cycle(
-            opt, cfg.optim.lr, total, cfg.optim.pct_start, cfg.optim.div_factor, cfg.optim.final_div_factor
-        )
+        if self.deadline is None:
+            sched = one_cycle(
+                opt, cfg.optim.lr, total, cfg.optim.pct_start, cfg.optim.div_factor, cfg.optim.final_div_factor
+            )
+        else:  # the same curve on the time left to the deadline (ends annealed at the step cap if that comes first)
+            sched = TimedOneCycle(opt, cfg.optim.lr, total, self.deadline, self.clock, cfg.optim.pct_start,
+                                  cfg.optim.div_factor, cfg.optim.final_div_factor)
         return LoopState(depth=depth, pose=pose, params=params, opt=opt, sched=sched, loader=loader, geom=geom,
                          steps_per_epoch=steps_per_epoch, total=total,
                          counters=StepCounters(self.device),  # on the device: read when logged or saved
@@ -562,7 +569,7 @@ class Trainer:
             msg = str(e).splitlines()[0][:160] if str(e) else type(e).__name__
             raise UserError(f"--resume: the optimiser state does not fit this run: {msg}", path) from None
         old_total = ck.scheduler.get("total_steps")
-        if old_total == sched.total_steps:
+        if old_total == sched.total_steps and ck.scheduler.get("kind") == getattr(sched, "kind", None):
             sched.load_state_dict(ck.scheduler)
         else:  # the run is being extended (or shortened): the one-cycle schedule for the new length
             with warnings.catch_warnings():
