@@ -52,21 +52,21 @@ def worse_claim(d: Difference, paper: str) -> tuple[str, bool]:
     return head + tail + f" — better beyond the seed spread: the opposite of the paper. Paper: {paper}.", False
 
 
-def match_claim(d: Difference, paper: str) -> tuple[str, bool | None]:
+def match_claim(d: Difference, paper: str, who: str = "Paper") -> tuple[str, bool | None]:
     """The verdict on a claim that ``other`` (raw) is at least as good as ``base`` (rectified).
     Returns (sentence, reproduced): True when ``other`` is better beyond the spread, None when the
     difference is within the spread (consistent with the claim, not a measured difference), False when
-    ``other`` is worse beyond it or there is one seed."""
+    ``other`` is worse beyond it or there is one seed. ``who`` names whose claim it is."""
     head = f"{d.other:.3f} against {d.base:.3f} ({d.diff:+.3f}"
     if d.spread is None:
-        return head + f"; one seed, no spread) — undecided with one seed. Paper: {paper}.", False
+        return head + f"; one seed, no spread) — undecided with one seed. {who}: {paper}.", False
     tail = f"; seed spread {d.spread:.3f})"
     if not d.exceeds:
         return head + tail + " — within the seed spread: the two are not distinguishable here, which is " \
-                             f"consistent with the paper but no measured difference. Paper: {paper}.", None
+                             f"consistent with the paper but no measured difference. {who}: {paper}.", None
     if d.diff < 0:
-        return head + tail + f" — better beyond the seed spread. Paper: {paper}.", True
-    return head + tail + f" — worse beyond the seed spread: not reproduced. Paper: {paper}.", False
+        return head + tail + f" — better beyond the seed spread. {who}: {paper}.", True
+    return head + tail + f" — worse beyond the seed spread: not reproduced. {who}: {paper}.", False
 
 
 def beats_constant(learned: list[float], constant: list[float], margin: float = 0.8) -> str:

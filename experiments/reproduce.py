@@ -615,10 +615,15 @@ def _many(res: dict) -> list[str]:
          "`urdn synth --dates 3 --stereo`: 3 dates × cameras 02 and 03, 4 drives per date, each its own raw "
          "calibration. **six calibrations**: one run on all six (mixed batches, each sample warped with its own "
          "calibration). **one calibration**: one run on the first date's camera 02 only (split "
-         f"`{P.ONE_CALIBRATION_SPLIT}`), the same steps. Each is scored on its own test frames (the fourth drive), "
-         "LiDAR through each frame's own calibration, Garg crop, Monodepth2's rounding.", "",
+         f"`{P.ONE_CALIBRATION_SPLIT}`), the same steps. Each is scored on its own test frames (the fourth drive "
+         "of its calibrations), LiDAR through each frame's own calibration, Garg crop, Monodepth2's rounding; "
+         "the best constant is the one depth that minimises abs rel on that calibration's test frames.", "",
          "| run | calibration | test images | abs rel (mean; each seed) | best constant |",
          "| --- | --- | --- | --- | --- |"]
+    own_cal = None
+    if "one calibration" in mc:
+        keys = next(iter(mc["one calibration"].values()))["by_calibration"]
+        own_cal = min((k for k in keys if k.endswith("image_02")), default=None)  # one_calibration_lines' choice
     for row in ("six calibrations", "one calibration"):
         per = mc.get(row)
         if not per:
@@ -626,23 +631,26 @@ def _many(res: dict) -> list[str]:
             continue
         first = next(iter(per.values()))
         for cal, info in first["by_calibration"].items():
+            if row == "one calibration" and cal != own_cal:
+                continue  # its own test frames only; the others are calibrations it never trained on
             v = seed_values(per, "by_calibration", cal, "metrics", "abs_rel")
             c = (info.get("best_constant") or {}).get("abs_rel")
             L.append(f"| {row} | {cal} | {info['n_images']} | {np.mean(v):.3f}; {_vals(v)} | "
                      f"{'' if c is None else f'{c:.3f}'} |")
-        v = seed_values(per, "all", "abs_rel")
-        c = (first.get("best_constant") or {}).get("abs_rel")
-        L.append(f"| {row} | **all** | | {np.mean(v):.3f}; {_vals(v)} | {'' if c is None else f'{c:.3f}'} |")
+        if row == "six calibrations":
+            v = seed_values(per, "all", "abs_rel")
+            c = (first.get("best_constant") or {}).get("abs_rel")
+            L.append(f"| {row} | **all** | | {np.mean(v):.3f}; {_vals(v)} | {'' if c is None else f'{c:.3f}'} |")
     out = []
-    if "six calibrations" in mc and "one calibration" in mc:
-        one = mc["one calibration"]
-        cal = next(iter(next(iter(one.values()))["by_calibration"]))
+    if "six calibrations" in mc and own_cal is not None:
         six = mc["six calibrations"]
-        if cal in next(iter(six.values()))["by_calibration"]:
-            d = R.difference(seed_values(one, "by_calibration", cal, "metrics", "abs_rel"),
-                             seed_values(six, "by_calibration", cal, "metrics", "abs_rel"))
-            text, _ok = R.match_claim(d, "one model serves many calibrations")
-            out.append(f"- On {cal}'s test frames, six calibrations against one: {text}")
+        if own_cal in next(iter(six.values()))["by_calibration"]:
+            d = R.difference(seed_values(mc["one calibration"], "by_calibration", own_cal, "metrics", "abs_rel"),
+                             seed_values(six, "by_calibration", own_cal, "metrics", "abs_rel"))
+            text, _ok = R.match_claim(d, "one network trained on several calibrations serves each of them as well "
+                                         "as one trained on that calibration alone", who="Claim (the issue's, "
+                                         "not the paper's)")
+            out.append(f"- On {own_cal}'s test frames, six calibrations against one: {text}")
     return L + ["", *out, ""]
 
 
@@ -709,7 +717,8 @@ def plots(docs: Path, res: dict) -> list[str]:
     ax.set_xticks([0.5, 3.5], ["own view", "shared points"])
     ax.set_ylabel("abs rel (bars: mean, dots: seeds, dashes: floor)")
     ax.set_title("Table 1, like for like")
-    ax.legend()
+    if t1:
+        ax.legend()
     ax = axes[1]
     names = [(lab, row) for lab, row in P.cumulative_rows()
              if (row == "raw" and "raw" in t1) or row in res.get("table2", {})]

@@ -126,3 +126,21 @@ def test_plots_write_a_png(rep, tmp_path):
                           "rectified_seeds": [0.34, 0.36]} for f in rep.PERTURB]
     names = rep.plots(tmp_path, res)
     assert all((tmp_path / n).stat().st_size > 5000 for n in names)
+
+
+def test_render_many_calibrations_scores_each_run_on_its_own_frames(rep):
+    def ev(vals: dict) -> dict:
+        return {"all": _m(sum(vals.values()) / len(vals)), "best_constant": {"abs_rel": 0.44},
+                "by_calibration": {k: {"n_images": 4, "metrics": _m(v), "best_constant": {"abs_rel": 0.3}}
+                                   for k, v in vals.items()}}
+    res = _results()
+    cals = ["2011_09_28/image_03", "2011_09_26/image_03", "2011_09_26/image_02"]
+    res["many"] = {"six calibrations": {"0": ev(dict.fromkeys(cals, 0.40)), "1": ev(dict.fromkeys(cals, 0.42))},
+                   "one calibration": {"0": ev(dict(zip(cals, (0.9, 0.8, 0.30), strict=True))),
+                                       "1": ev(dict(zip(cals, (0.9, 0.8, 0.31), strict=True)))}}
+    md = rep.render(res)
+    assert "| one calibration | 2011_09_26/image_02 | 4 | 0.305; 0.300 / 0.310 | 0.300 |" in md
+    assert "| one calibration | 2011_09_28/image_03" not in md  # a calibration it never trained on
+    assert "| six calibrations | 2011_09_28/image_03 | 4 | 0.410; 0.400 / 0.420 | 0.300 |" in md
+    assert "- On 2011_09_26/image_02's test frames, six calibrations against one: 0.410 against 0.305 (+0.105; " \
+           "seed spread 0.020) — worse beyond the seed spread: not reproduced. Claim (the issue's" in md
