@@ -3,8 +3,11 @@
 1. The warp step (back-project, move, project, grid_sample; forward and backward) on a batch of 4 with
    4 distinct KITTI raw calibrations (camera 02 and 03 of two dates: KITTI's 2011_09_26 values and a
    second date perturbed by a few per cent, as ``urdn synth --dates`` does), each sample warped with
-   its own rays and projection (``BatchGeometry``, built from the bank every step as training does),
-   against the one-camera path (the same batch, every sample with one camera's geometry): camera 03,
+   its own rays and projection (``BatchGeometry``, built from the bank every step as training does;
+   ``--warps N`` warps per geometry built: 1 by default, the worst case; a training step warps
+   each source frame of both sequences with one geometry, 4 times per scale, over every scale
+   when the loss is at full resolution), against the one-camera path (the same batch, every
+   sample with one camera's geometry): camera 03,
    which like the mixed batch has rays outside the lens's domain at this size (so both mask them:
    the like-for-like baseline), and camera 02, whose rays are all valid (no masking at all). 608×224,
    float32, CPU. Rounds are interleaved (one-camera, mixed, one-camera) and the ratio is the median of
@@ -14,7 +17,7 @@
    copies, masks, parameters) and by the loaded tables themselves.
 
     python benchmarks/bench_many_calibrations.py [--rounds 7] [--reps 3] [--size 608x224] [--threads N]
-                                                 [--clock wall|cpu]
+                                                 [--clock wall|cpu] [--warps 1]
 
 ``--clock cpu`` times the process's CPU time (``time.process_time``) instead of wall time: on a
 machine shared with other processes, with ``--threads 1``, it counts the work done, not the waits.
@@ -68,7 +71,7 @@ def _time(fn, reps: int) -> float:
     return best
 
 
-def bench_warp(W: int, H: int, rounds: int, reps: int) -> None:
+def bench_warp(W: int, H: int, rounds: int, reps: int, warps: int = 1) -> None:
     cams = [c.scaled(W, H) for c in kitti_cameras(2)]
     geoms = []
     for c in cams:
@@ -82,10 +85,12 @@ def bench_warp(W: int, H: int, rounds: int, reps: int) -> None:
     calib = torch.arange(B)
 
     def step(geom_of):
-        d = depth0.clone().requires_grad_(True)
-        T = T0.clone().requires_grad_(True)
-        out = warp(src, d, T, geom_of(), "depth")
-        (out["image"] * out["valid"]).mean().backward()
+        geom = geom_of()
+        for _ in range(warps):
+            d = depth0.clone().requires_grad_(True)
+            T = T0.clone().requires_grad_(True)
+            out = warp(src, d, T, geom, "depth")
+            (out["image"] * out["valid"]).mean().backward()
 
     valid_all = [g.all_valid for g in geoms]
     k_masked = next((k for k, v in enumerate(valid_all) if not v), 0)
@@ -115,7 +120,7 @@ def bench_warp(W: int, H: int, rounds: int, reps: int) -> None:
         tv.append(v)
     clock = "CPU" if CLOCK is time.process_time else "wall"
     print(f"warp step, forward+backward, {W}x{H}, batch {B}, {torch.get_num_threads()} threads, "
-          f"{rounds} interleaved rounds of best-of-{reps}, {clock} time")
+          f"{warps} warp(s) per geometry built, {rounds} interleaved rounds of best-of-{reps}, {clock} time")
     print(f"  all rays valid: {valid_all} (cameras 02, 03 of date 0, then of date 1)")
     print(f"  one camera ({cams[k_masked].name}, masked)   {1e3 * statistics.median(to):8.1f} ms")
     print(f"  one camera ({cams[0].name}, all valid)  {1e3 * statistics.median(tv):8.1f} ms")
@@ -150,6 +155,7 @@ def main() -> None:
     ap.add_argument("--size", default="608x224")
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--clock", choices=("wall", "cpu"), default="wall")
+    ap.add_argument("--warps", type=int, default=1, help="warps per geometry built (a training step: 16)")
     ap.add_argument("--skip-memory", action="store_true")
     a = ap.parse_args()
     global CLOCK
@@ -157,7 +163,7 @@ def main() -> None:
     if a.threads:
         torch.set_num_threads(a.threads)
     W, H = (int(x) for x in a.size.split("x"))
-    bench_warp(W, H, a.rounds, a.reps)
+    bench_warp(W, H, a.rounds, a.reps, a.warps)
     if a.skip_memory:
         return
     import tempfile

@@ -87,3 +87,33 @@ def test_one_calibration_batch_takes_the_one_camera_path(tmp_path):
     # three distinct tables, 2 scales: rays (H, W, 3) + two channel-first copies + masks + params
     px = 32 * 24 + 16 * 12
     assert bank.nbytes() == 3 * (px * (9 * 4 + 2)) + sum(4 * len(c.spec.params) * 2 for c in cams)
+
+
+def test_mixed_batch_is_the_one_camera_path_per_sample_exactly():
+    """Stacked once per batch and moved in one pass, every sample of a mixed batch (pinholes and a
+    fisheye) gets bit for bit the image, validity, pixels, points and gradients the one-camera path
+    gives it alone, for depth and distance; every warp of the batch shares the stacked tables."""
+    geoms, tgts, srcs, dists = zip(*[_sample(c) for c in _cameras()], strict=True)
+    src, D0 = torch.stack(srcs), torch.stack(dists)
+    T0 = torch.tensor(relative_pose(T_TGT, T_SRC), dtype=torch.float32)[None].repeat(4, 1, 1)
+    src, D0 = torch.cat([src, src[:1]]), torch.cat([D0, D0[2:3]])
+    idx = [2, 0, 0, 1]
+    for output in ("depth", "distance"):
+        geom = BatchGeometry.select(list(geoms), idx)
+        runs = []
+        for _ in range(2):
+            D, T = D0.clone().requires_grad_(True), T0.clone().requires_grad_(True)
+            out = warp(src, D, T, geom, output, source_extra=D0)
+            ((out["image"] * out["valid"]).sum() + out["points"].square().mean()).backward()
+            runs.append({**out, "gD": D.grad, "gT": T.grad})
+        stacked = dict(geom._stacked)
+        assert set(stacked) == ({"rays_over_z_cf", "front"} if output == "depth" else {"rays_cf"})
+        assert stacked["rays_over_z_cf" if output == "depth" else "rays_cf"].shape == (4, 3, 48, 64)
+        for b, k in enumerate(idx):
+            D, T = D0[b:b + 1].clone().requires_grad_(True), T0[b:b + 1].clone().requires_grad_(True)
+            alone = warp(src[b:b + 1], D, T, geoms[k], output, source_extra=D0[b:b + 1])
+            ((alone["image"] * alone["valid"]).sum() + alone["points"].square().mean() / 4).backward()
+            for name in ("image", "valid", "uv", "points", "extra"):
+                assert torch.equal(runs[0][name][b], alone[name][0]), (output, b, name)
+            assert torch.equal(runs[0]["gD"][b], D.grad[0]) and torch.equal(runs[0]["gT"][b], T.grad[0])
+        assert all(torch.equal(runs[0][n], runs[1][n]) for n in ("image", "gD", "gT"))

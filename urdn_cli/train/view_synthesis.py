@@ -9,15 +9,18 @@ image ∧ the target's ray valid ∧ the ego mask (target pixel usable and the s
 pixels of the source).
 
 Mixed batches: a ``BatchGeometry`` gives every sample its own calibration (rays, ray validity and
-projection, of any model). The batch is cut into runs of consecutive samples of one calibration;
-each run is back-projected with its own rays, moved and projected through its own model, and the
-runs are joined with one ``cat`` before sampling. A batch of one calibration is warped by its
-``WarpGeometry`` exactly as before.
+projection, of any model). Its per-sample tables (the rays ``(B, 3, H, W)`` each sample back-projects
+with, the ray validity ``(B, H, W)``) are stacked once, when the batch's geometry is first used, and
+serve every warp of the step (each source frame, sequence and scale); the whole batch is
+back-projected and moved in one pass, and only the projection goes run by run (consecutive samples
+of one calibration, each through its own model) on views of the moved points, the runs' grids
+joined with one ``cat`` before sampling. Per sample the numbers are those of the one-camera path. A
+batch of one calibration is warped by its ``WarpGeometry`` exactly as before.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 import torch.nn.functional as F
@@ -74,16 +77,25 @@ class WarpGeometry:
 @dataclass
 class BatchGeometry:
     """Per-sample geometry of a mixed batch: ``runs`` [(geometry, start, stop)], the batch cut into
-    runs of consecutive samples of one calibration (all of one size), and the per-sample masks
-    ``ray_valid`` and ``front`` ``(B, H, W)``. Built by ``BatchGeometry.select``. The warp goes run by
-    run (back-projection, transform, projection) and joins the runs with one ``cat``: no per-sample
-    copy of the rays, no gather, and split/cat in the backward pass."""
+    runs of consecutive samples of one calibration (all of one size), and the per-sample ray validity
+    ``ray_valid`` ``(B, H, W)``. Built by ``BatchGeometry.select``. ``stacked(name)`` is a per-sample
+    table ``(B, ...)`` of the runs' ``WarpGeometry`` tensor ``name`` (``rays_cf``, ``rays_over_z_cf``,
+    ``front``), made on first use and kept: every warp of the step shares it."""
 
     runs: list[tuple[WarpGeometry, int, int]]
     ray_valid: torch.Tensor
-    front: torch.Tensor
     all_valid: bool
     size: tuple[int, int]
+    _stacked: dict = field(default_factory=dict, repr=False)
+
+    def stacked(self, name: str) -> torch.Tensor:
+        """The runs' tensor ``name`` ``(...)`` of each sample, stacked to ``(B, ...)`` (once)."""
+        t = self._stacked.get(name)
+        if t is None:
+            t = torch.cat([getattr(g, name).unsqueeze(0).expand(stop - start, *getattr(g, name).shape)
+                           for g, start, stop in self.runs])
+            self._stacked[name] = t
+        return t
 
     @classmethod
     def select(cls, geoms: list[WarpGeometry], index) -> WarpGeometry | BatchGeometry:
@@ -101,8 +113,7 @@ class BatchGeometry:
                 runs.append((geoms[idx[start]], start, b))
                 start = b
         pick = [geoms[k] for k in idx]
-        return cls(runs, torch.stack([g.ray_valid for g in pick]), torch.stack([g.front for g in pick]),
-                   all(g.all_valid for g in pick), sizes.pop())
+        return cls(runs, torch.stack([g.ray_valid for g in pick]), all(g.all_valid for g in pick), sizes.pop())
 
     @property
     def ray_valid_b(self) -> torch.Tensor:
@@ -142,17 +153,28 @@ def project_to_grid(pts: torch.Tensor, geom: WarpGeometry, slack: float
     ``(B, H, W, 2)`` and valid ``(B, H, W)``: projection-valid and inside [0, W−1] × [0, H−1] widened
     by ``slack`` in grid units. The model's fused backward where it has one (the pixels are then
     for inspection, without gradient); autograd through ``project`` otherwise."""
+    grid, uv, ok = _project(pts, geom, slack)
+    return grid, (_grid_to_pixels(grid, geom.size) if uv is None else uv), ok
+
+
+def _project(pts: torch.Tensor, geom: WarpGeometry, slack: float):
+    """``project_to_grid`` with the pixels None where they are the grid's (``_grid_to_pixels``): the
+    fused path, whose pixels a mixed batch computes once for all its runs."""
     spec = MODELS[geom.camera.model]
-    W, H = geom.size
     if spec.has_project_vjp() and not geom.params.requires_grad and pts.dim() == 4:
         X = pts.float() if pts.dtype not in (torch.float32, torch.float64) else pts  # not in bf16
         p = geom.params if geom.params_host is None else geom.params_host
         grid, ok = _ProjectToGrid.apply(X, spec, p.to(X.dtype), geom.size, slack)
-        uv = (grid.detach() + 1.0) * grid.new_tensor([(W - 1) / 2.0, (H - 1) / 2.0])
-        return grid, uv, ok
+        return grid, None, ok
     uv, ok = geom.project(pts)
     grid = pixels_to_grid(uv, geom.size)
     return grid, uv, ok & (grid.detach().abs().amax(-1) <= 1 + slack)
+
+
+def _grid_to_pixels(grid: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """align_corners=True grid ``(..., 2)`` -> pixels ``(..., 2)``, without gradient."""
+    W, H = size
+    return (grid.detach() + 1.0) * grid.new_tensor([(W - 1) / 2.0, (H - 1) / 2.0])
 
 
 def backproject(D: torch.Tensor, rays: torch.Tensor, output: str) -> tuple[torch.Tensor, torch.Tensor]:
@@ -184,21 +206,35 @@ def _moved_points(D: torch.Tensor, T: torch.Tensor, geom: WarpGeometry, output: 
     return torch.baddbmm(t, R, X.reshape(b, 3, H * W)).view(b, 3, H, W), ok_back
 
 
+def _move(D: torch.Tensor, T: torch.Tensor, rays_cf: torch.Tensor) -> torch.Tensor:
+    """X' = R·(rays·D) + t channel-first ``(b, 3, H, W)``: D ``(b, 1, H, W)``, T ``(b, 4, 4)``, rays
+    ``(3, H, W)`` or per sample ``(b, 3, H, W)``."""
+    b, _, H, W = D.shape
+    X = (rays_cf.unsqueeze(0) if rays_cf.dim() == 3 else rays_cf) * D
+    R, t = T[:, :3, :3].to(X.dtype), T[:, :3, 3:].to(X.dtype)
+    return torch.baddbmm(t, R, X.reshape(b, 3, H * W)).view(b, 3, H, W)
+
+
 def _move_and_project(D: torch.Tensor, T: torch.Tensor, geom, output: str, slack: float):
-    """(X' ``(B, 3, H, W)``, grid, uv, valid ``(B, H, W)``) for one camera, or run by run for a
-    ``BatchGeometry`` (each run its own rays and projection, joined by ``cat``)."""
+    """(X' ``(B, 3, H, W)``, grid, uv, valid ``(B, H, W)``) for one camera, or for a ``BatchGeometry``:
+    the whole batch moved at once with its stacked per-sample rays, then projected run by run (each
+    run through its own model, on a view of X'), the runs' grids joined by ``cat``."""
     if isinstance(geom, WarpGeometry):
         Xs, ok_back = _moved_points(D, T, geom, output)
         # a (B, H, W, 3) view of channel-first memory: each component the model reads is contiguous
         grid, uv, valid = project_to_grid(Xs.permute(0, 2, 3, 1), geom, slack)
         return Xs, grid, uv, (valid if ok_back is None else valid & ok_back)
-    sizes = [stop - start for _, start, stop in geom.runs]
-    parts = []
-    for (g, _, _), Dk, Tk in zip(geom.runs, D.split(sizes), T.split(sizes), strict=True):
-        Xk, ok_back = _moved_points(Dk, Tk, g, output)
-        grid, uv, valid = project_to_grid(Xk.permute(0, 2, 3, 1), g, slack)
-        parts.append((Xk, grid, uv, valid if ok_back is None else valid & ok_back))
-    return tuple(torch.cat(x, 0) for x in zip(*parts, strict=True))
+    Xs = _move(D, T, geom.stacked("rays_cf" if output == "distance" else "rays_over_z_cf"))
+    # split, not slices: the backward pass joins the runs' gradients with one cat (a slice's would
+    # add each into a zero tensor of the whole batch)
+    pieces = Xs.split([stop - start for _, start, stop in geom.runs])
+    parts = [_project(Xk.permute(0, 2, 3, 1), g, slack) for (g, _, _), Xk in zip(geom.runs, pieces, strict=True)]
+    grid, valid = torch.cat([p[0] for p in parts]), torch.cat([p[2] for p in parts])
+    if all(p[1] is None for p in parts):  # every run fused: the pixels of the joined grid, at once
+        uv = _grid_to_pixels(grid, geom.size)
+    else:
+        uv = torch.cat([_grid_to_pixels(g_, geom.size) if u is None else u for g_, u, _ in parts])
+    return Xs, grid, uv, (valid if output == "distance" else valid & geom.stacked("front"))
 
 
 def transform(T: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
