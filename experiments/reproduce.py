@@ -58,10 +58,15 @@ def log(msg: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
 
 
-def cpu_seconds() -> float:
-    """User + system CPU of this process and its waited-for children (DataLoader workers)."""
-    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+def cpu_seconds(children: bool = True) -> float:
+    """User + system CPU of this process and (``children``) its waited-for children (DataLoader workers;
+    in the main process, the pool's run processes once the pool has closed)."""
+    s = resource.getrusage(resource.RUSAGE_SELF)
+    total = s.ru_utime + s.ru_stime
+    if children:
+        c = resource.getrusage(resource.RUSAGE_CHILDREN)
+        total += c.ru_utime + c.ru_stime
+    return total
 
 
 # ------------------------------------------------------------------ datasets
@@ -149,22 +154,14 @@ def step_losses(metrics: Path, n: int) -> list[dict]:
     return out
 
 
-def _verify_job(job: dict) -> str | None:
-    """Train a finished run's first ``VERIFY_STEPS`` steps again with the code as it is now (a scratch
-    folder, the same config, seed and schedule); when every logged loss term equals the finished run's,
-    bit for bit, add this code stamp to its ``verified_stamps`` (the run is then reused: a refactor that
-    keeps training bit-identical does not cost the pass its runs). Returns the stamp when it matched."""
-    import torch
-
-    torch.set_num_threads(job["threads"])
-    stamp = P.code_stamp()
-    out, folder = Path(job["out"]), Path(job["folder"])
-    run = P.RunSpec(**{k: (tuple(v) if k == "sets" else v) for k, v in job["run"].items()})
-    spec = P.DataSpec(**{k: (tuple(v) if k == "size" else v) for k, v in job["data"].items()})
+def retrains_same(cfg, out: Path, folder: Path) -> bool:
+    """Whether training ``cfg`` for ``VERIFY_STEPS`` steps with the code as it is now (a scratch folder,
+    the same config, seed and schedule) logs the same loss terms, bit for bit, as the run in ``folder``."""
     from urdn_cli.train.trainer import Trainer, open_training_data
 
-    data = ensure_dataset(spec, out, job["threads"])
-    cfg = resolved_config(run, data, out)
+    old = step_losses(folder / "metrics.jsonl", VERIFY_STEPS) if (folder / "metrics.jsonl").is_file() else []
+    if len(old) < VERIFY_STEPS:
+        return False
     scratch = out / "verify" / folder.name
     shutil.rmtree(scratch, ignore_errors=True)
     try:
@@ -172,8 +169,22 @@ def _verify_job(job: dict) -> str | None:
         new = step_losses(scratch / "metrics.jsonl", VERIFY_STEPS)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
-    old = step_losses(folder / "metrics.jsonl", VERIFY_STEPS)
-    same = same_steps(old, new)
+    return same_steps(old, new)
+
+
+def _verify_job(job: dict) -> str | None:
+    """``retrains_same`` for a finished run of other code: when it matches, add this code stamp to the
+    run's ``verified_stamps`` (the run is then reused: a refactor that keeps training bit-identical does
+    not cost the pass its runs). Returns the stamp when it matched."""
+    import torch
+
+    torch.set_num_threads(job["threads"])
+    stamp = P.code_stamp()
+    out, folder = Path(job["out"]), Path(job["folder"])
+    run = P.RunSpec(**{k: (tuple(v) if k == "sets" else v) for k, v in job["run"].items()})
+    spec = P.DataSpec(**{k: (tuple(v) if k == "size" else v) for k, v in job["data"].items()})
+    cfg = resolved_config(run, ensure_dataset(spec, out, job["threads"]), out)
+    same = retrains_same(cfg, out, folder)
     if same:
         s = json.loads((folder / DONE).read_text())
         s["verified_stamps"] = sorted(set(s.get("verified_stamps", [])) | {stamp})
@@ -199,28 +210,55 @@ def _train_job(job: dict) -> dict:
     spec = P.DataSpec(**{k: (tuple(v) if k == "size" else v) for k, v in job["data"].items()})
     c0, t0 = cpu_seconds(), time.perf_counter()
     data = ensure_dataset(spec, out, job["threads"])
-    c_data = cpu_seconds() - c0
     from urdn_cli.train.trainer import Trainer, open_training_data
 
     cfg = resolved_config(run, data, out)
     stamp_file = folder / "code_stamp.json"
     resume = (folder / "checkpoints" / "last.pt").exists()
-    if folder.exists() and (not stamp_file.is_file() or json.loads(stamp_file.read_text()).get("code_stamp") != stamp):
-        # a partial run of other code: start again, keeping the old folder aside
-        shutil.move(str(folder), str(folder) + f".stale-{int(time.time())}")
-        resume = False
+    seen = json.loads(stamp_file.read_text()) if stamp_file.is_file() else {}
+    stamps = [*seen.get("earlier", []), seen["code_stamp"]] if "code_stamp" in seen else []
+    if folder.exists() and seen.get("code_stamp") != stamp:
+        if resume and retrains_same(cfg, out, folder):
+            log(f"  {run.row} seed {run.seed}: partial run of code {seen.get('code_stamp')}; its first "
+                f"{VERIFY_STEPS} steps retrain bit for bit with {stamp}: resuming it")
+        else:  # a partial run of other code: start again, keeping the old folder aside
+            shutil.move(str(folder), str(folder) + f".stale-{int(time.time())}")
+            resume, stamps = False, []
     folder.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(stamp_file, json.dumps({"code_stamp": stamp, "key": job["key"]}))
+    write_text_atomic(stamp_file, json.dumps({"code_stamp": stamp, "key": job["key"],
+                                              "earlier": [x for x in stamps if x != stamp]}))
     log(f"  training {run.row} seed {run.seed}{' (resumed)' if resume else ''} → {folder.name}")
+    # CPU so far, written as it trains: a resumed run counts the CPU of its interrupted part too
+    # (steps after its last checkpoint included: they were spent)
+    progress = folder / "cpu.json"
+    prior = json.loads(progress.read_text()).get("cpu_seconds", 0.0) if resume and progress.is_file() else 0.0
     c1, t1 = cpu_seconds(), time.perf_counter()
-    summary = Trainer(cfg, folder, open_training_data(cfg), resume=resume).run()
+    c_data = c1 - c0  # rendering the dataset (when this run did), checking a partial run
+
+    def on_log(rec: dict) -> None:
+        if int(rec.get("step", 0)) % 10 == 0:
+            write_text_atomic(progress, json.dumps({"cpu_seconds": prior + cpu_seconds() - c1,
+                                                    "step": rec.get("step")}))
+
+    summary = Trainer(cfg, folder, open_training_data(cfg), resume=resume, on_log=on_log).run()
     summary.update(row=run.row, seed=run.seed, key=job["key"], code_stamp=stamp, resumed=resume,
-                   cpu_seconds=cpu_seconds() - c1, wall_seconds=time.perf_counter() - t1,
+                   earlier_stamps=[x for x in stamps if x != stamp],
+                   cpu_seconds=prior + cpu_seconds() - c1, wall_seconds=time.perf_counter() - t1,
                    data_cpu_seconds=c_data, data_wall_seconds=t1 - t0)
     write_text_atomic(folder / DONE, json.dumps(summary, default=str))
     log(f"  {run.row} seed {run.seed}: {summary['steps']} steps, {summary['cpu_seconds']:.0f} s CPU, "
         f"{summary['wall_seconds']:.0f} s wall")
     return summary
+
+
+def unfinished_cpu(jobs: list[dict], done: set[str]) -> float:
+    """CPU seconds spent so far on the runs not finished (their ``cpu.json``, written as they train)."""
+    total = 0.0
+    for j in jobs:
+        f = Path(j["folder"]) / "cpu.json"
+        if j["folder"] not in done and f.is_file():
+            total += float(json.loads(f.read_text()).get("cpu_seconds", 0.0))
+    return total
 
 
 def jobs_for(runs: list[P.RunSpec], specs: dict[str, P.DataSpec], out: Path, threads: int) -> list[dict]:
@@ -472,9 +510,10 @@ def render(res: dict) -> str:
          f"({P.TRAIN_SIZE[0] * P.TRAIN_SIZE[1]} pixels each: the same number of training pixels, not the "
          "paper's 608×224 against 640×192). No median scaling anywhere (scale from odometry). Tiny budgets: "
          "these numbers show trends, not the paper's absolute values.", "",
-         f"CPU time of the pass: {p['cpu_seconds_train'] / 3600:.2f} h of training (the sum of every run's "
-         f"process CPU time, DataLoader workers included, {p['runs_finished']} runs) and "
-         f"{p['cpu_seconds_eval'] / 60:.1f} min of evaluation and reporting in this invocation.", ""]
+         f"CPU time of the pass: {p['cpu_seconds_train'] / 3600:.2f} h for its {p['runs_finished']} runs (the sum "
+         "of every run's process CPU time — training with its DataLoader workers, and rendering a dataset where "
+         "the run did — across every session that trained them, not wall time), plus "
+         f"{p['cpu_seconds_eval'] / 60:.1f} min for evaluating them and writing this report.", ""]
     L += _table1(res) + _table2(res, "table2", "## 2. Ablation, cumulative (the paper's Table 2)")
     if res.get("leave_one_out"):
         L += _table2(res, "leave_one_out", "### Leave-one-out (each term removed alone)")
@@ -789,7 +828,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     specs = P.datasets(a.seed, a.sequences, a.frames)
     stamp = P.code_stamp()
-    c_start = cpu_seconds()
+    c_start, c_self = cpu_seconds(), cpu_seconds(children=False)
     jobs = jobs_for(runs, specs, out, a.threads)
     accepted = {stamp}
     if not a.no_train:
@@ -816,8 +855,11 @@ def main(argv: list[str] | None = None) -> int:
                    "frames": a.frames, "jobs": a.jobs, "threads": a.threads, "code_stamp": stamp,
                    "leave_one_out": a.leave_one_out, "rows": [r.row for r in runs],
                    "runs_total": len(jobs), "runs_finished": n_done, "complete": complete,
-                   "cpu_seconds_train": float(sum(r["cpu_seconds"] or 0 for r in res["runs"])),
-                   "cpu_seconds_eval": cpu_seconds() - c_start}
+                   "cpu_seconds_train": float(sum((r["cpu_seconds"] or 0) + (r.get("data_cpu_seconds") or 0)
+                                                  for r in res["runs"])),
+                   "cpu_seconds_eval": cpu_seconds(children=False) - c_self,
+                   "cpu_seconds_this_invocation": cpu_seconds() - c_start,
+                   "cpu_seconds_unfinished": unfinished_cpu(jobs, {r["folder"] for r in res["runs"]})}
     docs = a.docs if complete else out
     docs.mkdir(parents=True, exist_ok=True)
     name = "results" if complete else "results_partial"
@@ -825,7 +867,8 @@ def main(argv: list[str] | None = None) -> int:
     if complete:
         plots(docs, res)
     write_text_atomic(docs / f"{name}.md", render(res))
-    log(f"{n_done} of {len(jobs)} runs finished ({res['pass']['cpu_seconds_train'] / 3600:.2f} h CPU); "
+    log(f"{n_done} of {len(jobs)} runs finished ({res['pass']['cpu_seconds_train'] / 3600:.2f} h CPU; "
+        f"{res['pass']['cpu_seconds_unfinished'] / 3600:.2f} h more in unfinished runs); "
         f"wrote {docs / (name + '.md')}")
     return 0
 

@@ -102,7 +102,7 @@ def _results() -> dict:
 def test_render_reads_every_row_against_the_seed_spread(rep):
     md = rep.render(_results())
     assert "--steps 500 --seeds 0,1 --seed 0`" in md
-    assert "2.00 h of training" in md and "1 runs" in md
+    assert "CPU time of the pass: 2.00 h for its 1 runs" in md and "plus 1.0 min for evaluating" in md
     # table 1: own view, raw better by 0.085 beyond the spread 0.04 (0.30/0.34 against 0.40/0.41)
     assert "| own | 0.015 | 0.015 | 0.320; 0.300 / 0.340 | 0.405; 0.400 / 0.410 | -0.085 | 0.040 | raw better beyond " \
            "the spread |" in md
