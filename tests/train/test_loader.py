@@ -162,3 +162,46 @@ def test_a_sample_that_fails_is_its_one_line_error_in_the_main_process(workers):
         assert str(e.value) == "/data/x/0000000003.png: cannot decode image (corrupt or not an image)"
     finally:
         loader.close()
+
+
+_CV2_AFTER_PARENT = """
+import cv2, numpy as np, torch
+from urdn_cli.train.loader import TrainLoader
+
+class Resized(torch.utils.data.Dataset):
+    def __len__(self):
+        return 4
+    def __getitem__(self, i):
+        img = np.full((512, 1392, 3), i, np.uint8)
+        return {"x": torch.from_numpy(cv2.resize(img, (608, 224), interpolation=cv2.INTER_AREA))}
+
+# the parent computes with torch's and OpenCV's threads before the workers fork (as the trainer does)
+torch.set_num_threads(2)
+torch.randn(500, 500) @ torch.randn(500, 500)
+cv2.resize(np.zeros((512, 1392, 3), np.uint8), (608, 224), interpolation=cv2.INTER_AREA)
+loader = TrainLoader(Resized(), 2, workers=2)
+print(sorted(int(v) for b in loader.epoch(0) for v in b["x"][:, 0, 0, 0]))
+loader.close()
+"""
+
+
+def test_workers_use_opencv_after_the_parent_has():
+    # calling cv2.setNumThreads(1) in a forked worker after the parent computed with torch's and
+    # OpenCV's threads hangs the worker (OpenCV 5.1, pthreads): the worker initialiser must not
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    proc = subprocess.Popen([sys.executable, "-c", _CV2_AFTER_PARENT], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=root, env={**os.environ, "PYTHONPATH": str(root)}, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=90)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)  # the hung workers too
+        proc.communicate()
+        pytest.fail("the DataLoader workers hung")
+    assert proc.returncode == 0, err[-2000:]
+    assert out.split("\n")[-2] == "[0, 1, 2, 3]"

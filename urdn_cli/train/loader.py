@@ -135,7 +135,9 @@ def collate(items: list) -> dict | LoadError:
 
 
 def _worker_init(_worker_id: int) -> None:
-    # one thread per worker: the workers are many and the training process wants the cores' math
+    """One torch thread per worker: the workers are many and the training process wants the cores'
+    math. (OpenCV keeps its threads: ``cv2.setNumThreads`` in a forked worker deadlocks once the
+    parent has used OpenCV's thread pool, seen with OpenCV 5.1's pthreads backend.)"""
     torch.set_num_threads(1)
 
 
