@@ -33,13 +33,13 @@ SHORT_BUDGET = ("optim.batch_size=2", "optim.lr=2e-3")
 #: measured render speed says the default would not fit)
 SYNTH_SHARE = 0.3
 
-#: the one-cycle schedule is sized to this share of the training time left after the probe (measured
-#: seconds per step), so that the learning rate has come down when the deadline stops the run
-SCHEDULE_FILL = 0.9
+#: the training run's caps, far beyond what a demo budget trains: the deadline ends the run, and the
+#: one-cycle learning rate follows the time left to it (``train.optim.TimedOneCycle``)
+STEP_CAP, EPOCH_CAP = 1_000_000, 100_000
 
-#: the run's first steps, which time it, with a one-cycle schedule of FIRST_SCHEDULE steps; it then
-#: resumes from last.pt with the schedule sized to the time left (the trainer re-steps the schedule)
-PROBE_STEPS, FIRST_SCHEDULE = 6, 300
+#: the first training steps whose CPU share says whether the machine is busy (steps 1 and 2 pay for
+#: allocation, the LUT and the first sample PNG: the share is taken over steps 2 .. BUSY_STEPS)
+BUSY_STEPS = 8
 
 #: LiDAR azimuth step of the demo's datasets (degrees)
 LIDAR_STEP = 0.18
@@ -188,35 +188,12 @@ def train_config(data: Path, size: tuple[int, int], max_steps: int, seed: int, e
     return build("tiny", {}, None, sets, {"data": {"root": str(data)}})
 
 
-def probe_training(data: Path, size: tuple[int, int], scratch: Path, seed: int, extra: Sequence[str] = (),
-                   clock=time.monotonic) -> tuple[float, float]:
-    """Time a few training steps (``extra``: ``--set`` items on top of ``tiny``). Returns (seconds per
-    step, the share of its torch threads' cores the steps got)."""
-    import shutil
-
-    import torch
-
-    from .budget import cpu_share
-    from .train.trainer import Trainer, open_training_data
-
-    probe = 6
-    cfg = train_config(data, size, 20, seed, ["run.validate=false", *extra])
-    td = open_training_data(cfg)
-    stamps: list[tuple[float, float]] = []
-    # steps 1 and 2 pay for allocation, the LUT and the first sample PNG: time steps 3 .. probe + 2
-    Trainer(cfg, scratch, td, resume=False,
-            on_step=lambda done, total: stamps.append((clock(), time.process_time()))).run(stop_after=probe + 2)
-    shutil.rmtree(scratch, ignore_errors=True)
-    wall, cpu = stamps[-1][0] - stamps[1][0], stamps[-1][1] - stamps[1][1]
-    return wall / probe, cpu_share(cpu, wall, torch.get_num_threads())
-
-
-def steps_for_budget(data: Path, size: tuple[int, int], seconds: float, scratch: Path, seed: int,
-                     extra: Sequence[str] = (), fill: float = 0.85) -> tuple[int, float]:
-    """Time a few training steps (``extra``: ``--set`` items on top of ``tiny``) and return (steps that fit in
-    ``fill`` of ``seconds``, seconds per step)."""
-    per_step, _ = probe_training(data, size, scratch, seed, extra)
-    return max(10, int(fill * seconds / per_step)), per_step
+def expected_steps(done: int, elapsed: float, span: float) -> int:
+    """The steps a run to a deadline will have done, judged after ``done`` steps in ``elapsed`` of its
+    ``span`` seconds (for the progress bar; always more than ``done`` while it runs)."""
+    if elapsed <= 0 or span <= 0:
+        return done + 1
+    return max(done + 1, round(done * span / elapsed))
 
 
 def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequences: int = 5, frames: int = 30,
@@ -252,45 +229,34 @@ def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequence
         _say(log, f"[{preset}] {notes[-1]}: sizing to the measured speed; training stops at the deadline")
 
     train_deadline = deadline - eval_reserve(total)
-    extra = [*SHORT_BUDGET, f"data.luts={base / 'luts'}"]
-    cfg = train_config(data, train_size, FIRST_SCHEDULE, seed, extra)
+    extra = [*SHORT_BUDGET, f"data.luts={base / 'luts'}", f"optim.epochs={EPOCH_CAP}"]
+    cfg = train_config(data, train_size, STEP_CAP, seed, extra)
     td = open_training_data(cfg)
     lut = get_or_bake(td.camera, train_size, scales=4, folder=base / "luts")
     lut_path = Path(lut.path) if getattr(lut, "path", None) else base / "luts"
     _say(log, f"[{preset}] training tiny ({', '.join(SHORT_BUDGET)}) at {train_size[0]}x{train_size[1]} until "
-              f"{max(0.0, train_deadline - clock()):.0f} s from now")
+              f"{max(0.0, train_deadline - clock()):.0f} s from now (the learning rate follows the time left)")
     run_dir = base / "run"
     shutil.rmtree(run_dir, ignore_errors=True)  # a fresh run for this budget
     bar = _bar(progress, f"{preset}: train")
     stamps: list[tuple[float, float]] = []
+    t0 = clock()
 
     def timed(done: int, total: int) -> None:
         stamps.append((clock(), time.process_time()))
         if bar is not None:
-            bar(done, total)
+            bar(done, expected_steps(done, stamps[-1][0] - t0, train_deadline - t0))
 
     with budget.phase("training"):
-        t0 = clock()
-        # the run's first steps time it (steps 1 and 2 pay for allocation and the first sample: timed from
-        # step 2 on); it then goes on from last.pt with the one-cycle schedule sized to the time left
-        summary = Trainer(cfg, run_dir, td, resume=False, on_step=timed,
-                          deadline=train_deadline, clock=clock).run(stop_after=PROBE_STEPS)
-        if summary["stopped_early"]:
-            done = int(summary["steps"])
-            per_step = (stamps[-1][0] - stamps[1][0]) / (done - 2)
-            share = cpu_share(stamps[-1][1] - stamps[1][1], stamps[-1][0] - stamps[1][0], torch.get_num_threads())
-            if is_busy(share):
-                notes.append(f"busy machine: the first training steps got {share:.0%} of the core(s) they ran on")
-            # the step that crosses the deadline ends past it, and the final validation and save follow:
-            # aim one measured step earlier
-            train_deadline -= per_step
-            steps = done + max(1, int(SCHEDULE_FILL * (train_deadline - clock()) / max(per_step, 1e-3)))
-            _say(log, f"[{preset}] ~{per_step:.2f} s/step measured over steps 2..{done}: a {steps}-step schedule"
-                      + "".join(f"; {note}" for note in notes))
-            cfg = train_config(data, train_size, steps, seed, extra)
-            summary = Trainer(cfg, run_dir, td, resume=True, on_step=bar,
-                              deadline=train_deadline, clock=clock).run()
+        # one run to the deadline: whatever its steps cost, it trains until then and has annealed by then
+        summary = Trainer(cfg, run_dir, td, resume=False, on_step=timed, deadline=train_deadline,
+                          clock=clock).run()
         train_seconds = clock() - t0
+    if len(stamps) > 2:
+        last = stamps[min(len(stamps), BUSY_STEPS) - 1]
+        share = cpu_share(last[1] - stamps[1][1], last[0] - stamps[1][0], torch.get_num_threads())
+        if is_busy(share):
+            notes.append(f"busy machine: the first training steps got {share:.0%} of the core(s) they ran on")
     if bar is not None and summary["steps"]:
         bar(int(summary["steps"]), int(summary["steps"]))  # the bar ends full when the deadline ended the run
     ckpt = Path(summary["checkpoint"])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+import torch
 from typer.testing import CliRunner
 
 from urdn_cli.cli.main import app
@@ -93,7 +94,6 @@ class StepClock:
 def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     from urdn_cli.data.synthetic import manifest
     from urdn_cli.demo import REPORT_RESERVE, eval_reserve, run_demo
-    from urdn_cli.train.trainer import read_metrics
 
     root = tmp_path / "d"
     clock = StepClock(15.0)
@@ -102,7 +102,7 @@ def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     report, (res,) = run_demo(root, 1.0, ["kitti"], sequences=4, frames=6, jobs=1, log=logs.append,
                               progress=clock.progress(events), clock=clock)
     # 60 s budget: the camera's deadline is 57 s, training stops at 57 − eval_reserve(57) = 42.15 s:
-    # the third 15 s step is the first past it, before the run's first steps have even timed it
+    # the third 15 s step is the first past it
     assert REPORT_RESERVE == 3.0 and abs(eval_reserve(57.0) - 14.85) < 1e-9
     assert res.deadline_reached and res.steps == 3
     train = [(d, t) for label, d, t in events if label == "kitti: train"]
@@ -128,11 +128,17 @@ def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     assert (root / "kitti" / "data" / manifest.NAME).stat().st_mtime_ns == stamp
     assert "| kitti | 6 (reused) |" in (root / "report.md").read_text()
 
-    # 5 s steps: the first 6 (30 s) time the run, which resumes aiming one step before the deadline
-    # (37.15 s) with the schedule sized to 90 % of the 7.15 s left (1 more step) and ends with it
+    # 5 s steps: one run to the deadline (42.15 s): 9 steps, the 9th the first past it; the learning rate
+    # followed the clock (up to the peak, then annealed by the deadline), not a step count sized by a probe
     clock = StepClock(5.0)
+    events = []
     _, (timed,) = run_demo(root, 1.0, ["kitti"], sequences=4, frames=6, jobs=1, clock=clock,
-                           progress=clock.progress([]))
-    assert timed.reused and timed.steps == 7 and not timed.deadline_reached
-    notes = [r.get("note", "") for r in read_metrics(timed.run_dir / "metrics.jsonl")]
-    assert any(n.startswith("schedule length changed from ") and n.endswith(" to 7 steps") for n in notes)
+                           progress=clock.progress(events))
+    assert timed.reused and timed.steps == 9 and timed.deadline_reached
+    sched = torch.load(timed.checkpoint, map_location="cpu", weights_only=True)["scheduler"]
+    # the schedule's last step read the clock at 40 s (the 9th step's 5 s come after it, on this clock)
+    assert sched["kind"] == "timed_one_cycle" and sched["fraction"] == pytest.approx(40.0 / 42.15)
+    assert sched["_last_lr"][0] < 0.1 * 2e-3  # SHORT_BUDGET's peak 2e-3, annealed by the deadline
+    train = [(d, t) for label, d, t in events if label == "kitti: train"]
+    assert train[-1] == (9, 9) and all(t > d for d, t in train[:-1])  # the bar's total: the steps expected
+    assert train[1] == (2, 17)  # after 2 steps in 5 s (the 2nd step's 5 s come after): 2 · 42.15 / 5 ≈ 17
