@@ -18,6 +18,7 @@ def rep():
     sys.path.insert(0, str(ROOT / "experiments"))
     spec = importlib.util.spec_from_file_location("reproduce", ROOT / "experiments" / "reproduce.py")
     mod = importlib.util.module_from_spec(spec)
+    sys.modules["reproduce"] = mod  # the pool's processes find its jobs by this name
     spec.loader.exec_module(mod)
     return mod
 
@@ -144,3 +145,28 @@ def test_render_many_calibrations_scores_each_run_on_its_own_frames(rep):
     assert "| six calibrations | 2011_09_28/image_03 | 4 | 0.410; 0.400 / 0.420 | 0.300 |" in md
     assert "- On 2011_09_26/image_02's test frames, six calibrations against one: 0.410 against 0.305 (+0.105; " \
            "seed spread 0.020) — worse beyond the seed spread: not reproduced. Claim (the issue's" in md
+
+
+@pytest.mark.slow
+def test_a_tiny_pass_end_to_end_reuses_and_verifies_its_runs(rep, tmp_path):
+    out, docs = tmp_path / "out", tmp_path / "docs"
+    args = ["--steps", "2", "--sequences", "2", "--frames", "7", "--seeds", "0", "--rows", "raw", "--jobs", "1",
+            "--out", str(out), "--docs", str(docs)]
+    assert rep.main(args) == 0
+    res = json.loads((docs / "results.json").read_text())
+    assert res["pass"]["complete"] and res["pass"]["runs_finished"] == 1
+    raw = res["table1"]["raw"]["0"]
+    assert set(raw) == {"own", "shared", "validation"} and raw["own"]["n_pixels"] > raw["shared"]["n_pixels"] > 0
+    assert abs(res["floors"]["own"]["raw"]["abs_rel"] - res["floors"]["own"]["rectified"]["abs_rel"]) < 0.005
+    assert res["runs"][0]["cpu_seconds"] > 0
+    assert "| own |" in (docs / "results.md").read_text()
+    (folder,) = [p for p in (out / "train").iterdir() if p.name.startswith("raw-s0-")]
+    done = json.loads((folder / "done.json").read_text())
+    # another code stamp: the run is checked (its first 2 steps retrained) and reused, not retrained
+    (folder / "done.json").write_text(json.dumps({**done, "code_stamp": "0" * 16}))
+    assert rep.main(args) == 0
+    again = json.loads((folder / "done.json").read_text())
+    assert again["verified_stamps"] and again["wall_seconds"] == done["wall_seconds"]
+    # a different config is a different run
+    assert rep.main([*args[:1], "3", *args[2:], "--no-train"]) == 0
+    assert json.loads((out / "results_partial.json").read_text())["pass"]["runs_finished"] == 0
