@@ -41,6 +41,7 @@ def _reference(model_pt, x):
     return load_predictor(model_pt)(x)
 
 
+@pytest.mark.slow  # traces a ResNet-18: 2.0 s CPU, 4.6 s wall on the busy 2-core machine (load 8)
 def test_torchscript_round_trip(model_pt, tmp_path):
     out = tmp_path / "depth.ts.pt"
     r = CliRunner().invoke(app, ["export", str(model_pt), "--format", "torchscript", "--out", str(out), "--json"])
@@ -58,6 +59,7 @@ def test_torchscript_round_trip(model_pt, tmp_path):
     assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary left
 
 
+@pytest.mark.slow  # traces a ResNet-18: 3.2 s CPU, 8.0 s wall on the busy 2-core machine (load 8)
 def test_onnx_round_trip(model_pt, tmp_path):
     onnx = pytest.importorskip("onnx")
     pytest.importorskip("onnxruntime")

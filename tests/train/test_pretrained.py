@@ -152,6 +152,7 @@ def test_safetensors_without_the_package_says_what_to_install(tmp_path, monkeypa
         load_pretrained(ResnetEncoder(18), path)
 
 
+@pytest.mark.slow  # ResNet-18/34/50 weights files: 2.2 s CPU, 5.8 s wall on the busy 2-core machine
 def test_bad_weights_files_are_one_line_errors(tmp_path):
     p34 = _save(plain_resnet_state_dict(34), tmp_path / "resnet34.pth")
     with pytest.raises(UserError, match=r"resnet34.pth: these are ResNet-34 weights, but the encoder is a ResNet-18"):
@@ -207,6 +208,7 @@ def test_presets_start_from_imagenet_weights(tmp_path, hub, preset_name):
     torch.testing.assert_close(pose.encoder.conv1.weight, torch.cat([sd18["conv1.weight"]] * 2, 1) / 2)
 
 
+@pytest.mark.slow  # ResNet-18/34/50 weights files: 1.4 s CPU, 3.4 s wall on the busy 2-core machine
 def test_resnet50_depth_and_resnet18_pose_start_independently(tmp_path, hub):
     sd18, sd50 = plain_resnet_state_dict(18, seed=8), plain_resnet_state_dict(50, seed=9)
     _save(sd18, hub / "checkpoints" / "resnet18-f37072fd.pth")
