@@ -74,8 +74,9 @@ def test_without_a_user_table_training_bakes_its_own_and_names_it(tmp_path):
 def test_a_data_lut_that_does_not_fit_is_one_line(tmp_path):
     missing = tmp_path / "nope.h5"
     with pytest.raises(UserError, match=r"data\.lut: no such table") as e:
-        _trainer(tmp_path, f'data.lut="{missing}"')._geometry()
+        _trainer(tmp_path, f'data.lut="{missing}"').run()
     assert str(missing) in str(e.value) and "\n" not in str(e.value)
+    assert not (tmp_path / "run").exists()  # nothing half-written
     other = rect64().scaled(32, 16)  # another size
     wrong = bake(other, (32, 16), scales=1).save(tmp_path / "other.h5")
     with pytest.raises(UserError, match="does not fit the training camera") as e:

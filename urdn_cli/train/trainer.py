@@ -371,8 +371,8 @@ class Trainer:
         if not self.resume and (self.ckpt_dir / "last.pt").exists():  # checked again under the run folder's lock
             raise UserError("this run folder already holds a run; pass --resume or choose another --run-dir",
                             self.run_dir)
+        loop = self._setup(stop_after)  # before the run folder is made: a bad table or split leaves nothing
         self._tidy_run_dir()
-        loop = self._setup(stop_after)
         if ck is None:
             self._write_config()
         else:
