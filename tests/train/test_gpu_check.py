@@ -68,7 +68,7 @@ def test_the_whole_smoke_run_end_to_end():
                        cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=1200)
     assert r.returncode == 0, r.stderr[-3000:]
     out = r.stdout
-    assert "1 skipped" in out  # part 1: the CUDA test, collected and skipped
+    assert "SKIPPED [1] tests/train/test_no_sync.py" in out  # part 1: the CUDA test, collected and skipped
     rows = _rows(out)
     assert [(x[0], x[1], x[2]) for x in rows] == [(p, a, c) for p in ("tiny", "paper") for a in ("True", "False")
                                                   for c in ("True", "False")]
