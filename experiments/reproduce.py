@@ -116,25 +116,67 @@ def resolved_config(run: P.RunSpec, data_root: Path, out: Path):
     return build("tiny", {}, None, [*run.settings(), f"data.luts={out / 'luts'}"], {"data": {"root": str(data_root)}})
 
 
+def _keys(s: dict) -> set:
+    """The run keys a summary answers to: its own, and those it was verified under (``verified_keys``)."""
+    return {s.get("key"), *s.get("verified_keys", [])}
+
+
 def finished(folder: Path, key: str, stamps: set[str] | str) -> dict | None:
     """The run's summary when it finished with this key under one of ``stamps`` (code stamps), or was
-    verified under one (``verified_stamps``: see ``_verify_job``)."""
+    verified under them (``verified_keys``, ``verified_stamps``: see ``_verify_job``)."""
     f = folder / DONE
     if not f.is_file():
         return None
     s = json.loads(f.read_text())
     stamps = {stamps} if isinstance(stamps, str) else set(stamps)
     ok = s.get("code_stamp") in stamps or bool(stamps & set(s.get("verified_stamps", [])))
-    return s if s.get("key") == key and ok else None
+    return s if key in _keys(s) and ok else None
 
 
-def stale(folder: Path, key: str, stamp: str) -> bool:
-    """The run finished with this key under other code that nobody has verified against ``stamp``."""
+def stale(folder: Path, key: str, stamp: str, adopted: bool = False) -> bool:
+    """The run finished with this key (or, ``adopted``, with a compatible config: ``adoptable``) under
+    other code or another key that nobody has verified against ``stamp``."""
     f = folder / DONE
     if not f.is_file():
         return False
     s = json.loads(f.read_text())
-    return s.get("key") == key and finished(folder, key, stamp) is None
+    return (key in _keys(s) or adopted) and finished(folder, key, stamp) is None
+
+
+def compatible(old: dict, new: dict) -> bool:
+    """Whether a run's stored config (its ``config.toml``) agrees with ``new`` (``TrainConfig.to_dict()``)
+    on every setting both have (folder paths and the ``[resolved]`` table aside): a field added to or
+    dropped from the config since is no difference of settings (whether it changed behaviour is what
+    ``retrains_same`` checks)."""
+    norm = json.loads(json.dumps(new, default=str))
+    for section, vals in old.items():
+        if section == "resolved" or not isinstance(vals, dict) or not isinstance(norm.get(section), dict):
+            continue
+        for k, v in vals.items():
+            if section == "data" and k in ("root", "luts"):
+                continue
+            if k in norm[section] and json.loads(json.dumps(v, default=str)) != norm[section][k]:
+                return False
+    return True
+
+
+def adoptable(out: Path, run: P.RunSpec, key: str, config: dict) -> Path | None:
+    """Another folder of the same row and seed whose stored config is ``compatible`` with ``config`` (its key
+    differs only because the config gained or lost a field): a finished one first, else the most recent."""
+    import tomllib
+
+    here = P.run_folder(out, run, key)
+    found = []
+    for d in sorted(here.parent.glob(here.name.rsplit("-", 1)[0] + "-*")):
+        if d == here or ".stale-" in d.name or not (d / "config.toml").is_file():
+            continue
+        try:
+            old = tomllib.loads((d / "config.toml").read_text())
+        except (OSError, tomllib.TOMLDecodeError):
+            continue
+        if compatible(old, config):
+            found.append(((d / DONE).is_file(), d.stat().st_mtime, d))
+    return max(found)[2] if found else None
 
 
 LOSS_FIELDS = ("photo", "photo_bwd", "smooth", "consist", "loss", "lr")
@@ -188,6 +230,8 @@ def _verify_job(job: dict) -> str | None:
     if same:
         s = json.loads((folder / DONE).read_text())
         s["verified_stamps"] = sorted(set(s.get("verified_stamps", [])) | {stamp})
+        if job["key"] != s.get("key"):
+            s["verified_keys"] = sorted(set(s.get("verified_keys", [])) | {job["key"]})
         write_text_atomic(folder / DONE, json.dumps(s, default=str))
     log(f"  {run.row} seed {run.seed}: its first {VERIFY_STEPS} steps with code {stamp} "
         + ("match bit for bit: reused" if same else "differ: it trains again"))
@@ -217,7 +261,7 @@ def _train_job(job: dict) -> dict:
     resume = (folder / "checkpoints" / "last.pt").exists()
     seen = json.loads(stamp_file.read_text()) if stamp_file.is_file() else {}
     stamps = [*seen.get("earlier", []), seen["code_stamp"]] if "code_stamp" in seen else []
-    if folder.exists() and seen.get("code_stamp") != stamp:
+    if folder.exists() and (seen.get("code_stamp") != stamp or seen.get("key") != job["key"]):
         if resume and retrains_same(cfg, out, folder):
             log(f"  {run.row} seed {run.seed}: partial run of code {seen.get('code_stamp')}; its first "
                 f"{VERIFY_STEPS} steps retrain bit for bit with {stamp}: resuming it")
@@ -268,8 +312,13 @@ def jobs_for(runs: list[P.RunSpec], specs: dict[str, P.DataSpec], out: Path, thr
         spec = specs[r.data]
         cfg = resolved_config(r, spec.folder(out), out)
         key = P.run_key(cfg.to_dict(), spec)
+        folder = P.run_folder(out, r, key)
+        adopted = None if folder.exists() else adoptable(out, r, key, cfg.to_dict())
+        if adopted is not None:
+            log(f"  {r.row} seed {r.seed}: no folder for key {key}; {adopted.name} has a compatible config "
+                "(it is checked before it is reused or resumed)")
         jobs.append({"run": asdict(r), "data": asdict(spec), "out": str(out), "key": key,
-                     "folder": str(P.run_folder(out, r, key)), "threads": threads})
+                     "folder": str(adopted or folder), "adopted": adopted is not None, "threads": threads})
     return jobs
 
 
@@ -335,7 +384,7 @@ def evaluate_pass(out: Path, specs: dict[str, P.DataSpec], jobs: list[dict], sta
             table = j["run"]["table"]
             if table not in ("table1", "table2", "leave_one_out"):
                 continue
-            ck = Path(s["checkpoint"])
+            ck = checkpoint(j, s)
             camera = "rectified" if row == "rectified" else "raw"
             m = C.evaluate_model(cs, ck, camera)
             res["table1" if row in ("raw", "rectified") else table].setdefault(row, {})[str(seed)] = {
@@ -343,17 +392,17 @@ def evaluate_pass(out: Path, specs: dict[str, P.DataSpec], jobs: list[dict], sta
             log(f"  {row} seed {seed}: own {m['own']['abs_rel']:.3f}, shared {m['shared']['abs_rel']:.3f}")
     for (row, seed), (j, s) in done.items():
         if j["run"]["table"] == "fisheye":
-            ev = evaluate(specs["fisheye"].folder(out), split="eigen", checkpoint=s["checkpoint"], gt="velodyne",
+            ev = evaluate(specs["fisheye"].folder(out), split="eigen", checkpoint=checkpoint(j, s), gt="velodyne",
                           camera="raw").report
             res["fisheye"].setdefault(row, {})[str(seed)] = {"lidar": ev["metrics"], "validation": _validation(s)}
         elif j["run"]["table"] == "many":
             # both on the whole test split (Garg crop as for "eigen"); each row reads its own calibrations
-            ev = evaluate(specs["many"].folder(out), split="eigen", checkpoint=s["checkpoint"],
+            ev = evaluate(specs["many"].folder(out), split="eigen", checkpoint=checkpoint(j, s),
                           gt="velodyne", details=True).report
             res["many"].setdefault(row, {})[str(seed)] = {
                 "all": ev["metrics"], "best_constant": ev.get("best_constant"),
                 "by_calibration": ev["by_calibration"], "validation": _validation(s)}
-    pairs = [(done[("raw", s)][1]["checkpoint"], done[("rectified", s)][1]["checkpoint"])
+    pairs = [(checkpoint(*done[("raw", s)]), checkpoint(*done[("rectified", s)]))
              for s in sorted({k[1] for k in done}) if ("raw", s) in done and ("rectified", s) in done]
     if pairs:
         log("deployment: perturbed focal length")
@@ -363,6 +412,11 @@ def evaluate_pass(out: Path, specs: dict[str, P.DataSpec], jobs: list[dict], sta
                                    if ("raw", s) in done and ("rectified", s) in done]
     res["fov_cropped"] = fov_rows(kitti) if (kitti / READY).is_file() else []
     return res
+
+
+def checkpoint(job: dict, summary: dict) -> Path:
+    """A finished run's last checkpoint, inside its folder (the folder may have moved since it trained)."""
+    return Path(job["folder"]) / "checkpoints" / Path(summary["checkpoint"]).name
 
 
 def _validation(summary: dict) -> dict | None:
@@ -832,7 +886,7 @@ def main(argv: list[str] | None = None) -> int:
     jobs = jobs_for(runs, specs, out, a.threads)
     accepted = {stamp}
     if not a.no_train:
-        old = [j for j in jobs if stale(Path(j["folder"]), j["key"], stamp)]
+        old = [j for j in jobs if stale(Path(j["folder"]), j["key"], stamp, j.get("adopted", False))]
         if old:
             log(f"{len(old)} finished run(s) of other code: checking their first {VERIFY_STEPS} steps")
             accepted |= {s for s in in_pool(_guarded(_verify_job), old, a.jobs) if s}

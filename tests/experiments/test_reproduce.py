@@ -54,6 +54,10 @@ def test_finished_runs_are_reused_only_with_their_key_and_a_known_code_stamp(rep
     assert not rep.stale(tmp_path / "a", "k2", "s2") and not rep.stale(tmp_path / "none", "k1", "s1")
     _done(tmp_path / "b", "k1", "s1", verified_stamps=["s3"])
     assert rep.finished(tmp_path / "b", "k1", {"s3", "s9"}) is not None
+    # an adopted run (another key, compatible config) answers to the keys it was verified under
+    _done(tmp_path / "c", "k1", "s1", verified_keys=["k2"], verified_stamps=["s2"])
+    assert rep.finished(tmp_path / "c", "k2", "s2") is not None and rep.finished(tmp_path / "c", "k3", "s2") is None
+    assert rep.stale(tmp_path / "c", "k3", "s2", adopted=True) and not rep.stale(tmp_path / "c", "k3", "s2")
 
 
 def test_step_losses_and_same_steps(rep, tmp_path):
@@ -167,6 +171,47 @@ def test_a_tiny_pass_end_to_end_reuses_and_verifies_its_runs(rep, tmp_path):
     assert rep.main(args) == 0
     again = json.loads((folder / "done.json").read_text())
     assert again["verified_stamps"] and again["wall_seconds"] == done["wall_seconds"]
+    # a folder of an older key whose config is compatible (a field added since) is checked and adopted
+    moved = folder.with_name("raw-s0-" + "0" * 16)
+    folder.rename(moved)
+    (moved / "done.json").write_text(json.dumps({**again, "key": "0" * 16}))
+    assert rep.main(args) == 0
+    adopted = json.loads((moved / "done.json").read_text())
+    assert adopted["verified_keys"] == [done["key"]] and not any(
+        p.name.startswith("raw-s0-") and p != moved for p in (out / "train").iterdir())
     # a different config is a different run
     assert rep.main([*args[:1], "3", *args[2:], "--no-train"]) == 0
     assert json.loads((out / "results_partial.json").read_text())["pass"]["runs_finished"] == 0
+
+
+def test_a_config_that_only_gained_a_field_is_compatible(rep):
+    old = {"data": {"root": "/a", "luts": "/a/l", "size": "224x64", "raw": True}, "optim": {"max_steps": 500},
+           "resolved": {"size": [224, 64]}}
+    new = {"data": {"root": "/b", "luts": "/b/l", "size": "224x64", "raw": True, "lut": ""},
+           "optim": {"max_steps": 500}}
+    assert rep.compatible(old, new)
+    assert not rep.compatible(old, {**new, "optim": {"max_steps": 400}})
+    assert not rep.compatible(old, {**new, "data": {**new["data"], "raw": False}})
+
+
+def test_adoptable_finds_the_same_row_and_seed_with_a_compatible_config(rep, tmp_path):
+    P = rep.P
+    run = P.plan([0], 500, ["raw"])[0]
+    cfg = {"data": {"root": "/x", "size": "224x64", "lut": ""}, "optim": {"max_steps": 500}}
+
+    def folder(key: str, steps: int, done: bool):
+        d = P.run_folder(tmp_path, run, key)
+        d.mkdir(parents=True)
+        (d / "config.toml").write_text(f'[data]\nsize = "224x64"\n\n[optim]\nmax_steps = {steps}\n')
+        if done:
+            (d / "done.json").write_text("{}")
+        return d
+
+    assert rep.adoptable(tmp_path, run, "new", cfg) is None
+    partial = folder("aaa", 500, False)
+    folder("bbb", 400, True)  # another step count: not the same run
+    assert rep.adoptable(tmp_path, run, "new", cfg) == partial
+    finished = folder("ccc", 500, True)
+    assert rep.adoptable(tmp_path, run, "new", cfg) == finished
+    other_seed = P.plan([1], 500, ["raw"])[0]
+    assert rep.adoptable(tmp_path, other_seed, "new", cfg) is None
