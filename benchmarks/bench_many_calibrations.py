@@ -13,8 +13,8 @@
    float32, CPU. Rounds are interleaved (one-camera, mixed, one-camera) and the ratio is the median of
    the per-round ratios, with their spread (min–max), so load from other processes cancels out.
 2. The table bank of the 10 Eigen-Zhou calibrations (5 dates × cameras 02 and 03) at 608×224 with 4
-   scales: bytes held by the warp geometry (``TableBank.nbytes``: rays, their two channel-first
-   copies, masks, parameters) and by the loaded tables themselves.
+   scales: bytes held by the warp geometry (``TableBank.nbytes``: the rays channel-first and divided
+   by r_z, masks, parameters) and by the loaded tables themselves.
 
     python benchmarks/bench_many_calibrations.py [--rounds 7] [--reps 3] [--size 608x224] [--threads N]
                                                  [--clock wall|cpu] [--warps 1]

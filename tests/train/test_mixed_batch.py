@@ -84,9 +84,12 @@ def test_one_calibration_batch_takes_the_one_camera_path(tmp_path):
         (True, 0, 1), (True, 1, 2), (True, 2, 3)]
     runs = bank.for_batch(torch.tensor([1, 1, 0, 1]))[0].runs  # runs of consecutive samples
     assert [(a, b) for _, a, b in runs] == [(0, 2), (2, 3), (3, 4)]
-    # three distinct tables, 2 scales: rays (H, W, 3) + two channel-first copies + masks + params
+    # three distinct tables, 2 scales: the rays channel-first (``rays`` (H, W, 3) is a view of them), the
+    # rays over r_z, two masks, params
     px = 32 * 24 + 16 * 12
-    assert bank.nbytes() == 3 * (px * (9 * 4 + 2)) + sum(4 * len(c.spec.params) * 2 for c in cams)
+    assert bank.nbytes() == 3 * (px * (6 * 4 + 2)) + sum(4 * len(c.spec.params) * 2 for c in cams)
+    g = bank.geoms[0][0]
+    assert g.rays.data_ptr() == g.rays_cf.data_ptr() and torch.equal(g.rays, g.rays_cf.permute(1, 2, 0))
 
 
 def test_mixed_batch_is_the_one_camera_path_per_sample_exactly():

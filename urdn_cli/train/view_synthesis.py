@@ -32,7 +32,8 @@ from ..cameras import MODELS, Camera
 class WarpGeometry:
     """Per-camera constants on one device: rays ``(H, W, 3)``, ray validity ``(H, W)``, the model's
     parameter tensor ``(P,)``, and the rays stored channel-first ``(3, H, W)`` (as they are, and divided
-    by r_z for z-depth) so that every per-component operation of the warp runs on contiguous memory."""
+    by r_z for z-depth) so that every per-component operation of the warp runs on contiguous memory;
+    ``rays`` is a view of ``rays_cf``."""
 
     camera: Camera
     rays: torch.Tensor
@@ -57,8 +58,9 @@ class WarpGeometry:
         rz = cf[2:3]
         front = rz > 1e-6
         over_z = (cf / torch.where(front, rz, torch.ones_like(rz))).contiguous()
-        return cls(camera, r, v, camera.param_tensor(dtype, device), cf, over_z, front[0], bool(v.all()),
-                   camera.param_tensor(torch.float64, "cpu"))
+        # ``rays`` is a (H, W, 3) view of the channel-first copy: one copy of the rays is held, not two
+        return cls(camera, cf.permute(1, 2, 0), v, camera.param_tensor(dtype, device), cf, over_z, front[0],
+                   bool(v.all()), camera.param_tensor(torch.float64, "cpu"))
 
     @property
     def size(self) -> tuple[int, int]:
