@@ -569,6 +569,7 @@ def render(res: dict) -> str:
          "the run did — across every session that trained them, not wall time), plus "
          f"{p['cpu_seconds_eval'] / 60:.1f} min for evaluating them and writing this report.", ""]
     L += _table1(res) + _table2(res, "table2", "## 2. Ablation, cumulative (the paper's Table 2)")
+    L += ["![tables](results_tables.png)", ""]
     if res.get("leave_one_out"):
         L += _table2(res, "leave_one_out", "### Leave-one-out (each term removed alone)")
     L += _fisheye(res) + _many(res) + _deploy(res) + _fov(res) + _runs(res)
@@ -765,7 +766,7 @@ def _deploy(res: dict) -> list[str]:
                  f"{_vals(r['rectified_seeds'])} |")
     ra, rb = [r["raw"]["abs_rel"] for r in dep], [r["rectified"]["abs_rel"] for r in dep]
     L += ["", f"Across ±5 % focal error the raw model spans {min(ra):.3f}–{max(ra):.3f}, the rectify-by-nominal "
-          f"pipeline {min(rb):.3f}–{max(rb):.3f}.", "", "![plots](results_tables.png)", ""]
+          f"pipeline {min(rb):.3f}–{max(rb):.3f}.", "", "![deployment](results_deployment.png)", ""]
     return L
 
 
@@ -787,14 +788,14 @@ def _runs(res: dict) -> list[str]:
 
 
 def plots(docs: Path, res: dict) -> list[str]:
-    """``results_tables.png``: Table 1 (both views, floors marked), Table 2 and the deployment curve;
-    every seed as a dot."""
+    """``results_tables.png`` (Table 1, both views with their floors; Table 2) and
+    ``results_deployment.png`` (the focal-error curves); every seed as a dot or a band."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     ax = axes[0]
     t1 = res.get("table1", {})
     for i, view in enumerate(("own", "shared")):
@@ -824,7 +825,12 @@ def plots(docs: Path, res: dict) -> list[str]:
     ax.invert_yaxis()
     ax.set_xlabel("abs rel, own view")
     ax.set_title("Table 2, cumulative")
-    ax = axes[2]
+    for a in axes:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(docs / "results_tables.png", dpi=100)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6, 3.6))
     dep = res.get("deployment") or []
     if dep:
         f = [100 * r["focal"] for r in dep]
@@ -834,13 +840,13 @@ def plots(docs: Path, res: dict) -> list[str]:
                             color=line.get_color(), alpha=0.15)
         ax.legend()
     ax.set_xlabel("focal length error (%)")
+    ax.set_ylabel("abs rel")
     ax.set_title("Deployment (band: seeds)")
-    for a in axes:
-        a.grid(alpha=0.3)
+    ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(docs / "results_tables.png", dpi=100)
+    fig.savefig(docs / "results_deployment.png", dpi=100)
     plt.close(fig)
-    return ["results_tables.png"]
+    return ["results_tables.png", "results_deployment.png"]
 
 
 def parse_seeds(text: str) -> list[int]:
