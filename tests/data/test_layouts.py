@@ -99,6 +99,11 @@ def test_kitti_writer_writes_what_the_reader_reads(tmp_path):
     assert fp.image == root / "2011_09_26/2011_09_26_drive_0001_extract/image_02/data/0000000003.png"
     assert fp.velodyne == root / "2011_09_26/2011_09_26_drive_0001_sync/velodyne_points/data/0000000002.bin"
     assert frame_paths(root, line, raw=False).improved_gt.is_file()
+    # Monodepth2's JPEG copies: eval (frame_paths) finds the .jpg where the .png is gone, as training does
+    png = frame_paths(root, line, raw=False).image
+    png.rename(png.with_suffix(".jpg"))
+    assert frame_paths(root, line, raw=False).image == png.with_suffix(".jpg")
+    png.with_suffix(".jpg").rename(png)
     ds = open_dataset(root, "eigen", "train", size=(W, H), raw=True, min_speed=0.0)
     item = ds[0]
     # extract frame e is sync frame e − 1: the raw frames are sync 1, 2, 3, whose grey is (f + 1) / 10

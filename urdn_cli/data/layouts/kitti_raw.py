@@ -129,7 +129,8 @@ def extract_frame(root: Path, folder: str, cam: str, frame: int) -> int:
 
 
 def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
-    """The files of one line: the ``_extract`` exposure (raw) or the ``_sync`` frame (rectified)."""
+    """The files of one line: the ``_extract`` exposure (raw) or the ``_sync`` frame (rectified); the
+    image is its ``.jpg`` copy where only that exists (``dataset.image_file``)."""
     root = Path(root)
     cam = K.camera_id(line.side)
     date_dir, sync, extract = drive_dirs(root, line.folder)
@@ -139,7 +140,7 @@ def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
     else:
         j, drive = line.frame, sync
         improved = _opt(groundtruth_path(sync, cam, j))
-    return FramePaths(image=image_path(drive, cam, j), velodyne=_opt(velodyne_path(sync, line.frame)),
+    return FramePaths(image=image_file(image_path(drive, cam, j)), velodyne=_opt(velodyne_path(sync, line.frame)),
                       dense_depth=_opt(dense_path(drive, "dense_depth", cam, j)),
                       dense_distance=_opt(dense_path(drive, "dense_distance", cam, j)), improved_gt=improved,
                       calib_dir=date_dir, camera_id=cam)
