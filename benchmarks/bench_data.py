@@ -7,12 +7,14 @@ through the same ``DataLoader`` machinery (``train/loader.py``: persistent worke
 and 4 workers:
 
 - ``urdn``: ``data.dataset.load_image`` (cv2 decode, INTER_AREA) and ``data.augment`` (p = 0.5);
-- ``md2``: what Monodepth2's ``MonoDataset`` does, with torchvision's transforms emulated in PIL
-  (torchvision is not needed): ``PIL.Image.open(...).convert("RGB")``, ``Resize`` with LANCZOS
-  (``Image.ANTIALIAS``) to each of 4 scales, ``ColorJitter`` by ``ImageEnhance`` and an HSV hue
-  shift (p = 0.5), ``to_tensor`` of every scale and its augmented copy;
-- ``md2-1scale``: the same at the training scale only (urdn's loss downsamples on the device, so
-  this is the like-for-like work).
+- ``md2``: what Monodepth2's ``MonoDataset.__getitem__`` does (``Md2Triplets``: read step for
+  step from ``datasets/mono_dataset.py``), with torchvision 0.2's transforms emulated in PIL
+  (torchvision is not needed): ``PIL.Image.open(...).convert("RGB")``, a flip draw, ``Resize``
+  with LANCZOS (``Image.ANTIALIAS``) to each of 4 scales, each from the one before,
+  ``ColorJitter`` by ``ImageEnhance`` and an HSV hue shift (p = 0.5), ``to_tensor`` of every
+  image and of its augmented copy, the native-size one included (Monodepth2 deletes those after);
+- ``md2-1scale``: the same with Monodepth2's ``--scales 0`` (one scale: urdn's loss downsamples
+  on the device, so this is the nearer work).
 
 Configurations are interleaved, repetition by repetition (the machine may be shared); the table
 gives the median and the range over repetitions, and the ratio urdn / baseline at equal workers.
