@@ -73,3 +73,16 @@ def frames_for_budget(seconds: float, per_render: float, per_sweep: float, layou
     while n > least and cost(n) > seconds:
         n -= 1
     return n
+
+
+def probe_seconds(layout: str, renders: int, per_render: float, per_sweep: float, overhead: float = 1.3) -> float:
+    """What the first ``renders`` renders of a sequence (no more than its frames) should take by the probe:
+    the KITTI layout renders a sequence's rectified frames before any sweep; the WoodScape layout sweeps
+    each frame after the first as it renders it."""
+    sweeps = 0 if layout == "kitti" else max(renders - 1, 0)
+    return overhead * (renders * per_render + sweeps * per_sweep)
+
+
+def slowdown(elapsed: float, expected: float) -> float:
+    """How many times slower than expected a piece of work ran (1: as sized)."""
+    return elapsed / max(expected, 1e-9)

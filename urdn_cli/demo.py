@@ -125,6 +125,7 @@ class RenderProbe:
     per_render: float
     per_sweep: float
     share: float
+    seconds: float = 0.0  # what the probe itself took
 
 
 def probe_render(preset: str, size: tuple[int, int], seed: int, clock=time.monotonic) -> RenderProbe:
@@ -136,6 +137,7 @@ def probe_render(preset: str, size: tuple[int, int], seed: int, clock=time.monot
     from .data.synthetic import presets as P
     from .data.synthetic.render import CameraRenderer
 
+    start = clock()
     rig = P.kitti_rigs()[0] if preset == "kitti" else P.woodscape_rig()
     r = CameraRenderer(rig.camera.scaled(*size), rig.T_vehicle_from_cam)
     traj, w = trajectory.make(seed * 1000), world.generate(seed * 1000, -90.0, 200.0)
@@ -147,7 +149,7 @@ def probe_render(preset: str, size: tuple[int, int], seed: int, clock=time.monot
     lidar.scan(w, 1.0, pose @ rig.T_vehicle_from_lidar, LIDAR_STEP)
     t2, c2 = clock(), time.process_time()
     threads = torch.get_num_threads()
-    return RenderProbe(t1 - t0, t2 - t1, cpu_share(c2 - c0, t2 - t0, threads))
+    return RenderProbe(t1 - t0, t2 - t1, cpu_share(c2 - c0, t2 - t0, threads), clock() - start)
 
 
 def demo_data(out: Path, preset: str, size: tuple[int, int], sequences: int, frames: int, seed: int,
@@ -173,10 +175,57 @@ def demo_data(out: Path, preset: str, size: tuple[int, int], sequences: int, fra
     _say(log, f"[{preset}] synthesising {sequences}×{n} frames at {size[0]}x{size[1]} → {out}"
               + (f" ({frames} asked; {n} fit in {seconds:.0f} s at the measured {probe.per_render:.2f} s per render)"
                  if n < frames else ""))
-    synthesize(SynthOptions(out=out, camera=preset, size=size, sequences=sequences, frames=n, seed=seed,
-                            lidar_azimuth_step=LIDAR_STEP, overwrite=True), progress=progress)
+
+    def render(k: int, on: Callable[[int, int], None] | None) -> None:
+        synthesize(SynthOptions(out=out, camera=preset, size=size, sequences=sequences, frames=k, seed=seed,
+                                lidar_azimuth_step=LIDAR_STEP, overwrite=True), progress=on)
+
+    t0 = clock()
+    try:
+        render(n, pace_guard(progress, clock, layout, n, probe))
+    except RenderingSlow as slow:  # resize to the pace seen (the partial dataset is gone) and render once more
+        left = seconds - (clock() - t0) - probe.seconds
+        n = frames_for_budget(left, slow.factor * probe.per_render, slow.factor * probe.per_sweep, layout,
+                              sequences, n, least=min(3, n))
+        probe.share = min(probe.share, 1.0 / slow.factor)
+        _say(log, f"[{preset}] rendering ran {slow.factor:.1f}× slower than the probe: synthesising "
+                  f"{sequences}×{n} frames instead")
+        render(n, progress)
     manifest.write(out, {**want, "frames": n})
     return n, False, probe
+
+
+class RenderingSlow(Exception):
+    """Raised from synthesis' progress callback when its first frames ran ``factor`` × slower than sized."""
+
+    def __init__(self, factor: float):
+        super().__init__(f"rendering {factor:.1f}x slower than the probe")
+        self.factor = factor
+
+
+#: synthesis restarts with fewer frames when its first frames ran this much slower than the probe said
+SLOW_RESTART = 1.5
+
+
+def pace_guard(progress: Callable[[int, int], None] | None, clock, layout: str, frames: int, probe: RenderProbe
+               ) -> Callable[[int, int], None]:
+    """``progress`` with a check: once a quarter of the first sequence's frames have rendered (at least 2,
+    and before any KITTI sweep), raise ``RenderingSlow`` if they took more than ``SLOW_RESTART`` × what the
+    probe predicts (``budget.probe_seconds``): on a machine that got busier the demo then renders fewer
+    frames rather than overrun its synthesis share."""
+    from .budget import probe_seconds, slowdown
+
+    t0 = clock()
+    at = min(frames, max(2, frames // 4))
+
+    def on(done: int, total: int) -> None:
+        if progress is not None:
+            progress(done, total)
+        if done == at:
+            factor = slowdown(clock() - t0, probe_seconds(layout, done, probe.per_render, probe.per_sweep))
+            if factor > SLOW_RESTART:
+                raise RenderingSlow(factor)
+    return on
 
 
 def train_config(data: Path, size: tuple[int, int], max_steps: int, seed: int, extra: Sequence[str] = ()):

@@ -142,3 +142,58 @@ def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     train = [(d, t) for label, d, t in events if label == "kitti: train"]
     assert train[-1] == (9, 9) and all(t > d for d, t in train[:-1])  # the bar's total: the steps expected
     assert train[1] == (2, 17)  # after 2 steps in 5 s (the 2nd step's 5 s come after): 2 · 42.15 / 5 ≈ 17
+
+
+class RenderClock:
+    """Fake time that moves only when a frame has rendered (``per_render`` seconds each)."""
+
+    def __init__(self, per_render: float):
+        self.now, self.per_render, self.renders = 50.0, per_render, 0
+
+    def __call__(self) -> float:
+        return self.now
+
+    def tick(self, done: int, total: int) -> None:
+        self.now += self.per_render
+        self.renders += 1
+
+
+def test_pace_guard_raises_only_past_the_limit():
+    from urdn_cli.demo import RenderingSlow, RenderProbe, pace_guard
+
+    probe = RenderProbe(per_render=1.0, per_sweep=2.0, share=1.0)
+    for layout, per_render, slow in (("kitti", 1.9, False), ("kitti", 2.1, True),  # 2 renders: 1.3 · 2 s
+                                     ("woodscape", 3.8, False), ("woodscape", 4.0, True)):  # 1.3 · (2 + 2) s
+        clock = RenderClock(per_render)
+        on = pace_guard(clock.tick, clock, layout, 8, probe)  # checked after 8 // 4 = 2 renders
+        on(1, 10)
+        if slow:
+            with pytest.raises(RenderingSlow) as e:
+                on(2, 10)
+            assert e.value.factor == pytest.approx(2 * per_render / (1.3 * (2 + (2 if layout != "kitti" else 0))))
+        else:
+            on(2, 10)
+            on(3, 10)  # checked once only
+        assert clock.renders == (2 if slow else 3)
+
+
+def test_synthesis_that_runs_slow_restarts_with_fewer_frames(tmp_path, monkeypatch):
+    """The probe said 1 s per render; the frames take 3 s (2.3× the 1.3 s sized): after 2 renders it
+    restarts with the frames the time left fits at that pace, and the dataset on disk has those."""
+    import urdn_cli.demo as D
+    from urdn_cli.data.synthetic import manifest
+
+    probe = D.RenderProbe(per_render=1.0, per_sweep=1.0, share=1.0, seconds=0.0)
+    monkeypatch.setattr(D, "probe_render", lambda *a, **k: probe)
+    clock = RenderClock(3.0)
+    logs: list[str] = []
+    # 80 s fit 8 frames by the probe (1.3 · 2 sequences · (18 renders + 10 sweeps) = 72.8 s); at 2.3× the
+    # pace the 74 s left fit fewer than 3, the least it renders
+    n, reused, seen = D.demo_data(tmp_path / "d", "kitti", (64, 24), 2, 8, 0, 80.0, log=logs.append,
+                                  progress=clock.tick, clock=clock)
+    assert (n, reused) == (3, False) and clock.renders == 2 + 2 * (2 * 3 + 2)
+    assert any("2.3× slower than the probe: synthesising 2×3 frames instead" in x for x in logs)
+    assert seen.share == pytest.approx(1.3 / 3.0)  # marked busy in the report
+    assert manifest.read(tmp_path / "d")["options"]["frames"] == 3
+    drive = tmp_path / "d" / "2011_09_26" / "2011_09_26_drive_0001_sync" / "image_02" / "data"
+    assert len(list(drive.glob("*.png"))) == 3
