@@ -22,8 +22,9 @@
 Where a mixed batch's extra time goes (608×224, batch 4, one thread, best of 15, on a loaded 2-core
 machine): building its geometry and stacking its per-sample tables 0.7 ms, joining the runs' grids
 and masks 0.35 ms, projecting 4 runs of one sample instead of one batch of 4 no measurable time
-(−1.2 ms median, rounds −7 to +23 ms, of 30 ms): about 2 % of a 50 ms warp. The rest is reading
-four distinct ray tables (6.2 MiB) where the one-camera path reads one (1.6 MiB) four times.
+(−1.2 ms median, rounds −7 to +23 ms, of 30 ms): about 2 % of a 50 ms warp. What the ratio shows
+beyond that is, presumably, reading four distinct ray tables (6.2 MiB) where the one-camera path
+reads one (1.6 MiB) four times, and the machine's noise (not measured apart).
 
 ``--clock cpu`` times the process's CPU time (``time.process_time``) instead of wall time: on a
 machine shared with other processes, with ``--threads 1``, it counts the work done, not the waits.
