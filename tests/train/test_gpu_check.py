@@ -36,7 +36,7 @@ def _load():
     return gpu_check
 
 
-@pytest.mark.slow  # about 6 s of CPU: four ResNet-18s built, eight steps
+@pytest.mark.slow  # about 6 s of CPU: four ResNet-18s built, four steps
 def test_the_smoke_run_measures_one_configuration(monkeypatch, capsys):
     gpu_check = _load()
     monkeypatch.setattr(sys, "argv", ["gpu_check.py", "--device", "cpu", "--smoke", "--presets", "tiny", "--amp", "off",
