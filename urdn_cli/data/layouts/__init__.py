@@ -1,11 +1,15 @@
-"""One module per dataset layout, each owning where that dataset keeps its files.
+"""One module per dataset layout, each owning where that dataset keeps its files, and how they are
+read and written (no module outside this package names a dataset's folders or files).
 
 A layout module has ``NAME``, ``WRITER`` (the ``urdn synth --layout`` that writes it),
 ``detect(root) -> bool``, ``frame_paths(root, line, raw) -> FramePaths`` (image, LiDAR, ground truth,
-calibration of a split line), ``samples(root, lines, raw, train, min_speed, crops)`` (the training
-samples of a split, every file checked up front; -> (samples, cameras by calibration key, has
-odometry)) and ``calibration_key(line, fp) -> str`` (how ``urdn eval`` groups lines). A new dataset
-is one new module here, added to ``LAYOUTS``.
+calibration of a split line), ``calibration_file(fp) -> Path`` (what ``calib.read_camera`` reads for
+it), ``samples(root, lines, raw, train, min_speed, crops)`` (the training samples of a split, every
+file checked up front; -> (samples, cameras by calibration key, has odometry)),
+``calibration_key(line, fp) -> str`` (how ``urdn eval`` groups lines) and ``Writer(root)`` (its
+calibrations, images, odometry, ground truth and split files; ``urdn synth`` writes through it).
+``_io`` holds the writers' path-free helpers. A new dataset is one new module here, added to
+``LAYOUTS``.
 """
 
 from __future__ import annotations
