@@ -72,7 +72,8 @@ def test_fast_hue_equals_the_tensor_formulas():
 def test_cpu_fast_path_is_bit_identical_to_the_operations_one_by_one():
     # apply() on CPU float32 frames works in place in one buffer: the floats must be exactly adjust()'s
     g = torch.Generator().manual_seed(3)
-    frames = [torch.rand(3, 3, 24, 40, generator=g), torch.randint(0, 256, (2, 3, 7, 13), generator=g).float() / 255]
+    frames = [torch.rand(3, 3, 24, 40, generator=g), torch.randint(0, 256, (2, 3, 7, 13), generator=g).float() / 255,
+              torch.rand(2, 9, 11, 3, generator=g).permute(0, 3, 1, 2)]  # the last not contiguous
     frames[0][:, :, :4] = 0.5  # grey pixels (hue and saturation 0)
     frames[0][:, 0, 4:8] = 1.0  # saturated red: hue wraps around 0
     draws = 0

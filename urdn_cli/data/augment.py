@@ -62,7 +62,7 @@ def adjust(x: torch.Tensor, op: int, f: float) -> torch.Tensor:
     if op == 2:
         return (f * x + (1 - f) * grey(x)).clamp(0, 1)
     if x.device.type == "cpu" and x.dtype == torch.float32:
-        return _hue_cv2(x, f, torch.empty_like(x))
+        return _hue_cv2(x, f, torch.empty(x.shape, dtype=x.dtype))
     hsv = rgb_to_hsv(x)
     hsv = torch.stack([(hsv[..., 0, :, :] + f) % 1.0, hsv[..., 1, :, :], hsv[..., 2, :, :]], -3)
     return hsv_to_rgb(hsv)
@@ -71,7 +71,7 @@ def adjust(x: torch.Tensor, op: int, f: float) -> torch.Tensor:
 def _hue_cv2(x: torch.Tensor, f: float, out: torch.Tensor) -> torch.Tensor:
     """The hue shift through OpenCV's float32 HSV conversion (the same formulas, H in degrees; about
     twenty times faster than the tensor version on a CPU): ``(..., 3, H, W)`` float32 into ``out``
-    (same shape; may be ``x``), which is returned."""
+    (same shape, contiguous; may be ``x``), which is returned."""
     import cv2
     import numpy as np
 
@@ -80,15 +80,15 @@ def _hue_cv2(x: torch.Tensor, f: float, out: torch.Tensor) -> torch.Tensor:
     for i in range(flat.shape[0]):
         planes = flat[i].contiguous().numpy()
         hsv = cv2.cvtColor(cv2.merge(list(planes)), cv2.COLOR_RGB2HSV)  # merge: CHW -> HWC
-        h = hsv[..., 0]  # a view: no split / merge copies
+        h = hsv[..., 0]  # the hue channel, a view (shifted in place)
         h += shift
         np.subtract(h, np.float32(360.0), out=h, where=h >= 360.0)
         np.add(h, np.float32(360.0), out=h, where=h < 0.0)
         rgb = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
-        if dst[i].is_contiguous():
-            cv2.split(rgb, list(dst[i].numpy()))  # HWC -> CHW, straight into the output
-        else:
-            dst[i].copy_(torch.from_numpy(rgb).permute(2, 0, 1))
+        outs = list(dst[i].numpy()) if dst[i].is_contiguous() else []
+        got = cv2.split(rgb, outs) if outs else ()  # HWC -> CHW, straight into the output
+        if not outs or any(g.ctypes.data != o.ctypes.data for g, o in zip(got, outs, strict=True)):
+            dst[i].copy_(torch.from_numpy(rgb).permute(2, 0, 1))  # (OpenCV wrote elsewhere)
     return out.clamp_(0, 1)
 
 
