@@ -1,14 +1,15 @@
 """What the backward sequence and cross-sequence consistency are worth with WoodScape's two-frame pairs.
 
-    python experiments/woodscape_pairs.py [--steps 150] [--out experiments/runs/woodscape_pairs]
+    python experiments/woodscape_pairs.py [--steps 600] [--seeds 0,1] [--out experiments/runs/woodscape_pairs]
                                           [--docs docs/woodscape_pairs.md]
 
 The release holds (previous, current) pairs only, so with no frame t+1 the forward sequence is t−1
 reconstructing t, the backward sequence is t reconstructing t−1, and consistency compares the two
 frames' depths. One synthetic release (``urdn synth --layout woodscape_release``: four cameras), three
-``tiny`` runs with the same seed and steps: everything on; no backward sequence; neither backward
+``tiny`` runs per seed with the same steps: everything on; no backward sequence; neither backward
 sequence nor consistency. Each is evaluated on the held-out sequence (distance, 40 m cap), per
-camera and in total, against the best constant.
+camera and in total, against the best constant. The reading (``reading``) counts a difference only
+where it exceeds the seed spread (``experiments/reading.py``). Finished runs are reused.
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "experiments"))
+
+from reading import difference  # noqa: E402
 
 from urdn_cli.fsutil import write_text_atomic  # noqa: E402
 
@@ -36,13 +40,51 @@ def log(msg: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
 
 
+def reading(alls: dict[str, list[float]], constant: float) -> list[str]:
+    """The choice, from each variant's per-seed overall abs rel (``alls``: variant → one value per seed,
+    seeds in the same order) and the best constant's: a variant is preferred to everything-on only
+    where its mean is lower by more than the seed spread."""
+    base = alls[FULL]
+    lines = []
+    learned = [n for n, v in alls.items() if max(v) < constant]
+    lines.append(f"- Best constant: {constant:.3f}. Runs that beat it with every seed: "
+                 + (", ".join(learned) if learned else "none") + ".")
+    preferred = []
+    for name, vals in alls.items():
+        if name == FULL:
+            continue
+        d = difference(base, vals)
+        spread = "one seed, no spread" if d.spread is None else f"seed spread {d.spread:.3f}"
+        if d.exceeds and d.diff < 0:
+            verdict = "better than everything on, beyond the seed spread"
+            preferred.append(name)
+        elif d.exceeds:
+            verdict = "worse than everything on, beyond the seed spread"
+        else:
+            verdict = "within the seed spread of everything on"
+        lines.append(f"- {name}: {d.other:.3f} against {d.base:.3f} ({d.diff:+.3f}; {spread}): {verdict}.")
+    if preferred:
+        lines.append(f"- Choice: {preferred[0]} measured better; urdn's default for pairs should follow it.")
+    else:
+        lines.append("- Choice: no variant beats everything on beyond the seed spread, so urdn keeps the "
+                     "paper's components on for pairs (backward sequence = t reconstructing t−1, "
+                     "consistency between t and t−1).")
+    return lines
+
+
+FULL = "backward + consistency"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--steps", type=int, default=150)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--steps", type=int, default=600)
+    ap.add_argument("--seeds", default="0,1", help="comma-separated training seeds")
     ap.add_argument("--out", type=Path, default=ROOT / "experiments" / "runs" / "woodscape_pairs")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs" / "woodscape_pairs.md")
     a = ap.parse_args()
+    seeds = [int(x) for x in a.seeds.split(",")]
+    import resource
+
     import torch
 
     torch.set_num_threads(1)
@@ -56,42 +98,61 @@ def main() -> None:
     if not (data / "splits").is_dir():
         log(f"synthesising the release (4 cameras, pairs) at {SIZE[0]}x{SIZE[1]} → {data}")
         synthesize(SynthOptions(out=data, camera="woodscape_fv", layout="woodscape_release", size=SIZE,
-                                sequences=4, frames=8, seed=a.seed, lidar_azimuth_step=0.5))
-    results = {}
-    for name, sets in VARIANTS.items():
-        run = a.out / name.replace(" ", "_").replace("+", "and")
-        cfg = build("tiny", {}, None, [f"data.size={SIZE[0]}x{SIZE[1]}", f"optim.max_steps={a.steps}",
-                                       f"run.seed={a.seed}", "optim.batch_size=2", "optim.lr=2e-3",
-                                       "run.sample_every=100000", "run.validate=false",
-                                       f"data.luts={a.out / 'luts'}", *sets], {"data": {"root": str(data)}})
-        if not (run / "checkpoints" / "last.pt").exists():
-            log(f"training '{name}' for {a.steps} steps")
-            Trainer(cfg, run, open_training_data(cfg)).run()
-        rep = evaluate(data, split="eigen", checkpoint=run / "checkpoints" / "last.pt", details=True).report
-        results[name] = rep
-        log(f"{name}: abs_rel {rep['metrics']['abs_rel']:.3f} (best constant {rep['best_constant']['abs_rel']:.3f})")
-    write_text_atomic(a.out / "results.json", json.dumps(results, indent=2, default=str) + "\n")
-    cams = list(next(iter(results.values()))["by_calibration"])
-    rows = ["| run | " + " | ".join(cams) + " | all | best constant (all) |",
-            "| --- | " + " | ".join("---" for _ in cams) + " | --- | --- |"]
-    for name, rep in results.items():
-        by = rep["by_calibration"]
-        rows.append(f"| {name} | " + " | ".join(f"{by[c]['metrics']['abs_rel']:.3f}" for c in cams)
-                    + f" | {rep['metrics']['abs_rel']:.3f} | {rep['best_constant']['abs_rel']:.3f} |")
-    n = next(iter(results.values()))["n_images"]
+                                sequences=4, frames=8, seed=0, lidar_azimuth_step=0.5))
+    results: dict[str, dict[int, dict]] = {}
+    cpu: dict[str, float] = {}
+    for seed in seeds:
+        for name, sets in VARIANTS.items():
+            run = a.out / f"{name.replace(' ', '_').replace('+', 'and')}-{a.steps}-s{seed}"
+            cfg = build("tiny", {}, None, [f"data.size={SIZE[0]}x{SIZE[1]}", f"optim.max_steps={a.steps}",
+                                           f"run.seed={seed}", "optim.batch_size=2", "optim.lr=2e-3",
+                                           "run.sample_every=100000", "run.validate=false",
+                                           f"data.luts={a.out / 'luts'}", *sets], {"data": {"root": str(data)}})
+            spent = run / "cpu_seconds.txt"
+            if not (run / "checkpoints" / "last.pt").exists() or not spent.is_file():
+                log(f"training '{name}' seed {seed} for {a.steps} steps")
+                t0 = resource.getrusage(resource.RUSAGE_SELF)
+                Trainer(cfg, run, open_training_data(cfg)).run()
+                t1 = resource.getrusage(resource.RUSAGE_SELF)
+                write_text_atomic(spent, f"{t1.ru_utime + t1.ru_stime - t0.ru_utime - t0.ru_stime:.1f}\n")
+            cpu[f"{name} s{seed}"] = float(spent.read_text())
+            rep = evaluate(data, split="eigen", checkpoint=run / "checkpoints" / "last.pt", details=True).report
+            results.setdefault(name, {})[seed] = rep
+            log(f"{name} seed {seed}: abs_rel {rep['metrics']['abs_rel']:.3f} "
+                f"(best constant {rep['best_constant']['abs_rel']:.3f})")
+    write_text_atomic(a.out / "results.json", json.dumps({"results": results, "cpu_seconds": cpu},
+                                                         indent=2, default=str) + "\n")
+    first = next(iter(results.values()))[seeds[0]]
+    cams = list(first["by_calibration"])
+    constant = first["best_constant"]["abs_rel"]
+    rows = ["| run | " + " | ".join(cams) + " | all | " + " | ".join(f"all, seed {s}" for s in seeds) + " |",
+            "| --- | " + " | ".join("---" for _ in cams) + " | --- | " + " | ".join("---" for _ in seeds) + " |"]
+    alls: dict[str, list[float]] = {}
+    for name, by_seed in results.items():
+        reps = [by_seed[s] for s in seeds]
+        alls[name] = [r["metrics"]["abs_rel"] for r in reps]
+        per_cam = [sum(r["by_calibration"][c]["metrics"]["abs_rel"] for r in reps) / len(reps) for c in cams]
+        rows.append(f"| {name} | " + " | ".join(f"{v:.3f}" for v in per_cam)
+                    + f" | {sum(alls[name]) / len(seeds):.3f} | " + " | ".join(f"{v:.3f}" for v in alls[name]) + " |")
+    n = first["n_images"]
     write_text_atomic(a.docs, "\n".join([
         "# WoodScape (previous, current) pairs: backward sequence and consistency with two frames",
         "",
-        f"Generated by `python experiments/woodscape_pairs.py --steps {a.steps}` (seed {a.seed}, one torch "
+        f"Generated by `python experiments/woodscape_pairs.py --steps {a.steps} --seeds {a.seeds}` (one torch "
         f"thread). A synthetic release at {SIZE[0]}×{SIZE[1]} (`urdn synth --layout woodscape_release`: FV, "
-        "MVL, MVR, RV; pairs only; 2 training sequences × 8 ids × 4 cameras), three `tiny` runs of "
-        f"{a.steps} steps (batch 2, peak lr 2e-3), each evaluated on the held-out sequence ({n} images; "
-        "distance along the ray, 40 m cap, no median scaling). abs_rel per camera:",
+        "MVL, MVR, RV; pairs only; 2 training sequences × 8 ids × 4 cameras, a validation and a held-out test sequence), "
+        f"three `tiny` runs of {a.steps} steps per seed (batch 2, peak lr 2e-3), each evaluated on the held-out "
+        f"sequence ({n} images; distance along the ray, 40 m cap, no median scaling). abs_rel per camera "
+        f"(mean over seeds {a.seeds}), overall, and overall for each seed. Best constant (all): {constant:.3f}.",
         "",
         *rows,
         "",
-        "One seed and a short budget: differences smaller than a few hundredths are within what another "
-        "seed moves (docs/seed_check/results.md measured a spread of about 0.02 on KITTI-like runs).",
+        "Reading (a difference counts only where it exceeds the seed spread):",
+        "",
+        *reading(alls, constant),
+        "",
+        f"CPU time of the runs: {sum(cpu.values()) / 60:.0f} min of one core ("
+        + ", ".join(f"{k} {v:.0f} s" for k, v in cpu.items()) + ").",
         "",
     ]))
     log(f"wrote {a.docs}")
