@@ -78,6 +78,10 @@ def sync(device: torch.device) -> None:
         torch.cuda.synchronize()
 
 
+#: (full, batch, W, H) -> (the collated CPU batch, rays, valid) shared by the configurations
+_INPUTS: dict = {}
+
+
 def make_step(preset_name: str, full: bool, amp: bool, channels_last: bool, device, batch: int = 0,
               size: tuple[int, int] = (608, 224), warmup: int = 3):
     """One training step as the Trainer runs it (compute_tensors + guarded_step) at ``size`` (W, H):
@@ -103,10 +107,13 @@ def make_step(preset_name: str, full: bool, amp: bool, channels_last: bool, devi
     cam = raw if full else create("rectilinear", width=W, height=H, fx=raw.params["fx"], fy=raw.params["fy"],
                                   cx=raw.params["cx"], cy=raw.params["cy"], name="pinhole")
     B = batch or cfg.optim.batch_size
-    ds = SceneDataset(cam, n=B, seed=0)
-    cpu_batch = collate([ds[i] for i in range(B)])
-    lut = bake(cam, (W, H), scales=1)
-    geom = WarpGeometry.build(cam, lut.rays(0), lut.valid(0), device)
+    key = (full, B, W, H)
+    if key not in _INPUTS:  # rendering the scenes takes seconds a sample: once per camera and batch size
+        ds = SceneDataset(cam, n=B, seed=0)
+        lut = bake(cam, (W, H), scales=1)
+        _INPUTS[key] = collate([ds[i] for i in range(B)]), lut.rays(0), lut.valid(0)
+    cpu_batch, rays, valid = _INPUTS[key]
+    geom = WarpGeometry.build(cam, rays, valid, device)
     torch.manual_seed(0)
     depth = DepthNet(cfg.model.encoder_layers, "depth", super_resolution=full).to(device)
     pose = PoseNet().to(device)
