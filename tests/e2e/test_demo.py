@@ -102,17 +102,17 @@ def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     report, (res,) = run_demo(root, 1.0, ["kitti"], sequences=4, frames=6, jobs=1, log=logs.append,
                               progress=clock.progress(events), clock=clock)
     # 60 s budget: the camera's deadline is 57 s, training stops at 57 − eval_reserve(57) = 42.15 s:
-    # the third 15 s step is the first past it
+    # after the second 15 s step (30 s) a third would end past it
     assert REPORT_RESERVE == 3.0 and abs(eval_reserve(57.0) - 14.85) < 1e-9
-    assert res.deadline_reached and res.steps == 3
+    assert res.deadline_reached and res.steps == 2
     train = [(d, t) for label, d, t in events if label == "kitti: train"]
     synth = [(d, t) for label, d, t in events if label == "kitti: synthesise"]
-    assert [d for d, _ in train] == [1, 2, 3, 3] and train[-1] == (3, 3)  # the bar ends full
+    assert [d for d, _ in train] == [1, 2, 2] and train[-1] == (2, 2)  # the bar ends full
     assert synth and [d for d, _ in synth] == list(range(1, synth[-1][1] + 1))  # every rendered frame
-    assert res.spent["training"] == 45.0 and res.spent["synthesis"] == 0.0 and not res.reused
+    assert res.spent["training"] == 30.0 and res.spent["synthesis"] == 0.0 and not res.reused
     text = report.read_text()
-    assert "Budget 60 s, wall time 45 s (-25 % of the budget)" in text
-    assert "| kitti | 6 | 0 | 45 | 0 | 3 | the deadline |" in text
+    assert "Budget 60 s, wall time 30 s (-50 % of the budget)" in text
+    assert "| kitti | 6 | 0 | 30 | 0 | 2 | the deadline |" in text
     m = manifest.read(root / "kitti" / "data")
     assert m["options"] == {"preset": "kitti", "size": [384, 128], "sequences": 4, "seed": 0,
                             "lidar_azimuth_step": 0.18, "frames": 6}
@@ -122,25 +122,25 @@ def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     events.clear()
     _, (again,) = run_demo(root, 1.0, ["kitti"], sequences=4, frames=6, jobs=1, log=logs.append,
                            progress=clock.progress(events), clock=clock)
-    assert again.reused and again.frames == 6 and again.steps == 3
+    assert again.reused and again.frames == 6 and again.steps == 2
     assert not [e for e in events if e[0] == "kitti: synthesise"]
     assert any("reusing 4×6 frames" in line for line in logs)
     assert (root / "kitti" / "data" / manifest.NAME).stat().st_mtime_ns == stamp
     assert "| kitti | 6 (reused) |" in (root / "report.md").read_text()
 
-    # 5 s steps: one run to the deadline (42.15 s): 9 steps, the 9th the first past it; the learning rate
+    # 5 s steps: one run to the deadline (42.15 s): 8 steps (40 s; a 9th would end past it); the learning rate
     # followed the clock (up to the peak, then annealed by the deadline), not a step count sized by a probe
     clock = StepClock(5.0)
     events = []
     _, (timed,) = run_demo(root, 1.0, ["kitti"], sequences=4, frames=6, jobs=1, clock=clock,
                            progress=clock.progress(events))
-    assert timed.reused and timed.steps == 9 and timed.deadline_reached
+    assert timed.reused and timed.steps == 8 and timed.deadline_reached
     sched = torch.load(timed.checkpoint, map_location="cpu", weights_only=True)["scheduler"]
-    # the schedule's last step read the clock at 40 s (the 9th step's 5 s come after it, on this clock)
-    assert sched["kind"] == "timed_one_cycle" and sched["fraction"] == pytest.approx(40.0 / 42.15)
-    assert sched["_last_lr"][0] < 0.1 * 2e-3  # SHORT_BUDGET's peak 2e-3, annealed by the deadline
+    # the schedule's last step read the clock at 35 s (the 8th step's 5 s come after it, on this clock)
+    assert sched["kind"] == "timed_one_cycle" and sched["fraction"] == pytest.approx(35.0 / 42.15)
+    assert sched["_last_lr"][0] < 0.2 * 2e-3  # SHORT_BUDGET's peak 2e-3, most of the way down
     train = [(d, t) for label, d, t in events if label == "kitti: train"]
-    assert train[-1] == (9, 9) and all(t > d for d, t in train[:-1])  # the bar's total: the steps expected
+    assert train[-1] == (8, 8) and all(t > d for d, t in train[:-1])  # the bar's total: the steps expected
     assert train[1] == (2, 17)  # after 2 steps in 5 s (the 2nd step's 5 s come after): 2 · 42.15 / 5 ≈ 17
 
 

@@ -46,10 +46,10 @@ def test_training_stops_at_the_first_step_past_the_deadline(tmp_path):
 @pytest.mark.slow  # 12 s measured on the busy 2-core machine
 def test_uneven_fast_steps_run_until_the_deadline_and_a_far_deadline_changes_nothing(tmp_path):
     cfg, data = _setup(tmp_path, max_steps=12)
-    clock = FakeClock([0.25, 2.0] * 20)  # 0.25, 2.25, 2.5 s: past 2.3 s after step 3
+    clock = FakeClock([0.25, 2.0] * 20)  # 0.25, 2.25 s: step 2's 2 s say step 3 would end past 2.3 s
     res = Trainer(cfg, tmp_path / "a", data, on_step=clock.step, deadline=102.3,
                   clock=clock).run()
-    assert res["deadline_reached"] and res["steps"] == 3
+    assert res["deadline_reached"] and res["steps"] == 2
     cfg, _ = _setup(tmp_path, max_steps=2)
     clock = FakeClock([0.25, 2.0] * 20)
     res = Trainer(cfg, tmp_path / "b", data, on_step=clock.step, deadline=1e9,
@@ -129,27 +129,28 @@ def test_timed_schedule_resumes_from_the_share_reached():
     assert b.fraction == pytest.approx(0.4 + 0.6 * 0.5)
 
 
-@pytest.mark.slow  # 8 steps and 3 epoch checkpoints: ~40 s on the busy 2-core machine
+@pytest.mark.slow  # 6 steps and 2 epoch checkpoints: ~30 s on the busy 2-core machine
 def test_with_a_deadline_the_learning_rate_follows_the_clock_to_the_deadline(tmp_path):
-    """Uneven made-up step costs: the run goes on until the deadline (the step cap is far), the logged lr
-    of each step is the one-cycle rate at the share of the time passed, and it ends annealed."""
+    """Uneven made-up step costs: the run goes on until the deadline (the step cap is far) and the logged
+    lr of each step is the one-cycle rate at the share of the time passed. (On this clock time moves after
+    the schedule has stepped, so the schedule lags a step behind; a real clock has no lag.)"""
     import json
 
     from urdn_cli.train.optim import one_cycle_at
 
     cfg, data = _setup(tmp_path, max_steps=500)  # the cap: 60 steps (20 epochs of 3)
-    costs = [0.2, 1.5, 0.1, 0.1, 2.0, 0.3] * 20  # 4.2 s per 6 steps: 4.5 s are past after step 8
+    costs = [0.3, 0.6, 0.2, 0.5] * 20  # after step 6 (2.5 s) its 0.6 s say a 7th would end past 2.5 s
     clock = FakeClock(costs)
-    res = Trainer(cfg, tmp_path / "run", data, on_step=clock.step, deadline=104.5, clock=clock).run()
-    assert res["deadline_reached"] and res["steps"] == 8 and res["total_steps"] == 60  # 20 epochs of 3
+    res = Trainer(cfg, tmp_path / "run", data, on_step=clock.step, deadline=102.5, clock=clock).run()
+    assert res["deadline_reached"] and res["steps"] == 6 and res["total_steps"] == 60  # 20 epochs of 3
     rows = [json.loads(x) for x in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
     lrs = {r["step"]: r["lr"] for r in rows if "lr" in r}
     top = cfg.optim.lr
     assert lrs[1] == pytest.approx(top / cfg.optim.div_factor)
-    for k in range(2, 9):  # step k trains at the rate set after step k-1, when the clock read 100 + costs[:k-2]
-        f = max(sum(costs[:k - 2]) / 4.5, (k - 1) / 60)
+    for k in range(2, 7):  # step k trains at the rate set after step k-1, when the clock read 100 + costs[:k-2]
+        f = max(sum(costs[:k - 2]) / 2.5, (k - 1) / 60)
         assert lrs[k] == pytest.approx(one_cycle_at(f, top, cfg.optim.pct_start, cfg.optim.div_factor,
                                                     cfg.optim.final_div_factor)), k
-    assert max(lrs.values()) > 0.8 * top and lrs[8] < 0.05 * top  # up to the peak and most of the way down
+    assert max(lrs.values()) > 0.8 * top and lrs[4] > lrs[5] > lrs[6]  # up to the peak, then on the way down
     ck = torch.load(tmp_path / "run" / "checkpoints" / "last.pt", map_location="cpu", weights_only=True)
-    assert ck["scheduler"]["kind"] == "timed_one_cycle" and ck["scheduler"]["fraction"] == pytest.approx(4.4 / 4.5)
+    assert ck["scheduler"]["kind"] == "timed_one_cycle" and ck["scheduler"]["fraction"] == pytest.approx(1.9 / 2.5)

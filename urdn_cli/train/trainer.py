@@ -175,8 +175,9 @@ class Trainer:
     with each metrics.jsonl step record (step, epoch, lr, loss terms, img_per_s, …) and
     ``on_validate(report, epoch)`` with each validation report (``train/validate.py``); the trainer
     itself prints nothing (``urdn train`` draws its bar from them, ``cli/train.py``). ``deadline`` (a
-    time on ``clock``, seconds) ends the run cleanly at the first step that finishes past it, whatever the
-    steps cost: the final validation and ``last.pt`` as at the schedule's end (``deadline_reached``); with a
+    time on ``clock``, seconds) ends the run cleanly after the last step that the previous step's time
+    says ends before it (at the first past it when that is the first step), whatever the steps cost: the
+    final validation and ``last.pt`` as at the schedule's end (``deadline_reached``); with a
     deadline the one-cycle learning rate follows the share of the time to it that has passed
     (``optim.TimedOneCycle``), so the run anneals by the deadline whatever its steps cost. Without one the
     schedule is torch's ``OneCycleLR`` on the step count."""
@@ -582,10 +583,16 @@ class Trainer:
             raise UserError(f"--resume: {e}", path) from None
 
     def _past_deadline(self) -> bool:
-        """Whether ``deadline`` has passed (on any rank, so that all ranks stop at the same step)."""
+        """Whether the next step would end past ``deadline``, judged by the last step's time on ``clock``
+        (on any rank, so that all ranks stop at the same step): a run stops before a step that would
+        overrun rather than after it (on a busy machine one step can take many seconds)."""
         if self.deadline is None:
             return False
-        return ddp.any_flag(self.clock() >= self.deadline, self.dist, self.device)
+        now = self.clock()
+        last = getattr(self, "_deadline_tick", None)
+        self._deadline_tick = now
+        step = now - last if last is not None else 0.0
+        return ddp.any_flag(now + step >= self.deadline, self.dist, self.device)
 
     def _next_batch(self, loop: LoopState, it) -> dict:
         """The next batch of the epoch's iterator; the time spent waiting for it is counted."""
