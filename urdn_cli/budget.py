@@ -51,6 +51,12 @@ def is_busy(share: float) -> bool:
     return share < BUSY_SHARE
 
 
+def busy_factor(share: float, most: float = 2.0) -> float:
+    """How much longer than on a free core fixed work is budgeted when a probe got ``share`` of its cores:
+    1 on a free machine, ``BUSY_SHARE / share`` below it, at most ``most``."""
+    return min(most, max(1.0, BUSY_SHARE / max(share, 1e-9)))
+
+
 def work_per_sequence(layout: str, frames: int) -> tuple[int, int]:
     """(camera renders, LiDAR sweeps) that ``urdn synth`` does for one sequence of ``frames`` frames: the KITTI
     layout renders raw frames 0..N+1 and rectified frames 1..N and sweeps every instant once; the WoodScape

@@ -255,7 +255,7 @@ def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequence
 
     import torch
 
-    from .budget import Budget, cpu_share, is_busy
+    from .budget import Budget, busy_factor, cpu_share, is_busy
     from .evaluate.pipeline import evaluate
     from .evaluate.report import write_plot
     from .lut import get_or_bake
@@ -277,8 +277,12 @@ def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequence
         notes.append(f"busy machine: the render probe got {rprobe.share:.0%} of the core(s) it ran on")
         _say(log, f"[{preset}] {notes[-1]}: sizing to the measured speed; training stops at the deadline")
 
-    train_deadline = deadline - eval_reserve(total)
-    extra = [*SHORT_BUDGET, f"data.luts={base / 'luts'}", f"optim.epochs={EPOCH_CAP}"]
+    # on a busy machine evaluation is slower too: its reserve grows with how little of a core the probe got
+    train_deadline = deadline - eval_reserve(total) * busy_factor(rprobe.share)
+    # no validation split pass: the demo evaluates on the test sequence right after (and the final
+    # validation would run past the training deadline)
+    extra = [*SHORT_BUDGET, f"data.luts={base / 'luts'}", f"optim.epochs={EPOCH_CAP}", "run.validate=false",
+             "run.log_every=1"]  # every step on the training curve (a demo run has tens to hundreds)
     cfg = train_config(data, train_size, STEP_CAP, seed, extra)
     td = open_training_data(cfg)
     lut = get_or_bake(td.camera, train_size, scales=4, folder=base / "luts")
@@ -338,7 +342,8 @@ def plot_training_curve(metrics: Path, out: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = [json.loads(line) for line in metrics.read_text().splitlines() if line.strip()]
+    text = metrics.read_text() if metrics.is_file() else ""  # a run stopped before its first log line has none
+    rows = [json.loads(line) for line in text.splitlines() if line.strip()]
     tr = [(r["step"], r["loss"]) for r in rows if "loss" in r and r.get("kind", "train") == "train"]
     va = [(r["step"], r["abs_rel"]) for r in rows if "abs_rel" in r]
     if not va:

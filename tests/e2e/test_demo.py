@@ -197,3 +197,11 @@ def test_synthesis_that_runs_slow_restarts_with_fewer_frames(tmp_path, monkeypat
     assert manifest.read(tmp_path / "d")["options"]["frames"] == 3
     drive = tmp_path / "d" / "2011_09_26" / "2011_09_26_drive_0001_sync" / "image_02" / "data"
     assert len(list(drive.glob("*.png"))) == 3
+
+
+def test_busy_factor_grows_the_reserve_on_a_busy_machine_only():
+    from urdn_cli.budget import BUSY_SHARE, busy_factor
+
+    assert busy_factor(1.0) == 1.0 and busy_factor(BUSY_SHARE) == 1.0  # a free machine: as sized
+    assert busy_factor(BUSY_SHARE / 1.5) == pytest.approx(1.5)
+    assert busy_factor(0.05) == 2.0 and busy_factor(0.0) == 2.0  # capped
