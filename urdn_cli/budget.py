@@ -51,7 +51,7 @@ def is_busy(share: float) -> bool:
     return share < BUSY_SHARE
 
 
-def busy_factor(share: float, most: float = 2.0) -> float:
+def busy_factor(share: float, most: float = 1.3) -> float:
     """How much longer than on a free core fixed work is budgeted when a probe got ``share`` of its cores:
     1 on a free machine, ``BUSY_SHARE / share`` below it, at most ``most``."""
     return min(most, max(1.0, BUSY_SHARE / max(share, 1e-9)))

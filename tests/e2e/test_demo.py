@@ -203,5 +203,5 @@ def test_busy_factor_grows_the_reserve_on_a_busy_machine_only():
     from urdn_cli.budget import BUSY_SHARE, busy_factor
 
     assert busy_factor(1.0) == 1.0 and busy_factor(BUSY_SHARE) == 1.0  # a free machine: as sized
-    assert busy_factor(BUSY_SHARE / 1.5) == pytest.approx(1.5)
-    assert busy_factor(0.05) == 2.0 and busy_factor(0.0) == 2.0  # capped
+    assert busy_factor(BUSY_SHARE / 1.2) == pytest.approx(1.2)
+    assert busy_factor(0.05) == 1.3 and busy_factor(0.0) == 1.3  # capped
