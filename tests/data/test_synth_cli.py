@@ -168,6 +168,7 @@ def test_defaults_come_from_urdn_toml(tmp_path, monkeypatch):
     assert r.exit_code == 2 and "give OUT" in r.stderr
 
 
+@pytest.mark.slow  # worker processes / a stereo synthesis: 3-4 s
 def test_stereo_writes_camera_03(tmp_path):
     """--stereo: image_03 from KITTI's camera 03 (0.54 m to the right); 'r' lines read image_03, and the
     LiDAR lands on its rectified dense depth through P_rect_03 (whose baseline term has the other sign)."""

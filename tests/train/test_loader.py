@@ -185,6 +185,7 @@ loader.close()
 """
 
 
+@pytest.mark.slow  # worker processes / a stereo synthesis: 3-4 s
 def test_workers_use_opencv_after_the_parent_has():
     # calling cv2.setNumThreads(1) in a forked worker after the parent computed with torch's and
     # OpenCV's threads hangs the worker (OpenCV 5.1, pthreads): the worker initialiser must not
