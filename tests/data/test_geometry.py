@@ -47,6 +47,7 @@ def _inverse_depth_bilinear(gt, uv, smooth: float | None = None):
     return out
 
 
+@pytest.mark.slow  # synthesises a dataset (~2 s)
 def test_lidar_lands_on_dense_gt_full_resolution(tmp_path):
     """KITTI-sized rectified frame, nearest pixel: ≥ 95 % of LiDAR points within 1 % of the dense depth,
     projected with P_rect_02 · R_rect_00 · T_velo_to_cam read back from the calibration text written."""
@@ -68,6 +69,7 @@ def test_lidar_lands_on_dense_gt_full_resolution(tmp_path):
     assert (rel < 0.01).mean() >= 0.95
 
 
+@pytest.mark.slow  # synthesises a dataset (~2 s)
 def test_lidar_lands_on_dense_gt_rectified(kitti_root):
     date = kitti_root / "2011_09_26"
     for f in (1, 2):
@@ -84,6 +86,7 @@ def test_lidar_lands_on_dense_gt_rectified(kitti_root):
         assert np.median(rel) < 1e-3
 
 
+@pytest.mark.slow  # synthesises a dataset (~2 s)
 def test_lidar_lands_on_dense_gt_raw(kitti_root):
     """Raw camera 02 (brown_conrady, read by urdn_cli.calib), x_02 = R_02·(T_velo_to_cam·x) + T_02."""
     date = kitti_root / "2011_09_26"
@@ -105,6 +108,7 @@ def test_lidar_lands_on_dense_gt_raw(kitti_root):
     assert (rel < 0.01).mean() >= 0.95
 
 
+@pytest.mark.slow  # synthesises a dataset (~2 s)
 def test_lidar_lands_on_dense_gt_woodscape(woodscape_root):
     """LiDAR in the vehicle frame, camera from the WoodScape JSON (intrinsic and extrinsic)."""
     iid = "00001_FV"

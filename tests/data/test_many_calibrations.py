@@ -18,6 +18,8 @@ from urdn_cli.data.synthetic import presets as P
 from urdn_cli.data.synthetic.writer import KITTI_DATES, SynthOptions, perturbed_cameras, synthesize
 from urdn_cli.errors import UserError
 
+pytestmark = pytest.mark.slow  # module fixtures synthesise 3 dates x 2 cameras and a 4-camera release (~6 s)
+
 REFERENCE = Path(__file__).resolve().parents[3] / "shared" / "reference"
 
 

@@ -22,6 +22,7 @@ def _run(*args):
     return CliRunner().invoke(app, ["synth", *map(str, args)])
 
 
+@pytest.mark.slow  # two syntheses (~2 s)
 def test_synth_kitti_json_and_determinism(tmp_path):
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     r = _run(a, "--size", "116x43", "--seed", "4", "--json", *SMALL)

@@ -89,6 +89,7 @@ def _digest(root) -> dict[str, str]:
             for p in sorted(root.rglob("*")) if p.is_file()}
 
 
+@pytest.mark.slow  # three syntheses per camera (~1-1.5 s)
 @pytest.mark.parametrize("camera, size", [("kitti", (96, 36)), ("woodscape_fv", (64, 48))])
 def test_synth_writes_the_same_bytes_at_1_2_and_3_threads(tmp_path, camera, size):
     """Frames render side by side (``parallel.ahead``): 3 threads on 3-frame sequences leaves some idle."""

@@ -177,6 +177,7 @@ def test_pace_guard_raises_only_past_the_limit():
         assert clock.renders == (2 if slow else 3)
 
 
+@pytest.mark.slow  # a synthesis (~2 s)
 def test_synthesis_that_runs_slow_restarts_with_fewer_frames(tmp_path, monkeypatch):
     """The probe said 1 s per render; the frames take 3 s (2.3× the 1.3 s sized): after 2 renders it
     restarts with the frames the time left fits at that pace, and the dataset on disk has those."""

@@ -103,6 +103,7 @@ def test_improved_ground_truth_png(kitti, tmp_path):
     np.testing.assert_allclose([rep["metrics"][k] for k in METRICS], ref, rtol=1e-6)
 
 
+@pytest.mark.slow  # builds a checkpoint and a dataset (~1.5 s)
 def test_checkpoint_eval_and_scale_ambiguity_note(tmp_path):
     lines, _ = _layout(tmp_path / "d", images=True, n=2)
     cam = create("rectilinear", width=1242, height=375, fx=721.5377, fy=721.5377, cx=609.5593, cy=172.854)
@@ -203,6 +204,7 @@ def test_distance_output_is_converted_to_depth_by_ray_z():
     np.testing.assert_allclose(convert_output(depth, "depth", "distance", rz), dist, rtol=1e-6)
 
 
+@pytest.mark.slow  # builds a checkpoint and a dataset (~1.5 s)
 def test_checkpoint_raw_camera_distance_output(tmp_path):
     lines, _ = _layout(tmp_path / "d", images=True, n=2)
     from urdn_cli.calib import read_camera

@@ -11,6 +11,8 @@ from typer.testing import CliRunner
 from urdn_cli import data
 from urdn_cli.cli.main import app
 
+pytestmark = pytest.mark.slow  # module fixtures synthesise KITTI and WoodScape datasets (~4 s)
+
 
 def _synth(out, camera, size):
     r = CliRunner().invoke(app, ["synth", str(out), "--camera", camera, "--sequences", "2", "--frames", "3",

@@ -10,6 +10,8 @@ from urdn_cli.cameras import create
 from urdn_cli.evaluate import compare as C
 from urdn_cli.evaluate import groundtruth as G
 
+pytestmark = pytest.mark.slow  # the fixture synthesises raw and rectified datasets (~3 s)
+
 
 @pytest.fixture(scope="module")
 def kitti(tmp_path_factory):

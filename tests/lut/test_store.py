@@ -126,6 +126,7 @@ def test_save_is_atomic_when_writing_fails(table, tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["t.h5"]
 
 
+@pytest.mark.slow  # a killed bake subprocess (~2 s)
 def test_bake_killed_midway_leaves_nothing_under_the_final_name(tmp_path):
     """A process SIGKILLed while writing scale 1: the real name never appears."""
     target = tmp_path / "luts" / "kitti_02_152x56.h5"
