@@ -109,13 +109,19 @@ def main() -> None:
                                            "run.sample_every=100000", "run.validate=false",
                                            f"data.luts={a.out / 'luts'}", *sets], {"data": {"root": str(data)}})
             spent = run / "cpu_seconds.txt"
-            if not (run / "checkpoints" / "last.pt").exists() or not spent.is_file():
-                log(f"training '{name}' seed {seed} for {a.steps} steps")
+            if not spent.is_file():
+                # an interrupted run (a checkpoint, no CPU total) resumes from its last checkpoint, and
+                # its CPU time then counts this process only: marked so in the doc
+                partial = (run / "checkpoints" / "last.pt").is_file()
+                log(f"training '{name}' seed {seed} for {a.steps} steps" + (" (resumed)" if partial else ""))
                 t0 = resource.getrusage(resource.RUSAGE_SELF)
-                Trainer(cfg, run, open_training_data(cfg)).run()
+                Trainer(cfg, run, open_training_data(cfg), resume=partial).run()
                 t1 = resource.getrusage(resource.RUSAGE_SELF)
-                write_text_atomic(spent, f"{t1.ru_utime + t1.ru_stime - t0.ru_utime - t0.ru_stime:.1f}\n")
-            cpu[f"{name} s{seed}"] = float(spent.read_text())
+                write_text_atomic(spent, f"{t1.ru_utime + t1.ru_stime - t0.ru_utime - t0.ru_stime:.1f}"
+                                  + (" resumed\n" if partial else "\n"))
+            took = spent.read_text().split()
+            resumed = " (resumed; since the resume)" if took[1:] == ["resumed"] else ""
+            cpu[f"{name} s{seed}{resumed}"] = float(took[0])
             rep = evaluate(data, split="eigen", checkpoint=run / "checkpoints" / "last.pt", details=True).report
             results.setdefault(name, {})[seed] = rep
             log(f"{name} seed {seed}: abs_rel {rep['metrics']['abs_rel']:.3f} "
