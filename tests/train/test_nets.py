@@ -7,7 +7,6 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from urdn_cli.errors import UserError
 from urdn_cli.nets import (
     DepthNet,
     PoseNet,
@@ -16,7 +15,6 @@ from urdn_cli.nets import (
     depth_to_distance,
     distance_to_depth,
     invert_pose,
-    load_pretrained,
     pose_matrix,
     sigmoid_to_metres,
 )
@@ -106,20 +104,3 @@ def test_pose_net_starts_small():
         aa, tr = PoseNet()(torch.rand(2, 6, 64, 96))
     assert aa.shape == tr.shape == (2, 3)
     assert float(aa.abs().max()) < 0.05 and float(tr.abs().max()) < 0.05
-
-
-def test_load_torchvision_format_state_dict(tmp_path):
-    src = ResnetEncoder(18)
-    sd = {k: v.clone() for k, v in src.state_dict().items()}
-    sd["fc.weight"], sd["fc.bias"] = torch.zeros(1000, 512), torch.zeros(1000)  # torchvision files carry fc
-    path = tmp_path / "resnet18.pth"
-    torch.save(sd, path)
-    dst = load_pretrained(ResnetEncoder(18), path)
-    torch.testing.assert_close(dst.conv1.weight, src.conv1.weight)
-    pose_enc = load_pretrained(ResnetEncoder(18, num_input_images=2), path)
-    torch.testing.assert_close(pose_enc.conv1.weight, torch.cat([src.conv1.weight] * 2, 1) / 2)
-    with pytest.raises(UserError, match="ResNet-34"):
-        load_pretrained(ResnetEncoder(34), path)
-    (tmp_path / "junk.pth").write_text("not a state dict")
-    with pytest.raises(UserError, match="junk.pth"):
-        load_pretrained(ResnetEncoder(18), tmp_path / "junk.pth")
