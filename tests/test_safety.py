@@ -7,6 +7,7 @@ Concurrent writers and SIGKILL: tests/test_concurrency.py.
 
 from __future__ import annotations
 
+import json
 import os
 import stat
 import subprocess
@@ -250,8 +251,24 @@ def test_synth_memory_estimate_is_checked_before_rendering(tmp_path, monkeypatch
     monkeypatch.setattr("urdn_cli.limits.available_memory", lambda: 2**30)
     out = tmp_path / "o"
     one_error_line(CliRunner().invoke(app, ["synth", str(out), "--size", "2048x1024"]),
-                   "rendering at 2048x1024 needs about 1.6 GiB", "1.0 GiB is available")
+                   "rendering at 2048x1024 needs about 1.4 GiB", "1.0 GiB is available")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_synth_renders_fewer_frames_at_once_where_memory_is_short(tmp_path, monkeypatch):
+    from urdn_cli.limits import synth_memory, synth_threads
+
+    # 720 B/px per frame in flight: 1024x1024 is 0.70 GiB a thread
+    assert synth_memory((1024, 1024), 3) == 3 * 720 * 1024 * 1024
+    monkeypatch.setattr("urdn_cli.limits.available_memory", lambda: int(2.5 * 2**30))
+    assert synth_threads((1024, 1024), 8) == 3
+    assert synth_threads((1024, 1024), 2) == 2
+    assert synth_threads((4096, 4096), 8) == 1  # one frame does not fit either: check_memory says so
+    monkeypatch.setattr("urdn_cli.limits.available_memory", lambda: 50 * 2**20)  # two 22.5 MiB frames fit
+    r = CliRunner().invoke(app, ["synth", str(tmp_path / "o"), "--size", "256x128", "--frames", "3",
+                                 "--sequences", "1", "--threads", "4", "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["threads"] == 2
 
 
 # ---------------------------------------------------------------- eval: honest output

@@ -16,7 +16,9 @@ from .errors import UserError
 
 MAX_SIDE = 16384
 BAKE_BYTES_PER_PX = 160  # measured peak of ``lut.bake`` (4 scales, brown_conrady): ~150 B per scale-0 pixel
-SYNTH_BYTES_PER_PX = 800  # measured peak of ``urdn synth`` (kitti): +264 MB from 256x96 to 1024x384, ~720 B/px
+# per frame in flight (``--threads`` frames render at once): the peak RSS of ``urdn synth`` (kitti, 4 frames)
+# grows by 505 B/px from 256x96 to 1024x384 at --threads 1 and by 1200 B/px at --threads 2
+SYNTH_BYTES_PER_PX = 720
 
 
 def check_side(size: Sequence[int], what: str = "--size") -> tuple[int, int]:
@@ -75,9 +77,20 @@ def bake_memory(size: Sequence[int]) -> float:
     return float(BAKE_BYTES_PER_PX) * int(size[0]) * int(size[1])
 
 
-def synth_memory(size: Sequence[int]) -> float:
-    """Estimated peak bytes of rendering a synthetic dataset at ``size`` (W, H)."""
-    return float(SYNTH_BYTES_PER_PX) * int(size[0]) * int(size[1])
+def synth_memory(size: Sequence[int], threads: int = 1) -> float:
+    """Estimated peak bytes of rendering a synthetic dataset at ``size`` (W, H) on ``threads`` threads (each
+    renders a frame of its own, with its own rays, hits and texture temporaries)."""
+    return float(SYNTH_BYTES_PER_PX) * int(size[0]) * int(size[1]) * max(1, int(threads))
+
+
+def synth_threads(size: Sequence[int], threads: int) -> int:
+    """The most threads, up to ``threads``, whose ``synth_memory`` fits the memory available now (at least 1:
+    ``check_memory`` then says whether one frame fits). The output is the same at any thread count."""
+    avail = available_memory()
+    if avail is None:
+        return max(1, int(threads))
+    per_thread = synth_memory(size, 1)
+    return max(1, min(int(threads), int(avail // per_thread)))
 
 
 def finite(value: float, what: str) -> float:

@@ -111,7 +111,7 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
         bar.stop()
     seconds = time.monotonic() - t0
     summary["seconds"] = round(seconds, 3)
-    summary["threads"] = threads
+    threads = summary["threads"]  # fewer than asked where memory is short (limits.synth_threads)
     if as_json:
         print_json(summary)
         return

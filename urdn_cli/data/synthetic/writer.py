@@ -326,7 +326,7 @@ def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None =
     naming the first), after removing the ``.OUT.partial-PID`` folders of killed runs; numbers
     (--fps, --lidar-step) must be finite and sizes within ``limits.MAX_SIDE``."""
     from ...fsutil import remove_stale
-    from ...limits import check_memory, check_side, finite, synth_memory
+    from ...limits import check_memory, check_side, finite, synth_memory, synth_threads
     from ...locking import exclusive
 
     for name in ("fps", "lidar_azimuth_step"):
@@ -337,7 +337,9 @@ def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None =
     else:
         cam, _ = resolve_camera(opts.camera)
         size = check_side((cam.width, cam.height), f"{opts.camera}: the calibration's size")
-    check_memory(synth_memory(size), f"rendering at {size[0]}x{size[1]}")
+    threads = synth_threads(size, opts.threads)  # fewer frames at once where memory is short: the same output
+    check_memory(synth_memory(size, threads), f"rendering at {size[0]}x{size[1]}")
+    opts = replace(opts, threads=threads)
     with exclusive(Path(opts.out), "dataset folder"):
         remove_stale(Path(opts.out))
         return _synthesize(opts, progress)
@@ -393,7 +395,8 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
     finally:
         torch.set_num_threads(threads)
         set_render_threads(render_threads)
-    summary.update(out=str(out), layout=layout, seed=opts.seed, fps=opts.fps, dynamic=opts.dynamic)
+    summary.update(out=str(out), layout=layout, seed=opts.seed, fps=opts.fps, dynamic=opts.dynamic,
+                   threads=opts.threads)
     return summary
 
 
