@@ -39,6 +39,7 @@ import urdn_cli.calib.kitti  # noqa: E402, F401
 import urdn_cli.data.kitti  # noqa: E402, F401
 from tests.evaluate import kitti_fixture as K  # noqa: E402
 from tests.evaluate import monodepth2_reference as md2  # noqa: E402
+from urdn_cli.data.layouts.kitti_raw import velodyne_path  # noqa: E402
 from urdn_cli.evaluate import evaluate  # noqa: E402
 from urdn_cli.evaluate.metrics import METRICS  # noqa: E402
 from urdn_cli.evaluate.sources import default_workers  # noqa: E402
@@ -62,8 +63,8 @@ def main() -> None:
         t = time.perf_counter()
         scans = (K.street_scan(rng) for _ in range(args.frames))
         lines = K.write_layout(tmp, list(scans))
-        n_pts = np.mean([(tmp / ln.split()[0] / "velodyne_points" / "data" / f"{int(ln.split()[1]):010d}.bin")
-                         .stat().st_size / 16 for ln in lines[:20]])
+        n_pts = np.mean([velodyne_path(tmp / ln.split()[0], int(ln.split()[1])).stat().st_size / 16
+                         for ln in lines[:20]])
         print(f"dataset: {len(lines)} scans of {n_pts:,.0f} points at 1242x375, built in "
               f"{time.perf_counter() - t:.1f} s")
 

@@ -19,6 +19,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from urdn_cli.data.layouts import woodscape as WL
+from urdn_cli.data.splits import SplitLine
 from urdn_cli.data.synthetic.writer import SyntheticSequence, SynthOptions, make_setup
 from urdn_cli.evaluate.pipeline import images_to_batch, read_image
 from urdn_cli.lut import bake
@@ -52,10 +54,11 @@ def main() -> None:
     seq = SyntheticSequence(opts, s, -1, a.frames - 1)  # index 0 is the frame before the sequence's first id
     T_wc = [seq.pose(j) @ setup.raw.T_vehicle_from_cam for j in (i, i + 1)]
     T = torch.tensor(np.linalg.inv(T_wc[0]) @ T_wc[1], dtype=torch.float32)[None]
-    name = f"{a.id:05d}_FV"
-    tgt = images_to_batch([read_image(a.data / "rgb_images" / f"{name}.png")], (W, H))
-    src = images_to_batch([read_image(a.data / "previous_images" / f"{name}_prev.png")], (W, H))
-    gt = np.load(a.data / "synthetic_gt" / "dense_distance" / f"{name}.npy")
+    line = SplitLine("", a.id, "FV")  # the layout (urdn_cli.data.layouts.woodscape) names its files
+    files, fp = WL.frame_files(a.data, line), WL.frame_paths(a.data, line)
+    tgt = images_to_batch([read_image(files["cur"])], (W, H))
+    src = images_to_batch([read_image(files["prev"])], (W, H))
+    gt = np.load(fp.dense_distance)
     pred = None
     if a.checkpoint:
         with torch.no_grad():
@@ -84,7 +87,7 @@ def main() -> None:
     head = rows[0][3]
     share = float(((gt > 0) & (gt < 2.0)).sum() / max((gt > 0).sum(), 1))
     L = ["# The fisheye near field: photometric loss around the true distance", "",
-         f"Written by `python experiments/fisheye_basin.py` (frame {name} of `{a.data.name}`, seed {a.seed}, "
+         f"Written by `python experiments/fisheye_basin.py` (frame {line} of `{a.data.name}`, seed {a.seed}, "
          f"{a.fps:g} fps; the true pose from the generator, {float(T[0, :3, 3].norm()):.2f} m between the frames). "
          f"{share:.0%} of the frame's pixels with ground truth see a surface within 2 m (the road under a camera "
          "0.66 m high). Mean photometric error (the training loss) over those pixels, target reconstructed from "
