@@ -10,6 +10,11 @@ as ``urdn synth`` ran it then (``--threads 1``); the current one runs with its d
 cores this process may use). Each run is a fresh subprocess; baseline and current alternate, job by job,
 so that a change in the machine's load hits both. Prints frames per second (wall clock and per CPU
 second) for every run, and the ratios' median with their spread (min..max over the repeats).
+
+24 frames a run by default (``--frames``): a run also pays a fixed start, for the current renderer
+importing numba and loading its compiled kernels (about a second), which at 6 frames was a third of
+the run; a first dataset is hundreds of frames. Compile the kernels once before timing (any
+``urdn synth`` does; they are cached on disk).
 """
 
 from __future__ import annotations
@@ -71,7 +76,7 @@ def run(tree: Path, job: dict) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=6, help="frames per run (KITTI: sync frames)")
+    ap.add_argument("--frames", type=int, default=24, help="frames per run (KITTI: sync frames)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--threads", type=int, default=None, help="current renderer's threads (default: all cores)")
     a = ap.parse_args()

@@ -168,7 +168,66 @@ def cast_many(world: World, time: float, origin: np.ndarray,
 
 def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, ok: torch.Tensor) -> Hits:
     """The caster itself, on rays already cut into tiles: ``d`` (T, K, 3) unit world-frame rays, ``ok``
-    (T, K) valid. Returns Hits of shape (T, K) / (T, K, 3) (``tiles``/``untile`` map to and from grids)."""
+    (T, K) valid. Returns Hits of shape (T, K) / (T, K, 3) (``tiles``/``untile`` map to and from grids).
+    On the CPU in float32 the fused kernel computes it (``kernels.cast_kernel``: the same numbers)."""
+    from . import kernels
+
+    if kernels.AVAILABLE and d.device.type == "cpu" and d.dtype == torch.float32:
+        return cast_tiles_fused(world, time, origin, d, ok)
+    return cast_tiles_torch(world, time, origin, d, ok)
+
+
+def _primitives(world: World, time: float, origin: np.ndarray) -> tuple:
+    """Boxes at ``time`` (lo, hi (B, 3) world), their and the cylinders' bounding spheres relative to
+    ``origin`` (centres (P, 3), radii (P,)) and their boxes relative to it (lo, hi (P, 3)), float64."""
+    lo, hi = world.boxes_at(time)
+    C = len(world.cyl_radius)
+    centres = np.concatenate([(lo + hi) / 2, np.column_stack(
+        [world.cyl_centre, world.cyl_height / 2]).reshape(-1, 3)]) - origin
+    radii = np.concatenate([np.linalg.norm(hi - lo, axis=1) / 2,
+                            np.sqrt(world.cyl_radius ** 2 + world.cyl_height ** 2 / 4)])
+    box_lo = np.concatenate([lo, np.column_stack([world.cyl_centre - world.cyl_radius[:, None],
+                                                  np.zeros(C)]).reshape(-1, 3)]) - origin
+    box_hi = np.concatenate([hi, np.column_stack([world.cyl_centre + world.cyl_radius[:, None],
+                                                  world.cyl_height]).reshape(-1, 3)]) - origin
+    return lo, hi, centres, radii, box_lo, box_hi
+
+
+def cast_tiles_fused(world: World, time: float, origin: np.ndarray, d: torch.Tensor, ok: torch.Tensor) -> Hits:
+    """``cast_tiles_torch``'s hits from ``kernels.cast_kernel`` (CPU, float32)."""
+    from . import kernels
+
+    origin = np.asarray(origin, dtype=np.float64)
+    T, K = ok.shape
+    lo, hi, centres, radii, box_lo, box_hi = _primitives(world, time, origin)
+    f = np.float32
+    # the near order exactly as cast_tiles_torch computes it (float32 distances): it decides exact ties
+    dist32 = np.asarray(torch.as_tensor(centres, dtype=torch.float32).norm(dim=-1)) if len(radii) else np.zeros(0)
+    near_np = dist32 - radii
+    order = np.argsort(near_np).astype(np.int64)
+    dist = np.linalg.norm(centres, axis=1)
+    chat = centres / np.maximum(dist, 1e-9)[:, None]
+    gamma = np.arcsin(np.minimum(radii / np.maximum(dist, 1e-9), 1.0))
+    cyl_xy = (world.cyl_centre - origin[:2]).reshape(-1, 2)
+    cyl_q = [cx * cx + cy * cy - float(r) ** 2 for (cx, cy), r in zip(cyl_xy.tolist(), world.cyl_radius, strict=True)]
+    anchors = np.zeros((1 + len(radii), 3))
+    anchors[1:1 + len(lo)] = lo
+    anchors[1 + len(lo):, :2] = world.cyl_centre
+    best = torch.empty((T, K), dtype=torch.float32)
+    prim = torch.empty((T, K), dtype=torch.int64)
+    normal = torch.empty((T, K, 3), dtype=torch.float32)
+    local = torch.empty((T, K, 3), dtype=torch.float32)
+    kernels.cast_kernel(
+        d.contiguous().numpy(), ok.contiguous().numpy(), f(origin[2]), bool(origin[2] > 0), order, near_np,
+        chat, gamma, dist <= radii, box_lo, box_hi, (lo - origin).astype(f), (hi - origin).astype(f),
+        cyl_xy.astype(f), np.asarray(cyl_q, f), np.asarray(world.cyl_height, f), (origin - anchors).astype(f),
+        (hi - lo).astype(f).reshape(-1, 3), np.asarray(world.cyl_radius, f),
+        best.numpy(), prim.numpy(), normal.numpy(), local.numpy())
+    return Hits(distance=best, prim=prim, normal=normal, local=local)
+
+
+def cast_tiles_torch(world: World, time: float, origin: np.ndarray, d: torch.Tensor, ok: torch.Tensor) -> Hits:
+    """``cast_tiles`` in torch (any device and dtype; the reference for the fused kernel)."""
     dev, dt = d.device, d.dtype
     origin = np.asarray(origin, dtype=np.float64)
     T, K = ok.shape
@@ -256,7 +315,8 @@ def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, o
                 a = dx * dx + dy * dy
                 b = dx * cx + dy * cy
                 disc = b * b - a * (cx * cx + cy * cy - rad * rad)
-                t = (b - disc.clamp_min(0).sqrt()) / a.clamp_min(1e-12)
+                # the square root correctly rounded (torch's float32 sqrt is not, on every vector unit alike)
+                t = (b - disc.clamp_min(0).double().sqrt().to(dt)) / a.clamp_min(1e-12)
                 z = oz + t * dz3
                 hit = (disc > 0) & (a > 1e-12) & (t > EPS_T) & (z >= 0) & (z <= height)
             cur = best.index_select(0, idx)

@@ -92,12 +92,52 @@ def sky(rays: torch.Tensor) -> torch.Tensor:
     return horizon + (zenith - horizon) * up.sqrt()
 
 
-def albedo(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
-    """Albedo (N, 3) of hits given ``prim`` (N,), ``normal`` (N, 3), ``local`` (N, 3) (see raycast.Hits)."""
-    dev, dt = local.device, local.dtype
+def _prim_tables(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per primitive (ground first, then boxes, cylinders): material (P+1,) int64, base colour (P+1, 3)
+    float64, texture seed (P+1,) int64."""
     mats = np.concatenate([[MATERIALS["ground"]], world.box_material, world.cyl_material]).astype(np.int64)
     cols = np.concatenate([[[0.3, 0.3, 0.3]], world.box_colour.reshape(-1, 3), world.cyl_colour.reshape(-1, 3)])
     seeds = np.concatenate([[world.seed * 7 + 3], world.box_seed, world.cyl_seed]).astype(np.int64) % (1 << 20)
+    return mats, cols, seeds
+
+
+def _octaves(n: int) -> tuple[np.ndarray, np.float32]:
+    """``fbm``'s amplitudes over ``n`` octaves and their sum, rounded to float32 as torch rounds them."""
+    amps, amp = [], 1.0
+    for _ in range(n):
+        amps.append(amp)
+        amp *= 0.55
+    return np.asarray(amps, np.float32), np.float32(sum(amps))
+
+
+def albedo(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
+    """Albedo (N, 3) of hits given ``prim`` (N,), ``normal`` (N, 3), ``local`` (N, 3) (see raycast.Hits).
+    On the CPU in float32 the fused kernel (``kernels.albedo_kernel``: the same numbers) computes it."""
+    from . import kernels
+
+    if kernels.AVAILABLE and local.device.type == "cpu" and local.dtype == torch.float32:
+        return albedo_fused(world, prim, normal, local)
+    return albedo_torch(world, prim, normal, local)
+
+
+def albedo_fused(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
+    """``albedo_torch``'s numbers from ``kernels.albedo_kernel`` (CPU, float32)."""
+    from . import kernels
+
+    mats, cols, seeds = _prim_tables(world)
+    amps, total5 = _octaves(5)
+    total4 = _octaves(4)[1]
+    out = torch.empty((prim.shape[0], 3), dtype=torch.float32)
+    kernels.albedo_kernel(prim.contiguous().numpy(), normal.contiguous().numpy(), local.contiguous().numpy(),
+                          mats, cols.astype(np.float32), seeds, _table("cpu").numpy(), amps,
+                          np.array([total5, total4], np.float32), out.numpy())
+    return out
+
+
+def albedo_torch(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
+    """``albedo`` in torch (any device and dtype; the reference for the fused kernel)."""
+    dev, dt = local.device, local.dtype
+    mats, cols, seeds = _prim_tables(world)
     p = prim.clamp_min(0)
     mat_all = torch.as_tensor(mats, device=dev).index_select(0, p)
     # group the hits by material (one sort) so that each material works on contiguous slices
@@ -189,6 +229,11 @@ def shade(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.T
 
 def albedo_per_ray(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
     """``albedo`` for rays of any shape: ``prim`` (...), ``normal``, ``local`` (..., 3) -> (..., 3), 0 on a miss."""
+    from . import kernels
+
+    if kernels.AVAILABLE and local.device.type == "cpu" and local.dtype == torch.float32:
+        out = albedo_fused(world, prim.reshape(-1), normal.reshape(-1, 3), local.reshape(-1, 3))
+        return out.reshape(*prim.shape, 3)
     flat = prim.reshape(-1)
     out = torch.zeros((flat.numel(), 3), dtype=local.dtype, device=local.device)
     idx = torch.nonzero(flat >= 0).squeeze(1)

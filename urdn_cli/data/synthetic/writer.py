@@ -606,7 +606,7 @@ def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> 
             out_writer.vehicle(name, True, *prev_vehicle)
             prev_vehicle = vehicle
             out_writer.calibration(name, calib_text, native)
-            xyz = pts[:, :3].astype(np.float64) @ Tl[:3, :3].T + Tl[:3, 3]
+            xyz = rigid(pts[:, :3].astype(np.float64), Tl)
             out_writer.ground_truth(name, frame.depth, frame.distance, np.column_stack([xyz, pts[:, 3]]))
             done += 1
             if progress:
@@ -617,6 +617,13 @@ def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> 
     out_writer.splits(lines)
     return {"sequences": opts.sequences, "frames": N, "ids": next_id, "camera": cam.to_dict(),
             "splits": {k: len(v) for k, v in lines.items()}, "rendered": done}
+
+
+def rigid(points: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """``points`` (N, 3) moved by ``T`` (4, 4): R·p + t, column by column (no BLAS call: OpenBLAS's threads
+    spin against the renderer's on a busy machine; a third of a WoodScape frame's time went there)."""
+    R, t = T[:3, :3], T[:3, 3]
+    return points[:, :1] * R[:, 0] + points[:, 1:2] * R[:, 1] + points[:, 2:3] * R[:, 2] + t
 
 
 def _write_release(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
