@@ -203,6 +203,7 @@ def cast_kernel(d, ok, oz, above, order, near_np, chat, gamma, inside, box_lo, b
     (T, K, 3): ``cast_tiles``' numbers, the same float32 operations per ray."""
     T, K = ok.shape
     n_boxes = lo3.shape[0]
+    cos_g, sin_g = np.cos(gamma), np.sin(gamma)
     neg_oz = -oz
     dn, dx, axis = np.empty(3), np.empty(3), np.empty(3)
     inv = np.empty((K, 3), np.float32)
@@ -239,16 +240,20 @@ def cast_kernel(d, ok, oz, above, order, near_np, chat, gamma, inside, box_lo, b
             for k in range(K):
                 if ok[t_i, k]:
                     cos_min = min(cos_min, d[t_i, k, 0] * axis[0] + d[t_i, k, 1] * axis[1] + d[t_i, k, 2] * axis[2])
-            alpha = np.arccos(max(-1.0, min(1.0, cos_min)))
+            # the cone test beta <= alpha + gamma + margin, as cos(beta) >= cos(alpha + margin + gamma)
+            # (no arccos per pair: cos(a + g) = cos a cos g − sin a sin g, and every pair passes once
+            # a + g reaches pi)
+            a_m = np.arccos(max(-1.0, min(1.0, cos_min))) + 2e-3  # cast_tiles' margin is 1e-3
+            cos_a, sin_a = np.cos(a_m), np.sin(a_m)
             for k in range(K):  # the guarded reciprocals of the box test
                 for a in range(3):
                     g = d[t_i, k, a]
                     inv[k, a] = f32(1.0) / (TINY_F if abs(g) < TINY_F else g)
             for j in order:
-                if not inside[j]:
+                if not inside[j] and a_m + gamma[j] < np.pi:
                     cb = axis[0] * chat[j, 0] + axis[1] * chat[j, 1] + axis[2] * chat[j, 2]
-                    if np.arccos(max(-1.0, min(1.0, cb))) > alpha + gamma[j] + 2e-3:
-                        continue  # outside the tile's cone (cast_tiles' margin is 1e-3)
+                    if cb < cos_a * cos_g[j] - sin_a * sin_g[j] - 1e-9:
+                        continue  # outside the tile's cone
                 near = _box_near(dn, dx, box_lo[j], box_hi[j])
                 if not np.isfinite(near):
                     continue
