@@ -11,10 +11,11 @@ cores this process may use). Each run is a fresh subprocess; baseline and curren
 so that a change in the machine's load hits both. Prints frames per second (wall clock and per CPU
 second) for every run, and the ratios' median with their spread (min..max over the repeats).
 
-24 frames a run by default (``--frames``): a run also pays a fixed start, for the current renderer
-importing numba and loading its compiled kernels (about a second), which at 6 frames was a third of
-the run; a first dataset is hundreds of frames. Compile the kernels once before timing (any
-``urdn synth`` does; they are cached on disk).
+60 frames a run by default (``--frames``), the sync frames of ``urdn synth``'s default dataset (3 × 20):
+a run also pays a fixed start, for the current renderer importing numba and loading its compiled
+kernels (about a second), which weighs more in short runs (at 24 frames the ratios were 3.5× and 3.8×
+where 60 gave 4.3× and 4.8×; at 6, a third of the current run). Compile the kernels once before timing
+(any ``urdn synth`` does; they are cached on disk).
 """
 
 from __future__ import annotations
@@ -76,7 +77,7 @@ def run(tree: Path, job: dict) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=24, help="frames per run (KITTI: sync frames)")
+    ap.add_argument("--frames", type=int, default=60, help="frames per run (KITTI: sync frames)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--threads", type=int, default=None, help="current renderer's threads (default: all cores)")
     a = ap.parse_args()
