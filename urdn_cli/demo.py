@@ -210,19 +210,26 @@ SLOW_RESTART = 1.5
 def pace_guard(progress: Callable[[int, int], None] | None, clock, layout: str, frames: int, probe: RenderProbe
                ) -> Callable[[int, int], None]:
     """``progress`` with a check: once a quarter of the first sequence's frames have rendered (at least 2,
-    and before any KITTI sweep), raise ``RenderingSlow`` if they took more than ``SLOW_RESTART`` × what the
-    probe predicts (``budget.probe_seconds``): on a machine that got busier the demo then renders fewer
-    frames rather than overrun its synthesis share."""
+    and before any KITTI sweep), raise ``RenderingSlow`` if the renders after the first took more than
+    ``SLOW_RESTART`` × what the probe predicts for them (``budget.probe_seconds``): on a machine that got
+    busier the demo then renders fewer frames rather than overrun its synthesis share. The clock starts
+    at the first render's end, so the dataset's set-up (cameras, world, the first render's one-time
+    costs) is not taken for slow rendering."""
     from .budget import probe_seconds, slowdown
 
-    t0 = clock()
+    t0 = None
     at = min(frames, max(2, frames // 4))
 
     def on(done: int, total: int) -> None:
+        nonlocal t0
         if progress is not None:
             progress(done, total)
-        if done == at:
-            factor = slowdown(clock() - t0, probe_seconds(layout, done, probe.per_render, probe.per_sweep))
+        if done == 1:
+            t0 = clock()
+        elif done == at and t0 is not None:
+            expected = (probe_seconds(layout, done, probe.per_render, probe.per_sweep)
+                        - probe_seconds(layout, 1, probe.per_render, probe.per_sweep))
+            factor = slowdown(clock() - t0, expected)
             if factor > SLOW_RESTART:
                 raise RenderingSlow(factor)
     return on

@@ -162,15 +162,17 @@ def test_pace_guard_raises_only_past_the_limit():
     from urdn_cli.demo import RenderingSlow, RenderProbe, pace_guard
 
     probe = RenderProbe(per_render=1.0, per_sweep=2.0, share=1.0)
-    for layout, per_render, slow in (("kitti", 1.9, False), ("kitti", 2.1, True),  # 2 renders: 1.3 · 2 s
-                                     ("woodscape", 3.8, False), ("woodscape", 4.0, True)):  # 1.3 · (2 + 2) s
+    # timed from the first render's end: the second render (and, for WoodScape, its sweep) is 1.3 · 1 s
+    # (1.3 · (1 + 2) s) by the probe, and more than 1.5× that restarts
+    for layout, per_render, slow in (("kitti", 1.9, False), ("kitti", 2.0, True),
+                                     ("woodscape", 5.8, False), ("woodscape", 5.9, True)):
         clock = RenderClock(per_render)
         on = pace_guard(clock.tick, clock, layout, 8, probe)  # checked after 8 // 4 = 2 renders
         on(1, 10)
         if slow:
             with pytest.raises(RenderingSlow) as e:
                 on(2, 10)
-            assert e.value.factor == pytest.approx(2 * per_render / (1.3 * (2 + (2 if layout != "kitti" else 0))))
+            assert e.value.factor == pytest.approx(per_render / (1.3 * (1 + (2 if layout != "kitti" else 0))))
         else:
             on(2, 10)
             on(3, 10)  # checked once only

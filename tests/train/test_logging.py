@@ -48,6 +48,12 @@ def test_metrics_jsonl_and_tensorboard(tmp_path):
     log.close()
     lines = [json.loads(x) for x in (tmp_path / "metrics.jsonl").read_text().splitlines()]
     assert [r["step"] for r in lines] == [1, 2, 3, 4, 2] and lines[-1]["val"]["metrics"]["abs_rel"] == 0.2
+    # TensorBoard reads a folder's event files in name order (events.out.tfevents.<seconds>.<host>.<pid>.<n>):
+    # date the first run's a second earlier, as a run resumed later is, whatever <n> this process is at
+    for f in (tmp_path / "tb").glob("events.out.tfevents.*"):
+        parts = f.name.split(".")
+        parts[3] = str(int(parts[3]) - 1)
+        f.rename(f.with_name(".".join(parts)))
     # resumed from step 2: the events after it are dropped (the trainer truncates metrics.jsonl), new ones kept
     log = RunLog(tmp_path, purge_step=3)
     log.write({**REC, "step": 3, "loss": 7.0})
