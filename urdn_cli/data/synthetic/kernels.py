@@ -31,6 +31,13 @@ EPS_T_F = f32(1e-4)
 TINY_F = f32(1e-12)
 
 
+def fits(x) -> bool:
+    """Whether the kernels take ``x`` (a torch tensor): numba is there and ``x`` is float32 on the CPU."""
+    import torch
+
+    return AVAILABLE and x.device.type == "cpu" and x.dtype == torch.float32
+
+
 def _jit(fn):
     if not AVAILABLE:
         return fn

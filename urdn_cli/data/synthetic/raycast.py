@@ -172,7 +172,7 @@ def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, o
     On the CPU in float32 the fused kernel computes it (``kernels.cast_kernel``: the same numbers)."""
     from . import kernels
 
-    if kernels.AVAILABLE and d.device.type == "cpu" and d.dtype == torch.float32:
+    if kernels.fits(d):
         return cast_tiles_fused(world, time, origin, d, ok)
     return cast_tiles_torch(world, time, origin, d, ok)
 
@@ -250,13 +250,9 @@ def cast_tiles_torch(world: World, time: float, origin: np.ndarray, d: torch.Ten
     tile_far = best.amax(1)  # the farthest surface hit so far in each tile: farther primitives are hidden
     live = n_ok > 0
 
-    lo, hi = world.boxes_at(time)
+    lo, hi, centres, radii, box_lo, box_hi = _primitives(world, time, origin)
     B, C = len(lo), len(world.cyl_radius)
     if B + C:
-        centres = np.concatenate([(lo + hi) / 2, np.column_stack(
-            [world.cyl_centre, world.cyl_height / 2]).reshape(-1, 3)]) - origin
-        radii = np.concatenate([np.linalg.norm(hi - lo, axis=1) / 2,
-                                np.sqrt(world.cyl_radius ** 2 + world.cyl_height ** 2 / 4)])
         c = torch.as_tensor(centres, dtype=dt, device=dev)
         r = torch.as_tensor(radii, dtype=dt, device=dev)
         dist = c.norm(dim=-1)
@@ -272,10 +268,6 @@ def cast_tiles_torch(world: World, time: float, origin: np.ndarray, d: torch.Ten
         order = np.argsort(near_np)  # near first, so that near surfaces hide far primitives
         # per (tile, primitive) candidate: a lower bound on where any of the tile's rays can meet the
         # primitive's box (packet–box interval test), tighter than the bounding sphere's near distance
-        box_lo = np.concatenate([lo, np.column_stack([world.cyl_centre - world.cyl_radius[:, None],
-                                                      np.zeros(C)]).reshape(-1, 3)]) - origin
-        box_hi = np.concatenate([hi, np.column_stack([world.cyl_centre + world.cyl_radius[:, None],
-                                                      world.cyl_height]).reshape(-1, 3)]) - origin
         ti, pj = torch.nonzero(cand, as_tuple=True)
         dn, dx = packet_bounds(d, ok)
         f64 = dict(dtype=torch.float64, device=dev)

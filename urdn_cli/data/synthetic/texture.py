@@ -115,7 +115,7 @@ def albedo(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.
     On the CPU in float32 the fused kernel (``kernels.albedo_kernel``: the same numbers) computes it."""
     from . import kernels
 
-    if kernels.AVAILABLE and local.device.type == "cpu" and local.dtype == torch.float32:
+    if kernels.fits(local):
         return albedo_fused(world, prim, normal, local)
     return albedo_torch(world, prim, normal, local)
 
@@ -231,7 +231,7 @@ def albedo_per_ray(world: World, prim: torch.Tensor, normal: torch.Tensor, local
     """``albedo`` for rays of any shape: ``prim`` (...), ``normal``, ``local`` (..., 3) -> (..., 3), 0 on a miss."""
     from . import kernels
 
-    if kernels.AVAILABLE and local.device.type == "cpu" and local.dtype == torch.float32:
+    if kernels.fits(local):
         out = albedo_fused(world, prim.reshape(-1), normal.reshape(-1, 3), local.reshape(-1, 3))
         return out.reshape(*prim.shape, 3)
     flat = prim.reshape(-1)
