@@ -75,13 +75,16 @@ class RunSpec:
     steps: int
     split: str = "eigen"
     table: str = field(default="", compare=False)
+    epochs: int = 0
+    """``optim.epochs`` when not the preset's (0): set where the preset's epochs would end the run before
+    ``steps`` (a small split), so that the step count governs."""
 
     def settings(self) -> list[str]:
         """Every ``--set`` item of the run (paths excluded: they are the pass's own)."""
         # log_every=1: metrics.jsonl holds every step's losses, so a later pass can check that new code
         # still trains a finished run's first steps bit for bit
         return [f"optim.max_steps={self.steps}", f"run.seed={self.seed}", "run.sample_every=100000", "run.log_every=1",
-                f"data.split={self.split}", *self.sets]
+                f"data.split={self.split}", *((f"optim.epochs={self.epochs}",) if self.epochs else ()), *self.sets]
 
 
 def datasets(data_seed: int = 0, sequences: int = 5, frames: int = 30) -> dict[str, DataSpec]:
@@ -106,6 +109,11 @@ ROWS: dict[str, tuple[str, str, tuple[str, ...], str]] = {
     **{name: ("leave_one_out", "kitti", (SIZE, *sets), "eigen") for name, sets in LEAVE_ONE_OUT},
 }
 """Every row the pass can train. Table 2's ``full`` row is the ``raw`` run."""
+
+STEPS_GOVERN = frozenset({"one calibration"})
+"""Rows whose split is too small for the ``tiny`` preset's 40 epochs to reach the pass's steps (the one
+calibration's 36 training samples are 9 batches an epoch: 360 steps): they train with ``optim.epochs`` equal
+to the step count (an epoch has at least one step), so that every row of a comparison trains the same steps."""
 
 PRIORITY = (("raw", "rectified"), ("−BS",), ("−BS −SR",), ("−BS −SR −CSDCL",), ("fisheye",),
             ("six calibrations", "one calibration"), ("fisheye native",),
@@ -133,7 +141,8 @@ def plan(seeds: list[int], steps: int, rows: list[str] | None = None, leave_one_
             for r in group:
                 if r in rows:
                     table, data, sets, split = ROWS[r]
-                    out.append(RunSpec(r, data, sets, seed, steps, split, table))
+                    out.append(RunSpec(r, data, sets, seed, steps, split, table,
+                                       epochs=steps if r in STEPS_GOVERN else 0))
     return out
 
 

@@ -292,6 +292,9 @@ def _train_job(job: dict) -> dict:
     write_text_atomic(folder / DONE, json.dumps(summary, default=str))
     log(f"  {run.row} seed {run.seed}: {summary['steps']} steps, {summary['cpu_seconds']:.0f} s CPU, "
         f"{summary['wall_seconds']:.0f} s wall")
+    if summary["steps"] != run.steps:
+        log(f"  warning: {run.row} seed {run.seed} trained {summary['steps']} of the pass's {run.steps} steps "
+            "(its epochs ended first: see plan.STEPS_GOVERN)")
     return summary
 
 
@@ -784,6 +787,10 @@ def _runs(res: dict) -> list[str]:
     for r in sorted(res["runs"], key=lambda r: (r["row"], r["seed"])):
         L.append(f"| {r['row']} | {r['seed']} | {r['steps']} | {r['cpu_seconds']:.0f} | {r['wall_seconds']:.0f} | "
                  f"{r.get('skipped_steps') or 0} | `{r['key']}` |")
+    short = sorted({f"{r['row']} seed {r['seed']} ({r['steps']})" for r in res["runs"]
+                    if r["steps"] != res.get("pass", {}).get("steps", r["steps"])})
+    if short:
+        L += ["", f"**Not every run trained the pass's {res['pass']['steps']} steps:** {', '.join(short)}."]
     return L + [""]
 
 

@@ -58,6 +58,9 @@ def test_plan_trains_the_like_for_like_rows_first_both_seeds(P):
     assert all((row, s) in rows for row in P.ROWS if P.ROWS[row][0] != "leave_one_out" for s in (0, 1))
     one = next(r for r in runs if r.row == "one calibration")
     assert one.split == P.ONE_CALIBRATION_SPLIT and "data.split=one_calibration" in one.settings()
+    # its 36 samples are 9 batches an epoch: the preset's 40 epochs would end it at 360 of six's 500 steps
+    assert "optim.epochs=500" in one.settings() and one.epochs == 500
+    assert not any(x.startswith("optim.epochs=") for r in runs if r.row != "one calibration" for x in r.settings())
     assert "run.seed=1" in runs[2].settings() and "optim.max_steps=500" in runs[2].settings()
     with pytest.raises(ValueError, match="unknown row"):
         P.plan([0], 10, ["raw", "nope"])

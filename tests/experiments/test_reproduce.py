@@ -123,6 +123,10 @@ def test_render_reads_every_row_against_the_seed_spread(rep):
     assert "1.878 against 0.483 (3.9×), 1.500 against 0.483 (3.1×): every seed is worse than the constant" in md
     assert "| 3.89× / 3.11× |" in md
     assert "| raw | 0 | 500 | 1500 | 3000 | 0 | `abc` |" in md
+    assert "Not every run trained" not in md
+    res = _results()
+    res["runs"][0]["steps"] = 360
+    assert "**Not every run trained the pass's 500 steps:** raw seed 0 (360)." in rep.render(res)
 
 
 def test_plots_write_a_png(rep, tmp_path):
