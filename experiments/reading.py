@@ -69,9 +69,11 @@ def match_claim(d: Difference, paper: str, who: str = "Paper") -> tuple[str, boo
     return head + tail + f" — worse beyond the seed spread: not reproduced. {who}: {paper}.", False
 
 
-def beats_constant(learned: list[float], constant: list[float], margin: float = 0.8) -> str:
+def beats_constant(learned: list[float], constant: list[float], margin: float = 0.8,
+                   seeds: list | None = None) -> str:
     """How validation abs rel compares with the best constant's, seed by seed (``margin``: the share of the
-    constant's abs rel a learned model must stay below to count as clearly beating it)."""
+    constant's abs rel a learned model must stay below to count as clearly beating it; ``seeds``: the
+    seeds' names, for the seed-by-seed verdict when they disagree)."""
     pairs = list(zip(learned, constant, strict=True))
     if not pairs:
         return "no validation"
@@ -82,4 +84,14 @@ def beats_constant(learned: list[float], constant: list[float], margin: float = 
     if all(r > 1 for r in ratios):
         worst = max(ratios)
         return f"{each}: every seed is worse than the constant (up to {worst:.1f}× its abs rel)"
-    return f"{each}: not every seed beats the constant clearly (by {1 - margin:.0%})"
+    names = [str(x) for x in seeds] if seeds is not None else [str(i) for i in range(len(ratios))]
+    verdicts = []
+    for name, r in zip(names, ratios, strict=True):
+        if r >= 1:
+            verdicts.append(f"seed {name} is worse than the constant ({r:.2f}× its abs rel: it has not learned)")
+        elif r >= margin:
+            verdicts.append(f"seed {name} is below it by {1 - r:.0%}, short of the {1 - margin:.0%} that counts as "
+                            "clearly beating it")
+        else:
+            verdicts.append(f"seed {name} beats it clearly (by {1 - r:.0%})")
+    return f"{each}: not every seed beats the constant clearly — " + "; ".join(verdicts)

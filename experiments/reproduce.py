@@ -634,7 +634,8 @@ def _table1(res: dict) -> list[str]:
             if all(v):
                 L.append(f"- Learning, {row}: validation abs rel against the best constant depth (dense ground "
                          f"truth), seed {_seeds(t1[row])}: "
-                         + R.beats_constant([x["abs_rel"] for x in v], [x["best_constant_abs_rel"] for x in v]) + ".")
+                         + R.beats_constant([x["abs_rel"] for x in v], [x["best_constant_abs_rel"] for x in v],
+                                            seeds=sorted(t1[row], key=int)) + ".")
     return L + [""]
 
 
@@ -692,17 +693,23 @@ def _fisheye(res: dict) -> list[str]:
             L.append(f"| {label} | not run | | | |")
             continue
         lid = seed_values(per, "lidar", "abs_rel")
-        vals = [x["validation"] for _s, x in sorted(per.items(), key=lambda kv: int(kv[0]))]
-        va = [x["abs_rel"] for x in vals if x]
-        vc = [x["best_constant_abs_rel"] for x in vals if x]
+        ordered = sorted(per.items(), key=lambda kv: int(kv[0]))
+        with_val = [(s, x["validation"], x["lidar"]["abs_rel"]) for s, x in ordered if x["validation"]]
+        va = [v["abs_rel"] for _s, v, _l in with_val]
+        vc = [v["best_constant_abs_rel"] for _s, v, _l in with_val]
         L.append(f"| {label} | {np.mean(lid):.3f}; {_vals(lid)} | {_vals(va)} | {_vals(vc)} | "
                  + " / ".join(f"{a / c:.2f}×" for a, c in zip(va, vc, strict=True)) + " |")
-        lines.append(f"- {label}, seed {_seeds(per)}: on validation {R.beats_constant(va, vc)}.")
-    if "fisheye" in fe:
-        lines.append("- With the paper's full-resolution loss the fisheye model is measured as above, not as a "
-                     "learned model when its validation abs rel is above the constant's: the road within 2 m fills "
-                     "half the frame, and at full resolution the photometric loss gives no gradient towards it "
-                     "from a far start (`docs/fisheye_basin.md`).")
+        lines.append(f"- {label}, seed {_seeds(per)}: on validation "
+                     f"{R.beats_constant(va, vc, seeds=[s for s, _v, _l in with_val])}.")
+        failed = [(s, lid_s) for s, v, lid_s in with_val if v["abs_rel"] >= v["best_constant_abs_rel"]]
+        if row == "fisheye" and failed:
+            lines.append("- " + "; ".join(f"seed {s}'s LiDAR abs rel {x:.3f}" for s, x in failed)
+                         + f" {'is' if len(failed) == 1 else 'are'} reported as measured, but "
+                         f"{'it is not' if len(failed) == 1 else 'they are not'} a learned model's: on validation it "
+                         "does worse than one constant distance. With the paper's full-resolution loss the road within "
+                         "2 m fills half the frame, and at full resolution the photometric loss gives no gradient "
+                         "towards it from a far start; whether a seed escapes depends on its start "
+                         "(`docs/fisheye_basin.md`).")
     return L + ["", *lines, ""]
 
 
@@ -739,6 +746,14 @@ def _many(res: dict) -> list[str]:
             c = (first.get("best_constant") or {}).get("abs_rel")
             L.append(f"| {row} | **all** | | {np.mean(v):.3f}; {_vals(v)} | {'' if c is None else f'{c:.3f}'} |")
     out = []
+    for row in ("six calibrations", "one calibration"):
+        per = mc.get(row)
+        if per and own_cal is not None and own_cal in next(iter(per.values()))["by_calibration"]:
+            v = seed_values(per, "by_calibration", own_cal, "metrics", "abs_rel")
+            c = (next(iter(per.values()))["by_calibration"][own_cal].get("best_constant") or {}).get("abs_rel")
+            if c is not None:
+                out.append(f"- {row}, seed {_seeds(per)}, on {own_cal}'s test frames against their best constant: "
+                           f"{R.beats_constant(v, [c] * len(v), seeds=sorted(per, key=int))}.")
     if "six calibrations" in mc and own_cal is not None:
         six = mc["six calibrations"]
         if own_cal in next(iter(six.values()))["by_calibration"]:
@@ -782,7 +797,10 @@ def _fov(res: dict) -> list[str]:
 
 
 def _runs(res: dict) -> list[str]:
-    L = ["## Runs", "", "| row | seed | steps | CPU s | wall s | skipped steps | key |",
+    L = ["## Runs", "", "CPU s: the run's process CPU time over every session that trained it; wall s: the wall time "
+         "of the last process that trained it (a resumed run's last part only; earlier passes ran these runs beside "
+         "other work, so wall time is no measure of the run).", "",
+         "| row | seed | steps | CPU s | wall s | skipped steps | key |",
          "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in sorted(res["runs"], key=lambda r: (r["row"], r["seed"])):
         L.append(f"| {r['row']} | {r['seed']} | {r['steps']} | {r['cpu_seconds']:.0f} | {r['wall_seconds']:.0f} | "

@@ -131,3 +131,8 @@ def test_beats_constant(R):
     assert "1.878 against 0.483 (3.9×)" in s and s.endswith("every seed is worse than the constant (up to 3.9× its "
                                                           "abs rel)")
     assert "not every seed" in R.beats_constant([0.2, 0.45], [0.5, 0.5])
+    # seeds that disagree: each seed's verdict, stated plainly (the fisheye case: 3.9× and 0.89×)
+    s = R.beats_constant([1.878, 0.432, 0.2], [0.483, 0.483, 0.5], seeds=[0, 1, 2])
+    assert s.endswith("not every seed beats the constant clearly — seed 0 is worse than the constant (3.89× its "
+                      "abs rel: it has not learned); seed 1 is below it by 11%, short of the 20% that counts as "
+                      "clearly beating it; seed 2 beats it clearly (by 60%)"), s

@@ -124,6 +124,12 @@ def test_render_reads_every_row_against_the_seed_spread(rep):
     assert "| 3.89× / 3.11× |" in md
     assert "| raw | 0 | 500 | 1500 | 3000 | 0 | `abc` |" in md
     assert "Not every run trained" not in md
+    assert "seed 0's LiDAR abs rel 0.460; seed 1's LiDAR abs rel 0.500 are reported as measured, but they are not" in md
+    res = _results()
+    res["fisheye"]["fisheye"]["1"]["validation"]["abs_rel"] = 0.432
+    md = rep.render(res)
+    assert "seed 1 is below it by 11%, short of the 20%" in md
+    assert "- seed 0's LiDAR abs rel 0.460 is reported as measured, but it is not a learned model's" in md
     res = _results()
     res["runs"][0]["steps"] = 360
     assert "**Not every run trained the pass's 500 steps:** raw seed 0 (360)." in rep.render(res)
@@ -151,6 +157,9 @@ def test_render_many_calibrations_scores_each_run_on_its_own_frames(rep):
     assert "| one calibration | 2011_09_26/image_02 | 4 | 0.305; 0.300 / 0.310 | 0.300 |" in md
     assert "| one calibration | 2011_09_28/image_03" not in md  # a calibration it never trained on
     assert "| six calibrations | 2011_09_28/image_03 | 4 | 0.410; 0.400 / 0.420 | 0.300 |" in md
+    assert "- one calibration, seed 0, 1, on 2011_09_26/image_02's test frames against their best constant: 0.300 " \
+           "against 0.300 (1.0×), 0.310 against 0.300 (1.0×): not every seed beats the constant clearly — seed 0 is " \
+           "worse than the constant (1.00× its abs rel" in md
     assert "- On 2011_09_26/image_02's test frames, six calibrations against one: 0.410 against 0.305 (+0.105; " \
            "seed spread 0.020) — worse beyond the seed spread: not reproduced. Claim (the issue's" in md
 
