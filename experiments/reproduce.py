@@ -684,20 +684,20 @@ def _fisheye(res: dict) -> list[str]:
          "Against the simulated LiDAR (distance along the ray, 40 m cap, pixel centres, no crop) and, on the "
          "validation frames, against the best constant distance (the single distance that minimises abs rel "
          "on dense ground truth).", "",
-         "| run | LiDAR abs rel (mean; each seed) | validation abs rel, each seed | best constant, each seed | "
-         "validation / constant |", "| --- | --- | --- | --- | --- |"]
+         "| run | LiDAR abs rel (mean; each seed) | seed spread | validation abs rel, each seed | best constant, each "
+         "seed | validation / constant |", "| --- | --- | --- | --- | --- | --- |"]
     lines = []
     for row, label in FISHEYE_ROWS.items():
         per = fe.get(row)
         if not per:
-            L.append(f"| {label} | not run | | | |")
+            L.append(f"| {label} | not run | | | | |")
             continue
         lid = seed_values(per, "lidar", "abs_rel")
         ordered = sorted(per.items(), key=lambda kv: int(kv[0]))
         with_val = [(s, x["validation"], x["lidar"]["abs_rel"]) for s, x in ordered if x["validation"]]
         va = [v["abs_rel"] for _s, v, _l in with_val]
         vc = [v["best_constant_abs_rel"] for _s, v, _l in with_val]
-        L.append(f"| {label} | {np.mean(lid):.3f}; {_vals(lid)} | {_vals(va)} | {_vals(vc)} | "
+        L.append(f"| {label} | {np.mean(lid):.3f}; {_vals(lid)} | {_spread(lid)} | {_vals(va)} | {_vals(vc)} | "
                  + " / ".join(f"{a / c:.2f}×" for a, c in zip(va, vc, strict=True)) + " |")
         lines.append(f"- {label}, seed {_seeds(per)}: on validation "
                      f"{R.beats_constant(va, vc, seeds=[s for s, _v, _l in with_val])}.")
@@ -710,6 +710,12 @@ def _fisheye(res: dict) -> list[str]:
                          "2 m fills half the frame, and at full resolution the photometric loss gives no gradient "
                          "towards it from a far start; whether a seed escapes depends on its start "
                          "(`docs/fisheye_basin.md`).")
+    if fe.get("fisheye") and fe.get("fisheye native"):
+        d = R.difference(seed_values(fe["fisheye"], "lidar", "abs_rel"), seed_values(fe["fisheye native"], "lidar",
+                                                                                       "abs_rel"))
+        text, _ok = R.match_claim(d, "each scale's loss at its own size trains the fisheye at least as well as the "
+                                     "paper's full-resolution loss", who="Claim (urdn's default, not the paper's)")
+        lines.append(f"- LiDAR abs rel, each scale's loss at its own size against the full-resolution loss: {text}")
     return L + ["", *lines, ""]
 
 
@@ -722,8 +728,8 @@ def _many(res: dict) -> list[str]:
          f"`{P.ONE_CALIBRATION_SPLIT}`), the same steps. Each is scored on its own test frames (the fourth drive "
          "of its calibrations), LiDAR through each frame's own calibration, Garg crop, Monodepth2's rounding; "
          "the best constant is the one depth that minimises abs rel on that calibration's test frames.", "",
-         "| run | calibration | test images | abs rel (mean; each seed) | best constant |",
-         "| --- | --- | --- | --- | --- |"]
+         "| run | calibration | test images | abs rel (mean; each seed) | seed spread | best constant |",
+         "| --- | --- | --- | --- | --- | --- |"]
     own_cal = None
     if "one calibration" in mc:
         keys = next(iter(mc["one calibration"].values()))["by_calibration"]
@@ -731,7 +737,7 @@ def _many(res: dict) -> list[str]:
     for row in ("six calibrations", "one calibration"):
         per = mc.get(row)
         if not per:
-            L.append(f"| {row} | | | not run | |")
+            L.append(f"| {row} | | | not run | | |")
             continue
         first = next(iter(per.values()))
         for cal, info in first["by_calibration"].items():
@@ -739,12 +745,13 @@ def _many(res: dict) -> list[str]:
                 continue  # its own test frames only; the others are calibrations it never trained on
             v = seed_values(per, "by_calibration", cal, "metrics", "abs_rel")
             c = (info.get("best_constant") or {}).get("abs_rel")
-            L.append(f"| {row} | {cal} | {info['n_images']} | {np.mean(v):.3f}; {_vals(v)} | "
+            L.append(f"| {row} | {cal} | {info['n_images']} | {np.mean(v):.3f}; {_vals(v)} | {_spread(v)} | "
                      f"{'' if c is None else f'{c:.3f}'} |")
         if row == "six calibrations":
             v = seed_values(per, "all", "abs_rel")
             c = (first.get("best_constant") or {}).get("abs_rel")
-            L.append(f"| {row} | **all** | | {np.mean(v):.3f}; {_vals(v)} | {'' if c is None else f'{c:.3f}'} |")
+            L.append(f"| {row} | **all** | | {np.mean(v):.3f}; {_vals(v)} | {_spread(v)} | "
+                     f"{'' if c is None else f'{c:.3f}'} |")
     out = []
     for row in ("six calibrations", "one calibration"):
         per = mc.get(row)

@@ -121,7 +121,7 @@ def test_render_reads_every_row_against_the_seed_spread(rep):
     assert "- −BS −SR against −BS: 0.410 against 0.405 (+0.005; seed spread 0.020) — within the seed spread" in md
     # the fisheye run as measured
     assert "1.878 against 0.483 (3.9×), 1.500 against 0.483 (3.1×): every seed is worse than the constant" in md
-    assert "| 3.89× / 3.11× |" in md
+    assert "| 0.480; 0.460 / 0.500 | 0.040 | 1.878 / 1.500 | 0.483 / 0.483 | 3.89× / 3.11× |" in md
     assert "| raw | 0 | 500 | 1500 | 3000 | 0 | `abc` |" in md
     assert "Not every run trained" not in md
     assert "seed 0's LiDAR abs rel 0.460; seed 1's LiDAR abs rel 0.500 are reported as measured, but they are not" in md
@@ -130,6 +130,12 @@ def test_render_reads_every_row_against_the_seed_spread(rep):
     md = rep.render(res)
     assert "seed 1 is below it by 11%, short of the 20%" in md
     assert "- seed 0's LiDAR abs rel 0.460 is reported as measured, but it is not a learned model's" in md
+    assert "each scale's loss at its own size against" not in md  # one fisheye row: nothing to compare
+    val = {"abs_rel": 0.37, "best_constant_abs_rel": 0.483}
+    res["fisheye"]["fisheye native"] = {k: {"lidar": _m(v), "validation": val} for k, v in (("0", 0.17), ("1", 0.19))}
+    md = rep.render(res)
+    assert "- LiDAR abs rel, each scale's loss at its own size against the full-resolution loss: 0.180 against " \
+           "0.480 (-0.300; seed spread 0.040) — better beyond the seed spread" in md
     res = _results()
     res["runs"][0]["steps"] = 360
     assert "**Not every run trained the pass's 500 steps:** raw seed 0 (360)." in rep.render(res)
@@ -154,9 +160,9 @@ def test_render_many_calibrations_scores_each_run_on_its_own_frames(rep):
                    "one calibration": {"0": ev(dict(zip(cals, (0.9, 0.8, 0.30), strict=True))),
                                        "1": ev(dict(zip(cals, (0.9, 0.8, 0.31), strict=True)))}}
     md = rep.render(res)
-    assert "| one calibration | 2011_09_26/image_02 | 4 | 0.305; 0.300 / 0.310 | 0.300 |" in md
+    assert "| one calibration | 2011_09_26/image_02 | 4 | 0.305; 0.300 / 0.310 | 0.010 | 0.300 |" in md
     assert "| one calibration | 2011_09_28/image_03" not in md  # a calibration it never trained on
-    assert "| six calibrations | 2011_09_28/image_03 | 4 | 0.410; 0.400 / 0.420 | 0.300 |" in md
+    assert "| six calibrations | 2011_09_28/image_03 | 4 | 0.410; 0.400 / 0.420 | 0.020 | 0.300 |" in md
     assert "- one calibration, seed 0, 1, on 2011_09_26/image_02's test frames against their best constant: 0.300 " \
            "against 0.300 (1.0×), 0.310 against 0.300 (1.0×): not every seed beats the constant clearly — seed 0 is " \
            "worse than the constant (1.00× its abs rel" in md
