@@ -63,7 +63,8 @@ def match_claim(d: Difference, paper: str, who: str = "Paper") -> tuple[str, boo
     tail = f"; seed spread {d.spread:.3f})"
     if not d.exceeds:
         return head + tail + " — within the seed spread: the two are not distinguishable here, which is " \
-                             f"consistent with the paper but no measured difference. {who}: {paper}.", None
+                             f"consistent with the {'paper' if who == 'Paper' else 'claim'} but no measured " \
+                             f"difference. {who}: {paper}.", None
     if d.diff < 0:
         return head + tail + f" — better beyond the seed spread. {who}: {paper}.", True
     return head + tail + f" — worse beyond the seed spread: not reproduced. {who}: {paper}.", False

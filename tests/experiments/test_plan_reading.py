@@ -120,7 +120,9 @@ def test_match_claim(R):
     text, ok = R.match_claim(R.difference([0.36, 0.37], [0.30, 0.31]), "p")
     assert ok is True and "better beyond the seed spread" in text
     text, ok = R.match_claim(R.difference([0.30, 0.34], [0.31, 0.33]), "p")
-    assert ok is None and "not distinguishable" in text
+    assert ok is None and "not distinguishable" in text and "consistent with the paper but" in text
+    text, _ok = R.match_claim(R.difference([0.30, 0.34], [0.31, 0.33]), "p", who="Claim (urdn's)")
+    assert "consistent with the claim but no measured difference. Claim (urdn's): p." in text
     text, ok = R.match_claim(R.difference([0.30, 0.31], [0.40, 0.41]), "p")
     assert ok is False and "worse beyond the seed spread: not reproduced" in text
 
