@@ -734,6 +734,7 @@ def _many(res: dict) -> list[str]:
     if "one calibration" in mc:
         keys = next(iter(mc["one calibration"].values()))["by_calibration"]
         own_cal = min((k for k in keys if k.endswith("image_02")), default=None)  # one_calibration_lines' choice
+    out = []  # the reading: each row against its constant on own_cal's frames, then six against one
     for row in ("six calibrations", "one calibration"):
         per = mc.get(row)
         if not per:
@@ -747,20 +748,14 @@ def _many(res: dict) -> list[str]:
             c = (info.get("best_constant") or {}).get("abs_rel")
             L.append(f"| {row} | {cal} | {info['n_images']} | {np.mean(v):.3f}; {_vals(v)} | {_spread(v)} | "
                      f"{'' if c is None else f'{c:.3f}'} |")
+            if cal == own_cal and c is not None:
+                out.append(f"- {row}, seed {_seeds(per)}, on {own_cal}'s test frames against their best constant: "
+                           f"{R.beats_constant(v, [c] * len(v), seeds=sorted(per, key=int))}.")
         if row == "six calibrations":
             v = seed_values(per, "all", "abs_rel")
             c = (first.get("best_constant") or {}).get("abs_rel")
             L.append(f"| {row} | **all** | | {np.mean(v):.3f}; {_vals(v)} | {_spread(v)} | "
                      f"{'' if c is None else f'{c:.3f}'} |")
-    out = []
-    for row in ("six calibrations", "one calibration"):
-        per = mc.get(row)
-        if per and own_cal is not None and own_cal in next(iter(per.values()))["by_calibration"]:
-            v = seed_values(per, "by_calibration", own_cal, "metrics", "abs_rel")
-            c = (next(iter(per.values()))["by_calibration"][own_cal].get("best_constant") or {}).get("abs_rel")
-            if c is not None:
-                out.append(f"- {row}, seed {_seeds(per)}, on {own_cal}'s test frames against their best constant: "
-                           f"{R.beats_constant(v, [c] * len(v), seeds=sorted(per, key=int))}.")
     if "six calibrations" in mc and own_cal is not None:
         six = mc["six calibrations"]
         if own_cal in next(iter(six.values()))["by_calibration"]:
