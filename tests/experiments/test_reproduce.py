@@ -234,3 +234,10 @@ def test_adoptable_finds_the_same_row_and_seed_with_a_compatible_config(rep, tmp
     assert rep.adoptable(tmp_path, run, "new", cfg) == finished
     other_seed = P.plan([1], 500, ["raw"])[0]
     assert rep.adoptable(tmp_path, other_seed, "new", cfg) is None
+
+
+def test_an_unknown_row_is_one_line_and_exit_2(rep, tmp_path, capsys):
+    assert rep.main(["--rows", "raw,nope", "--no-train", "--out", str(tmp_path / "o"), "--docs", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --rows: unknown row(s) nope; the rows are raw, rectified")
+    assert not (tmp_path / "o").exists() and not list(tmp_path.glob("results*"))
