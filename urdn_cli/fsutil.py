@@ -10,12 +10,15 @@ removes the temporaries of processes that no longer exist (``remove_stale``).
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import re
 import secrets
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
+
+from .errors import UserError
 
 _STALE = re.compile(r"\.(?:tmp|partial)-(\d+)(?:-|$)")
 
@@ -33,9 +36,26 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+NAME_MAX = 255  # bytes in one file name (Linux, macOS)
+_STEM_MAX = 200  # bytes of the target's name kept in its temporaries' names (the rest: a hash)
+_SUFFIX_MAX = 16
+
+
+def temporary_stem(name: str) -> str:
+    """The part of a temporary's name that stands for the target ``name``: ``name`` itself, or, when its
+    UTF-8 form is longer than 200 bytes, its first 180 bytes and ``~`` and 8 hex digits of its sha256, so
+    that ``.<stem>.tmp-<pid>-<token><suffix>`` stays within NAME_MAX (255 bytes) for any name that fits."""
+    raw = os.fsencode(name)
+    if len(raw) <= _STEM_MAX:
+        return name
+    return os.fsdecode(raw[:180]) + "~" + hashlib.sha256(raw).hexdigest()[:8]
+
+
 def temporary_name(path: Path, suffix: str = ".tmp", kind: str = "tmp") -> Path:
-    """``<folder>/.<name>.<kind>-<pid>-<token><suffix>``: a fresh temporary beside ``path``."""
-    return path.parent / f".{path.name}.{kind}-{os.getpid()}-{secrets.token_hex(4)}{suffix}"
+    """``<folder>/.<stem>.<kind>-<pid>-<token><suffix>``: a fresh temporary beside ``path`` (``stem``:
+    ``temporary_stem``; a ``suffix`` over 16 characters becomes ``.tmp``)."""
+    suffix = suffix if len(os.fsencode(suffix)) <= _SUFFIX_MAX else ".tmp"
+    return path.parent / f".{temporary_stem(path.name)}.{kind}-{os.getpid()}-{secrets.token_hex(4)}{suffix}"
 
 
 def remove_stale(path: str | os.PathLike) -> list[Path]:
@@ -45,8 +65,9 @@ def remove_stale(path: str | os.PathLike) -> list[Path]:
     removed: list[Path] = []
     if not path.parent.is_dir():
         return removed
-    prefix = f".{path.name}."
-    for p in path.parent.glob(f".{glob_escape(path.name)}.*"):
+    stem = temporary_stem(path.name)
+    prefix = f".{stem}."
+    for p in path.parent.glob(f".{glob_escape(stem)}.*"):
         m = _STALE.match(p.name[len(prefix) - 1:])
         if not m or pid_alive(int(m.group(1))):
             continue
@@ -123,3 +144,40 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text)
     return Path(path)
+
+
+# ----- never write over an input -----
+
+PathLike = str | os.PathLike
+
+
+def same_file(a: PathLike, b: PathLike) -> bool:
+    """True when ``a`` and ``b`` name one file, whatever the spelling: device and inode (``os.stat``,
+    symlinks followed, so hard links and symlinks count) when both exist, ``realpath`` otherwise."""
+    try:
+        sa, sb = os.stat(a), os.stat(b)
+    except (OSError, ValueError):
+        try:
+            return os.path.realpath(a) == os.path.realpath(b)
+        except (OSError, ValueError):
+            return False
+    return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)
+
+
+def _pairs(items) -> list[tuple[str, Path]]:
+    pairs = items.items() if hasattr(items, "items") else items
+    return [(str(label), Path(p)) for label, p in pairs if p is not None]
+
+
+def refuse_overwrite(outputs, inputs) -> None:
+    """Refuse, before any work starts, an output that is one of the command's inputs.
+
+    ``outputs``, ``inputs``: mappings (or iterables of pairs) ``label -> path`` (the label names the
+    option, e.g. ``"--plot"``; None paths are skipped). UserError naming the output when it resolves to the
+    same file as an input (``same_file``: relative, absolute, ``..``, symlink or hard link spellings)."""
+    ins = _pairs(inputs)
+    for label, out in _pairs(outputs):
+        for in_label, src in ins:
+            if same_file(out, src):
+                raise UserError(f"{label} is the input {in_label} ({src}); urdn never writes over an input: "
+                                "choose another output", out)
