@@ -18,13 +18,15 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from .errors import UserError
+from .fsutil import temporary_stem
 
 
 def lock_path(target: str | os.PathLike) -> Path:
-    """The lock file of ``target``: ``<folder>/.<name>.lock`` (beside it, so folders renamed into
-    place are covered too)."""
-    target = Path(os.path.abspath(target))  # "." and "runs/tiny/" have a name and a parent too
-    return target.parent / f".{target.name}.lock"
+    """The lock file of ``target``: ``<folder>/.<name>.lock`` of its resolved path (beside it, so folders
+    renamed into place are covered too). Keyed by ``realpath``: ``runs/alias`` (a symlink to ``runs/cc``),
+    ``runs/x/../cc`` and ``runs/cc`` share one lock."""
+    target = Path(os.path.realpath(target))  # "." and "runs/tiny/" have a name and a parent too
+    return target.parent / f".{temporary_stem(target.name)}.lock"  # within NAME_MAX for a long name
 
 
 def _holder(fd: int) -> str:
@@ -73,7 +75,7 @@ def exclusive(target: str | os.PathLike, what: str = "output", wait: float = 0.0
         os.close(fd)
     try:
         os.ftruncate(fd, 0)
-        os.write(fd, (_describe() + "\n").encode())
+        os.write(fd, (_describe() + "\n").encode("utf-8", "backslashreplace"))  # argv may hold non-UTF-8 bytes
         yield lp
     finally:
         with contextlib.suppress(FileNotFoundError):
