@@ -1,9 +1,10 @@
 """Bounds checked before anything large is allocated: image sides, memory estimates, finite numbers.
 
 ``MAX_SIDE`` (16384 px) bounds every image size a command accepts (``--size``, a calibration's own
-size, a checkpoint's training size). ``check_memory(nbytes, what)`` refuses a job whose estimated
-peak memory exceeds the memory available now (``MemAvailable`` of ``/proc/meminfo``, else the
-physical memory), so a huge request fails in a second with one line instead of swapping for minutes.
+size, a checkpoint's training size); ``MAX_TABLE_PIXELS`` (4096² px) a ray table's scale 0, baked or
+read. ``check_memory(nbytes, what)`` refuses a job whose estimated peak memory exceeds the memory
+available now (``MemAvailable`` of ``/proc/meminfo``, else the physical memory), so a huge request
+fails in a second with one line instead of swapping for minutes.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from collections.abc import Sequence
 from .errors import UserError
 
 MAX_SIDE = 16384
+# a ray table's scale 0 (W·H): 4096² px is 200 MiB of float32 rays; tables are at training size
+MAX_TABLE_PIXELS = 1 << 24
 BAKE_BYTES_PER_PX = 160  # measured peak of ``lut.bake`` (4 scales, brown_conrady): ~150 B per scale-0 pixel
 # per frame in flight (``--threads`` frames render at once): the peak RSS of ``urdn synth`` (kitti, 4 frames)
 # grows by 505 B/px from 256x96 to 1024x384 at --threads 1 and by 1200 B/px at --threads 2
@@ -44,6 +47,15 @@ def parse_size(text: object, what: str = "--size", where: object | None = None,
     if max(size) > MAX_SIDE:
         raise error(f"{what}: {size[0]}x{size[1]} is outside the limit of 1..{MAX_SIDE} px a side", where)
     return size
+
+
+def check_table_size(size: Sequence[int], what: str = "ray table") -> tuple[int, int]:
+    """``size`` (W, H) of a ray table as ints when both sides are in 1..MAX_SIDE and W·H is at most
+    ``MAX_TABLE_PIXELS``; UserError naming ``what`` otherwise (checked before a bake and before a read)."""
+    w, h = check_side(size, what)
+    if w * h > MAX_TABLE_PIXELS:
+        raise UserError(f"{what}: {w}x{h} is {w * h} pixels, over the limit of {MAX_TABLE_PIXELS} (4096x4096)")
+    return w, h
 
 
 def available_memory() -> int | None:
