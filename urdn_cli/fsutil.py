@@ -151,17 +151,23 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
 PathLike = str | os.PathLike
 
 
-def same_file(a: PathLike, b: PathLike) -> bool:
-    """True when ``a`` and ``b`` name one file, whatever the spelling: device and inode (``os.stat``,
-    symlinks followed, so hard links and symlinks count) when both exist, ``realpath`` otherwise."""
+def file_key(path: PathLike) -> tuple:
+    """What identifies the file ``path`` names, whatever its spelling: ``("inode", st_dev, st_ino)`` when it
+    exists (``os.stat`` follows symlinks, and hard links share an inode), else ``("path", realpath)``."""
     try:
-        sa, sb = os.stat(a), os.stat(b)
+        st = os.stat(path)
     except (OSError, ValueError):
         try:
-            return os.path.realpath(a) == os.path.realpath(b)
+            return ("path", os.path.realpath(path))
         except (OSError, ValueError):
-            return False
-    return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)
+            return ("path", os.path.abspath(path))
+    return ("inode", st.st_dev, st.st_ino)
+
+
+def same_file(a: PathLike, b: PathLike) -> bool:
+    """True when ``a`` and ``b`` name one file: the same device and inode when both exist, the same
+    ``realpath`` otherwise (``file_key``)."""
+    return file_key(a) == file_key(b)
 
 
 def _pairs(items) -> list[tuple[str, Path]]:
@@ -174,10 +180,18 @@ def refuse_overwrite(outputs, inputs) -> None:
 
     ``outputs``, ``inputs``: mappings (or iterables of pairs) ``label -> path`` (the label names the
     option, e.g. ``"--plot"``; None paths are skipped). UserError naming the output when it resolves to the
-    same file as an input (``same_file``: relative, absolute, ``..``, symlink or hard link spellings)."""
-    ins = _pairs(inputs)
+    same file as an input (``file_key``: relative, absolute, ``..``, symlink or hard link spellings), or
+    as another output (the second write would replace the first). One ``os.stat`` per path."""
+    seen: dict[tuple, tuple[str, Path]] = {}
+    for label, src in _pairs(inputs):
+        seen.setdefault(file_key(src), (label, src))
+    wrote: dict[tuple, str] = {}
     for label, out in _pairs(outputs):
-        for in_label, src in ins:
-            if same_file(out, src):
-                raise UserError(f"{label} is the input {in_label} ({src}); urdn never writes over an input: "
-                                "choose another output", out)
+        key = file_key(out)
+        if key in seen:
+            in_label, src = seen[key]
+            raise UserError(f"{label} is the input {in_label} ({src}); urdn never writes over an input: "
+                            "choose another output", out)
+        if key in wrote:
+            raise UserError(f"{label} and {wrote[key]} are the same file; give each output its own path", out)
+        wrote[key] = label
