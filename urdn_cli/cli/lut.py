@@ -92,8 +92,9 @@ def _bake(calib, camera, size, scales, crop, out, force, json_out) -> None:
     problem = lut.divisibility_problem(opts["size"], opts["scales"])
     if problem is not None:
         raise UserError(f"--size: {problem}")
-    from ..limits import bake_memory, check_memory
+    from ..limits import bake_memory, check_memory, check_table_size
 
+    check_table_size(opts["size"], "--size")
     check_memory(bake_memory(opts["size"]), f"--size {opts['size'][0]}x{opts['size'][1]}: baking")
     cam = read_camera(opts["calib"], camera=opts["camera"])
     if opts["crop"] is not None:
@@ -102,7 +103,10 @@ def _bake(calib, camera, size, scales, crop, out, force, json_out) -> None:
         except ValueError as e:
             raise UserError(f"--crop: {e}", opts["calib"]) from None
     path = Path(out) if out is not None else lut.default_path(cam, opts["size"], workspace.luts_folder())
+    from ..fsutil import refuse_overwrite
     from ..locking import exclusive
+
+    refuse_overwrite({"--out": path}, {"--calib": opts["calib"]})
 
     with exclusive(path, "table"):  # one writer per table file: a second bake exits 2 naming the first
         table, seconds = _bake_locked(path, cam, opts, force)
@@ -155,8 +159,10 @@ def info_cmd(
 
 @handle_errors
 def _info(path: Path, json_out: bool, plot: Path | None = None) -> None:
+    from ..fsutil import refuse_overwrite
     from ..lut.store import from_raw, read, sha_ok
 
+    refuse_overwrite({"--plot": plot}, {"TABLE": path})
     raw = read(path)
     table = from_raw(raw, verify_sha=False)
     calib = table.calibration
