@@ -3,7 +3,7 @@
 Two kinds of table file in a ``luts`` folder:
 
 - the user's: ``<folder>/<camera name>_<W>x<H>.h5``, written by ``urdn lut bake``. Training uses it
-  when it fits (same geometry and size, enough scales, finite rays) and otherwise stops with one
+  when it fits (same geometry and size, enough scales, finite unit rays at every pixel) and otherwise stops with one
   line naming it and the command that rebakes it. It is never overwritten by training.
 - training's own: ``<folder>/auto/<model>-<W>x<H>-s<scales>-<sha12>.h5``, keyed by the content of
   the training camera (``Camera.geometry_sha256``), so it cannot collide with a user's table or with
@@ -21,7 +21,7 @@ import numpy as np
 
 from ..cameras import Camera
 from ..errors import UserError
-from ..limits import bake_memory, check_memory, check_side
+from ..limits import bake_memory, check_memory, check_table_size
 from ..locking import exclusive
 from .bake import bake, divisibility_problem
 from .store import load
@@ -53,17 +53,20 @@ def auto_path(camera: Camera, size: Sequence[int], scales: int, folder: str | Pa
 
 
 def table_problem(lut: Lut, scales: int) -> str | None:
-    """Why a readable table of the right geometry cannot be trained with (None when it can)."""
+    """Why a readable table of the right geometry cannot be trained with (None when it can): too few
+    scales, no valid pixel, a ray that is not finite or not of unit norm at ANY pixel (invalid pixels
+    hold the optical axis; the warp samples them too)."""
     if lut.num_scales < scales:
         return f"it has {lut.num_scales} scale(s), training needs {scales}"
     for s in range(scales):
         rays, valid = lut.rays(s), lut.valid(s)
         if not valid.any():
             return f"scale {s} has no valid pixel"
-        bad = int((~np.isfinite(rays[valid]).all(axis=-1)).sum())
-        if bad:
-            return f"scale {s} has {bad} valid pixel(s) whose ray is not finite"
-        norm = np.linalg.norm(rays[valid].astype(np.float64), axis=-1)
+        finite = np.isfinite(rays).all(axis=-1)
+        if not finite.all():  # at any pixel: the warp samples invalid pixels too (NaN crashes grid_sample)
+            return (f"scale {s} has {int((~finite).sum())} pixel(s) whose ray is not finite "
+                    f"({int((~finite & ~valid).sum())} of them marked invalid)")
+        norm = np.linalg.norm(rays.astype(np.float64), axis=-1)
         if np.abs(norm - 1).max() > 1e-3:
             return f"scale {s} holds rays that are not unit vectors (|r| up to {norm.max():.4g})"
     return None
@@ -114,7 +117,7 @@ def get_or_bake(camera: Camera, size: Sequence[int], scales: int = 4,
     baked (no crop) under its lock when missing or unusable. ``camera`` may be the calibration at its
     own size or the training camera at ``size`` (then a user's table baked with a crop is accepted too).
     """
-    size = check_side(size, "training size")
+    size = check_table_size(size, "training size")
     problem = divisibility_problem(size, scales)
     if problem is not None:
         raise UserError(f"cannot bake the ray table: {problem}")

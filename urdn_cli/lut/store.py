@@ -24,6 +24,8 @@ import numpy as np
 from ..cameras import Camera
 from ..errors import UserError
 from ..fsutil import atomic_path
+from ..limits import MAX_TABLE_PIXELS, check_table_size
+from .h5safe import attr, check_file, check_size, dataset
 from .table import Lut
 
 FORMAT = "urdn-lut/1"
@@ -96,71 +98,79 @@ class RawLut:
             raise UserError(f"embedded calibration is not valid: {e}", self.path) from None
 
 
-def _attr(f, name: str, path: Path):
-    if name not in f.attrs:
+#: largest table file read: the largest table (``MAX_TABLE_PIXELS``, every scale) is ~17.4 B a pixel
+MAX_TABLE_BYTES = 20 * MAX_TABLE_PIXELS + (16 << 20)
+#: most scales a table may declare (16384 px halves to 1 px in 14 steps)
+MAX_SCALES = 15
+
+
+def _attr(f, name: str, path: Path, max_elems: int = 16):
+    v = attr(f, name, path, max_elems)
+    if v is None:
         raise UserError(f"not a {FORMAT} table: missing attribute {name!r}", path)
-    v = f.attrs[name]
-    if isinstance(v, bytes):
-        v = v.decode("utf-8")
     return v
 
 
 def read(path: str | Path) -> RawLut:
     """Read a table file's attributes and arrays. UserError (one line naming the file) when it is
-    missing, not HDF5, truncated, of another format, or structurally wrong (members, shapes, dtypes)."""
+    missing, not a regular file, over ``MAX_TABLE_BYTES``, not HDF5, truncated, of another format,
+    structurally wrong (members, shapes, dtypes), over ``MAX_TABLE_PIXELS``, or when it would read
+    outside itself (external storage or links, virtual datasets, plugin filters: ``h5safe``). Every
+    check runs on metadata before any dataset is read."""
     import h5py
 
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise UserError("no such table file", path)
+    check_size(path, MAX_TABLE_BYTES, "a table file")
     try:
         with h5py.File(path, "r") as f:
-            fmt = f.attrs.get("format")
-            if isinstance(fmt, bytes):
-                fmt = fmt.decode("utf-8", "replace")
+            fmt = attr(f, "format", path)
             if fmt != FORMAT:
                 what = "no 'format' attribute" if fmt is None else f"format {fmt!r}"
                 raise UserError(f"not a {FORMAT} table ({what})", path)
+            check_file(f, path)
             attrs = {k: _attr(f, k, path) for k in
                      ("model", "calibration", "calibration_sha256", "size", "num_scales", "urdn_version")}
             attrs["format"] = fmt
             if "crop" in f.attrs:
-                attrs["crop"] = np.asarray(f.attrs["crop"]).tolist()
-                if len(attrs["crop"]) != 4:
+                attrs["crop"] = np.asarray(_attr(f, "crop", path)).tolist()
+                if np.ndim(attrs["crop"]) != 1 or len(attrs["crop"]) != 4:
                     raise UserError("attribute 'crop' must hold 4 integers", path)
             size = np.asarray(attrs["size"]).astype(np.int64).ravel()
             if size.shape != (2,) or (size <= 0).any():
                 raise UserError(f"attribute 'size' must be [W, H], got {attrs['size']!r}", path)
+            check_table_size(size.tolist(), f"{path}: attribute 'size'")
             attrs["size"] = size.tolist()
-            n = int(attrs["num_scales"])
-            if n < 1:
-                raise UserError(f"attribute 'num_scales' must be >= 1, got {n}", path)
+            n = int(np.asarray(attrs["num_scales"]).ravel()[0]) if np.size(attrs["num_scales"]) == 1 else 0
+            if not 1 <= n <= MAX_SCALES or (int(size[0]) >> (n - 1)) < 1 or (int(size[1]) >> (n - 1)) < 1:
+                raise UserError(f"attribute 'num_scales' must be 1..{MAX_SCALES} and leave every scale at "
+                                f"least 1 px, got {attrs['num_scales']!r}", path)
             attrs["num_scales"] = n
-            rays, valid, sattrs = [], [], []
+            groups = []
             for s in range(n):
                 name = f"scale_{s}"
-                if name not in f:
+                g = f.get(name)
+                if g is None:
                     raise UserError(f"group {name!r} is missing (num_scales = {n})", path)
-                g = f[name]
-                for d in ("rays", "valid"):
-                    if d not in g:
-                        raise UserError(f"dataset {name}/{d} is missing", path)
+                if not isinstance(g, h5py.Group):
+                    raise UserError(f"{name} must be a group", path)
+                groups.append(g)
+            rays, valid, sattrs = [], [], []
+            for s, g in enumerate(groups):
+                name = f"scale_{s}"
                 w, h = int(size[0]) >> s, int(size[1]) >> s
-                r = g["rays"]
-                v = g["valid"]
-                if r.shape != (h, w, 3) or r.dtype != np.float32:
-                    raise UserError(f"{name}/rays must be float32 ({h}, {w}, 3), got {r.dtype} {r.shape}", path)
-                if v.shape != (h, w) or v.dtype != np.bool_:
-                    raise UserError(f"{name}/valid must be bool ({h}, {w}), got {v.dtype} {v.shape}", path)
-                rays.append(r[()])
-                valid.append(v[()])
+                rays.append(dataset(g, "rays", (h, w, 3), np.float32, path, f"{name}/rays"))
+                valid.append(dataset(g, "valid", (h, w), np.bool_, path, f"{name}/valid"))
+                ssize = attr(g, "size", path, where=f"{name}/size")
+                rt = attr(g, "roundtrip_max_px", path, where=f"{name}/roundtrip_max_px")
                 sattrs.append({
-                    "size": np.asarray(g.attrs.get("size", [-1, -1])).tolist(),
-                    "roundtrip_max_px": float(g.attrs.get("roundtrip_max_px", np.nan)),
+                    "size": np.asarray([-1, -1] if ssize is None else ssize).tolist(),
+                    "roundtrip_max_px": float(np.nan if rt is None else np.asarray(rt).ravel()[0]),
                 })
     except UserError:
         raise
-    except (OSError, KeyError, ValueError, TypeError, RuntimeError) as e:
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError, IndexError) as e:
         msg = " ".join(str(e).split()) or e.__class__.__name__
         raise UserError(f"cannot read table (not HDF5, or truncated): {msg}", path) from None
     return RawLut(path=path, attrs=attrs, rays=rays, valid=valid, scale_attrs=sattrs)
