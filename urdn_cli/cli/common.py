@@ -7,7 +7,6 @@ line on stderr naming the file and the problem, no traceback.
 from __future__ import annotations
 
 import functools
-import json
 import sys
 from collections.abc import Callable
 from typing import Any, TypeVar
@@ -61,23 +60,11 @@ def finite_option(value: float | None, what: str) -> float | None:
 
 
 def print_json(data: Any) -> None:
-    """Machine output on stdout."""
-    sys.stdout.write(json.dumps(data, indent=2, default=_jsonable) + "\n")
+    """Machine output on stdout: strict JSON (``strictjson.dumps``: a figure that does not exist or is
+    not finite is ``null``, never ``NaN``)."""
+    from ..strictjson import dumps
 
-
-def _jsonable(o: Any) -> Any:
-    try:
-        import numpy as np
-
-        if isinstance(o, np.generic):
-            return o.item()
-        if isinstance(o, np.ndarray):
-            return o.tolist()
-    except ImportError:  # pragma: no cover
-        pass
-    if hasattr(o, "__fspath__"):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+    sys.stdout.write(dumps(data, indent=2) + "\n")
 
 
 def console(stderr: bool = False):

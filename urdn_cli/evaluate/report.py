@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from pathlib import Path
 
 import numpy as np
 
 from ..fsutil import atomic_path, write_text_atomic
+from ..strictjson import dumps
 from .metrics import LOWER_IS_BETTER, METRICS
 
 HEADERS = {"abs_rel": "Abs Rel", "sq_rel": "Sq Rel", "rmse": "RMSE", "rmse_log": "RMSE log",
@@ -46,8 +46,8 @@ def table(report: dict):
 
 
 def write_report(report: dict, path: str | Path) -> Path:
-    """The JSON report, atomically."""
-    return write_text_atomic(path, json.dumps(report, indent=2) + "\n")
+    """The JSON report, atomically (strict JSON: a figure that is not finite is ``null``)."""
+    return write_text_atomic(path, dumps(report, indent=2) + "\n")
 
 
 def write_per_image_csv(rows: list[dict], path: str | Path) -> Path:

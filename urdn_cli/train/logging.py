@@ -12,11 +12,12 @@ written. A resumed run discards the events after its checkpoint's step (``purge_
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
+
+from ..strictjson import dumps
 
 TRAIN_SCALARS = ("loss", "photo", "photo_bwd", "smooth", "consist", "lr", "img_per_s", "data_wait",
                  "skipped_steps", "empty_steps", "nonfinite_steps")
@@ -76,7 +77,7 @@ class RunLog:
         if not self.main:
             return
         with open(self.path, "a") as f:
-            f.write(json.dumps(record) + "\n")
+            f.write(dumps(record) + "\n")
             f.flush()
         if self.tb is not None and "step" in record:
             for tag, v in scalars(record).items():
