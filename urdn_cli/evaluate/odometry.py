@@ -1,0 +1,278 @@
+"""Visual odometry metrics and trajectory files (pure functions, no paths but the readers' and writers').
+
+Poses are camera-to-world ``(N, 4, 4)`` float64 (``P_i``: points of camera i into the frame of camera
+0 of the sequence), metres; the relative motion between frames ``i−1`` and ``i`` is
+``T_{i←i−1} = inv(inv(P_{i−1}) · P_i)`` (points of frame i−1 into frame i, the pose network's
+``T_{later←earlier}``).
+
+- ``snippet_ates``: Monodepth2's ``evaluate_pose.py`` (from SfMLearner): for every frame i, the
+  snippet of the next ``track_length − 1`` motions, each composed as ``dump_xyz`` does, the first
+  positions matched, the prediction scaled by the least-squares factor
+  ``s = Σ gt·pred / Σ pred²`` (``align=True``; ``align=False`` keeps s = 1: urdn's translations are
+  meant to be metric), and the error ``sqrt(Σ ‖s·pred − gt‖²) / n`` (sic: the root of the *sum*
+  over the n positions divided by n, as Monodepth2 computes it; not an RMSE).
+- ``kitti_errors``: the KITTI odometry devkit's ``calcSequenceErrors``: from every 10th frame, for
+  each segment length L in 100, 200, …, 800 m (ground-truth path length), the first frame whose
+  distance exceeds the start's by more than L; the error pose ``inv(ΔP_pred) · ΔP_gt``; rotation
+  error ``acos(clip((tr R − 1)/2))`` / L and translation error ``‖t‖`` / L; ``kitti_summary``
+  averages them over all segments: t_err in % and r_err in °/100 m, as the devkit reports.
+
+Files: KITTI odometry ``poses/NN.txt`` (12 numbers a line, the row-major 3×4 ``P_i``) and TUM
+(``timestamp tx ty tz qx qy qz qw``, the Hamilton quaternion of ``P_i``'s rotation).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+
+#: the KITTI devkit's segment lengths (metres) and frame step
+KITTI_LENGTHS = (100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0)
+KITTI_STEP = 10
+TRACK_LENGTH = 5
+
+
+# ---------------------------------------------------------------- poses
+def homogeneous(poses: np.ndarray) -> np.ndarray:
+    """``(N, 3, 4)`` or ``(N, 12)`` or ``(N, 4, 4)`` -> ``(N, 4, 4)`` float64."""
+    p = np.asarray(poses, dtype=np.float64)
+    if p.ndim == 2 and p.shape[1] == 12:
+        p = p.reshape(-1, 3, 4)
+    if p.ndim == 3 and p.shape[1:] == (4, 4):
+        return p.copy()
+    if p.ndim != 3 or p.shape[1:] != (3, 4):
+        raise ValueError(f"poses must be (N, 3, 4), (N, 12) or (N, 4, 4), got {p.shape}")
+    out = np.zeros((len(p), 4, 4))
+    out[:, :3] = p
+    out[:, 3, 3] = 1.0
+    return out
+
+
+def relative_motions(poses: np.ndarray) -> np.ndarray:
+    """Camera-to-world ``(N, 4, 4)`` -> ``T_{i←i−1}`` ``(N−1, 4, 4)`` (Monodepth2's ``gt_local_poses``)."""
+    P = homogeneous(poses)
+    return np.stack([np.linalg.inv(np.linalg.inv(P[i - 1]) @ P[i]) for i in range(1, len(P))]) if len(P) > 1 \
+        else np.zeros((0, 4, 4))
+
+
+def accumulate(motions: np.ndarray) -> np.ndarray:
+    """``T_{i←i−1}`` ``(N−1, 4, 4)`` -> camera-to-world ``(N, 4, 4)`` with ``P_0 = I``
+    (``P_i = P_{i−1} · inv(T_{i←i−1})``; the inverse of ``relative_motions``)."""
+    out = [np.eye(4)]
+    for T in np.asarray(motions, dtype=np.float64):
+        out.append(out[-1] @ np.linalg.inv(T))
+    return np.stack(out)
+
+
+def change_frame(motions: np.ndarray, T_b_from_a: np.ndarray) -> np.ndarray:
+    """Motions of a camera a ``T^a_{i←i−1}`` ``(M, 4, 4)`` as those of a camera b rigidly mounted with it
+    (``X_b = T_b_from_a · X_a``): ``T^b = T_b_from_a · T^a · inv(T_b_from_a)``."""
+    T = np.asarray(T_b_from_a, dtype=np.float64)
+    return np.einsum("ij,njk,kl->nil", T, np.asarray(motions, dtype=np.float64), np.linalg.inv(T))
+
+
+# ---------------------------------------------------------------- Monodepth2's snippet ATE
+def _snippet_xyz(motions: np.ndarray) -> np.ndarray:
+    """``dump_xyz``: positions ``(len + 1, 3)`` of ``cam_to_world = cam_to_world · T`` from identity."""
+    c = np.eye(4)
+    xyz = [c[:3, 3].copy()]
+    for T in motions:
+        c = c @ T
+        xyz.append(c[:3, 3].copy())
+    return np.array(xyz)
+
+
+def snippet_ate(gt_xyz: np.ndarray, pred_xyz: np.ndarray, align: bool = True) -> float:
+    """One snippet's error: positions ``(n, 3)`` metres, first positions matched, the prediction scaled
+    by the least-squares factor when ``align``; ``sqrt(Σ‖s·p − g‖²) / n`` (Monodepth2's ``compute_ate``)."""
+    g = np.asarray(gt_xyz, dtype=np.float64)
+    p = np.asarray(pred_xyz, dtype=np.float64) + (g[0] - pred_xyz[0])[None, :]
+    if align:
+        den = float(np.sum(p ** 2))
+        scale = float(np.sum(g * p)) / den if den > 0 else 1.0
+    else:
+        scale = 1.0
+    return float(np.sqrt(np.sum((p * scale - g) ** 2)) / g.shape[0])
+
+
+def snippet_ates(gt_motions: np.ndarray, pred_motions: np.ndarray, track_length: int = TRACK_LENGTH,
+                 align: bool = True) -> np.ndarray:
+    """The error of every snippet ``(M,)``: for i in 0..M−1 the motions ``[i, i + track_length − 1)``
+    (shorter at the end, as Monodepth2's loop over ``num_frames − 1`` starts), ``T_{i←i−1}``
+    ``(M, 4, 4)`` each. ValueError when the counts differ."""
+    g = np.asarray(gt_motions, dtype=np.float64)
+    p = np.asarray(pred_motions, dtype=np.float64)
+    if g.shape != p.shape:
+        raise ValueError(f"{len(p)} predicted motions for {len(g)} ground-truth ones")
+    k = track_length - 1
+    return np.array([snippet_ate(_snippet_xyz(g[i:i + k]), _snippet_xyz(p[i:i + k]), align) for i in range(len(g))])
+
+
+# ---------------------------------------------------------------- the KITTI devkit's errors
+def trajectory_distances(poses: np.ndarray) -> np.ndarray:
+    """Path length (metres) from frame 0 to each frame ``(N,)``."""
+    t = homogeneous(poses)[:, :3, 3]
+    steps = np.linalg.norm(np.diff(t, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def _last_frame(dist: np.ndarray, first: int, length: float) -> int:
+    idx = np.nonzero(dist[first:] > dist[first] + length)[0]
+    return int(first + idx[0]) if len(idx) else -1
+
+
+def kitti_errors(gt_poses: np.ndarray, pred_poses: np.ndarray, lengths=KITTI_LENGTHS, step: int = KITTI_STEP,
+                 fps: float = 10.0) -> list[dict]:
+    """The devkit's segment errors: one dict per (first frame, length) with ``first``, ``length`` (m),
+    ``r_err`` (rad/m), ``t_err`` (m/m) and ``speed`` (m/s; the devkit's ``len / (0.1 · frames)`` at
+    ``fps`` = 10). Camera-to-world poses ``(N, ·)`` each; ValueError when the counts differ."""
+    G, P = homogeneous(gt_poses), homogeneous(pred_poses)
+    if len(G) != len(P):
+        raise ValueError(f"{len(P)} predicted poses for {len(G)} ground-truth ones")
+    dist = trajectory_distances(G)
+    out = []
+    for first in range(0, len(G), step):
+        for length in lengths:
+            last = _last_frame(dist, first, float(length))
+            if last < 0:
+                continue
+            dg = np.linalg.inv(G[first]) @ G[last]
+            dp = np.linalg.inv(P[first]) @ P[last]
+            E = np.linalg.inv(dp) @ dg
+            d = 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0)
+            r = math.acos(max(min(d, 1.0), -1.0))
+            t = float(np.linalg.norm(E[:3, 3]))
+            out.append({"first": first, "length": float(length), "r_err": r / length, "t_err": t / length,
+                        "speed": length / ((last - first + 1) / fps)})
+    return out
+
+
+def kitti_summary(errors: list[dict]) -> dict:
+    """Mean over every segment: ``t_err`` (%), ``r_err`` (°/100 m), ``segments``; None values without
+    segments (a sequence shorter than the shortest length)."""
+    if not errors:
+        return {"t_err": None, "r_err": None, "segments": 0}
+    t = float(np.mean([e["t_err"] for e in errors]))
+    r = float(np.mean([e["r_err"] for e in errors]))
+    return {"t_err": 100.0 * t, "r_err": r * 180.0 / math.pi * 100.0, "segments": len(errors)}
+
+
+def evaluate_trajectory(gt_poses: np.ndarray, pred_poses: np.ndarray, track_length: int = TRACK_LENGTH,
+                        lengths=KITTI_LENGTHS, fps: float = 10.0) -> dict:
+    """Every number ``urdn eval --task pose`` reports for one sequence (camera-to-world poses, N each):
+    ``ate`` (Monodepth2's, scale-aligned), ``ate_metric`` (the same, no alignment) as mean and std
+    (metres) over ``snippets``, ``kitti`` (``kitti_summary``), ``length_m`` (ground-truth path) and
+    ``scale`` (median over snippets of the least-squares factor: 1 for a metric prediction)."""
+    G, P = homogeneous(gt_poses), homogeneous(pred_poses)
+    if len(G) != len(P):
+        raise ValueError(f"{len(P)} predicted poses for {len(G)} ground-truth ones")
+    if len(G) < 2:
+        raise ValueError("a trajectory needs at least two poses")
+    gm, pm = relative_motions(G), relative_motions(P)
+    aligned = snippet_ates(gm, pm, track_length, True)
+    metric = snippet_ates(gm, pm, track_length, False)
+    k = track_length - 1
+    scales = []
+    for i in range(len(gm)):
+        g, p = _snippet_xyz(gm[i:i + k]), _snippet_xyz(pm[i:i + k])
+        den = float(np.sum(p ** 2))
+        if den > 0:
+            scales.append(float(np.sum(g * p)) / den)
+    return {"frames": len(G), "snippets": len(gm), "track_length": track_length,
+            "ate": {"mean": float(aligned.mean()), "std": float(aligned.std())},
+            "ate_metric": {"mean": float(metric.mean()), "std": float(metric.std())},
+            "scale": float(np.median(scales)) if scales else None,
+            "kitti": kitti_summary(kitti_errors(G, P, lengths, fps=fps)),
+            "length_m": float(trajectory_distances(G)[-1])}
+
+
+# ---------------------------------------------------------------- files
+def quaternion(R: np.ndarray) -> np.ndarray:
+    """Rotation ``(3, 3)`` -> unit quaternion (x, y, z, w), w ≥ 0 (Shepperd's method)."""
+    R = np.asarray(R, dtype=np.float64)
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s]
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q = [0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s]
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q = [(R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q = [(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s, (R[1, 0] - R[0, 1]) / s]
+    q = np.array(q)
+    q /= np.linalg.norm(q)
+    return -q if q[3] < 0 else q
+
+
+def rotation_from_quaternion(q) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) -> rotation ``(3, 3)``."""
+    x, y, z, w = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def kitti_poses_text(poses: np.ndarray) -> str:
+    """KITTI odometry ``poses/NN.txt``: the row-major 3×4 of each camera-to-world pose, ``%e`` numbers."""
+    return "".join(" ".join(f"{v:e}" for v in P[:3].reshape(-1)) + "\n" for P in homogeneous(poses))
+
+
+def tum_text(poses: np.ndarray, times: np.ndarray) -> str:
+    """TUM trajectory: ``timestamp tx ty tz qx qy qz qw`` per pose (seconds, metres)."""
+    P = homogeneous(poses)
+    if len(times) != len(P):
+        raise ValueError(f"{len(times)} timestamps for {len(P)} poses")
+    lines = []
+    for t, M in zip(times, P, strict=True):
+        q = quaternion(M[:3, :3])
+        lines.append(" ".join(f"{v:.9f}" for v in (float(t), *M[:3, 3], *q)))
+    return "# timestamp tx ty tz qx qy qz qw\n" + "\n".join(lines) + "\n"
+
+
+def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """A KITTI (12 numbers a line) or TUM (8) trajectory file -> (camera-to-world ``(N, 4, 4)``,
+    timestamps ``(N,)`` s or None). UserError naming the file and line when it is neither."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise UserError("trajectory file not found", path) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise UserError(f"cannot read trajectory file: {e.__class__.__name__}", path) from None
+    rows, width = [], None
+    for n, line in enumerate(text.splitlines(), 1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        try:
+            vals = [float(v) for v in s.split()]
+        except ValueError:
+            raise UserError(f"line {n}: not numbers", path) from None
+        if len(vals) not in (8, 12) or (width is not None and len(vals) != width):
+            raise UserError(f"line {n}: expected 12 numbers (KITTI) or 8 (TUM) on every line, got {len(vals)}",
+                            path)
+        if not all(math.isfinite(v) for v in vals):
+            raise UserError(f"line {n}: a number is not finite", path)
+        width = len(vals)
+        rows.append(vals)
+    if not rows:
+        raise UserError("trajectory file holds no pose", path)
+    a = np.array(rows)
+    if width == 12:
+        return homogeneous(a), None
+    P = np.zeros((len(a), 4, 4))
+    for i, r in enumerate(a):
+        if not 0.5 < np.linalg.norm(r[4:8]) < 2.0:
+            raise UserError(f"pose {i + 1}: the quaternion is not a unit quaternion", path)
+        P[i, :3, :3] = rotation_from_quaternion(r[4:8])
+        P[i, :3, 3] = r[1:4]
+        P[i, 3, 3] = 1.0
+    return P, a[:, 0]
