@@ -57,6 +57,22 @@ def register(app: typer.Typer) -> None:
     app.command("train")(train)
 
 
+def _refuse_inputs_in_run(run_dir: Path, config: Path | None, cfg, ws_file: Path | None) -> None:
+    """UserError when the run folder, or a file the trainer writes there (config.toml, metrics.jsonl),
+    is one of the run's input files (--config, data.calib, data.lut, pretrained weights, urdn.toml)."""
+    from ..fsutil import refuse_overwrite
+
+    def named(value: str, *words: str) -> Path | None:
+        return Path(value) if value and value not in words else None
+
+    refuse_overwrite({"--run-dir": run_dir, "--run-dir config.toml": run_dir / "config.toml",
+                      "--run-dir metrics.jsonl": run_dir / "metrics.jsonl"},
+                     {"--config": config, "data.calib": named(cfg.data.calib), "data.lut": named(cfg.data.lut),
+                      "model.pretrained": named(cfg.model.pretrained, "imagenet"),
+                      "model.pose_pretrained": named(cfg.model.pose_pretrained, "imagenet", "auto"),
+                      "urdn.toml": ws_file})
+
+
 @handle_errors
 def train(
     config: Path | None = typer.Option(None, "--config", help="TOML training config (see `urdn train --help`)."),
@@ -78,7 +94,7 @@ def train(
     max_depth; \[loss] ssim_weight smoothness
     consistency percentile num_scales; \[ablation] backward_sequence super_resolution cross_sequence
     automask clipping; \[optim] lr batch_size epochs max_steps weight_decay lookahead_k lookahead_alpha
-    pct_start div_factor final_div_factor grad_clip; \[run] preset seed device log_every sample_every
+    beta1 eps grad_centralization pct_start div_factor final_div_factor grad_clip; \[run] preset seed device log_every sample_every
     checkpoint_every keep_epochs validate val_every_steps val_max_images amp channels_last.
     """
     from .. import workspace
@@ -102,6 +118,7 @@ def train(
     if run_dir is None:
         given = (ws.get("workspace", {}) or {}).get("run_dir")
         run_dir = Path(given) if given else Path("runs") / cfg.run.preset
+    _refuse_inputs_in_run(run_dir, config, cfg, workspace.find())
     if not resume and (run_dir / "checkpoints" / "last.pt").exists():
         raise UserError("this run folder already holds a run; pass --resume or choose another --run-dir", run_dir)
     td = open_training_data(cfg)

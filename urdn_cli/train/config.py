@@ -90,8 +90,11 @@ class OptimConfig:
     epochs: int = 20
     max_steps: int = 0  # 0: epochs × steps per epoch
     weight_decay: float = 0.0
-    lookahead_k: int = 5
+    lookahead_k: int = 6  # the reference Ranger's (train/optim.py)
     lookahead_alpha: float = 0.5
+    beta1: float = 0.95  # RAdam's first-moment decay (β₂ = 0.999)
+    eps: float = 1e-5  # added to √v
+    grad_centralization: bool = True
     pct_start: float = 0.3
     div_factor: float = 25.0
     final_div_factor: float = 1e3
@@ -188,7 +191,21 @@ NON_NEGATIVE = {
     ("run", "keep_epochs"),
     ("run", "val_every_steps"),
 }
-UNIT = {("loss", "ssim_weight"), ("optim", "lookahead_alpha"), ("optim", "pct_start")}
+UNIT = {("loss", "ssim_weight"), ("optim", "lookahead_alpha"), ("optim", "pct_start"), ("optim", "beta1")}
+#: upper bounds of float keys: finite is not enough (optim.lr = 1e308 trains on NaN, model.max_depth = 1e308
+#: overflows the depth conversion); each bound is far beyond any useful value
+AT_MOST = {
+    ("optim", "lr"): 10.0,
+    ("optim", "weight_decay"): 10.0,
+    ("optim", "div_factor"): 1e9,
+    ("optim", "final_div_factor"): 1e12,
+    ("optim", "grad_clip"): 1e9,
+    ("model", "min_depth"): 1e4,  # metres
+    ("model", "max_depth"): 1e5,  # metres
+    ("data", "min_speed"): 1e3,  # m/s
+    ("loss", "smoothness"): 1e3,
+    ("loss", "consistency"): 1e3,
+}
 
 
 def _field_types(section: str) -> dict[str, type]:
@@ -223,6 +240,9 @@ def _coerce(section: str, key: str, value: Any, where: str) -> Any:
             raise bad
         value = float(value)
     elif t is str:
+        if (section, key) == ("data", "size") and isinstance(value, int) and not isinstance(value, bool):
+            raise ConfigError(f"data.size must be a quoted string \"WxH\" (e.g. \"192x64\"), got the number {value!r} "
+                              "(TOML reads an unquoted 0x… as a hexadecimal number)", where or None)
         if not isinstance(value, str):
             raise bad
     sk = (section, key)
@@ -234,6 +254,8 @@ def _coerce(section: str, key: str, value: Any, where: str) -> Any:
         raise ConfigError(f"{name} must be >= 0, got {value!r}", where or None)
     if sk in UNIT and not 0 <= value <= 1:
         raise ConfigError(f"{name} must be in [0, 1], got {value!r}", where or None)
+    if sk in AT_MOST and value > AT_MOST[sk]:
+        raise ConfigError(f"{name} must be at most {AT_MOST[sk]:g}, got {value!r}", where or None)
     if sk == ("loss", "percentile") and not 0 < value <= 100:
         raise ConfigError(f"{name} must be in (0, 100], got {value!r}", where or None)
     if sk == ("data", "workers") and value < -1:
@@ -311,6 +333,14 @@ def parse_set(item: str) -> dict:
         value = tomllib.loads(f"v = {raw.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw.strip()
+    except ValueError as e:  # an integer of more than 4300 digits (Python's int-string limit)
+        from ..numeric import int_limit
+
+        if int_limit(e) is None:
+            raise
+        raise ConfigError(f"--set {key}: the value {int_limit(e)}") from None
+    if not isinstance(value, str) and _field_types(section).get(name) is str:
+        value = raw.strip()  # a string key takes the text as given: data.size=0x0 is not TOML's hexadecimal 0
     return {section: {name: value}}
 
 
@@ -330,6 +360,12 @@ def load_file(path: str | Path) -> dict:
         raise ConfigError("config file not found", path) from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ConfigError(f"cannot parse config: {e}".replace("\n", " "), path) from None
+    except ValueError as e:  # an integer of more than 4300 digits (Python's int-string limit)
+        from ..numeric import int_limit
+
+        if int_limit(e) is None:
+            raise
+        raise ConfigError(f"cannot parse config: {int_limit(e)}", path) from None
 
 
 def build(

@@ -1,7 +1,14 @@
-"""Ranger: ``torch.optim.RAdam`` wrapped in Lookahead (Zhang et al. 2019), and the one-cycle schedule.
+"""Ranger as its reference has it (lessw2020's Ranger, 2020): gradient centralisation, then
+``torch.optim.RAdam``, wrapped in Lookahead (Zhang et al. 2019); and the one-cycle schedule.
 
-Lookahead keeps slow weights φ beside the fast weights θ that RAdam updates; every k steps
-φ ← φ + α·(θ − φ) and θ ← φ. RAdam itself is PyTorch's (not rewritten here). The schedule is
+Gradient centralisation (Yong et al. 2020) subtracts from the gradient of every weight with more than one
+dimension (convolutions and fully connected layers) its mean over all dimensions but the first (the
+output channel), before the moments are updated. Lookahead keeps slow weights φ beside the fast weights θ
+that RAdam updates; every k steps φ ← φ + α·(θ − φ) and θ ← φ. The reference's defaults: k = 6, α = 0.5,
+β = (0.95, 0.999), eps = 1e-5 (added to √v, as PyTorch's RAdam does), the rectification threshold
+ρ_t > 5 (PyTorch's), and weight decay decoupled (θ ← θ − lr·wd·θ before the step, PyTorch's
+``decoupled_weight_decay``). RAdam itself is PyTorch's (not rewritten here); ``tests/train/test_optim.py``
+checks the whole update step for step against a transcription of the reference. The schedule is
 ``torch.optim.lr_scheduler.OneCycleLR`` on the inner RAdam, peaking at ``max_lr`` (4e-4), on the step
 count; with a deadline (``urdn demo``) the same curve on the time left (``TimedOneCycle``).
 """
@@ -18,7 +25,8 @@ class Lookahead:
     """Wrap an optimizer: ``step()`` runs the inner step, then every ``k`` steps pulls the fast
     weights to the slow ones. ``state_dict``/``load_state_dict`` cover both (for exact resume)."""
 
-    def __init__(self, inner: torch.optim.Optimizer, k: int = 5, alpha: float = 0.5):
+    def __init__(self, inner: torch.optim.Optimizer, k: int = 6, alpha: float = 0.5,
+                 centralize: bool = False):
         if k < 1:
             raise ValueError(f"lookahead k must be >= 1, got {k}")
         if not 0 <= alpha <= 1:
@@ -27,6 +35,7 @@ class Lookahead:
         self.k = k
         self.alpha = alpha
         self.counter = 0
+        self.centralize = centralize
         self.slow = [[p.detach().clone() for p in g["params"]] for g in inner.param_groups]
 
     @property
@@ -38,6 +47,8 @@ class Lookahead:
 
     @torch.no_grad()
     def step(self) -> None:
+        if self.centralize:
+            centralize_gradients(p for g in self.inner.param_groups for p in g["params"])
         self.inner.step()
         self.counter += 1
         if self.counter % self.k == 0:
@@ -52,6 +63,7 @@ class Lookahead:
             "counter": self.counter,
             "k": self.k,
             "alpha": self.alpha,
+            "centralize": self.centralize,
             "slow": [[s.clone() for s in g] for g in self.slow],
         }
 
@@ -60,14 +72,30 @@ class Lookahead:
         self.counter = int(state["counter"])
         self.k = int(state["k"])
         self.alpha = float(state["alpha"])
+        self.centralize = bool(state.get("centralize", self.centralize))
         for mine, theirs in zip(self.slow, state["slow"], strict=True):
             for s, t in zip(mine, theirs, strict=True):
                 s.copy_(t)
 
 
-def ranger(params, lr: float = 4e-4, weight_decay: float = 0.0, k: int = 5, alpha: float = 0.5) -> Lookahead:
-    """Lookahead(RAdam(params)). ``params``: an iterable of tensors or of param-group dicts."""
-    return Lookahead(torch.optim.RAdam(params, lr=lr, weight_decay=weight_decay), k=k, alpha=alpha)
+@torch.no_grad()
+def centralize_gradients(params) -> None:
+    """Gradient centralisation in place: ``g ← g − mean(g)`` over every dimension but the first, for each
+    parameter whose gradient has more than one dimension (conv ``(O, I, kh, kw)``, linear ``(O, I)``);
+    biases and norm weights ``(O,)`` are left as they are."""
+    for p in params:
+        g = p.grad
+        if g is not None and g.dim() > 1:
+            g.sub_(g.mean(dim=tuple(range(1, g.dim())), keepdim=True))
+
+
+def ranger(params, lr: float = 4e-4, weight_decay: float = 0.0, k: int = 6, alpha: float = 0.5,
+           beta1: float = 0.95, eps: float = 1e-5, centralize: bool = True) -> Lookahead:
+    """Lookahead(RAdam(params)) with gradient centralisation: the reference Ranger's update (module
+    docstring). ``params``: an iterable of tensors or of param-group dicts."""
+    inner = torch.optim.RAdam(params, lr=lr, betas=(beta1, 0.999), eps=eps, weight_decay=weight_decay,
+                              decoupled_weight_decay=True)
+    return Lookahead(inner, k=k, alpha=alpha, centralize=centralize)
 
 
 def one_cycle(

@@ -27,6 +27,7 @@ from ..fsutil import remove_stale_in, write_text_atomic
 from ..locking import exclusive
 from ..nets import DepthNet, PoseNet, default_output, load_pretrained
 from ..nets.checkpoint import Checkpoint, load_checkpoint, load_weights, rng_state, set_rng_state
+from ..strictjson import dumps
 from . import ddp
 from .config import TrainConfig
 from .loader import TrainLoader, resolve_workers
@@ -351,7 +352,7 @@ class Trainer:
             return
         self._purge_step = step + 1
         keep = [r for r in read_metrics(self.metrics_path) if r.get("step", 0) <= step]
-        write_text_atomic(self.metrics_path, "".join(json.dumps(r) + "\n" for r in keep))
+        write_text_atomic(self.metrics_path, "".join(dumps(r) + "\n" for r in keep))
 
     # ----- the loop -----
     def run(self, stop_after: int | None = None) -> dict:
@@ -427,7 +428,9 @@ class Trainer:
         depth, pose = self._models()
         self.depth, self.pose = depth, pose  # the trained networks, for callers (and the DDP test)
         params = list(depth.parameters()) + list(pose.parameters())
-        opt = ranger(params, cfg.optim.lr, cfg.optim.weight_decay, cfg.optim.lookahead_k, cfg.optim.lookahead_alpha)
+        o = cfg.optim
+        opt = ranger(params, o.lr, o.weight_decay, o.lookahead_k, o.lookahead_alpha, o.beta1, o.eps,
+                     o.grad_centralization)
         bs = cfg.optim.batch_size
         # batches in DataLoader workers: DistributedSampler's order, a seed per sample (train/loader.py)
         workers = resolve_workers(cfg.data.workers, cached=isinstance(self.data.train, CachedDataset))
