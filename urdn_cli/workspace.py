@@ -56,10 +56,7 @@ def load(start: str | Path | None = None) -> dict[str, Any]:
     f = find(start)
     if f is None:
         return {}
-    try:
-        data = tomllib.loads(f.read_text())
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
-        raise UserError(f"cannot parse workspace file: {e}".replace("\n", " "), f) from None
+    data = _parse(f)
     ws = data.get("workspace", {})
     if not isinstance(ws, dict):
         raise UserError("[workspace] must be a table", f)
@@ -69,6 +66,21 @@ def load(start: str | Path | None = None) -> dict[str, Any]:
     data["workspace"] = ws
     data["_path"] = str(f)
     return data
+
+
+def _parse(f: Path) -> dict[str, Any]:
+    """The TOML of ``f``; UserError naming it when it does not parse (an integer of more than 4300 digits
+    included: Python's int-string limit is one line, not a traceback)."""
+    try:
+        return tomllib.loads(f.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+        raise UserError(f"cannot parse workspace file: {e}".replace("\n", " "), f) from None
+    except ValueError as e:
+        from .numeric import int_limit
+
+        if int_limit(e) is None:
+            raise
+        raise UserError(f"cannot parse workspace file: {int_limit(e)}", f) from None
 
 
 def default(key: str, given: Any = None, start: str | Path | None = None) -> Any:
@@ -151,10 +163,7 @@ def write(directory: str | Path, values: dict[str, Any], table: str = "workspace
     f = d / FILENAME
     data: dict[str, Any] = {}
     if f.is_file():
-        try:
-            data = tomllib.loads(f.read_text())
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
-            raise UserError(f"cannot parse workspace file: {e}".replace("\n", " "), f) from None
+        data = _parse(f)
     sec = data.setdefault(table, {})
     if not isinstance(sec, dict):
         raise UserError(f"[{table}] must be a table", f)

@@ -99,6 +99,12 @@ def safe_load(text: str, path: Path | str | None = None) -> Any:
         return loader.construct_document(node)
     except yaml.YAMLError as e:
         raise UserError(f"not valid YAML: {_yaml_msg(e)}", path) from None
+    except ValueError as e:  # an integer of more than 4300 digits (Python's int-string limit)
+        from ..numeric import int_limit
+
+        if int_limit(e) is None:
+            raise
+        raise UserError(int_limit(e), path) from None
     except RecursionError:
         raise UserError(f"YAML nested deeper than {MAX_DEPTH} levels: not a calibration file", path) from None
     finally:

@@ -50,6 +50,12 @@ class Doc:
                 self._parsed["json"] = json.loads(self.text)
             except json.JSONDecodeError as e:
                 raise UserError(f"not valid JSON: {e.msg} at line {e.lineno}", self.path) from None
+            except ValueError as e:  # an integer of more than 4300 digits (Python's int-string limit)
+                from ..numeric import int_limit
+
+                if int_limit(e) is None:
+                    raise
+                raise UserError(int_limit(e), self.path) from None
             except RecursionError:
                 raise UserError("JSON nested too deeply: not a calibration file", self.path) from None
         return self._parsed["json"]
