@@ -60,7 +60,7 @@ def _eval(
         min_depth=r["min_depth"], max_depth=r["max_depth"],
         kind=kind, split_file=split_file, cache_dir=cache_dir, use_cache=not no_cache,
         device=device, batch=batch, track=track, rounding=r["rounding"],
-        workers=workers, details=plot is not None, crop=crop,
+        workers=workers, details=plot is not None or per_image is not None, crop=crop,
     )
     if report_path is not None:
         R.write_report(result.report, report_path)

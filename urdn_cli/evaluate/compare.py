@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import UserError
 from . import groundtruth as G
-from .metrics import METRICS, mean_errors
+from .metrics import METRICS, best_constant, constant_abs_rel, mean_errors
 from .protocol import Protocol, evaluate_image
 
 VIEWS = ("own", "shared")
@@ -46,6 +46,12 @@ class ComparisonSet:
     lines: list
     maps: dict[str, dict[str, list[G.SparseDepth]]]
     frames: dict[str, list]
+
+    @property
+    def sequences(self) -> list[str]:
+        """Each test frame's sequence (its drive folder), split order: the block of the per-frame statistics
+        (``experiments/stats.py``)."""
+        return [ln.folder for ln in self.lines]
 
 
 def protocol(view: str) -> Protocol:
@@ -89,15 +95,31 @@ def build(root: str | Path, split: str = "eigen", rounding: str = ROUNDING, rect
 
 def score(maps: list[G.SparseDepth], preds, view: str) -> dict[str, float]:
     """Mean of the per-image metrics of ``preds`` (per frame an (h, w) z-depth map, resized to each
-    map's size) against ``maps``; adds ``n_pixels`` (the compared LiDAR points, summed)."""
+    map's size) against ``maps``; adds ``n_pixels`` (the compared LiDAR points, summed) and ``per_frame``
+    (every metric and ``n_pixels`` of each frame, split order: lists of F values)."""
     pro = protocol(view)
-    rows, n = [], 0
+    rows, counts = [], []
     for gt, pred in zip(maps, preds, strict=True):
         res = evaluate_image(gt, pred, pro)
         rows.append(res.errors)
-        n += res.n_pixels
+        counts.append(int(res.n_pixels))
     m = mean_errors(rows)
-    return {**{k: float(m[k]) for k in METRICS}, "n_pixels": int(n)}
+    per_frame = {**{k: [float(r[k]) for r in rows] for k in METRICS}, "n_pixels": counts}
+    return {**{k: float(m[k]) for k in METRICS}, "n_pixels": int(sum(counts)), "per_frame": per_frame}
+
+
+def constant(maps: list[G.SparseDepth], view: str) -> dict:
+    """The best constant depth of a view's ground truth (``metrics.best_constant`` on the points the
+    protocol scores) with ``per_frame`` its abs_rel on each frame (F values, split order)."""
+    pro = protocol(view)
+    gts = [evaluate_image(m, np.ones(m.shape, np.float32), pro).gt for m in maps]
+    c = best_constant(gts)
+    return {**c, "per_frame": constant_abs_rel(c["value_m"], gts).tolist()}
+
+
+def constants(cs: ComparisonSet) -> dict[str, dict[str, dict]]:
+    """``{view: {camera: constant(...)}}``: the floor a learned model must beat, frame by frame."""
+    return {v: {c: constant(cs.maps[v][c], v) for c in CAMERAS} for v in VIEWS}
 
 
 def perfect(frames: list) -> list[np.ndarray]:
@@ -135,6 +157,7 @@ def predict(checkpoint: str | Path, frames: list, batch: int = 8) -> list[np.nda
 
 
 def evaluate_model(cs: ComparisonSet, checkpoint: str | Path, camera: str) -> dict[str, dict[str, float]]:
-    """``{view: metrics}`` of a model trained on ``camera`` (raw | rectified) frames."""
+    """``{view: metrics}`` of a model trained on ``camera`` (raw | rectified) frames (``score``'s: the means
+    and ``per_frame``)."""
     preds = predict(checkpoint, cs.frames[camera])
     return {v: score(cs.maps[v][camera], preds, v) for v in VIEWS}

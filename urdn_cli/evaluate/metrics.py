@@ -81,3 +81,10 @@ def best_constant(gts: list[np.ndarray]) -> dict:
     abs_rel = float(np.mean([np.mean(np.abs(c - x) / x) for x in gts]))
     a1 = float(np.mean([np.mean(np.maximum(x / c, c / x) < 1.25) for x in gts]))
     return {"value_m": c, "abs_rel": abs_rel, "a1": a1}
+
+
+def constant_abs_rel(value: float, gts: list[np.ndarray]) -> np.ndarray:
+    """(F,) abs_rel of the constant depth ``value`` on each image's valid ground truth ``gts`` [(N_i,)]:
+    the per-frame reference a model's per-frame abs_rel is compared with (its mean is
+    ``best_constant(gts)["abs_rel"]`` when ``value`` is that constant)."""
+    return np.array([float(np.mean(np.abs(value - np.asarray(x, dtype=np.float64)) / x)) for x in gts])

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import UserError
 from . import sources as S
-from .metrics import METRICS, best_constant, mean_errors
+from .metrics import METRICS, best_constant, constant_abs_rel, mean_errors
 from .protocol import Protocol, evaluate_image
 
 REPORT_FORMAT = "urdn-eval/1"
@@ -31,8 +31,10 @@ DISTANCE_BINS = 2.0
 
 @dataclass
 class EvalResult:
-    """``report`` (the eval report JSON, docs/design.md: File formats), ``per_image`` rows (line,
-    n_pixels, ratio, metrics),
+    """``report`` (the eval report JSON, docs/design.md: File formats), ``per_image`` rows (index, line,
+    calibration, sequence, n_pixels, ratio, metrics; with ``details`` and no median scaling also
+    ``constant_abs_rel`` and ``calibration_constant_abs_rel``: the split's and the frame's calibration's
+    best constant depth scored on that frame),
     ``by_distance`` bins (edges (B+1,), abs_rel sum (B,), squared-error sum (B,), count (B,)),
     ``sample`` one image's (shape, index, gt, pred) for an error map."""
 
@@ -71,7 +73,8 @@ def evaluate(
 ) -> EvalResult:
     """Evaluate one split (see the module docstring). Raises UserError on any bad input, before any
     long work where the problem can be seen up front (missing files, wrong prediction count).
-    ``details``: also fill ``by_distance`` and ``sample`` (for ``--plot``). ``crop``: the WoodScape
+    ``details``: also fill ``by_distance`` and ``sample`` (for ``--plot``), the report's
+    ``best_constant`` and each per-image row's constants (``EvalResult``). ``crop``: the WoodScape
     car-body crops the predictions are at (module docstring; default: a checkpoint's ``data.crop``,
     whole images for a predictions file)."""
     from .. import data
@@ -158,6 +161,7 @@ def evaluate(
     per_image: list[dict] = []
     gts: list[np.ndarray] = []
     calib_keys = [calibration_key(ln, fp, layout) for ln, fp in zip(lines, fps, strict=True)]
+    seq_keys = sequence_keys(lines, layout)
     gts_by_calib: dict[str, list[np.ndarray]] = {}
     sample = None
     clamped_low = compared = 0
@@ -169,8 +173,8 @@ def evaluate(
             res = evaluate_image(gtruth.maps[i], pred, protocol)
         except ValueError as e:
             raise UserError(f"split line {i + 1} {texts[i]!r}: {e}", split_path) from None
-        per_image.append({"index": i, "line": texts[i], "calibration": calib_keys[i], "n_pixels": res.n_pixels,
-                          "ratio": res.ratio, **res.errors})
+        per_image.append({"index": i, "line": texts[i], "calibration": calib_keys[i], "sequence": seq_keys[i],
+                          "n_pixels": res.n_pixels, "ratio": res.ratio, **res.errors})
         clamped_low, compared = clamped_low + res.clamped_low, compared + res.n_pixels
         if not median_scaling:
             gts_by_calib.setdefault(calib_keys[i], []).append(res.gt)
@@ -221,8 +225,33 @@ def evaluate(
     }
     if details and gts and not median_scaling:
         report["best_constant"] = best_constant(gts)
+        for row, v in zip(per_image, constant_abs_rel(report["best_constant"]["value_m"], gts), strict=True):
+            row["constant_abs_rel"] = float(v)
+        for key, info in report["by_calibration"].items():
+            rows = [r for r in per_image if r["calibration"] == key]
+            for row, v in zip(rows, constant_abs_rel(info["best_constant"]["value_m"], gts_by_calib[key]),
+                              strict=True):
+                row["calibration_constant_abs_rel"] = float(v)
     by_distance = {"edges": edges, "abs_rel_sum": abs_sum, "sq_sum": sq_sum, "count": count}
     return EvalResult(report, per_image, by_distance, sample, warnings)
+
+
+def sequence_keys(lines, layout: str) -> list[str]:
+    """Each split line's sequence, the block of the per-frame statistics: KITTI, its drive folder;
+    WoodScape, the run of consecutive ids it belongs to (``ids <first>-<last>``; ``urdn synth`` numbers a
+    sequence's frames consecutively, and the cameras of one id share its label)."""
+    if layout != "woodscape":
+        return [ln.folder for ln in lines]
+    ids = sorted({int(ln.frame) for ln in lines})
+    label, start = {}, 0
+    for k, f in enumerate(ids):
+        if k and f != ids[k - 1] + 1:
+            start = k
+        label[f] = start
+    ends = {}
+    for f in ids:
+        ends[label[f]] = f
+    return [f"ids {ids[label[int(ln.frame)]]}-{ends[label[int(ln.frame)]]}" for ln in lines]
 
 
 def crop_boxes(lines, shapes: list[tuple[int, int]], spec: str) -> list:

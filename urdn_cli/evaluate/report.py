@@ -51,9 +51,11 @@ def write_report(report: dict, path: str | Path) -> Path:
 
 
 def write_per_image_csv(rows: list[dict], path: str | Path) -> Path:
-    """One row per image: index, line, n_pixels, ratio and the seven metrics."""
+    """One row per image: index, line, calibration, sequence, n_pixels, ratio, the seven metrics, and the
+    best constant's abs_rel on the image (the split's, the image's calibration's; empty when not computed)."""
     buf = io.StringIO()
-    cols = ["index", "line", "calibration", "n_pixels", "ratio", *METRICS]
+    cols = ["index", "line", "calibration", "sequence", "n_pixels", "ratio", *METRICS, "constant_abs_rel",
+            "calibration_constant_abs_rel"]
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
     w.writeheader()
     for r in rows:
