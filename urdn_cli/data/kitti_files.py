@@ -104,8 +104,14 @@ def format_oxts(values: dict[str, float]) -> str:
     return " ".join(parts)
 
 
+#: |vf| above this (m/s) is no vehicle's speed: a corrupt record, refused rather than trained on as metres
+MAX_SPEED = 1000.0
+
+
 def read_oxts(path: str | Path) -> np.ndarray:
-    """One OXTS ``.txt`` -> float64 (30,). UserError names the file."""
+    """One OXTS ``.txt`` -> float64 (30,). UserError naming the file (and field) for a record that is
+    not 30 numbers, holds NaN or infinity (``nan``, ``1e999``) in any field, or a forward speed ``vf``
+    over ``MAX_SPEED`` m/s: a displacement made of it would train on NaN, or on nonsense, as metres."""
     path = Path(path)
     try:
         vals = np.array([float(x) for x in path.read_text().split()], dtype=np.float64)
@@ -113,6 +119,13 @@ def read_oxts(path: str | Path) -> np.ndarray:
         raise UserError(f"cannot read OXTS record: {e.__class__.__name__}", path) from None
     if vals.shape != (30,):
         raise UserError(f"OXTS record has {vals.size} values, expected 30", path)
+    bad = np.flatnonzero(~np.isfinite(vals))
+    if bad.size:
+        i = int(bad[0])
+        raise UserError(f"OXTS field {OXTS_FIELDS[i]} (value {i + 1} of 30) is {vals[i]}, not a finite number", path)
+    vf = vals[OXTS_FIELDS.index("vf")]
+    if abs(vf) > MAX_SPEED:
+        raise UserError(f"OXTS forward speed vf = {vf:g} m/s is over {MAX_SPEED:g} m/s: not a vehicle's speed", path)
     return vals
 
 

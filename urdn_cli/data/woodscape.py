@@ -26,15 +26,32 @@ def woodscape_camera(path: Path) -> Camera:
     return read_camera(path)
 
 
+#: ``ego_speed`` (km/h) whose magnitude is above this is no vehicle's speed: refused, not trained on
+MAX_SPEED_KMH = 3600.0
+
+
 def read_vehicle(path: Path) -> tuple[int, float]:
-    """(timestamp in µs, speed in m/s) of a ``vehicle_data`` JSON. UserError names the file."""
+    """(timestamp in µs, speed in m/s) of a ``vehicle_data`` JSON. UserError names the file: missing,
+    not JSON, a field missing, or a timestamp or ``ego_speed`` that is NaN, infinite (JSON's ``NaN``,
+    ``Infinity``, ``1e999``) or, for the speed, over ``MAX_SPEED_KMH``."""
+    import math
+
     try:
         d = json.loads(Path(path).read_text())
-        return int(round(float(d["timestamp"]))), float(d["ego_speed"]) / 3.6
+        stamp, speed = float(d["timestamp"]), float(d["ego_speed"])
     except FileNotFoundError:
         raise UserError("vehicle data not found", path) from None
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise UserError(f"bad vehicle data ({e.__class__.__name__}: {e})", path) from None
+    except (OSError, ValueError, KeyError, TypeError, OverflowError) as e:
+        from ..numeric import int_limit
+
+        why = int_limit(e) or f"{e.__class__.__name__}: {e}"
+        raise UserError(f"bad vehicle data ({why})", path) from None
+    for name, v in (("timestamp", stamp), ("ego_speed", speed)):
+        if not math.isfinite(v):
+            raise UserError(f"bad vehicle data: {name} is {d[name]!r}, not a finite number", path)
+    if abs(speed) > MAX_SPEED_KMH:
+        raise UserError(f"bad vehicle data: ego_speed {speed:g} km/h is over {MAX_SPEED_KMH:g} km/h", path)
+    return int(round(stamp)), speed / 3.6
 
 
 def next_frame(files: dict[str, Path], odometry: bool) -> bool:
