@@ -10,6 +10,7 @@ removes the temporaries of processes that no longer exist (``remove_stale``).
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import os
 import re
@@ -110,8 +111,9 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     """Yield a temporary path in the target's folder; on success rename it onto ``path``.
 
     On any exception the temporary file is removed and ``path`` is left untouched; an OSError
-    raised while writing names ``path``, never the temporary. Stale temporaries of ``path`` left by
-    killed processes are removed first.
+    raised while writing names ``path``, never the temporary, and the cause (``write_failure``); so does
+    a library's RuntimeError (torch's "PytorchStreamWriter failed", h5py's) when the disk is full or the
+    file-size limit was reached. Stale temporaries of ``path`` left by killed processes are removed first.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -122,21 +124,93 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         yield tmp
         os.replace(tmp, path)
     except BaseException as e:
+        try:
+            written = os.stat(tmp).st_size
+        except OSError:
+            written = 0
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         if isinstance(e, OSError):
-            raise _renamed(e, tmp, path) from None
+            raise write_failure(e, path, tmp, written) from None
+        if isinstance(e, RuntimeError) and limit_reached(path, written) is not None:
+            raise write_failure(e, path, tmp, written) from None
         raise
 
 
-def _renamed(e: OSError, tmp: Path, path: Path) -> OSError:
-    """``e`` with every mention of the temporary replaced by the user's path."""
-    text = (e.strerror or str(e)).replace(str(tmp), str(path)).replace(tmp.name, path.name)
-    out = OSError(e.errno, text, str(path)) if e.errno is not None else OSError(text)
-    if e.errno is None:
-        out.filename = str(path)
-        out.strerror = text
+def file_size_limit() -> int | None:
+    """The soft RLIMIT_FSIZE in bytes (``ulimit -f``), None when unlimited."""
+    import resource
+
+    soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    return None if soft == resource.RLIM_INFINITY else int(soft)
+
+
+def limit_reached(path: Path, written: int = 0) -> str | None:
+    """Why a write under ``path`` stopped, when a limit explains it: "no space left on device" (under
+    1 MiB free where ``path`` lives) or "file too large: the file-size limit (ulimit -f) is N bytes" (a
+    temporary that reached it); None otherwise."""
+    limit = file_size_limit()
+    if limit is not None and written >= limit:
+        return f"file too large: the file-size limit (ulimit -f) is {limit} bytes"
+    folder = Path(path).parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        if shutil.disk_usage(folder).free < 2**20:
+            return "no space left on device"
+    except OSError:
+        pass
+    return None
+
+
+_CAUSES = {errno.ENOSPC: "no space left on device", errno.EDQUOT: "disk quota exceeded",
+           errno.EFBIG: "file too large", errno.EACCES: "permission denied", errno.EROFS: "read-only file system",
+           errno.EPERM: "operation not permitted", errno.ENAMETOOLONG: "file name too long"}
+
+
+def write_failure(e: BaseException, path: Path, tmp: Path | None = None, written: int = 0) -> OSError:
+    """The OSError to report for ``e`` raised while writing ``path`` (through the temporary ``tmp``):
+    ``filename`` is the user's path, never the temporary; ``strerror`` the cause ("cannot write: no space
+    left on device", "cannot write: file too large: the file-size limit (ulimit -f) is N bytes", ...)."""
+    code = getattr(e, "errno", None)
+    limit = limit_reached(path, written)
+    if code in _CAUSES:
+        cause = _CAUSES[code]
+        if code == errno.EFBIG and limit is not None:
+            cause = limit
+    elif limit is not None:  # a short write (numpy's "N requested and M written"), torch's or h5py's
+        cause = limit
+        code = errno.EFBIG if limit.startswith("file too large") else errno.ENOSPC
+    else:
+        cause = str(getattr(e, "strerror", None) or e)
+    if tmp is not None:
+        cause = cause.replace(str(tmp), str(path)).replace(tmp.name, Path(path).name)
+    out = OSError(code, f"cannot write: {cause}", str(path)) if code is not None else OSError(f"cannot write: {cause}")
+    out.filename, out.strerror = str(path), f"cannot write: {cause}"
     return out
+
+
+@contextlib.contextmanager
+def new_folder(path: str | os.PathLike) -> Iterator[Path]:
+    """Create the folder ``path`` (and its missing parents) for the body of a ``with``; when the body
+    raises, remove the folders this created that are still empty (the deepest first), so a command that
+    fails leaves no empty output folder behind. Folders that existed before are never removed."""
+    path = Path(path)
+    missing = []
+    p = path
+    while not os.path.lexists(p) and p != p.parent:
+        missing.append(p)
+        p = p.parent
+    path.mkdir(parents=True, exist_ok=True)
+    try:
+        yield path
+    except BaseException:
+        for d in missing:
+            try:
+                d.rmdir()
+            except OSError:
+                break  # not empty (another writer's files): keep it and what is above it
+        raise
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
