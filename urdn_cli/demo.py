@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
+from .inputs import load_array
 
 #: preset -> (label, render size, training size)
 CAMERAS: dict[str, tuple[str, tuple[int, int], tuple[int, int]]] = {
@@ -397,7 +398,7 @@ def predict_panel(checkpoint: Path, data: Path, out: Path, n: int = 3) -> Path:
         with torch.no_grad():
             d = pred(images_to_batch([img], pred.size))[0, 0].cpu().numpy()
         gt_path = fp.dense_distance if pred.output == "distance" else fp.dense_depth
-        gt = np.load(gt_path) if gt_path is not None and Path(gt_path).exists() else None
+        gt = load_array(gt_path, "dense ground truth") if gt_path is not None and Path(gt_path).exists() else None
         # inverse depth, as Monodepth2 shows it: near is bright; the ground truth is 0 (white) on the sky
         inv = 1.0 / np.maximum(d, 1e-3)
         ref = 1.0 / gt[gt > 0] if gt is not None and (gt > 0).any() else inv
@@ -547,6 +548,10 @@ def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None
             raise UserError(f"--camera must be one of {', '.join(CAMERAS)}, got {c!r}")
     if minutes <= 0:
         raise UserError(f"--minutes must be positive, got {minutes}")
+    if frames < 3:  # synthesis says so too, but only once the folder and the workers exist
+        raise UserError(f"--frames must be at least 3 (each sample needs t-1 and t+1), got {frames}")
+    if sequences < 1:
+        raise UserError(f"--sequences must be at least 1, got {sequences}")
     start = clock() if started is None else min(float(started), clock())
     budget = Budget(start + 60.0 * minutes, clock)
     root.mkdir(parents=True, exist_ok=True)

@@ -182,6 +182,9 @@ def convert_cmd(
         raise UserError(f"--max-angle must be in (0, 180] degrees, got {max_angle:g}")
     _out_folder(out, "--out")
     _out_folder(plot, "--plot")
+    from ..fsutil import refuse_overwrite
+
+    refuse_overwrite({"--out": out, "--plot": plot}, {"FILE": file})
     model = _model(to) if to is not None else None
     out_fmt = fmt
     if out_fmt is not None and model is not None:
@@ -239,6 +242,9 @@ def fit_cmd(
     m = _model(model)
     wh = parse_size(size)
     _out_folder(out, "--out")
+    from ..fsutil import refuse_overwrite
+
+    refuse_overwrite({"--out": out}, {"--points": points})
     if fmt is not None or out is not None:
         from ..calib.formats import check_model, format_for_path
 

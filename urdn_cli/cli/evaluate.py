@@ -52,6 +52,13 @@ def _eval(
     root, gt, camera, cache_dir = r["data"], r["gt"], r["camera"], r["cache_dir"]
     if root is None:
         raise UserError("no dataset: give --data ROOT (or set [workspace].data in urdn.toml)")
+    from ..data.splits import split_path
+    from ..fsutil import refuse_overwrite
+
+    named = split_file if split_file is not None else split_path(root, split, "test")
+    refuse_overwrite({"--report": report_path, "--per-image": per_image, "--plot": plot},
+                     {"--predictions": predictions, "--checkpoint": checkpoint,
+                      "--split-file" if split_file is not None else "--split": named, "urdn.toml": workspace.find()})
     err = console(stderr=True)
     track = _tracker(err, quiet=False)
     result = evaluate(

@@ -22,10 +22,12 @@ def _export(
     """Write the depth network of CHECKPOINT: images (B, 3, H, W) RGB in [0, 1] at the training size ->
     metres (B, 1, H, W). The camera, size, output and depth range travel in the file's metadata."""
     from ..errors import CheckFailed
+    from ..fsutil import refuse_overwrite
     from ..nets import export as E
     from ..nets.checkpoint import load_checkpoint
 
     E.require(fmt)  # before reading anything: a format that is not installed is one line
+    refuse_overwrite({"--out": out}, {"CHECKPOINT": checkpoint})
     ckpt = load_checkpoint(checkpoint, "cpu")
     meta = E.export(ckpt, fmt, out)
     check = None

@@ -32,6 +32,10 @@ def _predict(
     r = workspace.resolve({"calib": calib, "camera": camera_id}, "predict", shared=("calib", "camera"),
                           paired={"camera": "calib"})
     calib, camera_id = r["calib"], r["camera"]
+    from ..fsutil import refuse_overwrite
+
+    refuse_overwrite([("--out", q) for p in images for q in P.output_paths(p, out)],
+                     [*(("IMAGE", p) for p in images), ("--checkpoint", checkpoint), ("--calib", calib)])
     if device.startswith("cuda"):
         import torch
 

@@ -1,7 +1,7 @@
 """`urdn synth [OUT]`: write a synthetic driving dataset in the KITTI raw or WoodScape layout.
 
 Defaults: flags, then ``urdn.toml`` (``[synth]`` table: camera, layout, size, sequences, frames, seed,
-fps, dynamic, stereo, dates, lidar_step; OUT defaults to ``[workspace].data``), then the built-ins below.
+fps, dynamic, cars, speed_noise, speed_bias, stamp_noise, test_sequences, stereo, dates, lidar_step; OUT defaults to ``[workspace].data``), then the built-ins below.
 
 The built-in size is ``half``: the camera's lens at half its native width and height (KITTI 696×256,
 WoodScape FV 640×483), so that a first dataset renders in about a minute; ``--size native`` renders
@@ -20,7 +20,8 @@ from ..errors import UserError
 from .common import console, handle_errors, parse_size, print_json
 
 BUILTIN = {"camera": "kitti", "layout": None, "size": "half", "sequences": 3, "frames": 20, "seed": 0,
-           "fps": None, "dynamic": False, "stereo": False, "dates": 1, "lidar_step": 0.09}
+           "fps": None, "dynamic": False, "cars": 1, "speed_noise": 0.0, "speed_bias": 0.0, "stamp_noise": 0.0,
+           "test_sequences": None, "stereo": False, "dates": 1, "lidar_step": 0.09}
 
 
 @handle_errors
@@ -43,7 +44,19 @@ def synth(
     fps: float = typer.Option(None, "--fps",
                               help="Frame rate. (default: 10 for the KITTI layout, as KITTI raw; 30 for WoodScape)"),
     dynamic: bool = typer.Option(None, "--dynamic/--static",
-                                 help="Add one independently moving car. (default: static)"),
+                                 help="Add independently moving cars (--cars). (default: static)"),
+    cars: int = typer.Option(None, "--cars",
+                             help="With --dynamic: moving cars, 0..20 (the first oncoming, the second ahead in the "
+                                  "ego lane at the ego's mean speed, the rest oncoming). (default: 1)"),
+    speed_noise: float = typer.Option(None, "--speed-noise",
+                                      help="Odometry: σ of white noise on every recorded speed, m/s. (default: 0)"),
+    speed_bias: float = typer.Option(None, "--speed-bias",
+                                     help="Odometry: σ of one relative speed-scale error per sequence (0.01 = 1 %%). "
+                                          "(default: 0)"),
+    stamp_noise: float = typer.Option(None, "--stamp-noise",
+                                      help="σ of white noise on every recorded timestamp, seconds. (default: 0)"),
+    test_sequences: int = typer.Option(None, "--test-sequences",
+                                       help="Whole sequences in the test split. (default: 20 %% of --sequences)"),
     stereo: bool = typer.Option(None, "--stereo/--mono",
                                 help="KITTI layout: also camera 03 (image_03, 'r' training lines). (default: mono)"),
     dates: int = typer.Option(None, "--dates",
@@ -59,7 +72,9 @@ def synth(
     """Render a procedural street (road, pavements, façades, cars, poles) along an ego trajectory and write
     images, dense depth/distance, LiDAR, odometry, timestamps, calibration and Eigen-style splits."""
     _synth(out, dict(camera=camera, layout=layout, size=size, sequences=sequences, frames=frames, seed=seed,
-                     fps=fps, dynamic=dynamic, stereo=stereo, dates=dates, lidar_step=lidar_step), threads, as_json)
+                     fps=fps, dynamic=dynamic, cars=cars, speed_noise=speed_noise, speed_bias=speed_bias,
+                     stamp_noise=stamp_noise, test_sequences=test_sequences, stereo=stereo, dates=dates,
+                     lidar_step=lidar_step), threads, as_json)
 
 
 def _resolve(given: dict, out: Path | None) -> tuple[Path, dict]:
@@ -84,6 +99,10 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
     from ..data.synthetic.writer import SynthOptions, synthesize
 
     out, o = _resolve(given, out)
+    from ..fsutil import refuse_overwrite
+
+    cam_file = Path(str(o["camera"]))
+    refuse_overwrite({"OUT": out}, {"--camera": cam_file if cam_file.is_file() else None})
     wh = resolve_size(o["size"], str(o["camera"]))
     threads = threads or default_threads()
     step = float(o["lidar_step"])
@@ -92,6 +111,9 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
     opts = SynthOptions(out=out, camera=str(o["camera"]), layout=o["layout"], size=wh, sequences=int(o["sequences"]),
                         frames=int(o["frames"]), seed=int(o["seed"]),
                         fps=None if o["fps"] is None else float(o["fps"]), dynamic=bool(o["dynamic"]),
+                        cars=int(o["cars"]), speed_noise=float(o["speed_noise"]), speed_bias=float(o["speed_bias"]),
+                        stamp_noise=float(o["stamp_noise"]),
+                        test_sequences=None if o["test_sequences"] is None else int(o["test_sequences"]),
                         stereo=bool(o["stereo"]), dates=int(o["dates"]), lidar_azimuth_step=step, threads=threads)
     bar = Progress(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), rate_column(), TimeRemainingColumn(),
                    console=console(stderr=True), transient=as_json)

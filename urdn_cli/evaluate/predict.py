@@ -92,34 +92,43 @@ def calibration_warning(trained, given, where, max_px: float = 0.5) -> tuple[dic
                   f"{diff['mean_px']:.2f} px) at {trained.width}x{trained.height}{fr}{model}")
 
 
+def output_paths(image: Path, out: Path) -> tuple[Path, Path]:
+    """(``out/<stem>_depth.npy``, ``out/<stem>_depth.png``): what ``predict_images`` writes for ``image``."""
+    return out / f"{image.stem}_depth.npy", out / f"{image.stem}_depth.png"
+
+
 def predict_images(predictor, images: list[Path], out: Path, batch: int = 4,
                    advance: Callable[[int], None] | None = None) -> list[dict]:
     """Run ``predictor`` (``nets.load_predictor``) on image files, ``batch`` at a time, and write
     ``out/<stem>_depth.npy`` (metres ``(H, W)`` float32 at the training size) and a colour map
-    ``out/<stem>_depth.png`` for each, atomically. ``advance(n)`` after every batch. Returns one
-    record per image: image, npy, png, output (depth or distance), min, median, max (metres)."""
+    ``out/<stem>_depth.png`` for each (``output_paths``). ``advance(n)`` after every batch. Returns one
+    record per image: image, npy, png, output (depth or distance), min, median, max (metres).
+
+    All or nothing: every file goes to a temporary, renamed into place only once every image was
+    predicted; on an error (an unreadable image, a full disk) the temporaries are removed, and so is
+    ``out`` when this call created it, so nothing is left."""
+    import contextlib
+
     import cv2
 
-    from ..fsutil import atomic_path
+    from ..fsutil import atomic_path, new_folder
     from .pipeline import images_to_batch, read_image
 
-    out.mkdir(parents=True, exist_ok=True)
     written = []
-    for s in range(0, len(images), batch):
-        chunk = images[s:s + batch]
-        x = images_to_batch([read_image(p) for p in chunk], predictor.size)
-        metres = predictor(x)[:, 0].cpu().numpy().astype(np.float32)
-        for p, m in zip(chunk, metres, strict=True):
-            npy, png = out / f"{p.stem}_depth.npy", out / f"{p.stem}_depth.png"
-            with atomic_path(npy, suffix=".npy") as tmp:
-                np.save(tmp, m)
-            ok, buf = cv2.imencode(".png", colorize(m))
-            if not ok:
-                raise UserError("OpenCV could not encode the colour map", png)
-            with atomic_path(png, suffix=".png") as tmp:
-                tmp.write_bytes(buf.tobytes())
-            written.append({"image": str(p), "npy": str(npy), "png": str(png), "output": predictor.output,
-                            "min": float(m.min()), "median": float(np.median(m)), "max": float(m.max())})
-        if advance is not None:
-            advance(len(chunk))
+    with new_folder(out), contextlib.ExitStack() as staged:
+        for s in range(0, len(images), batch):
+            chunk = images[s:s + batch]
+            x = images_to_batch([read_image(p) for p in chunk], predictor.size)
+            metres = predictor(x)[:, 0].cpu().numpy().astype(np.float32)
+            for p, m in zip(chunk, metres, strict=True):
+                npy, png = output_paths(p, out)
+                ok, buf = cv2.imencode(".png", colorize(m))
+                if not ok:
+                    raise UserError("OpenCV could not encode the colour map", png)
+                np.save(staged.enter_context(atomic_path(npy, suffix=".npy")), m)
+                staged.enter_context(atomic_path(png, suffix=".png")).write_bytes(buf.tobytes())
+                written.append({"image": str(p), "npy": str(npy), "png": str(png), "output": predictor.output,
+                                "min": float(m.min()), "median": float(np.median(m)), "max": float(m.max())})
+            if advance is not None:
+                advance(len(chunk))
     return written
