@@ -185,7 +185,7 @@ def test_read_split_formats(tmp_path):
                      SplitLine("", 12, "FV"), SplitLine("", 13, "MVL")]
     assert str(lines[0]) == "2011_09_26/2011_09_26_drive_0002_sync 0000000069 l" and str(lines[2]) == "00012_FV"
     p.write_text("2011_09_26/x_sync 12 l\n2011_09_26/x_sync 12 left\n")
-    with pytest.raises(UserError, match=r"s\.txt: line 2: side must be 'l' or 'r'"):
+    with pytest.raises(UserError, match=r"s\.txt: line 2: side must be 'l', 'r', '2' or '3'"):
         read_split(p)
     with pytest.raises(UserError, match="split file not found"):
         read_split(tmp_path / "none.txt")

@@ -15,7 +15,9 @@ Item ``i`` (a dict):
   is then a copy of frame t and its displacement 0, and the objective leaves it out).
 
 Every file a sample needs is checked when the dataset opens, for the whole split; the first
-problem is reported in one UserError naming the file (with the count of the others). Training splits
+problem is reported in one UserError naming the file (with the count of the others). A line whose
+frame t−1 or t+1 is not in its drive (or has no timestamp) is left out and listed in ``.skipped``
+(split line, reason), so that a split like Monodepth2's ``eigen_full`` opens. Training splits
 leave out static frames (mean speed under ``min_speed`` m/s). A dataset spanning several calibrations
 keeps one camera per calibration in ``.cameras`` (key -> camera, first-seen order; ``.camera`` is the
 first); a drive without odometry gives NaN displacements and ``has_odometry`` False. WoodScape frames
@@ -107,11 +109,14 @@ class MonoDataset(torch.utils.data.Dataset):
         self.camera = next(iter(cameras.values())) if cameras else None
         self.calib_index = {k: i for i, k in enumerate(cameras)}
         self.augment, self.has_odometry, self.layout, self.raw = augment, has_odometry, layout, raw
+        self.skipped: list[tuple[str, str]] = []  # (split line, why): lines without frames t−1/t+1
 
     def at_size(self, size: tuple[int, int]) -> MonoDataset:
         """The same samples at another training size (W, H)."""
-        return MonoDataset(self.root, self.samples, self.native_cameras, (int(size[0]), int(size[1])), self.augment,
-                           self.has_odometry, self.layout, self.raw)
+        ds = MonoDataset(self.root, self.samples, self.native_cameras, (int(size[0]), int(size[1])), self.augment,
+                         self.has_odometry, self.layout, self.raw)
+        ds.skipped = self.skipped
+        return ds
 
     @property
     def calibrations(self) -> list[Camera]:
@@ -187,7 +192,10 @@ def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", si
     if not lines:
         raise UserError("split file lists no frames", split_path(root, split, kind))
     train = kind == "train"
-    samples, cams, odometry = get_layout(layout).samples(root, lines, raw, train, min_speed, parse_crops(crop))
+    found = get_layout(layout).samples(root, lines, raw, train, min_speed, parse_crops(crop))
+    samples, cams, odometry = found[:3]
     W, H = int(size[0]), int(size[1])
     cams = distinct_names(cams)
-    return MonoDataset(root, samples, cams, (W, H), augment, odometry, layout, raw or layout == "woodscape")
+    ds = MonoDataset(root, samples, cams, (W, H), augment, odometry, layout, raw or layout == "woodscape")
+    ds.skipped = list(found[3]) if len(found) > 3 else []
+    return ds

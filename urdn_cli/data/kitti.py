@@ -17,14 +17,15 @@ import numpy as np
 from ..errors import UserError
 from . import kitti_files as KF
 
-CAMERA_OF_SIDE = {"l": "02", "r": "03"}
+CAMERA_OF_SIDE = {"l": "02", "r": "03", "2": "02", "3": "03"}
+"""A split line's side -> KITTI camera id (Monodepth2's ``side_map``: l/2 left colour, r/3 right)."""
 
 
 def camera_id(side: str) -> str:
     try:
         return CAMERA_OF_SIDE[side]
     except KeyError:
-        raise UserError(f"KITTI split side must be 'l' or 'r', got {side!r}") from None
+        raise UserError(f"KITTI split side must be 'l', 'r', '2' or '3', got {side!r}") from None
 
 
 @functools.lru_cache(maxsize=256)
@@ -43,9 +44,16 @@ def timestamps(path: Path) -> np.ndarray:
 
 def match_timestamps(query: np.ndarray, reference: np.ndarray, tolerance: float | None = None) -> np.ndarray:
     """Index into ``reference`` (M,) of the nearest time for each ``query`` (N,) time; −1 where the
-    nearest is farther than ``tolerance`` (default: half the median spacing of ``reference``)."""
+    nearest is farther than ``tolerance`` (default: half the median spacing of ``reference``). NaN
+    entries (blank timestamp lines) match nothing and are never matched."""
     reference = np.asarray(reference, dtype=np.float64)
     query = np.asarray(query, dtype=np.float64)
+    if not np.isfinite(reference).all():
+        known = np.flatnonzero(np.isfinite(reference))
+        if known.size == 0:
+            return np.full(query.shape, -1, dtype=np.int64)
+        got = match_timestamps(query, reference[known], tolerance)
+        return np.where(got >= 0, known[np.maximum(got, 0)], -1)
     order = np.argsort(reference)
     ref = reference[order]
     pos = np.clip(np.searchsorted(ref, query), 1, max(len(ref) - 1, 1))
@@ -56,7 +64,8 @@ def match_timestamps(query: np.ndarray, reference: np.ndarray, tolerance: float 
     if tolerance is None:
         tolerance = 0.5 * float(np.median(np.diff(ref))) if len(ref) > 1 else np.inf
     idx = order[pick]
-    return np.where(np.abs(ref[pick] - query) <= tolerance, idx, -1)
+    with np.errstate(invalid="ignore"):
+        return np.where(np.abs(ref[pick] - query) <= tolerance, idx, -1)
 
 
 def read_velodyne(path: str | Path) -> np.ndarray:
@@ -75,11 +84,14 @@ def read_velodyne(path: str | Path) -> np.ndarray:
     return data.reshape(-1, 4)
 
 
-def oxts_displacements(ts: np.ndarray, rec: np.ndarray, frame: int) -> tuple[np.ndarray, float]:
+def oxts_displacements(ts: np.ndarray, rec: np.ndarray, frame: int,
+                       times: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """Metres travelled t−1→t and t→t+1 (float32 (2,)) from the mean of two OXTS forward speeds (vf,
     field 8) × Δt, and the mean speed over the three frames; ``ts`` (N,) s and ``rec`` (N, 30) a
-    drive's records, ``frame`` in 1..N−2."""
+    drive's records, ``frame`` in 1..N−2. ``times`` (3,) s: the exposures' own timestamps of frames
+    t−1, t, t+1 (the images'), which give Δt when known; else the OXTS timestamps do."""
     vf = rec[:, 8]
-    d0 = 0.5 * (vf[frame - 1] + vf[frame]) * (ts[frame] - ts[frame - 1])
-    d1 = 0.5 * (vf[frame] + vf[frame + 1]) * (ts[frame + 1] - ts[frame])
+    t = np.asarray(ts[frame - 1:frame + 2] if times is None else times, dtype=np.float64)
+    d0 = 0.5 * (vf[frame - 1] + vf[frame]) * (t[1] - t[0])
+    d1 = 0.5 * (vf[frame] + vf[frame + 1]) * (t[2] - t[1])
     return np.array([d0, d1], dtype=np.float32), float(np.mean(np.abs(vf[frame - 1:frame + 2])))

@@ -75,14 +75,20 @@ def parse_timestamp(text: str) -> int:
 
 
 def read_timestamps(path: str | Path) -> np.ndarray:
-    """``timestamps.txt`` -> seconds since the epoch, float64 (N,). UserError names the file."""
+    """``timestamps.txt`` -> seconds since the epoch, float64 (N,), one per line: line i is frame i.
+
+    A blank line (KITTI writes one where a frame's data was lost) keeps its index and is NaN: the
+    frame has no timestamp, so it is nobody's neighbour (dropping the line would shift every later
+    frame by one). UserError names the file and line of anything else that is not a timestamp."""
     path = Path(path)
     try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+        lines = path.read_text().splitlines()
     except (OSError, UnicodeDecodeError) as e:
         raise UserError(f"cannot read timestamps: {e.__class__.__name__}", path) from None
-    out = np.empty(len(lines), dtype=np.float64)
+    out = np.full(len(lines), np.nan, dtype=np.float64)
     for i, ln in enumerate(lines):
+        if not ln.strip():
+            continue
         try:
             ns = parse_timestamp(ln)
         except ValueError:

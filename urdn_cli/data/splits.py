@@ -1,4 +1,12 @@
-"""Split files: Monodepth2's ``<date>/<drive>_sync <frame> <l|r>`` lines and WoodScape's ``00012_FV`` ids."""
+"""Split files: Monodepth2's ``<date>/<drive>_sync <frame> <side>`` lines and WoodScape's ``00012_FV`` ids.
+
+Monodepth2's splits as they ship: ``eigen`` (test), ``eigen_zhou``, ``eigen_full``, ``benchmark``
+(train/val) and ``eigen_benchmark`` (test) name KITTI raw sync frames; ``odom`` names KITTI odometry
+frames with the same syntax (``<sequence> <frame> <side>``, e.g. ``9 0 l``). The side is ``l``/``r``
+or, as Monodepth2's ``side_map`` also accepts, ``2``/``3`` (cameras 02/03). ``benchmark/test_files.txt``
+holds ``image <n>`` lines (KITTI's depth-prediction test images, whose ground truth is not public):
+they are refused with that reason.
+"""
 
 from __future__ import annotations
 
@@ -9,11 +17,14 @@ from pathlib import Path
 from ..errors import UserError
 
 _WOODSCAPE = re.compile(r"^(\d+)_([A-Za-z]{2,3})(?:\.png)?$")
+SIDES = ("l", "r", "2", "3")
+"""Side letters of a KITTI line: ``l``/``2`` is camera 02 (left colour), ``r``/``3`` camera 03."""
 
 
 @dataclass(frozen=True)
 class SplitLine:
-    """One sample. KITTI: ``folder`` "<date>/<drive>_sync", ``frame`` index, ``side`` "l" or "r".
+    """One sample. KITTI: ``folder`` "<date>/<drive>_sync" (odometry: the sequence number), ``frame``
+    index, ``side`` one of ``SIDES`` as written.
     WoodScape: ``folder`` "", ``frame`` the numeric id, ``side`` the camera ("FV", "MVL", ...)."""
 
     folder: str
@@ -31,8 +42,8 @@ def parse_line(text: str, where: str = "") -> SplitLine:
     parts = text.split()
     if len(parts) == 3:
         folder, frame, side = parts
-        if side not in ("l", "r"):
-            raise ValueError(f"{where}side must be 'l' or 'r', got {side!r}")
+        if side not in SIDES:
+            raise ValueError(f"{where}side must be 'l', 'r', '2' or '3', got {side!r}")
         if not frame.isdigit():
             raise ValueError(f"{where}frame must be an integer, got {frame!r}")
         return SplitLine(folder.strip("/"), int(frame), side)
@@ -40,7 +51,13 @@ def parse_line(text: str, where: str = "") -> SplitLine:
         m = _WOODSCAPE.match(parts[0])
         if m:
             return SplitLine("", int(m.group(1)), m.group(2))
-    raise ValueError(f"{where}expected '<date>/<drive>_sync <frame> <l|r>' or '<id>_<camera>', got {text[:60]!r}")
+    if len(parts) == 2 and parts[1].isdigit():
+        raise ValueError(f"{where}{text.strip()[:60]!r} names an image of KITTI's depth-prediction test set "
+                         "(Monodepth2's benchmark/test_files.txt): it has no public ground truth and no "
+                         "neighbour frames, so it can be neither trained nor evaluated on; predict it with "
+                         "urdn predict")
+    raise ValueError(f"{where}expected '<date>/<drive>_sync <frame> <l|r|2|3>' or '<id>_<camera>', "
+                     f"got {text[:60]!r}")
 
 
 def read_split(path: str | Path) -> list[SplitLine]:

@@ -121,6 +121,9 @@ def extract_frame(root: Path, folder: str, cam: str, frame: int) -> int:
     ts = K.timestamps(sync_ts)
     if not 0 <= frame < len(ts):
         raise UserError(f"frame {frame} is not in the drive ({len(ts)} timestamps)", sync_ts)
+    if not np.isfinite(ts[frame]):
+        raise UserError(f"sync frame {frame} has no timestamp (line {frame + 1} is blank: its data was lost)",
+                        sync_ts)
     ext_ts = stream_timestamps(extract, f"image_{cam}")
     j = int(K.match_timestamps(ts[frame:frame + 1], K.timestamps(ext_ts))[0])
     if j < 0:
@@ -160,7 +163,12 @@ def kitti_camera(date_dir: Path, cam: str = "02", raw: bool = True) -> Camera:
 def _oxts_cached(folder: str, mtime: float) -> tuple[np.ndarray, np.ndarray]:
     drive = Path(folder)
     ts = KF.read_timestamps(stream_timestamps(drive, OXTS))
-    recs = np.stack([KF.read_oxts(oxts_path(drive, i)) for i in range(len(ts))]) if len(ts) else np.zeros((0, 30))
+
+    def record(i: int) -> np.ndarray:  # a lost record (blank timestamp, no file) is NaN
+        p = oxts_path(drive, i)
+        return KF.read_oxts(p) if np.isfinite(ts[i]) or p.is_file() else np.full(30, np.nan)
+
+    recs = np.stack([record(i) for i in range(len(ts))]) if len(ts) else np.zeros((0, 30))
     return ts, recs
 
 
@@ -174,14 +182,27 @@ def read_drive_oxts(sync_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     return _oxts_cached(str(Path(sync_dir)), mtime)
 
 
-def displacements(sync_dir: Path, frame: int) -> tuple[np.ndarray, float]:
+def displacements(sync_dir: Path, frame: int, times: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """Metres travelled t−1→t and t→t+1 (float32 (2,)) and the mean speed, from the drive's OXTS
-    records (``kitti.oxts_displacements``)."""
+    records (``kitti.oxts_displacements``); Δt from ``times`` (3,) s, the images' own timestamps of
+    frames t−1, t, t+1, when given, else from the OXTS timestamps."""
     ts, rec = read_drive_oxts(sync_dir)
     if not 1 <= frame < len(ts) - 1:
         raise UserError(f"frame {frame} has no OXTS neighbours (drive has {len(ts)} records)",
                         Path(sync_dir) / OXTS)
-    return K.oxts_displacements(ts, rec, frame)
+    return K.oxts_displacements(ts, rec, frame, times)
+
+
+def neighbour_problem(ts: np.ndarray, frame: int) -> str | None:
+    """Why sync ``frame`` has no frames t−1 and t+1 in a stream of timestamps ``ts`` (N,) s (NaN for a
+    blank line), or None when it has both: a frame outside the drive, or one without a timestamp, is
+    nobody's neighbour."""
+    if not 1 <= frame < len(ts) - 1:
+        return f"no frame {'before' if frame < 1 else 'after'} it in the drive ({len(ts)} frames)"
+    lost = [f for f in (frame - 1, frame, frame + 1) if not np.isfinite(ts[f])]
+    if lost:
+        return f"frame {lost[0]} has no timestamp (a blank line: its data was lost)"
+    return None
 
 
 def calibration_key(line: SplitLine, fp: FramePaths) -> str:
@@ -192,10 +213,15 @@ def calibration_key(line: SplitLine, fp: FramePaths) -> str:
 def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_speed: float, crops=None):
     """Samples of KITTI split lines; a drive without an ``oxts/`` folder has no odometry (NaN).
     Every line is checked before any is used: its date's calibration, timestamps, images (PNG, or
-    the JPEG copy) and OXTS records. ``crops``: unused (KITTI has no car body in view).
-    Returns (samples, cameras by calibration key ``<date>/<cam>/<raw|rect>``, all have odometry)."""
+    the JPEG copy) and OXTS records. A line whose frame t−1 or t+1 is not in the drive, or has no
+    timestamp (``neighbour_problem``; e.g. the drive ends of Monodepth2's ``eigen_full``), is skipped
+    and counted, not refused. The displacements' Δt come from the camera's own timestamps
+    (``_sync/image_XX/timestamps.txt``: the exposures the line names, raw or rectified), not from the
+    OXTS stream's, which KITTI stamps by another clock. ``crops``: unused (KITTI has no car body in view).
+    Returns (samples, cameras by calibration key ``<date>/<cam>/<raw|rect>``, all have odometry,
+    skipped: [(split line, reason)])."""
     missing: list[tuple[str, str, str]] = []
-    samples, cams = [], {}
+    samples, cams, skipped = [], {}, []
     prelim = []
 
     def miss(paths, what, ln) -> bool:
@@ -216,8 +242,14 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
             need.append(stream_timestamps(extract, f"image_{cam}"))
         if miss(need, "timestamps", ln):
             continue
+        sync_ts = K.timestamps(need[0])
+        why = neighbour_problem(sync_ts, ln.frame)
+        if why is not None:
+            skipped.append((str(ln), why))
+            continue
         frames = [ln.frame - 1, ln.frame, ln.frame + 1]
         oxts = [oxts_path(sync, f) for f in frames] if odometry else []
+        times = sync_ts[frames]
         if raw:
             imgs = []
             for f in frames:
@@ -230,12 +262,15 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
         bad = miss(imgs, "image", ln)
         bad = miss(oxts, "OXTS record", ln) or bad
         if not bad:
-            prelim.append((ln, tuple(imgs), date_dir, cam, sync, odometry))
+            prelim.append((ln, tuple(imgs), date_dir, cam, sync, odometry, times))
     _raise_missing(missing)
     all_odometry = True
-    for ln, imgs, date_dir, cam, sync, odometry in prelim:
+    for ln, imgs, date_dir, cam, sync, odometry, times in prelim:
         if odometry:
-            disp, speed = displacements(sync, ln.frame)
+            disp, speed = displacements(sync, ln.frame, times)
+            if not np.isfinite(disp).all():
+                skipped.append((str(ln), "an OXTS record of frames t−1..t+1 was lost (blank timestamp, no file)"))
+                continue
             if train and speed < min_speed:
                 continue
         else:
@@ -244,7 +279,7 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
         if key not in cams:
             cams[key] = kitti_camera(date_dir, cam, raw=raw)
         samples.append(Sample(ln, imgs, disp, None, key))
-    return samples, cams, all_odometry
+    return samples, cams, all_odometry, skipped
 
 
 # ---------------------------------------------------------------- writing
