@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import stat
 import subprocess
 import sys
@@ -321,10 +322,8 @@ def test_truncated_eval_cache_is_rebuilt(kitti_eval, tmp_path):
 
 
 def test_synth_refuses_a_calibration_claiming_a_huge_size(tmp_path):
-    from urdn_cli.cameras import Camera
-
-    big = Camera.from_dict({**kitti02().to_dict(), "width": 100000, "height": 100000})
-    (tmp_path / "big.yaml").write_text(big.to_yaml())
+    text = kitti02().to_yaml()  # a Camera of that size cannot exist: the file is edited
+    (tmp_path / "big.yaml").write_text(re.sub(r"(?m)^(width|height): \d+$", r"\1: 100000", text))
     r = CliRunner().invoke(app, ["synth", str(tmp_path / "o"), "--camera", str(tmp_path / "big.yaml")])
     one_error_line(r, "is outside the limit of 1..16384 px a side")
     assert not (tmp_path / "o").exists()

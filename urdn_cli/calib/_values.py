@@ -66,10 +66,16 @@ def number(value: Any, what: str, path: Path | str | None, text: bool = False) -
 
 
 def size(value: Any, what: str, path: Path | str | None, text: bool = False) -> int:
-    """A positive integer image dimension (``966.0`` is accepted)."""
+    """A positive integer image dimension (``966.0`` is accepted) of at most ``limits.MAX_SIDE`` px:
+    a declared size is bounded here, when the file is parsed, before anything is allocated for it."""
+    from ..limits import MAX_SIDE
+
     x = number(value, what, path, text=text)
     if x <= 0 or not float(x).is_integer():
         raise UserError(f"{what}: must be a positive whole number of pixels, got {x:g}", path)
+    if x > MAX_SIDE:
+        shown = f"{int(x)}" if x < 1e15 else f"{x:g}"
+        raise UserError(f"{what}: {shown} px is outside the limit of 1..{MAX_SIDE} px a side", path)
     return int(x)
 
 

@@ -178,13 +178,11 @@ def _writers_of(model: str) -> list[str]:
 
 
 def read_text(path: Path) -> str:
-    """The file's text; UserError for a missing, empty, binary or non-UTF-8 file."""
-    try:
-        data = path.read_bytes()
-    except IsADirectoryError:
-        raise UserError("is a folder, not a calibration file", path) from None
-    except OSError as e:
-        raise UserError(f"cannot read calibration: {e.strerror or e.__class__.__name__}", path) from None
+    """The file's text; UserError for a missing, empty, binary or non-UTF-8 file, for a folder, a FIFO or
+    a device (never opened for reading, so nothing blocks), and for one over ``inputs.MAX_TEXT_BYTES``."""
+    from ..inputs import MAX_TEXT_BYTES, read_bytes
+
+    data = read_bytes(path, "calibration file", MAX_TEXT_BYTES)
     if not data.strip():
         raise UserError("empty file, not a calibration", path)
     if b"\0" in data:

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from ..limits import MAX_SIDE
 from .model import CameraModel
 from .registry import MODELS, canonical
 
@@ -80,6 +81,8 @@ class Camera:
                 v = int(v)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v <= 0:
                 raise ValueError(f"{model}: {k} must be a positive integer, got {v!r}")
+            if v > MAX_SIDE:  # every reader and Camera.from_dict pass here before any per-pixel array exists
+                raise ValueError(f"{k} {v} is outside the limit of 1..{MAX_SIDE} px a side")
             object.__setattr__(self, k, int(v))
 
     # ----- geometry -----

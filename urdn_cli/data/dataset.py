@@ -80,9 +80,12 @@ def load_image(path: Path, size: tuple[int, int], expect: tuple[int, int] | None
     ``crop`` (x0, y0, width, height): the window kept before resizing."""
     import cv2
 
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise UserError("cannot decode image (corrupt or not an image)", path)
+    from ..images import decode, probe
+
+    data, (w0, h0), _ = probe(path)  # the header's size, bounded and checked before decoding
+    if expect is not None and (w0, h0) != tuple(expect):
+        raise UserError(f"image is {w0}x{h0} but its calibration is {expect[0]}x{expect[1]}", path)
+    img = decode(data, cv2.IMREAD_COLOR, path)
     if expect is not None and (img.shape[1], img.shape[0]) != tuple(expect):
         raise UserError(f"image is {img.shape[1]}x{img.shape[0]} but its calibration is {expect[0]}x{expect[1]}",
                         path)
@@ -139,9 +142,9 @@ class MonoDataset(torch.utils.data.Dataset):
         if s.mask is not None:
             import cv2
 
-            m = cv2.imread(str(s.mask), cv2.IMREAD_GRAYSCALE)
-            if m is None:
-                raise UserError("cannot decode mask image", s.mask)
+            from ..images import read_image
+
+            m = read_image(s.mask, cv2.IMREAD_GRAYSCALE, "mask image")
             if s.crop is not None:
                 x0, y0, w, h = s.crop
                 m = m[y0:y0 + h, x0:x0 + w]

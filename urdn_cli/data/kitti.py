@@ -71,11 +71,14 @@ def match_timestamps(query: np.ndarray, reference: np.ndarray, tolerance: float 
 def read_velodyne(path: str | Path) -> np.ndarray:
     """KITTI ``.bin`` -> float32 (N, 4) x forward, y left, z up, reflectance (LiDAR frame).
 
-    UserError when unreadable or when its byte count is not a multiple of 16 (a truncated scan:
-    ``np.fromfile`` alone would drop the trailing bytes silently)."""
+    UserError when unreadable, not a regular file (a FIFO never blocks), over ``inputs.MAX_SCAN_BYTES``,
+    or when its byte count is not a multiple of 16 (a truncated scan: ``np.fromfile`` alone would drop
+    the trailing bytes silently)."""
+    from ..inputs import MAX_SCAN_BYTES, regular_file
+
     path = Path(path)
+    nbytes = regular_file(path, "velodyne scan", MAX_SCAN_BYTES).st_size
     try:
-        nbytes = path.stat().st_size
         if nbytes % 16:
             raise UserError(f"not a KITTI velodyne scan ({nbytes} bytes is not a multiple of 16)", path)
         data = np.fromfile(path, dtype=np.float32)

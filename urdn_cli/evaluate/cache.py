@@ -109,7 +109,10 @@ def load(path: Path, key: str) -> list[SparseDepth] | None:
     path = Path(path)
     if not path.is_file():
         return None
+    from ..inputs import MAX_ARRAY_BYTES, check_npz
+
     try:
+        check_npz(path, "ground-truth cache", MAX_ARRAY_BYTES)  # a forged size is a miss, never inflated
         with np.load(path, allow_pickle=False) as z:
             if str(z["key"]) != key:
                 return None

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
+from ..inputs import load_array
 from . import groundtruth as G
 from .metrics import METRICS, best_constant, constant_abs_rel, mean_errors
 from .protocol import Protocol, evaluate_image
@@ -128,7 +129,7 @@ def perfect(frames: list) -> list[np.ndarray]:
     for fp in frames:
         if fp.dense_depth is None:
             raise UserError("no dense ground truth (dense_depth .npy) for the perfect predictor", fp.image)
-        out.append(np.nan_to_num(np.load(fp.dense_depth).astype(np.float32), nan=0.0))
+        out.append(np.nan_to_num(load_array(fp.dense_depth, "dense ground truth").astype(np.float32), nan=0.0))
     return out
 
 

@@ -210,10 +210,9 @@ def read_depth_png(path: str | Path) -> SparseDepth:
     """KITTI's annotated depth (uint16 PNG, metres × 256, 0 = none) -> SparseDepth."""
     import cv2
 
-    path = Path(path)
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
-    if img is None:
-        raise UserError("cannot read depth PNG", path)
+    from ..images import read_image
+
+    img = read_image(path, cv2.IMREAD_UNCHANGED, "depth PNG")
     if img.dtype != np.uint16 or img.ndim != 2:
         raise UserError(f"a KITTI depth PNG must be single-channel uint16, got {img.dtype} {img.shape}", path)
     return SparseDepth.from_dense(img.astype(np.float32) / 256.0)
@@ -221,11 +220,10 @@ def read_depth_png(path: str | Path) -> SparseDepth:
 
 def read_depth_npy(path: str | Path) -> SparseDepth:
     """Synthetic dense ground truth (.npy (H, W) float, metres, 0/NaN = none) -> SparseDepth."""
+    from ..inputs import load_array
+
     path = Path(path)
-    try:
-        arr = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as e:
-        raise UserError(f"cannot read dense ground truth: {e}", path) from None
+    arr = load_array(path, "dense ground truth")
     arr = np.squeeze(arr)
     if arr.ndim != 2:
         raise UserError(f"dense ground truth must be (H, W), got shape {arr.shape}", path)

@@ -319,12 +319,13 @@ def _predictions_from_file(preds: S.Predictions) -> Iterator[np.ndarray]:
 
 
 def read_image(path: Path) -> np.ndarray:
-    """An image file -> (H, W, 3) uint8 RGB; UserError when unreadable."""
+    """An image file -> (H, W, 3) uint8 RGB; UserError when unreadable, truncated, or declaring more than
+    ``images.MAX_PIXELS`` (checked on the header, before decoding)."""
     import cv2
 
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise UserError("cannot read image", path)
+    from ..images import read_image as read_checked
+
+    img = read_checked(path, cv2.IMREAD_COLOR)
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 

@@ -46,6 +46,10 @@ def resolve_split(root: Path, split: str, split_file: Path | None):
     from .. import data
 
     path = Path(split_file) if split_file is not None else Path(data.split_path(root, split, "test"))
+    if split_file is None and not path.is_file():  # a frames folder without split files: its default split
+        from ..data.layouts import split_lines
+
+        return split_lines(root, split, "test")
     if not path.is_file():
         raise UserError("split file not found", path)
     lines = data.read_split(path)
@@ -251,12 +255,15 @@ def load_predictions(path: Path, n_expected: int, kind: str | None, split_texts:
     UserError when the file is unreadable, not N×H×W, holds non-finite values, or its count (or
     ``files``) differs from the split.
     """
+    from ..inputs import MAX_ARRAY_BYTES, check_npy, check_npz
+
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise UserError("predictions file not found", path)
     files = None
     try:
         if path.suffix == ".npz":
+            check_npz(path, "predictions file", MAX_ARRAY_BYTES)  # declared sizes, before numpy inflates
             z = np.load(path, allow_pickle=False)
             keys = set(z.files)
             if kind is None:
@@ -268,6 +275,7 @@ def load_predictions(path: Path, n_expected: int, kind: str | None, split_texts:
             if "files" in keys:
                 files = [str(s) for s in z["files"].reshape(-1)]
         else:
+            check_npy(path, "predictions file", MAX_ARRAY_BYTES)
             arr = np.load(path, mmap_mode="r", allow_pickle=False)
             kind = kind or "depth"
     except UserError:

@@ -331,11 +331,25 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
 
     Only ``torch.load(weights_only=True)``: a file holding anything but plain data is refused
     before its contents are used. UserError (one line naming ``path``) for a missing, truncated,
-    garbage, non-plain, newer-schema or malformed file.
+    garbage, non-plain, newer-schema or malformed file, for a FIFO, device or folder, and for a zip
+    whose members declare more than ``inputs.MAX_CHECKPOINT_BYTES`` uncompressed (checked on the
+    central directory before torch inflates anything; ``torch.save`` writes zip files only).
     """
+    import zipfile
+
+    from ..inputs import MAX_CHECKPOINT_BYTES, check_zip, regular_file
+
     path = Path(path)
-    if not path.is_file():
-        raise UserError("checkpoint not found" if not path.exists() else "checkpoint is not a file", path)
+    if not path.exists():
+        raise UserError("checkpoint not found", path)
+    regular_file(path, "checkpoint", None)
+    try:
+        is_zip = zipfile.is_zipfile(path)
+    except OSError as e:
+        raise UserError(f"cannot read checkpoint: {e.strerror or e.__class__.__name__}", path) from None
+    if not is_zip:
+        raise UserError("cannot read checkpoint (truncated or not a torch file): no zip archive", path)
+    check_zip(path, "checkpoint", MAX_CHECKPOINT_BYTES)
     try:
         with warnings.catch_warnings():  # torch warns about odd pickle protocols in garbage: one line is ours
             warnings.simplefilter("ignore")

@@ -43,7 +43,9 @@ def ground_truth(item: dict, output: str, dataset_root=None, raw: bool = True) -
     path = fp.dense_distance if output == "distance" else fp.dense_depth
     if path is None or not path.exists():
         return None
-    return np.load(path).astype(np.float32)
+    from ..inputs import load_array
+
+    return load_array(path, "dense ground truth").astype(np.float32)
 
 
 def _samples(dataset) -> list | None:

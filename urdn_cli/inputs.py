@@ -1,0 +1,205 @@
+"""Input files read safely: a regular file of a bounded size, never a FIFO, a device or a folder.
+
+``regular_file(path, what, max_bytes)`` stats the path (following symlinks) before anything opens it,
+so a FIFO never blocks and ``/dev/zero`` is never read; ``read_bytes`` opens with ``O_NONBLOCK``,
+checks the open file again (``fstat``: no race with a swap of the name) and reads at most
+``max_bytes``. Zip containers (torch checkpoints, ``.npz``) and ``.npy`` files are bounded by what
+they declare before numpy or torch inflates them: ``check_zip`` sums the uncompressed sizes of the
+central directory, ``check_npy`` compares an array header's shape with the bytes that follow it.
+Every refusal is a ``UserError`` naming the file and the cause (one line, exit 2).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import stat
+import zipfile
+from pathlib import Path
+
+from .errors import UserError
+
+MiB = 2**20
+GiB = 2**30
+#: a calibration, split, config or other text file urdn reads whole
+MAX_TEXT_BYTES = 16 * MiB
+#: a velodyne ``.bin`` scan: 4 M points of 16 bytes (a KITTI HDL-64E scan is ~120 k points, 1.9 MB)
+MAX_SCAN_BYTES = 64 * MiB
+#: an image file (its decoded size is bounded by ``images.MAX_PIXELS`` from the header)
+MAX_IMAGE_BYTES = 1 * GiB
+#: what a checkpoint's members declare uncompressed, together (a ResNet-50 run's ``last.pt`` is ~0.4 GiB)
+MAX_CHECKPOINT_BYTES = 2 * GiB
+#: what one ``.npy`` / ``.npz`` file (predictions, dense ground truth, caches) declares uncompressed
+MAX_ARRAY_BYTES = 8 * GiB
+
+
+def human(n: float) -> str:
+    """``n`` bytes as ``"2.0 GiB"`` / ``"64 MiB"`` / ``"512 bytes"``."""
+    if n >= GiB:
+        return f"{n / GiB:.1f} GiB"
+    if n >= MiB:
+        return f"{n / MiB:.0f} MiB"
+    return f"{int(n)} bytes"
+
+
+def _kind(mode: int) -> str | None:
+    """What a non-regular file is, for the message; None for a regular file."""
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO (named pipe)"
+    if stat.S_ISCHR(mode):
+        return "a character device"
+    if stat.S_ISBLK(mode):
+        return "a block device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "a special file"
+
+
+def _checked(st: os.stat_result, path: Path, what: str, max_bytes: int | None) -> os.stat_result:
+    kind = _kind(st.st_mode)
+    if kind is not None:
+        raise UserError(f"is {kind}, not a {what}", path)
+    if max_bytes is not None and st.st_size > max_bytes:
+        raise UserError(f"{human(st.st_size)} is over the {human(max_bytes)} limit of a {what}", path)
+    return st
+
+
+def regular_file(path: str | os.PathLike, what: str, max_bytes: int | None = None) -> os.stat_result:
+    """The ``os.stat`` of ``path`` when it is a regular file of at most ``max_bytes``; UserError naming
+    ``what`` (e.g. "calibration file") for a missing path, a folder, a FIFO, a device, or a larger file.
+    Nothing is opened: a FIFO never blocks."""
+    path = Path(path)
+    try:
+        st = os.stat(path)
+    except OSError as e:
+        raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
+    return _checked(st, path, what, max_bytes)
+
+
+def read_bytes(path: str | os.PathLike, what: str, max_bytes: int) -> bytes:
+    """The bytes of the regular file ``path`` (at most ``max_bytes``, else UserError); opened with
+    ``O_NONBLOCK`` and checked with ``fstat`` on the open descriptor, so a FIFO or a device swapped in
+    after ``regular_file`` is refused too, never read."""
+    path = Path(path)
+    regular_file(path, what, max_bytes)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as e:
+        raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
+    try:
+        _checked(os.fstat(fd), path, what, max_bytes)
+        chunks, total = [], 0
+        while True:
+            b = os.read(fd, min(MiB, max_bytes + 1 - total))
+            if not b:
+                break
+            chunks.append(b)
+            total += len(b)
+            if total > max_bytes:  # it grew since the stat
+                raise UserError(f"over the {human(max_bytes)} limit of a {what}", path)
+        return b"".join(chunks)
+    except OSError as e:
+        raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
+    finally:
+        os.close(fd)
+
+
+def check_zip(path: str | os.PathLike, what: str, max_bytes: int) -> int:
+    """The total uncompressed size its central directory declares, when ``path`` is a zip file
+    (torch checkpoint, ``.npz``) whose members, together, declare at most ``max_bytes``; UserError
+    otherwise (over the bound, or not a readable zip). Nothing is inflated."""
+    path = Path(path)
+    try:
+        with zipfile.ZipFile(path) as z:
+            infos = z.infolist()
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError, NotImplementedError, UnicodeError) as e:
+        raise UserError(f"cannot read {what} (damaged zip: {e})", path) from None
+    except OSError as e:
+        raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
+    total = sum(int(i.file_size) for i in infos)
+    if total > max_bytes:
+        big = max(infos, key=lambda i: i.file_size)
+        raise UserError(f"its members declare {human(total)} uncompressed ({big.filename!r}: {human(big.file_size)}),"
+                        f" over the {human(max_bytes)} limit of a {what}", path)
+    return total
+
+
+def _npy_declared(fp, path: Path, what: str) -> tuple[int, int]:
+    """(declared array bytes, header length) of the ``.npy`` stream ``fp`` at its start."""
+    import numpy as np
+
+    fmt = np.lib.format
+    try:
+        version = fmt.read_magic(fp)
+        if version == (1, 0):
+            shape, _, dtype = fmt.read_array_header_1_0(fp)
+        elif version in ((2, 0), (3, 0)):
+            shape, _, dtype = fmt.read_array_header_2_0(fp)
+        else:
+            raise ValueError(f"unknown .npy version {version}")
+    except (ValueError, OSError, EOFError, SyntaxError, TypeError) as e:
+        raise UserError(f"cannot read {what} (.npy header: {str(e).splitlines()[0][:120] if str(e) else e})",
+                        path) from None
+    if dtype.hasobject:
+        raise UserError(f"holds Python objects, not numbers (refused: a {what} holds plain arrays)", path)
+    return math.prod(int(s) for s in shape) * int(dtype.itemsize), int(fp.tell())
+
+
+def check_npy(path: str | os.PathLike, what: str, max_bytes: int) -> None:
+    """UserError unless ``path`` is a regular ``.npy`` file whose header declares at most ``max_bytes``
+    and no more than the bytes that follow it (a header claiming a huge shape over a few bytes)."""
+    path = Path(path)
+    st = regular_file(path, what, None)
+    with open(path, "rb") as f:
+        nbytes, head = _npy_declared(f, path, what)
+    _bound_array(nbytes, st.st_size - head, path, what, max_bytes)
+
+
+def check_npz(path: str | os.PathLike, what: str, max_bytes: int) -> None:
+    """``check_zip``, then every member's ``.npy`` header against that member's declared size."""
+    path = Path(path)
+    regular_file(path, what, None)
+    check_zip(path, what, max_bytes)
+    try:
+        with zipfile.ZipFile(path) as z:
+            for info in z.infolist():
+                if not info.filename.endswith(".npy"):
+                    continue
+                with z.open(info) as f:
+                    nbytes, head = _npy_declared(f, path, what)
+                _bound_array(nbytes, info.file_size - head, path, what, max_bytes, info.filename)
+    except (zipfile.BadZipFile, EOFError, ValueError, NotImplementedError, OSError) as e:
+        raise UserError(f"cannot read {what} (damaged zip: {e})", path) from None
+
+
+def _bound_array(nbytes: int, available: int, path: Path, what: str, max_bytes: int, member: str = "") -> None:
+    at = f"{member!r} " if member else ""
+    if nbytes > max_bytes:
+        raise UserError(f"its array {at}declares {human(nbytes)}, over the {human(max_bytes)} limit of a {what}", path)
+    if nbytes > max(available, 0):
+        raise UserError(f"cannot read {what}: its array {at}declares {human(nbytes)} but only "
+                        f"{human(max(available, 0))} follow its header (truncated or forged)", path)
+
+
+def load_array(path: str | os.PathLike, what: str, max_bytes: int = MAX_ARRAY_BYTES):
+    """``np.load(path, allow_pickle=False)`` of a ``.npy`` or ``.npz`` file after ``check_npy`` /
+    ``check_npz`` (chosen by the file's first bytes): a regular file whose arrays declare at most
+    ``max_bytes`` and no more than the file holds. UserError naming ``path`` otherwise."""
+    import numpy as np
+
+    path = Path(path)
+    regular_file(path, what, None)
+    with open(path, "rb") as f:
+        magic = f.read(4)
+    if magic.startswith(b"PK"):
+        check_npz(path, what, max_bytes)
+    else:
+        check_npy(path, what, max_bytes)
+    try:
+        return np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise UserError(f"cannot read {what}: {str(e).splitlines()[0] if str(e) else type(e).__name__}", path) from None
