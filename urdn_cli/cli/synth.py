@@ -1,7 +1,8 @@
 """`urdn synth [OUT]`: write a synthetic driving dataset in the KITTI raw or WoodScape layout.
 
 Defaults: flags, then ``urdn.toml`` (``[synth]`` table: camera, layout, size, sequences, frames, seed,
-fps, dynamic, cars, speed_noise, speed_bias, stamp_noise, test_sequences, stereo, dates, lidar_step; OUT defaults to ``[workspace].data``), then the built-ins below.
+fps, dynamic, cars, speed_noise, speed_bias, stamp_noise, test_sequences, stereo, dates, lidar_step; OUT
+defaults to ``[workspace].data``), then the built-ins below.
 
 The built-in size is ``half``: the camera's lens at half its native width and height (KITTI 696×256,
 WoodScape FV 640×483), so that a first dataset renders in about a minute; ``--size native`` renders
@@ -21,7 +22,8 @@ from .common import console, handle_errors, parse_size, print_json
 
 BUILTIN = {"camera": "kitti", "layout": None, "size": "half", "sequences": 3, "frames": 20, "seed": 0,
            "fps": None, "dynamic": False, "cars": 1, "speed_noise": 0.0, "speed_bias": 0.0, "stamp_noise": 0.0,
-           "test_sequences": None, "stereo": False, "dates": 1, "lidar_step": 0.09}
+           "test_sequences": None, "stereo": False, "dates": 1, "lidar_step": 0.09,
+           "video": False}
 
 
 @handle_errors
@@ -32,7 +34,8 @@ def synth(
                                help="Preset (kitti, kitti_rect, woodscape_fv) or a calibration file. (default: kitti)"),
     layout: str = typer.Option(None, "--layout",
                                help="kitti, woodscape (one camera, consecutive ids) or woodscape_release (four "
-                                    "cameras, (previous, current) pairs, as the release ships). "
+                                    "cameras, (previous, current) pairs, as the release ships); frames: one recording, "
+                                    "images/ (or --video), calibration.yaml, times.txt, speed.csv (your own video's). "
                                     "(default: woodscape for woodscape_fv, else kitti)"),
     size: str = typer.Option(None, "--size",
                              help="WxH: the same lens at that size (scaled by the pixel-centre rule); 'native': the "
@@ -64,6 +67,9 @@ def synth(
                                    "calibration per camera, and Monodepth2's eigen_zhou split. (default: 1)"),
     lidar_step: float = typer.Option(None, "--lidar-step",
                                      help="LiDAR azimuth step in degrees (thin it for small tests). (default: 0.09)"),
+    video: bool = typer.Option(None, "--video/--images",
+                               help="--layout frames: the frames as one video (frames.mp4, mp4v) instead of images/. "
+                                    "(default: images)"),
     threads: int = typer.Option(None, "--threads", min=1,
                                 help="CPU threads for rendering (the output is the same at any count). "
                                      "(default: every core this process may use)"),
@@ -74,7 +80,7 @@ def synth(
     _synth(out, dict(camera=camera, layout=layout, size=size, sequences=sequences, frames=frames, seed=seed,
                      fps=fps, dynamic=dynamic, cars=cars, speed_noise=speed_noise, speed_bias=speed_bias,
                      stamp_noise=stamp_noise, test_sequences=test_sequences, stereo=stereo, dates=dates,
-                     lidar_step=lidar_step), threads, as_json)
+                     lidar_step=lidar_step, video=video), threads, as_json)
 
 
 def _resolve(given: dict, out: Path | None) -> tuple[Path, dict]:
@@ -114,7 +120,10 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
                         cars=int(o["cars"]), speed_noise=float(o["speed_noise"]), speed_bias=float(o["speed_bias"]),
                         stamp_noise=float(o["stamp_noise"]),
                         test_sequences=None if o["test_sequences"] is None else int(o["test_sequences"]),
-                        stereo=bool(o["stereo"]), dates=int(o["dates"]), lidar_azimuth_step=step, threads=threads)
+                        stereo=bool(o["stereo"]), dates=int(o["dates"]), lidar_azimuth_step=step, threads=threads,
+                        extra={"video": bool(o["video"])})
+    if opts.extra["video"] and opts.layout != "frames":
+        raise UserError("--video writes the frames layout's recording as a video: add --layout frames")
     bar = Progress(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), rate_column(), TimeRemainingColumn(),
                    console=console(stderr=True), transient=as_json)
     task = None

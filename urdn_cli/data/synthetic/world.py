@@ -5,7 +5,7 @@ is the plane z = 0, the road centre line is y = 0. Everything is an analytic pri
 
 - the ground plane z = 0 (road, parking strips and yards, told apart by y);
 - axis-aligned boxes ``[lo, hi]`` (pavement segments, building blocks, parked cars, clutter, and
-  one moving car when ``dynamic``: its box is ``[lo, hi] + velocity·t``);
+  the moving cars when ``dynamic``: a moving box is ``[lo, hi] + velocity·t``);
 - vertical cylinders (poles): centre (x, y), radius, z from 0 to a height.
 
 Every primitive carries a material (see ``MATERIALS``), a base colour and a texture seed; textures
@@ -62,11 +62,16 @@ def _colour(rng: np.random.Generator, base, spread: float) -> list[float]:
 
 
 def generate(seed: int, x_min: float, x_max: float, dynamic: bool = False,
-             ego_start_x: float = 0.0, ego_lane_y: float = -1.75) -> World:
+             ego_start_x: float = 0.0, ego_lane_y: float = -1.75, cars: int = 1,
+             lead_speed: float = 8.0) -> World:
     """A street world covering ``x_min <= x <= x_max`` (metres), deterministic for ``seed``.
 
-    The ego lane (centre ``ego_lane_y``) is kept free of obstacles. With ``dynamic``, one car drives
-    in the opposite lane towards the ego vehicle (starts 45 m ahead of ``ego_start_x`` at 7 m/s).
+    The ego lane (centre ``ego_lane_y``) is kept free of standing obstacles. With ``dynamic``, ``cars``
+    cars move: the first drives in the opposite lane towards the ego vehicle (starts 45 m ahead of
+    ``ego_start_x`` at 7 m/s); the second drives ahead of the ego vehicle in its lane, starting 25 m ahead
+    at ``lead_speed`` m/s (the writer passes the ego trajectory's mean speed: a car that keeps its
+    distance, which photometric self-supervision sees as infinitely far and auto-masking exists for);
+    the others drive in the opposite lane, 30–60 m apart behind the first, at 5–12 m/s.
     """
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919]))
     boxes: list[tuple] = []  # (lo, hi, velocity, material, colour, seed)
@@ -126,10 +131,21 @@ def generate(seed: int, x_min: float, x_max: float, dynamic: bool = False,
             box([x, yc - sy / 2, CURB_HEIGHT], [x + sx, yc + sy / 2, CURB_HEIGHT + sz], "clutter",
                 _colour(rng, rng.uniform(0.15, 0.85, 3), 0.05))
             x += float(rng.uniform(4, 14))
-    if dynamic:
+    if dynamic and cars >= 1:
         x0 = ego_start_x + 45.0
         y0 = -ego_lane_y
         box([x0, y0 - 0.9, 0.0], [x0 + 4.5, y0 + 0.9, 1.5], "car", [0.8, 0.12, 0.1], vel=(-7.0, 0.0, 0.0))
+    if dynamic and cars >= 2:  # drawn from their own stream: one or two cars leave the world as it was
+        crng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, 2]))
+        x0 = ego_start_x + 25.0
+        box([x0, ego_lane_y - 0.9, 0.0], [x0 + 4.5, ego_lane_y + 0.9, 1.5], "car",
+            _colour(crng, [0.15, 0.3, 0.75], 0.1), vel=(float(lead_speed), 0.0, 0.0))
+        x = ego_start_x + 45.0
+        for _ in range(cars - 2):
+            x += float(crng.uniform(30.0, 60.0))
+            length = float(crng.uniform(3.9, 4.8))
+            box([x, -ego_lane_y - 0.9, 0.0], [x + length, -ego_lane_y + 0.9, float(crng.uniform(1.4, 1.7))], "car",
+                _colour(crng, crng.uniform(0.1, 0.9, 3), 0.05), vel=(-float(crng.uniform(5.0, 12.0)), 0.0, 0.0))
 
     def arr(rows, i, dtype=np.float64):
         return np.array([r[i] for r in rows], dtype=dtype)

@@ -33,6 +33,14 @@ above that camera; split lines OmniDet's ``00012_FV.png``.
 
 Timing: frame k of a sequence is exposed at k/fps plus a jitter of up to ±2 ms; the LiDAR sweep and
 the OXTS record are taken at the same instant. The OXTS unit sits at the vehicle origin.
+
+Odometry noise (off by default: the files then hold the exact analytic values). A real speed signal is
+not exact, and neither are the clocks that stamp it: ``speed_noise`` (m/s, the σ of white noise on every
+recorded speed: OXTS ``vf``/``vn``/``ve``, WoodScape's CAN ``ego_speed``), ``speed_bias`` (the σ of one
+relative scale error per sequence, drawn once: a wheel-speed signal's tyre-radius error), and
+``stamp_noise`` (s, the σ of white noise on every recorded timestamp: images, LiDAR and OXTS of one capture
+share it, so sync and extract frames still match by nearest time). The noise has its own random stream,
+so the rendered frames are the same with or without it.
 """
 
 from __future__ import annotations
@@ -62,7 +70,7 @@ WOODSCAPE_SIDE = "FV"
 #: frame rate by layout: KITTI raw records at 10 Hz; WoodScape's cameras at 30 fps (a front fisheye
 #: 0.66 m above the road sees most of its pixels within 2 m, where 10 Hz at 38 km/h would move the
 #: scene by half its distance between frames)
-LAYOUT_FPS = {"kitti": 10.0, "woodscape": 30.0}
+LAYOUT_FPS = {"kitti": 10.0, "woodscape": 30.0, "frames": 10.0, "odometry": 10.0}
 
 
 @dataclass
@@ -78,6 +86,11 @@ class SynthOptions:
     seed: int = 0
     fps: float | None = None  # default: the layout's (LAYOUT_FPS)
     dynamic: bool = False
+    cars: int = 1  # moving cars with ``dynamic`` (world.generate: oncoming, then one ahead in the ego lane, ...)
+    speed_noise: float = 0.0  # m/s σ on every recorded speed (module docstring: odometry noise)
+    speed_bias: float = 0.0  # σ of one relative speed-scale error per sequence
+    stamp_noise: float = 0.0  # s σ on every recorded timestamp
+    test_sequences: int | None = None  # whole sequences in the test split (default: split_sequences's 20 %)
     stereo: bool = False  # kitti layout: also camera 03 (image_03) and "r" training lines
     dates: int = 1  # kitti layout: recording dates, each with its own calibration (1..5)
     lidar_azimuth_step: float = 0.09
@@ -269,11 +282,15 @@ def release_rigs(size: tuple[int, int] | None) -> dict[str, tuple[Camera, np.nda
     return out
 
 
-def oxts_values(state: dict, i: int, scale: float, mx0: float, my0: float) -> dict[str, float]:
-    """OXTS fields of sample ``i`` of a trajectory state (world x east, y north, origin at LAT0/LON0)."""
+def oxts_values(state: dict, i: int, scale: float, mx0: float, my0: float,
+                speed_error: tuple[float, float] = (1.0, 0.0)) -> dict[str, float]:
+    """OXTS fields of sample ``i`` of a trajectory state (world x east, y north, origin at LAT0/LON0).
+    ``speed_error``: (scale, offset m/s) of the recorded speed, ``v·scale + offset``."""
     x, y, _ = state["position"][i]
     lat, lon = KF.mercator_to_latlon(mx0 + x, my0 + y, scale)
     yaw, v, w = state["yaw"][i], state["speed"][i], state["yaw_rate"][i]
+    if speed_error != (1.0, 0.0):
+        v = v * speed_error[0] + speed_error[1]
     af, al = state["accel_forward"][i], state["accel_left"][i]
     return dict(
         lat=lat, lon=lon, alt=ALT0, roll=0.0, pitch=0.0, yaw=yaw, vn=v * np.sin(yaw), ve=v * np.cos(yaw),
@@ -283,13 +300,17 @@ def oxts_values(state: dict, i: int, scale: float, mx0: float, my0: float) -> di
     )
 
 
-def split_sequences(n: int) -> dict[str, list[int]]:
-    """Whole sequences per split: test is the last, val the one before, train the rest (small n share)."""
+def split_sequences(n: int, n_test: int | None = None) -> dict[str, list[int]]:
+    """Whole sequences per split: test is the last ``n_test`` (default 20 %, at least one), val the one
+    before, train the rest (small n share)."""
+    if n_test is not None and not 1 <= n_test <= n - 2:
+        raise UserError(f"--test-sequences must be 1..{max(n - 2, 1)} with {n} sequences (one for validation and "
+                        f"one for training stay), got {n_test}")
     if n <= 1:
         return {"train": [0], "val": [0], "test": [0]}
     if n == 2:
         return {"train": [0], "val": [1], "test": [1]}
-    n_test = max(1, round(n * 0.2))
+    n_test = max(1, round(n * 0.2)) if n_test is None else n_test
     return {"train": list(range(n - n_test - 1)), "val": [n - n_test - 1], "test": list(range(n - n_test, n))}
 
 
@@ -311,14 +332,47 @@ class SyntheticSequence:
         self.state = self.traj.state(self.times)
         x_end = float(self.traj.x(self.times[-1]))
         self.world = world.generate(opts.seed * 1000 + s, -90.0, x_end + 160.0, dynamic=opts.dynamic,
-                                    ego_lane_y=self.traj.y_lane)
+                                    ego_lane_y=self.traj.y_lane, cars=opts.cars, lead_speed=self.traj.v0)
+        noise = np.random.default_rng(np.random.SeedSequence([opts.seed, s, 77]))  # odometry noise's own stream
+        self.speed_scale = 1.0 + opts.speed_bias * float(noise.standard_normal())
+        self.speed_offset = opts.speed_noise * noise.standard_normal(len(ks))
+        self.stamp_error = opts.stamp_noise * noise.standard_normal(len(ks))
         self.t0_ns = int((BASE_TIME - _dt.datetime(1970, 1, 1)).total_seconds()) * 10**9 + s * 600 * 10**9
 
     def ns(self, i: int, delay: float = 0.0) -> int:
-        return self.t0_ns + int(round((self.times[i] - self.times[0] + 0.05 + delay) * 1e9))
+        """The recorded timestamp (ns) of capture ``i`` (``delay`` s later: an extract frame), with the
+        clock's ``stamp_noise``."""
+        return self.t0_ns + int(round((self.times[i] - self.times[0] + 0.05 + delay + self.stamp_error[i]) * 1e9))
+
+    def speed_error(self, i: int) -> tuple[float, float]:
+        """(scale, offset m/s) of the speed recorded at capture ``i``."""
+        return self.speed_scale, float(self.speed_offset[i])
+
+    def measured_speed(self, i: int, speed: float) -> float:
+        """``speed`` (m/s, the true speed at capture ``i``) as the odometry records it."""
+        return float(speed * self.speed_scale + self.speed_offset[i])
 
     def pose(self, i: int) -> np.ndarray:
         return self.traj.T_world_from_vehicle(float(self.times[i]))
+
+
+NOISE_BOUNDS = {"speed_noise": ("--speed-noise", 5.0, "m/s"), "speed_bias": ("--speed-bias", 0.5, ""),
+                "stamp_noise": ("--stamp-noise", 0.02, "s")}
+"""Odometry noise options: (flag, largest σ, unit). 0.02 s is a fifth of KITTI's frame interval: more would
+reorder frames."""
+MAX_CARS = 20
+
+
+def odometry_bounds(opts: SynthOptions) -> None:
+    """UserError unless the moving cars and the odometry noise are within their bounds (finite, >= 0)."""
+    from ...limits import finite
+
+    if not 0 <= opts.cars <= MAX_CARS:
+        raise UserError(f"--cars must be 0..{MAX_CARS}, got {opts.cars}")
+    for name, (flag, top, unit) in NOISE_BOUNDS.items():
+        v = finite(getattr(opts, name), flag)
+        if not 0 <= v <= top:
+            raise UserError(f"{flag} must be in [0, {top:g}]{' ' + unit if unit else ''}, got {v:g}")
 
 
 def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None = None) -> dict:
@@ -332,6 +386,7 @@ def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None =
     for name in ("fps", "lidar_azimuth_step"):
         if getattr(opts, name) is not None:
             finite(getattr(opts, name), {"fps": "--fps", "lidar_azimuth_step": "--lidar-step"}[name])
+    odometry_bounds(opts)
     if opts.size is not None:
         size = check_side(opts.size, "--size")
     else:
@@ -352,8 +407,10 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
     """
     cam, preset = resolve_camera(opts.camera)
     layout = opts.layout or ("woodscape" if preset == "woodscape_fv" else "kitti")
-    if layout not in ("kitti", "woodscape", "woodscape_release"):
-        raise UserError(f"--layout must be kitti, woodscape or woodscape_release, got {layout!r}")
+    if layout not in ("kitti", "woodscape", "woodscape_release", "frames", "odometry"):
+        raise UserError(f"--layout must be frames, kitti, woodscape, woodscape_release or odometry, got {layout!r}")
+    if layout == "odometry" and preset not in ("kitti", "kitti_rect"):
+        raise UserError("--layout odometry renders KITTI's rectified cameras: use --camera kitti or kitti_rect")
     if not 1 <= opts.dates <= len(KITTI_DATES):
         raise UserError(f"--dates must be 1..{len(KITTI_DATES)}, got {opts.dates}")
     if opts.dates > 1 and (layout != "kitti" or preset != "kitti"):
@@ -371,7 +428,7 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
     out = Path(opts.out)
     if out.exists() and (not out.is_dir() or any(out.iterdir())) and not opts.overwrite:
         raise UserError("output exists and is not empty (choose another folder)", out)
-    setup = make_setup(opts, "woodscape" if layout == "woodscape_release" else layout)
+    setup = make_setup(opts, {"woodscape_release": "woodscape", "odometry": "kitti"}.get(layout, layout))
     import torch
 
     from .parallel import set_render_threads
@@ -384,7 +441,12 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
     try:
-        fn = {"kitti": _write_kitti, "woodscape": _write_woodscape, "woodscape_release": _write_release}[layout]
+        from . import odometry  # the KITTI odometry layout's rendering loop (data/synthetic/odometry.py)
+
+        fn = {"kitti": _write_kitti, "woodscape": _write_woodscape, "woodscape_release": _write_release,
+              "odometry": odometry.write}.get(layout)
+        if fn is None:  # the frames layout renders through its own module (data/layouts/frames.py)
+            from ..layouts.frames import write_synthetic as fn
         summary = fn(opts, setup, tmp, progress)
         if out.exists():
             shutil.rmtree(out) if out.is_dir() else out.unlink()
@@ -396,7 +458,8 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
         torch.set_num_threads(threads)
         set_render_threads(render_threads)
     summary.update(out=str(out), layout=layout, seed=opts.seed, fps=opts.fps, dynamic=opts.dynamic,
-                   threads=opts.threads)
+                   cars=opts.cars if opts.dynamic else 0, speed_noise=opts.speed_noise, speed_bias=opts.speed_bias,
+                   stamp_noise=opts.stamp_noise, threads=opts.threads)
     return summary
 
 
@@ -513,7 +576,7 @@ def _write_kitti_date(opts: SynthOptions, setup: Setup, out_writer, date: str, d
     N = opts.frames
     total = counter["total"]
     done = counter["done"]
-    split_of = split_sequences(opts.sequences)
+    split_of = split_sequences(opts.sequences, opts.test_sequences)
     lines: dict[str, list[str]] = {k: [] for k in split_of}
     scale = np.cos(LAT0 * np.pi / 180)
     mx0, my0 = KF.latlon_to_mercator(LAT0, LON0, scale)
@@ -547,7 +610,7 @@ def _write_kitti_date(opts: SynthOptions, setup: Setup, out_writer, date: str, d
                     dw.link_lidar(f, scans[i])
                 else:
                     scans[i] = dw.lidar(f, next(sweeps))
-                dw.oxts(f, oxts_values(state, i, scale, mx0, my0))
+                dw.oxts(f, oxts_values(state, i, scale, mx0, my0, seq.speed_error(i)))
         for kind, seqs in split_of.items():
             if s in seqs:
                 sides = ("l", "r") if (kind == "train" or multi) and "03" in rigs else ("l",)
@@ -575,7 +638,7 @@ def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> 
     N = opts.frames
     total = opts.sequences * (N + 1)
     done = 0
-    split_of = split_sequences(opts.sequences)
+    split_of = split_sequences(opts.sequences, opts.test_sequences)
     lines: dict[str, list[str]] = {k: [] for k in split_of}
     next_id = 0
     Tl = setup.raw.T_vehicle_from_lidar
@@ -589,7 +652,7 @@ def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> 
                                device=opts.device, threads=1) if i else None)
 
         for i, (frame, pts) in enumerate(ahead(shot, range(len(seq.k)))):  # side by side (parallel.ahead)
-            vehicle = (seq.ns(i) // 1000, float(seq.state["speed"][i] * 3.6))
+            vehicle = (seq.ns(i) // 1000, seq.measured_speed(i, float(seq.state["speed"][i])) * 3.6)
             if i == 0:
                 prev_rgb, prev_vehicle = frame.rgb, vehicle
                 done += 1
@@ -639,7 +702,7 @@ def _write_release(opts: SynthOptions, setup: Setup, root: Path, progress) -> di
     N, stride = opts.frames, RELEASE_ID_STRIDE
     total = opts.sequences * N * len(rigs) * 2
     done = 0
-    split_of = split_sequences(opts.sequences)
+    split_of = split_sequences(opts.sequences, opts.test_sequences)
     lines: dict[str, list[str]] = {k: [] for k in split_of}
     next_id = 0
     for s in range(opts.sequences):
@@ -659,7 +722,8 @@ def _write_release(opts: SynthOptions, setup: Setup, root: Path, progress) -> di
                         out_writer.previous(name, frame.rgb)
                     else:
                         out_writer.image(name, frame.rgb)
-                    out_writer.vehicle(name, previous, seq.ns(j) // 1000, float(seq.state["speed"][j] * 3.6))
+                    out_writer.vehicle(name, previous, seq.ns(j) // 1000,
+                                       seq.measured_speed(j, float(seq.state["speed"][j])) * 3.6)
                     done += 1
                     if progress:
                         progress(done, total)
