@@ -38,13 +38,18 @@ def sha256_text(text: str) -> str:
 
 
 def save(lut: Lut, path: str | Path) -> Path:
-    """Write ``lut`` to ``path`` atomically (creating the folder); returns the path."""
+    """Write ``lut`` to ``path`` atomically (creating the folder); returns the path. The HDF5 file is
+    built in memory and written in one piece, so a full disk or a file-size limit is one OSError naming
+    ``path`` (HDF5 writing to disk reports it from its destructors, or crashes)."""
+    import io
+
     import h5py
 
     path = Path(path)
     calib_text = lut.calibration.to_yaml()
+    buf = io.BytesIO()
     with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
+        with h5py.File(buf, "w") as f:
             f.attrs["format"] = FORMAT
             f.attrs["model"] = lut.camera.model
             f.attrs["calibration"] = calib_text
@@ -56,6 +61,7 @@ def save(lut: Lut, path: str | Path) -> Path:
                 f.attrs["crop"] = np.array(lut.crop, dtype=np.int64)
             for s in range(lut.num_scales):
                 _write_scale(f, s, lut)
+        tmp.write_bytes(buf.getbuffer())
     return path
 
 

@@ -26,6 +26,7 @@ files, ``format`` = "urdn-checkpoint/1", are read too when they are plain data):
 
 from __future__ import annotations
 
+import io
 import math
 import pickle
 import random
@@ -55,15 +56,36 @@ _KNOWN = {"format", "schema_version", "config", "camera", "camera_sha256", "size
           "scheduler", "rng"}
 
 
+def python_object(e: BaseException) -> str | None:
+    """The name of the Python object (``posix.system``, ``argparse.Namespace``) that torch's weights-only
+    reader refused in ``e``, in either of torch 2.x's wordings; None when ``e`` is no such refusal."""
+    text = str(e)
+    m = (re.search(r"Unsupported global: GLOBAL ([\w.]+)", text)
+         or re.search(r"unsupported GLOBAL ([\w.]+) whose module [\w.]+ is blocked", text))
+    return m.group(1) if m else None
+
+
+def load_problem(e: BaseException) -> str:
+    """One line for a failed ``torch.load(weights_only=True)``: the refused Python object (never torch's
+    advice to load the file unsafely), the pickle operand, or the error's first sentence."""
+    obj = python_object(e)
+    if obj is not None:
+        return f"refused: it holds a Python object ({obj}), not weights"
+    return _first_line(e)
+
+
 def _first_line(e: BaseException) -> str:
     text = str(e)
-    m = re.search(r"Unsupported global: GLOBAL ([\w.]+)", text)
-    if m:
-        return f"it holds a Python object ({m.group(1)}), not plain data"
+    obj = python_object(e)
+    if obj is not None:
+        return f"it holds a Python object ({obj}), not weights"
     m = re.search(r"Unsupported operand (\d+)", text)
     if m:
         return f"unsupported pickle operand {m.group(1)}"
-    line = next((ln.strip() for ln in text.splitlines() if ln.strip()), "")
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    if lines and lines[0].startswith("Weights only load failed"):  # torch's advice to load unsafely: not passed on
+        lines = [ln for ln in lines[1:] if "weights_only" not in ln and not ln.startswith("Check the documentation")]
+    line = lines[0] if lines else ""
     line = line.split(". ")[0].rstrip(".")  # the first sentence: torch's hints run on for lines
     return line[:200] or type(e).__name__
 
@@ -212,8 +234,10 @@ class Checkpoint:
         """Write atomically (a temporary name beside ``path``, renamed on success)."""
         d = to_plain(self.to_dict())
         check_plain(d)
+        buf = io.BytesIO()  # in memory, then one write: torch's own file writer fails with a RuntimeError
+        torch.save(d, buf)  # (or aborts) on a full disk or a file-size limit, naming neither
         with atomic_path(path, suffix=".pt") as tmp:
-            torch.save(d, tmp)
+            tmp.write_bytes(buf.getbuffer())
         return Path(path)
 
     @classmethod
@@ -251,6 +275,11 @@ class Checkpoint:
         for name, sd in models.items():
             if not isinstance(sd, dict) or not all(isinstance(v, torch.Tensor) for v in sd.values()):
                 raise bad(f"models.{name} is not a state dict (name -> tensor)")
+        for name, sd in models.items():
+            key = non_finite(sd)
+            if key is not None:
+                raise UserError(f"refused: the {name} weights hold NaN or infinity ({key}); a diverged or "
+                                "corrupt run predicts nothing but NaN", where)
         size = d["size"]
         if (not isinstance(size, list | tuple) or len(size) != 2
                 or not all(isinstance(x, int) and not isinstance(x, bool) for x in size)):
@@ -305,6 +334,14 @@ class Checkpoint:
                    extra={k: v for k, v in d.items() if k not in _KNOWN}, **ints)
 
 
+def non_finite(state: Mapping[str, torch.Tensor]) -> str | None:
+    """The first name in a state dict whose floating-point tensor holds NaN or infinity (None: all finite)."""
+    for k, v in state.items():
+        if v.is_floating_point() and v.numel() and not bool(torch.isfinite(v).all()):
+            return k
+    return None
+
+
 def load_weights(module: torch.nn.Module, state: dict, what: str, path: Path | None) -> None:
     """``module.load_state_dict(state)``; UserError with a short summary of what does not fit."""
     result = module.load_state_dict(state, strict=False) if _shapes_fit(module, state, what, path) else None
@@ -355,7 +392,7 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
             warnings.simplefilter("ignore")
             d = torch.load(path, map_location=device, weights_only=True)
     except pickle.UnpicklingError as e:
-        if "Unsupported global" not in str(e):
+        if python_object(e) is None:
             raise UserError(f"cannot read checkpoint (not a torch file): {_first_line(e)}", path) from None
         raise UserError(f"refused: {_first_line(e)}; a urdn checkpoint holds only tensors, numbers, "
                         "strings, lists and dicts", path) from None

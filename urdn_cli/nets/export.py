@@ -15,6 +15,7 @@ entry ``urdn`` (plus ``size``, ``output`` and ``camera_model`` for a quick look)
 
 from __future__ import annotations
 
+import io
 import json
 import warnings
 from pathlib import Path
@@ -97,7 +98,9 @@ def export(ckpt, fmt: str, out: str | Path, batch: int = 1) -> dict:
         if fmt == "torchscript":
             with torch.no_grad():
                 traced = torch.jit.trace(head, example, check_trace=False)
-            torch.jit.save(traced, str(tmp), _extra_files={"urdn.json": json.dumps(meta)})
+            buf = io.BytesIO()  # in memory, then one write: torch's own file writer aborts on a full disk
+            torch.jit.save(traced, buf, _extra_files={"urdn.json": json.dumps(meta)})
+            tmp.write_bytes(buf.getbuffer())
         else:
             _export_onnx(head, example, tmp, meta)
     return meta
