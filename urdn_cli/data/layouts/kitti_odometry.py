@@ -1,0 +1,334 @@
+"""The KITTI odometry layout (the odometry benchmark's download, Monodepth2's ``odom`` split): every path it
+holds, how it is read and how it is written.
+
+Split lines are Monodepth2's ``<sequence> <frame> <side>`` (``9 0 l``: the sequence as a plain integer,
+side ``l``/``2`` = ``image_2``, ``r``/``3`` = ``image_3``). This is the one module that knows where the
+odometry benchmark keeps its files (``data_odometry_color``, ``_calib`` and ``_poses`` unpacked into one
+root, as their zips do)::
+
+    sequences/NN/image_2/%06d.png, image_3/%06d.png      rectified colour frames (or .jpg copies)
+    sequences/NN/calib.txt                               P0..P3 (3×4 rectified projections), Tr (velo→cam0)
+    sequences/NN/times.txt                               one timestamp a frame, seconds from the start
+    sequences/NN/dense_depth/image_X/%06d.npy            (urdn synth's extra: z-depth, metres)
+    poses/NN.txt                                         ground truth, sequences 00-10: the 3×4
+                                                         camera-0-to-world pose of each frame (row-major)
+
+The frames are rectified: the camera of ``image_2`` is the pinhole of ``P2`` (``rectilinear``, its size
+the images'); ``raw`` is unused (the benchmark ships no distorted frames). Camera 2 sits at
+``X_2 = X_0 + K⁻¹·P2[:, 3]`` of camera 0, whose motion the poses are (``T_cam_from_cam0``). Where a
+sequence has its poses, a sample's displacements are the camera-0 path lengths between its frames (the
+poses come from KITTI's GPS/INS, as the raw drives' OXTS do); without them, no odometry (NaN).
+
+Reading: ``detect``, ``frame_paths``, ``samples``, ``calibration_key``, ``read_calib``, ``camera``,
+``read_times``, ``read_poses``, ``sequence_frames``. Writing: ``Writer`` (a sequence's calibration,
+times, frames; the poses; Monodepth2's ``splits/odom`` files), used by ``urdn synth --layout odometry``.
+"""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from ...cameras import Camera
+from ...errors import UserError
+from ..dataset import Sample, _missing, _raise_missing, image_file
+from ..paths import FramePaths, _opt
+from ..splits import SplitLine
+from . import _io
+
+NAME = "odometry"
+WRITER = "odometry"
+
+SEQUENCES = "sequences"
+POSES = "poses"
+CALIB = "calib.txt"
+TIMES = "times.txt"
+SPLIT = "odom"
+#: side letter -> camera ("2" image_2 left, "3" image_3 right)
+SIDES = {"l": "2", "r": "3", "2": "2", "3": "3"}
+
+
+# ---------------------------------------------------------------- paths
+def sequence_dir(root: Path, seq: int) -> Path:
+    """``sequences/NN``."""
+    return Path(root) / SEQUENCES / f"{int(seq):02d}"
+
+
+def image_path(root: Path, seq: int, cam: str, frame: int) -> Path:
+    """``sequences/NN/image_X/%06d.png`` (``cam`` "2" or "3")."""
+    return sequence_dir(root, seq) / f"image_{cam}" / f"{int(frame):06d}.png"
+
+
+def dense_path(root: Path, seq: int, cam: str, frame: int) -> Path:
+    """``sequences/NN/dense_depth/image_X/%06d.npy`` (urdn synth's dense z-depth)."""
+    return sequence_dir(root, seq) / "dense_depth" / f"image_{cam}" / f"{int(frame):06d}.npy"
+
+
+def calib_path(root: Path, seq: int) -> Path:
+    return sequence_dir(root, seq) / CALIB
+
+
+def times_path(root: Path, seq: int) -> Path:
+    return sequence_dir(root, seq) / TIMES
+
+
+def poses_path(root: Path, seq: int) -> Path:
+    """``poses/NN.txt`` (beside ``sequences/``)."""
+    return Path(root) / POSES / f"{int(seq):02d}.txt"
+
+
+def split_line(seq: int, frame: int, side: str = "l") -> str:
+    """Monodepth2's odom split line: ``9 0 l``."""
+    return f"{int(seq)} {int(frame)} {side}"
+
+
+def test_split_path(root: Path, seq: int) -> Path:
+    """``splits/odom/test_files_NN.txt`` (Monodepth2's name for a sequence's pose test lines)."""
+    return Path(root) / "splits" / SPLIT / f"test_files_{int(seq):02d}.txt"
+
+
+def sequence_of(line: SplitLine) -> int:
+    """The sequence number of a split line (its first field). UserError when it is not an integer."""
+    if not line.folder.isdigit():
+        raise UserError(f"KITTI odometry split lines start with a sequence number, got {line.folder!r}")
+    return int(line.folder)
+
+
+def camera_of(side: str) -> str:
+    """"2" or "3" for a side letter (l/2, r/3)."""
+    if side not in SIDES:
+        raise UserError(f"side must be l, r, 2 or 3, got {side!r}")
+    return SIDES[side]
+
+
+# ---------------------------------------------------------------- reading
+def detect(root: Path) -> bool:
+    """``sequences/NN/calib.txt`` is there."""
+    seqs = Path(root) / SEQUENCES
+    return seqs.is_dir() and any((d / CALIB).is_file() for d in seqs.iterdir() if d.is_dir())
+
+
+def read_calib(path: Path) -> dict[str, np.ndarray]:
+    """``calib.txt`` -> {"P0".."P3": (3, 4), "Tr": (3, 4) when present}. UserError naming the file."""
+    from ...calib.kitti import parse
+
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise UserError("calibration not found", path) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise UserError(f"cannot read calibration: {e.__class__.__name__}", path) from None
+    raw = parse(text, path)
+    out = {}
+    for key in ("P0", "P1", "P2", "P3", "Tr"):
+        if key not in raw:
+            if key == "Tr":
+                continue
+            raise UserError(f"no {key} (KITTI odometry calib.txt holds P0..P3)", path)
+        try:
+            vals = np.array([float(v) for v in raw[key].split()], dtype=np.float64)
+        except ValueError:
+            raise UserError(f"{key}: not numbers", path) from None
+        if vals.size != 12 or not np.isfinite(vals).all():
+            raise UserError(f"{key}: expected 12 finite numbers, got {vals.size}", path)
+        out[key] = vals.reshape(3, 4)
+    return out
+
+
+def T_cam_from_cam0(P: np.ndarray) -> np.ndarray:
+    """The rectified camera of projection ``P`` (3, 4) from camera 0: ``X = X_0 + K⁻¹·P[:, 3]`` (4, 4)."""
+    T = np.eye(4)
+    T[:3, 3] = np.linalg.solve(np.asarray(P, dtype=np.float64)[:, :3], np.asarray(P, dtype=np.float64)[:, 3])
+    return T
+
+
+def image_size(path: Path) -> tuple[int, int]:
+    """(W, H) of a PNG from its header, of another image by decoding it. UserError when unreadable."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            head = f.read(24)
+    except OSError:
+        raise UserError("image not found", path) from None
+    if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR":
+        return struct.unpack(">II", head[16:24])
+    import cv2
+
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise UserError("cannot decode image", path)
+    return img.shape[1], img.shape[0]
+
+
+def camera(root: Path, seq: int, cam: str = "2") -> Camera:
+    """The rectified pinhole of ``image_<cam>`` (``P<cam>``), at the size of the sequence's first frame."""
+    P = read_calib(calib_path(root, seq))[f"P{cam}"]
+    W, H = image_size(image_file(image_path(root, seq, cam, 0)))
+    return Camera("rectilinear", dict(fx=float(P[0, 0]), fy=float(P[1, 1]), cx=float(P[0, 2]), cy=float(P[1, 2])),
+                  int(W), int(H), name=f"kitti_odometry_{int(seq):02d}_{cam}")
+
+
+def read_times(path: Path) -> np.ndarray:
+    """``times.txt`` -> seconds ``(N,)``. UserError naming the file and line."""
+    path = Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except FileNotFoundError:
+        raise UserError("timestamps not found", path) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise UserError(f"cannot read timestamps: {e.__class__.__name__}", path) from None
+    out = []
+    for n, s in enumerate(lines, 1):
+        if not s.strip():
+            continue
+        try:
+            out.append(float(s))
+        except ValueError:
+            raise UserError(f"line {n}: not a number of seconds", path) from None
+    return np.array(out, dtype=np.float64)
+
+
+def read_poses(path: Path) -> np.ndarray:
+    """``poses/NN.txt`` -> camera-0-to-world ``(N, 4, 4)`` (``evaluate.odometry.read_trajectory``, KITTI form)."""
+    from ...evaluate.odometry import read_trajectory
+
+    if not Path(path).is_file():
+        raise UserError("ground-truth poses not found (KITTI ships them for sequences 00-10)", path)
+    P, stamps = read_trajectory(path)
+    if stamps is not None:
+        raise UserError("expected KITTI's 12 numbers a line, got a TUM trajectory", path)
+    return P
+
+
+def sequence_frames(root: Path, seq: int, cam: str = "2") -> int:
+    """How many frames ``image_<cam>`` of the sequence holds (``%06d`` names from 0 without a gap)."""
+    n = 0
+    while image_file(image_path(root, seq, cam, n)).is_file():
+        n += 1
+    return n
+
+
+def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
+    """The files of one line (``raw`` unused: the frames are rectified)."""
+    seq, cam = sequence_of(line), camera_of(line.side)
+    return FramePaths(image=image_file(image_path(root, seq, cam, line.frame)), velodyne=None,
+                      dense_depth=_opt(dense_path(root, seq, cam, line.frame)), dense_distance=None,
+                      improved_gt=None, calib_dir=calib_path(root, seq), camera_id=f"0{cam}")
+
+
+def calibration_file(fp: FramePaths) -> Path:
+    """The sequence's ``calib.txt`` (its ``P2``/``P3``; ``camera`` builds the Camera)."""
+    return Path(fp.calib_dir)
+
+
+def calibration_key(line: SplitLine, fp: FramePaths) -> str:
+    """``<NN>/image_<X>``: each sequence and camera is its own calibration."""
+    return f"{sequence_of(line):02d}/image_{camera_of(line.side)}"
+
+
+def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_speed: float, crops=None):
+    """Samples of odom split lines (frames t−1, t, t+1 of ``image_2``/``image_3``); every file checked up
+    front: calibration, timestamps, the three images. Displacements from ``poses/NN.txt`` where the
+    sequence has it (else NaN). ``raw``, ``crops``: unused. Returns (samples, cameras by key
+    ``<NN>/<cam>/rect``, all have odometry)."""
+    root = Path(root)
+    missing: list[tuple[str, str, str]] = []
+    prelim = []
+    for ln in lines:
+        seq, cam = sequence_of(ln), camera_of(ln.side)
+        need = [(calib_path(root, seq), "calibration"), (times_path(root, seq), "timestamps")]
+        need += [(image_file(image_path(root, seq, cam, f)), "image") for f in (ln.frame - 1, ln.frame, ln.frame + 1)]
+        bad = [(str(p), what, str_line(ln)) for p, what in need if _missing([p])]
+        missing += bad
+        if not bad:
+            prelim.append((ln, seq, cam))
+    _raise_missing(missing)
+    poses: dict[int, np.ndarray | None] = {}
+    times: dict[int, np.ndarray] = {}
+    cams: dict[str, Camera] = {}
+    out, all_odometry = [], True
+    for ln, seq, cam in prelim:
+        if seq not in poses:
+            p = poses_path(root, seq)
+            poses[seq] = read_poses(p) if p.is_file() else None
+            times[seq] = read_times(times_path(root, seq))
+        P, ts = poses[seq], times[seq]
+        if P is not None and ln.frame + 1 < len(P) and ln.frame + 1 < len(ts):
+            t = P[ln.frame - 1:ln.frame + 2, :3, 3]
+            disp = np.linalg.norm(np.diff(t, axis=0), axis=1).astype(np.float32)
+            dt = float(ts[ln.frame + 1] - ts[ln.frame - 1])
+            speed = float(disp.sum() / dt) if dt > 0 else 0.0
+            if train and speed < min_speed:
+                continue
+        else:
+            disp, all_odometry = np.full(2, np.nan, dtype=np.float32), False
+        key = f"{seq:02d}/{cam}/rect"
+        if key not in cams:
+            cams[key] = camera(root, seq, cam)
+        out.append(Sample(ln, tuple(image_file(image_path(root, seq, cam, f))
+                                    for f in (ln.frame - 1, ln.frame, ln.frame + 1)), disp, None, key))
+    return out, cams, all_odometry
+
+
+def str_line(line: SplitLine) -> str:
+    """The line as Monodepth2 writes it (``9 12 l``)."""
+    return f"{line.folder} {line.frame} {line.side}"
+
+
+# ---------------------------------------------------------------- writing
+def calib_text(P: dict[str, np.ndarray], Tr: np.ndarray | None = None) -> str:
+    """``calib.txt`` as the benchmark writes it: ``P0:`` .. ``P3:`` (and ``Tr:``), 12 numbers each, ``%.12e``."""
+    keys = ["P0", "P1", "P2", "P3"] + (["Tr"] if Tr is not None else [])
+    mats = {**P, **({"Tr": Tr} if Tr is not None else {})}
+    return "".join(f"{k}: " + " ".join(f"{v:.12e}" for v in np.asarray(mats[k], dtype=np.float64).reshape(-1)[:12])
+                   + "\n" for k in keys)
+
+
+def times_text(seconds) -> str:
+    """``times.txt``: one ``%e`` number of seconds a line."""
+    return "".join(f"{float(t):e}\n" for t in seconds)
+
+
+class Writer:
+    """Writes a KITTI odometry tree under ``root``: ``sequence`` (its calibration, times and image folders),
+    ``frame``, ``poses`` and ``splits``."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+
+    def sequence(self, seq: int, calib: str, seconds, cams=("2",)) -> Path:
+        """Make ``sequences/NN`` with ``calib.txt`` (``calib_text``), ``times.txt`` and ``image_X/`` (and
+        ``dense_depth/image_X/``) for each camera of ``cams``."""
+        d = sequence_dir(self.root, seq)
+        for c in cams:
+            image_path(self.root, seq, c, 0).parent.mkdir(parents=True)
+            dense_path(self.root, seq, c, 0).parent.mkdir(parents=True)
+        (d / CALIB).write_text(calib)
+        (d / TIMES).write_text(times_text(seconds))
+        return d
+
+    def frame(self, seq: int, cam: str, frame: int, rgb: np.ndarray, depth: np.ndarray | None = None) -> None:
+        """Frame ``frame`` of ``image_<cam>``: RGB float (H, W, 3) in [0, 1]; its dense z-depth (H, W) metres."""
+        _io.write_png(image_path(self.root, seq, cam, frame), rgb)
+        if depth is not None:
+            np.save(dense_path(self.root, seq, cam, frame), np.asarray(depth, dtype=np.float32))
+
+    def poses(self, seq: int, poses: np.ndarray) -> None:
+        """``poses/NN.txt``: camera-0-to-world ``(N, 4, 4)`` (``evaluate.odometry.kitti_poses_text``)."""
+        from ...evaluate.odometry import kitti_poses_text
+
+        p = poses_path(self.root, seq)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(kitti_poses_text(poses))
+
+    def splits(self, lines: dict[str, list[str]], tests: dict[int, list[str]] | None = None) -> None:
+        """``splits/odom/<kind>_files.txt`` of every kind in ``lines``, and Monodepth2's
+        ``test_files_NN.txt`` of each sequence in ``tests`` (``split_line`` texts)."""
+        _io.write_splits(self.root, lines, SPLIT)
+        for seq, ls in (tests or {}).items():
+            p = test_split_path(self.root, seq)
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text("".join(x + "\n" for x in ls))
