@@ -71,6 +71,20 @@ def test_odometry_noise_changes_the_records_only(tmp_path):
         assert (b / rel).read_bytes() == (c / rel).read_bytes()
 
 
+def test_focal_spread_scales_the_later_dates_focal_lengths():
+    from urdn_cli.data.synthetic import presets as P
+    from urdn_cli.data.synthetic.writer import make_setup, perturbed_cameras
+
+    cams = make_setup(SynthOptions(out=None, camera="kitti"), "kitti").kitti_cams
+    fx = cams["02"]["K"][0]
+    for spread in (0.03, 0.15):
+        ratios = [perturbed_cameras(cams, np.random.default_rng(k), focal=spread)["02"]["K"][0] / fx
+                  for k in range(200)]
+        assert max(np.abs(np.array(ratios) - 1)) <= spread + 1e-6
+        assert max(np.abs(np.array(ratios) - 1)) > 0.9 * spread  # the range is used, not a fraction of it
+    assert P.kitti_raw_camera().params["fx"] > 0
+
+
 def test_test_sequences_hold_out_whole_drives():
     assert split_sequences(8, 3) == {"train": [0, 1, 2, 3], "val": [4], "test": [5, 6, 7]}
     assert split_sequences(5) == {"train": [0, 1, 2], "val": [3], "test": [4]}  # the default 20 %
@@ -86,6 +100,7 @@ def test_test_sequences_hold_out_whole_drives():
     (["--speed-bias", "0.9"], "--speed-bias must be in [0, 0.5]"),
     (["--stamp-noise", "-0.001"], "--stamp-noise must be in [0, 0.02] s"),
     (["--sequences", "3", "--test-sequences", "2"], "--test-sequences must be 1..1 with 3 sequences"),
+    (["--dates", "2", "--focal-spread", "0.5"], "--focal-spread must be in [0, 0.3], got 0.5"),
 ])
 def test_bad_world_options_are_one_line(tmp_path, args, needle):
     r = CliRunner().invoke(app, ["synth", str(tmp_path / "out"), "--frames", "3", "--size", "48x16", *args])

@@ -1,8 +1,8 @@
 """`urdn synth [OUT]`: write a synthetic driving dataset in the KITTI raw or WoodScape layout.
 
 Defaults: flags, then ``urdn.toml`` (``[synth]`` table: camera, layout, size, sequences, frames, seed,
-fps, dynamic, cars, speed_noise, speed_bias, stamp_noise, test_sequences, stereo, dates, lidar_step; OUT
-defaults to ``[workspace].data``), then the built-ins below.
+fps, dynamic, cars, speed_noise, speed_bias, stamp_noise, test_sequences, stereo, dates, focal_spread,
+lidar_step; OUT defaults to ``[workspace].data``), then the built-ins below.
 
 The built-in size is ``half``: the camera's lens at half its native width and height (KITTI 696×256,
 WoodScape FV 640×483), so that a first dataset renders in about a minute; ``--size native`` renders
@@ -22,7 +22,7 @@ from .common import console, handle_errors, parse_size, print_json
 
 BUILTIN = {"camera": "kitti", "layout": None, "size": "half", "sequences": 3, "frames": 20, "seed": 0,
            "fps": None, "dynamic": False, "cars": 1, "speed_noise": 0.0, "speed_bias": 0.0, "stamp_noise": 0.0,
-           "test_sequences": None, "stereo": False, "dates": 1, "lidar_step": 0.09,
+           "test_sequences": None, "stereo": False, "dates": 1, "focal_spread": 0.03, "lidar_step": 0.09,
            "video": False}
 
 
@@ -65,6 +65,9 @@ def synth(
     dates: int = typer.Option(None, "--dates",
                               help="KITTI layout, kitti camera: recording dates 1..5, each with its own (perturbed) "
                                    "calibration per camera, and Monodepth2's eigen_zhou split. (default: 1)"),
+    focal_spread: float = typer.Option(None, "--focal-spread",
+                                       help="With --dates: each later date's focal length × 1 ± this, at most 0.3. "
+                                            "(default: 0.03)"),
     lidar_step: float = typer.Option(None, "--lidar-step",
                                      help="LiDAR azimuth step in degrees (thin it for small tests). (default: 0.09)"),
     video: bool = typer.Option(None, "--video/--images",
@@ -80,7 +83,7 @@ def synth(
     _synth(out, dict(camera=camera, layout=layout, size=size, sequences=sequences, frames=frames, seed=seed,
                      fps=fps, dynamic=dynamic, cars=cars, speed_noise=speed_noise, speed_bias=speed_bias,
                      stamp_noise=stamp_noise, test_sequences=test_sequences, stereo=stereo, dates=dates,
-                     lidar_step=lidar_step, video=video), threads, as_json)
+                     focal_spread=focal_spread, lidar_step=lidar_step, video=video), threads, as_json)
 
 
 def _resolve(given: dict, out: Path | None) -> tuple[Path, dict]:
@@ -120,7 +123,8 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
                         cars=int(o["cars"]), speed_noise=float(o["speed_noise"]), speed_bias=float(o["speed_bias"]),
                         stamp_noise=float(o["stamp_noise"]),
                         test_sequences=None if o["test_sequences"] is None else int(o["test_sequences"]),
-                        stereo=bool(o["stereo"]), dates=int(o["dates"]), lidar_azimuth_step=step, threads=threads,
+                        stereo=bool(o["stereo"]), dates=int(o["dates"]), focal_spread=float(o["focal_spread"]),
+                        lidar_azimuth_step=step, threads=threads,
                         extra={"video": bool(o["video"])})
     if opts.extra["video"] and opts.layout != "frames":
         raise UserError("--video writes the frames layout's recording as a video: add --layout frames")

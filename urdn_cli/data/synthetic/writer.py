@@ -93,6 +93,7 @@ class SynthOptions:
     test_sequences: int | None = None  # whole sequences in the test split (default: split_sequences's 20 %)
     stereo: bool = False  # kitti layout: also camera 03 (image_03) and "r" training lines
     dates: int = 1  # kitti layout: recording dates, each with its own calibration (1..5)
+    focal_spread: float = 0.03  # dates after the first: focal length × 1 ± this (perturbed_cameras)
     lidar_azimuth_step: float = 0.09
     antialias: str = "quincunx"
     overwrite: bool = False
@@ -367,6 +368,8 @@ def odometry_bounds(opts: SynthOptions) -> None:
     """UserError unless the moving cars and the odometry noise are within their bounds (finite, >= 0)."""
     from ...limits import finite
 
+    if not 0 <= finite(opts.focal_spread, "--focal-spread") <= 0.3:
+        raise UserError(f"--focal-spread must be in [0, 0.3], got {opts.focal_spread:g}")
     if not 0 <= opts.cars <= MAX_CARS:
         raise UserError(f"--cars must be 0..{MAX_CARS}, got {opts.cars}")
     for name, (flag, top, unit) in NOISE_BOUNDS.items():
@@ -408,7 +411,7 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
     cam, preset = resolve_camera(opts.camera)
     layout = opts.layout or ("woodscape" if preset == "woodscape_fv" else "kitti")
     if layout not in ("kitti", "woodscape", "woodscape_release", "frames", "odometry"):
-        raise UserError(f"--layout must be frames, kitti, woodscape, woodscape_release or odometry, got {layout!r}")
+        raise UserError(f"--layout must be kitti, woodscape, woodscape_release or odometry (or frames), got {layout!r}")
     if layout == "odometry" and preset not in ("kitti", "kitti_rect"):
         raise UserError("--layout odometry renders KITTI's rectified cameras: use --camera kitti or kitti_rect")
     if not 1 <= opts.dates <= len(KITTI_DATES):
@@ -537,7 +540,7 @@ def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict
         su = setup
         if d > 0:
             rng = np.random.default_rng(np.random.SeedSequence([opts.seed, d, 2011]))
-            su = date_setup(setup, perturbed_cameras(setup.kitti_cams, rng))
+            su = date_setup(setup, perturbed_cameras(setup.kitti_cams, rng, focal=opts.focal_spread))
         res = _write_kitti_date(opts, su, out_writer, date, d, progress, counter, multi)
         drives += res["drives"]
         cameras[date] = {cid: r.camera.to_dict() for cid, r in (("02", su.raw), *((("03", su.right[0]),)
