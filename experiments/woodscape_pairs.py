@@ -8,8 +8,10 @@ reconstructing t, the backward sequence is t reconstructing t−1, and consisten
 frames' depths. One synthetic release (``urdn synth --layout woodscape_release``: four cameras), three
 ``tiny`` runs per seed with the same steps: everything on; no backward sequence; neither backward
 sequence nor consistency. Each is evaluated on the held-out sequence (distance, 40 m cap), per
-camera and in total, against the best constant. The reading (``reading``) counts a difference only
-where it exceeds the seed spread (``experiments/reading.py``). Finished runs are reused.
+camera and in total, against the best constant. The reading (``reading``) comes from the paired
+bootstrap of the per-frame abs rel (``experiments/stats.py``, ``experiments/reading.py``): each variant
+against the best constant on the same frames, then against everything on; with no variant below the
+constant it is inconclusive. Finished runs are reused.
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
-from reading import difference  # noqa: E402
+import reading as R  # noqa: E402
+import stats as S  # noqa: E402
 
 from urdn_cli.fsutil import write_text_atomic  # noqa: E402
 
@@ -40,36 +43,28 @@ def log(msg: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
 
 
-def reading(alls: dict[str, list[float]], constant: float) -> list[str]:
-    """The choice, from each variant's per-seed overall abs rel (``alls``: variant → one value per seed,
-    seeds in the same order) and the best constant's: a variant is preferred to everything-on only
-    where its mean is lower by more than the seed spread."""
-    base = alls[FULL]
-    lines = []
-    learned = [n for n, v in alls.items() if max(v) < constant]
-    lines.append(f"- Best constant: {constant:.3f}. Runs that beat it with every seed: "
-                 + (", ".join(learned) if learned else "none") + ".")
-    preferred = []
-    for name, vals in alls.items():
-        if name == FULL:
-            continue
-        d = difference(base, vals)
-        spread = "one seed, no spread" if d.spread is None else f"seed spread {d.spread:.3f}"
-        if d.exceeds and d.diff < 0:
-            verdict = "better than everything on, beyond the seed spread"
-            preferred.append(name)
-        elif d.exceeds:
-            verdict = "worse than everything on, beyond the seed spread"
-        else:
-            verdict = "within the seed spread of everything on"
-        lines.append(f"- {name}: {d.other:.3f} against {d.base:.3f} ({d.diff:+.3f}; {spread}): {verdict}.")
-    if preferred:
-        lines.append(f"- Choice: {preferred[0]} measured better; urdn's default for pairs should follow it.")
-    else:
-        lines.append("- Choice: no variant beats everything on beyond the seed spread, so urdn keeps the "
-                     "paper's components on for pairs (backward sequence = t reconstructing t−1, "
-                     "consistency between t and t−1).")
-    return lines
+def frames(per_image: list[dict]) -> dict:
+    """The per-frame part of one run's evaluation that the reading needs: abs rel, the best constant's
+    abs rel and the sequence of every test frame (``evaluate(..., details=True)``)."""
+    return {"abs_rel": [r["abs_rel"] for r in per_image], "constant": [r["constant_abs_rel"] for r in per_image],
+            "sequence": [r["sequence"] for r in per_image]}
+
+
+def reading(per_frame: dict[str, dict[int, dict]], n_boot: int = 4000) -> list[str]:
+    """The reading from each variant's per-frame results (``per_frame``: variant → seed → ``frames(...)``):
+    every variant against the best constant on the same frames, then against everything on (pairs
+    matched by seed); inconclusive when no variant learned (``reading.woodscape``)."""
+    def run(name: str, seed: int) -> S.Run:
+        f = per_frame[name][seed]
+        return S.Run(f["abs_rel"], f["sequence"], seed)
+
+    constant = {name: S.paired_difference([S.Pair(f["constant"], f["abs_rel"], f["sequence"], seed)
+                                           for seed, f in sorted(by_seed.items())], n_boot)
+                for name, by_seed in per_frame.items()}
+    full = [run(FULL, s) for s in sorted(per_frame[FULL])]
+    versus = {name: S.paired_difference(S.pair_runs(full, [run(name, s) for s in sorted(by_seed)]), n_boot)
+              for name, by_seed in per_frame.items() if name != FULL}
+    return R.woodscape(constant, versus, FULL)
 
 
 FULL = "backward + consistency"
@@ -100,6 +95,7 @@ def main() -> None:
         synthesize(SynthOptions(out=data, camera="woodscape_fv", layout="woodscape_release", size=SIZE,
                                 sequences=4, frames=8, seed=0, lidar_azimuth_step=0.5))
     results: dict[str, dict[int, dict]] = {}
+    per_frame: dict[str, dict[int, dict]] = {}
     cpu: dict[str, float] = {}
     for seed in seeds:
         for name, sets in VARIANTS.items():
@@ -122,11 +118,14 @@ def main() -> None:
             took = spent.read_text().split()
             resumed = " (resumed; since the resume)" if took[1:] == ["resumed"] else ""
             cpu[f"{name} s{seed}{resumed}"] = float(took[0])
-            rep = evaluate(data, split="eigen", checkpoint=run / "checkpoints" / "last.pt", details=True).report
+            ev = evaluate(data, split="eigen", checkpoint=run / "checkpoints" / "last.pt", details=True)
+            rep = ev.report
             results.setdefault(name, {})[seed] = rep
+            per_frame.setdefault(name, {})[seed] = frames(ev.per_image)
             log(f"{name} seed {seed}: abs_rel {rep['metrics']['abs_rel']:.3f} "
                 f"(best constant {rep['best_constant']['abs_rel']:.3f})")
-    write_text_atomic(a.out / "results.json", json.dumps({"results": results, "cpu_seconds": cpu},
+    write_text_atomic(a.out / "results.json", json.dumps({"results": results, "per_frame": per_frame,
+                                                          "cpu_seconds": cpu},
                                                          indent=2, default=str) + "\n")
     first = next(iter(results.values()))[seeds[0]]
     cams = list(first["by_calibration"])
@@ -154,9 +153,10 @@ def main() -> None:
         "",
         *rows,
         "",
-        "Reading (a difference counts only where it exceeds the seed spread):",
+        "Reading (paired bootstrap of the per-frame abs rel, blocks by sequence, seeds resampled: "
+        "`experiments/stats.py`; a difference counts only where its 95 % interval excludes zero):",
         "",
-        *reading(alls, constant),
+        *reading(per_frame),
         "",
         f"CPU time of the runs: {sum(cpu.values()) / 60:.0f} min of one core ("
         + ", ".join(f"{k} {v:.0f} s" for k, v in cpu.items()) + ").",

@@ -1,5 +1,5 @@
-"""experiments/woodscape_pairs.py's reading: the two-frame choice follows only differences beyond the
-seed spread."""
+"""experiments/woodscape_pairs.py's reading: from the paired statistics of the per-frame abs rel; no
+choice when no variant learned."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -21,29 +22,35 @@ def W():
     return mod
 
 
-def test_within_spread_keeps_the_paper_components(W):
-    lines = W.reading({W.FULL: [0.30, 0.34], "no backward sequence": [0.31, 0.32],
-                       "forward only": [0.35, 0.37]}, constant=0.45)
-    assert "Runs that beat it with every seed: backward + consistency, no backward sequence, forward only." \
-        in lines[0]
-    # −0.005 against a spread of 0.04: within
-    assert "no backward sequence: 0.315 against 0.320 (-0.005; seed spread 0.040): within" in lines[1]
-    # +0.040 against a spread of 0.04: not beyond it
-    assert "forward only: 0.360 against 0.320 (+0.040; seed spread 0.040): within" in lines[2]
-    assert lines[-1].startswith("- Choice: no variant beats everything on")
+def _frames(level: float, seed: int, n: int = 24) -> dict:
+    e = np.random.default_rng(seed).normal(0, 0.01, n // 2)
+    return {"abs_rel": (level + np.concatenate([e, -e[::-1]])).tolist(), "constant": [0.5] * n,
+            "sequence": [f"ids {k}" for k in np.repeat(np.arange(4), n // 4)]}
 
 
-def test_a_variant_better_beyond_the_spread_is_the_choice(W):
-    lines = W.reading({W.FULL: [0.40, 0.42], "no backward sequence": [0.30, 0.31],
-                       "forward only": [0.50, 0.52]}, constant=0.41)
-    assert "Runs that beat it with every seed: no backward sequence." in lines[0]
-    assert "no backward sequence: 0.305 against 0.410 (-0.105; seed spread 0.020): better" in lines[1]
-    assert "forward only: 0.510 against 0.410 (+0.100; seed spread 0.020): worse" in lines[2]
+def test_no_variant_learned_is_inconclusive(W):
+    # as in the measured pass: every variant at the best constant (there 0.496 / 0.501 / 0.486 against 0.498)
+    pf = {name: {s: _frames(0.5, 10 * s + k) for s in (0, 1)}
+          for k, name in enumerate((W.FULL, "no backward sequence", "forward only"))}
+    lines = W.reading(pf, n_boot=500)
+    assert lines[-1].startswith("- Inconclusive: no variant learned")
+    assert sum("not shown to have learned" in x for x in lines) == 3
+    assert not any("Choice" in x for x in lines)
+
+
+def test_a_learned_variant_lower_than_everything_on_is_the_choice(W):
+    pf = {W.FULL: {s: _frames(0.40, s) for s in (0, 1, 2)},
+          "no backward sequence": {s: _frames(0.30, 10 + s) for s in (0, 1, 2)},
+          "forward only": {s: _frames(0.52, 20 + s) for s in (0, 1, 2)}}
+    lines = W.reading(pf, n_boot=500)
+    assert lines[0].startswith(f"- {W.FULL} against the best constant depth") and "— learned" in lines[0]
+    assert "— worse than the constant" in lines[2]
+    assert any(x.startswith("- no backward sequence against backward + consistency:") and "reproduces" in x
+               for x in lines)
     assert lines[-1] == ("- Choice: no backward sequence measured better; urdn's default for pairs should "
                          "follow it.")
 
 
-def test_one_seed_decides_nothing(W):
-    lines = W.reading({W.FULL: [0.40], "no backward sequence": [0.20]}, constant=0.5)
-    assert "one seed, no spread): within the seed spread" in lines[1]
-    assert lines[-1].startswith("- Choice: no variant beats")
+def test_frames_take_the_per_image_rows(W):
+    rows = [{"abs_rel": 0.3, "constant_abs_rel": 0.5, "sequence": "ids 1-2"}]
+    assert W.frames(rows) == {"abs_rel": [0.3], "constant": [0.5], "sequence": ["ids 1-2"]}
