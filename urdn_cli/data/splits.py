@@ -10,6 +10,7 @@ they are refused with that reason.
 
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -81,5 +82,9 @@ def read_split(path: str | Path) -> list[SplitLine]:
 
 
 def split_path(root: str | Path, name: str, kind: str) -> Path:
-    """``<root>/splits/<name>/<kind>_files.txt``."""
-    return Path(root) / "splits" / name / f"{kind}_files.txt"
+    """``<root>/splits/<name>/<kind>_files.txt``; UserError when ``name`` leads out of ``<root>/splits``."""
+    folder = Path(root) / "splits"
+    path = folder / name / f"{kind}_files.txt"
+    if os.path.isabs(name) or ".." in Path(name).parts:
+        raise UserError(f"split name {name!r} leads out of {folder}: give a name, or --split-file FILE", path)
+    return path

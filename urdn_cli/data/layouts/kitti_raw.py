@@ -31,7 +31,7 @@ from ...errors import UserError
 from .. import kitti as K
 from .. import kitti_files as KF
 from ..dataset import Sample, _missing, _raise_missing, image_file
-from ..paths import FramePaths, _opt
+from ..paths import FramePaths, _opt, check_inside, inside
 from ..splits import SplitLine
 from . import _io
 
@@ -68,11 +68,15 @@ def calibration_file(fp: FramePaths) -> Path:
 
 
 def drive_dirs(root: Path, folder: str) -> tuple[Path, Path, Path]:
-    """(date folder, ``_sync`` folder, ``_extract`` folder) of a split line's folder."""
-    sync = Path(root) / folder
+    """(date folder, ``_sync`` folder, ``_extract`` folder) of a split line's folder; UserError when one
+    of them resolves outside ``root`` (a line ``../../outside/…``, a symlinked drive: ``paths.inside``)."""
+    sync = inside(root, Path(root) / folder, f"split line folder {folder!r}")
     name = sync.name
     base = name[: -len("_sync")] if name.endswith("_sync") else name
-    return sync.parent, sync, sync.parent / f"{base}_extract"
+    extract = sync.parent / f"{base}_extract"
+    inside(root, sync.parent, f"date folder of {folder!r}")
+    inside(root, extract, f"extract folder of {folder!r}")
+    return sync.parent, sync, extract
 
 
 def stream_timestamps(drive: Path, stream: str) -> Path:
@@ -143,10 +147,11 @@ def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
     else:
         j, drive = line.frame, sync
         improved = _opt(groundtruth_path(sync, cam, j))
-    return FramePaths(image=image_file(image_path(drive, cam, j)), velodyne=_opt(velodyne_path(sync, line.frame)),
-                      dense_depth=_opt(dense_path(drive, "dense_depth", cam, j)),
-                      dense_distance=_opt(dense_path(drive, "dense_distance", cam, j)), improved_gt=improved,
-                      calib_dir=date_dir, camera_id=cam)
+    return check_inside(root, FramePaths(
+        image=image_file(image_path(drive, cam, j)), velodyne=_opt(velodyne_path(sync, line.frame)),
+        dense_depth=_opt(dense_path(drive, "dense_depth", cam, j)),
+        dense_distance=_opt(dense_path(drive, "dense_distance", cam, j)), improved_gt=improved,
+        calib_dir=date_dir, camera_id=cam))
 
 
 def kitti_camera(date_dir: Path, cam: str = "02", raw: bool = True) -> Camera:
@@ -259,6 +264,8 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
                     imgs.append(image_path(extract, cam, 0).parent / f"(timestamp of sync frame {_name(f)})")
         else:
             imgs = [image_file(image_path(sync, cam, f)) for f in frames]
+        for p in (*imgs, *oxts, date_dir / CAM_TO_CAM):
+            inside(root, p, "file of split line " + repr(str(ln)))
         bad = miss(imgs, "image", ln)
         bad = miss(oxts, "OXTS record", ln) or bad
         if not bad:

@@ -30,7 +30,7 @@ from ...errors import UserError
 from .. import crops as C
 from .. import woodscape as WS
 from ..dataset import Sample, _missing, _raise_missing
-from ..paths import FramePaths, _opt
+from ..paths import FramePaths, _opt, check_inside, inside
 from ..splits import SplitLine
 from . import _io
 
@@ -75,12 +75,12 @@ def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
     root = Path(root)
     iid = image_id(line.frame, line.side)
     gt = root / GROUND_TRUTH
-    return FramePaths(
+    return check_inside(root, FramePaths(  # a symlink out of the dataset is never followed
         image=root / IMAGES / f"{iid}.png", velodyne=_opt(gt / "lidar" / f"{iid}.bin"),
         dense_depth=_opt(gt / "dense_depth" / f"{iid}.npy"),
         dense_distance=_opt(gt / "dense_distance" / f"{iid}.npy"), improved_gt=None,
         calib_dir=calibration_path(root, iid), camera_id=line.side,
-    )
+    ))
 
 
 def calibration_file(fp: FramePaths) -> Path:
@@ -128,6 +128,8 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
     prelim = []
     for ln in lines:
         files = frame_files(root, ln)
+        for p in files.values():
+            inside(root, p, "file of split line " + repr(str(ln)))
         need = {"calib": "calibration", "prev": "previous image", "cur": "image"}
         if odometry:
             need.update(v_prev="vehicle data", v_cur="vehicle data")
