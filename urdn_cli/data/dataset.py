@@ -35,7 +35,7 @@ import torch
 from ..cameras import Camera
 from ..errors import UserError
 from .augment import monodepth2_jitter
-from .splits import SplitLine, read_split, split_path
+from .splits import SplitLine
 
 
 @dataclass
@@ -191,9 +191,9 @@ def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", si
     from .layouts import detect
 
     layout = detect(root)
-    lines = read_split(split_path(root, split, kind))
-    if not lines:
-        raise UserError("split file lists no frames", split_path(root, split, kind))
+    from .layouts import split_lines
+
+    _, lines = split_lines(root, split, kind, layout)  # the split file (a frames folder: its default split)
     train = kind == "train"
     found = get_layout(layout).samples(root, lines, raw, train, min_speed, parse_crops(crop))
     samples, cams, odometry = found[:3]

@@ -18,14 +18,13 @@ def native_camera(cfg) -> Camera | None:
     """The calibration at its own size: ``data.calib`` when given, else the dataset's own calibration
     file of the first training line (the layout's ``calibration_file``), or None."""
     from ..calib import read_camera
-    from . import read_split, split_path
     from .layouts import detect, get_layout
 
     if cfg.data.calib:
         return read_camera(cfg.data.calib, camera=cfg.data.camera or None, rectified=not cfg.data.raw)
-    lines = read_split(split_path(cfg.data.root, cfg.data.split, "train"))
-    if not lines:
-        return None
+    from .layouts import split_lines
+
+    _, lines = split_lines(cfg.data.root, cfg.data.split, "train")
     layout = get_layout(detect(cfg.data.root))
     fp = layout.frame_paths(Path(cfg.data.root), lines[0], raw=cfg.data.raw)
     return read_camera(layout.calibration_file(fp), camera=fp.camera_id, rectified=not cfg.data.raw)
@@ -40,7 +39,7 @@ def open_training_data(cfg):
     from ..lut import training_camera
     from ..train.config import auto_size, parse_size
     from ..train.trainer import TrainData
-    from . import open_dataset, split_path
+    from . import open_dataset
 
     root = Path(cfg.data.root) if cfg.data.root else None
     if root is None:
@@ -61,7 +60,9 @@ def open_training_data(cfg):
         size = parse_size(cfg.data.size)
     train = train.at_size(size)
     val = None
-    if split_path(root, cfg.data.split, "val").is_file():
+    from .layouts import has_split
+
+    if has_split(root, cfg.data.split, "val"):
         val = open_dataset(root, kind="val", augment=False, size=size, **kw)
     if cfg.data.calib:
         camera = training_camera(native, size)

@@ -46,6 +46,10 @@ def resolve_split(root: Path, split: str, split_file: Path | None):
     from .. import data
 
     path = Path(split_file) if split_file is not None else Path(data.split_path(root, split, "test"))
+    if split_file is None and not path.is_file():  # a frames folder without split files: its default split
+        from ..data.layouts import split_lines
+
+        return split_lines(root, split, "test")
     if not path.is_file():
         raise UserError("split file not found", path)
     lines = data.read_split(path)

@@ -9,7 +9,8 @@ file checked up front; -> (samples, cameras by calibration key, has odometry[, s
 ``calibration_key(line, fp) -> str`` (how ``urdn eval`` groups lines) and ``Writer(root)`` (its
 calibrations, images, odometry, ground truth and split files; ``urdn synth`` writes through it).
 ``_io`` holds the writers' path-free helpers. A new dataset is one new module here, added to
-``LAYOUTS``.
+``LAYOUTS``. A layout may also have ``default_lines(root, kind)``: the split of a folder that holds no
+split files (the frames layout: your own recording); ``split_lines`` reads a split through it.
 """
 
 from __future__ import annotations
@@ -20,11 +21,11 @@ from types import ModuleType
 from ...errors import UserError
 
 #: layout name -> module name, in detection order
-LAYOUTS = {"woodscape": "woodscape", "kitti": "kitti_raw"}
+LAYOUTS = {"woodscape": "woodscape", "kitti": "kitti_raw", "odometry": "kitti_odometry", "frames": "frames"}
 
 
 def get_layout(name: str) -> ModuleType:
-    """The layout module ``name`` ("kitti" or "woodscape")."""
+    """The layout module ``name`` ("kitti", "woodscape" or "frames")."""
     import importlib
 
     if name not in LAYOUTS:
@@ -40,4 +41,35 @@ def detect(root: str | Path) -> str:
     for name in LAYOUTS:
         if get_layout(name).detect(root):
             return name
-    raise UserError("not a KITTI raw (<date>/calib_cam_to_cam.txt) or WoodScape (rgb_images/) dataset", root)
+    raise UserError("not a KITTI raw (<date>/calib_cam_to_cam.txt), WoodScape (rgb_images/) or frames (images/, or a "
+                    "video, with one calibration file) dataset", root)
+
+
+def split_lines(root: str | Path, split: str, kind: str, layout: str | None = None) -> tuple[Path, list]:
+    """(split file path, its SplitLines) of ``<root>/splits/<split>/<kind>_files.txt``; where that file
+    does not exist and the layout has ``default_lines``, that layout's default split (the path is
+    then the absent file's). UserError when neither gives any line."""
+    from ..splits import read_split, split_path
+
+    path = split_path(root, split, kind)
+    if not path.is_file():
+        lay = get_layout(layout or detect(root))
+        if hasattr(lay, "default_lines"):
+            lines = lay.default_lines(Path(root), kind)
+            if not lines:
+                raise UserError(f"the recording's default {kind} split is empty (write {path})", root)
+            return path, lines
+    lines = read_split(path)
+    if not lines:
+        raise UserError("split file lists no frames", path)
+    return path, lines
+
+
+def has_split(root: str | Path, split: str, kind: str, layout: str | None = None) -> bool:
+    """The split file exists, or the layout makes a default one (``split_lines``)."""
+    from ..splits import split_path
+
+    if split_path(root, split, kind).is_file():
+        return True
+    lay = get_layout(layout or detect(root))
+    return hasattr(lay, "default_lines") and bool(lay.default_lines(Path(root), kind))
