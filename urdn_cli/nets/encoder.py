@@ -165,15 +165,28 @@ def read_state_dict(path: str | Path) -> dict[str, torch.Tensor]:
         except Exception as e:  # noqa: BLE001 - SafetensorError, OSError: all "unreadable"
             raise UserError(f"cannot read pretrained weights: {_first_line(e)}", path) from None
     else:
+        import warnings
+
         try:
-            sd = torch.load(path, map_location="cpu", weights_only=True)
+            with warnings.catch_warnings():  # torch warns about odd pickle protocols in garbage: one line is ours
+                warnings.simplefilter("ignore")
+                sd = torch.load(path, map_location="cpu", weights_only=True)
         except Exception as e:  # noqa: BLE001 - OSError, EOFError, UnpicklingError, RuntimeError: all "unreadable"
-            raise UserError(f"cannot read pretrained weights: {_first_line(e)}", path) from None
+            from .checkpoint import load_problem  # a refused object is named; torch's unsafe-retry advice is not
+
+            why = load_problem(e)
+            why = why if why.startswith("refused") else f"cannot read pretrained weights: {why}"
+            raise UserError(why, path) from None
     for key in ("state_dict", "model"):
         if isinstance(sd, dict) and isinstance(sd.get(key), dict):
             sd = sd[key]
     if not isinstance(sd, dict) or not all(isinstance(k, str) and torch.is_tensor(v) for k, v in sd.items()):
         raise UserError("pretrained weights must be a state dict (name -> tensor)", path)
+    from .checkpoint import non_finite
+
+    key = non_finite(sd)
+    if key is not None:
+        raise UserError(f"refused: the pretrained weights hold NaN or infinity ({key})", path)
     return sd
 
 
