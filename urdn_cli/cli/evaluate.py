@@ -16,7 +16,12 @@ def _eval(
     data: Path | None = typer.Option(None, "--data", help="Dataset root (default: data in urdn.toml)."),
     predictions: Path | None = typer.Option(None, "--predictions", help=".npy/.npz N×H×W, split order."),
     checkpoint: Path | None = typer.Option(None, "--checkpoint", help="Run this checkpoint on the split's frames."),
-    gt: str | None = typer.Option(None, "--gt", help="Ground truth: velodyne (default), improved, dense."),
+    gt: str | None = typer.Option(None, "--gt", help="Ground truth: velodyne, improved, dense (default: improved "
+                                  "for eigen_benchmark, as Monodepth2; else velodyne)."),
+    mask: str | None = typer.Option(None, "--mask", help="garg (min<gt<max in Garg's crop; a raw camera: the pixels "
+                                    "whose rays fall in the rectified crop), positive (gt>0, Monodepth2's for "
+                                    "eigen_benchmark) or range (min<gt<max). Default: positive for improved GT, "
+                                    "range for fisheye and WoodScape, else garg."),
     camera: str | None = typer.Option(None, "--camera", help="raw (distorted) or rectified frames and projection."),
     median_scaling: bool = typer.Option(False, "--median-scaling", help="Per-image median scaling."),
     min_depth: float | None = typer.Option(None, "--min-depth", help="Default 1e-3 m."),
@@ -25,8 +30,8 @@ def _eval(
     split_file: Path | None = typer.Option(None, "--split-file", help="A split file instead of --split."),
     cache_dir: Path | None = typer.Option(None, "--cache-dir", help="GT cache (default <data>/.urdn_cache)."),
     no_cache: bool = typer.Option(False, "--no-cache", help="Project the ground truth again, store nothing."),
-    rounding: str | None = typer.Option(None, "--rounding", help="LiDAR pixel rounding: kitti (Monodepth2's "
-                                        "round−1, KITTI default) or centre (urdn's, WoodScape default)."),
+    rounding: str | None = typer.Option(None, "--rounding", help="Pixel rounding: kitti (Monodepth2's round−1, "
+                                        "the rectified default) or centre (urdn's, the raw and WoodScape default)."),
     workers: int | None = typer.Option(None, "--workers", min=1, help="Threads projecting LiDAR scans "
                                        "(default: one per core, at most 8)."),
     device: str = typer.Option("cpu", "--device", help="Device for --checkpoint (cpu, cuda)."),
@@ -39,6 +44,10 @@ def _eval(
     report_path: Path | None = typer.Option(None, "--report", help="Write the JSON report here."),
     per_image: Path | None = typer.Option(None, "--per-image", help="Write per-image metrics (CSV) here."),
     plot: Path | None = typer.Option(None, "--plot", help="Write error-vs-distance and an error map (PNG)."),
+    task: str = typer.Option("depth", "--task", help="depth, or pose: a KITTI odometry --sequence's trajectory "
+                             "(--predictions: KITTI or TUM poses; --checkpoint: its pose network) against "
+                             "poses/NN.txt: Monodepth2's 5-frame ATE (aligned and metric), KITTI's t_err/r_err."),
+    sequence: str | None = typer.Option(None, "--sequence", help="--task pose: the sequence (09, 10, ...)."),
 ) -> None:
     """Evaluate depth predictions on a split (Monodepth2's protocol; KITTI raw, rectified or fisheye)."""
     from .. import workspace
@@ -46,9 +55,13 @@ def _eval(
     from ..evaluate import evaluate
     from ..evaluate import report as R
 
+    if task not in ("depth", "pose"):
+        raise UserError(f"--task must be depth or pose, got {task!r}")
+    if task == "pose":
+        return _eval_pose(data, sequence, predictions, checkpoint, device, batch, report_path, as_json)
     r = workspace.resolve({"data": data, "gt": gt or None, "camera": camera or None, "cache_dir": cache_dir,
                            "min_depth": min_depth, "max_depth": max_depth, "rounding": rounding or None}, "eval",
-                          {"gt": "velodyne"}, shared=("data",))
+                          {}, shared=("data",))
     root, gt, camera, cache_dir = r["data"], r["gt"], r["camera"], r["cache_dir"]
     if root is None:
         raise UserError("no dataset: give --data ROOT (or set [workspace].data in urdn.toml)")
@@ -67,7 +80,7 @@ def _eval(
         min_depth=r["min_depth"], max_depth=r["max_depth"],
         kind=kind, split_file=split_file, cache_dir=cache_dir, use_cache=not no_cache,
         device=device, batch=batch, track=track, rounding=r["rounding"],
-        workers=workers, details=plot is not None or per_image is not None, crop=crop,
+        workers=workers, details=plot is not None or per_image is not None, crop=crop, mask=mask,
     )
     if report_path is not None:
         R.write_report(result.report, report_path)
@@ -93,6 +106,36 @@ def _eval(
         out.print(f"ground truth {'read from' if gtinfo['from_cache'] else 'cached in'} {gtinfo['cache']}")
 
 
+def _eval_pose(data, sequence, predictions, checkpoint, device, batch, report_path, as_json) -> None:
+    """``urdn eval --task pose`` (``evaluate.trajectory.evaluate_pose``)."""
+    from .. import workspace
+    from ..errors import UserError
+    from ..evaluate import report as R
+    from ..evaluate.trajectory import evaluate_pose
+    from ..fsutil import refuse_overwrite
+
+    root = workspace.resolve({"data": data}, shared=("data",))["data"]
+    if root is None:
+        raise UserError("no dataset: give --data ROOT (or set [workspace].data in urdn.toml)")
+    if sequence is None:
+        raise UserError("--task pose needs --sequence NN (a KITTI odometry sequence with poses/NN.txt)")
+    refuse_overwrite({"--report": report_path}, {"--predictions": predictions, "--checkpoint": checkpoint})
+    rep = evaluate_pose(Path(root), sequence, predictions, checkpoint, batch=batch, device=device)
+    if report_path is not None:
+        R.write_report(rep, report_path)
+    for w in rep["warnings"]:
+        typer.echo(f"warning: {w}", err=True)
+    if as_json:
+        print_json(rep)
+        return
+    k = rep["kitti"]
+    kitti = ("t_err -, r_err - (no segment of 100 m)" if k["segments"] == 0 else
+             f"t_err {k['t_err']:.2f} %, r_err {k['r_err']:.2f} deg/100 m over {k['segments']} segments")
+    console().print(f"sequence {rep['sequence']} ({rep['frames']} frames, {rep['length_m']:.1f} m): "
+                    f"ATE {rep['ate']['mean']:.4f} ± {rep['ate']['std']:.4f} m (scale-aligned), "
+                    f"{rep['ate_metric']['mean']:.4f} ± {rep['ate_metric']['std']:.4f} m (metric); {kitti}")
+
+
 def _tracker(err, quiet: bool):
     """A ``track(items, description)`` showing a rich progress bar on stderr."""
 
@@ -100,9 +143,10 @@ def _tracker(err, quiet: bool):
         if quiet or len(items) < 2:
             yield from items
             return
-        from rich.progress import track as rich_track
+        from .common import progress_bar
 
-        yield from rich_track(items, description=description, console=err, transient=True)
+        with progress_bar(console=err, transient=True) as bar:
+            yield from bar.track(items, description=description)
 
     return track
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import console, handle_errors, print_json
+from .common import console, handle_errors, print_json, progress_bar
 
 
 @handle_errors
@@ -21,6 +21,11 @@ def _predict(
     device: str = typer.Option("cpu", "--device", help="cpu, cuda, cuda:1, ..."),
     max_px: float = typer.Option(0.5, "--warn-px", help="Warn when the calibration moves pixels more than this."),
     as_json: bool = typer.Option(False, "--json", help="Print what was written as JSON on stdout."),
+    poses: bool = typer.Option(False, "--poses", help="Run the pose network instead along one sequence (a KITTI "
+                               "odometry sequences/NN folder, or a folder of frames) and write its trajectory."),
+    side: str = typer.Option("l", "--side", help="--poses on sequences/NN: l (image_2) or r (image_3)."),
+    fmt: str = typer.Option("both", "--format", help="--poses: kitti (<NN>.txt, as poses/NN.txt), tum "
+                            "(<NN>.tum.txt) or both."),
 ) -> None:
     """Predict metric depth (distance for fisheye models) on raw frames at the checkpoint's training size."""
     from .. import workspace
@@ -28,6 +33,12 @@ def _predict(
     from ..evaluate import predict as P
     from ..nets import load_predictor
 
+    if poses:
+        return _predict_poses(inputs, checkpoint, out, side, fmt, batch, device, as_json)
+    from ..limits import MAX_SIDE
+    from ..numeric import in_range
+
+    max_px = in_range(max_px, "--warn-px", 0, MAX_SIDE, lo_open=False, unit=" px")
     images = P.collect_images(inputs)
     r = workspace.resolve({"calib": calib, "camera": camera_id}, "predict", shared=("calib", "camera"),
                           paired={"camera": "calib"})
@@ -51,9 +62,7 @@ def _predict(
         warnings += [warning] if warning else []
     for w in warnings:
         typer.echo(f"warning: {w}", err=True)
-    from rich.progress import Progress
-
-    with Progress(console=console(stderr=True), transient=True, disable=len(images) < 2) as bar:
+    with progress_bar(console=console(stderr=True), transient=True, disable=len(images) < 2) as bar:
         task = bar.add_task("predicting", total=len(images))
         written = P.predict_images(pred, images, out, batch, advance=lambda n: bar.advance(task, n))
     if as_json:
@@ -70,6 +79,31 @@ def _predict(
     if len(written) > 20:
         t.add_row(f"… {len(written) - 20} more", "", "", "")
     console().print(t)
+
+
+def _predict_poses(inputs: list[Path], checkpoint: Path, out: Path, side: str, fmt: str, batch: int, device: str,
+                   as_json: bool) -> None:
+    """``urdn predict --poses``: the trajectory of one sequence (``evaluate.trajectory``)."""
+    from ..errors import UserError
+    from ..evaluate import trajectory as T
+    from ..fsutil import refuse_overwrite
+
+    if len(inputs) != 1:
+        raise UserError(f"--poses takes one sequence folder, got {len(inputs)} inputs")
+    if fmt not in T.FORMATS:
+        raise UserError(f"--format must be one of {', '.join(T.FORMATS)}, got {fmt!r}")
+    src = T.sequence_input(inputs[0], side)
+    names = {"kitti": [".txt"], "tum": [".tum.txt"], "both": [".txt", ".tum.txt"]}[fmt]
+    refuse_overwrite([("--out", out / f"{src.name}{x}") for x in names],
+                     [*(("IMAGE", p) for p in src.images), ("--checkpoint", checkpoint)])
+    poses, info = T.predict_trajectory(checkpoint, src, batch, device)
+    for w in info["warnings"]:
+        typer.echo(f"warning: {w}", err=True)
+    files = T.write_trajectory(out, src.name, poses, src.times, fmt)
+    if as_json:
+        print_json({**info, "files": files, "path_m": float(T.O.trajectory_distances(poses)[-1])})
+        return
+    console().print(f"{info['frames']} frames → {', '.join(files)}  (poses of {info['frame']})")
 
 
 def register(app: typer.Typer) -> None:
