@@ -45,6 +45,7 @@ ROOT = P.ROOT
 sys.path.insert(0, str(ROOT))
 
 import reading as R  # noqa: E402
+import stats as S  # noqa: E402
 
 from urdn_cli.evaluate.metrics import METRICS, compute_errors, mean_errors  # noqa: E402
 from urdn_cli.fsutil import write_text_atomic  # noqa: E402
@@ -82,11 +83,10 @@ def ensure_dataset(spec: P.DataSpec, out: Path, threads: int = 1) -> Path:
         if ready.is_file() and json.loads(ready.read_text()) == json.loads(json.dumps(want)):
             return folder
         log(f"rendering dataset {spec.name}")
-        synthesize(SynthOptions(out=folder, camera=spec.preset, size=spec.size, sequences=spec.sequences,
-                                frames=spec.frames, seed=spec.seed, dates=spec.dates, stereo=spec.stereo,
-                                lidar_azimuth_step=spec.lidar_step, overwrite=True, threads=threads))
-        if spec.name == "many":
+        synthesize(SynthOptions(out=folder, overwrite=True, threads=threads, **spec.synth_options()))
+        if spec.dates > 1:
             write_one_calibration_split(folder)
+            write_six_equal_split(folder)
         write_text_atomic(ready, json.dumps(want))
     return folder
 
@@ -98,6 +98,37 @@ def one_calibration_lines(lines: list[str]) -> list[str]:
         return []
     first = sorted(p[0].split("/")[0] for p in parsed)[0]
     return [" ".join(p) for p in parsed if p[0].split("/")[0] == first and p[2] == "l"]
+
+
+def six_equal_lines(lines: list[str], n: int) -> list[str]:
+    """``n`` training lines spread evenly over the calibrations (date, side) of a multi-date KITTI split:
+    round-robin over the calibrations in sorted order, each calibration's lines taken evenly spaced."""
+    parsed = [ln.split() for ln in lines if ln.strip()]
+    groups: dict[tuple[str, str], list[list[str]]] = {}
+    for p in parsed:
+        groups.setdefault((p[0].split("/")[0], p[2]), []).append(p)
+    keys = sorted(groups)
+    if not keys:
+        return []
+    base, extra = divmod(n, len(keys))
+    out = []
+    for i, k in enumerate(keys):
+        g = groups[k]
+        m = min(len(g), base + (1 if i < extra else 0))
+        idx = np.linspace(0, len(g) - 1, m).round().astype(int) if m else []
+        out += [" ".join(g[j]) for j in idx]
+    return out
+
+
+def write_six_equal_split(root: Path) -> None:
+    """``splits/six_equal/``: as many training lines as ``one_calibration``'s, spread over every calibration
+    (``plan.SIX_EQUAL_SPLIT``); validation and test are ``eigen``'s."""
+    n = len([ln for ln in (root / "splits" / P.ONE_CALIBRATION_SPLIT / "train_files.txt").read_text().splitlines()
+             if ln.strip()])
+    for part in ("train", "val", "test"):
+        src = (root / "splits" / "eigen" / f"{part}_files.txt").read_text().splitlines()
+        keep = six_equal_lines(src, n) if part == "train" else [ln for ln in src if ln.strip()]
+        write_text_atomic(root / "splits" / P.SIX_EQUAL_SPLIT / f"{part}_files.txt", "\n".join(keep) + "\n")
 
 
 def write_one_calibration_split(root: Path) -> None:
@@ -298,6 +329,18 @@ def _train_job(job: dict) -> dict:
     return summary
 
 
+def foreign_stamps(out: Path, jobs: list[dict], stamp: str) -> str | None:
+    """With ``--no-train``: why ``out`` cannot be reported as it is — its finished runs were all trained by
+    other code (and none verified against ``stamp``) — or None (nothing there yet, or some runs of this code)."""
+    done = [Path(j["folder"]) / DONE for j in jobs]
+    summaries = [json.loads(f.read_text()) for f in done if f.is_file()]
+    if not summaries or any(s.get("code_stamp") == stamp or stamp in s.get("verified_stamps", []) for s in summaries):
+        return None
+    theirs = sorted({str(s.get("code_stamp")) for s in summaries})
+    return (f"its {len(summaries)} finished run(s) were trained by code {', '.join(theirs)}, this checkout is {stamp}: "
+            "run without --no-train to check them (their first steps bit for bit) or retrain them")
+
+
 def unfinished_cpu(jobs: list[dict], done: set[str]) -> float:
     """CPU seconds spent so far on the runs not finished (their ``cpu.json``, written as they train)."""
     total = 0.0
@@ -308,7 +351,8 @@ def unfinished_cpu(jobs: list[dict], done: set[str]) -> float:
     return total
 
 
-def jobs_for(runs: list[P.RunSpec], specs: dict[str, P.DataSpec], out: Path, threads: int) -> list[dict]:
+def jobs_for(runs: list[P.RunSpec], specs: dict[str, P.DataSpec], out: Path, threads: int,
+             quiet: bool = False) -> list[dict]:
     """Each run with its key and folder (keys come from the resolved config, built here without data)."""
     jobs = []
     for r in runs:
@@ -317,7 +361,7 @@ def jobs_for(runs: list[P.RunSpec], specs: dict[str, P.DataSpec], out: Path, thr
         key = P.run_key(cfg.to_dict(), spec)
         folder = P.run_folder(out, r, key)
         adopted = None if folder.exists() else adoptable(out, r, key, cfg.to_dict())
-        if adopted is not None:
+        if adopted is not None and not quiet:
             log(f"  {r.row} seed {r.seed}: no folder for key {key}; {adopted.name} has a compatible config "
                 "(it is checked before it is reused or resumed)")
         jobs.append({"run": asdict(r), "data": asdict(spec), "out": str(out), "key": key,
@@ -358,9 +402,58 @@ class _guarded:
 
 
 # ------------------------------------------------------------------ evaluation
+N_BOOT = 4000
+"""Bootstrap draws of every interval (``stats.paired_difference``, rng 0: the report is deterministic)."""
+
+
+def relative(path: str | Path) -> str:
+    """``path`` relative to the repository (results.json holds no machine's absolute paths)."""
+    p = Path(path).resolve()
+    try:
+        return p.relative_to(ROOT).as_posix()
+    except ValueError:
+        return Path(os.path.relpath(p, ROOT)).as_posix()
+
+
+def _world_of(job: dict) -> str:
+    return job["run"]["data"]
+
+
+def world_info(root: Path) -> tuple[dict, object]:
+    """A KITTI-like world's test set under the comparison protocol: each frame's sequence, the floors (the
+    perfect predictor; also under Monodepth2's defaults), the best constant frame by frame, the LiDAR
+    points each camera's own view scores, each camera's native size and the training frames."""
+    from urdn_cli import data as D
+    from urdn_cli.calib import read_camera
+    from urdn_cli.evaluate import compare as C
+
+    cs = C.build(root)
+    md2 = C.build(root, rounding="kitti", rect_value="lidar_x")
+    floors = C.floors(cs)
+    calib = next(root.glob("*/calib_cam_to_cam.txt"))
+    raw, rect = read_camera(calib, camera="02"), read_camera(calib, camera="02", rectified=True)
+    try:
+        train = len(D.read_split(D.split_path(root, "eigen", "train")))
+    except Exception:  # noqa: BLE001 - a count for the report only
+        train = None
+    return {"n_test_frames": len(cs.lines), "sequences": cs.sequences, "floors": floors,
+            "floors_monodepth2_defaults": {c: C.score(md2.maps["own"][c], C.perfect(md2.frames[c]), "own")
+                                           for c in C.CAMERAS},
+            "constants": C.constants(cs),
+            "points": {c: floors["own"][c]["n_pixels"] for c in C.CAMERAS},
+            "sizes": {"raw": [raw.width, raw.height], "rectified": [rect.width, rect.height]},
+            "train_frames": train}, cs
+
+
+def _per_frame(per_image: list[dict], *keys: str) -> dict:
+    """The per-frame columns ``keys`` of ``evaluate``'s per-image rows (split order)."""
+    return {k: [r.get(k) for r in per_image] for k in keys}
+
+
 def evaluate_pass(out: Path, specs: dict[str, P.DataSpec], jobs: list[dict], stamps: set[str]) -> dict:
-    """Every finished run's numbers (runs finished under one of ``stamps``): ``results.json``'s content
-    (``render`` writes it as markdown)."""
+    """Every finished run's numbers (runs finished under one of ``stamps``), each with its per-frame
+    metrics (the paired statistics of ``render`` need them): ``results.json``'s content. Paths are
+    relative to the repository."""
     from urdn_cli.evaluate import compare as C
     from urdn_cli.evaluate.pipeline import evaluate
 
@@ -369,52 +462,92 @@ def evaluate_pass(out: Path, specs: dict[str, P.DataSpec], jobs: list[dict], sta
         s = finished(Path(j["folder"]), j["key"], stamps)
         if s is not None:
             done[(j["run"]["row"], j["run"]["seed"])] = (j, s)
-    res: dict = {"runs": [], "table1": {}, "table2": {}, "leave_one_out": {}, "fisheye": {}, "many": {}}
+    res: dict = {"runs": [], "worlds": {}, "table1": {}, "table2": {}, "leave_one_out": {}, "fisheye": {},
+                 "many": {}, "curves": {}}
     for (row, seed), (j, s) in done.items():
-        res["runs"].append({"row": row, "seed": seed, "key": j["key"], "folder": j["folder"],
+        res["runs"].append({"row": row, "seed": seed, "world": _world_of(j), "key": j["key"],
+                            "folder": relative(j["folder"]),
                             **{k: s.get(k) for k in ("steps", "cpu_seconds", "wall_seconds", "skipped_steps",
                                                      "resumed", "code_stamp", "data_cpu_seconds")}})
-    kitti = specs["kitti"].folder(out)
-    if (kitti / READY).is_file():
-        log("evaluating: the comparison protocol's ground truth and floors")
-        cs = C.build(kitti)
-        res["floors"] = C.floors(cs)
-        md2 = C.build(kitti, rounding="kitti", rect_value="lidar_x")
-        res["floors_monodepth2_defaults"] = {c: C.score(md2.maps["own"][c], C.perfect(md2.frames[c]), "own")
-                                             for c in C.CAMERAS}
-        res["n_test_frames"] = len(cs.lines)
-        for (row, seed), (j, s) in sorted(done.items(), key=lambda x: (x[0][1], x[0][0])):
-            table = j["run"]["table"]
-            if table not in ("table1", "table2", "leave_one_out"):
+    sets = {}
+    for (row, seed), (j, s) in sorted(done.items(), key=lambda x: (x[0][1], x[0][0])):
+        table = j["run"]["table"]
+        if table not in TABLE1_TABLES:
+            continue
+        world = _world_of(j)
+        root = specs[world].folder(out)
+        if world not in sets:
+            if not (root / READY).is_file():
                 continue
-            ck = checkpoint(j, s)
-            camera = "rectified" if row == "rectified" else "raw"
-            m = C.evaluate_model(cs, ck, camera)
-            res["table1" if row in ("raw", "rectified") else table].setdefault(row, {})[str(seed)] = {
-                **m, "validation": _validation(s)}
-            log(f"  {row} seed {seed}: own {m['own']['abs_rel']:.3f}, shared {m['shared']['abs_rel']:.3f}")
+            log(f"evaluating: the comparison protocol's ground truth, floors and constants of {world}")
+            res["worlds"][world], sets[world] = world_info(root)
+        camera = "rectified" if base_row(row) == "rectified" else "raw"
+        m = C.evaluate_model(sets[world], checkpoint(j, s), camera)
+        key = "table1" if base_row(row) in ("raw", "rectified") else table
+        res[key].setdefault(row, {})[str(seed)] = {"world": world, **m, "validation": _validation(s)}
+        log(f"  {row} seed {seed}: own {m['own']['abs_rel']:.3f}, shared {m['shared']['abs_rel']:.3f}")
+    main_world = "kitti" if "kitti" in res["worlds"] else next(iter(res["worlds"]), None)
+    if main_world is not None:  # the first world's floors head Table 1 (and its plot)
+        res["floors"] = res["worlds"][main_world]["floors"]
+        res["floors_monodepth2_defaults"] = res["worlds"][main_world]["floors_monodepth2_defaults"]
+        res["n_test_frames"] = res["worlds"][main_world]["n_test_frames"]
     for (row, seed), (j, s) in done.items():
-        if j["run"]["table"] == "fisheye":
-            ev = evaluate(specs["fisheye"].folder(out), split="eigen", checkpoint=checkpoint(j, s), gt="velodyne",
-                          camera="raw").report
-            res["fisheye"].setdefault(row, {})[str(seed)] = {"lidar": ev["metrics"], "validation": _validation(s)}
-        elif j["run"]["table"] == "many":
+        table, world = j["run"]["table"], _world_of(j)
+        if table == "fisheye":
+            ev = evaluate(specs[world].folder(out), split="eigen", checkpoint=checkpoint(j, s), gt="velodyne",
+                          camera="raw", details=True)
+            res["fisheye"].setdefault(row, {})[str(seed)] = {
+                "world": world, "lidar": ev.report["metrics"], "best_constant": ev.report.get("best_constant"),
+                "per_frame": _per_frame(ev.per_image, "abs_rel", "constant_abs_rel", "sequence"),
+                "validation": _validation(s)}
+        elif table == "many":
             # both on the whole test split (Garg crop as for "eigen"); each row reads its own calibrations
-            ev = evaluate(specs["many"].folder(out), split="eigen", checkpoint=checkpoint(j, s),
-                          gt="velodyne", details=True).report
+            ev = evaluate(specs[world].folder(out), split="eigen", checkpoint=checkpoint(j, s),
+                          gt="velodyne", details=True)
+            rep = ev.report
             res["many"].setdefault(row, {})[str(seed)] = {
-                "all": ev["metrics"], "best_constant": ev.get("best_constant"),
-                "by_calibration": ev["by_calibration"], "validation": _validation(s)}
-    pairs = [(checkpoint(*done[("raw", s)]), checkpoint(*done[("rectified", s)]))
-             for s in sorted({k[1] for k in done}) if ("raw", s) in done and ("rectified", s) in done]
-    if pairs:
+                "world": world, "all": rep["metrics"], "best_constant": rep.get("best_constant"),
+                "by_calibration": rep["by_calibration"], "validation": _validation(s),
+                "per_frame": _per_frame(ev.per_image, "abs_rel", "calibration", "sequence",
+                                        "calibration_constant_abs_rel")}
+        elif table == "curve":
+            res["curves"].setdefault(row, {})[str(seed)] = validation_curve(Path(j["folder"]) / "metrics.jsonl")
+    seeds = sorted({k[1] for k in done if k[0] == "raw" and ("rectified", k[1]) in done})
+    if seeds and "kitti" in specs:
         log("deployment: perturbed focal length")
-        res["deployment"] = deployment(kitti, out, [(Path(a), Path(b)) for a, b in pairs],
-                                       specs["kitti"].seed, specs["kitti"].frames)
-        res["deployment_seeds"] = [s for s in sorted({k[1] for k in done})
-                                   if ("raw", s) in done and ("rectified", s) in done]
-    res["fov_cropped"] = fov_rows(kitti) if (kitti / READY).is_file() else []
+        res["deployment"] = deployment(specs["kitti"].folder(out), out,
+                                       [(checkpoint(*done[("raw", s)]), checkpoint(*done[("rectified", s)]))
+                                        for s in seeds], specs["kitti"].seed, specs["kitti"].frames)
+        res["deployment_seeds"] = seeds
+    kitti = specs["kitti"].folder(out) if "kitti" in specs else None
+    res["fov_cropped"] = fov_rows(kitti) if kitti is not None and (kitti / READY).is_file() else []
     return res
+
+
+TABLE1_TABLES = ("table1", "table2", "leave_one_out")
+"""The tables scored under the comparison protocol (raw and rectified views of a KITTI-like world)."""
+
+
+def base_row(row: str) -> str:
+    """A row's id without its world suffix (``"raw w1"`` -> ``"raw"``): the rows of one comparison in
+    every world (``stats.Pair.group`` tells the worlds apart)."""
+    import re
+
+    return re.sub(r" w\d+$", "", row)
+
+
+def validation_curve(metrics: Path) -> list[dict]:
+    """Every validation record of a run's metrics.jsonl: step, abs rel, the best constant's abs rel."""
+    out = []
+    if not metrics.is_file():
+        return out
+    for line in metrics.read_text().splitlines():
+        r = json.loads(line)
+        val = r.get("val")
+        if isinstance(val, dict) and (val.get("metrics") or {}).get("abs_rel") is not None:
+            out.append({"step": int(r.get("step", 0)), "abs_rel": float(val["metrics"]["abs_rel"]),
+                        "best_constant_abs_rel": (val.get("best_constant") or {}).get("abs_rel")})
+    return out
 
 
 def checkpoint(job: dict, summary: dict) -> Path:
@@ -547,26 +680,73 @@ def _vals(v: list[float]) -> str:
     return " / ".join(f"{x:.3f}" for x in v)
 
 
-TABLE1_PAPER = "training on raw distorted frames matches training on rectified ones (Table 1)"
-TABLE2_PAPER = "each term removed makes abs rel worse (Table 2, cumulative)"
+TABLE1_PAPER = R.PAPER_TABLE1
+TABLE2_PAPER = R.PAPER_TABLE2
+MARGIN = 0.01
+"""The non-inferiority margin (abs rel) of every "not worse" claim, fixed before the pass: raw against
+rectified (Table 1), the fisheye's native-size loss against the full-resolution one, several calibrations
+against one."""
+
+
+def _interval(d: S.Difference) -> str:
+    return f"{d.mean:+.3f} [{d.lo:+.3f}, {d.hi:+.3f}]"
+
+
+def rows_of(res: dict, table: str, base: str) -> dict[str, dict]:
+    """``{row: per_seed}`` of a table's rows whose id without its world suffix is ``base`` (``base_row``)."""
+    return {row: per for row, per in res.get(table, {}).items() if base_row(row) == base}
+
+
+def comparison_runs(res: dict, table: str, base: str, view: str, metric: str = "abs_rel") -> list[S.Run]:
+    """Every run of a comparison-protocol row (all its worlds): per-frame ``metric`` in ``view``, blocks the
+    world's test sequences, group the world."""
+    out = []
+    for _row, per in rows_of(res, table, base).items():
+        for seed, x in sorted(per.items(), key=lambda kv: int(kv[0])):
+            world = x.get("world", "kitti")
+            out.append(S.Run(np.asarray(x[view]["per_frame"][metric]), np.asarray(res["worlds"][world]["sequences"]),
+                             int(seed), world))
+    return out
+
+
+def _constant_of(res: dict, view: str, camera: str) -> dict[str, np.ndarray]:
+    """Per world, the best constant's per-frame abs rel in ``view`` for ``camera``'s ground truth."""
+    return {w: np.asarray(info["constants"][view][camera]["per_frame"]) for w, info in res.get("worlds", {}).items()
+            if "constants" in info}
+
+
+def _frame_runs(per_seed: dict, world_default: str = "") -> list[S.Run]:
+    """The runs of a row evaluated by ``evaluate`` (``per_frame`` abs rel and sequence of every frame)."""
+    return [S.Run(np.asarray(x["per_frame"]["abs_rel"]), np.asarray(x["per_frame"]["sequence"]), int(seed),
+                  x.get("world", world_default))
+            for seed, x in sorted(per_seed.items(), key=lambda kv: int(kv[0]))]
 
 
 def render(res: dict) -> str:
-    """docs/results.md from ``results.json``'s content (every number in it comes from ``res``)."""
+    """docs/results.md from ``results.json``'s content (every number in it comes from ``res``; every reading
+    from ``experiments/stats.py`` through ``experiments/reading.py``)."""
     p = res["pass"]
     seeds = ",".join(map(str, p["seeds"]))
     L = ["# Results: the paper's claims in miniature", "",
          f"Regenerate with `python experiments/reproduce.py --steps {p['steps']} --seeds {seeds} "
          f"--seed {p['data_seed']}{' --leave-one-out' if p.get('leave_one_out') else ''}` (this file and "
-         "`results.json`, which holds every number below with every seed's, were written by it).", "",
+         "`results.json`, which holds every number below with every run's per-frame metrics, were written by it).",
+         "",
          f"Setup: synthetic data from `urdn synth` (seed {p['data_seed']}; KITTI-like 384×128 and fisheye 256×192, "
-         f"{p['sequences']} sequences × {p['frames']} frames, the last sequence held out for test), the `tiny` "
-         f"preset (ResNet-18, batch 4, Ranger with one-cycle), {p['steps']} steps per run, training seeds "
-         f"{seeds}, {p['jobs']} run(s) at a time with {p['threads']} torch thread(s) each, code stamp "
-         f"`{p['code_stamp']}`. Raw and rectified both train at {P.TRAIN_SIZE[0]}×{P.TRAIN_SIZE[1]} "
-         f"({P.TRAIN_SIZE[0] * P.TRAIN_SIZE[1]} pixels each: the same number of training pixels, not the "
-         "paper's 608×224 against 640×192). No median scaling anywhere (scale from odometry). Tiny budgets: "
-         "these numbers show trends, not the paper's absolute values.", "",
+         f"{p['sequences']} sequences × {p['frames']} frames), the `tiny` preset (ResNet-18, batch 4, Ranger with "
+         f"one-cycle), {p['steps']} steps per run, training seeds {seeds}, {p['jobs']} run(s) at a time with "
+         f"{p['threads']} torch thread(s) each, code stamp `{p['code_stamp']}`. Raw and rectified both train at "
+         f"{P.TRAIN_SIZE[0]}×{P.TRAIN_SIZE[1]} ({P.TRAIN_SIZE[0] * P.TRAIN_SIZE[1]} pixels each: the same number of "
+         "training pixels, not the paper's 608×224 against 640×192). No median scaling anywhere (scale from "
+         "odometry). Tiny budgets: these numbers show trends, not the paper's absolute values.", "",
+         "Statistics (`experiments/stats.py`): every comparison is the difference b − a of two rows' per-frame "
+         f"abs rel on the same test frames, with a 95 % interval from a paired hierarchical bootstrap ({N_BOOT} "
+         "draws): each draw resamples the test sequences (blocks: the frames of one drive are not independent) "
+         "and the training seeds, both within each world, never across worlds. A claim *reproduces* only when "
+         "its interval excludes zero (or, for a \"not worse\" claim, the margin "
+         f"{MARGIN:.3f}) in the claimed direction, *contradicts* when it excludes it the other way, and is *not "
+         "distinguishable* otherwise. \"Learned\" means the row's interval against the best constant depth (the "
+         "one depth that minimises abs rel on those frames) lies below zero.", "",
          f"CPU time of the pass: {p['cpu_seconds_train'] / 3600:.2f} h for its {p['runs_finished']} runs (the sum "
          "of every run's process CPU time — training with its DataLoader workers, and rendering a dataset where "
          "the run did — across every session that trained them, not wall time), plus "
@@ -575,103 +755,149 @@ def render(res: dict) -> str:
     L += ["![tables](results_tables.png)", ""]
     if res.get("leave_one_out"):
         L += _table2(res, "leave_one_out", "### Leave-one-out (each term removed alone)")
-    L += _fisheye(res) + _many(res) + _deploy(res) + _fov(res) + _runs(res)
+    L += _curves(res) + _fisheye(res) + _many(res) + _deploy(res) + _fov(res) + _runs(res)
     return "\n".join(L) + "\n"
 
 
 def _table1(res: dict) -> list[str]:
     t1, fl = res.get("table1", {}), res.get("floors")
+    worlds = res.get("worlds", {})
     L = ["## 1. Raw distorted vs rectified, like for like (Table 1)", "",
          "Scored on camera-frame z (each camera's own frame) with pixel-centre rounding of the LiDAR points "
-         "(`round(u)`, as `urdn synth` renders), 1e-3–80 m, against the simulated 64-beam LiDAR on "
-         f"{res.get('n_test_frames', '?')} test frames (`urdn_cli/evaluate/compare.py`). Views: **own** — "
+         "(`round(u)`, as `urdn synth` renders), 1e-3–80 m, against the simulated 64-beam LiDAR "
+         "(`urdn_cli/evaluate/compare.py`; worlds: " + ", ".join(f"{w} {i['n_test_frames']} test frames in "
+                                                               f"{len(set(i['sequences']))} sequences"
+                                                               for w, i in worlds.items()) + "). Views: **own** — "
          "each camera's full image, its own Garg crop; **shared** — only the LiDAR points both cameras see "
          "(nearest in both images, inside both crops). The floor is the perfect predictor's abs rel (the "
-         "rendered dense z-depth): what the protocol itself costs.", "",
-         "| view | floor raw | floor rectified | raw abs rel (mean; each seed) | rectified abs rel (mean; each seed) "
-         "| raw − rectified | seed spread | reading |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+         "rendered dense z-depth): what the protocol itself costs; the best constant is the one depth that "
+         "minimises abs rel on the frames.", "",
+         "| view | floor raw | floor rectified | best constant raw / rectified | raw abs rel (mean; each run) | "
+         "rectified abs rel (mean; each run) | raw − rectified [95 % interval] | raw not worse (margin "
+         f"{MARGIN:.3f}) |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     verdicts = []
+    main = next(iter(worlds.values()), {})
     for view in ("own", "shared"):
-        a = seed_values(t1["raw"], view, "abs_rel") if "raw" in t1 else []
-        b = seed_values(t1["rectified"], view, "abs_rel") if "rectified" in t1 else []
+        a = comparison_runs(res, "table1", "rectified", view) if rows_of(res, "table1", "rectified") else []
+        b = comparison_runs(res, "table1", "raw", view) if rows_of(res, "table1", "raw") else []
         f = fl[view] if fl else None
         fr = f"{f['raw']['abs_rel']:.3f}" if f else "–"
         fb = f"{f['rectified']['abs_rel']:.3f}" if f else "–"
-        if a and b:
-            d = R.difference(b, a)
-            text, _ok = R.match_claim(d, TABLE1_PAPER)
-            verdicts.append(f"- Table 1, {view} view: raw against rectified, {text}")
-            short = ("raw better" if d.diff < 0 else "raw worse") + (" beyond the spread" if d.exceeds
-                                                                    else ", within the spread")
-            if d.spread is None:
-                short = "one seed"
-            L.append(f"| {view} | {fr} | {fb} | {np.mean(a):.3f}; {_vals(a)} | {np.mean(b):.3f}; {_vals(b)} | "
-                     f"{d.diff:+.3f} | {'–' if d.spread is None else f'{d.spread:.3f}'} | {short} |")
+        cons = main.get("constants", {}).get(view)
+        cc = f"{cons['raw']['abs_rel']:.3f} / {cons['rectified']['abs_rel']:.3f}" if cons else "–"
+        pairs = S.pair_runs(a, b)
+        if pairs:
+            d = S.paired_difference(pairs, N_BOOT)
+            steps = res.get("pass", {}).get("steps")
+            nl = R.like_for_like(main.get("points") if view == "own" else None, _resize(main), steps,
+                                 main.get("train_frames"))
+            verdicts += R.table1(d, view, MARGIN, nl)
+            va, vb = [r.values.mean() for r in a], [r.values.mean() for r in b]
+            L.append(f"| {view} | {fr} | {fb} | {cc} | {np.mean(vb):.3f}; {_vals(vb)} | {np.mean(va):.3f}; "
+                     f"{_vals(va)} | {_interval(d)} | {S.verdict(d, 'b<=a', MARGIN)} |")
         else:
-            L.append(f"| {view} | {fr} | {fb} | {_vals(a) or 'not run'} | {_vals(b) or 'not run'} | – | – | – |")
+            L.append(f"| {view} | {fr} | {fb} | {cc} | {_vals([r.values.mean() for r in b]) or 'not run'} | "
+                     f"{_vals([r.values.mean() for r in a]) or 'not run'} | – | – |")
     md2 = res.get("floors_monodepth2_defaults")
     if md2:
         L += ["", f"Under Monodepth2's defaults (KITTI's `round(u) − 1` pixels; LiDAR forward x for the rectified "
               f"camera, camera z for the raw one) the floors are {md2['raw']['abs_rel']:.3f} raw and "
               f"{md2['rectified']['abs_rel']:.3f} rectified: that protocol alone costs the rectified model "
               f"{md2['rectified']['abs_rel'] - md2['raw']['abs_rel']:+.3f} abs rel against the raw one."]
-    L += ["", "All metrics, mean over the seeds:", "", "| run | view | " + " | ".join(METRICS) + " |",
+    L += ["", "All metrics, mean over the runs:", "", "| run | view | " + " | ".join(METRICS) + " |",
           "| --- | --- |" + " --- |" * len(METRICS)]
-    for row in ("raw", "rectified"):
+    for row in t1:
         for view in ("own", "shared"):
-            if row in t1:
-                m = {k: np.mean(seed_values(t1[row], view, k)) for k in METRICS}
-                L.append(f"| {row} | {view} | " + " | ".join(f"{m[k]:.3f}" for k in METRICS) + " |")
+            m = {k: np.mean(seed_values(t1[row], view, k)) for k in METRICS}
+            L.append(f"| {row} | {view} | " + " | ".join(f"{m[k]:.3f}" for k in METRICS) + " |")
     if fl:
         for view in ("own", "shared"):
             for cam in ("raw", "rectified"):
                 L.append(f"| perfect predictor, {cam} | {view} | "
                          + " | ".join(f"{fl[view][cam][k]:.3f}" for k in METRICS) + " |")
     L += ["", "Reading:", "", *(verdicts or ["- Table 1: raw and rectified have not both finished."])]
-    for row in ("raw", "rectified"):
-        if row in t1:
-            v = [x["validation"] for _s, x in sorted(t1[row].items(), key=lambda kv: int(kv[0]))]
-            if all(v):
-                L.append(f"- Learning, {row}: validation abs rel against the best constant depth (dense ground "
-                         f"truth), seed {_seeds(t1[row])}: "
-                         + R.beats_constant([x["abs_rel"] for x in v], [x["best_constant_abs_rel"] for x in v],
-                                            seeds=sorted(t1[row], key=int)) + ".")
+    for base in ("raw", "rectified"):
+        runs = comparison_runs(res, "table1", base, "own") if rows_of(res, "table1", base) else []
+        const = _constant_of(res, "own", base)
+        if runs and all(r.group in const for r in runs):
+            d = S.versus_constant(runs, const, N_BOOT)
+            L.append(R.against_constant(d, f"Learning, {base} (own view, test frames)"))
     return L + [""]
 
 
+def _resize(world: dict) -> dict | None:
+    """(x, y) factors from each camera's native size to the training size."""
+    sizes = world.get("sizes")
+    if not sizes:
+        return None
+    return {c: (P.TRAIN_SIZE[0] / w, P.TRAIN_SIZE[1] / h) for c, (w, h) in sizes.items()}
+
+
 def _table2(res: dict, table: str, title: str) -> list[str]:
-    t1, t2 = res.get("table1", {}), res.get(table, {})
-    rows = P.cumulative_rows() if table == "table2" else [("full", "raw")] + [(n, n) for n, _ in P.LEAVE_ONE_OUT]
-    L = [title, "", "Raw frames, own view of the comparison protocol (section 1).", "",
-         "| run | abs rel (mean) | each seed | against | difference | seed spread | reading |",
+    chain = P.cumulative_rows() if table == "table2" else [("full", "raw")] + [(n, n) for n, _ in P.LEAVE_ONE_OUT]
+    chained = {row for _label, row in chain}
+    extra = [(base_row(r), base_row(r)) for r in res.get(table, {}) if base_row(r) not in chained]
+    rows = chain + list(dict.fromkeys(extra))
+    L = [title, "", "Raw frames, own view of the comparison protocol (section 1); "
+         + ("each row against the row above it (the cumulative chain), a row outside the chain against full."
+            if table == "table2" else "each row against full."), "",
+         "| run | abs rel (mean) | each run | against | difference [95 % interval] | seeds agreeing | reading |",
          "| --- | --- | --- | --- | --- | --- | --- |"]
     reading = []
     prev = None
     for label, row in rows:
-        per = t1.get("raw") if row == "raw" else t2.get(row)
-        if not per:
+        src = "table1" if row == "raw" else table
+        runs = comparison_runs(res, src, row, "own") if rows_of(res, src, row) else []
+        if not runs:
             L.append(f"| {label} | not run | | | | | |")
-            prev = None if table == "table2" else prev
+            prev = None if table == "table2" and row in chained else prev
             continue
-        v = seed_values(per, "own", "abs_rel")
-        base_label, base = (prev if table == "table2" else ("full", seed_values(t1["raw"], "own", "abs_rel")
-                                                            if "raw" in t1 else None)) or (None, None)
-        if label == "full" or base is None:
-            L.append(f"| {label} | {np.mean(v):.3f} | {_vals(v)} | | | {_spread(v)} | |")
+        v = [r.values.mean() for r in runs]
+        in_chain = table == "table2" and row in chained
+        base_label, base_row_id = (prev if in_chain else ("full", "raw")) or (None, None)
+        if label == "full" or base_row_id is None:
+            L.append(f"| {label} | {np.mean(v):.3f} | {_vals(v)} | | | | |")
         else:
-            d = R.difference(base, v)
-            text, ok = R.worse_claim(d, TABLE2_PAPER)
-            reading.append(f"- {label} against {base_label}: {text}")
-            L.append(f"| {label} | {np.mean(v):.3f} | {_vals(v)} | {base_label} | {d.diff:+.3f} | "
-                     f"{'–' if d.spread is None else f'{d.spread:.3f}'} | {'reproduced' if ok else 'not reproduced'} |")
-        prev = (label, v)
-    return L + ["", "Reading (a row counts as reproducing the paper only when it is worse than the row it is "
-                "compared with by more than the seed spread):", "", *reading, ""]
+            src_b = "table1" if base_row_id == "raw" else table
+            pairs = S.pair_runs(comparison_runs(res, src_b, base_row_id, "own"), runs)
+            if not pairs:
+                L.append(f"| {label} | {np.mean(v):.3f} | {_vals(v)} | {base_label} | no common seed | | |")
+            else:
+                d = S.paired_difference(pairs, N_BOOT)
+                text, verdict = R.ablation(d, label, base_label)
+                reading.append(text)
+                L.append(f"| {label} | {np.mean(v):.3f} | {_vals(v)} | {base_label} | {_interval(d)} | "
+                         f"{d.agree} of {d.seeds} | {verdict} |")
+        if in_chain or label == "full":
+            prev = (label, row)
+    return L + ["", "Reading (a row reproduces the paper only when its interval against the row it is compared "
+                "with lies above zero):", "", *reading, ""]
 
 
 def _spread(v: list[float]) -> str:
-    s = R.spread(v)
+    s = max(v) - min(v) if len(v) > 1 else None
     return "–" if s is None else f"{s:.3f}"
+
+
+def _curves(res: dict) -> list[str]:
+    cur = res.get("curves") or {}
+    if not cur:
+        return []
+    series = {f"{row}, seed {seed}": pts for row, per in cur.items() for seed, pts in sorted(per.items())}
+    steps = sorted({p["step"] for pts in series.values() for p in pts})
+    L = ["## Learning curves", "", "Validation abs rel (dense ground truth) every few steps, one seed each, so that "
+         "a reader sees whether the pass's step count is near a plateau; the best constant's beside it.", "",
+         "| step | " + " | ".join(series) + " | best constant |", "| --- |" + " --- |" * (len(series) + 1)]
+    for st in steps:
+        vals = []
+        const = None
+        for pts in series.values():
+            hit = next((p for p in pts if p["step"] == st), None)
+            vals.append("" if hit is None else f"{hit['abs_rel']:.3f}")
+            if hit is not None and hit.get("best_constant_abs_rel") is not None:
+                const = hit["best_constant_abs_rel"]
+        L.append(f"| {st} | " + " | ".join(vals) + f" | {'' if const is None else f'{const:.3f}'} |")
+    return L + [""]
 
 
 FISHEYE_ROWS = {"fisheye": "190° fisheye, full-resolution loss (the paper's)",
@@ -681,61 +907,80 @@ FISHEYE_ROWS = {"fisheye": "190° fisheye, full-resolution loss (the paper's)",
 def _fisheye(res: dict) -> list[str]:
     fe = res.get("fisheye", {})
     L = ["## 3. The 190° fisheye (polynomial), distance along the ray", "",
-         "Against the simulated LiDAR (distance along the ray, 40 m cap, pixel centres, no crop) and, on the "
-         "validation frames, against the best constant distance (the single distance that minimises abs rel "
-         "on dense ground truth).", "",
-         "| run | LiDAR abs rel (mean; each seed) | seed spread | validation abs rel, each seed | best constant, each "
-         "seed | validation / constant |", "| --- | --- | --- | --- | --- | --- |"]
+         "Against the simulated LiDAR (distance along the ray, 40 m cap, pixel centres, no crop), each run's test "
+         "frames against the best constant distance on the same frames.", "",
+         "| run | LiDAR abs rel (mean; each seed) | best constant | run − constant [95 % interval] | learned |",
+         "| --- | --- | --- | --- | --- |"]
     lines = []
-    for row, label in FISHEYE_ROWS.items():
+    runs = {}
+    for row in [*FISHEYE_ROWS, *(r for r in fe if r not in FISHEYE_ROWS)]:
+        label = FISHEYE_ROWS.get(row, row)
         per = fe.get(row)
         if not per:
-            L.append(f"| {label} | not run | | | | |")
+            L.append(f"| {label} | not run | | | |")
             continue
-        lid = seed_values(per, "lidar", "abs_rel")
-        ordered = sorted(per.items(), key=lambda kv: int(kv[0]))
-        with_val = [(s, x["validation"], x["lidar"]["abs_rel"]) for s, x in ordered if x["validation"]]
-        va = [v["abs_rel"] for _s, v, _l in with_val]
-        vc = [v["best_constant_abs_rel"] for _s, v, _l in with_val]
-        L.append(f"| {label} | {np.mean(lid):.3f}; {_vals(lid)} | {_spread(lid)} | {_vals(va)} | {_vals(vc)} | "
-                 + " / ".join(f"{a / c:.2f}×" for a, c in zip(va, vc, strict=True)) + " |")
-        lines.append(f"- {label}, seed {_seeds(per)}: on validation "
-                     f"{R.beats_constant(va, vc, seeds=[s for s, _v, _l in with_val])}.")
-        failed = [(s, lid_s) for s, v, lid_s in with_val if v["abs_rel"] >= v["best_constant_abs_rel"]]
-        if row == "fisheye" and failed:
-            lines.append("- " + "; ".join(f"seed {s}'s LiDAR abs rel {x:.3f}" for s, x in failed)
-                         + f" {'is' if len(failed) == 1 else 'are'} reported as measured, but "
-                         f"{'it is not' if len(failed) == 1 else 'they are not'} a learned model's: on validation it "
-                         "does worse than one constant distance. With the paper's full-resolution loss the road within "
-                         "2 m fills half the frame, and at full resolution the photometric loss gives no gradient "
-                         "towards it from a far start; whether a seed escapes depends on its start "
-                         "(`docs/fisheye_basin.md`).")
-    if fe.get("fisheye") and fe.get("fisheye native"):
-        d = R.difference(seed_values(fe["fisheye"], "lidar", "abs_rel"), seed_values(fe["fisheye native"], "lidar",
-                                                                                       "abs_rel"))
-        text, _ok = R.match_claim(d, "each scale's loss at its own size trains the fisheye at least as well as the "
-                                     "paper's full-resolution loss", who="Claim (urdn's default, not the paper's)")
-        lines.append(f"- LiDAR abs rel, each scale's loss at its own size against the full-resolution loss: {text}")
+        runs[row] = _frame_runs(per, "fisheye")
+        lid = [r.values.mean() for r in runs[row]]
+        pairs = [S.Pair(np.asarray(x["per_frame"]["constant_abs_rel"]), r.values, r.blocks, r.seed, r.group)
+                 for r, (_s, x) in zip(runs[row], sorted(per.items(), key=lambda kv: int(kv[0])), strict=True)]
+        d = S.paired_difference(pairs, N_BOOT)
+        L.append(f"| {label} | {np.mean(lid):.3f}; {_vals(lid)} | {d.a_mean:.3f} | {_interval(d)} | "
+                 f"{R.learned(d)} |")
+        lines.append(R.against_constant(d, f"{label}, seed {_seeds(per)}"))
+        worse = [f"seed {p.seed} ({p.b.mean():.3f} against {p.a.mean():.3f})" for p in pairs if p.b.mean() >= p.a.mean()]
+        if worse:
+            lines.append(f"  - Not below the constant on its own: {', '.join(worse)}; its LiDAR abs rel is reported "
+                         "as measured, but it is not a learned model's (`docs/fisheye_basin.md`).")
+    if "fisheye" in runs and "fisheye native" in runs:
+        pairs = S.pair_runs(runs["fisheye"], runs["fisheye native"])
+        if pairs:
+            text, _v = R.claim(S.paired_difference(pairs, N_BOOT), "b<=a",
+                               "each scale's loss at its own size trains the fisheye at least as well as the paper's "
+                               "full-resolution loss", MARGIN, who="Claim (urdn's default, not the paper's)")
+            lines.append(f"- LiDAR abs rel, each scale's loss at its own size − the full-resolution loss: {text}")
     return L + ["", *lines, ""]
+
+
+def _own_cal(mc: dict) -> str | None:
+    """The calibration of the one-calibration row (``one_calibration_lines``' choice: the first date's
+    camera 02)."""
+    if "one calibration" not in mc:
+        return None
+    keys = next(iter(mc["one calibration"].values()))["by_calibration"]
+    return min((k for k in keys if k.endswith("image_02")), default=None)
+
+
+def _cal_runs(per: dict, cal: str) -> tuple[list[S.Run], list[S.Pair]]:
+    """A many-calibrations row's runs on ``cal``'s test frames, and each against that calibration's best
+    constant on them."""
+    runs, pairs = [], []
+    for seed, x in sorted(per.items(), key=lambda kv: int(kv[0])):
+        pf = x["per_frame"]
+        sel = np.array([c == cal for c in pf["calibration"]])
+        v = np.asarray(pf["abs_rel"], dtype=np.float64)[sel]
+        blocks = np.asarray(pf["sequence"])[sel]
+        runs.append(S.Run(v, blocks, int(seed), x.get("world", "many")))
+        pairs.append(S.Pair(np.asarray(pf["calibration_constant_abs_rel"], dtype=np.float64)[sel], v, blocks,
+                            int(seed), x.get("world", "many")))
+    return runs, pairs
 
 
 def _many(res: dict) -> list[str]:
     mc = res.get("many", {})
-    L = ["## 4. Six calibrations in one run against one calibration", "",
+    L = ["## 4. Several calibrations in one run against one calibration", "",
          "`urdn synth --dates 3 --stereo`: 3 dates × cameras 02 and 03, 4 drives per date, each its own raw "
          "calibration. **six calibrations**: one run on all six (mixed batches, each sample warped with its own "
          "calibration). **one calibration**: one run on the first date's camera 02 only (split "
-         f"`{P.ONE_CALIBRATION_SPLIT}`), the same steps. Each is scored on its own test frames (the fourth drive "
-         "of its calibrations), LiDAR through each frame's own calibration, Garg crop, Monodepth2's rounding; "
-         "the best constant is the one depth that minimises abs rel on that calibration's test frames.", "",
+         f"`{P.ONE_CALIBRATION_SPLIT}`), the same steps. Every run is scored on the whole test split (the fourth "
+         "drive of each calibration), LiDAR through each frame's own calibration, Garg crop, Monodepth2's "
+         "rounding; the best constant is the one depth that minimises abs rel on that calibration's test frames. "
+         "The comparisons are on the one calibration's own test frames.", "",
          "| run | calibration | test images | abs rel (mean; each seed) | seed spread | best constant |",
          "| --- | --- | --- | --- | --- | --- |"]
-    own_cal = None
-    if "one calibration" in mc:
-        keys = next(iter(mc["one calibration"].values()))["by_calibration"]
-        own_cal = min((k for k in keys if k.endswith("image_02")), default=None)  # one_calibration_lines' choice
-    out = []  # the reading: each row against its constant on own_cal's frames, then six against one
-    for row in ("six calibrations", "one calibration"):
+    own_cal = _own_cal(mc)
+    out = []
+    rows = ["six calibrations", "one calibration", *(r for r in mc if r not in ("six calibrations", "one calibration"))]
+    for row in rows:
         per = mc.get(row)
         if not per:
             L.append(f"| {row} | | | not run | | |")
@@ -748,23 +993,29 @@ def _many(res: dict) -> list[str]:
             c = (info.get("best_constant") or {}).get("abs_rel")
             L.append(f"| {row} | {cal} | {info['n_images']} | {np.mean(v):.3f}; {_vals(v)} | {_spread(v)} | "
                      f"{'' if c is None else f'{c:.3f}'} |")
-            if cal == own_cal and c is not None:
-                out.append(f"- {row}, seed {_seeds(per)}, on {own_cal}'s test frames against their best constant: "
-                           f"{R.beats_constant(v, [c] * len(v), seeds=sorted(per, key=int))}.")
-        if row == "six calibrations":
-            v = seed_values(per, "all", "abs_rel")
+        v = seed_values(per, "all", "abs_rel")
+        if row != "one calibration":
             c = (first.get("best_constant") or {}).get("abs_rel")
             L.append(f"| {row} | **all** | | {np.mean(v):.3f}; {_vals(v)} | {_spread(v)} | "
                      f"{'' if c is None else f'{c:.3f}'} |")
-    if "six calibrations" in mc and own_cal is not None:
-        six = mc["six calibrations"]
-        if own_cal in next(iter(six.values()))["by_calibration"]:
-            d = R.difference(seed_values(mc["one calibration"], "by_calibration", own_cal, "metrics", "abs_rel"),
-                             seed_values(six, "by_calibration", own_cal, "metrics", "abs_rel"))
-            text, _ok = R.match_claim(d, "one network trained on several calibrations serves each of them as well "
-                                         "as one trained on that calibration alone", who="Claim (the issue's, "
-                                         "not the paper's)")
-            out.append(f"- On {own_cal}'s test frames, six calibrations against one: {text}")
+        if own_cal is not None and own_cal in first["by_calibration"]:
+            _runs_, pairs = _cal_runs(per, own_cal)
+            out.append(R.against_constant(S.paired_difference(pairs, N_BOOT),
+                                          f"{row}, seed {_seeds(per)}, on {own_cal}'s test frames"))
+    if own_cal is not None:
+        one, _ = _cal_runs(mc["one calibration"], own_cal)
+        for row in rows:
+            if row == "one calibration" or row not in mc:
+                continue
+            if own_cal not in next(iter(mc[row].values()))["by_calibration"]:
+                continue
+            pairs = S.pair_runs(one, _cal_runs(mc[row], own_cal)[0])
+            if pairs:
+                text, _v = R.claim(S.paired_difference(pairs, N_BOOT), "b<=a",
+                                   "one network trained on several calibrations serves each of them as well as one "
+                                   "trained on that calibration alone", MARGIN,
+                                   who="Claim (the issue's, not the paper's)")
+                out.append(f"- On {own_cal}'s test frames, {row} − one calibration: {text}")
     return L + ["", *out, ""]
 
 
@@ -772,22 +1023,36 @@ def _deploy(res: dict) -> list[str]:
     dep = res.get("deployment")
     if not dep:
         return ["## 5. Deployment: focal length perturbed", "", "Not run (needs raw and rectified runs).", ""]
-    seeds = ",".join(map(str, res.get("deployment_seeds", [])))
+    seeds = res.get("deployment_seeds") or list(range(len(dep[0].get("raw_frames") or [])))
     L = ["## 5. Deployment: focal length perturbed, with and without rectification", "",
          "Frames of an unseen scene (seed +1000) rendered with fx, fy scaled by the factor below; dense "
          "ground truth (camera z). The raw model sees the raw frames as they are. The rectified model sees them "
          "rectified with the *nominal* calibration and is scored against the true depth of the point each "
-         "rectified pixel really shows. Means over the training seeds; the last two columns give every seed.", "",
-         f"| focal | raw abs rel | raw a1 | rectified-by-nominal abs rel | rectified a1 | raw, seed {seeds} "
-         f"| rectified, seed {seeds} |", "| --- | --- | --- | --- | --- | --- | --- |"]
+         "rectified pixel really shows. The change from nominal is each pipeline's abs rel at that focal minus "
+         "its own at the nominal focal, frame by frame (the same scene), with its 95 % interval; the level gap "
+         "between the two pipelines is Table 1's question, not this one's.", "",
+         "| focal | raw abs rel | rectified-by-nominal abs rel | raw change [95 % interval] | rectified change "
+         "[95 % interval] | rectified − raw change |", "| --- | --- | --- | --- | --- | --- |"]
+    nominal = next((r for r in dep if r["focal"] == 0), None)
+    lines = []
     for r in dep:
-        L.append(f"| {r['focal']:+.0%} | {r['raw']['abs_rel']:.3f} | {r['raw']['a1']:.3f} | "
-                 f"{r['rectified']['abs_rel']:.3f} | {r['rectified']['a1']:.3f} | {_vals(r['raw_seeds'])} | "
-                 f"{_vals(r['rectified_seeds'])} |")
-    ra, rb = [r["raw"]["abs_rel"] for r in dep], [r["rectified"]["abs_rel"] for r in dep]
-    L += ["", f"Across ±5 % focal error the raw model spans {min(ra):.3f}–{max(ra):.3f}, the rectify-by-nominal "
-          f"pipeline {min(rb):.3f}–{max(rb):.3f}.", "", "![deployment](results_deployment.png)", ""]
-    return L
+        if nominal is None or r is nominal or "raw_frames" not in r:
+            L.append(f"| {r['focal']:+.0%} | {r['raw']['abs_rel']:.3f} | {r['rectified']['abs_rel']:.3f} | | | |")
+            continue
+        blocks = np.asarray(r.get("sequences") or [0] * len(r["raw_frames"][0]))
+        ch = {}
+        for key in ("raw", "rectified"):
+            ch[key] = S.paired_difference([S.Pair(np.asarray(a), np.asarray(b), blocks, s) for s, a, b in
+                                           zip(seeds, nominal[f"{key}_frames"], r[f"{key}_frames"], strict=True)],
+                                          N_BOOT)
+        gap = S.paired_difference([S.Pair(np.asarray(rb) - np.asarray(ra), np.asarray(qb) - np.asarray(qa), blocks, s)
+                                   for s, ra, rb, qa, qb in zip(seeds, nominal["raw_frames"], r["raw_frames"],
+                                                                nominal["rectified_frames"], r["rectified_frames"],
+                                                                strict=True)], N_BOOT)
+        L.append(f"| {r['focal']:+.0%} | {r['raw']['abs_rel']:.3f} | {r['rectified']['abs_rel']:.3f} | "
+                 f"{_interval(ch['raw'])} | {_interval(ch['rectified'])} | {_interval(gap)} |")
+        lines.append(R.deployment(r["focal"], ch["raw"], ch["rectified"], gap))
+    return L + ["", *lines, "", "![deployment](results_deployment.png)", ""]
 
 
 def _fov(res: dict) -> list[str]:
@@ -801,12 +1066,14 @@ def _fov(res: dict) -> list[str]:
 def _runs(res: dict) -> list[str]:
     L = ["## Runs", "", "CPU s: the run's process CPU time over every session that trained it; wall s: the wall time "
          "of the last process that trained it (a resumed run's last part only; earlier passes ran these runs beside "
-         "other work, so wall time is no measure of the run).", "",
-         "| row | seed | steps | CPU s | wall s | skipped steps | key |",
-         "| --- | --- | --- | --- | --- | --- | --- |"]
+         "other work, so wall time is no measure of the run). Code stamp: the training sources the run's process "
+         "saw (`experiments/plan.py: code_stamp`).", "",
+         "| row | seed | world | steps | CPU s | wall s | skipped steps | key | code stamp |",
+         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in sorted(res["runs"], key=lambda r: (r["row"], r["seed"])):
-        L.append(f"| {r['row']} | {r['seed']} | {r['steps']} | {r['cpu_seconds']:.0f} | {r['wall_seconds']:.0f} | "
-                 f"{r.get('skipped_steps') or 0} | `{r['key']}` |")
+        L.append(f"| {r['row']} | {r['seed']} | {r.get('world', '')} | {r['steps']} | {r['cpu_seconds']:.0f} | "
+                 f"{r['wall_seconds']:.0f} | {r.get('skipped_steps') or 0} | `{r['key']}` | "
+                 f"`{r.get('code_stamp') or ''}` |")
     short = sorted({f"{r['row']} seed {r['seed']} ({r['steps']})" for r in res["runs"]
                     if r["steps"] != res.get("pass", {}).get("steps", r["steps"])})
     if short:
@@ -877,23 +1144,31 @@ def plots(docs: Path, res: dict) -> list[str]:
 
 
 def parse_seeds(text: str) -> list[int]:
-    """``"0,1,2"`` -> ``[0, 1, 2]`` (sorted, no repeats)."""
+    """``"0,1,2"`` -> ``[0, 1, 2]`` (sorted); a repeated or negative seed is refused."""
     try:
-        seeds = sorted({int(v) for v in text.split(",") if v.strip()})
+        seeds = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise SystemExit(f"error: --seeds expects comma-separated integers, got {text!r}") from None
+        raise ValueError(f"--seeds expects comma-separated integers, got {text!r}") from None
     if not seeds:
-        raise SystemExit("error: --seeds names no seed")
-    return seeds
+        raise ValueError("--seeds names no seed")
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"--seeds {text}: a seed is repeated (each seed is one training run of every row)")
+    if min(seeds) < 0:
+        raise ValueError(f"--seeds {text}: seeds are non-negative integers")
+    return sorted(seeds)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=500, help="training steps of every run")
-    ap.add_argument("--seeds", default="0,1", help="comma-separated training seeds; every row trains once per seed")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the rendered datasets")
-    ap.add_argument("--sequences", type=int, default=5)
+    ap.add_argument("--seeds", default="0,1,2",
+                    help="comma-separated training seeds; a row trains the first plan.SEEDS[row] of them (default 2)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the rendered datasets (kitti_w1: the next one)")
+    ap.add_argument("--sequences", type=int, default=8)
+    ap.add_argument("--test-sequences", type=int, default=3, help="whole test drives of the kitti and fisheye data")
     ap.add_argument("--frames", type=int, default=30)
+    ap.add_argument("--world", choices=("rich", "static"), default="rich",
+                    help="rich: moving cars and noisy odometry (plan.WORLD); static: the earlier passes' world")
     ap.add_argument("--rows", default="", help=f"comma-separated subset of rows ({', '.join(P.ROWS)})")
     ap.add_argument("--leave-one-out", action="store_true", help="also the leave-one-out ablation rows")
     ap.add_argument("--jobs", type=int, default=2, help="training runs in parallel (one process each)")
@@ -904,17 +1179,33 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "reproduce")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs")
     a = ap.parse_args(argv)
-    seeds = parse_seeds(a.seeds)
+    try:
+        seeds = parse_seeds(a.seeds)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     rows = [r.strip() for r in a.rows.split(",") if r.strip()] or None
     try:
         runs = P.plan(seeds, a.steps, rows, a.leave_one_out)
     except ValueError as e:
-        print(f"error: --rows: {e}", file=sys.stderr)
+        flag = "--steps" if "step count" in str(e) else "--seeds" if "seeds" in str(e) else "--rows"
+        print(f"error: {flag}: {e}", file=sys.stderr)
+        return 2
+    if a.sequences < 3 or not 1 <= a.test_sequences <= a.sequences - 2 or a.frames < 3:
+        print(f"error: --sequences {a.sequences}, --test-sequences {a.test_sequences}, --frames {a.frames}: need at "
+              "least 3 sequences of 3 frames, one to train and one to validate besides the test drives",
+              file=sys.stderr)
         return 2
     out = a.out.resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    specs = P.datasets(a.seed, a.sequences, a.frames)
+    specs = P.datasets(a.seed, a.sequences, a.frames, a.test_sequences,
+                       P.WORLD if a.world == "rich" else P.STATIC_WORLD)
     stamp = P.code_stamp()
+    if a.no_train:
+        problem = foreign_stamps(out, jobs_for(runs, specs, out, a.threads, quiet=True), stamp)
+        if problem:
+            print(f"error: {out}: {problem}", file=sys.stderr)
+            return 2
+    out.mkdir(parents=True, exist_ok=True)
     c_start, c_self = cpu_seconds(), cpu_seconds(children=False)
     jobs = jobs_for(runs, specs, out, a.threads)
     accepted = {stamp}
@@ -939,6 +1230,7 @@ def main(argv: list[str] | None = None) -> int:
     n_done = len(res["runs"])
     complete = n_done == len(jobs)
     res["pass"] = {"steps": a.steps, "seeds": seeds, "data_seed": a.seed, "sequences": a.sequences,
+                   "test_sequences": a.test_sequences, "world": P.WORLD if a.world == "rich" else P.STATIC_WORLD,
                    "frames": a.frames, "jobs": a.jobs, "threads": a.threads, "code_stamp": stamp,
                    "leave_one_out": a.leave_one_out, "rows": [r.row for r in runs],
                    "runs_total": len(jobs), "runs_finished": n_done, "complete": complete,

@@ -47,23 +47,48 @@ def test_table2_is_cumulative_as_in_the_paper(P):
     assert P.SIZE == "data.size=224x64"
 
 
-def test_plan_trains_the_like_for_like_rows_first_both_seeds(P):
-    runs = P.plan([1, 0], 500)
-    assert [(r.row, r.seed) for r in runs[:6]] == [("raw", 0), ("rectified", 0), ("raw", 1), ("rectified", 1),
-                                                   ("−BS", 0), ("−BS", 1)]
-    assert len(runs) == 18 and {r.steps for r in runs} == {500}
-    assert not any(r.table == "leave_one_out" for r in runs)
+def test_plan_trains_the_like_for_like_rows_first_three_seeds(P):
+    runs = P.plan([2, 1, 0], 500)
+    assert [(r.row, r.seed) for r in runs[:9]] == [("raw", 0), ("rectified", 0), ("raw", 1), ("rectified", 1),
+                                                   ("raw", 2), ("rectified", 2), ("−BS", 0), ("−BS", 1), ("−BS", 2)]
+    seeds = {}
+    for r in runs:
+        seeds.setdefault(r.row, []).append(r.seed)
+    # three seeds for the headline rows, one for each learning curve, two for every other row
+    assert {k: len(v) for k, v in seeds.items()} == {
+        **{k: 2 for k in P.ROWS if P.ROWS[k][0] != "leave_one_out"}, "raw": 3, "rectified": 3, "−BS": 3,
+        "curve raw": 1, "curve rectified": 1}
+    assert len(runs) == 33 and not any(r.table == "leave_one_out" for r in runs)
     assert sum(r.table == "leave_one_out" for r in P.plan([0, 1], 500, leave_one_out=True)) == 6
-    rows = {(r.row, r.seed) for r in runs}
-    assert all((row, s) in rows for row in P.ROWS if P.ROWS[row][0] != "leave_one_out" for s in (0, 1))
+    steps = {r.row: r.steps for r in runs}
+    assert steps["−BS equal CPU"] == 637 and steps["curve raw"] == steps["curve rectified"] == 2000
+    assert {v for k, v in steps.items() if k not in P.STEPS} == {500}
     one = next(r for r in runs if r.row == "one calibration")
     assert one.split == P.ONE_CALIBRATION_SPLIT and "data.split=one_calibration" in one.settings()
     # its 36 samples are 9 batches an epoch: the preset's 40 epochs would end it at 360 of six's 500 steps
     assert "optim.epochs=500" in one.settings() and one.epochs == 500
-    assert not any(x.startswith("optim.epochs=") for r in runs if r.row != "one calibration" for x in r.settings())
+    curve = next(r for r in runs if r.row == "curve rectified")
+    assert {"optim.epochs=2000", "run.val_every_steps=50", "data.raw=false"} <= set(curve.settings())
     assert "run.seed=1" in runs[2].settings() and "optim.max_steps=500" in runs[2].settings()
     with pytest.raises(ValueError, match="unknown row"):
         P.plan([0], 10, ["raw", "nope"])
+    with pytest.raises(ValueError, match="distinct"):
+        P.plan([0, 0], 10)
+    with pytest.raises(ValueError, match="at least 1"):
+        P.plan([0], 0)
+
+
+def test_the_pass_world_moves_and_its_odometry_is_noisy(P):
+    specs = P.datasets()
+    assert set(specs) == {"kitti", "kitti_w1", "fisheye", "many", "many_wide"}
+    for spec in specs.values():
+        o = spec.synth_options()
+        assert o["dynamic"] and o["cars"] == 3 and o["speed_noise"] == 0.1 and o["speed_bias"] == 0.01
+        assert o["stamp_noise"] == 0.001
+    assert specs["kitti_w1"].seed == specs["kitti"].seed + 1 and specs["kitti"].test_sequences == 3
+    assert specs["many_wide"].focal_spread == 0.15 and specs["many"].focal_spread == 0.03
+    static = P.datasets(world=P.STATIC_WORLD)["kitti"].synth_options()
+    assert not static["dynamic"] and static["speed_noise"] == 0.0
 
 
 def test_run_key_is_the_resolved_config_and_dataset_not_the_paths(P):

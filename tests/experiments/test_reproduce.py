@@ -24,11 +24,56 @@ def rep():
 
 
 def test_parse_seeds(rep):
-    assert rep.parse_seeds("2, 0,2,1") == [0, 1, 2]
-    with pytest.raises(SystemExit, match="--seeds"):
+    assert rep.parse_seeds("2, 0,1") == [0, 1, 2]
+    with pytest.raises(ValueError, match="--seeds"):
         rep.parse_seeds("0,one")
-    with pytest.raises(SystemExit, match="no seed"):
+    with pytest.raises(ValueError, match="no seed"):
         rep.parse_seeds(" , ")
+    with pytest.raises(ValueError, match="a seed is repeated"):
+        rep.parse_seeds("0,0")
+    with pytest.raises(ValueError, match="non-negative"):
+        rep.parse_seeds("-1,2")
+
+
+def test_six_equal_lines_spread_the_one_calibration_count_over_every_calibration(rep):
+    lines = [f"2011_09_{d}/2011_09_{d}_drive_0001_sync {f:010d} {side}" for d in ("26", "28", "29")
+             for side in "lr" for f in range(1, 19)]
+    got = rep.six_equal_lines(lines, 36)
+    assert len(got) == 36 and len(set(got)) == 36
+    per = {}
+    for ln in got:
+        date, _, side = ln.split()
+        per.setdefault((date.split("/")[0], side), []).append(ln)
+    assert sorted(len(v) for v in per.values()) == [6] * 6
+    # evenly spaced through each calibration's frames: the first and the last frame are among them
+    assert [ln.split()[1] for ln in per[("2011_09_26", "l")]][::5] == ["0000000001", "0000000018"]
+    assert len(rep.six_equal_lines(lines, 40)) == 40 and rep.six_equal_lines([], 5) == []
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--seeds", "0,0"], "error: --seeds 0,0: a seed is repeated"),
+    (["--steps", "-5"], "error: --steps: the step count must be at least 1, got -5"),
+    (["--rows", "raw,nope"], "error: --rows: unknown row(s) nope; the rows are raw, rectified"),
+    (["--sequences", "2"], "error: --sequences 2, --test-sequences 3"),
+])
+def test_bad_input_is_one_line_exit_2_and_nothing_written(rep, tmp_path, capsys, argv, needle):
+    assert rep.main([*argv, "--no-train", "--out", str(tmp_path / "o"), "--docs", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(needle), err
+    assert not (tmp_path / "o").exists() and not (tmp_path / "d").exists()
+
+
+def test_a_results_folder_of_other_code_is_refused_without_training(rep, tmp_path, capsys):
+    out = tmp_path / "o"
+    args = ["--rows", "raw", "--seeds", "0", "--out", str(out), "--docs", str(tmp_path / "d"), "--no-train"]
+    specs = rep.P.datasets()
+    job = rep.jobs_for(rep.P.plan([0], 500, ["raw"]), specs, out.resolve(), 1)[0]
+    _done(Path(job["folder"]), job["key"], "0" * 16)
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
+    assert rep.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "were trained by code 0000000000000000, this checkout is" in err[0], err
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before and not (tmp_path / "d").exists()
 
 
 def test_one_calibration_lines(rep):
@@ -173,8 +218,8 @@ def test_render_many_calibrations_scores_each_run_on_its_own_frames(rep):
 @pytest.mark.slow
 def test_a_tiny_pass_end_to_end_reuses_and_verifies_its_runs(rep, tmp_path):
     out, docs = tmp_path / "out", tmp_path / "docs"
-    args = ["--steps", "2", "--sequences", "2", "--frames", "7", "--seeds", "0", "--rows", "raw", "--jobs", "1",
-            "--out", str(out), "--docs", str(docs)]
+    args = ["--steps", "2", "--sequences", "3", "--test-sequences", "1", "--frames", "5", "--seeds", "0",
+            "--rows", "raw", "--jobs", "1", "--world", "static", "--out", str(out), "--docs", str(docs)]
     assert rep.main(args) == 0
     res = json.loads((docs / "results.json").read_text())
     assert res["pass"]["complete"] and res["pass"]["runs_finished"] == 1
@@ -234,10 +279,3 @@ def test_adoptable_finds_the_same_row_and_seed_with_a_compatible_config(rep, tmp
     assert rep.adoptable(tmp_path, run, "new", cfg) == finished
     other_seed = P.plan([1], 500, ["raw"])[0]
     assert rep.adoptable(tmp_path, other_seed, "new", cfg) is None
-
-
-def test_an_unknown_row_is_one_line_and_exit_2(rep, tmp_path, capsys):
-    assert rep.main(["--rows", "raw,nope", "--no-train", "--out", str(tmp_path / "o"), "--docs", str(tmp_path)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error: --rows: unknown row(s) nope; the rows are raw, rectified")
-    assert not (tmp_path / "o").exists() and not list(tmp_path.glob("results*"))
