@@ -317,6 +317,7 @@ class Trainer:
         what predict, eval and export need)."""
         if not self.dist.is_main:
             return
+        self._open_run_folder()
         for name in names:
             ck.save(self.ckpt_dir / name)
             if name == "last.pt":
@@ -340,6 +341,7 @@ class Trainer:
 
     def _logger(self):
         if getattr(self, "_runlog", None) is None:
+            self._open_run_folder()
             from .logging import RunLog
 
             # a resumed run drops the TensorBoard events after its checkpoint, as metrics.jsonl
@@ -374,10 +376,10 @@ class Trainer:
             raise UserError("this run folder already holds a run; pass --resume or choose another --run-dir",
                             self.run_dir)
         loop = self._setup(stop_after)  # before the run folder is made: a bad table or split leaves nothing
-        self._tidy_run_dir()
-        if ck is None:
-            self._write_config()
+        if ck is None:  # a new run's folder and config.toml wait for its first batch (_open_run_folder)
+            self._folder_ready = False
         else:
+            self._tidy_run_dir()
             self._resume(loop, ck)
         self._arm(loop)
         try:
@@ -462,6 +464,16 @@ class Trainer:
                          steps_per_epoch=steps_per_epoch, total=total,
                          counters=StepCounters(self.device),  # on the device: read when logged or saved
                          stop_after=stop_after)
+
+    def _open_run_folder(self) -> None:
+        """Make a new run's folder and write its ``config.toml``, once: when the first batch was read (its
+        images decoded) or before anything else is written, so that a split whose images are truncated,
+        or not the calibration's size, exits 2 with nothing written."""
+        if getattr(self, "_folder_ready", True):
+            return
+        self._folder_ready = True
+        self._tidy_run_dir()
+        self._write_config()
 
     def _write_config(self) -> None:
         """``config.toml``: the config and what the trainer resolved (written once every check passed)."""
@@ -602,6 +614,7 @@ class Trainer:
         t = time.perf_counter()
         batch = next(it)
         loop.wait += time.perf_counter() - t
+        self._open_run_folder()
         return batch
 
     def _train_step(self, loop: LoopState, batch: dict) -> None:
