@@ -51,16 +51,14 @@ def sequence_input(path: Path, side: str = "l") -> SequenceInput:
     path = Path(path)
     if not path.is_dir():
         raise UserError("--poses takes a sequence folder (sequences/NN, or a folder of frames)", path)
-    seq_dir, cam = path, None
-    if path.name in ("image_2", "image_3"):
-        seq_dir, cam = path.parent, path.name[-1]
-    if (seq_dir / KO.CALIB).is_file() and seq_dir.parent.name == KO.SEQUENCES and seq_dir.name.isdigit():
+    found = KO.sequence_folder(path)
+    if found is not None:
+        root, seq, cam = found
         cam = cam or KO.camera_of(side)
-        root, seq = seq_dir.parent.parent, int(seq_dir.name)
         n = KO.sequence_frames(root, seq, cam)
         if n < 2:
-            raise UserError(f"image_{cam} holds {n} frame(s) named %06d from 000000; a trajectory needs two",
-                            seq_dir / f"image_{cam}")
+            raise UserError(f"{n} frame(s) named %06d from 000000; a trajectory needs two",
+                            KO.image_path(root, seq, cam, 0).parent)
         images = [KO.image_file(KO.image_path(root, seq, cam, i)) for i in range(n)]
         times = KO.read_times(KO.times_path(root, seq))
         if len(times) < n:

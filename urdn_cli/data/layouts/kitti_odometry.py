@@ -203,6 +203,17 @@ def read_poses(path: Path) -> np.ndarray:
     return P
 
 
+def sequence_folder(path: Path) -> tuple[Path, int, str | None] | None:
+    """(root, sequence, camera or None) when ``path`` is ``<root>/sequences/NN`` (with its ``calib.txt``) or
+    one of its ``image_2``/``image_3`` folders; None for any other folder."""
+    path, cam = Path(path), None
+    if path.name in ("image_2", "image_3"):
+        path, cam = path.parent, path.name[-1]
+    if (path / CALIB).is_file() and path.parent.name == SEQUENCES and path.name.isdigit():
+        return path.parent.parent, int(path.name), cam
+    return None
+
+
 def sequence_frames(root: Path, seq: int, cam: str = "2") -> int:
     """How many frames ``image_<cam>`` of the sequence holds (``%06d`` names from 0 without a gap)."""
     n = 0
