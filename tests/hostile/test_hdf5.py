@@ -266,7 +266,7 @@ def test_training_refuses_hostile_tables(dataset, tmp_path, monkeypatch):
         valid[:, :4], r[:, :4] = False, np.nan
         f["scale_0/valid"][...], f["scale_0/rays"][...] = valid, r
     for table, words in ((ext, ("external raw storage", "raw.bin")),
-                         (nan, ("128 pixel(s) whose ray is not finite", "128 of them marked invalid"))):
+                         (nan, ("0 valid pixel(s) whose ray is not finite and 128 marked invalid",))):
         with Untouched(tmp_path, data) as u:
             r = _train(data, table, tmp_path / "run")
         one_error_line(r, str(table), *words)

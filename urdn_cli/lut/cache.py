@@ -64,8 +64,8 @@ def table_problem(lut: Lut, scales: int) -> str | None:
             return f"scale {s} has no valid pixel"
         finite = np.isfinite(rays).all(axis=-1)
         if not finite.all():  # at any pixel: the warp samples invalid pixels too (NaN crashes grid_sample)
-            return (f"scale {s} has {int((~finite).sum())} pixel(s) whose ray is not finite "
-                    f"({int((~finite & ~valid).sum())} of them marked invalid)")
+            return (f"scale {s} has {int((~finite & valid).sum())} valid pixel(s) whose ray is not finite and "
+                    f"{int((~finite & ~valid).sum())} marked invalid (the warp samples those too)")
         norm = np.linalg.norm(rays.astype(np.float64), axis=-1)
         if np.abs(norm - 1).max() > 1e-3:
             return f"scale {s} holds rays that are not unit vectors (|r| up to {norm.max():.4g})"
