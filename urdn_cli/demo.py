@@ -19,6 +19,7 @@ import numpy as np
 from .errors import UserError
 from .inputs import load_array
 
+MAX_MINUTES = 7 * 24 * 60.0  # a week: the longest budget --minutes takes
 #: preset -> (label, render size, training size)
 CAMERAS: dict[str, tuple[str, tuple[int, int], tuple[int, int]]] = {
     "kitti": ("KITTI-like raw frames (brown_conrady, barrel distortion)", (384, 128), (192, 64)),
@@ -546,8 +547,11 @@ def run_demo(root: Path, minutes: float = 10.0, cameras: list[str] | None = None
     for c in cams:
         if c not in CAMERAS:
             raise UserError(f"--camera must be one of {', '.join(CAMERAS)}, got {c!r}")
-    if minutes <= 0:
-        raise UserError(f"--minutes must be positive, got {minutes}")
+    from .numeric import in_range
+
+    minutes = in_range(minutes, "--minutes", 0, MAX_MINUTES, unit=" minutes")  # NaN, inf, 1e308: before any work
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+        raise UserError(f"--seed must be an integer in 0..{2**32 - 1}, got {seed!r}")
     if frames < 3:  # synthesis says so too, but only once the folder and the workers exist
         raise UserError(f"--frames must be at least 3 (each sample needs t-1 and t+1), got {frames}")
     if sequences < 1:

@@ -67,6 +67,22 @@ def print_json(data: Any) -> None:
     sys.stdout.write(dumps(data, indent=2) + "\n")
 
 
+def progress_bar(*columns: Any, console: Any, transient: bool = False, disable: bool = False, **kw: Any):
+    """A rich ``Progress`` (``columns``, on ``console``) that prints only the bars: rich's ``stop`` adds a
+    blank line on a console that is not a terminal (a pipe, a log, a test), which then stands before the
+    ``error:`` line of a command that fails inside the bar; and a ``transient`` bar, cleared on a
+    terminal, is not drawn at all elsewhere. A bar never started stops silently."""
+    from rich.progress import Progress
+
+    class _Bars(Progress):
+        def stop(self) -> None:
+            if not self.disable and self.live.is_started:
+                self.live.stop()
+
+    off = disable or (transient and not console.is_terminal)
+    return _Bars(*columns, console=console, transient=transient, disable=off, **kw)
+
+
 def console(stderr: bool = False):
     """A rich console (progress goes to stderr so that ``--json`` stdout stays clean)."""
     from rich.console import Console

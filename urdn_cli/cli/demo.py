@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from .common import console, handle_errors, print_json
+from .common import console, handle_errors, print_json, progress_bar
 
 
 def register(app: typer.Typer) -> None:
@@ -31,12 +31,12 @@ def demo(
 ) -> None:
     """Run the whole pipeline on a KITTI-like distorted camera and a 190° fisheye; write DIR/report.md."""
     started = time.monotonic()  # the budget counts from here (the command's own imports included)
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
     from ..demo import run_demo
 
     err = console(stderr=True)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+    with progress_bar(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   console=err, disable=json_out) as bars:
         tasks: dict[str, int] = {}
 

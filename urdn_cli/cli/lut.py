@@ -12,7 +12,7 @@ from pathlib import Path
 import typer
 
 from ..errors import CheckFailed, UserError
-from .common import console, handle_errors, parse_size, print_json
+from .common import console, handle_errors, parse_size, print_json, progress_bar
 
 DEFAULT_SCALES = 4
 NO_CALIB = ("no calibration: pass --calib FILE (and --camera ID for files with several cameras), "
@@ -131,12 +131,12 @@ def _bake_locked(path: Path, cam, opts: dict, force: bool):
     if path.exists() and path.is_dir():
         raise UserError("is a folder, not a file", path)
 
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
     t0 = time.perf_counter()
     columns = (TextColumn("baking {task.description}"), BarColumn(),
                TextColumn("{task.completed}/{task.total} scales"), TimeElapsedColumn())
-    with Progress(*columns, console=console(stderr=True), transient=True) as bar:
+    with progress_bar(*columns, console=console(stderr=True), transient=True) as bar:
         task = bar.add_task(path.name, total=opts["scales"])
         table = lut.bake(cam, opts["size"], opts["scales"], crop=opts["crop"],
                          progress=lambda done, total: bar.update(task, completed=done))

@@ -18,12 +18,13 @@ import typer
 
 from .. import workspace
 from ..errors import UserError
-from .common import console, handle_errors, parse_size, print_json
+from .common import console, handle_errors, parse_size, print_json, progress_bar
 
 BUILTIN = {"camera": "kitti", "layout": None, "size": "half", "sequences": 3, "frames": 20, "seed": 0,
            "fps": None, "dynamic": False, "cars": 1, "speed_noise": 0.0, "speed_bias": 0.0, "stamp_noise": 0.0,
            "test_sequences": None, "stereo": False, "dates": 1, "focal_spread": 0.03, "lidar_step": 0.09,
            "video": False}
+MAX_FPS = 1000.0  # frames per second: beyond any camera urdn trains on
 
 
 @handle_errors
@@ -102,7 +103,7 @@ def _resolve(given: dict, out: Path | None) -> tuple[Path, dict]:
 
 @handle_errors
 def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
     from ..data.synthetic.parallel import default_threads
     from ..data.synthetic.writer import SynthOptions, synthesize
@@ -114,9 +115,14 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
     refuse_overwrite({"OUT": out}, {"--camera": cam_file if cam_file.is_file() else None})
     wh = resolve_size(o["size"], str(o["camera"]))
     threads = threads or default_threads()
-    step = float(o["lidar_step"])
-    if step <= 0 or step > 10:
-        raise UserError(f"--lidar-step must be in (0, 10] degrees, got {step}")
+    from ..numeric import in_range
+
+    step = in_range(o["lidar_step"], "--lidar-step", 0, 10, unit=" degrees")
+    if o["fps"] is not None:
+        o["fps"] = in_range(o["fps"], "--fps", 0, MAX_FPS, unit=" frames/s")
+    seed = o["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+        raise UserError(f"--seed must be an integer in 0..{2**32 - 1}, got {seed!r}")
     opts = SynthOptions(out=out, camera=str(o["camera"]), layout=o["layout"], size=wh, sequences=int(o["sequences"]),
                         frames=int(o["frames"]), seed=int(o["seed"]),
                         fps=None if o["fps"] is None else float(o["fps"]), dynamic=bool(o["dynamic"]),
@@ -128,7 +134,7 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
                         extra={"video": bool(o["video"])})
     if opts.extra["video"] and opts.layout != "frames":
         raise UserError("--video writes the frames layout's recording as a video: add --layout frames")
-    bar = Progress(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), rate_column(), TimeRemainingColumn(),
+    bar = progress_bar(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), rate_column(), TimeRemainingColumn(),
                    console=console(stderr=True), transient=as_json)
     task = None
 

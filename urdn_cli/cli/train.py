@@ -23,11 +23,13 @@ class TrainDisplay:
 
     def on_step(self, done: int, total: int) -> None:
         if self.bar is None:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+            from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
-            self.bar = Progress(TextColumn("[bold]train[/] epoch {task.fields[epoch]}"), BarColumn(),
-                                MofNCompleteColumn(), TextColumn("{task.fields[rate]} img/s {task.fields[terms]}"),
-                                TimeRemainingColumn(), console=self.console, transient=False)
+            from .common import progress_bar
+
+            self.bar = progress_bar(TextColumn("[bold]train[/] epoch {task.fields[epoch]}"), BarColumn(),
+                                    MofNCompleteColumn(), TextColumn("{task.fields[rate]} img/s {task.fields[terms]}"),
+                                    TimeRemainingColumn(), console=self.console, transient=False)
             self.task = self.bar.add_task("train", total=total, completed=done, epoch=0, rate="-", terms="")
             self.bar.start()
         else:

@@ -12,7 +12,6 @@ inside it.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +25,7 @@ from .protocol import Protocol, evaluate_image
 
 REPORT_FORMAT = "urdn-eval/1"
 DISTANCE_BINS = 2.0
+MAX_DEPTH = 1e4  # metres: the most --min-depth / --max-depth take (the distance bins run to max_depth)
 """Width (m) of the ground-truth distance bins of the error-against-distance curve."""
 
 
@@ -54,7 +54,7 @@ def evaluate(
     split: str = "eigen",
     predictions: str | Path | None = None,
     checkpoint: str | Path | None = None,
-    gt: str = "velodyne",
+    gt: str | None = None,
     camera: str | None = None,
     median_scaling: bool = False,
     min_depth: float | None = None,
@@ -70,14 +70,20 @@ def evaluate(
     workers: int | None = None,
     details: bool = False,
     crop: str | None = None,
+    mask: str | None = None,
 ) -> EvalResult:
     """Evaluate one split (see the module docstring). Raises UserError on any bad input, before any
     long work where the problem can be seen up front (missing files, wrong prediction count).
     ``details``: also fill ``by_distance`` and ``sample`` (for ``--plot``), the report's
     ``best_constant`` and each per-image row's constants (``EvalResult``). ``crop``: the WoodScape
     car-body crops the predictions are at (module docstring; default: a checkpoint's ``data.crop``,
-    whole images for a predictions file)."""
+    whole images for a predictions file). ``gt``: velodyne | improved | dense (default: improved for a
+    KITTI split named ``eigen_benchmark``, as Monodepth2, else velodyne). ``mask``:
+    ``kitti_protocol.MASKS`` (default ``kitti_protocol.default_mask``: Garg's crop for KITTI LiDAR, every
+    gt > 0 for the improved ground truth; a raw camera's Garg crop is the pixels whose rays fall in the
+    rectified camera's)."""
     from .. import data
+    from . import kitti_protocol as KP
 
     track = track or _no_track
     if (predictions is None) == (checkpoint is None):
@@ -86,17 +92,24 @@ def evaluate(
         raise UserError(f"--camera must be raw or rectified, got {camera!r}")
     if kind is not None and kind not in ("depth", "disparity"):
         raise UserError(f"--kind must be depth or disparity, got {kind!r}")
+    from ..numeric import in_range
+
     for name, v in (("--min-depth", min_depth), ("--max-depth", max_depth)):
-        if v is not None and not (math.isfinite(v) and v > 0):
-            raise UserError(f"{name} must be a positive number, got {v}")
+        if v is not None:  # finite and bounded: the error-by-distance bins run to max_depth
+            in_range(v, name, 0, MAX_DEPTH, unit=" m")
     if min_depth is not None and max_depth is not None and not min_depth < max_depth:
         raise UserError(f"need --min-depth < --max-depth, got {min_depth} and {max_depth}")
     root = Path(data_root)
     if not root.is_dir():
         raise UserError("data root not found", root)
+    if mask is not None and mask not in KP.MASKS:
+        raise UserError(f"--mask must be one of {', '.join(KP.MASKS)}, got {mask!r}")
     split_path, lines = S.resolve_split(root, split, None if split_file is None else Path(split_file))
     texts = [S.line_text(ln) for ln in lines]
     layout = data.detect_layout(root)
+    split_name = split if split_file is None else Path(split_file).parent.name or split
+    if gt is None:
+        gt = "improved" if layout == "kitti" and split_name == "eigen_benchmark" else "velodyne"
     warnings: list[str] = []
 
     predictor = None
@@ -127,12 +140,19 @@ def evaluate(
     gtruth = S.build_groundtruth(root, split_path, lines, fps, gt, camera, layout,
                                  None if cache_dir is None else Path(cache_dir), use_cache, track, rounding, workers)
     fisheye = gtruth.fisheye
-    split_name = split if split_file is None else Path(split_file).parent.name or split
+    mask = mask or KP.default_mask(layout, gtruth.source, fisheye)
+    if mask == "garg" and layout != "kitti":
+        raise UserError(f"--mask garg needs a KITTI layout (Garg's crop is of KITTI's rectified camera); "
+                        f"{root} is a {layout} dataset")
+    windows = None
+    if mask == "garg" and camera == "raw":
+        windows = gtruth.garg_windows()
     try:
         protocol = Protocol(
             min_depth=1e-3 if min_depth is None else float(min_depth),
             max_depth=(40.0 if fisheye else 80.0) if max_depth is None else float(max_depth),
-            crop="garg" if (split_name == "eigen" and not fisheye) else None,
+            crop=("garg_rays" if windows is not None else "garg") if mask == "garg" else None,
+            gt_mask="positive" if mask == "positive" else "range",
             median_scaling=median_scaling,
             kind=preds.kind if preds is not None else "depth",
         )
@@ -170,7 +190,7 @@ def evaluate(
             where = preds.path if preds is not None else checkpoint
             raise UserError(f"prediction {i} (split line {texts[i]!r}) holds non-finite values", where)
         try:
-            res = evaluate_image(gtruth.maps[i], pred, protocol)
+            res = evaluate_image(gtruth.maps[i], pred, protocol, None if windows is None else windows[i])
         except ValueError as e:
             raise UserError(f"split line {i + 1} {texts[i]!r}: {e}", split_path) from None
         per_image.append({"index": i, "line": texts[i], "calibration": calib_keys[i], "sequence": seq_keys[i],
@@ -205,7 +225,9 @@ def evaluate(
         "n_images": len(per_image),
         "min_depth": protocol.min_depth,
         "max_depth": protocol.max_depth,
-        "crop": protocol.crop,
+        "crop": protocol.crop,  # garg: Garg's fractions of the image; garg_rays: the raw pixels whose rays fall in
+        # the rectified camera's Garg crop; None
+        "mask": mask,  # kitti_protocol.MASKS
         "median_scaling": protocol.median_scaling,
         # as Monodepth2 prints it: med = median of the ratios, std = std(ratios / med)
         "median_ratio": ({"median": float(np.median(ratios)), "std": float(np.std(ratios / np.median(ratios)))}
