@@ -25,8 +25,8 @@ from .protocol import Protocol, evaluate_image
 
 REPORT_FORMAT = "urdn-eval/1"
 DISTANCE_BINS = 2.0
-MAX_DEPTH = 1e4  # metres: the most --min-depth / --max-depth take (the distance bins run to max_depth)
 """Width (m) of the ground-truth distance bins of the error-against-distance curve."""
+MAX_DEPTH = 1e4  # metres: the most --min-depth / --max-depth take (the distance bins run to max_depth)
 
 
 @dataclass
