@@ -145,12 +145,13 @@ def file_size_limit() -> int | None:
     return None if soft == resource.RLIM_INFINITY else int(soft)
 
 
-def limit_reached(path: Path, written: int = 0) -> str | None:
+def limit_reached(path: Path, written: int | None = 0) -> str | None:
     """Why a write under ``path`` stopped, when a limit explains it: "no space left on device" (under
     1 MiB free where ``path`` lives) or "file too large: the file-size limit (ulimit -f) is N bytes" (a
-    temporary that reached it); None otherwise."""
+    temporary that reached it; ``written`` None: a file of unknown size, under any finite limit); None
+    otherwise."""
     limit = file_size_limit()
-    if limit is not None and written >= limit:
+    if limit is not None and (written is None or written >= limit):
         return f"file too large: the file-size limit (ulimit -f) is {limit} bytes"
     folder = Path(path).parent
     while not folder.exists() and folder != folder.parent:
@@ -168,12 +169,17 @@ _CAUSES = {errno.ENOSPC: "no space left on device", errno.EDQUOT: "disk quota ex
            errno.EPERM: "operation not permitted", errno.ENAMETOOLONG: "file name too long"}
 
 
-def write_failure(e: BaseException, path: Path, tmp: Path | None = None, written: int = 0) -> OSError:
-    """The OSError to report for ``e`` raised while writing ``path`` (through the temporary ``tmp``):
+_SHORT = re.compile(r"\d+ requested and \d+ written")  # numpy's tofile/save on a short write
+
+
+def write_failure(e: BaseException, path: Path, tmp: Path | None = None, written: int | None = 0) -> OSError:
+    """The OSError to report for ``e`` raised while writing ``path`` (a file, through the temporary ``tmp``,
+    of which ``written`` bytes were written; or a folder being filled, ``written`` None):
     ``filename`` is the user's path, never the temporary; ``strerror`` the cause ("cannot write: no space
     left on device", "cannot write: file too large: the file-size limit (ulimit -f) is N bytes", ...)."""
     code = getattr(e, "errno", None)
-    limit = limit_reached(path, written)
+    short = code is None and bool(_SHORT.search(str(e)))
+    limit = limit_reached(path, None if short or code == errno.EFBIG else written)
     if code in _CAUSES:
         cause = _CAUSES[code]
         if code == errno.EFBIG and limit is not None:
@@ -181,12 +187,15 @@ def write_failure(e: BaseException, path: Path, tmp: Path | None = None, written
     elif limit is not None:  # a short write (numpy's "N requested and M written"), torch's or h5py's
         cause = limit
         code = errno.EFBIG if limit.startswith("file too large") else errno.ENOSPC
+    elif short:
+        cause = f"only part was written ({e}): is the disk full?"
     else:
         cause = str(getattr(e, "strerror", None) or e)
     if tmp is not None:
         cause = cause.replace(str(tmp), str(path)).replace(tmp.name, Path(path).name)
-    out = OSError(code, f"cannot write: {cause}", str(path)) if code is not None else OSError(f"cannot write: {cause}")
-    out.filename, out.strerror = str(path), f"cannot write: {cause}"
+    text = cause if cause.startswith("cannot write") else f"cannot write: {cause}"
+    out = OSError(code, text, str(path)) if code is not None else OSError(text)
+    out.filename, out.strerror = str(path), text
     return out
 
 
