@@ -454,8 +454,12 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
         if out.exists():
             shutil.rmtree(out) if out.is_dir() else out.unlink()
         os.replace(tmp, out)
-    except BaseException:
+    except BaseException as e:
         shutil.rmtree(tmp, ignore_errors=True)
+        if isinstance(e, OSError):  # a full disk, a file-size limit: OUT and the cause, never the temporary
+            from ...fsutil import write_failure
+
+            raise write_failure(e, out, tmp) from None
         raise
     finally:
         torch.set_num_threads(threads)
