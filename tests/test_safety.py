@@ -265,7 +265,8 @@ def test_synth_renders_fewer_frames_at_once_where_memory_is_short(tmp_path, monk
     assert synth_threads((1024, 1024), 8) == 3
     assert synth_threads((1024, 1024), 2) == 2
     assert synth_threads((4096, 4096), 8) == 1  # one frame does not fit either: check_memory says so
-    monkeypatch.setattr("urdn_cli.limits.available_memory", lambda: 50 * 2**20)  # two 22.5 MiB frames fit
+    # two frames fit: 22.5 MiB of pixels and a 39 MiB LiDAR sweep (256000 rays at 0.09 deg) each
+    monkeypatch.setattr("urdn_cli.limits.available_memory", lambda: 130 * 2**20)
     r = CliRunner().invoke(app, ["synth", str(tmp_path / "o"), "--size", "256x128", "--frames", "3",
                                  "--sequences", "1", "--threads", "4", "--json"])
     assert r.exit_code == 0, r.output

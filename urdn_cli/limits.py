@@ -22,6 +22,14 @@ BAKE_BYTES_PER_PX = 160  # measured peak of ``lut.bake`` (4 scales, brown_conrad
 # per frame in flight (``--threads`` frames render at once): the peak RSS of ``urdn synth`` (kitti, 4 frames)
 # grows by 505 B/px from 256x96 to 1024x384 at --threads 1 and by 1200 B/px at --threads 2
 SYNTH_BYTES_PER_PX = 720
+# one LiDAR sweep in flight per thread: 118 B per ray measured (64 beams x 360/step azimuths, 0.045..0.36 deg)
+SYNTH_BYTES_PER_RAY = 160
+# a sequence's capture times, poses and noise, held while it renders: 650-750 B per frame measured (2e4..2e5)
+SYNTH_BYTES_PER_FRAME = 1024
+LIDAR_BEAMS = 64
+# the depth network's forward pass without gradients (ResNet-18, 4 scales): 590-720 B per input pixel measured
+# from 1280x384 down to 320x96 (batch 2); what predict and export need per image
+NET_BYTES_PER_PX = 800
 
 
 def check_side(size: Sequence[int], what: str = "--size") -> tuple[int, int]:
@@ -89,20 +97,52 @@ def bake_memory(size: Sequence[int]) -> float:
     return float(BAKE_BYTES_PER_PX) * int(size[0]) * int(size[1])
 
 
-def synth_memory(size: Sequence[int], threads: int = 1) -> float:
-    """Estimated peak bytes of rendering a synthetic dataset at ``size`` (W, H) on ``threads`` threads (each
-    renders a frame of its own, with its own rays, hits and texture temporaries)."""
-    return float(SYNTH_BYTES_PER_PX) * int(size[0]) * int(size[1]) * max(1, int(threads))
+def lidar_rays(step_deg: float | None) -> float:
+    """Rays of one synthetic LiDAR sweep at an azimuth step of ``step_deg`` degrees (0 for None)."""
+    return 0.0 if step_deg is None else LIDAR_BEAMS * round(360.0 / float(step_deg))
 
 
-def synth_threads(size: Sequence[int], threads: int) -> int:
+def synth_parts(size: Sequence[int], threads: int = 1, frames: int = 0,
+                lidar_step: float | None = None) -> dict[str, float]:
+    """The terms of ``synth_memory`` in bytes: ``pixels`` (every thread renders a frame of its own, with its
+    own rays, hits and texture temporaries), ``lidar`` (a sweep per thread at ``lidar_step`` degrees) and
+    ``frames`` (a sequence's ``frames`` capture records)."""
+    t = max(1, int(threads))
+    return {"pixels": float(SYNTH_BYTES_PER_PX) * int(size[0]) * int(size[1]) * t,
+            "lidar": float(SYNTH_BYTES_PER_RAY) * lidar_rays(lidar_step) * t,
+            "frames": float(SYNTH_BYTES_PER_FRAME) * max(0, int(frames))}
+
+
+def synth_memory(size: Sequence[int], threads: int = 1, frames: int = 0, lidar_step: float | None = None) -> float:
+    """Estimated peak bytes of rendering a synthetic dataset at ``size`` (W, H) on ``threads`` threads, with
+    ``frames`` a sequence and a LiDAR sweep every ``lidar_step`` degrees (``synth_parts``, summed)."""
+    return sum(synth_parts(size, threads, frames, lidar_step).values())
+
+
+def synth_threads(size: Sequence[int], threads: int, lidar_step: float | None = None) -> int:
     """The most threads, up to ``threads``, whose ``synth_memory`` fits the memory available now (at least 1:
     ``check_memory`` then says whether one frame fits). The output is the same at any thread count."""
     avail = available_memory()
     if avail is None:
         return max(1, int(threads))
-    per_thread = synth_memory(size, 1)
+    per_thread = synth_memory(size, 1, 0, lidar_step)
     return max(1, min(int(threads), int(avail // per_thread)))
+
+
+def check_synth_memory(size: Sequence[int], threads: int, frames: int, lidar_step: float | None) -> None:
+    """``check_memory`` of ``synth_memory``, naming the term that dominates: the render size, ``--lidar-step``
+    (rays a sweep) or ``--frames``; before any folder or worker exists."""
+    parts = synth_parts(size, threads, frames, lidar_step)
+    top = max(parts, key=parts.get)
+    what = {"pixels": f"rendering at {int(size[0])}x{int(size[1])}",
+            "lidar": f"--lidar-step {lidar_step:g} ({int(lidar_rays(lidar_step))} rays a sweep)",
+            "frames": f"--frames {int(frames)}"}[top]
+    check_memory(sum(parts.values()), what)
+
+
+def net_memory(size: Sequence[int], batch: int = 1) -> float:
+    """Estimated peak bytes of one forward pass of the depth network on ``batch`` images of ``size`` (W, H)."""
+    return float(NET_BYTES_PER_PX) * int(size[0]) * int(size[1]) * max(1, int(batch))
 
 
 def finite(value: float, what: str) -> float:

@@ -112,8 +112,12 @@ def predict_images(predictor, images: list[Path], out: Path, batch: int = 4,
     import cv2
 
     from ..fsutil import atomic_path, new_folder
+    from ..limits import check_memory, net_memory
     from .pipeline import images_to_batch, read_image
 
+    W, H = predictor.size  # what the checkpoint declares: bounded before any image is read or folder made
+    n = min(batch, len(images))
+    check_memory(net_memory((W, H), n), f"running the network at {W}x{H} (the checkpoint's size) on {n} image(s)")
     written = []
     with new_folder(out), contextlib.ExitStack() as staged:
         for s in range(0, len(images), batch):

@@ -165,6 +165,13 @@ def read_state_dict(path: str | Path) -> dict[str, torch.Tensor]:
         except Exception as e:  # noqa: BLE001 - SafetensorError, OSError: all "unreadable"
             raise UserError(f"cannot read pretrained weights: {_first_line(e)}", path) from None
     else:
+        import zipfile
+
+        from ..inputs import MAX_CHECKPOINT_BYTES, check_zip, regular_file
+
+        regular_file(path, "pretrained weights file", MAX_CHECKPOINT_BYTES)
+        if zipfile.is_zipfile(path):  # members bounded before torch inflates them (old .pth files are not zips)
+            check_zip(path, "pretrained weights file", MAX_CHECKPOINT_BYTES)
         import warnings
 
         try:

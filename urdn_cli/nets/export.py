@@ -86,11 +86,14 @@ def _importable(name: str) -> bool:
 def export(ckpt, fmt: str, out: str | Path, batch: int = 1) -> dict:
     """Write the depth network of ``ckpt`` (a ``Checkpoint``) to ``out`` in ``fmt``, atomically
     (a temporary name, renamed when whole). Returns the metadata written."""
+    from ..limits import check_memory, net_memory
+
     require(fmt)
+    W, H = int(ckpt.size[0]), int(ckpt.size[1])  # the checkpoint's size, bounded before the network is built
+    check_memory(net_memory((W, H), max(batch, 2)), f"exporting the network at {W}x{H} (the checkpoint's size)")
     net = ckpt.depth_net("cpu")
     head = MetresHead(net).eval()
     meta = metadata(ckpt)
-    W, H = meta["size"]
     example = torch.rand(batch, 3, H, W, generator=torch.Generator().manual_seed(0))
     out = Path(out)
     with atomic_path(out, suffix=out.suffix or ".tmp") as tmp, warnings.catch_warnings():

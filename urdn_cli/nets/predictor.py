@@ -55,7 +55,11 @@ def read_checkpoint(path: str | Path, device="cpu") -> dict:
 
 def load_predictor(ckpt_path: str | Path, device="cpu") -> Predictor:
     """Build the depth network of a checkpoint (``last.pt``, ``model.pt`` or ``epoch_NNN.pt``) on ``device``."""
+    from ..limits import check_memory, net_memory
+
     ckpt = load_checkpoint(ckpt_path, "cpu")
+    W, H = ckpt.size  # the size the checkpoint declares: one image at it must fit before anything is built
+    check_memory(net_memory((W, H), 1), f"{ckpt_path}: running the network at {W}x{H} (the checkpoint's size)")
     camera = ckpt.camera_obj()
     net = ckpt.depth_net(device)
     return Predictor(net, camera, ckpt.size, ckpt.output, ckpt, device)

@@ -383,7 +383,7 @@ def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None =
     naming the first), after removing the ``.OUT.partial-PID`` folders of killed runs; numbers
     (--fps, --lidar-step) must be finite and sizes within ``limits.MAX_SIDE``."""
     from ...fsutil import remove_stale
-    from ...limits import check_memory, check_side, finite, synth_memory, synth_threads
+    from ...limits import check_side, check_synth_memory, finite, synth_threads
     from ...locking import exclusive
 
     for name in ("fps", "lidar_azimuth_step"):
@@ -395,8 +395,11 @@ def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None =
     else:
         cam, _ = resolve_camera(opts.camera)
         size = check_side((cam.width, cam.height), f"{opts.camera}: the calibration's size")
-    threads = synth_threads(size, opts.threads)  # fewer frames at once where memory is short: the same output
-    check_memory(synth_memory(size, threads), f"rendering at {size[0]}x{size[1]}")
+    step = opts.lidar_azimuth_step
+    if not step > 0:
+        raise UserError(f"--lidar-step must be positive, got {step}")
+    threads = synth_threads(size, opts.threads, step)  # fewer frames at once where memory is short: the same output
+    check_synth_memory(size, threads, int(opts.frames), step)  # size, LiDAR density and frame count
     opts = replace(opts, threads=threads)
     with exclusive(Path(opts.out), "dataset folder"):
         remove_stale(Path(opts.out))
