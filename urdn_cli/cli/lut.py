@@ -89,6 +89,11 @@ def _bake(calib, camera, size, scales, crop, out, force, json_out) -> None:
     opts = resolve_bake_options(calib, camera, size, scales, crop)
     if opts["scales"] < 1:
         raise UserError(f"--scales must be at least 1, got {opts['scales']}")
+    w, h = opts["size"]
+    most = min(w, h).bit_length()  # each scale halves the size: the coarsest must keep 1 px a side
+    if opts["scales"] > most:
+        raise UserError(f"--scales must be at most {most} for {w}x{h} (each scale halves the size, down to "
+                        f"1 px a side), got {opts['scales']}")
     problem = lut.divisibility_problem(opts["size"], opts["scales"])
     if problem is not None:
         raise UserError(f"--size: {problem}")

@@ -62,7 +62,9 @@ def parse_line(text: str, where: str = "") -> SplitLine:
 
 
 def read_split(path: str | Path) -> list[SplitLine]:
-    """Every non-blank line of a split file. UserError naming the file (and line) when it is bad."""
+    """Every non-blank line of a split file. UserError naming the file (and line) when it is bad. A
+    byte-order mark (U+FEFF, which Windows editors put first, and a concatenation of such files at the start
+    of a line) is not part of the line: it is dropped, not read as the start of a folder name."""
     path = Path(path)
     try:
         text = path.read_text()
@@ -72,6 +74,7 @@ def read_split(path: str | Path) -> list[SplitLine]:
         raise UserError(f"cannot read split file: {e.__class__.__name__}", path) from None
     out = []
     for n, line in enumerate(text.splitlines(), 1):
+        line = line.lstrip("\ufeff")
         if not line.strip():
             continue
         try:

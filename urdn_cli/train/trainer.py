@@ -376,6 +376,11 @@ class Trainer:
             raise UserError("this run folder already holds a run; pass --resume or choose another --run-dir",
                             self.run_dir)
         loop = self._setup(stop_after)  # before the run folder is made: a bad table or split leaves nothing
+        if ck is not None and ck.step > loop.total:  # the one-cycle schedule cannot be wound back past its end
+            raise UserError(f"--resume: the run has trained {ck.step} steps, more than the {loop.total} this run "
+                            f"has ({self.cfg.optim.epochs} epoch(s) of {loop.steps_per_epoch}, optim.max_steps = "
+                            f"{self.cfg.optim.max_steps}); resume with optim.max_steps of at least {ck.step}",
+                            self.ckpt_dir / "last.pt")
         if ck is None:  # a new run's folder and config.toml wait for its first batch (_open_run_folder)
             self._folder_ready = False
         else:
