@@ -442,7 +442,9 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # the renderer runs its own threads (parallel.py); an OpenMP team would spin
     render_threads = set_render_threads(opts.threads)
-    tmp = out.parent / f".{out.name}.partial-{os.getpid()}"
+    from ...fsutil import temporary_stem
+
+    tmp = out.parent / f".{temporary_stem(out.name)}.partial-{os.getpid()}"  # within NAME_MAX for a long OUT
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
