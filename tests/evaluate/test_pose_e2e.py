@@ -169,3 +169,27 @@ def test_predict_poses_refuses_model_pt_and_writes_nothing(odom, tmp_path):
     r = run("predict", "--poses", odom / "sequences" / "02", "--checkpoint", light, "--out", tmp_path / "t")
     assert r.exit_code == 2 and "no pose network" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "t").exists()
+
+
+def test_trained_on_the_odom_split_then_predicted_and_scored(odom, tmp_path, monkeypatch):
+    """Two training steps on Monodepth2's odom split of the synthetic layout (rectified frames, displacements
+    from the poses), then the run's last.pt along test sequence 02, scored: the whole chain runs."""
+    monkeypatch.chdir(tmp_path)
+    r = run("train", "--preset", "tiny", "--data", odom, "--run-dir", tmp_path / "run", "--quiet", "--json",
+            "--set", "data.split=odom", "--set", "data.raw=false", "--set", "data.size=64x32",
+            "--set", "optim.max_steps=2", "--set", "optim.batch_size=2", "--set", "run.validate=false")
+    assert r.exit_code == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["steps"] == 2 and summary["scale_ambiguous"] is False  # the poses gave displacements
+    last = tmp_path / "run" / "checkpoints" / "last.pt"
+    r = run("predict", "--poses", odom / "sequences" / "02" / "image_2", "--checkpoint", last, "--out",
+            tmp_path / "traj", "--format", "kitti")
+    assert r.exit_code == 0, r.stderr
+    assert sorted(p.name for p in (tmp_path / "traj").iterdir()) == ["02.txt"]
+    r = run("eval", "--task", "pose", "--data", odom, "--sequence", "2", "--predictions", tmp_path / "traj" / "02.txt",
+            "--report", tmp_path / "pose.json")
+    assert r.exit_code == 0, r.stderr
+    rep = json.loads((tmp_path / "pose.json").read_text())
+    assert rep["frames"] == FRAMES and rep["snippets"] == FRAMES - 1
+    assert np.isfinite(rep["ate"]["mean"]) and rep["ate"]["mean"] <= rep["ate_metric"]["mean"]
+    assert "ATE" in r.stdout and "(metric)" in r.stdout
