@@ -28,7 +28,9 @@ def _eval(
     max_depth: float | None = typer.Option(None, "--max-depth", help="Default 80 m (fisheye: 40 m)."),
     kind: str | None = typer.Option(None, "--kind", help="What --predictions holds: depth or disparity."),
     split_file: Path | None = typer.Option(None, "--split-file", help="A split file instead of --split."),
-    cache_dir: Path | None = typer.Option(None, "--cache-dir", help="GT cache (default <data>/.urdn_cache)."),
+    cache_dir: Path | None = typer.Option(None, "--cache-dir", help="GT cache (default <data>/.urdn_cache; "
+                                    "$XDG_CACHE_HOME/urdn or ~/.cache/urdn when the data folder is read-only, "
+                                    "said on stderr)."),
     no_cache: bool = typer.Option(False, "--no-cache", help="Project the ground truth again, store nothing."),
     rounding: str | None = typer.Option(None, "--rounding", help="Pixel rounding: kitti (Monodepth2's round−1, "
                                         "the rectified default) or centre (urdn's, the raw and WoodScape default)."),
@@ -90,6 +92,9 @@ def _eval(
         R.write_plot(result, plot)
     for w in result.warnings:
         typer.echo(f"warning: {w}", err=True)
+    cached = result.report["ground_truth"]["cache"]
+    if cache_dir is None and cached and Path(cached).parent != Path(root) / ".urdn_cache":
+        typer.echo(f"note: {root} is not writable: the ground-truth cache is {cached}", err=True)
     if as_json:
         print_json(result.report)
         return

@@ -39,9 +39,18 @@ def fits(x) -> bool:
 
 
 def _jit(fn):
+    """``fn`` compiled by numba, its machine code cached on disk (``__pycache__`` beside this file, else
+    numba's user-wide cache under ``$NUMBA_CACHE_DIR`` or ``~/.cache/numba``: docs/design.md, Files urdn
+    writes). Where no such folder is writable (a read-only package and HOME) it compiles in each process
+    instead, quietly: the numbers are the same."""
     if not AVAILABLE:
         return fn
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    try:
+        return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    except RuntimeError as e:  # "cannot cache function ...: no locator available for file ..."
+        if "cannot cache" not in str(e):
+            raise
+        return numba.njit(cache=False, nogil=True, error_model="numpy")(fn)
 
 
 @_jit
