@@ -248,8 +248,8 @@ def _train(data, table, run):
 
 @pytest.mark.slow  # a synthetic drive (setup ~2 s) and two refused trainings
 def test_training_refuses_hostile_tables(dataset, tmp_path, monkeypatch):
-    """External storage (valid rays in another file) and NaN rays at pixels marked invalid (before: exit
-    139, a segfault in grid_sample's backward): one line, exit 2, no run folder, the dataset untouched."""
+    """External storage (valid rays in another file), NaN rays at pixels marked invalid (before: exit 139,
+    a segfault in grid_sample's backward) and a FIFO: one line, exit 2, no run folder, the dataset untouched."""
     data, good = dataset
     monkeypatch.chdir(tmp_path)
     ext = tmp_path / "ext.h5"
@@ -265,9 +265,16 @@ def test_training_refuses_hostile_tables(dataset, tmp_path, monkeypatch):
         valid, r = f["scale_0/valid"][()], f["scale_0/rays"][()]
         valid[:, :4], r[:, :4] = False, np.nan
         f["scale_0/valid"][...], f["scale_0/rays"][...] = valid, r
-    for table, words in ((ext, ("external raw storage", "raw.bin")),
+    fifo = tmp_path / "fifo.h5"
+    os.mkfifo(fifo)
+    for table, words in ((ext, ("cannot be used", "external raw storage", "raw.bin")),
                          (nan, ("0 valid pixel(s) whose ray is not finite and 128 marked invalid",))):
         with Untouched(tmp_path, data) as u:
             r = _train(data, table, tmp_path / "run")
         one_error_line(r, str(table), *words)
         u.assert_unchanged()
+    with Untouched(tmp_path, data) as u:  # a FIFO as data.lut: in a child, so that a regression times out
+        p = cli_under_cap(["train", "--preset", "tiny", "--data", data, "--run-dir", tmp_path / "run", "--set",
+                           "data.size=96x32", "--set", f'data.lut="{fifo}"'], gib=4.0, timeout=120, cwd=tmp_path)
+    one_error_line_proc(p, str(fifo), "cannot be used", "must be a regular file")
+    u.assert_unchanged()

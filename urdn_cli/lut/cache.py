@@ -84,7 +84,11 @@ def _rebake_hint(camera: Camera, size: tuple[int, int], scales: int, path: Path)
 def _user_table(camera: Camera, size: tuple[int, int], scales: int, path: Path) -> Lut:
     try:
         lut = load(path, expect=camera, size=size)
-    except (LutMismatch, UserError) as e:
+    except UserError as e:  # not a table it may read (hostile, damaged, modified): say so, not "another camera"
+        msg = str(e).replace(f"{path}: ", "")
+        raise UserError(f"this table cannot be used ({msg}); {_rebake_hint(camera, size, scales, path)}",
+                        path) from None
+    except LutMismatch as e:
         msg = str(e)
         for p in (f"{path}: ",):
             msg = msg.replace(p, "")
@@ -122,7 +126,7 @@ def get_or_bake(camera: Camera, size: Sequence[int], scales: int = 4,
     if problem is not None:
         raise UserError(f"cannot bake the ray table: {problem}")
     if table is not None:
-        if not Path(table).is_file():
+        if not Path(table).exists():
             raise UserError("data.lut: no such table (bake it with `urdn lut bake --out` first)", table)
         return _user_table(camera, size, scales, Path(table))
     user = default_path(camera, size, folder)
