@@ -144,6 +144,8 @@ EQUAL_CPU = 1.274
 """CPU of a full-model step over a −BS step at 224×64 (1 thread): 1645 s against 1291 s for 500 steps, the means
 of the two-seed pass of 2026-12-17 (docs/results.json of that pass: raw 1598/1692 s, −BS 1291/1292 s). The
 "−BS equal CPU" row trains 500 × this many steps, so it spends the full model's CPU."""
+NEAR_START = 2.0
+"""metres: the fisheye rows' near-field start (``model.init_depth``)."""
 CURVE_STEPS = 2000
 CURVE_EVERY = 50
 
@@ -157,6 +159,12 @@ ROWS: dict[str, tuple[str, str, tuple[str, ...], str]] = {
     "−BS equal CPU": ("table2", "kitti", (SIZE, BS), "eigen"),
     "fisheye": ("fisheye", "fisheye", ("loss.resolution=full",), "eigen"),
     "fisheye native": ("fisheye", "fisheye", ("loss.resolution=native",), "eigen"),
+    # the same two losses from a near-field start (model.init_depth, the default start is 10 m): a front fisheye
+    # 0.66 m above the road sees most of its pixels within 2 m, where a 10 m start gets almost no gradient at
+    # full resolution (docs/fisheye_basin.md); the pair at each start separates the loss from the start
+    "fisheye near start": ("fisheye", "fisheye", ("loss.resolution=full", f"model.init_depth={NEAR_START}"), "eigen"),
+    "fisheye native near start": ("fisheye", "fisheye", ("loss.resolution=native", f"model.init_depth={NEAR_START}"),
+                                  "eigen"),
     "six calibrations": ("many", "many", (SIZE,), "eigen"),
     "one calibration": ("many", "many", (SIZE,), ONE_CALIBRATION_SPLIT),
     "six equal frames": ("many", "many", (SIZE,), SIX_EQUAL_SPLIT),
@@ -184,7 +192,8 @@ The curves too (2000 steps are more than 40 epochs of their split)."""
 
 PRIORITY = (("raw", "rectified"), ("−BS",), ("raw w1", "rectified w1"), ("fisheye", "fisheye native"),
             ("six calibrations", "one calibration"), ("−BS −SR",), ("−BS −SR −CSDCL",), ("−BS equal CPU",),
-            ("six equal frames", "six wide"), ("curve raw", "curve rectified"),
+            ("six equal frames", "six wide"), ("fisheye near start", "fisheye native near start"),
+            ("curve raw", "curve rectified"),
             ("no backward sequence",), ("no super-resolution",), ("no cross-sequence consistency",))
 """Training order: groups first to last; inside a group seed by seed (so that the seeds of the most
 informative rows, raw and rectified like for like, finish first)."""

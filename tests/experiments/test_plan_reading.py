@@ -1,5 +1,5 @@
-"""experiments/plan.py and experiments/reading.py: the cumulative ablation's run list, the run key and
-code stamp, and the "exceeds the seed spread" reading."""
+"""experiments/plan.py: the cumulative ablation's run list, the pass's world, the run key and code stamp
+(experiments/reading.py's readings: tests/experiments/test_reading.py)."""
 
 from __future__ import annotations
 
@@ -23,11 +23,6 @@ def _load(name: str):
 @pytest.fixture(scope="module")
 def P():
     return _load("plan")
-
-
-@pytest.fixture(scope="module")
-def R():
-    return _load("reading")
 
 
 BS, SR, CS = "ablation.backward_sequence=false", "ablation.super_resolution=false", "ablation.cross_sequence=false"
@@ -58,7 +53,7 @@ def test_plan_trains_the_like_for_like_rows_first_three_seeds(P):
     assert {k: len(v) for k, v in seeds.items()} == {
         **{k: 2 for k in P.ROWS if P.ROWS[k][0] != "leave_one_out"}, "raw": 3, "rectified": 3, "−BS": 3,
         "curve raw": 1, "curve rectified": 1}
-    assert len(runs) == 33 and not any(r.table == "leave_one_out" for r in runs)
+    assert len(runs) == 37 and not any(r.table == "leave_one_out" for r in runs)
     assert sum(r.table == "leave_one_out" for r in P.plan([0, 1], 500, leave_one_out=True)) == 6
     steps = {r.row: r.steps for r in runs}
     assert steps["−BS equal CPU"] == 637 and steps["curve raw"] == steps["curve rectified"] == 2000
@@ -67,6 +62,8 @@ def test_plan_trains_the_like_for_like_rows_first_three_seeds(P):
     assert one.split == P.ONE_CALIBRATION_SPLIT and "data.split=one_calibration" in one.settings()
     # its 36 samples are 9 batches an epoch: the preset's 40 epochs would end it at 360 of six's 500 steps
     assert "optim.epochs=500" in one.settings() and one.epochs == 500
+    near = next(r for r in runs if r.row == "fisheye native near start")
+    assert {"model.init_depth=2.0", "loss.resolution=native"} <= set(near.settings()) and near.data == "fisheye"
     curve = next(r for r in runs if r.row == "curve rectified")
     assert {"optim.epochs=2000", "run.val_every_steps=50", "data.raw=false"} <= set(curve.settings())
     assert "run.seed=1" in runs[2].settings() and "optim.max_steps=500" in runs[2].settings()
@@ -115,51 +112,3 @@ def test_code_stamp_follows_training_sources_only(P, tmp_path):
     (pkg / "train/loss.py").write_text("x = 2\n")
     assert P.code_stamp(tmp_path) != s0
     assert P.repo_root(pkg / "train") == tmp_path
-
-
-def test_spread_and_difference(R):
-    assert R.spread([0.3]) is None
-    assert R.spread([0.30, 0.34, 0.31]) == pytest.approx(0.04)
-    d = R.difference([0.30, 0.34], [0.40, 0.41])
-    assert (d.base, d.other, d.diff, d.spread, d.exceeds) == pytest.approx((0.32, 0.405, 0.085, 0.04, True))
-    # the spread is the larger of the two rows' spreads
-    d = R.difference([0.30, 0.31], [0.33, 0.38])
-    assert d.spread == pytest.approx(0.05) and not d.exceeds
-    assert not R.difference([0.3], [0.5]).exceeds and R.difference([0.3], [0.5]).spread is None
-    with pytest.raises(ValueError):
-        R.difference([], [0.3])
-
-
-def test_worse_claim_counts_only_beyond_the_spread(R):
-    text, ok = R.worse_claim(R.difference([0.30, 0.34], [0.40, 0.41]), "x")
-    assert ok and "0.405 against 0.320 (+0.085; seed spread 0.040) — worse beyond the seed spread: reproduced" in text
-    text, ok = R.worse_claim(R.difference([0.30, 0.34], [0.31, 0.35]), "x")
-    assert not ok and "within the seed spread: not reproduced" in text
-    text, ok = R.worse_claim(R.difference([0.30, 0.31], [0.20, 0.21]), "x")
-    assert not ok and "better beyond the seed spread: the opposite of the paper" in text
-    text, ok = R.worse_claim(R.difference([0.30], [0.50]), "x")
-    assert not ok and "one seed" in text
-
-
-def test_match_claim(R):
-    text, ok = R.match_claim(R.difference([0.36, 0.37], [0.30, 0.31]), "p")
-    assert ok is True and "better beyond the seed spread" in text
-    text, ok = R.match_claim(R.difference([0.30, 0.34], [0.31, 0.33]), "p")
-    assert ok is None and "not distinguishable" in text and "consistent with the paper but" in text
-    text, _ok = R.match_claim(R.difference([0.30, 0.34], [0.31, 0.33]), "p", who="Claim (urdn's)")
-    assert "consistent with the claim but no measured difference. Claim (urdn's): p." in text
-    text, ok = R.match_claim(R.difference([0.30, 0.31], [0.40, 0.41]), "p")
-    assert ok is False and "worse beyond the seed spread: not reproduced" in text
-
-
-def test_beats_constant(R):
-    assert R.beats_constant([0.2, 0.3], [0.5, 0.5]).endswith("every seed beats the constant clearly")
-    s = R.beats_constant([1.878, 1.5], [0.483, 0.483])
-    assert "1.878 against 0.483 (3.9×)" in s and s.endswith("every seed is worse than the constant (up to 3.9× its "
-                                                          "abs rel)")
-    assert "not every seed" in R.beats_constant([0.2, 0.45], [0.5, 0.5])
-    # seeds that disagree: each seed's verdict, stated plainly (the issue's fisheye case: 3.9× and 0.89×)
-    s = R.beats_constant([1.878, 0.432, 0.2], [0.483, 0.483, 0.5], seeds=[0, 1, 2])
-    assert s.endswith("not every seed beats the constant clearly — seed 0 is worse than the constant (3.89× its "
-                      "abs rel: it has not learned); seed 1 is below it by 11%, short of the 20% that counts as "
-                      "clearly beating it; seed 2 beats it clearly (by 60%)"), s

@@ -93,11 +93,11 @@ def train(
 
     Config sections and keys: \[data] root calib camera split size raw augment min_speed luts lut
     cache workers; \[model] encoder_layers pretrained (imagenet | PATH) pose_pretrained output min_depth
-    max_depth; \[loss] ssim_weight smoothness
+    max_depth init_depth; \[loss] ssim_weight smoothness
     consistency percentile num_scales; \[ablation] backward_sequence super_resolution cross_sequence
     automask clipping; \[optim] lr batch_size epochs max_steps weight_decay lookahead_k lookahead_alpha
-    beta1 eps grad_centralization pct_start div_factor final_div_factor grad_clip; \[run] preset seed device log_every sample_every
-    checkpoint_every keep_epochs validate val_every_steps val_max_images amp channels_last.
+    beta1 eps grad_centralization pct_start div_factor final_div_factor grad_clip; \[run] preset seed device log_every
+    sample_every checkpoint_every keep_epochs validate val_every_steps val_max_images amp channels_last.
     """
     from .. import workspace
     from ..errors import UserError
@@ -124,6 +124,12 @@ def train(
     if not resume and (run_dir / "checkpoints" / "last.pt").exists():
         raise UserError("this run folder already holds a run; pass --resume or choose another --run-dir", run_dir)
     td = open_training_data(cfg)
+    for what, ds in (("train", td.train), ("val", td.val)):
+        skipped = getattr(ds, "skipped", None) or []
+        if skipped:
+            line, why = skipped[0]
+            typer.echo(f"warning: {len(skipped)} {what} split line(s) skipped, without frame t-1 or t+1 "
+                       f"(first: {line!r}: {why})", err=True)
     from ..nets.encoder import check_pretrained
 
     check_pretrained(cfg.model.pretrained, cfg.model.pose_pretrained, cfg.model.encoder_layers)  # before training

@@ -33,7 +33,7 @@ class DataConfig:
     root: str = ""  # dataset root (default: urdn.toml [workspace].data)
     calib: str = ""  # calibration file overriding the dataset's own camera
     camera: str = ""  # camera id inside the calibration file
-    split: str = "eigen"
+    split: str = "auto"  # auto: eigen_zhou (Monodepth2's) where the dataset has it, else eigen (data/training.py)
     size: str = "auto"  # "WxH", or "auto": the preset's size for the camera's aspect
     raw: bool = True  # raw distorted images (False: the rectified pinhole images, for comparison)
     augment: bool = True
@@ -58,6 +58,9 @@ class ModelConfig:
     output: str = "auto"  # auto | depth | distance (auto: distance for fisheye models)
     min_depth: float = 0.1
     max_depth: float = 100.0
+    #: metres every output starts near (the depth head's bias; nets/depth_net.py): scale-aware poses move
+    #: metres from step one, so the start must be in front of the camera; must lie in [min_depth, max_depth]
+    init_depth: float = 10.0
 
 
 @dataclass
@@ -172,6 +175,7 @@ POSITIVE = {
     ("optim", "lookahead_k"),
     ("model", "min_depth"),
     ("model", "max_depth"),
+    ("model", "init_depth"),
     ("loss", "num_scales"),
     ("run", "log_every"),
     ("run", "sample_every"),
@@ -179,6 +183,7 @@ POSITIVE = {
     ("run", "val_max_images"),
     ("optim", "div_factor"),
     ("optim", "final_div_factor"),
+    ("optim", "eps"),
 }
 NON_NEGATIVE = {
     ("optim", "max_steps"),
@@ -200,8 +205,10 @@ AT_MOST = {
     ("optim", "div_factor"): 1e9,
     ("optim", "final_div_factor"): 1e12,
     ("optim", "grad_clip"): 1e9,
+    ("optim", "eps"): 1.0,
     ("model", "min_depth"): 1e4,  # metres
     ("model", "max_depth"): 1e5,  # metres
+    ("model", "init_depth"): 1e5,  # metres
     ("data", "min_speed"): 1e3,  # m/s
     ("loss", "smoothness"): 1e3,
     ("loss", "consistency"): 1e3,
@@ -403,6 +410,9 @@ def build(
         raise ConfigError(
             f"model.min_depth ({cfg.model.min_depth}) must be below model.max_depth ({cfg.model.max_depth})"
         )
+    if not cfg.model.min_depth < cfg.model.init_depth < cfg.model.max_depth:
+        raise ConfigError(f"model.init_depth ({cfg.model.init_depth}) must lie between model.min_depth "
+                          f"({cfg.model.min_depth}) and model.max_depth ({cfg.model.max_depth})")
     if cfg.optim.max_steps:  # the options checked together (the trainer checks the run's real length again)
         problem = schedule_problem(cfg.optim.max_steps, cfg.optim.pct_start)
         if problem is not None:

@@ -245,6 +245,7 @@ class Trainer:
             (cfg.model.min_depth, cfg.model.max_depth),
             cfg.ablation.super_resolution,
             tuple(range(cfg.loss.num_scales)),
+            init_depth=cfg.model.init_depth,
         )
         pose = PoseNet(18)
         from ..nets.encoder import pretrained_files
