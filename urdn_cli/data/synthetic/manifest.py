@@ -14,6 +14,7 @@ import json
 from pathlib import Path
 
 from ...fsutil import write_text_atomic
+from ...strictjson import dumps
 
 NAME = "urdn-synth.json"
 FORMAT = 1
@@ -31,7 +32,7 @@ def _files(root: Path) -> dict[str, int]:
 def write(root: str | Path, options: dict) -> Path:
     """Write ``root/urdn-synth.json`` for the dataset now under ``root`` (atomically). Returns its path."""
     root = Path(root)
-    text = json.dumps({"format": FORMAT, "options": options, "files": _files(root)}, indent=1, sort_keys=True)
+    text = dumps({"format": FORMAT, "options": options, "files": _files(root)}, indent=1, sort_keys=True)
     return write_text_atomic(root / NAME, text + "\n")
 
 
