@@ -4,7 +4,9 @@ ground-truth cache): any truncation, any random bytes, any flipped byte gives th
 
 from __future__ import annotations
 
+import atexit
 import io
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -25,6 +27,9 @@ from .lut.fixtures import kitti02
 
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 _DIR = Path(tempfile.mkdtemp(prefix="urdn-fuzz-"))
+# hypothesis examples cannot take pytest's tmp_path (one folder per test, not per example): this module's own
+# folder goes when the process ends, so a test run leaves nothing in $TMPDIR
+atexit.register(shutil.rmtree, _DIR, True)
 
 
 def _table_bytes() -> bytes:
