@@ -26,6 +26,9 @@ def _predict(
     side: str = typer.Option("l", "--side", help="--poses on sequences/NN: l (image_2) or r (image_3)."),
     fmt: str = typer.Option("both", "--format", help="--poses: kitti (<NN>.txt, as poses/NN.txt), tum "
                             "(<NN>.tum.txt) or both."),
+    crop: str | None = typer.Option(None, "--crop", help="WoodScape images (<id>_<cam>.png): the car-body crops "
+                                    "to cut them to before resizing (data.crop syntax; none: whole images). "
+                                    "(default: the checkpoint's data.crop)"),
 ) -> None:
     """Predict metric depth (distance for fisheye models) on raw frames at the checkpoint's training size."""
     from .. import workspace
@@ -62,12 +65,19 @@ def _predict(
         warnings += [warning] if warning else []
     for w in warnings:
         typer.echo(f"warning: {w}", err=True)
+    spec = crop if crop is not None else P.checkpoint_crop(pred)
+    boxes = P.prediction_crops(images, spec)
+    cut = sum(b is not None for b in boxes)
+    if cut:
+        typer.echo(f"note: {cut} WoodScape image(s) cut to the car-body crop of their car and camera (data.crop = "
+                   f"{spec!r}{'' if crop is not None else ', as the checkpoint trained'}) before resizing", err=True)
     with progress_bar(console=console(stderr=True), transient=True, disable=len(images) < 2) as bar:
         task = bar.add_task("predicting", total=len(images))
-        written = P.predict_images(pred, images, out, batch, advance=lambda n: bar.advance(task, n))
+        written = P.predict_images(pred, images, out, batch, advance=lambda n: bar.advance(task, n), boxes=boxes)
     if as_json:
         print_json({"checkpoint": str(checkpoint), "size": list(pred.size), "output": pred.output,
-                    "calibration_difference": diff, "warnings": warnings, "files": written})
+                    "calibration_difference": diff, "warnings": warnings, "files": written,
+                    "car_body_crop": {"spec": spec, "images": cut}})
         return
     from rich.table import Table
 

@@ -85,9 +85,31 @@ def read_split(path: str | Path) -> list[SplitLine]:
 
 
 def split_path(root: str | Path, name: str, kind: str) -> Path:
-    """``<root>/splits/<name>/<kind>_files.txt``; UserError when ``name`` leads out of ``<root>/splits``."""
+    """``<root>/splits/<name>/<kind>_files.txt`` or, where only that exists, ``<kind>.txt`` (OmniDet's
+    ``data/train.txt``, ``val.txt``, ``test.txt`` copied as they ship); UserError when ``name`` leads out
+    of ``<root>/splits``."""
     folder = Path(root) / "splits"
     path = folder / name / f"{kind}_files.txt"
     if os.path.isabs(name) or ".." in Path(name).parts:
         raise UserError(f"split name {name!r} leads out of {folder}: give a name, or --split-file FILE", path)
-    return path
+    omnidet = path.with_name(f"{kind}.txt")
+    return omnidet if not path.is_file() and omnidet.is_file() else path
+
+
+def overlap_warning(test_path: str | Path, lines: list[SplitLine]) -> str | None:
+    """A one-line warning when lines of the test split ``test_path`` are also in the training split beside
+    it (``train_files.txt`` or ``train.txt``: OmniDet's ``test.txt`` reuses 406 names of its ``train.txt``);
+    None when none is, or there is no training split there."""
+    folder = Path(test_path).parent
+    train = next((p for p in (folder / "train_files.txt", folder / "train.txt") if p.is_file()), None)
+    if train is None or Path(test_path).name.startswith("train"):
+        return None
+    try:
+        seen = set(read_split(train))
+    except UserError:
+        return None
+    shared = sum(ln in seen for ln in set(lines))
+    if not shared:
+        return None
+    return (f"{shared} of the {len(set(lines))} test lines of {test_path} are also in {train}: "
+            "scores on them are not held out")

@@ -111,6 +111,11 @@ def evaluate(
     if gt is None:
         gt = "improved" if layout == "kitti" and split_name == "eigen_benchmark" else "velodyne"
     warnings: list[str] = []
+    from ..data.splits import overlap_warning
+
+    overlap = overlap_warning(split_path, lines)  # OmniDet's test.txt reuses train.txt names
+    if overlap:
+        warnings.append(overlap)
 
     predictor = None
     scale_aware = None

@@ -97,12 +97,51 @@ def output_paths(image: Path, out: Path) -> tuple[Path, Path]:
     return out / f"{image.stem}_depth.npy", out / f"{image.stem}_depth.png"
 
 
+def checkpoint_crop(predictor) -> str:
+    """The ``data.crop`` the checkpoint of ``predictor`` trained with (``"default"`` when it does not say)."""
+    cfg = getattr(predictor.checkpoint, "config", None) or {}
+    data = cfg.get("data") if isinstance(cfg, dict) else None
+    crop = data.get("crop") if isinstance(data, dict) else None
+    return str(crop) if crop else "default"
+
+
+def prediction_crops(images: list[Path], spec: str) -> list[tuple[int, int, int, int] | None]:
+    """Per image, the car-body crop (x0, y0, width, height) of ``data.crop`` ``spec`` for its car and
+    camera when its name is a WoodScape release id (``00012_FV.png``, ``00012_FV_prev.png``; the box
+    scaled to the image's size, ``data/crops.py``), else None. UserError when a box lies outside its image."""
+    from PIL import Image
+
+    from ..data import crops as C
+    from ..data.layouts.woodscape import parse_image_name
+
+    crops = C.parse_crops(spec)
+    out = []
+    for p in images:
+        named = parse_image_name(Path(p).stem)
+        if crops is None or named is None:
+            out.append(None)
+            continue
+        try:
+            with Image.open(p) as im:
+                size = im.size
+        except OSError:
+            raise UserError("cannot read image", p) from None
+        try:
+            out.append(C.box_for(crops, named[0], named[1], size))
+        except ValueError as e:
+            raise UserError(str(e), p) from None
+    return out
+
+
 def predict_images(predictor, images: list[Path], out: Path, batch: int = 4,
-                   advance: Callable[[int], None] | None = None) -> list[dict]:
+                   advance: Callable[[int], None] | None = None,
+                   boxes: list[tuple[int, int, int, int] | None] | None = None) -> list[dict]:
     """Run ``predictor`` (``nets.load_predictor``) on image files, ``batch`` at a time, and write
     ``out/<stem>_depth.npy`` (metres ``(H, W)`` float32 at the training size) and a colour map
-    ``out/<stem>_depth.png`` for each (``output_paths``). ``advance(n)`` after every batch. Returns one
-    record per image: image, npy, png, output (depth or distance), min, median, max (metres).
+    ``out/<stem>_depth.png`` for each (``output_paths``). ``advance(n)`` after every batch. ``boxes``: per
+    image, the window (x0, y0, width, height) cut out before resizing (``prediction_crops``), or None.
+    Returns one record per image: image, npy, png, output (depth or distance), min, median, max
+    (metres), crop (the box, or None).
 
     All or nothing: every file goes to a temporary, renamed into place only once every image was
     predicted; on an error (an unreadable image, a full disk) the temporaries are removed, and so is
@@ -122,9 +161,13 @@ def predict_images(predictor, images: list[Path], out: Path, batch: int = 4,
     with new_folder(out), contextlib.ExitStack() as staged:
         for s in range(0, len(images), batch):
             chunk = images[s:s + batch]
-            x = images_to_batch([read_image(p) for p in chunk], predictor.size)
+            cut = list(boxes[s:s + batch]) if boxes is not None else [None] * len(chunk)
+            arrays = [read_image(p) for p in chunk]
+            arrays = [a if b is None else a[b[1]:b[1] + b[3], b[0]:b[0] + b[2]]
+                      for a, b in zip(arrays, cut, strict=True)]
+            x = images_to_batch(arrays, predictor.size)
             metres = predictor(x)[:, 0].cpu().numpy().astype(np.float32)
-            for p, m in zip(chunk, metres, strict=True):
+            for p, m, b in zip(chunk, metres, cut, strict=True):
                 npy, png = output_paths(p, out)
                 ok, buf = cv2.imencode(".png", colorize(m))
                 if not ok:
@@ -132,7 +175,8 @@ def predict_images(predictor, images: list[Path], out: Path, batch: int = 4,
                 np.save(staged.enter_context(atomic_path(npy, suffix=".npy")), m)
                 staged.enter_context(atomic_path(png, suffix=".png")).write_bytes(buf.tobytes())
                 written.append({"image": str(p), "npy": str(npy), "png": str(png), "output": predictor.output,
-                                "min": float(m.min()), "median": float(np.median(m)), "max": float(m.max())})
+                                "min": float(m.min()), "median": float(np.median(m)), "max": float(m.max()),
+                                "crop": None if b is None else list(b)})
             if advance is not None:
                 advance(len(chunk))
     return written

@@ -7,6 +7,8 @@ This is the one module that knows where WoodScape keeps its files (``<iid>`` = `
     calibration_data/calibration/<iid>.json       one per image (<iid>.yaml: urdn's native format, for
                                                   lenses WoodScape's JSON cannot hold)
     vehicle_data/{rgb_images,previous_images}/<iid>.json   {"timestamp": µs, "ego_speed": km/h}
+        (or one level down, vehicle_data/vehicle_info/..., or vehicle_info/... in its place: copies of
+        the CAN archive unpacked as users report it; ``vehicle_dir`` finds the first that holds them)
     masks/<cam>.png                               car-body mask (non-zero = usable), optional
     synthetic_gt/{dense_depth,dense_distance}/<iid>.npy, synthetic_gt/lidar/<iid>.bin
         (urdn synth's ground truth, which WoodScape has not released: float32 x, y, z, reflectance
@@ -41,6 +43,8 @@ IMAGES = "rgb_images"
 PREVIOUS = "previous_images"
 CALIBRATION = "calibration_data/calibration"
 VEHICLE = "vehicle_data"
+#: where the vehicle data may be, in order (``vehicle_dir``)
+VEHICLE_VARIANTS = (VEHICLE, f"{VEHICLE}/vehicle_info", "vehicle_info")
 GROUND_TRUTH = "synthetic_gt"
 #: every folder of the layout, as ``Writer`` makes them
 FOLDERS = (IMAGES, PREVIOUS, CALIBRATION, f"{VEHICLE}/{IMAGES}", f"{VEHICLE}/{PREVIOUS}",
@@ -63,6 +67,25 @@ def calibration_path(root: Path, iid: str) -> Path:
     d = Path(root) / CALIBRATION
     native = d / f"{iid}.yaml"
     return native if native.exists() else d / f"{iid}.json"
+
+
+def vehicle_dir(root: Path) -> Path | None:
+    """The folder holding ``rgb_images/`` (or ``previous_images/``) vehicle JSONs: ``vehicle_data/``, or
+    the ``vehicle_data/vehicle_info/`` or ``vehicle_info/`` variants; else ``vehicle_data/`` (or
+    ``vehicle_info/``) itself when it exists (its missing JSONs are then named); None when neither does."""
+    for v in VEHICLE_VARIANTS:
+        d = Path(root) / v
+        if (d / IMAGES).is_dir() or (d / PREVIOUS).is_dir():
+            return d
+    return next((Path(root) / v for v in (VEHICLE, "vehicle_info") if (Path(root) / v).is_dir()), None)
+
+
+def parse_image_name(stem: str) -> tuple[int, str] | None:
+    """(id, camera) of a release file name's stem (``00012_FV``, ``00012_FV_prev``), or None."""
+    import re
+
+    m = re.match(r"^(\d+)_(FV|MVL|MVR|RV)(?:_prev)?$", stem)
+    return (int(m.group(1)), m.group(2)) if m else None
 
 
 def mask_path(root: Path, side: str) -> Path | None:
@@ -93,7 +116,7 @@ def frame_files(root: Path, line: SplitLine) -> dict[str, Path]:
     the t+1 ones exist only for consecutive ids), keyed as ``urdn_cli.data.woodscape`` reads them."""
     root = Path(root)
     iid, nid = image_id(line.frame, line.side), image_id(line.frame + 1, line.side)
-    v = root / VEHICLE
+    v = vehicle_dir(root) or root / VEHICLE
     return {
         "prev": root / PREVIOUS / f"{iid}_prev.png",
         "cur": root / IMAGES / f"{iid}.png",
@@ -123,7 +146,7 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
     odometry (NaN); with one, every image needs its vehicle data. Every image needs its calibration.
     ``raw``: unused (always raw). Returns (samples, cameras by key ``<cam>/<sha256>``, odometry)."""
 
-    odometry = (root / VEHICLE).is_dir()
+    odometry = vehicle_dir(root) is not None
     missing: list[tuple[str, str, str]] = []
     prelim = []
     for ln in lines:
