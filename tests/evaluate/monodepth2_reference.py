@@ -1,7 +1,7 @@
 """An independent reference: Monodepth2's published KITTI ground-truth export and evaluation loop.
 
 Transcribed from Monodepth2 (Godard et al., ICCV 2019), ``kitti_utils.py`` (read_calib_file,
-load_velodyne_points, sub2ind, generate_depth_map), ``export_gt_depth.py`` and
+load_velodyne_points, sub2ind, generate_depth_map), ``export_gt_depth.py`` (both of its splits) and
 ``evaluate_depth.py`` (compute_errors and the per-image loop), with only ``np.int`` -> ``int``.
 It does not import urdn. ``generate_depth_map_raw`` is the same loop for the unrectified camera, with
 ``cv2.projectPoints`` (OpenCV's Brown-Conrady) in place of the rectified P matrix, keeping only the
@@ -128,6 +128,22 @@ def export_gt_depths(lines, data_path, raw=False):
             gt_depth = generate_depth_map_raw(calib_dir, velo_filename, 2)
         else:
             gt_depth = generate_depth_map(calib_dir, velo_filename, 2, True)
+        gt_depths.append(gt_depth.astype(np.float32))
+    return gt_depths
+
+
+def export_gt_depths_benchmark(lines, data_path):
+    """export_gt_depth.py for the eigen_benchmark split: KITTI's annotated depth of camera 02 (the PNG read
+    with PIL, as published), / 256, as float32; one map per split line."""
+    from PIL import Image as pil
+
+    gt_depths = []
+    for line in lines:
+        folder, frame_id, _ = line.split()
+        frame_id = int(frame_id)
+        gt_depth_path = os.path.join(data_path, folder, "proj_depth", "groundtruth", "image_02",
+                                     "{:010d}.png".format(frame_id))  # noqa: UP032 (as published)
+        gt_depth = np.array(pil.open(gt_depth_path)).astype(np.float32) / 256
         gt_depths.append(gt_depth.astype(np.float32))
     return gt_depths
 

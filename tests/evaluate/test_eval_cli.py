@@ -43,23 +43,28 @@ def kitti(tmp_path_factory):
 @pytest.mark.parametrize("camera", ["rectified", "raw"])
 def test_cli_equals_monodepth2(kitti, tmp_path, camera):
     root, lines, disp = kitti
-    ref, med, std = md2.evaluate(md2.export_gt_depths(lines, str(root), raw=camera == "raw"), disp, "eigen",
+    # rectified: Monodepth2's eigen protocol as it is; raw: the same projection chain (its rounding, asked
+    # for) scored on every pixel (Monodepth2's non-eigen mask), since Garg's crop of a raw camera is urdn's
+    split = "eigen" if camera == "rectified" else "eigen_benchmark"
+    ref, med, std = md2.evaluate(md2.export_gt_depths(lines, str(root), raw=camera == "raw"), disp, split,
                                  median_scaling=True, return_ratios=True)
+    extra = () if camera == "rectified" else ("--rounding", "kitti", "--mask", "positive")
     r = _eval("--data", root, "--predictions", root / "disp.npy", "--kind", "disparity", "--camera", camera,
-              "--median-scaling", "--cache-dir", tmp_path / "cache", "--json")
+              "--median-scaling", "--cache-dir", tmp_path / "cache", "--json", *extra)
     assert r.exit_code == 0, r.stderr
     rep = json.loads(r.stdout)
     np.testing.assert_allclose([rep["metrics"][k] for k in METRICS], ref, rtol=1e-6, atol=1e-6)
     assert rep["median_ratio"]["median"] == pytest.approx(med, rel=1e-6)
     assert rep["median_ratio"]["std"] == pytest.approx(std, rel=1e-4, abs=1e-7)
-    assert rep["n_images"] == N and rep["split"] == "eigen" and rep["crop"] == "garg"
+    assert rep["n_images"] == N and rep["split"] == "eigen"
+    assert (rep["crop"], rep["mask"]) == (("garg", "garg") if camera == "rectified" else (None, "positive"))
     assert rep["min_depth"] == 1e-3 and rep["max_depth"] == 80 and rep["median_scaling"] is True
     assert rep["ground_truth"] == {**rep["ground_truth"], "source": "velodyne", "camera": camera, "value": "depth",
                                    "from_cache": False}
     assert rep["evaluated"] == {"predictions": str(root / "disp.npy")}
     # second run: ground truth from the cache, same numbers
     r2 = _eval("--data", root, "--predictions", root / "disp.npy", "--kind", "disparity", "--camera", camera,
-               "--median-scaling", "--cache-dir", tmp_path / "cache", "--json")
+               "--median-scaling", "--cache-dir", tmp_path / "cache", "--json", *extra)
     rep2 = json.loads(r2.stdout)
     assert rep2["ground_truth"]["from_cache"] is True and rep2["metrics"] == rep["metrics"]
 
@@ -83,24 +88,47 @@ def test_metric_depth_npz_and_outputs(kitti, tmp_path):
     assert png is not None and png.shape[1] > 600
 
 
-def test_improved_ground_truth_png(kitti, tmp_path):
-    root, lines, disp = kitti
-    # KITTI's annotated depth: <drive>_sync/proj_depth/groundtruth/image_02/<frame>.png, uint16 metres × 256;
-    # here the Monodepth2 LiDAR map of every line
+def _write_improved(root, lines):
+    """KITTI's annotated depth (<drive>_sync/proj_depth/groundtruth/image_02/<frame>.png, uint16 metres × 256),
+    here the Monodepth2 LiDAR map of every line (its street reaches 100 m: values at and beyond 80 m),
+    and splits/eigen_benchmark/test_files.txt with Monodepth2's unpadded frame numbers."""
     gts = md2.export_gt_depths(lines, str(root))
     for ln, gt in zip(lines, gts, strict=True):
         folder, frame, _ = ln.split()
         p = root / folder / "proj_depth" / "groundtruth" / "image_02" / f"{frame}.png"
         p.parent.mkdir(parents=True, exist_ok=True)
         cv2.imwrite(str(p), np.round(gt * 256).astype(np.uint16))
-    ref = md2.evaluate([np.round(g * 256).astype(np.uint16) / 256.0 for g in gts], disp, "eigen",
-                       median_scaling=True)
-    r = _eval("--data", root, "--predictions", root / "disp.npy", "--kind", "disparity", "--gt", "improved",
-              "--median-scaling", "--no-cache", "--json")
+    bench = [f"{ln.split()[0]} {int(ln.split()[1])} l" for ln in lines]
+    (root / "splits" / "eigen_benchmark").mkdir(parents=True, exist_ok=True)
+    (root / "splits" / "eigen_benchmark" / "test_files.txt").write_text("\n".join(bench) + "\n")
+    return bench, gts
+
+
+@pytest.mark.parametrize("median", [True, False])
+def test_eigen_benchmark_equals_monodepth2_improved_ground_truth(kitti, tmp_path, median):
+    root, lines, disp = kitti
+    bench, gts = _write_improved(root, lines)
+    assert max(float(g.max()) for g in gts) > 90  # ground truth beyond 80 m, which Monodepth2 keeps here
+    # Monodepth2: export_gt_depth.py --split eigen_benchmark, then evaluate_depth.py --eval_split eigen_benchmark
+    ref = md2.evaluate(md2.export_gt_depths_benchmark(bench, str(root)), disp, "eigen_benchmark",
+                       median_scaling=median)
+    args = ("--data", root, "--split", "eigen_benchmark", "--predictions", root / "disp.npy", "--kind", "disparity",
+            "--no-cache", "--json", *(("--median-scaling",) if median else ()))
+    r = _eval(*args)
     assert r.exit_code == 0, r.stderr
     rep = json.loads(r.stdout)
-    assert rep["ground_truth"]["source"] == "improved"
-    np.testing.assert_allclose([rep["metrics"][k] for k in METRICS], ref, rtol=1e-6)
+    # the improved ground truth by default for this split, every gt > 0, no crop
+    assert rep["ground_truth"]["source"] == "improved" and rep["ground_truth"]["pixel_rounding"] == "png"
+    assert (rep["mask"], rep["crop"], rep["split"]) == ("positive", None, "eigen_benchmark")
+    np.testing.assert_allclose([rep["metrics"][k] for k in METRICS], ref, rtol=1e-6, atol=1e-6)
+    # the eigen protocol on the same maps (Garg's crop, under 80 m) is another number, asked for by name
+    garg = json.loads(_eval(*args, "--mask", "garg").stdout)
+    ref_garg = md2.evaluate(md2.export_gt_depths_benchmark(bench, str(root)), disp, "eigen", median_scaling=median)
+    np.testing.assert_allclose([garg["metrics"][k] for k in METRICS], ref_garg, rtol=1e-6, atol=1e-6)
+    assert garg["crop"] == "garg" and abs(garg["metrics"]["rmse"] - rep["metrics"]["rmse"]) > 1e-3
+    # LiDAR on that split only when asked for, and then with the eigen protocol
+    velo = json.loads(_eval(*args, "--gt", "velodyne").stdout)
+    assert velo["ground_truth"]["source"] == "velodyne" and velo["mask"] == "garg"
 
 
 @pytest.mark.slow  # builds a checkpoint and a dataset (~1.5 s)

@@ -48,15 +48,91 @@ def _eval(*args):
 @pytest.mark.parametrize("camera", ["raw", "rectified"])
 def test_kitti_dense_agrees_with_lidar(kitti, tmp_path, camera):
     pred = _dense_predictions(kitti, tmp_path / "p.npz", camera == "raw", "dense_depth")
+    default = _eval("--data", kitti, "--predictions", pred, "--camera", camera)
     centre = _eval("--data", kitti, "--predictions", pred, "--camera", camera, "--rounding", "centre")
-    mono = _eval("--data", kitti, "--predictions", pred, "--camera", camera)
-    assert mono["ground_truth"]["pixel_rounding"] == "kitti" and centre["ground_truth"]["pixel_rounding"] == "centre"
+    mono = _eval("--data", kitti, "--predictions", pred, "--camera", camera, "--rounding", "kitti")
+    # one convention per protocol: Monodepth2's round − 1 for rectified LiDAR maps, urdn's round for raw
+    assert default["ground_truth"]["pixel_rounding"] == ("centre" if camera == "raw" else "kitti")
+    assert default["metrics"] == (centre if camera == "raw" else mono)["metrics"]
+    # Garg's crop: of the rectified image, or the raw pixels whose rays fall in it
+    assert (default["mask"], default["crop"]) == ("garg", "garg_rays" if camera == "raw" else "garg")
     m = centre["metrics"]
     # raw: camera z-depth, so only depth edges differ; rectified: Monodepth2's vel_depth is the LiDAR's
     # forward x, 0.27 m off the camera's z, hence the larger abs_rel
     assert m["a1"] > 0.97 and m["abs_rel"] < (0.03 if camera == "raw" else 0.07)
     # urdn synth renders with urdn's pixel centres: Monodepth2's round−1 is one pixel off
     assert mono["metrics"]["abs_rel"] > m["abs_rel"]
+
+
+def _benchmark_split(root):
+    """``splits/eigen_benchmark/test_files.txt``: the eigen test lines, with Monodepth2's unpadded frame numbers."""
+    lines = data.read_split(data.split_path(root, "eigen", "test"))
+    d = root / "splits" / "eigen_benchmark"
+    d.mkdir(exist_ok=True)
+    (d / "test_files.txt").write_text("".join(f"{ln.folder} {ln.frame} {ln.side}\n" for ln in lines))
+    return lines
+
+
+def test_improved_ground_truth_lifted_into_the_raw_camera_lands_on_its_dense_depth(kitti, tmp_path):
+    import cv2
+
+    from urdn_cli.evaluate import groundtruth as G
+    from urdn_cli.evaluate import kitti_protocol as KP
+    from urdn_cli.evaluate import sources as S
+
+    lines = _benchmark_split(kitti)
+    pred = _dense_predictions(kitti, tmp_path / "p.npz", True, "dense_depth")
+    rep = _eval("--data", kitti, "--split", "eigen_benchmark", "--predictions", pred, "--camera", "raw")
+    gt = rep["ground_truth"]
+    assert (gt["source"], gt["camera"], gt["value"], gt["pixel_rounding"]) == ("improved", "raw", "depth", "centre")
+    assert rep["mask"] == "positive" and rep["crop"] is None and rep["n_images"] == len(lines)
+    # the rectified camera's map, lifted and projected through the raw lens: on the raw render's own depth
+    assert rep["metrics"]["a1"] > 0.97 and rep["metrics"]["abs_rel"] < 0.03
+    path = data.split_path(kitti, "eigen_benchmark", "test")
+    fps = S.frame_paths(kitti, lines, raw=True, layout="kitti")
+    lifted = S.build_groundtruth(kitti, path, lines, fps, "improved", "raw", "kitti", None, False)
+    lidar = S.build_groundtruth(kitti, path, lines, fps, "velodyne", "raw", "kitti", None, False)
+    for fp, m, lm, c in zip(fps, lifted.maps, lidar.maps, lifted.calibs, strict=True):
+        dense = np.load(fp.dense_depth).astype(np.float32)
+        at = dense.reshape(-1)[m.index]
+        rel = np.abs(m.value - at)[at > 0] / at[at > 0]
+        assert m.shape == lm.shape == dense.shape and np.median(rel) < 5e-3 and np.mean(rel < 0.05) > 0.97
+        assert m.index.size > 3 * lm.index.size  # a dense map of the rectified view, not a LiDAR sweep
+        # before rounding to a pixel: each lifted point on the raw render's depth at its own coordinate
+        # (bilinear), and half a pixel off is worse: the two cameras' pixel conventions agree
+        pts = KP.rectified_to_velo(KP.lift_rectified(G.read_depth_png(fp.improved_gt), c["p_rect"], 0), c["r_rect"],
+                                   c["cam_from_velo"])
+        xyz = pts @ c["raw_extrinsic"][:3, :3].T + c["raw_extrinsic"][:3, 3]
+        uv, ok = c["raw_camera"].project(xyz)
+
+        def err(du, dv, uv=uv, ok=ok, xyz=xyz, dense=dense):
+            at = cv2.remap(dense, (uv[:, 0] + du).astype(np.float32)[None], (uv[:, 1] + dv).astype(np.float32)[None],
+                           cv2.INTER_LINEAR)[0]
+            sel = ok & (at > 0)
+            return float(np.median(np.abs(xyz[sel, 2] - at[sel]) / at[sel]))
+
+        assert err(0, 0) < 5e-4 and min(err(0.5, 0), err(-0.5, 0), err(0, 0.5), err(0, -0.5)) > 1.5 * err(0, 0)
+    # the same points scored rectified: the PNG as it is (Monodepth2), on its own pixels (its 1/256 m steps,
+    # and predictions clamped to 80 m where the map holds more, are all that is left)
+    rect = _eval("--data", kitti, "--split", "eigen_benchmark", "--predictions",
+                 _dense_predictions(kitti, tmp_path / "r.npz", False, "dense_depth"), "--camera", "rectified")
+    assert rect["ground_truth"]["pixel_rounding"] == "png" and rect["metrics"]["abs_rel"] < 0.01
+
+
+def test_raw_checkpoint_scored_on_eigen_benchmark(kitti, tmp_path):
+    from urdn_cli.calib import read_camera
+
+    from .checkpoint_fixture import make_checkpoint
+
+    lines = _benchmark_split(kitti)
+    cam = read_camera(data.frame_paths(kitti, lines[0]).calib_dir / "calib_cam_to_cam.txt", camera="02")
+    ck = make_checkpoint(tmp_path / "raw.pt", cam, size=(128, 64))
+    rep = _eval("--data", kitti, "--split", "eigen_benchmark", "--checkpoint", ck, "--batch", "2")
+    assert rep["evaluated"]["camera_model"] == "brown_conrady" and rep["n_images"] == len(lines)
+    gt = rep["ground_truth"]
+    assert (gt["source"], gt["camera"], gt["value"]) == ("improved", "raw", "depth") and rep["mask"] == "positive"
+    # an untrained net: a real, poor score on every lifted point
+    assert 0.2 < rep["metrics"]["abs_rel"] < 20 and all(np.isfinite(v) for v in rep["metrics"].values())
 
 
 @pytest.mark.parametrize("camera", ["raw", "rectified"])

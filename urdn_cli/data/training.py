@@ -13,6 +13,21 @@ from pathlib import Path
 from ..cameras import Camera
 from ..errors import UserError
 
+AUTO_SPLIT = ("eigen_zhou", "eigen")
+"""``data.split = "auto"``: the first of these whose ``train_files.txt`` the dataset has (Monodepth2
+trains on ``eigen_zhou``; ``urdn synth``'s one-date KITTI and WoodScape trees name theirs ``eigen``),
+else the last."""
+
+
+def training_split(cfg) -> str:
+    """``cfg.data.split``, with ``auto`` resolved (``AUTO_SPLIT``) against the dataset root."""
+    from .splits import split_path
+
+    if cfg.data.split != "auto":
+        return cfg.data.split
+    root = cfg.data.root
+    return next((s for s in AUTO_SPLIT if root and split_path(root, s, "train").is_file()), AUTO_SPLIT[-1])
+
 
 def native_camera(cfg) -> Camera | None:
     """The calibration at its own size: ``data.calib`` when given, else the dataset's own calibration
@@ -24,7 +39,7 @@ def native_camera(cfg) -> Camera | None:
         return read_camera(cfg.data.calib, camera=cfg.data.camera or None, rectified=not cfg.data.raw)
     from .layouts import split_lines
 
-    _, lines = split_lines(cfg.data.root, cfg.data.split, "train")
+    _, lines = split_lines(cfg.data.root, training_split(cfg), "train")
     layout = get_layout(detect(cfg.data.root))
     fp = layout.frame_paths(Path(cfg.data.root), lines[0], raw=cfg.data.raw)
     return read_camera(layout.calibration_file(fp), camera=fp.camera_id, rectified=not cfg.data.raw)
@@ -33,7 +48,8 @@ def native_camera(cfg) -> Camera | None:
 def open_training_data(cfg):
     """Open the train (and, when its split file exists, val) datasets of ``cfg.data`` (docs/design.md, Dataset layouts).
 
-    Resolves ``data.size = "auto"`` from the first calibration's aspect ratio and the preset. The
+    Resolves ``data.split = "auto"`` (``training_split``, written back into ``cfg``) and ``data.size =
+    "auto"`` from the first calibration's aspect ratio and the preset. The
     training cameras are the dataset's calibrations (or ``data.calib``'s one camera, when given) at the
     training size."""
     from ..lut import training_camera
@@ -46,6 +62,7 @@ def open_training_data(cfg):
         raise UserError("no dataset: pass --data ROOT (or set [workspace].data in urdn.toml)")
     if not root.is_dir():
         raise UserError("dataset root not found", root)
+    cfg.data.split = training_split(cfg)  # the run's config says which split it trained on
     kw = dict(split=cfg.data.split, raw=cfg.data.raw, min_speed=cfg.data.min_speed,
               crop=getattr(cfg.data, "crop", "default"))
     native = native_camera(cfg) if cfg.data.calib else None

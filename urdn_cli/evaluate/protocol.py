@@ -2,7 +2,9 @@
 
 For every image: resize the prediction to the ground truth's size (``cv2.resize``, bilinear, in
 float32); for disparity input take ``1 / disparity`` after resizing; mask ``min < gt < max``,
-intersected with the Garg crop for the Eigen split; optionally scale by
+intersected with the Garg crop (Monodepth2's ``eigen``; for a raw camera the pixels whose rays fall
+in the rectified crop, ``crop = "garg_rays"`` with the window given per image), or ``gt > 0``
+(``gt_mask = "positive"``: Monodepth2's mask for ``eigen_benchmark``); optionally scale by
 ``median(gt) / median(pred)`` (per image); clamp the prediction to [min, max]; metrics of the
 image. The dataset's numbers are the mean over images (``metrics.mean_errors``).
 """
@@ -27,7 +29,8 @@ class Protocol:
 
     min_depth: float = 1e-3
     max_depth: float = 80.0
-    crop: str | None = "garg"  # "garg" or None
+    crop: str | None = "garg"  # "garg", "garg_rays" (a window per image, kitti_protocol.garg_ray_window) or None
+    gt_mask: str = "range"  # "range": min_depth < gt < max_depth; "positive": gt > 0 (Monodepth2's non-eigen splits)
     median_scaling: bool = False
     kind: str = "depth"  # what the prediction arrays hold: "depth" or "disparity"
     scale_factor: float = 1.0  # Monodepth2's --pred_depth_scale_factor, applied before median scaling
@@ -35,8 +38,10 @@ class Protocol:
     def __post_init__(self) -> None:
         if not 0 < self.min_depth < self.max_depth:
             raise ValueError(f"need 0 < min_depth < max_depth, got {self.min_depth}, {self.max_depth}")
-        if self.crop not in (None, "garg"):
-            raise ValueError(f"crop must be 'garg' or None, got {self.crop!r}")
+        if self.crop not in (None, "garg", "garg_rays"):
+            raise ValueError(f"crop must be 'garg', 'garg_rays' or None, got {self.crop!r}")
+        if self.gt_mask not in ("range", "positive"):
+            raise ValueError(f"gt_mask must be 'range' or 'positive', got {self.gt_mask!r}")
         if self.kind not in ("depth", "disparity"):
             raise ValueError(f"kind must be 'depth' or 'disparity', got {self.kind!r}")
 
@@ -75,17 +80,26 @@ def resize_prediction(pred: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return cv2.resize(pred, (int(shape[1]), int(shape[0])))
 
 
-def evaluate_image(gt: SparseDepth, pred: np.ndarray, protocol: Protocol) -> ImageResult:
-    """Monodepth2's loop body. ``gt`` at (H, W); ``pred`` (h, w) depth or disparity (protocol.kind).
+def evaluate_image(gt: SparseDepth, pred: np.ndarray, protocol: Protocol,
+                   window: np.ndarray | None = None) -> ImageResult:
+    """Monodepth2's loop body. ``gt`` at (H, W); ``pred`` (h, w) depth or disparity (protocol.kind);
+    ``window`` (H, W) bool, the crop of ``protocol.crop == "garg_rays"``.
 
     Raises ValueError when no ground-truth pixel survives the mask.
     """
     h, w = gt.shape
-    sel = (gt.value > protocol.min_depth) & (gt.value < protocol.max_depth)
+    if protocol.gt_mask == "positive":
+        sel = gt.value > 0
+    else:
+        sel = (gt.value > protocol.min_depth) & (gt.value < protocol.max_depth)
     if protocol.crop == "garg":
         r0, r1, c0, c1 = crop_bounds(gt.shape)
         rows, cols = gt.rows, gt.cols
         sel &= (rows >= r0) & (rows < r1) & (cols >= c0) & (cols < c1)
+    elif protocol.crop == "garg_rays":
+        if window is None or tuple(window.shape) != tuple(gt.shape):
+            raise ValueError(f"the garg_rays crop needs a window of the ground truth's shape {gt.shape}")
+        sel &= np.asarray(window, bool).reshape(-1)[gt.index]
     index = gt.index[sel]
     gt_v = gt.value[sel]
     if index.size == 0:

@@ -23,7 +23,10 @@ def table(report: dict):
 
     gt = report["ground_truth"]
     title = (f"{report['split']} · {report['n_images']} images · GT {gt['source']} ({gt['camera']}, {gt['value']})"
-             f" · cap {report['max_depth']:g} m" + (" · Garg crop" if report["crop"] else "")
+             f" · cap {report['max_depth']:g} m"
+             + {"garg": " · Garg crop", "garg_rays": " · Garg crop (by rays, of the rectified camera)"}.get(
+                 report["crop"], "")
+             + (" · every gt > 0" if report.get("mask") == "positive" else "")
              + (" · median scaling" if report["median_scaling"] else ""))
     t = Table(title=title)
     t.add_column("evaluated")

@@ -18,6 +18,9 @@ from . import groundtruth as G
 
 GT_KINDS = ("velodyne", "improved", "dense")
 CAMERA_MODES = ("raw", "rectified")
+ROUNDING_OFFSET = {**G.ROUNDING, "png": 0}
+"""Pixel conventions by name: ``groundtruth.ROUNDING`` and ``png`` (KITTI's improved ground truth read on
+the rectified camera's own pixels: nothing projected, nothing rounded)."""
 
 
 @dataclass
@@ -34,6 +37,30 @@ class GroundTruth:
     from_cache: bool = False
     info: dict = field(default_factory=dict)
     cameras: list = field(default_factory=list)  # per line: its raw Camera at native size (None when rectified)
+    calibs: list = field(default_factory=list)  # per line: its calibration entry (``_KittiCalib.get`` / WoodScape)
+
+    def garg_windows(self) -> list:
+        """Per line, the (H, W) bool Garg crop of its raw camera (``kitti_protocol.garg_ray_window``: the
+        pixels whose rays fall in the rectified camera's crop), computed once per calibration. UserError
+        naming the calibration file when it has no rectified camera."""
+        from . import kitti_protocol as KP
+
+        offset = ROUNDING_OFFSET[self.pixel_rounding]
+        memo: dict[int, np.ndarray] = {}
+        out = []
+        for c in self.calibs:
+            if id(c) not in memo:
+                _need_rect(c, "Garg's crop of a raw camera")
+                rot = KP.rect_from_raw(c["raw_extrinsic"], c["cam_from_velo"], c["r_rect"])
+                memo[id(c)] = KP.garg_ray_window(c["raw_camera"], rot, c["p_rect"], c["rect_shape"], offset)
+            out.append(memo[id(c)])
+        return out
+
+
+def _need_rect(entry: dict, what: str) -> None:
+    if "p_rect" not in entry:
+        raise UserError(f"no rectified camera (P_rect_XX, R_rect_00, S_rect_XX) to define {what} in",
+                        entry["files"][0])
 
 
 def line_text(line) -> str:
@@ -114,6 +141,12 @@ class _KittiCalib:
                 cam = kitti_camera(Path(calib_dir), cid, raw=True)
                 if named["native"].exists():
                     files.append(named["native"])
+                if all(k in cam2cam for k in (f"P_rect_{cid}", "R_rect_00", f"S_rect_{cid}")):
+                    # the rectified camera the improved ground truth and Garg's crop are defined in
+                    entry["p_rect"] = np.asarray(cam2cam[f"P_rect_{cid}"], np.float64).reshape(3, 4)
+                    entry["r_rect"] = np.asarray(cam2cam["R_rect_00"], np.float64).reshape(3, 3)
+                    entry["rect_shape"] = G.rect_image_shape(cam2cam, cid)
+                entry["cam_from_velo"] = cam_from_velo
                 ex = cam.extrinsics or {}
                 if ex.get("reference") == "camera_00" and "T_ref_from_cam" in ex:
                     t_cam_from_00 = np.linalg.inv(np.asarray(ex["T_ref_from_cam"], np.float64).reshape(4, 4))
@@ -147,9 +180,12 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
                       rounding: str | None = None, workers: int | None = None) -> GroundTruth:
     """The ground-truth map of every line, from the cache when it holds them.
 
-    ``fps``: FramePaths of every line (``raw`` per ``camera_mode``); ``rounding`` of LiDAR pixel
-    coordinates: ``kitti`` (Monodepth2, the default for KITTI layouts) or ``centre`` (the default for
-    WoodScape); ``workers`` threads project scans in parallel (default: up to 8, one per core).
+    ``fps``: FramePaths of every line (``raw`` per ``camera_mode``); ``rounding`` of projected pixel
+    coordinates: ``kitti`` (Monodepth2's round − 1, the default for rectified KITTI) or ``centre``
+    (round, the default for raw cameras and WoodScape; ``kitti_protocol`` says why); KITTI's improved
+    ground truth is read as it is for a rectified camera (``pixel_rounding`` "png") and lifted and
+    projected (``kitti_protocol.improved_raw_gt``) for a raw one; ``workers`` threads project scans in
+    parallel (default: up to 8, one per core).
     Raises UserError for missing files or bad calibrations before anything is projected.
     """
     if source not in GT_KINDS:
@@ -167,10 +203,18 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
     cameras = [c.get("raw_camera") for c in calibs]
     fisheye = (not kitti) or (camera_mode == "raw" and any(c["raw_camera"].spec.wide for c in calibs))
     value = "distance" if fisheye and camera_mode == "raw" else "depth"
-    rounding = rounding or ("kitti" if kitti else "centre")
+    # one convention per protocol (kitti_protocol): Monodepth2's round(u) − 1 for rectified LiDAR maps,
+    # urdn's round(u) for raw cameras
+    rounding = rounding or ("kitti" if kitti and camera_mode == "rectified" else "centre")
     if rounding not in G.ROUNDING:
         raise UserError(f"--rounding must be one of {', '.join(G.ROUNDING)}, got {rounding!r}")
     offset = G.ROUNDING[rounding]
+    lift = kitti and source == "improved" and camera_mode == "raw"
+    if kitti and source == "improved" and camera_mode == "rectified":
+        rounding = "png"
+    if lift:
+        for c in calibs:
+            _need_rect(c, "the improved ground truth")
     if source == "velodyne":
         files = [fp.velodyne for fp in fps]
     elif source == "improved":
@@ -195,7 +239,7 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
         maps = gt_cache.load(cfile, digest)
         if maps is not None and len(maps) == len(lines):
             return GroundTruth(maps, source, camera_mode, value, fisheye, rounding, str(cfile), True,
-                               cameras=cameras)
+                               cameras=cameras, calibs=calibs)
 
     def one(i: int) -> G.SparseDepth:
         f, c = Path(files[i]), calibs[i]
@@ -205,7 +249,16 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
                 return G.rectified_gt(velo, c["p_velo2im"], c["rect_shape"], offset)
             return G.raw_gt(velo, c["raw_extrinsic"], c["raw_camera"], value, offset)
         if source == "improved":
-            return G.read_depth_png(f)
+            png = G.read_depth_png(f)
+            if not lift:
+                return png
+            from .kitti_protocol import improved_raw_gt
+
+            if png.shape != tuple(c["rect_shape"]):
+                raise UserError(f"the improved ground truth is {png.shape[1]}x{png.shape[0]} but its rectified "
+                                f"camera (S_rect) is {c['rect_shape'][1]}x{c['rect_shape'][0]}", f)
+            return improved_raw_gt(png, c["p_rect"], c["r_rect"], c["cam_from_velo"], c["raw_extrinsic"],
+                                   c["raw_camera"], value, offset)
         return G.read_depth_npy(f)
 
     desc = f"ground truth ({source}, {camera_mode})"
@@ -227,7 +280,7 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
         except OSError:
             cfile = None
     return GroundTruth(maps, source, camera_mode, value, fisheye, rounding, str(cfile) if cfile else None, False,
-                       cameras=cameras)
+                       cameras=cameras, calibs=calibs)
 
 
 def default_workers() -> int:

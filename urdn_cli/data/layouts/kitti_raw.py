@@ -10,6 +10,7 @@ its date's ``calib_cam_to_cam.txt``. This is the one module that knows where KIT
         oxts/data/%010d.txt, oxts/timestamps.txt, oxts/dataformat.txt
         dense_depth/image_XX/%010d.npy, dense_distance/image_XX/%010d.npy   (urdn synth's extra)
         proj_depth/groundtruth/image_XX/%010d.png                            (uint16, depth·256)
+    {train,val}/<date>_drive_NNNN_sync/proj_depth/groundtruth/...   (data_depth_annotated.zip as unpacked)
 
 Reading: ``detect``, ``frame_paths``, ``samples``, ``calibration_key``, ``kitti_camera``,
 ``extract_frame``, ``read_drive_oxts``, ``displacements``; the formats themselves (timestamps, OXTS
@@ -99,6 +100,22 @@ def groundtruth_path(sync: Path, cam: str, frame: int) -> Path:
     return Path(sync) / "proj_depth" / "groundtruth" / f"image_{cam}" / f"{_name(frame)}.png"
 
 
+ANNOTATED_PARTS = ("train", "val")
+"""``data_depth_annotated.zip`` unpacks to ``train/<drive>_sync/`` and ``val/<drive>_sync/``."""
+
+
+def improved_groundtruth(root: Path, folder: str, cam: str, frame: int) -> Path | None:
+    """The improved ground truth of a sync frame, or None: in its ``_sync`` folder (where Monodepth2
+    expects the annotated drives moved), else where ``data_depth_annotated.zip`` unpacked at the root
+    puts it (``<root>/{train,val}/<drive>_sync/proj_depth/...``)."""
+    _, sync, _ = drive_dirs(root, folder)
+    for d in (sync, *(Path(root) / part / sync.name for part in ANNOTATED_PARTS)):
+        p = groundtruth_path(d, cam, frame)
+        if p.is_file():
+            return p
+    return None
+
+
 def velodyne_path(drive: Path, frame: int) -> Path:
     return Path(drive) / VELODYNE / "data" / f"{_name(frame)}.bin"
 
@@ -137,16 +154,18 @@ def extract_frame(root: Path, folder: str, cam: str, frame: int) -> int:
 
 def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
     """The files of one line: the ``_extract`` exposure (raw) or the ``_sync`` frame (rectified); the
-    image is its ``.jpg`` copy where only that exists (``dataset.image_file``)."""
+    image is its ``.jpg`` copy where only that exists (``dataset.image_file``); the improved ground
+    truth is the sync frame's rectified map either way (``improved_groundtruth``)."""
     root = Path(root)
     cam = K.camera_id(line.side)
     date_dir, sync, extract = drive_dirs(root, line.folder)
     if raw:
         j = extract_frame(root, line.folder, cam, line.frame)
-        drive, improved = extract, None
+        drive = extract
     else:
         j, drive = line.frame, sync
-        improved = _opt(groundtruth_path(sync, cam, j))
+    # a rectified map, also for a raw camera (urdn eval lifts it through the rectified camera)
+    improved = improved_groundtruth(root, line.folder, cam, line.frame)
     return check_inside(root, FramePaths(
         image=image_file(image_path(drive, cam, j)), velodyne=_opt(velodyne_path(sync, line.frame)),
         dense_depth=_opt(dense_path(drive, "dense_depth", cam, j)),
