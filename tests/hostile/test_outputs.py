@@ -443,3 +443,40 @@ def test_write_text_atomic_under_a_long_name_leaves_only_the_file(tmp_path):
     path = tmp_path / ("n" * 250)
     write_text_atomic(path, "x")
     assert [p.name for p in tmp_path.iterdir()] == [path.name] and path.read_text() == "x"
+
+
+# ---------------------------------------------------------------- training: config.toml after the data checks
+@pytest.fixture(scope="module")
+def kitti_tiny(tmp_path_factory) -> Path:
+    from urdn_cli.data.synthetic.writer import SynthOptions, synthesize
+
+    out = tmp_path_factory.mktemp("synth") / "kitti"
+    synthesize(SynthOptions(out=out, camera="kitti", size=(174, 64), sequences=3, frames=5, seed=4,
+                            lidar_azimuth_step=2.0))
+    return out
+
+
+@pytest.mark.slow  # renders a tiny dataset once (about 3 s), then two refused runs of about 3 s each
+@pytest.mark.parametrize("damage", ["truncated", "wrong size"])
+def test_a_training_split_with_bad_images_writes_no_run_folder(tmp_path, tmp_path_factory, kitti_tiny, damage,
+                                                               monkeypatch):
+    import cv2
+
+    data = tmp_path / "kitti"
+    shutil.copytree(kitti_tiny, data)
+    train = [ln.split()[0] for ln in (data / "splits" / "eigen" / "train_files.txt").read_text().splitlines()]
+    drives = {data / d.replace("_sync", "_extract") / "image_02" / "data" for d in train}
+    for folder in drives:
+        for png in folder.glob("*.png"):
+            if damage == "truncated":
+                png.write_bytes(png.read_bytes()[: png.stat().st_size // 2])
+            else:
+                cv2.imwrite(str(png), np.zeros((32, 88, 3), np.uint8))
+    luts = tmp_path_factory.mktemp("luts")  # the table cache is a cache: kept outside the checked folder
+    monkeypatch.chdir(tmp_path)
+    with Untouched(tmp_path) as u:
+        r = invoke("train", "--preset", "tiny", "--data", data, "--run-dir", tmp_path / "run", "--set",
+                   "data.size=96x32", "--set", "optim.batch_size=2", "--set", "optim.max_steps=1",
+                   "--set", f'data.luts="{luts}"', "--set", "data.workers=0", "--quiet")
+    one_error_line(r, ".png", "truncated" if damage == "truncated" else "88x32")
+    u.assert_unchanged()  # no run/, no run/config.toml, no lock file
