@@ -126,29 +126,32 @@ def test_a_virtual_dataset_is_refused(table, good, tmp_path):
     _refused_by_info_and_check(tmp_path, table, "scale_0/rays is a virtual dataset")
 
 
-def test_a_filter_that_would_load_a_plugin_is_refused(table, tmp_path):
-    """Filter 32004 (lz4) is not built in: reading would make HDF5 search its plugin folder."""
+@pytest.mark.parametrize("fid, words", [
+    (32004, "filter 32004, which would load a plugin"),  # lz4: not built in, HDF5 would search its plugin folder
+    (1, "is compressed (deflate"),  # built in, but its output grows until the stream ends: a bomb
+])
+def test_plugin_and_compression_filters_are_refused(table, tmp_path, fid, words):
     from h5py import h5d, h5p, h5s, h5t, h5z
 
     def make(g):
         dcpl = h5p.create(h5p.DATASET_CREATE)
         dcpl.set_chunk((8, 8, 3))
-        dcpl.set_filter(32004, h5z.FLAG_OPTIONAL, ())
+        dcpl.set_filter(fid, h5z.FLAG_OPTIONAL, (4,) if fid == 1 else ())
         h5d.create(g.id, b"rays", h5t.NATIVE_FLOAT, h5s.create_simple((32, 64, 3)), dcpl=dcpl)
 
     _replace_rays(table, make)
-    _refused_by_info_and_check(tmp_path, table, "filter 32004")
+    _refused_by_info_and_check(tmp_path, table, "scale_0/rays", words)
 
 
 def _huge(path, w: int, h: int) -> None:
-    """A table of one scale declaring (h, w): chunked and compressed, never written, a few KB on disk."""
+    """A table of one scale declaring (h, w): chunked, never written, a few KB on disk."""
     with h5py.File(path, "w") as f:
         f.attrs.update({"format": "urdn-lut/1", "model": "rectilinear", "calibration": _camera().to_yaml(),
                         "calibration_sha256": "0" * 64, "size": np.array([w, h]), "num_scales": 1,
                         "urdn_version": "0"})
         g = f.create_group("scale_0")
-        g.create_dataset("rays", (h, w, 3), "f4", chunks=(256, 256, 3), compression="gzip")
-        g.create_dataset("valid", (h, w), "?", chunks=(256, 256), compression="gzip")
+        g.create_dataset("rays", (h, w, 3), "f4", chunks=(256, 256, 3))
+        g.create_dataset("valid", (h, w), "?", chunks=(256, 256))
         g.attrs["size"] = np.array([w, h])
         g.attrs["roundtrip_max_px"] = 0.0
 
@@ -180,7 +183,7 @@ def test_rays_as_a_group_is_one_line(table, tmp_path):
     ((4096, 4096, 3), "f4", "(4096, 4096, 3)"),  # a declared shape that is not the size attribute's
 ])
 def test_wrong_dtype_or_shape_is_one_line(table, tmp_path, shape, dtype, words):
-    _replace_rays(table, lambda g: g.create_dataset("rays", shape, dtype, chunks=True, compression="gzip"))
+    _replace_rays(table, lambda g: g.create_dataset("rays", shape, dtype, chunks=True))  # never written: tiny
     _refused_by_info_and_check(tmp_path, table, "scale_0/rays must be float32 (32, 64, 3)", words)
 
 

@@ -12,8 +12,11 @@ member before a byte of data is read.
 
 What is refused (``check_file``): more than ``MAX_LINKS`` members; any soft or external link
 (the schemas urdn writes hold none: a table is one self-contained file); any dataset with
-external raw storage, virtual, or with a filter outside ``SAFE_FILTERS`` (the filters built into
-HDF5 and h5py: deflate, shuffle, fletcher32, szip, nbit, scaleoffset, lzf). The caller bounds the
+external raw storage, virtual, or with a filter outside ``SAFE_FILTERS`` (shuffle and fletcher32:
+filters whose output is the chunk's own size). Compression is refused too: HDF5's deflate (and
+h5py's lzf) grow their output buffer until the stream ends, so a 1 MB chunk declared 786 KB
+inflates to 1 GiB and more before the size mismatch is noticed (measured: a read under a 1.2 GiB
+address-space cap fails at the cap); urdn writes its tables uncompressed. The caller bounds the
 file's own size (``check_size``) before opening it, which also bounds what variable-length
 attributes (strings) can hold: they are stored whole in the file.
 """
@@ -30,8 +33,10 @@ from ..errors import UserError
 
 #: most links a file may hold before the walk stops (a table of n scales holds 3n)
 MAX_LINKS = 1000
-#: HDF5 filter ids that need no plugin: deflate, shuffle, fletcher32, szip, nbit, scaleoffset, lzf (h5py's own)
-SAFE_FILTERS = frozenset({1, 2, 3, 4, 5, 6, 32000})
+#: HDF5 filter ids allowed: shuffle (2) and fletcher32 (3), built in, output the chunk's own size
+SAFE_FILTERS = frozenset({2, 3})
+#: names of the filters refused as compression (any other id would make HDF5 load a plugin)
+COMPRESSION = {1: "deflate", 4: "szip", 5: "nbit", 6: "scaleoffset", 32000: "lzf"}
 #: largest fixed-size attribute read (bytes); variable-length ones are bounded by the file's size
 MAX_ATTR_BYTES = 1 << 16
 #: a chunk may be larger than its dataset (unlimited dimensions) only up to this many bytes
@@ -96,6 +101,9 @@ def storage_problem(ds: Any) -> str | None:
     plist = ds.id.get_create_plist()
     for i in range(plist.get_nfilters()):
         fid = int(plist.get_filter(i)[0])
+        if fid in COMPRESSION:
+            return (f"is compressed ({COMPRESSION[fid]}: it could inflate without bound; "
+                    "urdn reads tables stored uncompressed, as it writes them)")
         if fid not in SAFE_FILTERS:
             return f"uses HDF5 filter {fid}, which would load a plugin"
     return None
