@@ -200,6 +200,11 @@ def test_too_many_members_and_oversized_attributes_are_refused(table, tmp_path):
     _refused_by_info_and_check(tmp_path, table, "attribute 'size' holds 5000 elements")
     with h5py.File(table, "a") as f:
         f.attrs["size"] = np.array([64, 32])
+        calib = f.attrs["calibration"]
+        f.attrs["calibration"] = calib + "#" * (2 << 20)  # 2 MB of YAML comment: never handed to the parser
+    _refused_by_info_and_check(tmp_path, table, "attribute 'calibration' holds", "over 1048576")
+    with h5py.File(table, "a") as f:
+        f.attrs["calibration"] = calib
         g = f.create_group("extra")
         for i in range(1001):
             g.create_group(str(i))

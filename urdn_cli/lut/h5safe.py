@@ -39,6 +39,8 @@ SAFE_FILTERS = frozenset({2, 3})
 COMPRESSION = {1: "deflate", 4: "szip", 5: "nbit", 6: "scaleoffset", 32000: "lzf"}
 #: largest fixed-size attribute read (bytes); variable-length ones are bounded by the file's size
 MAX_ATTR_BYTES = 1 << 16
+#: longest text attribute (characters) kept: an embedded calibration is a few KB
+MAX_TEXT_CHARS = 1 << 20
 #: a chunk may be larger than its dataset (unlimited dimensions) only up to this many bytes
 MAX_CHUNK_SLACK_BYTES = 1 << 22
 
@@ -141,7 +143,8 @@ def dataset(group: Any, name: str, shape: tuple[int, ...], dtype: np.dtype | typ
 
 def attr(obj: Any, name: str, path: Path, max_elems: int = 16, where: str | None = None) -> Any:
     """Attribute ``name`` of ``obj`` (None when absent) after checking it holds at most ``max_elems``
-    elements and, when of fixed size, at most ``MAX_ATTR_BYTES``; bytes are decoded as UTF-8."""
+    elements and, when of fixed size, at most ``MAX_ATTR_BYTES``; bytes are decoded as UTF-8, and a
+    text longer than ``MAX_TEXT_CHARS`` is refused before anything parses it."""
     if name not in obj.attrs:
         return None
     where = where or name
@@ -154,4 +157,6 @@ def attr(obj: Any, name: str, path: Path, max_elems: int = 16, where: str | None
     v = obj.attrs[name]
     if isinstance(v, bytes):
         v = v.decode("utf-8")
+    if isinstance(v, str) and len(v) > MAX_TEXT_CHARS:
+        raise UserError(f"attribute {where!r} holds {len(v)} characters, over {MAX_TEXT_CHARS}", path)
     return v
