@@ -108,7 +108,7 @@ def read_bytes(path: str | os.PathLike, what: str, max_bytes: int) -> bytes:
         os.close(fd)
 
 
-def check_zip(path: str | os.PathLike, what: str, max_bytes: int) -> int:
+def check_zip(path: str | os.PathLike, what: str, max_bytes: int, max_ratio: float | None = None) -> int:
     """The total uncompressed size its central directory declares, when ``path`` is a zip file
     (torch checkpoint, ``.npz``) whose members, together, declare at most ``max_bytes``; UserError
     otherwise (over the bound, or not a readable zip). Nothing is inflated."""

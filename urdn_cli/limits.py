@@ -81,6 +81,22 @@ def available_memory() -> int | None:
         return None
 
 
+def address_space_left() -> int | None:
+    """Bytes between this process's virtual size (``VmSize``) and its ``RLIMIT_AS`` soft limit; None
+    when there is no limit (or it cannot be read)."""
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft == resource.RLIM_INFINITY or soft < 0:
+            return None
+        with open("/proc/self/status") as f:
+            size = next(int(ln.split()[1]) * 1024 for ln in f if ln.startswith("VmSize:"))
+    except (ImportError, OSError, ValueError, StopIteration):
+        return None
+    return max(0, int(soft) - size)
+
+
 def _gib(n: float) -> str:
     return f"{n / 2**30:.1f} GiB"
 

@@ -386,7 +386,7 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
         raise UserError(f"cannot read checkpoint: {e.strerror or e.__class__.__name__}", path) from None
     if not is_zip:
         raise UserError("cannot read checkpoint (truncated or not a torch file): no zip archive", path)
-    check_zip(path, "checkpoint", MAX_CHECKPOINT_BYTES)
+    check_zip(path, "checkpoint", MAX_CHECKPOINT_BYTES, max_ratio=64)
     try:
         with warnings.catch_warnings():  # torch warns about odd pickle protocols in garbage: one line is ours
             warnings.simplefilter("ignore")

@@ -171,7 +171,7 @@ def read_state_dict(path: str | Path) -> dict[str, torch.Tensor]:
 
         regular_file(path, "pretrained weights file", MAX_CHECKPOINT_BYTES)
         if zipfile.is_zipfile(path):  # members bounded before torch inflates them (old .pth files are not zips)
-            check_zip(path, "pretrained weights file", MAX_CHECKPOINT_BYTES)
+            check_zip(path, "pretrained weights file", MAX_CHECKPOINT_BYTES, max_ratio=64)
         import warnings
 
         try:
