@@ -110,8 +110,10 @@ def read_bytes(path: str | os.PathLike, what: str, max_bytes: int) -> bytes:
 
 def check_zip(path: str | os.PathLike, what: str, max_bytes: int, max_ratio: float | None = None) -> int:
     """The total uncompressed size its central directory declares, when ``path`` is a zip file
-    (torch checkpoint, ``.npz``) whose members, together, declare at most ``max_bytes``; UserError
-    otherwise (over the bound, or not a readable zip). Nothing is inflated."""
+    (torch checkpoint, ``.npz``) whose members, together, declare at most ``max_bytes`` and fit the
+    memory available (``limits.check_memory``), and none inflates more than ``max_ratio`` times its
+    compressed size (``torch.save`` stores members uncompressed: a deflated one of ratio 1000 is a
+    bomb); UserError otherwise (or when it is not a readable zip). Nothing is inflated."""
     path = Path(path)
     try:
         with zipfile.ZipFile(path) as z:
@@ -120,11 +122,19 @@ def check_zip(path: str | os.PathLike, what: str, max_bytes: int, max_ratio: flo
         raise UserError(f"cannot read {what} (damaged zip: {e})", path) from None
     except OSError as e:
         raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
+    from .limits import check_memory
+
     total = sum(int(i.file_size) for i in infos)
+    big = max(infos, key=lambda i: i.file_size, default=None)
     if total > max_bytes:
-        big = max(infos, key=lambda i: i.file_size)
         raise UserError(f"its members declare {human(total)} uncompressed ({big.filename!r}: {human(big.file_size)}),"
                         f" over the {human(max_bytes)} limit of a {what}", path)
+    for i in infos:
+        if max_ratio is not None and i.file_size > max_ratio * max(i.compress_size, 1) and i.file_size > MiB:
+            raise UserError(f"member {i.filename!r} declares {human(i.file_size)} uncompressed from "
+                            f"{human(i.compress_size)} (over {max_ratio:g} times: a zip bomb, not a {what})", path)
+    if big is not None:
+        check_memory(total, f"{path}: its members ({human(total)} uncompressed, declared)")
     return total
 
 
@@ -177,12 +187,15 @@ def check_npz(path: str | os.PathLike, what: str, max_bytes: int) -> None:
 
 
 def _bound_array(nbytes: int, available: int, path: Path, what: str, max_bytes: int, member: str = "") -> None:
+    from .limits import check_memory
+
     at = f"{member!r} " if member else ""
     if nbytes > max_bytes:
         raise UserError(f"its array {at}declares {human(nbytes)}, over the {human(max_bytes)} limit of a {what}", path)
     if nbytes > max(available, 0):
         raise UserError(f"cannot read {what}: its array {at}declares {human(nbytes)} but only "
                         f"{human(max(available, 0))} follow its header (truncated or forged)", path)
+    check_memory(nbytes, f"{path}: its array {at}({human(nbytes)} declared)")
 
 
 def load_array(path: str | os.PathLike, what: str, max_bytes: int = MAX_ARRAY_BYTES):

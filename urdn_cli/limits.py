@@ -67,7 +67,17 @@ def check_table_size(size: Sequence[int], what: str = "ray table") -> tuple[int,
 
 
 def available_memory() -> int | None:
-    """Bytes of memory available to a new allocation now (None when unknown)."""
+    """Bytes of memory available to a new allocation now (None when unknown): the machine's
+    ``MemAvailable`` (else its physical memory), and no more than what this process's address-space
+    limit (``RLIMIT_AS``, as ``ulimit -v`` sets it) leaves above its current size."""
+    machine = _machine_memory()
+    left = address_space_left()
+    if left is None:
+        return machine
+    return left if machine is None else min(machine, left)
+
+
+def _machine_memory() -> int | None:
     try:
         with open("/proc/meminfo") as f:
             for line in f:
