@@ -193,3 +193,9 @@ def test_trained_on_the_odom_split_then_predicted_and_scored(odom, tmp_path, mon
     assert rep["frames"] == FRAMES and rep["snippets"] == FRAMES - 1
     assert np.isfinite(rep["ate"]["mean"]) and rep["ate"]["mean"] <= rep["ate_metric"]["mean"]
     assert "ATE" in r.stdout and "(metric)" in r.stdout
+
+
+def test_depth_eval_on_the_odometry_layout_points_to_task_pose(odom, tmp_path):
+    np.save(tmp_path / "p.npy", np.ones((FRAMES - 1, 47, 143), np.float32))
+    r = run("eval", "--data", odom, "--split", "odom", "--predictions", tmp_path / "p.npy", "--gt", "dense")
+    assert r.exit_code == 2 and "--task pose" in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -107,6 +107,9 @@ def evaluate(
     split_path, lines = S.resolve_split(root, split, None if split_file is None else Path(split_file))
     texts = [S.line_text(ln) for ln in lines]
     layout = data.detect_layout(root)
+    if layout == "odometry":  # its frames have no LiDAR projection here; Monodepth2 scores only poses on it
+        raise UserError(f"{root} is a KITTI odometry dataset: urdn eval scores depth on KITTI raw, WoodScape and "
+                        "frames layouts; score its trajectories with --task pose --sequence NN")
     split_name = split if split_file is None else Path(split_file).parent.name or split
     if gt is None:
         gt = "improved" if layout == "kitti" and split_name == "eigen_benchmark" else "velodyne"
