@@ -124,3 +124,18 @@ def test_time_between_frames_comes_from_the_image_timestamps(kitti):
     # the OXTS stream's own Δt would be 40 ms longer on the second step
     d_oxts, _ = K.oxts_displacements(shifted, np.stack([np.r_[np.zeros(8), v, np.zeros(21)] for v in vf]), 1)
     assert d_oxts[1] == pytest.approx(want[1] + 0.5 * (vf[1] + vf[2]) * 0.040, rel=1e-5)
+
+
+def test_auto_training_split_is_eigen_zhou_where_the_dataset_has_it(tmp_path):
+    from urdn_cli.data.training import training_split
+    from urdn_cli.train.config import build
+
+    cfg = build("tiny", sets=[f'data.root="{tmp_path}"'])
+    assert cfg.data.split == "auto"
+    assert training_split(cfg) == "eigen"  # urdn synth's one-date KITTI and WoodScape trees
+    _write_split(tmp_path, "eigen", "train", [1])
+    assert training_split(cfg) == "eigen"
+    _write_split(tmp_path, "eigen_zhou", "train", [1])
+    assert training_split(cfg) == "eigen_zhou"  # Monodepth2's default training split
+    cfg.data.split = "eigen_full"
+    assert training_split(cfg) == "eigen_full"  # named: as it is

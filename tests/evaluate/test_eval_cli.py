@@ -131,6 +131,26 @@ def test_eigen_benchmark_equals_monodepth2_improved_ground_truth(kitti, tmp_path
     assert velo["ground_truth"]["source"] == "velodyne" and velo["mask"] == "garg"
 
 
+def test_garg_crop_is_not_keyed_on_the_split_folder_name(kitti, tmp_path):
+    root, lines, disp = kitti
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "test_files.txt").write_text("\n".join(lines) + "\n")
+    args = ("--data", root, "--predictions", root / "disp.npy", "--kind", "disparity", "--no-cache", "--json")
+    named = json.loads(_eval(*args).stdout)
+    other = json.loads(_eval(*args, "--split-file", tmp_path / "mine" / "test_files.txt").stdout)
+    assert other["split"] == "mine" and other["crop"] == "garg" and other["metrics"] == named["metrics"]
+
+
+def test_benchmark_test_lines_are_refused_with_the_reason(kitti, tmp_path):
+    root, _, _ = kitti
+    (tmp_path / "benchmark").mkdir()
+    (tmp_path / "benchmark" / "test_files.txt").write_text("image 0\nimage 1\n")
+    split = tmp_path / "benchmark" / "test_files.txt"
+    r = _eval("--data", root, "--predictions", root / "disp.npy", "--split-file", split)
+    _one_error_line(r, "test_files.txt: line 1: 'image 0' names an image of KITTI's depth-prediction test set",
+                    "no public ground truth")
+
+
 @pytest.mark.slow  # builds a checkpoint and a dataset (~1.5 s)
 def test_checkpoint_eval_and_scale_ambiguity_note(tmp_path):
     lines, _ = _layout(tmp_path / "d", images=True, n=2)
