@@ -12,11 +12,14 @@ Conventions (each is stated in the report):
   forward x (``vel_depth``), not the camera z, as in every published Eigen-split number.
 * ``--camera raw`` (KITTI): LiDAR → camera 00 → camera xx (R_xx/T_xx) → the raw lens model (or a
   native ``calib_cam_xx.yaml``); the value is the camera z (distance along the ray for wide-angle
-  models). The Garg crop fractions are applied to the raw image for the ``eigen`` split.
+  models). The improved ground truth is lifted through the rectified camera and projected the same
+  way; Garg's crop is the raw pixels whose rays fall in the rectified crop (kitti_protocol.py).
 * WoodScape layout: LiDAR in the vehicle frame, the calibration's extrinsic, distance along the ray,
   40 m cap, no crop.
-* Pixel rounding ``kitti`` (round(x) − 1, Monodepth2; the KITTI default so raw and rectified rows
-  stay comparable) or ``centre`` (round(x), urdn's convention and ``urdn synth``'s).
+* Pixel rounding ``kitti`` (round(x) − 1, Monodepth2's; the default for rectified LiDAR maps) or
+  ``centre`` (round(x), urdn's convention and ``urdn synth``'s; the default for raw cameras).
+* Masks: ``garg`` (KITTI LiDAR), ``positive`` (gt > 0: the improved ground truth, ``eigen_benchmark``'s
+  default), ``range`` (fisheye, WoodScape); ``--mask`` overrides.
 """
 
 from __future__ import annotations
