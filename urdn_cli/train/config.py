@@ -206,6 +206,7 @@ AT_MOST = {
     ("optim", "final_div_factor"): 1e12,
     ("optim", "grad_clip"): 1e9,
     ("optim", "eps"): 1.0,
+    ("optim", "eps"): 1.0,
     ("model", "min_depth"): 1e4,  # metres
     ("model", "max_depth"): 1e5,  # metres
     ("model", "init_depth"): 1e5,  # metres
