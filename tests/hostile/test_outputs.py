@@ -480,3 +480,11 @@ def test_a_training_split_with_bad_images_writes_no_run_folder(tmp_path, tmp_pat
                    "--set", f'data.luts="{luts}"', "--set", "data.workers=0", "--quiet")
     one_error_line(r, ".png", "truncated" if damage == "truncated" else "88x32")
     u.assert_unchanged()  # no run/, no run/config.toml, no lock file
+
+
+def test_init_over_its_calibration_is_refused(tmp_path, calib):
+    shutil.copy(calib, tmp_path / "urdn.toml")
+    with Untouched(tmp_path) as u:
+        r = invoke("init", tmp_path, "--calib", tmp_path / "urdn.toml")
+    one_error_line(r, "urdn.toml", "--calib", NEVER)
+    u.assert_unchanged()

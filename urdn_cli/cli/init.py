@@ -36,6 +36,9 @@ def _init(directory: Path, data: Path | None, calib: Path | None, camera: str | 
 
     if directory.exists() and not directory.is_dir():
         raise UserError("is not a folder", directory)
+    from ..fsutil import refuse_overwrite
+
+    refuse_overwrite({"DIR/urdn.toml": directory / workspace.FILENAME}, {"--calib": calib})
     values: dict = {}
     if data is not None:
         if not data.is_dir():
