@@ -233,6 +233,15 @@ def test_bake_refuses_a_size_over_the_table_limit(tmp_path, monkeypatch):
     u.assert_unchanged()
 
 
+def test_training_refuses_to_bake_a_table_over_the_limit(tmp_path):
+    """Training's own bake (``get_or_bake``) has the same bound: one line before any memory is taken."""
+    from urdn_cli.errors import UserError
+
+    with Untouched(tmp_path) as u, pytest.raises(UserError, match=r"^training size: 8192x4096 is 33554432 pixels"):
+        lut.get_or_bake(_camera(), (8192, 4096), scales=1, folder=tmp_path / "luts")
+    u.assert_unchanged()
+
+
 # ----- training given a hostile table as data.lut -----
 
 @pytest.fixture(scope="module")
