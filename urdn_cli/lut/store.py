@@ -10,7 +10,8 @@ could not be rebuilt from the embedded calibration). Groups ``scale_0 … scale_
 
 Writing goes to a temporary name in the target folder and is renamed on success, so a killed bake
 never leaves a truncated file under the real name. Reading turns every problem with the file (not
-HDF5, truncated, another format, missing or malformed members) into one ``UserError`` line.
+HDF5, truncated, another format, missing or malformed members) into one ``UserError`` line, and reads
+nothing outside the file nor more than the schema's bounds: ``h5safe`` checks the metadata first.
 """
 
 from __future__ import annotations
@@ -121,7 +122,8 @@ def read(path: str | Path) -> RawLut:
     """Read a table file's attributes and arrays. UserError (one line naming the file) when it is
     missing, not a regular file, over ``MAX_TABLE_BYTES``, not HDF5, truncated, of another format,
     structurally wrong (members, shapes, dtypes), over ``MAX_TABLE_PIXELS``, or when it would read
-    outside itself (external storage or links, virtual datasets, plugin filters: ``h5safe``). Every
+    outside itself (external storage or links, virtual datasets, compression or plugin filters:
+    ``h5safe``). Every
     check runs on metadata before any dataset is read."""
     import h5py
 
