@@ -36,7 +36,8 @@ def synth(
     layout: str = typer.Option(None, "--layout",
                                help="kitti, woodscape (one camera, consecutive ids) or woodscape_release (four "
                                     "cameras, (previous, current) pairs, as the release ships); frames: one recording, "
-                                    "images/ (or --video), calibration.yaml, times.txt, speed.csv (your own video's). "
+                                    "images/ (or --video), calibration.yaml, times.txt, speed.csv (your own video's); "
+                                    "odometry: KITTI odometry (sequences/NN, calib.txt, times.txt, poses/NN.txt). "
                                     "(default: woodscape for woodscape_fv, else kitti)"),
     size: str = typer.Option(None, "--size",
                              help="WxH: the same lens at that size (scaled by the pixel-centre rule); 'native': the "
