@@ -169,7 +169,7 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
     t.add_row("sequences x frames", f"{summary['sequences']} x {summary['frames']}")
     t.add_row("frames rendered", f"{summary['rendered']} in {seconds:.1f} s "
                                  f"({summary['rendered'] / max(seconds, 1e-9):.2f} frames/s, {threads} threads)")
-    t.add_row("splits (eigen)", ", ".join(f"{k} {v}" for k, v in summary["splits"].items()))
+    t.add_row(f"splits ({summary.get('split', 'eigen')})", ", ".join(f"{k} {v}" for k, v in summary["splits"].items()))
     console().print(t)
 
 

@@ -78,6 +78,6 @@ def write(opts, setup, root: Path, progress) -> dict:
                 sides = ("l", "r") if "3" in rigs else ("l",)
                 lines[kind] += [split_line(s, f, side) for f in range(1, N - 1) for side in sides]
     out_writer.splits(lines, tests)
-    return {"sequences": opts.sequences, "frames": N, "camera": setup.rect.camera.to_dict(),
+    return {"sequences": opts.sequences, "frames": N, "camera": setup.rect.camera.to_dict(), "split": "odom",
             "splits": {k: len(v) for k, v in lines.items()}, "rendered": done,
             "test_sequences": [f"{s:02d}" for s in tests], "path_m": [round(v, 3) for v in lengths]}
