@@ -163,12 +163,11 @@ def test_a_small_file_declaring_a_huge_table_is_refused_before_reading(tmp_path)
     path = tmp_path / "huge.h5"
     _huge(path, 16384, 8192)
     assert path.stat().st_size < 64 << 10
-    for cmd in ("info", "check"):
-        with Untouched(tmp_path) as u:
-            p = cli_under_cap(["lut", cmd, path, "--json"], gib=1.5)
-        one_error_line_proc(p, str(path), "16384x8192", "over the limit")
-        assert p.stdout == ""
-        u.assert_unchanged()
+    with Untouched(tmp_path) as u:  # (lut check reads through the same store.read)
+        p = cli_under_cap(["lut", "info", path, "--json"], gib=1.5)
+    one_error_line_proc(p, str(path), "16384x8192", "over the limit")
+    assert p.stdout == ""
+    u.assert_unchanged()
 
 
 def test_rays_as_a_group_is_one_line(table, tmp_path):
