@@ -71,13 +71,17 @@ def progress_bar(*columns: Any, console: Any, transient: bool = False, disable: 
     """A rich ``Progress`` (``columns``, on ``console``) that prints only the bars: rich's ``stop`` adds a
     blank line on a console that is not a terminal (a pipe, a log, a test), which then stands before the
     ``error:`` line of a command that fails inside the bar; and a ``transient`` bar, cleared on a
-    terminal, is not drawn at all elsewhere. A bar never started stops silently."""
+    terminal, is not drawn at all elsewhere. A bar never started, or without a task, stops silently; one
+    with tasks ends its last line there."""
     from rich.progress import Progress
 
     class _Bars(Progress):
         def stop(self) -> None:
-            if not self.disable and self.live.is_started:
-                self.live.stop()
+            if self.disable or not self.live.is_started:
+                return
+            self.live.stop()
+            if not self.console.is_interactive and any(t.visible for t in self.tasks):
+                self.console.print()  # off a terminal the last render has no line end of its own
 
     off = disable or (transient and not console.is_terminal)
     return _Bars(*columns, console=console, transient=transient, disable=off, **kw)
