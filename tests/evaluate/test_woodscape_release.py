@@ -144,3 +144,10 @@ def test_eval_checkpoint_predicts_and_scores_at_the_crop(release, ckpt):
     assert r.exit_code == 0, r.stderr
     rep = json.loads(r.stdout)
     assert rep["car_body_crop"] is True and rep["n_images"] == 8
+
+
+def test_eval_checkpoint_says_it_scored_at_the_crop(release, ckpt):
+    r = CliRunner().invoke(app, ["eval", "--data", str(release), "--split", "eigen", "--checkpoint", str(ckpt),
+                                 "--gt", "dense", "--no-cache"])
+    assert r.exit_code == 0, r.stderr
+    assert "cut to the car-body crop of its car and camera (the checkpoint trained at)" in " ".join(r.stdout.split())

@@ -106,6 +106,9 @@ def _eval(
         out.print(f"scaling ratios: med {mr['median']:.3f} | std {mr['std']:.3f}")
     if rep["scale_aware"] is False:
         out.print("[yellow]note:[/] the model is scale-ambiguous (trained without odometry)")
+    if rep.get("car_body_crop"):
+        out.print("note: each WoodScape image was cut to the car-body crop of its car and camera "
+                  f"({'the checkpoint trained at' if checkpoint is not None else '--crop'}); scored inside it")
     gtinfo = rep["ground_truth"]
     if gtinfo["cache"]:
         out.print(f"ground truth {'read from' if gtinfo['from_cache'] else 'cached in'} {gtinfo['cache']}")
