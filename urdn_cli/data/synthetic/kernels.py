@@ -39,10 +39,10 @@ def fits(x) -> bool:
 
 
 def _jit(fn):
-    """``fn`` compiled by numba, its machine code cached on disk (``__pycache__`` beside this file, else
-    numba's user-wide cache under ``$NUMBA_CACHE_DIR`` or ``~/.cache/numba``: docs/design.md, Files urdn
-    writes). Where no such folder is writable (a read-only package and HOME) it compiles in each process
-    instead, quietly: the numbers are the same."""
+    """``fn`` compiled by numba, its machine code cached on disk (``$NUMBA_CACHE_DIR`` when set, else
+    ``__pycache__`` beside this file, else ``~/.cache/numba``: docs/design.md, Safety guarantees, Files
+    outside the named outputs). Where none is writable (a read-only package and HOME) it compiles in each
+    process instead, quietly: the numbers are the same."""
     if not AVAILABLE:
         return fn
     try:
