@@ -25,7 +25,7 @@ LAYOUTS = {"woodscape": "woodscape", "kitti": "kitti_raw", "odometry": "kitti_od
 
 
 def get_layout(name: str) -> ModuleType:
-    """The layout module ``name`` ("kitti", "woodscape" or "frames")."""
+    """The layout module ``name`` ("kitti", "woodscape", "odometry" or "frames")."""
     import importlib
 
     if name not in LAYOUTS:
@@ -41,8 +41,8 @@ def detect(root: str | Path) -> str:
     for name in LAYOUTS:
         if get_layout(name).detect(root):
             return name
-    raise UserError("not a KITTI raw (<date>/calib_cam_to_cam.txt), WoodScape (rgb_images/) or frames (images/, or a "
-                    "video, with one calibration file) dataset", root)
+    raise UserError("not a KITTI raw (<date>/calib_cam_to_cam.txt), WoodScape (rgb_images/), KITTI odometry "
+                    "(sequences/NN/calib.txt) or frames (images/, or a video, with one calibration file) dataset", root)
 
 
 def split_lines(root: str | Path, split: str, kind: str, layout: str | None = None) -> tuple[Path, list]:
