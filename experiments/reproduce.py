@@ -51,6 +51,8 @@ from urdn_cli.evaluate.metrics import METRICS, compute_errors, mean_errors  # no
 from urdn_cli.fsutil import write_text_atomic  # noqa: E402
 
 PERTURB = (-0.05, -0.02, 0.0, 0.02, 0.05)
+DEPLOY_SEQUENCES = 3
+"""Drives of each deployment scene: every frame of the three is scored, each drive a block of the statistics."""
 DONE = "done.json"
 READY = ".reproduce_ready.json"
 
@@ -588,10 +590,24 @@ def fov_rows(kitti: Path) -> list[tuple[str, float]]:
 
 
 # ------------------------------------------------------------------ deployment
+def scene_lines(folder: Path) -> list:
+    """Every distinct split line of a rendered scene (all its split files: every drive, not only the test
+    one), in (drive, frame, side) order."""
+    from urdn_cli import data as D
+
+    seen = {}
+    for f in sorted((folder / "splits").glob("*/*_files.txt")):
+        for ln in D.read_split(f):
+            seen.setdefault((ln.folder, ln.frame, ln.side), ln)
+    return [seen[k] for k in sorted(seen)]
+
+
 def deployment(nominal: Path, out: Path, pairs: list[tuple[Path, Path]], seed: int, frames: int) -> list[dict]:
     """Evaluate (raw, rectified) model pairs, one per training seed, on frames rendered with a perturbed
-    focal length (dense ground truth, camera z). Each row holds the mean over the pairs and every pair's
-    abs_rel."""
+    focal length (dense ground truth, camera z): every frame of ``DEPLOY_SEQUENCES`` drives of one unseen
+    scene (the same scene at every focal). Each row holds the mean over the pairs, every pair's abs_rel,
+    every pair's per-frame abs_rel (``raw_frames``, ``rectified_frames``: one list per pair) and each
+    frame's drive (``sequences``)."""
     import cv2
     import torch
 
@@ -612,18 +628,19 @@ def deployment(nominal: Path, out: Path, pairs: list[tuple[Path, Path]], seed: i
     rows = []
     for d in PERTURB:
         folder = out / "data" / f"deploy_{d:+.2f}"
-        if not (folder / READY).is_file():
+        want = {"focal": d, "sequences": DEPLOY_SEQUENCES}
+        if not ((folder / READY).is_file() and json.loads((folder / READY).read_text()) == want):
             base = SP.kitti_raw_camera()
             cam = base.with_params(fx=base.params["fx"] * (1 + d), fy=base.params["fy"] * (1 + d))
             f = out / "data" / f"deploy_{d:+.2f}.yaml"
             f.parent.mkdir(parents=True, exist_ok=True)
             f.write_text(cam.to_yaml())
-            synthesize(SynthOptions(out=folder, camera=str(f), size=P.KITTI_RENDER, sequences=1, frames=frames,
-                                    seed=seed + 1000, lidar_azimuth_step=0.72, overwrite=True))
-            write_text_atomic(folder / READY, json.dumps({"focal": d}))
+            synthesize(SynthOptions(out=folder, camera=str(f), size=P.KITTI_RENDER, sequences=DEPLOY_SEQUENCES,
+                                    frames=frames, seed=seed + 1000, lidar_azimuth_step=0.72, overwrite=True))
+            write_text_atomic(folder / READY, json.dumps(want))
         true_raw = read_camera(next(folder.glob("*/calib_cam_to_cam.txt")), camera="02")
         true_rays, _ = true_raw.unproject(true_raw.pixel_grid())
-        lines = D.read_split(D.split_path(folder, "eigen", "test"))
+        lines = scene_lines(folder)
         per_a: list[list[dict]] = [[] for _ in models]
         per_b: list[list[dict]] = [[] for _ in models]
         for line in lines:
@@ -655,7 +672,10 @@ def deployment(nominal: Path, out: Path, pairs: list[tuple[Path, Path]], seed: i
                      "raw": {k: float(v) for k, v in mean_errors(ra).items()},
                      "rectified": {k: float(v) for k, v in mean_errors(rb).items()},
                      "raw_seeds": [float(r["abs_rel"]) for r in ra],
-                     "rectified_seeds": [float(r["abs_rel"]) for r in rb]})
+                     "rectified_seeds": [float(r["abs_rel"]) for r in rb],
+                     "raw_frames": [[float(e["abs_rel"]) for e in x] for x in per_a],
+                     "rectified_frames": [[float(e["abs_rel"]) for e in x] for x in per_b],
+                     "sequences": [ln.folder for ln in lines]})
         log(f"  focal {d:+.0%}: raw abs_rel {rows[-1]['raw']['abs_rel']:.3f}, "
             f"rectified-by-nominal abs_rel {rows[-1]['rectified']['abs_rel']:.3f}")
     return rows
@@ -689,7 +709,8 @@ against one."""
 
 
 def _interval(d: S.Difference) -> str:
-    return f"{d.mean:+.3f} [{d.lo:+.3f}, {d.hi:+.3f}]"
+    f = R._f
+    return f"{f(d.mean)} [{f(d.lo)}, {f(d.hi)}]"
 
 
 def rows_of(res: dict, table: str, base: str) -> dict[str, dict]:
@@ -927,7 +948,8 @@ def _fisheye(res: dict) -> list[str]:
         L.append(f"| {label} | {np.mean(lid):.3f}; {_vals(lid)} | {d.a_mean:.3f} | {_interval(d)} | "
                  f"{R.learned(d)} |")
         lines.append(R.against_constant(d, f"{label}, seed {_seeds(per)}"))
-        worse = [f"seed {p.seed} ({p.b.mean():.3f} against {p.a.mean():.3f})" for p in pairs if p.b.mean() >= p.a.mean()]
+        worse = [f"seed {p.seed} ({p.b.mean():.3f} against {p.a.mean():.3f})" for p in pairs
+                 if p.b.mean() >= p.a.mean()]
         if worse:
             lines.append(f"  - Not below the constant on its own: {', '.join(worse)}; its LiDAR abs rel is reported "
                          "as measured, but it is not a learned model's (`docs/fisheye_basin.md`).")
@@ -959,7 +981,9 @@ def _cal_runs(per: dict, cal: str) -> tuple[list[S.Run], list[S.Pair]]:
         sel = np.array([c == cal for c in pf["calibration"]])
         v = np.asarray(pf["abs_rel"], dtype=np.float64)[sel]
         blocks = np.asarray(pf["sequence"])[sel]
-        runs.append(S.Run(v, blocks, int(seed), x.get("world", "many")))
+        # one group for every row: the first date (the one calibration's) is rendered the same in "many" and
+        # "many_wide" (same data seed; only the later dates' focal lengths differ), so its frames pair
+        runs.append(S.Run(v, blocks, int(seed), "own calibration"))
         pairs.append(S.Pair(np.asarray(pf["calibration_constant_abs_rel"], dtype=np.float64)[sel], v, blocks,
                             int(seed), x.get("world", "many")))
     return runs, pairs

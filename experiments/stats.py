@@ -143,6 +143,11 @@ def _group_draws(pairs: list[Pair], n_boot: int, gen: np.random.Generator, iid: 
     return (v * means).sum(axis=1), frames_iid
 
 
+def _snap(x, tol: float):
+    """``x`` with every value within ``tol`` of zero set to 0."""
+    return np.where(np.abs(x) < tol, 0.0, x)
+
+
 def paired_difference(pairs: Sequence[Pair], n_boot: int = 4000, level: float = 0.95, rng: int = 0,
                       resample: str = "blocks") -> Difference:
     """The difference b − a of ``pairs`` with its hierarchical bootstrap interval (module docstring).
@@ -170,9 +175,11 @@ def paired_difference(pairs: Sequence[Pair], n_boot: int = 4000, level: float = 
         iid_any |= iid and resample == "blocks"
         frames += max(p.a.size for p in members)
         blocks += len(set(members[0].blocks.tolist()))
-    boot = total / len(pairs)
-    seed_means = tuple(float(np.mean(p.b - p.a)) for p in pairs)
-    mean = float(np.mean(seed_means))
+    # rounding: a difference below 1e-12 of the metric's size is zero (a shift of exactly 0 sums to ±1e-17)
+    tol = 1e-12 * max(1.0, max(float(np.abs(p.a).max()) + float(np.abs(p.b).max()) for p in pairs))
+    boot = _snap(total / len(pairs), tol)
+    seed_means = tuple(float(_snap(np.mean(p.b - p.a), tol)) for p in pairs)
+    mean = float(_snap(np.mean(seed_means), tol))
     lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
     p_value = min(1.0, 2 * min(float(np.mean(boot <= 0)), float(np.mean(boot >= 0))))
     agree = sum(1 for m in seed_means if np.sign(m) == np.sign(mean) != 0)

@@ -126,64 +126,133 @@ def _m(abs_rel: float) -> dict:
     return {"abs_rel": abs_rel, "sq_rel": 2.0, "rmse": 6.0, "rmse_log": 0.35, "a1": 0.7, "a2": 0.85, "a3": 0.9}
 
 
+SEQ = ["d1"] * 4 + ["d2"] * 4 + ["d3"] * 4  # a world's 12 test frames in 3 drives
+BASE = [0.30, 0.32, 0.34, 0.36] * 3
+
+
+def _view(shift: float) -> dict:
+    """A comparison-protocol view of one run: every frame at BASE + shift."""
+    v = [b + shift for b in BASE]
+    return {**_m(sum(v) / len(v)), "n_pixels": 100, "per_frame": {"abs_rel": v}}
+
+
+def _row(own: dict, shared: dict | None = None, world: str = "kitti") -> dict:
+    """``own``/``shared``: seed -> shift of every frame."""
+    return {s: {"world": world, "own": _view(x), **({"shared": _view(shared[s])} if shared else {})}
+            for s, x in own.items()}
+
+
+def _world(n_frames: int = 12) -> dict:
+    const = {"value_m": 10.0, "abs_rel": 0.5, "a1": 0.1, "per_frame": [0.5] * n_frames}
+    return {"n_test_frames": n_frames, "sequences": SEQ,
+            "floors": {v: {c: {**_m(0.015), "n_pixels": 100} for c in ("raw", "rectified")} for v in ("own", "shared")},
+            "constants": {v: {c: const for c in ("raw", "rectified")} for v in ("own", "shared")},
+            "points": {"raw": 117943, "rectified": 103931}, "sizes": {"raw": [384, 128], "rectified": [343, 94]},
+            "train_frames": 84}
+
+
+def _fish(level: float) -> dict:
+    return {"lidar": _m(level), "per_frame": {"abs_rel": [level] * 12, "constant_abs_rel": [0.5] * 12,
+                                              "sequence": SEQ}}
+
+
 def _results() -> dict:
-    val = {"abs_rel": 0.25, "best_constant_abs_rel": 0.5}
-    t1 = {"raw": {"0": {"own": _m(0.30), "shared": _m(0.28), "validation": val},
-                  "1": {"own": _m(0.34), "shared": _m(0.30), "validation": val}},
-          "rectified": {"0": {"own": _m(0.40), "shared": _m(0.29), "validation": val},
-                        "1": {"own": _m(0.41), "shared": _m(0.31), "validation": val}}}
-    t2 = {"−BS": {"0": {"own": _m(0.40)}, "1": {"own": _m(0.41)}},
-          "−BS −SR": {"0": {"own": _m(0.40)}, "1": {"own": _m(0.42)}}}
-    floors = {v: {c: {**_m(0.015), "n_pixels": 100} for c in ("raw", "rectified")} for v in ("own", "shared")}
-    runs = [{"row": "raw", "seed": 0, "key": "abc", "steps": 500, "cpu_seconds": 1500.0, "wall_seconds": 3000.0,
-             "skipped_steps": 0}]
+    # raw lower than rectified by exactly 0.1 on every frame of both seeds (own view): the interval is
+    # [−0.1, −0.1]; shared view: raw higher by 0.05 everywhere; −BS worse than full by 0.05; −BS −SR against
+    # −BS: +0.02 with seed 0, −0.02 with seed 1 — the seed stage draws a mean of +0.02, 0, −0.02 (1/4, 1/2,
+    # 1/4): interval [−0.02, +0.02]
+    t1 = {"raw": _row({"0": -0.1, "1": -0.1}, {"0": 0.05, "1": 0.05}),
+          "rectified": _row({"0": 0.0, "1": 0.0}, {"0": 0.0, "1": 0.0})}
+    t2 = {"−BS": _row({"0": -0.05, "1": -0.05}), "−BS −SR": _row({"0": -0.03, "1": -0.07}),
+          "−BS equal CPU": _row({"0": -0.15, "1": -0.15})}
+    world = _world()
+    runs = [{"row": "raw", "seed": 0, "world": "kitti", "key": "abc", "steps": 500, "cpu_seconds": 1500.0,
+             "wall_seconds": 3000.0, "skipped_steps": 0, "code_stamp": "c0de"}]
     return {"pass": {"steps": 500, "seeds": [0, 1], "data_seed": 0, "sequences": 5, "frames": 30, "jobs": 2,
                      "threads": 1, "code_stamp": "st", "runs_finished": 1, "runs_total": 18,
                      "cpu_seconds_train": 7200.0, "cpu_seconds_eval": 60.0},
-            "runs": runs, "table1": t1, "table2": t2, "floors": floors,
-            "floors_monodepth2_defaults": {"raw": _m(0.045), "rectified": _m(0.062)}, "n_test_frames": 28,
-            "fisheye": {"fisheye": {"0": {"lidar": _m(0.46), "validation": {"abs_rel": 1.878,
-                                                                            "best_constant_abs_rel": 0.483}},
-                                    "1": {"lidar": _m(0.50), "validation": {"abs_rel": 1.5,
-                                                                            "best_constant_abs_rel": 0.483}}}},
-            "many": {}, "fov_cropped": [["cam", 0.15]]}
+            "runs": runs, "worlds": {"kitti": world}, "table1": t1, "table2": t2, "floors": world["floors"],
+            "floors_monodepth2_defaults": {"raw": _m(0.045), "rectified": _m(0.062)}, "n_test_frames": 12,
+            "fisheye": {"fisheye": {"0": _fish(0.6), "1": _fish(0.6)}}, "many": {}, "fov_cropped": [["cam", 0.15]]}
 
 
-def test_render_reads_every_row_against_the_seed_spread(rep):
+def test_render_reads_every_row_from_the_statistics(rep):
     md = rep.render(_results())
     assert "--steps 500 --seeds 0,1 --seed 0`" in md
     assert "CPU time of the pass: 2.00 h for its 1 runs" in md and "plus 1.0 min for evaluating" in md
-    # table 1: own view, raw better by 0.085 beyond the spread 0.04 (0.30/0.34 against 0.40/0.41)
-    assert "| own | 0.015 | 0.015 | 0.320; 0.300 / 0.340 | 0.405; 0.400 / 0.410 | -0.085 | 0.040 | raw better beyond " \
-           "the spread |" in md
-    assert "| shared | 0.015 | 0.015 | 0.290; 0.280 / 0.300 | 0.300; 0.290 / 0.310 | -0.010 | 0.020 | raw better, " \
-           "within the spread |" in md
+    assert "worlds: kitti 12 test frames in 3 sequences" in md
+    # table 1: own view raw − rectified exactly −0.1 on every frame: [−0.1, −0.1], not worse (margin 0.01)
+    assert "| own | 0.015 | 0.015 | 0.500 / 0.500 | 0.230; 0.230 / 0.230 | 0.330; 0.330 / 0.330 | -0.100 [-0.100, " \
+           "-0.100] | reproduces |" in md
+    assert "| shared | 0.015 | 0.015 | 0.500 / 0.500 | 0.380; 0.380 / 0.380 | 0.330; 0.330 / 0.330 | +0.050 " \
+           "[+0.050, +0.050] | contradicts |" in md
+    assert "- Table 1, own view, raw − rectified abs rel: raw is not worse than rectified (margin 0.010): -0.100 " \
+           "(95 % interval -0.100 to -0.100, p < 0.001; 2 of 2 seeds agree in sign; 12 test frames in 3 sequences)" \
+           in md
+    assert "  - Raw is also lower outright" in md
+    assert "  - Not like for like: the raw view holds +13% field of view (117,943 against 103,931 LiDAR points); the " \
+           "frames are resized by different factors (raw ×0.58/×0.50, rectified ×0.65/×0.68); 500 steps on 84 " \
+           "training frames" in md
+    assert "- Table 1, shared view, raw − rectified abs rel: raw is worse than rectified (margin 0.010)" in md
     assert "the floors are 0.045 raw and 0.062 rectified" in md and "+0.017 abs rel" in md
-    # table 2, cumulative: each row against the row above
-    assert "| −BS | 0.405 | 0.400 / 0.410 | full | +0.085 | 0.040 | reproduced |" in md
-    assert "| −BS −SR | 0.410 | 0.400 / 0.420 | −BS | +0.005 | 0.020 | not reproduced |" in md
+    # learning: each row against the best constant, frame by frame
+    assert "- Learning, raw (own view, test frames) against the best constant depth, abs rel difference: -0.270 " \
+           "(95 % interval -0.270 to -0.270" in md and "— learned (the constant 0.500, the row 0.230)." in md
+    # table 2, cumulative: each row against the row above; a row outside the chain against full
+    assert "| −BS | 0.280 | 0.280 / 0.280 | full | +0.050 [+0.050, +0.050] | 2 of 2 | reproduces |" in md
+    assert "| −BS −SR | 0.280 | 0.300 / 0.260 | −BS | +0.000 [-0.020, +0.020] | 0 of 2 | not distinguishable |" in md
     assert "| −BS −SR −CSDCL | not run |" in md
-    assert "- −BS −SR against −BS: 0.410 against 0.405 (+0.005; seed spread 0.020) — within the seed spread" in md
-    # the fisheye run as measured
-    assert "1.878 against 0.483 (3.9×), 1.500 against 0.483 (3.1×): every seed is worse than the constant" in md
-    assert "| 0.480; 0.460 / 0.500 | 0.040 | 1.878 / 1.500 | 0.483 / 0.483 | 3.89× / 3.11× |" in md
-    assert "| raw | 0 | 500 | 1500 | 3000 | 0 | `abc` |" in md
+    assert "| −BS equal CPU | 0.180 | 0.180 / 0.180 | full | -0.050 [-0.050, -0.050] | 2 of 2 | contradicts |" in md
+    assert "- −BS −SR against −BS, abs rel difference: +0.000 (95 % interval -0.020 to +0.020, p = 1.000; 0 of 2 " \
+           "seeds agree in sign; 12 test frames in 3 sequences) — the interval contains zero: not distinguishable" in md
+    # the fisheye as measured: worse than its constant on every frame
+    assert "| 190° fisheye, full-resolution loss (the paper's) | 0.600; 0.600 / 0.600 | 0.500 | +0.100 [+0.100, " \
+           "+0.100] | worse than the constant |" in md
+    assert "  - Not below the constant on its own: seed 0 (0.600 against 0.500), seed 1 (0.600 against 0.500)" in md
+    assert "each scale's loss at its own size −" not in md  # one fisheye row: nothing to compare
+    assert "| raw | 0 | kitti | 500 | 1500 | 3000 | 0 | `abc` | `c0de` |" in md
     assert "Not every run trained" not in md
-    assert "seed 0's LiDAR abs rel 0.460; seed 1's LiDAR abs rel 0.500 are reported as measured, but they are not" in md
     res = _results()
-    res["fisheye"]["fisheye"]["1"]["validation"]["abs_rel"] = 0.432
+    res["fisheye"]["fisheye native"] = {"0": _fish(0.3), "1": _fish(0.3)}
     md = rep.render(res)
-    assert "seed 1 is below it by 11%, short of the 20%" in md
-    assert "- seed 0's LiDAR abs rel 0.460 is reported as measured, but it is not a learned model's" in md
-    assert "each scale's loss at its own size against" not in md  # one fisheye row: nothing to compare
-    val = {"abs_rel": 0.37, "best_constant_abs_rel": 0.483}
-    res["fisheye"]["fisheye native"] = {k: {"lidar": _m(v), "validation": val} for k, v in (("0", 0.17), ("1", 0.19))}
-    md = rep.render(res)
-    assert "- LiDAR abs rel, each scale's loss at its own size against the full-resolution loss: 0.180 against " \
-           "0.480 (-0.300; seed spread 0.040) — better beyond the seed spread" in md
+    assert "- LiDAR abs rel, each scale's loss at its own size − the full-resolution loss: -0.300 (95 % interval " \
+           "-0.300 to -0.300" in md and "reproduces (not worse by more than 0.010)" in md
     res = _results()
     res["runs"][0]["steps"] = 360
     assert "**Not every run trained the pass's 500 steps:** raw seed 0 (360)." in rep.render(res)
+
+
+def test_render_pools_the_second_world(rep):
+    # raw w1 / rectified w1 in kitti_w1 join Table 1's pairs as a second group (seeds resampled within it)
+    res = _results()
+    res["worlds"]["kitti_w1"] = _world()
+    res["table1"]["raw w1"] = _row({"0": -0.2}, {"0": 0.05}, world="kitti_w1")
+    res["table1"]["rectified w1"] = _row({"0": 0.0}, {"0": 0.0}, world="kitti_w1")
+    md = rep.render(res)
+    # (−0.1 − 0.1 − 0.2) / 3 on every draw: each world's replicates are fixed under its own resampling
+    assert "| own | 0.015 | 0.015 | 0.500 / 0.500 | 0.197; 0.230 / 0.230 / 0.130 | 0.330; 0.330 / 0.330 / 0.330 | " \
+           "-0.133 [-0.133, -0.133] | reproduces |" in md
+    assert "3 of 3 seeds agree in sign; 24 test frames in 6 sequences, 2 worlds)" in md
+
+
+def test_render_deployment_and_curves(rep):
+    res = _results()
+    # raw: +0.03 on every frame at ±5 %, rectified +0.04: the gap +0.01 exactly
+    res["deployment"] = [{"focal": f, "n": 12, "raw": _m(0.3), "rectified": _m(0.35), "raw_seeds": [0.3, 0.3],
+                          "rectified_seeds": [0.35, 0.35], "sequences": SEQ,
+                          "raw_frames": [[0.3 + 0.6 * abs(f)] * 12] * 2,
+                          "rectified_frames": [[0.35 + 0.8 * abs(f)] * 12] * 2} for f in rep.PERTURB]
+    res["deployment_seeds"] = [0, 1]
+    res["curves"] = {"curve raw": {"0": [{"step": 50, "abs_rel": 0.4, "best_constant_abs_rel": 0.5},
+                                         {"step": 100, "abs_rel": 0.35, "best_constant_abs_rel": 0.5}]}}
+    md = rep.render(res)
+    assert "| -5% | 0.300 | 0.350 | +0.030 [+0.030, +0.030] | +0.040 [+0.040, +0.040] | +0.010 [+0.010, +0.010] |" \
+        in md
+    assert "| +0% | 0.300 | 0.350 | | | |" in md
+    assert "- Focal -5%: raw changes by +0.030 (95 % interval +0.030 to +0.030" in md
+    assert "rectified's change − raw's: +0.010 (95 % interval +0.010 to +0.010) — the rectify-by-nominal pipeline's " \
+           "change is the larger." in md
+    assert "| step | curve raw, seed 0 | best constant |" in md and "| 100 | 0.350 | 0.500 |" in md
 
 
 def test_plots_write_a_png(rep, tmp_path):
@@ -195,24 +264,34 @@ def test_plots_write_a_png(rep, tmp_path):
 
 
 def test_render_many_calibrations_scores_each_run_on_its_own_frames(rep):
-    def ev(vals: dict) -> dict:
-        return {"all": _m(sum(vals.values()) / len(vals)), "best_constant": {"abs_rel": 0.44},
-                "by_calibration": {k: {"n_images": 4, "metrics": _m(v), "best_constant": {"abs_rel": 0.3}}
-                                   for k, v in vals.items()}}
-    res = _results()
     cals = ["2011_09_28/image_03", "2011_09_26/image_03", "2011_09_26/image_02"]
+
+    def ev(vals: dict, world: str = "many") -> dict:
+        pf = {"abs_rel": [v for v in vals.values() for _ in range(4)], "calibration": [c for c in vals for _ in
+                                                                                        range(4)],
+              "sequence": [f"{c}/drive4" for c in vals for _ in range(4)],
+              "calibration_constant_abs_rel": [0.3] * 4 * len(vals)}
+        return {"world": world, "all": _m(sum(vals.values()) / len(vals)), "best_constant": {"abs_rel": 0.44},
+                "by_calibration": {k: {"n_images": 4, "metrics": _m(v), "best_constant": {"abs_rel": 0.3}}
+                                   for k, v in vals.items()}, "per_frame": pf}
+    res = _results()
     res["many"] = {"six calibrations": {"0": ev(dict.fromkeys(cals, 0.40)), "1": ev(dict.fromkeys(cals, 0.42))},
                    "one calibration": {"0": ev(dict(zip(cals, (0.9, 0.8, 0.30), strict=True))),
-                                       "1": ev(dict(zip(cals, (0.9, 0.8, 0.31), strict=True)))}}
+                                       "1": ev(dict(zip(cals, (0.9, 0.8, 0.31), strict=True)))},
+                   "six wide": {"0": ev(dict.fromkeys(cals, 0.305), "many_wide"),
+                                "1": ev(dict.fromkeys(cals, 0.305), "many_wide")}}
     md = rep.render(res)
     assert "| one calibration | 2011_09_26/image_02 | 4 | 0.305; 0.300 / 0.310 | 0.010 | 0.300 |" in md
     assert "| one calibration | 2011_09_28/image_03" not in md  # a calibration it never trained on
     assert "| six calibrations | 2011_09_28/image_03 | 4 | 0.410; 0.400 / 0.420 | 0.020 | 0.300 |" in md
-    assert "- one calibration, seed 0, 1, on 2011_09_26/image_02's test frames against their best constant: 0.300 " \
-           "against 0.300 (1.0×), 0.310 against 0.300 (1.0×): not every seed beats the constant clearly — seed 0 is " \
-           "worse than the constant (1.00× its abs rel" in md
-    assert "- On 2011_09_26/image_02's test frames, six calibrations against one: 0.410 against 0.305 (+0.105; " \
-           "seed spread 0.020) — worse beyond the seed spread: not reproduced. Claim (the issue's" in md
+    assert "- one calibration, seed 0, 1, on 2011_09_26/image_02's test frames against the best constant depth, abs " \
+           "rel difference: +0.005 (95 % interval +0.000 to +0.010" in md
+    assert "one test sequence: its frames resampled as if independent" in md
+    assert "- On 2011_09_26/image_02's test frames, six calibrations − one calibration: +0.105 (95 % interval +0.100 " \
+           "to +0.110" in md and "contradicts the claim (worse by more than 0.010). Claim (the issue's" in md
+    # "six wide" pairs with "one calibration" on the first date's frames (rendered the same in both datasets)
+    assert "- On 2011_09_26/image_02's test frames, six wide − one calibration: +0.000 (95 % interval -0.005 to " \
+           "+0.005" in md and "reproduces (not worse by more than 0.010)" in md
 
 
 @pytest.mark.slow
@@ -224,7 +303,14 @@ def test_a_tiny_pass_end_to_end_reuses_and_verifies_its_runs(rep, tmp_path):
     res = json.loads((docs / "results.json").read_text())
     assert res["pass"]["complete"] and res["pass"]["runs_finished"] == 1
     raw = res["table1"]["raw"]["0"]
-    assert set(raw) == {"own", "shared", "validation"} and raw["own"]["n_pixels"] > raw["shared"]["n_pixels"] > 0
+    assert set(raw) == {"world", "own", "shared", "validation"} and raw["world"] == "kitti"
+    assert raw["own"]["n_pixels"] > raw["shared"]["n_pixels"] > 0
+    # every frame's metrics kept, with the world's sequences and best constant frame by frame
+    world = res["worlds"]["kitti"]
+    n = world["n_test_frames"]
+    assert len(raw["own"]["per_frame"]["abs_rel"]) == len(world["sequences"]) == n > 0
+    assert len(world["constants"]["own"]["raw"]["per_frame"]) == n
+    assert not Path(res["runs"][0]["folder"]).is_absolute()  # relative to the repository
     assert abs(res["floors"]["own"]["raw"]["abs_rel"] - res["floors"]["own"]["rectified"]["abs_rel"]) < 0.005
     assert res["runs"][0]["cpu_seconds"] > 0
     assert "| own |" in (docs / "results.md").read_text()
