@@ -75,6 +75,21 @@ def _refuse_inputs_in_run(run_dir: Path, config: Path | None, cfg, ws_file: Path
                       "urdn.toml": ws_file})
 
 
+def _print_header(cfg, trainer, run_dir: Path, resume: bool, ws: dict) -> None:
+    """The run's header and warnings on stderr before the first step (``train/header.py``)."""
+    from ..train.header import data_camera_ids, header
+    from .common import console
+
+    ws_path = str(ws["_path"]) if ws.get("_path") else None
+    ids = data_camera_ids(trainer.data.root, trainer.data.train) if trainer.data.root else []
+    lines, warnings = header(cfg, trainer, run_dir, resume, ws_path, ids)
+    err = console(stderr=True)
+    for line in lines:
+        err.print(line, markup=False, highlight=False, soft_wrap=True)
+    for w in warnings:
+        err.print(f"warning: {w}", style="yellow", markup=False, highlight=False, soft_wrap=True)
+
+
 @handle_errors
 def train(
     config: Path | None = typer.Option(None, "--config", help="TOML training config (see `urdn train --help`)."),
@@ -136,8 +151,11 @@ def train(
     display = TrainDisplay() if not (quiet or json_out) else None
     hooks = {} if display is None else {"on_step": display.on_step, "on_log": display.on_log,
                                         "on_validate": display.on_validate}
+    trainer = Trainer(cfg, run_dir, td, resume=resume, **hooks)
+    if not quiet and trainer.dist.is_main:
+        _print_header(cfg, trainer, run_dir, resume, ws)
     try:
-        summary = Trainer(cfg, run_dir, td, resume=resume, **hooks).run()
+        summary = trainer.run()
     finally:
         if display is not None:
             display.close()

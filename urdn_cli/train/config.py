@@ -316,7 +316,16 @@ def apply(cfg: TrainConfig, updates: dict, where: str = "") -> TrainConfig:
         target = getattr(cfg, section)
         for key, value in table.items():
             setattr(target, key, _coerce(section, key, value, where))
+            cfg.__dict__.setdefault("_sources", {}).setdefault(f"{section}.{key}", []).append(
+                (where, getattr(target, key)))
     return cfg
+
+
+def sources(cfg: TrainConfig) -> dict[str, list[tuple[str, Any]]]:
+    """``"section.key"`` -> [(where, value)] of every layer that set it, in order (``apply``'s ``where``:
+    ``preset NAME``, the workspace's or config file's path, ``--set``, ``command line``); a key absent
+    has its built-in default."""
+    return getattr(cfg, "_sources", {})
 
 
 def parse_set(item: str) -> dict:
