@@ -59,12 +59,16 @@ def _kind(mode: int) -> str | None:
     return "a special file"
 
 
+def _a(what: str) -> str:
+    return ("an " if what[:1].lower() in "aeiou" else "a ") + what
+
+
 def _checked(st: os.stat_result, path: Path, what: str, max_bytes: int | None) -> os.stat_result:
     kind = _kind(st.st_mode)
     if kind is not None:
-        raise UserError(f"is {kind}, not a {what}", path)
+        raise UserError(f"is {kind}, not {_a(what)}", path)
     if max_bytes is not None and st.st_size > max_bytes:
-        raise UserError(f"{human(st.st_size)} is over the {human(max_bytes)} limit of a {what}", path)
+        raise UserError(f"{human(st.st_size)} is over the {human(max_bytes)} limit of {_a(what)}", path)
     return st
 
 
@@ -106,6 +110,16 @@ def read_bytes(path: str | os.PathLike, what: str, max_bytes: int) -> bytes:
         raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
     finally:
         os.close(fd)
+
+
+def read_text(path: str | os.PathLike, what: str, max_bytes: int = MAX_TEXT_BYTES) -> str:
+    """``Path.read_text()`` (UTF-8) of a regular file of at most ``max_bytes``: a missing path raises
+    ``FileNotFoundError`` (and bad UTF-8 ``UnicodeDecodeError``) as ``read_text`` would, so callers keep
+    their messages; a FIFO, a device, a folder or a larger file is a UserError naming ``what``, and a
+    FIFO is never opened (it would block)."""
+    path = Path(path)
+    _checked(os.stat(path), path, what, max_bytes)
+    return read_bytes(path, what, max_bytes).decode("utf-8")
 
 
 def check_zip(path: str | os.PathLike, what: str, max_bytes: int, max_ratio: float | None = None) -> int:

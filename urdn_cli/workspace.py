@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import UserError
+from .inputs import read_text
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -72,7 +73,7 @@ def _parse(f: Path) -> dict[str, Any]:
     """The TOML of ``f``; UserError naming it when it does not parse (an integer of more than 4300 digits
     included: Python's int-string limit is one line, not a traceback)."""
     try:
-        return tomllib.loads(f.read_text())
+        return tomllib.loads(read_text(f, "workspace file"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise UserError(f"cannot parse workspace file: {e}".replace("\n", " "), f) from None
     except ValueError as e:

@@ -265,10 +265,11 @@ def read_points(path) -> tuple[np.ndarray, np.ndarray]:
     from pathlib import Path
 
     from ..errors import UserError
+    from ..inputs import read_text
 
     path = Path(path)
     try:
-        text = path.read_text()
+        text = read_text(path, "points file")
     except (OSError, UnicodeDecodeError) as e:
         raise UserError(f"cannot read points: {getattr(e, 'strerror', None) or e.__class__.__name__}", path) from None
     rows = list(csv.reader(line for line in text.splitlines() if line.strip() and not line.startswith("#")))

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
+from ..inputs import read_text
 
 OXTS_FIELDS = (
     "lat", "lon", "alt", "roll", "pitch", "yaw", "vn", "ve", "vf", "vl", "vu", "ax", "ay", "az", "af",
@@ -82,7 +83,7 @@ def read_timestamps(path: str | Path) -> np.ndarray:
     frame by one). UserError names the file and line of anything else that is not a timestamp."""
     path = Path(path)
     try:
-        lines = path.read_text().splitlines()
+        lines = read_text(path, "timestamps file").splitlines()
     except (OSError, UnicodeDecodeError) as e:
         raise UserError(f"cannot read timestamps: {e.__class__.__name__}", path) from None
     out = np.full(len(lines), np.nan, dtype=np.float64)
@@ -120,7 +121,7 @@ def read_oxts(path: str | Path) -> np.ndarray:
     over ``MAX_SPEED`` m/s: a displacement made of it would train on NaN, or on nonsense, as metres."""
     path = Path(path)
     try:
-        vals = np.array([float(x) for x in path.read_text().split()], dtype=np.float64)
+        vals = np.array([float(x) for x in read_text(path, "OXTS record").split()], dtype=np.float64)
     except (OSError, UnicodeDecodeError, ValueError) as e:
         raise UserError(f"cannot read OXTS record: {e.__class__.__name__}", path) from None
     if vals.shape != (30,):

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import UserError
+from ..inputs import read_text
 
 _WOODSCAPE = re.compile(r"^(\d+)_([A-Za-z]{2,3})(?:\.png)?$")
 SIDES = ("l", "r", "2", "3")
@@ -67,7 +68,7 @@ def read_split(path: str | Path) -> list[SplitLine]:
     of a line) is not part of the line: it is dropped, not read as the start of a folder name."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = read_text(path, "split file")
     except FileNotFoundError:
         raise UserError("split file not found", path) from None
     except (OSError, UnicodeDecodeError) as e:

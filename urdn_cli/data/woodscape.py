@@ -18,6 +18,7 @@ import numpy as np
 
 from ..cameras import Camera
 from ..errors import UserError
+from ..inputs import read_text
 
 
 def woodscape_camera(path: Path) -> Camera:
@@ -37,7 +38,7 @@ def read_vehicle(path: Path) -> tuple[int, float]:
     import math
 
     try:
-        d = json.loads(Path(path).read_text())
+        d = json.loads(read_text(path, "vehicle data file"))
         stamp, speed = float(d["timestamp"]), float(d["ego_speed"])
     except FileNotFoundError:
         raise UserError("vehicle data not found", path) from None

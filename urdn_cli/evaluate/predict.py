@@ -27,6 +27,10 @@ def collect_images(inputs: Iterable[str | Path]) -> list[Path]:
             if p.suffix.lower() not in IMAGE_SUFFIXES:
                 raise UserError(f"not an image file (expected one of {', '.join(IMAGE_SUFFIXES)})", p)
             out.append(p)
+        elif p.exists():  # a FIFO, a device: refused by name, never opened
+            from ..inputs import regular_file
+
+            regular_file(p, "image file")
         else:
             raise UserError("no such file or folder", p)
     if not out:

@@ -152,8 +152,11 @@ def read_state_dict(path: str | Path) -> dict[str, torch.Tensor]:
     ``state_dict`` or ``model`` entry is unwrapped) or ``.safetensors`` (timm's format; needs the
     ``safetensors`` package). UserError naming the file when it is missing, corrupt or truncated."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise UserError("pretrained weights not found", path)
+    from ..inputs import regular_file
+
+    regular_file(path, "pretrained weights file")  # a FIFO or a device: one line, never opened
     if path.suffix == ".safetensors":
         try:
             from safetensors.torch import load_file
