@@ -75,19 +75,23 @@ def _refuse_inputs_in_run(run_dir: Path, config: Path | None, cfg, ws_file: Path
                       "urdn.toml": ws_file})
 
 
-def _print_header(cfg, trainer, run_dir: Path, resume: bool, ws: dict) -> None:
-    """The run's header and warnings on stderr before the first step (``train/header.py``)."""
+def _header_printer(cfg, trainer, run_dir: Path, resume: bool, ws: dict):
+    """A callable printing the run's header and warnings on stderr (``train/header.py``), worked out now."""
     from ..train.header import data_camera_ids, header
     from .common import console
 
     ws_path = str(ws["_path"]) if ws.get("_path") else None
     ids = data_camera_ids(trainer.data.root, trainer.data.train) if trainer.data.root else []
     lines, warnings = header(cfg, trainer, run_dir, resume, ws_path, ids)
-    err = console(stderr=True)
-    for line in lines:
-        err.print(line, markup=False, highlight=False, soft_wrap=True)
-    for w in warnings:
-        err.print(f"warning: {w}", style="yellow", markup=False, highlight=False, soft_wrap=True)
+
+    def show() -> None:
+        err = console(stderr=True)
+        for line in lines:
+            err.print(line, markup=False, highlight=False, soft_wrap=True)
+        for w in warnings:
+            err.print(f"warning: {w}", style="yellow", markup=False, highlight=False, soft_wrap=True)
+
+    return show
 
 
 @handle_errors
@@ -152,8 +156,8 @@ def train(
     hooks = {} if display is None else {"on_step": display.on_step, "on_log": display.on_log,
                                         "on_validate": display.on_validate}
     trainer = Trainer(cfg, run_dir, td, resume=resume, **hooks)
-    if not quiet and trainer.dist.is_main:
-        _print_header(cfg, trainer, run_dir, resume, ws)
+    if not quiet and trainer.dist.is_main:  # worked out now (a table is "baked now" before it is), printed
+        trainer.on_start = _header_printer(cfg, trainer, run_dir, resume, ws)  # after the set-up's checks
     try:
         summary = trainer.run()
     finally:

@@ -192,11 +192,13 @@ class Trainer:
         on_step: Callable[[int, int], None] | None = None,
         on_log: Callable[[dict], None] | None = None,
         on_validate: Callable[[dict, int], None] | None = None,
+        on_start: Callable[[], None] | None = None,
         deadline: float | None = None,
         clock: Callable[[], float] = time.monotonic,
     ):
         self.cfg = cfg
         self.on_step, self.on_log, self.on_validate = on_step, on_log, on_validate
+        self.on_start = on_start  # after the set-up, before the first step (main rank): urdn train's header
         self.deadline, self.clock = deadline, clock
         self.run_dir = Path(run_dir)
         self.data = data
@@ -388,6 +390,8 @@ class Trainer:
             self._tidy_run_dir()
             self._resume(loop, ck)
         self._arm(loop)
+        if self.on_start is not None and self.dist.is_main:
+            self.on_start()
         try:
             while loop.epoch < self.cfg.optim.epochs and loop.running:
                 if not self._epoch(loop):
