@@ -74,3 +74,61 @@ def evaluate_pose(gt_global_poses_3x4, pred_poses):
         gt_local_xyzs = np.array(dump_xyz(gt_local_poses[i:i + track_length - 1]))
         ates.append(compute_ate(gt_local_xyzs, local_xyzs))
     return ates
+
+
+# ---- the KITTI odometry devkit's evaluate_odometry.cpp (calcSequenceErrors and its helpers), transcribed
+# in NumPy float64 (the devkit computes in float); lengths 100..800 m, a segment from every 10th frame
+LENGTHS = [100, 200, 300, 400, 500, 600, 700, 800]
+
+
+def trajectoryDistances(poses):
+    dist = [0.0]
+    for i in range(1, len(poses)):
+        P1, P2 = poses[i - 1], poses[i]
+        dx, dy, dz = P1[0, 3] - P2[0, 3], P1[1, 3] - P2[1, 3], P1[2, 3] - P2[2, 3]
+        dist.append(dist[i - 1] + np.sqrt(dx * dx + dy * dy + dz * dz))
+    return dist
+
+
+def lastFrameFromSegmentLength(dist, first_frame, len_):
+    for i in range(first_frame, len(dist)):
+        if dist[i] > dist[first_frame] + len_:
+            return i
+    return -1
+
+
+def rotationError(pose_error):
+    a, b, c = pose_error[0, 0], pose_error[1, 1], pose_error[2, 2]
+    d = 0.5 * (a + b + c - 1.0)
+    return np.arccos(max(min(d, 1.0), -1.0))
+
+
+def translationError(pose_error):
+    return np.sqrt(pose_error[0, 3] ** 2 + pose_error[1, 3] ** 2 + pose_error[2, 3] ** 2)
+
+
+def calcSequenceErrors(poses_gt, poses_result):
+    err = []
+    step_size = 10
+    dist = trajectoryDistances(poses_gt)
+    for first_frame in range(0, len(poses_gt), step_size):
+        for len_ in LENGTHS:
+            last_frame = lastFrameFromSegmentLength(dist, first_frame, len_)
+            if last_frame == -1:
+                continue
+            pose_delta_gt = np.linalg.inv(poses_gt[first_frame]) @ poses_gt[last_frame]
+            pose_delta_result = np.linalg.inv(poses_result[first_frame]) @ poses_result[last_frame]
+            pose_error = np.linalg.inv(pose_delta_result) @ pose_delta_gt
+            r_err, t_err = rotationError(pose_error), translationError(pose_error)
+            num_frames = float(last_frame - first_frame + 1)
+            speed = len_ / (0.1 * num_frames)
+            err.append((first_frame, r_err / len_, t_err / len_, len_, speed))
+    return err
+
+
+def saveStats_means(err):
+    """The devkit's summary: t_err and r_err averaged over every segment (reported as % and deg/m; x100 for
+    deg/100 m)."""
+    t = sum(e[2] for e in err) / len(err)
+    r = sum(e[1] for e in err) / len(err)
+    return t, r

@@ -116,6 +116,33 @@ def test_kitti_r_err_of_a_constant_yaw_drift_by_hand():
     assert s["r_err"] == pytest.approx(w * 180 / math.pi * 100 * _MEAN_SPAN, rel=1e-6)
 
 
+def test_kitti_errors_agree_with_the_devkits_transcription():
+    """A 1200-frame drive with turns, and a prediction with noise and a 3 % scale error: every segment's
+    errors and the summary as the devkit's calcSequenceErrors computes them (transcribed), to 1e-9."""
+    gt, _ = _random_trajectory(1200, 11)
+    rng = np.random.default_rng(12)
+    noisy = []
+    for T in O.relative_motions(gt):
+        E = M2.transformation_from_parameters(rng.normal(0, 2e-3, 3), rng.normal(0, 0.02, 3))
+        T = T.copy()
+        T[:3, 3] *= 1.03
+        noisy.append(E @ T)
+    pred = O.accumulate(np.stack(noisy))
+    ref = M2.calcSequenceErrors(list(gt), list(pred))
+    ours = O.kitti_errors(gt, pred)
+    assert len(ours) == len(ref) > 300
+    for o, r in zip(ours, ref, strict=True):
+        assert (o["first"], o["length"]) == (r[0], r[3])
+        assert o["r_err"] == pytest.approx(r[1], rel=1e-9, abs=1e-15)
+        assert o["t_err"] == pytest.approx(r[2], rel=1e-9)
+        assert o["speed"] == pytest.approx(r[4], rel=1e-12)
+    t, r = M2.saveStats_means(ref)
+    s = O.kitti_summary(ours)
+    assert s["t_err"] == pytest.approx(100 * t, rel=1e-9) and s["r_err"] == pytest.approx(r * 180 / math.pi * 100,
+                                                                                          rel=1e-9)
+    assert 1.0 < s["t_err"] < 30.0
+
+
 def test_short_sequences_have_no_kitti_segment():
     s = O.kitti_summary(O.kitti_errors(_line(50), _line(50)))
     assert s == {"t_err": None, "r_err": None, "segments": 0}
