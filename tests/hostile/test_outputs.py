@@ -488,3 +488,32 @@ def test_init_over_its_calibration_is_refused(tmp_path, calib):
         r = invoke("init", tmp_path, "--calib", tmp_path / "urdn.toml")
     one_error_line(r, "urdn.toml", "--calib", NEVER)
     u.assert_unchanged()
+
+
+def _tiny_train_args(data: Path, run: Path, luts: Path) -> list:
+    return ["train", "--preset", "tiny", "--data", data, "--run-dir", run, "--set", "data.size=96x32",
+            "--set", "optim.batch_size=2", "--set", "optim.max_steps=1", "--set", f'data.luts="{luts}"',
+            "--set", "data.workers=0", "--quiet"]
+
+
+@pytest.mark.slow  # the refused run opens its data first: about 3 s
+def test_a_run_through_a_symlinked_folder_conflicts_with_the_run_in_its_target(tmp_path, tmp_path_factory,
+                                                                              kitti_tiny, monkeypatch):
+    (tmp_path / "runs" / "cc").mkdir(parents=True)
+    (tmp_path / "runs" / "alias").symlink_to("cc")
+    monkeypatch.chdir(tmp_path)
+    with exclusive(Path("runs/cc"), "run folder"):  # a run in runs/cc
+        with Untouched(tmp_path) as u:
+            r = invoke(*_tiny_train_args(kitti_tiny, Path("runs/alias"), tmp_path_factory.mktemp("luts")))
+        one_error_line(r, "runs/alias", "another urdn process is writing this run folder")
+        u.assert_unchanged()
+
+
+@pytest.mark.slow  # a child process that trains one step (no validation): about 20 s on the busy machine
+def test_training_hitting_a_file_size_limit_is_one_line_naming_the_checkpoint(tmp_path, tmp_path_factory,
+                                                                             kitti_tiny):
+    args = [*_tiny_train_args(kitti_tiny, tmp_path / "run", tmp_path_factory.mktemp("luts")),
+            "--set", "run.validate=false"]
+    p = _under_fsize(args, 3_000_000, tmp_path, timeout=400)
+    line = _one_line(p, str(tmp_path / "run" / "checkpoints"), "file-size limit (ulimit -f) is 3000000 bytes")
+    assert ".tmp-" not in line
