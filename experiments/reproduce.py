@@ -922,7 +922,12 @@ def _curves(res: dict) -> list[str]:
 
 
 FISHEYE_ROWS = {"fisheye": "190° fisheye, full-resolution loss (the paper's)",
-                "fisheye native": "190° fisheye, each scale's loss at its own size (urdn's default for fisheye)"}
+                "fisheye native": "190° fisheye, each scale's loss at its own size (urdn's default for fisheye)",
+                "fisheye near start": "190° fisheye, full-resolution loss, near-field start",
+                "fisheye native near start": "190° fisheye, each scale's loss at its own size, near-field start"}
+FISHEYE_PAIRS = (("fisheye", "fisheye native", "from the default start"),
+                 ("fisheye near start", "fisheye native near start", "from the near-field start"))
+"""(full-resolution row, native-size row, their start): the two losses compared from the same start."""
 
 
 def _fisheye(res: dict) -> list[str]:
@@ -953,13 +958,14 @@ def _fisheye(res: dict) -> list[str]:
         if worse:
             lines.append(f"  - Not below the constant on its own: {', '.join(worse)}; its LiDAR abs rel is reported "
                          "as measured, but it is not a learned model's (`docs/fisheye_basin.md`).")
-    if "fisheye" in runs and "fisheye native" in runs:
-        pairs = S.pair_runs(runs["fisheye"], runs["fisheye native"])
+    for full, native, start in FISHEYE_PAIRS:
+        pairs = S.pair_runs(runs[full], runs[native]) if full in runs and native in runs else []
         if pairs:
             text, _v = R.claim(S.paired_difference(pairs, N_BOOT), "b<=a",
                                "each scale's loss at its own size trains the fisheye at least as well as the paper's "
                                "full-resolution loss", MARGIN, who="Claim (urdn's default, not the paper's)")
-            lines.append(f"- LiDAR abs rel, each scale's loss at its own size − the full-resolution loss: {text}")
+            lines.append(f"- LiDAR abs rel, {start}, each scale's loss at its own size − the full-resolution loss: "
+                         f"{text}")
     return L + ["", *lines, ""]
 
 

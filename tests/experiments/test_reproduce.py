@@ -215,8 +215,15 @@ def test_render_reads_every_row_from_the_statistics(rep):
     res = _results()
     res["fisheye"]["fisheye native"] = {"0": _fish(0.3), "1": _fish(0.3)}
     md = rep.render(res)
-    assert "- LiDAR abs rel, each scale's loss at its own size − the full-resolution loss: -0.300 (95 % interval " \
-           "-0.300 to -0.300" in md and "reproduces (not worse by more than 0.010)" in md
+    assert "- LiDAR abs rel, from the default start, each scale's loss at its own size − the full-resolution loss: " \
+           "-0.300 (95 % interval -0.300 to -0.300" in md and "reproduces (not worse by more than 0.010)" in md
+    assert "from the near-field start" not in md
+    res["fisheye"]["fisheye near start"] = {"0": _fish(0.35), "1": _fish(0.35)}
+    res["fisheye"]["fisheye native near start"] = {"0": _fish(0.36), "1": _fish(0.36)}
+    md = rep.render(res)
+    assert "| 190° fisheye, full-resolution loss, near-field start | 0.350; 0.350 / 0.350 | 0.500 | -0.150" in md
+    assert "- LiDAR abs rel, from the near-field start, each scale's loss at its own size − the full-resolution " \
+           "loss: +0.010 (95 % interval +0.010 to +0.010" in md
     res = _results()
     res["runs"][0]["steps"] = 360
     assert "**Not every run trained the pass's 500 steps:** raw seed 0 (360)." in rep.render(res)
