@@ -127,6 +127,19 @@ def probe(path: str | Path, what: str = "image") -> tuple[bytes, tuple[int, int]
     return data, (w, h), fmt
 
 
+def image_size(path: str | Path, what: str = "image") -> tuple[int, int]:
+    """(width, height) from the header of an image file (its first MiB is read, no pixel decoded), bounded
+    as ``probe`` bounds it; UserError naming ``path`` for a special file or an unknown or damaged header."""
+    from .inputs import MAX_IMAGE_BYTES, read_head
+
+    path = Path(path)
+    head = header(read_head(path, what, 1 << 20, MAX_IMAGE_BYTES))
+    if head is None:
+        raise UserError(f"cannot decode {what} (corrupt, or not a PNG, JPEG, BMP, PNM or TIFF image)", path)
+    check_size(head[1], head[2], path, what)
+    return head[1], head[2]
+
+
 def decode(data: bytes, flags: int, path: str | Path, what: str = "image") -> np.ndarray:
     """``cv2.imdecode`` of bytes that ``probe`` accepted; UserError naming ``path`` when OpenCV cannot."""
     import cv2

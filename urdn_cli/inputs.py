@@ -112,6 +112,24 @@ def read_bytes(path: str | os.PathLike, what: str, max_bytes: int) -> bytes:
         os.close(fd)
 
 
+def read_head(path: str | os.PathLike, what: str, n: int, max_bytes: int | None = None) -> bytes:
+    """The first ``n`` bytes of the regular file ``path`` (of at most ``max_bytes``); UserError as
+    ``read_bytes`` (a FIFO or a device is refused, never read)."""
+    path = Path(path)
+    regular_file(path, what, max_bytes)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as e:
+        raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
+    try:
+        _checked(os.fstat(fd), path, what, max_bytes)
+        return os.read(fd, n)
+    except OSError as e:
+        raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
+    finally:
+        os.close(fd)
+
+
 def read_text(path: str | os.PathLike, what: str, max_bytes: int = MAX_TEXT_BYTES) -> str:
     """``Path.read_text()`` (UTF-8) of a regular file of at most ``max_bytes``: a missing path raises
     ``FileNotFoundError`` (and bad UTF-8 ``UnicodeDecodeError``) as ``read_text`` would, so callers keep

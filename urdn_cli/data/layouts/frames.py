@@ -190,14 +190,11 @@ def video_fps(video: Path) -> float | None:
 
 
 def _image_size(path: Path) -> tuple[int, int]:
-    """(W, H) from the image's header (Pillow reads no pixels); UserError when it is not an image."""
-    from PIL import Image
+    """(W, H) from the image's header (``images.image_size``: bounded, no pixel decoded; Pillow is not a
+    dependency); UserError when it is not an image."""
+    from ...images import image_size
 
-    try:
-        with Image.open(path) as im:
-            return int(im.size[0]), int(im.size[1])
-    except (OSError, ValueError, SyntaxError) as e:
-        raise UserError(f"cannot decode image ({e.__class__.__name__})", path) from None
+    return image_size(path)
 
 
 # ---------------------------------------------------------------- times and speed

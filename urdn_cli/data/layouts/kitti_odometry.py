@@ -26,7 +26,6 @@ times, frames; the poses; Monodepth2's ``splits/odom`` files), used by ``urdn sy
 
 from __future__ import annotations
 
-import struct
 from pathlib import Path
 
 import numpy as np
@@ -146,21 +145,14 @@ def T_cam_from_cam0(P: np.ndarray) -> np.ndarray:
 
 
 def image_size(path: Path) -> tuple[int, int]:
-    """(W, H) of a PNG from its header, of another image by decoding it. UserError when unreadable."""
-    path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            head = f.read(24)
-    except OSError:
-        raise UserError("image not found", path) from None
-    if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR":
-        return struct.unpack(">II", head[16:24])
-    import cv2
+    """(W, H) from the image's header (``images.image_size``: bounded, no pixel decoded). UserError when
+    unreadable."""
+    from ...images import image_size as header_size
 
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise UserError("cannot decode image", path)
-    return img.shape[1], img.shape[0]
+    path = Path(path)
+    if not path.exists():
+        raise UserError("image not found", path)
+    return header_size(path)
 
 
 def camera(root: Path, seq: int, cam: str = "2") -> Camera:
