@@ -248,19 +248,19 @@ def test_demo_frames_1_is_refused_before_anything_starts(tmp_path, monkeypatch):
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(kind=st.sampled_from(SPELLINGS), depth=st.integers(0, 3), exists=st.booleans())
 def test_any_spelling_of_an_input_is_refused(tmp_path, kind, depth, exists):
-    """Relative, absolute, ``a/b/../..``, symlink or hard link: the same file is refused; a file beside it
-    is allowed."""
+    """Relative, absolute, ``..``, symlink (dangling too) or hard link, behind ``depth`` more ``dN/..``: the
+    same file is refused, existing or not (an input that is not there yet: an optional one); a file beside
+    it is allowed."""
     case = tmp_path / f"case-{kind}-{depth}-{exists}"
     shutil.rmtree(case, ignore_errors=True)
     case.mkdir()
     target = case / "in.bin"
     if exists or kind == "hardlink":
         target.write_bytes(b"x")
-    name = spell(kind if kind != "symlink" or exists else "dotdot", target, case)
-    for i in range(depth):  # a/../ inserted depth times: still the same file
+    name = spell(kind, target, case)
+    for i in range(depth):  # dN/.. in front: still the same file
         (case / f"d{i}").mkdir()
-        name = case / f"d{i}" / ".." / os.path.relpath(name, case) if not name.is_absolute() else \
-            Path(str(name).replace(str(case), str(case / f"d{i}" / ".."), 1))
+        name = case / f"d{i}" / ".." / os.path.relpath(name, case)
     assert same_file(name, target) and file_key(name) == file_key(target)
     with pytest.raises(UserError, match=NEVER):
         refuse_overwrite({"--out": name}, {"INPUT": target})
