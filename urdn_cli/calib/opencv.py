@@ -70,7 +70,11 @@ def parse_xml(text: str, path: Path) -> dict:
     def scalar(t: str | None):
         t = (t or "").strip()
         if _yaml.is_float12(t):
-            return int(t) if re.fullmatch(r"[-+]?[0-9]+", t) else float(t)
+            if re.fullmatch(r"[-+]?[0-9]+", t):
+                if len(t.lstrip("+-")) > 4300:  # Python's int-string limit: one line, not a traceback
+                    raise UserError("holds an integer of more than 4300 digits", path)
+                return int(t)
+            return float(t)
         return t.strip('"')
 
     out: dict = {}
