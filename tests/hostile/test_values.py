@@ -261,7 +261,8 @@ def test_huge_integer_in_set_config_and_workspace_is_one_line(tmp_path, monkeypa
 @pytest.mark.parametrize("name, text", [
     ("c.yaml", f"%YAML:1.0\n---\nimage_width: {HUGE}\nimage_height: 32\n"),
     ("c.json", '{"intrinsic": {"width": ' + HUGE + '}}'),
-], ids=["opencv-yaml", "woodscape-json"])
+    ("c.xml", f'<?xml version="1.0"?>\n<opencv_storage>\n<image_width>{HUGE}</image_width>\n</opencv_storage>\n'),
+], ids=["opencv-yaml", "woodscape-json", "opencv-xml"])
 def test_huge_integer_in_yaml_or_json_calibration_is_one_line(tmp_path, name, text):
     (tmp_path / name).write_text(text)
     with Untouched(tmp_path) as u:
