@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import UserError
+from ..inputs import read_text
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -206,7 +207,6 @@ AT_MOST = {
     ("optim", "final_div_factor"): 1e12,
     ("optim", "grad_clip"): 1e9,
     ("optim", "eps"): 1.0,
-    ("optim", "eps"): 1.0,
     ("model", "min_depth"): 1e4,  # metres
     ("model", "max_depth"): 1e5,  # metres
     ("model", "init_depth"): 1e5,  # metres
@@ -372,7 +372,7 @@ def load_file(path: str | Path) -> dict:
     """Parse a TOML config file -> nested mapping; ConfigError naming the file when it does not parse."""
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(read_text(path, "config file"))
     except FileNotFoundError:
         raise ConfigError("config file not found", path) from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
