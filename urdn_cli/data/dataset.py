@@ -197,6 +197,11 @@ def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", si
     train = kind == "train"
     found = get_layout(layout).samples(root, lines, raw, train, min_speed, parse_crops(crop))
     samples, cams, odometry = found[:3]
+    from .paths import inside
+
+    for s in samples:  # every layout's images stay inside the dataset (a symlink out is never read)
+        for p in s.images:
+            inside(root, p, f"image of split line {str(s.line)!r}")
     W, H = int(size[0]), int(size[1])
     cams = distinct_names(cams)
     ds = MonoDataset(root, samples, cams, (W, H), augment, odometry, layout, raw or layout == "woodscape")

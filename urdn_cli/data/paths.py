@@ -66,7 +66,7 @@ def frame_paths(root: str | Path, line: SplitLine, raw: bool = True) -> FramePat
     from .layouts import detect, get_layout
 
     root = Path(root)
-    return get_layout(detect(root)).frame_paths(root, line, raw=raw)
+    return check_inside(root, get_layout(detect(root)).frame_paths(root, line, raw=raw))
 
 
 __all__ = ["FramePaths", "frame_paths", "_opt", "inside", "within", "check_inside"]

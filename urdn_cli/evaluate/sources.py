@@ -87,11 +87,13 @@ def resolve_split(root: Path, split: str, split_file: Path | None):
 
 def frame_paths(root: Path, lines, raw: bool, layout: str | None = None) -> list:
     """FramePaths of every line: ``urdn_cli.data.frame_paths``, or when ``layout`` is known, the
-    layout's own function that it dispatches to (it would detect the layout again for every line)."""
+    layout's own function that it dispatches to (it would detect the layout again for every line).
+    UserError when a file of a line resolves outside ``root`` (``data.paths.check_inside``, every layout)."""
     from ..data.layouts import detect, get_layout
+    from ..data.paths import check_inside
 
     lay = get_layout(layout or detect(root))
-    return [lay.frame_paths(root, ln, raw=raw) for ln in lines]
+    return [check_inside(root, lay.frame_paths(root, ln, raw=raw)) for ln in lines]
 
 
 def check_missing(split_path: Path, paths: list[tuple[str, Path | None]], what: str) -> None:
