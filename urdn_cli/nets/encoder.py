@@ -281,15 +281,21 @@ def pretrained_sources(pretrained: str, pose_pretrained: str, encoder_layers: in
 def pretrained_files(pretrained: str, pose_pretrained: str, encoder_layers: int,
                      hub_dir: str | Path | None = None) -> tuple[Path | None, Path | None]:
     """The weights files the depth and pose encoders start from (None: from scratch), with
-    ``"imagenet"`` resolved in the torch hub cache; UserError (one line: what to download and where)
-    when a file is not there. Cheap: run it before any other work."""
+    ``"imagenet"`` resolved in the torch hub cache, downloaded there when absent (``nets/imagenet.py``);
+    UserError (one line: what to download and where) when a file is not there and cannot be had. Run
+    it before any other work."""
     out = []
     for source, layers in zip(pretrained_sources(pretrained, pose_pretrained, encoder_layers),
                               (encoder_layers, 18), strict=True):
         if not source:
             out.append(None)
             continue
-        path = imagenet_path(layers, hub_dir) if source == "imagenet" else Path(source)
+        if source == "imagenet":  # the hub cache's file, downloaded (hash checked) when absent
+            from .imagenet import fetch
+
+            path = fetch(layers, hub_dir)
+        else:
+            path = Path(source)
         if not path.is_file():
             raise UserError("pretrained weights not found", path)
         out.append(path)
