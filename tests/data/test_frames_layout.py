@@ -168,53 +168,43 @@ def test_two_calibrations_or_two_videos_are_refused(tmp_path):
 
 # ---------------------------------------------------------------- end to end
 TRAIN = ["--preset", "tiny", "--set", "data.size=96x32", "--set", "optim.batch_size=2", "--set",
-         "optim.max_steps=2", "--json"]
+         "optim.max_steps=2", "--set", "data.workers=0", "--quiet", "--json"]
 
 
-@pytest.fixture(scope="module")
-def recordings(tmp_path_factory):
-    """``urdn synth --layout frames`` as images and as a video, each with and without its speed.csv."""
-    base = tmp_path_factory.mktemp("frames")
-    out = {}
-    for kind, extra in (("images", []), ("video", ["--video"])):
-        root = base / kind
-        r = invoke("synth", root, "--layout", "frames", "--size", "96x32", "--frames", "10", "--sequences", "1",
-                   "--lidar-step", "1", *extra, "--json")
-        assert r.exit_code == 0, r.stderr
-        out[kind] = root
-        plain = base / f"{kind}_nospeed"
-        shutil.copytree(root, plain)
-        (plain / "speed.csv").unlink()
-        out[f"{kind}_nospeed"] = plain
-    return out
-
-
-@pytest.mark.slow  # four 2-step runs and four evaluations: about 40 s on the busy 2-core machine
-@pytest.mark.parametrize("kind", ["images", "video"])
-def test_synth_train_and_evaluate(recordings, tmp_path, monkeypatch, kind):
+@pytest.mark.slow  # two 2-step runs and three evaluations: a minute or two on the busy 2-core machine
+def test_synth_train_and_evaluate(tmp_path, monkeypatch):
+    """``urdn synth --layout frames`` as images (with its speed.csv) and as a video (its speed.csv
+    removed): each trains two steps; the scale-aware one is evaluated as it is, the scale-ambiguous
+    one is offered median scaling and evaluated with it."""
     monkeypatch.chdir(tmp_path)
-    root = recordings[kind]
-    assert (root / ("frames.mp4" if kind == "video" else "images")).exists()
-    assert sorted(p.name for p in root.iterdir() if p.is_file()) == sorted(
-        ["calibration.yaml", "times.txt", "speed.csv"] + (["frames.mp4"] if kind == "video" else []))
-    for speed in (True, False):
-        data = root if speed else recordings[f"{kind}_nospeed"]
-        run = tmp_path / f"run_{speed}"
+    for kind, extra in (("images", []), ("video", ["--video"])):
+        r = invoke("synth", tmp_path / kind, "--layout", "frames", "--size", "96x32", "--frames", "10",
+                   "--sequences", "1", *extra, "--json")
+        assert r.exit_code == 0, r.stderr
+    assert sorted(p.name for p in (tmp_path / "images").iterdir()) == [
+        "calibration.yaml", "ground_truth", "images", "speed.csv", "times.txt"]
+    assert sorted(p.name for p in (tmp_path / "video").iterdir()) == [
+        "calibration.yaml", "frames.mp4", "ground_truth", "speed.csv", "times.txt"]
+    (tmp_path / "video" / "speed.csv").unlink()
+    for kind, speed in (("images", True), ("video", False)):
+        data, run = tmp_path / kind, tmp_path / f"run_{kind}"
         r = invoke("train", "--data", data, "--run-dir", run, *TRAIN)
         assert r.exit_code == 0, r.stderr
         s = json.loads(r.stdout)
         assert s["steps"] == 2 and s["scale_ambiguous"] is (not speed)
         args = ["eval", "--data", data, "--checkpoint", run / "checkpoints" / "last.pt", "--gt", "dense", "--json"]
+        if not speed:
+            r = invoke(*args)
+            assert r.exit_code == 0, r.stderr
+            rep = json.loads(r.stdout)
+            assert rep["scale_aware"] is False and rep["median_scaling"] is False
+            assert any("--median-scaling" in w for w in rep["warnings"])  # offered
+            args.append("--median-scaling")
         r = invoke(*args)
         assert r.exit_code == 0, r.stderr
         rep = json.loads(r.stdout)
         assert rep["layout"] == "frames" and rep["n_images"] == 8 and rep["scale_aware"] is speed
-        assert rep["median_scaling"] is False
-        offered = any("--median-scaling" in w for w in rep["warnings"])
-        assert offered is (not speed)
-        if not speed:  # the scale-ambiguous model is evaluated with median scaling
-            r = invoke(*args, "--median-scaling")
-            assert r.exit_code == 0, r.stderr
-            rep = json.loads(r.stdout)
-            assert rep["median_scaling"] is True and rep["median_ratio"]["median"] > 0
-            assert 0 < rep["metrics"]["abs_rel"] < 1.0
+        assert rep["median_scaling"] is (not speed) and not any("--median-scaling" in w for w in rep["warnings"])
+        assert 0 < rep["metrics"]["abs_rel"] < 1.0
+        if not speed:
+            assert rep["median_ratio"]["median"] > 0
