@@ -105,7 +105,7 @@ def _predict_poses(inputs: list[Path], checkpoint: Path, out: Path, side: str, f
     src = T.sequence_input(inputs[0], side)
     names = {"kitti": [".txt"], "tum": [".tum.txt"], "both": [".txt", ".tum.txt"]}[fmt]
     refuse_overwrite([("--out", out / f"{src.name}{x}") for x in names],
-                     [*(("IMAGE", p) for p in src.images), ("--checkpoint", checkpoint)])
+                     [*T.protected_files(src), ("--checkpoint", checkpoint)])
     poses, info = T.predict_trajectory(checkpoint, src, batch, device)
     for w in info["warnings"]:
         typer.echo(f"warning: {w}", err=True)

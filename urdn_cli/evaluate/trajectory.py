@@ -72,6 +72,20 @@ def sequence_input(path: Path, side: str = "l") -> SequenceInput:
     return SequenceInput(images, np.arange(len(images), dtype=np.float64), path.name)
 
 
+def protected_files(source: SequenceInput) -> list[tuple[str, Path]]:
+    """The dataset's files a trajectory must never be written over: the frames, and for a KITTI odometry
+    sequence its ``calib.txt``, ``times.txt`` and ground truth ``poses/NN.txt`` (``--out <root>/poses``
+    would otherwise replace it)."""
+    out = [("IMAGE", p) for p in source.images]
+    if source.root is not None:
+        from ..data.layouts import kitti_odometry as KO
+
+        out += [("calibration", KO.calib_path(source.root, source.sequence)),
+                ("timestamps", KO.times_path(source.root, source.sequence)),
+                ("ground-truth poses", KO.poses_path(source.root, source.sequence))]
+    return out
+
+
 def load_pose_network(checkpoint: Path, device="cpu"):
     """(PoseNet in eval mode on ``device``, Checkpoint) of a training checkpoint. UserError when it holds
     no pose network (``model.pt`` keeps the depth network only)."""
