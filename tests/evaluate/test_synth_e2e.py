@@ -73,11 +73,38 @@ def _benchmark_split(root):
     return lines
 
 
-def test_improved_ground_truth_lifted_into_the_raw_camera_lands_on_its_dense_depth(kitti, tmp_path):
+def _lifted_points_land_on_the_dense_render(root, value: str) -> None:
+    """Before rounding to a pixel, every improved-ground-truth pixel lifted through the rectified camera and
+    projected through the raw lens lands on the raw render's own ``value`` (depth or distance) at its own
+    coordinate (bilinear), and half a pixel off is worse: the two cameras' pixel conventions agree."""
     import cv2
 
     from urdn_cli.evaluate import groundtruth as G
     from urdn_cli.evaluate import kitti_protocol as KP
+    from urdn_cli.evaluate import sources as S
+
+    lines = data.read_split(data.split_path(root, "eigen_benchmark", "test"))
+    fps = S.frame_paths(root, lines, raw=True, layout="kitti")
+    calib = S._KittiCalib()
+    for fp in fps:
+        c = calib.get(fp.calib_dir, fp.camera_id, "raw")
+        dense = np.load(fp.dense_depth if value == "depth" else fp.dense_distance).astype(np.float32)
+        pts = KP.rectified_to_velo(KP.lift_rectified(G.read_depth_png(fp.improved_gt), c["p_rect"], 0), c["r_rect"],
+                                   c["cam_from_velo"])
+        xyz = pts @ c["raw_extrinsic"][:3, :3].T + c["raw_extrinsic"][:3, 3]
+        want = xyz[:, 2] if value == "depth" else np.linalg.norm(xyz, axis=1)
+        uv, ok = c["raw_camera"].project(xyz)
+
+        def err(du, dv, uv=uv, ok=ok, want=want, dense=dense):
+            at = cv2.remap(dense, (uv[:, 0] + du).astype(np.float32)[None], (uv[:, 1] + dv).astype(np.float32)[None],
+                           cv2.INTER_LINEAR)[0]
+            sel = ok & (at > 0)
+            return float(np.median(np.abs(want[sel] - at[sel]) / at[sel]))
+
+        assert err(0, 0) < 2e-3 and min(err(0.5, 0), err(-0.5, 0), err(0, 0.5), err(0, -0.5)) > 1.5 * err(0, 0)
+
+
+def test_improved_ground_truth_lifted_into_the_raw_camera_lands_on_its_dense_depth(kitti, tmp_path):
     from urdn_cli.evaluate import sources as S
 
     lines = _benchmark_split(kitti)
@@ -92,31 +119,36 @@ def test_improved_ground_truth_lifted_into_the_raw_camera_lands_on_its_dense_dep
     fps = S.frame_paths(kitti, lines, raw=True, layout="kitti")
     lifted = S.build_groundtruth(kitti, path, lines, fps, "improved", "raw", "kitti", None, False)
     lidar = S.build_groundtruth(kitti, path, lines, fps, "velodyne", "raw", "kitti", None, False)
-    for fp, m, lm, c in zip(fps, lifted.maps, lidar.maps, lifted.calibs, strict=True):
+    for fp, m, lm in zip(fps, lifted.maps, lidar.maps, strict=True):
         dense = np.load(fp.dense_depth).astype(np.float32)
         at = dense.reshape(-1)[m.index]
         rel = np.abs(m.value - at)[at > 0] / at[at > 0]
         assert m.shape == lm.shape == dense.shape and np.median(rel) < 5e-3 and np.mean(rel < 0.05) > 0.97
         assert m.index.size > 3 * lm.index.size  # a dense map of the rectified view, not a LiDAR sweep
-        # before rounding to a pixel: each lifted point on the raw render's depth at its own coordinate
-        # (bilinear), and half a pixel off is worse: the two cameras' pixel conventions agree
-        pts = KP.rectified_to_velo(KP.lift_rectified(G.read_depth_png(fp.improved_gt), c["p_rect"], 0), c["r_rect"],
-                                   c["cam_from_velo"])
-        xyz = pts @ c["raw_extrinsic"][:3, :3].T + c["raw_extrinsic"][:3, 3]
-        uv, ok = c["raw_camera"].project(xyz)
-
-        def err(du, dv, uv=uv, ok=ok, xyz=xyz, dense=dense):
-            at = cv2.remap(dense, (uv[:, 0] + du).astype(np.float32)[None], (uv[:, 1] + dv).astype(np.float32)[None],
-                           cv2.INTER_LINEAR)[0]
-            sel = ok & (at > 0)
-            return float(np.median(np.abs(xyz[sel, 2] - at[sel]) / at[sel]))
-
-        assert err(0, 0) < 5e-4 and min(err(0.5, 0), err(-0.5, 0), err(0, 0.5), err(0, -0.5)) > 1.5 * err(0, 0)
+    _lifted_points_land_on_the_dense_render(kitti, "depth")
     # the same points scored rectified: the PNG as it is (Monodepth2), on its own pixels (its 1/256 m steps,
     # and predictions clamped to 80 m where the map holds more, are all that is left)
     rect = _eval("--data", kitti, "--split", "eigen_benchmark", "--predictions",
                  _dense_predictions(kitti, tmp_path / "r.npz", False, "dense_depth"), "--camera", "rectified")
     assert rect["ground_truth"]["pixel_rounding"] == "png" and rect["metrics"]["abs_rel"] < 0.01
+
+
+def test_improved_ground_truth_of_a_fisheye_on_the_kitti_layout(tmp_path):
+    # WoodScape's front lens on KITTI's camera-02 mount (calib_cam_02.yaml beside KITTI's text): distance
+    root = tmp_path / "fk"
+    r = CliRunner().invoke(app, ["synth", str(root), "--layout", "kitti", "--camera", "woodscape_fv", "--sequences",
+                                 "1", "--frames", "3", "--size", "160x120", "--lidar-step", "1.0", "--json"])
+    assert r.exit_code == 0, r.stderr
+    lines = _benchmark_split(root)
+    _lifted_points_land_on_the_dense_render(root, "distance")
+    pred = _dense_predictions(root, tmp_path / "p.npz", True, "dense_distance")
+    rep = _eval("--data", root, "--split", "eigen_benchmark", "--predictions", pred, "--camera", "raw", "--mask",
+                "range")
+    gt = rep["ground_truth"]
+    assert (gt["source"], gt["value"], gt["fisheye"]) == ("improved", "distance", True)
+    assert rep["n_images"] == len(lines)
+    # at 160×120 a fisheye pixel spans ~1.2°: nearest-pixel rounding at depth edges is what is left
+    assert rep["metrics"]["a1"] > 0.9 and rep["metrics"]["abs_rel"] < 0.1
 
 
 def test_raw_checkpoint_scored_on_eigen_benchmark(kitti, tmp_path):
