@@ -201,9 +201,14 @@ def test_depth_eval_on_the_odometry_layout_points_to_task_pose(odom, tmp_path):
     assert r.exit_code == 2 and "--task pose" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
-def test_predict_poses_never_writes_over_the_ground_truth(odom, pose_ckpt):
+def test_predict_poses_never_writes_over_the_ground_truth(odom, pose_ckpt, tmp_path):
     gt = odom / "poses" / "02.txt"
     before = gt.read_bytes()
     r = run("predict", "--poses", odom / "sequences" / "02", "--checkpoint", pose_ckpt, "--out", odom / "poses")
     assert r.exit_code == 2 and str(gt) in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert gt.read_bytes() == before and not (odom / "poses" / "02.tum.txt").exists()
+    (tmp_path / "p.txt").write_bytes(before)
+    r = run("eval", "--task", "pose", "--data", odom, "--sequence", "02", "--predictions", tmp_path / "p.txt",
+            "--report", gt)
+    assert r.exit_code == 2 and "ground-truth poses" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert gt.read_bytes() == before

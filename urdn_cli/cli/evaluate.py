@@ -119,7 +119,7 @@ def _eval_pose(data, sequence, predictions, checkpoint, device, batch, report_pa
     from .. import workspace
     from ..errors import UserError
     from ..evaluate import report as R
-    from ..evaluate.trajectory import evaluate_pose
+    from ..evaluate.trajectory import evaluate_pose, pose_inputs
     from ..fsutil import refuse_overwrite
 
     root = workspace.resolve({"data": data}, shared=("data",))["data"]
@@ -127,7 +127,8 @@ def _eval_pose(data, sequence, predictions, checkpoint, device, batch, report_pa
         raise UserError("no dataset: give --data ROOT (or set [workspace].data in urdn.toml)")
     if sequence is None:
         raise UserError("--task pose needs --sequence NN (a KITTI odometry sequence with poses/NN.txt)")
-    refuse_overwrite({"--report": report_path}, {"--predictions": predictions, "--checkpoint": checkpoint})
+    refuse_overwrite({"--report": report_path}, {"--predictions": predictions, "--checkpoint": checkpoint,
+                                                 **pose_inputs(Path(root), sequence)})
     rep = evaluate_pose(Path(root), sequence, predictions, checkpoint, batch=batch, device=device)
     if report_path is not None:
         R.write_report(rep, report_path)

@@ -86,6 +86,14 @@ def protected_files(source: SequenceInput) -> list[tuple[str, Path]]:
     return out
 
 
+def pose_inputs(root: Path, sequence: str) -> dict[str, Path]:
+    """What ``urdn eval --task pose`` reads of the dataset (its ``--report`` must not replace it)."""
+    from ..data.layouts import kitti_odometry as KO
+
+    text = str(sequence).strip()
+    return {"ground-truth poses": KO.poses_path(root, int(text))} if text.isdigit() else {}
+
+
 def load_pose_network(checkpoint: Path, device="cpu"):
     """(PoseNet in eval mode on ``device``, Checkpoint) of a training checkpoint. UserError when it holds
     no pose network (``model.pt`` keeps the depth network only)."""
