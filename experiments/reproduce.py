@@ -766,7 +766,10 @@ def render(res: dict) -> str:
          "and the training seeds, both within each world, never across worlds. A claim *reproduces* only when "
          "its interval excludes zero (or, for a \"not worse\" claim, the margin "
          f"{MARGIN:.3f}) in the claimed direction, *contradicts* when it excludes it the other way, and is *not "
-         "distinguishable* otherwise. \"Learned\" means the row's interval against the best constant depth (the "
+         "distinguishable* otherwise. With a few sequences and seeds the percentile bootstrap is narrower than a t "
+         "interval with that few degrees of freedom would be (three test drives give ten distinct block draws a "
+         "seed): an interval that only just excludes zero is a close call, not a finding. "
+         "\"Learned\" means the row's interval against the best constant depth (the "
          "one depth that minimises abs rel on those frames) lies below zero.", "",
          f"CPU time of the pass: {p['cpu_seconds_train'] / 3600:.2f} h for its {p['runs_finished']} runs (the sum "
          "of every run's process CPU time — training with its DataLoader workers, and rendering a dataset where "
@@ -787,7 +790,7 @@ def _table1(res: dict) -> list[str]:
          "Scored on camera-frame z (each camera's own frame) with pixel-centre rounding of the LiDAR points "
          "(`round(u)`, as `urdn synth` renders), 1e-3–80 m, against the simulated 64-beam LiDAR "
          "(`urdn_cli/evaluate/compare.py`; worlds: " + ", ".join(f"{w} {i['n_test_frames']} test frames in "
-                                                               f"{len(set(i['sequences']))} sequences"
+                                                               f"{_n(len(set(i['sequences'])), 'sequence')}"
                                                                for w, i in worlds.items()) + "). Views: **own** — "
          "each camera's full image, its own Garg crop; **shared** — only the LiDAR points both cameras see "
          "(nearest in both images, inside both crops). The floor is the perfect predictor's abs rel (the "
@@ -844,6 +847,10 @@ def _table1(res: dict) -> list[str]:
             d = S.versus_constant(runs, const, N_BOOT)
             L.append(R.against_constant(d, f"Learning, {base} (own view, test frames)"))
     return L + [""]
+
+
+def _n(k: int, word: str) -> str:
+    return f"{k} {word}{'' if k == 1 else 's'}"
 
 
 def _resize(world: dict) -> dict | None:
