@@ -139,3 +139,17 @@ def test_auto_training_split_is_eigen_zhou_where_the_dataset_has_it(tmp_path):
     assert training_split(cfg) == "eigen_zhou"  # Monodepth2's default training split
     cfg.data.split = "eigen_full"
     assert training_split(cfg) == "eigen_full"  # named: as it is
+
+
+@pytest.mark.slow  # copies the session's synthetic KITTI tree (~1 s)
+def test_rectified_frames_without_camera_timestamps_are_timed_by_oxts(kitti):
+    oxts = KF.read_timestamps(kitti / f"{DRIVE}_sync" / "oxts" / "timestamps.txt")
+    vf = np.array([KF.read_oxts(kitti / f"{DRIVE}_sync" / "oxts" / "data" / f"{f:010d}.txt")[8] for f in (0, 1, 2)])
+    (kitti / f"{DRIVE}_sync" / "image_02" / "timestamps.txt").unlink()
+    _write_split(kitti, "one", "train", [1])
+    ds = open_dataset(kitti, "one", "train", size=(64, 24), raw=False, min_speed=0.0)
+    want = [0.5 * (vf[0] + vf[1]) * (oxts[1] - oxts[0]), 0.5 * (vf[1] + vf[2]) * (oxts[2] - oxts[1])]
+    np.testing.assert_allclose(ds.samples[0].displacement, want, rtol=1e-6)
+    # raw frames are matched by the camera's timestamps: without them, one line naming the file
+    with pytest.raises(UserError, match=r"image_02/timestamps\.txt: timestamps not found or empty"):
+        open_dataset(kitti, "one", "train", size=(64, 24), raw=True, min_speed=0.0)

@@ -241,7 +241,8 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
     timestamp (``neighbour_problem``; e.g. the drive ends of Monodepth2's ``eigen_full``), is skipped
     and counted, not refused. The displacements' Δt come from the camera's own timestamps
     (``_sync/image_XX/timestamps.txt``: the exposures the line names, raw or rectified), not from the
-    OXTS stream's, which KITTI stamps by another clock. ``crops``: unused (KITTI has no car body in view).
+    OXTS stream's, which KITTI stamps by another clock; only rectified frames without that file are
+    timed by the OXTS stream. ``crops``: unused (KITTI has no car body in view).
     Returns (samples, cameras by calibration key ``<date>/<cam>/<raw|rect>``, all have odometry,
     skipped: [(split line, reason)])."""
     missing: list[tuple[str, str, str]] = []
@@ -259,7 +260,10 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
         if miss([date_dir / CAM_TO_CAM], f"calibration of date {date_dir.name}", ln):
             continue
         odometry = (sync / OXTS).is_dir()
-        need = [stream_timestamps(sync, f"image_{cam}")]
+        cam_ts = stream_timestamps(sync, f"image_{cam}")
+        # rectified frames need no matching: without the camera's timestamps, the OXTS stream's time them
+        own = raw or not odometry or cam_ts.is_file()
+        need = [cam_ts] if own else []
         if odometry:
             need.append(stream_timestamps(sync, OXTS))
         if raw:
@@ -273,7 +277,7 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
             continue
         frames = [ln.frame - 1, ln.frame, ln.frame + 1]
         oxts = [oxts_path(sync, f) for f in frames] if odometry else []
-        times = sync_ts[frames]
+        times = sync_ts[frames] if own else None
         if raw:
             imgs = []
             for f in frames:
