@@ -372,3 +372,26 @@ def test_adoptable_finds_the_same_row_and_seed_with_a_compatible_config(rep, tmp
     assert rep.adoptable(tmp_path, run, "new", cfg) == finished
     other_seed = P.plan([1], 500, ["raw"])[0]
     assert rep.adoptable(tmp_path, other_seed, "new", cfg) is None
+
+
+def test_helpers_of_the_evaluation(rep, tmp_path):
+    # every drive of a deployment scene, each line once, in (drive, frame) order
+    for name, lines in (("eigen/test", ["d/b_sync 0000000002 l"]),
+                        ("eigen_zhou/train", ["d/a_sync 0000000003 l", "d/b_sync 0000000002 l"]),
+                        ("eigen_zhou/val", ["d/a_sync 0000000001 l"])):
+        f = tmp_path / "splits" / f"{name}_files.txt"
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_text("\n".join(lines) + "\n")
+    got = rep.scene_lines(tmp_path)
+    assert [(ln.folder, ln.frame) for ln in got] == [("d/a_sync", 1), ("d/a_sync", 3), ("d/b_sync", 2)]
+    assert rep.relative(rep.ROOT / "runs" / "x") == "runs/x"
+    assert not Path(rep.relative(tmp_path)).is_absolute()
+    assert [rep.base_row(r) for r in ("raw w1", "rectified w12", "raw", "−BS equal CPU")] == \
+        ["raw", "rectified", "raw", "−BS equal CPU"]
+    m = tmp_path / "metrics.jsonl"
+    m.write_text("\n".join(json.dumps(r) for r in (
+        {"step": 1, "loss": 0.3}, {"step": 50, "val": {"metrics": {"abs_rel": 0.4}, "best_constant": {"abs_rel": 0.5}}},
+        {"step": 100, "val": {"metrics": {"abs_rel": 0.35}}})) + "\n")
+    assert rep.validation_curve(m) == [{"step": 50, "abs_rel": 0.4, "best_constant_abs_rel": 0.5},
+                                       {"step": 100, "abs_rel": 0.35, "best_constant_abs_rel": None}]
+    assert rep.validation_curve(tmp_path / "none.jsonl") == []
