@@ -104,7 +104,7 @@ def read_bytes(path: str | os.PathLike, what: str, max_bytes: int) -> bytes:
             chunks.append(b)
             total += len(b)
             if total > max_bytes:  # it grew since the stat
-                raise UserError(f"over the {human(max_bytes)} limit of a {what}", path)
+                raise UserError(f"over the {human(max_bytes)} limit of {_a(what)}", path)
         return b"".join(chunks)
     except OSError as e:
         raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
@@ -160,11 +160,11 @@ def check_zip(path: str | os.PathLike, what: str, max_bytes: int, max_ratio: flo
     big = max(infos, key=lambda i: i.file_size, default=None)
     if total > max_bytes:
         raise UserError(f"its members declare {human(total)} uncompressed ({big.filename!r}: {human(big.file_size)}),"
-                        f" over the {human(max_bytes)} limit of a {what}", path)
+                        f" over the {human(max_bytes)} limit of {_a(what)}", path)
     for i in infos:
         if max_ratio is not None and i.file_size > max_ratio * max(i.compress_size, 1) and i.file_size > MiB:
             raise UserError(f"member {i.filename!r} declares {human(i.file_size)} uncompressed from "
-                            f"{human(i.compress_size)} (over {max_ratio:g} times: a zip bomb, not a {what})", path)
+                            f"{human(i.compress_size)} (over {max_ratio:g} times: a zip bomb, not {_a(what)})", path)
     if big is not None:
         check_memory(total, f"{path}: its members ({human(total)} uncompressed, declared)")
     return total
@@ -187,7 +187,7 @@ def _npy_declared(fp, path: Path, what: str) -> tuple[int, int]:
         raise UserError(f"cannot read {what} (.npy header: {str(e).splitlines()[0][:120] if str(e) else e})",
                         path) from None
     if dtype.hasobject:
-        raise UserError(f"holds Python objects, not numbers (refused: a {what} holds plain arrays)", path)
+        raise UserError(f"holds Python objects, not numbers (refused: {_a(what)} holds plain arrays)", path)
     return math.prod(int(s) for s in shape) * int(dtype.itemsize), int(fp.tell())
 
 
@@ -223,7 +223,8 @@ def _bound_array(nbytes: int, available: int, path: Path, what: str, max_bytes: 
 
     at = f"{member!r} " if member else ""
     if nbytes > max_bytes:
-        raise UserError(f"its array {at}declares {human(nbytes)}, over the {human(max_bytes)} limit of a {what}", path)
+        raise UserError(f"its array {at}declares {human(nbytes)}, over the {human(max_bytes)} limit of "
+                        f"{_a(what)}", path)
     if nbytes > max(available, 0):
         raise UserError(f"cannot read {what}: its array {at}declares {human(nbytes)} but only "
                         f"{human(max(available, 0))} follow its header (truncated or forged)", path)
