@@ -84,7 +84,9 @@ def test_frame_paths_kitti(kitti_root):
     assert rect.image == kitti_root / f"{DRIVE}_sync/image_02/data/0000000002.png"
     assert rect.dense_distance == kitti_root / f"{DRIVE}_sync/dense_distance/image_02/0000000002.npy"
     assert raw.velodyne == rect.velodyne == kitti_root / f"{DRIVE}_sync/velodyne_points/data/0000000002.bin"
-    assert rect.improved_gt is not None and raw.improved_gt is None
+    # the sync frame's rectified map either way (urdn eval lifts it into the raw camera)
+    png_path = kitti_root / f"{DRIVE}_sync/proj_depth/groundtruth/image_02/0000000002.png"
+    assert raw.improved_gt == rect.improved_gt == png_path
     assert raw.calib_dir == kitti_root / "2011_09_26" and raw.camera_id == "02"
     # improved GT PNG: uint16, depth·256, equal to the dense depth where it is set
     png = cv2.imread(str(rect.improved_gt), cv2.IMREAD_UNCHANGED)
