@@ -266,6 +266,8 @@ def _coerce(section: str, key: str, value: Any, where: str) -> Any:
         raise ConfigError(f"{name} must be at most {AT_MOST[sk]:g}, got {value!r}", where or None)
     if sk == ("loss", "percentile") and not 0 < value <= 100:
         raise ConfigError(f"{name} must be in (0, 100], got {value!r}", where or None)
+    if sk == ("run", "seed") and value >= 2**32:  # torch and numpy take 0..2^32-1 (a larger one overflows)
+        raise ConfigError(f"{name} must be 0..{2**32 - 1}, got {value!r}", where or None)
     if sk == ("data", "workers") and value < -1:
         raise ConfigError(f"{name} must be >= 0, or -1 for one per core, got {value!r}", where or None)
     if sk == ("loss", "num_scales") and value > 4:
