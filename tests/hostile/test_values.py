@@ -94,12 +94,14 @@ def test_demo_minutes_out_of_range_before_anything_starts(tmp_path, minutes):
 
 
 @pytest.mark.parametrize("args", [["synth", "OUT", "--size", "64x32", "--seed", "-1"], ["demo", "OUT", "--seed", "-1"],
-                                  ["synth", "OUT", "--size", "64x32", "--seed", str(2**32)]])
-def test_negative_or_huge_seed_is_one_line(tmp_path, args):
+                                  ["synth", "OUT", "--size", "64x32", "--seed", str(2**32)],
+                                  ["train", "--data", "OUT", "--set", f"run.seed={2**32}"]])
+def test_negative_or_huge_seed_is_one_line(tmp_path, monkeypatch, args):
+    monkeypatch.chdir(tmp_path)
     args = [str(tmp_path / "out") if a == "OUT" else a for a in args]
     with Untouched(tmp_path) as u:
         r = invoke(*args)
-    one_error_line(r, "--seed", "0..4294967295")
+    one_error_line(r, "seed", "0..4294967295")
     u.assert_unchanged()
 
 
