@@ -135,6 +135,12 @@ def test_predict_cuts_each_image_to_its_checkpoints_crop(release, ckpt, tmp_path
     assert r.exit_code == 0, r.stderr
     whole = json.loads(r.stdout)["files"][0]
     assert whole["crop"] is None and "cut to" not in r.stderr
+    # the image's own calibration, compared at its crop, is the training camera: no warning
+    r = CliRunner().invoke(app, ["predict", str(imgs[0]), "--checkpoint", str(ckpt), "--out", str(tmp_path / "c"),
+                                 "--calib", str(WL.calibration_path(release, "00002_FV")), "--json"])
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["warnings"] == [] and out["calibration_difference"]["max_px"] < 0.01
     assert not np.allclose(np.load(whole["npy"]), np.load(files[0]["npy"]))
 
 

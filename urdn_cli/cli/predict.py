@@ -56,18 +56,21 @@ def _predict(
         if not torch.cuda.is_available():
             raise UserError(f"--device {device}: CUDA is not available on this machine")
     pred = load_predictor(checkpoint, device=device)
+    spec = crop if crop is not None else P.checkpoint_crop(pred)
+    boxes = P.prediction_crops(images, spec)
+    cut = sum(b is not None for b in boxes)
     warnings = []
     diff = None
     if calib is not None:
         from ..calib import read_camera
 
-        diff, warning = P.calibration_warning(pred.camera, read_camera(calib, camera=camera_id), calib, max_px)
+        given = read_camera(calib, camera=camera_id)
+        if boxes[0] is not None:  # the training camera is the crop's: compare the first image's crop
+            given = given.cropped(*boxes[0])
+        diff, warning = P.calibration_warning(pred.camera, given, calib, max_px)
         warnings += [warning] if warning else []
     for w in warnings:
         typer.echo(f"warning: {w}", err=True)
-    spec = crop if crop is not None else P.checkpoint_crop(pred)
-    boxes = P.prediction_crops(images, spec)
-    cut = sum(b is not None for b in boxes)
     if cut:
         typer.echo(f"note: {cut} WoodScape image(s) cut to the car-body crop of their car and camera (data.crop = "
                    f"{spec!r}{'' if crop is not None else ', as the checkpoint trained'}) before resizing", err=True)
