@@ -1,0 +1,73 @@
+"""Camera maps: per-pixel camera input for camera-conditioned networks (``model.camera_input = rays``).
+
+Computed from a ray table (``urdn_cli.lut``), one map stack per scale, from the table's own rays of
+that scale (never by resizing another scale). Channels (``CHANNELS``), each 0 at invalid pixels:
+
+- ``ray_x``, ``ray_y``, ``ray_z``: the pixel's unit ray in the camera frame (x right, y down, z
+  forward), unitless, each in [-1, 1];
+- ``theta``: the incidence angle θ = arccos(ray_z) divided by π, in [0, 1] (0.5 at 90°);
+- ``valid``: 1 where the table has a ray, else 0.
+
+This is the CamConvs idea (Fácil et al., CVPR 2019: coordinate and field-of-view maps beside the
+features) with the lens model's own unprojection in place of a pinhole's: every lens family gives
+the same quantities, so one network can see every camera.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+#: the channels of a camera map stack, in order
+CHANNELS = ("ray_x", "ray_y", "ray_z", "theta", "valid")
+NUM_CHANNELS = len(CHANNELS)
+
+
+def maps_from_rays(rays, valid) -> torch.Tensor:
+    """Unit rays ``(..., H, W, 3)`` and valid mask ``(..., H, W)`` -> camera maps ``(..., C, H, W)``
+    float32 with C = ``NUM_CHANNELS`` (module docstring), every channel 0 where not valid."""
+    r = torch.as_tensor(np.asarray(rays) if isinstance(rays, np.ndarray) else rays).to(torch.float64)
+    ok = torch.as_tensor(np.asarray(valid) if isinstance(valid, np.ndarray) else valid).to(torch.bool)
+    if r.shape[-1] != 3 or r.shape[:-1] != ok.shape:
+        raise ValueError(f"rays must be (..., H, W, 3) and valid (..., H, W), got {tuple(r.shape)} and "
+                         f"{tuple(ok.shape)}")
+    theta = torch.arccos(r[..., 2].clamp(-1.0, 1.0)) / math.pi
+    out = torch.cat([r, theta.unsqueeze(-1), torch.ones_like(theta).unsqueeze(-1)], -1)
+    out = torch.where(ok.unsqueeze(-1), out, torch.zeros_like(out)).to(torch.float32)
+    return out.movedim(-1, -3).contiguous()
+
+
+def table_maps(lut, scales: Sequence[int] | int) -> list[torch.Tensor]:
+    """The camera maps of a ray table (``urdn_cli.lut.Lut``) at each of ``scales`` (a list of scale
+    indices, or a count n for 0..n−1): ``[(C, H_s, W_s)]``, each from scale s's own rays and mask.
+    IndexError when the table lacks a scale."""
+    wanted = range(scales) if isinstance(scales, int) else scales
+    return [maps_from_rays(lut.rays(s), lut.valid(s)) for s in wanted]
+
+
+def batch_maps(per_camera: Sequence[Sequence[torch.Tensor]], index) -> list[torch.Tensor]:
+    """Per-sample maps of a batch: ``per_camera[k][s]`` ``(C, H_s, W_s)`` is camera k's map at scale
+    s, ``index`` ``(B,)`` each sample's camera -> ``[(B, C, H_s, W_s)]`` per scale."""
+    idx = torch.as_tensor(index, dtype=torch.long).cpu()
+    out = []
+    for s in range(len(per_camera[0])):
+        stack = torch.stack([m[s] for m in per_camera])
+        out.append(stack.index_select(0, idx.to(stack.device)))
+    return out
+
+
+def tile(maps: torch.Tensor, batch: int) -> torch.Tensor:
+    """Maps ``(b, C, h, w)`` for a network batch of ``batch`` samples: expanded when b = 1, repeated
+    ``batch / b`` times along the batch (the objective stacks frames frame-major, ``(k·B, ...)``,
+    and the pose pairs pair-major) when b divides it. ValueError otherwise."""
+    b = maps.shape[0]
+    if b == batch:
+        return maps
+    if b == 1:
+        return maps.expand(batch, -1, -1, -1)
+    if batch % b:
+        raise ValueError(f"camera maps for {b} samples cannot serve a batch of {batch}")
+    return maps.repeat(batch // b, 1, 1, 1)
