@@ -898,8 +898,15 @@ def _table2(res: dict, table: str, title: str) -> list[str]:
                          f"{d.agree} of {d.seeds} | {verdict} |")
         if in_chain or label == "full":
             prev = (label, row)
-    return L + ["", "Reading (a row reproduces the paper only when its interval against the row it is compared "
-                "with lies above zero):", "", *reading, ""]
+    notes = []
+    if table == "table2" and any(base_row(r) == "−BS equal CPU" for r in res.get(table, {})):
+        steps = res.get("pass", {}).get("steps")
+        notes = ["", "**−BS equal CPU** removes the backward sequence and trains "
+                 + (f"{round(steps * P.EQUAL_CPU)} steps" if steps else "more steps")
+                 + f" ({P.EQUAL_CPU}× the pass's: a full-model step costs that much more CPU than a −BS step), so it "
+                 "is compared with full at equal CPU, not at equal steps."]
+    return L + notes + ["", "Reading (a row reproduces the paper only when its interval against the row it is "
+                        "compared with lies above zero):", "", *reading, ""]
 
 
 def _spread(v: list[float]) -> str:
@@ -1011,7 +1018,10 @@ def _many(res: dict) -> list[str]:
          f"`{P.ONE_CALIBRATION_SPLIT}`), the same steps. Every run is scored on the whole test split (the fourth "
          "drive of each calibration), LiDAR through each frame's own calibration, Garg crop, Monodepth2's "
          "rounding; the best constant is the one depth that minimises abs rel on that calibration's test frames. "
-         "The comparisons are on the one calibration's own test frames.", "",
+         "**six equal frames**: the six calibrations with as many distinct training frames as the one calibration "
+         f"has, spread over them (split `{P.SIX_EQUAL_SPLIT}`). **six wide**: six calibrations whose later dates' "
+         "focal lengths differ by up to ±15 % (the others: ±3 %); its first date, the one calibration's, is rendered "
+         "the same. The comparisons are on the one calibration's own test frames.", "",
          "| run | calibration | test images | abs rel (mean; each seed) | seed spread | best constant |",
          "| --- | --- | --- | --- | --- | --- |"]
     own_cal = _own_cal(mc)

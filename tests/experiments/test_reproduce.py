@@ -203,6 +203,7 @@ def test_render_reads_every_row_from_the_statistics(rep):
     assert "| −BS −SR | 0.280 | 0.300 / 0.260 | −BS | +0.000 [-0.020, +0.020] | 0 of 2 | not distinguishable |" in md
     assert "| −BS −SR −CSDCL | not run |" in md
     assert "| −BS equal CPU | 0.180 | 0.180 / 0.180 | full | -0.050 [-0.050, -0.050] | 2 of 2 | contradicts |" in md
+    assert "**−BS equal CPU** removes the backward sequence and trains 637 steps (1.274× the pass's" in md
     assert "- −BS −SR against −BS, abs rel difference: +0.000 (95 % interval -0.020 to +0.020, p = 1.000; 0 of 2 " \
            "seeds agree in sign; 12 test frames in 3 sequences) — the interval contains zero: not distinguishable" in md
     # the fisheye as measured: worse than its constant on every frame
