@@ -153,3 +153,19 @@ def test_rectified_frames_without_camera_timestamps_are_timed_by_oxts(kitti):
     # raw frames are matched by the camera's timestamps: without them, one line naming the file
     with pytest.raises(UserError, match=r"image_02/timestamps\.txt: timestamps not found or empty"):
         open_dataset(kitti, "one", "train", size=(64, 24), raw=True, min_speed=0.0)
+
+
+def test_improved_ground_truth_where_data_depth_annotated_unpacks(tmp_path):
+    folder = f"{DRIVE}_sync"
+    assert KL.improved_groundtruth(tmp_path, folder, "02", 5) is None
+    unpacked = KL.groundtruth_path(tmp_path / "val" / f"{DATE}_drive_0001_sync", "02", 5)
+    unpacked.parent.mkdir(parents=True)
+    unpacked.write_bytes(b"png")
+    # data_depth_annotated.zip as unpacked: <root>/val/<drive>_sync/proj_depth/groundtruth/image_02/
+    assert unpacked == tmp_path / f"val/{DATE}_drive_0001_sync/proj_depth/groundtruth/image_02/0000000005.png"
+    assert KL.improved_groundtruth(tmp_path, folder, "02", 5) == unpacked
+    assert KL.improved_groundtruth(tmp_path, folder, "03", 5) is None
+    moved = KL.groundtruth_path(tmp_path / folder, "02", 5)  # Monodepth2's: moved into the raw drive
+    moved.parent.mkdir(parents=True)
+    moved.write_bytes(b"png")
+    assert KL.improved_groundtruth(tmp_path, folder, "02", 5) == moved

@@ -131,6 +131,19 @@ def test_eigen_benchmark_equals_monodepth2_improved_ground_truth(kitti, tmp_path
     assert velo["ground_truth"]["source"] == "velodyne" and velo["mask"] == "garg"
 
 
+def test_eigen_benchmark_line_without_its_png_is_one_line(kitti, tmp_path):
+    root, lines, _ = kitti
+    bench, _ = _write_improved(root, lines)
+    png = root / lines[1].split()[0] / "proj_depth" / "groundtruth" / "image_02" / f"{lines[1].split()[1]}.png"
+    png.unlink()
+    try:
+        r = _eval("--data", root, "--split", "eigen_benchmark", "--predictions", root / "disp.npy", "--no-cache")
+        _one_error_line(r, "eigen_benchmark/test_files.txt: 1 split line(s) have no improved ground truth",
+                        repr(lines[1]), "not in the dataset")
+    finally:
+        _write_improved(root, lines)
+
+
 def test_garg_crop_is_not_keyed_on_the_split_folder_name(kitti, tmp_path):
     root, lines, disp = kitti
     (tmp_path / "mine").mkdir()
