@@ -124,6 +124,11 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
     seed = o["seed"]
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
         raise UserError(f"--seed must be an integer in 0..{2**32 - 1}, got {seed!r}")
+    for k in ("speed_noise", "speed_bias", "stamp_noise", "focal_spread"):  # a urdn.toml value may be any type
+        o[k] = in_range(o[k], "--" + k.replace("_", "-"))  # finite here; synthesize checks each one's range
+    for k in ("sequences", "frames", "dates", "cars", "test_sequences"):
+        if o[k] is not None and (isinstance(o[k], bool) or not isinstance(o[k], int)):
+            raise UserError(f"--{k.replace('_', '-')} must be an integer, got {o[k]!r}")
     opts = SynthOptions(out=out, camera=str(o["camera"]), layout=o["layout"], size=wh, sequences=int(o["sequences"]),
                         frames=int(o["frames"]), seed=int(o["seed"]),
                         fps=None if o["fps"] is None else float(o["fps"]), dynamic=bool(o["dynamic"]),
