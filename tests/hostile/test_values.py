@@ -322,3 +322,14 @@ def test_resume_with_fewer_steps_than_trained_is_one_line(tmp_path, tmp_path_fac
     line = one_error_line(r, "last.pt", "--resume", "trained 2 steps", "optim.max_steps of at least 2")
     assert "Tried to step" not in line and re.search(r"optim.max_steps = 1\b", line)
     u.assert_unchanged()
+
+
+@pytest.mark.parametrize("key, value, flag", [("speed_noise", '"x"', "--speed-noise"), ("frames", '"x"', "--frames"),
+                                              ("fps", "nan", "--fps"), ("lidar_step", "inf", "--lidar-step")])
+def test_synth_values_from_the_workspace_are_checked_as_flags_are(tmp_path, monkeypatch, key, value, flag):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "urdn.toml").write_text(f"[synth]\n{key} = {value}\n")
+    with Untouched(tmp_path) as u:
+        r = invoke("synth", str(tmp_path / "out"), "--size", "64x32")
+    one_error_line(r, flag, "must be")
+    u.assert_unchanged()
