@@ -234,7 +234,22 @@ def test_unreadable_calibration(tmp_path):
     _one_error_line(r, "calib_cam_to_cam.txt")
 
 
+def test_raw_garg_crop_without_a_rectified_camera_is_one_line(tmp_path):
+    _layout(tmp_path, n=2)
+    c2c = tmp_path / K.DATE / "calib_cam_to_cam.txt"
+    c2c.write_text("".join(ln + "\n" for ln in c2c.read_text().splitlines() if not ln.startswith("P_rect_02")))
+    args = ("--data", tmp_path, "--predictions", tmp_path / "disp.npy", "--kind", "disparity", "--camera", "raw",
+            "--no-cache")
+    r = _eval(*args)
+    _one_error_line(r, "calib_cam_to_cam.txt: no rectified camera (P_rect_XX, R_rect_00, S_rect_XX) to define "
+                       "Garg's crop of a raw camera in")
+    r = _eval(*args, "--gt", "improved")
+    _one_error_line(r, "calib_cam_to_cam.txt: no rectified camera", "the improved ground truth")
+    assert _eval(*args, "--mask", "range").exit_code == 0  # the LiDAR itself needs no rectified camera
+
+
 @pytest.mark.parametrize("args,need", [
+    (["--mask", "crop"], "--mask must be one of garg, positive, range"),
     ([], "exactly one of"),
     (["--checkpoint", "x.pt"], "exactly one of"),
     (["--camera", "fisheye"], "--camera"),
