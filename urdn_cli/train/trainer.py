@@ -382,7 +382,9 @@ class Trainer:
         if ck is not None and ck.step > loop.total:  # the one-cycle schedule cannot be wound back past its end
             raise UserError(f"--resume: the run has trained {ck.step} steps, more than the {loop.total} this run "
                             f"has ({self.cfg.optim.epochs} epoch(s) of {loop.steps_per_epoch}, optim.max_steps = "
-                            f"{self.cfg.optim.max_steps}); resume with optim.max_steps of at least {ck.step}",
+                            f"{self.cfg.optim.max_steps}); resume with optim.max_steps of at least {ck.step}"
+                            + (" (or 0) and more optim.epochs"
+                               if self.cfg.optim.epochs * loop.steps_per_epoch < ck.step else ""),
                             self.ckpt_dir / "last.pt")
         if ck is None:  # a new run's folder and config.toml wait for its first batch (_open_run_folder)
             self._folder_ready = False
