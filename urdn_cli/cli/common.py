@@ -39,6 +39,12 @@ def handle_errors(fn: F) -> F:
         except OSError as e:  # a folder that cannot be created, a disk that is full: name the path
             where = f"{e.filename}: " if e.filename else ""
             raise fail(f"{where}{e.strerror or e}", 2) from None
+        except ValueError as e:  # the last net for Python's int-string limit (the readers name their file)
+            from ..numeric import int_limit
+
+            if int_limit(e) is None:
+                raise
+            raise fail(f"the input {int_limit(e)}", 2) from None
 
     return wrapper  # type: ignore[return-value]
 
