@@ -226,3 +226,30 @@ def test_bad_arguments(S):
         S.paired_difference([p], level=1.0)
     with pytest.raises(ValueError, match="different sequence blocks"):
         S.paired_difference([p, S.Pair(np.zeros(3), np.ones(3), np.array([0, 0, 1]), 1)])
+
+
+def _coverage(S, sa: float, sb: float, sims: int = 100, n: int = 8, m: int = 8) -> np.ndarray:
+    """Share of simulated datasets whose interval holds the true difference 0, for (hierarchical, frames
+    i.i.d., seeds averaged into one replicate): n seeds with an offset each (σ sa), n test sequences with an
+    offset each shared by the seeds (σ sb: the same test frames), m frames a sequence with unit noise."""
+    g = np.random.default_rng(9)
+    blocks = np.repeat(np.arange(n), m)
+    hit = np.zeros(3)
+    for i in range(sims):
+        d = g.normal(0, sa, (n, 1)) + np.repeat(g.normal(0, sb, n), m) + g.normal(0, 1, (n, n * m))
+        pairs = [S.Pair(np.zeros(n * m), d[s], blocks, s) for s in range(n)]
+        got = (S.paired_difference(pairs, n_boot=300, rng=i),
+               S.paired_difference(pairs, n_boot=300, rng=i, resample="frames"),
+               S.paired_difference([S.Pair(np.zeros(n * m), d.mean(axis=0), blocks, 0)], n_boot=300, rng=i))
+        hit += [x.lo <= 0 <= x.hi for x in got]
+    return hit / sims
+
+
+@pytest.mark.slow  # 600 intervals (~1.5 s)
+def test_both_stages_are_needed_for_coverage(S):
+    # sequences dominate: ignoring them (frames i.i.d.; expected coverage P(|Z| < 1.96·0.42) ≈ 0.6) loses it;
+    # seeds dominate: ignoring them (≈ 0.3) loses it. The hierarchical interval covers in both, short of 95 %
+    # with 8 sequences and 8 seeds (the percentile bootstrap of few units is narrow: the report says so)
+    blocks_first, seeds_first = _coverage(S, sa=0.2, sb=1.5), _coverage(S, sa=1.5, sb=0.2)
+    assert blocks_first[0] >= 0.8 and seeds_first[0] >= 0.8, (blocks_first, seeds_first)
+    assert blocks_first[1] <= 0.72 and seeds_first[2] <= 0.45, (blocks_first, seeds_first)
