@@ -13,10 +13,10 @@ from pathlib import Path
 from ..cameras import Camera
 from ..errors import UserError
 
-AUTO_SPLIT = ("eigen_zhou", "eigen")
+AUTO_SPLIT = ("eigen_zhou", "odom", "eigen")
 """``data.split = "auto"``: the first of these whose ``train_files.txt`` the dataset has (Monodepth2
-trains on ``eigen_zhou``; ``urdn synth``'s one-date KITTI and WoodScape trees name theirs ``eigen``),
-else the last."""
+trains on ``eigen_zhou``, and on ``odom`` for KITTI odometry; ``urdn synth``'s one-date KITTI and
+WoodScape trees name theirs ``eigen``), else the last."""
 
 
 def training_split(cfg) -> str:
