@@ -45,12 +45,13 @@ def header(data: bytes) -> tuple[str, int, int] | None:
     return None
 
 
-def _jpeg(data: bytes) -> tuple[str, int, int] | None:
-    """Walk the marker segments to the first start-of-frame: its height and width."""
+def _segments(data: bytes):
+    """(marker, offset) of a JPEG's top-level marker segments, up to and including its first scan (SOS):
+    lengths are followed, so a thumbnail inside an APP1 (EXIF) segment is skipped whole."""
     i, n = 2, len(data)
     while i + 4 <= n:
         if data[i] != 0xFF:
-            return None
+            return
         marker = data[i + 1]
         if marker == 0xFF:  # fill byte
             i += 1
@@ -58,13 +59,21 @@ def _jpeg(data: bytes) -> tuple[str, int, int] | None:
         if marker in (0x01, *range(0xD0, 0xD8)):  # standalone markers
             i += 2
             continue
+        yield marker, i
         (length,) = struct.unpack(">H", data[i + 2:i + 4])
+        if marker == 0xDA or length < 2:
+            return
+        i += 2 + length
+
+
+def _jpeg(data: bytes) -> tuple[str, int, int] | None:
+    """The height and width of the first start-of-frame segment (before any scan)."""
+    for marker, i in _segments(data):
         if marker in _SOF:
             h, w = struct.unpack(">HH", data[i + 5:i + 9])
             return "jpeg", w, h
-        if marker == 0xDA or length < 2:  # a scan before any frame header
+        if marker == 0xDA:
             return None
-        i += 2 + length
     return None
 
 
@@ -90,10 +99,11 @@ def _tiff(data: bytes) -> tuple[str, int, int] | None:
 
 
 def complete(fmt: str, data: bytes) -> bool:
-    """False for a file cut short: a JPEG with no end-of-image marker after its first scan (``0xFFD9``
-    cannot occur inside entropy-coded data, where a 0xFF byte is stuffed), a PNG without ``IEND``."""
+    """False for a file cut short: a JPEG with no end-of-image marker after its first top-level scan
+    (``0xFFD9`` cannot occur inside entropy-coded data, where a 0xFF byte is stuffed; an EXIF thumbnail's
+    own markers are skipped with its segment), a PNG without ``IEND``."""
     if fmt == "jpeg":
-        sos = data.find(b"\xff\xda")
+        sos = next((i for marker, i in _segments(data) if marker == 0xDA), -1)  # the image's, not a thumbnail's
         return sos >= 0 and data.find(b"\xff\xd9", sos + 2) >= 0
     if fmt == "png":
         return data.rfind(b"IEND") > 33

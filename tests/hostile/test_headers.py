@@ -47,6 +47,19 @@ def test_every_cut_of_a_jpeg_after_its_header_is_incomplete(progressive):
     assert cuts and not any(images.complete("jpeg", data[:k]) for k in cuts)
 
 
+def test_a_cut_jpeg_with_an_exif_thumbnail_is_incomplete():
+    """The thumbnail inside APP1 has its own scan and end marker: only the image's own count."""
+    import struct
+
+    rng = np.random.default_rng(2)
+    thumb = cv2.imencode(".jpg", rng.integers(0, 255, (16, 16, 3), dtype=np.uint8))[1].tobytes()
+    main = cv2.imencode(".jpg", rng.integers(0, 255, (64, 96, 3), dtype=np.uint8))[1].tobytes()
+    payload = b"Exif\x00\x00" + thumb
+    data = main[:2] + b"\xff\xe1" + struct.pack(">H", len(payload) + 2) + payload + main[2:]
+    assert images.header(data) == ("jpeg", 96, 64) and images.complete("jpeg", data)
+    assert not images.complete("jpeg", data[: len(data) * 2 // 3])
+
+
 def test_a_cut_png_is_incomplete():
     data = _encoded(".png", 64, 48)
     assert not images.complete("png", data[: len(data) - 20]) and images.complete("png", data)
