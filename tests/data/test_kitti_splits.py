@@ -4,6 +4,7 @@ ends) and KITTI's ``timestamps.txt`` with lost frames (blank lines keep their in
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -169,3 +170,18 @@ def test_improved_ground_truth_where_data_depth_annotated_unpacks(tmp_path):
     moved.parent.mkdir(parents=True)
     moved.write_bytes(b"png")
     assert KL.improved_groundtruth(tmp_path, folder, "02", 5) == moved
+
+
+REFERENCE = Path(__file__).resolve().parents[3] / "shared" / "reference" / "splits"
+
+
+@pytest.mark.skipif(not REFERENCE.is_dir(), reason="../shared/reference is absent")
+def test_monodepth2_split_files_as_they_ship():
+    eigen = read_split(REFERENCE / "eigen" / "test_files.txt")
+    bench = read_split(REFERENCE / "eigen_benchmark" / "test_files.txt")
+    zhou = [ln for kind in ("train", "val") for ln in read_split(REFERENCE / "eigen_zhou" / f"{kind}_files.txt")]
+    assert (len(eigen), len(bench), len(zhou)) == (697, 652, 39810 + 4424)
+    # eigen_benchmark's unpadded frame numbers name the same sync frames as eigen's padded ones
+    assert bench[0] == eigen[0] == SplitLine("2011_09_26/2011_09_26_drive_0002_sync", 69, "l")
+    assert set(bench) <= set(eigen) and {ln.side for ln in zhou} == {"l", "r"}
+    assert {K.camera_id(ln.side) for ln in zhou} == {"02", "03"}
