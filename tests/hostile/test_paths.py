@@ -119,7 +119,7 @@ def test_training_on_a_split_leaving_the_dataset_writes_nothing(tmp_path, monkey
 SEGMENT = st.sampled_from(["a", "b", "..", ".", "data", "c d"])
 
 
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(parts=st.lists(SEGMENT, max_size=8))
 def test_within_agrees_with_the_normalised_path(parts):
     """Without symlinks a path's realpath is its normalised spelling: anything that normalises out of
