@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 
 import cv2
 import numpy as np
@@ -212,3 +213,21 @@ def test_predict_poses_never_writes_over_the_ground_truth(odom, pose_ckpt, tmp_p
             "--report", gt)
     assert r.exit_code == 2 and "ground-truth poses" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert gt.read_bytes() == before
+
+
+def test_a_plain_folder_of_frames_gives_the_cameras_own_poses(odom, pose_ckpt, tmp_path):
+    """The same frames copied to a folder without calib.txt: poses of camera 2 itself, timestamps the frame
+    indices; carried to camera 0 they are the sequence's trajectory."""
+    frames = tmp_path / "frames"
+    shutil.copytree(odom / "sequences" / "02" / "image_2", frames)
+    r = run("predict", "--poses", frames, "--checkpoint", pose_ckpt, "--out", tmp_path / "a", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["frame"] == "the images' camera"
+    own, stamps = O.read_trajectory(tmp_path / "a" / "frames.tum.txt")
+    np.testing.assert_array_equal(stamps, np.arange(FRAMES))
+    r = run("predict", "--poses", odom / "sequences" / "02", "--checkpoint", pose_ckpt, "--out", tmp_path / "b")
+    assert r.exit_code == 0, r.stderr
+    cam0, _ = O.read_trajectory(tmp_path / "b" / "02.txt")
+    T02 = np.linalg.inv(KO.T_cam_from_cam0(KO.read_calib(odom / "sequences" / "02" / "calib.txt")["P2"]))
+    carried = O.accumulate(O.change_frame(O.relative_motions(own), T02))
+    np.testing.assert_allclose(carried, cam0, atol=1e-5)
