@@ -126,6 +126,10 @@ def test_eigen_benchmark_equals_monodepth2_improved_ground_truth(kitti, tmp_path
     ref_garg = md2.evaluate(md2.export_gt_depths_benchmark(bench, str(root)), disp, "eigen", median_scaling=median)
     np.testing.assert_allclose([garg["metrics"][k] for k in METRICS], ref_garg, rtol=1e-6, atol=1e-6)
     assert garg["crop"] == "garg" and abs(garg["metrics"]["rmse"] - rep["metrics"]["rmse"]) > 1e-3
+    # predictions named by the eigen split's padded lines are the benchmark's unpadded ones, in that order
+    np.savez(tmp_path / "named.npz", disparity=disp, files=np.array(lines))
+    named = json.loads(_eval(*args[:5], tmp_path / "named.npz", *args[6:]).stdout)
+    assert named["metrics"] == rep["metrics"]
     # LiDAR on that split only when asked for, and then with the eigen protocol
     velo = json.loads(_eval(*args, "--gt", "velodyne").stdout)
     assert velo["ground_truth"]["source"] == "velodyne" and velo["mask"] == "garg"

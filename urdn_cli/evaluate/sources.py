@@ -304,6 +304,17 @@ class Predictions:
     path: Path
 
 
+def same_line(a: str, b: str) -> bool:
+    """Two split-line texts name the same frame: equal as parsed (Monodepth2's ``… 69 l`` is urdn's
+    ``… 0000000069 l``), or, where one does not parse, equal up to whitespace."""
+    from ..data.splits import parse_line
+
+    try:
+        return parse_line(a) == parse_line(b)
+    except ValueError:
+        return " ".join(a.split()) == " ".join(b.split())
+
+
 def load_predictions(path: Path, n_expected: int, kind: str | None, split_texts: list[str]) -> Predictions:
     """Read ``.npy`` (N, H, W) or ``.npz`` (``depth``/``disparity``, optional ``files``); validate.
 
@@ -352,6 +363,6 @@ def load_predictions(path: Path, n_expected: int, kind: str | None, split_texts:
         if len(files) != n_expected:
             raise UserError(f"'files' names {len(files)} frames but the split has {n_expected}", path)
         for i, (a, b) in enumerate(zip(files, split_texts, strict=True)):
-            if " ".join(a.split()) != " ".join(b.split()):
+            if not same_line(a, b):
                 raise UserError(f"'files'[{i}] is {a!r} but split line {i + 1} is {b!r} (not in split order)", path)
     return Predictions(arr, kind, path)
