@@ -148,8 +148,15 @@ def _bake_locked(path: Path, cam, opts: dict, force: bool):
         try:
             table.save(path)
         except OSError as e:
-            raise UserError(f"cannot write table: {e.strerror or e}", path) from None
+            raise UserError(_write_problem(e, "table"), path) from None
     return table, time.perf_counter() - t0
+
+
+def _write_problem(e: OSError, what: str) -> str:
+    """``cannot write <what>: <cause>`` of a failed write (``fsutil.write_failure``'s cause, said once)."""
+    text = str(e.strerror or e)
+    return text.replace("cannot write", f"cannot write {what}", 1) if text.startswith("cannot write") else \
+        f"cannot write {what}: {text}"
 
 
 @handle_errors
@@ -185,7 +192,7 @@ def _info(path: Path, json_out: bool, plot: Path | None = None) -> None:
         try:
             attrs["plot"] = str(plot_incidence(table, plot))
         except OSError as e:
-            raise UserError(f"cannot write plot: {e.strerror or e}", plot) from None
+            raise UserError(_write_problem(e, "plot"), plot) from None
     if json_out:
         print_json({**attrs, "scales": [i.to_dict() for i in infos]})
         return
