@@ -29,6 +29,16 @@ def _predict(
     crop: str | None = typer.Option(None, "--crop", help="WoodScape images (<id>_<cam>.png): the car-body crops "
                                     "to cut them to before resizing (data.crop syntax; none: whole images). "
                                     "(default: the checkpoint's data.crop)"),
+    input_size: bool = typer.Option(False, "--input-size", help="Depth at each input's own size (bilinear on "
+                                    "pixel centres: the training camera is the input's lens scaled)."),
+    side_by: bool = typer.Option(False, "--side-by-side", help="Also <stem>_side.png: the input beside its colour "
+                              "map."),
+    video: Path | None = typer.Option(None, "--video", help="Also a side-by-side video of the inputs in order "
+                                      "(mp4v), e.g. OUT.mp4."),
+    fps: float = typer.Option(10.0, "--fps", help="--video: frames per second."),
+    ply: bool = typer.Option(False, "--ply", help="Also <stem>.ply: a point cloud in the camera frame, metres, "
+                             "coloured by the image, from the rays of --calib (else the checkpoint's camera) at "
+                             "the input's size."),
 ) -> None:
     """Predict metric depth (distance for fisheye models) on raw frames at the checkpoint's training size."""
     from .. import workspace
@@ -55,12 +65,20 @@ def _predict(
 
         if not torch.cuda.is_available():
             raise UserError(f"--device {device}: CUDA is not available on this machine")
+    extras = input_size or side_by or ply or video is not None  # evaluate/outputs.py writes these
+    if extras:
+        from ..evaluate import outputs as O
+
+        fps = in_range(fps, "--fps", 0, 1000, unit=" frames/s")
+        refuse_overwrite([*(("--out", q) for p in images for q in O.output_files(p, out, side_by, ply)),
+                          *((("--video", video),) if video is not None else ())],
+                         [*(("IMAGE", p) for p in images), ("--checkpoint", checkpoint), ("--calib", calib)])
     pred = load_predictor(checkpoint, device=device)
     spec = crop if crop is not None else P.checkpoint_crop(pred)
     boxes = P.prediction_crops(images, spec)
     cut = sum(b is not None for b in boxes)
     warnings = []
-    diff = None
+    diff = given = None
     if calib is not None:
         from ..calib import read_camera
 
@@ -74,13 +92,23 @@ def _predict(
     if cut:
         typer.echo(f"note: {cut} WoodScape image(s) cut to the car-body crop of their car and camera (data.crop = "
                    f"{spec!r}{'' if crop is not None else ', as the checkpoint trained'}) before resizing", err=True)
-    with progress_bar(console=console(stderr=True), transient=True, disable=len(images) < 2) as bar:
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+
+    from .synth import rate_column
+
+    columns = (TextColumn("predict"), BarColumn(), MofNCompleteColumn(), rate_column(), TimeRemainingColumn())
+    with progress_bar(*columns, console=console(stderr=True), transient=True, disable=len(images) < 2) as bar:
         task = bar.add_task("predicting", total=len(images))
-        written = P.predict_images(pred, images, out, batch, advance=lambda n: bar.advance(task, n), boxes=boxes)
+        if extras:
+            written = O.predict_outputs(pred, images, out, batch, input_size, side_by, ply, video, fps, given,
+                                        advance=lambda n: bar.advance(task, n), boxes=boxes)
+        else:
+            written = P.predict_images(pred, images, out, batch, advance=lambda n: bar.advance(task, n), boxes=boxes)
     if as_json:
         print_json({"checkpoint": str(checkpoint), "size": list(pred.size), "output": pred.output,
                     "calibration_difference": diff, "warnings": warnings, "files": written,
-                    "car_body_crop": {"spec": spec, "images": cut}})
+                    "car_body_crop": {"spec": spec, "images": cut},
+                    "video": None if video is None else str(video)})
         return
     from rich.table import Table
 
