@@ -5,8 +5,10 @@ so a FIFO never blocks and ``/dev/zero`` is never read; ``read_bytes`` opens wit
 checks the open file again (``fstat``: no race with a swap of the name) and reads at most
 ``max_bytes``. Zip containers (torch checkpoints, ``.npz``) and ``.npy`` files are bounded by what
 they declare before numpy or torch inflates them: ``check_zip`` sums the uncompressed sizes of the
-central directory, ``check_npy`` compares an array header's shape with the bytes that follow it.
-Every refusal is a ``UserError`` naming the file and the cause (one line, exit 2).
+central directory, ``check_npy`` compares an array header's shape with the bytes that follow it, and
+both check the declared bytes against the memory available (``limits.check_memory``). ``read_text``,
+``read_head`` and ``load_array`` are the readers built on them. Every refusal is a ``UserError``
+naming the file and the cause (one line, exit 2). The bounds below are the stated limits.
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ MAX_TEXT_BYTES = 16 * MiB
 MAX_SCAN_BYTES = 64 * MiB
 #: an image file (its decoded size is bounded by ``images.MAX_PIXELS`` from the header)
 MAX_IMAGE_BYTES = 1 * GiB
-#: what a checkpoint's members declare uncompressed, together (a ResNet-50 run's ``last.pt`` is ~0.4 GiB)
+#: what a checkpoint's members declare uncompressed, together (a ResNet-18 ``model.pt`` is 70 MB; a ``last.pt``
+#: with a pose network and the optimiser's state a few times that)
 MAX_CHECKPOINT_BYTES = 2 * GiB
 #: what one ``.npy`` / ``.npz`` file (predictions, dense ground truth, caches) declares uncompressed
 MAX_ARRAY_BYTES = 8 * GiB
