@@ -144,7 +144,7 @@ def test_checkpoint_predicted_and_scored_as_monodepth2_scores_it(odom, pose_ckpt
     assert json.loads(r.stdout)["ate"]["mean"] == pytest.approx(ref.mean(), abs=1e-4)  # the file's 9 digits
 
 
-@pytest.mark.parametrize("case", ["model_pt", "count", "no_sequence", "not_digits", "both"])
+@pytest.mark.parametrize("case", ["model_pt", "count", "no_sequence", "not_digits", "both", "device"])
 def test_pose_refusals_are_one_line(odom, pose_ckpt, tmp_path, case):
     light = tmp_path / "model.pt"
     make_checkpoint(light, KO.camera(odom, 2, "2"), size=(64, 32))
@@ -154,7 +154,8 @@ def test_pose_refusals_are_one_line(odom, pose_ckpt, tmp_path, case):
             "count": ["--sequence", "02", "--predictions", short],
             "no_sequence": ["--predictions", short],
             "not_digits": ["--sequence", "nine", "--predictions", short],
-            "both": ["--sequence", "02", "--predictions", short, "--checkpoint", pose_ckpt]}[case]
+            "both": ["--sequence", "02", "--predictions", short, "--checkpoint", pose_ckpt],
+            "device": ["--sequence", "02", "--checkpoint", pose_ckpt, "--device", "banana"]}[case]
     before = sorted(p.name for p in tmp_path.iterdir())
     r = run("eval", "--task", "pose", "--data", odom, *args)
     assert r.exit_code == 2 and r.stderr.startswith("error: ") and len(r.stderr.strip().splitlines()) == 1
