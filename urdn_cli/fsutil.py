@@ -132,7 +132,8 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
             tmp.unlink()
         if isinstance(e, OSError):
             raise write_failure(e, path, tmp, written) from None
-        if isinstance(e, RuntimeError) and limit_reached(path, written) is not None:
+        if (isinstance(e, RuntimeError) and (written > 0 or "writ" in str(e).lower())
+                and limit_reached(path, written) is not None):
             raise write_failure(e, path, tmp, written) from None
         raise
 
