@@ -305,7 +305,7 @@ def test_render_many_calibrations_scores_each_run_on_its_own_frames(rep):
 @pytest.mark.slow
 def test_a_tiny_pass_end_to_end_reuses_and_verifies_its_runs(rep, tmp_path):
     out, docs = tmp_path / "out", tmp_path / "docs"
-    args = ["--steps", "2", "--sequences", "3", "--test-sequences", "1", "--frames", "5", "--seeds", "0",
+    args = ["--steps", "2", "--sequences", "3", "--test-sequences", "1", "--frames", "7", "--seeds", "0",
             "--rows", "raw", "--jobs", "1", "--world", "static", "--out", str(out), "--docs", str(docs)]
     assert rep.main(args) == 0
     res = json.loads((docs / "results.json").read_text())
