@@ -119,6 +119,15 @@ def test_predict_writes_input_size_side_by_side_video_and_ply(tmp_path):
     while cap.read()[0]:
         n += 1
     assert n == 3 and cap.get(cv2.CAP_PROP_FRAME_WIDTH) == 576
+    # a video input: its frames, in order
+    vw = cv2.VideoWriter(str(tmp_path / "in.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 5.0, (288, 96))
+    for i in range(4):
+        vw.write(cv2.imread(str(imgs / f"{i % 3:03d}.png")))
+    vw.release()
+    r = invoke("predict", tmp_path / "in.mp4", "--checkpoint", ckpt, "--out", tmp_path / "vout", "--input-size",
+               "--json")
+    assert r.exit_code == 0, r.stderr
+    assert [np.load(f["npy"]).shape for f in json.loads(r.stdout)["files"]] == [(96, 288)] * 4
     # an output that is an input is refused before anything is written
     r = invoke("predict", imgs, "--checkpoint", ckpt, "--out", tmp_path / "out2", "--video", imgs / "000.png")
     assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "out2").exists()

@@ -11,7 +11,7 @@ from .common import console, handle_errors, print_json, progress_bar
 
 @handle_errors
 def _predict(
-    inputs: list[Path] = typer.Argument(..., help="Images, or folders of images.", show_default=False),
+    inputs: list[Path] = typer.Argument(..., help="Images, folders of images, or videos.", show_default=False),
     checkpoint: Path = typer.Option(..., "--checkpoint", help="A urdn training checkpoint (.pt)."),
     out: Path = typer.Option(Path("predictions"), "--out", help="Output folder."),
     calib: Path | None = typer.Option(None, "--calib", help="The images' calibration (default: calib in "
@@ -52,7 +52,9 @@ def _predict(
     from ..numeric import in_range
 
     max_px = in_range(max_px, "--warn-px", 0, MAX_SIDE, lo_open=False, unit=" px")
-    images = P.collect_images(inputs)
+    from ..evaluate.outputs import expand_videos
+
+    images = P.collect_images(expand_videos(inputs))  # a video: its frames, decoded once into the cache
     r = workspace.resolve({"calib": calib, "camera": camera_id}, "predict", shared=("calib", "camera"),
                           paired={"camera": "calib"})
     calib, camera_id = r["calib"], r["camera"]

@@ -134,6 +134,20 @@ class _Video:
             self.writer = None
 
 
+def expand_videos(inputs: list[Path]) -> list[Path]:
+    """``inputs`` with each video file (``layouts.frames.VIDEO_SUFFIXES``) replaced by its frames, decoded
+    once into the cache (``layouts.frames.decoded_frames``), in order; other paths as given."""
+    from ..data.layouts.frames import VIDEO_SUFFIXES, decoded_frames
+
+    out: list[Path] = []
+    for p in map(Path, inputs):
+        if p.is_file() and p.suffix.lower() in VIDEO_SUFFIXES:
+            out.extend(decoded_frames(p))
+        else:
+            out.append(p)
+    return out
+
+
 def predict_outputs(predictor, images: list[Path], out: Path, batch: int = 4, input_size: bool = False,
                     side: bool = False, ply: bool = False, video: Path | None = None, fps: float = 10.0,
                     camera=None, advance: Callable[[int], None] | None = None,
