@@ -33,7 +33,8 @@ def probe(tmp_path_factory):
     d = root / "in"
     d.mkdir()
     names = ("calib.yaml", "scan.bin", "model.pt", "frame.png", "depth.npy", "pred.npy", "eigen.txt",
-             "timestamps.txt", "oxts.txt", "vehicle.json", "config.toml", "points.csv", "weights.pth", "gt.png")
+             "timestamps.txt", "oxts.txt", "vehicle.json", "config.toml", "points.csv", "weights.pth", "gt.png",
+             "times.txt", "speed.csv", "video.mp4")
     for n in names:
         os.mkfifo(d / n)
     (d / "folder.yaml").mkdir()
@@ -52,6 +53,9 @@ def probe(tmp_path_factory):
         "config": ("urdn_cli.train.config:load_file", [f["config.toml"]]),
         "points": ("urdn_cli.calib.fit:read_points", [f["points.csv"]]),
         "pretrained": ("urdn_cli.nets.encoder:read_state_dict", [f["weights.pth"]]),
+        "times": ("urdn_cli.data.layouts.frames:read_times", [f["times.txt"], 3]),
+        "speed": ("urdn_cli.data.layouts.frames:read_speed_csv", [f["speed.csv"]]),
+        "video": ("urdn_cli.data.layouts.frames:decoded_frames", [f["video.mp4"], str(d / "cache")]),
         "velodyne-zero": ("urdn_cli.data.kitti:read_velodyne", [ZERO]),
         "checkpoint-zero": ("urdn_cli.nets.checkpoint:load_checkpoint", [ZERO]),
     }
@@ -76,6 +80,8 @@ WHAT = {"velodyne": ("scan.bin", FIFO, "not a velodyne scan"), "image": ("frame.
         "timestamps": ("timestamps.txt", FIFO, "timestamps file"), "oxts": ("oxts.txt", FIFO, "OXTS record"),
         "vehicle": ("vehicle.json", FIFO, "vehicle data file"), "config": ("config.toml", FIFO, "config file"),
         "points": ("points.csv", FIFO, "points file"), "pretrained": ("weights.pth", FIFO, "pretrained weights"),
+        "times": ("times.txt", FIFO, "frame times file"), "speed": ("speed.csv", FIFO, "speed file"),
+        "video": ("video.mp4", FIFO, "not a video file"),
         "calib-fifo": ("calib.yaml", FIFO, "not a calibration file"),
         "predict-checkpoint-fifo": ("model.pt", FIFO, "not a checkpoint"),
         "predict-image-fifo": ("frame.png", FIFO, "not an image file")}
@@ -105,4 +111,4 @@ def test_folder_as_calibration_is_refused(probe):
 def test_nothing_changed_and_nothing_new(probe):
     assert set(probe.results) == set(probe.cases)
     probe.untouched.assert_unchanged()
-    assert not (probe.d / "out").exists()
+    assert not (probe.d / "out").exists() and not (probe.d / "cache").exists()

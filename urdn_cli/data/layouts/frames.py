@@ -43,6 +43,7 @@ import numpy as np
 
 from ...cameras import Camera
 from ...errors import UserError
+from ...inputs import read_text, regular_file
 from ..dataset import Sample
 from ..paths import FramePaths, _opt
 from ..splits import SplitLine
@@ -135,7 +136,7 @@ def decoded_frames(video: Path, cache: Path | None = None) -> list[Path]:
         from ...evaluate.cache import default_dir
 
         cache = default_dir(video.parent)
-    st = video.stat()
+    st = regular_file(video, "video file")  # a FIFO would block FFmpeg: refused, never opened
     key = hashlib.sha256(f"{video.resolve()}|{st.st_size}|{st.st_mtime_ns}".encode()).hexdigest()[:16]
     folder = Path(cache) / f"frames-{key}"
     done = folder / "count.txt"
@@ -180,6 +181,7 @@ def video_fps(video: Path) -> float | None:
     """The frame rate a video's container states, or None."""
     import cv2
 
+    regular_file(video, "video file")
     with _quiet_stderr():
         cap = cv2.VideoCapture(str(video))
     try:
@@ -218,7 +220,7 @@ def name_times(paths: list[Path]) -> np.ndarray | None:
 def read_times(path: Path, n: int) -> np.ndarray:
     """``times.txt``: one time (s) per frame, rising; UserError naming the line."""
     try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+        lines = [ln for ln in read_text(path, "frame times file").splitlines() if ln.strip()]
     except (OSError, UnicodeDecodeError) as e:
         raise UserError(f"cannot read frame times: {e.__class__.__name__}", path) from None
     t = np.empty(len(lines))
@@ -239,7 +241,7 @@ def read_times(path: Path, n: int) -> np.ndarray:
 def read_speed_csv(path: Path) -> np.ndarray:
     """``speed.csv`` -> (N, 2) float64 (time s, speed m/s), as written; UserError naming the line."""
     try:
-        text = path.read_text()
+        text = read_text(path, "speed file")
     except (OSError, UnicodeDecodeError) as e:
         raise UserError(f"cannot read speed file: {e.__class__.__name__}", path) from None
     rows, lines = [], []
