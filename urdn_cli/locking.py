@@ -18,7 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from .errors import UserError
-from .fsutil import temporary_stem
+from .fsutil import new_folder, temporary_stem
 
 
 def lock_path(target: str | os.PathLike) -> Path:
@@ -48,11 +48,18 @@ def exclusive(target: str | os.PathLike, what: str = "output", wait: float = 0.0
     """Hold the lock of ``target`` (a file or folder path) for the body; yields the lock file.
 
     ``wait`` seconds: how long to wait for a holder to finish before giving up (0: give up at once).
-    UserError naming ``target`` and the holder when it is held.
+    UserError naming ``target`` and the holder when it is held. Folders made for the lock file are
+    removed again when the body fails and leaves them empty (``fsutil.new_folder``): a refused run into
+    ``runs/x`` leaves no ``runs/``.
     """
-    target = Path(target)
+    with new_folder(lock_path(target).parent):
+        with _exclusive(Path(target), what, wait) as lp:
+            yield lp
+
+
+@contextlib.contextmanager
+def _exclusive(target: Path, what: str, wait: float) -> Iterator[Path]:
     lp = lock_path(target)
-    lp.parent.mkdir(parents=True, exist_ok=True)
     deadline = time.monotonic() + wait
     while True:
         fd = os.open(lp, os.O_RDWR | os.O_CREAT, 0o666)

@@ -475,11 +475,11 @@ def test_a_training_split_with_bad_images_writes_no_run_folder(tmp_path, tmp_pat
     luts = tmp_path_factory.mktemp("luts")  # the table cache is a cache: kept outside the checked folder
     monkeypatch.chdir(tmp_path)
     with Untouched(tmp_path) as u:
-        r = invoke("train", "--preset", "tiny", "--data", data, "--run-dir", tmp_path / "run", "--set",
+        r = invoke("train", "--preset", "tiny", "--data", data, "--run-dir", "runs/x", "--set",
                    "data.size=96x32", "--set", "optim.batch_size=2", "--set", "optim.max_steps=1",
                    "--set", f'data.luts="{luts}"', "--set", "data.workers=0", "--quiet")
     one_error_line(r, ".png", "truncated" if damage == "truncated" else "88x32")
-    u.assert_unchanged()  # no run/, no run/config.toml, no lock file
+    u.assert_unchanged()  # no runs/ (made for the lock), no runs/x/config.toml, no lock file
 
 
 def test_init_over_its_calibration_is_refused(tmp_path, calib):
