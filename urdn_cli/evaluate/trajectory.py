@@ -112,9 +112,16 @@ def load_pose_network(checkpoint: Path, device="cpu"):
     if "pose" not in ck.models:
         raise UserError("the checkpoint has no pose network (model.pt keeps only the depth network; use last.pt "
                         "or an epoch_NNN.pt of the run)", checkpoint)
-    net = PoseNet(int(ck.arch.get("pose_layers", 18)))
+    camera_input = ck.arch.get("camera_input", "none")
+    layers = int(ck.arch.get("pose_layers", 18))
+    net = PoseNet(layers) if camera_input == "none" else PoseNet(layers, camera_input=camera_input)
     load_weights(net, ck.models["pose"], "pose", ck.path)
-    return net.to(device).eval(), ck
+    net = net.to(device).eval()
+    if camera_input != "none":  # a camera-conditioned run: its camera's maps bound, as Checkpoint.depth_net does
+        from ..nets.camera_maps import camera_table_maps
+
+        net.bind_camera(camera_table_maps(ck.camera_obj(), ck.size, 1))
+    return net, ck
 
 
 def predict_motions(pose_net, images: list[Path], size: tuple[int, int], batch: int = 8, device="cpu",
