@@ -13,7 +13,7 @@ from .common import console, handle_errors, print_json
 def _export(
     checkpoint: Path = typer.Argument(..., help="A urdn checkpoint: model.pt (or last.pt, epoch_NNN.pt).",
                                       show_default=False),
-    fmt: str = typer.Option(..., "--format", help="torchscript | onnx (onnx needs `pip install 'urdn[onnx]'`)."),
+    fmt: str = typer.Option(..., "--format", help="torchscript | onnx (onnx needs `pip install 'urdn\\[onnx]'`)."),
     out: Path = typer.Option(..., "--out", help="The file to write (.pt / .onnx)."),
     verify: bool = typer.Option(True, "--verify/--no-verify",
                                 help="Run the written file once against the PyTorch network."),
