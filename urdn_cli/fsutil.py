@@ -1,10 +1,15 @@
-"""Atomic file writing and stale temporaries.
+"""Atomic file writing, stale temporaries, and the output guard.
 
-Every output is written to a temporary name beside the target, ``.<name>.tmp-<pid>-<token><suffix>``,
-and renamed onto it on success, so a killed or failed write never leaves a truncated file under the
-real name. The temporary is created with mode ``0o666`` filtered by the umask (as ``open`` would),
-not ``mkstemp``'s 0600. Because the writer's pid is in the name, a later write to the same target
-removes the temporaries of processes that no longer exist (``remove_stale``).
+Every output is written to a temporary name beside the target, ``.<stem>.tmp-<pid>-<token><suffix>``
+(``temporary_stem``: within NAME_MAX for any name), and renamed onto it on success, so a killed or
+failed write never leaves a truncated file under the real name; a failed write names the user's path
+and the cause (``write_failure``). The temporary is created with mode ``0o666`` filtered by the umask
+(as ``open`` would), not ``mkstemp``'s 0600. Because the writer's pid is in the name, a later write to
+the same target removes the temporaries of processes that no longer exist (``remove_stale``).
+
+``refuse_overwrite(outputs, inputs)``: every command's outputs pass through it before work starts; an
+output that is an input (or another output), however spelled, is a UserError. ``new_folder``: an
+output folder that a failed command made is removed again.
 """
 
 from __future__ import annotations
