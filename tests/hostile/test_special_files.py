@@ -34,12 +34,15 @@ def probe(tmp_path_factory):
     d.mkdir()
     names = ("calib.yaml", "scan.bin", "model.pt", "frame.png", "depth.npy", "pred.npy", "eigen.txt",
              "timestamps.txt", "oxts.txt", "vehicle.json", "config.toml", "points.csv", "weights.pth", "gt.png",
-             "times.txt", "speed.csv", "video.mp4")
+             "times.txt", "speed.csv", "video.mp4", "poses.txt", "calib.txt", "odometry_times.txt")
     for n in names:
         os.mkfifo(d / n)
     (d / "folder.yaml").mkdir()
     cv2.imwrite(str(d / "small.png"), np.full((32, 64, 3), 120, np.uint8))
     f = {n: str(d / n) for n in names}
+    (d / "ds").mkdir()
+    os.mkfifo(d / "ds" / "urdn-synth.json")
+    f["urdn-synth.json"] = str(d / "ds" / "urdn-synth.json")
     call = {
         "velodyne": ("urdn_cli.data.kitti:read_velodyne", [f["scan.bin"]]),
         "image": ("urdn_cli.data.dataset:load_image", [f["frame.png"], [64, 32], None]),
@@ -56,6 +59,10 @@ def probe(tmp_path_factory):
         "times": ("urdn_cli.data.layouts.frames:read_times", [f["times.txt"], 3]),
         "speed": ("urdn_cli.data.layouts.frames:read_speed_csv", [f["speed.csv"]]),
         "video": ("urdn_cli.data.layouts.frames:decoded_frames", [f["video.mp4"], str(d / "cache")]),
+        "trajectory": ("urdn_cli.evaluate.odometry:read_trajectory", [f["poses.txt"]]),
+        "odometry-calib": ("urdn_cli.data.layouts.kitti_odometry:read_calib", [f["calib.txt"]]),
+        "odometry-times": ("urdn_cli.data.layouts.kitti_odometry:read_times", [f["odometry_times.txt"]]),
+        "manifest": ("urdn_cli.data.synthetic.manifest:read", [str(d / "ds")]),
         "velodyne-zero": ("urdn_cli.data.kitti:read_velodyne", [ZERO]),
         "checkpoint-zero": ("urdn_cli.nets.checkpoint:load_checkpoint", [ZERO]),
     }
@@ -82,6 +89,9 @@ WHAT = {"velodyne": ("scan.bin", FIFO, "not a velodyne scan"), "image": ("frame.
         "points": ("points.csv", FIFO, "points file"), "pretrained": ("weights.pth", FIFO, "pretrained weights"),
         "times": ("times.txt", FIFO, "frame times file"), "speed": ("speed.csv", FIFO, "speed file"),
         "video": ("video.mp4", FIFO, "not a video file"),
+        "trajectory": ("poses.txt", FIFO, "trajectory file"), "odometry-calib": ("calib.txt", FIFO, "calibration"),
+        "odometry-times": ("odometry_times.txt", FIFO, "timestamps file"),
+        "manifest": ("urdn-synth.json", FIFO, "dataset manifest"),
         "calib-fifo": ("calib.yaml", FIFO, "not a calibration file"),
         "predict-checkpoint-fifo": ("model.pt", FIFO, "not a checkpoint"),
         "predict-image-fifo": ("frame.png", FIFO, "not an image file")}

@@ -240,9 +240,11 @@ def tum_text(poses: np.ndarray, times: np.ndarray) -> str:
 def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     """A KITTI (12 numbers a line) or TUM (8) trajectory file -> (camera-to-world ``(N, 4, 4)``,
     timestamps ``(N,)`` s or None). UserError naming the file and line when it is neither."""
+    from ..inputs import read_text
+
     path = Path(path)
     try:
-        text = path.read_text()
+        text = read_text(path, "trajectory file")
     except FileNotFoundError:
         raise UserError("trajectory file not found", path) from None
     except (OSError, UnicodeDecodeError) as e:

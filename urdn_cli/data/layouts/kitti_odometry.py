@@ -112,10 +112,11 @@ def detect(root: Path) -> bool:
 def read_calib(path: Path) -> dict[str, np.ndarray]:
     """``calib.txt`` -> {"P0".."P3": (3, 4), "Tr": (3, 4) when present}. UserError naming the file."""
     from ...calib.kitti import parse
+    from ...inputs import read_text
 
     path = Path(path)
     try:
-        text = path.read_text()
+        text = read_text(path, "calibration file")
     except FileNotFoundError:
         raise UserError("calibration not found", path) from None
     except (OSError, UnicodeDecodeError) as e:
@@ -165,9 +166,11 @@ def camera(root: Path, seq: int, cam: str = "2") -> Camera:
 
 def read_times(path: Path) -> np.ndarray:
     """``times.txt`` -> seconds ``(N,)``. UserError naming the file and line."""
+    from ...inputs import read_text
+
     path = Path(path)
     try:
-        lines = path.read_text().splitlines()
+        lines = read_text(path, "timestamps file").splitlines()
     except FileNotFoundError:
         raise UserError("timestamps not found", path) from None
     except (OSError, UnicodeDecodeError) as e:

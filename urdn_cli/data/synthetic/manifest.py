@@ -14,6 +14,7 @@ import json
 from pathlib import Path
 
 from ...fsutil import write_text_atomic
+from ...inputs import read_text
 from ...strictjson import dumps
 
 NAME = "urdn-synth.json"
@@ -40,7 +41,7 @@ def read(root: str | Path) -> dict | None:
     """The manifest under ``root``, or None when there is none or it cannot be read as one."""
     path = Path(root) / NAME
     try:
-        m = json.loads(path.read_text())
+        m = json.loads(read_text(path, "dataset manifest"))  # a FIFO: one line, never opened
     except (OSError, ValueError):
         return None
     if not isinstance(m, dict) or m.get("format") != FORMAT or not isinstance(m.get("files"), dict) \
