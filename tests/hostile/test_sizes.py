@@ -94,8 +94,8 @@ def probe(tmp_path_factory):
     rng = np.random.default_rng(0)
     ok, buf = cv2.imencode(".jpg", rng.integers(0, 255, (96, 128, 3), dtype=np.uint8))
     (d / "cut.jpg").write_bytes(buf.tobytes()[: len(buf) // 2])
-    npy = forge.npy_header((2, 15000, 16384))  # 1.97 GB of float32 from 1.9 MB
-    forge.write_zip(d / "bomb.npz", [forge.bomb_member("depth.npy", len(npy) + 2 * 15000 * 16384 * 4, npy)])
+    npy = forge.npy_header((4, 15000, 16384))  # 3.9 GB of float32 from 3.8 MB: more than the cap
+    forge.write_zip(d / "bomb.npz", [forge.bomb_member("depth.npy", len(npy) + 4 * 15000 * 16384 * 4, npy)])
     (d / "forged.npy").write_bytes(forge.npy_header((50000, 50000)) + bytes(64))  # 10 GB declared, 64 B held
     sparse_dir = tmp_path_factory.mktemp("sparse")  # outside the snapshot: hashing 2 GB of holes is slow
     sparse = sparse_dir / "0000000000.bin"
@@ -116,7 +116,7 @@ def probe(tmp_path_factory):
         "ckpt-16384-export": ("cli", ["export", str(huge), "--format", "torchscript", "--out", str(d / "m.ts")]),
         "ckpt-bomb": predict(small, d / "bomb.pt"),
         "npz-bomb": ("call", "urdn_cli.evaluate.sources:load_predictions",
-                     [str(d / "bomb.npz"), 2, None, ["a 1 l", "a 2 l"]]),
+                     [str(d / "bomb.npz"), 4, None, ["a 1 l", "a 2 l", "a 3 l", "a 4 l"]]),
         "npy-forged": ("call", "urdn_cli.evaluate.groundtruth:read_depth_npy", [str(d / "forged.npy")]),
         "velodyne-2GB": ("call", "urdn_cli.data.kitti:read_velodyne", [str(sparse)]),
         "synth-lidar-step": ("cli", ["synth", str(d / "s1"), "--lidar-step", "1e-5", "--size", "64x32",
@@ -170,9 +170,9 @@ def test_deflated_checkpoint_member_is_refused_on_its_declared_size(probe):
 
 @pytest.mark.slow
 def test_npz_member_is_bounded_by_its_declared_size(probe):
-    # 1.8 GiB declared does not fit what the cap leaves: refused before numpy inflates it
-    one_error_line(probe.results["npz-bomb"], str(probe.d / "bomb.npz"), "1.8 GiB uncompressed, declared",
-                   "needs about 1.8 GiB of memory")
+    # 3.7 GiB declared (within the 8 GiB bound) does not fit what the cap leaves: refused before numpy inflates it
+    one_error_line(probe.results["npz-bomb"], str(probe.d / "bomb.npz"), "3.7 GiB uncompressed, declared",
+                   "needs about 3.7 GiB of memory")
 
 
 @pytest.mark.slow
