@@ -112,7 +112,7 @@ def train(
 
     Config sections and keys: \[data] root calib camera split size raw augment min_speed luts lut
     cache workers; \[model] encoder_layers pretrained (imagenet | PATH) pose_pretrained output min_depth
-    max_depth init_depth; \[loss] ssim_weight smoothness
+    max_depth init_depth camera_input (none | rays); \[loss] ssim_weight smoothness
     consistency percentile num_scales; \[ablation] backward_sequence super_resolution cross_sequence
     automask clipping; \[optim] lr batch_size epochs max_steps weight_decay lookahead_k lookahead_alpha
     beta1 eps grad_centralization pct_start div_factor final_div_factor grad_clip; \[run] preset seed device log_every

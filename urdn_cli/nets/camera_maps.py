@@ -60,9 +60,11 @@ def batch_maps(per_camera: Sequence[Sequence[torch.Tensor]], index) -> list[torc
 
 
 def tile(maps: torch.Tensor, batch: int) -> torch.Tensor:
-    """Maps ``(b, C, h, w)`` for a network batch of ``batch`` samples: expanded when b = 1, repeated
-    ``batch / b`` times along the batch (the objective stacks frames frame-major, ``(k·B, ...)``,
-    and the pose pairs pair-major) when b divides it. ValueError otherwise."""
+    """Maps ``(b, C, h, w)`` (or one camera's ``(C, h, w)``) for a network batch of ``batch`` samples:
+    expanded when b = 1, repeated ``batch / b`` times along the batch (the objective stacks frames
+    frame-major, ``(k·B, ...)``, and the pose pairs pair-major) when b divides it. ValueError otherwise."""
+    if maps.dim() == 3:
+        maps = maps.unsqueeze(0)
     b = maps.shape[0]
     if b == batch:
         return maps
@@ -71,3 +73,11 @@ def tile(maps: torch.Tensor, batch: int) -> torch.Tensor:
     if batch % b:
         raise ValueError(f"camera maps for {b} samples cannot serve a batch of {batch}")
     return maps.repeat(batch // b, 1, 1, 1)
+
+
+def camera_table_maps(camera, size: Sequence[int], scales: int) -> list[torch.Tensor]:
+    """``table_maps`` of ``camera``'s ray table at ``size`` (W, H) with ``scales`` scales, baked in
+    memory by ``urdn_cli.lut.bake`` (training's solver and float32 rays; nothing written)."""
+    from ..lut import bake
+
+    return table_maps(bake(camera, size, scales), scales)

@@ -12,7 +12,8 @@ files, ``format`` = "urdn-checkpoint/1", are read too when they are plain data):
   size), ``camera_sha256`` str (``Camera.geometry_sha256``: model, size and parameters, not the file
   it was read from; what ``--resume`` compares),
   ``size`` [W, H], ``output`` "depth" | "distance", ``depth_range`` [min, max] metres,
-  ``scale_ambiguous`` bool, ``arch`` {encoder_layers, super_resolution, scales, pose_layers};
+  ``scale_ambiguous`` bool, ``arch`` {encoder_layers, super_resolution, scales, pose_layers,
+  camera_input ("none" when absent, or "rays": the networks take camera maps, ``nets/camera_maps.py``)};
 - ``models`` {"depth": state dict, "pose": state dict (absent in ``model.pt``)};
 - ``step``, ``epoch``, ``batch_in_epoch`` ints, ``counters`` {name: int};
 - full (resumable) checkpoints only: ``optimizer`` (Ranger + Lookahead state dict), ``scheduler``
@@ -220,13 +221,21 @@ class Checkpoint:
             raise UserError(f"bad camera in checkpoint: {e}", self.path) from None
 
     def depth_net(self, device="cpu"):
-        """The ``DepthNet`` of ``arch`` with ``models["depth"]`` loaded, in eval mode, on ``device``."""
+        """The ``DepthNet`` of ``arch`` with ``models["depth"]`` loaded, in eval mode, on ``device``. A
+        camera-conditioned one (``camera_input = rays``) has the maps of the checkpoint's camera bound,
+        from its ray table baked in memory (``nets/camera_maps.camera_table_maps``; nothing written)."""
         from .depth_net import DepthNet
 
         a = self.arch
+        camera_input = a.get("camera_input", "none")
         net = DepthNet(num_layers=int(a["encoder_layers"]), output=self.output, depth_range=self.depth_range,
-                       super_resolution=bool(a["super_resolution"]), scales=tuple(a["scales"]), init_depth=None)
+                       super_resolution=bool(a["super_resolution"]), scales=tuple(a["scales"]), init_depth=None,
+                       camera_input=camera_input)
         load_weights(net, self.models["depth"], "depth", self.path)
+        if camera_input != "none":
+            from .camera_maps import camera_table_maps
+
+            net.bind_camera(camera_table_maps(self.camera_obj(), self.size, max(a["scales"]) + 1))
         return net.to(device).eval()
 
     # ----- files -----
@@ -298,6 +307,11 @@ class Checkpoint:
         arch.setdefault("super_resolution", True)
         arch.setdefault("scales", [0, 1, 2, 3])
         arch.setdefault("pose_layers", 18)
+        arch.setdefault("camera_input", "none")
+        from .camconv import CAMERA_INPUTS
+
+        if arch["camera_input"] not in CAMERA_INPUTS:
+            raise bad(f"arch.camera_input must be one of {', '.join(CAMERA_INPUTS)}, got {arch['camera_input']!r}")
         if arch["encoder_layers"] not in ENCODER_LAYERS or isinstance(arch["encoder_layers"], bool):
             raise bad(f"unknown architecture: encoder_layers = {arch['encoder_layers']!r} "
                       f"(this urdn builds {', '.join(map(str, ENCODER_LAYERS))})")

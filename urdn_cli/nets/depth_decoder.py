@@ -65,9 +65,14 @@ class NearestUp(nn.Module):
 
 class DepthDecoder(nn.Module):
     """``forward(features, size)`` -> ``{s: (B, 1, H/2^s, W/2^s) sigmoid}`` for s in ``scales``,
-    plus ``{("full", s): (B, 1, H, W)}`` each brought to the full resolution ``size = (H, W)``."""
+    plus ``{("full", s): (B, 1, H, W)}`` each brought to the full resolution ``size = (H, W)``.
 
-    def __init__(self, num_ch_enc: tuple[int, ...], scales=(0, 1, 2, 3), super_resolution: bool = True):
+    ``camera_channels`` > 0 (CamConvs): ``forward(features, size, camera)`` also takes camera maps,
+    ``camera[s]`` ``(B, camera_channels, H/2^s, W/2^s)`` for every output scale s, concatenated to the
+    input of that level's second convolution (after the skip connection); their weights start at 0."""
+
+    def __init__(self, num_ch_enc: tuple[int, ...], scales=(0, 1, 2, 3), super_resolution: bool = True,
+                 camera_channels: int = 0):
         super().__init__()
         self.scales = tuple(scales)
         self.num_ch_enc = tuple(num_ch_enc)
@@ -86,8 +91,14 @@ class DepthDecoder(nn.Module):
         self.dispconv = nn.ModuleDict(
             {str(s): nn.Conv2d(self.num_ch_dec[s], 1, 3, padding=1, padding_mode="replicate") for s in self.scales}
         )
+        self.camera_channels = int(camera_channels)
+        if self.camera_channels:  # after every random initialisation: the blind network's weights, plus zeros
+            from .camconv import widen_input_
 
-    def forward(self, features: list[torch.Tensor], size: tuple[int, int]) -> dict:
+            for s in self.scales:
+                widen_input_(self.upconv1[4 - s].conv, self.camera_channels)
+
+    def forward(self, features: list[torch.Tensor], size: tuple[int, int], camera=None) -> dict:
         out: dict = {}
         x = features[-1]
         for j, i in enumerate(range(4, -1, -1)):
@@ -97,6 +108,12 @@ class DepthDecoder(nn.Module):
                 if x.shape[-2:] != skip.shape[-2:]:
                     x = F.interpolate(x, size=skip.shape[-2:], mode="nearest")
                 x = torch.cat([x, skip], 1)
+            if camera is not None and i in self.scales:
+                m = camera[i]
+                if m.shape[-2:] != x.shape[-2:]:
+                    raise ValueError(f"camera maps of scale {i} are {m.shape[-1]}x{m.shape[-2]}, the decoder's "
+                                     f"features {x.shape[-1]}x{x.shape[-2]}")
+                x = torch.cat([x, m.to(x.dtype)], 1)
             x = self.upconv1[j](x)
             if i in self.scales:
                 s = torch.sigmoid(self.dispconv[str(i)](x))

@@ -73,9 +73,11 @@ class ResnetEncoder(nn.Module):
     """ResNet trunk. ``forward(x)`` with x ``(B, 3·n, H, W)`` in [0, 1] -> five features
     ``[(B, c0, H/2, W/2), (B, c1, H/4, W/4), (B, c2, H/8, W/8), (B, c3, H/16, W/16), (B, c4, H/32, W/32)]``
     with ``num_ch_enc = (c0..c4)`` = (64, 64, 128, 256, 512) for 18/34 and (64, 256, 512, 1024, 2048) for 50.
+    ``extra_channels`` > 0: ``forward(x, extra)`` also takes camera maps ``(B, extra_channels, H, W)``
+    (``nets/camera_maps.py``), concatenated after the images' normalisation; their first-conv weights start at 0.
     """
 
-    def __init__(self, num_layers: int = 18, num_input_images: int = 1):
+    def __init__(self, num_layers: int = 18, num_input_images: int = 1, extra_channels: int = 0):
         super().__init__()
         if num_layers not in LAYOUTS:
             raise ValueError(f"encoder layers must be one of {sorted(LAYOUTS)}, got {num_layers}")
@@ -99,6 +101,12 @@ class ResnetEncoder(nn.Module):
             elif isinstance(m, nn.BatchNorm2d):
                 nn.init.ones_(m.weight)
                 nn.init.zeros_(m.bias)
+        # camera maps (nets/camconv.py): extra first-conv inputs after the images, their weights zero
+        self.extra_channels = int(extra_channels)
+        if self.extra_channels:
+            from .camconv import widen_input_
+
+            widen_input_(self.conv1, self.extra_channels)
 
     def _make(self, block: type[nn.Module], planes: int, n: int, stride: int) -> nn.Sequential:
         down = None
@@ -112,8 +120,10 @@ class ResnetEncoder(nn.Module):
         layers += [block(self.inplanes, planes) for _ in range(1, n)]
         return nn.Sequential(*layers)
 
-    def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
+    def forward(self, x: torch.Tensor, extra: torch.Tensor | None = None) -> list[torch.Tensor]:
         x = (x - MEAN) / STD
+        if extra is not None:  # camera maps ``(B, extra_channels, H, W)``, not normalised
+            x = torch.cat([x, extra.to(x.dtype)], 1)
         f0 = self.relu(self.bn1(self.conv1(x)))
         f1 = self.layer1(self.maxpool(f0))
         f2 = self.layer2(f1)
@@ -236,6 +246,10 @@ def adapt_state_dict(sd: dict[str, torch.Tensor], encoder: ResnetEncoder, path: 
     n = encoder.num_input_images
     if n > 1 and "conv1.weight" in sd and sd["conv1.weight"].dim() == 4 and sd["conv1.weight"].shape[1] == 3:
         sd["conv1.weight"] = torch.cat([sd["conv1.weight"]] * n, 1) / n
+    extra = getattr(encoder, "extra_channels", 0)
+    w = sd.get("conv1.weight")
+    if extra and torch.is_tensor(w) and w.dim() == 4 and w.shape[1] == 3 * n:  # camera-map inputs start at zero
+        sd["conv1.weight"] = torch.cat([w, w.new_zeros(w.shape[0], extra, *w.shape[2:])], 1)
     missing = sorted(set(own) - set(sd))
     unexpected = sorted(set(sd) - set(own))
     if missing or unexpected:

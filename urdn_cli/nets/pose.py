@@ -10,6 +10,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from .camconv import CameraSlot, camera_channels
+from .camera_maps import tile
 from .encoder import ResnetEncoder
 
 
@@ -35,15 +37,36 @@ class PoseDecoder(nn.Module):
 
 class PoseNet(nn.Module):
     """``forward(pair)`` with pair ``(B, 6, H, W)`` (earlier frame first) -> (axisangle, translation),
-    each ``(B, 3)``: the motion T_{later←earlier} ... as a rigid transform of points, see ``pose_matrix``."""
+    each ``(B, 3)``: the motion T_{later←earlier} ... as a rigid transform of points, see ``pose_matrix``.
 
-    def __init__(self, num_layers: int = 18):
+    ``camera_input = "rays"``: ``forward(pair, camera)`` also takes the camera maps of scale 0,
+    ``camera[0]`` ``(B or 1, C, H, W)`` (``nets/camera_maps.py``; without ``camera``, those
+    ``bind_camera`` bound), concatenated at the encoder's input; their weights start at 0."""
+
+    def __init__(self, num_layers: int = 18, camera_input: str = "none"):
         super().__init__()
-        self.encoder = ResnetEncoder(num_layers, num_input_images=2)
+        extra = camera_channels(camera_input)
+        self.camera_input = camera_input
+        self.encoder = ResnetEncoder(num_layers, num_input_images=2, extra_channels=extra)
         self.decoder = PoseDecoder(self.encoder.num_ch_enc[-1])
+        if extra:
+            self.camera_slot = CameraSlot()
 
-    def forward(self, pair: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return self.decoder(self.encoder(pair)[-1])
+    def bind_camera(self, maps) -> None:
+        """Bind one camera's maps ``[(C, H, W), ...]`` (scale 0 first) for calls without ``camera``."""
+        if self.camera_input == "none":
+            raise ValueError("a camera-blind network (camera_input = none) takes no camera maps")
+        self.camera_slot.set(list(maps)[:1], next(self.parameters()).device)
+
+    def forward(self, pair: torch.Tensor, camera=None) -> tuple[torch.Tensor, torch.Tensor]:
+        if self.camera_input == "none":
+            if camera is not None:
+                raise ValueError("a camera-blind network (camera_input = none) takes no camera maps")
+            return self.decoder(self.encoder(pair)[-1])
+        maps = camera if camera is not None else self.camera_slot.get()
+        if maps is None:
+            raise ValueError("a camera-conditioned network (camera_input = rays) needs camera maps")
+        return self.decoder(self.encoder(pair, tile(maps[0], pair.shape[0]))[-1])
 
 
 def rotation_from_axisangle(aa: torch.Tensor) -> torch.Tensor:

@@ -62,6 +62,9 @@ class ModelConfig:
     #: metres every output starts near (the depth head's bias; nets/depth_net.py): scale-aware poses move
     #: metres from step one, so the start must be in front of the camera; must lie in [min_depth, max_depth]
     init_depth: float = 10.0
+    #: camera input of the depth and pose networks: "none" (camera-blind) or "rays" (per-pixel camera maps
+    #: from the run's ray table at the input and every output scale, CamConvs-style; nets/camera_maps.py)
+    camera_input: str = "none"
 
 
 @dataclass
@@ -166,6 +169,7 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
 CHOICES = {
     ("model", "encoder_layers"): (18, 34, 50),
     ("model", "output"): ("auto", "depth", "distance"),
+    ("model", "camera_input"): ("none", "rays"),
     ("loss", "resolution"): ("auto", "full", "native"),
     ("run", "preset"): tuple(PRESETS),
 }
