@@ -113,10 +113,9 @@ def prediction_crops(images: list[Path], spec: str) -> list[tuple[int, int, int,
     """Per image, the car-body crop (x0, y0, width, height) of ``data.crop`` ``spec`` for its car and
     camera when its name is a WoodScape release id (``00012_FV.png``, ``00012_FV_prev.png``; the box
     scaled to the image's size, ``data/crops.py``), else None. UserError when a box lies outside its image."""
-    from PIL import Image
-
     from ..data import crops as C
     from ..data.layouts.woodscape import parse_image_name
+    from ..images import image_size
 
     crops = C.parse_crops(spec)
     out = []
@@ -125,11 +124,7 @@ def prediction_crops(images: list[Path], spec: str) -> list[tuple[int, int, int,
         if crops is None or named is None:
             out.append(None)
             continue
-        try:
-            with Image.open(p) as im:
-                size = im.size
-        except OSError:
-            raise UserError("cannot read image", p) from None
+        size = image_size(p)  # the header only (bounded, no pixel decoded)
         try:
             out.append(C.box_for(crops, named[0], named[1], size))
         except ValueError as e:
