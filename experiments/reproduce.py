@@ -800,7 +800,7 @@ def _table1(res: dict) -> list[str]:
          "rectified abs rel (mean; each run) | raw − rectified [95 % interval] | raw not worse (margin "
          f"{MARGIN:.3f}) |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     verdicts = []
-    main = next(iter(worlds.values()), {})
+    main = worlds.get("kitti") or next(iter(worlds.values()), {})  # the first world's constants and sizes
     for view in ("own", "shared"):
         a = comparison_runs(res, "table1", "rectified", view) if rows_of(res, "table1", "rectified") else []
         b = comparison_runs(res, "table1", "raw", view) if rows_of(res, "table1", "raw") else []
