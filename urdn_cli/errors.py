@@ -14,5 +14,14 @@ class UserError(Exception):
         super().__init__(f"{path}: {message}" if path is not None else message)
 
 
+def did_you_mean(word: object, choices) -> str:
+    """`` (did you mean 'x'?)`` naming the closest of ``choices`` to ``word`` (``difflib``, ratio ≥ 0.6),
+    or ``""`` when none is close: for a message about an unknown name."""
+    import difflib
+
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
 class CheckFailed(Exception):
     """A command ran, but a check it performs failed (exit code 1)."""

@@ -16,7 +16,7 @@ from .model import IDENTITY, TINY, Affine, ProjectVJP, RadialModel, Tensor, scal
 class DoubleSphere(RadialModel):
     name = "double_sphere"
     params = ("fx", "fy", "cx", "cy", "xi", "alpha")
-    aliases = ("ds",)
+    aliases = ("ds", "ds_none")  # Basalt: ds; Kalibr: ds-none
     wide = True
     limits = {"alpha": (0.0, 1.0), "xi": (-1.0 + 1e-6, math.inf)}
 

@@ -16,7 +16,7 @@ from .model import RadialModel, Tensor
 class EUCM(RadialModel):
     name = "eucm"
     params = ("fx", "fy", "cx", "cy", "alpha", "beta")
-    aliases = ("extended_unified",)
+    aliases = ("extended_unified", "eucm_none")  # Kalibr: eucm-none (Basalt: eucm)
     wide = True
     limits = {"alpha": (0.0, 1.0), "beta": (1e-6, math.inf)}
 

@@ -14,7 +14,7 @@ from .model import RadialModel, Tensor, focal_radius, incidence, lstsq
 class KannalaBrandt(RadialModel):
     name = "kannala_brandt"
     params = ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4")
-    aliases = ("opencv_fisheye", "kb4", "equidistant", "fisheye")
+    aliases = ("opencv_fisheye", "kb4", "equidistant", "fisheye", "pinhole_equi")  # Kalibr: pinhole-equi
     wide = True
 
     @classmethod

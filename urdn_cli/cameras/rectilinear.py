@@ -12,7 +12,7 @@ from .model import IDENTITY, TINY, Affine, ProjectVJP, RadialModel, Tensor, norm
 class Rectilinear(RadialModel):
     name = "rectilinear"
     params = ("fx", "fy", "cx", "cy")
-    aliases = ("pinhole",)
+    aliases = ("pinhole", "pinhole_none")  # Basalt: pinhole; Kalibr: pinhole-none
 
     @classmethod
     def radius(cls, p: Tensor, theta: Tensor) -> Tensor:

@@ -26,11 +26,20 @@ for _m in MODELS.values():
         _ALIASES[_a] = _m.name
 
 
+def known_names() -> str:
+    """Every model with its accepted aliases: ``rectilinear (pinhole, pinhole_none), ...``."""
+    return ", ".join(f"{n} ({', '.join(m.aliases)})" if m.aliases else n for n, m in MODELS.items())
+
+
 def canonical(name: str) -> str:
-    """Canonical model name for a name or alias (case-insensitive); ValueError if unknown."""
+    """Canonical model name for a name or alias (case-insensitive; ``-`` as ``_``, so Kalibr's
+    ``pinhole-equi`` is an alias); ValueError if unknown, with the closest name and every alias."""
     key = str(name).strip().lower().replace("-", "_")
     if key not in _ALIASES:
-        raise ValueError(f"unknown camera model {name!r}; known: {', '.join(MODELS)}")
+        from ..errors import did_you_mean
+
+        hint = did_you_mean(key, _ALIASES)
+        raise ValueError(f"unknown camera model {name!r}{hint}; known: {known_names()}")
     return _ALIASES[key]
 
 

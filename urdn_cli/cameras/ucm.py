@@ -17,7 +17,7 @@ from .model import RadialModel, Tensor
 class UCM(RadialModel):
     name = "ucm"
     params = ("fx", "fy", "cx", "cy", "xi")
-    aliases = ("omni", "unified")
+    aliases = ("omni", "unified", "omni_none")  # Kalibr: omni-none (Basalt: ucm)
     wide = True
     limits = {"xi": (0.0, math.inf)}
 

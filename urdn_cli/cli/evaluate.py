@@ -104,6 +104,14 @@ def _eval(
     if rep["median_ratio"]:
         mr = rep["median_ratio"]
         out.print(f"scaling ratios: med {mr['median']:.3f} | std {mr['std']:.3f}")
+    by = rep.get("by_calibration") or {}
+    best = rep.get("best_constant") or (next(iter(by.values())).get("best_constant") if len(by) == 1 else None)
+    if best:  # the floor (one constant depth for every pixel); per calibration it is the table's last column
+        out.print(f"best constant: {best['value_m']:.2f} m everywhere scores abs rel {best['abs_rel']:.3f}, "
+                  f"a1 {best['a1']:.3f} (the model must beat it)")
+    wrote = [str(p) for p in (report_path, per_image, plot) if p is not None]
+    if wrote:
+        out.print(f"wrote {', '.join(wrote)}", markup=False, highlight=False)
     if rep["scale_aware"] is False:
         out.print("[yellow]note:[/] the model is scale-ambiguous (trained without odometry)")
     if rep.get("car_body_crop"):

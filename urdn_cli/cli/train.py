@@ -119,7 +119,7 @@ def train(
     sample_every checkpoint_every keep_epochs validate val_every_steps val_max_images amp channels_last.
     """
     from .. import workspace
-    from ..errors import UserError
+    from ..errors import UserError, did_you_mean
     from ..train.config import build
     from ..train.trainer import Trainer, open_training_data
 
@@ -132,7 +132,7 @@ def train(
     if camera is not None:
         overrides["data"]["camera"] = camera
     if preset is not None and preset not in PRESETS:
-        raise UserError(f"--preset must be one of {', '.join(PRESETS)}, got {preset!r}")
+        raise UserError(f"--preset must be one of {', '.join(PRESETS)}, got {preset!r}{did_you_mean(preset, PRESETS)}")
     if config is not None and not config.is_file():
         raise UserError("config file not found", config)
     cfg = build(preset, ws, config, set_, overrides)

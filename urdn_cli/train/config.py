@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from ..errors import UserError
+from ..errors import UserError, did_you_mean
 from ..inputs import read_text
 
 if sys.version_info >= (3, 11):
@@ -236,7 +236,8 @@ def _coerce(section: str, key: str, value: Any, where: str) -> Any:
     types = _field_types(section)
     name = f"{section}.{key}"
     if key not in types:
-        raise ConfigError(f"unknown key {name!r} (known in [{section}]: {', '.join(types)})", where or None)
+        raise ConfigError(f"unknown key {name!r}{did_you_mean(key, types)} (known in [{section}]: {', '.join(types)})",
+                          where or None)
     t = types[key]
     bad = ConfigError(f"{name} must be {t.__name__}, got {value!r}", where or None)
     if t is bool:
@@ -259,7 +260,8 @@ def _coerce(section: str, key: str, value: Any, where: str) -> Any:
             raise bad
     sk = (section, key)
     if sk in CHOICES and value not in CHOICES[sk]:
-        raise ConfigError(f"{name} must be one of {', '.join(map(str, CHOICES[sk]))}, got {value!r}", where or None)
+        raise ConfigError(f"{name} must be one of {', '.join(map(str, CHOICES[sk]))}, got {value!r}"
+                          f"{did_you_mean(value, CHOICES[sk])}", where or None)
     if sk in POSITIVE and not value > 0:
         raise ConfigError(f"{name} must be > 0, got {value!r}", where or None)
     if sk in NON_NEGATIVE and value < 0:
@@ -316,7 +318,8 @@ def apply(cfg: TrainConfig, updates: dict, where: str = "") -> TrainConfig:
         if section == "resolved":
             continue
         if section not in SECTIONS:
-            raise ConfigError(f"unknown section [{section}] (known: {', '.join(SECTIONS)})", where or None)
+            raise ConfigError(f"unknown section [{section}]{did_you_mean(section, SECTIONS)} (known: "
+                              f"{', '.join(SECTIONS)})", where or None)
         if not isinstance(table, dict):
             raise ConfigError(f"[{section}] must be a table", where or None)
         target = getattr(cfg, section)
@@ -345,12 +348,14 @@ def parse_set(item: str) -> dict:
     if "." in key:
         section, name = key.split(".", 1)
         if section not in SECTIONS:
-            raise ConfigError(f"--set: unknown section {section!r} in {key!r} (known: {', '.join(SECTIONS)})")
+            raise ConfigError(f"--set: unknown section {section!r} in {key!r}{did_you_mean(section, SECTIONS)} "
+                              f"(known: {', '.join(SECTIONS)})")
     else:
         owners = [s for s in SECTIONS if key in _field_types(s)]
         if len(owners) != 1:
             what = "unknown key" if not owners else "ambiguous key (use section.key)"
-            raise ConfigError(f"--set: {what} {key!r}")
+            hint = did_you_mean(key, [k for s in SECTIONS for k in _field_types(s)]) if not owners else ""
+            raise ConfigError(f"--set: {what} {key!r}{hint}")
         section, name = owners[0], key
     try:
         value = tomllib.loads(f"v = {raw.strip()}")["v"]
@@ -370,7 +375,7 @@ def parse_set(item: str) -> dict:
 def preset(name: str) -> TrainConfig:
     """A fresh config with the named preset applied."""
     if name not in PRESETS:
-        raise ConfigError(f"unknown preset {name!r} (known: {', '.join(PRESETS)})")
+        raise ConfigError(f"unknown preset {name!r}{did_you_mean(name, PRESETS)} (known: {', '.join(PRESETS)})")
     return apply(TrainConfig(), PRESETS[name], f"preset {name}")
 
 
@@ -402,7 +407,8 @@ def build(
     file_d = load_file(config_file) if config_file else {}
     name = preset_name or (file_d.get("run", {}) or {}).get("preset") or "paper"
     if not isinstance(name, str) or name not in PRESETS:
-        raise ConfigError(f"unknown preset {name!r} (known: {', '.join(PRESETS)})", config_file)
+        raise ConfigError(f"unknown preset {name!r}{did_you_mean(name, PRESETS)} (known: {', '.join(PRESETS)})",
+                          config_file)
     cfg = preset(name)
     ws = workspace or {}
     wsd = ws.get("workspace", {}) or {}

@@ -59,10 +59,24 @@ def split_lines(root: str | Path, split: str, kind: str, layout: str | None = No
             if not lines:
                 raise UserError(f"the recording's default {kind} split is empty (write {path})", root)
             return path, lines
+        raise split_not_found(root, split, kind, path)
     lines = read_split(path)
     if not lines:
         raise UserError("split file lists no frames", path)
     return path, lines
+
+
+def split_not_found(root: str | Path, split: str, kind: str, path: Path) -> UserError:
+    """The error for a split the dataset does not have: the closest name it has (``did you mean``) and
+    every split folder holding a ``kind`` file."""
+    from ...errors import did_you_mean
+    from ..splits import split_path
+
+    folder = Path(root) / "splits"
+    have = sorted(d.name for d in folder.iterdir() if d.is_dir() and split_path(root, d.name, kind).is_file()) \
+        if folder.is_dir() else []
+    there = f"; this dataset's {kind} splits: {', '.join(have)}" if have else f"; the dataset has no {kind} split"
+    return UserError(f"split file not found (split {split!r}){did_you_mean(split, have)}{there}", path)
 
 
 def has_split(root: str | Path, split: str, kind: str, layout: str | None = None) -> bool:
