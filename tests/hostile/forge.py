@@ -81,3 +81,26 @@ def npy_header(shape: tuple[int, ...], descr: str = "<f4") -> bytes:
 def bomb_member(name: str, declared: int, prefix: bytes = b"") -> tuple[str, bytes, int, int, int]:
     """A deflated member of ``prefix`` and zeros that inflates to ``declared`` bytes (CRC not computed)."""
     return name, zeros_deflate(declared - len(prefix), prefix), 8, declared, 0
+
+
+def forged_avi(path: Path, width: int, height: int) -> Path:
+    """A 3-frame 16x16 MJPEG AVI whose headers (avih, strf, each frame's SOF0) claim ``width`` x ``height``."""
+    import cv2
+
+    small = path.with_name(path.stem + ".small.avi")
+    w = cv2.VideoWriter(str(small), cv2.VideoWriter_fourcc(*"MJPG"), 10, (16, 16))
+    for i in range(3):
+        w.write(np.full((16, 16, 3), 80 + 10 * i, np.uint8))
+    w.release()
+    d = bytearray(small.read_bytes())
+    small.unlink()
+    i = d.find(b"avih")
+    struct.pack_into("<II", d, i + 8 + 32, width, height)
+    j = d.find(b"strf")
+    struct.pack_into("<ii", d, j + 8 + 4, width, height)
+    k = d.find(b"\xff\xc0")
+    while k >= 0:
+        struct.pack_into(">HH", d, k + 5, height, width)
+        k = d.find(b"\xff\xc0", k + 2)
+    path.write_bytes(bytes(d))
+    return path

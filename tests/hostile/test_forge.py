@@ -44,3 +44,13 @@ def test_forged_jpeg_claims_the_size_given(tmp_path):
     i = data.find(b"\xff\xc0")
     assert int.from_bytes(data[i + 5:i + 7], "big") == 12345 and int.from_bytes(data[i + 7:i + 9], "big") == 20000
 
+
+
+def test_forged_avi_declares_the_size_given(tmp_path):
+    cap = cv2.VideoCapture(str(forge.forged_avi(tmp_path / "v.avi", 12000, 9000)))
+    try:
+        assert cap.isOpened()
+        assert (cap.get(cv2.CAP_PROP_FRAME_WIDTH), cap.get(cv2.CAP_PROP_FRAME_HEIGHT)) == (12000, 9000)
+    finally:
+        cap.release()
+    assert [p.name for p in tmp_path.iterdir()] == ["v.avi"]

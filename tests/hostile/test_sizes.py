@@ -91,6 +91,7 @@ def probe(tmp_path_factory):
     cv2.imwrite(str(small), np.full((32, 64, 3), 120, np.uint8))
     forge.zero_png(d / "zeros20000.png", 20000, 20000)
     forge.forged_jpeg(d / "forged.jpg", 20000, 20000)
+    forge.forged_avi(d / "wide.avi", 12000, 12000)  # FFmpeg itself refuses beyond ~16000²
     rng = np.random.default_rng(0)
     ok, buf = cv2.imencode(".jpg", rng.integers(0, 255, (96, 128, 3), dtype=np.uint8))
     (d / "cut.jpg").write_bytes(buf.tobytes()[: len(buf) // 2])
@@ -112,6 +113,7 @@ def probe(tmp_path_factory):
         "jpeg-20000": predict(d / "forged.jpg"),
         "jpeg-truncated": predict(d / "cut.jpg"),
         "train-image": ("call", "urdn_cli.data.dataset:load_image", [str(d / "zeros20000.png"), [64, 32], [64, 32]]),
+        "video-12000": ("call", "urdn_cli.data.layouts.frames:decoded_frames", [str(d / "wide.avi"), str(d / "cache")]),
         "ckpt-16384-predict": predict(small, huge),
         "ckpt-16384-export": ("cli", ["export", str(huge), "--format", "torchscript", "--out", str(d / "m.ts")]),
         "ckpt-bomb": predict(small, d / "bomb.pt"),
@@ -143,6 +145,11 @@ def test_calibration_size_is_bounded_at_parse_time(probe, fmt):
 @pytest.mark.parametrize("case, name", [("png-20000", "zeros20000.png"), ("jpeg-20000", "forged.jpg")])
 def test_image_header_is_bounded_before_decoding(probe, case, name):
     one_error_line(probe.results[case], str(probe.d / name), "declares 20000x20000 px", "before decoding")
+
+
+@pytest.mark.slow
+def test_video_frame_size_is_bounded_before_decoding(probe):
+    one_error_line(probe.results["video-12000"], str(probe.d / "wide.avi"), "declares 12000x12000 = 144000000 px")
 
 
 @pytest.mark.slow
@@ -199,4 +206,4 @@ def test_synth_estimate_counts_lidar_density_and_frames(probe, case, needle):
 def test_nothing_changed_and_nothing_new(probe):
     assert set(probe.results) == set(probe.cases)
     probe.untouched.assert_unchanged()
-    assert not any(os.path.exists(probe.d / n) for n in ("out", "m.ts", "s1", "s2"))
+    assert not any(os.path.exists(probe.d / n) for n in ("out", "m.ts", "s1", "s2", "cache"))

@@ -124,7 +124,8 @@ def decoded_frames(video: Path, cache: Path | None = None) -> list[Path]:
     once per video version (key: its resolved path, size and mtime) and reused after; ``cache``
     defaults to the evaluation's cache folder (``<data root>/.urdn_cache``, else ``~/.cache/urdn``).
     Written beside and renamed into place, so an interrupted decode leaves nothing that is reused.
-    UserError when the video does not decode (nothing is written then), or decodes to fewer than
+    UserError when the video does not decode (nothing is written then), declares a frame size over
+    ``images.MAX_PIXELS`` (checked before the first frame is decoded), or decodes to fewer than
     95 % of the frames its container lists."""
     import hashlib
     import shutil
@@ -147,6 +148,10 @@ def decoded_frames(video: Path, cache: Path | None = None) -> list[Path]:
     with _quiet_stderr():
         cap = cv2.VideoCapture(str(video))
     try:
+        if cap.isOpened():  # the container's frame size, bounded before a frame is decoded
+            from ...images import check_size
+
+            check_size(int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)), video, "video")
         with _quiet_stderr():
             ok, img = cap.read() if cap.isOpened() else (False, None)
         if not ok:
