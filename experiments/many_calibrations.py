@@ -10,7 +10,8 @@
    the demo's short-budget schedule (batch 2, peak lr 2e-3) at 192×64.
 3. ``urdn eval`` on the test split, LiDAR projected through each frame's own date and camera: the
    metrics of every calibration and of the whole split, and each calibration's best constant depth
-   (the single depth that minimises abs rel on that calibration's test frames).
+   (the single depth that minimises abs rel on that calibration's test frames); whether the run beats it
+   is the paired bootstrap of its per-frame abs rel against the constant's (``experiments/stats.py``).
 
 Writes ``OUT/results.json`` and the markdown report ``--docs``.
 """
@@ -25,6 +26,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "experiments"))
+
+import reading as R  # noqa: E402
+import stats as S  # noqa: E402
 
 from urdn_cli.fsutil import write_text_atomic  # noqa: E402
 
@@ -68,17 +73,29 @@ def train(data: Path, run_dir: Path, steps: int, seed: int) -> dict:
     return summary
 
 
+def against_constant(per_image: list[dict], seed: int, key: str | None = None, n_boot: int = 4000) -> S.Difference:
+    """The run's per-frame abs rel against the best constant's on the same frames (``key``: one
+    calibration's frames and its own constant; None: every frame and the split's constant)."""
+    rows = [r for r in per_image if key is None or r["calibration"] == key]
+    ref = "constant_abs_rel" if key is None else "calibration_constant_abs_rel"
+    return S.paired_difference([S.Pair([r[ref] for r in rows], [r["abs_rel"] for r in rows],
+                                       [r["sequence"] for r in rows], seed)], n_boot)
+
+
 def report_md(res: dict) -> str:
     ev = res["eval"]
-    rows = ["| calibration | test images | abs_rel | rmse (m) | a1 | best constant abs_rel | beats it |",
-            "| --- | --- | --- | --- | --- | --- | --- |"]
-    for key, r in ev["by_calibration"].items():
+    rows = ["| calibration | test images | abs_rel | rmse (m) | a1 | best constant abs_rel | run − constant "
+            "[95 % interval] | learned |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    per_image = res.get("per_image") or []
+    lines = []
+    for key, r in [*ev["by_calibration"].items(), (None, ev)]:
         m, c = r["metrics"], r["best_constant"]["abs_rel"]
-        rows.append(f"| {key} | {r['n_images']} | {m['abs_rel']:.3f} | {m['rmse']:.2f} | {m['a1']:.3f} | {c:.3f} | "
-                    f"{'yes' if m['abs_rel'] < c else 'no'} |")
-    m, c = ev["metrics"], ev["best_constant"]["abs_rel"]
-    rows.append(f"| **all** | {ev['n_images']} | {m['abs_rel']:.3f} | {m['rmse']:.2f} | {m['a1']:.3f} | {c:.3f} | "
-                f"{'yes' if m['abs_rel'] < c else 'no'} |")
+        d = against_constant(per_image, res["seed"], key) if per_image else None
+        cells = "| | |" if d is None else f"| {d.mean:+.3f} [{d.lo:+.3f}, {d.hi:+.3f}] | {R.learned(d)} |"
+        rows.append(f"| {key or '**all**'} | {r['n_images']} | {m['abs_rel']:.3f} | {m['rmse']:.2f} | {m['a1']:.3f} | "
+                    f"{c:.3f} {cells}")
+        if d is not None:
+            lines.append(R.against_constant(d, key or "every calibration"))
     tr = res["train"]
     cams = res.get("cameras", {})
     cam_rows = ["| date | camera | fx | fy | cx | cy | k1 | k2 |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -100,6 +117,10 @@ def report_md(res: dict) -> str:
         "calibration is the one depth that minimises abs rel on that calibration's test frames.",
         "",
         *rows,
+        "",
+        "Reading (one seed: the intervals hold the test frames' variance only; one test drive per calibration):",
+        "",
+        *lines,
         "",
         f"Rendered calibrations (at {RENDER[0]}×{RENDER[1]}):",
         "",
@@ -138,7 +159,7 @@ def main() -> None:
         date, cid = key.split("/")[:2]
         cams.setdefault(date, {})[cid] = cam.to_dict()
     res = {"steps": a.steps, "seed": a.seed, "threads": a.threads, "synth": s, "train": tr, "eval": ev.report,
-           "cameras": cams}
+           "per_image": ev.per_image, "cameras": cams}
     write_text_atomic(a.out / "results.json", json.dumps(res, indent=2, default=str) + "\n")
     write_text_atomic(a.docs, report_md(res))
     log(f"wrote {a.out / 'results.json'} and {a.docs}")
