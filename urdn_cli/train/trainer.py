@@ -248,8 +248,9 @@ class Trainer:
             cfg.ablation.super_resolution,
             tuple(range(cfg.loss.num_scales)),
             init_depth=cfg.model.init_depth,
+            camera_input=cfg.model.camera_input,
         )
-        pose = PoseNet(18)
+        pose = PoseNet(18, camera_input=cfg.model.camera_input)
         from ..nets.encoder import pretrained_files
 
         # the depth and the (ResNet-18) pose encoder start from their own weights; "imagenet" is
@@ -260,6 +261,10 @@ class Trainer:
         if pose_w is not None:
             load_pretrained(pose.encoder, pose_w)
         depth, pose = depth.to(self.device), pose.to(self.device)
+        if cfg.model.camera_input != "none":  # the maps of the run's own table (train/camera_input.py)
+            from .camera_input import bind_run_camera
+
+            bind_run_camera(depth, pose, cfg, self.data.cameras, self.size)
         if self.channels_last:
             depth = depth.to(memory_format=torch.channels_last)
             pose = pose.to(memory_format=torch.channels_last)
@@ -302,6 +307,7 @@ class Trainer:
                 "super_resolution": cfg.ablation.super_resolution,
                 "scales": list(range(cfg.loss.num_scales)),
                 "pose_layers": 18,
+                "camera_input": cfg.model.camera_input,
             },
             models={"depth": ddp.unwrap(loop.depth).state_dict(), "pose": ddp.unwrap(loop.pose).state_dict()},
             optimizer=loop.opt.state_dict(),
@@ -573,7 +579,7 @@ class Trainer:
                             f"({ck.size[0]}x{ck.size[1]} {ck.camera.get('model')} '{ck.camera.get('name')}')", last)
         cfg = self.cfg
         mine = {"encoder_layers": cfg.model.encoder_layers, "super_resolution": cfg.ablation.super_resolution,
-                "scales": list(range(cfg.loss.num_scales))}
+                "scales": list(range(cfg.loss.num_scales)), "camera_input": cfg.model.camera_input}
         diff = [f"{k} {ck.arch.get(k)!r} (now {v!r})" for k, v in mine.items() if list_or(ck.arch.get(k)) != list_or(v)]
         was = (ck.config.get("run") or {}).get("preset")
         if was and was != cfg.run.preset:
