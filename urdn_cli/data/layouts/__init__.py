@@ -53,7 +53,10 @@ def split_lines(root: str | Path, split: str, kind: str, layout: str | None = No
 
     path = split_path(root, split, kind)
     if not path.is_file():
-        lay = get_layout(layout or detect(root))
+        try:
+            lay = get_layout(layout or detect(root))
+        except UserError:  # not a dataset at all: the missing split is the first thing to say
+            lay = None
         if hasattr(lay, "default_lines"):
             lines = lay.default_lines(Path(root), kind)
             if not lines:
