@@ -12,7 +12,7 @@ from tests.hostile.harness import invoke
 from urdn_cli.calib import write_camera
 from urdn_cli.cameras import Camera
 from urdn_cli.train.config import build, sources
-from urdn_cli.train.header import camera_warning, override_warnings, size_source
+from urdn_cli.train.header import aspect_warning, camera_warning, override_warnings, size_source
 
 WS = "/ws/urdn.toml"
 NATIVE = (1392, 512)
@@ -59,6 +59,15 @@ def test_camera_id_that_is_not_the_datas():
                                            "warped with camera 03's calibration (pass --camera 02, or leave it out)")
     assert camera_warning(build("tiny", None, None, [], {"data": {"camera": "2"}}), ["02"]) is None
     assert camera_warning(build("tiny"), ["02"]) is None
+
+
+def test_a_size_of_another_aspect_warns_naming_both():
+    assert aspect_warning((224, 608), NATIVE) == ("the training size 224x608 has aspect 0.37, the camera 1392x512 "
+                                                  "2.72 (width first: WxH): the lens is stretched by 0.14")
+    assert aspect_warning((512, 256), NATIVE) == ("the training size 512x256 has aspect 2.00, the camera 1392x512 "
+                                                  "2.72: the lens is stretched by 0.74")
+    assert aspect_warning((608, 224), NATIVE) is None and aspect_warning((640, 224), NATIVE) is None
+    assert aspect_warning((608, 224), None) is None
 
 
 @pytest.mark.slow  # one training step (its checkpoint is 0.5 GB): 10-60 s on the busy 2-core machine

@@ -15,7 +15,8 @@
 - ``tensorboard``: on (``RUN/tb``) or off (the extra is not installed).
 
 Warnings: a workspace (``urdn.toml``) value over one the preset sets (``data.size`` always counts:
-the preset picks the size), and ``data.camera`` naming another camera than the data's frames are.
+the preset picks the size), a training size whose aspect is more than 10 % off the camera's, and
+``data.camera`` naming another camera than the data's frames are.
 Where each value came from is ``config.sources(cfg)`` (recorded by ``config.apply``).
 """
 
@@ -67,6 +68,19 @@ def override_warnings(cfg, ws_path: str | None, native: tuple[int, int] | None) 
         elif preset_vals and final_from_ws and preset_vals[-1] != value:
             out.append(f"{ws_path} sets {key} = {value!r} over preset {cfg.run.preset}'s {preset_vals[-1]!r}")
     return out
+
+
+def aspect_warning(size: tuple[int, int], native: tuple[int, int] | None) -> str | None:
+    """The training size's aspect (W/H) differs from the camera's by more than 10 %: the lens is then
+    stretched (``224x608`` for a 1392x512 camera: height first?); None otherwise."""
+    if not native:
+        return None
+    a, b = size[0] / size[1], native[0] / native[1]
+    if abs(a / b - 1) <= 0.10:
+        return None
+    hint = " (width first: WxH)" if abs(size[1] / size[0] / b - 1) <= 0.10 else ""
+    return (f"the training size {size[0]}x{size[1]} has aspect {a:.2f}, the camera {native[0]}x{native[1]} "
+            f"{b:.2f}{hint}: the lens is stretched by {a / b:.2f}")
 
 
 def camera_warning(cfg, data_camera_ids: list[str]) -> str | None:
@@ -150,6 +164,9 @@ def header(cfg, trainer, run_dir: Path, resume: bool, ws_path: str | None = None
                            else "off (pip install 'urdn[tensorboard]')"),
     ]
     warnings = override_warnings(cfg, ws_path, native)
+    aw = aspect_warning((W, H), native)
+    if aw:
+        warnings.append(aw)
     cw = camera_warning(cfg, data_camera_ids or [])
     if cw:
         warnings.append(cw)
