@@ -15,7 +15,8 @@ from urdn_cli.calib import read_camera
 from urdn_cli.cameras import create
 from urdn_cli.cameras.catalogue import kitti_raw_camera
 from urdn_cli.data.synthetic.writer import SyntheticSequence, SynthOptions, make_setup, synthesize
-from urdn_cli.evaluate.outputs import ply_bytes, points, read_ply, to_input_size
+from urdn_cli.evaluate.outputs import ply_bytes, points, read_ply, size_warnings, to_input_size
+from urdn_cli.evaluate.predict import camera_difference
 
 from .checkpoint_fixture import make_checkpoint
 
@@ -131,3 +132,23 @@ def test_predict_writes_input_size_side_by_side_video_and_ply(tmp_path):
     # an output that is an input is refused before anything is written
     r = invoke("predict", imgs, "--checkpoint", ckpt, "--out", tmp_path / "out2", "--video", imgs / "000.png")
     assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "out2").exists()
+
+
+def test_an_input_of_another_shape_warns_and_lenses_compare_by_ray_angle(tmp_path):
+    fish = create("kannala_brandt", width=128, height=96, fx=40.0, fy=40.0, cx=63.5, cy=47.5, k1=0.0, k2=0.0,
+                  k3=0.0, k4=0.0, name="fish")
+    img = tmp_path / "wide.png"
+    cv2.imwrite(str(img), np.zeros((224, 608, 3), np.uint8))
+    (w,) = size_warnings(fish, [img, img])
+    assert w.startswith("2 image(s) are 608x224 (aspect 2.71) but the model's camera is 128x96 (aspect 1.33)")
+    assert size_warnings(fish.scaled(608, 224), [img]) == []
+    # the same pinhole as a rectilinear and as a brown_conrady without distortion: rays 0° apart; the
+    # equidistant fisheye of the same focal length bends the corner rays by degrees
+    pin = create("rectilinear", width=128, height=96, fx=40.0, fy=40.0, cx=63.5, cy=47.5)
+    bc = create("brown_conrady", width=128, height=96, fx=40.0, fy=40.0, cx=63.5, cy=47.5, k1=0.0, k2=0.0, p1=0.0,
+                p2=0.0, k3=0.0)
+    d = camera_difference(pin, bc)
+    assert d["max_ray_angle_deg"] < 1e-3 and d["focal_ratio"] is None and not d["same_model"]
+    d = camera_difference(pin, fish)
+    r = np.hypot(63.5, 47.5) / 40.0  # the corner's radius in focal lengths
+    assert d["max_ray_angle_deg"] == pytest.approx(np.degrees(r - np.arctan(r)), rel=0.01)

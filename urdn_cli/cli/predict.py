@@ -89,6 +89,10 @@ def _predict(
             given = given.cropped(*boxes[0])
         diff, warning = P.calibration_warning(pred.camera, given, calib, max_px)
         warnings += [warning] if warning else []
+    from ..evaluate.outputs import size_warnings
+
+    if not cut:  # an image of another shape than its camera's (crops are the training camera's own shape)
+        warnings += size_warnings(pred.camera, images, given)
     for w in warnings:
         typer.echo(f"warning: {w}", err=True)
     if cut:

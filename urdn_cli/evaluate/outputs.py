@@ -134,6 +134,28 @@ class _Video:
             self.writer = None
 
 
+def size_warnings(trained, images: list[Path], given=None) -> list[str]:
+    """One line per input size whose aspect (W/H) is more than 10 % off the camera it is read as
+    (``given``, the images' calibration, else the checkpoint's ``trained`` camera): the image is then
+    another camera's, or stretched into this one (a 608x224 frame into a 128x96 fisheye model).
+    Sizes come from the files' headers (``images.image_size``)."""
+    from collections import Counter
+
+    from ..images import image_size
+
+    cam = given if given is not None else trained
+    b = cam.width / cam.height
+    out = []
+    for (w, h), n in Counter(image_size(p) for p in images).items():
+        a = w / h
+        if abs(a / b - 1) > 0.10:
+            whose = "the calibration" if given is not None else "the model's camera"
+            hint = "" if given is not None else "; pass --calib with the images' calibration to compare the lens"
+            out.append(f"{n} image(s) are {w}x{h} (aspect {a:.2f}) but {whose} is {cam.width}x{cam.height} "
+                       f"(aspect {b:.2f}): they are stretched {a / b:.2f}x into it{hint}")
+    return out
+
+
 def expand_videos(inputs: list[Path]) -> list[Path]:
     """``inputs`` with each video file (``layouts.frames.VIDEO_SUFFIXES``) replaced by its frames, decoded
     once into the cache (``layouts.frames.decoded_frames``), in order; other paths as given."""

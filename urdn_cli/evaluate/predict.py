@@ -49,7 +49,9 @@ def camera_difference(trained, given, step: int = 4) -> dict:
     Every ``step``-th pixel of the training image is unprojected with ``trained`` and projected with
     ``given``: ``max_px`` / ``mean_px`` are the displacements (pixels at the training size) over the
     pixels valid in both, ``invalid_fraction`` the share of pixels one camera cannot map,
-    ``focal_ratio`` given/trained of fx (of k1 for polynomial), ``same_model``.
+    ``max_ray_angle_deg`` / ``mean_ray_angle_deg`` the angles between the two cameras' rays of the same
+    pixels (comparable across models, unlike a ratio of their parameters), ``focal_ratio`` given/trained
+    of fx (same model only, else None), ``same_model``.
     """
     g = given.scaled(trained.width, trained.height) if (given.width, given.height) != (
         trained.width, trained.height) else given
@@ -58,9 +60,18 @@ def camera_difference(trained, given, step: int = 4) -> dict:
     uv2, ok2 = g.project(rays)
     ok = ok1 & ok2
     d = np.linalg.norm(uv2 - uv, axis=-1)[ok]
-    key = "fx" if "fx" in trained.params and "fx" in g.params else "k1" if "k1" in g.params else None
-    ratio = (g.params[key] / trained.params[key]) if key and key in trained.params and trained.params[key] else None
+    # the same pixels' rays through each camera: an angle means the same for any two models
+    r2, ok3 = g.unproject(uv)
+    both = ok1 & ok3
+    cos = np.clip(np.sum(rays[both] * r2[both], axis=-1) / np.maximum(
+        np.linalg.norm(rays[both], axis=-1) * np.linalg.norm(r2[both], axis=-1), 1e-12), -1.0, 1.0)
+    ang = np.degrees(np.arccos(cos))
+    # a focal ratio compares like with like: fx of two models that both have one, in the same model
+    key = "fx" if "fx" in trained.params and "fx" in g.params and trained.model == g.model else None
+    ratio = (g.params[key] / trained.params[key]) if key and trained.params[key] else None
     return {
+        "max_ray_angle_deg": float(ang.max()) if ang.size else float("inf"),
+        "mean_ray_angle_deg": float(ang.mean()) if ang.size else float("inf"),
         "max_px": float(d.max()) if d.size else float("inf"),
         "mean_px": float(d.mean()) if d.size else float("inf"),
         "invalid_fraction": float(1.0 - ok.mean()),
@@ -93,7 +104,8 @@ def calibration_warning(trained, given, where, max_px: float = 0.5) -> tuple[dic
     fr = f", focal ratio {diff['focal_ratio']:.4f}" if diff["focal_ratio"] is not None else ""
     model = "" if diff["same_model"] else f", model differs ({trained.model} in training)"
     return diff, (f"{where} differs from the training camera: up to {diff['max_px']:.2f} px (mean "
-                  f"{diff['mean_px']:.2f} px) at {trained.width}x{trained.height}{fr}{model}")
+                  f"{diff['mean_px']:.2f} px) at {trained.width}x{trained.height}, rays up to "
+                  f"{diff['max_ray_angle_deg']:.2f}° apart{fr}{model}")
 
 
 def output_paths(image: Path, out: Path) -> tuple[Path, Path]:
