@@ -81,3 +81,16 @@ def test_a_rays_run_of_several_calibrations_is_refused_before_anything_is_writte
     with pytest.raises(UserError, match="camera_input = rays trains on one calibration for now, but the split has 2"):
         Trainer(cfg, tmp_path / "run", data).run()
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.slow
+def test_a_rays_checkpoint_exports_with_its_cameras_maps_and_a_free_batch(rays_run):
+    from urdn_cli.nets.export import export, run_exported
+
+    tmp = rays_run[0]
+    ck = load_checkpoint(tmp / "run" / "checkpoints" / "model.pt")
+    export(ck, "torchscript", tmp / "rays.pt")  # traced at batch 1, the maps baked in as constants
+    x = torch.rand(3, 3, 32, 64, generator=torch.Generator().manual_seed(1))
+    got, want = run_exported(tmp / "rays.pt", x), load_predictor(tmp / "run" / "checkpoints" / "model.pt")(x)
+    assert got.shape == (3, 1, 32, 64)
+    assert float(((got - want).abs() / want.abs()).max()) < 1e-5

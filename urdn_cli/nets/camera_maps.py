@@ -66,10 +66,10 @@ def tile(maps: torch.Tensor, batch: int) -> torch.Tensor:
     if maps.dim() == 3:
         maps = maps.unsqueeze(0)
     b = maps.shape[0]
+    if b == 1:  # first, even for a batch of one: a traced graph (export) then keeps its batch free
+        return maps.expand(batch, -1, -1, -1)
     if b == batch:
         return maps
-    if b == 1:
-        return maps.expand(batch, -1, -1, -1)
     if batch % b:
         raise ValueError(f"camera maps for {b} samples cannot serve a batch of {batch}")
     return maps.repeat(batch // b, 1, 1, 1)
