@@ -188,9 +188,11 @@ def test_bake_options(tmp_path, monkeypatch):
     base = ["lut", "bake", "--calib", str(calib), "--out", str(tmp_path / "t.h5")]
     one_error_line(CliRunner().invoke(app, [*base, "--size", "32x16", "--scales", "0"]), "--scales must be at least 1")
     one_error_line(CliRunner().invoke(app, [*base, "--size", "100000x100000"]), f"1..{MAX_SIDE} px a side")
+    # a table over the pixel bound of what urdn reads back is never baked
+    one_error_line(CliRunner().invoke(app, [*base, "--size", "8192x8192"]), "over the limit of 16777216 (4096x4096)")
     # the memory estimate is checked before anything is allocated
     monkeypatch.setattr("urdn_cli.limits.available_memory", lambda: 2**30)
-    one_error_line(CliRunner().invoke(app, [*base, "--size", "8192x8192"]), "needs about 10.0 GiB", "1.0 GiB")
+    one_error_line(CliRunner().invoke(app, [*base, "--size", "4096x4096"]), "needs about 2.5 GiB", "1.0 GiB")
     assert list(tmp_path.iterdir()) == [calib]
 
 
