@@ -61,6 +61,9 @@ def test_found_by_content_times_speed_and_displacements(tmp_path):
     root = _folder(tmp_path / "rec", times=times, speed=[(0.0, 0.0), (0.3, 3.0), (0.6, 3.0)])
     ds = open_dataset(root, size=(W, H))
     np.testing.assert_allclose(ds.samples[0].displacement, [0.5 * (0 + 1) * 0.1, 0.5 * (1 + 2) * 0.1], rtol=1e-5)
+    # speed.csv edited in place (no folder's mtime changes): read again, not the cached recording's
+    (root / "speed.csv").write_text("timestamp,speed\n0,4\n0.6,4\n")
+    np.testing.assert_allclose(open_dataset(root, size=(W, H)).samples[0].displacement, [0.4, 0.4], rtol=1e-5)
 
 
 def test_without_speed_the_recording_is_scale_ambiguous(tmp_path):

@@ -369,13 +369,22 @@ def calibration_candidates(root: Path) -> list[Path]:
 
 
 def _stamp(root: Path) -> tuple:
+    """What the cached recording depends on: the folders' and every top-level file's mtime and size
+    (a times.txt, speed.csv or calibration edited in place changes no folder's mtime)."""
     out = []
-    for p in (root, root / IMAGES):
+    for p in (root, root / IMAGES, root / OXTS, root / VEHICLE):
         try:
             st = p.stat()
-            out.append((st.st_mtime_ns, st.st_size))
+            out.append((p.name, st.st_mtime_ns, st.st_size))
         except OSError:
             out.append(None)
+    try:
+        for p in sorted(root.iterdir()):
+            if p.is_file():
+                st = p.stat()
+                out.append((p.name, st.st_mtime_ns, st.st_size))
+    except OSError:
+        pass
     return tuple(out)
 
 
