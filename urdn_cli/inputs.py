@@ -13,10 +13,12 @@ naming the file and the cause (one line, exit 2). The bounds below are the state
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import stat
 import zipfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from .errors import UserError
@@ -87,11 +89,11 @@ def regular_file(path: str | os.PathLike, what: str, max_bytes: int | None = Non
     return _checked(st, path, what, max_bytes)
 
 
-def read_bytes(path: str | os.PathLike, what: str, max_bytes: int) -> bytes:
-    """The bytes of the regular file ``path`` (at most ``max_bytes``, else UserError); opened with
-    ``O_NONBLOCK`` and checked with ``fstat`` on the open descriptor, so a FIFO or a device swapped in
-    after ``regular_file`` is refused too, never read."""
-    path = Path(path)
+@contextlib.contextmanager
+def _opened(path: Path, what: str, max_bytes: int | None) -> Iterator[int]:
+    """A read-only descriptor of the regular file ``path``, checked before the open (``regular_file``) and
+    on the open descriptor (``fstat``); ``O_NONBLOCK``, so a FIFO swapped in never blocks. An ``OSError``
+    while it is open is a UserError naming the file."""
     regular_file(path, what, max_bytes)
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
@@ -99,6 +101,19 @@ def read_bytes(path: str | os.PathLike, what: str, max_bytes: int) -> bytes:
         raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
     try:
         _checked(os.fstat(fd), path, what, max_bytes)
+        yield fd
+    except OSError as e:
+        raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
+    finally:
+        os.close(fd)
+
+
+def read_bytes(path: str | os.PathLike, what: str, max_bytes: int) -> bytes:
+    """The bytes of the regular file ``path`` (at most ``max_bytes``, else UserError); opened with
+    ``O_NONBLOCK`` and checked with ``fstat`` on the open descriptor, so a FIFO or a device swapped in
+    after ``regular_file`` is refused too, never read."""
+    path = Path(path)
+    with _opened(path, what, max_bytes) as fd:
         chunks, total = [], 0
         while True:
             b = os.read(fd, min(MiB, max_bytes + 1 - total))
@@ -109,28 +124,14 @@ def read_bytes(path: str | os.PathLike, what: str, max_bytes: int) -> bytes:
             if total > max_bytes:  # it grew since the stat
                 raise UserError(f"over the {human(max_bytes)} limit of {_a(what)}", path)
         return b"".join(chunks)
-    except OSError as e:
-        raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
-    finally:
-        os.close(fd)
 
 
 def read_head(path: str | os.PathLike, what: str, n: int, max_bytes: int | None = None) -> bytes:
     """The first ``n`` bytes of the regular file ``path`` (of at most ``max_bytes``); UserError as
     ``read_bytes`` (a FIFO or a device is refused, never read)."""
     path = Path(path)
-    regular_file(path, what, max_bytes)
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except OSError as e:
-        raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
-    try:
-        _checked(os.fstat(fd), path, what, max_bytes)
+    with _opened(path, what, max_bytes) as fd:
         return os.read(fd, n)
-    except OSError as e:
-        raise UserError(f"cannot read {what}: {e.strerror or e.__class__.__name__}", path) from None
-    finally:
-        os.close(fd)
 
 
 def read_text(path: str | os.PathLike, what: str, max_bytes: int = MAX_TEXT_BYTES) -> str:
