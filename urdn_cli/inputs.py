@@ -144,6 +144,18 @@ def read_text(path: str | os.PathLike, what: str, max_bytes: int = MAX_TEXT_BYTE
     return read_bytes(path, what, max_bytes).decode("utf-8")
 
 
+def read_text_or_fail(path: str | os.PathLike, what: str, name: str | None = None) -> str:
+    """``read_text`` with a missing file, an unreadable one and bad UTF-8 as one UserError each:
+    "<name> not found", "cannot read <name>: <cause>" (``name`` defaults to ``what``)."""
+    name = name or what
+    try:
+        return read_text(path, what)
+    except FileNotFoundError:
+        raise UserError(f"{name} not found", Path(path)) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise UserError(f"cannot read {name}: {e.__class__.__name__}", Path(path)) from None
+
+
 def check_zip(path: str | os.PathLike, what: str, max_bytes: int, max_ratio: float | None = None) -> int:
     """The total uncompressed size its central directory declares, when ``path`` is a zip file
     (torch checkpoint, ``.npz``) whose members, together, declare at most ``max_bytes`` and fit the

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import UserError
-from ..inputs import read_text
+from ..inputs import read_text_or_fail
 
 _WOODSCAPE = re.compile(r"^(\d+)_([A-Za-z]{2,3})(?:\.png)?$")
 SIDES = ("l", "r", "2", "3")
@@ -67,12 +67,7 @@ def read_split(path: str | Path) -> list[SplitLine]:
     byte-order mark (U+FEFF, which Windows editors put first, and a concatenation of such files at the start
     of a line) is not part of the line: it is dropped, not read as the start of a folder name."""
     path = Path(path)
-    try:
-        text = read_text(path, "split file")
-    except FileNotFoundError:
-        raise UserError("split file not found", path) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise UserError(f"cannot read split file: {e.__class__.__name__}", path) from None
+    text = read_text_or_fail(path, "split file")
     out = []
     for n, line in enumerate(text.splitlines(), 1):
         line = line.lstrip("\ufeff")

@@ -240,15 +240,10 @@ def tum_text(poses: np.ndarray, times: np.ndarray) -> str:
 def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     """A KITTI (12 numbers a line) or TUM (8) trajectory file -> (camera-to-world ``(N, 4, 4)``,
     timestamps ``(N,)`` s or None). UserError naming the file and line when it is neither."""
-    from ..inputs import read_text
+    from ..inputs import read_text_or_fail
 
     path = Path(path)
-    try:
-        text = read_text(path, "trajectory file")
-    except FileNotFoundError:
-        raise UserError("trajectory file not found", path) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise UserError(f"cannot read trajectory file: {e.__class__.__name__}", path) from None
+    text = read_text_or_fail(path, "trajectory file")
     rows, width = [], None
     for n, line in enumerate(text.splitlines(), 1):
         s = line.strip()

@@ -112,15 +112,10 @@ def detect(root: Path) -> bool:
 def read_calib(path: Path) -> dict[str, np.ndarray]:
     """``calib.txt`` -> {"P0".."P3": (3, 4), "Tr": (3, 4) when present}. UserError naming the file."""
     from ...calib.kitti import parse
-    from ...inputs import read_text
+    from ...inputs import read_text_or_fail
 
     path = Path(path)
-    try:
-        text = read_text(path, "calibration file")
-    except FileNotFoundError:
-        raise UserError("calibration not found", path) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise UserError(f"cannot read calibration: {e.__class__.__name__}", path) from None
+    text = read_text_or_fail(path, "calibration file", "calibration")
     raw = parse(text, path)
     out = {}
     for key in ("P0", "P1", "P2", "P3", "Tr"):
@@ -166,15 +161,10 @@ def camera(root: Path, seq: int, cam: str = "2") -> Camera:
 
 def read_times(path: Path) -> np.ndarray:
     """``times.txt`` -> seconds ``(N,)``. UserError naming the file and line."""
-    from ...inputs import read_text
+    from ...inputs import read_text_or_fail
 
     path = Path(path)
-    try:
-        lines = read_text(path, "timestamps file").splitlines()
-    except FileNotFoundError:
-        raise UserError("timestamps not found", path) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise UserError(f"cannot read timestamps: {e.__class__.__name__}", path) from None
+    lines = read_text_or_fail(path, "timestamps file", "timestamps").splitlines()
     out = []
     for n, s in enumerate(lines, 1):
         if not s.strip():
