@@ -140,6 +140,16 @@ def test_bad_input_is_one_line_and_nothing_written(tmp_path, monkeypatch):
     (v / "drive.mp4").write_bytes(b"\x00\x00\x00\x18ftypmp42" + b"not a video" * 50)
     write_camera(_camera(), v / "calib.yaml")
     _bad(tmp_path, v, "drive.mp4", "cannot decode video")
+    # a video cut in half: its first frames decode, the container lists more
+    t = tmp_path / "truncated"
+    t.mkdir()
+    vw = cv2.VideoWriter(str(t / "drive.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 5.0, (W, H))
+    for i in range(40):
+        vw.write(np.full((H, W, 3), 5 * i, np.uint8))
+    vw.release()
+    (t / "drive.avi").write_bytes((t / "drive.avi").read_bytes()[:(t / "drive.avi").stat().st_size // 2])
+    write_camera(_camera(), t / "calib.yaml")
+    _bad(tmp_path, t, "drive.avi", "of the 40 frames it lists (truncated?)")
     # a frames folder with mixed sizes
     _bad(tmp_path, _folder(tmp_path / "mixed", size=lambda i: (W, H) if i != 3 else (W + 2, H)),
          "0003.png", f"{W + 2}x{H}", f"{W}x{H}")

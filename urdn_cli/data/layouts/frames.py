@@ -158,6 +158,7 @@ def decoded_frames(video: Path, cache: Path | None = None) -> list[Path]:
             raise UserError(bad, video)
         listed = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
         tmp = Path(cache) / f".frames-{key}.partial-{os.getpid()}"
+        made = not Path(cache).exists()  # removed again if the decode fails: nothing is left
         tmp.mkdir(parents=True, exist_ok=True)
         try:
             n = 0
@@ -176,6 +177,9 @@ def decoded_frames(video: Path, cache: Path | None = None) -> list[Path]:
                 shutil.rmtree(tmp, ignore_errors=True)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
+            if made:
+                with contextlib.suppress(OSError):
+                    Path(cache).rmdir()
             raise
     finally:
         cap.release()
