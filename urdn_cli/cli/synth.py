@@ -2,7 +2,8 @@
 
 Defaults: flags, then ``urdn.toml`` (``[synth]`` table: camera, layout, size, sequences, frames, seed,
 fps, dynamic, cars, speed_noise, speed_bias, stamp_noise, test_sequences, stereo, dates, focal_spread,
-lidar_step; OUT defaults to ``[workspace].data``), then the built-ins below.
+lidar_step, video, lens_zoo; OUT defaults to ``[workspace].data``), then the built-ins below.
+``--lens-zoo N``: the same world through N drawn lenses (``data/synthetic/lens_zoo.py``).
 
 The built-in size is ``half``: the camera's lens at half its native width and height (KITTI 696×256,
 WoodScape FV 640×483), so that a first dataset renders in about a minute; ``--size native`` renders
@@ -23,7 +24,7 @@ from .common import console, handle_errors, parse_size, print_json, progress_bar
 BUILTIN = {"camera": "kitti", "layout": None, "size": "half", "sequences": 3, "frames": 20, "seed": 0,
            "fps": None, "dynamic": False, "cars": 1, "speed_noise": 0.0, "speed_bias": 0.0, "stamp_noise": 0.0,
            "test_sequences": None, "stereo": False, "dates": 1, "focal_spread": 0.03, "lidar_step": 0.09,
-           "video": False}
+           "video": False, "lens_zoo": 0}
 MAX_FPS = 1000.0  # frames per second: beyond any camera urdn trains on
 
 
@@ -75,6 +76,10 @@ def synth(
     video: bool = typer.Option(None, "--video/--images",
                                help="--layout frames: the frames as one video (frames.mp4, mp4v) instead of images/. "
                                     "(default: images)"),
+    lens_zoo: int = typer.Option(None, "--lens-zoo",
+                                 help="Render the same world through N lenses drawn at random (six families, 60-200 "
+                                      "degrees; data/synthetic/lens_zoo.py), each its own WoodScape-layout dataset "
+                                      "and calibration under OUT, at --size WxH (else 320x240). (default: off)"),
     threads: int = typer.Option(None, "--threads", min=1,
                                 help="CPU threads for rendering (the output is the same at any count). "
                                      "(default: every core this process may use)"),
@@ -85,7 +90,8 @@ def synth(
     _synth(out, dict(camera=camera, layout=layout, size=size, sequences=sequences, frames=frames, seed=seed,
                      fps=fps, dynamic=dynamic, cars=cars, speed_noise=speed_noise, speed_bias=speed_bias,
                      stamp_noise=stamp_noise, test_sequences=test_sequences, stereo=stereo, dates=dates,
-                     focal_spread=focal_spread, lidar_step=lidar_step, video=video), threads, as_json)
+                     focal_spread=focal_spread, lidar_step=lidar_step, video=video, lens_zoo=lens_zoo), threads,
+           as_json)
 
 
 def _resolve(given: dict, out: Path | None) -> tuple[Path, dict]:
@@ -114,7 +120,13 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
 
     cam_file = Path(str(o["camera"]))
     refuse_overwrite({"OUT": out}, {"--camera": cam_file if cam_file.is_file() else None})
-    wh = resolve_size(o["size"], str(o["camera"]))
+    zoo = o["lens_zoo"]
+    if isinstance(zoo, bool) or not isinstance(zoo, int):
+        raise UserError(f"--lens-zoo must be an integer, got {zoo!r}")
+    if zoo and (given["camera"] is not None or given["layout"] is not None):
+        raise UserError("--lens-zoo draws its own lenses into the WoodScape layout: leave out --camera and --layout")
+    wh = (resolve_size(o["size"], str(o["camera"])) if not zoo
+          else None if str(o["size"]).strip().lower() in ("half", "native") else parse_size(str(o["size"])))
     threads = threads or default_threads()
     from ..numeric import in_range
 
@@ -153,7 +165,12 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
 
     t0 = time.monotonic()
     try:
-        summary = synthesize(opts, progress)
+        if zoo:
+            from ..data.synthetic.lens_zoo import synthesize_zoo
+
+            summary = synthesize_zoo(opts, zoo, progress)
+        else:
+            summary = synthesize(opts, progress)
     finally:
         bar.stop()
     seconds = time.monotonic() - t0
@@ -163,6 +180,15 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
         print_json(summary)
         return
     from rich.table import Table
+
+    if zoo:
+        t = Table(title=f"lens zoo: {len(summary['lenses'])} lenses at {summary['size'][0]}x{summary['size'][1]}")
+        for c in ("lens", "model", "horizontal FoV", "calibration"):
+            t.add_column(c)
+        for row in summary["lenses"]:
+            t.add_row(row["name"], row["model"], f"{row['hfov_deg']:.1f} deg", row["calibration"])
+        console().print(t)
+        return
 
     cam = summary["camera"]
     t = Table(title=f"synthetic {summary['layout']} dataset", show_header=False)
