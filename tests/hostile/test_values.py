@@ -62,6 +62,8 @@ def _base(tmp: Path) -> dict[tuple[str, str], list[str]]:
         ("eval", "--max-depth"): ["eval", "--data", str(tmp), "--predictions", str(tmp / "p.npy")],
         ("predict", "--warn-px"): ["predict", str(tmp / "a.png"), "--checkpoint", str(tmp / "m.pt"),
                                    "--out", str(tmp / "pred")],
+        ("predict", "--fps"): ["predict", str(tmp / "a.png"), "--checkpoint", str(tmp / "m.pt"), "--out",
+                               str(tmp / "pred"), "--video", str(tmp / "v.mp4")],
         ("calib convert", "--max-angle"): ["calib", "convert", str(tmp / "c.yaml"), "--to", "ucm"],
         **{("synth", o): synth for o in ("--fps", "--lidar-step", "--speed-noise", "--speed-bias", "--stamp-noise",
                                           "--focal-spread")},

@@ -52,6 +52,7 @@ def _predict(
     from ..numeric import in_range
 
     max_px = in_range(max_px, "--warn-px", 0, MAX_SIDE, lo_open=False, unit=" px")
+    fps = in_range(fps, "--fps", 0, 1000, unit=" frames/s")  # --video's rate, checked before any file is read
     from ..evaluate.outputs import expand_videos
 
     images = P.collect_images(expand_videos(inputs))  # a video: its frames, decoded once into the cache
@@ -71,7 +72,6 @@ def _predict(
     if extras:
         from ..evaluate import outputs as O
 
-        fps = in_range(fps, "--fps", 0, 1000, unit=" frames/s")
         refuse_overwrite([*(("--out", q) for p in images for q in O.output_files(p, out, side_by, ply)),
                           *((("--video", video),) if video is not None else ())],
                          [*(("IMAGE", p) for p in images), ("--checkpoint", checkpoint), ("--calib", calib)])
