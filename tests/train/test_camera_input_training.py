@@ -10,12 +10,14 @@ import torch
 from typer.testing import CliRunner
 
 from tests.analytic import SceneDataset
+from urdn_cli.cameras import create
 from urdn_cli.cli.main import app
 from urdn_cli.errors import UserError
-from urdn_cli.lut import get_or_bake
+from urdn_cli.lut import bake, get_or_bake
 from urdn_cli.nets import load_predictor
 from urdn_cli.nets.camera_maps import NUM_CHANNELS, table_maps
 from urdn_cli.nets.checkpoint import load_checkpoint
+from urdn_cli.train.camera_input import CameraBank
 from urdn_cli.train.trainer import TrainData, Trainer
 
 from .train_cameras import camera, rect64, tiny_config
@@ -74,13 +76,82 @@ def test_resuming_with_another_camera_input_is_one_line(rays_run):
         Trainer(cfg, tmp / "run", data, resume=True).run()
 
 
-def test_a_rays_run_of_several_calibrations_is_refused_before_anything_is_written(tmp_path):
-    cam, other = rect64(), camera("rectilinear").scaled(64, 32)
-    data = TrainData(SceneDataset(cam, n=4, seed=1), cam, cameras=[cam, other])
-    cfg = tiny_config(tmp_path / "luts", "max_steps=2", "model.camera_input=rays")
-    with pytest.raises(UserError, match="camera_input = rays trains on one calibration for now, but the split has 2"):
-        Trainer(cfg, tmp_path / "run", data).run()
-    assert not (tmp_path / "run").exists()
+class Mixed(torch.utils.data.Dataset):
+    """Items alternating between datasets of several cameras, each with its ``calib`` index into
+    ``calibrations`` (as a many-calibration MonoDataset)."""
+
+    def __init__(self, parts, cameras):
+        self.parts, self.calibrations, self.has_odometry = parts, cameras, True
+
+    def __len__(self):
+        return sum(len(p) for p in self.parts)
+
+    def __getitem__(self, i):
+        k = i % len(self.parts)
+        return {**self.parts[k][i // len(self.parts)], "calib": k}
+
+
+def _fisheye():
+    return create("double_sphere", 64, 32, name="ds", fx=16.0, fy=16.0, cx=31.5, cy=15.5, xi=-0.18, alpha=0.59)
+
+
+def test_the_camera_bank_gives_each_sample_and_each_validation_image_its_own_maps(tmp_path):
+    a, b, unseen = rect64(), _fisheye(), camera("eucm").scaled(64, 32)
+    bank = CameraBank([a, b], (64, 32), 4, tmp_path / "luts", "cpu")
+    assert bank.per_sample
+    own = {c.name: table_maps(bake(c, (64, 32), scales=4), 4) for c in (a, b, unseen)}
+    got = bank.for_batch(torch.tensor([1, 0, 1]))
+    for s in range(4):
+        assert tuple(got[s].shape) == (3, NUM_CHANNELS, 32 >> s, 64 >> s)
+        for j, name in enumerate(("ds", "rect64", "ds")):
+            assert torch.equal(got[s][j], own[name][s])
+    val = Mixed([SceneDataset(unseen, n=1, seed=4)], [unseen])  # a camera the run never trained on
+    maps = bank.for_item(val)(val[0])
+    assert all(torch.equal(maps[s][0], own["eucm"][s]) for s in range(4))
+    one = CameraBank([a, a], (64, 32), 4, tmp_path / "luts", "cpu")  # one geometry: the bound maps serve
+    assert not one.per_sample and one.for_batch(torch.tensor([0, 1])) is one.train[0]
+
+
+@pytest.mark.slow
+def test_the_objective_hands_each_sample_its_maps_in_a_mixed_batch(tmp_path):
+    from urdn_cli.nets import DepthNet, PoseNet
+    from urdn_cli.train.objective import ObjectiveSettings, run_networks
+    from urdn_cli.train.trainer import collate
+
+    a, b = rect64(), _fisheye()
+    bank = CameraBank([a, b], (64, 32), 4, tmp_path / "luts", "cpu")
+    torch.manual_seed(0)
+    depth, pose = DepthNet(18, camera_input="rays", init_depth=10.0).eval(), PoseNet(18, camera_input="rays").eval()
+    with torch.no_grad():  # weights on the maps, so that the camera changes the answer
+        for w in (depth.encoder.conv1.weight, pose.encoder.conv1.weight,
+                  *(depth.decoder.upconv1[4 - s].conv.weight for s in range(4))):
+            w[:, -NUM_CHANNELS:] = 0.05
+    batch = collate([SceneDataset(a, n=1, seed=1)[0], SceneDataset(b, n=1, seed=2)[0]])
+    batch["camera_maps"] = bank.for_batch(torch.tensor([0, 1]))
+    with torch.no_grad():
+        out, poses = run_networks(batch, depth, pose, ObjectiveSettings())
+        for j, maps in enumerate(bank.train):
+            frames = batch["color_aug"][j:j + 1]
+            alone = depth(frames[:, 1], maps)[("metres", 0)]
+            torch.testing.assert_close(out[("metres", 0)][1 * 2 + j], alone[0],  # frame t of sample j (3B stack)
+                                       rtol=1e-5, atol=1e-5)
+            aa, _ = pose(torch.cat([frames[:, 0], frames[:, 1]], 1), maps)
+            torch.testing.assert_close(poses.raw[0][j], aa[0], rtol=1e-4, atol=1e-7)
+        other = depth(batch["color_aug"][1:2, 1], bank.train[0])[("metres", 0)]  # the other camera's maps
+    assert (other[0] - out[("metres", 0)][3]).abs().max() > 1e-3
+
+
+@pytest.mark.slow
+def test_a_rays_run_of_two_calibrations_trains_and_validates_on_an_unseen_camera(tmp_path):
+    a, b, unseen = rect64(), _fisheye(), camera("eucm").scaled(64, 32)
+    data = Mixed([SceneDataset(a, n=2, seed=2), SceneDataset(b, n=2, seed=3)], [a, b])
+    val = Mixed([SceneDataset(unseen, n=2, seed=4)], [unseen])
+    cfg = tiny_config(tmp_path / "luts", "max_steps=2", "model.camera_input=rays", "validate=true")
+    trainer = Trainer(cfg, tmp_path / "run", TrainData(data, a, val=val, cameras=[a, b]))
+    summary = trainer.run()
+    assert summary["steps"] == 2 and summary["skipped_steps"] == 0
+    assert summary["validation"]["n_images"] == 2
+    assert trainer.camera_bank.per_sample and len(trainer.camera_bank._by_sha) == 3  # a, b and the unseen eucm
 
 
 @pytest.mark.slow

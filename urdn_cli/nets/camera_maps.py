@@ -51,11 +51,11 @@ def table_maps(lut, scales: Sequence[int] | int) -> list[torch.Tensor]:
 def batch_maps(per_camera: Sequence[Sequence[torch.Tensor]], index) -> list[torch.Tensor]:
     """Per-sample maps of a batch: ``per_camera[k][s]`` ``(C, H_s, W_s)`` is camera k's map at scale
     s, ``index`` ``(B,)`` each sample's camera -> ``[(B, C, H_s, W_s)]`` per scale."""
-    idx = torch.as_tensor(index, dtype=torch.long).cpu()
+    idx = torch.as_tensor(index, dtype=torch.long)
     out = []
     for s in range(len(per_camera[0])):
         stack = torch.stack([m[s] for m in per_camera])
-        out.append(stack.index_select(0, idx.to(stack.device)))
+        out.append(stack.index_select(0, idx.to(stack.device)))  # no host read: the index may live on the GPU
     return out
 
 

@@ -1,13 +1,18 @@
-"""A run's camera input (``model.camera_input = rays``): the camera maps of its own ray table, bound to
-its depth and pose networks.
+"""A run's camera input (``model.camera_input = rays``): the camera maps of its own ray tables.
 
-The maps (``nets/camera_maps.py``) come from the run's table at every output scale, each scale from
-its own rays: the table ``urdn_cli.lut.get_or_bake`` gives for the training camera with
-``loss.num_scales`` scales (the one the run warps with when ``loss.resolution = native``; for a
-full-resolution run, whose warp needs scale 0 only, the same content-keyed table with more scales).
-Bound to the networks (``bind_camera``), they serve every batch: training's stacked frames and pose
-pairs, validation, and the checkpoint's ``depth_net`` rebuilds them from the camera it records.
-One calibration per run for now: per-sample maps of a many-calibration run are not wired yet.
+The maps (``nets/camera_maps.py``) of a calibration come from its table at every output scale, each
+scale from its own rays: the table ``urdn_cli.lut.get_or_bake`` gives for the camera at the training
+size with ``loss.num_scales`` scales (the one the run warps with when ``loss.resolution = native``;
+for a full-resolution run, whose warp needs scale 0 only, the same content-keyed table with more
+scales). ``CameraBank`` holds them once per distinct geometry, on the device:
+
+- the first training calibration's maps are bound to the depth and pose networks (``bind_camera``),
+  so a run of one calibration needs nothing else, and the checkpoint rebuilds them from its camera;
+- a run of several calibrations gives each batch its samples' own maps (``for_batch``, as the table
+  bank gives each sample its own warp geometry): ``batch["camera_maps"]``, which the objective hands
+  to both networks;
+- validation runs each image with its own calibration's maps (``for_item``; a validation camera the
+  run never trained on gets its table baked like any other).
 """
 
 from __future__ import annotations
@@ -21,29 +26,61 @@ from ..cameras import Camera
 from ..errors import UserError
 
 
-def run_camera_maps(cameras: Sequence[Camera], size: tuple[int, int], scales: int, folder: str | Path,
-                    table: str | Path | None = None) -> list[torch.Tensor]:
-    """The camera maps ``[(C, H/2^s, W/2^s)]`` for s < ``scales`` of a run's one calibration
-    (``cameras`` at the training ``size``), from its table in ``folder`` (or the file ``table``,
-    ``data.lut``). UserError for a run of several calibrations or a table that cannot be written."""
-    from ..lut import get_or_bake
-    from ..nets.camera_maps import table_maps
+class CameraBank:
+    """Camera maps ``[(1, C, H/2^s, W/2^s)]`` (s < ``scales``) per calibration geometry, on ``device``,
+    from the tables in ``folder`` (or the one file ``table``, ``data.lut``)."""
 
-    distinct = len({c.geometry_sha256() for c in cameras})
-    if distinct > 1:
-        raise UserError(f"model.camera_input = rays trains on one calibration for now, but the split has {distinct} "
-                        "(set model.camera_input = none, or train on one calibration)")
-    try:
-        lut = get_or_bake(cameras[0], size, scales=scales, folder=Path(folder), table=table)
-    except OSError as e:
-        raise UserError(f"cannot write the ray table: {e}", folder) from None
-    return table_maps(lut, scales)
+    def __init__(self, cameras: Sequence[Camera], size: tuple[int, int], scales: int, folder: str | Path,
+                 device, table: str | Path | None = None):
+        self.cameras, self.size, self.scales = list(cameras), (int(size[0]), int(size[1])), int(scales)
+        self.folder, self.table, self.device = Path(folder), table, device
+        self._by_sha: dict[str, list[torch.Tensor]] = {}
+        self.per_sample = len({c.geometry_sha256() for c in self.cameras}) > 1
+        self.train = [self.maps(c) for c in self.cameras]
+
+    def maps(self, camera: Camera) -> list[torch.Tensor]:
+        """The maps of ``camera`` (at the training size), its table loaded or baked once."""
+        from ..lut import get_or_bake
+        from ..nets.camera_maps import table_maps
+
+        sha = camera.geometry_sha256()
+        if sha not in self._by_sha:
+            try:
+                mine = not self.per_sample and sha == self.cameras[0].geometry_sha256()  # data.lut is its table
+                lut = get_or_bake(camera, self.size, scales=self.scales, folder=self.folder,
+                                  table=self.table if mine else None)
+            except OSError as e:
+                raise UserError(f"cannot write the ray table: {e}", self.folder) from None
+            self._by_sha[sha] = [m.unsqueeze(0).to(self.device) for m in table_maps(lut, self.scales)]
+        return self._by_sha[sha]
+
+    def for_batch(self, calib) -> list[torch.Tensor]:
+        """Per scale, the maps of a batch whose samples have training calibrations ``calib`` ``(B,)``:
+        ``(B, C, h, w)`` (``(1, C, h, w)`` when the run has one calibration)."""
+        if not self.per_sample or calib is None:
+            return self.train[0]
+        from ..nets.camera_maps import batch_maps
+
+        return batch_maps([[m[0] for m in maps] for maps in self.train], calib)
+
+    def for_item(self, dataset):
+        """``item -> maps`` of a dataset's items (each its own ``calib`` among ``dataset.calibrations``;
+        the first training calibration's for a dataset without them), for validation."""
+        cams = getattr(dataset, "calibrations", None) or getattr(getattr(dataset, "base", None), "calibrations", None)
+
+        def item_maps(item: dict) -> list[torch.Tensor]:
+            if not cams or "calib" not in item:
+                return self.train[0]
+            return self.maps(cams[int(item["calib"])])
+
+        return item_maps
 
 
-def bind_run_camera(depth, pose, cfg, cameras: Sequence[Camera], size: tuple[int, int]) -> None:
-    """Bind the run's camera maps (``run_camera_maps`` from ``cfg``'s data.luts / data.lut and
-    loss.num_scales) to the ``depth`` and ``pose`` networks (already on their device)."""
-    maps = run_camera_maps(cameras, size, cfg.loss.num_scales, cfg.data.luts,
-                           Path(cfg.data.lut) if cfg.data.lut else None)
-    depth.bind_camera(maps)
-    pose.bind_camera(maps)
+def bind_run_camera(depth, pose, cfg, cameras: Sequence[Camera], size: tuple[int, int], device) -> CameraBank:
+    """The run's ``CameraBank`` (``cfg``'s data.luts / data.lut and loss.num_scales), with the first
+    training calibration's maps bound to the ``depth`` and ``pose`` networks (already on ``device``)."""
+    bank = CameraBank(cameras, size, cfg.loss.num_scales, cfg.data.luts, device,
+                      Path(cfg.data.lut) if cfg.data.lut else None)
+    depth.bind_camera(bank.train[0])
+    pose.bind_camera(bank.train[0])
+    return bank

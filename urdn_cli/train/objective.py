@@ -85,10 +85,11 @@ def scale_translation(T: torch.Tensor, displacement: torch.Tensor) -> torch.Tens
     return out
 
 
-def _pose_forward(pose_net, frames: torch.Tensor):
-    """Both pairs (t−1, t) and (t, t+1) through the network in one batch (DDP-friendly)."""
+def _pose_forward(pose_net, frames: torch.Tensor, camera=None):
+    """Both pairs (t−1, t) and (t, t+1) through the network in one batch (DDP-friendly); ``camera``: the
+    samples' camera maps (``train/camera_input.py``), tiled over the two pairs by the network."""
     pairs = torch.cat([torch.cat([frames[:, 0], frames[:, 1]], 1), torch.cat([frames[:, 1], frames[:, 2]], 1)], 0)
-    return pose_net(pairs)
+    return pose_net(pairs) if camera is None else pose_net(pairs, camera)
 
 
 def _poses_from(pose_out, B: int, displacement: torch.Tensor, scale_aware: bool):
@@ -178,9 +179,10 @@ def run_networks(batch: dict, depth_net, pose_net, s: ObjectiveSettings, autocas
     stacked = s.backward_sequence or s.cross_sequence
     inputs = color_aug.transpose(0, 1).reshape(3 * B, 3, H, W) if stacked else color_aug[:, 1]
     ctx = autocast or contextlib.nullcontext
+    cam = batch.get("camera_maps")  # each sample's camera maps (model.camera_input = rays, several calibrations)
     with ctx():
-        out = depth_net(inputs)
-        pairs_out = _pose_forward(pose_net, color_aug)
+        out = depth_net(inputs) if cam is None else depth_net(inputs, cam)
+        pairs_out = _pose_forward(pose_net, color_aug, cam)
     T_a, T_b, raw = _poses_from(pairs_out, B, disp, s.scale_aware)  # T_{t←t−1}, T_{t+1←t}
     moving = torch.isnan(disp) | (disp > MIN_DISPLACEMENT) if s.scale_aware else torch.ones_like(disp, dtype=torch.bool)
     if "pair" in batch:  # no frame t+1: nothing to learn from the t ↔ t+1 pair

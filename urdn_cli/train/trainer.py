@@ -264,7 +264,7 @@ class Trainer:
         if cfg.model.camera_input != "none":  # the maps of the run's own table (train/camera_input.py)
             from .camera_input import bind_run_camera
 
-            bind_run_camera(depth, pose, cfg, self.data.cameras, self.size)
+            self.camera_bank = bind_run_camera(depth, pose, cfg, self.data.cameras, self.size, self.device)
         if self.channels_last:
             depth = depth.to(memory_format=torch.channels_last)
             pose = pose.to(memory_format=torch.channels_last)
@@ -643,6 +643,8 @@ class Trainer:
         seed_everything(step_seed(cfg.run.seed, loop.step, d.rank))
         geoms = self.bank.for_batch(batch.get("calib"))  # each sample its own calibration (read on the CPU)
         batch = {k: (v.to(self.device, non_blocking=True) if torch.is_tensor(v) else v) for k, v in batch.items()}
+        if getattr(self, "camera_bank", None) is not None and self.camera_bank.per_sample:  # each sample its maps
+            batch["camera_maps"] = self.camera_bank.for_batch(batch["calib"])
         loop.opt.zero_grad()
         # no host synchronisation from here to the logging below (tests/train/test_no_sync.py)
         res = compute_tensors(batch, loop.depth_m, loop.pose_m, geoms[0], loop.settings, loop.autocast, geoms)
@@ -700,6 +702,8 @@ class Trainer:
                 self.data.root,
                 self.data.raw,
                 self._gt_cache,
+                **({"camera": self.camera_bank.for_item(self.data.val)}
+                   if getattr(self, "camera_bank", None) is not None else {}),
             )
             if val is not None:
                 val["step"] = step

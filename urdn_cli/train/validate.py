@@ -101,8 +101,10 @@ def validate(
     dataset_root=None,
     raw: bool = True,
     gt_cache: dict | None = None,
+    camera=None,
 ) -> dict | None:
-    """Eigen metrics (mean over images) of ``depth_net`` on ``dataset`` -> report dict, or None without GT."""
+    """Eigen metrics (mean over images) of ``depth_net`` on ``dataset`` -> report dict, or None without GT.
+    ``camera``: ``item -> camera maps`` for a camera-conditioned network (``train/camera_input.py``)."""
     net = getattr(depth_net, "module", depth_net)
     was_training = net.training
     net.eval()
@@ -130,7 +132,7 @@ def validate(
             if gt is None:
                 return None
             img = item["color"][1].unsqueeze(0).to(device)
-            pred = net(img)[("metres", 0)].float()
+            pred = (net(img) if camera is None else net(img, camera(item)))[("metres", 0)].float()
             if tuple(pred.shape[-2:]) != gt.shape:
                 pred = F.interpolate(pred, size=gt.shape, mode="bilinear", align_corners=False)
             p = pred[0, 0].cpu().numpy()
