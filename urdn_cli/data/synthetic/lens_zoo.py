@@ -19,7 +19,8 @@ How a lens is drawn (``draw_lens``), every lens at the zoo's one size W×H:
    on the nominal design), fy = fx × U(0.99, 1.01), the principal point offset from the image centre
    by U(−3 %, 3 %) of the width and of the height;
 5. every parameter kept to 7 significant digits (the precision the synth writer renders a
-   Brown-Conrady lens at: KITTI's calibration text), then redrawn (from the same stream) until the lens's measured horizontal field of view is within
+   Brown-Conrady lens at: KITTI's calibration text);
+6. redrawn (from the same stream) until the lens's measured horizontal field of view is within
    60°–200° and at least 90 % of its pixels unproject (a distortion that folds inside the image is
    not a lens).
 """
@@ -153,7 +154,15 @@ def draw_lenses(n: int, size: tuple[int, int], seed: int) -> list[Lens]:
 def synthesize_zoo(opts, n: int, progress: Callable[[int, int], None] | None = None) -> dict:
     """Write the zoo of ``n`` lenses under ``opts.out`` (a ``writer.SynthOptions``: seed, sequences,
     frames, LiDAR step, threads; its size, else ``ZOO_SIZE``; its camera and layout are the zoo's
-    own). Built beside OUT and renamed at the end: a failure leaves nothing. Returns a summary."""
+    own), holding OUT's lock (one writer per folder). Built beside OUT and renamed at the end: a
+    failure leaves nothing. Returns a summary."""
+    from ...locking import exclusive
+
+    with exclusive(Path(opts.out), "dataset folder"):
+        return _synthesize_zoo(opts, n, progress)
+
+
+def _synthesize_zoo(opts, n: int, progress: Callable[[int, int], None] | None = None) -> dict:
     from ...strictjson import dumps
     from .writer import synthesize
 
