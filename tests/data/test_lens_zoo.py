@@ -98,6 +98,7 @@ def test_zoo_calibrations_read_back_and_each_lidar_lands_on_its_dense_ground_tru
 @pytest.mark.parametrize("args, problem", [
     (["--lens-zoo", "65"], "--lens-zoo must be 1..64 lenses, got 65"),
     (["--lens-zoo", "2", "--camera", "kitti"], "--lens-zoo draws its own lenses"),
+    (["--lens-zoo", "2", "--frames", "1"], "--frames must be at least 3"),  # refused inside the first lens's synthesis
 ])
 def test_bad_zoo_options_are_one_line_and_write_nothing(tmp_path, args, problem):
     r = CliRunner().invoke(app, ["synth", str(tmp_path / "zoo"), "--size", "64x48", *args])
