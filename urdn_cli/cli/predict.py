@@ -91,8 +91,9 @@ def _predict(
         warnings += [warning] if warning else []
     from ..evaluate.outputs import size_warnings
 
-    if not cut:  # an image of another shape than its camera's (crops are the training camera's own shape)
-        warnings += size_warnings(pred.camera, images, given)
+    # an image of another shape than its camera's (crops are the training camera's own shape): said once the
+    # images are predicted, so that an image that fails to decode is still the one line on stderr
+    shapes = size_warnings(pred.camera, images, given) if not cut else []
     for w in warnings:
         typer.echo(f"warning: {w}", err=True)
     if cut:
@@ -110,6 +111,9 @@ def _predict(
                                         advance=lambda n: bar.advance(task, n), boxes=boxes)
         else:
             written = P.predict_images(pred, images, out, batch, advance=lambda n: bar.advance(task, n), boxes=boxes)
+    for w in shapes:
+        typer.echo(f"warning: {w}", err=True)
+    warnings += shapes
     if as_json:
         print_json({"checkpoint": str(checkpoint), "size": list(pred.size), "output": pred.output,
                     "calibration_difference": diff, "warnings": warnings, "files": written,
