@@ -167,3 +167,31 @@ def test_pretrained_weights_load_into_widened_first_convolutions(tmp_path):
             torch.testing.assert_close(w[:, 3 * i:3 * i + 3], src.conv1.weight / n, rtol=0, atol=0)
         assert not w[:, 3 * n:].any()
         torch.testing.assert_close(enc.layer4[1].conv2.weight, src.layer4[1].conv2.weight, rtol=0, atol=0)
+
+
+@pytest.mark.slow
+def test_checkpoints_with_a_bad_or_mismatched_camera_input_are_one_line(tmp_path):
+    from urdn_cli.errors import UserError
+    from urdn_cli.nets import load_predictor
+    from urdn_cli.nets.checkpoint import load_checkpoint
+
+    cam = camera("rectilinear").scaled(64, 32)
+    blind = DepthNet(18, output="depth", depth_range=(0.1, 100.0), init_depth=None)
+
+    def save(name: str, arch: dict, weights: dict) -> str:
+        torch.save({"format": "urdn-checkpoint", "schema_version": 2, "config": {}, "camera": cam.to_dict(),
+                    "size": [64, 32], "output": "depth", "depth_range": [0.1, 100.0],
+                    "arch": {"encoder_layers": 18, **arch}, "models": {"depth": weights}}, tmp_path / name)
+        return tmp_path / name
+
+    assert load_checkpoint(save("old.pt", {}, blind.state_dict())).arch["camera_input"] == "none"  # before the key
+    with pytest.raises(UserError, match="arch.camera_input must be one of none, rays, got 'fisheye'$"):
+        load_checkpoint(save("bad.pt", {"camera_input": "fisheye"}, blind.state_dict()))
+    with pytest.raises(UserError, match=r"the depth weights do not fit the architecture: .*encoder\.conv1\.weight"):
+        load_predictor(save("blind_as_rays.pt", {"camera_input": "rays"}, blind.state_dict()))
+    # a rays checkpoint's network comes back with its camera's maps bound, from the camera alone
+    rays = DepthNet(18, output="depth", depth_range=(0.1, 100.0), init_depth=None, camera_input="rays")
+    pred = load_predictor(save("rays.pt", {"camera_input": "rays"}, rays.state_dict()))
+    want = table_maps(bake(cam, (64, 32), scales=4), 4)
+    assert all(torch.equal(getattr(pred.net.camera_slot, f"s{s}")[0], want[s]) for s in range(4))
+    assert pred(image(2, 3, 32, 64)).shape == (2, 1, 32, 64)

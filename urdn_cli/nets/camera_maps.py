@@ -77,7 +77,10 @@ def tile(maps: torch.Tensor, batch: int) -> torch.Tensor:
 
 def camera_table_maps(camera, size: Sequence[int], scales: int) -> list[torch.Tensor]:
     """``table_maps`` of ``camera``'s ray table at ``size`` (W, H) with ``scales`` scales, baked in
-    memory by ``urdn_cli.lut.bake`` (training's solver and float32 rays; nothing written)."""
+    memory by ``urdn_cli.lut.bake`` (training's solver and float32 rays; nothing written). UserError
+    when the bake would not fit in the memory available (``limits.check_memory``)."""
+    from ..limits import bake_memory, check_memory
     from ..lut import bake
 
+    check_memory(bake_memory(size), f"baking the {size[0]}x{size[1]} ray table of the camera maps")
     return table_maps(bake(camera, size, scales), scales)
