@@ -65,7 +65,7 @@ class CameraBank:
 
     def for_item(self, dataset):
         """``item -> maps`` of a dataset's items (each its own ``calib`` among ``dataset.calibrations``;
-        the first training calibration's for a dataset without them), for validation."""
+        the first training calibration's for a dataset without them, or ``dataset`` None), for validation."""
         cams = getattr(dataset, "calibrations", None) or getattr(getattr(dataset, "base", None), "calibrations", None)
 
         def item_maps(item: dict) -> list[torch.Tensor]:

@@ -702,7 +702,8 @@ class Trainer:
                 self.data.root,
                 self.data.raw,
                 self._gt_cache,
-                **({"camera": self.camera_bank.for_item(self.data.val)}
+                # each image its own calibration's maps (data.calib, given, is every image's camera)
+                **({"camera": self.camera_bank.for_item(None if cfg.data.calib else self.data.val)}
                    if getattr(self, "camera_bank", None) is not None else {}),
             )
             if val is not None:
