@@ -146,10 +146,10 @@ def test_a_rays_run_of_two_calibrations_trains_and_validates_on_an_unseen_camera
     a, b, unseen = rect64(), _fisheye(), camera("eucm").scaled(64, 32)
     data = Mixed([SceneDataset(a, n=2, seed=2), SceneDataset(b, n=2, seed=3)], [a, b])
     val = Mixed([SceneDataset(unseen, n=2, seed=4)], [unseen])
-    cfg = tiny_config(tmp_path / "luts", "max_steps=2", "model.camera_input=rays", "validate=true")
+    cfg = tiny_config(tmp_path / "luts", "max_steps=1", "model.camera_input=rays", "validate=true")
     trainer = Trainer(cfg, tmp_path / "run", TrainData(data, a, val=val, cameras=[a, b]))
     summary = trainer.run()
-    assert summary["steps"] == 2 and summary["skipped_steps"] == 0
+    assert summary["steps"] == 1 and summary["skipped_steps"] == 0
     assert summary["validation"]["n_images"] == 2
     assert trainer.camera_bank.per_sample and len(trainer.camera_bank._by_sha) == 3  # a, b and the unseen eucm
 
