@@ -10,7 +10,8 @@ Formats (``fmt`` names): ``native`` (urdn-camera/1 YAML), ``kitti`` (calib_cam_t
 (camchain YAML, also OpenVINS' ``%YAML:1.0`` imucam chains), ``basalt`` (calibration JSON), ``colmap``
 (cameras.txt), ``ros`` (camera_info YAML), ``camodocal`` (CamOdoCal / VINS camera YAML), ``orbslam``
 (ORB-SLAM3 settings; read only). Each module converts its format's conventions at its boundary; the
-registry and detection by content are in ``formats.py``.
+registry and detection by content are in ``formats.py``; a file's text and its lazy parse (``Doc``)
+in ``document.py``.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from pathlib import Path
 
 from ..cameras import Camera
 from ..errors import UserError
-from .formats import FORMATS, Doc, detect, detect_doc, format_for_path, get_format, read_text, writable_formats
+from .document import Doc, read_text
+from .formats import FORMATS, detect, detect_doc, format_for_path, get_format, writable_formats
 
 __all__ = ["FORMATS", "read_camera", "write_camera", "detect", "writable_formats", "render_camera"]
 

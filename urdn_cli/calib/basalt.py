@@ -16,6 +16,7 @@ from pathlib import Path
 from ..cameras import Camera
 from ..errors import UserError
 from . import _values as V
+from .document import Doc
 
 _TYPES = {
     "ds": ("double_sphere", ("fx", "fy", "cx", "cy", "xi", "alpha")),
@@ -37,8 +38,6 @@ SUFFIXES = ("*.json",)
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    from .formats import Doc
-
     data = Doc(text, path).json()  # one line for invalid or too deeply nested JSON
     v0 = V.key(data, "value0", path)
     intr = V.key(v0, "intrinsics", path, "value0")

@@ -22,6 +22,7 @@ import numpy as np
 from ..cameras import Camera
 from ..errors import UserError
 from . import _values as V
+from .document import read_text
 
 CAMERA_IDS = ("00", "01", "02", "03")
 _KEY = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\s*:(.*)$")
@@ -63,8 +64,6 @@ def read_kitti_calib(path: str | Path) -> dict[str, np.ndarray]:
     """Every numeric key of a KITTI calibration file as a float64 array (``"K_02"`` (9,), ``"P_rect_02"``
     (12,), ``"S_02"`` (2,) ...). Non-numeric values (``calib_time``) are left out. UserError on bad input."""
     path = Path(path)
-    from .formats import read_text
-
     raw = parse(read_text(path), path)
     out: dict[str, np.ndarray] = {}
     for k, v in raw.items():
@@ -76,8 +75,6 @@ def read_kitti_calib(path: str | Path) -> dict[str, np.ndarray]:
 def velo_to_cam(path: str | Path) -> np.ndarray:
     """``calib_velo_to_cam.txt`` -> ``T_cam00_from_velo`` (4, 4): R (row-major 3×3) and T (3,)."""
     path = Path(path)
-    from .formats import read_text
-
     d = parse(read_text(path), path)
     R = V.numbers(V.key(d, "R", path), "R", path, 9, text=True)
     T = V.numbers(V.key(d, "T", path), "T", path, 3, text=True)
@@ -199,3 +196,35 @@ def write(camera: Camera) -> str:
 
 #: the models this format can hold
 HOLDS = ("brown_conrady", "rectilinear")
+
+
+# ---------------------------------------------------------------- LiDAR projections
+def kitti_rect_projection(cam2cam: dict[str, np.ndarray], cam_from_velo: np.ndarray,
+                          cam: str = "02") -> np.ndarray:
+    """``P_velo2im = P_rect_<cam> · R_rect_00 · velo_to_cam`` -> (3, 4) float64.
+
+    ``cam2cam``: the keys of calib_cam_to_cam.txt (``P_rect_02`` (12,), ``R_rect_00`` (9,));
+    ``cam_from_velo``: (4, 4) LiDAR -> unrectified camera 00.
+    """
+    r_rect = np.eye(4)
+    r_rect[:3, :3] = np.asarray(cam2cam["R_rect_00"], np.float64).reshape(3, 3)
+    p_rect = np.asarray(cam2cam[f"P_rect_{cam}"], np.float64).reshape(3, 4)
+    return p_rect @ r_rect @ np.asarray(cam_from_velo, np.float64)
+
+
+def kitti_raw_extrinsic(cam2cam: dict[str, np.ndarray], cam_from_velo: np.ndarray,
+                        cam: str = "02") -> np.ndarray:
+    """(4, 4) LiDAR -> unrectified camera ``cam``: ``[R_cam | T_cam] · velo_to_cam``.
+
+    KITTI's ``R_xx``/``T_xx`` map camera-00 coordinates into camera xx: X_xx = R_xx·X_00 + T_xx.
+    """
+    t = np.eye(4)
+    t[:3, :3] = np.asarray(cam2cam[f"R_{cam}"], np.float64).reshape(3, 3)
+    t[:3, 3] = np.asarray(cam2cam[f"T_{cam}"], np.float64).reshape(3)
+    return t @ np.asarray(cam_from_velo, np.float64)
+
+
+def rect_image_shape(cam2cam: dict[str, np.ndarray], cam: str = "02") -> tuple[int, int]:
+    """(H, W) of the rectified image from ``S_rect_<cam>`` (stored as W H)."""
+    w, h = np.asarray(cam2cam[f"S_rect_{cam}"]).astype(np.int32)[:2]
+    return int(h), int(w)

@@ -18,6 +18,7 @@ import numpy as np
 from ..cameras import Camera
 from ..errors import UserError
 from . import _values as V
+from .document import Doc
 
 
 def looks_like(doc) -> bool:
@@ -30,8 +31,6 @@ SUFFIXES = ("*.json",)
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    from .formats import Doc
-
     data = Doc(text, path).json()  # one line for invalid or too deeply nested JSON
     intr = V.key(data, "intrinsic", path)
     model = V.key(intr, "model", path, "intrinsic")
