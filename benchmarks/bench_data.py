@@ -218,7 +218,8 @@ class TrainTriplets(UrdnTriplets):
 def part2(paths, steps: int, size: tuple[int, int], batch: int, workers: int, out: Path) -> None:
     from urdn_cli.cameras import create
     from urdn_cli.train.config import build
-    from urdn_cli.train.trainer import TrainData, Trainer, read_metrics
+    from urdn_cli.train.trainer import Trainer, read_metrics
+    from urdn_cli.train.training_data import TrainData
 
     W, H = size
     cam = create("rectilinear", width=W, height=H, fx=0.6 * W, fy=0.6 * W, cx=(W - 1) / 2, cy=(H - 1) / 2,

@@ -52,9 +52,9 @@ def synth(data: Path, seed: int, dates: int, sequences: int, frames: int, thread
 
 
 def train(data: Path, run_dir: Path, steps: int, seed: int) -> dict:
-    from urdn_cli.data.training import open_training_data
     from urdn_cli.train.config import build
     from urdn_cli.train.trainer import Trainer
+    from urdn_cli.train.training_data import open_training_data
 
     done = run_dir / "summary.json"
     if done.exists():

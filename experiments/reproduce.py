@@ -232,7 +232,8 @@ def step_losses(metrics: Path, n: int) -> list[dict]:
 def retrains_same(cfg, out: Path, folder: Path) -> bool:
     """Whether training ``cfg`` for ``VERIFY_STEPS`` steps with the code as it is now (a scratch folder,
     the same config, seed and schedule) logs the same loss terms, bit for bit, as the run in ``folder``."""
-    from urdn_cli.train.trainer import Trainer, open_training_data
+    from urdn_cli.train.trainer import Trainer
+    from urdn_cli.train.training_data import open_training_data
 
     old = step_losses(folder / "metrics.jsonl", VERIFY_STEPS) if (folder / "metrics.jsonl").is_file() else []
     if len(old) < VERIFY_STEPS:
@@ -287,7 +288,8 @@ def _train_job(job: dict) -> dict:
     spec = P.DataSpec(**{k: (tuple(v) if k == "size" else v) for k, v in job["data"].items()})
     c0, t0 = cpu_seconds(), time.perf_counter()
     data = ensure_dataset(spec, out, job["threads"])
-    from urdn_cli.train.trainer import Trainer, open_training_data
+    from urdn_cli.train.trainer import Trainer
+    from urdn_cli.train.training_data import open_training_data
 
     cfg = resolved_config(run, data, out)
     stamp_file = folder / "code_stamp.json"

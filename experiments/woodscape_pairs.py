@@ -84,10 +84,10 @@ def main() -> None:
 
     torch.set_num_threads(1)
     from urdn_cli.data.synthetic.writer import SynthOptions, synthesize
-    from urdn_cli.data.training import open_training_data
     from urdn_cli.evaluate.pipeline import evaluate
     from urdn_cli.train.config import build
     from urdn_cli.train.trainer import Trainer
+    from urdn_cli.train.training_data import open_training_data
 
     data = a.out / "data"
     if not (data / "splits").is_dir():

@@ -268,7 +268,8 @@ def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequence
     from .evaluate.pipeline import evaluate
     from .evaluate.report import write_plot
     from .lut import get_or_bake
-    from .train.trainer import Trainer, open_training_data
+    from .train.trainer import Trainer
+    from .train.training_data import open_training_data
 
     _, render_size, train_size = CAMERAS[preset]
     budget = Budget(deadline, clock)

@@ -128,8 +128,8 @@ def test_time_between_frames_comes_from_the_image_timestamps(kitti):
 
 
 def test_auto_training_split_is_eigen_zhou_where_the_dataset_has_it(tmp_path):
-    from urdn_cli.data.training import training_split
     from urdn_cli.train.config import build
+    from urdn_cli.train.training_data import training_split
 
     cfg = build("tiny", sets=[f'data.root="{tmp_path}"'])
     assert cfg.data.split == "auto"

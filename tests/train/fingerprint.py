@@ -27,7 +27,8 @@ from tests.train.train_cameras import camera, rect64, tiny_config
 from urdn_cli.lut import bake
 from urdn_cli.nets import DepthNet, PoseNet
 from urdn_cli.train.objective import ObjectiveSettings, compute
-from urdn_cli.train.trainer import TrainData, Trainer, collate, read_metrics
+from urdn_cli.train.trainer import Trainer, collate, read_metrics
+from urdn_cli.train.training_data import TrainData
 from urdn_cli.train.view_synthesis import WarpGeometry
 
 OBJECTIVE_CASES = {

@@ -9,7 +9,8 @@ from rich.console import Console
 
 from tests.analytic import SceneDataset
 from urdn_cli.cli.train import TrainDisplay
-from urdn_cli.train.trainer import TrainData, Trainer, read_metrics
+from urdn_cli.train.trainer import Trainer, read_metrics
+from urdn_cli.train.training_data import TrainData
 
 from .train_cameras import rect64, tiny_config
 

@@ -18,7 +18,8 @@ from urdn_cli.nets import load_predictor
 from urdn_cli.nets.camera_maps import NUM_CHANNELS, table_maps
 from urdn_cli.nets.checkpoint import load_checkpoint
 from urdn_cli.train.camera_input import CameraBank
-from urdn_cli.train.trainer import TrainData, Trainer
+from urdn_cli.train.trainer import Trainer
+from urdn_cli.train.training_data import TrainData
 
 from .train_cameras import camera, rect64, tiny_config
 

@@ -30,7 +30,8 @@ from urdn_cli.nets.checkpoint import (
     set_rng_state,
 )
 from urdn_cli.train.config import build
-from urdn_cli.train.trainer import TrainData, Trainer
+from urdn_cli.train.trainer import Trainer
+from urdn_cli.train.training_data import TrainData
 
 ROOT = Path(__file__).resolve().parents[2]
 

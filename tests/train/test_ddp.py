@@ -20,7 +20,8 @@ SCRIPT = textwrap.dedent(
     import torch
     from tests.analytic import SceneDataset
     from tests.train.train_cameras import rect64, tiny_config
-    from urdn_cli.train.trainer import Trainer, TrainData
+    from urdn_cli.train.trainer import Trainer
+    from urdn_cli.train.training_data import TrainData
 
     out = sys.argv[1]
     cam = rect64()

@@ -21,7 +21,8 @@ SCRIPT = textwrap.dedent(
     from urdn_cli.cameras import create
     from tests.analytic import SceneDataset
     from urdn_cli.train.config import build
-    from urdn_cli.train.trainer import Trainer, TrainData
+    from urdn_cli.train.trainer import Trainer
+    from urdn_cli.train.training_data import TrainData
 
     class Mixed(torch.utils.data.Dataset):
         # items alternate between the two cameras; each carries its calibration index

@@ -8,7 +8,8 @@ import torch
 from tests.analytic import SceneDataset
 from urdn_cli.cameras import create
 from urdn_cli.train.config import build
-from urdn_cli.train.trainer import TrainData, Trainer
+from urdn_cli.train.trainer import Trainer
+from urdn_cli.train.training_data import TrainData
 
 
 def _setup(tmp_path, max_steps: int):

@@ -113,7 +113,8 @@ def test_resume_with_workers_is_bit_exact_and_worker_count_free(tmp_path):
     from tests.analytic import SceneDataset
     from urdn_cli.cameras import create
     from urdn_cli.train.config import build
-    from urdn_cli.train.trainer import TrainData, Trainer, read_metrics
+    from urdn_cli.train.trainer import Trainer, read_metrics
+    from urdn_cli.train.training_data import TrainData
 
     cam = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
     data = TrainData(Jittered(SceneDataset(cam, n=6, seed=1)), cam)

@@ -187,7 +187,8 @@ def _trainer_models(tmp_path, preset_name, *sets):
     from tests.analytic import SceneDataset
     from urdn_cli.cameras import create
     from urdn_cli.train.config import build
-    from urdn_cli.train.trainer import TrainData, Trainer
+    from urdn_cli.train.trainer import Trainer
+    from urdn_cli.train.training_data import TrainData
 
     cam = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
     cfg = build(preset_name, sets=["device=cpu", *sets])

@@ -16,7 +16,8 @@ from tests.analytic import SceneDataset
 from urdn_cli.cameras import create
 from urdn_cli.errors import UserError
 from urdn_cli.lut import bake, default_path
-from urdn_cli.train.trainer import TrainData, Trainer
+from urdn_cli.train.trainer import Trainer
+from urdn_cli.train.training_data import TrainData
 
 from .train_cameras import rect64, tiny_config
 

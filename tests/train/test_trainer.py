@@ -10,7 +10,8 @@ import torch
 
 from tests.analytic import SceneDataset
 from urdn_cli.nets import load_predictor
-from urdn_cli.train.trainer import TrainData, Trainer, read_metrics
+from urdn_cli.train.trainer import Trainer, read_metrics
+from urdn_cli.train.training_data import TrainData
 
 from .train_cameras import camera, rect64, tiny_config
 

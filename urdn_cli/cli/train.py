@@ -121,7 +121,8 @@ def train(
     from .. import workspace
     from ..errors import UserError, did_you_mean
     from ..train.config import build
-    from ..train.trainer import Trainer, open_training_data
+    from ..train.trainer import Trainer
+    from ..train.training_data import open_training_data
 
     ws = workspace.load()
     overrides: dict = {"data": {}}

@@ -34,7 +34,7 @@ class DataConfig:
     root: str = ""  # dataset root (default: urdn.toml [workspace].data)
     calib: str = ""  # calibration file overriding the dataset's own camera
     camera: str = ""  # camera id inside the calibration file
-    split: str = "auto"  # auto: eigen_zhou (Monodepth2's) where the dataset has it, else eigen (data/training.py)
+    split: str = "auto"  # auto: eigen_zhou (Monodepth2's) where the dataset has it, else eigen (train/training_data.py)
     size: str = "auto"  # "WxH", or "auto": the preset's size for the camera's aspect
     raw: bool = True  # raw distorted images (False: the rectified pinhole images, for comparison)
     augment: bool = True

@@ -139,7 +139,7 @@ def header(cfg, trainer, run_dir: Path, resume: bool, ws_path: str | None = None
     train, val = _base(td.train), (_base(td.val) if td.val is not None else None)
     native = next(iter(getattr(train, "native", {}).values()), None)
     if cfg.data.calib:
-        from ..data.training import native_camera
+        from .training_data import native_camera
 
         cam = native_camera(cfg)
         native = (cam.width, cam.height)

@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..cameras import Camera
 from ..errors import UserError
 from ..fsutil import remove_stale_in, write_text_atomic
 from ..locking import exclusive
@@ -36,31 +35,9 @@ from .optim import TimedOneCycle, one_cycle, ranger
 from .samples import write_sample
 from .step import StepCounters, all_ranks, apply_step, grads_finite, make_capturable
 from .table_bank import TableBank
+from .training_data import TrainData
 from .validate import validate
 from .view_synthesis import WarpGeometry
-
-
-@dataclass
-class TrainData:
-    """What the loop trains on: ``train`` (and ``val``) datasets with the MonoDataset item layout, the
-    ``camera`` at the training size, and the dataset ``root`` (for ground truth files) when on disk.
-    ``cameras``: every training calibration at the training size, indexed by an item's ``calib``
-    (default: ``[camera]``; one camera means every sample is warped with it)."""
-
-    train: torch.utils.data.Dataset
-    camera: Camera
-    val: torch.utils.data.Dataset | None = None
-    root: Path | None = None
-    raw: bool = True
-    cameras: list[Camera] | None = None
-
-    def __post_init__(self) -> None:
-        if not self.cameras:
-            self.cameras = [self.camera]
-
-    @property
-    def has_odometry(self) -> bool:
-        return bool(getattr(self.train, "has_odometry", True))
 
 
 def resolve_device(name: str) -> torch.device:
@@ -727,7 +704,3 @@ class Trainer:
             self._logger().images(step, batch["color"][0, 1], res["depth"][0], res["recon"][0])
         except (OSError, ValueError) as e:  # a sample is never worth stopping a run
             self._log({"step": step, "warning": f"sample not written: {e}"})
-
-
-# the datasets a run reads live in urdn_cli.data (kept importable from here)
-from ..data.training import native_camera, open_training_data  # noqa: E402, F401

@@ -8,10 +8,15 @@ camera on every sample instead.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..cameras import Camera
 from ..errors import UserError
+
+if TYPE_CHECKING:
+    import torch
 
 AUTO_SPLIT = ("eigen_zhou", "odom", "eigen")
 """``data.split = "auto"``: the first of these whose ``train_files.txt`` the dataset has (Monodepth2
@@ -19,9 +24,32 @@ trains on ``eigen_zhou``, and on ``odom`` for KITTI odometry; ``urdn synth``'s o
 WoodScape trees name theirs ``eigen``), else the last."""
 
 
+@dataclass
+class TrainData:
+    """What the loop trains on: ``train`` (and ``val``) datasets with the MonoDataset item layout, the
+    ``camera`` at the training size, and the dataset ``root`` (for ground truth files) when on disk.
+    ``cameras``: every training calibration at the training size, indexed by an item's ``calib``
+    (default: ``[camera]``; one camera means every sample is warped with it)."""
+
+    train: torch.utils.data.Dataset
+    camera: Camera
+    val: torch.utils.data.Dataset | None = None
+    root: Path | None = None
+    raw: bool = True
+    cameras: list[Camera] | None = None
+
+    def __post_init__(self) -> None:
+        if not self.cameras:
+            self.cameras = [self.camera]
+
+    @property
+    def has_odometry(self) -> bool:
+        return bool(getattr(self.train, "has_odometry", True))
+
+
 def training_split(cfg) -> str:
     """``cfg.data.split``, with ``auto`` resolved (``AUTO_SPLIT``) against the dataset root."""
-    from .splits import split_path
+    from ..data.splits import split_path
 
     if cfg.data.split != "auto":
         return cfg.data.split
@@ -33,11 +61,11 @@ def native_camera(cfg) -> Camera | None:
     """The calibration at its own size: ``data.calib`` when given, else the dataset's own calibration
     file of the first training line (the layout's ``calibration_file``), or None."""
     from ..calib import read_camera
-    from .layouts import detect, get_layout
+    from ..data.layouts import detect, get_layout
 
     if cfg.data.calib:
         return read_camera(cfg.data.calib, camera=cfg.data.camera or None, rectified=not cfg.data.raw)
-    from .layouts import split_lines
+    from ..data.layouts import split_lines
 
     _, lines = split_lines(cfg.data.root, training_split(cfg), "train")
     layout = get_layout(detect(cfg.data.root))
@@ -52,10 +80,9 @@ def open_training_data(cfg):
     "auto"`` from the first calibration's aspect ratio and the preset. The
     training cameras are the dataset's calibrations (or ``data.calib``'s one camera, when given) at the
     training size."""
+    from ..data import open_dataset
     from ..lut import training_camera
-    from ..train.config import auto_size, parse_size
-    from ..train.trainer import TrainData
-    from . import open_dataset
+    from .config import auto_size, parse_size
 
     root = Path(cfg.data.root) if cfg.data.root else None
     if root is None:
@@ -77,7 +104,7 @@ def open_training_data(cfg):
         size = parse_size(cfg.data.size)
     train = train.at_size(size)
     val = None
-    from .layouts import has_split
+    from ..data.layouts import has_split
 
     if has_split(root, cfg.data.split, "val"):
         val = open_dataset(root, kind="val", augment=False, size=size, **kw)
