@@ -1,5 +1,12 @@
 """Typed, validated training configuration (TOML), with the ``tiny`` and ``paper`` presets.
 
+Each key is declared once, as a dataclass field made by ``key``: its default, help text, unit and
+checks (choices, bounds, a key's own test) live in the field's metadata. Validation (``_coerce``),
+``urdn train --help``'s key list and ``urdn train --show-config`` (``train/config_text.py``) read it.
+Why not pydantic: the config is six plain dataclasses whose ``to_dict()`` names a run (experiment
+run keys are made from it), every message is one line in the project's own words, and the few checks
+fit in a dict; a pydantic model would change the types, the messages and the import cost of ``--help``.
+
 Layered, later wins: built-in defaults (the paper's settings) → preset → ``urdn.toml`` ``[train]`` →
 ``--config FILE`` → ``--set section.key=value`` → explicit command-line flags. Every key is typed;
 an unknown key or a bad value raises ``ConfigError`` (a UserError: exit 2) naming it. The resolved
@@ -12,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -29,99 +37,166 @@ class ConfigError(UserError):
     """A bad training configuration: names the key (and file) and the problem."""
 
 
+PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    # the paper: batch 20, 20 epochs, 608×224 KITTI raw / 512×256 WoodScape, ImageNet-initialised encoders
+    "paper": {"run": {"preset": "paper"}, "model": {"pretrained": "imagenet"}},
+    # learns in minutes on a laptop CPU: ResNet-18 at ~192×64, batch 4
+    "tiny": {
+        "run": {
+            "preset": "tiny",
+            "log_every": 5,
+            "sample_every": 100,
+            "checkpoint_every": 50,
+            "val_max_images": 16,
+            "keep_epochs": 1,
+            "val_every_steps": 100,
+        },
+        "data": {"augment": False, "cache": True},
+        "optim": {"batch_size": 4, "epochs": 40, "max_steps": 500, "lr": 4e-4, "pct_start": 0.2},
+    },
+}
+
+
+def key(default: Any, help: str, *, choices: tuple = (), gt: float | None = None, ge: float | None = None,
+        interval: str = "", le: float | None = None, span: tuple[int, int] | None = None, unit: str = "",
+        check: Callable[[Any, str], None] | None = None) -> Any:
+    """A config key's dataclass field: its default, help text and checks, declared once (``fields(cls)[i].metadata``).
+
+    ``choices``: the allowed values. ``gt``/``ge``: a lower bound (> or >=). ``interval``: both bounds
+    at once, in interval notation (``"[0, 1]"``, ``"(0, 100]"``). ``le``: an upper bound. ``span``: an
+    integer range ``(lo, hi)``, both included. ``unit``: the value's unit (``m``, ``m/s``, ``steps``).
+    ``check(value, where)``: a key's own test, run on the value as given (before its type is checked);
+    it raises ConfigError for the types it knows and lets the others through. ``_coerce`` runs the
+    checks in this order, each with its own message."""
+    meta = {"help": help, "choices": tuple(choices), "gt": gt, "ge": ge, "interval": interval, "le": le,
+            "span": span, "unit": unit, "check": check}
+    return field(default=default, metadata=meta)
+
+
+def _check_size(value: Any, where: str) -> None:
+    """data.size: an unquoted TOML number (``0x40``) is refused by name; a string is parsed (or "auto")."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        raise ConfigError(f"data.size must be a quoted string \"WxH\" (e.g. \"192x64\"), got the number {value!r} "
+                          "(TOML reads an unquoted 0x… as a hexadecimal number)", where or None)
+    if isinstance(value, str) and value != "auto":
+        parse_size(value, where)
+
+
+def _check_device(value: Any, where: str) -> None:
+    """run.device: auto, cpu, cuda or cuda:N."""
+    if isinstance(value, str) and not (value in ("auto", "cpu", "cuda") or value.startswith("cuda:")):
+        raise ConfigError(f"run.device must be auto, cpu, cuda or cuda:N, got {value!r}", where or None)
+
+
+def _check_workers(value: Any, where: str) -> None:
+    """data.workers: a count, or -1 for one per core."""
+    if isinstance(value, int) and not isinstance(value, bool) and value < -1:
+        raise ConfigError(f"data.workers must be >= 0, or -1 for one per core, got {value!r}", where or None)
+
+
+# Upper bounds of float keys (``le``): finite is not enough (optim.lr = 1e308 trains on NaN, model.max_depth =
+# 1e308 overflows the depth conversion); each bound is far beyond any useful value.
+
+
 @dataclass
 class DataConfig:
-    root: str = ""  # dataset root (default: urdn.toml [workspace].data)
-    calib: str = ""  # calibration file overriding the dataset's own camera
-    camera: str = ""  # camera id inside the calibration file
-    split: str = "auto"  # auto: eigen_zhou (Monodepth2's) where the dataset has it, else eigen (train/training_data.py)
-    size: str = "auto"  # "WxH", or "auto": the preset's size for the camera's aspect
-    raw: bool = True  # raw distorted images (False: the rectified pinhole images, for comparison)
-    augment: bool = True
-    min_speed: float = 0.5
-    luts: str = "luts"
-    #: a table baked by `urdn lut bake` to train on (it must fit the training camera and size); "": the
-    #: user's table at luts/<camera name>_<W>x<H>.h5 when there is one, else training's own (lut/cache.py)
-    lut: str = ""
-    cache: bool = False  # keep decoded samples in memory (only when augment is off: items are then fixed)
-    crop: str = "default"  # WoodScape car-body crops: default (OmniDet's, 1280x966 images), none, or boxes
-    workers: int = -1  # DataLoader worker processes; -1: from the core count (train/loader.py); 0: in-process
+    root: str = key("", "dataset root (default: urdn.toml [workspace].data)")
+    calib: str = key("", "calibration file overriding the dataset's own camera")
+    camera: str = key("", "camera id inside the calibration file")
+    split: str = key("auto", "auto: eigen_zhou (Monodepth2's) where the dataset has it, else eigen (train/training_data.py)")
+    size: str = key("auto", "\"WxH\" (multiples of 32), or \"auto\": the preset's size for the camera's aspect",
+                    check=_check_size)
+    raw: bool = key(True, "raw distorted images (false: the rectified pinhole images, for comparison)")
+    augment: bool = key(True, "colour and flip augmentation of the training samples")
+    min_speed: float = key(0.5, "samples slower than this are skipped (no motion to learn from)", ge=0, le=1e3,
+                           unit="m/s")
+    luts: str = key("luts", "folder of baked ray tables (urdn.toml [workspace].luts, else luts/ beside urdn.toml)")
+    lut: str = key("", "a table baked by `urdn lut bake` to train on (it must fit the training camera and size); "
+                       "\"\": the user's table at luts/<camera name>_<W>x<H>.h5 when there is one, else training's "
+                       "own (lut/cache.py)")
+    cache: bool = key(False, "keep decoded samples in memory (only when augment is off: items are then fixed)")
+    crop: str = key("default", "WoodScape car-body crops: default (OmniDet's, 1280x966 images), none, or boxes")
+    workers: int = key(-1, "DataLoader worker processes; -1: from the core count (train/loader.py); 0: in-process",
+                       check=_check_workers)
 
 
 @dataclass
 class ModelConfig:
-    encoder_layers: int = 18
-    #: depth encoder start: "" (from scratch), "imagenet" (torchvision's file in the torch hub cache) or a
-    #: torchvision-format ResNet file (.pth/.pt, or timm's .safetensors)
-    pretrained: str = ""
-    #: pose encoder (a ResNet-18) start, as pretrained; "auto" follows model.pretrained
-    pose_pretrained: str = "auto"
-    output: str = "auto"  # auto | depth | distance (auto: distance for fisheye models)
-    min_depth: float = 0.1
-    max_depth: float = 100.0
-    #: metres every output starts near (the depth head's bias; nets/depth_net.py): scale-aware poses move
-    #: metres from step one, so the start must be in front of the camera; must lie in [min_depth, max_depth]
-    init_depth: float = 10.0
-    #: camera input of the depth and pose networks: "none" (camera-blind) or "rays" (per-pixel camera maps
-    #: from the run's ray table at the input and every output scale, CamConvs-style; nets/camera_maps.py)
-    camera_input: str = "none"
+    encoder_layers: int = key(18, "ResNet depth of the depth encoder", choices=(18, 34, 50))
+    pretrained: str = key("", "depth encoder start: \"\" (from scratch), \"imagenet\" (torchvision's file in the "
+                              "torch hub cache) or a torchvision-format ResNet file (.pth/.pt, or timm's .safetensors)")
+    pose_pretrained: str = key("auto", "pose encoder (a ResNet-18) start, as model.pretrained; \"auto\" follows "
+                                       "model.pretrained")
+    output: str = key("auto", "what the network predicts; auto: distance for fisheye models, else depth",
+                      choices=("auto", "depth", "distance"))
+    min_depth: float = key(0.1, "nearest output", gt=0, le=1e4, unit="m")
+    max_depth: float = key(100.0, "farthest output", gt=0, le=1e5, unit="m")
+    init_depth: float = key(10.0, "every output starts near this (the depth head's bias; nets/depth_net.py): "
+                                  "scale-aware poses move metres from step one, so the start must be in front of "
+                                  "the camera; must lie in [min_depth, max_depth]", gt=0, le=1e5, unit="m")
+    camera_input: str = key("none", "camera input of the depth and pose networks: none (camera-blind) or rays "
+                                    "(per-pixel camera maps from the run's ray table at the input and every output "
+                                    "scale, CamConvs-style; nets/camera_maps.py)", choices=("none", "rays"))
 
 
 @dataclass
 class LossConfig:
-    ssim_weight: float = 0.85
-    smoothness: float = 0.001
-    consistency: float = 0.001
-    percentile: float = 95.0
-    num_scales: int = 4
-    #: "full": every scale's output upsampled and scored at the input size (Monodepth2, the paper);
-    #: "native": each scale scored at its own size with that scale's rays (Monodepth's way: a wider
-    #: basin for large displacements, e.g. a fisheye's near field); "auto": native for the wide-angle
-    #: (fisheye) models, full otherwise (docs/fisheye_basin.md, docs/results.md)
-    resolution: str = "auto"
+    ssim_weight: float = key(0.85, "weight of SSIM against L1 in the photometric error", interval="[0, 1]")
+    smoothness: float = key(0.001, "weight β of the edge-aware smoothness term", ge=0, le=1e3)
+    consistency: float = key(0.001, "weight γ of the cross-sequence consistency term", ge=0, le=1e3)
+    percentile: float = key(95.0, "photometric errors above this percentile are clipped (ablation.clipping)",
+                            interval="(0, 100]", unit="%")
+    num_scales: int = key(4, "output scales scored (1: the input size only)", gt=0, span=(1, 4))
+    resolution: str = key("auto", "full: every scale's output upsampled and scored at the input size (Monodepth2, "
+                                  "the paper); native: each scale scored at its own size with that scale's rays "
+                                  "(Monodepth's way: a wider basin for large displacements, e.g. a fisheye's near "
+                                  "field); auto: native for the wide-angle (fisheye) models, full otherwise "
+                                  "(docs/fisheye_basin.md, docs/results.md)", choices=("auto", "full", "native"))
 
 
 @dataclass
 class AblationConfig:
-    backward_sequence: bool = True
-    super_resolution: bool = True
-    cross_sequence: bool = True
-    automask: bool = True
-    clipping: bool = True
+    backward_sequence: bool = key(True, "t also reconstructs t−1 and t+1 (the backward sequence)")
+    super_resolution: bool = key(True, "every scale's output is upsampled to the input size by the depth decoder")
+    cross_sequence: bool = key(True, "cross-sequence depth consistency term")
+    automask: bool = key(True, "Monodepth2's auto-mask of pixels an unwarped source explains better")
+    clipping: bool = key(True, "percentile clipping of the photometric error (loss.percentile)")
 
 
 @dataclass
 class OptimConfig:
-    lr: float = 4e-4  # one-cycle peak
-    batch_size: int = 20
-    epochs: int = 20
-    max_steps: int = 0  # 0: epochs × steps per epoch
-    weight_decay: float = 0.0
-    lookahead_k: int = 6  # the reference Ranger's (train/optim.py)
-    lookahead_alpha: float = 0.5
-    beta1: float = 0.95  # RAdam's first-moment decay (β₂ = 0.999)
-    eps: float = 1e-5  # added to √v
-    grad_centralization: bool = True
-    pct_start: float = 0.3
-    div_factor: float = 25.0
-    final_div_factor: float = 1e3
-    grad_clip: float = 0.0  # 0: off
+    lr: float = key(4e-4, "one-cycle peak learning rate", gt=0, le=10.0)
+    batch_size: int = key(20, "samples per step (over all processes)", gt=0)
+    epochs: int = key(20, "passes over the training split", gt=0)
+    max_steps: int = key(0, "steps to train; 0: epochs × steps per epoch", ge=0, unit="steps")
+    weight_decay: float = key(0.0, "decoupled weight decay", ge=0, le=10.0)
+    lookahead_k: int = key(6, "Lookahead's steps between syncs (the reference Ranger's; train/optim.py)", gt=0,
+                           unit="steps")
+    lookahead_alpha: float = key(0.5, "Lookahead's step towards the fast weights", interval="[0, 1]")
+    beta1: float = key(0.95, "RAdam's first-moment decay (β₂ = 0.999)", interval="[0, 1]")
+    eps: float = key(1e-5, "added to √v", gt=0, le=1.0)
+    grad_centralization: bool = key(True, "gradient centralization (Ranger's)")
+    pct_start: float = key(0.3, "share of the steps spent warming up to optim.lr", interval="[0, 1]")
+    div_factor: float = key(25.0, "the one-cycle start is optim.lr / div_factor", gt=0, le=1e9)
+    final_div_factor: float = key(1e3, "the one-cycle end is the start / final_div_factor", gt=0, le=1e12)
+    grad_clip: float = key(0.0, "gradient norm clip; 0: off", ge=0, le=1e9)
 
 
 @dataclass
 class RunConfig:
-    preset: str = "paper"
-    seed: int = 0
-    device: str = "auto"  # auto | cpu | cuda | cuda:N
-    log_every: int = 10
-    sample_every: int = 200
-    checkpoint_every: int = 100  # steps between last.pt writes (and every epoch end)
-    keep_epochs: int = 0  # per-epoch weight checkpoints kept (newest first); 0 keeps all
-    validate: bool = True
-    val_every_steps: int = 0  # 0: validate after every epoch; N: at an epoch end once N steps have passed
-    val_max_images: int = 200
-    amp: bool = True  # bf16 autocast, CUDA only
-    channels_last: bool = True  # CUDA only
+    preset: str = key("paper", "the preset the config starts from", choices=tuple(PRESETS))
+    seed: int = key(0, "seed of torch, numpy and the data order", ge=0, span=(0, 2**32 - 1))
+    device: str = key("auto", "auto | cpu | cuda | cuda:N", check=_check_device)
+    log_every: int = key(10, "steps between metrics.jsonl records", gt=0, unit="steps")
+    sample_every: int = key(200, "steps between sample images", gt=0, unit="steps")
+    checkpoint_every: int = key(100, "steps between last.pt writes (and every epoch end)", gt=0, unit="steps")
+    keep_epochs: int = key(0, "per-epoch weight checkpoints kept (newest first); 0 keeps all", ge=0)
+    validate: bool = key(True, "validate on the validation split")
+    val_every_steps: int = key(0, "0: validate after every epoch; N: at an epoch end once N steps have passed", ge=0,
+                               unit="steps")
+    val_max_images: int = key(200, "validation images scored", gt=0)
+    amp: bool = key(True, "bf16 autocast, CUDA only")
+    channels_last: bool = key(True, "channels-last memory format, CUDA only")
 
 
 @dataclass
@@ -147,98 +222,57 @@ class TrainConfig:
 
 SECTIONS = {f.name: f.type for f in fields(TrainConfig)}
 
-PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    # the paper: batch 20, 20 epochs, 608×224 KITTI raw / 512×256 WoodScape, ImageNet-initialised encoders
-    "paper": {"run": {"preset": "paper"}, "model": {"pretrained": "imagenet"}},
-    # learns in minutes on a laptop CPU: ResNet-18 at ~192×64, batch 4
-    "tiny": {
-        "run": {
-            "preset": "tiny",
-            "log_every": 5,
-            "sample_every": 100,
-            "checkpoint_every": 50,
-            "val_max_images": 16,
-            "keep_epochs": 1,
-            "val_every_steps": 100,
-        },
-        "data": {"augment": False, "cache": True},
-        "optim": {"batch_size": 4, "epochs": 40, "max_steps": 500, "lr": 4e-4, "pct_start": 0.2},
-    },
-}
+_CLASSES = {"data": DataConfig, "model": ModelConfig, "loss": LossConfig, "ablation": AblationConfig,
+            "optim": OptimConfig, "run": RunConfig}
 
-CHOICES = {
-    ("model", "encoder_layers"): (18, 34, 50),
-    ("model", "output"): ("auto", "depth", "distance"),
-    ("model", "camera_input"): ("none", "rays"),
-    ("loss", "resolution"): ("auto", "full", "native"),
-    ("run", "preset"): tuple(PRESETS),
-}
-POSITIVE = {
-    ("optim", "lr"),
-    ("optim", "batch_size"),
-    ("optim", "epochs"),
-    ("optim", "lookahead_k"),
-    ("model", "min_depth"),
-    ("model", "max_depth"),
-    ("model", "init_depth"),
-    ("loss", "num_scales"),
-    ("run", "log_every"),
-    ("run", "sample_every"),
-    ("run", "checkpoint_every"),
-    ("run", "val_max_images"),
-    ("optim", "div_factor"),
-    ("optim", "final_div_factor"),
-    ("optim", "eps"),
-}
-NON_NEGATIVE = {
-    ("optim", "max_steps"),
-    ("optim", "weight_decay"),
-    ("optim", "grad_clip"),
-    ("loss", "smoothness"),
-    ("loss", "consistency"),
-    ("data", "min_speed"),
-    ("run", "seed"),
-    ("run", "keep_epochs"),
-    ("run", "val_every_steps"),
-}
-UNIT = {("loss", "ssim_weight"), ("optim", "lookahead_alpha"), ("optim", "pct_start"), ("optim", "beta1")}
-#: upper bounds of float keys: finite is not enough (optim.lr = 1e308 trains on NaN, model.max_depth = 1e308
-#: overflows the depth conversion); each bound is far beyond any useful value
-AT_MOST = {
-    ("optim", "lr"): 10.0,
-    ("optim", "weight_decay"): 10.0,
-    ("optim", "div_factor"): 1e9,
-    ("optim", "final_div_factor"): 1e12,
-    ("optim", "grad_clip"): 1e9,
-    ("optim", "eps"): 1.0,
-    ("model", "min_depth"): 1e4,  # metres
-    ("model", "max_depth"): 1e5,  # metres
-    ("model", "init_depth"): 1e5,  # metres
-    ("data", "min_speed"): 1e3,  # m/s
-    ("loss", "smoothness"): 1e3,
-    ("loss", "consistency"): 1e3,
-}
+
+def key_fields(section: str) -> dict[str, dataclasses.Field]:
+    """The keys of a section -> their dataclass fields (the metadata of ``key``), in declaration order."""
+    return {f.name: f for f in fields(_CLASSES[section])}
 
 
 def _field_types(section: str) -> dict[str, type]:
-    cls = {
-        "data": DataConfig,
-        "model": ModelConfig,
-        "loss": LossConfig,
-        "ablation": AblationConfig,
-        "optim": OptimConfig,
-        "run": RunConfig,
-    }[section]
-    return {f.name: {"str": str, "int": int, "float": float, "bool": bool}[f.type] for f in fields(cls)}
+    return {name: {"str": str, "int": int, "float": float, "bool": bool}[f.type]
+            for name, f in key_fields(section).items()}
+
+
+def _in_interval(value: float, interval: str) -> bool:
+    """Whether ``value`` lies in ``"[lo, hi]"`` / ``"(lo, hi]"`` (a bracket includes its end, a parenthesis not)."""
+    lo, hi = (float(x) for x in interval[1:-1].split(","))
+    above = value >= lo if interval[0] == "[" else value > lo
+    below = value <= hi if interval[-1] == "]" else value < hi
+    return above and below
+
+
+def _bounds_problem(meta: Any, value: Any) -> str | None:
+    """What ``value`` breaks of a key's declared checks (``key``'s metadata), as "must be …"; None when nothing."""
+    if meta["choices"] and value not in meta["choices"]:
+        choices = meta["choices"]
+        return f"must be one of {', '.join(map(str, choices))}, got {value!r}{did_you_mean(value, choices)}"
+    if meta["gt"] is not None and not value > meta["gt"]:
+        return f"must be > {meta['gt']:g}, got {value!r}"
+    if meta["ge"] is not None and value < meta["ge"]:
+        return f"must be >= {meta['ge']:g}, got {value!r}"
+    if meta["interval"] and not _in_interval(value, meta["interval"]):
+        return f"must be in {meta['interval']}, got {value!r}"
+    if meta["le"] is not None and value > meta["le"]:
+        return f"must be at most {meta['le']:g}, got {value!r}"
+    if meta["span"] is not None and not meta["span"][0] <= value <= meta["span"][1]:
+        return f"must be {meta['span'][0]}..{meta['span'][1]}, got {value!r}"
+    return None
 
 
 def _coerce(section: str, key: str, value: Any, where: str) -> Any:
-    types = _field_types(section)
+    """``value`` for ``section.key`` checked against its field (type, then ``key``'s checks); ConfigError naming it."""
+    found = key_fields(section)
     name = f"{section}.{key}"
-    if key not in types:
-        raise ConfigError(f"unknown key {name!r}{did_you_mean(key, types)} (known in [{section}]: {', '.join(types)})",
+    if key not in found:
+        raise ConfigError(f"unknown key {name!r}{did_you_mean(key, found)} (known in [{section}]: {', '.join(found)})",
                           where or None)
-    t = types[key]
+    meta = found[key].metadata
+    if meta["check"] is not None:
+        meta["check"](value, where)
+    t = _field_types(section)[key]
     bad = ConfigError(f"{name} must be {t.__name__}, got {value!r}", where or None)
     if t is bool:
         if isinstance(value, str) and value.lower() in ("true", "false"):
@@ -253,35 +287,11 @@ def _coerce(section: str, key: str, value: Any, where: str) -> Any:
             raise bad
         value = float(value)
     elif t is str:
-        if (section, key) == ("data", "size") and isinstance(value, int) and not isinstance(value, bool):
-            raise ConfigError(f"data.size must be a quoted string \"WxH\" (e.g. \"192x64\"), got the number {value!r} "
-                              "(TOML reads an unquoted 0x… as a hexadecimal number)", where or None)
         if not isinstance(value, str):
             raise bad
-    sk = (section, key)
-    if sk in CHOICES and value not in CHOICES[sk]:
-        raise ConfigError(f"{name} must be one of {', '.join(map(str, CHOICES[sk]))}, got {value!r}"
-                          f"{did_you_mean(value, CHOICES[sk])}", where or None)
-    if sk in POSITIVE and not value > 0:
-        raise ConfigError(f"{name} must be > 0, got {value!r}", where or None)
-    if sk in NON_NEGATIVE and value < 0:
-        raise ConfigError(f"{name} must be >= 0, got {value!r}", where or None)
-    if sk in UNIT and not 0 <= value <= 1:
-        raise ConfigError(f"{name} must be in [0, 1], got {value!r}", where or None)
-    if sk in AT_MOST and value > AT_MOST[sk]:
-        raise ConfigError(f"{name} must be at most {AT_MOST[sk]:g}, got {value!r}", where or None)
-    if sk == ("loss", "percentile") and not 0 < value <= 100:
-        raise ConfigError(f"{name} must be in (0, 100], got {value!r}", where or None)
-    if sk == ("run", "seed") and value >= 2**32:  # torch and numpy take 0..2^32-1 (a larger one overflows)
-        raise ConfigError(f"{name} must be 0..{2**32 - 1}, got {value!r}", where or None)
-    if sk == ("data", "workers") and value < -1:
-        raise ConfigError(f"{name} must be >= 0, or -1 for one per core, got {value!r}", where or None)
-    if sk == ("loss", "num_scales") and value > 4:
-        raise ConfigError(f"{name} must be 1..4, got {value!r}", where or None)
-    if sk == ("data", "size") and value != "auto":
-        parse_size(value, where)
-    if sk == ("run", "device") and not (value in ("auto", "cpu", "cuda") or value.startswith("cuda:")):
-        raise ConfigError(f"{name} must be auto, cpu, cuda or cuda:N, got {value!r}", where or None)
+    problem = _bounds_problem(meta, value)
+    if problem is not None:
+        raise ConfigError(f"{name} {problem}", where or None)
     return value
 
 
