@@ -4,4 +4,4 @@ The public API lives in the subpackages: ``urdn_cli.cameras`` (Camera, create, M
 ``urdn_cli.calib`` (read/write/convert calibrations), ``urdn_cli.lut`` (ray lookup tables).
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

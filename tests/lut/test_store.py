@@ -12,7 +12,7 @@ import h5py
 import numpy as np
 import pytest
 
-from urdn_cli import lut
+from urdn_cli import __version__, lut
 from urdn_cli.cameras import Camera
 from urdn_cli.errors import UserError
 from urdn_cli.lut import store
@@ -42,7 +42,7 @@ def test_schema_exactly_as_design(table, saved):
         assert "width: 1392" in text and "height: 512" in text
         assert list(f.attrs["size"]) == [608, 224]
         assert int(f.attrs["num_scales"]) == 4
-        assert f.attrs["urdn_version"] == "0.1.0"
+        assert f.attrs["urdn_version"] == __version__
         assert "crop" not in f.attrs
         assert sorted(f.keys()) == ["scale_0", "scale_1", "scale_2", "scale_3"]
         for s, (w, h) in enumerate([(608, 224), (304, 112), (152, 56), (76, 28)]):
