@@ -76,6 +76,33 @@ class DemoResult:
     reused: bool = False
     deadline_reached: bool = False
     notes: list[str] = field(default_factory=list)
+    disk: dict[str, int] = field(default_factory=dict)  # bytes kept per part (data, luts, run, pictures)
+
+
+def disk_use(path: Path) -> int:
+    """Bytes of the files under ``path`` (a file hard-linked twice counts once; links are not followed)."""
+    seen, total = set(), 0
+    for p in Path(path).rglob("*"):
+        try:
+            st = p.lstat()
+        except OSError:
+            continue
+        if p.is_file() and not p.is_symlink() and (st.st_dev, st.st_ino) not in seen:
+            seen.add((st.st_dev, st.st_ino))
+            total += st.st_size
+    return total
+
+
+def keep_what_a_user_needs(run_dir: Path) -> Path:
+    """Remove a finished demo run's resumable checkpoints (``last.pt``: weights, optimiser state and pose
+    network, ~480 MB at ``tiny``; the per-epoch ones) and keep ``model.pt`` (the depth weights, camera, size
+    and config that ``urdn predict``, ``urdn eval`` and ``urdn export`` take), ``metrics.jsonl`` and
+    ``config.toml``. Returns ``model.pt``'s path. A demo run is never resumed: it trains to its deadline."""
+    ckpts = run_dir / "checkpoints"
+    for p in ckpts.glob("*.pt"):
+        if p.name != "model.pt":
+            p.unlink()
+    return ckpts / "model.pt"
 
 
 #: ``progress(label, done, total)``: one bar per label ("kitti: synthesise", "kitti: train", ...)
@@ -330,12 +357,15 @@ def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequence
         pngs = {"errors": write_plot(res, base / "eval.png")}
         pngs["curve"] = plot_training_curve(run_dir / "metrics.jsonl", base / "training_curve.png")
         pngs["predictions"] = predict_panel(ckpt, data, base / "predictions.png")
+    ckpt = keep_what_a_user_needs(run_dir)
+    disk = {"data": disk_use(data), "luts": disk_use(base / "luts"), "run": disk_use(run_dir),
+            "pictures": sum(p.stat().st_size for p in pngs.values())}
     best_const = (res.report.get("best_constant") or {}).get("abs_rel")  # same images, GT and protocol
     return DemoResult(preset=preset, data=data, run_dir=run_dir, checkpoint=ckpt, lut=lut_path, report=res.report,
                       steps=int(summary["steps"]), train_seconds=train_seconds,
                       images_per_second=cfg.optim.batch_size * summary["steps"] / max(train_seconds, 1e-9),
                       best_constant_abs_rel=best_const, pngs=pngs, spent=dict(budget.spent), frames=n,
-                      reused=reused, deadline_reached=bool(summary.get("deadline_reached")), notes=notes)
+                      reused=reused, deadline_reached=bool(summary.get("deadline_reached")), notes=notes, disk=disk)
 
 
 def _bar(progress: ProgressFn | None, label: str) -> Callable[[int, int], None] | None:
@@ -454,7 +484,7 @@ def write_report(root: Path, results: list[DemoResult], minutes: float, wall_sec
                 f"abs_rel {m:.3f} against {c:.3f} for the best constant: it has learned geometry." if m < 0.8 * c
                 else f"abs_rel {m:.3f} against {c:.3f} for the best constant: not beaten clearly within "
                      f"{r.steps} steps. Give it more time (`urdn demo --minutes 30`)."))
-    lines += ["", *time_section(results, minutes, wall_seconds), ""]
+    lines += ["", *time_section(results, minutes, wall_seconds), "", *disk_section(results), ""]
     for r in results:
         lines += [f"## {CAMERAS[r.preset][0]}", "",
                   f"- data: `{r.data}`; LUT: `{r.lut}`; checkpoint: `{r.checkpoint}`",
@@ -463,6 +493,26 @@ def write_report(root: Path, results: list[DemoResult], minutes: float, wall_sec
                   f"![predictions]({r.pngs['predictions'].relative_to(root)})", "",
                   f"![errors]({r.pngs['errors'].relative_to(root)})", ""]
     return write_text_atomic(root / "report.md", "\n".join(lines) + "\n")
+
+
+def disk_section(results: list[DemoResult]) -> list[str]:
+    """The report's "Disk" lines: what each camera keeps, in MB (the run keeps ``model.pt``, not the
+    resumable ``last.pt``: ``keep_what_a_user_needs``)."""
+    if not any(r.disk for r in results):
+        return []
+    mb = 1e6
+    lines = ["## Disk", "", "| camera | data | ray tables | run (model.pt, metrics, config) | pictures | total |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for r in results:
+        d = r.disk
+        lines.append(f"| {CAMERAS[r.preset][0]} | " + " | ".join(f"{d.get(k, 0) / mb:.0f} MB" for k in
+                                                               ("data", "luts", "run", "pictures"))
+                     + f" | {sum(d.values()) / mb:.0f} MB |")
+    total = sum(sum(r.disk.values()) for r in results)
+    lines += ["", f"The demo keeps {total / mb:.0f} MB. Each run keeps `checkpoints/model.pt` (what `urdn predict`, "
+              "`urdn eval` and `urdn export` take); the resumable `last.pt` (weights, optimiser state and the "
+              "pose network) is removed once the camera is evaluated, as a demo run is never resumed."]
+    return lines
 
 
 PHASES = ("synthesis", "training", "evaluation")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 import pytest
-import torch
 from typer.testing import CliRunner
 
 from urdn_cli.cli.main import app
@@ -93,7 +92,8 @@ class StepClock:
 @pytest.mark.slow
 def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     from urdn_cli.data.synthetic import manifest
-    from urdn_cli.demo import REPORT_RESERVE, eval_reserve, run_demo
+    from urdn_cli.demo import REPORT_RESERVE, disk_use, eval_reserve, run_demo
+    from urdn_cli.train.optim import one_cycle_at
 
     root = tmp_path / "d"
     clock = StepClock(15.0)
@@ -135,10 +135,17 @@ def test_demo_trains_to_the_deadline_and_a_second_run_reuses_its_data(tmp_path):
     _, (timed,) = run_demo(root, 1.0, ["kitti"], sequences=4, frames=6, jobs=1, clock=clock,
                            progress=clock.progress(events))
     assert timed.reused and timed.steps == 8 and timed.deadline_reached
-    sched = torch.load(timed.checkpoint, map_location="cpu", weights_only=True)["scheduler"]
-    # the schedule's last step read the clock at 35 s (the 8th step's 5 s come after it, on this clock)
-    assert sched["kind"] == "timed_one_cycle" and sched["fraction"] == pytest.approx(35.0 / 42.15)
-    assert sched["_last_lr"][0] < 0.2 * 2e-3  # SHORT_BUDGET's peak 2e-3, most of the way down
+    # the demo keeps model.pt (what predict, eval and export take), not the resumable last.pt
+    assert timed.checkpoint.name == "model.pt" and timed.checkpoint.is_file()
+    assert sorted(p.name for p in timed.checkpoint.parent.iterdir()) == ["model.pt"]
+    assert timed.disk["run"] == disk_use(timed.run_dir) and 0 < timed.disk["run"] < 200e6
+    assert "## Disk" in (root / "report.md").read_text() and "The demo keeps" in (root / "report.md").read_text()
+    lrs = [json.loads(line)["lr"] for line in (timed.run_dir / "metrics.jsonl").read_text().splitlines()
+           if '"lr"' in line]
+    # each record holds the rate its step trained at: the 8th step's was set after the 7th, when the clock read
+    # 30 s (the schedule follows the clock to the 42.15 s deadline, not a step count)
+    assert lrs[-1] == pytest.approx(one_cycle_at(30.0 / 42.15, 2e-3, pct_start=0.2), rel=1e-6)
+    assert lrs[-1] < 0.3 * 2e-3 and max(lrs) > 0.9 * 2e-3  # SHORT_BUDGET's peak 2e-3 reached, then most of the way down
     train = [(d, t) for label, d, t in events if label == "kitti: train"]
     assert train[-1] == (8, 8) and all(t > d for d, t in train[:-1])  # the bar's total: the steps expected
     assert train[1] == (2, 17)  # after 2 steps in 5 s (the 2nd step's 5 s come after): 2 · 42.15 / 5 ≈ 17
