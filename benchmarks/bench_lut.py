@@ -59,7 +59,7 @@ def interleaved(fns: dict, repeat: int) -> dict[str, float]:
 
 def save_time(table: lut.Lut) -> float:
     with tempfile.TemporaryDirectory() as d:
-        return best_of(lambda: table.save(Path(d) / "t.h5"), 3)
+        return best_of(lambda: lut.save(table, Path(d) / "t.h5"), 3)
 
 
 def kitti(repeat: int) -> float:

@@ -34,7 +34,7 @@ atexit.register(shutil.rmtree, _DIR, True)
 
 def _table_bytes() -> bytes:
     path = _DIR / "kitti_02_32x16.h5"
-    lut.bake(kitti02(), (32, 16), scales=2).save(path)
+    lut.save(lut.bake(kitti02(), (32, 16), scales=2), path)
     return path.read_bytes()
 
 

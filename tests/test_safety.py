@@ -52,7 +52,7 @@ def test_atomic_outputs_get_the_users_umask(tmp_path, umask, mode):
     old = os.umask(umask)
     try:
         p = write_text_atomic(tmp_path / "a.txt", "x")
-        t = lut.bake(kitti02(), (16, 8), scales=1).save(tmp_path / "t.h5")
+        t = lut.save(lut.bake(kitti02(), (16, 8), scales=1), tmp_path / "t.h5")
     finally:
         os.umask(old)
     assert stat.S_IMODE(p.stat().st_mode) == mode
@@ -144,7 +144,7 @@ def test_a_waiting_writer_gets_the_lock_when_the_holder_finishes(tmp_path):
 # ---------------------------------------------------------------- tables: never the user's overwritten
 def _user_table(tmp_path, cam, size=(32, 16), scales=1):
     path = lut.default_path(cam, size, tmp_path)
-    lut.bake(cam, size, scales=scales).save(path)
+    lut.save(lut.bake(cam, size, scales=scales), path)
     return path
 
 

@@ -28,7 +28,7 @@ def _camera():
 @pytest.fixture(scope="module")
 def good(tmp_path_factory):
     """A valid 64x32 table of two scales (baked once; each test copies it)."""
-    return lut.bake(_camera(), (64, 32), scales=2).save(tmp_path_factory.mktemp("good") / "t.h5")
+    return lut.save(lut.bake(_camera(), (64, 32), scales=2), tmp_path_factory.mktemp("good") / "t.h5")
 
 
 @pytest.fixture()
@@ -253,7 +253,7 @@ def dataset(tmp_path_factory):
     synthesize(SynthOptions(out=root, camera="kitti", size=(96, 32), sequences=2, frames=3, seed=4,
                             lidar_azimuth_step=2.0))
     cam = read_camera(root / "2011_09_26" / "calib_cam_to_cam.txt", camera="02")
-    table = lut.bake(cam, (96, 32), scales=1).save(root.parent / "good.h5")
+    table = lut.save(lut.bake(cam, (96, 32), scales=1), root.parent / "good.h5")
     return root, table
 
 

@@ -49,7 +49,7 @@ def test_dumps_refuses_an_object_it_cannot_write():
 @pytest.fixture(scope="module")
 def good(tmp_path_factory):
     cam = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="rect64")
-    return lut.bake(cam, (64, 32), scales=2).save(tmp_path_factory.mktemp("good") / "t.h5")
+    return lut.save(lut.bake(cam, (64, 32), scales=2), tmp_path_factory.mktemp("good") / "t.h5")
 
 
 def test_lut_info_json_without_a_valid_pixel_is_strict(good, tmp_path):

@@ -58,7 +58,7 @@ def table_bytes(tmp_path_factory) -> bytes:
     from urdn_cli import lut
 
     path = tmp_path_factory.mktemp("table") / "t.h5"
-    lut.bake(camera(), (32, 16), 1).save(path)
+    lut.save(lut.bake(camera(), (32, 16), 1), path)
     return path.read_bytes()
 
 

@@ -27,7 +27,7 @@ def table():
 
 @pytest.fixture()
 def saved(table, tmp_path):
-    return table.save(tmp_path / "luts" / "kitti_02_608x224.h5")
+    return lut.save(table, tmp_path / "luts" / "kitti_02_608x224.h5")
 
 
 def test_schema_exactly_as_design(table, saved):
@@ -92,7 +92,7 @@ def test_load_refuses_other_calibration_naming_the_parameter(saved):
 
 def test_load_with_crop(tmp_path):
     crop = (96, 32, 1200, 448)
-    path = lut.bake(kitti02(), (600, 224), scales=2, crop=crop).save(tmp_path / "c.h5")
+    path = lut.save(lut.bake(kitti02(), (600, 224), scales=2, crop=crop), tmp_path / "c.h5")
     with h5py.File(path, "r") as f:
         assert list(f.attrs["crop"]) == list(crop)
     back = lut.load(path, expect=kitti02().cropped(*crop).scaled(600, 224))
@@ -113,15 +113,15 @@ def test_save_is_atomic_when_writing_fails(table, tmp_path, monkeypatch):
 
     monkeypatch.setattr(store, "_write_scale", boom)
     with pytest.raises(RuntimeError, match="disk on fire"):
-        table.save(path)
+        lut.save(table, path)
     assert list(tmp_path.iterdir()) == []  # no final file, no temporary left
     # an existing table survives a failed overwrite untouched
     monkeypatch.setattr(store, "_write_scale", real)
-    table.save(path)
+    lut.save(table, path)
     before = path.read_bytes()
     monkeypatch.setattr(store, "_write_scale", boom)
     with pytest.raises(RuntimeError):
-        table.save(path)
+        lut.save(table, path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["t.h5"]
 
@@ -142,7 +142,7 @@ def test_bake_killed_midway_leaves_nothing_under_the_final_name(tmp_path):
                 f.flush()
                 os.kill(os.getpid(), signal.SIGKILL)
         store._write_scale = die
-        lut.bake(kitti02(), (152, 56), scales=3).save({str(target)!r})
+        lut.save(lut.bake(kitti02(), (152, 56), scales=3), {str(target)!r})
     """)
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     proc = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, timeout=120)
@@ -213,7 +213,7 @@ def test_get_or_bake_accepts_a_cropped_table_for_the_training_camera(tmp_path):
     crop = (96, 32, 1200, 448)
     train = kitti02().cropped(*crop).scaled(150, 56)
     path = tmp_path / "kitti_02_150x56.h5"
-    lut.bake(kitti02(), (150, 56), scales=2, crop=crop).save(path)
+    lut.save(lut.bake(kitti02(), (150, 56), scales=2, crop=crop), path)
     stamp = path.stat().st_mtime_ns
     got = lut.get_or_bake(train, (150, 56), scales=2, folder=tmp_path)
     assert got.crop == crop and path.stat().st_mtime_ns == stamp
@@ -224,5 +224,5 @@ def test_get_or_bake_accepts_a_cropped_table_for_the_training_camera(tmp_path):
     assert path.stat().st_mtime_ns == stamp
     # too few scales in the user's table: refused too, with --scales in the command
     with pytest.raises(UserError, match=r"1 scale\(s\), training needs 3.*--scales 3"):
-        lut.bake(kitti02(), (152, 56), scales=1).save(tmp_path / "kitti_02_152x56.h5")
+        lut.save(lut.bake(kitti02(), (152, 56), scales=1), tmp_path / "kitti_02_152x56.h5")
         lut.get_or_bake(kitti02(), (152, 56), scales=3, folder=tmp_path)

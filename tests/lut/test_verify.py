@@ -14,7 +14,7 @@ from .fixtures import kitti02, woodscape_fv
 
 @pytest.fixture()
 def path(tmp_path):
-    return lut.bake(kitti02(), (152, 56), scales=3).save(tmp_path / "t.h5")
+    return lut.save(lut.bake(kitti02(), (152, 56), scales=3), tmp_path / "t.h5")
 
 
 def failed(report) -> list[str]:

@@ -15,7 +15,7 @@ import torch
 from tests.analytic import SceneDataset
 from urdn_cli.cameras import create
 from urdn_cli.errors import UserError
-from urdn_cli.lut import bake, default_path
+from urdn_cli.lut import bake, default_path, save
 from urdn_cli.train.trainer import Trainer
 from urdn_cli.train.training_data import TrainData
 
@@ -41,7 +41,7 @@ def _rotated(lut, degrees: float):
 
 
 def test_data_lut_is_the_table_trained_on(tmp_path):
-    table = _rotated(bake(rect64(), (64, 32), scales=1), 2.0).save(tmp_path / "mine.h5")
+    table = save(_rotated(bake(rect64(), (64, 32), scales=1), 2.0), tmp_path / "mine.h5")
     tr = _trainer(tmp_path, f'data.lut="{table}"')
     tr._geometry()
     # the geometry holds the file's rays (turned by 2°), not a fresh bake of the calibration
@@ -56,7 +56,7 @@ def test_data_lut_is_the_table_trained_on(tmp_path):
 def test_a_table_at_the_default_path_is_used_and_named_in_config_toml(tmp_path):
     user = default_path(rect64(), (64, 32), tmp_path / "luts")
     assert user.name == "rect64_64x32.h5"
-    _rotated(bake(rect64(), (64, 32), scales=1), -1.0).save(user)
+    save(_rotated(bake(rect64(), (64, 32), scales=1), -1.0), user)
     tr = _trainer(tmp_path)
     tr._geometry()
     tr._write_config()
@@ -79,7 +79,7 @@ def test_a_data_lut_that_does_not_fit_is_one_line(tmp_path):
     assert str(missing) in str(e.value) and "\n" not in str(e.value)
     assert not (tmp_path / "run").exists()  # nothing half-written
     other = rect64().scaled(32, 16)  # another size
-    wrong = bake(other, (32, 16), scales=1).save(tmp_path / "other.h5")
+    wrong = save(bake(other, (32, 16), scales=1), tmp_path / "other.h5")
     with pytest.raises(UserError, match="does not fit the training camera") as e:
         _trainer(tmp_path, f'data.lut="{wrong}"')._geometry()
     assert "\n" not in str(e.value)

@@ -146,7 +146,7 @@ def _bake_locked(path: Path, cam, opts: dict, force: bool):
         table = lut.bake(cam, opts["size"], opts["scales"], crop=opts["crop"],
                          progress=lambda done, total: bar.update(task, completed=done))
         try:
-            table.save(path)
+            lut.save(table, path)
         except OSError as e:
             raise UserError(_write_problem(e, "table"), path) from None
     return table, time.perf_counter() - t0

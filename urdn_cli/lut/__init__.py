@@ -8,7 +8,7 @@ size, so ``load`` compares geometry and raises ``LutMismatch`` naming what diffe
 Public API (docs/design.md, File formats: LUT)::
 
     bake(camera, size=(W, H), scales=4, crop=None) -> Lut
-    Lut.save(path) -> Path                                  # atomic (temporary name + rename)
+    save(lut, path) -> Path                                 # atomic (temporary name + rename)
     load(path, expect=None, size=None, crop=None) -> Lut    # LutMismatch (a ValueError) on mismatch
     Lut.camera, Lut.size, Lut.num_scales, Lut.rays(s), Lut.valid(s)
     default_path(camera, size) -> Path                      # luts/<camera.name>_<W>x<H>.h5 (the user's)
@@ -22,10 +22,10 @@ at any other size is taken to be the whole (uncropped) image at another resoluti
 table's size by the resize rule (docs/design.md, Conventions) first, after ``crop`` (native pixels) when one is given.
 """
 
-from .bake import bake, divisibility_problem, nearest_divisible_sizes, scale_sizes, training_camera
+from .bake import bake, divisibility_problem, nearest_divisible_sizes, scale_sizes
 from .cache import auto_path, default_path, get_or_bake
-from .store import FORMAT, load
-from .table import Lut, LutMismatch, ScaleInfo, compare_cameras
+from .store import FORMAT, load, save
+from .table import Lut, LutMismatch, ScaleInfo, compare_cameras, training_camera
 from .verify import CheckReport, check
 
 __all__ = [
@@ -43,6 +43,7 @@ __all__ = [
     "get_or_bake",
     "load",
     "nearest_divisible_sizes",
+    "save",
     "scale_sizes",
     "training_camera",
 ]

@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import __version__
 from ..cameras import Camera
-from .table import Lut
+from .table import Lut, training_camera
 
 
 def scale_sizes(size: Sequence[int], scales: int) -> list[tuple[int, int]]:
@@ -56,17 +56,6 @@ def divisibility_problem(size: Sequence[int], scales: int) -> str | None:
         f"size {w}x{h} is not divisible by {m} (2^(scales-1) for {scales} scales); "
         f"nearest sizes that are: {near} (or use fewer scales)"
     )
-
-
-def training_camera(camera: Camera, size: Sequence[int],
-                    crop: Sequence[int] | None = None) -> Camera:
-    """``camera`` cropped to ``crop`` (x0, y0, w, h, in its own pixels) when given, then resized to
-    ``size`` (W, H) by the resize rule (docs/design.md, Conventions). ValueError for a crop that does not fit."""
-    cam = camera.cropped(*(int(c) for c in crop)) if crop is not None else camera
-    w, h = int(size[0]), int(size[1])
-    if (cam.width, cam.height) != (w, h):
-        cam = cam.scaled(w, h)
-    return cam
 
 
 def pixel_centres(width: int, height: int):

@@ -24,7 +24,7 @@ from ..errors import UserError
 from ..limits import bake_memory, check_memory, check_table_size
 from ..locking import exclusive
 from .bake import bake, divisibility_problem
-from .store import load
+from .store import load, save
 from .table import Lut, LutMismatch
 
 BAKE_WAIT_S = 1800.0  # how long a training waits for another one baking the same table
@@ -146,5 +146,5 @@ def get_or_bake(camera: Camera, size: Sequence[int], scales: int = 4,
         if problem is not None:
             raise UserError(f"the calibration gives an unusable ray table at {size[0]}x{size[1]}: {problem}",
                             (camera.source or {}).get("file") if isinstance(camera.source, dict) else None)
-        lut.save(path)
+        save(lut, path)
     return replace(lut, path=path)

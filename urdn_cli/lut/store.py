@@ -27,7 +27,7 @@ from ..errors import UserError
 from ..fsutil import atomic_path
 from ..limits import MAX_TABLE_PIXELS, check_table_size
 from .h5safe import attr, check_file, check_size, dataset
-from .table import Lut
+from .table import Lut, training_camera
 
 FORMAT = "urdn-lut/1"
 
@@ -192,8 +192,6 @@ def sha_ok(raw: RawLut) -> bool:
 def from_raw(raw: RawLut, verify_sha: bool = True) -> Lut:
     """Build a ``Lut`` from a file's contents (UserError when the embedded calibration fails its
     sha256, unless ``verify_sha`` is False, as for ``info`` and ``check`` which report it)."""
-    from .bake import training_camera
-
     if verify_sha and not sha_ok(raw):
         raise UserError("embedded calibration does not match its calibration_sha256 (file modified?)",
                         raw.path)

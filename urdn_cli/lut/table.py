@@ -6,6 +6,7 @@ Scale s of a table of size (W, H) is W/2^s × H/2^s; its camera is ``camera.scal
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -107,13 +108,6 @@ class Lut:
         """``info(s)`` for every scale."""
         return [self.info(s) for s in range(self.num_scales)]
 
-    def save(self, path: str | Path) -> Path:
-        """Write the HDF5 schema of docs/design.md (File formats) atomically (temporary name +
-        rename); returns the path."""
-        from .store import save
-
-        return save(self, path)
-
     def check_matches(self, expect: Camera | None = None, size: tuple[int, int] | None = None,
                       crop: tuple[int, int, int, int] | None = None) -> None:
         """Raise ``LutMismatch`` unless this table is for ``size`` and for ``expect``'s geometry.
@@ -144,6 +138,17 @@ class Lut:
                 hint = (f" (the table was baked with crop {c[0]},{c[1]},{c[2]},{c[3]}:"
                         " pass crop= or the training camera)")
             raise LutMismatch(f"{where}table belongs to another camera: {problem}{hint}")
+
+
+def training_camera(camera: Camera, size: Sequence[int],
+                    crop: Sequence[int] | None = None) -> Camera:
+    """``camera`` cropped to ``crop`` (x0, y0, w, h, in its own pixels) when given, then resized to
+    ``size`` (W, H) by the resize rule (docs/design.md, Conventions). ValueError for a crop that does not fit."""
+    cam = camera.cropped(*(int(c) for c in crop)) if crop is not None else camera
+    w, h = int(size[0]), int(size[1])
+    if (cam.width, cam.height) != (w, h):
+        cam = cam.scaled(w, h)
+    return cam
 
 
 def compare_cameras(have: Camera, want: Camera, rtol: float = PARAM_RTOL) -> str | None:

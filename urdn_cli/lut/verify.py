@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from ..cameras import Camera
-from .bake import solve_scale, training_camera
+from .bake import solve_scale
 from .store import from_raw, read, sha_ok
-from .table import Lut, LutMismatch, ScaleInfo
+from .table import Lut, LutMismatch, ScaleInfo, training_camera
 
 #: largest allowed distance (px) between a valid pixel centre and its stored ray's projection
 ROUNDTRIP_PX = 1e-4
