@@ -12,9 +12,9 @@ import torch
 
 from tests.train.test_pretrained import plain_resnet_state_dict
 from urdn_cli.errors import UserError
-from urdn_cli.nets import ResnetEncoder, encoder, load_pretrained
+from urdn_cli.nets import ResnetEncoder, load_pretrained
 from urdn_cli.nets.encoder import check_pretrained, pretrained_files
-from urdn_cli.nets.imagenet import ENV_URL, fetch
+from urdn_cli.nets.imagenet import ENV_URL, IMAGENET_FILES, fetch
 
 
 @pytest.fixture
@@ -35,7 +35,7 @@ def _served(tmp_path, monkeypatch, sd: dict, name: str | None = None) -> str:
     torch.save(sd, tmp)
     name = name or f"resnet18-{hashlib.sha256(tmp.read_bytes()).hexdigest()[:8]}.pth"
     tmp.rename(served / name)
-    monkeypatch.setitem(encoder.IMAGENET_FILES, 18, (name,))
+    monkeypatch.setitem(IMAGENET_FILES, 18, (name,))
     monkeypatch.setenv(ENV_URL, served.as_uri())
     return name
 

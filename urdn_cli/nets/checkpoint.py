@@ -31,7 +31,6 @@ import io
 import math
 import pickle
 import random
-import re
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -43,6 +42,7 @@ import torch
 
 from ..errors import UserError
 from ..fsutil import atomic_path
+from .weights_check import error_line, non_finite, python_object
 
 FORMAT = "urdn-checkpoint"
 SCHEMA_VERSION = 2
@@ -55,40 +55,6 @@ _PLAIN_SCALARS = (bool, int, float, str, type(None))
 _KNOWN = {"format", "schema_version", "config", "camera", "camera_sha256", "size", "output", "depth_range",
           "scale_ambiguous", "arch", "models", "step", "epoch", "batch_in_epoch", "counters", "optimizer",
           "scheduler", "rng"}
-
-
-def python_object(e: BaseException) -> str | None:
-    """The name of the Python object (``posix.system``, ``argparse.Namespace``) that torch's weights-only
-    reader refused in ``e``, in either of torch 2.x's wordings; None when ``e`` is no such refusal."""
-    text = str(e)
-    m = (re.search(r"Unsupported global: GLOBAL ([\w.]+)", text)
-         or re.search(r"unsupported GLOBAL ([\w.]+) whose module [\w.]+ is blocked", text))
-    return m.group(1) if m else None
-
-
-def load_problem(e: BaseException) -> str:
-    """One line for a failed ``torch.load(weights_only=True)``: the refused Python object (never torch's
-    advice to load the file unsafely), the pickle operand, or the error's first sentence."""
-    obj = python_object(e)
-    if obj is not None:
-        return f"refused: it holds a Python object ({obj}), not weights"
-    return _first_line(e)
-
-
-def _first_line(e: BaseException) -> str:
-    text = str(e)
-    obj = python_object(e)
-    if obj is not None:
-        return f"it holds a Python object ({obj}), not weights"
-    m = re.search(r"Unsupported operand (\d+)", text)
-    if m:
-        return f"unsupported pickle operand {m.group(1)}"
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-    if lines and lines[0].startswith("Weights only load failed"):  # torch's advice to load unsafely: not passed on
-        lines = [ln for ln in lines[1:] if "weights_only" not in ln and not ln.startswith("Check the documentation")]
-    line = lines[0] if lines else ""
-    line = line.split(". ")[0].rstrip(".")  # the first sentence: torch's hints run on for lines
-    return line[:200] or type(e).__name__
 
 
 def check_plain(obj: Any, where: str = "checkpoint") -> None:
@@ -348,14 +314,6 @@ class Checkpoint:
                    extra={k: v for k, v in d.items() if k not in _KNOWN}, **ints)
 
 
-def non_finite(state: Mapping[str, torch.Tensor]) -> str | None:
-    """The first name in a state dict whose floating-point tensor holds NaN or infinity (None: all finite)."""
-    for k, v in state.items():
-        if v.is_floating_point() and v.numel() and not bool(torch.isfinite(v).all()):
-            return k
-    return None
-
-
 def load_weights(module: torch.nn.Module, state: dict, what: str, path: Path | None) -> None:
     """``module.load_state_dict(state)``; UserError with a short summary of what does not fit."""
     result = module.load_state_dict(state, strict=False) if _shapes_fit(module, state, what, path) else None
@@ -407,9 +365,9 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
             d = torch.load(path, map_location=device, weights_only=True)
     except pickle.UnpicklingError as e:
         if python_object(e) is None:
-            raise UserError(f"cannot read checkpoint (not a torch file): {_first_line(e)}", path) from None
-        raise UserError(f"refused: {_first_line(e)}; a urdn checkpoint holds only tensors, numbers, "
+            raise UserError(f"cannot read checkpoint (not a torch file): {error_line(e)}", path) from None
+        raise UserError(f"refused: {error_line(e)}; a urdn checkpoint holds only tensors, numbers, "
                         "strings, lists and dicts", path) from None
     except Exception as e:  # noqa: BLE001 - truncated zip, garbage, empty file: all one line
-        raise UserError(f"cannot read checkpoint (truncated or not a torch file): {_first_line(e)}", path) from None
+        raise UserError(f"cannot read checkpoint (truncated or not a torch file): {error_line(e)}", path) from None
     return Checkpoint.from_dict(d, path)

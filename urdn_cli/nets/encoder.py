@@ -16,6 +16,8 @@ import torch
 from torch import nn
 
 from ..errors import UserError
+from .imagenet import IMAGENET_FILES, IMAGENET_URL, fetch
+from .weights_check import load_problem, non_finite
 
 #: ImageNet-style input normalisation used by Monodepth2 on [0, 1] images
 MEAN, STD = 0.45, 0.225
@@ -132,16 +134,6 @@ class ResnetEncoder(nn.Module):
         return [f0, f1, f2, f3, f4]
 
 
-#: torchvision's ImageNet file names per depth (IMAGENET1K_V1 first, then the older names and V2),
-#: as ``torch.hub`` stores them in ``torch.hub.get_dir()/checkpoints`` once downloaded
-IMAGENET_FILES: dict[int, tuple[str, ...]] = {
-    18: ("resnet18-f37072fd.pth", "resnet18-5c106cde.pth"),
-    34: ("resnet34-b627a593.pth", "resnet34-333f7ec4.pth"),
-    50: ("resnet50-0676ba61.pth", "resnet50-19c8e357.pth", "resnet50-11ad3fa6.pth"),
-}
-IMAGENET_URL = "https://download.pytorch.org/models/"
-
-
 def imagenet_path(num_layers: int, hub_dir: str | Path | None = None) -> Path:
     """The torchvision ImageNet file for ResNet-``num_layers`` in the torch hub cache
     (``hub_dir`` or ``torch.hub.get_dir()``, then ``checkpoints/``). UserError saying what to download
@@ -192,9 +184,7 @@ def read_state_dict(path: str | Path) -> dict[str, torch.Tensor]:
                 warnings.simplefilter("ignore")
                 sd = torch.load(path, map_location="cpu", weights_only=True)
         except Exception as e:  # noqa: BLE001 - OSError, EOFError, UnpicklingError, RuntimeError: all "unreadable"
-            from .checkpoint import load_problem  # a refused object is named; torch's unsafe-retry advice is not
-
-            why = load_problem(e)
+            why = load_problem(e)  # a refused object is named; torch's unsafe-retry advice is not
             why = why if why.startswith("refused") else f"cannot read pretrained weights: {why}"
             raise UserError(why, path) from None
     for key in ("state_dict", "model"):
@@ -202,8 +192,6 @@ def read_state_dict(path: str | Path) -> dict[str, torch.Tensor]:
             sd = sd[key]
     if not isinstance(sd, dict) or not all(isinstance(k, str) and torch.is_tensor(v) for k, v in sd.items()):
         raise UserError("pretrained weights must be a state dict (name -> tensor)", path)
-    from .checkpoint import non_finite
-
     key = non_finite(sd)
     if key is not None:
         raise UserError(f"refused: the pretrained weights hold NaN or infinity ({key})", path)
@@ -305,8 +293,6 @@ def pretrained_files(pretrained: str, pose_pretrained: str, encoder_layers: int,
             out.append(None)
             continue
         if source == "imagenet":  # the hub cache's file, downloaded (hash checked) when absent
-            from .imagenet import fetch
-
             path = fetch(layers, hub_dir)
         else:
             path = Path(source)

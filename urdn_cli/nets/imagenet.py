@@ -6,7 +6,7 @@ prefix in its name (``resnet18-f37072fd.pth``: the file's hash starts with ``f37
 ``fetch(num_layers)`` returns the cached file, downloading it first when it is not there; offline (or
 on any failed download) one UserError says where to put the file and where to get it. A download that
 fails its hash leaves nothing in the cache (torch writes beside the target and deletes it). The base
-URL is ``encoder.IMAGENET_URL`` unless ``$URDN_IMAGENET_URL`` names another (a mirror, or a ``file://``
+URL is ``IMAGENET_URL`` unless ``$URDN_IMAGENET_URL`` names another (a mirror, or a ``file://``
 folder).
 """
 
@@ -20,6 +20,14 @@ from pathlib import Path
 
 from ..errors import UserError
 
+#: torchvision's ImageNet file names per depth (IMAGENET1K_V1 first, then the older names and V2),
+#: as ``torch.hub`` stores them in ``torch.hub.get_dir()/checkpoints`` once downloaded
+IMAGENET_FILES: dict[int, tuple[str, ...]] = {
+    18: ("resnet18-f37072fd.pth", "resnet18-5c106cde.pth"),
+    34: ("resnet34-b627a593.pth", "resnet34-333f7ec4.pth"),
+    50: ("resnet50-0676ba61.pth", "resnet50-19c8e357.pth", "resnet50-11ad3fa6.pth"),
+}
+IMAGENET_URL = "https://download.pytorch.org/models/"
 ENV_URL = "URDN_IMAGENET_URL"
 #: seconds a connection may stall before the download is given up (torch's downloader has no timeout)
 TIMEOUT_S = 60.0
@@ -37,8 +45,6 @@ def fetch(num_layers: int, hub_dir: str | Path | None = None, progress: bool | N
     checked) when absent. ``progress``: torch's download bar on stderr (default: when stderr is a
     terminal). UserError (one line) when it cannot be had."""
     import torch
-
-    from .encoder import IMAGENET_FILES, IMAGENET_URL
 
     folder = cache_folder(hub_dir)
     names = IMAGENET_FILES[num_layers]
