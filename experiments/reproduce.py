@@ -49,6 +49,7 @@ import stats as S  # noqa: E402
 
 from urdn_cli.evaluate.metrics import METRICS, compute_errors, mean_errors  # noqa: E402
 from urdn_cli.fsutil import write_text_atomic  # noqa: E402
+from urdn_cli.train.terms import TERMS  # noqa: E402
 
 PERTURB = (-0.05, -0.02, 0.0, 0.02, 0.05)
 DEPLOY_SEQUENCES = 3
@@ -212,7 +213,7 @@ def adoptable(out: Path, run: P.RunSpec, key: str, config: dict) -> Path | None:
     return max(found)[2] if found else None
 
 
-LOSS_FIELDS = ("photo", "photo_bwd", "smooth", "consist", "loss", "lr")
+LOSS_FIELDS = (*TERMS, "lr")
 VERIFY_STEPS = 2
 
 

@@ -62,3 +62,60 @@ def test_to_dict_holds_plain_values():
     assert list(d) == ["data", "model", "loss", "ablation", "optim", "run"]
     assert d["optim"]["lr"] == 4e-4 and d["loss"]["percentile"] == 95.0 and d["run"]["preset"] == "paper"
     assert list(d["optim"])[:4] == ["lr", "batch_size", "epochs", "max_steps"]
+
+
+def _show(tmp_path, monkeypatch, *args):
+    from typer.testing import CliRunner
+
+    from urdn_cli.cli.main import app
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "urdn.toml").write_text("[train.optim]\nepochs = 7\n")
+    return CliRunner().invoke(app, ["train", *args, "--show-config"])
+
+
+def test_show_config_prints_each_key_its_value_source_and_default(tmp_path, monkeypatch):
+    r = _show(tmp_path, monkeypatch, "--preset", "tiny", "--set", "optim.lr=1e-3")
+    assert r.exit_code == 0, r.output
+    lines = r.stdout.splitlines()
+    ws = tmp_path / "urdn.toml"
+    for line in ("optim.lr = 0.001  # --set, default 0.0004",
+                 "optim.batch_size = 4  # preset tiny, default 20",
+                 f"optim.epochs = 7  # workspace {ws}, default 20",
+                 "run.log_every = 5  # preset tiny, default 10; steps",
+                 "run.preset = \"tiny\"  # command line, default \"paper\"",
+                 "model.min_depth = 0.1  # default; m",
+                 "data.size = \"auto\"  # default"):
+        assert line in lines, line
+    keys = [x.split(" = ")[0] for x in lines if not x.startswith("#")]
+    assert keys == [f"{s}.{f.name}" for s, f in _all_keys()]  # every key, once, in declaration order
+    assert lines[lines.index("optim.lr = 0.001  # --set, default 0.0004") - 1] == "# one-cycle peak learning rate"
+    assert not (tmp_path / "runs").exists()  # nothing trained, no run folder
+
+
+def test_show_config_is_toml_that_loads_back_as_the_same_config(tmp_path, monkeypatch):
+    r = _show(tmp_path, monkeypatch, "--preset", "tiny", "--set", "loss.resolution=native")
+    (tmp_path / "shown.toml").write_text(r.stdout)
+    again = C.build(None, {}, tmp_path / "shown.toml")
+    ws = {"_path": tmp_path / "urdn.toml", "train": {"optim": {"epochs": 7}}}
+    assert again.to_dict() == C.build("tiny", ws, None, ["loss.resolution=native"]).to_dict()
+    assert again.optim.epochs == 7 and again.loss.resolution == "native"
+
+
+def test_show_config_with_a_bad_key_is_one_line(tmp_path, monkeypatch):
+    r = _show(tmp_path, monkeypatch, "--set", "optim.lr=0")
+    assert r.exit_code == 2 and r.stdout == ""
+    assert r.stderr.strip().splitlines() == ["error: --set: optim.lr must be > 0, got 0.0"]
+
+
+def test_train_help_lists_every_key_with_its_default():
+    from typer.testing import CliRunner
+
+    from urdn_cli.cli.main import app
+
+    text = " ".join(CliRunner().invoke(app, ["train", "--help"], terminal_width=400).stdout.split())
+    for _, f in _all_keys():
+        assert f"{f.name}=" in text, f.name
+    for shown in ("lr=0.0004", "batch_size=20", "size=\"auto\"", "output=\"auto\" (auto | depth | distance)",
+                  "[ablation] backward_sequence=true", "--show-config"):
+        assert shown in text, shown

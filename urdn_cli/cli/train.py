@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from ..train.config import PRESETS  # plain data (no torch): the presets are defined once, in train/config.py
+from ..train.config_text import help_keys
 from .common import handle_errors, print_json
 
 
@@ -38,7 +39,9 @@ class TrainDisplay:
     def on_log(self, rec: dict) -> None:
         if self.bar is None:
             return
-        terms = " ".join(f"{k}={rec[k]:.4f}" for k in ("loss", "photo", "photo_bwd", "smooth", "consist") if k in rec)
+        from ..train.terms import TERMS
+
+        terms = " ".join(f"{k}={rec[k]:.4f}" for k in TERMS if k in rec)
         self.bar.update(self.task, completed=rec["step"], epoch=rec["epoch"], rate=f"{rec['img_per_s']:.1f}",
                         terms=terms)
 
@@ -107,17 +110,11 @@ def train(
     set_: list[str] = typer.Option([], "--set", help="Override a config key: section.key=value (repeatable)."),
     json_out: bool = typer.Option(False, "--json", help="Print the run summary as JSON on stdout."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress display."),
+    show_config: bool = typer.Option(False, "--show-config",
+                                     help="Print every config key: its value, source and default (as TOML), "
+                                          "and exit without training."),
 ) -> None:
-    r"""Train the depth and pose networks on raw distorted (or fisheye) video.
-
-    Config sections and keys: \[data] root calib camera split size raw augment min_speed luts lut
-    cache workers; \[model] encoder_layers pretrained (imagenet | PATH) pose_pretrained output min_depth
-    max_depth init_depth camera_input (none | rays); \[loss] ssim_weight smoothness
-    consistency percentile num_scales; \[ablation] backward_sequence super_resolution cross_sequence
-    automask clipping; \[optim] lr batch_size epochs max_steps weight_decay lookahead_k lookahead_alpha
-    beta1 eps grad_centralization pct_start div_factor final_div_factor grad_clip; \[run] preset seed device log_every
-    sample_every checkpoint_every keep_epochs validate val_every_steps val_max_images amp channels_last.
-    """
+    """Train the depth and pose networks on raw distorted (or fisheye) video (the help shown is ``_doc()``)."""
     from .. import workspace
     from ..errors import UserError, did_you_mean
     from ..train.config import build
@@ -137,6 +134,11 @@ def train(
     if config is not None and not config.is_file():
         raise UserError("config file not found", config)
     cfg = build(preset, ws, config, set_, overrides)
+    if show_config:
+        from ..train.config_text import show
+
+        typer.echo("\n".join(show(cfg, str(ws["_path"]) if ws.get("_path") else None)))
+        return
     if run_dir is None:
         given = (ws.get("workspace", {}) or {}).get("run_dir")
         run_dir = Path(given) if given else Path("runs") / cfg.run.preset
@@ -182,3 +184,13 @@ def train(
             f"validation ({val['n_images']} images, no median scaling): abs_rel {m['abs_rel']:.3f} "
             f"vs best constant {b['abs_rel']:.3f}; rmse {m['rmse']:.2f} m; a1 {m['a1']:.3f}"
         )
+
+
+def _doc() -> str:
+    """``urdn train``'s help: a paragraph per config section, each key with its default (``config.key``)."""
+    return "\n\n".join(["Train the depth and pose networks on raw distorted (or fisheye) video.",
+                        "Config keys and their defaults (override with --set section.key=value; each key's "
+                        "meaning, value and source: --show-config):", *help_keys()])
+
+
+train.__doc__ = _doc()

@@ -436,8 +436,8 @@ def build(
         apply(cfg, parse_set(item), "--set")
     if overrides:
         apply(cfg, overrides, "command line")
-    if preset_name:
-        cfg.run.preset = preset_name
+    if preset_name:  # --preset wins over a config file's run.preset (recorded, for --show-config)
+        apply(cfg, {"run": {"preset": preset_name}}, "command line")
     if cfg.model.min_depth >= cfg.model.max_depth:
         raise ConfigError(
             f"model.min_depth ({cfg.model.min_depth}) must be below model.max_depth ({cfg.model.max_depth})"

@@ -1,8 +1,8 @@
 """Where a run's numbers go: ``metrics.jsonl`` (always) and TensorBoard (when ``tensorboard`` is
 installed: ``pip install 'urdn[tensorboard]'``; ``tensorboard --logdir RUN_DIR/tb``).
 
-TensorBoard gets, at each logged step: ``train/<term>`` for every loss term of the record (``loss``,
-``photo``, ``photo_bwd``, ``smooth``, ``consist``), ``train/lr``, ``train/img_per_s``,
+TensorBoard gets, at each logged step: ``train/<term>`` for every loss term of the record
+(``terms.TERMS``: ``loss``, ``photo``, ``photo_bwd``, ``smooth``, ``consist``), ``train/lr``, ``train/img_per_s``,
 ``train/data_wait`` and the skip counters; ``val/<metric>`` and ``val_best_constant/<metric>`` for
 every validation metric; and images ``samples/input`` (frame t), ``samples/depth`` (1/D, magma, 1st
 to 99th percentile) and ``samples/reconstruction`` (frame t from t−1) whenever a sample PNG is
@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from ..strictjson import dumps
+from .terms import TERMS
 
-TRAIN_SCALARS = ("loss", "photo", "photo_bwd", "smooth", "consist", "lr", "img_per_s", "data_wait",
-                 "skipped_steps", "empty_steps", "nonfinite_steps")
+TRAIN_SCALARS = (*TERMS, "lr", "img_per_s", "data_wait", "skipped_steps", "empty_steps", "nonfinite_steps")
 
 
 def tensorboard_available() -> bool:
