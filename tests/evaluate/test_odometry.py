@@ -188,3 +188,37 @@ def test_bad_trajectory_files_are_one_line(tmp_path, text, problem):
     with pytest.raises(UserError, match=problem) as e:
         O.read_trajectory(p)
     assert str(p) in str(e.value) and "\n" not in str(e.value)
+
+
+def test_step_displacements_are_trainings_rule():
+    # constant 10 m/s for 0.1 s steps: 1 m a step; a ramp v = t: ½·(t_i + t_{i+1})·Δt, exact for a ramp
+    t = np.array([0.0, 0.1, 0.2, 0.35])
+    np.testing.assert_allclose(O.step_displacements(t, np.array([0.0, 1.0]), np.array([10.0, 10.0])),
+                               [1.0, 1.0, 1.5])
+    np.testing.assert_allclose(O.step_displacements(t, np.array([0.0, 1.0]), np.array([0.0, 1.0])),
+                               [0.005, 0.015, 0.04125])
+    with pytest.raises(ValueError, match="the frames span 0.000–0.350 s, the speed 0.100–1.000 s"):
+        O.step_displacements(t, np.array([0.1, 1.0]), np.array([1.0, 1.0]))
+
+
+def test_scaled_translations_recover_a_trajectory_of_unknown_scale():
+    # a curving ground-truth drive; a "network" with the right directions and rotations but arbitrary lengths
+    rng = np.random.default_rng(3)
+    yaw = np.cumsum(rng.uniform(-0.05, 0.05, 40))
+    pos = np.cumsum(np.stack([np.cos(yaw), 0.02 * rng.standard_normal(40), np.sin(yaw)], 1), 0)
+    poses = np.tile(np.eye(4), (40, 1, 1))
+    for i, (a, p) in enumerate(zip(yaw, pos, strict=True)):
+        c, s = math.cos(a), math.sin(a)
+        poses[i, :3, :3] = [[c, 0, -s], [0, 1, 0], [s, 0, c]]
+        poses[i, :3, 3] = p
+    gt = O.relative_motions(poses)
+    lengths = np.linalg.norm(gt[:, :3, 3], axis=1)
+    wrong = O.scale_translations(gt, lengths * rng.uniform(0.001, 0.01, len(lengths)))  # ~mm, as untrained
+    fixed = O.scale_translations(wrong, lengths)
+    np.testing.assert_allclose(fixed, gt, atol=1e-12)  # rotation and direction kept, length set
+    # accumulated: the metric ATE of the fixed trajectory is zero, that of the unscaled one is metres
+    traj = O.accumulate(fixed)  # from P_0 = I: the drive in the first camera's frame
+    np.testing.assert_allclose(traj, np.linalg.inv(poses[0]) @ poses, atol=1e-9)
+    assert np.linalg.norm(O.accumulate(wrong)[-1, :3, 3]) < 0.5
+    zero = O.scale_translations(np.eye(4)[None], np.array([2.0]))
+    np.testing.assert_array_equal(zero, np.eye(4)[None])  # no direction: stays still

@@ -165,6 +165,39 @@ def test_pose_refusals_are_one_line(odom, pose_ckpt, tmp_path, case):
         assert f"3 poses for the {FRAMES} frames" in r.stderr and str(short) in r.stderr
 
 
+def test_speed_makes_the_trajectory_metric(odom, pose_ckpt, tmp_path):
+    seq = odom / "sequences" / "02"
+    times = KO.read_times(seq / "times.txt")
+    gt = KO.read_poses(odom / "poses" / "02.txt")[:FRAMES] if hasattr(KO, "read_poses") else \
+        O.read_trajectory(odom / "poses" / "02.txt")[0][:FRAMES]
+    steps = np.linalg.norm(np.diff(gt[:, :3, 3], axis=0), axis=1)
+    # a speed on the frames' clock whose trapezoid steps are the true ones: v_0 = v_1, then v_{i+1} = 2·s/Δt − v_i
+    v = [steps[0] / (times[1] - times[0])]
+    for i, s in enumerate(steps):
+        v.append(2 * s / (times[i + 1] - times[i]) - v[-1])
+    speed = tmp_path / "speed.csv"
+    speed.write_text("timestamp,speed\n" + "".join(f"{t:.9f},{x:.9f}\n" for t, x in zip(times, v, strict=False)))
+    out = tmp_path / "m"
+    r = run("predict", "--poses", seq, "--checkpoint", pose_ckpt, "--out", out, "--speed", speed, "--json")
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["metric"] and "--speed" not in r.stderr
+    traj, _ = O.read_trajectory(out / "02.txt")
+    # camera 2's step lengths are the odometry's; camera 0 (the poses' frame) is 6 cm beside it, so its steps
+    # differ only by the baseline's turn
+    np.testing.assert_allclose(np.linalg.norm(np.diff(traj[:, :3, 3], axis=0), axis=1), steps, rtol=0.05)
+    plain = tmp_path / "p"
+    r0 = run("predict", "--poses", seq, "--checkpoint", pose_ckpt, "--out", plain)
+    assert r0.exit_code == 0 and "give --speed for a metric trajectory" in r0.stderr
+    own, _ = O.read_trajectory(plain / "02.txt")
+    # without a speed the (untrained) network's own lengths: millimetres where the drive went metres
+    assert np.linalg.norm(np.diff(own[:, :3, 3], axis=0), axis=1).sum() < 0.05 * steps.sum()
+    # a speed that does not span the frames: one line, nothing written
+    short = tmp_path / "short.csv"
+    short.write_text(f"{times[2]},5\n{times[-1]},5\n")
+    bad = run("predict", "--poses", seq, "--checkpoint", pose_ckpt, "--out", tmp_path / "x", "--speed", short)
+    assert bad.exit_code == 2 and "does not cover the frames" in bad.stderr and not (tmp_path / "x").exists()
+
+
 def test_predict_poses_refuses_model_pt_and_writes_nothing(odom, tmp_path):
     light = tmp_path / "model.pt"
     make_checkpoint(light, KO.camera(odom, 2, "2"), size=(64, 32))

@@ -26,6 +26,9 @@ def _predict(
     side: str = typer.Option("l", "--side", help="--poses on sequences/NN: l (image_2) or r (image_3)."),
     fmt: str = typer.Option("both", "--format", help="--poses: kitti (<NN>.txt, as poses/NN.txt), tum "
                             "(<NN>.tum.txt) or both."),
+    speed: Path | None = typer.Option(None, "--speed", help="--poses: a speed.csv (timestamp,speed rows, s and m/s, "
+                                      "on the sequence's clock): each step's length from it, as training sets it "
+                                      "(a metric trajectory)."),
     crop: str | None = typer.Option(None, "--crop", help="WoodScape images (<id>_<cam>.png): the car-body crops "
                                     "to cut them to before resizing (data.crop syntax; none: whole images). "
                                     "(default: the checkpoint's data.crop)"),
@@ -47,7 +50,7 @@ def _predict(
     from ..nets import load_predictor
 
     if poses:
-        return _predict_poses(inputs, checkpoint, out, side, fmt, batch, device, as_json)
+        return _predict_poses(inputs, checkpoint, out, side, fmt, batch, device, as_json, speed)
     from ..limits import MAX_SIDE
     from ..numeric import in_range
 
@@ -133,7 +136,7 @@ def _predict(
 
 
 def _predict_poses(inputs: list[Path], checkpoint: Path, out: Path, side: str, fmt: str, batch: int, device: str,
-                   as_json: bool) -> None:
+                   as_json: bool, speed: Path | None = None) -> None:
     """``urdn predict --poses``: the trajectory of one sequence (``evaluate.trajectory``)."""
     from ..errors import UserError
     from ..evaluate import trajectory as T
@@ -146,8 +149,9 @@ def _predict_poses(inputs: list[Path], checkpoint: Path, out: Path, side: str, f
     src = T.sequence_input(inputs[0], side)
     names = {"kitti": [".txt"], "tum": [".tum.txt"], "both": [".txt", ".tum.txt"]}[fmt]
     refuse_overwrite([("--out", out / f"{src.name}{x}") for x in names],
-                     [*T.protected_files(src), ("--checkpoint", checkpoint)])
-    poses, info = T.predict_trajectory(checkpoint, src, batch, device)
+                     [*T.protected_files(src), ("--checkpoint", checkpoint), ("--speed", speed)])
+    steps = None if speed is None else T.read_speed(speed, src)
+    poses, info = T.predict_trajectory(checkpoint, src, batch, device, displacements=steps)
     for w in info["warnings"]:
         typer.echo(f"warning: {w}", err=True)
     files = T.write_trajectory(out, src.name, poses, src.times, fmt)

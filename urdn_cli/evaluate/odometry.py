@@ -75,6 +75,31 @@ def change_frame(motions: np.ndarray, T_b_from_a: np.ndarray) -> np.ndarray:
     return np.einsum("ij,njk,kl->nil", T, np.asarray(motions, dtype=np.float64), np.linalg.inv(T))
 
 
+def step_displacements(times: np.ndarray, speed_t: np.ndarray, speed_v: np.ndarray) -> np.ndarray:
+    """Metres travelled between consecutive frames ``(N−1,)`` from an ego speed: frame times ``(N,)`` s,
+    speed samples at ``speed_t`` ``(M,)`` s of ``speed_v`` ``(M,)`` m/s (interpolated linearly), each step
+    ``½·(v(t_i) + v(t_{i+1}))·(t_{i+1} − t_i)``: the rule training scales its translations by
+    (``data/kitti.py``). ValueError when a frame time lies outside the speed's span."""
+    t = np.asarray(times, dtype=np.float64)
+    st, sv = np.asarray(speed_t, dtype=np.float64), np.asarray(speed_v, dtype=np.float64)
+    if len(t) and (t.min() < st.min() - 1e-9 or t.max() > st.max() + 1e-9):
+        raise ValueError(f"the frames span {t.min():.3f}–{t.max():.3f} s, the speed {st.min():.3f}–{st.max():.3f} s")
+    v = np.interp(t, st, sv)
+    return 0.5 * (v[:-1] + v[1:]) * np.diff(t)
+
+
+def scale_translations(motions: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Motions ``(M, 4, 4)`` with each translation's length set to ``lengths`` ``(M,)`` m, its direction and
+    the rotation kept: what a scale-aware run trains (the network gives the direction, the odometry the
+    length). A zero translation stays zero."""
+    out = np.array(motions, dtype=np.float64, copy=True)
+    t = out[:, :3, 3]
+    norm = np.linalg.norm(t, axis=1)
+    scale = np.divide(np.asarray(lengths, dtype=np.float64), norm, out=np.zeros_like(norm), where=norm > 1e-12)
+    out[:, :3, 3] = t * scale[:, None]
+    return out
+
+
 # ---------------------------------------------------------------- Monodepth2's snippet ATE
 def _snippet_xyz(motions: np.ndarray) -> np.ndarray:
     """``dump_xyz``: positions ``(len + 1, 3)`` of ``cam_to_world = cam_to_world · T`` from identity."""

@@ -7,9 +7,11 @@ accumulation ``P_{i+1} = P_i · inv(T_{i+1←i})`` from ``P_0 = I``. For a KITTI
 (``sequences/NN``, or its ``image_2``/``image_3`` folder) the motions are carried to camera 0 through
 ``calib.txt`` (``X_2 = X_0 + K⁻¹·P2[:, 3]``), whose motion the benchmark's ``poses/NN.txt`` are, and the
 TUM timestamps are ``times.txt``'s; a plain folder of frames gives camera poses with frame indices as
-timestamps. The translation is the network's own: in a scale-aware run training replaced its length by
-the odometry displacement (``train/objective.py``), so the length the network outputs was never
-trained; the unaligned ATE measures exactly that.
+timestamps. A scale-aware run trains only the translation's direction (training replaces its length by
+the odometry displacement, ``train/objective.py``), so with an ego speed (``speed``: a ``speed.csv`` of
+``timestamp,speed`` rows on the frames' clock) each step's length is set as training sets it
+(``odometry.scale_translations`` of ``odometry.step_displacements``) and the trajectory is metric; without
+one the translation is the network's own, whose length was never trained.
 """
 
 from __future__ import annotations
@@ -149,10 +151,27 @@ def predict_motions(pose_net, images: list[Path], size: tuple[int, int], batch: 
     return np.concatenate(out) if out else np.zeros((0, 4, 4))
 
 
+def read_speed(path: Path, source: SequenceInput) -> np.ndarray:
+    """Metres between consecutive frames of ``source`` ``(N−1,)`` from the speed file ``path`` (the frames
+    layout's ``speed.csv``: ``timestamp,speed`` rows, s and m/s, on the frames' clock). UserError when the
+    source has no timestamps (a plain folder of frames) or the speed does not span them."""
+    from ..data.layouts.frames import read_speed_csv
+
+    if source.root is None:
+        raise UserError("--speed needs the frames' timestamps: give a KITTI odometry sequence (times.txt)", path)
+    rows = read_speed_csv(Path(path))
+    try:
+        return O.step_displacements(source.times, rows[:, 0], rows[:, 1])
+    except ValueError as e:
+        raise UserError(f"does not cover the frames: {e}", path) from None
+
+
 def predict_trajectory(checkpoint: Path, source: SequenceInput, batch: int = 8, device="cpu",
-                       advance: Callable[[int], None] | None = None) -> tuple[np.ndarray, dict]:
+                       advance: Callable[[int], None] | None = None,
+                       displacements: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
     """Camera-to-world poses ``(N, 4, 4)`` of ``source`` (camera 0's for a KITTI odometry sequence) and a
-    summary: checkpoint, size, frame, scale_ambiguous, warnings (the sequence's camera against training's)."""
+    summary: checkpoint, size, frame, scale_ambiguous, metric, warnings (the sequence's camera against
+    training's). ``displacements`` ``(N−1,)`` m: each step's translation length (``read_speed``)."""
     from .predict import calibration_warning
 
     net, ck = load_pose_network(checkpoint, device)
@@ -164,15 +183,18 @@ def predict_trajectory(checkpoint: Path, source: SequenceInput, batch: int = 8, 
         _, w = calibration_warning(ck.camera_obj(), given, KO.calib_path(source.root, source.sequence))
         warnings += [w] if w else []
     motions = predict_motions(net, source.images, ck.size, batch, device, advance)
+    if displacements is not None:  # in the camera's own frame, as training scales them
+        motions = O.scale_translations(motions, displacements)
     if source.T_cam0_from_cam is not None:
         motions = O.change_frame(motions, source.T_cam0_from_cam)
     frame = "camera 0 (KITTI odometry poses)" if source.T_cam0_from_cam is not None else "the images' camera"
-    if not ck.scale_ambiguous:
+    if not ck.scale_ambiguous and displacements is None:
         warnings.append("the translation is the pose network's own length: a scale-aware run trains only its "
-                        "direction (training scales it to the odometry displacement), so compare the aligned ATE")
+                        "direction (training scales it to the odometry displacement); give --speed for a metric "
+                        "trajectory, or compare the aligned ATE")
     return O.accumulate(motions), {"checkpoint": str(checkpoint), "size": list(ck.size), "frame": frame,
                                    "scale_ambiguous": bool(ck.scale_ambiguous), "frames": len(source.images),
-                                   "warnings": warnings}
+                                   "metric": displacements is not None, "warnings": warnings}
 
 
 def write_trajectory(out: Path, name: str, poses: np.ndarray, times: np.ndarray, fmt: str = "both") -> list[str]:
