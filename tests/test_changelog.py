@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import re
-import tomllib
+import sys
 from pathlib import Path
 
 import urdn_cli
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
 
 ROOT = Path(__file__).resolve().parent.parent
 KINDS = {"Added", "Changed", "Deprecated", "Removed", "Fixed", "Security"}
@@ -56,5 +61,5 @@ def test_released_changes_are_one_line_each():
     """In a released version every change is one line (the detail is in the commits)."""
     for heading, lines in sections((ROOT / "CHANGELOG.md").read_text(encoding="utf-8"))[1:]:
         body = [ln for ln in lines if ln.strip()]
-        for before, line in zip(body, body[1:]):
+        for before, line in zip(body, body[1:], strict=False):
             assert not (line.startswith("  ") and before.startswith(("- ", "  "))), (heading, line)

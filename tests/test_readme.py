@@ -54,7 +54,29 @@ def test_every_relative_link_resolves(page):
     assert missing == []
 
 
+def slug(heading: str) -> str:
+    """GitHub's anchor for a Markdown heading: lower case, punctuation dropped, spaces to hyphens."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+@pytest.mark.parametrize("page", FRONT_DOCS)
+def test_every_anchor_is_a_heading(page):
+    """A link ``file.md#anchor`` (or ``#anchor``) names a heading of that file."""
+    path = ROOT / page
+    for target in LINK.findall(path.read_text(encoding="utf-8")):
+        if re.match(r"^[a-z][a-z0-9+.-]*:", target) or "#" not in target:
+            continue
+        name, anchor = target.split("#", 1)
+        linked = (path.parent / name) if name else path
+        if linked.suffix != ".md" or not linked.is_file():
+            continue
+        headings = re.findall(r"^#+ (.+)$", linked.read_text(encoding="utf-8"), flags=re.M)
+        assert anchor in {slug(h) for h in headings}, target
+
+
 def test_relative_links_parser():
     """URLs and same-page anchors are skipped; a file's anchor is cut off."""
     text = "[a](docs/a.md#x) [b](https://x.org/y.md) [c](#here) [d](CHANGELOG.md)"
     assert relative_links(text) == ["docs/a.md", "CHANGELOG.md"]
+    assert slug("Comparing raw (`evaluate/compare.py`)") == "comparing-raw-evaluatecomparepy"
+    assert slug("KITTI odometry (visual odometry)") == "kitti-odometry-visual-odometry"
