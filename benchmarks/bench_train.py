@@ -49,7 +49,7 @@ def make_step(name: str, full: bool, batch: int = 0):
     depth = DepthNet(18, "depth", super_resolution=full)
     pose = PoseNet()
     opt = ranger(list(depth.parameters()) + list(pose.parameters()))
-    s = ObjectiveSettings(output="depth", backward_sequence=full, cross_sequence=full)
+    s = ObjectiveSettings.of(output="depth", backward_sequence=full, cross_sequence=full)
 
     def step():
         opt.zero_grad()

@@ -122,7 +122,7 @@ def make_step(preset_name: str, full: bool, amp: bool, channels_last: bool, devi
     params = list(depth.parameters()) + list(pose.parameters())
     opt = ranger(params)
     make_capturable(opt, device)
-    s = ObjectiveSettings(output="depth", backward_sequence=full, cross_sequence=full)
+    s = ObjectiveSettings.of(output="depth", backward_sequence=full, cross_sequence=full)
     autocast = (lambda: torch.autocast(device.type, dtype=torch.bfloat16)) if amp else None
     cuda = device.type == "cuda"
     pinned = {k: (v.pin_memory() if torch.is_tensor(v) and cuda else v) for k, v in cpu_batch.items()}

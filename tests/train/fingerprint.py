@@ -79,7 +79,7 @@ def objective() -> dict:
         ds = SceneDataset(cam, n=2, seed=3)
         base = collate([ds[i] for i in range(2)])
         for case, kw in OBJECTIVE_CASES.items():
-            s = ObjectiveSettings(**kw)
+            s = ObjectiveSettings.of(**kw)
             batch = dict(base)
             if case == "pair":
                 batch["pair"] = torch.tensor([True, False])
@@ -90,7 +90,7 @@ def objective() -> dict:
                 batch["mask_full"] = True
             torch.manual_seed(0)
             depth = DepthNet(18, s.output, super_resolution=case != "no_super_resolution",
-                             scales=tuple(range(s.num_scales)))
+                             scales=tuple(range(s.loss.num_scales)))
             pose = PoseNet(18)
             res = compute(batch, depth, pose, geoms[0], s, None, geoms)
             res["loss"].backward()

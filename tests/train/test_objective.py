@@ -52,7 +52,7 @@ def _poses():
 @pytest.mark.parametrize("model", ["rectilinear", "polynomial"])  # a pinhole, and the 190° fisheye
 def test_true_depth_and_poses_make_every_stage_agree(model):
     cam = rect64() if model == "rectilinear" else camera("polynomial")
-    s = O.ObjectiveSettings(output="distance", automask=False, clipping=False)
+    s = O.ObjectiveSettings.of(output="distance", automask=False, clipping=False)
     T_a, T_b = _poses()
     assert np.allclose(T_a[:3, 3], [0, 0, -STEP]) and np.allclose(T_b, T_a)  # moving forward: points come nearer
     x, p = _true_scale(cam, T_a, T_b)
@@ -90,11 +90,11 @@ def test_the_loss_is_the_weighted_sum_of_the_stage_terms():
     torch.manual_seed(0)
     depth, pose = DepthNet(18, "depth"), PoseNet(18)
     for kw in ({}, {"resolution": "native", "cross_sequence": False}, {"backward_sequence": False}):
-        s = O.ObjectiveSettings(**kw)
+        s = O.ObjectiveSettings.of(**kw)
         with torch.no_grad():
             t = O.compute(batch, depth, pose, geoms[0], s, None, geoms)["terms"]
-        assert t["loss"] == pytest.approx(t["photo"] + t["photo_bwd"] + s.smoothness * t["smooth"]
-                                          + s.consistency * t["consist"], rel=1e-5), kw
-        assert (t["photo_bwd"] == 0) == (not s.backward_sequence), kw
-        assert (t["consist"] == 0) == (not s.cross_sequence), kw
+        assert t["loss"] == pytest.approx(t["photo"] + t["photo_bwd"] + s.loss.smoothness * t["smooth"]
+                                          + s.loss.consistency * t["consist"], rel=1e-5), kw
+        assert (t["photo_bwd"] == 0) == (not s.ablation.backward_sequence), kw
+        assert (t["consist"] == 0) == (not s.ablation.cross_sequence), kw
         assert t["photo"] > 0 and t["smooth"] > 0

@@ -22,7 +22,7 @@ The paper's stages, one function each (``compute_tensors`` strings them together
 from __future__ import annotations
 
 import contextlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 
 import torch
 import torch.nn.functional as F
@@ -30,6 +30,8 @@ import torch.nn.functional as F
 from ..nets.output import sigmoid_to_metres
 from ..nets.pose import invert_pose, pose_matrix
 from . import losses as L
+from .config import AblationConfig, LossConfig
+from .terms import TERMS
 from .view_synthesis import BatchGeometry, WarpGeometry, warp
 
 #: displacements below this (metres) count as "not moving"
@@ -38,38 +40,31 @@ MIN_DISPLACEMENT = 1e-3
 
 @dataclass
 class ObjectiveSettings:
-    """The loss knobs from the config (weights, ablation switches)."""
+    """The loss knobs: the config's ``[loss]`` and ``[ablation]`` sections, wrapped (not copied), and what
+    the run resolved for its camera: the output (depth or distance), scale-awareness and the scored
+    resolution (``full``, or ``native``: each scale's loss at its own size, needing per-scale geometry)."""
 
+    loss: LossConfig = field(default_factory=LossConfig)
+    ablation: AblationConfig = field(default_factory=AblationConfig)
     output: str = "depth"
-    ssim_weight: float = 0.85
-    smoothness: float = 1e-3
-    consistency: float = 1e-3
-    percentile: float = 95.0
-    num_scales: int = 4
-    backward_sequence: bool = True
-    cross_sequence: bool = True
-    automask: bool = True
-    clipping: bool = True
     scale_aware: bool = True
-    resolution: str = "full"  # or "native": each scale's loss at its own size (needs per-scale geometry)
+    resolution: str = "full"
 
     @classmethod
     def from_config(cls, cfg, output: str, scale_aware: bool, resolution: str | None = None) -> ObjectiveSettings:
         """``resolution``: loss.resolution resolved for the camera ("auto" alone counts as "full")."""
-        return cls(
-            output=output,
-            ssim_weight=cfg.loss.ssim_weight,
-            smoothness=cfg.loss.smoothness,
-            consistency=cfg.loss.consistency,
-            percentile=cfg.loss.percentile,
-            num_scales=cfg.loss.num_scales,
-            backward_sequence=cfg.ablation.backward_sequence,
-            cross_sequence=cfg.ablation.cross_sequence,
-            automask=cfg.ablation.automask,
-            clipping=cfg.ablation.clipping,
-            scale_aware=scale_aware,
-            resolution=resolution or ("full" if cfg.loss.resolution == "auto" else cfg.loss.resolution),
-        )
+        return cls(loss=cfg.loss, ablation=cfg.ablation, output=output, scale_aware=scale_aware,
+                   resolution=resolution or ("full" if cfg.loss.resolution == "auto" else cfg.loss.resolution))
+
+    @classmethod
+    def of(cls, **knobs) -> ObjectiveSettings:
+        """Settings from flat knobs (``of(automask=False, num_scales=2, output="distance")``): a ``[loss]``
+        or ``[ablation]`` key goes to its section; ``output``, ``scale_aware`` and the resolved
+        ``resolution`` stay on the settings."""
+        own = {k: knobs.pop(k) for k in ("output", "scale_aware", "resolution") if k in knobs}
+        in_loss = {f.name for f in fields(LossConfig)}
+        loss = {k: knobs.pop(k) for k in list(knobs) if k in in_loss}
+        return cls(loss=LossConfig(**loss), ablation=AblationConfig(**knobs), **own)
 
 
 def scale_translation(T: torch.Tensor, displacement: torch.Tensor) -> torch.Tensor:
@@ -107,14 +102,14 @@ def _photometric_term(recons, valids, target, identities, id_valids, s: Objectiv
     ``id_valids`` their masks ``(B, 1, h, w)`` bool; ``target`` ``(B, 3, h, w)``. Returns the masked
     mean (0-dim), the pixels it is over (0-dim long), the mask and the per-pixel loss ``(B, 1, h, w)``.
     """
-    w = s.ssim_weight
+    w = s.loss.ssim_weight
     per = [L.photometric(r, target, w) for r in recons]
     loss, valid = L.min_over_sources(per, valids)
     mask = valid
-    if s.automask:
+    if s.ablation.automask:
         mask = mask & automask(loss, identities, id_valids, target, s)
-    if s.clipping:
-        loss = L.percentile_clip(loss, mask, s.percentile)
+    if s.ablation.clipping:
+        loss = L.percentile_clip(loss, mask, s.loss.percentile)
     value, n = L.masked_mean(loss, mask)
     return value, n, mask, loss
 
@@ -122,7 +117,7 @@ def _photometric_term(recons, valids, target, identities, id_valids, s: Objectiv
 def automask(loss: torch.Tensor, identities, id_valids, target: torch.Tensor, s: ObjectiveSettings) -> torch.Tensor:
     """Monodepth2's auto-mask ``(B, 1, h, w)`` bool: pixels whose reconstruction ``loss`` ``(B, 1, h, w)``
     beats the best unwarped source (``identities`` ``(B, 3, h, w)`` each, valid where ``id_valids``)."""
-    ident = [L.photometric(i, target, s.ssim_weight) for i in identities]
+    ident = [L.photometric(i, target, s.loss.ssim_weight) for i in identities]
     ident_min, ident_valid = L.min_over_sources(ident, id_valids)
     ident_min = torch.where(ident_valid, ident_min, torch.full_like(ident_min, L.BIG))
     return L.automask(loss, ident_min)
@@ -176,7 +171,7 @@ def run_networks(batch: dict, depth_net, pose_net, s: ObjectiveSettings, autocas
     color_aug = batch["color_aug"]
     B, _, _, H, W = color_aug.shape
     disp = batch["displacement"].to(color_aug.device)
-    stacked = s.backward_sequence or s.cross_sequence
+    stacked = s.ablation.backward_sequence or s.ablation.cross_sequence
     inputs = color_aug.transpose(0, 1).reshape(3 * B, 3, H, W) if stacked else color_aug[:, 1]
     ctx = autocast or contextlib.nullcontext
     cam = batch.get("camera_maps")  # each sample's camera maps (model.camera_input = rays, several calibrations)
@@ -211,7 +206,7 @@ def scale_inputs(n: int, out: dict, batch: dict, geom, geoms, s: ObjectiveSettin
         ego_n = (F.interpolate(ego, size=hw, mode="area") > 0.999).to(ego.dtype)
     return ScaleInputs(geom=g, frames=frames, ego=ego_n, ego_w=None if mask_full else ego_n,
                        ident_valid=g.ray_valid_b & (ego_n > 0.5), metres=D, native=native,
-                       stacked=s.backward_sequence or s.cross_sequence, B=B)
+                       stacked=s.ablation.backward_sequence or s.ablation.cross_sequence, B=B)
 
 
 def forward_sequence(x: ScaleInputs, p: Poses, s: ObjectiveSettings):
@@ -221,8 +216,8 @@ def forward_sequence(x: ScaleInputs, p: Poses, s: ObjectiveSettings):
     [(warp dict, valid ``(B, 1, h, w)``)] for t−1 and t+1)."""
     D_t = x.D(1)
     g, f, ego_w = x.geom, x.frames, x.ego_w
-    wp = warp(f[0], D_t, invert_pose(p.T_a), g, s.output, ego_w, ego_w, x.D(0) if s.cross_sequence else None)
-    wn = warp(f[2], D_t, p.T_b, g, s.output, ego_w, ego_w, x.D(2) if s.cross_sequence else None)
+    wp = warp(f[0], D_t, invert_pose(p.T_a), g, s.output, ego_w, ego_w, x.D(0) if s.ablation.cross_sequence else None)
+    wn = warp(f[2], D_t, p.T_b, g, s.output, ego_w, ego_w, x.D(2) if s.ablation.cross_sequence else None)
     vp, vn = wp["valid"] & p.moving_a, wn["valid"] & p.moving_b
     idv = x.ident_valid
     loss, count, mask, _ = _photometric_term([wp["image"], wn["image"]], [vp, vn], f[1], [f[0], f[2]],
@@ -237,7 +232,7 @@ def backward_sequence(x: ScaleInputs, p: Poses, s: ObjectiveSettings, like: torc
     f, g, ego_w = x.frames, x.geom, x.ego_w
     loss, count, warps = like.new_zeros(()), like.new_zeros((), dtype=torch.long), []
     for D_k, T_k, tgt_k, mv in ((x.D(0), p.T_a, f[0], p.moving_a), (x.D(2), invert_pose(p.T_b), f[2], p.moving_b)):
-        wk = warp(f[1], D_k, T_k, g, s.output, ego_w, ego_w, x.D(1) if s.cross_sequence else None)
+        wk = warp(f[1], D_k, T_k, g, s.output, ego_w, ego_w, x.D(1) if s.ablation.cross_sequence else None)
         vk = wk["valid"] & mv
         pb, cb, _, _ = _photometric_term([wk["image"]], [vk], tgt_k, [f[1]], [x.ident_valid & mv], s)
         loss = loss + pb / 2
@@ -260,7 +255,7 @@ def smoothness_term(x: ScaleInputs, s: ObjectiveSettings) -> torch.Tensor:
     imgs = torch.cat(x.frames, 0) if x.stacked else x.frames[1]
     if imgs.shape[-2:] != x.native.shape[-2:]:
         imgs = F.interpolate(imgs, size=x.native.shape[-2:], mode="area")
-    if s.backward_sequence or not x.stacked:
+    if s.ablation.backward_sequence or not x.stacked:
         return L.smoothness(1.0 / x.native, imgs)
     B = x.B
     return L.smoothness(1.0 / x.native[B : 2 * B], imgs[B : 2 * B])
@@ -289,7 +284,7 @@ def compute_tensors(batch: dict, depth_net, pose_net, geom: WarpGeometry | Batch
     (previous, current) pairs; frame 2 is then a copy of frame t): their t+1 source is left out of
     every term, so they train on t−1 ↔ t alone.
     """
-    if s.resolution == "native" and (geoms is None or len(geoms) < s.num_scales):
+    if s.resolution == "native" and (geoms is None or len(geoms) < s.loss.num_scales):
         raise ValueError("loss.resolution = native needs the geometry of every scale")
     color = batch["color"]
     out, poses = run_networks(batch, depth_net, pose_net, s, autocast)
@@ -304,25 +299,25 @@ def compute_tensors(batch: dict, depth_net, pose_net, geom: WarpGeometry | Batch
     terms: dict[str, torch.Tensor] = {}
     valid_pixels = color.new_zeros((), dtype=torch.long)
     vis: dict = {}
-    for n in range(s.num_scales):
+    for n in range(s.loss.num_scales):
         x = scale_inputs(n, out, batch, geom, geoms, s, mask_full, depth_range)
         photo_f, cnt, mask_f, fwd = forward_sequence(x, poses, s)
         Ln = photo_f
         valid_pixels += cnt
-        consist_vals = cross_sequence_consistency(fwd, s.output) if s.cross_sequence else []
+        consist_vals = cross_sequence_consistency(fwd, s.output) if s.ablation.cross_sequence else []
         photo_b = color.new_zeros(())
-        if s.backward_sequence:
+        if s.ablation.backward_sequence:
             photo_b, cb, bwd = backward_sequence(x, poses, s, color)
             valid_pixels += cb
-            if s.cross_sequence:
+            if s.ablation.cross_sequence:
                 consist_vals += cross_sequence_consistency(bwd, s.output)
             Ln = Ln + photo_b
         smooth = smoothness_term(x, s)
-        Ln = Ln + s.smoothness * smooth
+        Ln = Ln + s.loss.smoothness * smooth
         consist = _mean_of_nonempty(consist_vals, color)
-        Ln = Ln + s.consistency * consist
+        Ln = Ln + s.loss.consistency * consist
         total = total + Ln / (2**n)
-        for name, v in (("photo", photo_f), ("photo_bwd", photo_b), ("smooth", smooth), ("consist", consist)):
+        for name, v in zip(TERMS[1:], (photo_f, photo_b, smooth, consist), strict=True):  # TERMS[0]: the total
             terms[name] = terms.get(name, 0.0) + v.detach() / (2**n)
         if n == 0:
             vis = {"depth": x.D(1).detach(), "recon": fwd[0][0]["image"].detach(), "mask": mask_f.detach()}
