@@ -57,11 +57,18 @@ def busy_factor(share: float, most: float = 1.3) -> float:
     return min(most, max(1.0, BUSY_SHARE / max(share, 1e-9)))
 
 
+def _renders_rectified(layout: str) -> bool:
+    from .data.layouts import synthesis
+
+    return synthesis(layout).rectified
+
+
 def work_per_sequence(layout: str, frames: int) -> tuple[int, int]:
     """(camera renders, LiDAR sweeps) that ``urdn synth`` does for one sequence of ``frames`` frames: the KITTI
     layout renders raw frames 0..N+1 and rectified frames 1..N and sweeps every instant once; the WoodScape
-    layout renders one frame more than it writes (the previous image of the first) and sweeps each written."""
-    if layout == "kitti":
+    layout renders one frame more than it writes (the previous image of the first) and sweeps each written.
+    ``layout``: a ``urdn synth --layout`` name; one whose ``Synthesis.rectified`` renders as KITTI's."""
+    if _renders_rectified(layout):
         return 2 * frames + 2, frames + 2
     return frames + 1, frames
 
@@ -85,7 +92,7 @@ def probe_seconds(layout: str, renders: int, per_render: float, per_sweep: float
     """What the first ``renders`` renders of a sequence (no more than its frames) should take by the probe:
     the KITTI layout renders a sequence's rectified frames before any sweep; the WoodScape layout sweeps
     each frame after the first as it renders it."""
-    sweeps = 0 if layout == "kitti" else max(renders - 1, 0)
+    sweeps = 0 if _renders_rectified(layout) else max(renders - 1, 0)
     return overhead * (renders * per_render + sweeps * per_sweep)
 
 

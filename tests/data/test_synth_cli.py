@@ -130,7 +130,7 @@ def test_synth_any_calibration_file(tmp_path):
     (["--camera", "nope.yaml"], "no such camera preset or calibration file"),
     (["--size", "12by4"], "--size must be WxH"),
     (["--frames", "2"], "--frames must be at least 3"),
-    (["--layout", "nuscenes"], "--layout must be kitti, woodscape, woodscape_release or odometry"),
+    (["--layout", "nuscenes"], "--layout must be one of woodscape, woodscape_release, kitti, odometry, frames"),
     (["--lidar-step", "0"], "--lidar-step must be in"),
 ])
 def test_bad_input_exits_2_with_one_line(tmp_path, args, message):

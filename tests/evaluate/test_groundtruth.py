@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from urdn_cli.calib import kitti as CK
 from urdn_cli.calib import read_camera
 from urdn_cli.calib.kitti import read_kitti_calib, velo_to_cam
 from urdn_cli.cameras import create
@@ -22,13 +23,13 @@ def _calib(tmp_path, c2c=K.CAM_TO_CAM, v2c=K.VELO_TO_CAM):
 
 def test_hand_placed_point_lands_on_hand_derived_pixel(tmp_path):
     cam2cam, cam_from_velo = _calib(tmp_path, *K.ideal_calibration(t02=(0.06, 0.0, 0.0)))
-    p = G.kitti_rect_projection(cam2cam, cam_from_velo, "02")
+    p = CK.kitti_rect_projection(cam2cam, cam_from_velo, "02")
     # LiDAR point (x forward 10, y left 1, z up −0.5) -> camera (−1, 0.5, 10).
     # P_rect_02 = K·[I | (0.06, 0, 0)]: u = (721.5377·(−1 + 0.06) + 609.5593·10) / 10 = 541.73386,
     # v = (721.5377·0.5 + 172.854·10) / 10 = 208.89089. KITTI rounding: round(u) − 1 = 541,
     # round(v) − 1 = 208. Depth = LiDAR forward x = 10.
     velo = np.array([[10.0, 1.0, -0.5, 0.3], [-5.0, 0.0, 0.0, 1.0]], np.float32)  # 2nd is behind: dropped
-    m = G.rectified_gt(velo, p, G.rect_image_shape(cam2cam, "02"))
+    m = G.rectified_gt(velo, p, CK.rect_image_shape(cam2cam, "02"))
     assert m.shape == (375, 1242)
     assert m.index.tolist() == [208 * 1242 + 541]
     assert m.value.tolist() == [10.0]
@@ -49,7 +50,7 @@ def test_hand_placed_point_real_calibration(tmp_path):
     r_rect = cam2cam["R_rect_00"].reshape(3, 3)
     x_cam00 = r_rect.T @ np.array([x, y, z])
     x_velo = np.linalg.inv(cam_from_velo) @ np.r_[x_cam00, 1.0]
-    m = G.rectified_gt(x_velo[None].astype(np.float64), G.kitti_rect_projection(cam2cam, cam_from_velo),
+    m = G.rectified_gt(x_velo[None].astype(np.float64), CK.kitti_rect_projection(cam2cam, cam_from_velo),
                        (375, 1242))
     assert m.index.tolist() == [(180 - 1) * 1242 + (700 - 1)]
     assert m.value[0] == pytest.approx(x_velo[0], abs=1e-5)
@@ -65,10 +66,10 @@ def test_nearest_point_kept_per_pixel():
 def test_raw_equals_rectified_for_ideal_rig(tmp_path):
     cam2cam, cam_from_velo = _calib(tmp_path, *K.ideal_calibration(t02=(0.06, 0.0, 0.0)))
     velo = K.street_scan(np.random.default_rng(3), beams=40, azimuths=800)
-    rect = G.rectified_gt(velo, G.kitti_rect_projection(cam2cam, cam_from_velo), G.rect_image_shape(cam2cam))
+    rect = G.rectified_gt(velo, CK.kitti_rect_projection(cam2cam, cam_from_velo), CK.rect_image_shape(cam2cam))
     cam = read_camera(tmp_path / "calib_cam_to_cam.txt", camera="02")
     assert cam.model == "brown_conrady" and all(cam.params[k] == 0 for k in ("k1", "k2", "p1", "p2", "k3"))
-    raw = G.raw_gt(velo, G.kitti_raw_extrinsic(cam2cam, cam_from_velo), cam, "depth")
+    raw = G.raw_gt(velo, CK.kitti_raw_extrinsic(cam2cam, cam_from_velo), cam, "depth")
     assert rect.index.size > 1000
     np.testing.assert_array_equal(raw.index, rect.index)
     np.testing.assert_allclose(raw.value, rect.value, rtol=0, atol=1e-6)
@@ -83,8 +84,8 @@ def test_rectified_equals_monodepth2_generate_depth_map(tmp_path):
     ref = md2.generate_depth_map(str(tmp_path), str(tmp_path / "scan.bin"), 2, True).astype(np.float32)
     cam2cam = read_kitti_calib(tmp_path / "calib_cam_to_cam.txt")
     ours = G.rectified_gt(G.load_velodyne(tmp_path / "scan.bin"),
-                          G.kitti_rect_projection(cam2cam, velo_to_cam(tmp_path / "calib_velo_to_cam.txt")),
-                          G.rect_image_shape(cam2cam)).dense()
+                          CK.kitti_rect_projection(cam2cam, velo_to_cam(tmp_path / "calib_velo_to_cam.txt")),
+                          CK.rect_image_shape(cam2cam)).dense()
     assert ours.shape == ref.shape == (375, 1242)
     assert np.count_nonzero(ref) > 10000
     np.testing.assert_array_equal(ours[:, 1:-1], ref[:, 1:-1])
@@ -100,7 +101,7 @@ def test_raw_equals_opencv_projectpoints_loop(tmp_path):
     ref = md2.generate_depth_map_raw(str(tmp_path), str(tmp_path / "scan.bin"), 2).astype(np.float32)
     cam = read_camera(tmp_path / "calib_cam_to_cam.txt", camera="02")
     assert (cam.width, cam.height) == (1392, 512)
-    ours = G.raw_gt(velo, G.kitti_raw_extrinsic(cam2cam, cam_from_velo), cam, "depth").dense()
+    ours = G.raw_gt(velo, CK.kitti_raw_extrinsic(cam2cam, cam_from_velo), cam, "depth").dense()
     assert np.count_nonzero(ref) > 10000
     np.testing.assert_allclose(ours[:, 1:-1], ref[:, 1:-1], rtol=0, atol=1e-5)
     assert np.count_nonzero(ours[:, 1:-1]) == np.count_nonzero(ref[:, 1:-1])

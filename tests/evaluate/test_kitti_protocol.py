@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from urdn_cli.calib import kitti as CK
 from urdn_cli.calib.kitti import read_kitti_calib, velo_to_cam
 from urdn_cli.data.layouts.kitti_raw import kitti_camera
 from urdn_cli.evaluate import groundtruth as G
@@ -20,7 +21,7 @@ def _date(tmp_path, c2c=K.CAM_TO_CAM, v2c=K.VELO_TO_CAM):
     (tmp_path / "calib_velo_to_cam.txt").write_text(v2c)
     cam2cam = read_kitti_calib(tmp_path / "calib_cam_to_cam.txt")
     v2c_m = velo_to_cam(tmp_path / "calib_velo_to_cam.txt")
-    return (cam2cam, v2c_m, G.kitti_raw_extrinsic(cam2cam, v2c_m, "02"), kitti_camera(tmp_path, "02", raw=True),
+    return (cam2cam, v2c_m, CK.kitti_raw_extrinsic(cam2cam, v2c_m, "02"), kitti_camera(tmp_path, "02", raw=True),
             cam2cam["P_rect_02"].reshape(3, 4), cam2cam["R_rect_00"].reshape(3, 3))
 
 
@@ -48,7 +49,7 @@ def test_ideal_rig_lifts_a_pixel_onto_the_same_pixel(tmp_path, rounding):
 def test_real_calibration_lift_equals_opencv_projection(tmp_path):
     cam2cam, v2c, ext, cam, p, r_rect = _date(tmp_path)
     rng = np.random.default_rng(4)
-    shape = G.rect_image_shape(cam2cam, "02")
+    shape = CK.rect_image_shape(cam2cam, "02")
     rows, cols = rng.integers(150, 370, 300), rng.integers(5, 1237, 300)
     flat = np.unique(rows * shape[1] + cols)
     z = rng.uniform(3, 85, flat.size).astype(np.float32)
@@ -81,7 +82,7 @@ def test_real_calibration_lift_equals_opencv_projection(tmp_path):
 @pytest.mark.slow  # every pixel of the 1392×512 raw frame through both solvers (~2 s)
 def test_garg_crop_of_the_raw_camera_equals_opencv_undistortion(tmp_path):
     cam2cam, v2c, ext, cam, p, r_rect = _date(tmp_path)
-    rect_shape = G.rect_image_shape(cam2cam, "02")
+    rect_shape = CK.rect_image_shape(cam2cam, "02")
     rot = KP.rect_from_raw(ext, v2c, r_rect)
     np.testing.assert_allclose(rot, r_rect @ cam2cam["R_02"].reshape(3, 3).T, atol=1e-12)
     win = KP.garg_ray_window(cam, rot, p, rect_shape, 0)

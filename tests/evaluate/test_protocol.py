@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from urdn_cli.calib import kitti as CK
 from urdn_cli.calib import read_camera
 from urdn_cli.calib.kitti import read_kitti_calib, velo_to_cam
 from urdn_cli.evaluate import groundtruth as G
@@ -32,9 +33,9 @@ def _ours(root, lines, preds, raw, **kw):
         folder, frame, _ = line.split()
         velo = G.load_velodyne(root / folder / "velodyne_points" / "data" / f"{int(frame):010d}.bin")
         if raw:
-            gt = G.raw_gt(velo, G.kitti_raw_extrinsic(c2c, v2c), cam, "depth")
+            gt = G.raw_gt(velo, CK.kitti_raw_extrinsic(c2c, v2c), cam, "depth")
         else:
-            gt = G.rectified_gt(velo, G.kitti_rect_projection(c2c, v2c), G.rect_image_shape(c2c))
+            gt = G.rectified_gt(velo, CK.kitti_rect_projection(c2c, v2c), CK.rect_image_shape(c2c))
         errs.append(evaluate_image(gt, pred, Protocol(kind="disparity", **kw)).errors)
     return mean_errors(errs)
 

@@ -79,13 +79,14 @@ def _lifted_points_land_on_the_dense_render(root, value: str) -> None:
     coordinate (bilinear), and half a pixel off is worse: the two cameras' pixel conventions agree."""
     import cv2
 
+    from urdn_cli.data.layouts import kitti_raw as KR
     from urdn_cli.evaluate import groundtruth as G
     from urdn_cli.evaluate import kitti_protocol as KP
     from urdn_cli.evaluate import sources as S
 
     lines = data.read_split(data.split_path(root, "eigen_benchmark", "test"))
     fps = S.frame_paths(root, lines, raw=True, layout="kitti")
-    calib = S._KittiCalib()
+    calib = KR.KittiCalib()
     for fp in fps:
         c = calib.get(fp.calib_dir, fp.camera_id, "raw")
         dense = np.load(fp.dense_depth if value == "depth" else fp.dense_distance).astype(np.float32)

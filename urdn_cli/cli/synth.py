@@ -150,7 +150,9 @@ def _synth(out: Path | None, given: dict, threads: int, as_json: bool) -> None:
                         stereo=bool(o["stereo"]), dates=int(o["dates"]), focal_spread=float(o["focal_spread"]),
                         lidar_azimuth_step=step, threads=threads,
                         extra={"video": bool(o["video"])})
-    if opts.extra["video"] and opts.layout != "frames":
+    from ..data.layouts import synthesizers
+
+    if opts.extra["video"] and not getattr(synthesizers().get(opts.layout), "video", False):
         raise UserError("--video writes the frames layout's recording as a video: add --layout frames")
     bar = progress_bar(TextColumn("synth"), BarColumn(), MofNCompleteColumn(), rate_column(), TimeRemainingColumn(),
                    console=console(stderr=True), transient=as_json)

@@ -195,7 +195,8 @@ def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", si
 
     _, lines = split_lines(root, split, kind, layout)  # the split file (a frames folder: its default split)
     train = kind == "train"
-    found = get_layout(layout).samples(root, lines, raw, train, min_speed, parse_crops(crop))
+    lay = get_layout(layout)
+    found = lay.samples(root, lines, raw, train, min_speed, parse_crops(crop))
     samples, cams, odometry = found[:3]
     from .paths import inside
 
@@ -204,6 +205,6 @@ def open_dataset(root: str | Path, split: str = "eigen", kind: str = "train", si
             inside(root, p, f"image of split line {str(s.line)!r}")
     W, H = int(size[0]), int(size[1])
     cams = distinct_names(cams)
-    ds = MonoDataset(root, samples, cams, (W, H), augment, odometry, layout, raw or layout == "woodscape")
+    ds = MonoDataset(root, samples, cams, (W, H), augment, odometry, layout, raw or lay.always_raw)
     ds.skipped = list(found[3]) if len(found) > 3 else []
     return ds

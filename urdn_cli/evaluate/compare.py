@@ -78,10 +78,12 @@ def build(root: str | Path, split: str = "eigen", rounding: str = ROUNDING, rect
     S.check_missing(split_path, [(t, fp.velodyne) for t, fp in zip(texts, fps["raw"], strict=True)],
                     "velodyne scan")
     offset = G.ROUNDING[rounding]
-    raw_calib, rect_calib = S._KittiCalib(), S._KittiCalib()  # one per mode: the cache is keyed by folder
+    from ..data.layouts import kitti_raw as KR
+
+    raw_calib, rect_calib = KR.KittiCalib(), KR.KittiCalib()  # one per mode: the cache is keyed by folder
     maps: dict[str, dict[str, list]] = {v: {c: [] for c in CAMERAS} for v in VIEWS}
     for fp in fps["raw"]:
-        cid = S._kitti_cid(fp)
+        cid = KR.camera_id(fp)
         a = raw_calib.get(Path(fp.calib_dir), cid, "raw")
         b = rect_calib.get(Path(fp.calib_dir), cid, "rectified")
         velo = G.load_velodyne(fp.velodyne)

@@ -23,12 +23,13 @@ the pixels, so a 697-frame set caches in ~100 MB instead of 1.3 GB.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import UserError
+from .protocol import crop_bounds
+from .sparse import SparseDepth
 
 KITTI_INDEX_OFFSET = -1
 """Monodepth2/KITTI devkit: pixel index = round(coordinate) − 1."""
@@ -36,47 +37,6 @@ KITTI_INDEX_OFFSET = -1
 ROUNDING = {"kitti": -1, "centre": 0}
 """``--rounding``: ``kitti`` = Monodepth2's round(x) − 1; ``centre`` = round(x), urdn's convention
 (centre of the top-left pixel at (0, 0), which is how ``urdn synth`` renders its images)."""
-
-
-@dataclass(frozen=True)
-class SparseDepth:
-    """A depth map stored as its non-zero pixels.
-
-    ``shape`` (H, W); ``index`` (M,) int64 flat indices ``v·W + u``, unique and sorted;
-    ``value`` (M,) float32 metres (> 0).
-    """
-
-    shape: tuple[int, int]
-    index: np.ndarray
-    value: np.ndarray
-
-    def dense(self) -> np.ndarray:
-        """(H, W) float32, 0 where there is no value."""
-        out = np.zeros(self.shape[0] * self.shape[1], np.float32)
-        out[self.index] = self.value
-        return out.reshape(self.shape)
-
-    @property
-    def rows(self) -> np.ndarray:
-        """(M,) int64 row of every value."""
-        return self.index // self.shape[1]
-
-    @property
-    def cols(self) -> np.ndarray:
-        """(M,) int64 column of every value."""
-        return self.index % self.shape[1]
-
-    @classmethod
-    def from_dense(cls, depth: np.ndarray) -> SparseDepth:
-        """From an (H, W) map; non-finite and non-positive values mean "no value"."""
-        depth = np.asarray(depth)
-        if depth.ndim != 2:
-            raise ValueError(f"a depth map must be (H, W), got shape {depth.shape}")
-        flat = depth.reshape(-1)
-        good = np.isfinite(flat) & (flat > 0)
-        index = np.flatnonzero(good)
-        return cls((int(depth.shape[0]), int(depth.shape[1])), index.astype(np.int64),
-                   flat[index].astype(np.float32))
 
 
 def load_velodyne(path: str | Path) -> np.ndarray:
@@ -117,37 +77,6 @@ def _to_pixels(u: np.ndarray, v: np.ndarray, value: np.ndarray, shape: tuple[int
     sparse = nearest_per_pixel(vi * w + ui, val, shape)
     pos = sparse.value > 0
     return SparseDepth(shape, sparse.index[pos], sparse.value[pos])
-
-
-def kitti_rect_projection(cam2cam: dict[str, np.ndarray], cam_from_velo: np.ndarray,
-                          cam: str = "02") -> np.ndarray:
-    """``P_velo2im = P_rect_<cam> · R_rect_00 · velo_to_cam`` -> (3, 4) float64.
-
-    ``cam2cam``: the keys of calib_cam_to_cam.txt (``P_rect_02`` (12,), ``R_rect_00`` (9,));
-    ``cam_from_velo``: (4, 4) LiDAR -> unrectified camera 00.
-    """
-    r_rect = np.eye(4)
-    r_rect[:3, :3] = np.asarray(cam2cam["R_rect_00"], np.float64).reshape(3, 3)
-    p_rect = np.asarray(cam2cam[f"P_rect_{cam}"], np.float64).reshape(3, 4)
-    return p_rect @ r_rect @ np.asarray(cam_from_velo, np.float64)
-
-
-def kitti_raw_extrinsic(cam2cam: dict[str, np.ndarray], cam_from_velo: np.ndarray,
-                        cam: str = "02") -> np.ndarray:
-    """(4, 4) LiDAR -> unrectified camera ``cam``: ``[R_cam | T_cam] · velo_to_cam``.
-
-    KITTI's ``R_xx``/``T_xx`` map camera-00 coordinates into camera xx: X_xx = R_xx·X_00 + T_xx.
-    """
-    t = np.eye(4)
-    t[:3, :3] = np.asarray(cam2cam[f"R_{cam}"], np.float64).reshape(3, 3)
-    t[:3, 3] = np.asarray(cam2cam[f"T_{cam}"], np.float64).reshape(3)
-    return t @ np.asarray(cam_from_velo, np.float64)
-
-
-def rect_image_shape(cam2cam: dict[str, np.ndarray], cam: str = "02") -> tuple[int, int]:
-    """(H, W) of the rectified image from ``S_rect_<cam>`` (stored as W H)."""
-    w, h = np.asarray(cam2cam[f"S_rect_{cam}"]).astype(np.int32)[:2]
-    return int(h), int(w)
 
 
 RECT_VALUES = ("lidar_x", "depth")
@@ -274,8 +203,6 @@ def shared_gt(velo: np.ndarray, cam_from_velo: np.ndarray, camera, p_velo2im: np
     frame. Returns (raw map at (camera.height, camera.width), rectified map at ``rect_shape``), which
     hold the same physical points; score them with ``Protocol(crop=None)`` (the crop is applied here).
     """
-    from .protocol import crop_bounds
-
     pts = np.asarray(velo)[:, :3].astype(np.float64)
     t = np.asarray(cam_from_velo, np.float64)
     xyz = pts @ t[:3, :3].T + t[:3, 3]

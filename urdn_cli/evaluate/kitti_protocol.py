@@ -36,11 +36,15 @@ MASKS = ("garg", "positive", "range")
 
 
 def default_mask(layout: str, source: str, fisheye: bool) -> str:
-    """The mask of an evaluation when none is asked for: ``positive`` for KITTI's improved ground truth
-    (Monodepth2's ``eigen_benchmark``), ``range`` for fisheye lenses and WoodScape, else ``garg``."""
-    if layout == "kitti" and source == "improved":
+    """The mask of an evaluation when none is asked for: ``positive`` for the improved ground truth of
+    a layout with rectified frames (KITTI's, Monodepth2's ``eigen_benchmark``), ``range`` for fisheye
+    lenses and layouts without rectified frames (WoodScape), else ``garg``."""
+    from ..data.layouts import get_layout
+
+    rectified = get_layout(layout).rectified
+    if rectified and source == "improved":
         return "positive"
-    if layout != "kitti" or fisheye:
+    if not rectified or fisheye:
         return "range"
     return "garg"
 

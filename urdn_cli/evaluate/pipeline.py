@@ -2,6 +2,11 @@
 split's frames) under Monodepth2's protocol; returns the eval report (docs/design.md, File formats)
 and per-image results.
 
+Four steps, each a function: ``EvalOptions`` checked by ``check_options`` (nothing read); ``plan``
+resolves them against the dataset (its layout's defaults, the checkpoint read once, the ground
+truth); ``accumulate`` scores the frames one by one into a ``Tally``; ``build_report`` writes the
+report. ``evaluate(...)`` and ``run(options)`` do all four.
+
 WoodScape's car-body crops (``crop``, the ``data.crop`` syntax): a checkpoint predicts on the crops
 of its own ``data.crop`` (or of ``crop`` when given); a predictions file holds whole images unless
 ``crop`` names the crops it was predicted on (``"default"``: OmniDet's boxes, on 1280×966 images;
@@ -49,6 +54,291 @@ def _no_track(items, _desc):
     return iter(items)
 
 
+@dataclass(frozen=True)
+class EvalOptions:
+    """What one evaluation scores and how: ``urdn eval``'s options (``evaluate`` says what each means)."""
+
+    data_root: str | Path
+    split: str = "eigen"
+    predictions: str | Path | None = None
+    checkpoint: str | Path | None = None
+    gt: str | None = None
+    camera: str | None = None
+    median_scaling: bool = False
+    min_depth: float | None = None
+    max_depth: float | None = None
+    kind: str | None = None
+    split_file: str | Path | None = None
+    cache_dir: str | Path | None = None
+    use_cache: bool = True
+    device: str = "cpu"
+    batch: int = 8
+    rounding: str | None = None
+    workers: int | None = None
+    details: bool = False
+    crop: str | None = None
+    mask: str | None = None
+
+
+def check_options(o: EvalOptions) -> None:
+    """UserError on an option that is wrong whatever the data; nothing is read."""
+    from ..numeric import in_range
+    from . import kitti_protocol as KP
+
+    if (o.predictions is None) == (o.checkpoint is None):
+        raise UserError("give exactly one of --predictions FILE or --checkpoint CKPT")
+    if o.camera is not None and o.camera not in S.CAMERA_MODES:
+        raise UserError(f"--camera must be raw or rectified, got {o.camera!r}")
+    if o.kind is not None and o.kind not in ("depth", "disparity"):
+        raise UserError(f"--kind must be depth or disparity, got {o.kind!r}")
+    for name, v in (("--min-depth", o.min_depth), ("--max-depth", o.max_depth)):
+        if v is not None:  # finite and bounded: the error-by-distance bins run to max_depth
+            in_range(v, name, 0, MAX_DEPTH, unit=" m")
+    if o.min_depth is not None and o.max_depth is not None and not o.min_depth < o.max_depth:
+        raise UserError(f"need --min-depth < --max-depth, got {o.min_depth} and {o.max_depth}")
+    if o.mask is not None and o.mask not in KP.MASKS:
+        raise UserError(f"--mask must be one of {', '.join(KP.MASKS)}, got {o.mask!r}")
+
+
+@dataclass
+class Plan:
+    """An evaluation resolved against its data: the split, its layout, the ground truth, what predicts
+    and the protocol. ``windows``: per line, the raw camera's Garg crop (H, W) bool, or None;
+    ``boxes``: per line, the car-body crop (x0, y0, width, height) or None, or None for no crops."""
+
+    opts: EvalOptions
+    root: Path
+    split_path: Path
+    split_name: str
+    lines: list
+    texts: list[str]
+    layout: str
+    fps: list
+    gtruth: S.GroundTruth
+    protocol: Protocol
+    mask: str
+    predictor: object | None = None
+    preds: S.Predictions | None = None
+    scale_aware: bool | None = None
+    windows: list | None = None
+    boxes: list | None = None
+    warnings: list[str] = field(default_factory=list)
+
+
+def plan(o: EvalOptions, track: Callable[[list, str], Iterator] | None = None) -> Plan:
+    """Resolve checked options (``check_options``) against the dataset: the split and its layout's
+    defaults (ground truth, camera, mask, crops), the checkpoint (read once) or the predictions file,
+    and the ground-truth maps (``track`` shows their progress). Raises UserError on any bad input
+    before the predictions are scored."""
+    from .. import data
+    from ..data.layouts import get_layout
+    from . import kitti_protocol as KP
+
+    track = track or _no_track
+    root = Path(o.data_root)
+    if not root.is_dir():
+        raise UserError("data root not found", root)
+    split_path, lines = S.resolve_split(root, o.split, None if o.split_file is None else Path(o.split_file))
+    texts = [S.line_text(ln) for ln in lines]
+    layout = data.detect_layout(root)
+    lay = get_layout(layout)
+    if lay.no_depth_eval:
+        raise UserError(f"{root} is {lay.no_depth_eval}")
+    split_name = o.split if o.split_file is None else Path(o.split_file).parent.name or o.split
+    gt = o.gt if o.gt is not None else lay.default_gt(split_name)
+    warnings: list[str] = []
+    from ..data.splits import overlap_warning
+
+    overlap = overlap_warning(split_path, lines)  # OmniDet's test.txt reuses train.txt names
+    if overlap:
+        warnings.append(overlap)
+
+    predictor = scale_aware = None
+    cfg: dict = {}
+    camera = o.camera
+    if o.checkpoint is not None:
+        from ..nets import load_predictor
+
+        predictor = load_predictor(o.checkpoint, device=o.device)  # the one read of the checkpoint
+        cfg = getattr(predictor.checkpoint, "config", None) or {}
+        scale_aware = not bool(getattr(predictor, "scale_ambiguous", False))
+        if camera is None:
+            camera = lay.default_camera(predictor.camera.model == "rectilinear")
+    if camera is None:
+        camera = lay.default_camera()
+    if not lay.rectified and camera == "rectified":
+        raise UserError(f"--camera rectified needs a KITTI layout; {root} is a {layout} dataset")
+
+    crop = o.crop
+    if crop is not None and not lay.car_body_crops and crop.strip() != "none":
+        raise UserError(f"--crop names WoodScape's car-body crops; {root} is a {layout} dataset")
+    fps = S.frame_paths(root, lines, raw=camera == "raw", layout=layout)
+    if predictor is not None:
+        S.check_missing(split_path, [(t, fp.image) for t, fp in zip(texts, fps, strict=True)], "image")
+    preds = None
+    if o.predictions is not None:
+        preds = S.load_predictions(Path(o.predictions), len(lines), o.kind, texts)
+
+    gtruth = S.build_groundtruth(root, split_path, lines, fps, gt, camera, layout,
+                                 None if o.cache_dir is None else Path(o.cache_dir), o.use_cache, track, o.rounding,
+                                 o.workers)
+    fisheye = gtruth.fisheye
+    mask = o.mask or KP.default_mask(layout, gtruth.source, fisheye)
+    if mask == "garg" and not lay.rectified:
+        raise UserError(f"--mask garg needs a KITTI layout (Garg's crop is of KITTI's rectified camera); "
+                        f"{root} is a {layout} dataset")
+    windows = None
+    if mask == "garg" and camera == "raw":
+        windows = gtruth.garg_windows()
+    try:
+        protocol = Protocol(
+            min_depth=1e-3 if o.min_depth is None else float(o.min_depth),
+            max_depth=(40.0 if fisheye else 80.0) if o.max_depth is None else float(o.max_depth),
+            crop=("garg_rays" if windows is not None else "garg") if mask == "garg" else None,
+            gt_mask="positive" if mask == "positive" else "range",
+            median_scaling=o.median_scaling,
+            kind=preds.kind if preds is not None else "depth",
+        )
+    except ValueError as e:
+        raise UserError(f"--min-depth/--max-depth: {e}") from None
+    if predictor is not None:
+        if camera == "rectified" and predictor.camera.model != "rectilinear":
+            warnings.append(f"the checkpoint was trained on a {predictor.camera.model} camera but is evaluated "
+                            "on rectified frames")
+        if scale_aware is False and not o.median_scaling:
+            warnings.append("the model is scale-ambiguous (trained without odometry): consider --median-scaling")
+
+    boxes = None
+    if lay.car_body_crops and (predictor is not None or crop is not None):
+        # the model saw the car-body crops it was trained with (a checkpoint: its own data.crop) or the
+        # predictions are at the crops named: predict on them / resize to them, score inside them
+        spec = crop if crop is not None else _cfg_get(cfg, "crop", "default")
+        boxes = crop_boxes(lines, [m.shape for m in gtruth.maps], spec)
+        if any(b is not None for b in boxes):
+            gtruth.maps = [m if b is None else crop_sparse(m, b) for m, b in zip(gtruth.maps, boxes, strict=True)]
+    return Plan(o, root, split_path, split_name, lines, texts, layout, fps, gtruth, protocol, mask, predictor,
+                preds, scale_aware, windows, boxes, warnings)
+
+
+@dataclass
+class Tally:
+    """What scoring the frames one by one collects: the per-image rows, each calibration's valid
+    ground truth (without median scaling), and with ``details`` the distance bins (``edges`` (B+1,) m,
+    ``abs_sum``, ``sq_sum``, ``count`` (B,)), every frame's ground truth and one sample."""
+
+    edges: np.ndarray
+    abs_sum: np.ndarray
+    sq_sum: np.ndarray
+    count: np.ndarray
+    per_image: list[dict] = field(default_factory=list)
+    gts: list[np.ndarray] = field(default_factory=list)
+    gts_by_calib: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    sample: dict | None = None
+    clamped_low: int = 0
+    compared: int = 0
+
+
+def accumulate(p: Plan, track: Callable[[list, str], Iterator] | None = None) -> Tally:
+    """Score every prediction against its ground-truth map under ``p.protocol``; UserError on a
+    non-finite prediction, a frame the protocol rejects, or fewer predictions than split lines."""
+    track = track or _no_track
+    o, gtruth, protocol, texts = p.opts, p.gtruth, p.protocol, p.texts
+    pred_iter = (_predictions_from_file(p.preds) if p.preds is not None
+                 else _predictions_from_checkpoint(p.predictor, p.fps, gtruth.value, o.batch, p.boxes,
+                                                   gtruth.cameras))
+    edges = np.arange(0.0, protocol.max_depth + DISTANCE_BINS, DISTANCE_BINS)
+    nb = len(edges) - 1
+    t = Tally(edges, np.zeros(nb), np.zeros(nb), np.zeros(nb, np.int64))
+    calib_keys = [calibration_key(ln, fp, p.layout) for ln, fp in zip(p.lines, p.fps, strict=True)]
+    seq_keys = sequence_keys(p.lines, p.layout)
+    for i, pred in zip(track(list(range(len(p.lines))), "evaluating"), pred_iter, strict=False):
+        if not np.isfinite(pred).all():
+            where = p.preds.path if p.preds is not None else o.checkpoint
+            raise UserError(f"prediction {i} (split line {texts[i]!r}) holds non-finite values", where)
+        try:
+            res = evaluate_image(gtruth.maps[i], pred, protocol, None if p.windows is None else p.windows[i])
+        except ValueError as e:
+            raise UserError(f"split line {i + 1} {texts[i]!r}: {e}", p.split_path) from None
+        t.per_image.append({"index": i, "line": texts[i], "calibration": calib_keys[i], "sequence": seq_keys[i],
+                            "n_pixels": res.n_pixels, "ratio": res.ratio, **res.errors})
+        t.clamped_low, t.compared = t.clamped_low + res.clamped_low, t.compared + res.n_pixels
+        if not o.median_scaling:
+            t.gts_by_calib.setdefault(calib_keys[i], []).append(res.gt)
+        if not o.details:
+            continue
+        t.gts.append(res.gt)
+        b = np.clip((res.gt // DISTANCE_BINS).astype(np.int64), 0, nb - 1)
+        t.abs_sum += np.bincount(b, np.abs(res.gt - res.pred) / res.gt, nb)
+        t.sq_sum += np.bincount(b, (res.gt - res.pred) ** 2, nb)
+        t.count += np.bincount(b, minlength=nb)
+        if t.sample is None:
+            t.sample = {"shape": gtruth.maps[i].shape, "index": res.index, "gt": res.gt, "pred": res.pred,
+                        "line": texts[i]}
+    if len(t.per_image) != len(p.lines):
+        raise UserError(f"got {len(t.per_image)} predictions for {len(p.lines)} split lines")
+    return t
+
+
+def build_report(p: Plan, t: Tally) -> EvalResult:
+    """The eval report (docs/design.md, File formats) of a plan's tally, with the per-image rows and
+    distance bins."""
+    o, protocol, gtruth, predictor = p.opts, p.protocol, p.gtruth, p.predictor
+    warnings, per_image = list(p.warnings), t.per_image
+    if t.clamped_low:
+        warnings.append(f"{t.clamped_low} of {t.compared} predicted depths "
+                        f"({100 * t.clamped_low / max(t.compared, 1):.2f} %) were below --min-depth "
+                        f"{protocol.min_depth:g} m (zero or negative?) and clamped to it")
+    metrics = mean_errors(per_image)
+    ratios = np.array([r["ratio"] for r in per_image])
+    rep = {
+        "format": REPORT_FORMAT,
+        "split": p.split_name,
+        "split_file": str(p.split_path),
+        "data": str(p.root),
+        "layout": p.layout,
+        "n_images": len(per_image),
+        "min_depth": protocol.min_depth,
+        "max_depth": protocol.max_depth,
+        "crop": protocol.crop,  # garg: Garg's fractions of the image; garg_rays: the raw pixels whose rays fall in
+        # the rectified camera's Garg crop; None
+        "mask": p.mask,  # kitti_protocol.MASKS
+        "median_scaling": protocol.median_scaling,
+        # as Monodepth2 prints it: med = median of the ratios, std = std(ratios / med)
+        "median_ratio": ({"median": float(np.median(ratios)), "std": float(np.std(ratios / np.median(ratios)))}
+                         if o.median_scaling else None),
+        "ground_truth": {"source": gtruth.source, "camera": gtruth.camera, "value": gtruth.value,
+                         "fisheye": gtruth.fisheye, "pixel_rounding": gtruth.pixel_rounding,
+                         "cache": gtruth.cache_file, "from_cache": gtruth.from_cache},
+        "prediction_kind": protocol.kind,
+        "evaluated": ({"checkpoint": str(o.checkpoint), "output": predictor.output,
+                       "size": list(predictor.size), "camera_model": predictor.camera.model}
+                      if predictor is not None else {"predictions": str(o.predictions)}),
+        "scale_aware": p.scale_aware,
+        "car_body_crop": bool(p.boxes) and any(b is not None for b in p.boxes),
+        "metrics": {k: metrics[k] for k in METRICS},
+        "by_calibration": by_calibration(per_image, t.gts_by_calib),
+        "warnings": warnings,
+    }
+    if o.details and t.gts and not o.median_scaling:
+        rep["best_constant"] = best_constant(t.gts)
+        for row, v in zip(per_image, constant_abs_rel(rep["best_constant"]["value_m"], t.gts), strict=True):
+            row["constant_abs_rel"] = float(v)
+        for key, info in rep["by_calibration"].items():
+            rows = [r for r in per_image if r["calibration"] == key]
+            for row, v in zip(rows, constant_abs_rel(info["best_constant"]["value_m"], t.gts_by_calib[key]),
+                              strict=True):
+                row["calibration_constant_abs_rel"] = float(v)
+    by_distance = {"edges": t.edges, "abs_rel_sum": t.abs_sum, "sq_sum": t.sq_sum, "count": t.count}
+    return EvalResult(rep, per_image, by_distance, t.sample, warnings)
+
+
+def run(o: EvalOptions, track: Callable[[list, str], Iterator] | None = None) -> EvalResult:
+    """Evaluate one split: ``check_options``, ``plan``, ``accumulate``, ``build_report``."""
+    check_options(o)
+    p = plan(o, track)
+    return build_report(p, accumulate(p, track))
+
+
 def evaluate(
     data_root: str | Path,
     split: str = "eigen",
@@ -72,216 +362,28 @@ def evaluate(
     crop: str | None = None,
     mask: str | None = None,
 ) -> EvalResult:
-    """Evaluate one split (see the module docstring). Raises UserError on any bad input, before any
-    long work where the problem can be seen up front (missing files, wrong prediction count).
-    ``details``: also fill ``by_distance`` and ``sample`` (for ``--plot``), the report's
-    ``best_constant`` and each per-image row's constants (``EvalResult``). ``crop``: the WoodScape
-    car-body crops the predictions are at (module docstring; default: a checkpoint's ``data.crop``,
-    whole images for a predictions file). ``gt``: velodyne | improved | dense (default: improved for a
-    KITTI split named ``eigen_benchmark``, as Monodepth2, else velodyne). ``mask``:
-    ``kitti_protocol.MASKS`` (default ``kitti_protocol.default_mask``: Garg's crop for KITTI LiDAR, every
-    gt > 0 for the improved ground truth; a raw camera's Garg crop is the pixels whose rays fall in the
-    rectified camera's)."""
-    from .. import data
-    from . import kitti_protocol as KP
-
-    track = track or _no_track
-    if (predictions is None) == (checkpoint is None):
-        raise UserError("give exactly one of --predictions FILE or --checkpoint CKPT")
-    if camera is not None and camera not in S.CAMERA_MODES:
-        raise UserError(f"--camera must be raw or rectified, got {camera!r}")
-    if kind is not None and kind not in ("depth", "disparity"):
-        raise UserError(f"--kind must be depth or disparity, got {kind!r}")
-    from ..numeric import in_range
-
-    for name, v in (("--min-depth", min_depth), ("--max-depth", max_depth)):
-        if v is not None:  # finite and bounded: the error-by-distance bins run to max_depth
-            in_range(v, name, 0, MAX_DEPTH, unit=" m")
-    if min_depth is not None and max_depth is not None and not min_depth < max_depth:
-        raise UserError(f"need --min-depth < --max-depth, got {min_depth} and {max_depth}")
-    root = Path(data_root)
-    if not root.is_dir():
-        raise UserError("data root not found", root)
-    if mask is not None and mask not in KP.MASKS:
-        raise UserError(f"--mask must be one of {', '.join(KP.MASKS)}, got {mask!r}")
-    split_path, lines = S.resolve_split(root, split, None if split_file is None else Path(split_file))
-    texts = [S.line_text(ln) for ln in lines]
-    layout = data.detect_layout(root)
-    if layout == "odometry":  # its frames have no LiDAR projection here; Monodepth2 scores only poses on it
-        raise UserError(f"{root} is a KITTI odometry dataset: urdn eval scores depth on KITTI raw, WoodScape and "
-                        "frames layouts; score its trajectories with --task pose --sequence NN")
-    split_name = split if split_file is None else Path(split_file).parent.name or split
-    if gt is None:
-        gt = "improved" if layout == "kitti" and split_name == "eigen_benchmark" else "velodyne"
-    warnings: list[str] = []
-    from ..data.splits import overlap_warning
-
-    overlap = overlap_warning(split_path, lines)  # OmniDet's test.txt reuses train.txt names
-    if overlap:
-        warnings.append(overlap)
-
-    predictor = None
-    scale_aware = None
-    if checkpoint is not None:
-        from ..nets import load_predictor
-        from ..nets.predictor import read_checkpoint
-
-        predictor = load_predictor(checkpoint, device=device)
-        cfg = read_checkpoint(checkpoint).get("config", {}) or {}
-        scale_aware = not bool(getattr(predictor, "scale_ambiguous", False))
-        if camera is None:
-            camera = "rectified" if predictor.camera.model == "rectilinear" and layout == "kitti" else "raw"
-    if camera is None:
-        camera = "rectified" if layout == "kitti" else "raw"
-    if layout != "kitti" and camera == "rectified":
-        raise UserError(f"--camera rectified needs a KITTI layout; {root} is a {layout} dataset")
-
-    if crop is not None and layout != "woodscape" and crop.strip() != "none":
-        raise UserError(f"--crop names WoodScape's car-body crops; {root} is a {layout} dataset")
-    fps = S.frame_paths(root, lines, raw=camera == "raw", layout=layout)
-    if predictor is not None:
-        S.check_missing(split_path, [(t, fp.image) for t, fp in zip(texts, fps, strict=True)], "image")
-    preds = None
-    if predictions is not None:
-        preds = S.load_predictions(Path(predictions), len(lines), kind, texts)
-
-    gtruth = S.build_groundtruth(root, split_path, lines, fps, gt, camera, layout,
-                                 None if cache_dir is None else Path(cache_dir), use_cache, track, rounding, workers)
-    fisheye = gtruth.fisheye
-    mask = mask or KP.default_mask(layout, gtruth.source, fisheye)
-    if mask == "garg" and layout != "kitti":
-        raise UserError(f"--mask garg needs a KITTI layout (Garg's crop is of KITTI's rectified camera); "
-                        f"{root} is a {layout} dataset")
-    windows = None
-    if mask == "garg" and camera == "raw":
-        windows = gtruth.garg_windows()
-    try:
-        protocol = Protocol(
-            min_depth=1e-3 if min_depth is None else float(min_depth),
-            max_depth=(40.0 if fisheye else 80.0) if max_depth is None else float(max_depth),
-            crop=("garg_rays" if windows is not None else "garg") if mask == "garg" else None,
-            gt_mask="positive" if mask == "positive" else "range",
-            median_scaling=median_scaling,
-            kind=preds.kind if preds is not None else "depth",
-        )
-    except ValueError as e:
-        raise UserError(f"--min-depth/--max-depth: {e}") from None
-    if predictor is not None:
-        if camera == "rectified" and predictor.camera.model != "rectilinear":
-            warnings.append(f"the checkpoint was trained on a {predictor.camera.model} camera but is evaluated "
-                            "on rectified frames")
-        if scale_aware is False and not median_scaling:
-            warnings.append("the model is scale-ambiguous (trained without odometry): consider --median-scaling")
-
-    boxes = None
-    if layout == "woodscape" and (predictor is not None or crop is not None):
-        # the model saw the car-body crops it was trained with (a checkpoint: its own data.crop) or the
-        # predictions are at the crops named: predict on them / resize to them, score inside them
-        spec = crop if crop is not None else _cfg_get(cfg, "crop", "default")
-        boxes = crop_boxes(lines, [m.shape for m in gtruth.maps], spec)
-        if any(b is not None for b in boxes):
-            gtruth.maps = [m if b is None else crop_sparse(m, b) for m, b in zip(gtruth.maps, boxes, strict=True)]
-    pred_iter = (_predictions_from_file(preds) if preds is not None
-                 else _predictions_from_checkpoint(predictor, fps, gtruth.value, batch, boxes, gtruth.cameras))
-    edges = np.arange(0.0, protocol.max_depth + DISTANCE_BINS, DISTANCE_BINS)
-    nb = len(edges) - 1
-    abs_sum, sq_sum, count = np.zeros(nb), np.zeros(nb), np.zeros(nb, np.int64)
-    per_image: list[dict] = []
-    gts: list[np.ndarray] = []
-    calib_keys = [calibration_key(ln, fp, layout) for ln, fp in zip(lines, fps, strict=True)]
-    seq_keys = sequence_keys(lines, layout)
-    gts_by_calib: dict[str, list[np.ndarray]] = {}
-    sample = None
-    clamped_low = compared = 0
-    for i, pred in zip(track(list(range(len(lines))), "evaluating"), pred_iter, strict=False):
-        if not np.isfinite(pred).all():
-            where = preds.path if preds is not None else checkpoint
-            raise UserError(f"prediction {i} (split line {texts[i]!r}) holds non-finite values", where)
-        try:
-            res = evaluate_image(gtruth.maps[i], pred, protocol, None if windows is None else windows[i])
-        except ValueError as e:
-            raise UserError(f"split line {i + 1} {texts[i]!r}: {e}", split_path) from None
-        per_image.append({"index": i, "line": texts[i], "calibration": calib_keys[i], "sequence": seq_keys[i],
-                          "n_pixels": res.n_pixels, "ratio": res.ratio, **res.errors})
-        clamped_low, compared = clamped_low + res.clamped_low, compared + res.n_pixels
-        if not median_scaling:
-            gts_by_calib.setdefault(calib_keys[i], []).append(res.gt)
-        if not details:
-            continue
-        gts.append(res.gt)
-        b = np.clip((res.gt // DISTANCE_BINS).astype(np.int64), 0, nb - 1)
-        abs_sum += np.bincount(b, np.abs(res.gt - res.pred) / res.gt, nb)
-        sq_sum += np.bincount(b, (res.gt - res.pred) ** 2, nb)
-        count += np.bincount(b, minlength=nb)
-        if sample is None:
-            sample = {"shape": gtruth.maps[i].shape, "index": res.index, "gt": res.gt, "pred": res.pred,
-                      "line": texts[i]}
-    if len(per_image) != len(lines):
-        raise UserError(f"got {len(per_image)} predictions for {len(lines)} split lines")
-
-    if clamped_low:
-        warnings.append(f"{clamped_low} of {compared} predicted depths ({100 * clamped_low / max(compared, 1):.2f} %) "
-                        f"were below --min-depth {protocol.min_depth:g} m (zero or negative?) and clamped to it")
-    metrics = mean_errors(per_image)
-    ratios = np.array([r["ratio"] for r in per_image])
-    report = {
-        "format": REPORT_FORMAT,
-        "split": split_name,
-        "split_file": str(split_path),
-        "data": str(root),
-        "layout": layout,
-        "n_images": len(per_image),
-        "min_depth": protocol.min_depth,
-        "max_depth": protocol.max_depth,
-        "crop": protocol.crop,  # garg: Garg's fractions of the image; garg_rays: the raw pixels whose rays fall in
-        # the rectified camera's Garg crop; None
-        "mask": mask,  # kitti_protocol.MASKS
-        "median_scaling": protocol.median_scaling,
-        # as Monodepth2 prints it: med = median of the ratios, std = std(ratios / med)
-        "median_ratio": ({"median": float(np.median(ratios)), "std": float(np.std(ratios / np.median(ratios)))}
-                         if median_scaling else None),
-        "ground_truth": {"source": gtruth.source, "camera": gtruth.camera, "value": gtruth.value,
-                         "fisheye": gtruth.fisheye, "pixel_rounding": gtruth.pixel_rounding,
-                         "cache": gtruth.cache_file, "from_cache": gtruth.from_cache},
-        "prediction_kind": protocol.kind,
-        "evaluated": ({"checkpoint": str(checkpoint), "output": predictor.output,
-                       "size": list(predictor.size), "camera_model": predictor.camera.model}
-                      if predictor is not None else {"predictions": str(predictions)}),
-        "scale_aware": scale_aware,
-        "car_body_crop": bool(boxes) and any(b is not None for b in boxes),
-        "metrics": {k: metrics[k] for k in METRICS},
-        "by_calibration": by_calibration(per_image, gts_by_calib),
-        "warnings": warnings,
-    }
-    if details and gts and not median_scaling:
-        report["best_constant"] = best_constant(gts)
-        for row, v in zip(per_image, constant_abs_rel(report["best_constant"]["value_m"], gts), strict=True):
-            row["constant_abs_rel"] = float(v)
-        for key, info in report["by_calibration"].items():
-            rows = [r for r in per_image if r["calibration"] == key]
-            for row, v in zip(rows, constant_abs_rel(info["best_constant"]["value_m"], gts_by_calib[key]),
-                              strict=True):
-                row["calibration_constant_abs_rel"] = float(v)
-    by_distance = {"edges": edges, "abs_rel_sum": abs_sum, "sq_sum": sq_sum, "count": count}
-    return EvalResult(report, per_image, by_distance, sample, warnings)
+    """Evaluate one split (see the module docstring): ``run`` of these ``EvalOptions``. Raises UserError
+    on any bad input, before any long work where the problem can be seen up front (missing files, wrong
+    prediction count). ``details``: also fill ``by_distance`` and ``sample`` (for ``--plot``), the
+    report's ``best_constant`` and each per-image row's constants (``EvalResult``). ``crop``: the
+    WoodScape car-body crops the predictions are at (module docstring; default: a checkpoint's
+    ``data.crop``, whole images for a predictions file). ``gt``: velodyne | improved | dense (default:
+    the layout's ``default_gt``: improved for a KITTI split named ``eigen_benchmark``, as Monodepth2,
+    else velodyne). ``mask``: ``kitti_protocol.MASKS`` (default ``kitti_protocol.default_mask``: Garg's
+    crop for KITTI LiDAR, every gt > 0 for the improved ground truth; a raw camera's Garg crop is the
+    pixels whose rays fall in the rectified camera's). ``track(items, desc)`` wraps the long loops
+    (a progress bar)."""
+    return run(EvalOptions(data_root, split, predictions, checkpoint, gt, camera, median_scaling, min_depth,
+                           max_depth, kind, split_file, cache_dir, use_cache, device, batch, rounding, workers,
+                           details, crop, mask), track)
 
 
 def sequence_keys(lines, layout: str) -> list[str]:
-    """Each split line's sequence, the block of the per-frame statistics: KITTI, its drive folder;
-    WoodScape, the run of consecutive ids it belongs to (``ids <first>-<last>``; ``urdn synth`` numbers a
-    sequence's frames consecutively, and the cameras of one id share its label)."""
-    if layout != "woodscape":
-        return [ln.folder for ln in lines]
-    ids = sorted({int(ln.frame) for ln in lines})
-    label, start = {}, 0
-    for k, f in enumerate(ids):
-        if k and f != ids[k - 1] + 1:
-            start = k
-        label[f] = start
-    ends = {}
-    for f in ids:
-        ends[label[f]] = f
-    return [f"ids {ids[label[int(ln.frame)]]}-{ends[label[int(ln.frame)]]}" for ln in lines]
+    """Each split line's sequence, the block of the per-frame statistics (``Layout.sequence_keys``:
+    KITTI, its drive folder; WoodScape, the run of consecutive ids it belongs to)."""
+    from ..data.layouts import get_layout
+
+    return get_layout(layout).sequence_keys(lines)
 
 
 def crop_boxes(lines, shapes: list[tuple[int, int]], spec: str) -> list:

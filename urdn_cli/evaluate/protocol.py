@@ -16,8 +16,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .groundtruth import SparseDepth
 from .metrics import compute_errors
+from .sparse import SparseDepth
 
 GARG_CROP = (0.40810811, 0.99189189, 0.03594771, 0.96405229)
 """Garg et al. crop as fractions: rows top, bottom; columns left, right."""

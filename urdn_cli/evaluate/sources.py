@@ -37,7 +37,7 @@ class GroundTruth:
     from_cache: bool = False
     info: dict = field(default_factory=dict)
     cameras: list = field(default_factory=list)  # per line: its raw Camera at native size (None when rectified)
-    calibs: list = field(default_factory=list)  # per line: its calibration entry (``_KittiCalib.get`` / WoodScape)
+    calibs: list = field(default_factory=list)  # per line: its ``Layout.lidar_calibrations`` entry
 
     def garg_windows(self) -> list:
         """Per line, the (H, W) bool Garg crop of its raw camera (``kitti_protocol.garg_ray_window``: the
@@ -107,75 +107,6 @@ def check_missing(split_path: Path, paths: list[tuple[str, Path | None]], what: 
     raise UserError(f"{len(missing)} split line(s) have no {what}: {shown}{more}", split_path)
 
 
-def _kitti_cid(fp) -> str:
-    cid = str(getattr(fp, "camera_id", "02"))
-    return cid if len(cid) == 2 else cid.zfill(2)
-
-
-class _KittiCalib:
-    """Per-drive-date KITTI calibration, parsed once: the layout's ``calibration_files`` and raw camera
-    (``urdn_cli.data.layouts.kitti_raw.kitti_camera``: ``calib_cam_to_cam.txt``, or the native
-    ``calib_cam_XX.yaml`` that overrides it)."""
-
-    def __init__(self) -> None:
-        self._cache: dict[tuple[str, str], dict] = {}
-
-    def get(self, calib_dir: Path, cid: str, camera_mode: str) -> dict:
-        key = (str(calib_dir), cid)
-        if key not in self._cache:
-            from ..calib.kitti import read_kitti_calib, velo_to_cam
-            from ..data.layouts.kitti_raw import calibration_files, kitti_camera
-
-            named = calibration_files(Path(calib_dir), cid)
-            c2c, v2c = named["cam_to_cam"], named["velo_to_cam"]
-            cam2cam = read_kitti_calib(c2c)
-            cam_from_velo = velo_to_cam(v2c)
-            files = [c2c, v2c]
-            entry: dict = {"files": files}
-            if camera_mode == "rectified":
-                need = [f"P_rect_{cid}", "R_rect_00", f"S_rect_{cid}"]
-                absent = [k for k in need if k not in cam2cam]
-                if absent:
-                    raise UserError(f"missing key {absent[0]} for rectified camera {cid}", c2c)
-                entry["p_velo2im"] = G.kitti_rect_projection(cam2cam, cam_from_velo, cid)
-                entry["rect_shape"] = G.rect_image_shape(cam2cam, cid)
-            else:
-                cam = kitti_camera(Path(calib_dir), cid, raw=True)
-                if named["native"].exists():
-                    files.append(named["native"])
-                if all(k in cam2cam for k in (f"P_rect_{cid}", "R_rect_00", f"S_rect_{cid}")):
-                    # the rectified camera the improved ground truth and Garg's crop are defined in
-                    entry["p_rect"] = np.asarray(cam2cam[f"P_rect_{cid}"], np.float64).reshape(3, 4)
-                    entry["r_rect"] = np.asarray(cam2cam["R_rect_00"], np.float64).reshape(3, 3)
-                    entry["rect_shape"] = G.rect_image_shape(cam2cam, cid)
-                entry["cam_from_velo"] = cam_from_velo
-                ex = cam.extrinsics or {}
-                if ex.get("reference") == "camera_00" and "T_ref_from_cam" in ex:
-                    t_cam_from_00 = np.linalg.inv(np.asarray(ex["T_ref_from_cam"], np.float64).reshape(4, 4))
-                    entry["raw_extrinsic"] = t_cam_from_00 @ cam_from_velo
-                elif f"R_{cid}" in cam2cam and f"T_{cid}" in cam2cam:
-                    entry["raw_extrinsic"] = G.kitti_raw_extrinsic(cam2cam, cam_from_velo, cid)
-                else:
-                    raise UserError(f"no R_{cid}/T_{cid} (camera {cid} from camera 00)", c2c)
-                entry["raw_camera"] = cam
-            self._cache[key] = entry
-        return self._cache[key]
-
-
-def _woodscape_calib(path: Path) -> dict:
-    """Camera and T_cam_from_vehicle of a WoodScape calibration JSON (LiDAR points in the vehicle frame)."""
-    from ..calib import read_camera
-
-    cam = read_camera(path)
-    ex = cam.extrinsics or {}
-    if "T_ref_from_cam" in ex:
-        t_ref_from_cam = np.asarray(ex["T_ref_from_cam"], np.float64).reshape(4, 4)
-        t = np.linalg.inv(t_ref_from_cam)
-    else:
-        t = np.eye(4)
-    return {"raw_camera": cam, "raw_extrinsic": t, "files": (Path(path),)}
-
-
 def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: str, camera_mode: str,
                       layout: str, cache_dir: Path | None, use_cache: bool,
                       track: Callable[[list, str], Iterator] | None = None,
@@ -194,25 +125,24 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
         raise UserError(f"--gt must be one of {', '.join(GT_KINDS)}, got {source!r}")
     track = track or (lambda items, _desc: iter(items))
     texts = [line_text(ln) for ln in lines]
-    kitti = layout == "kitti"
-    calib = _KittiCalib()
-    if not kitti and camera_mode == "rectified":
+    from ..data.layouts import get_layout
+
+    lay = get_layout(layout)
+    if not lay.rectified and camera_mode == "rectified":
         raise UserError(f"--camera rectified needs a KITTI layout; {root} is a {layout} dataset")
-    calibs = []
-    for fp in fps:
-        calibs.append(calib.get(Path(fp.calib_dir), _kitti_cid(fp), camera_mode) if kitti
-                      else _woodscape_calib(Path(fp.calib_dir)))
+    calibs = lay.lidar_calibrations(fps, camera_mode)
     cameras = [c.get("raw_camera") for c in calibs]
-    fisheye = (not kitti) or (camera_mode == "raw" and any(c["raw_camera"].spec.wide for c in calibs))
+    fisheye = lay.fisheye or (camera_mode == "raw" and any(c["raw_camera"].spec.wide for c in calibs))
     value = "distance" if fisheye and camera_mode == "raw" else "depth"
     # one convention per protocol (kitti_protocol): Monodepth2's round(u) − 1 for rectified LiDAR maps,
     # urdn's round(u) for raw cameras
-    rounding = rounding or ("kitti" if kitti and camera_mode == "rectified" else "centre")
+    rounding = rounding or lay.default_rounding(camera_mode)
     if rounding not in G.ROUNDING:
         raise UserError(f"--rounding must be one of {', '.join(G.ROUNDING)}, got {rounding!r}")
     offset = G.ROUNDING[rounding]
-    lift = kitti and source == "improved" and camera_mode == "raw"
-    if kitti and source == "improved" and camera_mode == "rectified":
+    # the improved ground truth is a map of the rectified camera: lifted for a raw one, read as it is
+    lift = lay.rectified and source == "improved" and camera_mode == "raw"
+    if lay.rectified and source == "improved" and camera_mode == "rectified":
         rounding = "png"
     if lift:
         for c in calibs:

@@ -69,13 +69,16 @@ def lidar_ground_truth(dataset, n: int, output: str, dataset_root, raw: bool) ->
 
     root = Path(dataset_root)
     lines = [s.line for s in samples[:n]]
+    from ..data.layouts import get_layout
+
     layout = data.detect_layout(root)
-    fps = S.frame_paths(root, lines, raw=raw or layout != "kitti", layout=layout)
+    raw = raw or not get_layout(layout).rectified
+    fps = S.frame_paths(root, lines, raw=raw, layout=layout)
     if any(fp.velodyne is None for fp in fps):
         return None
     try:
-        gt = S.build_groundtruth(root, root / "splits", lines, fps, "velodyne", "raw" if raw or layout != "kitti"
-                                 else "rectified", layout, None, False, workers=1)
+        gt = S.build_groundtruth(root, root / "splits", lines, fps, "velodyne", "raw" if raw else "rectified",
+                                 layout, None, False, workers=1)
     except UserError:
         return None
     if gt.value != output:

@@ -11,12 +11,24 @@ calibrations, images, odometry, ground truth and split files; ``urdn synth`` wri
 ``_io`` holds the writers' path-free helpers. A new dataset is one new module here, added to
 ``LAYOUTS``. A layout may also have ``default_lines(root, kind)``: the split of a folder that holds no
 split files (the frames layout: your own recording); ``split_lines`` reads a split through it.
+
+What evaluation asks of a layout goes through ``Layout`` (``get_layout``), which gives every answer a
+default, so a module sets only what differs: ``RECTIFIED`` (rectified frames and their pinhole exist),
+``FISHEYE`` (scored as a wide-angle dataset whatever its lens), ``CAR_BODY_CROPS``, ``NO_DEPTH_EVAL``,
+``RECTIFIED_ROUNDING``, ``default_gt(split)``, ``sequence_keys(lines)`` and
+``lidar_calibrations(fps, camera_mode)``. What ``urdn synth`` writes is a layout's ``SYNTHESIS``
+(``Synthesis``: one per ``--layout`` value; ``synthesizers``). No module outside this package compares a
+layout's name (``tests/data/test_layout_plugin.py``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
+
+import numpy as np
 
 from ...errors import UserError
 
@@ -24,13 +36,146 @@ from ...errors import UserError
 LAYOUTS = {"woodscape": "woodscape", "kitti": "kitti_raw", "odometry": "kitti_odometry", "frames": "frames"}
 
 
-def get_layout(name: str) -> ModuleType:
-    """The layout module ``name`` ("kitti", "woodscape", "odometry" or "frames")."""
+class Layout:
+    """A layout module with a default for every question evaluation asks (module docstring).
+
+    Any other attribute is the module's own (``samples``, ``frame_paths``, ``Writer``, ...)."""
+
+    def __init__(self, module: ModuleType) -> None:
+        self.module = module
+
+    def __getattr__(self, attr: str):
+        return getattr(self.module, attr)
+
+    def __repr__(self) -> str:
+        return f"Layout({self.module.__name__})"
+
+    def _get(self, attr: str, default):
+        return getattr(self.module, attr, default)
+
+    @property
+    def name(self) -> str:
+        """The layout's name (``LAYOUTS``' key), as reports and caches spell it."""
+        return self.module.NAME
+
+    @property
+    def rectified(self) -> bool:
+        """Rectified frames and their pinhole camera exist (``--camera rectified``, Garg's crop)."""
+        return bool(self._get("RECTIFIED", False))
+
+    @property
+    def fisheye(self) -> bool:
+        """Scored as a wide-angle dataset whatever its lens (distance, 40 m, no crop); when False a raw
+        camera is fisheye only when its lens is wide (``CameraSpec.wide``). Default True."""
+        return bool(self._get("FISHEYE", True))
+
+    @property
+    def car_body_crops(self) -> bool:
+        """Its images carry a car body that ``data.crop`` boxes cut away (``--crop``)."""
+        return bool(self._get("CAR_BODY_CROPS", False))
+
+    @property
+    def always_raw(self) -> bool:
+        """Its frames are always the raw camera's, whatever ``data.raw`` says."""
+        return bool(self._get("ALWAYS_RAW", False))
+
+    @property
+    def no_depth_eval(self) -> str | None:
+        """Why ``urdn eval`` cannot score depth on it (what to do instead), or None when it can."""
+        return self._get("NO_DEPTH_EVAL", None)
+
+    def default_camera(self, rectilinear: bool = True) -> str:
+        """The camera an evaluation uses when none is asked for: rectified where the layout has it and
+        the model (``rectilinear``) is a pinhole, else raw."""
+        return "rectified" if self.rectified and rectilinear else "raw"
+
+    def default_rounding(self, camera_mode: str) -> str:
+        """``groundtruth.ROUNDING`` of projected LiDAR pixels: ``RECTIFIED_ROUNDING`` (default
+        ``kitti``, Monodepth2's) for rectified frames, ``centre`` (urdn's) for a raw camera."""
+        return self._get("RECTIFIED_ROUNDING", "kitti") if camera_mode == "rectified" else "centre"
+
+    def default_gt(self, split: str) -> str:
+        """The ground truth of split ``split`` when none is asked for (default ``velodyne``)."""
+        fn = self._get("default_gt", None)
+        return fn(split) if fn is not None else "velodyne"
+
+    def sequence_keys(self, lines) -> list[str]:
+        """Each split line's sequence, the block of the per-frame statistics (default: its folder)."""
+        fn = self._get("sequence_keys", None)
+        return fn(lines) if fn is not None else [ln.folder for ln in lines]
+
+    def lidar_calibrations(self, fps: list, camera_mode: str) -> list[dict]:
+        """Per frame, the calibration its LiDAR scan is projected with: ``raw_camera`` (native size),
+        ``raw_extrinsic`` (4, 4) camera from LiDAR frame, ``files`` (what the ground-truth cache keys
+        on). Default: each frame's calibration file, whose extrinsic ``T_ref_from_cam`` puts the camera
+        in the LiDAR's frame (identity without one)."""
+        fn = self._get("lidar_calibrations", None)
+        if fn is not None:
+            return fn(fps, camera_mode)
+        return [vehicle_calibration(self.module.calibration_file(fp)) for fp in fps]
+
+
+def vehicle_calibration(path: Path) -> dict:
+    """``Layout.lidar_calibrations``' entry of a calibration file whose LiDAR points are in the frame
+    its extrinsic refers to (WoodScape: the ISO 8855 vehicle frame)."""
+    from ...calib import read_camera
+
+    cam = read_camera(path)
+    ex = cam.extrinsics or {}
+    if "T_ref_from_cam" in ex:
+        t = np.linalg.inv(np.asarray(ex["T_ref_from_cam"], np.float64).reshape(4, 4))
+    else:
+        t = np.eye(4)
+    return {"raw_camera": cam, "raw_extrinsic": t, "files": (Path(path),)}
+
+
+@dataclass(frozen=True)
+class Synthesis:
+    """One ``urdn synth --layout NAME``: how it renders and what it refuses.
+
+    ``fps``: the default frame rate (Hz). ``write(opts, setup, root, progress) -> summary``: the rendering
+    loop. ``rectified``: it also renders KITTI's rectified cameras (``writer.make_setup``'s KITTI rigs,
+    ``budget.work_per_sequence``). ``presets``: the only ``--camera`` presets it renders (None: any),
+    ``presets_why`` says why. ``dates``: ``--dates N > 1`` is allowed. ``min_frames``: the fewest
+    ``--frames``. ``video``: ``--video`` is allowed."""
+
+    name: str
+    fps: float
+    write: Callable[..., dict]
+    rectified: bool = False
+    presets: tuple[str, ...] | None = None
+    presets_why: str = ""
+    dates: bool = False
+    min_frames: int = 3
+    video: bool = False
+
+
+def synthesizers() -> dict[str, Synthesis]:
+    """Every layout's ``SYNTHESIS``, by ``--layout`` name, in ``LAYOUTS`` order."""
+    out: dict[str, Synthesis] = {}
+    for name in LAYOUTS:
+        for s in get_layout(name)._get("SYNTHESIS", ()):
+            out[s.name] = s
+    return out
+
+
+def synthesis(name: str) -> Synthesis:
+    """The ``Synthesis`` of ``urdn synth --layout name``; UserError naming every one when unknown."""
+    known = synthesizers()
+    if name not in known:
+        raise UserError(f"--layout must be one of {', '.join(known)}, got {name!r}")
+    return known[name]
+
+
+def get_layout(name: str) -> Layout:
+    """The layout ``name`` ("kitti", "woodscape", "odometry", "frames", or one a test registered in
+    ``LAYOUTS``: a dotted value is a module path of its own)."""
     import importlib
 
     if name not in LAYOUTS:
         raise UserError(f"unknown dataset layout {name!r} (known: {', '.join(LAYOUTS)})")
-    return importlib.import_module(f"{__name__}.{LAYOUTS[name]}")
+    mod = LAYOUTS[name]
+    return Layout(importlib.import_module(mod if "." in mod else f"{__name__}.{mod}"))
 
 
 def detect(root: str | Path) -> str:

@@ -47,9 +47,11 @@ from ...inputs import read_text, regular_file
 from ..dataset import Sample
 from ..paths import FramePaths, _opt
 from ..splits import SplitLine
+from . import Synthesis
 
 NAME = "frames"
 WRITER = "frames"
+FISHEYE = True  # your own lens, scored as WoodScape's: distance along the ray, 40 m (Layout.fisheye)
 
 IMAGES = "images"
 TIMES = "times.txt"
@@ -629,3 +631,7 @@ def split_indices(n: int, kind: str) -> list[int]:
         return centres
     k = max(1, round(0.1 * m))
     return {"train": centres[:m - 2 * k], "val": centres[m - 2 * k:m - k], "test": centres[m - k:]}.get(kind, [])
+
+
+#: ``urdn synth --layout frames``: 10 Hz; ``--video`` writes the recording as one video
+SYNTHESIS = (Synthesis("frames", 10.0, write_synthetic, video=True),)

@@ -35,10 +35,13 @@ from ...errors import UserError
 from ..dataset import Sample, _missing, _raise_missing, image_file
 from ..paths import FramePaths, _opt
 from ..splits import SplitLine
-from . import _io
+from . import Synthesis, _io
 
 NAME = "odometry"
 WRITER = "odometry"
+#: why urdn eval scores no depth here (Layout.no_depth_eval): Monodepth2 scores only poses on it
+NO_DEPTH_EVAL = ("a KITTI odometry dataset: urdn eval scores depth on KITTI raw, WoodScape and frames layouts; "
+                 "score its trajectories with --task pose --sequence NN")
 
 SEQUENCES = "sequences"
 POSES = "poses"
@@ -328,3 +331,16 @@ class Writer:
             p = test_split_path(self.root, seq)
             p.parent.mkdir(parents=True, exist_ok=True)
             p.write_text("".join(x + "\n" for x in ls))
+
+
+# ---------------------------------------------------------------- synthesis
+def write_synthetic(opts, setup, root: Path, progress) -> dict:
+    """``urdn synth --layout odometry``: the rendering loop of ``data.synthetic.odometry``."""
+    from ..synthetic.odometry import write
+
+    return write(opts, setup, root, progress)
+
+
+#: 10 Hz as KITTI; KITTI's rectified cameras only
+SYNTHESIS = (Synthesis("odometry", 10.0, write_synthetic, rectified=True, presets=("kitti", "kitti_rect"),
+                       presets_why="renders KITTI's rectified cameras"),)

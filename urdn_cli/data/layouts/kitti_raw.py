@@ -34,10 +34,13 @@ from .. import kitti_files as KF
 from ..dataset import Sample, _missing, _raise_missing, image_file
 from ..paths import FramePaths, _opt, check_inside, inside
 from ..splits import SplitLine
-from . import _io
+from . import Synthesis, _io
 
 NAME = "kitti"
 WRITER = "kitti"
+RECTIFIED = True  # the _sync frames and their P_rect pinhole (Layout.rectified)
+FISHEYE = False  # a raw camera is fisheye only when its lens is wide (Layout.fisheye)
+RECTIFIED_ROUNDING = "kitti"  # Monodepth2's round(u) - 1 on rectified LiDAR maps (evaluate.kitti_protocol)
 _DATE = re.compile(r"^\d{4}_\d{2}_\d{2}$")
 
 CAM_TO_CAM = "calib_cam_to_cam.txt"
@@ -181,6 +184,76 @@ def kitti_camera(date_dir: Path, cam: str = "02", raw: bool = True) -> Camera:
     if raw and native.exists():
         return read_camera(native)
     return read_camera(Path(date_dir) / CAM_TO_CAM, camera=cam, rectified=not raw)
+
+
+# ---------------------------------------------------------------- evaluation
+def default_gt(split: str) -> str:
+    """``improved`` (the annotated depth) for Monodepth2's ``eigen_benchmark``, else ``velodyne``."""
+    return "improved" if split == "eigen_benchmark" else "velodyne"
+
+
+def camera_id(fp: FramePaths) -> str:
+    """The two-digit KITTI camera id of a frame ("02" when it names none)."""
+    cid = str(getattr(fp, "camera_id", "02"))
+    return cid if len(cid) == 2 else cid.zfill(2)
+
+
+class KittiCalib:
+    """Per-drive-date KITTI LiDAR calibration, parsed once per (date folder, camera): the date's
+    ``calibration_files`` and raw camera (``kitti_camera``: ``calib_cam_to_cam.txt``, or the native
+    ``calib_cam_XX.yaml`` that overrides it). An entry holds ``files``; rectified: ``p_velo2im`` (3, 4)
+    and ``rect_shape`` (H, W); raw: ``raw_camera``, ``raw_extrinsic`` (4, 4) camera xx from LiDAR,
+    ``cam_from_velo`` (4, 4) and, where the date has it, the rectified ``p_rect``, ``r_rect`` and
+    ``rect_shape``."""
+
+    def __init__(self) -> None:
+        self._cache: dict[tuple[str, str], dict] = {}
+
+    def get(self, calib_dir: Path, cid: str, camera_mode: str) -> dict:
+        key = (str(calib_dir), cid)
+        if key not in self._cache:
+            from ...calib import kitti as CK
+
+            named = calibration_files(Path(calib_dir), cid)
+            c2c, v2c = named["cam_to_cam"], named["velo_to_cam"]
+            cam2cam = CK.read_kitti_calib(c2c)
+            cam_from_velo = CK.velo_to_cam(v2c)
+            files = [c2c, v2c]
+            entry: dict = {"files": files}
+            if camera_mode == "rectified":
+                need = [f"P_rect_{cid}", "R_rect_00", f"S_rect_{cid}"]
+                absent = [k for k in need if k not in cam2cam]
+                if absent:
+                    raise UserError(f"missing key {absent[0]} for rectified camera {cid}", c2c)
+                entry["p_velo2im"] = CK.kitti_rect_projection(cam2cam, cam_from_velo, cid)
+                entry["rect_shape"] = CK.rect_image_shape(cam2cam, cid)
+            else:
+                cam = kitti_camera(Path(calib_dir), cid, raw=True)
+                if named["native"].exists():
+                    files.append(named["native"])
+                if all(k in cam2cam for k in (f"P_rect_{cid}", "R_rect_00", f"S_rect_{cid}")):
+                    # the rectified camera the improved ground truth and Garg's crop are defined in
+                    entry["p_rect"] = np.asarray(cam2cam[f"P_rect_{cid}"], np.float64).reshape(3, 4)
+                    entry["r_rect"] = np.asarray(cam2cam["R_rect_00"], np.float64).reshape(3, 3)
+                    entry["rect_shape"] = CK.rect_image_shape(cam2cam, cid)
+                entry["cam_from_velo"] = cam_from_velo
+                ex = cam.extrinsics or {}
+                if ex.get("reference") == "camera_00" and "T_ref_from_cam" in ex:
+                    t_cam_from_00 = np.linalg.inv(np.asarray(ex["T_ref_from_cam"], np.float64).reshape(4, 4))
+                    entry["raw_extrinsic"] = t_cam_from_00 @ cam_from_velo
+                elif f"R_{cid}" in cam2cam and f"T_{cid}" in cam2cam:
+                    entry["raw_extrinsic"] = CK.kitti_raw_extrinsic(cam2cam, cam_from_velo, cid)
+                else:
+                    raise UserError(f"no R_{cid}/T_{cid} (camera {cid} from camera 00)", c2c)
+                entry["raw_camera"] = cam
+            self._cache[key] = entry
+        return self._cache[key]
+
+
+def lidar_calibrations(fps: list[FramePaths], camera_mode: str) -> list[dict]:
+    """Per frame, its ``KittiCalib`` entry (``camera_mode``: raw | rectified); one parse per date."""
+    calib = KittiCalib()
+    return [calib.get(Path(fp.calib_dir), camera_id(fp), camera_mode) for fp in fps]
 
 
 @functools.lru_cache(maxsize=64)
@@ -387,3 +460,15 @@ class DriveWriter:
     def oxts(self, f: int, values: dict[str, float]) -> None:
         """Frame ``f``'s OXTS record (the 30 named fields of ``kitti_files.OXTS_FIELDS``)."""
         oxts_path(self.folder, f).write_text(KF.format_oxts(values) + "\n")
+
+
+# ---------------------------------------------------------------- synthesis
+def write_synthetic(opts, setup, root: Path, progress) -> dict:
+    """``urdn synth --layout kitti``: the dates and drives of ``data.synthetic.writer`` through ``Writer``."""
+    from ..synthetic.writer import _write_kitti
+
+    return _write_kitti(opts, setup, root, progress)
+
+
+#: ``urdn synth --layout kitti``: 10 Hz, KITTI raw's rate; the rectified rigs too; up to 5 dates
+SYNTHESIS = (Synthesis("kitti", 10.0, write_synthetic, rectified=True, dates=True),)

@@ -34,10 +34,13 @@ from .. import woodscape as WS
 from ..dataset import Sample, _missing, _raise_missing
 from ..paths import FramePaths, _opt, check_inside, inside
 from ..splits import SplitLine
-from . import _io
+from . import Synthesis, _io
 
 NAME = "woodscape"
 WRITER = "woodscape_release"
+FISHEYE = True  # scored as fisheye lenses: distance along the ray, 40 m (Layout.fisheye)
+CAR_BODY_CROPS = True  # data.crop / --crop boxes cut the car body away (urdn_cli.data.crops)
+ALWAYS_RAW = True  # no rectified frames: the raw camera whatever data.raw says
 
 IMAGES = "rgb_images"
 PREVIOUS = "previous_images"
@@ -138,6 +141,21 @@ def detect(root: Path) -> bool:
 def calibration_key(line: SplitLine, fp: FramePaths) -> str:
     """``<car>/<camera>``: Car1 below id 6054, each car's four cameras."""
     return f"{C.car_of(line.frame)}/{fp.camera_id}"
+
+
+def sequence_keys(lines: list[SplitLine]) -> list[str]:
+    """Each line's sequence: the run of consecutive ids it belongs to (``ids <first>-<last>``; ``urdn
+    synth`` numbers a sequence's frames consecutively, and the cameras of one id share its label)."""
+    ids = sorted({int(ln.frame) for ln in lines})
+    label, start = {}, 0
+    for k, f in enumerate(ids):
+        if k and f != ids[k - 1] + 1:
+            start = k
+        label[f] = start
+    ends = {}
+    for f in ids:
+        ends[label[f]] = f
+    return [f"ids {ids[label[int(ln.frame)]]}-{ends[label[int(ln.frame)]]}" for ln in lines]
 
 
 def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_speed: float, crops=None):
@@ -250,3 +268,26 @@ class Writer:
     def splits(self, lines: dict[str, list[str]], name: str = "eigen") -> None:
         """``splits/<name>/<kind>_files.txt`` of every kind in ``lines`` (``split_line`` texts)."""
         _io.write_splits(self.root, lines, name)
+
+
+# ---------------------------------------------------------------- synthesis
+def write_synthetic(opts, setup, root: Path, progress) -> dict:
+    """``urdn synth --layout woodscape``: one camera (FV), consecutive ids (``data.synthetic.writer``)."""
+    from ..synthetic.writer import _write_woodscape
+
+    return _write_woodscape(opts, setup, root, progress)
+
+
+def write_release(opts, setup, root: Path, progress) -> dict:
+    """``urdn synth --layout woodscape_release``: the public release's shape, four cameras per id."""
+    from ..synthetic.writer import _write_release
+
+    return _write_release(opts, setup, root, progress)
+
+
+#: 30 fps, WoodScape's cameras: a front fisheye 0.66 m above the road sees most of its pixels within
+#: 2 m, where 10 Hz at 38 km/h would move the scene by half its distance between frames. The release
+#: renders its own four lenses (ids per sequence: one frame is enough).
+SYNTHESIS = (Synthesis("woodscape", 30.0, write_synthetic),
+             Synthesis("woodscape_release", 30.0, write_release, presets=("woodscape_fv",),
+                       presets_why="renders the release's four lenses", min_frames=1))

@@ -67,12 +67,6 @@ LAT0, LON0, ALT0 = 49.011212804408, 8.4228850417969, 112.83
 WOODSCAPE_SIDE = "FV"
 
 
-#: frame rate by layout: KITTI raw records at 10 Hz; WoodScape's cameras at 30 fps (a front fisheye
-#: 0.66 m above the road sees most of its pixels within 2 m, where 10 Hz at 38 km/h would move the
-#: scene by half its distance between frames)
-LAYOUT_FPS = {"kitti": 10.0, "woodscape": 30.0, "frames": 10.0, "odometry": 10.0}
-
-
 @dataclass
 class SynthOptions:
     """Everything ``urdn synth`` needs. ``camera`` is a preset name or a calibration file path."""
@@ -84,7 +78,7 @@ class SynthOptions:
     sequences: int = 3
     frames: int = 20
     seed: int = 0
-    fps: float | None = None  # default: the layout's (LAYOUT_FPS)
+    fps: float | None = None  # default: the layout's (its Synthesis.fps: 10 Hz as KITTI, 30 fps as WoodScape)
     dynamic: bool = False
     cars: int = 1  # moving cars with ``dynamic`` (world.generate: oncoming, then one ahead in the ego lane, ...)
     speed_noise: float = 0.0  # m/s σ on every recorded speed (module docstring: odometry noise)
@@ -147,6 +141,10 @@ def resolve_camera(camera: str) -> tuple[Camera, str | None]:
 
 
 def make_setup(opts: SynthOptions, layout: str) -> Setup:
+    """The cameras ``urdn synth --layout layout`` renders: KITTI's raw and rectified rigs where its
+    ``Synthesis.rectified`` (kitti, odometry), else one raw rig."""
+    from ..layouts import synthesis
+
     cam, preset = resolve_camera(opts.camera)
     W, H = opts.size or (cam.width, cam.height)
     raw_rig, rect_rig = P.kitti_rigs()
@@ -180,7 +178,7 @@ def make_setup(opts: SynthOptions, layout: str) -> Setup:
                       kitti_cams["02"]["S_rect"][0], kitti_cams["02"]["S_rect"][1], name="kitti_rect_02")
     raw_cam = Camera(raw_cam.model, raw_cam.params, raw_cam.width, raw_cam.height,
                      name=raw_cam.name, source=raw_cam.source)
-    if layout == "kitti":
+    if synthesis(layout).rectified:
         right = None
         if opts.stereo:  # camera 03: KITTI's own raw camera for the KITTI presets, else the same lens
             c3 = kitti_cams["03"]
@@ -413,28 +411,27 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
     """
     cam, preset = resolve_camera(opts.camera)
     layout = opts.layout or ("woodscape" if preset == "woodscape_fv" else "kitti")
-    if layout not in ("kitti", "woodscape", "woodscape_release", "frames", "odometry"):
-        raise UserError(f"--layout must be kitti, woodscape, woodscape_release or odometry (or frames), got {layout!r}")
-    if layout == "odometry" and preset not in ("kitti", "kitti_rect"):
-        raise UserError("--layout odometry renders KITTI's rectified cameras: use --camera kitti or kitti_rect")
+    from ..layouts import synthesis
+
+    syn = synthesis(layout)  # the layout module's SYNTHESIS entry: what it renders and refuses
+    if syn.presets is not None and preset not in syn.presets:
+        raise UserError(f"--layout {layout} {syn.presets_why}: use --camera {' or '.join(syn.presets)}")
     if not 1 <= opts.dates <= len(KITTI_DATES):
         raise UserError(f"--dates must be 1..{len(KITTI_DATES)}, got {opts.dates}")
-    if opts.dates > 1 and (layout != "kitti" or preset != "kitti"):
+    if opts.dates > 1 and (not syn.dates or preset != "kitti"):
         raise UserError("--dates N > 1 perturbs KITTI's own calibration: it needs --layout kitti --camera kitti")
-    if layout == "woodscape_release" and preset != "woodscape_fv":
-        raise UserError("--layout woodscape_release renders the release's four lenses: use --camera woodscape_fv")
-    if opts.frames < (1 if layout == "woodscape_release" else 3):  # the release: ids per sequence
+    if opts.frames < syn.min_frames:  # each sample needs t-1 and t+1 (the WoodScape release: ids per sequence)
         raise UserError(f"--frames must be at least 3 (each sample needs t-1 and t+1), got {opts.frames}")
     if opts.sequences < 1:
         raise UserError(f"--sequences must be at least 1, got {opts.sequences}")
     if opts.fps is None:
-        opts = replace(opts, fps=LAYOUT_FPS["woodscape" if layout == "woodscape_release" else layout])
+        opts = replace(opts, fps=syn.fps)
     if opts.fps <= 0:
         raise UserError(f"--fps must be positive, got {opts.fps}")
     out = Path(opts.out)
     if out.exists() and (not out.is_dir() or any(out.iterdir())) and not opts.overwrite:
         raise UserError("output exists and is not empty (choose another folder)", out)
-    setup = make_setup(opts, {"woodscape_release": "woodscape", "odometry": "kitti"}.get(layout, layout))
+    setup = make_setup(opts, layout)
     import torch
 
     from .parallel import set_render_threads
@@ -449,13 +446,7 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
     try:
-        from . import odometry  # the KITTI odometry layout's rendering loop (data/synthetic/odometry.py)
-
-        fn = {"kitti": _write_kitti, "woodscape": _write_woodscape, "woodscape_release": _write_release,
-              "odometry": odometry.write}.get(layout)
-        if fn is None:  # the frames layout renders through its own module (data/layouts/frames.py)
-            from ..layouts.frames import write_synthetic as fn
-        summary = fn(opts, setup, tmp, progress)
+        summary = syn.write(opts, setup, tmp, progress)
         if out.exists():
             shutil.rmtree(out) if out.is_dir() else out.unlink()
         os.replace(tmp, out)
