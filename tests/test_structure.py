@@ -34,21 +34,27 @@ def test_one_wxh_parser_for_options_config_and_limits(text, problem):
         config("100x64")
 
 
-def _imports(path, package: list[str]):
-    """(line, module) of every import in a file, function-local ones included; relative imports resolved
-    against ``package`` (the dotted parts of the file's package)."""
+def _import_statements(path, package: list[str]):
+    """(line, module, names) of every import in a file, function-local ones included: ``import a.b`` is
+    (line, "a.b", []), ``from .x import y, z`` is (line, "<package>.x", ["y", "z"]); relative imports
+    resolved against ``package`` (the dotted parts of the file's package)."""
     import ast
 
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             for a in node.names:
-                yield node.lineno, a.name
+                yield node.lineno, a.name, []
         elif isinstance(node, ast.ImportFrom):
             base = package[:len(package) - node.level + 1] if node.level else []
-            mod = ".".join(base + ([node.module] if node.module else []))
-            yield node.lineno, mod
-            for a in node.names:
-                yield node.lineno, f"{mod}.{a.name}"
+            yield node.lineno, ".".join(base + ([node.module] if node.module else [])), [a.name for a in node.names]
+
+
+def _imports(path, package: list[str]):
+    """(line, dotted name) of every import in a file: the module, and for ``from m import n`` also ``m.n``."""
+    for line, mod, names in _import_statements(path, package):
+        yield line, mod
+        for n in names:
+            yield line, f"{mod}.{n}"
 
 
 def _package_files():
@@ -82,6 +88,137 @@ def test_the_import_graph_check_sees_relative_and_local_imports(tmp_path):
     got = list(_imports(f, ["urdn_cli", "train"]))
     assert (2, "urdn_cli.cli.common") in got and (2, "urdn_cli.cli.common.console") in got
     assert (3, "urdn_cli.cli.main") in got
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """module -> the modules of urdn_cli it imports (at module level or inside a function). ``from m
+    import n`` is an edge to ``m.n`` when that is a module, else to ``m``; a dotted name not a module is
+    its longest prefix that is one; a package's ``__init__`` is the package's name. The parent packages
+    Python runs on the way are not edges."""
+    modules = {".".join(package + ([] if rel.name == "__init__.py" else [rel.stem])): (f, package)
+               for rel, f, package in _package_files()}
+    graph = {}
+    for name, (f, package) in modules.items():
+        graph[name] = set()
+        for _, mod, names in _import_statements(f, package):
+            for target in [f"{mod}.{n}" if f"{mod}.{n}" in modules else mod for n in names] or [mod]:
+                while target and target not in modules:
+                    target = target.rpartition(".")[0]
+                if target and target != name:
+                    graph[name].add(target)
+    return graph
+
+
+def _circles(graph: dict[str, set[str]]) -> list[frozenset[str]]:
+    """The strongly connected components of more than one module (Tarjan): each is one import circle or
+    several that share modules."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = set()
+            while True:
+                w = stack.pop()
+                component.add(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(frozenset(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+#: Import circles that remain, each with why; a circle not listed here fails, and so does a listed one
+#: that is gone (delete its line). Each is a set of packages whose modules the circle stays inside.
+KNOWN_CIRCLES = {
+    # a layout's SYNTHESIS entry (data/layouts/<layout>.py) names its rendering loop, which lives in
+    # data/synthetic/writer.py or odometry.py and writes through that layout's Writer: layout -> loop ->
+    # layout. Issue 30's layout work landed this session; removed by moving each loop into its layout's
+    # module and what the loops share (sequences, renderer set-up) out of writer.py, below both.
+    frozenset({"urdn_cli.data.layouts", "urdn_cli.data.synthetic"}),
+}
+
+
+def _known(circle: frozenset[str]) -> frozenset[str] | None:
+    """The KNOWN_CIRCLES entry whose packages hold every module of ``circle``, else None."""
+    return next((k for k in KNOWN_CIRCLES if all(m.rpartition(".")[0] in k for m in circle)), None)
+
+
+def test_no_import_circles_between_modules():
+    """No two modules of urdn_cli import each other, directly or round a loop, counting imports inside
+    functions (a function-local import is how a circle hides: it runs later, but the modules still lean
+    on each other). Listed per module, with the edges that close each circle."""
+    graph = _module_graph()
+    circles = _circles(graph)
+    new = [sorted(f"{a} -> {b}" for a in c for b in graph[a] if b in c) for c in circles if _known(c) is None]
+    assert new == []
+    stale = KNOWN_CIRCLES - {_known(c) for c in circles}
+    assert stale == set(), "these known circles are gone: delete their KNOWN_CIRCLES entries"
+
+
+def test_the_circle_check_finds_a_circle_through_a_function_local_import(tmp_path):
+    """The checker itself: a loop of three modules closed by an import inside a function is found, a
+    chain is not, and the modules the loop does not reach stay out of it."""
+    assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [frozenset("abc")]
+    assert _circles({"a": {"b"}, "b": {"c"}, "c": set()}) == []
+    f = tmp_path / "m.py"
+    f.write_text("def late():\n    from .store import save\n")
+    assert (2, "urdn_cli.lut.store") in list(_imports(f, ["urdn_cli", "lut"]))
+
+
+#: The layers, lowest first (docs/design.md, Package layout): a module imports only from its own layer
+#: or a lower one. A top-level module or package not named here fails the test until it is placed.
+LAYERS = (
+    {"errors", "limits", "numeric", "inputs", "fsutil", "strictjson", "locking", "images", "workspace"},
+    {"cameras"},
+    {"calib", "lut", "nets", "rectify"},
+    {"data"},
+    {"evaluate"},
+    {"train"},
+    {"budget", "demo", "cli", "__main__"},
+)
+#: Imports that still go up a layer, each with why; one not listed fails, and so does a listed one that
+#: is gone (delete its line).
+KNOWN_UP = {
+    # the frames layout finds the ground-truth cache folder through evaluate/cache.py, and the KITTI
+    # odometry layout reads and writes poses/NN.txt through evaluate/odometry.py; issue 30's layout work
+    # owns both modules now; moving default_dir and the trajectory text below data/ removes them
+    ("urdn_cli.data.layouts.frames", "urdn_cli.evaluate.cache"),
+    ("urdn_cli.data.layouts.kitti_odometry", "urdn_cli.evaluate.odometry"),
+}
+
+
+def test_no_import_reaches_up_a_layer():
+    """cameras, then calib / lut / nets, then data, evaluate, train, then the demo and the CLI: no import
+    (function-local ones included) goes from a lower layer to a higher one, so the trainer's data is
+    opened in train/, not in data/ importing the trainer. ``urdn_cli`` itself (the version) is below
+    everything."""
+    rank = {name: i for i, layer in enumerate(LAYERS) for name in layer}
+
+    def layer(module: str) -> int:
+        parts = module.split(".")
+        if len(parts) == 1:
+            return -1
+        assert parts[1] in rank, f"{parts[1]}: place it in LAYERS"
+        return rank[parts[1]]
+
+    up = {(a, b) for a, targets in _module_graph().items() for b in targets if layer(a) < layer(b)}
+    assert sorted(up - KNOWN_UP) == []
+    assert sorted(KNOWN_UP - up) == [], "these imports no longer go up: delete their KNOWN_UP lines"
 
 
 def test_cli_start_up_loads_no_numpy_torch_or_rich_progress():
