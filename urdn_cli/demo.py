@@ -18,6 +18,7 @@ import numpy as np
 
 from .errors import UserError
 from .inputs import load_array
+from .train.run_folder import RunFolder
 
 MAX_MINUTES = 7 * 24 * 60.0  # a week: the longest budget --minutes takes
 #: preset -> (label, render size, training size)
@@ -98,11 +99,11 @@ def keep_what_a_user_needs(run_dir: Path) -> Path:
     network, ~480 MB at ``tiny``; the per-epoch ones) and keep ``model.pt`` (the depth weights, camera, size
     and config that ``urdn predict``, ``urdn eval`` and ``urdn export`` take), ``metrics.jsonl`` and
     ``config.toml``. Returns ``model.pt``'s path. A demo run is never resumed: it trains to its deadline."""
-    ckpts = run_dir / "checkpoints"
-    for p in ckpts.glob("*.pt"):
-        if p.name != "model.pt":
+    run = RunFolder(run_dir)
+    for p in run.checkpoints.glob("*.pt"):
+        if p != run.model:
             p.unlink()
-    return ckpts / "model.pt"
+    return run.model
 
 
 #: ``progress(label, done, total)``: one bar per label ("kitti: synthesise", "kitti: train", ...)
@@ -355,7 +356,7 @@ def run_camera(root: Path, preset: str, deadline: float, seed: int = 0, sequence
     with budget.phase("evaluation"):
         res = evaluate(data, split="eigen", checkpoint=ckpt, gt="velodyne", camera="raw", details=True)
         pngs = {"errors": write_plot(res, base / "eval.png")}
-        pngs["curve"] = plot_training_curve(run_dir / "metrics.jsonl", base / "training_curve.png")
+        pngs["curve"] = plot_training_curve(RunFolder(run_dir).metrics, base / "training_curve.png")
         pngs["predictions"] = predict_panel(ckpt, data, base / "predictions.png")
     ckpt = keep_what_a_user_needs(run_dir)
     disk = {"data": disk_use(data), "luts": disk_use(base / "luts"), "run": disk_use(run_dir),
@@ -501,15 +502,19 @@ def disk_section(results: list[DemoResult]) -> list[str]:
     if not any(r.disk for r in results):
         return []
     mb = 1e6
+
+    def size(n: float) -> str:
+        return f"{n / mb:.1f} MB" if n < 10 * mb else f"{n / mb:.0f} MB"
+
     lines = ["## Disk", "", "| camera | data | ray tables | run (model.pt, metrics, config) | pictures | total |",
              "| --- | --- | --- | --- | --- | --- |"]
     for r in results:
         d = r.disk
-        lines.append(f"| {CAMERAS[r.preset][0]} | " + " | ".join(f"{d.get(k, 0) / mb:.0f} MB" for k in
+        lines.append(f"| {CAMERAS[r.preset][0]} | " + " | ".join(size(d.get(k, 0)) for k in
                                                                ("data", "luts", "run", "pictures"))
-                     + f" | {sum(d.values()) / mb:.0f} MB |")
+                     + f" | {size(sum(d.values()))} |")
     total = sum(sum(r.disk.values()) for r in results)
-    lines += ["", f"The demo keeps {total / mb:.0f} MB. Each run keeps `checkpoints/model.pt` (what `urdn predict`, "
+    lines += ["", f"The demo keeps {size(total)}. Each run keeps `checkpoints/model.pt` (what `urdn predict`, "
               "`urdn eval` and `urdn export` take); the resumable `last.pt` (weights, optimiser state and the "
               "pose network) is removed once the camera is evaluated, as a demo run is never resumed."]
     return lines
