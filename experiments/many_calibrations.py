@@ -32,6 +32,7 @@ import reading as R  # noqa: E402
 import stats as S  # noqa: E402
 
 from urdn_cli.fsutil import write_text_atomic  # noqa: E402
+from urdn_cli.train.run_folder import RunFolder  # noqa: E402
 
 RENDER = (384, 128)
 TRAIN = (192, 64)
@@ -150,7 +151,7 @@ def main() -> None:
     s = synth(data, a.seed, a.dates, a.sequences, a.frames, a.threads)
     tr = train(data, a.out / "run", a.steps, a.seed)
     log(f"trained {tr['steps']} steps; evaluating the test split per calibration")
-    ev = evaluate(data, split="eigen", checkpoint=a.out / "run" / "checkpoints" / "last.pt", details=True)
+    ev = evaluate(data, split="eigen", checkpoint=RunFolder(a.out / "run").last, details=True)
     from urdn_cli.data import open_dataset
 
     ds = open_dataset(data, "eigen", "test", size=RENDER, min_speed=0.0)

@@ -49,6 +49,7 @@ import stats as S  # noqa: E402
 
 from urdn_cli.evaluate.metrics import METRICS, compute_errors, mean_errors  # noqa: E402
 from urdn_cli.fsutil import write_text_atomic  # noqa: E402
+from urdn_cli.train.run_folder import RunFolder  # noqa: E402
 from urdn_cli.train.terms import TERMS  # noqa: E402
 
 PERTURB = (-0.05, -0.02, 0.0, 0.02, 0.05)
@@ -202,10 +203,10 @@ def adoptable(out: Path, run: P.RunSpec, key: str, config: dict) -> Path | None:
     here = P.run_folder(out, run, key)
     found = []
     for d in sorted(here.parent.glob(here.name.rsplit("-", 1)[0] + "-*")):
-        if d == here or ".stale-" in d.name or not (d / "config.toml").is_file():
+        if d == here or ".stale-" in d.name or not RunFolder(d).config.is_file():
             continue
         try:
-            old = tomllib.loads((d / "config.toml").read_text())
+            old = tomllib.loads(RunFolder(d).config.read_text())
         except (OSError, tomllib.TOMLDecodeError):
             continue
         if compatible(old, config):
@@ -236,14 +237,15 @@ def retrains_same(cfg, out: Path, folder: Path) -> bool:
     from urdn_cli.train.trainer import Trainer
     from urdn_cli.train.training_data import open_training_data
 
-    old = step_losses(folder / "metrics.jsonl", VERIFY_STEPS) if (folder / "metrics.jsonl").is_file() else []
+    metrics = RunFolder(folder).metrics
+    old = step_losses(metrics, VERIFY_STEPS) if metrics.is_file() else []
     if len(old) < VERIFY_STEPS:
         return False
     scratch = out / "verify" / folder.name
     shutil.rmtree(scratch, ignore_errors=True)
     try:
         Trainer(cfg, scratch, open_training_data(cfg)).run(stop_after=VERIFY_STEPS)
-        new = step_losses(scratch / "metrics.jsonl", VERIFY_STEPS)
+        new = step_losses(RunFolder(scratch).metrics, VERIFY_STEPS)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     return same_steps(old, new)
@@ -294,7 +296,7 @@ def _train_job(job: dict) -> dict:
 
     cfg = resolved_config(run, data, out)
     stamp_file = folder / "code_stamp.json"
-    resume = (folder / "checkpoints" / "last.pt").exists()
+    resume = RunFolder(folder).last.exists()
     seen = json.loads(stamp_file.read_text()) if stamp_file.is_file() else {}
     stamps = [*seen.get("earlier", []), seen["code_stamp"]] if "code_stamp" in seen else []
     if folder.exists() and (seen.get("code_stamp") != stamp or seen.get("key") != job["key"]):
@@ -516,7 +518,7 @@ def evaluate_pass(out: Path, specs: dict[str, P.DataSpec], jobs: list[dict], sta
                 "per_frame": _per_frame(ev.per_image, "abs_rel", "calibration", "sequence",
                                         "calibration_constant_abs_rel")}
         elif table == "curve":
-            res["curves"].setdefault(row, {})[str(seed)] = validation_curve(Path(j["folder"]) / "metrics.jsonl")
+            res["curves"].setdefault(row, {})[str(seed)] = validation_curve(RunFolder(j["folder"]).metrics)
     seeds = sorted({k[1] for k in done if k[0] == "raw" and ("rectified", k[1]) in done})
     if seeds and "kitti" in specs:
         log("deployment: perturbed focal length")
@@ -557,7 +559,7 @@ def validation_curve(metrics: Path) -> list[dict]:
 
 def checkpoint(job: dict, summary: dict) -> Path:
     """A finished run's last checkpoint, inside its folder (the folder may have moved since it trained)."""
-    return Path(job["folder"]) / "checkpoints" / Path(summary["checkpoint"]).name
+    return RunFolder(job["folder"]).checkpoints / Path(summary["checkpoint"]).name
 
 
 def _validation(summary: dict) -> dict | None:

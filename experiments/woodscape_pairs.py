@@ -30,6 +30,7 @@ import reading as R  # noqa: E402
 import stats as S  # noqa: E402
 
 from urdn_cli.fsutil import write_text_atomic  # noqa: E402
+from urdn_cli.train.run_folder import RunFolder  # noqa: E402
 
 SIZE = (128, 96)
 VARIANTS = {
@@ -108,7 +109,7 @@ def main() -> None:
             if not spent.is_file():
                 # an interrupted run (a checkpoint, no CPU total) resumes from its last checkpoint, and
                 # its CPU time then counts this process only: marked so in the doc
-                partial = (run / "checkpoints" / "last.pt").is_file()
+                partial = RunFolder(run).last.is_file()
                 log(f"training '{name}' seed {seed} for {a.steps} steps" + (" (resumed)" if partial else ""))
                 t0 = resource.getrusage(resource.RUSAGE_SELF)
                 Trainer(cfg, run, open_training_data(cfg), resume=partial).run()
@@ -118,7 +119,7 @@ def main() -> None:
             took = spent.read_text().split()
             resumed = " (resumed; since the resume)" if took[1:] == ["resumed"] else ""
             cpu[f"{name} s{seed}{resumed}"] = float(took[0])
-            ev = evaluate(data, split="eigen", checkpoint=run / "checkpoints" / "last.pt", details=True)
+            ev = evaluate(data, split="eigen", checkpoint=RunFolder(run).last, details=True)
             rep = ev.report
             results.setdefault(name, {})[seed] = rep
             per_frame.setdefault(name, {})[seed] = frames(ev.per_image)

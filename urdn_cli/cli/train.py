@@ -8,6 +8,7 @@ import typer
 
 from ..train.config import PRESETS  # plain data (no torch): the presets are defined once, in train/config.py
 from ..train.config_text import help_keys
+from ..train.run_folder import RunFolder
 from .common import handle_errors, print_json
 
 
@@ -70,8 +71,9 @@ def _refuse_inputs_in_run(run_dir: Path, config: Path | None, cfg, ws_file: Path
     def named(value: str, *words: str) -> Path | None:
         return Path(value) if value and value not in words else None
 
-    refuse_overwrite({"--run-dir": run_dir, "--run-dir config.toml": run_dir / "config.toml",
-                      "--run-dir metrics.jsonl": run_dir / "metrics.jsonl"},
+    folder = RunFolder(run_dir)
+    refuse_overwrite({"--run-dir": run_dir, "--run-dir config.toml": folder.config,
+                      "--run-dir metrics.jsonl": folder.metrics},
                      {"--config": config, "data.calib": named(cfg.data.calib), "data.lut": named(cfg.data.lut),
                       "model.pretrained": named(cfg.model.pretrained, "imagenet"),
                       "model.pose_pretrained": named(cfg.model.pose_pretrained, "imagenet", "auto"),
@@ -143,7 +145,7 @@ def train(
         given = (ws.get("workspace", {}) or {}).get("run_dir")
         run_dir = Path(given) if given else Path("runs") / cfg.run.preset
     _refuse_inputs_in_run(run_dir, config, cfg, workspace.find())
-    if not resume and (run_dir / "checkpoints" / "last.pt").exists():
+    if not resume and RunFolder(run_dir).last.exists():
         raise UserError("this run folder already holds a run; pass --resume or choose another --run-dir", run_dir)
     td = open_training_data(cfg)
     for what, ds in (("train", td.train), ("val", td.val)):

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..strictjson import dumps
+from .run_folder import RunFolder
 from .terms import TERMS
 
 TRAIN_SCALARS = (*TERMS, "lr", "img_per_s", "data_wait", "skipped_steps", "empty_steps", "nonfinite_steps")
@@ -65,13 +66,14 @@ class RunLog:
 
     def __init__(self, run_dir: str | Path, main: bool = True, tensorboard: bool = True,
                  purge_step: int | None = None):
-        self.path = Path(run_dir) / "metrics.jsonl"
+        folder = RunFolder(run_dir)
+        self.path = folder.metrics
         self.main = main
         self.tb = None
         if main and tensorboard and tensorboard_available():
             from torch.utils.tensorboard import SummaryWriter
 
-            self.tb = SummaryWriter(str(Path(run_dir) / "tb"), purge_step=purge_step)
+            self.tb = SummaryWriter(str(folder.tb), purge_step=purge_step)
 
     def write(self, record: dict) -> None:
         if not self.main:

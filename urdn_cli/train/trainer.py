@@ -32,6 +32,7 @@ from .config import TrainConfig
 from .loader import TrainLoader, resolve_workers
 from .objective import ObjectiveSettings, compute_tensors
 from .optim import TimedOneCycle, one_cycle, ranger
+from .run_folder import LAST, RunFolder, epoch_name
 from .samples import write_sample
 from .step import StepCounters, all_ranks, apply_step, grads_finite, make_capturable
 from .table_bank import TableBank
@@ -201,8 +202,9 @@ class Trainer:
             data.val = CachedDataset(data.val)
         self._gt_cache: dict = {}
         self._last_val_step = -1
-        self.ckpt_dir = self.run_dir / "checkpoints"
-        self.metrics_path = self.run_dir / "metrics.jsonl"
+        self.folder = RunFolder(self.run_dir)  # the names in the run folder (train/run_folder.py)
+        self.ckpt_dir = self.folder.checkpoints
+        self.metrics_path = self.folder.metrics
 
     # ----- setup -----
     def _geometry(self) -> WarpGeometry:
@@ -306,16 +308,16 @@ class Trainer:
         self._open_run_folder()
         for name in names:
             ck.save(self.ckpt_dir / name)
-            if name == "last.pt":
-                ck.light(pose=False).save(self.ckpt_dir / "model.pt")
+            if name == LAST:
+                ck.light(pose=False).save(self.folder.model)
 
     def _save_epoch(self, ck: Checkpoint, epoch: int) -> None:
         """``epoch_NNN.pt``: ``ck.light()``, the weights, config and step (no optimiser state: a quarter of
         the size; resume from ``last.pt``). Only the newest ``run.keep_epochs`` are kept (0 keeps all)."""
-        self._save(ck.light(), f"epoch_{epoch:03d}.pt")
+        self._save(ck.light(), epoch_name(epoch))
         keep = self.cfg.run.keep_epochs
         if self.dist.is_main and keep:
-            for old in sorted(self.ckpt_dir.glob("epoch_*.pt"))[:-keep]:
+            for old in self.folder.epochs()[:-keep]:
                 old.unlink(missing_ok=True)
 
     # ----- logging -----
@@ -357,8 +359,8 @@ class Trainer:
     def _run(self, stop_after: int | None = None) -> dict:
         """The stages of a run: check what it resumes from, set up (``_setup``), resume or start
         (``_resume``), then epoch after epoch (``_epoch``) and the final validation and checkpoint."""
-        ck = self._resume_checkpoint(self.ckpt_dir / "last.pt") if self.resume else None
-        if not self.resume and (self.ckpt_dir / "last.pt").exists():  # checked again under the run folder's lock
+        ck = self._resume_checkpoint(self.folder.last) if self.resume else None
+        if not self.resume and self.folder.last.exists():  # checked again under the run folder's lock
             raise UserError("this run folder already holds a run; pass --resume or choose another --run-dir",
                             self.run_dir)
         loop = self._setup(stop_after)  # before the run folder is made: a bad table or split leaves nothing
@@ -368,7 +370,7 @@ class Trainer:
                             f"{self.cfg.optim.max_steps}); resume with optim.max_steps of at least {ck.step}"
                             + (" (or 0) and more optim.epochs"
                                if self.cfg.optim.epochs * loop.steps_per_epoch < ck.step else ""),
-                            self.ckpt_dir / "last.pt")
+                            self.folder.last)
         if ck is None:  # a new run's folder and config.toml wait for its first batch (_open_run_folder)
             self._folder_ready = False
         else:
@@ -384,7 +386,7 @@ class Trainer:
             if not loop.stopped:
                 if loop.last_val is None or loop.last_val.get("step") != loop.step:
                     loop.last_val = self._validate(loop.depth_m, loop.step, loop.epoch, final=True) or loop.last_val
-                self._save(self._checkpoint(loop), "last.pt")
+                self._save(self._checkpoint(loop), LAST)
         finally:
             loop.loader.close()
             if getattr(self, "_runlog", None) is not None:
@@ -401,7 +403,7 @@ class Trainer:
             "scale_ambiguous": self.scale_ambiguous,
             **loop.counters,
             "validation": loop.last_val,
-            "checkpoint": str(self.ckpt_dir / "last.pt"),
+            "checkpoint": str(self.folder.last),
             "stopped_early": loop.stopped,
             "deadline_reached": loop.timed_out,
         }
@@ -414,7 +416,7 @@ class Trainer:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         for stale in self.ckpt_dir.glob(".*.pt") if self.ckpt_dir.is_dir() else ():
             stale.unlink(missing_ok=True)
-        for folder in (self.run_dir, self.run_dir / "samples"):
+        for folder in (self.run_dir, self.folder.samples):
             remove_stale_in(folder)
 
     def _setup(self, stop_after: int | None) -> LoopState:
@@ -473,7 +475,7 @@ class Trainer:
     def _write_config(self) -> None:
         """``config.toml``: the config and what the trainer resolved (written once every check passed)."""
         if self.dist.is_main:
-            write_text_atomic(self.run_dir / "config.toml", self.cfg.to_toml(self.resolved()))
+            write_text_atomic(self.folder.config, self.cfg.to_toml(self.resolved()))
 
     def _resume(self, loop: LoopState, ck: Checkpoint) -> None:
         """Continue ``loop`` from ``ck``: weights, optimiser, schedule, RNG, position and counters
@@ -488,7 +490,7 @@ class Trainer:
         old_total = ck.scheduler.get("total_steps")
         if old_total != loop.sched.total_steps:
             self._log({"step": loop.step, "note": f"schedule length changed from {old_total} to {loop.total} steps"})
-        if loop.batch == 0 and loop.epoch > 0 and not (self.ckpt_dir / f"epoch_{loop.epoch:03d}.pt").is_file():
+        if loop.batch == 0 and loop.epoch > 0 and not self.folder.epoch(loop.epoch).is_file():
             # the end-of-epoch checkpoint's write was cut short by a kill: write it again
             self._save_epoch(self._checkpoint(loop), loop.epoch)
 
@@ -520,7 +522,7 @@ class Trainer:
             loop.stopped = loop.stop_after is not None and loop.step >= loop.stop_after
             loop.timed_out = self._past_deadline()
             if loop.step % cfg.run.checkpoint_every == 0 or loop.stopped:
-                self._save(self._checkpoint(loop), "last.pt")
+                self._save(self._checkpoint(loop), LAST)
         if loop.batch < loop.steps_per_epoch:
             return False  # stopped or out of steps mid-epoch
         # end of epoch: validation and the per-epoch checkpoint
@@ -528,7 +530,7 @@ class Trainer:
         loop.epoch += 1
         loop.batch = 0
         ck = self._checkpoint(loop)
-        self._save(ck, "last.pt")
+        self._save(ck, LAST)
         self._save_epoch(ck, loop.epoch)
         return True
 
@@ -694,7 +696,7 @@ class Trainer:
     def _sample(self, batch, res, step) -> None:
         try:
             write_sample(
-                self.run_dir / "samples" / f"step_{step:06d}.png",
+                self.folder.sample(step),
                 batch["color"][0, 1],
                 res["depth"][0],
                 res["recon"][0],
