@@ -194,10 +194,8 @@ LAYERS = (
 #: Imports that still go up a layer, each with why; one not listed fails, and so does a listed one that
 #: is gone (delete its line).
 KNOWN_UP = {
-    # the frames layout finds the ground-truth cache folder through evaluate/cache.py, and the KITTI
-    # odometry layout reads and writes poses/NN.txt through evaluate/odometry.py; issue 30's layout work
-    # owns both modules now; moving default_dir and the trajectory text below data/ removes them
-    ("urdn_cli.data.layouts.frames", "urdn_cli.evaluate.cache"),
+    # the KITTI odometry layout reads and writes poses/NN.txt through evaluate/odometry.py; moving the
+    # trajectory files' text below data/ removes it
     ("urdn_cli.data.layouts.kitti_odometry", "urdn_cli.evaluate.odometry"),
 }
 

@@ -60,14 +60,6 @@ class KeyBuilder:
         return self._h.hexdigest()
 
 
-def default_dir(data_root: Path) -> Path:
-    """``<data_root>/.urdn_cache`` when the data folder is writable, else ``~/.cache/urdn``."""
-    d = Path(data_root) / ".urdn_cache"
-    if os.access(data_root, os.W_OK) or d.is_dir() and os.access(d, os.W_OK):
-        return d
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "urdn"
-
-
 def cache_path(folder: Path, label: str, key: str) -> Path:
     safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
     return Path(folder) / f"gt_{safe}_{key[:16]}.npz"

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..data.cache_folder import default_dir
 from ..errors import UserError
 from . import cache as gt_cache
 from . import groundtruth as G
@@ -166,7 +167,7 @@ def build_groundtruth(root: Path, split_path: Path, lines, fps: list, source: st
     digest = key.hexdigest()
     cfile = None
     if use_cache:
-        folder = Path(cache_dir) if cache_dir is not None else gt_cache.default_dir(root)
+        folder = Path(cache_dir) if cache_dir is not None else default_dir(root)
         cfile = gt_cache.cache_path(folder, f"{split_path.parent.name}_{source}_{camera_mode}", digest)
         maps = gt_cache.load(cfile, digest)
         if maps is not None and len(maps) == len(lines):

@@ -136,7 +136,7 @@ def decoded_frames(video: Path, cache: Path | None = None) -> list[Path]:
 
     video = Path(video)
     if cache is None:
-        from ...evaluate.cache import default_dir
+        from ..cache_folder import default_dir
 
         cache = default_dir(video.parent)
     st = regular_file(video, "video file")  # a FIFO would block FFmpeg: refused, never opened
