@@ -191,13 +191,9 @@ LAYERS = (
     {"train"},
     {"budget", "demo", "cli", "__main__"},
 )
-#: Imports that still go up a layer, each with why; one not listed fails, and so does a listed one that
-#: is gone (delete its line).
-KNOWN_UP = {
-    # the KITTI odometry layout reads and writes poses/NN.txt through evaluate/odometry.py; moving the
-    # trajectory files' text below data/ removes it
-    ("urdn_cli.data.layouts.kitti_odometry", "urdn_cli.evaluate.odometry"),
-}
+#: Imports that still go up a layer, (importer, imported) each with why (none now); one not listed fails,
+#: and so does a listed one that is gone (delete its line).
+KNOWN_UP: set[tuple[str, str]] = set()
 
 
 def test_no_import_reaches_up_a_layer():

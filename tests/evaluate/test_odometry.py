@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from tests.evaluate import monodepth2_pose_reference as M2
+from urdn_cli.data import trajectory_files as TF
 from urdn_cli.errors import UserError
 from urdn_cli.evaluate import odometry as O
 from urdn_cli.nets.pose import pose_matrix
@@ -160,23 +161,23 @@ def test_change_frame_is_the_rigidly_mounted_cameras_motion():
 def test_trajectory_files_round_trip(tmp_path):
     gt, _ = _random_trajectory(15, 2)
     kitti = tmp_path / "09.txt"
-    kitti.write_text(O.kitti_poses_text(gt))
+    kitti.write_text(TF.kitti_poses_text(gt))
     assert len(kitti.read_text().splitlines()[0].split()) == 12
-    P, t = O.read_trajectory(kitti)
+    P, t = TF.read_trajectory(kitti)
     assert t is None
     np.testing.assert_allclose(P, gt, rtol=1e-6, atol=1e-6)
     tum = tmp_path / "09.tum"
     times = np.arange(15) * 0.1036
-    tum.write_text(O.tum_text(gt, times))
-    P2, t2 = O.read_trajectory(tum)
+    tum.write_text(TF.tum_text(gt, times))
+    P2, t2 = TF.read_trajectory(tum)
     np.testing.assert_allclose(P2, gt, atol=1e-8)
     np.testing.assert_allclose(t2, times, atol=1e-9)
 
 
 def test_quaternion_of_a_quarter_turn_about_z():
     R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    np.testing.assert_allclose(O.quaternion(R), [0, 0, math.sqrt(0.5), math.sqrt(0.5)], atol=1e-12)
-    np.testing.assert_allclose(O.rotation_from_quaternion(O.quaternion(R)), R, atol=1e-12)
+    np.testing.assert_allclose(TF.quaternion(R), [0, 0, math.sqrt(0.5), math.sqrt(0.5)], atol=1e-12)
+    np.testing.assert_allclose(TF.rotation_from_quaternion(TF.quaternion(R)), R, atol=1e-12)
 
 
 @pytest.mark.parametrize("text, problem", [("1 2 3\n", "line 1: expected 12 numbers"),
@@ -186,7 +187,7 @@ def test_bad_trajectory_files_are_one_line(tmp_path, text, problem):
     p = tmp_path / "poses.txt"
     p.write_text(text)
     with pytest.raises(UserError, match=problem) as e:
-        O.read_trajectory(p)
+        TF.read_trajectory(p)
     assert str(p) in str(e.value) and "\n" not in str(e.value)
 
 

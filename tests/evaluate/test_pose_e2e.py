@@ -19,6 +19,7 @@ from tests.evaluate import monodepth2_pose_reference as M2
 from tests.evaluate.checkpoint_fixture import make_checkpoint
 from urdn_cli.cli.main import app
 from urdn_cli.data import read_split, split_path
+from urdn_cli.data import trajectory_files as TF
 from urdn_cli.data.dataset import load_image, open_dataset
 from urdn_cli.data.layouts import detect
 from urdn_cli.data.layouts import kitti_odometry as KO
@@ -106,8 +107,8 @@ def test_checkpoint_predicted_and_scored_as_monodepth2_scores_it(odom, pose_ckpt
     assert r.exit_code == 0, r.stderr
     info = json.loads(r.stdout)
     assert info["files"] == [str(out / "02.txt"), str(out / "02.tum.txt")] and info["frames"] == FRAMES
-    kitti, _ = O.read_trajectory(out / "02.txt")
-    tum, stamps = O.read_trajectory(out / "02.tum.txt")
+    kitti, _ = TF.read_trajectory(out / "02.txt")
+    tum, stamps = TF.read_trajectory(out / "02.tum.txt")
     assert kitti.shape == (FRAMES, 4, 4) and np.array_equal(kitti[0], np.eye(4))
     np.testing.assert_allclose(tum, kitti, atol=1e-5)
     np.testing.assert_allclose(stamps, KO.read_times(odom / "sequences" / "02" / "times.txt"), atol=1e-6)
@@ -149,7 +150,7 @@ def test_pose_refusals_are_one_line(odom, pose_ckpt, tmp_path, case):
     light = tmp_path / "model.pt"
     make_checkpoint(light, KO.camera(odom, 2, "2"), size=(64, 32))
     short = tmp_path / "short.txt"
-    short.write_text(O.kitti_poses_text(np.stack([np.eye(4)] * 3)))
+    short.write_text(TF.kitti_poses_text(np.stack([np.eye(4)] * 3)))
     args = {"model_pt": ["--sequence", "02", "--checkpoint", light],
             "count": ["--sequence", "02", "--predictions", short],
             "no_sequence": ["--predictions", short],
@@ -169,7 +170,7 @@ def test_speed_makes_the_trajectory_metric(odom, pose_ckpt, tmp_path):
     seq = odom / "sequences" / "02"
     times = KO.read_times(seq / "times.txt")
     gt = KO.read_poses(odom / "poses" / "02.txt")[:FRAMES] if hasattr(KO, "read_poses") else \
-        O.read_trajectory(odom / "poses" / "02.txt")[0][:FRAMES]
+        TF.read_trajectory(odom / "poses" / "02.txt")[0][:FRAMES]
     steps = np.linalg.norm(np.diff(gt[:, :3, 3], axis=0), axis=1)
     # a speed on the frames' clock whose trapezoid steps are the true ones: v_0 = v_1, then v_{i+1} = 2·s/Δt − v_i
     v = [steps[0] / (times[1] - times[0])]
@@ -181,14 +182,14 @@ def test_speed_makes_the_trajectory_metric(odom, pose_ckpt, tmp_path):
     r = run("predict", "--poses", seq, "--checkpoint", pose_ckpt, "--out", out, "--speed", speed, "--json")
     assert r.exit_code == 0, r.stderr
     assert json.loads(r.stdout)["metric"] and "--speed" not in r.stderr
-    traj, _ = O.read_trajectory(out / "02.txt")
+    traj, _ = TF.read_trajectory(out / "02.txt")
     # camera 2's step lengths are the odometry's; camera 0 (the poses' frame) is 6 cm beside it, so its steps
     # differ only by the baseline's turn
     np.testing.assert_allclose(np.linalg.norm(np.diff(traj[:, :3, 3], axis=0), axis=1), steps, rtol=0.05)
     plain = tmp_path / "p"
     r0 = run("predict", "--poses", seq, "--checkpoint", pose_ckpt, "--out", plain)
     assert r0.exit_code == 0 and "give --speed for a metric trajectory" in r0.stderr
-    own, _ = O.read_trajectory(plain / "02.txt")
+    own, _ = TF.read_trajectory(plain / "02.txt")
     # without a speed the (untrained) network's own lengths: millimetres where the drive went metres
     assert np.linalg.norm(np.diff(own[:, :3, 3], axis=0), axis=1).sum() < 0.05 * steps.sum()
     # a speed that does not span the frames: one line, nothing written
@@ -257,11 +258,11 @@ def test_a_plain_folder_of_frames_gives_the_cameras_own_poses(odom, pose_ckpt, t
     r = run("predict", "--poses", frames, "--checkpoint", pose_ckpt, "--out", tmp_path / "a", "--json")
     assert r.exit_code == 0, r.stderr
     assert json.loads(r.stdout)["frame"] == "the images' camera"
-    own, stamps = O.read_trajectory(tmp_path / "a" / "frames.tum.txt")
+    own, stamps = TF.read_trajectory(tmp_path / "a" / "frames.tum.txt")
     np.testing.assert_array_equal(stamps, np.arange(FRAMES))
     r = run("predict", "--poses", odom / "sequences" / "02", "--checkpoint", pose_ckpt, "--out", tmp_path / "b")
     assert r.exit_code == 0, r.stderr
-    cam0, _ = O.read_trajectory(tmp_path / "b" / "02.txt")
+    cam0, _ = TF.read_trajectory(tmp_path / "b" / "02.txt")
     T02 = np.linalg.inv(KO.T_cam_from_cam0(KO.read_calib(odom / "sequences" / "02" / "calib.txt")["P2"]))
     carried = O.accumulate(O.change_frame(O.relative_motions(own), T02))
     np.testing.assert_allclose(carried, cam0, atol=1e-5)

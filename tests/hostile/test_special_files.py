@@ -59,7 +59,7 @@ def probe(tmp_path_factory):
         "times": ("urdn_cli.data.layouts.frames:read_times", [f["times.txt"], 3]),
         "speed": ("urdn_cli.data.layouts.frames:read_speed_csv", [f["speed.csv"]]),
         "video": ("urdn_cli.data.layouts.frames:decoded_frames", [f["video.mp4"], str(d / "cache")]),
-        "trajectory": ("urdn_cli.evaluate.odometry:read_trajectory", [f["poses.txt"]]),
+        "trajectory": ("urdn_cli.data.trajectory_files:read_trajectory", [f["poses.txt"]]),
         "odometry-calib": ("urdn_cli.data.layouts.kitti_odometry:read_calib", [f["calib.txt"]]),
         "odometry-times": ("urdn_cli.data.layouts.kitti_odometry:read_times", [f["odometry_times.txt"]]),
         "manifest": ("urdn_cli.data.synthetic.manifest:read", [str(d / "ds")]),

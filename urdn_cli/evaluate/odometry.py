@@ -1,4 +1,4 @@
-"""Visual odometry metrics and trajectory files (pure functions, no paths but the readers' and writers').
+"""Visual odometry metrics (pure functions, no paths).
 
 Poses are camera-to-world ``(N, 4, 4)`` float64 (``P_i``: points of camera i into the frame of camera
 0 of the sequence), metres; the relative motion between frames ``i−1`` and ``i`` is
@@ -17,39 +17,21 @@ Poses are camera-to-world ``(N, 4, 4)`` float64 (``P_i``: points of camera i int
   error ``acos(clip((tr R − 1)/2))`` / L and translation error ``‖t‖`` / L; ``kitti_summary``
   averages them over all segments: t_err in % and r_err in °/100 m, as the devkit reports.
 
-Files: KITTI odometry ``poses/NN.txt`` (12 numbers a line, the row-major 3×4 ``P_i``) and TUM
-(``timestamp tx ty tz qx qy qz qw``, the Hamilton quaternion of ``P_i``'s rotation).
+The trajectory files (KITTI ``poses/NN.txt``, TUM) are read and written by ``data/trajectory_files.py``.
 """
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 
-from ..errors import UserError
+from ..data.trajectory_files import homogeneous
 
 #: the KITTI devkit's segment lengths (metres) and frame step
 KITTI_LENGTHS = (100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0)
 KITTI_STEP = 10
 TRACK_LENGTH = 5
-
-
-# ---------------------------------------------------------------- poses
-def homogeneous(poses: np.ndarray) -> np.ndarray:
-    """``(N, 3, 4)`` or ``(N, 12)`` or ``(N, 4, 4)`` -> ``(N, 4, 4)`` float64."""
-    p = np.asarray(poses, dtype=np.float64)
-    if p.ndim == 2 and p.shape[1] == 12:
-        p = p.reshape(-1, 3, 4)
-    if p.ndim == 3 and p.shape[1:] == (4, 4):
-        return p.copy()
-    if p.ndim != 3 or p.shape[1:] != (3, 4):
-        raise ValueError(f"poses must be (N, 3, 4), (N, 12) or (N, 4, 4), got {p.shape}")
-    out = np.zeros((len(p), 4, 4))
-    out[:, :3] = p
-    out[:, 3, 3] = 1.0
-    return out
 
 
 def relative_motions(poses: np.ndarray) -> np.ndarray:
@@ -213,88 +195,3 @@ def evaluate_trajectory(gt_poses: np.ndarray, pred_poses: np.ndarray, track_leng
             "scale": float(np.median(scales)) if scales else None,
             "kitti": kitti_summary(kitti_errors(G, P, lengths, fps=fps)),
             "length_m": float(trajectory_distances(G)[-1])}
-
-
-# ---------------------------------------------------------------- files
-def quaternion(R: np.ndarray) -> np.ndarray:
-    """Rotation ``(3, 3)`` -> unit quaternion (x, y, z, w), w ≥ 0 (Shepperd's method)."""
-    R = np.asarray(R, dtype=np.float64)
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    if tr > 0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s]
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        q = [0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s]
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        q = [(R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s]
-    else:
-        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        q = [(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s, (R[1, 0] - R[0, 1]) / s]
-    q = np.array(q)
-    q /= np.linalg.norm(q)
-    return -q if q[3] < 0 else q
-
-
-def rotation_from_quaternion(q) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) -> rotation ``(3, 3)``."""
-    x, y, z, w = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
-def kitti_poses_text(poses: np.ndarray) -> str:
-    """KITTI odometry ``poses/NN.txt``: the row-major 3×4 of each camera-to-world pose, ``%e`` numbers."""
-    return "".join(" ".join(f"{v:e}" for v in P[:3].reshape(-1)) + "\n" for P in homogeneous(poses))
-
-
-def tum_text(poses: np.ndarray, times: np.ndarray) -> str:
-    """TUM trajectory: ``timestamp tx ty tz qx qy qz qw`` per pose (seconds, metres)."""
-    P = homogeneous(poses)
-    if len(times) != len(P):
-        raise ValueError(f"{len(times)} timestamps for {len(P)} poses")
-    lines = []
-    for t, M in zip(times, P, strict=True):
-        q = quaternion(M[:3, :3])
-        lines.append(" ".join(f"{v:.9f}" for v in (float(t), *M[:3, 3], *q)))
-    return "# timestamp tx ty tz qx qy qz qw\n" + "\n".join(lines) + "\n"
-
-
-def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
-    """A KITTI (12 numbers a line) or TUM (8) trajectory file -> (camera-to-world ``(N, 4, 4)``,
-    timestamps ``(N,)`` s or None). UserError naming the file and line when it is neither."""
-    from ..inputs import read_text_or_fail
-
-    path = Path(path)
-    text = read_text_or_fail(path, "trajectory file")
-    rows, width = [], None
-    for n, line in enumerate(text.splitlines(), 1):
-        s = line.strip()
-        if not s or s.startswith("#"):
-            continue
-        try:
-            vals = [float(v) for v in s.split()]
-        except ValueError:
-            raise UserError(f"line {n}: not numbers", path) from None
-        if len(vals) not in (8, 12) or (width is not None and len(vals) != width):
-            raise UserError(f"line {n}: expected 12 numbers (KITTI) or 8 (TUM) on every line, got {len(vals)}",
-                            path)
-        if not all(math.isfinite(v) for v in vals):
-            raise UserError(f"line {n}: a number is not finite", path)
-        width = len(vals)
-        rows.append(vals)
-    if not rows:
-        raise UserError("trajectory file holds no pose", path)
-    a = np.array(rows)
-    if width == 12:
-        return homogeneous(a), None
-    P = np.zeros((len(a), 4, 4))
-    for i, r in enumerate(a):
-        if not 0.5 < np.linalg.norm(r[4:8]) < 2.0:
-            raise UserError(f"pose {i + 1}: the quaternion is not a unit quaternion", path)
-        P[i, :3, :3] = rotation_from_quaternion(r[4:8])
-        P[i, :3, 3] = r[1:4]
-        P[i, 3, 3] = 1.0
-    return P, a[:, 0]

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..data import trajectory_files as TF
 from ..errors import UserError
 from . import odometry as O
 
@@ -205,9 +206,9 @@ def write_trajectory(out: Path, name: str, poses: np.ndarray, times: np.ndarray,
         raise UserError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     texts = {}
     if fmt in ("kitti", "both"):
-        texts[Path(out) / f"{name}.txt"] = O.kitti_poses_text(poses)
+        texts[Path(out) / f"{name}.txt"] = TF.kitti_poses_text(poses)
     if fmt in ("tum", "both"):
-        texts[Path(out) / f"{name}.tum.txt"] = O.tum_text(poses, times)
+        texts[Path(out) / f"{name}.tum.txt"] = TF.tum_text(poses, times)
     import contextlib
 
     with new_folder(out), contextlib.ExitStack() as staged:
@@ -239,7 +240,7 @@ def evaluate_pose(root: Path, sequence: str | int, predictions: Path | None = No
         warnings += info["warnings"]
         source = {"checkpoint": str(checkpoint), "frame": info["frame"]}
     else:
-        pred, _ = O.read_trajectory(predictions)
+        pred, _ = TF.read_trajectory(predictions)
         source = {"predictions": str(predictions)}
     where = predictions if predictions is not None else checkpoint
     if len(pred) != len(gt):

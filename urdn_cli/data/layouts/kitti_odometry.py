@@ -180,8 +180,8 @@ def read_times(path: Path) -> np.ndarray:
 
 
 def read_poses(path: Path) -> np.ndarray:
-    """``poses/NN.txt`` -> camera-0-to-world ``(N, 4, 4)`` (``evaluate.odometry.read_trajectory``, KITTI form)."""
-    from ...evaluate.odometry import read_trajectory
+    """``poses/NN.txt`` -> camera-0-to-world ``(N, 4, 4)`` (``data.trajectory_files.read_trajectory``, KITTI form)."""
+    from ..trajectory_files import read_trajectory
 
     if not Path(path).is_file():
         raise UserError("ground-truth poses not found (KITTI ships them for sequences 00-10)", path)
@@ -316,8 +316,8 @@ class Writer:
             np.save(dense_path(self.root, seq, cam, frame), np.asarray(depth, dtype=np.float32))
 
     def poses(self, seq: int, poses: np.ndarray) -> None:
-        """``poses/NN.txt``: camera-0-to-world ``(N, 4, 4)`` (``evaluate.odometry.kitti_poses_text``)."""
-        from ...evaluate.odometry import kitti_poses_text
+        """``poses/NN.txt``: camera-0-to-world ``(N, 4, 4)`` (``data.trajectory_files.kitti_poses_text``)."""
+        from ..trajectory_files import kitti_poses_text
 
         p = poses_path(self.root, seq)
         p.parent.mkdir(parents=True, exist_ok=True)
