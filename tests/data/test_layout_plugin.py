@@ -117,7 +117,7 @@ def test_a_toy_layout_is_detected_synthesized_and_evaluated(toy, tmp_path):
     from urdn_cli.data.synthetic.writer import SynthOptions, synthesize
     from urdn_cli.evaluate import evaluate
 
-    assert L.synthesis("toy").write is toy.write_synthetic
+    assert L.synthesis("toy").load() is toy.write_synthetic
     calib = write_camera(_toy_camera(), tmp_path / "toy_cam.yaml")
     root = tmp_path / "toy"
     summary = synthesize(SynthOptions(out=root, camera=str(calib), layout="toy", sequences=1, frames=3))

@@ -94,4 +94,4 @@ def write_synthetic(opts, setup, root: Path, progress) -> dict:
     return {"sequences": 1, "frames": opts.frames}
 
 
-SYNTHESIS = (Synthesis("toy", 10.0, write_synthetic),)
+SYNTHESIS = (Synthesis("toy", 10.0, "tests.data.toy_layout:write_synthetic"),)

@@ -133,21 +133,30 @@ def vehicle_calibration(path: Path) -> dict:
 class Synthesis:
     """One ``urdn synth --layout NAME``: how it renders and what it refuses.
 
-    ``fps``: the default frame rate (Hz). ``write(opts, setup, root, progress) -> summary``: the rendering
-    loop. ``rectified``: it also renders KITTI's rectified cameras (``writer.make_setup``'s KITTI rigs,
-    ``budget.work_per_sequence``). ``presets``: the only ``--camera`` presets it renders (None: any),
-    ``presets_why`` says why. ``dates``: ``--dates N > 1`` is allowed. ``min_frames``: the fewest
-    ``--frames``. ``video``: ``--video`` is allowed."""
+    ``fps``: the default frame rate (Hz). ``write``: where its rendering loop ``fn(opts, setup, root,
+    progress) -> summary`` lives, as ``"package.module:function"``. It is an entry point: ``urdn synth``
+    loads it by name (``load``), so no import runs from the renderer's dispatch to a layout and back.
+    ``rectified``: it also renders KITTI's rectified cameras
+    (``writer.make_setup``'s KITTI rigs, ``budget.work_per_sequence``). ``presets``: the only
+    ``--camera`` presets it renders (None: any); ``presets_why`` says why. ``dates``: ``--dates N > 1``
+    is allowed. ``min_frames``: the fewest ``--frames``. ``video``: ``--video`` is allowed."""
 
     name: str
     fps: float
-    write: Callable[..., dict]
+    write: str
     rectified: bool = False
     presets: tuple[str, ...] | None = None
     presets_why: str = ""
     dates: bool = False
     min_frames: int = 3
     video: bool = False
+
+    def load(self) -> Callable[..., dict]:
+        """The rendering loop ``write`` names."""
+        import importlib
+
+        module, _, fn = self.write.partition(":")
+        return getattr(importlib.import_module(module), fn)
 
 
 def synthesizers() -> dict[str, Synthesis]:

@@ -634,4 +634,4 @@ def split_indices(n: int, kind: str) -> list[int]:
 
 
 #: ``urdn synth --layout frames``: 10 Hz; ``--video`` writes the recording as one video
-SYNTHESIS = (Synthesis("frames", 10.0, write_synthetic, video=True),)
+SYNTHESIS = (Synthesis("frames", 10.0, "urdn_cli.data.layouts.frames:write_synthetic", video=True),)

@@ -334,13 +334,7 @@ class Writer:
 
 
 # ---------------------------------------------------------------- synthesis
-def write_synthetic(opts, setup, root: Path, progress) -> dict:
-    """``urdn synth --layout odometry``: the rendering loop of ``data.synthetic.odometry``."""
-    from ..synthetic.odometry import write
-
-    return write(opts, setup, root, progress)
-
-
-#: 10 Hz as KITTI; KITTI's rectified cameras only
-SYNTHESIS = (Synthesis("odometry", 10.0, write_synthetic, rectified=True, presets=("kitti", "kitti_rect"),
-                       presets_why="renders KITTI's rectified cameras"),)
+#: ``urdn synth --layout odometry``: 10 Hz as KITTI; KITTI's rectified cameras only, rendered by
+#: ``data.synthetic.odometry.write``
+SYNTHESIS = (Synthesis("odometry", 10.0, "urdn_cli.data.synthetic.odometry:write", rectified=True,
+                       presets=("kitti", "kitti_rect"), presets_why="renders KITTI's rectified cameras"),)

@@ -463,12 +463,6 @@ class DriveWriter:
 
 
 # ---------------------------------------------------------------- synthesis
-def write_synthetic(opts, setup, root: Path, progress) -> dict:
-    """``urdn synth --layout kitti``: the dates and drives of ``data.synthetic.writer`` through ``Writer``."""
-    from ..synthetic.writer import _write_kitti
-
-    return _write_kitti(opts, setup, root, progress)
-
-
-#: ``urdn synth --layout kitti``: 10 Hz, KITTI raw's rate; the rectified rigs too; up to 5 dates
-SYNTHESIS = (Synthesis("kitti", 10.0, write_synthetic, rectified=True, dates=True),)
+#: ``urdn synth --layout kitti``: 10 Hz, KITTI raw's rate; the rectified rigs too; up to 5 dates; the
+#: dates and drives are rendered by ``data.synthetic.writer.write_kitti`` through ``Writer``
+SYNTHESIS = (Synthesis("kitti", 10.0, "urdn_cli.data.synthetic.writer:write_kitti", rectified=True, dates=True),)

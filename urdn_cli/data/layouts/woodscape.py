@@ -271,23 +271,10 @@ class Writer:
 
 
 # ---------------------------------------------------------------- synthesis
-def write_synthetic(opts, setup, root: Path, progress) -> dict:
-    """``urdn synth --layout woodscape``: one camera (FV), consecutive ids (``data.synthetic.writer``)."""
-    from ..synthetic.writer import _write_woodscape
-
-    return _write_woodscape(opts, setup, root, progress)
-
-
-def write_release(opts, setup, root: Path, progress) -> dict:
-    """``urdn synth --layout woodscape_release``: the public release's shape, four cameras per id."""
-    from ..synthetic.writer import _write_release
-
-    return _write_release(opts, setup, root, progress)
-
-
 #: 30 fps, WoodScape's cameras: a front fisheye 0.66 m above the road sees most of its pixels within
-#: 2 m, where 10 Hz at 38 km/h would move the scene by half its distance between frames. The release
-#: renders its own four lenses (ids per sequence: one frame is enough).
-SYNTHESIS = (Synthesis("woodscape", 30.0, write_synthetic),
-             Synthesis("woodscape_release", 30.0, write_release, presets=("woodscape_fv",),
-                       presets_why="renders the release's four lenses", min_frames=1))
+#: 2 m, where 10 Hz at 38 km/h would move the scene by half its distance between frames.
+#: ``woodscape``: one camera (FV), consecutive ids; ``woodscape_release``: the public release's shape,
+#: its own four lenses per id (one frame per sequence is enough). Both render in ``data.synthetic.writer``.
+SYNTHESIS = (Synthesis("woodscape", 30.0, "urdn_cli.data.synthetic.writer:write_woodscape"),
+             Synthesis("woodscape_release", 30.0, "urdn_cli.data.synthetic.writer:write_release",
+                       presets=("woodscape_fv",), presets_why="renders the release's four lenses", min_frames=1))

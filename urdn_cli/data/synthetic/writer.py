@@ -446,7 +446,7 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
     try:
-        summary = syn.write(opts, setup, tmp, progress)
+        summary = syn.load()(opts, setup, tmp, progress)
         if out.exists():
             shutil.rmtree(out) if out.is_dir() else out.unlink()
         os.replace(tmp, out)
@@ -525,7 +525,7 @@ def date_setup(setup: Setup, kitti_cams: dict) -> Setup:
                  right)
 
 
-def _write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
+def write_kitti(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
     """Every date's drives (one date unless ``opts.dates`` > 1) and the splits."""
     from ..layouts.kitti_raw import Writer
 
@@ -622,7 +622,7 @@ def _write_kitti_date(opts: SynthOptions, setup: Setup, out_writer, date: str, d
     return {"drives": drives, "lines": lines}
 
 
-def _write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
+def write_woodscape(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
     from ..layouts.woodscape import Writer, image_id, split_line
     from . import lidar
     from .parallel import ahead
@@ -692,7 +692,7 @@ def rigid(points: np.ndarray, T: np.ndarray) -> np.ndarray:
     return points[:, :1] * R[:, 0] + points[:, 1:2] * R[:, 1] + points[:, 2:3] * R[:, 2] + t
 
 
-def _write_release(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
+def write_release(opts: SynthOptions, setup: Setup, root: Path, progress) -> dict:
     """The WoodScape release layout (module docstring): ``sequences`` × ``frames`` ids, four cameras each."""
     from ..layouts.woodscape import Writer, image_id, split_line
     from . import lidar
