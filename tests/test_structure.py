@@ -93,8 +93,8 @@ def test_the_import_graph_check_sees_relative_and_local_imports(tmp_path):
 def _module_graph() -> dict[str, set[str]]:
     """module -> the modules of urdn_cli it imports (at module level or inside a function). ``from m
     import n`` is an edge to ``m.n`` when that is a module, else to ``m``; a dotted name not a module is
-    its longest prefix that is one; a package's ``__init__`` is the package's name. The parent packages
-    Python runs on the way are not edges."""
+    its longest prefix that is one; a package's ``__init__`` is the package's name; a ``"module:name"``
+    string is an edge to the module. The parent packages Python runs on the way are not edges."""
     modules = {".".join(package + ([] if rel.name == "__init__.py" else [rel.stem])): (f, package)
                for rel, f, package in _package_files()}
     graph = {}
@@ -106,7 +106,21 @@ def _module_graph() -> dict[str, set[str]]:
                     target = target.rpartition(".")[0]
                 if target and target != name:
                     graph[name].add(target)
+        graph[name] |= {m for m in _named_modules(f) if m in modules and m != name}
     return graph
+
+
+def _named_modules(path):
+    """The modules a file names as ``"urdn_cli.<module>:<name>"`` strings (a reference imported later,
+    by ``importlib``): a dependency as much as an import is."""
+    import ast
+    import re
+
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            m = re.fullmatch(r"(urdn_cli(?:\.\w+)+):\w+", node.value)
+            if m:
+                yield m.group(1)
 
 
 def _circles(graph: dict[str, set[str]]) -> list[frozenset[str]]:
@@ -145,10 +159,11 @@ def _circles(graph: dict[str, set[str]]) -> list[frozenset[str]]:
 #: Import circles that remain, each with why; a circle not listed here fails, and so does a listed one
 #: that is gone (delete its line). Each is a set of packages whose modules the circle stays inside.
 KNOWN_CIRCLES = {
-    # a layout's SYNTHESIS entry (data/layouts/<layout>.py) names its rendering loop, which lives in
-    # data/synthetic/writer.py or odometry.py and writes through that layout's Writer: layout -> loop ->
-    # layout. Issue 30's layout work landed this session; removed by moving each loop into its layout's
-    # module and what the loops share (sequences, renderer set-up) out of writer.py, below both.
+    # a layout's SYNTHESIS entry (data/layouts/<layout>.py) names its rendering loop (an import or a
+    # "module:name" string), which lives in data/synthetic/writer.py or odometry.py and writes through
+    # that layout's Writer: layout -> loop -> layout. Issue 30's layout work landed this session; removed
+    # by moving each loop into its layout's module and what the loops share (sequences, renderer set-up)
+    # out of writer.py, below both.
     frozenset({"urdn_cli.data.layouts", "urdn_cli.data.synthetic"}),
 }
 
@@ -176,8 +191,9 @@ def test_the_circle_check_finds_a_circle_through_a_function_local_import(tmp_pat
     assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [frozenset("abc")]
     assert _circles({"a": {"b"}, "b": {"c"}, "c": set()}) == []
     f = tmp_path / "m.py"
-    f.write_text("def late():\n    from .store import save\n")
+    f.write_text("def late():\n    from .store import save\n\nLOOP = 'urdn_cli.data.synthetic.writer:write_kitti'\n")
     assert (2, "urdn_cli.lut.store") in list(_imports(f, ["urdn_cli", "lut"]))
+    assert list(_named_modules(f)) == ["urdn_cli.data.synthetic.writer"]
 
 
 #: The layers, lowest first (docs/design.md, Package layout): a module imports only from its own layer
