@@ -134,9 +134,8 @@ class Synthesis:
     """One ``urdn synth --layout NAME``: how it renders and what it refuses.
 
     ``fps``: the default frame rate (Hz). ``write``: where its rendering loop ``fn(opts, setup, root,
-    progress) -> summary`` lives, as ``"package.module:function"``. It is an entry point: ``urdn synth``
-    loads it by name (``load``), so no import runs from the renderer's dispatch to a layout and back.
-    ``rectified``: it also renders KITTI's rectified cameras
+    progress) -> summary`` lives, as ``"package.module:function"``: an entry point that ``urdn synth``
+    loads by name (``load``). ``rectified``: it also renders KITTI's rectified cameras
     (``writer.make_setup``'s KITTI rigs, ``budget.work_per_sequence``). ``presets``: the only
     ``--camera`` presets it renders (None: any); ``presets_why`` says why. ``dates``: ``--dates N > 1``
     is allowed. ``min_frames``: the fewest ``--frames``. ``video``: ``--video`` is allowed."""
