@@ -186,8 +186,9 @@ def test_no_import_circles_between_modules():
 
 
 def test_the_circle_check_finds_a_circle_through_a_function_local_import(tmp_path):
-    """The checker itself: a loop of three modules closed by an import inside a function is found, a
-    chain is not, and the modules the loop does not reach stay out of it."""
+    """The checker itself: a loop of three modules is found, a chain is not, and a module that only
+    reaches the loop stays out of it; an import inside a function and a ``"module:name"`` string are
+    both read as edges."""
     assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [frozenset("abc")]
     assert _circles({"a": {"b"}, "b": {"c"}, "c": set()}) == []
     f = tmp_path / "m.py"
