@@ -25,9 +25,10 @@ from ..errors import UserError
 from ..fsutil import remove_stale_in, write_text_atomic
 from ..locking import exclusive
 from ..nets import DepthNet, PoseNet, default_output, load_pretrained
-from ..nets.checkpoint import Checkpoint, load_checkpoint, load_weights, rng_state, set_rng_state
+from ..nets.checkpoint import Checkpoint
 from ..strictjson import dumps
 from . import ddp
+from .checkpointing import checked_resume, full_checkpoint, restore
 from .config import TrainConfig
 from .loader import TrainLoader, resolve_workers
 from .objective import ObjectiveSettings, compute_tensors
@@ -60,11 +61,6 @@ def step_seed(seed: int, step: int, rank: int) -> int:
 
 
 LEARN_CHECK_STEPS = 10  # a fresh run whose first steps (up to this many) are all skipped stops
-
-
-def list_or(v):
-    """Lists and tuples compare as lists (a checkpoint stores lists)."""
-    return list(v) if isinstance(v, list | tuple) else v
 
 
 def collate(items: list[dict]) -> dict:
@@ -268,36 +264,9 @@ class Trainer:
 
     # ----- checkpoints -----
     def _checkpoint(self, loop: LoopState) -> Checkpoint:
-        """The full (resumable) ``Checkpoint`` of ``loop`` now: at (``epoch``, ``batch``), or
-        (``epoch`` + 1, 0) once the epoch's last batch is done."""
-        cfg = self.cfg
-        epoch, batch_in_epoch = ((loop.epoch, loop.batch) if loop.batch < loop.steps_per_epoch
-                                 else (loop.epoch + 1, 0))
-        return Checkpoint(
-            config=cfg.to_dict(),
-            camera=self.camera.to_dict(),
-            camera_sha256=self.camera.geometry_sha256(),
-            size=self.size,
-            output=self.output,
-            depth_range=(cfg.model.min_depth, cfg.model.max_depth),
-            scale_ambiguous=self.scale_ambiguous,
-            arch={
-                "encoder_layers": cfg.model.encoder_layers,
-                "super_resolution": cfg.ablation.super_resolution,
-                "scales": list(range(cfg.loss.num_scales)),
-                "pose_layers": 18,
-                "camera_input": cfg.model.camera_input,
-            },
-            models={"depth": ddp.unwrap(loop.depth).state_dict(), "pose": ddp.unwrap(loop.pose).state_dict()},
-            optimizer=loop.opt.state_dict(),
-            scheduler=loop.sched.state_dict(),
-            step=loop.step,
-            epoch=epoch,
-            batch_in_epoch=batch_in_epoch,
-            counters=dict(loop.counters),
-            rng=rng_state(),  # plain data (numpy's state tuple as a dict of a tensor and numbers)
-            extra={"cameras": [c.to_dict() for c in self.data.cameras]},  # every training calibration (item calib)
-        )
+        """The full (resumable) checkpoint of ``loop`` now (``checkpointing.full_checkpoint``)."""
+        return full_checkpoint(loop, self.cfg, self.camera, self.size, self.output, self.scale_ambiguous,
+                               self.data.cameras)
 
     def _save(self, ck: Checkpoint, *names: str) -> None:
         """Write ``ck`` under each name (``Checkpoint.save``: plain data, atomically); beside ``last.pt``
@@ -481,7 +450,7 @@ class Trainer:
         """Continue ``loop`` from ``ck``: weights, optimiser, schedule, RNG, position and counters
         (the last checks; then the run folder is written), metrics.jsonl cut back to the checkpoint,
         a note when the schedule's length changed, and the epoch checkpoint a kill cut short."""
-        self._restore(ck, loop)
+        restore(ck, loop)
         loop.step, loop.epoch, loop.batch = ck.step, ck.epoch, ck.batch_in_epoch
         loop.counters.update(ck.counters)
         loop.resumed = True
@@ -546,53 +515,8 @@ class Trainer:
                         self.data.root or self.run_dir)
 
     def _resume_checkpoint(self, last: Path) -> Checkpoint:
-        """``last.pt`` read safely and checked against this run (camera content, size, network),
-        before anything in the run folder is written; UserError otherwise."""
-        if not last.is_file():
-            raise UserError("--resume: no checkpoint to resume from", last)
-        ck = load_checkpoint(last, "cpu")
-        if not ck.resumable:
-            raise UserError("--resume: a light checkpoint (no optimiser state); resume from a last.pt", last)
-        if list(ck.size) != list(self.size) or ck.camera_obj().geometry_sha256() != self.camera.geometry_sha256():
-            raise UserError("--resume: the checkpoint belongs to another camera or size "
-                            f"({ck.size[0]}x{ck.size[1]} {ck.camera.get('model')} '{ck.camera.get('name')}')", last)
-        cfg = self.cfg
-        mine = {"encoder_layers": cfg.model.encoder_layers, "super_resolution": cfg.ablation.super_resolution,
-                "scales": list(range(cfg.loss.num_scales)), "camera_input": cfg.model.camera_input}
-        diff = [f"{k} {ck.arch.get(k)!r} (now {v!r})" for k, v in mine.items() if list_or(ck.arch.get(k)) != list_or(v)]
-        was = (ck.config.get("run") or {}).get("preset")
-        if was and was != cfg.run.preset:
-            diff.insert(0, f"preset {was!r} (now {cfg.run.preset!r})")
-        if diff:
-            raise UserError("--resume: the run was trained with " + ", ".join(diff)
-                            + "; resume it with its own settings", last)
-        return ck
-
-    def _restore(self, ck: Checkpoint, loop: LoopState) -> None:
-        """Load weights, optimiser, schedule and RNG of ``ck`` into ``loop``; UserError when they do not fit."""
-        path = ck.path
-        depth, pose, opt, sched = loop.depth, loop.pose, loop.opt, loop.sched
-        load_weights(ddp.unwrap(depth), ck.models["depth"], "depth", path)
-        if "pose" not in ck.models:
-            raise UserError("--resume: the checkpoint has no pose network", path)
-        load_weights(ddp.unwrap(pose), ck.models["pose"], "pose", path)
-        try:
-            opt.load_state_dict(ck.optimizer)
-        except (KeyError, ValueError, TypeError, RuntimeError, IndexError) as e:
-            msg = str(e).splitlines()[0][:160] if str(e) else type(e).__name__
-            raise UserError(f"--resume: the optimiser state does not fit this run: {msg}", path) from None
-        old_total = ck.scheduler.get("total_steps")
-        if old_total == sched.total_steps and ck.scheduler.get("kind") == getattr(sched, "kind", None):
-            sched.load_state_dict(ck.scheduler)
-        else:  # the run is being extended (or shortened): the one-cycle schedule for the new length
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                for _ in range(int(ck.step)):
-                    sched.step()
-        try:
-            set_rng_state(ck.rng)
-        except ValueError as e:
-            raise UserError(f"--resume: {e}", path) from None
+        """``last.pt`` checked against this run (``checkpointing.checked_resume``)."""
+        return checked_resume(last, self.cfg, self.camera, self.size)
 
     def _past_deadline(self) -> bool:
         """Whether the next step would end past ``deadline``, judged by the last step's time on ``clock``
