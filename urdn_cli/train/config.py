@@ -103,7 +103,8 @@ class DataConfig:
     root: str = key("", "dataset root (default: urdn.toml [workspace].data)")
     calib: str = key("", "calibration file overriding the dataset's own camera")
     camera: str = key("", "camera id inside the calibration file")
-    split: str = key("auto", "auto: eigen_zhou (Monodepth2's) where the dataset has it, else eigen (train/training_data.py)")
+    split: str = key("auto", "auto: eigen_zhou (Monodepth2's) where the dataset has it, else eigen "
+                             "(train/training_data.py)")
     size: str = key("auto", "\"WxH\" (multiples of 32), or \"auto\": the preset's size for the camera's aspect",
                     check=_check_size)
     raw: bool = key(True, "raw distorted images (false: the rectified pinhole images, for comparison)")
