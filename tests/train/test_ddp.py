@@ -48,7 +48,9 @@ def _free_port() -> int:
 def test_two_process_ddp_keeps_replicas_in_sync(tmp_path):
     script = tmp_path / "ddp_run.py"
     script.write_text(SCRIPT)
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": ROOT}  # the script imports tests.analytic
+    (tmp_path / "tmp").mkdir()  # torchrun's torchelastic_* log folder goes here, not for ever in $TMPDIR
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": ROOT,  # the script imports tests.analytic
+           "TMPDIR": str(tmp_path / "tmp")}
     cmd = [
         sys.executable,
         "-m",

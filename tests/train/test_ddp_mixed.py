@@ -64,7 +64,9 @@ def _free_port() -> int:
 def test_two_process_ddp_with_two_calibrations_per_batch(tmp_path):
     script = tmp_path / "ddp_mixed.py"
     script.write_text(SCRIPT)
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": ROOT}  # the script imports tests.analytic
+    (tmp_path / "tmp").mkdir()  # torchrun's torchelastic_* log folder goes here, not for ever in $TMPDIR
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": ROOT,  # the script imports tests.analytic
+           "TMPDIR": str(tmp_path / "tmp")}
     cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port",
            str(_free_port()), str(script), str(tmp_path)]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
