@@ -158,14 +158,7 @@ def _circles(graph: dict[str, set[str]]) -> list[frozenset[str]]:
 
 #: Import circles that remain, each with why; a circle not listed here fails, and so does a listed one
 #: that is gone (delete its line). Each is a set of packages whose modules the circle stays inside.
-KNOWN_CIRCLES = {
-    # a layout's SYNTHESIS entry (data/layouts/<layout>.py) names its rendering loop (an import or a
-    # "module:name" string), which lives in data/synthetic/writer.py or odometry.py and writes through
-    # that layout's Writer: layout -> loop -> layout. Issue 30's layout work landed this session; removed
-    # by moving each loop into its layout's module and what the loops share (sequences, renderer set-up)
-    # out of writer.py, below both.
-    frozenset({"urdn_cli.data.layouts", "urdn_cli.data.synthetic"}),
-}
+KNOWN_CIRCLES: set[frozenset[str]] = set()  # none left (each layout's rendering loop is in its own module)
 
 
 def _known(circle: frozenset[str]) -> frozenset[str] | None:

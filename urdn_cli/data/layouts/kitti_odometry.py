@@ -334,7 +334,60 @@ class Writer:
 
 
 # ---------------------------------------------------------------- synthesis
-#: ``urdn synth --layout odometry``: 10 Hz as KITTI; KITTI's rectified cameras only, rendered by
-#: ``data.synthetic.odometry.write``
-SYNTHESIS = (Synthesis("odometry", 10.0, "urdn_cli.data.synthetic.odometry:write", rectified=True,
+def write_synthetic(opts, setup, root: Path, progress) -> dict:
+    """``urdn synth --layout odometry``: ``opts.sequences`` × ``opts.frames`` frames of each camera,
+    written under ``root`` through ``Writer`` (``data.synthetic.odometry`` says what is written).
+    ``setup``: ``writer.make_setup(opts, "odometry")``, the rectified rigs. Returns the summary."""
+    from ..synthetic.odometry import camera_matrices
+    from ..synthetic.parallel import ahead
+    from ..synthetic.render import CameraRenderer
+    from ..synthetic.writer import SyntheticSequence, split_sequences
+
+    rigs = {"2": setup.rect}
+    if setup.right is not None:
+        rigs["3"] = setup.right[1]
+    P, Tr = camera_matrices(setup.kitti_cams)
+    text = calib_text(P, Tr)
+    T_vehicle_from_cam0 = setup.rect.T_vehicle_from_cam @ T_cam_from_cam0(P["P2"])
+    renderers = {c: CameraRenderer(r.camera, r.T_vehicle_from_cam, opts.antialias, device=opts.device)
+                 for c, r in rigs.items()}
+    out_writer = Writer(root)
+    N = opts.frames
+    total, done = opts.sequences * N * len(rigs), 0
+    split_of = split_sequences(opts.sequences)
+    lines: dict[str, list[str]] = {k: [] for k in split_of}
+    tests: dict[int, list[str]] = {}
+    lengths = []
+    for s in range(opts.sequences):
+        seq = SyntheticSequence(opts, s, 0, N - 1)
+        out_writer.sequence(s, text, seq.times - seq.times[0], tuple(rigs))
+        for c, r in renderers.items():
+            frames = ahead(lambda i, r=r, q=seq: r.render(q.world, float(q.times[i]), q.pose(i), threads=1), range(N))
+            for i, frame in enumerate(frames):
+                out_writer.frame(s, c, i, frame.rgb, frame.depth)
+                done += 1
+                if progress:
+                    progress(done, total)
+        W = np.stack([seq.pose(i) @ T_vehicle_from_cam0 for i in range(N)])
+        poses = np.linalg.inv(W[0])[None] @ W
+        poses[0] = np.eye(4)  # exactly, as the benchmark writes frame 0
+        out_writer.poses(s, poses)
+        lengths.append(float(np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1).sum()))
+        for kind, seqs in split_of.items():
+            if s not in seqs:
+                continue
+            if kind == "test":
+                tests[s] = [split_line(s, f, "l") for f in range(N - 1)]
+                lines[kind] += tests[s]
+            else:
+                sides = ("l", "r") if "3" in rigs else ("l",)
+                lines[kind] += [split_line(s, f, side) for f in range(1, N - 1) for side in sides]
+    out_writer.splits(lines, tests)
+    return {"sequences": opts.sequences, "frames": N, "camera": setup.rect.camera.to_dict(), "split": "odom",
+            "splits": {k: len(v) for k, v in lines.items()}, "rendered": done,
+            "test_sequences": [f"{s:02d}" for s in tests], "path_m": [round(v, 3) for v in lengths]}
+
+
+#: ``urdn synth --layout odometry``: 10 Hz as KITTI; KITTI's rectified cameras only
+SYNTHESIS = (Synthesis("odometry", 10.0, "urdn_cli.data.layouts.kitti_odometry:write_synthetic", rectified=True,
                        presets=("kitti", "kitti_rect"), presets_why="renders KITTI's rectified cameras"),)

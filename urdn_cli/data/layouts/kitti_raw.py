@@ -463,6 +463,113 @@ class DriveWriter:
 
 
 # ---------------------------------------------------------------- synthesis
-#: ``urdn synth --layout kitti``: 10 Hz, KITTI raw's rate; the rectified rigs too; up to 5 dates; the
-#: dates and drives are rendered by ``data.synthetic.writer.write_kitti`` through ``Writer``
-SYNTHESIS = (Synthesis("kitti", 10.0, "urdn_cli.data.synthetic.writer:write_kitti", rectified=True, dates=True),)
+def write_synthetic(opts, setup, root: Path, progress) -> dict:
+    """``urdn synth --layout kitti``: every date's drives (one date unless ``opts.dates`` > 1) and the splits."""
+    from ..synthetic.writer import KITTI_DATES, date_setup, perturbed_cameras
+
+    out_writer = Writer(root)
+    multi = opts.dates > 1
+    n_rigs = 2 if setup.right is not None else 1
+    counter = {"done": 0, "total": opts.dates * opts.sequences * (2 * opts.frames + 2) * n_rigs}
+    lines: dict[str, list[str]] = {}
+    drives, cameras = [], {}
+    for d in range(opts.dates):
+        date = KITTI_DATES[d]
+        su = setup
+        if d > 0:
+            rng = np.random.default_rng(np.random.SeedSequence([opts.seed, d, 2011]))
+            su = date_setup(setup, perturbed_cameras(setup.kitti_cams, rng, focal=opts.focal_spread))
+        res = _write_date(opts, su, out_writer, date, d, progress, counter, multi)
+        drives += res["drives"]
+        cameras[date] = {cid: r.camera.to_dict() for cid, r in (("02", su.raw), *((("03", su.right[0]),)
+                                                                                 if su.right else ()))}
+        for kind, ls in res["lines"].items():
+            lines.setdefault(kind, []).extend(ls)
+    out_writer.splits(lines)
+    if multi:
+        out_writer.splits({k: lines[k] for k in ("train", "val")}, "eigen_zhou")
+    out = {"sequences": opts.sequences, "frames": opts.frames, "drives": drives,
+           "camera": setup.raw.camera.to_dict(), "rectified_camera": setup.rect.camera.to_dict(),
+           "splits": {k: len(v) for k, v in lines.items()}, "rendered": counter["done"]}
+    if multi:
+        out.update(dates=list(KITTI_DATES[:opts.dates]), cameras=cameras)
+    return out
+
+
+def _write_date(opts, setup, out_writer, date: str, di: int, progress, counter: dict,
+                      multi: bool) -> dict:
+    """One recording date: its calibration and ``opts.sequences`` drives, through the KITTI layout's
+    ``Writer`` ``out_writer``. Returns the drives' names and split lines."""
+    import datetime as _dt
+
+    from ..synthetic import lidar
+    from ..synthetic.parallel import ahead
+    from ..synthetic.render import CameraRenderer
+    from ..synthetic.writer import (
+        BASE_TIME,
+        LAT0,
+        LON0,
+        SyntheticSequence,
+        kitti_cam_to_cam_text,
+        kitti_velo_to_cam_text,
+        oxts_values,
+        split_sequences,
+    )
+
+    rigs = {"02": (setup.raw, setup.rect)}
+    if setup.right is not None:
+        rigs["03"] = setup.right
+    native = {cid: raw.camera for cid, (raw, _) in rigs.items()} if setup.raw.camera.model != "brown_conrady" else None
+    out_writer.date(date, kitti_cam_to_cam_text(setup.kitti_cams), kitti_velo_to_cam_text(), native)
+    renderers = {cid: (CameraRenderer(raw.camera, raw.T_vehicle_from_cam, opts.antialias, device=opts.device),
+                       CameraRenderer(rect.camera, rect.T_vehicle_from_cam, opts.antialias, device=opts.device))
+                 for cid, (raw, rect) in rigs.items()}
+    T_vehicle_from_velo = setup.raw.T_vehicle_from_lidar
+    N = opts.frames
+    total = counter["total"]
+    done = counter["done"]
+    split_of = split_sequences(opts.sequences, opts.test_sequences)
+    lines: dict[str, list[str]] = {k: [] for k in split_of}
+    scale = np.cos(LAT0 * np.pi / 180)
+    mx0, my0 = KF.latlon_to_mercator(LAT0, LON0, scale)
+    drives = []
+    for s in range(opts.sequences):
+        seq = SyntheticSequence(opts, s + di * opts.sequences, -1, N)  # every date its own streets
+        if di:
+            day = _dt.datetime.strptime(date, "%Y_%m_%d") - BASE_TIME.replace(hour=0, minute=0, second=0)
+            seq.t0_ns += int(day.total_seconds()) * 10**9 - di * opts.sequences * 600 * 10**9
+        scans: dict[int, Path] = {}
+        drive = f"{date}_drive_{s + 1:04d}"
+        drives.append(drive)
+        for kind, part in (("sync", range(1, N + 1)), ("extract", range(0, N + 2))):
+            delays = seq.extract_delay if kind == "extract" else np.zeros(len(seq.k))
+            dw = out_writer.drive(date, drive, kind, rigs, [seq.ns(i, float(delays[i])) for i in part])
+            state = seq.traj.state(seq.times + delays)
+            for cid, (raw_r, rect_r) in renderers.items():
+                renderer = rect_r if kind == "sync" else raw_r
+                frames = ahead(lambda i, r=renderer, q=seq: r.render(q.world, float(q.times[i]), q.pose(i), threads=1),
+                               part)  # frames side by side, one thread each (parallel.ahead)
+                for f, frame in enumerate(frames):
+                    dw.frame(cid, f, frame.rgb, frame.depth, frame.distance)
+                    done += 1
+                    if progress:
+                        progress(done, total)
+            sweeps = ahead(lambda i, q=seq: lidar.scan(q.world, float(q.times[i]), q.pose(i) @ T_vehicle_from_velo,
+                                                        opts.lidar_azimuth_step, device=opts.device, threads=1),
+                           [i for i in part if i not in scans])
+            for f, i in enumerate(part):
+                if i in scans:  # the same sweep as the sync frame's (the same instant)
+                    dw.link_lidar(f, scans[i])
+                else:
+                    scans[i] = dw.lidar(f, next(sweeps))
+                dw.oxts(f, oxts_values(state, i, scale, mx0, my0, seq.speed_error(i)))
+        for kind, seqs in split_of.items():
+            if s in seqs:
+                sides = ("l", "r") if (kind == "train" or multi) and "03" in rigs else ("l",)
+                lines[kind] += [split_line(date, drive, f, side) for f in range(1, N - 1) for side in sides]
+    counter["done"] = done
+    return {"drives": drives, "lines": lines}
+
+
+#: ``urdn synth --layout kitti``: 10 Hz, KITTI raw's rate; the rectified rigs too; up to 5 dates
+SYNTHESIS = (Synthesis("kitti", 10.0, "urdn_cli.data.layouts.kitti_raw:write_synthetic", rectified=True, dates=True),)

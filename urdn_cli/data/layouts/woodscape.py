@@ -271,10 +271,146 @@ class Writer:
 
 
 # ---------------------------------------------------------------- synthesis
+def preset_calibration_json(camera: Camera, T_vehicle_from_cam: np.ndarray, preset: str | None,
+                            name: str = "FV") -> str:
+    """WoodScape calibration JSON text of a ``polynomial`` camera (as ``00000_FV.json``: the layout's
+    ``calibration_json``); the preset's own mount keeps its published quaternion."""
+    from ..synthetic import presets as P
+
+    q = None
+    if preset == "woodscape_fv" and np.allclose(T_vehicle_from_cam, P.woodscape_T_vehicle_from_cam()):
+        q = P.WOODSCAPE_FV["quaternion"]
+    return calibration_json(camera, T_vehicle_from_cam, name, q)
+
+
+def write_synthetic(opts, setup, root: Path, progress) -> dict:
+    from ..synthetic import lidar
+    from ..synthetic.parallel import ahead
+    from ..synthetic.render import CameraRenderer
+    from ..synthetic.writer import WOODSCAPE_SIDE, SyntheticSequence, split_sequences
+
+    side = WOODSCAPE_SIDE
+    out_writer = Writer(root)
+    cam = setup.raw.camera
+    if cam.model == "polynomial":
+        calib_text, native = preset_calibration_json(cam, setup.raw.T_vehicle_from_cam, setup.preset), False
+    else:
+        cam = Camera(cam.model, cam.params, cam.width, cam.height, name=side,
+                     extrinsics={"T_ref_from_cam": setup.raw.T_vehicle_from_cam.tolist(), "reference": "vehicle"})
+        calib_text, native = cam.to_yaml(), True
+    renderer = CameraRenderer(cam, setup.raw.T_vehicle_from_cam, opts.antialias, device=opts.device)
+    N = opts.frames
+    total = opts.sequences * (N + 1)
+    done = 0
+    split_of = split_sequences(opts.sequences, opts.test_sequences)
+    lines: dict[str, list[str]] = {k: [] for k in split_of}
+    next_id = 0
+    Tl = setup.raw.T_vehicle_from_lidar
+    for s in range(opts.sequences):
+        seq = SyntheticSequence(opts, s, -1, N - 1)  # index 0 is the frame before the first id
+        prev_png: Path | None = None
+        ids = []
+        def shot(i: int, q: SyntheticSequence = seq) -> tuple:  # a frame and its sweep (none for the first)
+            return (renderer.render(q.world, float(q.times[i]), q.pose(i), threads=1),
+                    lidar.scan(q.world, float(q.times[i]), q.pose(i) @ Tl, opts.lidar_azimuth_step,
+                               device=opts.device, threads=1) if i else None)
+
+        for i, (frame, pts) in enumerate(ahead(shot, range(len(seq.k)))):  # side by side (parallel.ahead)
+            vehicle = (seq.ns(i) // 1000, seq.measured_speed(i, float(seq.state["speed"][i])) * 3.6)
+            if i == 0:
+                prev_rgb, prev_vehicle = frame.rgb, vehicle
+                done += 1
+                if progress:
+                    progress(done, total)
+                continue
+            ids.append(next_id)
+            name = image_id(next_id, side)
+            next_id += 1
+            png = out_writer.image(name, frame.rgb)
+            out_writer.previous(name, prev_rgb if prev_png is None else None, prev_png)
+            prev_png = png
+            out_writer.vehicle(name, False, *vehicle)
+            out_writer.vehicle(name, True, *prev_vehicle)
+            prev_vehicle = vehicle
+            out_writer.calibration(name, calib_text, native)
+            xyz = _rigid(pts[:, :3].astype(np.float64), Tl)
+            out_writer.ground_truth(name, frame.depth, frame.distance, np.column_stack([xyz, pts[:, 3]]))
+            done += 1
+            if progress:
+                progress(done, total)
+        for kind, seqs in split_of.items():
+            if s in seqs:
+                lines[kind] += [split_line(fid, side, release=False) for fid in ids[1:-1]]
+    out_writer.splits(lines)
+    return {"sequences": opts.sequences, "frames": N, "ids": next_id, "camera": cam.to_dict(),
+            "splits": {k: len(v) for k, v in lines.items()}, "rendered": done}
+
+
+def _rigid(points: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """``points`` (N, 3) moved by ``T`` (4, 4): R·p + t, column by column (no BLAS call: OpenBLAS's threads
+    spin against the renderer's on a busy machine; a third of a WoodScape frame's time went there)."""
+    R, t = T[:3, :3], T[:3, 3]
+    return points[:, :1] * R[:, 0] + points[:, 1:2] * R[:, 1] + points[:, 2:3] * R[:, 2] + t
+
+
+def write_release(opts, setup, root: Path, progress) -> dict:
+    """The WoodScape release layout (module docstring): ``sequences`` × ``frames`` ids, four cameras each."""
+    from ..synthetic import lidar
+    from ..synthetic.render import CameraRenderer
+    from ..synthetic.writer import RELEASE_ID_STRIDE, SyntheticSequence, release_rigs, split_sequences
+
+    out_writer = Writer(root)
+    rigs = release_rigs((setup.raw.camera.width, setup.raw.camera.height))
+    renderers = {n: CameraRenderer(c, T, opts.antialias, device=opts.device) for n, (c, T) in rigs.items()}
+    jsons = {n: preset_calibration_json(c, T, None, n) for n, (c, T) in rigs.items()}
+    N, stride = opts.frames, RELEASE_ID_STRIDE
+    total = opts.sequences * N * len(rigs) * 2
+    done = 0
+    split_of = split_sequences(opts.sequences, opts.test_sequences)
+    lines: dict[str, list[str]] = {k: [] for k in split_of}
+    next_id = 0
+    for s in range(opts.sequences):
+        # capture k·stride is id k's current frame; the frame 1/fps before it is its previous one
+        seq = SyntheticSequence(opts, s, 0, N * stride)
+        ids = []
+        for n in range(N):
+            i = n * stride + 1
+            fid = next_id
+            next_id += 1
+            ids.append(fid)
+            for cam, r in renderers.items():
+                name = image_id(fid, cam)
+                for previous, j in ((True, i - 1), (False, i)):
+                    frame = r.render(seq.world, float(seq.times[j]), seq.pose(j))
+                    if previous:
+                        out_writer.previous(name, frame.rgb)
+                    else:
+                        out_writer.image(name, frame.rgb)
+                    out_writer.vehicle(name, previous, seq.ns(j) // 1000,
+                                       seq.measured_speed(j, float(seq.state["speed"][j])) * 3.6)
+                    done += 1
+                    if progress:
+                        progress(done, total)
+                out_writer.calibration(name, jsons[cam])
+                T_vehicle_from_lidar = np.eye(4)  # level, 0.35 m above the camera
+                T_vehicle_from_lidar[:3, 3] = r.T_vehicle_from_cam[:3, 3] + (0.0, 0.0, 0.35)
+                pts = lidar.scan(seq.world, float(seq.times[i]), seq.pose(i) @ T_vehicle_from_lidar,
+                                 opts.lidar_azimuth_step, device=opts.device)
+                xyz = pts[:, :3].astype(np.float64) + T_vehicle_from_lidar[:3, 3]
+                out_writer.ground_truth(name, frame.depth, frame.distance, np.column_stack([xyz, pts[:, 3]]))
+        for kind, seqs in split_of.items():
+            if s in seqs:
+                lines[kind] += [split_line(fid, cam) for fid in ids for cam in rigs]
+    out_writer.splits(lines)
+    return {"sequences": opts.sequences, "frames": N, "ids": next_id, "cameras": {n: c.to_dict()
+            for n, (c, _) in rigs.items()}, "camera": rigs["FV"][0].to_dict(),
+            "splits": {k: len(v) for k, v in lines.items()}, "rendered": done}
+
+
 #: 30 fps, WoodScape's cameras: a front fisheye 0.66 m above the road sees most of its pixels within
 #: 2 m, where 10 Hz at 38 km/h would move the scene by half its distance between frames.
 #: ``woodscape``: one camera (FV), consecutive ids; ``woodscape_release``: the public release's shape,
 #: its own four lenses per id (one frame per sequence is enough). Both render in ``data.synthetic.writer``.
-SYNTHESIS = (Synthesis("woodscape", 30.0, "urdn_cli.data.synthetic.writer:write_woodscape"),
-             Synthesis("woodscape_release", 30.0, "urdn_cli.data.synthetic.writer:write_release",
+SYNTHESIS = (Synthesis("woodscape", 30.0, "urdn_cli.data.layouts.woodscape:write_synthetic"),
+             Synthesis("woodscape_release", 30.0, "urdn_cli.data.layouts.woodscape:write_release",
                        presets=("woodscape_fv",), presets_why="renders the release's four lenses", min_frames=1))
