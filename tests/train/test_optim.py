@@ -80,7 +80,8 @@ def test_ranger_steps_as_the_reference_does(weight_decay):
         ref_step()
         for a, b in zip(net.parameters(), ref_params, strict=True):
             torch.testing.assert_close(a.detach(), b.detach(), rtol=1e-10, atol=1e-12)  # float64
-    moved = sum(float((a - b).detach().abs().sum()) for a, b in zip(net.parameters(), _small_net(0).parameters(), strict=True))
+    start = _small_net(0).parameters()
+    moved = sum(float((a - b).detach().abs().sum()) for a, b in zip(net.parameters(), start, strict=True))
     assert moved > 1e-2  # the comparison is not of two frozen networks
 
 
