@@ -3,22 +3,14 @@ paired statistics of the per-frame abs rel."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from .scripts import load
 
 
 @pytest.fixture(scope="module")
 def M():
-    spec = importlib.util.spec_from_file_location("many_calibrations", ROOT / "experiments" / "many_calibrations.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("many_calibrations", mod)
-    spec.loader.exec_module(mod)
-    return mod
+    return load("many_calibrations")
 
 
 def _m(a: float) -> dict:

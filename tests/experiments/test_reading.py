@@ -3,23 +3,14 @@ come from stats.verdict; the sentences say the mean, the interval, the seeds agr
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from .scripts import load
 
 
 @pytest.fixture(scope="module")
 def R():
-    sys.path.insert(0, str(ROOT / "experiments"))
-    spec = importlib.util.spec_from_file_location("reading", ROOT / "experiments" / "reading.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("reading", mod)
-    spec.loader.exec_module(mod)
-    return mod
+    return load("reading")
 
 
 def D(R, mean, lo, hi, seed_means=(0.01, 0.02, -0.01), **kw):

@@ -4,24 +4,16 @@ resampling on correlated frames, the interval against closed forms, and every cl
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy import stats as sps
 
-ROOT = Path(__file__).resolve().parents[2]
+from .scripts import load
 
 
 @pytest.fixture(scope="module")
 def S():
-    spec = importlib.util.spec_from_file_location("stats", ROOT / "experiments" / "stats.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("stats", mod)
-    spec.loader.exec_module(mod)
-    return mod
+    return load("stats")
 
 
 def _iid(n: int) -> np.ndarray:

@@ -3,23 +3,15 @@ choice when no variant learned."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from .scripts import load
 
 
 @pytest.fixture(scope="module")
 def W():
-    spec = importlib.util.spec_from_file_location("woodscape_pairs", ROOT / "experiments" / "woodscape_pairs.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("woodscape_pairs", mod)
-    spec.loader.exec_module(mod)
-    return mod
+    return load("woodscape_pairs")
 
 
 def _frames(level: float, seed: int, n: int = 24) -> dict:
