@@ -189,3 +189,17 @@ def test_eval_cache_fallback_is_said_on_stderr(tmp_path, tmp_path_factory, monke
     assert not (data / ".urdn_cache").exists()
     help_text = " ".join(invoke("eval", "--help").stdout.replace("│", " ").split())
     assert "~/.cache/urdn when the data folder is read-only" in help_text
+
+
+def test_a_fifo_given_as_split_file_is_named_a_fifo_not_missing(tmp_path):
+    from .harness import cli_under_cap, one_error_line_proc
+
+    fifo = tmp_path / "test_files.txt"
+    os.mkfifo(fifo)
+    with Untouched(tmp_path) as u:
+        # in a child with a timeout: a reader that opened the FIFO would block there, not here
+        p = cli_under_cap(["eval", "--data", str(tmp_path), "--split-file", str(fifo), "--predictions",
+                           str(tmp_path / "p.npy")], timeout=60)
+    u.assert_unchanged()
+    line = one_error_line_proc(p, str(fifo), "FIFO")
+    assert "not found" not in line

@@ -78,9 +78,9 @@ def resolve_split(root: Path, split: str, split_file: Path | None):
         from ..data.layouts import split_lines
 
         return split_lines(root, split, "test")
-    if not path.is_file():
+    if not path.exists() and not path.is_symlink():
         raise UserError("split file not found", path)
-    lines = data.read_split(path)
+    lines = data.read_split(path)  # a FIFO, a device or a folder: refused there (inputs.regular_file), never opened
     if not lines:
         raise UserError("split file lists no frames", path)
     return path, lines
