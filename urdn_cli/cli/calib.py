@@ -12,6 +12,7 @@ from pathlib import Path
 import typer
 
 from ..errors import UserError
+from ..strictjson import jsonable
 from .common import console, handle_errors, parse_size, print_json
 
 
@@ -22,17 +23,6 @@ def _model(name: str) -> str:
         return canonical(name)
     except ValueError as e:
         raise UserError(f"--to/--model: {e}") from None
-
-
-def finite_json(o):
-    """``o`` with every NaN or infinite float replaced by None (``--json`` is strict JSON)."""
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if isinstance(o, dict):
-        return {k: finite_json(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [finite_json(v) for v in o]
-    return o
 
 
 def _out_folder(path: Path | None, what: str) -> None:
@@ -118,7 +108,7 @@ def show_cmd(
     cam = read_camera(file, camera=camera, fmt=fmt, rectified=rectified, size=_size(size))
     d = describe(cam)
     if json_out:
-        print_json(finite_json(d))
+        print_json(jsonable(d))
     else:
         _print_camera(d, f"{file}")
 
@@ -270,7 +260,7 @@ def _finish(rep: dict, title: str, text: str, out: Path | None, wrote: str, json
 
         write_text_atomic(out, text)
     if json_out:
-        print_json(finite_json(rep))
+        print_json(jsonable(rep))
         return
     con = console()
     con.print(_report_table(rep, escape(title)))
