@@ -176,8 +176,13 @@ def test_trajectory_files_round_trip(tmp_path):
 
 def test_quaternion_of_a_quarter_turn_about_z():
     R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    np.testing.assert_allclose(TF.quaternion(R), [0, 0, math.sqrt(0.5), math.sqrt(0.5)], atol=1e-12)
-    np.testing.assert_allclose(TF.rotation_from_quaternion(TF.quaternion(R)), R, atol=1e-12)
+    from urdn_cli.calib._values import matrix_to_quat, quat_to_matrix
+
+    np.testing.assert_allclose(matrix_to_quat(R), [0, 0, math.sqrt(0.5), math.sqrt(0.5)], atol=1e-12)
+    np.testing.assert_allclose(quat_to_matrix(matrix_to_quat(R)), R, atol=1e-12)
+    # a half turn about x (trace −1: the branch where w is 0) and its sign convention w ≥ 0
+    Rx = np.diag([1.0, -1.0, -1.0])
+    np.testing.assert_allclose(matrix_to_quat(Rx), [1, 0, 0, 0], atol=1e-12)
 
 
 @pytest.mark.parametrize("text, problem", [("1 2 3\n", "line 1: expected 12 numbers"),

@@ -120,34 +120,20 @@ def from_rt(R: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def quat_to_matrix(q_xyzw: Sequence[float]) -> np.ndarray:
     """Unit quaternion (x, y, z, w), scalar last (Hamilton) -> rotation (3, 3). Normalises the input."""
-    x, y, z, w = (float(v) for v in q_xyzw)
-    n = math.sqrt(x * x + y * y + z * z + w * w)
+    q = np.asarray([float(v) for v in q_xyzw], dtype=np.float64)
+    n = float(np.linalg.norm(q))
     if n == 0 or not math.isfinite(n):
         raise ValueError("quaternion has zero or non-finite norm")
-    x, y, z, w = x / n, y / n, z / n, w / n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_quat(q / n).as_matrix()
 
 
 def matrix_to_quat(R: np.ndarray) -> np.ndarray:
-    """Rotation (3, 3) -> unit quaternion (x, y, z, w) with w >= 0 (Shepperd's method)."""
-    R = np.asarray(R, dtype=np.float64)
-    tr = np.trace(R)
-    if tr > 0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s]
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
-        q = [0.0, 0.0, 0.0, (R[k, j] - R[j, k]) / s]
-        q[i] = 0.25 * s
-        q[j] = (R[j, i] + R[i, j]) / s
-        q[k] = (R[k, i] + R[i, k]) / s
-    q = np.asarray(q)
+    """Rotation (3, 3) -> unit quaternion (x, y, z, w) with w >= 0."""
+    from scipy.spatial.transform import Rotation
+
+    q = Rotation.from_matrix(np.asarray(R, dtype=np.float64).reshape(3, 3)).as_quat()
     return q if q[3] >= 0 else -q
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..calib._values import matrix_to_quat, quat_to_matrix
 from ..errors import UserError
 
 
@@ -31,35 +32,6 @@ def homogeneous(poses: np.ndarray) -> np.ndarray:
     return out
 
 
-def quaternion(R: np.ndarray) -> np.ndarray:
-    """Rotation ``(3, 3)`` -> unit quaternion (x, y, z, w), w ≥ 0 (Shepperd's method)."""
-    R = np.asarray(R, dtype=np.float64)
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    if tr > 0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s]
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        q = [0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s]
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        q = [(R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s]
-    else:
-        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        q = [(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s, (R[1, 0] - R[0, 1]) / s]
-    q = np.array(q)
-    q /= np.linalg.norm(q)
-    return -q if q[3] < 0 else q
-
-
-def rotation_from_quaternion(q) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) -> rotation ``(3, 3)``."""
-    x, y, z, w = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 def kitti_poses_text(poses: np.ndarray) -> str:
     """KITTI odometry ``poses/NN.txt``: the row-major 3×4 of each camera-to-world pose, ``%e`` numbers."""
     return "".join(" ".join(f"{v:e}" for v in P[:3].reshape(-1)) + "\n" for P in homogeneous(poses))
@@ -72,7 +44,7 @@ def tum_text(poses: np.ndarray, times: np.ndarray) -> str:
         raise ValueError(f"{len(times)} timestamps for {len(P)} poses")
     lines = []
     for t, M in zip(times, P, strict=True):
-        q = quaternion(M[:3, :3])
+        q = matrix_to_quat(M[:3, :3])
         lines.append(" ".join(f"{v:.9f}" for v in (float(t), *M[:3, 3], *q)))
     return "# timestamp tx ty tz qx qy qz qw\n" + "\n".join(lines) + "\n"
 
@@ -109,7 +81,7 @@ def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     for i, r in enumerate(a):
         if not 0.5 < np.linalg.norm(r[4:8]) < 2.0:
             raise UserError(f"pose {i + 1}: the quaternion is not a unit quaternion", path)
-        P[i, :3, :3] = rotation_from_quaternion(r[4:8])
+        P[i, :3, :3] = quat_to_matrix(r[4:8])
         P[i, :3, 3] = r[1:4]
         P[i, 3, 3] = 1.0
     return P, a[:, 0]
