@@ -123,7 +123,10 @@ def test_a_toy_layout_is_detected_synthesized_and_evaluated(toy, tmp_path):
     summary = synthesize(SynthOptions(out=root, camera=str(calib), layout="toy", sequences=1, frames=3))
     assert summary["layout"] == "toy" and summary["fps"] == 10.0 and summary["frames"] == 3
     assert detect_layout(root) == "toy"
-    fp = frame_paths(root, L.split_lines(root, "toy", "test")[1][0])
+    assert (root / "splits/toy/test_files.txt").read_text() == "shot 0\nshot 1\nshot 2\n"
+    lines = L.split_lines(root, "toy", "test")[1]
+    assert [str(ln) for ln in lines] == ["shot 0", "shot 1", "shot 2"]
+    fp = frame_paths(root, lines[0])
     assert fp.velodyne == root / "scans/0.bin" and fp.camera_id == "cam"
 
     preds = tmp_path / "pred.npy"
@@ -138,6 +141,39 @@ def test_a_toy_layout_is_detected_synthesized_and_evaluated(toy, tmp_path):
     assert rep["metrics"]["rmse"] == pytest.approx(1.0, abs=1e-5)
     assert list(rep["by_calibration"]) == ["toy/cam"] and {r["sequence"] for r in res.per_image} == {"toy"}
     assert res.per_image[0]["n_pixels"] == 10 * 14  # every 3rd pixel of 40 x 30
+    assert [r["line"] for r in res.per_image] == ["shot 0", "shot 1", "shot 2"]
+
+
+def test_a_toy_layout_reads_and_writes_its_own_split_lines(toy, tmp_path):
+    """The toy's ``shot <n>`` lines go through its ``parse_line`` and ``format_line``. Read without a
+    layout, a line goes to the first layout that reads it: KITTI raw complains of ``shot 3`` as of
+    Monodepth2's ``image <n>``, and the toy reads it. A KITTI line is still KITTI's."""
+    from urdn_cli.data.splits import parse_line, read_split
+
+    line = L.get_layout("toy").parse_line("shot 3")
+    assert line == toy.SplitLine("toy", 3, "cam") and str(line) == "shot 3"
+    assert parse_line("shot 3") == line and str(parse_line(" shot 3 ", layout="toy")) == "shot 3"
+    assert L.get_layout("toy").parse_line("9 0 l") is None
+    with pytest.raises(ValueError, match=r"^line 2: expected 'shot <n>' \(a toy split line\), got '9 0 l'$"):
+        parse_line("9 0 l", "line 2: ", layout="toy")
+    f = tmp_path / "mixed.txt"
+    f.write_text("shot 1\n2011_09_26/2011_09_26_drive_0002_sync 69 l\n")
+    got = read_split(f)
+    assert [str(x) for x in got] == ["shot 1", "2011_09_26/2011_09_26_drive_0002_sync 0000000069 l"]
+
+
+def test_a_line_no_layout_reads_names_every_syntax_or_the_closest_complaint():
+    """Without the toy, ``shot 3`` is KITTI raw's complaint; a line no layout nearly reads lists each
+    registered layout's syntax, in ``LAYOUTS`` order."""
+    from urdn_cli.data.splits import parse_line
+
+    with pytest.raises(ValueError, match="^line 1: 'shot 3' names an image of KITTI's depth-prediction test set"):
+        parse_line("shot 3", "line 1: ")
+    with pytest.raises(ValueError) as e:
+        parse_line("a/b", "line 4: ")
+    assert str(e.value) == ("line 4: expected '<id>_<camera>' (woodscape), '<date>/<drive>_sync <frame> <l|r|2|3>' "
+                            "(kitti), '<sequence> <frame> <l|r|2|3>' (odometry) or 'frames <frame> l' (frames), "
+                            "got 'a/b'")
 
 
 def test_a_toy_layout_is_gone_after_its_test():

@@ -5,9 +5,11 @@ The tree it knows (and no other module does)::
     camera.yaml                 the one calibration (urdn's native YAML, no extrinsic: LiDAR = camera frame)
     pictures/<n>.png            frame n
     scans/<n>.bin               its LiDAR scan, float32 (N, 4) x, y, z, reflectance in the camera frame
-    splits/<split>/test_files.txt   lines ``toy <n> l``
+    splits/<split>/test_files.txt   lines ``shot <n>``, its own syntax
 
-It sets none of ``Layout``'s answers: every evaluation default is the registry's.
+It sets none of ``Layout``'s answers: every evaluation default is the registry's. Its split-line syntax
+``shot <n>`` is its own. KITTI raw nearly reads it: two fields, a number second, Monodepth2's
+``image <n>``, which KITTI raw refuses. A line read without a layout goes to the first that reads it.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 
 from urdn_cli.data.layouts import Synthesis
 from urdn_cli.data.paths import FramePaths
+from urdn_cli.data.split_files import SplitLine
 
 NAME = "toy"
 WRITER = "toy"
@@ -26,13 +29,29 @@ PICTURES = "pictures"
 SCANS = "scans"
 
 
+LINE_SYNTAX = "'shot <n>'"
+
+
+def parse_line(text: str) -> SplitLine | None:
+    """``shot <n>`` -> SplitLine(``toy``, n, ``cam``), or None when not in that syntax."""
+    parts = text.split()
+    if len(parts) == 2 and parts[0] == "shot" and parts[1].isdigit():
+        return SplitLine(NAME, int(parts[1]), "cam")
+    return None
+
+
+def format_line(line: SplitLine) -> str:
+    """``shot <n>``."""
+    return f"shot {line.frame}"
+
+
 def detect(root: Path) -> bool:
     """``scans/`` and ``camera.yaml`` are there."""
     return (Path(root) / SCANS).is_dir() and (Path(root) / CAMERA).is_file()
 
 
 def frame_paths(root: Path, line, raw: bool = True) -> FramePaths:
-    """The files of split line ``toy <n> l`` (``raw`` unused: the one camera is raw)."""
+    """The files of split line ``shot <n>`` (``raw`` unused: the one camera is raw)."""
     root = Path(root)
     return FramePaths(image=root / PICTURES / f"{line.frame}.png", velodyne=root / SCANS / f"{line.frame}.bin",
                       dense_depth=None, dense_distance=None, improved_gt=None, calib_dir=root / CAMERA,
@@ -71,7 +90,7 @@ class Writer:
     def split(self, split: str, frames: list[int]) -> None:
         folder = self.root / "splits" / split
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / "test_files.txt").write_text("".join(f"{NAME} {n} l\n" for n in frames))
+        (folder / "test_files.txt").write_text("".join(format_line(SplitLine(NAME, n, "cam")) + "\n" for n in frames))
 
 
 def points_at(camera, distance: float, step: int = 3) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 Public API (docs/design.md, Dataset layouts)::
 
-    read_split(path) -> list[SplitLine]; split_path(root, name, kind) -> Path
+    read_split(path, layout=None) -> list[SplitLine]; split_path(root, name, kind) -> Path
     detect_layout(root) -> "kitti" | "woodscape"
     open_dataset(root, split="eigen", kind="train", size=(W, H), raw=True, augment=False,
                  min_speed=0.5) -> MonoDataset

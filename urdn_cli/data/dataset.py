@@ -35,7 +35,7 @@ import torch
 from ..cameras import Camera
 from ..errors import UserError
 from .augment import monodepth2_jitter
-from .splits import SplitLine
+from .split_files import SplitLine
 
 
 @dataclass

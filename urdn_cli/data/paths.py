@@ -8,7 +8,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from ..errors import UserError
-from .splits import SplitLine
+from .split_files import SplitLine
 
 
 def within(root_real: str, real: str) -> bool:

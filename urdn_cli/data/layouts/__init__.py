@@ -1,36 +1,45 @@
-"""One module per dataset layout, each owning where that dataset keeps its files, and how they are
-read and written (no module outside this package names a dataset's folders or files).
+"""One module per dataset layout. Each owns where its dataset keeps its files, how they are read and
+how they are written. No module outside this package names a dataset's folders or files.
 
-A layout module has ``NAME``, ``WRITER`` (the ``urdn synth --layout`` that writes it),
-``detect(root) -> bool``, ``frame_paths(root, line, raw) -> FramePaths`` (image, LiDAR, ground truth,
-calibration of a split line), ``calibration_file(fp) -> Path`` (what ``calib.read_camera`` reads for
-it), ``samples(root, lines, raw, train, min_speed, crops)`` (the training samples of a split, every
-file checked up front; -> (samples, cameras by calibration key, has odometry[, skipped: (line, why)])),
-``calibration_key(line, fp) -> str`` (how ``urdn eval`` groups lines) and ``Writer(root)`` (its
-calibrations, images, odometry, ground truth and split files; ``urdn synth`` writes through it).
-``_io`` holds the writers' path-free helpers. A new dataset is one new module here, added to
-``LAYOUTS``. A layout may also have ``default_lines(root, kind)``: the split of a folder that holds no
-split files (the frames layout: your own recording); ``split_lines`` reads a split through it.
+A layout module has:
 
-What evaluation asks of a layout goes through ``Layout`` (``get_layout``), which gives every answer a
-default, so a module sets only what differs: ``RECTIFIED`` (rectified frames and their pinhole exist),
-``FISHEYE`` (scored as a wide-angle dataset whatever its lens), ``CAR_BODY_CROPS``, ``NO_DEPTH_EVAL``,
-``RECTIFIED_ROUNDING``, ``default_gt(split)``, ``sequence_keys(lines)`` and
-``lidar_calibrations(fps, camera_mode)``. What ``urdn synth`` writes is a layout's ``SYNTHESIS``
-(``Synthesis``: one per ``--layout`` value; ``synthesizers``). No module outside this package compares a
-layout's name (``tests/data/test_layout_plugin.py``).
+- ``NAME``, and ``WRITER``, the ``urdn synth --layout`` that writes it;
+- ``detect(root) -> bool``;
+- ``LINE_SYNTAX``, ``parse_line(text) -> SplitLine | None`` and ``format_line(line) -> str``: its
+  split-line syntax. ``parse_line`` gives None for text not in it, ValueError for text nearly in it;
+- ``frame_paths(root, line, raw) -> FramePaths``: the image, LiDAR, ground truth and calibration of a line;
+- ``calibration_file(fp) -> Path``: what ``calib.read_camera`` reads for it;
+- ``samples(root, lines, raw, train, min_speed, crops)``: the training samples of a split, every file
+  checked up front. It gives samples, cameras by calibration key, whether odometry exists, and
+  optionally the skipped lines with why;
+- ``calibration_key(line, fp) -> str``: how ``urdn eval`` groups lines;
+- ``Writer(root)``: its calibrations, images, odometry, ground truth and split files.
+  ``urdn synth`` writes through it.
+
+``_io`` holds the writers' path-free helpers. ``_lines`` holds Monodepth2's line syntax, which three
+layouts share. A new dataset is one new module here, added to ``LAYOUTS``. A layout may also have
+``default_lines(root, kind)``, the split of a folder without split files. The frames layout has one:
+your own recording. ``split_lines`` reads a split through it.
+
+What evaluation asks of a layout goes through ``Layout``, from ``get_layout``. It gives every answer a
+default, so a module sets only what differs: ``RECTIFIED``, ``FISHEYE``, ``CAR_BODY_CROPS``,
+``NO_DEPTH_EVAL``, ``RECTIFIED_ROUNDING``, ``default_gt(split)``, ``sequence_keys(lines)`` and
+``lidar_calibrations(fps, camera_mode)``. What ``urdn synth`` writes is a layout's ``SYNTHESIS``: one
+``Synthesis`` per ``--layout`` value, listed by ``synthesizers``. No module outside this package compares
+a layout's name. ``tests/data/test_layout_plugin.py`` checks it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 
 from ...errors import UserError
+from ..split_files import SplitLine, read_lines, split_path
 
 #: layout name -> module name, in detection order
 LAYOUTS = {"woodscape": "woodscape", "kitti": "kitti_raw", "odometry": "kitti_odometry", "frames": "frames"}
@@ -103,6 +112,24 @@ class Layout:
         """Each split line's sequence, the block of the per-frame statistics (default: its folder)."""
         fn = self._get("sequence_keys", None)
         return fn(lines) if fn is not None else [ln.folder for ln in lines]
+
+    @property
+    def line_syntax(self) -> str:
+        """Its split lines' syntax as an error message spells it, e.g. ``'<id>_<camera>'``."""
+        return self.module.LINE_SYNTAX
+
+    def parse_line(self, text: str) -> SplitLine | None:
+        """One split line's text -> SplitLine, or None when the text is not in this layout's syntax.
+
+        ValueError when it nearly is, naming the problem. The line keeps the layout's ``format_line``, so
+        ``str(line)`` writes it back in this syntax.
+        """
+        line = self.module.parse_line(text)
+        return None if line is None else replace(line, written=self.module.format_line)
+
+    def format_line(self, line: SplitLine) -> str:
+        """A SplitLine as this layout's split line: how reports, caches and prediction files name it."""
+        return self.module.format_line(line)
 
     def lidar_calibrations(self, fps: list, camera_mode: str) -> list[dict]:
         """Per frame, the calibration its LiDAR scan is projected with: ``raw_camera`` (native size),
@@ -198,25 +225,69 @@ def detect(root: str | Path) -> str:
                     "(sequences/NN/calib.txt) or frames (images/, or a video, with one calibration file) dataset", root)
 
 
-def split_lines(root: str | Path, split: str, kind: str, layout: str | None = None) -> tuple[Path, list]:
-    """(split file path, its SplitLines) of ``<root>/splits/<split>/<kind>_files.txt``; where that file
-    does not exist and the layout has ``default_lines``, that layout's default split (the path is
-    then the absent file's). UserError when neither gives any line."""
-    from ..splits import read_split, split_path
+def parse_line(text: str, where: str = "", layout: str | None = None) -> SplitLine:
+    """One split line's text -> SplitLine, read by ``layout`` or, when None, by the first layout that reads it.
 
-    path = split_path(root, split, kind)
-    if not path.is_file():
+    Layouts are tried in ``LAYOUTS`` order. ValueError, prefixed by ``where``, when none reads it. The
+    error is the first complaint of a layout that nearly read it, else a list of every layout's syntax.
+    """
+    return _parse(text, where, _readers(layout), layout)
+
+
+def read_split(path: str | Path, layout: str | None = None) -> list[SplitLine]:
+    """Every non-blank line of a split file, each read as ``parse_line`` reads it.
+
+    UserError naming the file and the line when one is bad.
+    """
+    lays = _readers(layout)
+    return read_lines(path, lambda text, where: _parse(text, where, lays, layout))
+
+
+def _readers(layout: str | None) -> list[Layout]:
+    """The layouts that may read a split line: ``layout``, or every registered one."""
+    return [get_layout(layout)] if layout is not None else [get_layout(name) for name in LAYOUTS]
+
+
+def _parse(text: str, where: str, lays: list[Layout], layout: str | None) -> SplitLine:
+    complaint = None
+    for lay in lays:
         try:
-            lay = get_layout(layout or detect(root))
+            line = lay.parse_line(text)
+        except ValueError as e:
+            complaint = complaint or str(e)
+            continue
+        if line is not None:
+            return line
+    if complaint is not None:
+        raise ValueError(f"{where}{complaint}")
+    if layout is not None:
+        raise ValueError(f"{where}expected {lays[0].line_syntax} (a {layout} split line), got {text[:60]!r}")
+    syntaxes = [f"{lay.line_syntax} ({lay.name})" for lay in lays]
+    raise ValueError(f"{where}expected {', '.join(syntaxes[:-1])} or {syntaxes[-1]}, got {text[:60]!r}")
+
+
+def split_lines(root: str | Path, split: str, kind: str, layout: str | None = None) -> tuple[Path, list]:
+    """(split file path, its SplitLines) of ``<root>/splits/<split>/<kind>_files.txt``.
+
+    The lines are read by ``layout``, else by the layout ``root`` is, else by any layout. Where that
+    file does not exist and the layout has ``default_lines``, its default split is given. The path is
+    then the absent file's. UserError when neither gives any line.
+    """
+    path = split_path(root, split, kind)
+    if layout is None:
+        try:
+            layout = detect(root)
         except UserError:  # not a dataset at all: the missing split is the first thing to say
-            lay = None
+            layout = None
+    lay = None if layout is None else get_layout(layout)
+    if not path.is_file():
         if hasattr(lay, "default_lines"):
             lines = lay.default_lines(Path(root), kind)
             if not lines:
                 raise UserError(f"the recording's default {kind} split is empty (write {path})", root)
             return path, lines
         raise split_not_found(root, split, kind, path)
-    lines = read_split(path)
+    lines = read_split(path, layout)
     if not lines:
         raise UserError("split file lists no frames", path)
     return path, lines
@@ -226,7 +297,6 @@ def split_not_found(root: str | Path, split: str, kind: str, path: Path) -> User
     """The error for a split the dataset does not have: the closest name it has (``did you mean``) and
     every split folder holding a ``kind`` file."""
     from ...errors import did_you_mean
-    from ..splits import split_path
 
     folder = Path(root) / "splits"
     have = sorted(d.name for d in folder.iterdir() if d.is_dir() and split_path(root, d.name, kind).is_file()) \
@@ -237,8 +307,6 @@ def split_not_found(root: str | Path, split: str, kind: str, path: Path) -> User
 
 def has_split(root: str | Path, split: str, kind: str, layout: str | None = None) -> bool:
     """The split file exists, or the layout makes a default one (``split_lines``)."""
-    from ..splits import split_path
-
     if split_path(root, split, kind).is_file():
         return True
     lay = get_layout(layout or detect(root))

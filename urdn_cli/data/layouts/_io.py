@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..splits import split_path
+from ..split_files import split_path
 
 
 def write_png(path: Path, rgb: np.ndarray) -> None:

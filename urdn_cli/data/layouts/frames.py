@@ -46,8 +46,8 @@ from ...errors import UserError
 from ...inputs import read_text, regular_file
 from ..dataset import Sample
 from ..paths import FramePaths, _opt
-from ..splits import SplitLine
-from . import Synthesis
+from ..split_files import SplitLine
+from . import Synthesis, _lines
 
 NAME = "frames"
 WRITER = "frames"
@@ -79,7 +79,23 @@ def dense_path(root: Path, what: str, i: int) -> Path:
 
 def split_line(i: int) -> str:
     """The split line of frame ``i``: ``frames %010d l``."""
-    return str(SplitLine(SOURCE, int(i), "l"))
+    return format_line(SplitLine(SOURCE, int(i), "l"))
+
+
+LINE_SYNTAX = f"'{SOURCE} <frame> l'"
+
+
+def parse_line(text: str) -> SplitLine | None:
+    """Monodepth2's ``<folder> <frame> <side>`` -> SplitLine, or None when not in that syntax.
+
+    ValueError for a bad side or frame. The folder is ``frames``, the recording's one source.
+    """
+    return _lines.parse(text)
+
+
+def format_line(line: SplitLine) -> str:
+    """``frames %010d l``: the line as split files, reports and caches name it."""
+    return _lines.text(line)
 
 
 def _files(root: Path) -> list[Path]:
@@ -471,7 +487,7 @@ def _recording(root_text: str, _stamp: tuple) -> Recording:
 # ---------------------------------------------------------------- reading (the Layout API)
 def default_lines(root: Path, kind: str) -> list[SplitLine]:
     """The split ``kind`` (train, val, test) of a recording without split files (module docstring)."""
-    return [SplitLine(SOURCE, i, "l") for i in split_indices(len(recording(root).frames), kind)]
+    return [SplitLine(SOURCE, i, "l", format_line) for i in split_indices(len(recording(root).frames), kind)]
 
 
 def _index(rec: Recording, line: SplitLine, need_neighbours: bool) -> int:

@@ -34,8 +34,8 @@ from ...cameras import Camera
 from ...errors import UserError
 from ..dataset import Sample, _missing, _raise_missing, image_file
 from ..paths import FramePaths, _opt
-from ..splits import SplitLine
-from . import Synthesis, _io
+from ..split_files import SplitLine
+from . import Synthesis, _io, _lines
 
 NAME = "odometry"
 WRITER = "odometry"
@@ -84,6 +84,22 @@ def poses_path(root: Path, seq: int) -> Path:
 def split_line(seq: int, frame: int, side: str = "l") -> str:
     """Monodepth2's odom split line: ``9 0 l``."""
     return f"{int(seq)} {int(frame)} {side}"
+
+
+LINE_SYNTAX = "'<sequence> <frame> <l|r|2|3>'"
+
+
+def parse_line(text: str) -> SplitLine | None:
+    """Monodepth2's ``<sequence> <frame> <side>`` -> SplitLine, or None when not in that syntax.
+
+    ValueError for a bad side or frame. The sequence is checked where it is used (``sequence_of``).
+    """
+    return _lines.parse(text)
+
+
+def format_line(line: SplitLine) -> str:
+    """``<sequence> %010d <side>``: the line as reports and caches name it. The split files hold ``9 0 l``."""
+    return _lines.text(line)
 
 
 def test_split_path(root: Path, seq: int) -> Path:

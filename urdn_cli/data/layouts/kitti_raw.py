@@ -33,8 +33,8 @@ from .. import kitti as K
 from .. import kitti_files as KF
 from ..dataset import Sample, _missing, _raise_missing, image_file
 from ..paths import FramePaths, _opt, check_inside, inside
-from ..splits import SplitLine
-from . import Synthesis, _io
+from ..split_files import SplitLine
+from . import Synthesis, _io, _lines
 
 NAME = "kitti"
 WRITER = "kitti"
@@ -130,6 +130,31 @@ def oxts_path(drive: Path, frame: int) -> Path:
 def split_line(date: str, drive: str, frame: int, side: str) -> str:
     """Monodepth2's split line of a sync frame: ``<date>/<drive>_sync %010d <l|r>``."""
     return f"{date}/{drive}_sync {_name(frame)} {side}"
+
+
+# ---------------------------------------------------------------- split lines
+LINE_SYNTAX = "'<date>/<drive>_sync <frame> <l|r|2|3>'"
+
+
+def parse_line(text: str) -> SplitLine | None:
+    """Monodepth2's ``<date>/<drive>_sync <frame> <side>`` -> SplitLine, or None when not in that syntax.
+
+    ValueError for a bad side or frame. ValueError too for an ``image <n>`` line of Monodepth2's
+    ``benchmark/test_files.txt``. Such a line names an image of KITTI's depth-prediction test set, whose
+    ground truth is not public.
+    """
+    parts = text.split()
+    if len(parts) == 2 and parts[1].isdigit():
+        raise ValueError(f"{text.strip()[:60]!r} names an image of KITTI's depth-prediction test set "
+                         "(Monodepth2's benchmark/test_files.txt): it has no public ground truth and no "
+                         "neighbour frames, so it can be neither trained nor evaluated on; predict it with "
+                         "urdn predict")
+    return _lines.parse(text)
+
+
+def format_line(line: SplitLine) -> str:
+    """``<date>/<drive>_sync %010d <side>``: the line as reports, caches and prediction files name it."""
+    return _lines.text(line)
 
 
 # ---------------------------------------------------------------- reading

@@ -23,6 +23,7 @@ woodscape`` (consecutive ids) and ``--layout woodscape_release`` (the release's 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +34,7 @@ from .. import crops as C
 from .. import woodscape as WS
 from ..dataset import Sample, _missing, _raise_missing
 from ..paths import FramePaths, _opt, check_inside, inside
-from ..splits import SplitLine
+from ..split_files import SplitLine
 from . import Synthesis, _io
 
 NAME = "woodscape"
@@ -65,6 +66,25 @@ def split_line(frame: int, side: str, release: bool = True) -> str:
     return image_id(frame, side) + (".png" if release else "")
 
 
+LINE_SYNTAX = "'<id>_<camera>'"
+_LINE = re.compile(r"^(\d+)_([A-Za-z]{2,3})(?:\.png)?$")
+
+
+def parse_line(text: str) -> SplitLine | None:
+    """An image id, ``00012_FV`` or OmniDet's ``00012_FV.png`` -> SplitLine, or None when not one.
+
+    ``folder`` is "", ``frame`` the id and ``side`` the camera.
+    """
+    parts = text.split()
+    m = _LINE.match(parts[0]) if len(parts) == 1 else None
+    return SplitLine("", int(m.group(1)), m.group(2)) if m else None
+
+
+def format_line(line: SplitLine) -> str:
+    """``%05d_<camera>``, the image id: the line as reports, caches and prediction files name it."""
+    return image_id(line.frame, line.side)
+
+
 def calibration_path(root: Path, iid: str) -> Path:
     """The image's calibration: its native ``.yaml`` when there is one, else its ``.json``."""
     d = Path(root) / CALIBRATION
@@ -85,8 +105,6 @@ def vehicle_dir(root: Path) -> Path | None:
 
 def parse_image_name(stem: str) -> tuple[int, str] | None:
     """(id, camera) of a release file name's stem (``00012_FV``, ``00012_FV_prev``), or None."""
-    import re
-
     m = re.match(r"^(\d+)_(FV|MVL|MVR|RV)(?:_prev)?$", stem)
     return (int(m.group(1)), m.group(2)) if m else None
 
