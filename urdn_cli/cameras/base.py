@@ -1,9 +1,9 @@
 """The ``Camera``: one lens model with its parameters at one image size.
 
-It is the single source of geometry for every command: data loaders, the LUT baker, view
-synthesis, LiDAR ground truth and calibration conversion call the same ``project``/``unproject``.
-Both take numpy arrays or torch tensors and return the same kind with the same dtype and device;
-the torch path is differentiable and batched over any leading shape.
+It is the single source of geometry for every command. Data loaders, the LUT baker, view synthesis,
+LiDAR ground truth and calibration conversion all call the same ``project`` and ``unproject``. Both
+take numpy arrays or torch tensors. Both return the same kind, with the same dtype and device. The
+torch path is differentiable and batched over any leading shape.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ FORMAT = "urdn-camera/1"
 
 
 def _as_tensor(x: Any) -> tuple[torch.Tensor, bool]:
-    """(tensor, was_numpy). Integer input becomes float64."""
+    """``(tensor, was_numpy)``. Integer input becomes float64."""
     if isinstance(x, torch.Tensor):
         t = x
         was_np = False
@@ -44,8 +44,8 @@ def _back(t: torch.Tensor, was_np: bool):
 class Camera:
     """A calibrated camera. ``params`` maps canonical parameter names to floats.
 
-    ``extrinsics`` is ``{"T_ref_from_cam": 4×4 nested list, "reference": name}`` or None;
-    ``source`` and ``fit`` carry provenance as in the native YAML (docs/design.md, File formats).
+    ``extrinsics`` is ``{"T_ref_from_cam": 4×4 nested list, "reference": name}``, or None. ``source`` and
+    ``fit`` carry provenance, as in the native YAML of docs/design.md, File formats.
     """
 
     model: str
@@ -88,7 +88,7 @@ class Camera:
     # ----- geometry -----
     @property
     def spec(self) -> type[CameraModel]:
-        """The model class (``.params`` order, ``.aliases``)."""
+        """The model class, with its ``.params`` order and ``.aliases``."""
         return MODELS[self.model]
 
     def param_tensor(self, dtype: torch.dtype = torch.float64, device: Any = None) -> torch.Tensor:
@@ -113,9 +113,11 @@ class Camera:
         return _back(rays, was_np), _back(valid, was_np)
 
     def stored_rays(self, uv, guess=None):
-        """Float64 pixels ``(..., 2)`` -> float32 rays ``(..., 3)``, valid ``(...)``, squared round trip
-        ``(...)`` px² of the stored rays (the model's ``stored_rays``; what a lookup table holds).
-        ``guess`` ``(..., 3)``: approximate rays an iterative model may start from."""
+        """Float64 pixels ``(..., 2)`` -> float32 rays ``(..., 3)``, valid ``(...)``, squared round trip ``(...)`` px².
+
+        It is the model's ``stored_rays``: what a lookup table holds. ``guess`` ``(..., 3)`` holds
+        approximate rays an iterative model may start from.
+        """
         t, was_np = _as_tensor(uv)
         g = None if guess is None else _as_tensor(guess)[0]
         out = self.spec.stored_rays(self.param_tensor(t.dtype, t.device), t, g)
@@ -123,11 +125,11 @@ class Camera:
 
     @property
     def max_theta(self) -> float:
-        """Largest incidence angle (radians) inside the model's domain (its supremum)."""
+        """The largest incidence angle inside the model's domain, in radians. It is a supremum."""
         return self.spec.max_theta(self.param_tensor())
 
     def pixel_grid(self, dtype=np.float64) -> np.ndarray:
-        """Every pixel centre, ``(H, W, 2)`` as (u, v)."""
+        """Every pixel centre as ``(u, v)``, ``(H, W, 2)``."""
         u, v = np.meshgrid(np.arange(self.width, dtype=dtype), np.arange(self.height, dtype=dtype))
         return np.stack([u, v], -1)
 
@@ -137,13 +139,13 @@ class Camera:
         return replace(self, params={**self.params, **changes}, _cache={})
 
     def scaled(self, width: int, height: int) -> Camera:
-        """The same lens at another resolution: u' = (u + 0.5)·W'/W − 0.5 (and v likewise)."""
+        """The same lens at another resolution: ``u' = (u + 0.5)·W'/W − 0.5``, and v likewise."""
         sx, sy = width / self.width, height / self.height
         p = self.spec.scale_params(self.params, sx, sy)
         return replace(self, params=p, width=int(width), height=int(height), fit=None, _cache={})
 
     def cropped(self, x0: int, y0: int, width: int, height: int) -> Camera:
-        """The window [x0, x0+width) × [y0, y0+height) of the image as a camera of its own."""
+        """The window ``[x0, x0+width) × [y0, y0+height)`` of the image, as a camera of its own."""
         if x0 < 0 or y0 < 0 or x0 + width > self.width or y0 + height > self.height or width <= 0 or height <= 0:
             raise ValueError(
                 f"crop {x0},{y0},{width},{height} does not fit inside the {self.width}x{self.height} image"
@@ -154,8 +156,10 @@ class Camera:
         return replace(self, params=p, width=int(width), height=int(height), fit=None, _cache={})
 
     def fov_deg(self) -> dict[str, float]:
-        """Horizontal, vertical and diagonal field of view in degrees, through the principal point
-        (the angle between the rays of the two opposite image edges). Invalid edge -> nan."""
+        """Horizontal, vertical and diagonal field of view in degrees, through the principal point.
+
+        Each is the angle between the rays of two opposite image edges. An invalid edge gives nan.
+        """
         cx, cy = self.params["cx"], self.params["cy"]
         w, h = self.width - 1, self.height - 1
         pairs = {
@@ -177,7 +181,7 @@ class Camera:
 
     # ----- serialisation -----
     def to_dict(self) -> dict:
-        """The native calibration mapping (``format: urdn-camera/1``)."""
+        """The native calibration mapping, ``format: urdn-camera/1``."""
         d: dict[str, Any] = {
             "format": FORMAT,
             "name": self.name,
@@ -219,7 +223,7 @@ class Camera:
         )
 
     def to_yaml(self) -> str:
-        """Native YAML text (full float precision, stable key order)."""
+        """Native YAML text, with full float precision and a stable key order."""
         import yaml
 
         return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
@@ -231,7 +235,7 @@ class Camera:
         return cls.from_dict(yaml.safe_load(text))
 
     def geometry_sha256(self) -> str:
-        """sha256 of the geometry alone (model, size, parameters), independent of name and provenance."""
+        """The sha256 of the geometry alone: model, size and parameters. Name and provenance do not enter it."""
         core = {"model": self.model, "width": self.width, "height": self.height,
                 "params": [repr(float(self.params[k])) for k in self.spec.params]}
         return hashlib.sha256(repr(core).encode()).hexdigest()

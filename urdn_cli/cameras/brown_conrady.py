@@ -1,11 +1,11 @@
-"""Brown-Conrady (OpenCV ``plumb_bob`` / ``radtan``) model.
+"""The Brown-Conrady model: OpenCV's ``plumb_bob``, also called ``radtan``.
 
-Parameters ``fx fy cx cy k1 k2 p1 p2 k3``. x = X/Z, y = Y/Z, r² = x² + y²;
-x_d = x·(1 + k1r² + k2r⁴ + k3r⁶) + 2p1xy + p2(r² + 2x²), y_d likewise with p1 ↔ p2 (OpenCV).
-Domain: z > 0, r below the radius where the radial map r·(1 + k1r² + …) stops growing (that
-radius gives ``max_theta``), and a positive Jacobian determinant of the 2-D map (tangential terms
-bend the fold slightly away from the radial one; past it the map is not one-to-one).
-The inverse is Newton on the 2-D map with an analytic Jacobian and a convergence test.
+Parameters ``fx fy cx cy k1 k2 p1 p2 k3``. With ``x = X/Z``, ``y = Y/Z`` and ``r² = x² + y²``, OpenCV's
+distortion is ``x_d = x·(1 + k1r² + k2r⁴ + k3r⁶) + 2p1xy + p2(r² + 2x²)``. ``y_d`` is likewise, with
+p1 ↔ p2. The domain is z > 0 with r below the radial fold. There the radial map ``r·(1 + k1r² + …)``
+stops growing, and that radius gives ``max_theta``. The 2-D map's Jacobian determinant must also be
+positive. Tangential terms bend that fold slightly away from the radial one. Past it the map is not
+one-to-one. The inverse is Newton on the 2-D map, with an analytic Jacobian and a convergence test.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ POLISHED = 8e-8
 
 
 def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor]:
-    """distort(x, y) − (xd, yd) with constant parameters, fused in place (the solver's hot loop)."""
+    """``distort(x, y) − (xd, yd)`` with constant parameters, fused in place: the solver's hot loop."""
     _, _, _, _, k1, k2, p1, p2, k3 = (float(t) for t in p)
     x2, y2, xy = x * x, y * y, x * y
     r2 = x2 + y2
@@ -50,9 +50,12 @@ def _residual(p: Tensor, x: Tensor, y: Tensor, xd: Tensor, yd: Tensor) -> tuple[
 
 
 def fused_radtan(x: Tensor, y: Tensor, k: tuple[float, ...]) -> tuple[Tensor, ...]:
-    """The radial-tangential distortion at normalised points x, y ``(...)`` (constant coefficients
-    ``k`` = (k1, k2, p1, p2, k3), no autograd), fused with its Jacobian (a, b; b, d): returns
-    (xd, yd, a, b, d, r²), each ``(...)``. Shared by Brown-Conrady's and Mei's ``project_vjp``."""
+    """The radial-tangential distortion at normalised points x, y, each ``(...)``, fused with its Jacobian.
+
+    The coefficients ``k = (k1, k2, p1, p2, k3)`` are constant, with no autograd. The Jacobian is
+    ``(a, b; b, d)``. Returns ``(xd, yd, a, b, d, r²)``, each ``(...)``. Brown-Conrady's and Mei's
+    ``project_vjp`` share it.
+    """
     k1, k2, p1, p2, k3 = k
     x2, y2, xy = x * x, y * y, x * y
     r2 = x2 + y2
@@ -69,11 +72,14 @@ def fused_radtan(x: Tensor, y: Tensor, k: tuple[float, ...]) -> tuple[Tensor, ..
 def radtan_vjp_parts(x: Tensor, y: Tensor, k: tuple[float, ...], valid: Tensor, max_r2: float,
                      focal: tuple[float, float, float, float], affine: Affine,
                      inv_scale: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
-    """The shared middle of Brown-Conrady's and Mei's ``project_vjp``: distort normalised x, y
-    ``(...)`` (``fused_radtan``), narrow ``valid`` to r² < ``max_r2`` with a positive Jacobian
-    determinant, map to pixels through ``focal`` = (fx, fy, cx, cy) and ``affine``, and scale the
-    Jacobian (a, b, d) by ``inv_scale`` (1/z or 1/q, zeroed where invalid; modified in place).
-    Returns (uv ``(..., 2)``, valid, a, b, d)."""
+    """The shared middle of Brown-Conrady's and Mei's ``project_vjp``.
+
+    It distorts normalised x, y, each ``(...)``, by ``fused_radtan``. It narrows ``valid`` to
+    ``r² < max_r2`` with a positive Jacobian determinant. It maps to pixels through
+    ``focal = (fx, fy, cx, cy)`` and ``affine``. It scales the Jacobian ``a, b, d`` in place by
+    ``inv_scale``, which is 1/z or 1/q, zeroed where invalid. Returns ``uv`` ``(..., 2)``, ``valid``,
+    ``a``, ``b`` and ``d``.
+    """
     fx, fy, cx, cy = focal
     su, ou, sv, ov = affine
     xd, yd, a, b, d, r2 = fused_radtan(x, y, k)
@@ -98,7 +104,7 @@ class BrownConrady(CameraModel):
 
     @classmethod
     def guesses(cls, f, c, rays, uv) -> list[list[float]]:
-        """No distortion, and k1 k2 k3 from a linear fit of the radial profile (rays below 85°)."""
+        """No distortion, and k1 k2 k3 from a linear fit of the radial profile to rays below 85°."""
         th = incidence(rays)
         m = th < math.radians(85)
         t = np.tan(th[m])
@@ -107,7 +113,7 @@ class BrownConrady(CameraModel):
 
     @classmethod
     def radius(cls, p: Tensor, theta: Tensor) -> Tensor:
-        """Radial part only: r_d(θ) = tan θ·(1 + k1 tan²θ + k2 tan⁴θ + k3 tan⁶θ). Shape preserved."""
+        """The radial part only: ``r_d(θ) = tan θ·(1 + k1 tan²θ + k2 tan⁴θ + k3 tan⁶θ)``. Shape preserved."""
         r = torch.tan(theta)
         s = r * r
         return r * (1 + s * (p[4] + s * (p[5] + s * p[8])))
@@ -123,7 +129,7 @@ class BrownConrady(CameraModel):
 
     @classmethod
     def distort(cls, p: Tensor, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
-        """Normalised undistorted (x, y) -> distorted (x_d, y_d). ``(...) -> (...), (...)``."""
+        """Normalised undistorted ``(x, y)`` -> distorted ``(x_d, y_d)``. ``(...) -> (...), (...)``."""
         k1, k2, p1, p2, k3 = p[4], p[5], p[6], p[7], p[8]
         r2 = x * x + y * y
         rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
@@ -149,10 +155,12 @@ class BrownConrady(CameraModel):
 
     @classmethod
     def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP:
-        """With x = X/Z, y = Y/Z and the distortion Jacobian (a, b; b, d) that the validity test
-        needs anyway: ∂u/∂X = fx·a/Z, ∂u/∂Y = fx·b/Z, ∂v/∂X = fy·b/Z, ∂v/∂Y = fy·d/Z, and
-        gZ = −(x·gX + y·gY). x and y are clamped to the fold radius first, which changes no valid
-        point and keeps every intermediate finite."""
+        """Uses ``x = X/Z``, ``y = Y/Z`` and the distortion Jacobian ``(a, b; b, d)``.
+
+        The validity test needs that Jacobian anyway. ``∂u/∂X = fx·a/Z``, ``∂u/∂Y = fx·b/Z``,
+        ``∂v/∂X = fy·b/Z``, ``∂v/∂Y = fy·d/Z``, and ``gZ = −(x·gX + y·gY)``. x and y are first clamped to
+        the fold radius. That changes no valid point and keeps every intermediate finite.
+        """
         su, ou, sv, ov = affine
         with torch.no_grad():
             fx, fy, cx, cy, k1, k2, p1, p2, k3 = (float(t) for t in p.tolist())
@@ -176,9 +184,12 @@ class BrownConrady(CameraModel):
 
     @classmethod
     def implicit_step(cls, p: Tensor, uv: Tensor, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
-        """The solved undistorted (x, y) ``(...)`` of pixels ``uv`` ``(..., 2)``, with one Newton step
-        taken with autograd on when ``uv`` or ``p`` need gradients: its value is the solution's (the
-        residual is ~0) and its gradients the implicit function's. Mei's unprojection shares it."""
+        """The solved undistorted ``(x, y)``, each ``(...)``, of pixels ``uv`` ``(..., 2)``.
+
+        One Newton step is taken with autograd on when ``uv`` or ``p`` need gradients. Its value is the
+        solution's, since the residual is ~0. Its gradients are the implicit function's. Mei's unprojection
+        shares it.
+        """
         if not (torch.is_grad_enabled() and (uv.requires_grad or p.requires_grad)):
             return x, y
         xn = (uv[..., 0] - p[2]) / p[0]
@@ -219,14 +230,14 @@ class BrownConrady(CameraModel):
     def stored_rays(cls, p: Tensor, uv: Tensor, guess: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor]:
         """The contract's ``stored_rays``, fused: ``(..., 2) -> (..., 3) float32, (...), (...)``.
 
-        The stored ray, widened to float64, goes back through the distortion residual (projection
-        minus pixel, in normalised units) instead of a full ``project``. Valid: the stored ray lies
-        inside the projection domain (radial fold, positive Jacobian determinant) and projects back
-        within float32's tolerance (1e-3 px; float32 rounding of a ray is ~4e-5 px at KITTI's focal
-        length). With a ``guess`` (a coarser table upsampled, within ~0.03 px at 1392×512), one
-        Newton step with a float64 residual takes the solution to ~1e-6 px, far below that rounding,
-        and the stored round trip certifies it; pixels above ``POLISHED`` (times the focal length)
-        get a second step, and those still above it are solved in full.
+        The stored ray is widened to float64. It goes back through the distortion residual, not a full
+        ``project``. The residual is projection minus pixel, in normalised units. A ray is valid when it lies
+        inside the projection domain: the radial fold, with a positive Jacobian determinant. It must also
+        project back within float32's tolerance, 1e-3 px. Float32 rounding of a ray is ~4e-5 px at KITTI's
+        focal length. A ``guess`` is a coarser table upsampled, within ~0.03 px at 1392×512. From it, one
+        Newton step with a float64 residual takes the solution to ~1e-6 px, far below that rounding. The
+        stored round trip certifies it. Pixels above ``POLISHED`` times the focal length get a second step.
+        Those still above it are solved in full.
         """
         fx, fy, cx, cy = (float(t) for t in p[:4])
         pd = p.detach().to(torch.float64)
@@ -268,15 +279,17 @@ class BrownConrady(CameraModel):
 
     @classmethod
     def _polish(cls, p: Tensor, xd: Tensor, yd: Tensor, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
-        """One Newton step from a close start (x, y): float64 residual, float32 Jacobian. ``(N,)``."""
+        """One Newton step from a close start ``(x, y)``: float64 residual, float32 Jacobian. ``(N,)``."""
         ex, ey = _residual(p, x, y, xd, yd)
         dx, dy = cls._newton_delta(p, x.to(torch.float32), y.to(torch.float32), ex, ey)
         return x - dx, y - dy
 
     @classmethod
     def _stored(cls, p: Tensor, x: Tensor, y: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """Undistorted (x, y) ``(N,)`` -> float32 unit rays ``(N, 3)``, in-domain ``(N,)`` and the
-        squared round trip ``(N,)`` px² of those stored rays against the pixels (xd, yd)."""
+        """Undistorted ``(x, y)`` ``(N,)`` -> float32 unit rays ``(N, 3)``, in-domain ``(N,)``, round trip ``(N,)``.
+
+        The squared round trip is in px², of the stored rays against the pixels ``(xd, yd)``.
+        """
         inv = torch.rsqrt(x * x + y * y + 1)
         x32, y32, z32 = (x * inv).to(torch.float32), (y * inv).to(torch.float32), inv.to(torch.float32)
         z64 = z32.to(torch.float64)
@@ -290,25 +303,28 @@ class BrownConrady(CameraModel):
 
     @classmethod
     def _solve_checked(cls, p: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """``_solve`` plus the convergence and domain tests: (x, y, converged), each (N,)."""
+        """``_solve`` plus the convergence and domain tests: ``(x, y, converged)``, each ``(N,)``."""
         x, y, err = cls._solve(p, xd, yd)
         converged = torch.isfinite(err) & (err <= CONVERGED_PX[torch.float64])
         return x, y, converged & cls._in_domain(p, x, y)
 
     @classmethod
     def _in_domain(cls, p: Tensor, x: Tensor, y: Tensor) -> Tensor:
-        """Normalised undistorted (x, y) ``(...)`` inside the radial fold and with a positive Jacobian
-        determinant (the tangential terms bend the 2-D fold away from the radial one). ``(...)``."""
+        """Normalised undistorted ``(x, y)``, each ``(...)``, inside the radial fold: ``(...)``.
+
+        The Jacobian determinant must be positive there.
+        The tangential terms bend the 2-D fold away from the radial one.
+        """
         a, b, c, d = cls._jacobian(p, x, y)
         return ((x * x + y * y) < cls.max_r2(p)) & (a * d - b * c > 0)
 
     @classmethod
     def _solve(cls, p: Tensor, xd: Tensor, yd: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """Newton on the 2-D map: float32 iterations to float32 precision, then float64 polish.
+        """Newton on the 2-D map: float32 iterations to float32 precision, then a float64 polish.
 
-        Returns undistorted (x, y) and the final reprojection error in pixels (max over u, v).
-        Float32 arithmetic is ~5× faster per element on CPU; in the float64 polish only the residual
-        is float64 (a float32 Jacobian still contracts the error by ~1e-7 per step).
+        Returns undistorted ``(x, y)`` and the final reprojection error in pixels, the max over u and v.
+        Float32 arithmetic is ~5× faster per element on CPU. In the float64 polish only the residual is
+        float64. A float32 Jacobian still contracts the error by ~1e-7 per step.
         """
         fx, fy, _, _, k1, k2, p1, p2, k3 = (float(t) for t in p)
         fmax = max(fx, fy)
@@ -344,7 +360,7 @@ class BrownConrady(CameraModel):
 
     @classmethod
     def _newton_delta(cls, p: Tensor, x: Tensor, y: Tensor, ex: Tensor, ey: Tensor) -> tuple[Tensor, Tensor]:
-        """J⁻¹·(ex, ey) with J evaluated at (x, y)."""
+        """``J⁻¹·(ex, ey)`` with J evaluated at ``(x, y)``."""
         a, b, c, d = cls._jacobian(p, x, y)
         det = a * d - b * c
         det = torch.where(det.abs() > TINY, det, torch.full_like(det, TINY))
@@ -354,7 +370,7 @@ class BrownConrady(CameraModel):
     def _newton_update(
         cls, p: Tensor, x: Tensor, y: Tensor, ex: Tensor, ey: Tensor, damp: bool
     ) -> tuple[Tensor, Tensor]:
-        """One Newton step on the residual (ex, ey); damped steps never cross the radial fold."""
+        """One Newton step on the residual ``(ex, ey)``. Damped steps never cross the radial fold."""
         dx, dy = cls._newton_delta(p, x, y, ex, ey)
         if damp:
             n = torch.sqrt(dx * dx + dy * dy)
@@ -365,7 +381,7 @@ class BrownConrady(CameraModel):
 
     @classmethod
     def _jacobian(cls, p: Tensor, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        """∂(x_d, y_d)/∂(x, y) as (a, b, c, d) = (∂xd/∂x, ∂xd/∂y, ∂yd/∂x, ∂yd/∂y); constant p."""
+        """``∂(x_d, y_d)/∂(x, y)`` as ``(a, b, c, d) = (∂xd/∂x, ∂xd/∂y, ∂yd/∂x, ∂yd/∂y)``, for a constant p."""
         _, _, _, _, k1, k2, p1, p2, k3 = (float(t) for t in p)
         x2, y2, xy = x * x, y * y, x * y
         r2 = x2 + y2

@@ -1,15 +1,19 @@
-"""The lens catalogue: the real cameras urdn is tested and benchmarked on, with their published
-numbers, defined once. The synthetic presets, the tests and the benchmarks import them from here.
+"""The lens catalogue: the real cameras urdn is tested and benchmarked on, defined once.
 
-- KITTI raw 2011_09_26 ``calib_cam_to_cam.txt``: cameras 00–03 as the file gives them (``S``, ``K``,
-  ``D``, ``R``, ``T`` and the rectified ``S_rect``, ``R_rect``, ``P_rect``), ``kitti_raw_camera`` (the
-  brown_conrady camera at 1392×512) and ``kitti_rect_camera`` (rectilinear from ``P_rect``, 1242×375).
-- WoodScape ``00000_FV.json``: the front camera's intrinsic (radial_poly, 1280×966, cx/cy offsets from
-  the image centre) and extrinsic (quaternion x, y, z, w; translation), ``woodscape_camera``.
-- EuRoC cam0 as Basalt calibrates it (``euroc_ds_calib.json``): ``euroc_ds_camera`` (double sphere,
-  752×480).
+Each holds its published numbers. The synthetic presets, the tests and the benchmarks import them
+from here.
 
-``lens(name)`` builds any of them by name (``LENSES``).
+- KITTI raw 2011_09_26 ``calib_cam_to_cam.txt``: cameras 00–03 as the file gives them. That is
+  ``S``, ``K``, ``D``, ``R``, ``T`` and the rectified ``S_rect``, ``R_rect``, ``P_rect``.
+  ``kitti_raw_camera`` is the brown_conrady camera at 1392×512. ``kitti_rect_camera`` is the
+  rectilinear one from ``P_rect``, at 1242×375.
+- WoodScape ``00000_FV.json``: the front camera, ``woodscape_camera``. Its intrinsic is radial_poly
+  at 1280×966, with cx and cy as offsets from the image centre. Its extrinsic is a quaternion
+  x, y, z, w and a translation.
+- EuRoC cam0 as Basalt calibrates it in ``euroc_ds_calib.json``: ``euroc_ds_camera``, a double sphere
+  at 752×480.
+
+``lens(name)`` builds any of them by name, from ``LENSES``.
 """
 
 from __future__ import annotations
@@ -86,7 +90,7 @@ EUROC_DS = dict(width=752, height=480, fx=349.7560023050409, fy=348.724542299770
 
 
 def kitti_raw_camera(cam: str = "02") -> Camera:
-    """KITTI camera ``cam`` raw (brown_conrady) at 1392×512."""
+    """KITTI camera ``cam``, raw, at 1392×512: brown_conrady."""
     c = KITTI_CAM[cam]
     K = c["K"]
     k1, k2, p1, p2, k3 = c["D"]
@@ -95,7 +99,7 @@ def kitti_raw_camera(cam: str = "02") -> Camera:
 
 
 def kitti_rect_camera(cam: str = "02") -> Camera:
-    """KITTI rectified camera ``cam`` (rectilinear from P_rect) at 1242×375."""
+    """KITTI's rectified camera ``cam`` at 1242×375: rectilinear, from P_rect."""
     c = KITTI_CAM[cam]
     P = c["P_rect"]
     return Camera("rectilinear", dict(fx=P[0], fy=P[5], cx=P[2], cy=P[6]), int(c["S_rect"][0]),
@@ -103,7 +107,7 @@ def kitti_rect_camera(cam: str = "02") -> Camera:
 
 
 def woodscape_camera() -> Camera:
-    """WoodScape FV polynomial camera at 1280×966 (cx = W/2 − 0.5 + cx_offset)."""
+    """WoodScape's FV polynomial camera at 1280×966. ``cx = W/2 − 0.5 + cx_offset``."""
     w = WOODSCAPE_FV
     return Camera("polynomial", dict(k1=w["k1"], k2=w["k2"], k3=w["k3"], k4=w["k4"],
                                      cx=w["width"] / 2 - 0.5 + w["cx_offset"],
@@ -113,7 +117,7 @@ def woodscape_camera() -> Camera:
 
 
 def euroc_ds_camera() -> Camera:
-    """EuRoC cam0's double sphere camera at 752×480 (Basalt)."""
+    """EuRoC cam0's double sphere camera at 752×480, as Basalt calibrates it."""
     e = dict(EUROC_DS)
     return Camera("double_sphere", {k: v for k, v in e.items() if k not in ("width", "height")}, e["width"],
                   e["height"], name="euroc_ds")
@@ -129,7 +133,7 @@ LENSES: dict[str, Callable[[], Camera]] = {
 
 
 def lens(name: str) -> Camera:
-    """A catalogue camera by name (``LENSES``); ValueError naming the known ones."""
+    """A catalogue camera by name, from ``LENSES``. ValueError naming the known ones."""
     if name not in LENSES:
         raise ValueError(f"unknown lens {name!r}; known: {', '.join(LENSES)}")
     return LENSES[name]()

@@ -1,7 +1,7 @@
-"""Double Sphere model (Usenko et al. 2018).
+"""The Double Sphere model of Usenko et al. 2018.
 
-Parameters ``fx fy cx cy xi alpha``; r = sin θ / (α√(sin²θ + (ξ + cos θ)²) + (1−α)(ξ + cos θ)).
-Closed-form inverse from the paper; the domain ends where r(θ) stops growing (z > −w2·‖X‖).
+Parameters ``fx fy cx cy xi alpha``. ``r = sin θ / (α√(sin²θ + (ξ + cos θ)²) + (1−α)(ξ + cos θ))``.
+The inverse is the paper's closed form. The domain ends where r(θ) stops growing: ``z > −w2·‖X‖``.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ class DoubleSphere(RadialModel):
 
     @classmethod
     def guesses(cls, f, c, rays, uv) -> list[list[float]]:
-        """A few (ξ, α) spanning the family, each with the focal length matching near the axis."""
+        """A few ``(ξ, α)`` spanning the family, each with the focal length matching near the axis."""
         (fx, fy), (cx, cy) = f, c
         return [[fx * (1 + xi), fy * (1 + xi), cx, cy, xi, a]
                 for xi, a in ((0.0, 0.5), (-0.2, 0.57), (0.3, 0.6), (0.0, 0.7))]
@@ -40,8 +40,10 @@ class DoubleSphere(RadialModel):
 
     @classmethod
     def radius_and_derivative(cls, p: Tensor, theta: Tensor) -> tuple[Tensor, Tensor]:
-        """r and dr/dθ = (cos θ·den − sin θ·den′)/den², den′ = −sin θ·(αξ/q + 1 − α),
-        q = √(sin²θ + (ξ + cos θ)²), den = α·q + (1 − α)(ξ + cos θ)."""
+        """r and ``dr/dθ = (cos θ·den − sin θ·den′)/den²``.
+
+        Here ``den′ = −sin θ·(αξ/q + 1 − α)``, ``q = √(sin²θ + (ξ + cos θ)²)`` and ``den = α·q + (1 − α)(ξ + cos θ)``.
+        """
         xi, a = float(p[4]), float(p[5])
         s, c = torch.sin(theta), torch.cos(theta)
         zc = c + xi
@@ -54,7 +56,7 @@ class DoubleSphere(RadialModel):
 
     @classmethod
     def theta_of_radius(cls, p: Tensor, r: Tensor) -> tuple[Tensor, Tensor]:
-        """mz = (1 − α²r²)/(α√(1 − (2α−1)r²) + 1 − α); ray ∝ k·(m, mz) − (0, 0, ξ)."""
+        """``mz = (1 − α²r²)/(α√(1 − (2α−1)r²) + 1 − α)``; the ray is ``∝ k·(m, mz) − (0, 0, ξ)``."""
         xi, a = p[4], p[5]
         r2 = r * r
         disc = 1 - (2 * a - 1) * r2
@@ -66,10 +68,13 @@ class DoubleSphere(RadialModel):
 
     @classmethod
     def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP:
-        """Usenko's trigonometry-free form: n = ‖X‖, q = ξn + z, d2 = √(x² + y² + q²),
-        den = α·d2 + (1 − α)·q, u = cx + fx·x/den. With s = 1/den, A = α/d2, C = α·q/d2 + 1 − α and
-        E = A + C·ξ/n: ∂s/∂x = −s²·E·x, ∂s/∂y = −s²·E·y, ∂s/∂z = −s²·C·(ξ·z/n + 1).
-        Valid as ``project``: θ below the fold, tested as z > cos(θmax)·n."""
+        """Usenko's trigonometry-free form.
+
+        ``n = ‖X‖``, ``q = ξn + z``, ``d2 = √(x² + y² + q²)``, ``den = α·d2 + (1 − α)·q`` and ``u = cx + fx·x/den``.
+        With ``s = 1/den``, ``A = α/d2``, ``C = α·q/d2 + 1 − α`` and ``E = A + C·ξ/n``: ``∂s/∂x = −s²·E·x``,
+        ``∂s/∂y = −s²·E·y`` and ``∂s/∂z = −s²·C·(ξ·z/n + 1)``. Valid as for ``project``: θ below the fold,
+        tested as ``z > cos(θmax)·n``.
+        """
         with torch.no_grad():
             fx, fy, cx, cy, xi, a = (float(t) for t in p.tolist())
             x, y, z = points[..., 0], points[..., 1], points[..., 2]

@@ -1,7 +1,7 @@
-"""Enhanced unified camera model (Khomutenko et al. 2016; Basalt's EUCM).
+"""The enhanced unified camera model: Khomutenko et al. 2016, Basalt's EUCM.
 
-Parameters ``fx fy cx cy alpha beta``; r = sin θ / (cos θ + α(√(β sin²θ + cos²θ) − cos θ)).
-Closed-form inverse as Basalt's; the domain ends where r(θ) stops growing.
+Parameters ``fx fy cx cy alpha beta``. ``r = sin θ / (cos θ + α(√(β sin²θ + cos²θ) − cos θ))``. The
+inverse is Basalt's closed form. The domain ends where r(θ) stops growing.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ class EUCM(RadialModel):
 
     @classmethod
     def guesses(cls, f, c, rays, uv) -> list[list[float]]:
-        """A few (α, β) spanning the family."""
+        """A few ``(α, β)`` spanning the family."""
         return [[*f, *c, a, b] for a, b in ((0.5, 1.0), (0.6, 1.1), (0.3, 1.0), (0.8, 0.5))]
 
     @classmethod
@@ -33,7 +33,7 @@ class EUCM(RadialModel):
 
     @classmethod
     def theta_of_radius(cls, p: Tensor, r: Tensor) -> tuple[Tensor, Tensor]:
-        """k = (1 − α²βr²) / (α√(1 − (2α−1)βr²) + 1 − α); ray ∝ (m, k)."""
+        """``k = (1 − α²βr²) / (α√(1 − (2α−1)βr²) + 1 − α)``; the ray is ``∝ (m, k)``."""
         a, b = p[4], p[5]
         r2 = r * r
         disc = 1 - (2 * a - 1) * b * r2

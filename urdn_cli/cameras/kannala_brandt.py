@@ -1,7 +1,7 @@
-"""Kannala-Brandt (OpenCV fisheye, KB4): r = θ(1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸).
+"""Kannala-Brandt, OpenCV's fisheye or KB4: ``r = θ(1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸)``.
 
-Parameters ``fx fy cx cy k1 k2 k3 k4``. θ comes from atan2, so rays past 90° work; the domain ends
-where r(θ) stops growing (or at 180°). The inverse is safeguarded Newton on θ.
+Parameters ``fx fy cx cy k1 k2 k3 k4``. θ comes from atan2, so rays past 90° work. The domain ends
+where r(θ) stops growing, or at 180°. The inverse is safeguarded Newton on θ.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ class KannalaBrandt(RadialModel):
 
     @classmethod
     def guesses(cls, f, c, rays, uv) -> list[list[float]]:
-        """No distortion, and k1..k4 from a linear fit of the radial profile r(θ) − θ."""
+        """No distortion, and k1..k4 from a linear fit of the radial profile ``r(θ) − θ``."""
         th = incidence(rays)
         k = lstsq(np.stack([th**3, th**5, th**7, th**9], -1), focal_radius(uv, f, c) - th)
         return [[*f, *c, 0, 0, 0, 0], [*f, *c, *k]]

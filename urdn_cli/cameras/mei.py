@@ -1,16 +1,18 @@
-"""Mei's unified model with radial-tangential distortion (Mei & Rives 2007; ``cv2.omnidir``).
+"""Mei's unified model with radial-tangential distortion: Mei & Rives 2007, as in ``cv2.omnidir``.
 
-Parameters ``fx fy cx cy xi k1 k2 p1 p2``. The point goes to the unit sphere, then through the
-centre shifted by ξ onto the normalised plane: m = (x, y) / (z + ξ‖X‖); the plane is distorted by
-Brown-Conrady's radtan with k3 = 0 (x_d = x(1 + k1r² + k2r⁴) + 2p1xy + p2(r² + 2x²), y_d likewise
-with p1 ↔ p2); u = fx·x_d + cx, v = fy·y_d + cy. It is Kalibr's ``omni-radtan``, CamOdoCal's
-``MEI`` (gamma1 gamma2 u0 v0) and ``cv2.omnidir`` with zero skew; with k = p = 0 it is ``ucm``.
+Parameters ``fx fy cx cy xi k1 k2 p1 p2``. The point goes to the unit sphere. It then goes through the
+centre shifted by ξ onto the normalised plane: ``m = (x, y) / (z + ξ‖X‖)``. The plane is distorted by
+Brown-Conrady's radtan with k3 = 0: ``x_d = x(1 + k1r² + k2r⁴) + 2p1xy + p2(r² + 2x²)``, and ``y_d``
+likewise with p1 ↔ p2. Then ``u = fx·x_d + cx`` and ``v = fy·y_d + cy``. It is Kalibr's ``omni-radtan``.
+It is CamOdoCal's ``MEI``, whose gamma1 gamma2 u0 v0 are fx fy cx cy. It is ``cv2.omnidir`` with zero
+skew. With k = p = 0 it is ``ucm``.
 
-Domain: cos θ > −min(ξ, 1/ξ) (the unified sphere's fold), and on the plane |m|² below both the
-sphere's rim (1/(ξ² − 1) for ξ > 1) and the radial fold of the distortion, with a positive Jacobian
-determinant of the distortion (tangential terms bend the 2-D fold), as ``brown_conrady``'s.
-The inverse undistorts the plane with Brown-Conrady's Newton solver (1e-9 px), then lifts m to the
-sphere in closed form: factor = (ξ + √(1 + (1 − ξ²)|m|²)) / (1 + |m|²), ray = (factor·m, factor − ξ).
+Domain: ``cos θ > −min(ξ, 1/ξ)``, the unified sphere's fold. On the plane, ``|m|²`` must be below the
+sphere's rim, ``1/(ξ² − 1)`` for ξ > 1. It must also be below the radial fold of the distortion. The
+distortion's Jacobian determinant must be positive, as in ``brown_conrady``: tangential terms bend
+the 2-D fold. The inverse undistorts the plane with Brown-Conrady's Newton solver, to 1e-9 px. It then
+lifts m to the sphere in closed form: ``factor = (ξ + √(1 + (1 − ξ²)|m|²)) / (1 + |m|²)`` and
+``ray = (factor·m, factor − ξ)``.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ _M_LIMIT = 1e6
 
 
 def _cos_limit(xi: float) -> float:
-    """Rays are in the domain when z/‖X‖ > this: −min(ξ, 1/ξ) (0 for ξ = 0)."""
+    """Rays are in the domain when ``z/‖X‖`` exceeds this: ``−min(ξ, 1/ξ)``, or 0 for ξ = 0."""
     return -min(xi, 1.0 / xi) if xi > 0 else 0.0
 
 
@@ -53,8 +55,10 @@ class Mei(CameraModel):
     # ----- pieces shared with Brown-Conrady -----
     @classmethod
     def radtan(cls, p: Tensor) -> Tensor:
-        """Brown-Conrady parameters (fx fy cx cy k1 k2 p1 p2 k3=0) of the distortion: ``(9,)`` or
-        ``(9, N)`` for ``p`` ``(9,)`` or ``(9, N)``."""
+        """The distortion's Brown-Conrady parameters, ``fx fy cx cy k1 k2 p1 p2 k3=0``.
+
+        They are ``(9,)`` for ``p`` ``(9,)``, and ``(9, N)`` for ``p`` ``(9, N)``.
+        """
         return torch.cat([p[:4], p[5:9], p.new_zeros((1,) + tuple(p.shape[1:]))])
 
     @classmethod
@@ -75,7 +79,7 @@ class Mei(CameraModel):
 
     @classmethod
     def max_radius(cls, p: Tensor) -> float:
-        """Distorted radius (focal units) at the edge of the plane's domain; inf when unbounded."""
+        """The distorted radius in focal units at the edge of the plane's domain; inf when unbounded."""
         r2 = cls.max_r2(p)
         if not math.isfinite(r2):
             return math.inf
@@ -84,7 +88,7 @@ class Mei(CameraModel):
 
     @classmethod
     def _in_domain(cls, p: Tensor, x: Tensor, y: Tensor) -> Tensor:
-        """Plane points (x, y) ``(...)`` inside |m|² < ``max_r2`` with a positive distortion Jacobian."""
+        """Plane points ``(x, y)``, each ``(...)``, inside ``|m|² < max_r2`` with a positive distortion Jacobian."""
         a, b, c, d = BrownConrady._jacobian(cls.radtan(p), x, y)
         return ((x * x + y * y) < cls.max_r2(p)) & (a * d - b * c > 0)
 
@@ -109,9 +113,11 @@ class Mei(CameraModel):
 
     @classmethod
     def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP:
-        """With n = ‖X‖, q = z + ξn, m = (x, y)/q and the distortion Jacobian (a, b; b, d):
-        ga = (a·Gu + b·Gv)/q, gb = (b·Gu + d·Gv)/q for Gu = su·fx·gu, Gv = sv·fy·gv, w = ga·mx + gb·my,
-        then gX = ga − w·ξx/n, gY = gb − w·ξy/n, gZ = −w·(1 + ξz/n)."""
+        """Let ``n = ‖X‖``, ``q = z + ξn`` and ``m = (x, y)/q``. Let the distortion Jacobian be ``(a, b; b, d)``.
+
+        With ``Gu = su·fx·gu`` and ``Gv = sv·fy·gv``: ``ga = (a·Gu + b·Gv)/q`` and ``gb = (b·Gu + d·Gv)/q``. With
+        ``w = ga·mx + gb·my``: ``gX = ga − w·ξx/n``, ``gY = gb − w·ξy/n`` and ``gZ = −w·(1 + ξz/n)``.
+        """
         su, ou, sv, ov = affine
         with torch.no_grad():
             fx, fy, cx, cy, xi, k1, k2, p1, p2 = (float(t) for t in p.tolist())
@@ -139,8 +145,11 @@ class Mei(CameraModel):
 
     @classmethod
     def unproject(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
-        """``(..., 2) -> (..., 3), (...)``: undistort the plane (Newton, float64, 1e-9 px), lift to the
-        sphere. A final differentiable Newton step gives implicit-function gradients."""
+        """``(..., 2) -> (..., 3), (...)``: undistort the plane, then lift to the sphere.
+
+        The undistortion is Newton in float64, to 1e-9 px. A final differentiable Newton step gives
+        implicit-function gradients.
+        """
         fx, fy, cx, cy, xi = p[0], p[1], p[2], p[3], p[4]
         work = newton_dtype(uv.dtype)
         pd = p.detach().to(work)

@@ -1,11 +1,12 @@
-"""The contract every camera model implements, and the maths shared by the radial models.
+"""The contract every camera model implements, and the maths the radial models share.
 
-A model is a stateless class with class methods working on torch tensors. Parameters travel as a
-1-D tensor ``p`` of shape ``(P,)`` in the model's canonical order, so that autograd can reach them
-(calibration fitting differentiates with respect to ``p``).
+A model is a stateless class whose class methods work on torch tensors. Parameters travel as a 1-D
+tensor ``p`` of shape ``(P,)``, in the model's canonical order. So autograd can reach them: calibration
+fitting differentiates with respect to ``p``.
 
-Conventions (docs/design.md, Conventions): OpenCV camera frame (x right, y down, z forward); pixel (u, v) with the
-centre of the top-left pixel at (0, 0); θ is the angle between the ray and +z.
+Conventions, as in docs/design.md: the OpenCV camera frame, with x right, y down and z forward. A
+pixel is ``(u, v)``, with the centre of the top-left pixel at ``(0, 0)``. θ is the angle between the
+ray and +z.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ _MAX_THETA: dict[tuple, float] = {}
 
 
 def newton_dtype(dtype: torch.dtype) -> torch.dtype:
-    """Iterative inverses run in float64 (when the device has it) and return the input's dtype."""
+    """Iterative inverses run in float64 where the device has it, and return the input's dtype."""
     return torch.float64 if dtype in (torch.float32, torch.float64, torch.float16, torch.bfloat16) else dtype
 
 
@@ -75,19 +76,19 @@ class CameraModel:
 
     @classmethod
     def max_theta(cls, p: Tensor) -> float:
-        """Largest incidence angle (radians) inside the model's domain (a supremum)."""
+        """The largest incidence angle inside the model's domain, in radians. It is a supremum."""
         raise NotImplementedError
 
     @classmethod
     def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP | None:
-        """``project`` with a hand-written vector-Jacobian product, for a constant ``p``, no autograd.
+        """``project`` with a hand-written vector-Jacobian product, for a constant ``p`` and no autograd.
 
-        ``points (..., 3)`` -> ``(uv, valid, vjp)``: uv ``(..., 2)`` mapped by ``affine`` = (su, ou,
-        sv, ov) to (su·u + ou, sv·v + ov) (so a caller gets grid_sample coordinates in the same
-        pass), equal to ``project``'s where valid and finite elsewhere; valid ``(...)`` as
-        ``project``'s; ``vjp(gu, gv)`` maps gradients ``(...)`` on the two output planes to
-        (gX, gY, gZ), each ``(...)``, zero where invalid. None when a model has none; callers then
-        differentiate ``project``. Training's warp uses it: one fused backward instead of autograd
+        ``points`` ``(..., 3)`` -> ``(uv, valid, vjp)``. ``uv`` is ``(..., 2)``, mapped by
+        ``affine = (su, ou, sv, ov)`` to ``(su·u + ou, sv·v + ov)``. So a caller gets grid_sample
+        coordinates in the same pass. ``uv`` equals ``project``'s where valid and is finite elsewhere.
+        ``valid`` ``(...)`` is ``project``'s. ``vjp(gu, gv)`` maps gradients ``(...)`` on the two output
+        planes to ``(gX, gY, gZ)``, each ``(...)``, zero where invalid. None when a model has none. Callers
+        then differentiate ``project``. Training's warp uses it: one fused backward instead of autograd
         through some thirty small ops.
         """
         return None
@@ -99,13 +100,13 @@ class CameraModel:
 
     @classmethod
     def stored_rays(cls, p: Tensor, uv: Tensor, guess: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor]:
-        """Float64 pixels ``(..., 2)`` -> rays stored as float32 ``(..., 3)``, valid ``(...)`` and the
-        squared round trip ``(...)`` in px² of each stored ray, widened to float64 and projected back.
+        """Float64 pixels ``(..., 2)`` -> rays stored as float32 ``(..., 3)``, valid ``(...)`` and round trip ``(...)``.
 
-        Valid: the model unprojects the pixel and projects its stored ray back inside its domain.
-        ``guess`` ``(..., 3)``: rays near the answer (an upsampled coarser table) that an iterative
-        model may start from; the result does not depend on it beyond the solver's tolerance. This
-        default is unproject, round to float32, project; models may fuse it.
+        The round trip is squared, in px². It is each stored ray, widened to float64 and projected back. A
+        ray is valid when the model unprojects the pixel and projects the stored ray back inside its
+        domain. ``guess`` ``(..., 3)`` holds rays near the answer that an iterative model may start from,
+        such as an upsampled coarser table. The result does not depend on it beyond the solver's tolerance.
+        This default is unproject, round to float32, project. Models may fuse it.
         """
         rays, valid = cls.unproject(p, uv)
         stored = rays.to(torch.float32)
@@ -116,9 +117,11 @@ class CameraModel:
     # ----- fitting (calib/fit.py): the smooth objective, its bounds and its starts -----
     @classmethod
     def unmasked_project(cls, p: Tensor, points: Tensor) -> Tensor:
-        """The projection formula without its domain mask, smooth in ``p``: points ``(N, 3)`` ->
-        pixels ``(N, 2)``; ``p`` is ``(P,)`` or ``(P, N)`` (one parameter column per point, which is
-        how the fit's Jacobian is taken). Equal to ``project`` inside the domain."""
+        """The projection formula without its domain mask, smooth in ``p``: points ``(N, 3)`` -> pixels ``(N, 2)``.
+
+        ``p`` is ``(P,)``, or ``(P, N)`` with one parameter column per point. The fit takes its Jacobian that
+        way. It equals ``project`` inside the domain.
+        """
         raise NotImplementedError
 
     @classmethod
@@ -136,8 +139,10 @@ class CameraModel:
     @classmethod
     def guesses(cls, f: tuple[float, float], c: tuple[float, float], rays: np.ndarray,
                 uv: np.ndarray) -> list[list[float]]:
-        """Starting parameter vectors (canonical order) for a fit to unit rays ``(N, 3)`` seen at
-        pixels ``(N, 2)``; ``f`` = (fx, fy) near the axis in pixels per radian, ``c`` = (cx, cy)."""
+        """Starting parameter vectors, in canonical order, for a fit to unit rays ``(N, 3)`` seen at pixels ``(N, 2)``.
+
+        ``f = (fx, fy)`` is near the axis, in pixels per radian. ``c`` is ``(cx, cy)``.
+        """
         raise NotImplementedError
 
     @classmethod
@@ -163,8 +168,7 @@ class CameraModel:
 
     @classmethod
     def scale_params(cls, values: dict[str, float], sx: float, sy: float) -> dict[str, float]:
-        """Parameters of the same lens after resizing by (sx, sy) with the pixel-centre rule
-        (docs/design.md, Conventions)."""
+        """Parameters of the same lens after resizing by ``(sx, sy)``, by the pixel-centre rule of docs/design.md."""
         out = dict(values)
         out["fx"] = values["fx"] * sx
         out["fy"] = values["fy"] * sy
@@ -174,20 +178,20 @@ class CameraModel:
 
 
 class RadialModel(CameraModel):
-    """Models with u = cx + fx·r(θ)·cos φ, v = cy + fy·r(θ)·sin φ (r radially symmetric).
+    """Models with ``u = cx + fx·r(θ)·cos φ`` and ``v = cy + fy·r(θ)·sin φ``, r radially symmetric.
 
-    Subclasses implement ``radius(p, theta)`` and optionally a closed-form ``theta_of_radius``;
-    otherwise the inverse is Newton on θ with a bisection safeguard and a convergence test.
+    Subclasses implement ``radius(p, theta)``, and optionally a closed-form ``theta_of_radius``.
+    Otherwise the inverse is Newton on θ, with a bisection safeguard and a convergence test.
     """
 
     @classmethod
     def focal(cls, p: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        """(fx, fy, cx, cy) as 0-d tensors."""
+        """``(fx, fy, cx, cy)`` as 0-d tensors."""
         return p[0], p[1], p[2], p[3]
 
     @classmethod
     def radius(cls, p: Tensor, theta: Tensor) -> Tensor:
-        """r(θ) in units of the focal length (pixels for ``polynomial``). Shape preserved."""
+        """r(θ) in units of the focal length; in pixels for ``polynomial``. Shape preserved."""
         raise NotImplementedError
 
     @classmethod
@@ -200,7 +204,7 @@ class RadialModel(CameraModel):
 
     @classmethod
     def radius_and_derivative(cls, p: Tensor, theta: Tensor) -> tuple[Tensor, Tensor]:
-        """(r(θ), dr/dθ), fresh tensors of θ's shape; models may share work between the two."""
+        """``(r(θ), dr/dθ)``, fresh tensors of θ's shape. Models may share work between the two."""
         return cls.radius(p, theta), cls.radius_derivative(p, theta)
 
     @classmethod
@@ -214,7 +218,7 @@ class RadialModel(CameraModel):
 
     @classmethod
     def max_radius(cls, p: Tensor) -> float:
-        """r at ``max_theta`` (inf when r grows without bound)."""
+        """r at ``max_theta``; inf when r grows without bound."""
         t = cls.max_theta(p)
         with torch.no_grad():
             r = float(cls.radius(p.detach().double(), torch.tensor(t, dtype=torch.float64)))
@@ -245,8 +249,11 @@ class RadialModel(CameraModel):
 
     @classmethod
     def project_vjp(cls, p: Tensor, points: Tensor, affine: Affine = IDENTITY) -> ProjectVJP:
-        """Closed form through r(θ) and r′(θ): with ρ = √(x² + y²), n² = ρ² + z², s = r/ρ,
-        u = cx + fx·s·x, ∂s/∂x = x·k, ∂s/∂y = y·k with k = (r′·z/n² − s)/ρ², ∂s/∂z = −r′/n²."""
+        """The closed form through r(θ) and r′(θ).
+
+        With ``ρ = √(x² + y²)``, ``n² = ρ² + z²`` and ``s = r/ρ``: ``u = cx + fx·s·x``. ``∂s/∂x = x·k`` and
+        ``∂s/∂y = y·k``, with ``k = (r′·z/n² − s)/ρ²``. ``∂s/∂z = −r′/n²``.
+        """
         with torch.no_grad():
             fx, fy, cx, cy = (float(t) for t in cls.focal(p))
             x, y, z = points[..., 0], points[..., 1], points[..., 2]
@@ -274,7 +281,7 @@ class RadialModel(CameraModel):
 
     @classmethod
     def normalised(cls, p: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
-        """Pixels ``(..., 2)`` -> (mx, my) ``(...)``: offsets from the principal point in focal units."""
+        """Pixels ``(..., 2)`` -> ``(mx, my)``, each ``(...)``: offsets from the principal point in focal units."""
         fx, fy, cx, cy = cls.focal(p)
         return (uv[..., 0] - cx) / fx, (uv[..., 1] - cy) / fy
 
@@ -304,7 +311,7 @@ def incidence(rays: np.ndarray) -> np.ndarray:
 
 
 def focal_radius(uv: np.ndarray, f: tuple[float, float], c: tuple[float, float]) -> np.ndarray:
-    """Distance ``(N,)`` of pixels ``(N, 2)`` from ``c`` in focal units (x by fx, y by fy)."""
+    """Distance ``(N,)`` of pixels ``(N, 2)`` from ``c`` in focal units: x by fx, y by fy."""
     return np.hypot((uv[:, 0] - c[0]) / f[0], (uv[:, 1] - c[1]) / f[1])
 
 
@@ -316,9 +323,11 @@ def lstsq(basis: np.ndarray, target: np.ndarray) -> np.ndarray:
 
 def scaled_radial_uv(x: Tensor, y: Tensor, s: Tensor, valid: Tensor, focal: tuple[float, float, float, float],
                      affine: Affine) -> tuple[Tensor, Tensor, Tensor]:
-    """u = cx + fx·s·x, v = cy + fy·s·y through ``affine``, written straight into one ``(..., 2)``
-    tensor, and the gradient factors ``(...)`` su·fx and sv·fy that are zero where invalid (for a
-    ``project_vjp`` whose outputs are s·x and s·y)."""
+    """``u = cx + fx·s·x`` and ``v = cy + fy·s·y`` through ``affine``, written straight into one ``(..., 2)`` tensor.
+
+    It also gives the gradient factors ``su·fx`` and ``sv·fy``, each ``(...)``, zero where invalid. They
+    serve a ``project_vjp`` whose outputs are ``s·x`` and ``s·y``.
+    """
     fx, fy, cx, cy = focal
     su, ou, sv, ov = affine
     uv = x.new_empty(*x.shape, 2)
@@ -328,7 +337,7 @@ def scaled_radial_uv(x: Tensor, y: Tensor, s: Tensor, valid: Tensor, focal: tupl
 
 
 def cached_fold_theta(cls: type[CameraModel], p: Tensor, upper: float) -> float:
-    """``fold_theta`` of ``cls.radius`` for parameters ``p``, cached per (model, parameters)."""
+    """``fold_theta`` of ``cls.radius`` for parameters ``p``, cached per model and parameters."""
     key = (cls.name, tuple(p.detach().double().cpu().tolist()))
     if key not in _MAX_THETA:
         if len(_MAX_THETA) > 4096:
@@ -339,9 +348,9 @@ def cached_fold_theta(cls: type[CameraModel], p: Tensor, upper: float) -> float:
 
 
 def fold_theta(radius, upper: float, samples: int = 4097) -> float:
-    """First θ in (0, upper] where r(θ) stops growing or stops being finite and positive.
+    """The first θ in ``(0, upper]`` where r(θ) stops growing, or stops being finite and positive.
 
-    ``radius`` maps a float64 tensor of θ to r(θ). Refined by bisection to ~1e-15 rad.
+    ``radius`` maps a float64 tensor of θ to r(θ). Bisection refines it to ~1e-15 rad.
     """
     with torch.no_grad():
         t = torch.linspace(0.0, upper, samples, dtype=torch.float64)
@@ -371,11 +380,11 @@ def fold_theta(radius, upper: float, samples: int = 4097) -> float:
 
 
 def solve_theta(cls: type[RadialModel], p: Tensor, r: Tensor, pixel_scale: Tensor) -> tuple[Tensor, Tensor]:
-    """Solve r(θ) = r for θ in [0, max_theta) by safeguarded Newton. ``(...) -> (...), (...)``.
+    """Solve ``r(θ) = r`` for θ in ``[0, max_theta)`` by safeguarded Newton. ``(...) -> (...), (...)``.
 
-    Runs in float64 without autograd until every pixel's step is at machine precision (bisection
-    takes over where Newton would leave the bracket), then tests convergence: |r(θ) − r|·f <= 1e-9 px.
-    A last Newton step taken with autograd on gives the implicit-function gradients for ``r``, ``p``.
+    It runs in float64 without autograd until every pixel's step is at machine precision. Bisection
+    takes over where Newton would leave the bracket. It then tests convergence: ``|r(θ) − r|·f <= 1e-9``
+    px. A last Newton step, taken with autograd on, gives the implicit-function gradients for ``r`` and ``p``.
     """
     work = newton_dtype(r.dtype)
     tmax = cls.max_theta(p)

@@ -1,8 +1,8 @@
-"""Unified camera model (Mei / Geyer, the paper's form): r = sin θ / (cos θ + ξ).
+"""The unified camera model of Mei and Geyer, in the paper's form: ``r = sin θ / (cos θ + ξ)``.
 
-Parameters ``fx fy cx cy xi``; Kalibr's ``omni`` with no distortion (with radtan it is ``mei``).
-Domain cos θ > −min(ξ, 1/ξ).
-Basalt's α form converts as ξ = α/(1−α), f = f_basalt/(1−α) (in ``urdn_cli.calib``).
+Parameters ``fx fy cx cy xi``. It is Kalibr's ``omni`` with no distortion. With radtan it is ``mei``.
+The domain is ``cos θ > −min(ξ, 1/ξ)``. ``urdn_cli.calib`` converts Basalt's α form as ``ξ = α/(1−α)``,
+``f = f_basalt/(1−α)``.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ class UCM(RadialModel):
 
     @classmethod
     def guesses(cls, f, c, rays, uv) -> list[list[float]]:
-        """ξ across the family (0: pinhole-like … 2), each with the focal length matching near the axis."""
+        """ξ across the family, from 0, pinhole-like, to 2. Each has the focal length matching near the axis."""
         (fx, fy), (cx, cy) = f, c
         return [[fx * (1 + xi), fy * (1 + xi), cx, cy, xi] for xi in (0.0, 0.5, 1.0, 2.0)]
 
@@ -39,7 +39,7 @@ class UCM(RadialModel):
 
     @classmethod
     def theta_of_radius(cls, p: Tensor, r: Tensor) -> tuple[Tensor, Tensor]:
-        """Closed form (Mei): factor = (ξ + √(1 + (1−ξ²) r²)) / (1 + r²), ray = (f·m, f − ξ)."""
+        """Mei's closed form: ``factor = (ξ + √(1 + (1−ξ²) r²)) / (1 + r²)``, ``ray = (f·m, f − ξ)``."""
         xi = p[4]
         disc = 1 + (1 - xi * xi) * r * r
         ok = disc >= 0
