@@ -20,6 +20,8 @@ PARENTHESES = 4.5
 
 #: a rewritten package -> its files, relative to urdn_cli/
 REWRITTEN = {
+    "cameras": ["cameras"],
+    "calib": ["calib"],
     "evaluate/metrics.py": ["evaluate/metrics.py"],
     "evaluate/odometry.py": ["evaluate/odometry.py"],
     "evaluate/kitti_protocol.py": ["evaluate/kitti_protocol.py"],

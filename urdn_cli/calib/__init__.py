@@ -1,17 +1,25 @@
-"""Calibration files: read and write every supported format; convert between models.
+"""Calibration files: read and write every supported format, and convert between models.
 
-Public API (stable; other modules rely on it)::
+Public API. It is stable: other modules rely on it::
 
     read_camera(path, camera=None, fmt=None, rectified=False) -> Camera   # UserError on bad input
     write_camera(camera, path, fmt=None) -> Path                          # atomic
 
-Formats (``fmt`` names): ``native`` (urdn-camera/1 YAML), ``kitti`` (calib_cam_to_cam.txt),
-``woodscape`` (JSON), ``opencv-yaml`` / ``opencv-xml`` (FileStorage; ``opencv`` = YAML), ``kalibr``
-(camchain YAML, also OpenVINS' ``%YAML:1.0`` imucam chains), ``basalt`` (calibration JSON), ``colmap``
-(cameras.txt), ``ros`` (camera_info YAML), ``camodocal`` (CamOdoCal / VINS camera YAML), ``orbslam``
-(ORB-SLAM3 settings; read only). Each module converts its format's conventions at its boundary; the
-registry and detection by content are in ``formats.py``; a file's text and its lazy parse (``Doc``)
-in ``document.py``.
+Formats, by their ``fmt`` names:
+
+- ``native``: urdn-camera/1 YAML;
+- ``kitti``: calib_cam_to_cam.txt;
+- ``woodscape``: JSON;
+- ``opencv-yaml`` and ``opencv-xml``: FileStorage. ``opencv`` means YAML;
+- ``kalibr``: camchain YAML, and OpenVINS' ``%YAML:1.0`` imucam chains;
+- ``basalt``: calibration JSON;
+- ``colmap``: cameras.txt;
+- ``ros``: camera_info YAML;
+- ``camodocal``: CamOdoCal and VINS camera YAML;
+- ``orbslam``: ORB-SLAM3 settings, read only.
+
+Each module converts its format's conventions at its boundary. ``formats.py`` holds the registry and
+detection by content. ``document.py`` holds a file's text and its lazy parse, ``Doc``.
 """
 
 from __future__ import annotations
@@ -28,13 +36,13 @@ __all__ = ["FORMATS", "read_camera", "write_camera", "detect", "writable_formats
 
 def read_camera(path: str | Path, camera: str | None = None, fmt: str | None = None,
                 rectified: bool = False, size: tuple[int, int] | None = None) -> Camera:
-    """Read one camera from a calibration file (format detected from content unless ``fmt``).
+    """Read one camera from a calibration file. The format is detected from the content unless ``fmt`` names it.
 
-    ``camera`` picks one camera of a multi-camera file (KITTI ``00``..``03``, default ``02``; Kalibr
-    ``cam0``; Basalt ``0``; COLMAP camera id; ORB-SLAM3 ``1``/``2``); ``rectified`` reads KITTI's
-    rectified pinhole camera; ``size`` (W, H) is the image size for a file that holds none (ORB-SLAM3
-    settings of the older style); a file that holds one must agree with it.
-    Raises ``UserError`` naming the file, the format it was read as, and the problem.
+    ``camera`` picks one camera of a multi-camera file. It is KITTI's ``00``..``03``, by default ``02``;
+    Kalibr's ``cam0``; Basalt's ``0``; a COLMAP camera id; or ORB-SLAM3's ``1`` or ``2``. ``rectified``
+    reads KITTI's rectified pinhole camera. ``size`` ``(W, H)`` is the image size for a file that holds
+    none, such as older ORB-SLAM3 settings. A file that holds one must agree with it. Raises
+    ``UserError`` naming the file, the format it was read as, and the problem.
     """
     path = Path(path)
     doc = Doc(read_text(path), path)
@@ -66,7 +74,7 @@ def render_camera(camera: Camera, fmt: str) -> str:
 
 
 def write_camera(camera: Camera, path: str | Path, fmt: str | None = None) -> Path:
-    """Write ``camera`` atomically in ``fmt`` (default: from the file name, else native YAML)."""
+    """Write ``camera`` atomically in ``fmt``. By default the format comes from the file name, else native YAML."""
     from ..fsutil import write_text_atomic
 
     fmt = fmt or format_for_path(Path(path), camera)

@@ -17,7 +17,7 @@ from ..errors import UserError
 
 
 def _shown(x: Any) -> str:
-    """A short repr for messages (a huge value never reaches the one-line error whole)."""
+    """A short repr for messages. A huge value never reaches the one-line error whole."""
     r = repr(x) if not isinstance(x, (list, dict, tuple)) else f"a {type(x).__name__}"
     return r if len(r) <= 40 else r[:37] + "..."
 
@@ -26,11 +26,12 @@ def numbers(
     value: Any, what: str, path: Path | str | None, count: int | Sequence[int] | None = None,
     text: bool = False,
 ) -> np.ndarray:
-    """``value`` (a list of numbers or a number; with ``text``, a whitespace-separated string, as
-    the text formats hold them) as finite float64 ``(n,)``.
+    """``value`` as finite float64 ``(n,)``.
 
-    Strict: a boolean, or a string where a structured file (YAML, JSON) should hold a number
-    (``fx: '88.2'``), is refused. ``count`` is the required length (or the allowed lengths).
+    ``value`` is a list of numbers or a number. With ``text`` it is a whitespace-separated string, as the
+    text formats hold them. It is strict: a boolean is refused. So is a string where a structured file,
+    YAML or JSON, should hold a number, as in ``fx: '88.2'``. ``count`` is the required length, or the
+    allowed lengths.
     """
     if isinstance(value, str) and text:
         parts: list = value.split()
@@ -66,8 +67,10 @@ def number(value: Any, what: str, path: Path | str | None, text: bool = False) -
 
 
 def size(value: Any, what: str, path: Path | str | None, text: bool = False) -> int:
-    """A positive integer image dimension (``966.0`` is accepted) of at most ``limits.MAX_SIDE`` px:
-    a declared size is bounded here, when the file is parsed, before anything is allocated for it."""
+    """A positive integer image dimension of at most ``limits.MAX_SIDE`` px. ``966.0`` is accepted.
+
+    A declared size is bounded here, when the file is parsed, before anything is allocated for it.
+    """
     from ..limits import MAX_SIDE
 
     x = number(value, what, path, text=text)
@@ -90,7 +93,7 @@ def key(mapping: Mapping, name: str, path: Path | str | None, where: str = "") -
 
 
 def rigid(T: np.ndarray, what: str, path: Path | str | None) -> np.ndarray:
-    """Check a 4×4 rigid transform (orthonormal rotation to 1e-4, last row 0 0 0 1)."""
+    """Check a 4×4 rigid transform: an orthonormal rotation to 1e-4, and a last row ``0 0 0 1``."""
     T = np.asarray(T, dtype=np.float64)
     if T.shape != (4, 4):
         raise UserError(f"{what}: expected a 4x4 matrix, got shape {T.shape}", path)
@@ -103,15 +106,17 @@ def rigid(T: np.ndarray, what: str, path: Path | str | None) -> np.ndarray:
 
 
 def invert_rigid(T: np.ndarray) -> np.ndarray:
-    """Inverse of a 4×4 transform (the exact matrix inverse: published rotations are rounded, so
-    their transpose is only approximately their inverse)."""
+    """The inverse of a 4×4 transform: the exact matrix inverse.
+
+    Published rotations are rounded, so their transpose is only approximately their inverse.
+    """
     out = np.linalg.inv(np.asarray(T, dtype=np.float64))
     out[3] = [0.0, 0.0, 0.0, 1.0]
     return out
 
 
 def from_rt(R: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """4×4 from a rotation (9,) or (3, 3) and a translation (3,)."""
+    """4×4 from a rotation ``(9,)`` or ``(3, 3)`` and a translation ``(3,)``."""
     T = np.eye(4)
     T[:3, :3] = np.asarray(R, dtype=np.float64).reshape(3, 3)
     T[:3, 3] = np.asarray(t, dtype=np.float64).reshape(3)
@@ -119,7 +124,7 @@ def from_rt(R: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def quat_to_matrix(q_xyzw: Sequence[float]) -> np.ndarray:
-    """Unit quaternion (x, y, z, w), scalar last (Hamilton) -> rotation (3, 3). Normalises the input."""
+    """Unit quaternion ``(x, y, z, w)``, scalar last, Hamilton -> rotation ``(3, 3)``. Normalises the input."""
     q = np.asarray([float(v) for v in q_xyzw], dtype=np.float64)
     n = float(np.linalg.norm(q))
     if n == 0 or not math.isfinite(n):
@@ -130,7 +135,7 @@ def quat_to_matrix(q_xyzw: Sequence[float]) -> np.ndarray:
 
 
 def matrix_to_quat(R: np.ndarray) -> np.ndarray:
-    """Rotation (3, 3) -> unit quaternion (x, y, z, w) with w >= 0."""
+    """Rotation ``(3, 3)`` -> unit quaternion ``(x, y, z, w)`` with w >= 0."""
     from scipy.spatial.transform import Rotation
 
     q = Rotation.from_matrix(np.asarray(R, dtype=np.float64).reshape(3, 3)).as_quat()
@@ -146,7 +151,7 @@ def extrinsics(T_ref_from_cam: np.ndarray, reference: str, **extra: Any) -> dict
 
 
 def T_ref_from_cam(camera, reference: str | None = None) -> np.ndarray | None:
-    """The camera's 4×4 ``T_ref_from_cam`` (None when it has none or another reference)."""
+    """The camera's 4×4 ``T_ref_from_cam``. None when it has none, or another reference."""
     ex = camera.extrinsics
     if not ex or "T_ref_from_cam" not in ex:
         return None

@@ -1,14 +1,14 @@
 """YAML as calibration files hold it, loaded safely.
 
-One loader for every YAML format (native, Kalibr, ROS camera_info, CamOdoCal/VINS, ORB-SLAM3,
-OpenCV FileStorage): PyYAML's safe loader, plus
+One loader serves every YAML format: native, Kalibr, ROS camera_info, CamOdoCal and VINS, ORB-SLAM3,
+and OpenCV FileStorage. It is PyYAML's safe loader, plus:
 
-- OpenCV's ``%YAML:1.0`` first line (not a YAML 1.1 directive: PyYAML refuses it) is dropped;
-- ``!!opencv-matrix`` mappings load as plain mappings (rows, cols, dt, data);
-- YAML 1.2 numbers: ``1e-5`` (no dot) is a float, as OpenCV and every C++ reader take it; a quoted
-  ``'88.2'`` stays a string and the strict number checks refuse it;
-- an expansion budget: anchors and aliases that expand past ``MAX_NODES`` nodes (a "billion laughs"
-  file of 1 KB) are refused before anything walks the data; nesting deeper than ``MAX_DEPTH`` too.
+- OpenCV's ``%YAML:1.0`` first line is dropped. It is not a YAML 1.1 directive, and PyYAML refuses it;
+- ``!!opencv-matrix`` mappings load as plain mappings: rows, cols, dt, data;
+- YAML 1.2 numbers: ``1e-5``, without a dot, is a float, as OpenCV and every C++ reader take it. A
+  quoted ``'88.2'`` stays a string, and the strict number checks refuse it;
+- an expansion budget: anchors and aliases that expand past ``MAX_NODES`` nodes are refused before
+  anything walks the data. A "billion laughs" file is 1 KB. Nesting deeper than ``MAX_DEPTH`` is too.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ _Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9
 
 
 def _check_budget(node: yaml.Node, path: Path | str | None) -> None:
-    """Refuse a node graph that expands past MAX_NODES (aliases counted each time) or MAX_DEPTH."""
+    """Refuse a node graph that expands past MAX_NODES or MAX_DEPTH. Each alias counts every time."""
     memo: dict[int, int] = {}
 
     def size(n: yaml.Node, depth: int) -> int:
@@ -70,7 +70,7 @@ def _check_budget(node: yaml.Node, path: Path | str | None) -> None:
 
 
 def strip_opencv_header(text: str) -> str:
-    """``text`` without OpenCV's ``%YAML:1.0`` (or ``%YAML 1.0``) first line."""
+    """``text`` without OpenCV's ``%YAML:1.0`` or ``%YAML 1.0`` first line."""
     head = text.lstrip("\ufeff")
     first, _, rest = head.partition("\n")
     if first.strip().startswith("%YAML"):
@@ -79,13 +79,15 @@ def strip_opencv_header(text: str) -> str:
 
 
 def is_float12(s: str) -> bool:
-    """Whether ``s`` spells a number in YAML 1.2 (OpenCV's reading)."""
+    """Whether ``s`` spells a number in YAML 1.2, as OpenCV reads it."""
     return bool(_FLOAT12.match(s.strip()))
 
 
 def safe_load(text: str, path: Path | str | None = None) -> Any:
-    """The YAML document in ``text`` (OpenCV header and tags allowed); UserError, one line, on bad YAML,
-    a stream of several documents, or input past the expansion budget."""
+    """The YAML document in ``text``, OpenCV header and tags allowed.
+
+    UserError, one line, on bad YAML, on a stream of several documents, or on input past the expansion budget.
+    """
     body = strip_opencv_header(text)
     try:
         loader = _Loader(body)  # the reader refuses control characters here already
@@ -119,8 +121,10 @@ def _yaml_msg(e: yaml.YAMLError) -> str:
 
 
 def load_mapping(text: str, path, what: str) -> dict:
-    """``load``, and UserError ``not <what> mapping`` (``what`` with its article: "a ROS camera_info")
-    naming the file unless the document is a mapping."""
+    """``load``, and UserError ``not <what> mapping`` naming the file unless the document is a mapping.
+
+    ``what`` comes with its article, e.g. "a ROS camera_info".
+    """
     from ..errors import UserError
 
     data = safe_load(text, path)

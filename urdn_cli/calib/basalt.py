@@ -1,11 +1,17 @@
-"""Basalt calibration JSON (``value0.intrinsics[i]``, ``value0.resolution[i]``, ``value0.T_imu_cam[i]``).
+"""Basalt calibration JSON: ``value0.intrinsics[i]``, ``value0.resolution[i]`` and ``value0.T_imu_cam[i]``.
 
-Camera types: ``ds`` (fx fy cx cy xi alpha, as the paper), ``eucm`` (fx fy cx cy alpha beta), ``kb4``
-(fx fy cx cy k1..k4), ``pinhole`` (fx fy cx cy) and ``ucm`` in Basalt's α form: r = sin θ / (α + (1 − α)
-cos θ) with f_basalt, so ξ = α/(1 − α) and f = f_basalt/(1 − α) (inverse: α = ξ/(1 + ξ),
-f_basalt = f/(1 + ξ)). ``T_imu_cam`` (px py pz qx qy qz qw) is the camera in the IMU frame ->
-``T_ref_from_cam`` with reference ``imu``; the writer leaves it out for a camera with no IMU extrinsic
-(it never invents an identity). ``--camera`` is the index (default 0).
+Camera types:
+
+- ``ds``: fx fy cx cy xi alpha, as in the paper;
+- ``eucm``: fx fy cx cy alpha beta;
+- ``kb4``: fx fy cx cy k1..k4;
+- ``pinhole``: fx fy cx cy;
+- ``ucm``, in Basalt's α form: ``r = sin θ / (α + (1 − α) cos θ)`` with f_basalt. So ``ξ = α/(1 − α)``
+  and ``f = f_basalt/(1 − α)``. The inverse is ``α = ξ/(1 + ξ)`` and ``f_basalt = f/(1 + ξ)``.
+
+``T_imu_cam`` is ``px py pz qx qy qz qw``: the camera in the IMU frame. It becomes ``T_ref_from_cam``
+with reference ``imu``. The writer leaves it out for a camera without an IMU extrinsic. It never
+invents an identity. ``--camera`` is the index, 0 by default.
 """
 
 from __future__ import annotations

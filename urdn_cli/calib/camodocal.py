@@ -1,15 +1,17 @@
-"""CamOdoCal camera YAML, as VINS-Mono / VINS-Fusion / LVI-SAM ship it (``config/*/cam0_*.yaml``).
+"""CamOdoCal camera YAML, as VINS-Mono, VINS-Fusion and LVI-SAM ship it in ``config/*/cam0_*.yaml``.
 
-``%YAML:1.0``, ``model_type``, ``camera_name``, ``image_width``, ``image_height`` and per model:
+``%YAML:1.0``, ``model_type``, ``camera_name``, ``image_width``, ``image_height``, and per model:
 
 - ``MEI``: ``mirror_parameters.xi``; ``distortion_parameters`` k1 k2 p1 p2; ``projection_parameters``
-  gamma1 gamma2 u0 v0 -> ``mei`` (fx = gamma1, fy = gamma2, cx = u0, cy = v0; KITTI-360's fisheyes);
-- ``KANNALA_BRANDT``: ``projection_parameters`` k2 k3 k4 k5 mu mv u0 v0 -> ``kannala_brandt``
-  (θ_d = θ + k2θ³ + k3θ⁵ + k4θ⁷ + k5θ⁹: urdn's k1..k4 are CamOdoCal's k2..k5; fx = mu, fy = mv);
-- ``PINHOLE``: ``distortion_parameters`` k1 k2 p1 p2; ``projection_parameters`` fx fy cx cy ->
-  ``brown_conrady`` (k3 = 0).
+  gamma1 gamma2 u0 v0. It reads as ``mei`` with fx = gamma1, fy = gamma2, cx = u0, cy = v0.
+  KITTI-360's fisheyes use it;
+- ``KANNALA_BRANDT``: ``projection_parameters`` k2 k3 k4 k5 mu mv u0 v0. It reads as
+  ``kannala_brandt``: ``θ_d = θ + k2θ³ + k3θ⁵ + k4θ⁷ + k5θ⁹``. urdn's k1..k4 are CamOdoCal's k2..k5,
+  fx = mu and fy = mv;
+- ``PINHOLE``: ``distortion_parameters`` k1 k2 p1 p2; ``projection_parameters`` fx fy cx cy. It reads
+  as ``brown_conrady`` with k3 = 0.
 
-CamOdoCal's pixel origin is OpenCV's, as urdn's. Written back in the same layout.
+CamOdoCal's pixel origin is OpenCV's, as urdn's. It is written back in the same layout.
 """
 
 from __future__ import annotations

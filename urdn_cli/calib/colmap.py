@@ -1,14 +1,21 @@
-"""COLMAP ``cameras.txt``: ``CAMERA_ID MODEL WIDTH HEIGHT PARAMS...`` per line, ``#`` comments.
+"""COLMAP ``cameras.txt``: one ``CAMERA_ID MODEL WIDTH HEIGHT PARAMS...`` per line, ``#`` comments.
 
-COLMAP puts the centre of the top-left pixel at (0.5, 0.5): cx_urdn = cx_colmap − 0.5 (and cy), in this
-module only. Models: SIMPLE_PINHOLE (f cx cy), PINHOLE (fx fy cx cy) -> rectilinear; SIMPLE_RADIAL
-(f cx cy k), RADIAL (f cx cy k1 k2), OPENCV (fx fy cx cy k1 k2 p1 p2) -> brown_conrady; FULL_OPENCV
-(… k3 k4 k5 k6) -> brown_conrady, exactly when k4 = k5 = k6 = 0, else fitted to the rational model
-(``rational.py``, with a residual report in the camera's ``fit``); OPENCV_FISHEYE (fx fy cx cy k1..k4),
-SIMPLE_RADIAL_FISHEYE (f cx cy k), RADIAL_FISHEYE (f cx cy k1 k2) and THIN_PRISM_FISHEYE (fx fy cx cy
-k1 k2 p1 p2 k3 k4 sx1 sy1, with p1 = p2 = sx1 = sy1 = 0) -> kannala_brandt (COLMAP's fisheye models are
-θ_d = θ(1 + k1θ² + …)). FOV (fx fy cx cy ω: r_d = atan(2r·tan(ω/2))/ω) is held by no urdn model: refused
-unless ω = 0 (a pinhole). ``--camera`` is the CAMERA_ID (default: the first line).
+COLMAP puts the centre of the top-left pixel at ``(0.5, 0.5)``. So ``cx_urdn = cx_colmap − 0.5``, and
+cy likewise, in this module only. Models:
+
+- SIMPLE_PINHOLE ``f cx cy`` and PINHOLE ``fx fy cx cy`` read as rectilinear;
+- SIMPLE_RADIAL ``f cx cy k``, RADIAL ``f cx cy k1 k2`` and OPENCV ``fx fy cx cy k1 k2 p1 p2`` read as
+  brown_conrady;
+- FULL_OPENCV, ``… k3 k4 k5 k6``, reads as brown_conrady exactly when k4 = k5 = k6 = 0. Else it is
+  fitted to the rational model by ``rational.py``. The camera's ``fit`` then holds a residual report;
+- OPENCV_FISHEYE ``fx fy cx cy k1..k4``, SIMPLE_RADIAL_FISHEYE ``f cx cy k``, RADIAL_FISHEYE
+  ``f cx cy k1 k2`` and THIN_PRISM_FISHEYE read as kannala_brandt. COLMAP's fisheye models are
+  ``θ_d = θ(1 + k1θ² + …)``. THIN_PRISM_FISHEYE is ``fx fy cx cy k1 k2 p1 p2 k3 k4 sx1 sy1``, with
+  p1 = p2 = sx1 = sy1 = 0;
+- FOV, ``fx fy cx cy ω``, is ``r_d = atan(2r·tan(ω/2))/ω``. No urdn model holds it. It is refused
+  unless ω = 0, a pinhole.
+
+``--camera`` is the CAMERA_ID. By default it is the first line's.
 """
 
 from __future__ import annotations

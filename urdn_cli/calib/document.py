@@ -1,7 +1,7 @@
-"""A calibration file as read: its text, checked once (``read_text``), and ``Doc``, its JSON or YAML parse.
+"""A calibration file as read: its text, checked once by ``read_text``, and ``Doc``, its JSON or YAML parse.
 
-The registry (``formats.py``) detects a format from a ``Doc``; the format modules parse the same ``Doc``.
-Both import this module, so neither imports the other for it.
+The registry, ``formats.py``, detects a format from a ``Doc``. The format modules parse the same
+``Doc``. Both import this module, so neither imports the other for it.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ class Doc:
 
     @property
     def kind(self) -> str:
-        """``xml``, ``json`` or ``other`` (YAML or a text format), from the first character."""
+        """``xml``, ``json`` or ``other``, from the first character. ``other`` is YAML or a text format."""
         h = self.head
         return "xml" if h.startswith("<") else "json" if h[:1] in ("{", "[") else "other"
 
@@ -50,7 +50,7 @@ class Doc:
         return self._parsed["json"]
 
     def yaml(self) -> Any:
-        """The YAML value (``_yaml.safe_load``: OpenCV headers and tags, expansion budget); UserError if invalid."""
+        """The YAML value, by ``_yaml.safe_load``: OpenCV headers and tags, expansion budget. UserError if invalid."""
         if "yaml" not in self._parsed:
             from . import _yaml
 
@@ -58,14 +58,17 @@ class Doc:
         return self._parsed["yaml"]
 
     def mapping(self) -> dict | None:
-        """The YAML (or JSON) value when it is a mapping with string keys, else None."""
+        """The YAML or JSON value when it is a mapping with string keys, else None."""
         data = self.json() if self.kind == "json" else self.yaml()
         return data if isinstance(data, dict) else None
 
 
 def read_text(path: Path) -> str:
-    """The file's text; UserError for a missing, empty, binary or non-UTF-8 file, for a folder, a FIFO or
-    a device (never opened for reading, so nothing blocks), and for one over ``inputs.MAX_TEXT_BYTES``."""
+    """The file's text.
+
+    UserError for a missing, empty, binary or non-UTF-8 file, and for one over ``inputs.MAX_TEXT_BYTES``.
+    UserError too for a folder, a FIFO or a device. Those are never opened for reading, so nothing blocks.
+    """
     from ..inputs import MAX_TEXT_BYTES, read_bytes
 
     data = read_bytes(path, "calibration file", MAX_TEXT_BYTES)

@@ -1,24 +1,28 @@
-"""Fit one lens model to another (or to correspondences) by nonlinear least squares on pixels.
+"""Fit one lens model to another, or to correspondences, by nonlinear least squares on pixels.
 
-``convert(source, model)``: sample a grid of the source's pixels (``nx × ny`` plus a denser border),
-unproject each valid one to its ray X, and find the target parameters p minimising
-Σ ‖Π_target(p, X) − uv‖² with ``scipy.optimize.least_squares`` (trust region reflective, bounds where
-a model needs them, Jacobian by torch forward-mode autograd through the model's own formulas), from
-several model-specific starts (the model's ``initial_guesses``, inside its
-``param_bounds``); the best one wins. Every parameter is fitted, the principal point
-included; the image size is fixed.
+``convert(source, model)`` samples a grid of the source's pixels: ``nx × ny``, plus a denser border.
+It unprojects each valid one to its ray X. It then finds the target parameters p that minimise
+``Σ ‖Π_target(p, X) − uv‖²`` with ``scipy.optimize.least_squares``. The solver is trust region
+reflective, with bounds where a model needs them. The Jacobian comes from torch autograd through the
+model's own formulas, as ``solve.jac_t`` takes it. The fit runs from several model-specific starts: the model's
+``initial_guesses``, inside its ``param_bounds``. The best one wins. Every parameter is fitted, the
+principal point included. The image size is fixed.
 
-Inside the solver the projection is the model's formula without its domain mask (the model's ``unmasked_project``), so
-that the objective is smooth; afterwards the fitted ``Camera`` is evaluated with its real
-``project``: ``coverage`` is the fraction of the source's valid grid pixels whose ray the fitted
-camera can project at all, and rms/p99/max are over those pixels: all on the regular grid, which
-samples the image area uniformly; ``border_max_px`` is the largest residual on the image border
-(sampled at ``border``× the grid density, where a fit is usually worst). When the source was itself
-converted from another model (its ``fit.origin``), the report also gives the residuals of the result
-against that original (``origin_rms_px``, ``origin_max_px``), not only against the intermediate.
-A rectilinear or Brown-Conrady
-target can only hold rays in front of the camera (θ < 90°): it is fitted there and its coverage says
-what it lost.
+Inside the solver the projection is the model's formula without its domain mask, its
+``unmasked_project``. So the objective is smooth. Afterwards the fitted ``Camera`` is evaluated with
+its real ``project``:
+
+- ``coverage`` is the fraction of the source's valid grid pixels whose ray the fitted camera can
+  project at all;
+- rms, p99 and max are over those pixels. All are on the regular grid, which samples the image area
+  uniformly;
+- ``border_max_px`` is the largest residual on the image border. The border is sampled at ``border``×
+  the grid density. A fit is usually worst there.
+
+A source may itself have been converted from another model, its ``fit.origin``. The report then
+also gives the result's residuals against that original, ``origin_rms_px`` and ``origin_max_px``.
+They are not only against the intermediate. A rectilinear or Brown-Conrady target can only hold rays
+in front of the camera, θ < 90°. It is fitted there, and its coverage says what it lost.
 """
 
 from __future__ import annotations
@@ -35,11 +39,13 @@ from ..cameras.model import incidence
 
 def sample_grid(camera: Camera, nx: int = 100, ny: int | None = None, border: int = 4,
                 with_regular: bool = False):
-    """Pixels ``(N, 2)`` of an ``nx × ny`` grid of cell centres over the whole image followed by the
-    image border (its outermost pixel centres) at ``border``× the grid density, and each one's valid
-    flag ``(N,)`` (the source unprojects it). With ``with_regular`` also a mask ``(N,)`` of the regular
-    grid's pixels: they sample the image area uniformly, so coverage is measured on them (the border
-    points would bias it)."""
+    """Pixels ``(N, 2)`` of a grid, and each one's valid flag ``(N,)``: whether the source unprojects it.
+
+    The grid is ``nx × ny`` cell centres over the whole image. The image border follows, at ``border``×
+    the grid density: its outermost pixel centres. With ``with_regular``, a mask ``(N,)`` of the regular
+    grid's pixels comes too. They sample the image area uniformly, so coverage is measured on them. The
+    border points would bias it.
+    """
     w, h = camera.width, camera.height
     ny = ny or max(int(round(nx * h / w)), 2)
     us, vs = (np.arange(nx) + 0.5) * w / nx - 0.5, (np.arange(ny) + 0.5) * h / ny - 0.5
@@ -58,7 +64,7 @@ def sample_grid(camera: Camera, nx: int = 100, ny: int | None = None, border: in
 
 @dataclass
 class FitResult:
-    """A fitted camera and its residual report over the grid (or the correspondences)."""
+    """A fitted camera and its residual report over the grid or the correspondences."""
 
     camera: Camera
     rms_px: float
@@ -91,8 +97,11 @@ def residuals(camera: Camera, rays: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 
 def summarise(res: np.ndarray, area: np.ndarray | None = None) -> dict:
-    """rms, p99, max over the finite entries of ``res`` ``(N,)``; coverage = the finite fraction of the
-    entries selected by ``area`` ``(N,)`` bool (the area-uniform ones; default all)."""
+    """rms, p99 and max over the finite entries of ``res`` ``(N,)``, and coverage.
+
+    Coverage is the finite fraction of the entries that ``area`` ``(N,)`` bool selects: the area-uniform
+    ones. By default all are selected.
+    """
     good = np.isfinite(res)
     area = np.ones(len(res), dtype=bool) if area is None else np.asarray(area, dtype=bool)
     cov = float(good[area].mean()) if area.any() else 0.0
@@ -105,7 +114,7 @@ def summarise(res: np.ndarray, area: np.ndarray | None = None) -> dict:
 
 def solve(model: str, rays: np.ndarray, uv: np.ndarray, x0s: list[np.ndarray], loss: str = "linear",
           f_scale: float = 1.0, max_nfev: int = 200) -> tuple[np.ndarray, list[dict]]:
-    """Least squares from each start; returns the best parameters ``(P,)`` and a log per start."""
+    """Least squares from each start. Returns the best parameters ``(P,)`` and a log per start."""
     from scipy.optimize import least_squares
 
     spec = MODELS[model]
@@ -116,9 +125,12 @@ def solve(model: str, rays: np.ndarray, uv: np.ndarray, x0s: list[np.ndarray], l
         return (spec.unmasked_project(p, X) - target).reshape(-1)
 
     def jac_t(p: torch.Tensor) -> torch.Tensor:
-        """∂residual/∂p ``(2N, P)`` by two reverse passes: each point gets its own copy of p
-        (``(P, N)``, the model formulas broadcast over it), so ∂Σu/∂p_copy is the per-point row.
-        (Forward mode through torch.autograd.functional / torch.func is ~100x slower here.)"""
+        """``∂residual/∂p`` ``(2N, P)`` by two reverse passes.
+
+        Each point gets its own copy of p, ``(P, N)``, and the model formulas broadcast over it. So
+        ``∂Σu/∂p_copy`` is the per-point row. Forward mode through torch.autograd.functional or torch.func is
+        ~100x slower here.
+        """
         with torch.enable_grad():
             pe = p[:, None].expand(len(p), X.shape[0]).clone().requires_grad_(True)
             uv_ = spec.unmasked_project(pe, X)
@@ -183,12 +195,13 @@ def _axis_focal(camera: Camera) -> tuple[float, float]:
 
 def convert(source: Camera, model: str, nx: int = 100, ny: int | None = None, border: int = 4,
             max_nfev: int = 200, max_angle_deg: float | None = None) -> FitResult:
-    """``source`` as a ``model`` camera (same size), fitted over its grid; the result carries a ``fit`` block.
+    """``source`` as a ``model`` camera of the same size, fitted over its grid. The result carries a ``fit`` block.
 
-    ``model`` equal to the source's returns the source unchanged (residual 0, coverage 1).
-    ``max_angle_deg`` restricts the fit (and the report) to rays within that angle of the optical axis,
-    e.g. to get the pinhole that best matches a fisheye's centre; coverage stays relative to every
-    valid source pixel, so it says how much of the image was given up."""
+    A ``model`` equal to the source's returns the source unchanged: residual 0, coverage 1.
+    ``max_angle_deg`` restricts the fit and the report to rays within that angle of the optical axis.
+    That gives, e.g., the pinhole that best matches a fisheye's centre. Coverage stays relative to every
+    valid source pixel, so it says how much of the image was given up.
+    """
     model = canonical(model)
     if max_angle_deg is not None and not (math.isfinite(max_angle_deg) and 0 < max_angle_deg <= 180):
         raise ValueError(f"the maximum angle must be in (0, 180] degrees, got {max_angle_deg}")
@@ -237,8 +250,10 @@ def convert(source: Camera, model: str, nx: int = 100, ny: int | None = None, bo
 
 
 def _origin_block(source: Camera) -> dict:
-    """The first camera of a conversion chain: the source's own ``fit.origin`` when it was converted,
-    else the source itself ({model, params}; the size is the chain's)."""
+    """The first camera of a conversion chain, as ``{model, params}``; the size is the chain's.
+
+    It is the source's own ``fit.origin`` when the source was converted, else the source itself.
+    """
     prev = (source.fit or {}).get("origin")
     if isinstance(prev, dict) and "model" in prev and isinstance(prev.get("params"), dict):
         return {"model": prev["model"], "params": dict(prev["params"])}
@@ -246,8 +261,10 @@ def _origin_block(source: Camera) -> dict:
 
 
 def origin_of(source: Camera) -> Camera | None:
-    """The camera that ``source`` was converted from (``fit.origin``), or None when it was not (or the
-    block does not describe a valid camera of the same size)."""
+    """The camera ``source`` was converted from, its ``fit.origin``.
+
+    None when it was not converted, or when the block does not describe a valid camera of the same size.
+    """
     prev = (source.fit or {}).get("origin")
     if not isinstance(prev, dict):
         return None
@@ -259,8 +276,10 @@ def origin_of(source: Camera) -> Camera | None:
 
 
 def read_points(path) -> tuple[np.ndarray, np.ndarray]:
-    """Correspondences CSV with a header naming u, v, x, y, z (any order, extra columns ignored)
-    -> pixels ``(N, 2)``, unit rays ``(N, 3)``. UserError on bad input."""
+    """A correspondences CSV -> pixels ``(N, 2)`` and unit rays ``(N, 3)``. UserError on bad input.
+
+    The header names u, v, x, y and z, in any order. Extra columns are ignored.
+    """
     import csv
     from pathlib import Path
 
@@ -303,8 +322,10 @@ def read_points(path) -> tuple[np.ndarray, np.ndarray]:
 
 def fit_points(uv: np.ndarray, rays: np.ndarray, model: str, size: tuple[int, int], loss: str = "soft_l1",
                f_scale: float = 1.0, max_nfev: int = 300) -> FitResult:
-    """A ``model`` camera of ``size`` (W, H) fitted to pixels ``(N, 2)`` and rays ``(N, 3)`` with a robust
-    loss (``soft_l1``, 1 px scale); the report is over every correspondence."""
+    """A ``model`` camera of ``size`` ``(W, H)``, fitted to pixels ``(N, 2)`` and rays ``(N, 3)``.
+
+    The loss is robust: ``soft_l1`` with a 1 px scale. The report is over every correspondence.
+    """
     model = canonical(model)
     w, h = size
     uv = np.asarray(uv, dtype=np.float64)

@@ -1,13 +1,18 @@
-"""The format registry: detection from content, lookup by name, which formats can hold a camera.
+"""The format registry: detection from content, lookup by name, and which formats can hold a camera.
 
-Each format module declares ``looks_like(doc) -> bool`` (on a ``Doc``: the text, parsed lazily as
-JSON or YAML), ``WANTS`` (what detection looks for, named in messages), ``SUFFIXES`` (file-name
-patterns that choose it as an output format), ``HOLDS`` (the models it can hold), ``read``, an
-optional writer and an optional ``restrict(camera) -> reason | None`` for values a model's file cannot
-hold (Kalibr's radtan has no k3). ``Format.can_hold`` is derived from ``holds`` and ``restrict``.
-The registry (``_TABLE``) adds each format's ``syntax`` (xml, json, text or yaml) and detection
-``rank``: detection tries the formats of the document's syntax by rank, so a new format is one module
-and one row.
+Each format module declares:
+
+- ``looks_like(doc) -> bool``, on a ``Doc``: the text, parsed lazily as JSON or YAML;
+- ``WANTS``: what detection looks for, named in messages;
+- ``SUFFIXES``: the file-name patterns that choose it as an output format;
+- ``HOLDS``: the models it can hold;
+- ``read``, and optionally a writer;
+- optionally ``restrict(camera) -> reason | None``, for values a model's file cannot hold. Kalibr's
+  radtan, e.g., has no k3.
+
+``Format.can_hold`` is derived from ``holds`` and ``restrict``. The registry, ``_TABLE``, adds each
+format's ``syntax`` and detection ``rank``. The syntax is xml, json, text or yaml. Detection tries the
+formats of the document's syntax by rank. So a new format is one module and one row.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ Reader = Callable[..., Camera]
 
 @dataclass(frozen=True)
 class Format:
-    """One calibration file format (see the module docstring)."""
+    """One calibration file format, as the module docstring describes."""
 
     name: str
     description: str
@@ -76,7 +81,7 @@ _ALIASES = {"opencv": "opencv-yaml", "opencv_yaml": "opencv-yaml", "opencv_xml":
 
 
 def _fill() -> dict[str, Format]:
-    """The registry, built on first use (the reader modules import numpy and torch)."""
+    """The registry, built on first use: the reader modules import numpy and torch."""
     if not FORMATS:
         from . import basalt, camodocal, colmap, kalibr, kitti, native, opencv, orbslam, ros, woodscape
 
@@ -133,8 +138,11 @@ def detect(text: str, path: Path) -> Format:
 
 
 def detect_doc(doc: Doc) -> Format:
-    """The first format of the document's syntax (``Format.syntax``) whose ``looks_like`` accepts it:
-    XML, JSON, else the line formats and then the YAML mappings. UserError naming what each lacked."""
+    """The first format of the document's syntax, ``Format.syntax``, whose ``looks_like`` accepts it.
+
+    XML comes first, then JSON, else the line formats and then the YAML mappings. UserError naming what
+    each lacked.
+    """
     path = doc.path
     if doc.kind == "xml":
         return _by_syntax("xml")[0]
@@ -168,10 +176,12 @@ def detect_doc(doc: Doc) -> Format:
 
 
 def format_for_path(path: Path, camera: Camera | str | None) -> str:
-    """Default output format from a file name: the formats whose ``SUFFIXES`` pattern matches it (the
-    longest pattern first), the first of them that holds the camera's model (``camera`` a Camera or a
-    model name); native YAML when no pattern matches. With several matches and none holding the model,
-    the first (so that ``check_model`` names the problem)."""
+    """The default output format for a file name: the first format whose ``SUFFIXES`` match and that holds the model.
+
+    Patterns are tried longest first. ``camera`` is a Camera or a model name. Native YAML is the answer
+    when no pattern matches. With several matches and none holding the model, the first match is given,
+    so that ``check_model`` names the problem.
+    """
     name = path.name.lower()
     model = camera.model if isinstance(camera, Camera) else camera
     hits: list[tuple[int, Format]] = []

@@ -1,15 +1,22 @@
-"""Kalibr camchain YAML (``camchain-*.yaml``; OpenVINS' ``kalibr_imucam_chain.yaml`` with its
-``%YAML:1.0`` first line): ``camN`` blocks with ``camera_model``, ``distortion_model``, ``intrinsics``,
-``distortion_coeffs``, ``resolution`` [W, H].
+"""Kalibr camchain YAML: ``camchain-*.yaml``, and OpenVINS' ``kalibr_imucam_chain.yaml``.
 
-Intrinsics orders (Kalibr's, converted here): pinhole ``[fu fv pu pv]``; omni ``[xi fu fv pu pv]`` (the
-paper's ξ); eucm ``[alpha beta fu fv pu pv]``; ds ``[xi alpha fu fv pu pv]``.
-Distortion: pinhole+radtan ``[k1 k2 r1 r2]`` -> ``brown_conrady`` (k3 = 0); pinhole+equidistant
-``[k1 k2 k3 k4]`` -> ``kannala_brandt``; pinhole+none -> ``rectilinear``; omni+radtan -> ``mei``;
-omni+none -> ``ucm``; eucm/ds + none.
-Extrinsics: ``T_cam_imu`` (camera from IMU, Kalibr's) or OpenVINS' ``T_imu_cam`` (the camera in the IMU
-frame), kept as ``T_ref_from_cam`` with reference ``imu``; ``T_cn_cnm1`` (camera n from camera n−1) with
-reference ``camN-1``. Kalibr's pixel origin is urdn's.
+OpenVINS' file has a ``%YAML:1.0`` first line. Both hold ``camN`` blocks with ``camera_model``,
+``distortion_model``, ``intrinsics``, ``distortion_coeffs`` and ``resolution`` ``[W, H]``.
+
+Intrinsics orders are Kalibr's, converted here: pinhole ``[fu fv pu pv]``; omni ``[xi fu fv pu pv]``,
+with the paper's ξ; eucm ``[alpha beta fu fv pu pv]``; ds ``[xi alpha fu fv pu pv]``.
+
+Distortion:
+
+- pinhole+radtan ``[k1 k2 r1 r2]`` reads as ``brown_conrady`` with k3 = 0;
+- pinhole+equidistant ``[k1 k2 k3 k4]`` reads as ``kannala_brandt``;
+- pinhole+none reads as ``rectilinear``;
+- omni+radtan reads as ``mei``, and omni+none as ``ucm``;
+- eucm and ds take none.
+
+Extrinsics: Kalibr's ``T_cam_imu`` is the camera from the IMU. OpenVINS' ``T_imu_cam`` is the camera
+in the IMU frame. Either is kept as ``T_ref_from_cam`` with reference ``imu``. ``T_cn_cnm1`` is camera
+n from camera n−1, kept with reference ``camN-1``. Kalibr's pixel origin is urdn's.
 """
 
 from __future__ import annotations

@@ -1,15 +1,19 @@
-"""KITTI raw calibration text files (``calib_cam_to_cam.txt``, ``calib_velo_to_cam.txt``).
+"""KITTI raw calibration text files: ``calib_cam_to_cam.txt`` and ``calib_velo_to_cam.txt``.
 
 Layout: one ``KEY: values`` per line. ``calib_time`` holds colons, so a line splits at its first colon
-only; some copies wrap a matrix over several lines, so a line without a key continues the last one.
+only. Some copies wrap a matrix over several lines, so a line without a key continues the last one.
 
-Cameras (``xx`` = 00..03):
-- raw: ``S_xx`` (W H), ``K_xx`` (3×3 row-major), ``D_xx`` (k1 k2 p1 p2 k3) -> ``brown_conrady``;
-- rectified: ``S_rect_xx``, ``P_rect_xx`` (3×4) -> ``rectilinear`` (fx, fy, cx, cy of P);
-- ``R_xx``/``T_xx`` map camera-00 coordinates to camera xx (x_xx = R·x_00 + T). They are kept as the
-  extrinsic: ``T_cam_from_ref`` = [R | T] and ``T_ref_from_cam`` its inverse, reference ``camera_00``.
-  A rectified camera's extrinsic is [I | K⁻¹·P[:, 3]]·[R_rect_00 | 0] from unrectified camera 00.
-KITTI's pixel origin is the centre of the top-left pixel, as urdn's: no shift.
+Cameras, with ``xx`` from 00 to 03:
+
+- raw: ``S_xx`` is W H, ``K_xx`` is 3×3 row-major, ``D_xx`` is k1 k2 p1 p2 k3. They read as
+  ``brown_conrady``;
+- rectified: ``S_rect_xx`` and ``P_rect_xx``, 3×4, read as ``rectilinear`` with P's fx, fy, cx, cy;
+- ``R_xx`` and ``T_xx`` map camera-00 coordinates to camera xx: ``x_xx = R·x_00 + T``. They are kept
+  as the extrinsic: ``T_cam_from_ref = [R | T]`` and ``T_ref_from_cam`` its inverse, with reference
+  ``camera_00``. A rectified camera's extrinsic from unrectified camera 00 is
+  ``[I | K⁻¹·P[:, 3]]·[R_rect_00 | 0]``.
+
+KITTI's pixel origin is the centre of the top-left pixel, as urdn's. No shift is made.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ _CAMERA_KEY = re.compile(r"^(S|K|D|R|T|S_rect|R_rect|P_rect)_(\d\d)\s*:", re.M)
 
 
 def parse(text: str, path: Path | str | None = None) -> dict[str, str]:
-    """Every ``KEY: value`` of a KITTI calibration text as raw strings (wrapped lines joined)."""
+    """Every ``KEY: value`` of a KITTI calibration text as raw strings, wrapped lines joined."""
     out: dict[str, str] = {}
     last = None
     for n, raw in enumerate(text.splitlines(), 1):
@@ -61,8 +65,11 @@ def _is_numeric(s: str) -> bool:
 
 
 def read_kitti_calib(path: str | Path) -> dict[str, np.ndarray]:
-    """Every numeric key of a KITTI calibration file as a float64 array (``"K_02"`` (9,), ``"P_rect_02"``
-    (12,), ``"S_02"`` (2,) ...). Non-numeric values (``calib_time``) are left out. UserError on bad input."""
+    """Every numeric key of a KITTI calibration file as a float64 array.
+
+    E.g. ``"K_02"`` is ``(9,)``, ``"P_rect_02"`` ``(12,)`` and ``"S_02"`` ``(2,)``. Non-numeric values such
+    as ``calib_time`` are left out. UserError on bad input.
+    """
     path = Path(path)
     raw = parse(read_text(path), path)
     out: dict[str, np.ndarray] = {}
@@ -73,7 +80,7 @@ def read_kitti_calib(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def velo_to_cam(path: str | Path) -> np.ndarray:
-    """``calib_velo_to_cam.txt`` -> ``T_cam00_from_velo`` (4, 4): R (row-major 3×3) and T (3,)."""
+    """``calib_velo_to_cam.txt`` -> ``T_cam00_from_velo`` ``(4, 4)``, from R, row-major 3×3, and T ``(3,)``."""
     path = Path(path)
     d = parse(read_text(path), path)
     R = V.numbers(V.key(d, "R", path), "R", path, 9, text=True)
@@ -87,7 +94,7 @@ def camera_ids(text: str) -> list[str]:
 
 
 def looks_like(doc) -> bool:
-    """True for a KITTI calibration text (any ``K_xx:``/``P_rect_xx:``… line, or ``calib_time:`` first)."""
+    """True for a KITTI calibration text: any ``K_xx:`` or ``P_rect_xx:`` line, or ``calib_time:`` first."""
     return bool(_CAMERA_KEY.search(doc.text)) or doc.head.startswith("calib_time")
 
 
@@ -96,7 +103,7 @@ SUFFIXES = ("calib_cam_to_cam*.txt",)
 
 
 def read(path: Path, text: str, camera: str | None = None, rectified: bool = False) -> Camera:
-    """One camera of a ``calib_cam_to_cam.txt`` (default ``02``)."""
+    """One camera of a ``calib_cam_to_cam.txt``, by default ``02``."""
     d = parse(text, path)
     if "K_00" not in d and "R" in d and "T" in d:
         raise UserError("this is a LiDAR-to-camera file (calib_velo_to_cam.txt); it holds no camera "
@@ -145,8 +152,10 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
 
 
 def write_cam_to_cam(cams: dict, calib_time: str, corner_dist: float) -> str:
-    """A whole ``calib_cam_to_cam.txt`` as KITTI writes it (``%e`` numbers): ``cams`` maps each id
-    00..03 to its ``S K D R T S_rect R_rect P_rect`` value lists (row-major)."""
+    """A whole ``calib_cam_to_cam.txt`` as KITTI writes it, with ``%e`` numbers.
+
+    ``cams`` maps each id 00..03 to its ``S K D R T S_rect R_rect P_rect`` value lists, row-major.
+    """
     lines = [f"calib_time: {calib_time}", f"corner_dist: {corner_dist:e}"]
     for cid in CAMERA_IDS:
         for key in ("S", "K", "D", "R", "T", "S_rect", "R_rect", "P_rect"):
@@ -155,8 +164,10 @@ def write_cam_to_cam(cams: dict, calib_time: str, corner_dist: float) -> str:
 
 
 def write_velo_to_cam(R, T, calib_time: str) -> str:
-    """``calib_velo_to_cam.txt`` as KITTI writes it: ``R`` (9,) row-major and ``T`` (3,) of
-    camera 00 from the Velodyne, zero ``delta_f`` and ``delta_c``."""
+    """``calib_velo_to_cam.txt`` as KITTI writes it, with zero ``delta_f`` and ``delta_c``.
+
+    ``R`` ``(9,)`` row-major and ``T`` ``(3,)`` give camera 00 from the Velodyne.
+    """
     return (f"calib_time: {calib_time}\nR: {_e(R)}\nT: {_e(T)}\n"
             "delta_f: 0.000000e+00 0.000000e+00\ndelta_c: 0.000000e+00 0.000000e+00\n")
 
@@ -166,9 +177,10 @@ def _e(vals) -> str:
 
 
 def write(camera: Camera) -> str:
-    """A ``calib_cam_to_cam.txt`` holding ``camera`` as raw camera xx (its KITTI id, else ``02``).
+    """A ``calib_cam_to_cam.txt`` holding ``camera`` as raw camera xx: its KITTI id, else ``02``.
 
-    ``rectilinear`` is written with zero distortion (it reads back as brown_conrady with D = 0)."""
+    ``rectilinear`` is written with zero distortion. It reads back as brown_conrady with D = 0.
+    """
     src = camera.source or {}
     cid = str(src.get("camera")) if src.get("format") == "kitti" and src.get("camera") in CAMERA_IDS else "02"
     p = camera.params
@@ -201,10 +213,10 @@ HOLDS = ("brown_conrady", "rectilinear")
 # ---------------------------------------------------------------- LiDAR projections
 def kitti_rect_projection(cam2cam: dict[str, np.ndarray], cam_from_velo: np.ndarray,
                           cam: str = "02") -> np.ndarray:
-    """``P_velo2im = P_rect_<cam> · R_rect_00 · velo_to_cam`` -> (3, 4) float64.
+    """``P_velo2im = P_rect_<cam> · R_rect_00 · velo_to_cam`` -> ``(3, 4)`` float64.
 
-    ``cam2cam``: the keys of calib_cam_to_cam.txt (``P_rect_02`` (12,), ``R_rect_00`` (9,));
-    ``cam_from_velo``: (4, 4) LiDAR -> unrectified camera 00.
+    ``cam2cam`` holds the keys of calib_cam_to_cam.txt, such as ``P_rect_02`` ``(12,)`` and ``R_rect_00``
+    ``(9,)``. ``cam_from_velo`` is ``(4, 4)``: LiDAR -> unrectified camera 00.
     """
     r_rect = np.eye(4)
     r_rect[:3, :3] = np.asarray(cam2cam["R_rect_00"], np.float64).reshape(3, 3)
@@ -214,9 +226,9 @@ def kitti_rect_projection(cam2cam: dict[str, np.ndarray], cam_from_velo: np.ndar
 
 def kitti_raw_extrinsic(cam2cam: dict[str, np.ndarray], cam_from_velo: np.ndarray,
                         cam: str = "02") -> np.ndarray:
-    """(4, 4) LiDAR -> unrectified camera ``cam``: ``[R_cam | T_cam] · velo_to_cam``.
+    """``(4, 4)`` LiDAR -> unrectified camera ``cam``: ``[R_cam | T_cam] · velo_to_cam``.
 
-    KITTI's ``R_xx``/``T_xx`` map camera-00 coordinates into camera xx: X_xx = R_xx·X_00 + T_xx.
+    KITTI's ``R_xx`` and ``T_xx`` map camera-00 coordinates into camera xx: ``X_xx = R_xx·X_00 + T_xx``.
     """
     t = np.eye(4)
     t[:3, :3] = np.asarray(cam2cam[f"R_{cam}"], np.float64).reshape(3, 3)
@@ -225,6 +237,6 @@ def kitti_raw_extrinsic(cam2cam: dict[str, np.ndarray], cam_from_velo: np.ndarra
 
 
 def rect_image_shape(cam2cam: dict[str, np.ndarray], cam: str = "02") -> tuple[int, int]:
-    """(H, W) of the rectified image from ``S_rect_<cam>`` (stored as W H)."""
+    """``(H, W)`` of the rectified image, from ``S_rect_<cam>``, which is stored as W H."""
     w, h = np.asarray(cam2cam[f"S_rect_{cam}"]).astype(np.int32)[:2]
     return int(h), int(w)

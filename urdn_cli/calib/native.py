@@ -1,4 +1,4 @@
-"""The native ``urdn-camera/1`` YAML (docs/design.md, File formats): every model, full float precision."""
+"""The native ``urdn-camera/1`` YAML of docs/design.md, File formats: every model, full float precision."""
 
 from __future__ import annotations
 

@@ -1,19 +1,26 @@
-"""OpenCV FileStorage YAML and XML (the layouts of OpenCV's calibration samples).
+"""OpenCV FileStorage YAML and XML, in the layouts of OpenCV's calibration samples.
 
-Keys (either spelling): ``camera_matrix`` / ``Camera_Matrix`` (3×3), ``distortion_coefficients`` /
-``Distortion_Coefficients`` (1×N or N×1), ``image_width`` / ``image_Width``, ``image_height`` /
-``image_Height`` (``samples/cpp/tutorial_code/calib3d/camera_calibration`` writes the capitalised
-ones, ``samples/cpp/calibration.cpp`` the lower-case ones). Plain variant: N = 4, 5, 8, 12 or 14
-OpenCV coefficients (k1 k2 p1 p2 [k3 [k4 k5 k6 [s1..s4 [τx τy]]]]) -> ``brown_conrady``; with k4..k6
-not zero (the rational model) a Brown-Conrady camera fitted to it, with the residuals in its ``fit``
-(``rational.py``); thin-prism and tilt terms must be zero. Fisheye variant (``fisheye_model: 1`` as
-the samples write it, or ``distortion_model: fisheye``): N = 4 (k1..k4 of ``cv2.fisheye``) ->
-``kannala_brandt``. No distortion, or ``distortion_model: none`` with zeros -> ``rectilinear``.
-OpenCV's pixel origin is urdn's: no shift.
+Keys come in either spelling:
 
-Reading does not go through ``cv2.FileStorage`` (which raises ``SystemError`` on truncated input and
-accepts DOCTYPEs): YAML goes through ``_yaml.safe_load``, XML through ``xml.etree`` with any DOCTYPE or
-ENTITY refused before parsing. Writing uses ``cv2.FileStorage``.
+- ``camera_matrix`` or ``Camera_Matrix``: 3×3;
+- ``distortion_coefficients`` or ``Distortion_Coefficients``: 1×N or N×1;
+- ``image_width`` or ``image_Width``, and ``image_height`` or ``image_Height``.
+
+``samples/cpp/tutorial_code/calib3d/camera_calibration`` writes the capitalised ones.
+``samples/cpp/calibration.cpp`` writes the lower-case ones.
+
+The plain variant has N = 4, 5, 8, 12 or 14 OpenCV coefficients:
+``k1 k2 p1 p2 [k3 [k4 k5 k6 [s1..s4 [τx τy]]]]``. It reads as ``brown_conrady``. With k4..k6 not zero
+it is the rational model. Then a Brown-Conrady camera is fitted to it by ``rational.py``, with the
+residuals in its ``fit``. Thin-prism and tilt terms must be zero. The fisheye variant has
+``fisheye_model: 1``, as the samples write it, or ``distortion_model: fisheye``. Its N = 4 are the
+k1..k4 of ``cv2.fisheye``, and it reads as ``kannala_brandt``. No distortion, or
+``distortion_model: none`` with zeros, reads as ``rectilinear``. OpenCV's pixel origin is urdn's. No
+shift is made.
+
+Reading does not go through ``cv2.FileStorage``. That raises ``SystemError`` on truncated input and
+accepts DOCTYPEs. YAML goes through ``_yaml.safe_load``. XML goes through ``xml.etree``, with any
+DOCTYPE or ENTITY refused before parsing. Writing uses ``cv2.FileStorage``.
 """
 
 from __future__ import annotations
@@ -54,8 +61,10 @@ def looks_like_xml(doc) -> bool:
 
 
 def parse_xml(text: str, path: Path) -> dict:
-    """An ``<opencv_storage>`` document as the mapping the YAML loader gives: matrices as
-    {rows, cols, dt, data}, numbers as numbers, everything else as strings. UserError on bad XML."""
+    """An ``<opencv_storage>`` document as the mapping the YAML loader gives. UserError on bad XML.
+
+    Matrices become ``{rows, cols, dt, data}``, numbers stay numbers, and everything else is a string.
+    """
     import xml.etree.ElementTree as ET
 
     if re.search(r"<!\s*(DOCTYPE|ENTITY)", text, re.I):

@@ -1,11 +1,15 @@
-"""ORB-SLAM3 settings YAML (``Examples/*/*.yaml``); read only.
+"""ORB-SLAM3 settings YAML, ``Examples/*/*.yaml``. Read only.
 
-``Camera.type``: ``PinHole`` (fx fy cx cy k1 k2 p1 p2 [k3], OpenCV's) -> ``brown_conrady``;
-``KannalaBrandt8`` (fx fy cx cy k1 k2 k3 k4) -> ``kannala_brandt``; ``Rectified`` (fx fy cx cy) ->
-``rectilinear``. Two key styles: the older ``Camera.fx`` (ORB-SLAM2 and ORB-SLAM3 before
-``File.version: "1.0"``), which holds no image size, and ``Camera1.fx`` / ``Camera2.fx`` with
-``Camera.width`` / ``Camera.height``. ``--camera 1`` or ``2`` picks the camera of a stereo file (default
-1). A file with no size needs ``--size WxH``. ORB-SLAM's pixel origin is OpenCV's, as urdn's.
+``Camera.type``:
+
+- ``PinHole``, OpenCV's ``fx fy cx cy k1 k2 p1 p2 [k3]``, reads as ``brown_conrady``;
+- ``KannalaBrandt8``, ``fx fy cx cy k1 k2 k3 k4``, reads as ``kannala_brandt``;
+- ``Rectified``, ``fx fy cx cy``, reads as ``rectilinear``.
+
+There are two key styles. The older ``Camera.fx`` holds no image size. ORB-SLAM2 and ORB-SLAM3 before
+``File.version: "1.0"`` use it. The newer has ``Camera1.fx`` and ``Camera2.fx``, with ``Camera.width``
+and ``Camera.height``. ``--camera 1`` or ``2`` picks the camera of a stereo file; 1 by default. A file
+with no size needs ``--size WxH``. ORB-SLAM's pixel origin is OpenCV's, as urdn's.
 """
 
 from __future__ import annotations

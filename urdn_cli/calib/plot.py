@@ -11,16 +11,20 @@ from ..cameras import Camera
 
 
 def radial_profile(camera: Camera, theta: np.ndarray) -> np.ndarray:
-    """Image radius in pixels (along +u from the principal point) of rays at incidence ``theta`` ``(N,)``;
-    NaN outside the camera's domain."""
+    """The image radius in pixels of rays at incidence ``theta`` ``(N,)``. NaN outside the camera's domain.
+
+    The radius is taken along +u from the principal point.
+    """
     rays = np.stack([np.sin(theta), np.zeros_like(theta), np.cos(theta)], -1)
     uv, ok = camera.project(rays)
     return np.where(ok, uv[:, 0] - camera.params["cx"], np.nan)
 
 
 def residual_map(source: Camera, target: Camera, step: int | None = None) -> np.ndarray:
-    """‖target.project(source.unproject(uv)) − uv‖ on a regular pixel grid ``(H/step, W/step)``;
-    NaN where the source has no ray or the target cannot project it."""
+    """``‖target.project(source.unproject(uv)) − uv‖`` on a regular pixel grid ``(H/step, W/step)``.
+
+    NaN where the source has no ray, or the target cannot project it.
+    """
     step = step or max(1, int(math.ceil(max(source.width, source.height) / 320)))
     uv = source.pixel_grid()[::step, ::step]
     rays, ok = source.unproject(uv)
@@ -30,7 +34,7 @@ def residual_map(source: Camera, target: Camera, step: int | None = None) -> np.
 
 
 def max_incidence(camera: Camera) -> float:
-    """Largest incidence angle (radians) over the image's border pixels (where it is largest)."""
+    """The largest incidence angle in radians over the image's border pixels, where it is largest."""
     w, h = camera.width, camera.height
     u, v = np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64)
     edge = np.concatenate([np.stack([u, np.zeros(w)], -1), np.stack([u, np.full(w, h - 1.0)], -1),
@@ -42,7 +46,7 @@ def max_incidence(camera: Camera) -> float:
 
 
 def plot_conversion(source: Camera, target: Camera, path: str | Path, report: dict | None = None) -> Path:
-    """Write the PNG (atomically): left r(θ) of both, right the residual heat map. Returns the path."""
+    """Write the PNG atomically: left, r(θ) of both; right, the residual heat map. Returns the path."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -1,12 +1,13 @@
-"""OpenCV's rational model (k1 k2 p1 p2 k3 k4 k5 k6), read by conversion to ``brown_conrady``.
+"""OpenCV's rational model, ``k1 k2 p1 p2 k3 k4 k5 k6``, read by conversion to ``brown_conrady``.
 
-x_d = x·(1 + k1r² + k2r⁴ + k3r⁶)/(1 + k4r² + k5r⁴ + k6r⁶) + tangential (OpenCV's ``CALIB_RATIONAL_MODEL``;
-ROS ``rational_polynomial``; COLMAP ``FULL_OPENCV``). urdn has no rational model: the reader fits a
-Brown-Conrady camera to it over the whole image (rays of a ``GRID``-column grid plus the image border,
-from ``cv2.undistortPoints`` (200 iterations) and certified by ``cv2.projectPoints`` to 1e-6 px) and returns that
-camera with a ``fit`` block: the source's coefficients and the residuals (rms over the uniform grid,
-max over grid and border) of the written model against the rational one. When k4 = k5 = k6 = 0 the file
-is Brown-Conrady exactly and no fit is made (``plain_brown_conrady``).
+``x_d = x·(1 + k1r² + k2r⁴ + k3r⁶)/(1 + k4r² + k5r⁴ + k6r⁶)`` plus the tangential terms. It is OpenCV's
+``CALIB_RATIONAL_MODEL``, ROS's ``rational_polynomial`` and COLMAP's ``FULL_OPENCV``. urdn has no
+rational model. So the reader fits a Brown-Conrady camera to it over the whole image. The rays are
+those of a ``GRID``-column grid plus the image border. They come from ``cv2.undistortPoints`` with
+200 iterations, certified by ``cv2.projectPoints`` to 1e-6 px. The reader returns that camera with a
+``fit`` block: the source's coefficients and the residuals of the written model against the
+rational one. The rms is over the uniform grid, the max over grid and border. When
+k4 = k5 = k6 = 0 the file is Brown-Conrady exactly, and no fit is made: ``plain_brown_conrady``.
 """
 
 from __future__ import annotations
@@ -29,9 +30,11 @@ def _K(f: dict) -> np.ndarray:
 
 def to_brown_conrady(f: dict, D: np.ndarray, width: int, height: int, path: Path | str | None, *,
                      name: str, source: dict, extrinsics: dict | None = None) -> Camera:
-    """A ``brown_conrady`` camera fitted to the rational camera (f: fx fy cx cy; ``D`` (8,) in OpenCV's
-    order), or the exact one when k4..k6 are zero. UserError if the rational camera's image cannot be
-    covered."""
+    """A ``brown_conrady`` camera fitted to the rational camera, or the exact one when k4..k6 are zero.
+
+    ``f`` is fx fy cx cy. ``D`` ``(8,)`` is in OpenCV's order. UserError if the rational camera's image
+    cannot be covered.
+    """
     import cv2
 
     from ..cameras import MODELS

@@ -1,13 +1,17 @@
-"""ROS ``camera_info`` YAML (``camera_calibration_parsers`` / ``camera_info_manager``, ``ost.yaml``).
+"""ROS ``camera_info`` YAML: ``camera_calibration_parsers``, ``camera_info_manager``, ``ost.yaml``.
 
-Layout: ``image_width``, ``image_height``, ``camera_name``, ``camera_matrix`` {rows: 3, cols: 3, data},
-``distortion_model``, ``distortion_coefficients`` {rows: 1, cols: N, data}, ``rectification_matrix``,
-``projection_matrix`` (3×4). Models: ``plumb_bob`` (k1 k2 t1 t2 k3) -> ``brown_conrady`` (all zeros ->
-still brown_conrady, as written); ``equidistant`` (k1..k4 of ``cv2.fisheye``) -> ``kannala_brandt``;
-``rational_polynomial`` (k1 k2 t1 t2 k3 k4 k5 k6) -> ``brown_conrady``, exactly when k4 = k5 = k6 = 0,
-else fitted to it with the residuals in the camera's ``fit`` (``rational.py``). The rectified
-``projection_matrix`` is not read (it describes the rectified image, not this camera). ROS's pixel
-origin (``sensor_msgs/CameraInfo``) is the centre of the top-left pixel, as urdn's.
+Layout: ``image_width``, ``image_height``, ``camera_name``, ``camera_matrix`` ``{rows: 3, cols: 3, data}``,
+``distortion_model``, ``distortion_coefficients`` ``{rows: 1, cols: N, data}``,
+``rectification_matrix`` and ``projection_matrix``, 3×4. Models:
+
+- ``plumb_bob``, ``k1 k2 t1 t2 k3``, reads as ``brown_conrady``. All zeros still read as
+  brown_conrady, as written;
+- ``equidistant``, the k1..k4 of ``cv2.fisheye``, reads as ``kannala_brandt``;
+- ``rational_polynomial``, ``k1 k2 t1 t2 k3 k4 k5 k6``, reads as ``brown_conrady`` exactly when
+  k4 = k5 = k6 = 0. Else one is fitted to it by ``rational.py``, with the residuals in the camera's ``fit``.
+
+The rectified ``projection_matrix`` is not read. It describes the rectified image, not this camera.
+ROS's pixel origin, in ``sensor_msgs/CameraInfo``, is the centre of the top-left pixel, as urdn's.
 """
 
 from __future__ import annotations
@@ -77,7 +81,7 @@ def read(path: Path, text: str, camera: str | None = None, rectified: bool = Fal
 
 
 def write(camera: Camera) -> str:
-    """camera_info_manager's layout (plumb_bob for rectilinear and brown_conrady, equidistant for KB)."""
+    """camera_info_manager's layout: plumb_bob for rectilinear and brown_conrady, equidistant for KB."""
     p = camera.params
     K = [p["fx"], 0.0, p["cx"], 0.0, p["fy"], p["cy"], 0.0, 0.0, 1.0]
     P = [p["fx"], 0.0, p["cx"], 0.0, 0.0, p["fy"], p["cy"], 0.0, 0.0, 0.0, 1.0, 0.0]

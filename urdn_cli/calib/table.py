@@ -3,11 +3,14 @@
     python -m urdn_cli.calib.table KITTI_CALIB_CAM_TO_CAM WOODSCAPE_JSON [--mei CAMODOCAL_MEI_YAML]
                                    [--out docs/conversions.md] [--grid 100] [--camera 02]
 
-For each source camera (KITTI raw camera 02, WoodScape FV, and a Mei camera: VINS-Fusion's EuRoC cam0
-``cam0_mei.yaml``, built in unless ``--mei`` gives the file) and each of the other eight models, the
-fit of ``urdn calib convert`` (grid of ``--grid`` columns over the whole image plus its border):
-rms / p99 / max reprojection error in pixels over the uniform grid, the max over the image border,
-and the coverage (the fraction of the source's valid pixels that the target can represent at all).
+The source cameras are KITTI raw camera 02, WoodScape FV and a Mei camera. The Mei camera is
+VINS-Fusion's EuRoC cam0 ``cam0_mei.yaml``, built in unless ``--mei`` gives the file. Each is fitted
+to each of the other eight models, as ``urdn calib convert`` fits. The grid has ``--grid`` columns
+over the whole image, plus its border. The table gives:
+
+- the rms, p99 and max reprojection error in pixels over the uniform grid;
+- the max over the image border;
+- the coverage: the fraction of the source's valid pixels that the target can represent at all.
 """
 
 from __future__ import annotations
@@ -39,8 +42,11 @@ def rows(source: Camera, grid: int, extra_angles: tuple[float, ...] = ()) -> lis
 
 
 def back_section(title: str, results: list[tuple[str, FitResult, float]], grid: int) -> str:
-    """Each fitted camera of ``results`` converted back to the source's model: residuals against the
-    intermediate (what the fit saw) and against the original (the round trip's real cost)."""
+    """Each fitted camera of ``results`` converted back to the source's model.
+
+    Its residuals are given against the intermediate, which is what the fit saw. They are also given
+    against the original: the round trip's real cost.
+    """
     target = results[0][1].camera.fit["origin"]["model"]
     lines = [f"## {title}", "",
              f"Each camera fitted above converted back to `{target}` (`urdn calib convert FITTED --to {target}`): "

@@ -1,11 +1,13 @@
-"""WoodScape calibration JSON (``radial_poly``) <-> ``polynomial``.
+"""WoodScape calibration JSON, ``radial_poly``, <-> ``polynomial``.
 
-``intrinsic``: ρ(θ) = k1θ + k2θ² + k3θ³ + k4θ⁴ in pixels, principal point = image centre +
-(cx_offset, cy_offset) where WoodScape's centre is W/2, H/2 in a frame whose top-left pixel *corner*
-is 0: so cx = W/2 − 0.5 + cx_offset, cy = H/2 − 0.5 + cy_offset in urdn's pixel-centre convention.
-``aspect_ratio`` scales v only. ``extrinsic``: ``quaternion`` (x, y, z, w, scalar last) and
-``translation`` of the camera in the vehicle frame (ISO 8855: x forward, y left, z up), i.e.
-T_vehicle_from_cam = [R(q) | t] with the camera frame the OpenCV one.
+``intrinsic``: ``ρ(θ) = k1θ + k2θ² + k3θ³ + k4θ⁴`` in pixels. The principal point is the image centre
+plus ``(cx_offset, cy_offset)``. WoodScape's centre is W/2, H/2, in a frame whose top-left pixel
+*corner* is 0. So in urdn's pixel-centre convention ``cx = W/2 − 0.5 + cx_offset`` and
+``cy = H/2 − 0.5 + cy_offset``. ``aspect_ratio`` scales v only.
+
+``extrinsic``: ``quaternion`` ``(x, y, z, w)``, scalar last, and ``translation`` of the camera in the
+vehicle frame. The vehicle frame is ISO 8855: x forward, y left, z up. So
+``T_vehicle_from_cam = [R(q) | t]``, the camera frame being the OpenCV one.
 """
 
 from __future__ import annotations
