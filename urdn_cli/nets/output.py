@@ -19,6 +19,16 @@ def default_output(model: str) -> str:
     return "distance" if MODELS[canonical(model)].wide else "depth"
 
 
+def run_output(models) -> str:
+    """``model.output = auto`` for a run whose training cameras have the camera ``models``: ``"distance"``
+    when they span more than one model family (one quantity, the range along the ray, for every lens of
+    the run), else ``default_output`` of the first (a run of one family is unchanged)."""
+    families = list(dict.fromkeys(canonical(m) for m in models))
+    if not families:
+        raise ValueError("a run needs at least one camera")
+    return "distance" if len(families) > 1 else default_output(families[0])
+
+
 def sigmoid_to_metres(sigma: torch.Tensor, output: str, min_depth: float = 0.1, max_depth: float = 100.0):
     """``(...)`` sigmoid in [0, 1] -> metres ``(...)`` in [min_depth, max_depth]."""
     if not 0 < min_depth < max_depth:

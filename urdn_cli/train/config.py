@@ -119,6 +119,11 @@ class DataConfig:
     crop: str = key("default", "WoodScape car-body crops: default (OmniDet's, 1280x966 images), none, or boxes")
     workers: int = key(-1, "DataLoader worker processes; -1: from the core count (train/loader.py); 0: in-process",
                        check=_check_workers)
+    lenses: str = key("", "a lens zoo's lenses to train on (--data ZOO with lenses.json): comma list of lens or "
+                          "family names, \"-name\" leaves one out; \"\": every lens (data/zoo.py)")
+    sampler: str = key("auto", "training draws: uniform (each sample once per epoch, shuffled), camera (each "
+                               "calibration equally likely per draw, train/camera_sampler.py); auto: camera for a lens "
+                               "zoo, else uniform", choices=("auto", "uniform", "camera"))
 
 
 @dataclass

@@ -157,7 +157,8 @@ def header(cfg, trainer, run_dir: Path, resume: bool, ws_path: str | None = None
         f"device       {trainer.device}, {torch.get_num_threads()} threads, {workers}",
         f"run          {run_dir} ({state})",
         *[f"ray table    {t}" for t in table_lines(cfg, td.cameras, (W, H), scales)],
-        f"data         {td.root} ({getattr(train, 'layout', '?')} layout): {len(train)} training samples, "
+        f"data         {td.root or cfg.data.root} ({getattr(train, 'layout', '?')} layout): {len(train)} training "
+        "samples, "
         f"{n_val} validation, {len(td.cameras)} calibration(s)",
         f"scale        {odometry}",
         "tensorboard  " + (f"on ({Path(run_dir) / 'tb'})" if tensorboard_available()
@@ -167,6 +168,15 @@ def header(cfg, trainer, run_dir: Path, resume: bool, ws_path: str | None = None
     aw = aspect_warning((W, H), native)
     if aw:
         warnings.append(aw)
+    # the other cameras of the run (a lens zoo's, or a split's), each scaled to the one training size:
+    # one warning per aspect ratio not already stretched alike
+    said = [native[0] / native[1]] if native else []
+    for other in dict.fromkeys(getattr(train, "native", {}).values()):
+        a = other[0] / other[1]
+        w = aspect_warning((W, H), other)
+        if w and all(abs(a / b - 1) > 0.01 for b in said):
+            warnings.append(w)
+            said.append(a)
     cw = camera_warning(cfg, data_camera_ids or [])
     if cw:
         warnings.append(cw)

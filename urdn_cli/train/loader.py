@@ -2,6 +2,8 @@
 
 - Order: ``DistributedSampler`` semantics (seed, epoch; rank r of w takes every w-th sample of the
   epoch's permutation; ``drop_last``), cut into batches; an epoch can start at any batch (resume).
+  With ``weights`` (``data.sampler = camera``, ``train/camera_sampler.py``) the epoch is n weighted
+  draws with replacement from the same seeded generator instead of a permutation.
 - Randomness: every sample is drawn with its own seed, ``sample_seed(seed, epoch, k, rank)`` for the
   k-th sample of the rank's epoch order: torch, numpy's global RNG and ``random`` are reseeded with it
   just before ``dataset[i]`` (in whichever worker runs it). So a batch does not depend on the prefetch
@@ -89,10 +91,14 @@ class EpochBatches(torch.utils.data.Sampler):
     """Batches of ``(index, seed)`` for one epoch at a time: ``set_epoch(epoch, start)`` selects the
     epoch and the first batch; iterating yields batches ``start .. len(self) - 1`` of that epoch."""
 
-    def __init__(self, n: int, batch_size: int, seed: int = 0, rank: int = 0, world_size: int = 1):
+    def __init__(self, n: int, batch_size: int, seed: int = 0, rank: int = 0, world_size: int = 1,
+                 weights: torch.Tensor | None = None):
         if batch_size < 1:
             raise ValueError(f"batch size must be >= 1, got {batch_size}")
+        if weights is not None and len(weights) != n:
+            raise ValueError(f"weights must have one value per sample ({n}), got {len(weights)}")
         self.n, self.batch_size, self.seed, self.rank, self.world_size = n, batch_size, seed, rank, world_size
+        self.weights = weights  # None: a permutation per epoch; else n weighted draws (train/camera_sampler.py)
         self.epoch, self.start = 0, 0
 
     @property
@@ -112,7 +118,10 @@ class EpochBatches(torch.utils.data.Sampler):
         shuffle=True, seed, drop_last=True)`` after ``set_epoch(epoch)``."""
         g = torch.Generator()
         g.manual_seed(self.seed + epoch)
-        perm = torch.randperm(self.n, generator=g).tolist()
+        if self.weights is not None:  # n draws with replacement, as WeightedRandomSampler draws them
+            perm = torch.multinomial(self.weights, self.n, replacement=True, generator=g).tolist()
+        else:
+            perm = torch.randperm(self.n, generator=g).tolist()
         total = self.per_rank * self.world_size
         return perm[:total][self.rank : total : self.world_size]
 
@@ -146,8 +155,8 @@ class TrainLoader:
     batches from batch ``start`` (dicts as ``collate`` returns them, pinned when ``pin_memory``)."""
 
     def __init__(self, dataset, batch_size: int, seed: int = 0, rank: int = 0, world_size: int = 1,
-                 workers: int = 0, pin_memory: bool = False, prefetch: int = 2):
-        self.sampler = EpochBatches(len(dataset), batch_size, seed, rank, world_size)
+                 workers: int = 0, pin_memory: bool = False, prefetch: int = 2, weights: torch.Tensor | None = None):
+        self.sampler = EpochBatches(len(dataset), batch_size, seed, rank, world_size, weights)
         self.workers = int(workers)
         kw = {}
         if self.workers > 0:

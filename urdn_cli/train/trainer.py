@@ -24,8 +24,9 @@ import torch
 from ..errors import UserError
 from ..fsutil import remove_stale_in, write_text_atomic
 from ..locking import exclusive
-from ..nets import DepthNet, PoseNet, default_output, load_pretrained
+from ..nets import DepthNet, PoseNet, load_pretrained
 from ..nets.checkpoint import Checkpoint
+from ..nets.output import run_output
 from ..strictjson import dumps
 from . import ddp
 from .checkpointing import checked_resume, full_checkpoint, restore
@@ -183,7 +184,9 @@ class Trainer:
             self.device = torch.device("cuda", self.dist.local_rank)
         self.camera = data.camera
         self.size = (self.camera.width, self.camera.height)
-        self.output = default_output(self.camera.model) if cfg.model.output == "auto" else cfg.model.output
+        # auto: distance when the run spans several lens families, else the first camera's (nets/output.py)
+        self.output = (run_output([c.model for c in data.cameras]) if cfg.model.output == "auto"
+                       else cfg.model.output)
         self.scale_ambiguous = not data.has_odometry
         # loss.resolution = auto: each scale at its own size for fisheye models (their near field moves
         # too far between frames for a full-resolution loss), at full size otherwise (the paper's way)
@@ -260,6 +263,8 @@ class Trainer:
             "channels_last": self.channels_last,
             # the ray table of each calibration, by file and content (once the run has built them)
             **({"tables": self.bank.files()} if getattr(self, "bank", None) is not None else {}),
+            # data.sampler = camera (train/camera_sampler.py): named only when it is not the uniform order
+            **({"sampler": "camera"} if getattr(self, "sampler_weights", None) is not None else {}),
         }
 
     # ----- checkpoints -----
@@ -402,8 +407,11 @@ class Trainer:
         bs = cfg.optim.batch_size
         # batches in DataLoader workers: DistributedSampler's order, a seed per sample (train/loader.py)
         workers = resolve_workers(cfg.data.workers, cached=isinstance(self.data.train, CachedDataset))
+        from .camera_sampler import draw_weights
+
+        self.sampler_weights = draw_weights(cfg.data.sampler, self.data.sampler, self.data.train)
         loader = TrainLoader(self.data.train, bs, cfg.run.seed, d.rank, d.world_size, workers,
-                             pin_memory=self.device.type == "cuda")
+                             pin_memory=self.device.type == "cuda", weights=self.sampler_weights)
         self.workers = workers
         steps_per_epoch = len(loader)
         if steps_per_epoch == 0:

@@ -32,6 +32,7 @@ def ground_truth(item: dict, output: str, dataset_root=None, raw: bool = True) -
     key = "distance" if output == "distance" else "depth"
     if key in item:
         return np.asarray(item[key], dtype=np.float32).reshape(item[key].shape[-2:])
+    dataset_root = item.get("root", dataset_root)  # a lens zoo's item: its own lens's folder
     if dataset_root is None:
         return None
     try:
@@ -121,7 +122,7 @@ def validate(
             item = dataset[i]
             if i not in cache:
                 gt = ground_truth(item, output, dataset_root, raw)
-                if gt is None and i == 0:  # no dense ground truth: the LiDAR of every frame
+                if gt is None and i == 0 and "root" not in item:  # no dense ground truth: every frame's LiDAR
                     lidar = lidar_ground_truth(dataset, n, output, dataset_root, raw)
                     if lidar is not None:
                         cache.update(enumerate(lidar))
