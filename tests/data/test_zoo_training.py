@@ -14,6 +14,7 @@ from urdn_cli.cli.main import app
 from urdn_cli.data.synthetic.lens_zoo import FAMILIES
 from urdn_cli.data.zoo import ZooLens, read_zoo, select_lenses
 from urdn_cli.errors import UserError
+from urdn_cli.train.camera_sampler import sample_calibrations
 from urdn_cli.train.config import build
 from urdn_cli.train.training_data import open_training_data
 
@@ -82,6 +83,8 @@ def test_the_zoo_opens_as_one_dataset_with_each_lens_its_own_calibration(zoo):
     assert td.train.sample_calibrations() == [i % 6 for i in range(12)]
     ds_only = open_training_data(_cfg(zoo, 'data.lenses="double_sphere"'))
     assert [c.model for c in ds_only.cameras] == ["double_sphere"] and len(ds_only.train) == 2
+    assert ds_only.sampler == "uniform"  # one lens: the permutation, as that lens's own dataset trains
+    assert sample_calibrations(ds_only.train.parts[0]) == [0, 0]  # a MonoDataset says too
     rest = open_training_data(_cfg(zoo, 'data.lenses="-double_sphere"'))
     assert len(rest.cameras) == 5 and "double_sphere" not in {c.model for c in rest.cameras}
     assert len(rest.train) == 10 and max(rest.train[i]["calib"] for i in range(10)) == 4
@@ -93,12 +96,12 @@ def test_data_lenses_on_a_dataset_that_is_not_a_zoo_is_refused(zoo):
         open_training_data(_cfg(zoo / "lens_00_kannala_brandt", 'data.lenses="eucm"'))
 
 
-def _train(zoo, run: Path, *sets: str):
+def _train(zoo, run: Path, *sets: str, steps: int = 2, resume: bool = False):
     return CliRunner().invoke(app, ["train", "--preset", "tiny", "--data", str(zoo), "--run-dir", str(run),
                                     "--set", "data.size=64x32", "--set", "optim.batch_size=2",
-                                    "--set", "optim.max_steps=2", "--set", "data.workers=0",
+                                    "--set", f"optim.max_steps={steps}", "--set", "data.workers=0",
                                     "--set", f"data.luts={run.parent / 'luts'}", *sum((["--set", s] for s in sets), []),
-                                    "--json"])
+                                    *(["--resume"] if resume else []), "--json"])
 
 
 @pytest.mark.slow  # two steps of two small runs and an evaluation (~40 s on the busy 2-core machine)
@@ -120,6 +123,10 @@ def test_two_steps_on_the_whole_zoo_train_in_distance_and_eval_reads_one_lens(zo
     assert e.exit_code == 0, e.stderr
     rep = json.loads(e.stdout)
     assert rep["metrics"]["abs_rel"] > 0 and rep["n_images"] == 2
+    if camera_input == "rays":  # the camera-balanced order resumes where it was
+        r = _train(zoo, run, f"model.camera_input={camera_input}", "run.validate=true", steps=3, resume=True)
+        assert r.exit_code == 0, r.stderr
+        assert json.loads(r.stdout)["steps"] == 3
 
 
 @pytest.mark.slow  # the zoo's synthesis (~4 s)

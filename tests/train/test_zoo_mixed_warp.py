@@ -3,6 +3,7 @@ model raises its photometric error), and one output quantity (distance) for a ru
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from tests.analytic import Scene, relative_pose, render, yaw_pose
@@ -62,3 +63,19 @@ def test_output_auto_is_distance_for_several_families_and_unchanged_for_one():
     assert run_output(["rectilinear"]) == "depth" and run_output(["kannala_brandt", "kannala_brandt"]) == "distance"
     assert run_output(["rectilinear", "brown_conrady"]) == "distance"
     assert run_output(list(FAMILIES)) == "distance"
+
+
+def test_depth_for_a_depth_protocol_is_the_distance_times_the_tables_ray_z(tmp_path):
+    """What ``urdn eval`` multiplies a distance network's output by where its protocol scores z-depth
+    (``evaluate.pipeline.ray_z``) is the z of the run's own ray table, for every family."""
+    from urdn_cli.evaluate.pipeline import convert_output, ray_z
+
+    for lens in draw_lenses(6, (64, 48), seed=2):
+        lut = get_or_bake(lens.camera, (64, 48), scales=1, folder=tmp_path)
+        rays, valid = np.asarray(lut.rays(0)), np.asarray(lut.valid(0)).astype(bool)
+        table_z = np.where(valid, rays[..., 2], 0.0)
+        np.testing.assert_allclose(ray_z(lens.camera), table_z, atol=1e-6, rtol=0)
+        depth = convert_output(np.full((1, 48, 64), 7.0, np.float32), "distance", "depth", ray_z(lens.camera))
+        np.testing.assert_allclose(depth[0], 7.0 * table_z, atol=1e-5, rtol=0)
+        if lens.hfov_deg > 180:  # past 90° off the axis the ray points backwards: negative z-depth
+            assert float(table_z.min()) < 0

@@ -9,7 +9,7 @@ camera set is not drowned by a large one). The draws are ``torch.multinomial`` (
 ``torch.utils.data.WeightedRandomSampler`` draws with) on a generator seeded with ``run.seed +
 epoch``: every rank draws the same epoch and takes every w-th draw, as the uniform order does, so DDP,
 resumption and the per-sample seeds work unchanged. ``auto``: ``camera`` for a lens zoo
-(``TrainData.sampler``), else ``uniform``.
+of several lenses (``TrainData.sampler``), else ``uniform``.
 """
 
 from __future__ import annotations

@@ -123,7 +123,7 @@ class DataConfig:
                           "family names, \"-name\" leaves one out; \"\": every lens (data/zoo.py)")
     sampler: str = key("auto", "training draws: uniform (each sample once per epoch, shuffled), camera (each "
                                "calibration equally likely per draw, train/camera_sampler.py); auto: camera for a lens "
-                               "zoo, else uniform", choices=("auto", "uniform", "camera"))
+                               "zoo of several lenses, else uniform", choices=("auto", "uniform", "camera"))
 
 
 @dataclass

@@ -30,7 +30,8 @@ class TrainData:
     ``camera`` at the training size, and the dataset ``root`` (for ground truth files) when on disk.
     ``cameras``: every training calibration at the training size, indexed by an item's ``calib``
     (default: ``[camera]``; one camera means every sample is warped with it). ``sampler``: what
-    ``data.sampler = auto`` means for this data (``camera`` for a lens zoo, train/camera_sampler.py)."""
+    ``data.sampler = auto`` means for this data (``camera`` for a lens zoo of several calibrations,
+    train/camera_sampler.py)."""
 
     train: torch.utils.data.Dataset
     camera: Camera
@@ -158,4 +159,6 @@ def _open_zoo(cfg, zoo: Path) -> TrainData:
     cameras = train.calibrations
     if not cameras or not len(train):
         raise UserError("the training splits of the chosen lenses have no usable samples (all static?)", zoo)
-    return TrainData(train, cameras[0], val, None, cfg.data.raw, cameras, sampler="camera")
+    # data.sampler = auto: camera-balanced draws when the chosen lenses are several calibrations
+    return TrainData(train, cameras[0], val, None, cfg.data.raw, cameras,
+                     sampler="camera" if len(cameras) > 1 else "uniform")
