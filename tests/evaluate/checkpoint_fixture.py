@@ -12,15 +12,20 @@ from urdn_cli.nets.checkpoint import Checkpoint
 from urdn_cli.train.config import build
 
 
-def make_checkpoint(path: Path, camera, size=(128, 64), output="depth", scale_aware=True, seed=0) -> Path:
+def make_checkpoint(path: Path, camera, size=(128, 64), output="depth", scale_aware=True, seed=0,
+                    width: float | None = None) -> Path:
     """A light checkpoint (weights, camera, config, arch) for ``camera`` scaled to ``size``; a run without
-    odometry (``scale_aware=False``) is marked ``scale_ambiguous``, as the trainer marks it."""
+    odometry (``scale_aware=False``) is marked ``scale_ambiguous``, as the trainer marks it. ``width``: the
+    network's ``model.width``, recorded in ``arch``; None: the full network, with no ``arch.width`` (a file
+    from before the key)."""
     torch.manual_seed(seed)
-    net = DepthNet(18, output=output, depth_range=(0.1, 100.0))
+    net = DepthNet(18, output=output, depth_range=(0.1, 100.0), width=1.0 if width is None else width)
     cam = camera.scaled(*size)
-    cfg = build("tiny", sets=[f"data.size={size[0]}x{size[1]}", f'model.output="{output}"'])
+    cfg = build("tiny", sets=[f"data.size={size[0]}x{size[1]}", f'model.output="{output}"',
+                              f"model.width={1.0 if width is None else width}"])
     return Checkpoint(config=cfg.to_dict(), camera=cam.to_dict(), size=tuple(size), output=output,
                       depth_range=(0.1, 100.0), arch={"encoder_layers": 18, "super_resolution": True,
-                                                      "scales": [0, 1, 2, 3]},
+                                                      "scales": [0, 1, 2, 3],
+                                                      **({} if width is None else {"width": width})},
                       models={"depth": net.state_dict()}, scale_ambiguous=not scale_aware,
                       camera_sha256=cam.geometry_sha256()).save(path)

@@ -117,7 +117,7 @@ def load_pose_network(checkpoint: Path, device="cpu"):
                         "or an epoch_NNN.pt of the run)", checkpoint)
     camera_input = ck.arch.get("camera_input", "none")
     layers = int(ck.arch.get("pose_layers", 18))
-    net = PoseNet(layers) if camera_input == "none" else PoseNet(layers, camera_input=camera_input)
+    net = PoseNet(layers, camera_input=camera_input, width=float(ck.arch["width"]))
     load_weights(net, ck.models["pose"], "pose", ck.path)
     net = net.to(device).eval()
     if camera_input != "none":  # a camera-conditioned run: its camera's maps bound, as Checkpoint.depth_net does

@@ -13,7 +13,8 @@ files, ``format`` = "urdn-checkpoint/1", are read too when they are plain data):
   it was read from; what ``--resume`` compares),
   ``size`` [W, H], ``output`` "depth" | "distance", ``depth_range`` [min, max] metres,
   ``scale_ambiguous`` bool, ``arch`` {encoder_layers, super_resolution, scales, pose_layers,
-  camera_input ("none" when absent, or "rays": the networks take camera maps, ``nets/camera_maps.py``)};
+  camera_input ("none" when absent, or "rays": the networks take camera maps, ``nets/camera_maps.py``),
+  width (the networks' channel multiplier, ``model.width``; 1.0 when absent, as every file before it)};
 - ``models`` {"depth": state dict, "pose": state dict (absent in ``model.pt``)};
 - ``step``, ``epoch``, ``batch_in_epoch`` ints, ``counters`` {name: int};
 - full (resumable) checkpoints only: ``optimizer`` (Ranger + Lookahead state dict), ``scheduler``
@@ -50,6 +51,7 @@ LEGACY_FORMATS = {"urdn-checkpoint/1": 1}
 MAX_SIDE = 16384
 ENCODER_LAYERS = (18, 34, 50)
 OUTPUTS = ("depth", "distance")
+MIN_WIDTH, MAX_WIDTH = 0.0625, 4.0  # arch.width, model.width's bounds
 
 _PLAIN_SCALARS = (bool, int, float, str, type(None))
 _KNOWN = {"format", "schema_version", "config", "camera", "camera_sha256", "size", "output", "depth_range",
@@ -196,7 +198,7 @@ class Checkpoint:
         camera_input = a.get("camera_input", "none")
         net = DepthNet(num_layers=int(a["encoder_layers"]), output=self.output, depth_range=self.depth_range,
                        super_resolution=bool(a["super_resolution"]), scales=tuple(a["scales"]), init_depth=None,
-                       camera_input=camera_input)
+                       camera_input=camera_input, width=float(a["width"]))
         load_weights(net, self.models["depth"], "depth", self.path)
         if camera_input != "none":
             from .camera_maps import camera_table_maps
@@ -274,6 +276,7 @@ class Checkpoint:
         arch.setdefault("scales", [0, 1, 2, 3])
         arch.setdefault("pose_layers", 18)
         arch.setdefault("camera_input", "none")
+        arch.setdefault("width", 1.0)
         from .camconv import CAMERA_INPUTS
 
         if arch["camera_input"] not in CAMERA_INPUTS:
@@ -281,6 +284,9 @@ class Checkpoint:
         if arch["encoder_layers"] not in ENCODER_LAYERS or isinstance(arch["encoder_layers"], bool):
             raise bad(f"unknown architecture: encoder_layers = {arch['encoder_layers']!r} "
                       f"(this urdn builds {', '.join(map(str, ENCODER_LAYERS))})")
+        w = arch["width"]
+        if not isinstance(w, int | float) or isinstance(w, bool) or not MIN_WIDTH <= w <= MAX_WIDTH:
+            raise bad(f"arch.width must be a number in [{MIN_WIDTH:g}, {MAX_WIDTH:g}], got {w!r}")
         sc = arch["scales"]
         if (not isinstance(sc, list | tuple) or not sc
                 or not all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= 5 for s in sc)):

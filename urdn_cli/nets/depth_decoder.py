@@ -69,14 +69,17 @@ class DepthDecoder(nn.Module):
 
     ``camera_channels`` > 0 (CamConvs): ``forward(features, size, camera)`` also takes camera maps,
     ``camera[s]`` ``(B, camera_channels, H/2^s, W/2^s)`` for every output scale s, concatenated to the
-    input of that level's second convolution (after the skip connection); their weights start at 0."""
+    input of that level's second convolution (after the skip connection); their weights start at 0.
+    ``width`` multiplies the decoder's channels ``(16, 32, 64, 128, 256)`` (``encoder.scaled``; 0.25: 4 … 64)."""
 
     def __init__(self, num_ch_enc: tuple[int, ...], scales=(0, 1, 2, 3), super_resolution: bool = True,
-                 camera_channels: int = 0):
+                 camera_channels: int = 0, width: float = 1.0):
         super().__init__()
+        from .encoder import scaled
+
         self.scales = tuple(scales)
         self.num_ch_enc = tuple(num_ch_enc)
-        self.num_ch_dec = (16, 32, 64, 128, 256)
+        self.num_ch_dec = tuple(scaled(c, width) for c in (16, 32, 64, 128, 256))
         self.super_resolution = super_resolution
         self.upconv0 = nn.ModuleList()
         self.up = nn.ModuleList()

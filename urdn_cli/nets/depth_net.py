@@ -23,7 +23,10 @@ class DepthNet(nn.Module):
     (``nets/camera_maps.py``), ``camera[s]`` ``(B or 1, C, H/2^s, W/2^s)`` for s = 0..max(scales),
     concatenated to the images at the encoder's input and to each output scale's decoder level;
     without ``camera`` the maps ``bind_camera`` bound are used. The widened weights start at 0 and
-    draw nothing from the random generator: a seeded rays network starts as the blind one."""
+    draw nothing from the random generator: a seeded rays network starts as the blind one.
+
+    ``width`` multiplies the encoder's and the decoder's channels (1.0: the paper's network; 0.25: a
+    sixteenth of the weights, what tests that do not test the network train)."""
 
     def __init__(
         self,
@@ -34,12 +37,14 @@ class DepthNet(nn.Module):
         scales=(0, 1, 2, 3),
         init_depth: float | None = 10.0,
         camera_input: str = "none",
+        width: float = 1.0,
     ):
         super().__init__()
         extra = camera_channels(camera_input)
         self.camera_input = camera_input
-        self.encoder = ResnetEncoder(num_layers, extra_channels=extra)
-        self.decoder = DepthDecoder(self.encoder.num_ch_enc, scales, super_resolution, camera_channels=extra)
+        self.encoder = ResnetEncoder(num_layers, extra_channels=extra, width=width)
+        self.decoder = DepthDecoder(self.encoder.num_ch_enc, scales, super_resolution, camera_channels=extra,
+                                    width=width)
         if extra:
             self.camera_slot = CameraSlot()
         self.output = output

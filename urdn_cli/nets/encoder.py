@@ -5,7 +5,8 @@ Our own implementation with torchvision's module names, so a torchvision-format 
 ``.safetensors`` loads directly; the missing ``num_batches_tracked`` buffers of torchvision's files
 are filled in. ``num_input_images`` > 1 widens the first convolution (the pose network sees a frame
 pair, 6 channels); pretrained first-layer weights are then tiled and divided by the number of
-images (Monodepth2's rule).
+images (Monodepth2's rule). ``width`` multiplies every stage's channels (``scaled``; 0.25: 16/32/64/128 for a
+ResNet-18, what the tests train); 1.0 is the paper's network, the only one ImageNet weights fit.
 """
 
 from __future__ import annotations
@@ -21,6 +22,11 @@ from .weights_check import load_problem, non_finite
 
 #: ImageNet-style input normalisation used by Monodepth2 on [0, 1] images
 MEAN, STD = 0.45, 0.225
+
+
+def scaled(channels: int, width: float) -> int:
+    """``channels`` × ``width``, rounded, at least 1 (``width`` = 1 gives ``channels`` itself)."""
+    return max(1, int(round(channels * width)))
 
 
 class BasicBlock(nn.Module):
@@ -77,26 +83,30 @@ class ResnetEncoder(nn.Module):
     with ``num_ch_enc = (c0..c4)`` = (64, 64, 128, 256, 512) for 18/34 and (64, 256, 512, 1024, 2048) for 50.
     ``extra_channels`` > 0: ``forward(x, extra)`` also takes camera maps ``(B, extra_channels, H, W)``
     (``nets/camera_maps.py``), concatenated after the images' normalisation; their first-conv weights start at 0.
+    ``width``: every channel count above times ``width`` (``scaled``), e.g. 0.25 -> (16, 16, 32, 64, 128).
     """
 
-    def __init__(self, num_layers: int = 18, num_input_images: int = 1, extra_channels: int = 0):
+    def __init__(self, num_layers: int = 18, num_input_images: int = 1, extra_channels: int = 0,
+                 width: float = 1.0):
         super().__init__()
         if num_layers not in LAYOUTS:
             raise ValueError(f"encoder layers must be one of {sorted(LAYOUTS)}, got {num_layers}")
         block, counts = LAYOUTS[num_layers]
         self.num_layers = num_layers
         self.num_input_images = num_input_images
-        self.inplanes = 64
-        self.conv1 = nn.Conv2d(3 * num_input_images, 64, 7, 2, 3, bias=False)
-        self.bn1 = nn.BatchNorm2d(64)
+        self.width = float(width)
+        stem, p1, p2, p3, p4 = (scaled(c, self.width) for c in (64, 64, 128, 256, 512))
+        self.inplanes = stem
+        self.conv1 = nn.Conv2d(3 * num_input_images, stem, 7, 2, 3, bias=False)
+        self.bn1 = nn.BatchNorm2d(stem)
         self.relu = nn.ReLU(inplace=True)
         self.maxpool = nn.MaxPool2d(3, 2, 1)
-        self.layer1 = self._make(block, 64, counts[0], 1)
-        self.layer2 = self._make(block, 128, counts[1], 2)
-        self.layer3 = self._make(block, 256, counts[2], 2)
-        self.layer4 = self._make(block, 512, counts[3], 2)
+        self.layer1 = self._make(block, p1, counts[0], 1)
+        self.layer2 = self._make(block, p2, counts[1], 2)
+        self.layer3 = self._make(block, p3, counts[2], 2)
+        self.layer4 = self._make(block, p4, counts[3], 2)
         e = block.expansion
-        self.num_ch_enc = (64, 64 * e, 128 * e, 256 * e, 512 * e)
+        self.num_ch_enc = (stem, p1 * e, p2 * e, p3 * e, p4 * e)
         for m in self.modules():
             if isinstance(m, nn.Conv2d):
                 nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")

@@ -16,15 +16,19 @@ from .encoder import ResnetEncoder
 
 
 class PoseDecoder(nn.Module):
-    """``(B, C, h, w)`` encoder features -> axis-angle ``(B, 3)``, translation ``(B, 3)``."""
+    """``(B, C, h, w)`` encoder features -> axis-angle ``(B, 3)``, translation ``(B, 3)``. Its 256 channels are
+    times ``width`` (``encoder.scaled``)."""
 
-    def __init__(self, cin: int, scale: float = 0.01):
+    def __init__(self, cin: int, scale: float = 0.01, width: float = 1.0):
         super().__init__()
+        from .encoder import scaled
+
+        ch = scaled(256, width)
         self.scale = scale
-        self.squeeze = nn.Conv2d(cin, 256, 1)
-        self.conv1 = nn.Conv2d(256, 256, 3, padding=1)
-        self.conv2 = nn.Conv2d(256, 256, 3, padding=1)
-        self.out = nn.Conv2d(256, 6, 1)
+        self.squeeze = nn.Conv2d(cin, ch, 1)
+        self.conv1 = nn.Conv2d(ch, ch, 3, padding=1)
+        self.conv2 = nn.Conv2d(ch, ch, 3, padding=1)
+        self.out = nn.Conv2d(ch, 6, 1)
         self.relu = nn.ReLU(inplace=False)
 
     def forward(self, f: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -41,14 +45,15 @@ class PoseNet(nn.Module):
 
     ``camera_input = "rays"``: ``forward(pair, camera)`` also takes the camera maps of scale 0,
     ``camera[0]`` ``(B or 1, C, H, W)`` (``nets/camera_maps.py``; without ``camera``, those
-    ``bind_camera`` bound), concatenated at the encoder's input; their weights start at 0."""
+    ``bind_camera`` bound), concatenated at the encoder's input; their weights start at 0.
+    ``width`` multiplies the encoder's and the decoder's channels, as the depth network's."""
 
-    def __init__(self, num_layers: int = 18, camera_input: str = "none"):
+    def __init__(self, num_layers: int = 18, camera_input: str = "none", width: float = 1.0):
         super().__init__()
         extra = camera_channels(camera_input)
         self.camera_input = camera_input
-        self.encoder = ResnetEncoder(num_layers, num_input_images=2, extra_channels=extra)
-        self.decoder = PoseDecoder(self.encoder.num_ch_enc[-1])
+        self.encoder = ResnetEncoder(num_layers, num_input_images=2, extra_channels=extra, width=width)
+        self.decoder = PoseDecoder(self.encoder.num_ch_enc[-1], width=width)
         if extra:
             self.camera_slot = CameraSlot()
 

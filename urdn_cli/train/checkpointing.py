@@ -44,6 +44,7 @@ def full_checkpoint(loop, cfg: TrainConfig, camera, size: tuple[int, int], outpu
             "scales": list(range(cfg.loss.num_scales)),
             "pose_layers": 18,
             "camera_input": cfg.model.camera_input,
+            "width": cfg.model.width,
         },
         models={"depth": ddp.unwrap(loop.depth).state_dict(), "pose": ddp.unwrap(loop.pose).state_dict()},
         optimizer=loop.opt.state_dict(),
@@ -69,7 +70,8 @@ def checked_resume(last: Path, cfg: TrainConfig, camera, size: tuple[int, int]) 
         raise UserError("--resume: the checkpoint belongs to another camera or size "
                         f"({ck.size[0]}x{ck.size[1]} {ck.camera.get('model')} '{ck.camera.get('name')}')", last)
     mine = {"encoder_layers": cfg.model.encoder_layers, "super_resolution": cfg.ablation.super_resolution,
-            "scales": list(range(cfg.loss.num_scales)), "camera_input": cfg.model.camera_input}
+            "scales": list(range(cfg.loss.num_scales)), "camera_input": cfg.model.camera_input,
+            "width": cfg.model.width}
     diff = [f"{k} {ck.arch.get(k)!r} (now {v!r})" for k, v in mine.items() if list_or(ck.arch.get(k)) != list_or(v)]
     was = (ck.config.get("run") or {}).get("preset")
     if was and was != cfg.run.preset:

@@ -143,6 +143,9 @@ class ModelConfig:
     camera_input: str = key("none", "camera input of the depth and pose networks: none (camera-blind) or rays "
                                     "(per-pixel camera maps from the run's ray table at the input and every output "
                                     "scale, CamConvs-style; nets/camera_maps.py)", choices=("none", "rays"))
+    width: float = key(1.0, "channel multiplier of the depth and pose networks (1: the paper's ResNet and decoder; "
+                            "0.25: stages of 16/32/64/128 channels, a sixteenth of the weights, what the tests train); "
+                            "ImageNet weights need 1", ge=0.0625, le=4.0)
 
 
 @dataclass
@@ -451,11 +454,28 @@ def build(
     if not cfg.model.min_depth < cfg.model.init_depth < cfg.model.max_depth:
         raise ConfigError(f"model.init_depth ({cfg.model.init_depth}) must lie between model.min_depth "
                           f"({cfg.model.min_depth}) and model.max_depth ({cfg.model.max_depth})")
+    problem = pretrained_width_problem(cfg.model)
+    if problem is not None:
+        raise ConfigError(problem)
     if cfg.optim.max_steps:  # the options checked together (the trainer checks the run's real length again)
         problem = schedule_problem(cfg.optim.max_steps, cfg.optim.pct_start)
         if problem is not None:
             raise ConfigError(problem)
     return cfg
+
+
+def pretrained_width_problem(model: ModelConfig) -> str | None:
+    """Why ``model.pretrained`` / ``model.pose_pretrained`` cannot start a network of ``model.width`` (None when they
+    can): pretrained ResNet weights have the full channel counts, so a width other than 1 trains from scratch."""
+    if model.width == 1.0:
+        return None
+    given = [(k, v) for k, v in (("pretrained", model.pretrained), ("pose_pretrained", model.pose_pretrained))
+             if v not in ("", "auto")]
+    if not given:
+        return None
+    k, v = given[0]
+    return (f"model.{k} = {v!r} needs model.width = 1 (pretrained ResNet weights have the full channel counts), "
+            f"got model.width = {model.width:g}; set model.{k} = \"\" to train the narrow network from scratch")
 
 
 def _flat_or_nested(d: dict) -> dict:

@@ -30,7 +30,7 @@ from ..nets.output import run_output
 from ..strictjson import dumps
 from . import ddp
 from .checkpointing import checked_resume, full_checkpoint, restore
-from .config import TrainConfig
+from .config import ConfigError, TrainConfig, pretrained_width_problem
 from .loader import TrainLoader, resolve_workers
 from .objective import ObjectiveSettings, compute_tensors
 from .optim import TimedOneCycle, one_cycle, ranger
@@ -227,9 +227,14 @@ class Trainer:
             tuple(range(cfg.loss.num_scales)),
             init_depth=cfg.model.init_depth,
             camera_input=cfg.model.camera_input,
+            width=cfg.model.width,
         )
-        pose = PoseNet(18, camera_input=cfg.model.camera_input)
+        pose = PoseNet(18, camera_input=cfg.model.camera_input, width=cfg.model.width)
         from ..nets.encoder import pretrained_files
+
+        problem = pretrained_width_problem(cfg.model)  # what `urdn train` refuses, for a config built in code
+        if problem is not None:
+            raise ConfigError(problem)
 
         # the depth and the (ResNet-18) pose encoder start from their own weights; "imagenet" is
         # torchvision's file in the torch hub cache (one line saying what to download when absent)
