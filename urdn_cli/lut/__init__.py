@@ -1,11 +1,11 @@
 """Ray lookup tables: the unit ray of every pixel centre at every training scale, stored in HDF5.
 
-The paper's training needs the unprojection of every pixel at the training resolution. For models
-without a closed-form inverse (brown_conrady, kannala_brandt, polynomial) that is a per-pixel solve,
-done once here and stored. Training must never run with a table that belongs to another camera or
-size, so ``load`` compares geometry and raises ``LutMismatch`` naming what differs.
+The paper's training needs the unprojection of every pixel at the training resolution. Some models
+have no closed-form inverse: brown_conrady, kannala_brandt and polynomial. For them it is a per-pixel
+solve, done once here and stored. Training must never run with a table that belongs to another camera
+or size. So ``load`` compares geometry and raises ``LutMismatch`` naming what differs.
 
-Public API (docs/design.md, File formats: LUT)::
+Public API, as in docs/design.md, File formats: LUT::
 
     bake(camera, size=(W, H), scales=4, crop=None) -> Lut
     save(lut, path) -> Path                                 # atomic (temporary name + rename)
@@ -16,10 +16,11 @@ Public API (docs/design.md, File formats: LUT)::
     get_or_bake(camera, size, scales=4, folder="luts") -> Lut  # never overwrites the user's table
     check(path, calibration=None) -> CheckReport
 
-What ``load(expect=...)`` compares is always the *training camera*: the lens at the table's size,
-the geometry the rays were solved for. A camera at the table's size is compared as it is; a camera
-at any other size is taken to be the whole (uncropped) image at another resolution and brought to the
-table's size by the resize rule (docs/design.md, Conventions) first, after ``crop`` (native pixels) when one is given.
+``load(expect=...)`` always compares the *training camera*: the lens at the table's size, the
+geometry the rays were solved for. A camera at the table's size is compared as it is. A camera at any
+other size is taken to be the whole, uncropped image at another resolution. ``crop``, in native
+pixels, is applied first when given. The camera is then brought to the table's size by the resize
+rule of docs/design.md, Conventions.
 """
 
 from .bake import bake, divisibility_problem, nearest_divisible_sizes, scale_sizes

@@ -1,15 +1,16 @@
 """Baking: solve the unit ray of every pixel centre of every scale of a training camera.
 
-Per scale s the camera is ``train.scaled(W/2^s, H/2^s)`` (the pixel-centre rule of docs/design.md, Conventions); its
-pixel centres are unprojected once, in float64, by the model's solver (the same code that
-``Camera.unproject`` runs for training, ground truth and calibration), and stored as float32
-(``Camera.stored_rays``). The round trip is measured on what is stored: the float32 rays, widened to
-float64, are projected back and compared with the pixel centres. Scales are solved coarse to fine:
-a model that ``uses_guess`` (brown_conrady) starts each scale from the bilinearly upsampled coarser
-table (within a few hundredths of a pixel), so one float64 Newton step replaces a full solve.
+At scale s the camera is ``train.scaled(W/2^s, H/2^s)``, by the pixel-centre rule of docs/design.md,
+Conventions. Its pixel centres are unprojected once, in float64, by the model's solver. That is the
+code ``Camera.unproject`` runs for training, ground truth and calibration. The rays are stored as
+float32, by ``Camera.stored_rays``. The round trip is measured on what is stored. The float32 rays
+are widened to float64, projected back and compared with the pixel centres. Scales are solved coarse
+to fine. A model that ``uses_guess``, such as brown_conrady, starts each scale from the bilinearly
+upsampled coarser table. That start is within a few hundredths of a pixel. So one float64 Newton step
+replaces a full solve.
 
 A pixel is valid when the model unprojects it and its stored ray projects back inside the model's
-domain; every valid pixel's round trip enters ``roundtrip_max_px``.
+domain. Every valid pixel's round trip enters ``roundtrip_max_px``.
 """
 
 from __future__ import annotations
@@ -25,13 +26,13 @@ from .table import Lut, training_camera
 
 
 def scale_sizes(size: Sequence[int], scales: int) -> list[tuple[int, int]]:
-    """[(W, H), (W/2, H/2), ...] for ``scales`` scales (integer division)."""
+    """``[(W, H), (W/2, H/2), ...]`` for ``scales`` scales, by integer division."""
     w, h = int(size[0]), int(size[1])
     return [(w >> s, h >> s) for s in range(scales)]
 
 
 def nearest_divisible_sizes(size: Sequence[int], scales: int) -> list[tuple[int, int]]:
-    """The sizes closest to ``size`` whose W and H are multiples of 2^(scales−1), nearest first."""
+    """The sizes closest to ``size`` whose W and H are multiples of ``2^(scales−1)``, nearest first."""
     m = 1 << max(scales - 1, 0)
 
     def options(x: int) -> list[int]:
@@ -44,7 +45,7 @@ def nearest_divisible_sizes(size: Sequence[int], scales: int) -> list[tuple[int,
 
 
 def divisibility_problem(size: Sequence[int], scales: int) -> str | None:
-    """None when W and H are divisible by 2^(scales−1), else one line naming the nearest sizes that are."""
+    """None when W and H are divisible by ``2^(scales−1)``, else one line naming the nearest sizes that are."""
     if scales < 1:
         return f"--scales must be at least 1, got {scales}"
     m = 1 << (scales - 1)
@@ -59,7 +60,7 @@ def divisibility_problem(size: Sequence[int], scales: int) -> str | None:
 
 
 def pixel_centres(width: int, height: int):
-    """Every pixel centre as a float64 torch tensor ``(H, W, 2)`` of (u, v)."""
+    """Every pixel centre ``(u, v)`` as a float64 torch tensor ``(H, W, 2)``."""
     import torch
 
     v, u = torch.meshgrid(torch.arange(height, dtype=torch.float64),
@@ -68,13 +69,13 @@ def pixel_centres(width: int, height: int):
 
 
 def upsample_rays(rays, width: int, height: int):
-    """A coarser table's rays ``(h, w, 3)`` at ``(width, height)`` = (2w, 2h), as a starting guess.
+    """A coarser table's rays ``(h, w, 3)`` at ``(width, height) = (2w, 2h)``, as a starting guess.
 
-    Bilinear at the finer pixel centres (the resize rule of docs/design.md, Conventions: fine u sits at
-    coarse (u + 0.5)/2 − 0.5, so fine pixels 2i and 2i+1 weigh coarse i by 3/4 and i∓1 by 1/4), the
-    border extrapolated linearly instead of clamped, applied to x/z and y/z. Returns ``(height,
-    width, 3)`` float32 rays (x/z, y/z, 1), not normalised; None when the sizes are not exactly
-    twice or too small.
+    The rays are sampled bilinearly at the finer pixel centres, by the resize rule of docs/design.md,
+    Conventions. Fine u sits at coarse ``(u + 0.5)/2 − 0.5``. So fine pixels 2i and 2i+1 weigh coarse i
+    by 3/4 and i∓1 by 1/4. The border is extrapolated linearly, not clamped. It is applied to x/z and
+    y/z. Returns float32 rays ``(x/z, y/z, 1)``, ``(height, width, 3)``, not normalised. None when the
+    sizes are not exactly twice, or are too small.
     """
     import torch
 
@@ -98,9 +99,9 @@ def upsample_rays(rays, width: int, height: int):
 def solve_scale(cam: Camera, guess=None) -> tuple[np.ndarray, np.ndarray, float]:
     """Rays float32 ``(H, W, 3)``, valid bool ``(H, W)`` and the round-trip maximum in px of ``cam``.
 
-    The round trip is the Euclidean distance between each valid pixel centre and the float64
-    projection of its stored float32 ray (0.0 when no pixel is valid). ``guess`` ``(H, W, 3)``:
-    approximate rays (``upsample_rays`` of the next coarser scale) for the iterative solvers.
+    The round trip is the Euclidean distance between each valid pixel centre and the float64 projection
+    of its stored float32 ray. It is 0.0 when no pixel is valid. ``guess`` ``(H, W, 3)`` holds
+    approximate rays for the iterative solvers: ``upsample_rays`` of the next coarser scale.
     """
     import torch
 
@@ -121,11 +122,11 @@ def solve_scale(cam: Camera, guess=None) -> tuple[np.ndarray, np.ndarray, float]
 def bake(camera: Camera, size: Sequence[int], scales: int = 4,
          crop: Sequence[int] | None = None,
          progress: Callable[[int, int], None] | None = None) -> Lut:
-    """Bake the table of ``camera`` at ``size`` (W, H) with ``scales`` scales.
+    """Bake the table of ``camera`` at ``size`` ``(W, H)`` with ``scales`` scales.
 
-    ``camera`` is the calibration as read (its own size); ``crop`` (x0, y0, w, h) is in its pixels
-    and applied before the resize. ``progress(done, total)`` is called after each scale.
-    Raises ValueError for a size not divisible by 2^(scales−1) or a crop that does not fit.
+    ``camera`` is the calibration as read, at its own size. ``crop`` ``(x0, y0, w, h)`` is in its pixels
+    and applied before the resize. ``progress(done, total)`` is called after each scale. ValueError for a
+    size not divisible by ``2^(scales−1)``, or a crop that does not fit.
     """
     size = (int(size[0]), int(size[1]))
     if size[0] <= 0 or size[1] <= 0:

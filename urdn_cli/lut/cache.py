@@ -1,13 +1,13 @@
-"""Where tables live by default, and load-or-bake for callers (training) that just need one.
+"""Where tables live by default, and load-or-bake for callers that just need one, such as training.
 
-Two kinds of table file in a ``luts`` folder:
+A ``luts`` folder holds two kinds of table file:
 
 - the user's: ``<folder>/<camera name>_<W>x<H>.h5``, written by ``urdn lut bake``. Training uses it
-  when it fits (same geometry and size, enough scales, finite unit rays at every pixel) and otherwise stops with one
-  line naming it and the command that rebakes it. It is never overwritten by training.
-- training's own: ``<folder>/auto/<model>-<W>x<H>-s<scales>-<sha12>.h5``, keyed by the content of
-  the training camera (``Camera.geometry_sha256``), so it cannot collide with a user's table or with
-  another calibration's. Baked under the table's lock (a second training waits for the first).
+  when it fits: same geometry and size, enough scales, finite unit rays at every pixel. Otherwise
+  training stops with one line naming it and the command that rebakes it. Training never overwrites it.
+- training's own: ``<folder>/auto/<model>-<W>x<H>-s<scales>-<sha12>.h5``. It is keyed by the content
+  of the training camera, ``Camera.geometry_sha256``. So it cannot collide with a user's table or
+  with another calibration's. It is baked under the table's lock: a second training waits for the first.
 """
 
 from __future__ import annotations
@@ -31,13 +31,13 @@ BAKE_WAIT_S = 1800.0  # how long a training waits for another one baking the sam
 
 
 def safe_name(name: str) -> str:
-    """``name`` with every character outside [A-Za-z0-9._-] replaced by ``_`` (never empty)."""
+    """``name`` with every character outside ``[A-Za-z0-9._-]`` replaced by ``_``. Never empty."""
     s = re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).strip("._")
     return s or "camera"
 
 
 def default_path(camera: Camera, size: Sequence[int], folder: str | Path = "luts") -> Path:
-    """``<folder>/<camera.name>_<W>x<H>.h5`` (folder ``luts`` by default, relative to the caller)."""
+    """``<folder>/<camera.name>_<W>x<H>.h5``. The folder is ``luts`` by default, relative to the caller."""
     return Path(folder) / f"{safe_name(camera.name)}_{int(size[0])}x{int(size[1])}.h5"
 
 
@@ -53,9 +53,11 @@ def auto_path(camera: Camera, size: Sequence[int], scales: int, folder: str | Pa
 
 
 def table_problem(lut: Lut, scales: int) -> str | None:
-    """Why a readable table of the right geometry cannot be trained with (None when it can): too few
-    scales, no valid pixel, a ray that is not finite or not of unit norm at ANY pixel (invalid pixels
-    hold the optical axis; the warp samples them too)."""
+    """Why a readable table of the right geometry cannot be trained with; None when it can.
+
+    The table may have too few scales, or no valid pixel. Or a ray at ANY pixel may not be finite, or
+    not of unit norm. Invalid pixels hold the optical axis, and the warp samples them too.
+    """
     if lut.num_scales < scales:
         return f"it has {lut.num_scales} scale(s), training needs {scales}"
     for s in range(scales):
@@ -113,13 +115,14 @@ def _usable(path: Path, camera: Camera, size: tuple[int, int], scales: int) -> L
 
 def get_or_bake(camera: Camera, size: Sequence[int], scales: int = 4,
                 folder: str | Path = "luts", table: str | Path | None = None) -> Lut:
-    """The table of ``camera`` at ``size`` (W, H) with at least ``scales`` scales.
+    """The table of ``camera`` at ``size`` ``(W, H)`` with at least ``scales`` scales.
 
-    ``table`` (a file the user named, ``data.lut``) when given: that one or UserError (missing, or
-    it does not fit). Else the user's table ``default_path`` when it exists (UserError with the
-    rebake command when it does not fit); else training's own content-keyed ``auto_path`` table,
-    baked (no crop) under its lock when missing or unusable. ``camera`` may be the calibration at its
-    own size or the training camera at ``size`` (then a user's table baked with a crop is accepted too).
+    ``table`` is a file the user named, ``data.lut``. When given, it is that one or a UserError: missing,
+    or it does not fit. Else it is the user's table ``default_path`` when that exists. If it does not
+    fit, the UserError names the rebake command. Else it is training's own content-keyed ``auto_path``
+    table. That is baked without a crop, under its lock, when missing or unusable. ``camera`` may be the
+    calibration at its own size. It may also be the training camera at ``size``. Then a user's table
+    baked with a crop is accepted too.
     """
     size = check_table_size(size, "training size")
     problem = divisibility_problem(size, scales)

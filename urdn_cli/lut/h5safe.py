@@ -1,24 +1,32 @@
 """Read only what was named: the checks an HDF5 file passes before any of its data is read.
 
-HDF5 can make a small file read other files or declare far more than it holds: a dataset's raw
-storage may live in *external* files (``dset.external``: any file of the system, a FIFO), a
-*virtual* dataset maps other files' datasets, an ``ExternalLink`` opens another file and a soft
-link may lead to one, an unknown filter makes the library load a plugin, and a chunked dataset of
-a few kilobytes may declare gigabytes. Every reader of an HDF5 file in urdn (today the ray tables,
-``lut/store.py``) opens it, calls ``check_file`` (no data read), then reads each dataset through
-``dataset`` (kind, dtype, shape, chunk size, storage) and each attribute through ``attr`` (element
-count and bytes), so all of that is refused with one ``UserError`` line naming the file and the
-member before a byte of data is read.
+HDF5 can make a small file read other files, or declare far more than it holds:
 
-What is refused (``check_file``): more than ``MAX_LINKS`` members; any soft or external link
-(the schemas urdn writes hold none: a table is one self-contained file); any dataset with
-external raw storage, virtual, or with a filter outside ``SAFE_FILTERS`` (shuffle and fletcher32:
-filters whose output is the chunk's own size). Compression is refused too: HDF5's deflate (and
-h5py's lzf) grow their output buffer until the stream ends, so a 1 MB chunk declared 786 KB
-inflates to 1 GiB and more before the size mismatch is noticed (measured: a read under a 1.2 GiB
-address-space cap fails at the cap); urdn writes its tables uncompressed. The caller bounds the
-file's own size (``check_size``) before opening it, which also bounds what variable-length
-attributes (strings) can hold: they are stored whole in the file.
+- a dataset's raw storage may live in *external* files, ``dset.external``: any file of the system,
+  or a FIFO;
+- a *virtual* dataset maps other files' datasets;
+- an ``ExternalLink`` opens another file, and a soft link may lead to one;
+- an unknown filter makes the library load a plugin;
+- a chunked dataset of a few kilobytes may declare gigabytes.
+
+Every reader of an HDF5 file in urdn opens it and calls ``check_file``, which reads no data. Today
+that reader is the ray tables', ``lut/store.py``. It then reads each dataset through ``dataset``:
+kind, dtype, shape, chunk size, storage. It reads each attribute through ``attr``: element count and
+bytes. So all of the above is refused with one ``UserError`` line, naming the file and the member,
+before a byte of data is read.
+
+``check_file`` refuses:
+
+- more than ``MAX_LINKS`` members;
+- any soft or external link. The schemas urdn writes hold none: a table is one self-contained file;
+- any dataset with external raw storage, any virtual one, and any with a filter outside
+  ``SAFE_FILTERS``. The safe filters are shuffle and fletcher32: their output is the chunk's own size;
+- compression. HDF5's deflate and h5py's lzf grow their output buffer until the stream ends. So a
+  1 MB chunk declared 786 KB inflates to 1 GiB and more before the size mismatch is noticed. Measured:
+  a read under a 1.2 GiB address-space cap fails at the cap. urdn writes its tables uncompressed.
+
+The caller bounds the file's own size by ``check_size`` before opening it. That also bounds what
+variable-length attributes, i.e. strings, can hold: they are stored whole in the file.
 """
 
 from __future__ import annotations
@@ -46,8 +54,10 @@ MAX_CHUNK_SLACK_BYTES = 1 << 22
 
 
 def check_size(path: Path, max_bytes: int, what: str) -> None:
-    """UserError when ``path`` is not a regular file or is larger than ``max_bytes`` (``what``: the
-    kind of file, for the message). Stat only: nothing is opened."""
+    """UserError when ``path`` is not a regular file, or is larger than ``max_bytes``. Stat only: nothing is opened.
+
+    ``what`` names the kind of file, for the message.
+    """
     try:
         st = path.stat()
     except OSError as e:
@@ -61,8 +71,10 @@ def check_size(path: Path, max_bytes: int, what: str) -> None:
 
 
 def check_file(f: Any, path: Path) -> None:
-    """Walk every link of the open h5py file ``f`` (links are not followed) and refuse what reads
-    outside it; see the module docstring. Reads metadata only."""
+    """Walk every link of the open h5py file ``f`` and refuse what reads outside it. Links are not followed.
+
+    The module docstring lists what is refused. Reads metadata only.
+    """
     import h5py
 
     problems: list[str] = []
@@ -94,7 +106,7 @@ def check_file(f: Any, path: Path) -> None:
 
 
 def storage_problem(ds: Any) -> str | None:
-    """Why dataset ``ds``'s data would come from outside its file or through a plugin (None: it would not)."""
+    """Why dataset ``ds``'s data would come from outside its file or through a plugin; None when it would not."""
     if ds.is_virtual:
         return "is a virtual dataset (its data lives in other files)"
     if ds.external:
@@ -113,9 +125,11 @@ def storage_problem(ds: Any) -> str | None:
 
 def dataset(group: Any, name: str, shape: tuple[int, ...], dtype: np.dtype | type, path: Path,
             where: str | None = None) -> np.ndarray:
-    """Read ``group[name]`` after checking it is a dataset of exactly ``dtype`` and ``shape``, that its
-    chunks are not larger than itself (plus ``MAX_CHUNK_SLACK_BYTES``) and its storage is the file's
-    own; UserError naming ``where`` (default ``name``) otherwise. Returns the array."""
+    """Read ``group[name]`` after checks; returns the array. UserError naming ``where``, by default ``name``.
+
+    The checks: it is a dataset of exactly ``dtype`` and ``shape``. Its chunks are not larger than itself
+    plus ``MAX_CHUNK_SLACK_BYTES``. Its storage is the file's own.
+    """
     import h5py
 
     where = where or name
@@ -142,9 +156,12 @@ def dataset(group: Any, name: str, shape: tuple[int, ...], dtype: np.dtype | typ
 
 
 def attr(obj: Any, name: str, path: Path, max_elems: int = 16, where: str | None = None) -> Any:
-    """Attribute ``name`` of ``obj`` (None when absent) after checking it holds at most ``max_elems``
-    elements and, when of fixed size, at most ``MAX_ATTR_BYTES``; bytes are decoded as UTF-8, and a
-    text longer than ``MAX_TEXT_CHARS`` is refused before anything parses it."""
+    """Attribute ``name`` of ``obj`` after checks; None when absent.
+
+    It must hold at most ``max_elems`` elements. When of fixed size, it must hold at most
+    ``MAX_ATTR_BYTES``. Bytes are decoded as UTF-8. A text longer than ``MAX_TEXT_CHARS`` is refused before
+    anything parses it.
+    """
     if name not in obj.attrs:
         return None
     where = where or name

@@ -19,7 +19,7 @@ def incidence_deg(lut: Lut, s: int = 0) -> np.ndarray:
 
 
 def plot_incidence(lut: Lut, path: str | Path, s: int = 0) -> Path:
-    """Write a PNG of scale ``s``'s incidence angles (contours every 15°, 90° in bold, invalid grey)."""
+    """Write a PNG of scale ``s``'s incidence angles: contours every 15°, 90° in bold, invalid pixels grey."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -1,17 +1,21 @@
-"""The HDF5 file of a ray table (schema ``urdn-lut/1``, docs/design.md: File formats).
+"""The HDF5 file of a ray table: schema ``urdn-lut/1`` of docs/design.md, File formats.
 
-Root attributes: ``format`` = "urdn-lut/1", ``model``, ``calibration`` (native YAML of the camera as
-given, at its own size, before crop and resize), ``calibration_sha256`` (sha256 of that text, UTF-8),
-``size`` [W, H], ``num_scales``, ``urdn_version``; and, only for a table baked with a crop, ``crop``
-[x0, y0, w, h] in the calibration's pixels (an addition to the schema: without it the training camera
-could not be rebuilt from the embedded calibration). Groups ``scale_0 … scale_{n-1}`` hold datasets
-``rays`` (H_s, W_s, 3) float32 and ``valid`` (H_s, W_s) bool, attributes ``size`` [W_s, H_s] and
-``roundtrip_max_px``.
+Root attributes:
 
-Writing goes to a temporary name in the target folder and is renamed on success, so a killed bake
-never leaves a truncated file under the real name. Reading turns every problem with the file (not
-HDF5, truncated, another format, missing or malformed members) into one ``UserError`` line, and reads
-nothing outside the file nor more than the schema's bounds: ``h5safe`` checks the metadata first.
+- ``format`` = "urdn-lut/1", ``model``, ``size`` ``[W, H]``, ``num_scales`` and ``urdn_version``;
+- ``calibration``: the native YAML of the camera as given, at its own size, before crop and resize;
+- ``calibration_sha256``: the sha256 of that text, UTF-8;
+- ``crop`` ``[x0, y0, w, h]`` in the calibration's pixels, only for a table baked with a crop. It is
+  an addition to the schema. Without it the training camera could not be rebuilt from the embedded
+  calibration.
+
+Groups ``scale_0 … scale_{n-1}`` hold datasets ``rays`` ``(H_s, W_s, 3)`` float32 and ``valid``
+``(H_s, W_s)`` bool. Their attributes are ``size`` ``[W_s, H_s]`` and ``roundtrip_max_px``.
+
+Writing goes to a temporary name in the target folder, renamed on success. So a killed bake never
+leaves a truncated file under the real name. Reading turns every problem with the file into one
+``UserError`` line: not HDF5, truncated, another format, missing or malformed members. It reads
+nothing outside the file, and nothing beyond the schema's bounds: ``h5safe`` checks the metadata first.
 """
 
 from __future__ import annotations
@@ -33,15 +37,20 @@ FORMAT = "urdn-lut/1"
 
 
 def sha256_text(text: str) -> str:
-    """sha256 hex digest of ``text`` encoded as UTF-8 (undecodable bytes read from a damaged file, held
-    as surrogates, are hashed as the bytes they were: a mismatch, never an exception)."""
+    """The sha256 hex digest of ``text`` encoded as UTF-8.
+
+    Undecodable bytes read from a damaged file are held as surrogates. They are hashed as the bytes they
+    were: a mismatch, never an exception.
+    """
     return hashlib.sha256(text.encode("utf-8", "surrogateescape")).hexdigest()
 
 
 def save(lut: Lut, path: str | Path) -> Path:
-    """Write ``lut`` to ``path`` atomically (creating the folder); returns the path. The HDF5 file is
-    built in memory and written in one piece, so a full disk or a file-size limit is one OSError naming
-    ``path`` (HDF5 writing to disk reports it from its destructors, or crashes)."""
+    """Write ``lut`` to ``path`` atomically, creating the folder. Returns the path.
+
+    The HDF5 file is built in memory and written in one piece. So a full disk or a file-size limit is one
+    OSError naming ``path``. HDF5 writing to disk reports it from its destructors, or crashes.
+    """
     import io
 
     import h5py
@@ -119,12 +128,14 @@ def _attr(f, name: str, path: Path, max_elems: int = 16):
 
 
 def read(path: str | Path) -> RawLut:
-    """Read a table file's attributes and arrays. UserError (one line naming the file) when it is
-    missing, not a regular file, over ``MAX_TABLE_BYTES``, not HDF5, truncated, of another format,
-    structurally wrong (members, shapes, dtypes), over ``MAX_TABLE_PIXELS``, or when it would read
-    outside itself (external storage or links, virtual datasets, compression or plugin filters:
-    ``h5safe``). Every
-    check runs on metadata before any dataset is read."""
+    """Read a table file's attributes and arrays. UserError, one line naming the file, when it is bad.
+
+    It is bad when it is missing, not a regular file, over ``MAX_TABLE_BYTES``, not HDF5, truncated, or
+    of another format. It is bad when it is structurally wrong: members, shapes, dtypes. It is bad over
+    ``MAX_TABLE_PIXELS``, or when it would read outside itself: external storage or links, virtual
+    datasets, compression or plugin filters, as ``h5safe`` checks. Every check runs on metadata before
+    any dataset is read.
+    """
     import h5py
 
     path = Path(path)
@@ -190,8 +201,11 @@ def sha_ok(raw: RawLut) -> bool:
 
 
 def from_raw(raw: RawLut, verify_sha: bool = True) -> Lut:
-    """Build a ``Lut`` from a file's contents (UserError when the embedded calibration fails its
-    sha256, unless ``verify_sha`` is False, as for ``info`` and ``check`` which report it)."""
+    """Build a ``Lut`` from a file's contents.
+
+    UserError when the embedded calibration fails its sha256, unless ``verify_sha`` is False. ``info``
+    and ``check`` pass False: they report it.
+    """
     if verify_sha and not sha_ok(raw):
         raise UserError("embedded calibration does not match its calibration_sha256 (file modified?)",
                         raw.path)
@@ -208,10 +222,10 @@ def from_raw(raw: RawLut, verify_sha: bool = True) -> Lut:
 
 def load(path: str | Path, expect: Camera | None = None, size: tuple[int, int] | None = None,
          crop: tuple[int, int, int, int] | None = None) -> Lut:
-    """Load a table; with ``expect`` and/or ``size``, refuse one baked for another geometry.
+    """Load a table. With ``expect`` or ``size``, refuse one baked for another geometry.
 
-    Raises ``LutMismatch`` (a ValueError) naming what differs, ``UserError`` for a file that is not a
-    readable ``urdn-lut/1`` table. What is compared: see ``Lut.check_matches``.
+    Raises ``LutMismatch``, a ValueError, naming what differs. Raises ``UserError`` for a file that is not
+    a readable ``urdn-lut/1`` table. ``Lut.check_matches`` says what is compared.
     """
     lut = from_raw(read(path))
     lut.check_matches(expect=expect, size=size, crop=crop)

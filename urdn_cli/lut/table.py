@@ -1,6 +1,6 @@
 """The ``Lut`` object: per-scale unit rays and valid masks of one training camera, in memory.
 
-Scale s of a table of size (W, H) is W/2^s × H/2^s; its camera is ``camera.scaled(W/2^s, H/2^s)``.
+Scale s of a table of size ``(W, H)`` is ``W/2^s × H/2^s``. Its camera is ``camera.scaled(W/2^s, H/2^s)``.
 """
 
 from __future__ import annotations
@@ -20,12 +20,12 @@ PARAM_RTOL = 1e-9
 
 
 class LutMismatch(ValueError):
-    """A table belongs to another camera or size than the caller expects; the message says what differs."""
+    """A table belongs to another camera or size than the caller expects. The message says what differs."""
 
 
 @dataclass(frozen=True)
 class ScaleInfo:
-    """Summary of one scale: size (W_s, H_s), valid fraction, maximum incidence angle, round trip."""
+    """The summary of one scale: size ``(W_s, H_s)``, valid fraction, maximum incidence angle, round trip."""
 
     scale: int
     size: tuple[int, int]
@@ -47,11 +47,11 @@ class ScaleInfo:
 class Lut:
     """A baked ray table.
 
-    ``camera`` is the training camera at ``size``; ``calibration`` the camera as it was given (its
-    own size, before crop and resize), embedded in the file; ``crop`` (x0, y0, w, h) in the
-    calibration's pixels or None. ``rays_list[s]`` is float32 (H_s, W_s, 3), ``valid_list[s]`` bool
-    (H_s, W_s); ``roundtrip_list[s]`` is the largest distance in px between a valid pixel centre and
-    the projection of its stored (float32) ray.
+    ``camera`` is the training camera at ``size``. ``calibration`` is the camera as it was given, at its
+    own size, before crop and resize; it is embedded in the file. ``crop`` is ``(x0, y0, w, h)`` in the
+    calibration's pixels, or None. ``rays_list[s]`` is float32 ``(H_s, W_s, 3)``. ``valid_list[s]`` is bool
+    ``(H_s, W_s)``. ``roundtrip_list[s]`` is the largest distance in px between a valid pixel centre and
+    the projection of its stored float32 ray.
     """
 
     camera: Camera
@@ -65,7 +65,7 @@ class Lut:
 
     @property
     def size(self) -> tuple[int, int]:
-        """(W, H) of scale 0."""
+        """``(W, H)`` of scale 0."""
         return (self.camera.width, self.camera.height)
 
     @property
@@ -78,9 +78,10 @@ class Lut:
         return int(s)
 
     def rays(self, s: int = 0) -> np.ndarray:
-        """Unit rays of scale ``s``, float32 ``(H_s, W_s, 3)`` (invalid pixels hold the optical axis).
+        """Unit rays of scale ``s``, float32 ``(H_s, W_s, 3)``. Invalid pixels hold the optical axis.
 
-        The array is the table's own (not a copy, so ``torch.from_numpy`` shares it): don't edit it."""
+        The array is the table's own, not a copy, so ``torch.from_numpy`` shares it. Don't edit it.
+        """
         return self.rays_list[self._check_scale(s)]
 
     def valid(self, s: int = 0) -> np.ndarray:
@@ -88,7 +89,7 @@ class Lut:
         return self.valid_list[self._check_scale(s)]
 
     def scale_size(self, s: int) -> tuple[int, int]:
-        """(W_s, H_s) = (W/2^s, H/2^s)."""
+        """``(W_s, H_s) = (W/2^s, H/2^s)``."""
         s = self._check_scale(s)
         return (self.size[0] >> s, self.size[1] >> s)
 
@@ -98,7 +99,7 @@ class Lut:
         return self.camera if s == 0 else self.camera.scaled(*self.scale_size(s))
 
     def info(self, s: int) -> ScaleInfo:
-        """Summary of scale ``s`` computed from the stored arrays (round trip from the bake)."""
+        """The summary of scale ``s``, computed from the stored arrays. The round trip is the bake's."""
         rays, valid = self.rays(s), self.valid(s)
         z = rays[..., 2][valid].astype(np.float64)
         max_deg = float(np.degrees(np.arccos(np.clip(z.min(), -1.0, 1.0)))) if z.size else math.nan
@@ -112,8 +113,8 @@ class Lut:
                       crop: tuple[int, int, int, int] | None = None) -> None:
         """Raise ``LutMismatch`` unless this table is for ``size`` and for ``expect``'s geometry.
 
-        ``expect`` at the table's size is compared as it is; at another size it is brought to the
-        table's size first (``crop`` applied first when given), see the package docstring.
+        ``expect`` at the table's size is compared as it is. At another size it is first brought to the
+        table's size, after ``crop`` when given. The package docstring says how.
         """
         where = f"{self.path}: " if self.path is not None else ""
         if size is not None and tuple(int(x) for x in size) != self.size:
@@ -142,8 +143,11 @@ class Lut:
 
 def training_camera(camera: Camera, size: Sequence[int],
                     crop: Sequence[int] | None = None) -> Camera:
-    """``camera`` cropped to ``crop`` (x0, y0, w, h, in its own pixels) when given, then resized to
-    ``size`` (W, H) by the resize rule (docs/design.md, Conventions). ValueError for a crop that does not fit."""
+    """``camera`` cropped to ``crop``, then resized to ``size`` ``(W, H)`` by the resize rule of docs/design.md.
+
+    ``crop`` is ``(x0, y0, w, h)`` in the camera's own pixels, or None. The rule is in Conventions.
+    ValueError for a crop that does not fit.
+    """
     cam = camera.cropped(*(int(c) for c in crop)) if crop is not None else camera
     w, h = int(size[0]), int(size[1])
     if (cam.width, cam.height) != (w, h):
@@ -152,8 +156,11 @@ def training_camera(camera: Camera, size: Sequence[int],
 
 
 def compare_cameras(have: Camera, want: Camera, rtol: float = PARAM_RTOL) -> str | None:
-    """None when both cameras have the same geometry (model, size, parameters within ``rtol``),
-    else one phrase saying the first difference (``have`` is the table's, ``want`` the expected)."""
+    """None when both cameras have the same geometry, else one phrase saying the first difference.
+
+    The same geometry is the same model and size, with parameters within ``rtol``. ``have`` is the
+    table's camera, ``want`` the expected one.
+    """
     if have.model != want.model:
         return f"model {have.model} in the table vs {want.model} expected"
     if (have.width, have.height) != (want.width, want.height):

@@ -1,16 +1,17 @@
-"""``check``: verify a table file against its embedded calibration (or one the caller gives).
+"""``check``: verify a table file against its embedded calibration, or one the caller gives.
 
 Each check is independent and reported by name:
 
 - ``sha256``: the embedded calibration text hashes to ``calibration_sha256``;
 - ``model``: the ``model`` attribute is the calibration's model;
-- ``calibration``: (only with a calibration given) it is the embedded one: same geometry after the
-  file's crop and resize;
-- per scale s: ``scale_s/size`` (the group's size attribute), ``scale_s/norms`` (every stored ray
-  finite, valid rays of unit norm within ``NORM_TOL``), ``scale_s/roundtrip`` (every valid stored ray,
-  projected back in float64, lands within ``ROUNDTRIP_PX`` of its pixel centre, and the stored
-  ``roundtrip_max_px`` says what was measured), ``scale_s/recompute`` (a fresh solve from the
-  calibration gives the same valid mask and rays within ``RAY_TOL``).
+- ``calibration``, only with a calibration given: it is the embedded one. That is, the same geometry
+  after the file's crop and resize;
+- ``scale_s/size``, per scale s: the group's size attribute;
+- ``scale_s/norms``: every stored ray is finite, and valid rays have unit norm within ``NORM_TOL``;
+- ``scale_s/roundtrip``: every valid stored ray, projected back in float64, lands within
+  ``ROUNDTRIP_PX`` of its pixel centre. The stored ``roundtrip_max_px`` says what was measured;
+- ``scale_s/recompute``: a fresh solve from the calibration gives the same valid mask, and rays
+  within ``RAY_TOL``.
 """
 
 from __future__ import annotations
@@ -68,8 +69,10 @@ class CheckReport:
 
 
 def stored_roundtrip(cam: Camera, rays: np.ndarray, valid: np.ndarray) -> tuple[float, int]:
-    """(max px distance, number of valid pixels whose ray projects outside the domain) for stored
-    float32 rays ``(H, W, 3)`` of ``cam`` and their mask ``(H, W)``."""
+    """The max px distance, and the number of valid pixels whose ray projects outside the domain.
+
+    They are of ``cam``'s stored float32 rays ``(H, W, 3)`` and their mask ``(H, W)``.
+    """
     import torch
 
     with torch.no_grad():
@@ -85,7 +88,7 @@ def stored_roundtrip(cam: Camera, rays: np.ndarray, valid: np.ndarray) -> tuple[
 
 
 def check(path: str | Path, calibration: Camera | None = None) -> CheckReport:
-    """Verify the table at ``path``; see the module docstring. UserError for an unreadable file."""
+    """Verify the table at ``path``, as the module docstring says. UserError for an unreadable file."""
     raw = read(path)
     rep = CheckReport(Path(path))
     good = sha_ok(raw)
