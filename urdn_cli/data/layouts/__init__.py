@@ -46,9 +46,10 @@ LAYOUTS = {"woodscape": "woodscape", "kitti": "kitti_raw", "odometry": "kitti_od
 
 
 class Layout:
-    """A layout module with a default for every question evaluation asks (module docstring).
+    """A layout module with a default for every question evaluation asks, as the module docstring lists.
 
-    Any other attribute is the module's own (``samples``, ``frame_paths``, ``Writer``, ...)."""
+    Any other attribute is the module's own: ``samples``, ``frame_paths``, ``Writer`` and so on.
+    """
 
     def __init__(self, module: ModuleType) -> None:
         self.module = module
@@ -64,23 +65,25 @@ class Layout:
 
     @property
     def name(self) -> str:
-        """The layout's name (``LAYOUTS``' key), as reports and caches spell it."""
+        """The layout's name, its ``LAYOUTS`` key, as reports and caches spell it."""
         return self.module.NAME
 
     @property
     def rectified(self) -> bool:
-        """Rectified frames and their pinhole camera exist (``--camera rectified``, Garg's crop)."""
+        """Rectified frames and their pinhole camera exist. They give ``--camera rectified`` and Garg's crop."""
         return bool(self._get("RECTIFIED", False))
 
     @property
     def fisheye(self) -> bool:
-        """Scored as a wide-angle dataset whatever its lens (distance, 40 m, no crop); when False a raw
-        camera is fisheye only when its lens is wide (``CameraSpec.wide``). Default True."""
+        """Scored as a wide-angle dataset whatever its lens: distance, 40 m, no crop. Default True.
+
+        When False, a raw camera is fisheye only when its lens is wide, ``CameraSpec.wide``.
+        """
         return bool(self._get("FISHEYE", True))
 
     @property
     def car_body_crops(self) -> bool:
-        """Its images carry a car body that ``data.crop`` boxes cut away (``--crop``)."""
+        """Its images carry a car body that ``data.crop`` boxes cut away, as ``--crop`` sets."""
         return bool(self._get("CAR_BODY_CROPS", False))
 
     @property
@@ -90,26 +93,31 @@ class Layout:
 
     @property
     def no_depth_eval(self) -> str | None:
-        """Why ``urdn eval`` cannot score depth on it (what to do instead), or None when it can."""
+        """Why ``urdn eval`` cannot score depth on it, and what to do instead; None when it can."""
         return self._get("NO_DEPTH_EVAL", None)
 
     def default_camera(self, rectilinear: bool = True) -> str:
-        """The camera an evaluation uses when none is asked for: rectified where the layout has it and
-        the model (``rectilinear``) is a pinhole, else raw."""
+        """The camera an evaluation uses when none is asked for.
+
+        It is rectified where the layout has it and the model is a pinhole, ``rectilinear``. Else it is raw.
+        """
         return "rectified" if self.rectified and rectilinear else "raw"
 
     def default_rounding(self, camera_mode: str) -> str:
-        """``groundtruth.ROUNDING`` of projected LiDAR pixels: ``RECTIFIED_ROUNDING`` (default
-        ``kitti``, Monodepth2's) for rectified frames, ``centre`` (urdn's) for a raw camera."""
+        """``groundtruth.ROUNDING`` of projected LiDAR pixels.
+
+        Rectified frames take ``RECTIFIED_ROUNDING``, by default ``kitti``: Monodepth2's. A raw camera takes
+        ``centre``: urdn's.
+        """
         return self._get("RECTIFIED_ROUNDING", "kitti") if camera_mode == "rectified" else "centre"
 
     def default_gt(self, split: str) -> str:
-        """The ground truth of split ``split`` when none is asked for (default ``velodyne``)."""
+        """The ground truth of split ``split`` when none is asked for. Default ``velodyne``."""
         fn = self._get("default_gt", None)
         return fn(split) if fn is not None else "velodyne"
 
     def sequence_keys(self, lines) -> list[str]:
-        """Each split line's sequence, the block of the per-frame statistics (default: its folder)."""
+        """Each split line's sequence: the block of the per-frame statistics. Default: its folder."""
         fn = self._get("sequence_keys", None)
         return fn(lines) if fn is not None else [ln.folder for ln in lines]
 
@@ -132,10 +140,12 @@ class Layout:
         return self.module.format_line(line)
 
     def lidar_calibrations(self, fps: list, camera_mode: str) -> list[dict]:
-        """Per frame, the calibration its LiDAR scan is projected with: ``raw_camera`` (native size),
-        ``raw_extrinsic`` (4, 4) camera from LiDAR frame, ``files`` (what the ground-truth cache keys
-        on). Default: each frame's calibration file, whose extrinsic ``T_ref_from_cam`` puts the camera
-        in the LiDAR's frame (identity without one)."""
+        """Per frame, the calibration its LiDAR scan is projected with.
+
+        An entry holds ``raw_camera`` at native size, ``raw_extrinsic`` ``(4, 4)`` camera from LiDAR frame,
+        and ``files``: what the ground-truth cache keys on. Default: each frame's calibration file. Its
+        extrinsic ``T_ref_from_cam`` puts the camera in the LiDAR's frame; without one it is the identity.
+        """
         fn = self._get("lidar_calibrations", None)
         if fn is not None:
             return fn(fps, camera_mode)
@@ -143,8 +153,10 @@ class Layout:
 
 
 def vehicle_calibration(path: Path) -> dict:
-    """``Layout.lidar_calibrations``' entry of a calibration file whose LiDAR points are in the frame
-    its extrinsic refers to (WoodScape: the ISO 8855 vehicle frame)."""
+    """``Layout.lidar_calibrations``' entry of a calibration file whose extrinsic refers to the LiDAR's frame.
+
+    WoodScape's LiDAR points are in the ISO 8855 vehicle frame, as its extrinsics are.
+    """
     from ...calib import read_camera
 
     cam = read_camera(path)
@@ -160,12 +172,16 @@ def vehicle_calibration(path: Path) -> dict:
 class Synthesis:
     """One ``urdn synth --layout NAME``: how it renders and what it refuses.
 
-    ``fps``: the default frame rate (Hz). ``write``: where its rendering loop ``fn(opts, setup, root,
-    progress) -> summary`` lives, as ``"package.module:function"``: an entry point that ``urdn synth``
-    loads by name (``load``). ``rectified``: it also renders KITTI's rectified cameras
-    (``writer.make_setup``'s KITTI rigs, ``budget.work_per_sequence``). ``presets``: the only
-    ``--camera`` presets it renders (None: any); ``presets_why`` says why. ``dates``: ``--dates N > 1``
-    is allowed. ``min_frames``: the fewest ``--frames``. ``video``: ``--video`` is allowed."""
+    - ``fps``: the default frame rate in Hz;
+    - ``write``: where its rendering loop ``fn(opts, setup, root, progress) -> summary`` lives, as
+      ``"package.module:function"``. It is an entry point that ``urdn synth`` loads by name, by ``load``;
+    - ``rectified``: it also renders KITTI's rectified cameras. See ``writer.make_setup``'s KITTI rigs
+      and ``budget.work_per_sequence``;
+    - ``presets``: the only ``--camera`` presets it renders; None allows any. ``presets_why`` says why;
+    - ``dates``: ``--dates N > 1`` is allowed;
+    - ``min_frames``: the fewest ``--frames``;
+    - ``video``: ``--video`` is allowed.
+    """
 
     name: str
     fps: float
@@ -203,8 +219,10 @@ def synthesis(name: str) -> Synthesis:
 
 
 def get_layout(name: str) -> Layout:
-    """The layout ``name`` ("kitti", "woodscape", "odometry", "frames", or one a test registered in
-    ``LAYOUTS``: a dotted value is a module path of its own)."""
+    """The layout ``name``: "kitti", "woodscape", "odometry", "frames", or one a test registered in ``LAYOUTS``.
+
+    A dotted ``LAYOUTS`` value is a module path of its own.
+    """
     import importlib
 
     if name not in LAYOUTS:
@@ -267,7 +285,7 @@ def _parse(text: str, where: str, lays: list[Layout], layout: str | None) -> Spl
 
 
 def split_lines(root: str | Path, split: str, kind: str, layout: str | None = None) -> tuple[Path, list]:
-    """(split file path, its SplitLines) of ``<root>/splits/<split>/<kind>_files.txt``.
+    """The split file path and its SplitLines, of ``<root>/splits/<split>/<kind>_files.txt``.
 
     The lines are read by ``layout``, else by the layout ``root`` is, else by any layout. Where that
     file does not exist and the layout has ``default_lines``, its default split is given. The path is
@@ -294,8 +312,11 @@ def split_lines(root: str | Path, split: str, kind: str, layout: str | None = No
 
 
 def split_not_found(root: str | Path, split: str, kind: str, path: Path) -> UserError:
-    """The error for a split the dataset does not have: the closest name it has (``did you mean``) and
-    every split folder holding a ``kind`` file."""
+    """The error for a split the dataset does not have.
+
+    It names the closest split the dataset has, ``did you mean``, and every split folder holding a
+    ``kind`` file.
+    """
     from ...errors import did_you_mean
 
     folder = Path(root) / "splits"
@@ -306,7 +327,7 @@ def split_not_found(root: str | Path, split: str, kind: str, path: Path) -> User
 
 
 def has_split(root: str | Path, split: str, kind: str, layout: str | None = None) -> bool:
-    """The split file exists, or the layout makes a default one (``split_lines``)."""
+    """The split file exists, or the layout makes a default one, as ``split_lines`` reads it."""
     if split_path(root, split, kind).is_file():
         return True
     lay = get_layout(layout or detect(root))

@@ -13,7 +13,7 @@ from ..split_files import split_path
 
 
 def write_png(path: Path, rgb: np.ndarray) -> None:
-    """RGB float (H, W, 3) in [0, 1] -> 8-bit PNG (zlib level 1). OSError when it cannot be written."""
+    """RGB float ``(H, W, 3)`` in ``[0, 1]`` -> 8-bit PNG at zlib level 1. OSError when it cannot be written."""
     import cv2
 
     img = np.clip(np.rint(rgb[..., ::-1] * 255.0), 0, 255).astype(np.uint8)
@@ -22,8 +22,10 @@ def write_png(path: Path, rgb: np.ndarray) -> None:
 
 
 def write_depth_png(path: Path, depth: np.ndarray) -> None:
-    """Depth float (H, W) metres -> KITTI's uint16 PNG (depth·256, 0 = none; depths of 255 m and more
-    and non-positive ones are none)."""
+    """Depth float ``(H, W)`` metres -> KITTI's uint16 PNG: depth·256, 0 for none.
+
+    Depths of 255 m and more, and non-positive ones, are none.
+    """
     import cv2
 
     d = np.where((depth > 0) & (depth < 255.0), np.rint(depth * 256.0), 0).astype(np.uint16)
@@ -32,7 +34,7 @@ def write_depth_png(path: Path, depth: np.ndarray) -> None:
 
 
 def link_or_copy(src: Path, dst: Path) -> None:
-    """Hard-link ``dst`` to ``src`` (the same bytes, no extra space), copying where links are not allowed."""
+    """Hard-link ``dst`` to ``src``: the same bytes, no extra space. Copy where links are not allowed."""
     try:
         os.link(src, dst)
     except OSError:
@@ -40,7 +42,7 @@ def link_or_copy(src: Path, dst: Path) -> None:
 
 
 def write_splits(root: Path, lines: dict[str, list[str]], name: str = "eigen") -> None:
-    """``splits/<name>/<kind>_files.txt`` (``splits.split_path``) for each kind of ``lines``, one line each."""
+    """``splits/<name>/<kind>_files.txt`` for each kind of ``lines``, one line each, at ``split_files.split_path``."""
     for kind, ls in lines.items():
         path = split_path(root, name, kind)
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,5 +1,6 @@
-"""The frames layout: your own camera's recording, a folder of images or one video file, with its
-calibration (every path it holds, how it is read and how ``urdn synth --layout frames`` writes it)::
+"""The frames layout: your own camera's recording, a folder of images or one video file, with its calibration.
+
+It holds every path of the layout, how it is read, and how ``urdn synth --layout frames`` writes it::
 
     images/<name>.png|.jpg|...    the frames, in name order (numeric names: in numeric order); or the
                                   images directly in the folder; or one video file (<name>.mp4, .mov,
@@ -14,20 +15,23 @@ calibration (every path it holds, how it is read and how ``urdn synth --layout f
     ground_truth/{dense_depth,dense_distance}/%06d.npy    urdn synth's float32 metres per frame index
     splits/<split>/{train,val,test}_files.txt             optional; lines ``frames <index> l``
 
-Frame times: ``times.txt``, else the file names when every stem is a number of at least 1e8
-(``1617181920.25`` or an integer of 10 digits: seconds; 13: ms; 16: µs; 19: ns), else the video's
-frame rate; speed needs them (and its times must be on the same clock). Without speed the run is
-scale-ambiguous (``has_odometry`` False): its depths are up to an unknown scale, and ``urdn eval``
-offers ``--median-scaling``. Without split files every split is the recording's frames with both
-neighbours (``default_lines``): the first 80 % train, the next 10 % val, the last 10 % test, or all of
-them in each split when fewer than 30.
+Frame times come from ``times.txt``. Else they come from the file names, when every stem is a number
+of at least 1e8. ``1617181920.25`` or an integer of 10 digits is seconds; 13 digits are ms, 16 µs and
+19 ns. Else they come from the video's frame rate. Speed needs times, on the same clock as its own.
+Without speed the run is scale-ambiguous: ``has_odometry`` is False. Its depths are then up to an
+unknown scale, and ``urdn eval`` offers ``--median-scaling``. Without split files every split is the
+recording's frames with both neighbours, by ``default_lines``. The first 80 % are train, the next
+10 % val and the last 10 % test. With fewer than 30, each split holds all of them.
 
-A video is decoded once into JPEG frames in the cache (``decoded_frames``: ``<root>/.urdn_cache``,
-else ``~/.cache/urdn``; about 0.5 MB a 1080p frame) and read as a folder of images after. Everything
-is checked when the recording is opened (``recording``): every image's size (from its header), that
-the video decodes, the calibration's size against the frames', times and speed (no negative or non-finite speed,
-times rising, no gap longer than ``max(GAP_SECONDS, 3 × the median spacing)``, every used frame's
-time within the speed's).
+A video is decoded once into JPEG frames in the cache, by ``decoded_frames``. The cache is
+``<root>/.urdn_cache``, else ``~/.cache/urdn``. A 1080p frame takes about 0.5 MB. After that the video
+is read as a folder of images. Everything is checked when the recording is opened, by ``recording``:
+
+- every image's size, from its header;
+- that the video decodes;
+- the calibration's size against the frames';
+- times and speed. No speed may be negative or non-finite, and times must rise. No gap may be longer
+  than ``max(GAP_SECONDS, 3 × the median spacing)``. Every used frame's time must lie within the speed's.
 """
 
 from __future__ import annotations
@@ -122,7 +126,7 @@ def detect(root: Path) -> bool:
 # ---------------------------------------------------------------- decoding
 @contextlib.contextmanager
 def _quiet_stderr():
-    """FFmpeg's own log lines (``moov atom not found``) off the terminal while OpenCV opens a video."""
+    """FFmpeg's own log lines, e.g. ``moov atom not found``, off the terminal while OpenCV opens a video."""
     try:
         fd = os.dup(2)
     except OSError:
@@ -138,13 +142,15 @@ def _quiet_stderr():
 
 
 def decoded_frames(video: Path, cache: Path | None = None) -> list[Path]:
-    """The frames of ``video`` as JPEG files (quality 95) in ``<cache>/frames-<key>/%06d.jpg``, decoded
-    once per video version (key: its resolved path, size and mtime) and reused after; ``cache``
-    defaults to the evaluation's cache folder (``<data root>/.urdn_cache``, else ``~/.cache/urdn``).
-    Written beside and renamed into place, so an interrupted decode leaves nothing that is reused.
-    UserError when the video does not decode (nothing is written then), declares a frame size over
-    ``images.MAX_PIXELS`` (checked before the first frame is decoded), or decodes to fewer than
-    95 % of the frames its container lists."""
+    """The frames of ``video`` as JPEG files of quality 95, in ``<cache>/frames-<key>/%06d.jpg``.
+
+    They are decoded once per video version and reused after. The key is the video's resolved path, size
+    and mtime. ``cache`` defaults to the evaluation's cache folder: ``<data root>/.urdn_cache``, else
+    ``~/.cache/urdn``. They are written beside and renamed into place. So an interrupted decode leaves
+    nothing that is reused. UserError when the video does not decode; nothing is written then. UserError
+    when it declares a frame size over ``images.MAX_PIXELS``, checked before the first frame is decoded.
+    UserError when it decodes to fewer than 95 % of the frames its container lists.
+    """
     import hashlib
     import shutil
 
@@ -219,8 +225,10 @@ def video_fps(video: Path) -> float | None:
 
 
 def _image_size(path: Path) -> tuple[int, int]:
-    """(W, H) from the image's header (``images.image_size``: bounded, no pixel decoded; Pillow is not a
-    dependency); UserError when it is not an image."""
+    """``(W, H)`` from the image's header, by ``images.image_size``: bounded, no pixel decoded.
+
+    Pillow is not a dependency. UserError when it is not an image.
+    """
     from ...images import image_size
 
     return image_size(path)
@@ -228,7 +236,7 @@ def _image_size(path: Path) -> tuple[int, int]:
 
 # ---------------------------------------------------------------- times and speed
 def name_times(paths: list[Path]) -> np.ndarray | None:
-    """Seconds from the file names (module docstring), or None when they are not all times."""
+    """Seconds from the file names, as the module docstring says; None when they are not all times."""
     stems = [p.stem for p in paths]
     if not stems or not all(_NUMBER.match(s) for s in stems):
         return None
@@ -245,7 +253,7 @@ def name_times(paths: list[Path]) -> np.ndarray | None:
 
 
 def read_times(path: Path, n: int) -> np.ndarray:
-    """``times.txt``: one time (s) per frame, rising; UserError naming the line."""
+    """``times.txt``: one rising time in seconds per frame. UserError naming the line."""
     try:
         lines = [ln for ln in read_text(path, "frame times file").splitlines() if ln.strip()]
     except (OSError, UnicodeDecodeError) as e:
@@ -266,7 +274,7 @@ def read_times(path: Path, n: int) -> np.ndarray:
 
 
 def read_speed_csv(path: Path) -> np.ndarray:
-    """``speed.csv`` -> (N, 2) float64 (time s, speed m/s), as written; UserError naming the line."""
+    """``speed.csv`` -> ``(N, 2)`` float64 of time in s and speed in m/s, as written. UserError naming the line."""
     try:
         text = read_text(path, "speed file")
     except (OSError, UnicodeDecodeError) as e:
@@ -294,8 +302,11 @@ def read_speed_csv(path: Path) -> np.ndarray:
 
 
 def check_speed(t: np.ndarray, v: np.ndarray, where: Path, rows: np.ndarray | None = None) -> None:
-    """UserError for a non-finite or negative speed, times that do not rise, or a gap longer than
-    ``max(GAP_SECONDS, 3 × the median spacing)``; ``rows`` names the file's lines (else sample indices)."""
+    """UserError for a non-finite or negative speed, for times that do not rise, or for a long gap.
+
+    A gap is long past ``max(GAP_SECONDS, 3 × the median spacing)``. ``rows`` names the file's lines;
+    without it, sample indices are named.
+    """
     name = (lambda i: f"line {rows[i]}") if rows is not None else (lambda i: f"sample {i + 1}")
     for i in range(len(t)):
         if not (np.isfinite(t[i]) and np.isfinite(v[i])):
@@ -314,7 +325,7 @@ def check_speed(t: np.ndarray, v: np.ndarray, where: Path, rows: np.ndarray | No
 
 
 def read_speed(root: Path) -> tuple[np.ndarray, np.ndarray, str] | None:
-    """(times s, speeds m/s, source) of the recording's ego speed, or None when it has none."""
+    """``(times s, speeds m/s, source)`` of the recording's ego speed, or None when it has none."""
     root = Path(root)
     found = [n for n in (SPEED, OXTS, VEHICLE) if (root / n).exists()]
     if len(found) > 1:
@@ -349,9 +360,13 @@ def read_speed(root: Path) -> tuple[np.ndarray, np.ndarray, str] | None:
 # ---------------------------------------------------------------- the recording
 @dataclass(frozen=True)
 class Recording:
-    """A frames folder, checked: ``frames`` one image file per frame (a video's: ``decoded_frames``), ``size``
-    (W, H), ``video`` (or None), ``times`` (N,) s or None and where they came from, the calibration file
-    and its ``camera``, and the ego speed ((M,) s, (M,) m/s) or None and its source."""
+    """A frames folder, checked.
+
+    ``frames`` holds one image file per frame; a video's come from ``decoded_frames``. ``size`` is
+    ``(W, H)``. ``video`` is the video, or None. ``times`` is ``(N,)`` s or None, with where it came from.
+    The calibration file and its ``camera`` follow. The ego speed is ``(M,)`` s and ``(M,)`` m/s, or None,
+    with its source.
+    """
 
     root: Path
     frames: tuple[Path, ...]
@@ -366,7 +381,7 @@ class Recording:
     speed_from: str | None
 
     def speed_at(self, t: np.ndarray) -> np.ndarray:
-        """Speed (m/s) interpolated at times ``t`` (s); UserError for times outside the speed's."""
+        """Speed in m/s interpolated at times ``t`` in s. UserError for times outside the speed's."""
         ts, vs = self.speed
         out = (t < ts[0] - 1e-6) | (t > ts[-1] + 1e-6)
         if out.any():
@@ -376,8 +391,10 @@ class Recording:
         return np.interp(t, ts, vs)
 
     def displacements(self, i: int) -> tuple[np.ndarray, float]:
-        """Metres travelled i−1→i and i→i+1 (float32 (2,): the mean of the two ends' speeds × Δt) and
-        the mean speed over the three frames (m/s)."""
+        """Metres travelled i−1→i and i→i+1, float32 ``(2,)``, and the mean speed over the three frames in m/s.
+
+        Each displacement is the mean of its two ends' speeds × Δt.
+        """
         t = self.times[i - 1:i + 2]
         v = self.speed_at(t)
         d = 0.5 * (v[:-1] + v[1:]) * np.diff(t)
@@ -385,14 +402,16 @@ class Recording:
 
 
 def calibration_candidates(root: Path) -> list[Path]:
-    """Files directly in ``root`` that may be the calibration (``CALIB_SUFFIXES``, not ``times.txt``)."""
+    """Files directly in ``root`` that may be the calibration: ``CALIB_SUFFIXES``, but not ``times.txt``."""
     return [p for p in _files(root) if p.suffix.lower() in CALIB_SUFFIXES and p.name != TIMES
             and not p.name.lower().startswith(("readme", "license", "notes"))]
 
 
 def _stamp(root: Path) -> tuple:
-    """What the cached recording depends on: the folders' and every top-level file's mtime and size
-    (a times.txt, speed.csv or calibration edited in place changes no folder's mtime)."""
+    """What the cached recording depends on: the folders' and every top-level file's mtime and size.
+
+    A times.txt, speed.csv or calibration edited in place changes no folder's mtime.
+    """
     out = []
     for p in (root, root / IMAGES, root / OXTS, root / VEHICLE):
         try:
@@ -411,7 +430,7 @@ def _stamp(root: Path) -> tuple:
 
 
 def recording(root: str | Path) -> Recording:
-    """The checked recording of a frames folder (module docstring), cached per folder version."""
+    """The checked recording of a frames folder, as the module docstring says, cached per folder version."""
     root = Path(root)
     if not root.is_dir():
         raise UserError("dataset folder not found", root)
@@ -486,7 +505,7 @@ def _recording(root_text: str, _stamp: tuple) -> Recording:
 
 # ---------------------------------------------------------------- reading (the Layout API)
 def default_lines(root: Path, kind: str) -> list[SplitLine]:
-    """The split ``kind`` (train, val, test) of a recording without split files (module docstring)."""
+    """The split ``kind`` of a recording without split files: train, val or test, as the module docstring says."""
     return [SplitLine(SOURCE, i, "l", format_line) for i in split_indices(len(recording(root).frames), kind)]
 
 
@@ -501,7 +520,7 @@ def _index(rec: Recording, line: SplitLine, need_neighbours: bool) -> int:
 
 
 def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
-    """The files of one frame (``raw`` unused: the frames are the camera's own)."""
+    """The files of one frame. ``raw`` is unused: the frames are the camera's own."""
     rec = recording(root)
     i = _index(rec, line, False)
     return FramePaths(image=rec.frames[i], velodyne=None, dense_depth=_opt(dense_path(root, "dense_depth", i)),
@@ -520,9 +539,11 @@ def calibration_key(line: SplitLine, fp: FramePaths) -> str:
 
 
 def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_speed: float, crops=None):
-    """Samples (i−1, i, i+1) of the split's frames; with speed, their displacements (training splits
-    leave out frames slower than ``min_speed`` m/s), else NaN. ``raw``, ``crops``: unused.
-    Returns (samples, {key: camera}, has odometry)."""
+    """Samples ``(i−1, i, i+1)`` of the split's frames. Returns ``(samples, {key: camera}, has odometry)``.
+
+    With speed, each has its displacements, and training splits leave out frames slower than
+    ``min_speed`` m/s. Without speed they are NaN. ``raw`` and ``crops`` are unused.
+    """
     rec = recording(root)
     key = f"{SOURCE}/{rec.calibration.name}"
     out = []
@@ -539,7 +560,7 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
 
 
 def describe(root: Path) -> dict:
-    """What the recording is, for a training header: source, frames, size, times' and speed's sources."""
+    """What the recording is, for a training header: source, frames, size, and the sources of times and speed."""
     rec = recording(root)
     return {"source": str(rec.video) if rec.video else str(Path(rec.frames[0]).parent), "frames": len(rec.frames),
             "size": list(rec.size), "times": rec.times_from, "speed": rec.speed_from,
@@ -548,9 +569,11 @@ def describe(root: Path) -> dict:
 
 # ---------------------------------------------------------------- writing
 class Writer:
-    """Writes a frames folder under ``root``: frames as ``images/%06d.png`` or one video
-    (``VIDEO_NAME``, mp4v), the calibration (``CALIBRATION_NAME``), ``times.txt``, ``speed.csv`` and
-    the dense ground truth."""
+    """Writes a frames folder under ``root``.
+
+    It writes the frames as ``images/%06d.png``, or as one video, ``VIDEO_NAME``, in mp4v. It writes the
+    calibration, ``CALIBRATION_NAME``, then ``times.txt``, ``speed.csv`` and the dense ground truth.
+    """
 
     def __init__(self, root: Path, video: bool = False, fps: float = 10.0) -> None:
         self.root, self.video, self.fps = Path(root), video, float(fps)
@@ -563,7 +586,8 @@ class Writer:
         self.count = 0
 
     def frame(self, rgb: np.ndarray, depth: np.ndarray, distance: np.ndarray) -> None:
-        """The next frame: RGB float (H, W, 3) in [0, 1] and its z-depth and distance (float32 (H, W) m)."""
+        """The next frame: RGB float ``(H, W, 3)`` in ``[0, 1]``, with its z-depth and distance, float32 ``(H, W)`` m.
+        """
         from . import _io
 
         i = self.count
@@ -595,11 +619,11 @@ class Writer:
         return write_camera(camera, self.root / CALIBRATION_NAME)
 
     def times(self, t: np.ndarray) -> None:
-        """``times.txt``: one time (s) per frame."""
+        """``times.txt``: one time in seconds per frame."""
         (self.root / TIMES).write_text("".join(f"{x:.6f}\n" for x in t))
 
     def speed(self, t: np.ndarray, v: np.ndarray) -> None:
-        """``speed.csv``: a header, then ``timestamp,speed`` rows (s, m/s)."""
+        """``speed.csv``: a header, then ``timestamp,speed`` rows, in s and m/s."""
         (self.root / SPEED).write_text("timestamp,speed\n" + "".join(f"{a:.6f},{b:.6f}\n" for a, b in zip(t, v,
                                                                                                          strict=True)))
 
@@ -609,10 +633,13 @@ SPEED_HZ = 20.0
 
 
 def write_synthetic(opts, setup, root: Path, progress) -> dict:
-    """``urdn synth --layout frames``: one recording of ``sequences × frames`` frames (a video is one
-    drive) through ``Writer``; ``opts.extra["video"]``: as ``frames.mp4`` instead of ``images/``. Its
-    ``speed.csv`` samples the true speed at ``SPEED_HZ`` over the recording (times on the frames' clock,
-    0 at the first frame). No split files: the layout's ``default_lines`` split it."""
+    """``urdn synth --layout frames``: one recording of ``sequences × frames`` frames, through ``Writer``.
+
+    A video is one drive. With ``opts.extra["video"]`` the frames go to ``frames.mp4`` instead of
+    ``images/``. Its ``speed.csv`` samples the true speed at ``SPEED_HZ`` over the recording. Those times
+    are on the frames' clock, 0 at the first frame. No split files are written: the layout's
+    ``default_lines`` split it.
+    """
     from ..synthetic.parallel import ahead
     from ..synthetic.render import CameraRenderer
     from ..synthetic.writer import SyntheticSequence
@@ -640,7 +667,7 @@ def write_synthetic(opts, setup, root: Path, progress) -> dict:
 
 
 def split_indices(n: int, kind: str) -> list[int]:
-    """The frame indices of split ``kind`` of a recording of ``n`` frames (``default_lines``)."""
+    """The frame indices of split ``kind`` of a recording of ``n`` frames, as ``default_lines`` gives them."""
     centres = list(range(1, n - 1))
     m = len(centres)
     if m < MIN_HELD_OUT:

@@ -1,10 +1,10 @@
-"""The KITTI odometry layout (the odometry benchmark's download, Monodepth2's ``odom`` split): every path it
-holds, how it is read and how it is written.
+"""The KITTI odometry layout: every path it holds, how it is read and how it is written.
 
-Split lines are Monodepth2's ``<sequence> <frame> <side>`` (``9 0 l``: the sequence as a plain integer,
-side ``l``/``2`` = ``image_2``, ``r``/``3`` = ``image_3``). This is the one module that knows where the
-odometry benchmark keeps its files (``data_odometry_color``, ``_calib`` and ``_poses`` unpacked into one
-root, as their zips do)::
+It is the odometry benchmark's download, with Monodepth2's ``odom`` split. Split lines are
+Monodepth2's ``<sequence> <frame> <side>``, e.g. ``9 0 l``. The sequence is a plain integer. Side
+``l`` or ``2`` is ``image_2``; ``r`` or ``3`` is ``image_3``. This is the one module that knows where
+the odometry benchmark keeps its files. ``data_odometry_color``, ``_calib`` and ``_poses`` are
+unpacked into one root, as their zips do::
 
     sequences/NN/image_2/%06d.png, image_3/%06d.png      rectified colour frames (or .jpg copies)
     sequences/NN/calib.txt                               P0..P3 (3×4 rectified projections), Tr (velo→cam0)
@@ -13,15 +13,16 @@ root, as their zips do)::
     poses/NN.txt                                         ground truth, sequences 00-10: the 3×4
                                                          camera-0-to-world pose of each frame (row-major)
 
-The frames are rectified: the camera of ``image_2`` is the pinhole of ``P2`` (``rectilinear``, its size
-the images'); ``raw`` is unused (the benchmark ships no distorted frames). Camera 2 sits at
-``X_2 = X_0 + K⁻¹·P2[:, 3]`` of camera 0, whose motion the poses are (``T_cam_from_cam0``). Where a
-sequence has its poses, a sample's displacements are the camera-0 path lengths between its frames (the
-poses come from KITTI's GPS/INS, as the raw drives' OXTS do); without them, no odometry (NaN).
+The frames are rectified. The camera of ``image_2`` is the pinhole of ``P2``: ``rectilinear``, at the
+images' size. ``raw`` is unused: the benchmark ships no distorted frames. Camera 2 sits at
+``X_2 = X_0 + K⁻¹·P2[:, 3]`` of camera 0, whose motion the poses are: ``T_cam_from_cam0``. Where a
+sequence has its poses, a sample's displacements are the camera-0 path lengths between its frames.
+The poses come from KITTI's GPS/INS, as the raw drives' OXTS do. Without them there is no odometry: NaN.
 
 Reading: ``detect``, ``frame_paths``, ``samples``, ``calibration_key``, ``read_calib``, ``camera``,
-``read_times``, ``read_poses``, ``sequence_frames``. Writing: ``Writer`` (a sequence's calibration,
-times, frames; the poses; Monodepth2's ``splits/odom`` files), used by ``urdn synth --layout odometry``.
+``read_times``, ``read_poses`` and ``sequence_frames``. Writing: ``Writer``, used by
+``urdn synth --layout odometry``. It writes a sequence's calibration, times and frames, the poses,
+and Monodepth2's ``splits/odom`` files.
 """
 
 from __future__ import annotations
@@ -59,12 +60,12 @@ def sequence_dir(root: Path, seq: int) -> Path:
 
 
 def image_path(root: Path, seq: int, cam: str, frame: int) -> Path:
-    """``sequences/NN/image_X/%06d.png`` (``cam`` "2" or "3")."""
+    """``sequences/NN/image_X/%06d.png``, for ``cam`` "2" or "3"."""
     return sequence_dir(root, seq) / f"image_{cam}" / f"{int(frame):06d}.png"
 
 
 def dense_path(root: Path, seq: int, cam: str, frame: int) -> Path:
-    """``sequences/NN/dense_depth/image_X/%06d.npy`` (urdn synth's dense z-depth)."""
+    """``sequences/NN/dense_depth/image_X/%06d.npy``: urdn synth's dense z-depth."""
     return sequence_dir(root, seq) / "dense_depth" / f"image_{cam}" / f"{int(frame):06d}.npy"
 
 
@@ -77,7 +78,7 @@ def times_path(root: Path, seq: int) -> Path:
 
 
 def poses_path(root: Path, seq: int) -> Path:
-    """``poses/NN.txt`` (beside ``sequences/``)."""
+    """``poses/NN.txt``, beside ``sequences/``."""
     return Path(root) / POSES / f"{int(seq):02d}.txt"
 
 
@@ -92,7 +93,7 @@ LINE_SYNTAX = "'<sequence> <frame> <l|r|2|3>'"
 def parse_line(text: str) -> SplitLine | None:
     """Monodepth2's ``<sequence> <frame> <side>`` -> SplitLine, or None when not in that syntax.
 
-    ValueError for a bad side or frame. The sequence is checked where it is used (``sequence_of``).
+    ValueError for a bad side or frame. ``sequence_of`` checks the sequence where it is used.
     """
     return _lines.parse(text)
 
@@ -103,19 +104,19 @@ def format_line(line: SplitLine) -> str:
 
 
 def test_split_path(root: Path, seq: int) -> Path:
-    """``splits/odom/test_files_NN.txt`` (Monodepth2's name for a sequence's pose test lines)."""
+    """``splits/odom/test_files_NN.txt``: Monodepth2's name for a sequence's pose test lines."""
     return Path(root) / "splits" / SPLIT / f"test_files_{int(seq):02d}.txt"
 
 
 def sequence_of(line: SplitLine) -> int:
-    """The sequence number of a split line (its first field). UserError when it is not an integer."""
+    """The sequence number of a split line, its first field. UserError when it is not an integer."""
     if not line.folder.isdigit():
         raise UserError(f"KITTI odometry split lines start with a sequence number, got {line.folder!r}")
     return int(line.folder)
 
 
 def camera_of(side: str) -> str:
-    """"2" or "3" for a side letter (l/2, r/3)."""
+    """"2" or "3" for a side letter: l or 2, r or 3."""
     if side not in SIDES:
         raise UserError(f"side must be l, r, 2 or 3, got {side!r}")
     return SIDES[side]
@@ -129,7 +130,7 @@ def detect(root: Path) -> bool:
 
 
 def read_calib(path: Path) -> dict[str, np.ndarray]:
-    """``calib.txt`` -> {"P0".."P3": (3, 4), "Tr": (3, 4) when present}. UserError naming the file."""
+    """``calib.txt`` -> ``{"P0".."P3": (3, 4), "Tr": (3, 4)}``; Tr when present. UserError naming the file."""
     from ...calib.kitti import parse
     from ...inputs import read_text_or_fail
 
@@ -153,15 +154,17 @@ def read_calib(path: Path) -> dict[str, np.ndarray]:
 
 
 def T_cam_from_cam0(P: np.ndarray) -> np.ndarray:
-    """The rectified camera of projection ``P`` (3, 4) from camera 0: ``X = X_0 + K⁻¹·P[:, 3]`` (4, 4)."""
+    """The rectified camera of projection ``P`` ``(3, 4)`` from camera 0, ``(4, 4)``: ``X = X_0 + K⁻¹·P[:, 3]``."""
     T = np.eye(4)
     T[:3, 3] = np.linalg.solve(np.asarray(P, dtype=np.float64)[:, :3], np.asarray(P, dtype=np.float64)[:, 3])
     return T
 
 
 def image_size(path: Path) -> tuple[int, int]:
-    """(W, H) from the image's header (``images.image_size``: bounded, no pixel decoded). UserError when
-    unreadable."""
+    """``(W, H)`` from the image's header, by ``images.image_size``: bounded, no pixel decoded.
+
+    UserError when unreadable.
+    """
     from ...images import image_size as header_size
 
     path = Path(path)
@@ -171,7 +174,7 @@ def image_size(path: Path) -> tuple[int, int]:
 
 
 def camera(root: Path, seq: int, cam: str = "2") -> Camera:
-    """The rectified pinhole of ``image_<cam>`` (``P<cam>``), at the size of the sequence's first frame."""
+    """The rectified pinhole of ``image_<cam>``, from ``P<cam>``, at the size of the sequence's first frame."""
     P = read_calib(calib_path(root, seq))[f"P{cam}"]
     W, H = image_size(image_file(image_path(root, seq, cam, 0)))
     return Camera("rectilinear", dict(fx=float(P[0, 0]), fy=float(P[1, 1]), cx=float(P[0, 2]), cy=float(P[1, 2])),
@@ -196,7 +199,8 @@ def read_times(path: Path) -> np.ndarray:
 
 
 def read_poses(path: Path) -> np.ndarray:
-    """``poses/NN.txt`` -> camera-0-to-world ``(N, 4, 4)`` (``data.trajectory_files.read_trajectory``, KITTI form)."""
+    """``poses/NN.txt`` -> camera-0-to-world ``(N, 4, 4)``, by ``data.trajectory_files.read_trajectory`` in KITTI form.
+    """
     from ..trajectory_files import read_trajectory
 
     if not Path(path).is_file():
@@ -208,8 +212,10 @@ def read_poses(path: Path) -> np.ndarray:
 
 
 def sequence_folder(path: Path) -> tuple[Path, int, str | None] | None:
-    """(root, sequence, camera or None) when ``path`` is ``<root>/sequences/NN`` (with its ``calib.txt``) or
-    one of its ``image_2``/``image_3`` folders; None for any other folder."""
+    """``(root, sequence, camera or None)`` when ``path`` is a sequence folder; None for any other folder.
+
+    A sequence folder is ``<root>/sequences/NN`` with its ``calib.txt``, or its ``image_2`` or ``image_3``.
+    """
     path, cam = Path(path), None
     if path.name in ("image_2", "image_3"):
         path, cam = path.parent, path.name[-1]
@@ -219,7 +225,7 @@ def sequence_folder(path: Path) -> tuple[Path, int, str | None] | None:
 
 
 def sequence_frames(root: Path, seq: int, cam: str = "2") -> int:
-    """How many frames ``image_<cam>`` of the sequence holds (``%06d`` names from 0 without a gap)."""
+    """How many frames ``image_<cam>`` of the sequence holds: ``%06d`` names from 0 without a gap."""
     n = 0
     while image_file(image_path(root, seq, cam, n)).is_file():
         n += 1
@@ -227,7 +233,7 @@ def sequence_frames(root: Path, seq: int, cam: str = "2") -> int:
 
 
 def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
-    """The files of one line (``raw`` unused: the frames are rectified)."""
+    """The files of one line. ``raw`` is unused: the frames are rectified."""
     seq, cam = sequence_of(line), camera_of(line.side)
     return FramePaths(image=image_file(image_path(root, seq, cam, line.frame)), velodyne=None,
                       dense_depth=_opt(dense_path(root, seq, cam, line.frame)), dense_distance=None,
@@ -235,7 +241,7 @@ def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
 
 
 def calibration_file(fp: FramePaths) -> Path:
-    """The sequence's ``calib.txt`` (its ``P2``/``P3``; ``camera`` builds the Camera)."""
+    """The sequence's ``calib.txt``, with its ``P2`` and ``P3``. ``camera`` builds the Camera."""
     return Path(fp.calib_dir)
 
 
@@ -245,10 +251,12 @@ def calibration_key(line: SplitLine, fp: FramePaths) -> str:
 
 
 def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_speed: float, crops=None):
-    """Samples of odom split lines (frames t−1, t, t+1 of ``image_2``/``image_3``); every file checked up
-    front: calibration, timestamps, the three images. Displacements from ``poses/NN.txt`` where the
-    sequence has it (else NaN). ``raw``, ``crops``: unused. Returns (samples, cameras by key
-    ``<NN>/<cam>/rect``, all have odometry)."""
+    """Samples of odom split lines: frames t−1, t and t+1 of ``image_2`` or ``image_3``.
+
+    Every file is checked up front: calibration, timestamps and the three images. Displacements come
+    from ``poses/NN.txt`` where the sequence has it; else they are NaN. ``raw`` and ``crops`` are unused.
+    Returns ``(samples, cameras by key, all have odometry)``. The key is ``<NN>/<cam>/rect``.
+    """
     root = Path(root)
     missing: list[tuple[str, str, str]] = []
     prelim = []
@@ -289,13 +297,13 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
 
 
 def str_line(line: SplitLine) -> str:
-    """The line as Monodepth2 writes it (``9 12 l``)."""
+    """The line as Monodepth2 writes it, e.g. ``9 12 l``."""
     return f"{line.folder} {line.frame} {line.side}"
 
 
 # ---------------------------------------------------------------- writing
 def calib_text(P: dict[str, np.ndarray], Tr: np.ndarray | None = None) -> str:
-    """``calib.txt`` as the benchmark writes it: ``P0:`` .. ``P3:`` (and ``Tr:``), 12 numbers each, ``%.12e``."""
+    """``calib.txt`` as the benchmark writes it: ``P0:`` .. ``P3:`` and ``Tr:``, 12 numbers each, ``%.12e``."""
     keys = ["P0", "P1", "P2", "P3"] + (["Tr"] if Tr is not None else [])
     mats = {**P, **({"Tr": Tr} if Tr is not None else {})}
     return "".join(f"{k}: " + " ".join(f"{v:.12e}" for v in np.asarray(mats[k], dtype=np.float64).reshape(-1)[:12])
@@ -308,15 +316,20 @@ def times_text(seconds) -> str:
 
 
 class Writer:
-    """Writes a KITTI odometry tree under ``root``: ``sequence`` (its calibration, times and image folders),
-    ``frame``, ``poses`` and ``splits``."""
+    """Writes a KITTI odometry tree under ``root``.
+
+    ``sequence`` writes its calibration, times and image folders. ``frame``, ``poses`` and ``splits``
+    write the rest.
+    """
 
     def __init__(self, root: Path) -> None:
         self.root = Path(root)
 
     def sequence(self, seq: int, calib: str, seconds, cams=("2",)) -> Path:
-        """Make ``sequences/NN`` with ``calib.txt`` (``calib_text``), ``times.txt`` and ``image_X/`` (and
-        ``dense_depth/image_X/``) for each camera of ``cams``."""
+        """Make ``sequences/NN`` with ``calib.txt``, ``times.txt`` and, per camera of ``cams``, ``image_X/``.
+
+        ``calib.txt`` is ``calib_text``. Each camera also gets ``dense_depth/image_X/``.
+        """
         d = sequence_dir(self.root, seq)
         for c in cams:
             image_path(self.root, seq, c, 0).parent.mkdir(parents=True)
@@ -326,13 +339,15 @@ class Writer:
         return d
 
     def frame(self, seq: int, cam: str, frame: int, rgb: np.ndarray, depth: np.ndarray | None = None) -> None:
-        """Frame ``frame`` of ``image_<cam>``: RGB float (H, W, 3) in [0, 1]; its dense z-depth (H, W) metres."""
+        """Frame ``frame`` of ``image_<cam>``: RGB float ``(H, W, 3)`` in ``[0, 1]``, and its dense z-depth ``(H, W)``
+        m.
+        """
         _io.write_png(image_path(self.root, seq, cam, frame), rgb)
         if depth is not None:
             np.save(dense_path(self.root, seq, cam, frame), np.asarray(depth, dtype=np.float32))
 
     def poses(self, seq: int, poses: np.ndarray) -> None:
-        """``poses/NN.txt``: camera-0-to-world ``(N, 4, 4)`` (``data.trajectory_files.kitti_poses_text``)."""
+        """``poses/NN.txt``: camera-0-to-world ``(N, 4, 4)``, by ``data.trajectory_files.kitti_poses_text``."""
         from ..trajectory_files import kitti_poses_text
 
         p = poses_path(self.root, seq)
@@ -340,8 +355,10 @@ class Writer:
         p.write_text(kitti_poses_text(poses))
 
     def splits(self, lines: dict[str, list[str]], tests: dict[int, list[str]] | None = None) -> None:
-        """``splits/odom/<kind>_files.txt`` of every kind in ``lines``, and Monodepth2's
-        ``test_files_NN.txt`` of each sequence in ``tests`` (``split_line`` texts)."""
+        """``splits/odom/<kind>_files.txt`` of every kind in ``lines``, and Monodepth2's ``test_files_NN.txt``.
+
+        One test file is written per sequence in ``tests``. All hold ``split_line`` texts.
+        """
         _io.write_splits(self.root, lines, SPLIT)
         for seq, ls in (tests or {}).items():
             p = test_split_path(self.root, seq)
@@ -351,9 +368,11 @@ class Writer:
 
 # ---------------------------------------------------------------- synthesis
 def write_synthetic(opts, setup, root: Path, progress) -> dict:
-    """``urdn synth --layout odometry``: ``opts.sequences`` × ``opts.frames`` frames of each camera,
-    written under ``root`` through ``Writer`` (``data.synthetic.odometry`` says what is written).
-    ``setup``: ``writer.make_setup(opts, "odometry")``, the rectified rigs. Returns the summary."""
+    """``urdn synth --layout odometry``: ``opts.sequences`` × ``opts.frames`` frames of each camera.
+
+    They are written under ``root`` through ``Writer``. ``data.synthetic.odometry`` says what is written.
+    ``setup`` is ``writer.make_setup(opts, "odometry")``: the rectified rigs. Returns the summary.
+    """
     from ..synthetic.odometry import camera_matrices
     from ..synthetic.parallel import ahead
     from ..synthetic.render import CameraRenderer

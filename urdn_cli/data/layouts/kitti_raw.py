@@ -1,7 +1,8 @@
-"""The KITTI raw layout (Monodepth2's tree): every path it holds, how it is read and how it is written.
+"""The KITTI raw layout, Monodepth2's tree: every path it holds, how it is read and how it is written.
 
-Split lines ``<date>/<drive>_sync <frame> <l|r>``; ``l``/``r`` are cameras 02/03, each calibrated by
-its date's ``calib_cam_to_cam.txt``. This is the one module that knows where KITTI keeps its files::
+Split lines are ``<date>/<drive>_sync <frame> <l|r>``. ``l`` and ``r`` are cameras 02 and 03. Each is
+calibrated by its date's ``calib_cam_to_cam.txt``. This is the one module that knows where KITTI
+keeps its files::
 
     <date>/calib_cam_to_cam.txt, calib_velo_to_cam.txt, calib_cam_XX.yaml (urdn's native lens, optional)
     <date>/<date>_drive_NNNN_{sync,extract}/
@@ -13,10 +14,10 @@ its date's ``calib_cam_to_cam.txt``. This is the one module that knows where KIT
     {train,val}/<date>_drive_NNNN_sync/proj_depth/groundtruth/...   (data_depth_annotated.zip as unpacked)
 
 Reading: ``detect``, ``frame_paths``, ``samples``, ``calibration_key``, ``kitti_camera``,
-``extract_frame``, ``read_drive_oxts``, ``displacements``; the formats themselves (timestamps, OXTS
-records, LiDAR scans) are ``urdn_cli.data.kitti`` and ``kitti_files``, the calibration text
-``urdn_cli.calib.kitti``. Writing: ``Writer`` (a date's calibration, a drive's streams, the splits),
-used by ``urdn synth --layout kitti``.
+``extract_frame``, ``read_drive_oxts`` and ``displacements``. The formats themselves are
+``urdn_cli.data.kitti`` and ``kitti_files``: timestamps, OXTS records, LiDAR scans. The calibration
+text is ``urdn_cli.calib.kitti``. Writing: ``Writer``, used by ``urdn synth --layout kitti``. It writes
+a date's calibration, a drive's streams and the splits.
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ def native_calibration(date_dir: Path, cam: str) -> Path:
 
 
 def calibration_files(date_dir: Path, cam: str) -> dict[str, Path]:
-    """A date's calibration files: ``cam_to_cam``, ``velo_to_cam`` and ``native`` (may not exist)."""
+    """A date's calibration files: ``cam_to_cam``, ``velo_to_cam`` and ``native``, which may not exist."""
     d = Path(date_dir)
     return {"cam_to_cam": d / CAM_TO_CAM, "velo_to_cam": d / VELO_TO_CAM, "native": native_calibration(d, cam)}
 
@@ -72,8 +73,11 @@ def calibration_file(fp: FramePaths) -> Path:
 
 
 def drive_dirs(root: Path, folder: str) -> tuple[Path, Path, Path]:
-    """(date folder, ``_sync`` folder, ``_extract`` folder) of a split line's folder; UserError when one
-    of them resolves outside ``root`` (a line ``../../outside/…``, a symlinked drive: ``paths.inside``)."""
+    """The date folder, ``_sync`` folder and ``_extract`` folder of a split line's folder.
+
+    UserError when one of them resolves outside ``root``, by ``paths.inside``. A line ``../../outside/…``
+    does, and so may a symlinked drive.
+    """
     sync = inside(root, Path(root) / folder, f"split line folder {folder!r}")
     name = sync.name
     base = name[: -len("_sync")] if name.endswith("_sync") else name
@@ -84,7 +88,7 @@ def drive_dirs(root: Path, folder: str) -> tuple[Path, Path, Path]:
 
 
 def stream_timestamps(drive: Path, stream: str) -> Path:
-    """``<drive>/<stream>/timestamps.txt`` (stream ``image_02``, ``velodyne_points``, ``oxts``)."""
+    """``<drive>/<stream>/timestamps.txt``, for a stream such as ``image_02``, ``velodyne_points`` or ``oxts``."""
     return Path(drive) / stream / TIMESTAMPS
 
 
@@ -99,7 +103,7 @@ def dense_path(drive: Path, what: str, cam: str, frame: int) -> Path:
 
 
 def groundtruth_path(sync: Path, cam: str, frame: int) -> Path:
-    """``<sync>/proj_depth/groundtruth/image_XX/%010d.png`` (KITTI's improved ground truth)."""
+    """``<sync>/proj_depth/groundtruth/image_XX/%010d.png``: KITTI's improved ground truth."""
     return Path(sync) / "proj_depth" / "groundtruth" / f"image_{cam}" / f"{_name(frame)}.png"
 
 
@@ -108,9 +112,12 @@ ANNOTATED_PARTS = ("train", "val")
 
 
 def improved_groundtruth(root: Path, folder: str, cam: str, frame: int) -> Path | None:
-    """The improved ground truth of a sync frame, or None: in its ``_sync`` folder (where Monodepth2
-    expects the annotated drives moved), else where ``data_depth_annotated.zip`` unpacked at the root
-    puts it (``<root>/{train,val}/<drive>_sync/proj_depth/...``)."""
+    """The improved ground truth of a sync frame, or None.
+
+    It is in the frame's ``_sync`` folder, where Monodepth2 expects the annotated drives moved. Else it is
+    where ``data_depth_annotated.zip`` unpacked at the root puts it:
+    ``<root>/{train,val}/<drive>_sync/proj_depth/...``.
+    """
     _, sync, _ = drive_dirs(root, folder)
     for d in (sync, *(Path(root) / part / sync.name for part in ANNOTATED_PARTS)):
         p = groundtruth_path(d, cam, frame)
@@ -164,7 +171,7 @@ def detect(root: Path) -> bool:
 
 
 def extract_frame(root: Path, folder: str, cam: str, frame: int) -> int:
-    """The ``_extract`` frame index that is the same exposure as sync ``frame`` (nearest timestamp)."""
+    """The ``_extract`` frame index that is the same exposure as sync ``frame``: the nearest timestamp."""
     _, sync, extract = drive_dirs(root, folder)
     sync_ts = stream_timestamps(sync, f"image_{cam}")
     ts = K.timestamps(sync_ts)
@@ -181,9 +188,11 @@ def extract_frame(root: Path, folder: str, cam: str, frame: int) -> int:
 
 
 def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
-    """The files of one line: the ``_extract`` exposure (raw) or the ``_sync`` frame (rectified); the
-    image is its ``.jpg`` copy where only that exists (``dataset.image_file``); the improved ground
-    truth is the sync frame's rectified map either way (``improved_groundtruth``)."""
+    """The files of one line: the ``_extract`` exposure for raw, or the ``_sync`` frame for rectified.
+
+    The image is its ``.jpg`` copy where only that exists, by ``dataset.image_file``. The improved ground
+    truth is the sync frame's rectified map either way, by ``improved_groundtruth``.
+    """
     root = Path(root)
     cam = K.camera_id(line.side)
     date_dir, sync, extract = drive_dirs(root, line.folder)
@@ -202,7 +211,7 @@ def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
 
 
 def kitti_camera(date_dir: Path, cam: str = "02", raw: bool = True) -> Camera:
-    """Camera ``cam`` of a KITTI date folder: raw (brown_conrady, or ``calib_cam_XX.yaml``) or rectified."""
+    """Camera ``cam`` of a KITTI date folder, raw or rectified. Raw is brown_conrady, or ``calib_cam_XX.yaml``."""
     from ...calib import read_camera
 
     native = native_calibration(date_dir, cam)
@@ -213,23 +222,26 @@ def kitti_camera(date_dir: Path, cam: str = "02", raw: bool = True) -> Camera:
 
 # ---------------------------------------------------------------- evaluation
 def default_gt(split: str) -> str:
-    """``improved`` (the annotated depth) for Monodepth2's ``eigen_benchmark``, else ``velodyne``."""
+    """``improved``, the annotated depth, for Monodepth2's ``eigen_benchmark``; else ``velodyne``."""
     return "improved" if split == "eigen_benchmark" else "velodyne"
 
 
 def camera_id(fp: FramePaths) -> str:
-    """The two-digit KITTI camera id of a frame ("02" when it names none)."""
+    """The two-digit KITTI camera id of a frame; "02" when it names none."""
     cid = str(getattr(fp, "camera_id", "02"))
     return cid if len(cid) == 2 else cid.zfill(2)
 
 
 class KittiCalib:
-    """Per-drive-date KITTI LiDAR calibration, parsed once per (date folder, camera): the date's
-    ``calibration_files`` and raw camera (``kitti_camera``: ``calib_cam_to_cam.txt``, or the native
-    ``calib_cam_XX.yaml`` that overrides it). An entry holds ``files``; rectified: ``p_velo2im`` (3, 4)
-    and ``rect_shape`` (H, W); raw: ``raw_camera``, ``raw_extrinsic`` (4, 4) camera xx from LiDAR,
-    ``cam_from_velo`` (4, 4) and, where the date has it, the rectified ``p_rect``, ``r_rect`` and
-    ``rect_shape``."""
+    """Per-drive-date KITTI LiDAR calibration, parsed once per date folder and camera.
+
+    It reads the date's ``calibration_files`` and raw camera, by ``kitti_camera``. That camera is
+    ``calib_cam_to_cam.txt``'s, or the native ``calib_cam_XX.yaml`` that overrides it. An entry holds
+    ``files``. A rectified one holds ``p_velo2im`` ``(3, 4)`` and ``rect_shape`` ``(H, W)``. A raw one
+    holds ``raw_camera``, ``raw_extrinsic`` ``(4, 4)`` camera xx from LiDAR, and ``cam_from_velo``
+    ``(4, 4)``. Where the date has them, it also holds the rectified ``p_rect``, ``r_rect`` and
+    ``rect_shape``.
+    """
 
     def __init__(self) -> None:
         self._cache: dict[tuple[str, str], dict] = {}
@@ -276,7 +288,7 @@ class KittiCalib:
 
 
 def lidar_calibrations(fps: list[FramePaths], camera_mode: str) -> list[dict]:
-    """Per frame, its ``KittiCalib`` entry (``camera_mode``: raw | rectified); one parse per date."""
+    """Per frame, its ``KittiCalib`` entry; one parse per date. ``camera_mode`` is raw or rectified."""
     calib = KittiCalib()
     return [calib.get(Path(fp.calib_dir), camera_id(fp), camera_mode) for fp in fps]
 
@@ -295,7 +307,7 @@ def _oxts_cached(folder: str, mtime: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def read_drive_oxts(sync_dir: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(timestamps (N,) s, records (N, 30)) of a drive's ``oxts`` folder (cached per file version)."""
+    """A drive's ``oxts`` folder: timestamps ``(N,)`` s and records ``(N, 30)``. Cached per file version."""
     stamps = stream_timestamps(sync_dir, OXTS)
     try:
         mtime = stamps.stat().st_mtime
@@ -305,9 +317,11 @@ def read_drive_oxts(sync_dir: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def displacements(sync_dir: Path, frame: int, times: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-    """Metres travelled t−1→t and t→t+1 (float32 (2,)) and the mean speed, from the drive's OXTS
-    records (``kitti.oxts_displacements``); Δt from ``times`` (3,) s, the images' own timestamps of
-    frames t−1, t, t+1, when given, else from the OXTS timestamps."""
+    """Metres travelled t−1→t and t→t+1, float32 ``(2,)``, and the mean speed, from the drive's OXTS records.
+
+    ``kitti.oxts_displacements`` computes them. Δt comes from ``times`` ``(3,)`` s when given: the
+    images' own timestamps of frames t−1, t and t+1. Else it comes from the OXTS timestamps.
+    """
     ts, rec = read_drive_oxts(sync_dir)
     if not 1 <= frame < len(ts) - 1:
         raise UserError(f"frame {frame} has no OXTS neighbours (drive has {len(ts)} records)",
@@ -316,9 +330,11 @@ def displacements(sync_dir: Path, frame: int, times: np.ndarray | None = None) -
 
 
 def neighbour_problem(ts: np.ndarray, frame: int) -> str | None:
-    """Why sync ``frame`` has no frames t−1 and t+1 in a stream of timestamps ``ts`` (N,) s (NaN for a
-    blank line), or None when it has both: a frame outside the drive, or one without a timestamp, is
-    nobody's neighbour."""
+    """Why sync ``frame`` has no frames t−1 and t+1 in a stream of timestamps ``ts`` ``(N,)`` s; None when it has both.
+
+    A blank line's timestamp is NaN. A frame outside the drive, or one without a timestamp, is nobody's
+    neighbour.
+    """
     if not 1 <= frame < len(ts) - 1:
         return f"no frame {'before' if frame < 1 else 'after'} it in the drive ({len(ts)} frames)"
     lost = [f for f in (frame - 1, frame, frame + 1) if not np.isfinite(ts[f])]
@@ -333,16 +349,18 @@ def calibration_key(line: SplitLine, fp: FramePaths) -> str:
 
 
 def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_speed: float, crops=None):
-    """Samples of KITTI split lines; a drive without an ``oxts/`` folder has no odometry (NaN).
-    Every line is checked before any is used: its date's calibration, timestamps, images (PNG, or
-    the JPEG copy) and OXTS records. A line whose frame t−1 or t+1 is not in the drive, or has no
-    timestamp (``neighbour_problem``; e.g. the drive ends of Monodepth2's ``eigen_full``), is skipped
-    and counted, not refused. The displacements' Δt come from the camera's own timestamps
-    (``_sync/image_XX/timestamps.txt``: the exposures the line names, raw or rectified), not from the
-    OXTS stream's, which KITTI stamps by another clock; only rectified frames without that file are
-    timed by the OXTS stream. ``crops``: unused (KITTI has no car body in view).
-    Returns (samples, cameras by calibration key ``<date>/<cam>/<raw|rect>``, all have odometry,
-    skipped: [(split line, reason)])."""
+    """Samples of KITTI split lines. A drive without an ``oxts/`` folder has no odometry: NaN.
+
+    Every line is checked before any is used: its date's calibration, timestamps, images and OXTS
+    records. An image is a PNG, or the JPEG copy. A line may have a frame t−1 or t+1 that is not in the
+    drive, or has no timestamp, as ``neighbour_problem`` finds. Such a line is skipped and counted, not
+    refused; the drive ends of Monodepth2's ``eigen_full`` are. The displacements' Δt come from the
+    camera's own timestamps, ``_sync/image_XX/timestamps.txt``: the exposures the line names, raw or
+    rectified. They do not come from the OXTS stream's, which KITTI stamps by another clock. Only
+    rectified frames without that file are timed by the OXTS stream. ``crops`` is unused: KITTI has no
+    car body in view. Returns ``(samples, cameras by calibration key, all have odometry, skipped)``. The
+    key is ``<date>/<cam>/<raw|rect>``. ``skipped`` lists ``(split line, reason)``.
+    """
     missing: list[tuple[str, str, str]] = []
     samples, cams, skipped = [], {}, []
     prelim = []
@@ -412,15 +430,20 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
 
 # ---------------------------------------------------------------- writing
 class Writer:
-    """Writes a KITTI raw tree under ``root``: ``date`` (its calibration files), ``drive`` (a
-    ``DriveWriter`` for one ``_sync`` or ``_extract`` folder) and ``splits``."""
+    """Writes a KITTI raw tree under ``root``.
+
+    ``date`` writes a date's calibration files. ``drive`` gives a ``DriveWriter`` for one ``_sync`` or
+    ``_extract`` folder. ``splits`` writes the split files.
+    """
 
     def __init__(self, root: Path) -> None:
         self.root = Path(root)
 
     def date(self, date: str, cam_to_cam: str, velo_to_cam: str, native: dict[str, Camera] | None = None) -> Path:
-        """Make ``<date>/`` with its ``calib_cam_to_cam.txt`` and ``calib_velo_to_cam.txt`` texts
-        (``calib.kitti``'s writers) and a ``calib_cam_XX.yaml`` per camera of ``native``."""
+        """Make ``<date>/`` with its ``calib_cam_to_cam.txt`` and ``calib_velo_to_cam.txt`` texts.
+
+        The texts come from ``calib.kitti``'s writers. A ``calib_cam_XX.yaml`` is written per camera of ``native``.
+        """
         d = self.root / date
         d.mkdir(parents=True)
         (d / CAM_TO_CAM).write_text(cam_to_cam)
@@ -433,19 +456,24 @@ class Writer:
         return d
 
     def drive(self, date: str, drive: str, kind: str, cams, stamps_ns: list[int]) -> DriveWriter:
-        """The ``<date>/<drive>_<kind>`` folder (kind ``sync`` or ``extract``) for cameras ``cams``,
-        every stream stamped with ``stamps_ns`` (one per frame, ns since the epoch)."""
+        """The ``<date>/<drive>_<kind>`` folder for cameras ``cams``. ``kind`` is ``sync`` or ``extract``.
+
+        Every stream is stamped with ``stamps_ns``: one per frame, in ns since the epoch.
+        """
         return DriveWriter(self.root / date / f"{drive}_{kind}", tuple(cams), stamps_ns, kind == "sync")
 
     def splits(self, lines: dict[str, list[str]], name: str = "eigen") -> None:
-        """``splits/<name>/<kind>_files.txt`` of every kind in ``lines`` (``split_line`` texts)."""
+        """``splits/<name>/<kind>_files.txt`` of every kind in ``lines``, which hold ``split_line`` texts."""
         _io.write_splits(self.root, lines, name)
 
 
 class DriveWriter:
-    """One drive folder: created with its streams' folders, ``oxts/dataformat.txt`` and every
-    stream's ``timestamps.txt``; then ``frame``, ``lidar`` and ``oxts`` write frame ``f``'s files.
-    ``groundtruth``: also the ``proj_depth/groundtruth`` PNG of each frame (the sync folders)."""
+    """One drive folder, created with its streams' folders, ``oxts/dataformat.txt`` and every stream's
+    ``timestamps.txt``.
+
+    Then ``frame``, ``lidar`` and ``oxts`` write frame ``f``'s files. With ``groundtruth``, each frame also
+    gets its ``proj_depth/groundtruth`` PNG: the sync folders do.
+    """
 
     def __init__(self, folder: Path, cams: tuple[str, ...], stamps_ns: list[int], groundtruth: bool) -> None:
         self.folder, self.cams, self.groundtruth = Path(folder), cams, groundtruth
@@ -463,8 +491,12 @@ class DriveWriter:
                 groundtruth_path(d, c, 0).parent.mkdir(parents=True)
 
     def frame(self, cam: str, f: int, rgb: np.ndarray, depth: np.ndarray, distance: np.ndarray) -> None:
-        """Frame ``f`` of camera ``cam``: the image (RGB float (H, W, 3) in [0, 1]), its dense z-depth and
-        distance (float32 (H, W) metres) and, in a sync folder, the uint16 ground-truth PNG."""
+        """Frame ``f`` of camera ``cam``: the image, its dense z-depth and distance, and in a sync folder the ground
+        truth.
+
+        The image is RGB float ``(H, W, 3)`` in ``[0, 1]``. Depth and distance are float32 ``(H, W)`` metres.
+        The ground truth is the uint16 PNG.
+        """
         d = self.folder
         _io.write_png(image_path(d, cam, f), rgb)
         np.save(dense_path(d, "dense_depth", cam, f), depth)
@@ -473,23 +505,24 @@ class DriveWriter:
             _io.write_depth_png(groundtruth_path(d, cam, f), depth)
 
     def lidar(self, f: int, points: np.ndarray) -> Path:
-        """Frame ``f``'s LiDAR sweep (N, 4) x, y, z, reflectance in the LiDAR frame, as float32."""
+        """Frame ``f``'s LiDAR sweep ``(N, 4)``: x, y, z and reflectance in the LiDAR frame, as float32."""
         path = velodyne_path(self.folder, f)
         np.asarray(points).astype(np.float32).tofile(path)
         return path
 
     def link_lidar(self, f: int, source: Path) -> None:
-        """Frame ``f``'s sweep is ``source`` (the same instant's, in another folder): hard-linked."""
+        """Frame ``f``'s sweep is ``source``, the same instant's in another folder: hard-linked."""
         _io.link_or_copy(source, velodyne_path(self.folder, f))
 
     def oxts(self, f: int, values: dict[str, float]) -> None:
-        """Frame ``f``'s OXTS record (the 30 named fields of ``kitti_files.OXTS_FIELDS``)."""
+        """Frame ``f``'s OXTS record: the 30 named fields of ``kitti_files.OXTS_FIELDS``."""
         oxts_path(self.folder, f).write_text(KF.format_oxts(values) + "\n")
 
 
 # ---------------------------------------------------------------- synthesis
 def write_synthetic(opts, setup, root: Path, progress) -> dict:
-    """``urdn synth --layout kitti``: every date's drives (one date unless ``opts.dates`` > 1) and the splits."""
+    """``urdn synth --layout kitti``: every date's drives and the splits. There is one date unless ``opts.dates`` > 1.
+    """
     from ..synthetic.writer import KITTI_DATES, date_setup, perturbed_cameras
 
     out_writer = Writer(root)

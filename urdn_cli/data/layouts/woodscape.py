@@ -1,6 +1,7 @@
-"""The WoodScape release layout: every path it holds, how it is read (pairs, crops) and how it is written.
+"""The WoodScape release layout: every path it holds, how it is read and how it is written.
 
-This is the one module that knows where WoodScape keeps its files (``<iid>`` = ``%05d_<cam>``)::
+Reading covers pairs and crops. This is the one module that knows where WoodScape keeps its files.
+``<iid>`` is ``%05d_<cam>``::
 
     rgb_images/<iid>.png                          frame t
     previous_images/<iid>_prev.png                frame t−1
@@ -14,10 +15,11 @@ This is the one module that knows where WoodScape keeps its files (``<iid>`` = `
         (urdn synth's ground truth, which WoodScape has not released: float32 x, y, z, reflectance
         in the ISO 8855 vehicle frame)
 
-Reading: ``detect``, ``frame_paths``, ``frame_files``, ``samples``, ``calibration_key``; the formats
-(vehicle data, pairs) are ``urdn_cli.data.woodscape``, car-body crops ``urdn_cli.data.crops``, the
-calibration JSON ``urdn_cli.calib.woodscape``. Writing: ``Writer``, used by ``urdn synth --layout
-woodscape`` (consecutive ids) and ``--layout woodscape_release`` (the release's shape).
+Reading: ``detect``, ``frame_paths``, ``frame_files``, ``samples`` and ``calibration_key``. The
+formats are elsewhere. ``urdn_cli.data.woodscape`` holds vehicle data and pairs. ``urdn_cli.data.crops``
+holds car-body crops. ``urdn_cli.calib.woodscape`` holds the calibration JSON. Writing: ``Writer``.
+``urdn synth --layout woodscape`` uses it with consecutive ids. ``--layout woodscape_release`` uses it
+in the release's shape.
 """
 
 from __future__ import annotations
@@ -62,7 +64,7 @@ def image_id(frame: int, side: str) -> str:
 
 
 def split_line(frame: int, side: str, release: bool = True) -> str:
-    """A split line: OmniDet's ``00012_FV.png`` (``release``) or the bare id ``00012_FV``."""
+    """A split line: OmniDet's ``00012_FV.png`` with ``release``, or the bare id ``00012_FV``."""
     return image_id(frame, side) + (".png" if release else "")
 
 
@@ -93,9 +95,11 @@ def calibration_path(root: Path, iid: str) -> Path:
 
 
 def vehicle_dir(root: Path) -> Path | None:
-    """The folder holding ``rgb_images/`` (or ``previous_images/``) vehicle JSONs: ``vehicle_data/``, or
-    the ``vehicle_data/vehicle_info/`` or ``vehicle_info/`` variants; else ``vehicle_data/`` (or
-    ``vehicle_info/``) itself when it exists (its missing JSONs are then named); None when neither does."""
+    """The folder holding the vehicle JSONs of ``rgb_images/`` or ``previous_images/``; None when none does.
+
+    It is ``vehicle_data/``, or one of the variants ``vehicle_data/vehicle_info/`` and ``vehicle_info/``.
+    Else it is ``vehicle_data/`` or ``vehicle_info/`` itself, when it exists. Its missing JSONs are then named.
+    """
     for v in VEHICLE_VARIANTS:
         d = Path(root) / v
         if (d / IMAGES).is_dir() or (d / PREVIOUS).is_dir():
@@ -104,7 +108,7 @@ def vehicle_dir(root: Path) -> Path | None:
 
 
 def parse_image_name(stem: str) -> tuple[int, str] | None:
-    """(id, camera) of a release file name's stem (``00012_FV``, ``00012_FV_prev``), or None."""
+    """``(id, camera)`` of a release file name's stem, e.g. ``00012_FV`` or ``00012_FV_prev``; or None."""
     m = re.match(r"^(\d+)_(FV|MVL|MVR|RV)(?:_prev)?$", stem)
     return (int(m.group(1)), m.group(2)) if m else None
 
@@ -115,7 +119,7 @@ def mask_path(root: Path, side: str) -> Path | None:
 
 
 def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
-    """The files of one id (always the raw fisheye image; ``raw`` is unused)."""
+    """The files of one id: always the raw fisheye image. ``raw`` is unused."""
     root = Path(root)
     iid = image_id(line.frame, line.side)
     gt = root / GROUND_TRUTH
@@ -128,13 +132,15 @@ def frame_paths(root: Path, line: SplitLine, raw: bool = True) -> FramePaths:
 
 
 def calibration_file(fp: FramePaths) -> Path:
-    """The file ``calib.read_camera`` reads for a frame (its own calibration)."""
+    """The file ``calib.read_camera`` reads for a frame: its own calibration."""
     return Path(fp.calib_dir)
 
 
 def frame_files(root: Path, line: SplitLine) -> dict[str, Path]:
-    """The files a training sample of ``line`` may use (t−1, t, t+1 images and their vehicle data;
-    the t+1 ones exist only for consecutive ids), keyed as ``urdn_cli.data.woodscape`` reads them."""
+    """The files a training sample of ``line`` may use, keyed as ``urdn_cli.data.woodscape`` reads them.
+
+    They are the t−1, t and t+1 images and their vehicle data. The t+1 ones exist only for consecutive ids.
+    """
     root = Path(root)
     iid, nid = image_id(line.frame, line.side), image_id(line.frame + 1, line.side)
     v = vehicle_dir(root) or root / VEHICLE
@@ -162,8 +168,10 @@ def calibration_key(line: SplitLine, fp: FramePaths) -> str:
 
 
 def sequence_keys(lines: list[SplitLine]) -> list[str]:
-    """Each line's sequence: the run of consecutive ids it belongs to (``ids <first>-<last>``; ``urdn
-    synth`` numbers a sequence's frames consecutively, and the cameras of one id share its label)."""
+    """Each line's sequence: the run of consecutive ids it belongs to, ``ids <first>-<last>``.
+
+    ``urdn synth`` numbers a sequence's frames consecutively. The cameras of one id share its label.
+    """
     ids = sorted({int(ln.frame) for ln in lines})
     label, start = {}, 0
     for k, f in enumerate(ids):
@@ -177,10 +185,13 @@ def sequence_keys(lines: list[SplitLine]) -> list[str]:
 
 
 def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_speed: float, crops=None):
-    """Samples of WoodScape ids: (previous, current) pairs, with frame t+1 where the next id continues
-    this one (``urdn synth``'s consecutive ids). Without a ``vehicle_data/`` folder there is no
-    odometry (NaN); with one, every image needs its vehicle data. Every image needs its calibration.
-    ``raw``: unused (always raw). Returns (samples, cameras by key ``<cam>/<sha256>``, odometry)."""
+    """Samples of WoodScape ids: ``(previous, current)`` pairs. Returns ``(samples, cameras by key, odometry)``.
+
+    Frame t+1 is added where the next id continues this one, as ``urdn synth``'s consecutive ids do.
+    Without a ``vehicle_data/`` folder there is no odometry: NaN. With one, every image needs its vehicle
+    data. Every image needs its calibration. ``raw`` is unused: the images are always raw. The key is
+    ``<cam>/<sha256>``.
+    """
 
     odometry = vehicle_dir(root) is not None
     missing: list[tuple[str, str, str]] = []
@@ -224,9 +235,12 @@ def samples(root: Path, lines: list[SplitLine], raw: bool, train: bool, min_spee
 # ---------------------------------------------------------------- writing
 def calibration_json(camera: Camera, T_vehicle_from_cam: np.ndarray, name: str,
                      quaternion: list[float] | None = None) -> str:
-    """The calibration JSON text of a ``polynomial`` camera as WoodScape writes it (``calib.render_camera``'s
-    woodscape writer; keys sorted, two-space indent), mounted at ``T_vehicle_from_cam`` (4, 4);
-    ``quaternion`` (x, y, z, w): the extrinsic's published quaternion, kept as it is written."""
+    """The calibration JSON text of a ``polynomial`` camera as WoodScape writes it, mounted at ``T_vehicle_from_cam``.
+
+    It is ``calib.render_camera``'s woodscape writer: keys sorted, two-space indent. ``T_vehicle_from_cam``
+    is ``(4, 4)``. ``quaternion`` ``(x, y, z, w)`` is the extrinsic's published quaternion, kept as it is
+    written.
+    """
     from ...calib import render_camera
 
     cam = Camera(camera.model, camera.params, camera.width, camera.height, name=name,
@@ -243,8 +257,10 @@ def vehicle_json(timestamp_us: int, speed_kmh: float) -> str:
 
 
 class Writer:
-    """Writes a WoodScape tree under ``root`` (every folder made on construction), one image id
-    ``iid`` (``image_id``) at a time."""
+    """Writes a WoodScape tree under ``root``, one image id ``iid`` at a time, as ``image_id`` names it.
+
+    Every folder is made on construction.
+    """
 
     def __init__(self, root: Path) -> None:
         self.root = Path(root)
@@ -252,14 +268,16 @@ class Writer:
             (self.root / f).mkdir(parents=True)
 
     def image(self, iid: str, rgb: np.ndarray) -> Path:
-        """Frame t (RGB float (H, W, 3) in [0, 1]) as ``rgb_images/<iid>.png``."""
+        """Frame t, RGB float ``(H, W, 3)`` in ``[0, 1]``, as ``rgb_images/<iid>.png``."""
         path = self.root / IMAGES / f"{iid}.png"
         _io.write_png(path, rgb)
         return path
 
     def previous(self, iid: str, rgb: np.ndarray | None = None, same_as: Path | None = None) -> None:
-        """Frame t−1 as ``previous_images/<iid>_prev.png``: ``rgb``, or a hard link to ``same_as`` (the
-        same picture, already written as another id's frame t)."""
+        """Frame t−1 as ``previous_images/<iid>_prev.png``: ``rgb``, or a hard link to ``same_as``.
+
+        ``same_as`` is the same picture, already written as another id's frame t.
+        """
         path = self.root / PREVIOUS / f"{iid}_prev.png"
         if same_as is not None:
             _io.link_or_copy(same_as, path)
@@ -267,32 +285,36 @@ class Writer:
             _io.write_png(path, rgb)
 
     def vehicle(self, iid: str, previous: bool, timestamp_us: int, speed_kmh: float) -> None:
-        """Vehicle data of frame t (``previous`` False) or t−1."""
+        """Vehicle data of frame t, with ``previous`` False, or of frame t−1."""
         (self.root / VEHICLE / (PREVIOUS if previous else IMAGES) / f"{iid}.json").write_text(
             vehicle_json(timestamp_us, speed_kmh))
 
     def calibration(self, iid: str, text: str, native: bool = False) -> None:
-        """The image's calibration: ``calibration_json`` text, or (``native``) urdn's YAML."""
+        """The image's calibration: ``calibration_json`` text, or urdn's YAML with ``native``."""
         (self.root / CALIBRATION / f"{iid}.{'yaml' if native else 'json'}").write_text(text)
 
     def ground_truth(self, iid: str, depth: np.ndarray, distance: np.ndarray, lidar: np.ndarray) -> None:
-        """Dense z-depth and distance (float32 (H, W) metres) and the LiDAR sweep (N, 4) x, y, z,
-        reflectance in the vehicle frame (written as float32)."""
+        """Dense z-depth and distance, float32 ``(H, W)`` metres, and the LiDAR sweep ``(N, 4)``.
+
+        The sweep is x, y, z and reflectance in the vehicle frame, written as float32.
+        """
         gt = self.root / GROUND_TRUTH
         np.save(gt / "dense_depth" / f"{iid}.npy", depth)
         np.save(gt / "dense_distance" / f"{iid}.npy", distance)
         np.asarray(lidar).astype(np.float32).tofile(gt / "lidar" / f"{iid}.bin")
 
     def splits(self, lines: dict[str, list[str]], name: str = "eigen") -> None:
-        """``splits/<name>/<kind>_files.txt`` of every kind in ``lines`` (``split_line`` texts)."""
+        """``splits/<name>/<kind>_files.txt`` of every kind in ``lines``, which hold ``split_line`` texts."""
         _io.write_splits(self.root, lines, name)
 
 
 # ---------------------------------------------------------------- synthesis
 def preset_calibration_json(camera: Camera, T_vehicle_from_cam: np.ndarray, preset: str | None,
                             name: str = "FV") -> str:
-    """WoodScape calibration JSON text of a ``polynomial`` camera (as ``00000_FV.json``: the layout's
-    ``calibration_json``); the preset's own mount keeps its published quaternion."""
+    """WoodScape calibration JSON text of a ``polynomial`` camera, as ``00000_FV.json`` holds it.
+
+    It is the layout's ``calibration_json``. The preset's own mount keeps its published quaternion.
+    """
     from ..synthetic import presets as P
 
     q = None
@@ -365,14 +387,17 @@ def write_synthetic(opts, setup, root: Path, progress) -> dict:
 
 
 def _rigid(points: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """``points`` (N, 3) moved by ``T`` (4, 4): R·p + t, column by column (no BLAS call: OpenBLAS's threads
-    spin against the renderer's on a busy machine; a third of a WoodScape frame's time went there)."""
+    """``points`` ``(N, 3)`` moved by ``T`` ``(4, 4)``: ``R·p + t``, column by column.
+
+    No BLAS call is made. OpenBLAS's threads spin against the renderer's on a busy machine. A third of a
+    WoodScape frame's time went there.
+    """
     R, t = T[:3, :3], T[:3, 3]
     return points[:, :1] * R[:, 0] + points[:, 1:2] * R[:, 1] + points[:, 2:3] * R[:, 2] + t
 
 
 def write_release(opts, setup, root: Path, progress) -> dict:
-    """The WoodScape release layout (module docstring): ``sequences`` × ``frames`` ids, four cameras each."""
+    """The WoodScape release layout of the module docstring: ``sequences`` × ``frames`` ids, four cameras each."""
     from ..synthetic import lidar
     from ..synthetic.render import CameraRenderer
     from ..synthetic.writer import RELEASE_ID_STRIDE, SyntheticSequence, release_rigs, split_sequences
