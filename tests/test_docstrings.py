@@ -22,6 +22,11 @@ PARENTHESES = 4.5
 REWRITTEN = {
     "cameras": ["cameras"],
     "calib": ["calib"],
+    "lut": ["lut"],
+    "data/layouts": ["data/layouts"],
+    "data/synthetic": [f"data/synthetic/{m}.py" for m in (
+        "__init__", "kernels", "lidar", "manifest", "odometry", "parallel", "presets", "raycast", "render",
+        "texture", "trajectory", "world", "writer")],  # lens_zoo.py is another engineer's
     "evaluate/metrics.py": ["evaluate/metrics.py"],
     "evaluate/odometry.py": ["evaluate/odometry.py"],
     "evaluate/kitti_protocol.py": ["evaluate/kitti_protocol.py"],
@@ -56,3 +61,9 @@ def test_sentences_end_before_a_capital_not_after_an_abbreviation():
     """``e.g. x`` does not end a sentence; ``. The`` and a blank line do."""
     assert sentences("A ray, e.g. the axis. The pixel grid.\n\nNext one") == [
         "A ray, e.g. the axis.", "The pixel grid.", "Next one"]
+
+
+def test_the_synthetic_list_names_every_module_but_the_lens_zoo():
+    """A new module of ``data/synthetic/`` joins the bound: the list is every module there but ``lens_zoo``."""
+    have = {f"data/synthetic/{p.name}" for p in (PACKAGE / "data" / "synthetic").glob("*.py")}
+    assert set(REWRITTEN["data/synthetic"]) == have - {"data/synthetic/lens_zoo.py"}

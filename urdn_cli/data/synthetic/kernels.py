@@ -1,13 +1,14 @@
-"""The renderer's two hot loops as fused CPU kernels (numba): the per-primitive intersection loop of
-``raycast.cast_tiles`` and the procedural albedo of ``texture.albedo``.
+"""The renderer's two hot loops as fused CPU kernels, in numba.
 
-Each kernel is the torch code it replaces, ray by ray, in the same float32 operations in the same order
-(constants rounded to float32 as torch rounds a Python scalar; ``remainder`` as ATen computes it; no
-fused multiply-add, no fast-math), so the numbers are the same bit for bit; the torch code stays the
-reference, and the path for other devices (``tests/data/test_synth_kernels.py`` holds them equal). One
-pass over each ray's data instead of some thirty full-array passes: no temporaries, no gathers of
-whole arrays. The kernels release the GIL (``nogil``), so the renderer's threads (``parallel``) run them
-side by side. Without numba, or on another device, the torch code runs.
+They are the per-primitive intersection loop of ``raycast.cast_tiles`` and the procedural albedo of
+``texture.albedo``. Each kernel is the torch code it replaces, ray by ray. It uses the same float32
+operations in the same order. Constants are rounded to float32 as torch rounds a Python scalar.
+``remainder`` is computed as ATen computes it. There is no fused multiply-add and no fast-math. So the
+numbers are the same bit for bit. The torch code stays the reference, and the path for other devices.
+``tests/data/test_synth_kernels.py`` holds them equal. A kernel makes one pass over each ray's data
+instead of some thirty full-array passes: no temporaries, no gathers of whole arrays. The kernels
+release the GIL, ``nogil``. So the renderer's threads, ``parallel``, run them side by side. Without
+numba, or on another device, the torch code runs.
 """
 
 from __future__ import annotations
@@ -32,17 +33,20 @@ TINY_F = f32(1e-12)
 
 
 def fits(x) -> bool:
-    """Whether the kernels take ``x`` (a torch tensor): numba is there and ``x`` is float32 on the CPU."""
+    """Whether the kernels take the torch tensor ``x``: numba is there and ``x`` is float32 on the CPU."""
     import torch
 
     return AVAILABLE and x.device.type == "cpu" and x.dtype == torch.float32
 
 
 def _jit(fn):
-    """``fn`` compiled by numba, its machine code cached on disk (``$NUMBA_CACHE_DIR`` when set, else
-    ``__pycache__`` beside this file, else ``~/.cache/numba``: docs/design.md, Safety guarantees, Files
-    outside the named outputs). Where none is writable (a read-only package and HOME) it compiles in each
-    process instead, quietly: the numbers are the same."""
+    """``fn`` compiled by numba, its machine code cached on disk.
+
+    The cache is ``$NUMBA_CACHE_DIR`` when set, else ``__pycache__`` beside this file, else
+    ``~/.cache/numba``. docs/design.md lists it under Safety guarantees, Files outside the named outputs.
+    Where none is writable, as with a read-only package and HOME, it compiles in each process instead,
+    quietly. The numbers are the same.
+    """
     if not AVAILABLE:
         return fn
     try:
@@ -55,7 +59,7 @@ def _jit(fn):
 
 @_jit
 def _rem(a, b):
-    """``torch.remainder`` for float32 (ATen: fmod, then + b where the signs differ)."""
+    """``torch.remainder`` for float32, as ATen computes it: fmod, then ``+ b`` where the signs differ."""
     m = np.fmod(a, b)
     if m != 0 and ((b < 0) != (m < 0)):
         m = m + b
@@ -64,14 +68,16 @@ def _rem(a, b):
 
 @_jit
 def _smooth(t):
-    """t·t·(3 − 2t) as ``texture.value_noise`` computes it: (t·t)·(t·−2 + 3)."""
+    """``t·t·(3 − 2t)`` as ``texture.value_noise`` computes it: ``(t·t)·(t·−2 + 3)``."""
     w = t * f32(-2.0) + f32(3.0)
     return (t * t) * w
 
 
 @_jit
 def _noise(x, y, hashed, tab):
-    """``texture.value_noise`` of one point; ``hashed`` the seed's hash term (int64; low 16 bits used)."""
+    """``texture.value_noise`` of one point. ``hashed`` is the seed's hash term, int64, of which the low 16 bits are
+    used.
+    """
     fx, fy = np.floor(x), np.floor(y)
     tx, ty = _smooth(x - fx), _smooth(y - fy)
     h = np.int64(fx) * HX + np.int64(fy) * HY + hashed
@@ -85,8 +91,10 @@ def _noise(x, y, hashed, tab):
 
 @_jit
 def _fbm(x, y, hashed, base, octaves, amps, total, tab):
-    """``texture.fbm``: ``base``·2^k cycles per metre (float32 factors ``base``·2^k), amplitudes ``amps``
-    (float32), divided by ``total`` (float32)."""
+    """``texture.fbm``: ``base``·2^k cycles per metre, amplitudes ``amps``, divided by ``total``.
+
+    The factors ``base``·2^k, ``amps`` and ``total`` are float32.
+    """
     out = f32(0.0)
     f = base
     for k in range(octaves):
@@ -97,10 +105,14 @@ def _fbm(x, y, hashed, base, octaves, amps, total, tab):
 
 @_jit
 def albedo_kernel(prim, normal, local, mats, cols, seeds, tab, amps, totals, out):
-    """Albedo of each hit into ``out`` (N, 3) float32 (0 for a miss): ``prim`` (N,) int64, ``normal``, ``local``
-    (N, 3) float32; per primitive ``mats`` (P+1,) int64 material, ``cols`` (P+1, 3) float32 base colour,
-    ``seeds`` (P+1,) int64; ``tab`` the hash table; ``amps`` (5,) float32 octave amplitudes, ``totals``
-    (2,) float32 their sums over 5 and 4 octaves. Materials as ``world.MATERIALS`` numbers them."""
+    """The albedo of each hit, written into ``out`` ``(N, 3)`` float32; 0 for a miss.
+
+    ``prim`` is ``(N,)`` int64. ``normal`` and ``local`` are ``(N, 3)`` float32. Per primitive, ``mats``
+    ``(P+1,)`` int64 is the material, ``cols`` ``(P+1, 3)`` float32 the base colour and ``seeds`` ``(P+1,)``
+    int64 the seed. ``tab`` is the hash table. ``amps`` ``(5,)`` float32 holds the octave amplitudes.
+    ``totals`` ``(2,)`` float32 holds their sums over 5 and 4 octaves. Materials are numbered as
+    ``world.MATERIALS`` numbers them.
+    """
     n_hits = prim.shape[0]
     for i in range(n_hits):
         p = prim[i]
@@ -185,8 +197,11 @@ def albedo_kernel(prim, normal, local, mats, cols, seeds, tab, amps, totals, out
 
 @_jit
 def _box_near(dn, dx, lo, hi):
-    """``raycast.packet_box_near`` of one (packet, box) pair, float64: ``dn``, ``dx`` (3,) the packet's
-    direction bounds, ``lo``, ``hi`` (3,) the box relative to the origin; ``inf`` where no ray can meet it."""
+    """``raycast.packet_box_near`` of one packet and box, in float64; ``inf`` where no ray can meet the box.
+
+    ``dn`` and ``dx`` ``(3,)`` are the packet's direction bounds. ``lo`` and ``hi`` ``(3,)`` are the box,
+    relative to the origin.
+    """
     enter, leave = 0.0, np.inf
     for a in range(3):
         n, x = dn[a] - DIR_MARGIN, dx[a] + DIR_MARGIN
@@ -206,17 +221,29 @@ DIR_MARGIN, BOX_MARGIN = 1e-6, 1e-3  # raycast's margins of the packet–box tes
 @_jit
 def cast_kernel(d, ok, oz, above, order, near_np, chat, gamma, inside, box_lo, box_hi, lo3, hi3,
                 cyl_xy, cyl_q, cyl_h, shift, size3, cyl_r, best, prim, normal, local):
-    """``raycast.cast_tiles`` on the CPU: the nearest hit of every ray, tile by tile. ``d`` (T, K, 3) unit
-    rays, ``ok`` (T, K) valid; ``oz`` the origin's height (float32), ``above`` whether it is above the
-    ground. Per primitive (boxes, then cylinders; P of them): ``order`` (P,) near first, ``near_np`` (P,)
-    the bounding sphere's near distance (float64, as ``cast_tiles`` computes it), ``chat`` (P, 3), ``gamma``
-    (P,), ``inside`` (P,) its direction, angular radius and whether the origin is inside its sphere (for
-    the cone test: conservative, so its rounding changes which primitives are tried, never a hit),
-    ``box_lo``, ``box_hi`` (P, 3) float64 its box; boxes ``lo3``, ``hi3`` (B, 3), cylinders ``cyl_xy`` (C, 2),
-    ``cyl_q`` (C,) |c|² − r², ``cyl_h`` (C,) all float32 and relative to the origin; ``shift`` (P+1, 3)
-    origin − anchor, ``size3`` (B, 3) box sizes, ``cyl_r`` (C,) radii, float32. Writes ``best`` (T, K)
-    distance (inf: none), ``prim`` (T, K) int64 (−1, 0 ground, 1.. primitives), ``normal``, ``local``
-    (T, K, 3): ``cast_tiles``' numbers, the same float32 operations per ray."""
+    """``raycast.cast_tiles`` on the CPU: the nearest hit of every ray, tile by tile.
+
+    Rays: ``d`` ``(T, K, 3)`` unit rays and ``ok`` ``(T, K)`` valid. ``oz`` is the origin's height, in
+    float32. ``above`` says whether it is above the ground.
+
+    Per primitive, boxes then cylinders, P of them:
+
+    - ``order`` ``(P,)``: near first;
+    - ``near_np`` ``(P,)``: the bounding sphere's near distance, float64, as ``cast_tiles`` computes it;
+    - ``chat`` ``(P, 3)``, ``gamma`` ``(P,)`` and ``inside`` ``(P,)``: its direction, angular radius and
+      whether the origin is inside its sphere. They serve the cone test. The test is conservative, so
+      its rounding changes which primitives are tried, never a hit;
+    - ``box_lo`` and ``box_hi`` ``(P, 3)``: its box, float64;
+    - ``shift`` ``(P+1, 3)``: origin − anchor, float32.
+
+    Boxes: ``lo3`` and ``hi3`` ``(B, 3)``, and ``size3`` ``(B, 3)`` sizes. Cylinders: ``cyl_xy`` ``(C, 2)``,
+    ``cyl_q`` ``(C,)`` ``|c|² − r²`` and ``cyl_r`` ``(C,)`` radii. All are float32. ``lo3``, ``hi3``,
+    ``cyl_xy`` and ``cyl_q`` are relative to the origin.
+
+    It writes ``best`` ``(T, K)``, the distance, inf for none. It writes ``prim`` ``(T, K)`` int64: −1
+    none, 0 ground, 1.. primitives. It writes ``normal`` and ``local`` ``(T, K, 3)``. These are
+    ``cast_tiles``' numbers, from the same float32 operations per ray.
+    """
     T, K = ok.shape
     n_boxes = lo3.shape[0]
     cos_g, sin_g = np.cos(gamma), np.sin(gamma)

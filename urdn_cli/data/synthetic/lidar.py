@@ -1,8 +1,9 @@
-"""A simulated 64-beam spinning LiDAR (HDL-64E-like): elevations +2° to −24.8°, ~0.09° in azimuth, 120 m.
+"""A simulated 64-beam spinning LiDAR, HDL-64E-like: elevations +2° to −24.8°, ~0.09° in azimuth, 120 m.
 
-The scan is taken at one instant (no rolling-shutter motion), so points and the camera frame rendered
-at the same time agree exactly. Output is KITTI's ``.bin`` layout: float32 rows x, y, z, reflectance
-in the LiDAR frame (x forward, y left, z up); reflectance is the surface albedo's grey level.
+The scan is taken at one instant, without rolling-shutter motion. So points and the camera frame
+rendered at the same time agree exactly. Output is KITTI's ``.bin`` layout: float32 rows x, y, z,
+reflectance in the LiDAR frame. That frame has x forward, y left, z up. Reflectance is the surface
+albedo's grey level.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ MIN_RANGE = 0.9
 
 
 def beam_rays(azimuth_step_deg: float = AZIMUTH_STEP_DEG, beams: int = BEAMS) -> np.ndarray:
-    """Unit rays (beams, n_azimuth, 3) in the LiDAR frame; azimuth runs from +180° down to −180°."""
+    """Unit rays ``(beams, n_azimuth, 3)`` in the LiDAR frame. Azimuth runs from +180° down to −180°."""
     el = np.radians(np.linspace(ELEVATION_DEG[0], ELEVATION_DEG[1], beams))
     n_az = int(round(360.0 / azimuth_step_deg))
     az = np.radians(180.0 - (np.arange(n_az) + 0.5) * 360.0 / n_az)
@@ -34,8 +35,11 @@ def beam_rays(azimuth_step_deg: float = AZIMUTH_STEP_DEG, beams: int = BEAMS) ->
 
 def scan(world: World, time: float, T_world_from_lidar: np.ndarray,
          azimuth_step_deg: float = AZIMUTH_STEP_DEG, device: str = "cpu", threads: int | None = None) -> np.ndarray:
-    """One sweep at ``time``: float32 (N, 4) x, y, z, reflectance in the LiDAR frame. ``threads``: cores to
-    cast on (None: ``parallel.render_threads()``); the sweep is the same bit for bit at any count."""
+    """One sweep at ``time``: float32 ``(N, 4)`` x, y, z, reflectance in the LiDAR frame.
+
+    ``threads`` is the cores to cast on; None means ``parallel.render_threads()``. The sweep is the same
+    bit for bit at any count.
+    """
     threads = threads or render_threads()
     keep_heap()
     with torch_threads(1):

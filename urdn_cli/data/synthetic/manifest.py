@@ -1,11 +1,17 @@
-"""A manifest beside a rendered dataset (``ROOT/urdn-synth.json``): the options it was rendered with and
-every file's size, so that a later run can reuse the data (``urdn demo``) once it has checked that the
-data is whole and was rendered with the options it wants.
+"""A manifest beside a rendered dataset, ``ROOT/urdn-synth.json``: its rendering options and every file's size.
 
-Schema (JSON object): ``format`` (1), ``options`` (the rendering options, JSON values), ``files``
-(relative POSIX path -> size in bytes, every file under ROOT but the manifest itself and hidden ones,
-such as the ``.urdn_cache/`` that evaluation keeps there). Files added later do not make the data
-another dataset (the split files say which frames it has); listed files missing or resized do.
+A later run such as ``urdn demo`` can then reuse the data. It first checks that the data is whole and
+was rendered with the options it wants.
+
+Schema, a JSON object:
+
+- ``format``: 1;
+- ``options``: the rendering options, as JSON values;
+- ``files``: relative POSIX path -> size in bytes. Every file under ROOT is listed but the manifest
+  itself and hidden ones, such as the ``.urdn_cache/`` that evaluation keeps there.
+
+Files added later do not make the data another dataset: the split files say which frames it has.
+Listed files missing or resized do.
 """
 
 from __future__ import annotations
@@ -31,7 +37,7 @@ def _files(root: Path) -> dict[str, int]:
 
 
 def write(root: str | Path, options: dict) -> Path:
-    """Write ``root/urdn-synth.json`` for the dataset now under ``root`` (atomically). Returns its path."""
+    """Write ``root/urdn-synth.json`` atomically for the dataset now under ``root``. Returns its path."""
     root = Path(root)
     text = dumps({"format": FORMAT, "options": options, "files": _files(root)}, indent=1, sort_keys=True)
     return write_text_atomic(root / NAME, text + "\n")
@@ -51,8 +57,10 @@ def read(root: str | Path) -> dict | None:
 
 
 def problem(root: str | Path, manifest: dict) -> str | None:
-    """Why the data under ``root`` is not the data ``manifest`` lists (a file missing or of another size),
-    or None when it is."""
+    """Why the data under ``root`` is not the data ``manifest`` lists: a file missing, or of another size.
+
+    None when it is.
+    """
     root = Path(root)
     have = _files(root) if root.is_dir() else {}
     want = manifest["files"]

@@ -1,15 +1,20 @@
-"""``urdn synth --layout odometry``: sequences rendered through KITTI's rectified cameras and written in the
-KITTI odometry layout with their ground-truth poses (the loop: ``data/layouts/kitti_odometry.py``'s
-``write_synthetic``; here: ``camera_matrices``).
+"""``urdn synth --layout odometry``: sequences rendered through KITTI's rectified cameras.
 
-Sequence s is ``sequences/%02d`` (``image_2``, and ``image_3`` with ``--stereo``), at 10 Hz by default;
-``calib.txt`` holds KITTI's rectified ``P_rect_00..03`` scaled to the render size and
-``Tr = R_rect_00·[R | T]_velo→cam00``; ``times.txt`` the capture times from the first frame. The poses
-(``poses/NN.txt``) are camera 0's, as the benchmark's: ``inv(W_0)·W_i`` with ``W_i = T_world_from_vehicle(t_i)
-· T_vehicle_from_cam2 · T_cam2_from_cam0`` (camera 2 sits at ``X_2 = X_0 + K⁻¹·P2[:, 3]``). Splits:
-Monodepth2's ``splits/odom``: train and val lines (frames with both neighbours; both sides with
-``--stereo``) of whole sequences, the test sequences' ``test_files_NN.txt`` (frames 0..N−2, side l, as
-Monodepth2's ``test_files_09.txt``) and their union ``test_files.txt``.
+They are written in the KITTI odometry layout with their ground-truth poses. The loop is
+``data/layouts/kitti_odometry.py``'s ``write_synthetic``. This module holds ``camera_matrices``.
+
+Sequence s is ``sequences/%02d``, at 10 Hz by default. It holds ``image_2``, and ``image_3`` with
+``--stereo``. ``calib.txt`` holds KITTI's rectified ``P_rect_00..03``, scaled to the render size, and
+``Tr = R_rect_00·[R | T]_velo→cam00``. ``times.txt`` holds the capture times from the first frame. The
+poses, ``poses/NN.txt``, are camera 0's, as the benchmark's are: ``inv(W_0)·W_i``. Here
+``W_i = T_world_from_vehicle(t_i) · T_vehicle_from_cam2 · T_cam2_from_cam0``. Camera 2 sits at
+``X_2 = X_0 + K⁻¹·P2[:, 3]``.
+
+The splits are Monodepth2's ``splits/odom``:
+
+- train and val lines of whole sequences: frames with both neighbours, both sides with ``--stereo``;
+- each test sequence's ``test_files_NN.txt``: frames 0..N−2, side l, as Monodepth2's ``test_files_09.txt``;
+- their union, ``test_files.txt``.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ import numpy as np
 
 
 def camera_matrices(kitti_cams: dict) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """({"P0".."P3": (3, 4)}, Tr (3, 4)) of the scaled KITTI calibration entries ``kitti_cams``."""
+    """``({"P0".."P3": (3, 4)}, Tr (3, 4))`` of the scaled KITTI calibration entries ``kitti_cams``."""
     from . import presets as Pr
 
     P = {f"P{int(c)}": np.asarray(kitti_cams[c]["P_rect"], dtype=np.float64).reshape(3, 4)

@@ -1,11 +1,12 @@
-"""Rendering on several cores: a frame's tiles are cut into strided parts, each cast (and textured) on
-its own Python thread. Torch releases the GIL inside its operators, so the parts run side by side.
+"""Rendering on several cores: a frame's tiles are cut into strided parts, each cast and textured on its own thread.
 
-Why the output does not depend on the thread count: every ray's distance, primitive, normal and albedo
-come from element-wise operations on that ray alone (the per-tile culling is conservative, so which
-tiles share a part never changes a hit), and the few whole-frame operations whose rounding depends on
-how an array is split (the Lambert dot product, a BLAS matrix-vector product) run once on the whole
-frame in the calling thread, with one torch thread. ``tests/data/test_synth_threads.py`` checks it.
+The threads are Python threads. Torch releases the GIL inside its operators, so the parts run side by side.
+
+The output does not depend on the thread count. Every ray's distance, primitive, normal and albedo
+come from element-wise operations on that ray alone. The per-tile culling is conservative, so which
+tiles share a part never changes a hit. A few whole-frame operations round by how an array is split:
+the Lambert dot product, a BLAS matrix-vector product. They run once on the whole frame in the
+calling thread, with one torch thread. ``tests/data/test_synth_threads.py`` checks it.
 """
 
 from __future__ import annotations
@@ -35,12 +36,14 @@ MMAP_THRESHOLD, TRIM_THRESHOLD = 256 << 20, 1 << 30
 
 
 def keep_heap() -> bool:
-    """Serve the renderer's large temporaries from glibc's heap instead of fresh ``mmap`` pages (once per
-    process). A frame allocates hundreds of arrays of a few hundred KiB; above glibc's default threshold
-    each is a new mapping whose pages fault in on first touch and go back to the OS when freed, which cost
-    a third of a frame's CPU time and serialised the render threads on the kernel's mapping lock. Output is
-    unchanged (only where memory comes from). Returns whether the setting took (False where the C library
-    has no ``mallopt``, as on macOS)."""
+    """Serve the renderer's large temporaries from glibc's heap instead of fresh ``mmap`` pages, once per process.
+
+    A frame allocates hundreds of arrays of a few hundred KiB. Above glibc's default threshold each is a
+    new mapping. Its pages fault in on first touch and go back to the OS when freed. That cost a third of
+    a frame's CPU time, and serialised the render threads on the kernel's mapping lock. Output is
+    unchanged: only where memory comes from changes. Returns whether the setting took. It is False where
+    the C library has no ``mallopt``, as on macOS.
+    """
     global _HEAP_KEPT
     if _HEAP_KEPT:
         return True
@@ -55,8 +58,10 @@ def keep_heap() -> bool:
 
 
 def set_render_threads(n: int | None) -> int | None:
-    """The thread count renderers use when given none (None: torch's intra-op count). Returns the previous
-    setting. ``synthesize`` sets it and keeps torch at one thread, so that no OpenMP team exists to spin."""
+    """The thread count renderers use when given none; None means torch's intra-op count. Returns the previous setting.
+
+    ``synthesize`` sets it and keeps torch at one thread, so that no OpenMP team exists to spin.
+    """
     global _RENDER_THREADS
     previous, _RENDER_THREADS = _RENDER_THREADS, (None if n is None else max(1, int(n)))
     return previous
@@ -68,7 +73,7 @@ def render_threads() -> int:
 
 
 def default_threads() -> int:
-    """The cores this process may run on (its CPU affinity where the OS reports one)."""
+    """The cores this process may run on: its CPU affinity, where the OS reports one."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):
@@ -89,16 +94,20 @@ def torch_threads(n: int) -> Iterator[None]:
 
 
 def strided_parts(n: int, parts: int, device: torch.device | str = "cpu") -> list[torch.Tensor]:
-    """Indices ``0..n-1`` dealt into ``parts`` strided subsets (neighbouring tiles cost alike, so the
-    parts do too); empty subsets are left out."""
+    """Indices ``0..n-1`` dealt into ``parts`` strided subsets. Empty subsets are left out.
+
+    Neighbouring tiles cost alike, so the parts do too.
+    """
     parts = max(1, min(int(parts), n))
     return [torch.arange(k, n, parts, device=device) for k in range(parts)]
 
 
 def _pool(threads: int, kind: str) -> ThreadPoolExecutor:
-    """The process's pool of ``threads`` workers for ``kind`` of work, each with one torch thread (OpenMP's
-    thread count is per thread: set once, in the worker). Frames and tile parts have pools of their own, so
-    that a frame's worker never waits on its own pool."""
+    """The process's pool of ``threads`` workers for ``kind`` of work, each with one torch thread.
+
+    OpenMP's thread count is per thread, so it is set once, in the worker. Frames and tile parts have
+    pools of their own. So a frame's worker never waits on its own pool.
+    """
     key = (kind, threads)
     pool = _POOLS.get(key)
     if pool is None:
@@ -108,10 +117,12 @@ def _pool(threads: int, kind: str) -> ThreadPoolExecutor:
 
 
 def ahead(fn: Callable[[A], T], items: Iterable[A], threads: int | None = None) -> Iterator[T]:
-    """``map(fn, items)``, in order, with up to ``threads`` (default ``render_threads()``) items worked on at
-    once on worker threads while the caller consumes the results (writes a frame's files while the next
-    frames render). ``fn`` runs each item whole on one thread, so that its result is what a serial call
-    gives; at one thread this is ``map`` itself."""
+    """``map(fn, items)`` in order, with up to ``threads`` items worked on at once on worker threads.
+
+    ``threads`` defaults to ``render_threads()``. The caller consumes the results meanwhile: it writes a
+    frame's files while the next frames render. ``fn`` runs each item whole on one thread, so its result
+    is what a serial call gives. At one thread this is ``map`` itself.
+    """
     threads = threads or render_threads()
     it = iter(items)
     if threads <= 1:

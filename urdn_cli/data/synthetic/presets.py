@@ -1,17 +1,18 @@
 """Camera presets for ``urdn synth`` and the rigs they are mounted on, with the real calibration numbers.
 
-The KITTI numbers are those of the 2011_09_26 drives (``calib_cam_to_cam.txt`` and
-``calib_velo_to_cam.txt`` as KITTI ships them), written in here so that nothing is read from
-outside the project at run time. The WoodScape numbers are those of a front-view (FV) calibration.
+The KITTI numbers are those of the 2011_09_26 drives: ``calib_cam_to_cam.txt`` and
+``calib_velo_to_cam.txt`` as KITTI ships them. They are written in here, so nothing is read from
+outside the project at run time. The WoodScape numbers are those of a front-view, FV, calibration.
 
 Frames:
-- vehicle: ISO 8855, x forward, y left, z up, origin on the road (z = 0).
-- KITTI: the Velodyne frame has the vehicle's axes; its height above the road is chosen so that
-  camera 02 sits 1.65 m above the road (KITTI's set-up); ``T_cam00_from_velo`` is the real
-  ``calib_velo_to_cam``; camera 02 raw is ``x_02 = R_02·x_00 + T_02``; the rectified camera 02 is
-  ``x_rect02 = R_rect_00·x_00 + K⁻¹·P_rect_02[:, 3]`` (so ``P_rect_02·R_rect_00·T_cam00_from_velo``
-  projects LiDAR points onto the rectified image, as the KITTI devkit does).
-- WoodScape: ``T_vehicle_from_cam`` from the JSON extrinsic (quaternion x, y, z, w; translation).
+
+- vehicle: ISO 8855, x forward, y left, z up, origin on the road at z = 0.
+- KITTI: the Velodyne frame has the vehicle's axes. Its height above the road puts camera 02 1.65 m
+  above the road, as in KITTI's set-up. ``T_cam00_from_velo`` is the real ``calib_velo_to_cam``.
+  Camera 02 raw is ``x_02 = R_02·x_00 + T_02``. The rectified camera 02 is
+  ``x_rect02 = R_rect_00·x_00 + K⁻¹·P_rect_02[:, 3]``. So ``P_rect_02·R_rect_00·T_cam00_from_velo``
+  projects LiDAR points onto the rectified image, as the KITTI devkit does.
+- WoodScape: ``T_vehicle_from_cam`` comes from the JSON extrinsic: quaternion x, y, z, w, and translation.
 """
 
 from __future__ import annotations
@@ -48,13 +49,13 @@ def kitti_T_cam00_from_velo() -> np.ndarray:
 
 
 def kitti_T_cam02_from_cam00(cam: str = "02") -> np.ndarray:
-    """Camera ``cam`` (raw) from camera 00: [R_xx | T_xx]."""
+    """Raw camera ``cam`` from camera 00: ``[R_xx | T_xx]``."""
     c = KITTI_CAM[cam]
     return rigid(c["R"], c["T"])
 
 
 def kitti_T_rect_from_cam00(cam: str = "02") -> np.ndarray:
-    """Rectified camera ``cam`` frame from unrectified camera 00: [I | K⁻¹·P[:, 3]]·[R_rect_00 | 0]."""
+    """Rectified camera ``cam``'s frame from unrectified camera 00: ``[I | K⁻¹·P[:, 3]]·[R_rect_00 | 0]``."""
     P = np.asarray(KITTI_CAM[cam]["P_rect"], dtype=np.float64).reshape(3, 4)
     t = np.linalg.solve(P[:, :3], P[:, 3])
     return rigid(KITTI_CAM["00"]["R_rect"], t)
@@ -72,7 +73,8 @@ def kitti_T_vehicle_from_velo() -> np.ndarray:
 
 @dataclass(frozen=True)
 class Rig:
-    """A camera mounted on the vehicle. ``T_vehicle_from_cam`` (4, 4); ``T_vehicle_from_lidar`` (4, 4)."""
+    """A camera mounted on the vehicle, with ``T_vehicle_from_cam`` ``(4, 4)`` and ``T_vehicle_from_lidar`` ``(4, 4)``.
+    """
 
     camera: Camera
     T_vehicle_from_cam: np.ndarray
@@ -80,7 +82,7 @@ class Rig:
 
 
 def kitti_rigs(cam: str = "02") -> tuple[Rig, Rig]:
-    """(raw camera ``cam`` rig, rectified camera ``cam`` rig), both with KITTI's Velodyne."""
+    """The raw camera ``cam``'s rig and the rectified camera ``cam``'s rig, both with KITTI's Velodyne."""
     T_vehicle_from_velo = kitti_T_vehicle_from_velo()
     T_vehicle_from_cam00 = T_vehicle_from_velo @ np.linalg.inv(kitti_T_cam00_from_velo())
     raw = T_vehicle_from_cam00 @ np.linalg.inv(kitti_T_cam02_from_cam00(cam))

@@ -1,10 +1,10 @@
-"""Vectorised ray casting against the street world (torch, CPU or GPU).
+"""Vectorised ray casting against the street world, in torch, on CPU or GPU.
 
-Rays come as a 2-D grid ``(h, w, 3)`` of unit directions in the world frame from one origin (a camera
-or LiDAR centre). The grid is cut into ``tile × tile`` blocks; each block's rays fit in a cone (axis,
-half-angle), each primitive in a bounding sphere, and a primitive is intersected only with the blocks
-whose cone meets its sphere and that the ground does not hide first. The result is exact (the culling
-is conservative); the work scales with what each primitive covers, not with rays × primitives.
+Rays come as a 2-D grid ``(h, w, 3)`` of unit directions in the world frame, from one origin: a camera
+or LiDAR centre. The grid is cut into ``tile × tile`` blocks. Each block's rays fit in a cone, given by
+an axis and a half-angle. Each primitive fits in a bounding sphere. A primitive is intersected only with
+the blocks whose cone meets its sphere, and that the ground does not hide first. The result is exact:
+the culling is conservative. The work scales with what each primitive covers, not with rays × primitives.
 """
 
 from __future__ import annotations
@@ -23,10 +23,14 @@ EPS_T = 1e-4
 
 @dataclass
 class Hits:
-    """Per ray, shapes ``(h, w)`` / ``(h, w, 3)``: ``distance`` along the unit ray (``inf`` on a miss),
-    ``prim`` (−1 miss, 0 ground, 1..B boxes, B+1..B+C cylinders), ``normal`` (world frame) and
-    ``local`` (hit point in the primitive's own frame: box corner ``lo``, cylinder base centre;
-    world coordinates for the ground)."""
+    """Per ray, with shapes ``(h, w)`` or ``(h, w, 3)``:
+
+    - ``distance`` along the unit ray, ``inf`` on a miss;
+    - ``prim``: −1 miss, 0 ground, 1..B boxes, B+1..B+C cylinders;
+    - ``normal``, in the world frame;
+    - ``local``: the hit point in the primitive's own frame. Its origin is a box's corner ``lo``, or a
+      cylinder's base centre. For the ground it is world coordinates.
+    """
 
     distance: torch.Tensor
     prim: torch.Tensor
@@ -35,7 +39,7 @@ class Hits:
 
 
 def tiles(x: torch.Tensor, tile: int, fill: float | bool) -> torch.Tensor:
-    """(h, w, ...) -> (T, tile·tile, ...) padded with ``fill``."""
+    """``(h, w, ...)`` -> ``(T, tile·tile, ...)``, padded with ``fill``."""
     h, w = x.shape[:2]
     H, W = -(-h // tile) * tile, -(-w // tile) * tile
     rest = x.shape[2:]
@@ -58,8 +62,10 @@ BOX_MARGIN, DIR_MARGIN = 1e-3, 1e-6
 
 
 def packet_bounds(d: torch.Tensor, ok: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Per tile, the box of its valid ray directions: (min (T, 3), max (T, 3)), float64 (empty tiles:
-    min +inf, max −inf)."""
+    """Per tile, the box of its valid ray directions: min ``(T, 3)`` and max ``(T, 3)``, float64.
+
+    An empty tile has min +inf and max −inf.
+    """
     inf = torch.tensor(math.inf, dtype=d.dtype, device=d.device)
     m = ok[..., None]
     # the bounds of float32 values are float32 values: reduce first, widen after (the same numbers)
@@ -67,13 +73,16 @@ def packet_bounds(d: torch.Tensor, ok: torch.Tensor) -> tuple[torch.Tensor, torc
 
 
 def packet_box_near(dn: torch.Tensor, dx: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
-    """A lower bound on the distance at which any ray of a packet meets a box, per pair: ``dn``, ``dx``
-    (N, 3) the packet's direction bounds (see ``packet_bounds``), ``lo``, ``hi`` (N, 3) the box corners
-    relative to the rays' origin. Returns (N,) float64, ``inf`` where no ray of the packet can meet the box.
+    """A lower bound on the distance at which any ray of a packet meets a box, per pair. ``(N,)`` float64.
 
-    Interval arithmetic: a unit ray ``t·d`` with ``d`` in ``[dn, dx]`` (per axis) lies in the box at ``t``
-    only if, on every axis, ``t·dn <= hi`` and ``t·dx >= lo``; each is a bound on ``t`` from below or above.
-    The box is grown by ``BOX_MARGIN`` and the directions by ``DIR_MARGIN`` so that rounding never drops a hit.
+    ``dn`` and ``dx`` ``(N, 3)`` are the packet's direction bounds, as ``packet_bounds`` gives them. ``lo``
+    and ``hi`` ``(N, 3)`` are the box corners relative to the rays' origin. The bound is ``inf`` where no ray
+    of the packet can meet the box.
+
+    It is interval arithmetic. A unit ray ``t·d`` with ``d`` in ``[dn, dx]`` per axis lies in the box at
+    ``t`` only if ``t·dn <= hi`` and ``t·dx >= lo`` on every axis. Each is a bound on ``t`` from below or
+    above. The box is grown by ``BOX_MARGIN`` and the directions by ``DIR_MARGIN``, so that rounding never
+    drops a hit.
     """
     dn, dx = dn - DIR_MARGIN, dx + DIR_MARGIN
     lo, hi = lo - BOX_MARGIN, hi + BOX_MARGIN
@@ -91,10 +100,13 @@ def packet_box_near(dn: torch.Tensor, dx: torch.Tensor, lo: torch.Tensor, hi: to
 
 
 def nearest_face_normal(lb: torch.Tensor, size: torch.Tensor) -> torch.Tensor:
-    """Outward normal (N, 3) of the face of a box nearest to each point: ``lb`` (N, 3) the point relative to
-    the box's ``lo`` corner, ``size`` (N, 3) the box's extent. The faces are taken in the order x−, y−, z−,
-    x+, y+, z+ (distances ``|lb|``, then ``|size − lb|``) and the first of equal distances wins (what
-    ``argmin`` over the six gives), worked out column by column on contiguous (N,) arrays."""
+    """The outward normal ``(N, 3)`` of the face of a box nearest to each point.
+
+    ``lb`` ``(N, 3)`` is the point relative to the box's ``lo`` corner. ``size`` ``(N, 3)`` is the box's
+    extent. The faces are taken in the order x−, y−, z−, x+, y+, z+, at distances ``|lb|``, then
+    ``|size − lb|``. The first of equal distances wins, as ``argmin`` over the six gives. It is worked out
+    column by column on contiguous ``(N,)`` arrays.
+    """
     lo_t, hi_t = lb.T.contiguous(), (size - lb).T.contiguous()
     lo_t.abs_()
     hi_t.abs_()
@@ -109,17 +121,23 @@ def nearest_face_normal(lb: torch.Tensor, size: torch.Tensor) -> torch.Tensor:
 
 def cast(world: World, time: float, origin: np.ndarray, rays: torch.Tensor, valid: torch.Tensor,
          tile: int = 8) -> Hits:
-    """Nearest hit of every ray. ``origin`` (3,) world metres; ``rays`` (h, w, 3) unit, world frame;
-    ``valid`` (h, w) bool (invalid rays miss)."""
+    """The nearest hit of every ray.
+
+    ``origin`` ``(3,)`` is in world metres. ``rays`` ``(h, w, 3)`` are unit, in the world frame. ``valid``
+    ``(h, w)`` is bool: invalid rays miss.
+    """
     return cast_many(world, time, origin, [(rays, valid)], tile)[0]
 
 
 def cast_tiles_parts(world: World, time: float, origin: np.ndarray, d: torch.Tensor, ok: torch.Tensor,
                      threads: int = 1, then: Callable[[Hits], torch.Tensor] | None = None
                      ) -> tuple[Hits, torch.Tensor | None]:
-    """``cast_tiles`` on ``threads`` strided parts of the tiles at once (see ``parallel``), the same hits
-    as one call. ``then(hits)`` -> (t, K, C) per-ray values (an albedo, say) is computed for each part on
-    its thread. Returns (Hits (T, K) / (T, K, 3), the assembled ``then`` values (T, K, C) or None)."""
+    """``cast_tiles`` on ``threads`` strided parts of the tiles at once, as in ``parallel``. The hits equal one call's.
+
+    ``then(hits)`` -> ``(t, K, C)`` gives per-ray values, an albedo say. It is computed for each part on its
+    thread. Returns the Hits, ``(T, K)`` or ``(T, K, 3)``, and the assembled ``then`` values ``(T, K, C)``
+    or None.
+    """
     from .parallel import run_parts, strided_parts
 
     if threads <= 1:
@@ -153,7 +171,7 @@ def cast_tiles_parts(world: World, time: float, origin: np.ndarray, d: torch.Ten
 
 def cast_many(world: World, time: float, origin: np.ndarray,
               grids: list[tuple[torch.Tensor, torch.Tensor]], tile: int = 8) -> list[Hits]:
-    """``cast`` for several ray grids from one origin in one pass (one loop over the primitives)."""
+    """``cast`` for several ray grids from one origin in one pass: one loop over the primitives."""
     parts = [(tiles(r, tile, 0.0), tiles(v, tile, False)) for r, v in grids]
     hits = cast_tiles(world, time, origin, torch.cat([p[0] for p in parts]), torch.cat([p[1] for p in parts]))
     out, start = [], 0
@@ -167,9 +185,12 @@ def cast_many(world: World, time: float, origin: np.ndarray,
 
 
 def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, ok: torch.Tensor) -> Hits:
-    """The caster itself, on rays already cut into tiles: ``d`` (T, K, 3) unit world-frame rays, ``ok``
-    (T, K) valid. Returns Hits of shape (T, K) / (T, K, 3) (``tiles``/``untile`` map to and from grids).
-    On the CPU in float32 the fused kernel computes it (``kernels.cast_kernel``: the same numbers)."""
+    """The caster itself, on rays already cut into tiles. Returns Hits of shape ``(T, K)`` or ``(T, K, 3)``.
+
+    ``d`` ``(T, K, 3)`` are unit world-frame rays. ``ok`` ``(T, K)`` is valid. ``tiles`` and ``untile`` map
+    to and from grids. On the CPU in float32 the fused kernel computes it, ``kernels.cast_kernel``, with
+    the same numbers.
+    """
     from . import kernels
 
     if kernels.fits(d):
@@ -178,8 +199,11 @@ def cast_tiles(world: World, time: float, origin: np.ndarray, d: torch.Tensor, o
 
 
 def _primitives(world: World, time: float, origin: np.ndarray) -> tuple:
-    """Boxes at ``time`` (lo, hi (B, 3) world), their and the cylinders' bounding spheres relative to
-    ``origin`` (centres (P, 3), radii (P,)) and their boxes relative to it (lo, hi (P, 3)), float64."""
+    """Boxes at ``time`` and the bounding geometry of every primitive relative to ``origin``, float64.
+
+    The boxes are lo and hi ``(B, 3)``, in world coordinates. The bounding spheres of the boxes and the
+    cylinders are centres ``(P, 3)`` and radii ``(P,)``. Their boxes are lo and hi ``(P, 3)``.
+    """
     lo, hi = world.boxes_at(time)
     C = len(world.cyl_radius)
     centres = np.concatenate([(lo + hi) / 2, np.column_stack(
@@ -194,7 +218,7 @@ def _primitives(world: World, time: float, origin: np.ndarray) -> tuple:
 
 
 def cast_tiles_fused(world: World, time: float, origin: np.ndarray, d: torch.Tensor, ok: torch.Tensor) -> Hits:
-    """``cast_tiles_torch``'s hits from ``kernels.cast_kernel`` (CPU, float32)."""
+    """``cast_tiles_torch``'s hits from ``kernels.cast_kernel``, on the CPU in float32."""
     from . import kernels
 
     origin = np.asarray(origin, dtype=np.float64)
@@ -227,7 +251,7 @@ def cast_tiles_fused(world: World, time: float, origin: np.ndarray, d: torch.Ten
 
 
 def cast_tiles_torch(world: World, time: float, origin: np.ndarray, d: torch.Tensor, ok: torch.Tensor) -> Hits:
-    """``cast_tiles`` in torch (any device and dtype; the reference for the fused kernel)."""
+    """``cast_tiles`` in torch, on any device and dtype. It is the reference for the fused kernel."""
     dev, dt = d.device, d.dtype
     origin = np.asarray(origin, dtype=np.float64)
     T, K = ok.shape

@@ -1,14 +1,16 @@
 """Rendering a camera frame by ray casting every pixel through ``camera.unproject``.
 
-Colour is anti-aliased. The default is quincunx supersampling: five taps per pixel, its centre
-(weight 1/2) and its four corners (u ± 0.5, v ± 0.5; weight 1/8 each, shared with the neighbours),
-so about two rays per pixel buy a filter as wide as 2×2 supersampling, symmetric about the pixel
-centre (no sub-pixel shift). ``antialias="grid"`` uses ``s × s`` sub-pixel samples at
-``u + (i + 0.5)/s − 0.5`` instead (s² + 1 rays per pixel).
-Dense ground truth is cast through the pixel centres themselves, so it is exact at each pixel:
-``distance`` along the unit ray and ``depth`` = distance · ray_z (z-depth), float32 metres, 0 where
-nothing is hit (sky), where the pixel is outside the lens's domain, and (for ``depth``) where the ray
-points at or past 90° from the optical axis. Any model renders, a 190° fisheye included.
+Colour is anti-aliased. The default is quincunx supersampling: five taps per pixel. They are its
+centre, weight 1/2, and its four corners ``(u ± 0.5, v ± 0.5)``, weight 1/8 each, shared with the
+neighbours. So about two rays per pixel buy a filter as wide as 2×2 supersampling. It is symmetric
+about the pixel centre, with no sub-pixel shift. ``antialias="grid"`` instead uses ``s × s``
+sub-pixel samples at ``u + (i + 0.5)/s − 0.5``: s² + 1 rays per pixel.
+
+Dense ground truth is cast through the pixel centres themselves, so it is exact at each pixel.
+``distance`` is along the unit ray. ``depth`` is ``distance · ray_z``, the z-depth. Both are float32
+metres. Both are 0 where nothing is hit, i.e. sky, and where the pixel is outside the lens's domain.
+``depth`` is also 0 where the ray points at or past 90° from the optical axis. Any model renders, a
+190° fisheye included.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from .world import World
 
 @dataclass
 class Frame:
-    """``rgb`` (H, W, 3) float32 in [0, 1]; ``depth`` and ``distance`` (H, W) float32 metres."""
+    """``rgb`` ``(H, W, 3)`` float32 in ``[0, 1]``; ``depth`` and ``distance`` ``(H, W)`` float32 metres."""
 
     rgb: np.ndarray
     depth: np.ndarray
@@ -35,12 +37,12 @@ class Frame:
 
 
 class CameraRenderer:
-    """Renders one camera (rays cached: an iterative ``unproject`` runs once, not per frame).
+    """Renders one camera. Its rays are cached: an iterative ``unproject`` runs once, not per frame.
 
-    ``T_vehicle_from_cam`` (4, 4) mounts the camera (OpenCV frame) on the vehicle; ``antialias`` is
-    ``"quincunx"`` or ``"grid"`` (``supersample`` × ``supersample`` samples per pixel). ``threads``: the
-    cores a frame is cast on (None: ``parallel.render_threads()`` when ``render`` is called); the frame
-    is the same bit for bit at any count (see ``parallel``).
+    ``T_vehicle_from_cam`` ``(4, 4)`` mounts the camera, in the OpenCV frame, on the vehicle.
+    ``antialias`` is ``"quincunx"`` or ``"grid"``: ``supersample`` × ``supersample`` samples per pixel.
+    ``threads`` is the cores a frame is cast on. None means ``parallel.render_threads()`` when ``render``
+    is called. The frame is the same bit for bit at any count, as ``parallel`` explains.
     """
 
     def __init__(self, camera: Camera, T_vehicle_from_cam: np.ndarray, antialias: str = "quincunx",
@@ -77,9 +79,11 @@ class CameraRenderer:
 
     def render(self, world: World, time: float, T_world_from_vehicle: np.ndarray, threads: int | None = None
                ) -> Frame:
-        """Render at ``time`` seconds with the vehicle at ``T_world_from_vehicle`` (4, 4). ``threads``: cores
-        for this frame (default: the renderer's ``threads``, else ``parallel.render_threads()``; 1 where
-        frames render side by side, ``parallel.ahead``)."""
+        """Render at ``time`` seconds, with the vehicle at ``T_world_from_vehicle`` ``(4, 4)``.
+
+        ``threads`` is the cores for this frame. It defaults to the renderer's ``threads``, else to
+        ``parallel.render_threads()``. It is 1 where frames render side by side, in ``parallel.ahead``.
+        """
         threads = threads or self.threads or render_threads()
         keep_heap()
         with torch_threads(1):  # whole-frame products with one thread: their rounding is then fixed

@@ -1,9 +1,9 @@
-"""Procedural textures and Lambertian shading, constant in time (photometric consistency holds).
+"""Procedural textures and Lambertian shading, constant in time, so photometric consistency holds.
 
-Colour = albedo(material, primitive-local coordinates) × (ambient + sun · max(0, n·s)). Albedos are
-multi-octave hashed value noise (several frequencies, so there is texture at every scale) with
-structure per material: asphalt with lane markings, paving slabs, brick façades with windows, cars
-with dark windows, poles, clutter, yards. The sky (a miss) depends on the ray direction only.
+``Colour = albedo(material, primitive-local coordinates) × (ambient + sun · max(0, n·s))``. Albedos are
+multi-octave hashed value noise. Its several frequencies give texture at every scale. Each material
+adds structure: asphalt with lane markings, paving slabs, brick façades with windows, cars with dark
+windows, poles, clutter, yards. The sky, a miss, depends on the ray direction only.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ _TABLE: dict = {}
 
 
 def _table(device) -> torch.Tensor:
-    """65 536 fixed pseudo-random values in [0, 1) (the same on every run and device)."""
+    """65 536 fixed pseudo-random values in ``[0, 1)``, the same on every run and device."""
     key = str(device)
     if key not in _TABLE:
         g = torch.Generator().manual_seed(20240607)
@@ -34,18 +34,19 @@ HASH_X, HASH_Y, HASH_SEED, HASH_MASK = 1619, 31337, 6971, 0xFFFF
 
 
 def seed_hash(seed: torch.Tensor) -> torch.Tensor:
-    """The seed's term of the lattice hash, int32 (wrapping; only the low 16 bits are used)."""
+    """The seed's term of the lattice hash, int32, wrapping. Only the low 16 bits are used."""
     return seed.to(torch.int32) * HASH_SEED
 
 
 def value_noise(x: torch.Tensor, y: torch.Tensor, seed: torch.Tensor, hashed: torch.Tensor | None = None
                 ) -> torch.Tensor:
-    """Smooth value noise in [0, 1), same shape as ``x``: lattice values from a hashed table,
-    smoothstep-interpolated. ``hashed``: ``seed_hash(seed)`` when the caller has it already.
+    """Smooth value noise in ``[0, 1)``, of ``x``'s shape: lattice values from a hashed table, smoothstep-interpolated.
 
-    Every step runs in place on one of a few temporaries (a frame calls this some thirty times on arrays
-    of a few hundred thousand values); each is the same IEEE operation, in the same order, as the plain
-    formula ``a + (b − a)·tx`` etc., so the values are the same bit for bit."""
+    ``hashed`` is ``seed_hash(seed)``, when the caller has it already. Every step runs in place on one of a
+    few temporaries. A frame calls this some thirty times, on arrays of a few hundred thousand values.
+    Each step is the same IEEE operation, in the same order, as the plain formula ``a + (b − a)·tx`` and
+    so on. So the values are the same bit for bit.
+    """
     fx, fy = torch.floor(x), torch.floor(y)
     tx, ty = x - fx, y - fy
     for t in (tx, ty):  # t·t·(3 − 2t)
@@ -63,7 +64,7 @@ def value_noise(x: torch.Tensor, y: torch.Tensor, seed: torch.Tensor, hashed: to
 
 
 def fbm(x: torch.Tensor, y: torch.Tensor, seed: torch.Tensor, base: float, octaves: int = 5) -> torch.Tensor:
-    """Sum of value noise at ``base``·2^k cycles per metre, amplitudes 2^−k, normalised to [0, 1)."""
+    """The sum of value noise at ``base``·2^k cycles per metre, amplitudes 2^−k, normalised to ``[0, 1)``."""
     out = torch.zeros_like(x)
     amp, total, f = 1.0, 0.0, base
     hashed = seed_hash(seed)
@@ -76,7 +77,7 @@ def fbm(x: torch.Tensor, y: torch.Tensor, seed: torch.Tensor, base: float, octav
 
 
 def _face_uv(local: torch.Tensor, normal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """In-plane coordinates of a hit: (horizontal along the face, height) for walls, (x, y) for tops."""
+    """In-plane coordinates of a hit: horizontal along the face and height for walls; x and y for tops."""
     nz = normal[..., 2].abs() > 0.5
     nx = normal[..., 0].abs() > 0.5
     u = torch.where(nz, local[..., 0], torch.where(nx, local[..., 1], local[..., 0]))
@@ -85,7 +86,7 @@ def _face_uv(local: torch.Tensor, normal: torch.Tensor) -> tuple[torch.Tensor, t
 
 
 def sky(rays: torch.Tensor) -> torch.Tensor:
-    """Sky colour from the ray direction, (N, 3) -> (N, 3)."""
+    """Sky colour from the ray direction, ``(N, 3) -> (N, 3)``."""
     up = rays[..., 2:3].clamp(0, 1)
     horizon = torch.tensor([0.78, 0.84, 0.9], dtype=rays.dtype, device=rays.device)
     zenith = torch.tensor([0.32, 0.5, 0.82], dtype=rays.dtype, device=rays.device)
@@ -93,8 +94,10 @@ def sky(rays: torch.Tensor) -> torch.Tensor:
 
 
 def _prim_tables(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per primitive (ground first, then boxes, cylinders): material (P+1,) int64, base colour (P+1, 3)
-    float64, texture seed (P+1,) int64."""
+    """Per primitive, ground first, then boxes and cylinders: material, base colour and texture seed.
+
+    Material is ``(P+1,)`` int64, base colour ``(P+1, 3)`` float64 and texture seed ``(P+1,)`` int64.
+    """
     mats = np.concatenate([[MATERIALS["ground"]], world.box_material, world.cyl_material]).astype(np.int64)
     cols = np.concatenate([[[0.3, 0.3, 0.3]], world.box_colour.reshape(-1, 3), world.cyl_colour.reshape(-1, 3)])
     seeds = np.concatenate([[world.seed * 7 + 3], world.box_seed, world.cyl_seed]).astype(np.int64) % (1 << 20)
@@ -111,8 +114,11 @@ def _octaves(n: int) -> tuple[np.ndarray, np.float32]:
 
 
 def albedo(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
-    """Albedo (N, 3) of hits given ``prim`` (N,), ``normal`` (N, 3), ``local`` (N, 3) (see raycast.Hits).
-    On the CPU in float32 the fused kernel (``kernels.albedo_kernel``: the same numbers) computes it."""
+    """Albedo ``(N, 3)`` of hits, given ``prim`` ``(N,)``, ``normal`` ``(N, 3)`` and ``local`` ``(N, 3)``.
+
+    They are as in raycast.Hits. On the CPU in float32 the fused kernel computes it,
+    ``kernels.albedo_kernel``, with the same numbers.
+    """
     from . import kernels
 
     if kernels.fits(local):
@@ -121,7 +127,7 @@ def albedo(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.
 
 
 def albedo_fused(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
-    """``albedo_torch``'s numbers from ``kernels.albedo_kernel`` (CPU, float32)."""
+    """``albedo_torch``'s numbers from ``kernels.albedo_kernel``, on the CPU in float32."""
     from . import kernels
 
     mats, cols, seeds = _prim_tables(world)
@@ -135,7 +141,7 @@ def albedo_fused(world: World, prim: torch.Tensor, normal: torch.Tensor, local: 
 
 
 def albedo_torch(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
-    """``albedo`` in torch (any device and dtype; the reference for the fused kernel)."""
+    """``albedo`` in torch, on any device and dtype. It is the reference for the fused kernel."""
     dev, dt = local.device, local.dtype
     mats, cols, seeds = _prim_tables(world)
     p = prim.clamp_min(0)
@@ -220,7 +226,7 @@ def albedo_torch(world: World, prim: torch.Tensor, normal: torch.Tensor, local: 
 
 def shade(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor,
           rays: torch.Tensor) -> torch.Tensor:
-    """Colour (N, 3) in [0, 1] of hits (and sky for ``prim < 0``); ``rays`` (N, 3) world frame."""
+    """Colour ``(N, 3)`` in ``[0, 1]`` of hits, and sky for ``prim < 0``. ``rays`` ``(N, 3)`` are in the world frame."""
     idx = torch.nonzero(prim >= 0).squeeze(1)
     a = albedo(world, prim.index_select(0, idx), normal.index_select(0, idx), local.index_select(0, idx)) \
         if idx.numel() else None
@@ -228,7 +234,10 @@ def shade(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.T
 
 
 def albedo_per_ray(world: World, prim: torch.Tensor, normal: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
-    """``albedo`` for rays of any shape: ``prim`` (...), ``normal``, ``local`` (..., 3) -> (..., 3), 0 on a miss."""
+    """``albedo`` for rays of any shape, 0 on a miss.
+
+    ``prim`` ``(...)``, ``normal`` and ``local`` ``(..., 3)`` -> ``(..., 3)``.
+    """
     from . import kernels
 
     if kernels.fits(local):
@@ -245,8 +254,11 @@ def albedo_per_ray(world: World, prim: torch.Tensor, normal: torch.Tensor, local
 
 def light(prim: torch.Tensor, normal: torch.Tensor, rays: torch.Tensor,
           hit_albedo: torch.Tensor | None) -> torch.Tensor:
-    """Colour (N, 3) in [0, 1]: sky for ``prim < 0``; for the hits, ``hit_albedo`` (n_hits, 3), in ray order,
-    lit by the sun (Lambert) and the ambient term. ``normal``, ``rays`` (N, 3) world frame."""
+    """Colour ``(N, 3)`` in ``[0, 1]``: sky for ``prim < 0``, else the lit albedo.
+
+    ``hit_albedo`` ``(n_hits, 3)`` is in ray order. It is lit by the sun, by Lambert, and by the ambient
+    term. ``normal`` and ``rays`` ``(N, 3)`` are in the world frame.
+    """
     hit = prim >= 0
     out = torch.empty_like(rays)
     miss = torch.nonzero(~hit).squeeze(1)

@@ -1,9 +1,9 @@
-"""The ego vehicle's trajectory: analytic, so poses, velocities and accelerations agree exactly.
+"""The ego vehicle's trajectory. It is analytic, so poses, velocities and accelerations agree exactly.
 
-The vehicle drives along the street (+x) in its lane, weaving gently: ``y(x) = y_lane + A·sin(k·x + ψ0)``,
-with ``ẋ(t) = v0 + a·sin(ω·t + φ)`` (speed changes). Speed ``v = ẋ·√(1 + y′²)`` stays within
-3–15 m/s, heading ``yaw = atan(y′)`` (0 = east = world +x, counter-clockwise, as OXTS), yaw rate
-``ẋ·y″ / (1 + y′²)``. The vehicle frame is ISO 8855 (x forward, y left, z up) on the road surface.
+The vehicle drives along the street, +x, in its lane, weaving gently: ``y(x) = y_lane + A·sin(k·x + ψ0)``.
+Its speed changes: ``ẋ(t) = v0 + a·sin(ω·t + φ)``. Speed ``v = ẋ·√(1 + y′²)`` stays within 3–15 m/s.
+Heading is ``yaw = atan(y′)``: 0 is east, world +x, counter-clockwise, as in OXTS. The yaw rate is
+``ẋ·y″ / (1 + y′²)``. The vehicle frame is ISO 8855 on the road surface: x forward, y left, z up.
 """
 
 from __future__ import annotations
@@ -30,8 +30,9 @@ class Trajectory:
         return self.x0 + self.v0 * t - self.a / self.omega * (np.cos(self.omega * t + self.phi) - np.cos(self.phi))
 
     def state(self, t) -> dict[str, np.ndarray]:
-        """At times ``t`` (N,) seconds: ``position`` (N, 3), ``yaw``, ``speed``, ``yaw_rate``,
-        ``accel_forward``, ``accel_left`` (N,)."""
+        """At times ``t`` ``(N,)`` seconds: ``position`` ``(N, 3)``, and ``yaw``, ``speed``, ``yaw_rate``,
+        ``accel_forward`` and ``accel_left``, each ``(N,)``.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
         x = self.x(t)
         xd = self.v0 + self.a * np.sin(self.omega * t + self.phi)
@@ -61,7 +62,7 @@ class Trajectory:
 
 
 def make(seed: int) -> Trajectory:
-    """A random trajectory, deterministic for ``seed``: mean speed 5–11 m/s, ±1–3 m/s changes."""
+    """A random trajectory, deterministic for ``seed``: mean speed 5–11 m/s, with changes of ±1–3 m/s."""
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 4242]))
     v0 = float(rng.uniform(5.0, 11.0))
     a = float(rng.uniform(1.0, min(3.0, v0 - 3.5, 14.5 - v0)))

@@ -1,16 +1,16 @@
 """The procedural street world: a straight road along world x, pavements, façades, cars, poles, clutter.
 
-World frame: x east (along the street), y north (left of a car driving +x), z up; the road surface
-is the plane z = 0, the road centre line is y = 0. Everything is an analytic primitive:
+World frame: x east, along the street; y north, left of a car driving +x; z up. The road surface is
+the plane z = 0. The road centre line is y = 0. Everything is an analytic primitive:
 
-- the ground plane z = 0 (road, parking strips and yards, told apart by y);
-- axis-aligned boxes ``[lo, hi]`` (pavement segments, building blocks, parked cars, clutter, and
-  the moving cars when ``dynamic``: a moving box is ``[lo, hi] + velocity·t``);
-- vertical cylinders (poles): centre (x, y), radius, z from 0 to a height.
+- the ground plane z = 0: road, parking strips and yards, told apart by y;
+- axis-aligned boxes ``[lo, hi]``: pavement segments, building blocks, parked cars and clutter. With
+  ``dynamic`` the moving cars are boxes too: a moving box is ``[lo, hi] + velocity·t``;
+- vertical cylinders, i.e. poles: a centre ``(x, y)``, a radius, and z from 0 to a height.
 
-Every primitive carries a material (see ``MATERIALS``), a base colour and a texture seed; textures
-are functions of primitive-local coordinates, so they stay fixed to the surface (and move with the
-moving car). Generation is deterministic for a seed.
+Every primitive carries a material from ``MATERIALS``, a base colour and a texture seed. Textures are
+functions of primitive-local coordinates. So they stay fixed to the surface, and move with a moving
+car. Generation is deterministic for a seed.
 """
 
 from __future__ import annotations
@@ -29,9 +29,12 @@ PAVEMENT_SEGMENT = 20.0
 
 @dataclass
 class World:
-    """Primitive tables (numpy, float64). Shapes: boxes ``lo``/``hi`` (B, 3), ``box_velocity`` (B, 3);
-    cylinders ``cyl_centre`` (C, 2), ``cyl_radius`` (C,), ``cyl_height`` (C,); per primitive
-    ``*_material`` (int), ``*_colour`` (·, 3) in [0, 1], ``*_seed`` (int)."""
+    """Primitive tables, numpy float64.
+
+    Boxes: ``lo`` and ``hi`` ``(B, 3)``, ``box_velocity`` ``(B, 3)``. Cylinders: ``cyl_centre`` ``(C, 2)``,
+    ``cyl_radius`` ``(C,)``, ``cyl_height`` ``(C,)``. Per primitive: ``*_material`` int, ``*_colour``
+    ``(·, 3)`` in ``[0, 1]``, ``*_seed`` int.
+    """
 
     box_lo: np.ndarray
     box_hi: np.ndarray
@@ -51,7 +54,7 @@ class World:
     meta: dict = field(default_factory=dict)
 
     def boxes_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Box corners at time ``t`` seconds: (lo (B, 3), hi (B, 3))."""
+        """Box corners at time ``t`` seconds: lo ``(B, 3)`` and hi ``(B, 3)``."""
         shift = self.box_velocity * float(t)
         return self.box_lo + shift, self.box_hi + shift
 
@@ -64,14 +67,17 @@ def _colour(rng: np.random.Generator, base, spread: float) -> list[float]:
 def generate(seed: int, x_min: float, x_max: float, dynamic: bool = False,
              ego_start_x: float = 0.0, ego_lane_y: float = -1.75, cars: int = 1,
              lead_speed: float = 8.0) -> World:
-    """A street world covering ``x_min <= x <= x_max`` (metres), deterministic for ``seed``.
+    """A street world covering ``x_min <= x <= x_max`` metres, deterministic for ``seed``.
 
-    The ego lane (centre ``ego_lane_y``) is kept free of standing obstacles. With ``dynamic``, ``cars``
-    cars move: the first drives in the opposite lane towards the ego vehicle (starts 45 m ahead of
-    ``ego_start_x`` at 7 m/s); the second drives ahead of the ego vehicle in its lane, starting 25 m ahead
-    at ``lead_speed`` m/s (the writer passes the ego trajectory's mean speed: a car that keeps its
-    distance, which photometric self-supervision sees as infinitely far and auto-masking exists for);
-    the others drive in the opposite lane, 30–60 m apart behind the first, at 5–12 m/s.
+    The ego lane, centred at ``ego_lane_y``, is kept free of standing obstacles. With ``dynamic``, ``cars``
+    cars move:
+
+    - the first drives in the opposite lane towards the ego vehicle. It starts 45 m ahead of
+      ``ego_start_x``, at 7 m/s;
+    - the second drives ahead of the ego vehicle in its lane. It starts 25 m ahead, at ``lead_speed`` m/s.
+      The writer passes the ego trajectory's mean speed. So it is a car that keeps its distance.
+      Photometric self-supervision sees it as infinitely far, which is what auto-masking exists for;
+    - the others drive in the opposite lane, 30–60 m apart behind the first, at 5–12 m/s.
     """
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919]))
     boxes: list[tuple] = []  # (lo, hi, velocity, material, colour, seed)

@@ -1,46 +1,60 @@
 """``urdn synth``: render sequences and hand the frames to a dataset layout's writer.
 
-Where every file goes, and in which format, is the layout's (``data/layouts/kitti_raw.py``,
-``data/layouts/woodscape.py``: one module per dataset kind, reading and writing); this module
+Where every file goes, and in which format, is the layout's. See ``data/layouts/kitti_raw.py`` and
+``data/layouts/woodscape.py``: one module per dataset kind, for reading and writing. This module
 renders, times and splits.
 
-KITTI layout (``layouts.kitti_raw.Writer``): one date folder per recording date with KITTI's
-calibration text (sizes scaled to --size; ``calib_cam_XX.yaml`` too when the lens is not
-brown_conrady), drives ``<date>_drive_NNNN_sync`` (rectified frames 0..N−1, with the improved
-ground-truth PNG) and ``_extract`` (raw distorted frames: one more before and after, so extract
-frame e is sync frame e − 1; its timestamps are 1–6 ms later than the sync ones, the same exposures
-stamped by another clock, so matching goes by nearest timestamp), each with images, dense depth and
-distance, LiDAR, OXTS and timestamps; ``splits/eigen/{train,val,test}_files.txt`` (whole drives per
-split).
+KITTI layout, ``layouts.kitti_raw.Writer``:
 
-With ``dates`` > 1 (the ``kitti`` preset, ``--dates N``): N recording dates (2011_09_26, _28, _29, _30,
-10_03), ``sequences`` drives each, and every date and camera its own calibration: 2011_09_26 keeps
-KITTI's values, the others are perturbed per camera by a few per cent (``perturbed_cameras``). The
-split is Monodepth2's: ``splits/eigen_zhou/{train,val}_files.txt`` and ``splits/eigen/test_files.txt``
-(also ``splits/eigen/{train,val}_files.txt``), every split with both cameras when ``stereo``.
+- one date folder per recording date, with KITTI's calibration text. Sizes are scaled to --size.
+  ``calib_cam_XX.yaml`` is written too when the lens is not brown_conrady;
+- drives ``<date>_drive_NNNN_sync``: rectified frames 0..N−1, with the improved ground-truth PNG;
+- drives ``_extract``: raw distorted frames, one more before and after. So extract frame e is sync
+  frame e − 1. Its timestamps are 1–6 ms later than the sync ones: the same exposures, stamped by
+  another clock. So matching goes by nearest timestamp;
+- each drive has images, dense depth and distance, LiDAR, OXTS and timestamps;
+- ``splits/eigen/{train,val,test}_files.txt``, whole drives per split.
 
-WoodScape layout (``layouts.woodscape.Writer``), ``--layout woodscape``: one camera (FV), ids are
-consecutive frames of a sequence; each id's previous image is the frame before it (a hard link to
-the previous id's image, when there is one); a calibration JSON per image (``.yaml`` instead when
-the model is not radial_poly), vehicle data, synthetic ground truth and LiDAR (points in the ISO 8855
-vehicle frame); split lines ``00012_FV`` (ids with both neighbours in their sequence).
+With ``dates`` > 1, from the ``kitti`` preset's ``--dates N``, there are N recording dates: 2011_09_26,
+_28, _29, _30 and 10_03. Each has ``sequences`` drives. Every date and camera has its own
+calibration. 2011_09_26 keeps KITTI's values. The others are perturbed per camera by a few per cent,
+by ``perturbed_cameras``. The split is Monodepth2's: ``splits/eigen_zhou/{train,val}_files.txt`` and
+``splits/eigen/test_files.txt``. ``splits/eigen/{train,val}_files.txt`` are written too. With
+``stereo`` every split holds both cameras.
 
-WoodScape release layout (``--layout woodscape_release``), the shape the public release ships in:
-(previous, current) pairs only, four cameras (FV, MVL, MVR, RV, each its own mount and lens) per id,
-ids sampled ``RELEASE_ID_STRIDE`` frames apart (so id k+1 never continues id k), the previous frame
-1/fps before the current one, the same lens's JSON on every id, each camera's LiDAR sweep from 0.35 m
-above that camera; split lines OmniDet's ``00012_FV.png``.
+WoodScape layout, ``layouts.woodscape.Writer``, for ``--layout woodscape``:
 
-Timing: frame k of a sequence is exposed at k/fps plus a jitter of up to ±2 ms; the LiDAR sweep and
+- one camera, FV. Ids are consecutive frames of a sequence;
+- each id's previous image is the frame before it. It is a hard link to the previous id's image,
+  when there is one;
+- a calibration JSON per image, or a ``.yaml`` when the model is not radial_poly;
+- vehicle data, synthetic ground truth, and LiDAR with points in the ISO 8855 vehicle frame;
+- split lines ``00012_FV``: ids with both neighbours in their sequence.
+
+WoodScape release layout, ``--layout woodscape_release``, the shape the public release ships in:
+
+- ``(previous, current)`` pairs only;
+- four cameras per id, FV, MVL, MVR and RV, each with its own mount and lens;
+- ids sampled ``RELEASE_ID_STRIDE`` frames apart, so id k+1 never continues id k;
+- the previous frame 1/fps before the current one;
+- the same lens's JSON on every id;
+- each camera's LiDAR sweep from 0.35 m above that camera;
+- split lines in OmniDet's form, ``00012_FV.png``.
+
+Timing: frame k of a sequence is exposed at k/fps, plus a jitter of up to ±2 ms. The LiDAR sweep and
 the OXTS record are taken at the same instant. The OXTS unit sits at the vehicle origin.
 
-Odometry noise (off by default: the files then hold the exact analytic values). A real speed signal is
-not exact, and neither are the clocks that stamp it: ``speed_noise`` (m/s, the σ of white noise on every
-recorded speed: OXTS ``vf``/``vn``/``ve``, WoodScape's CAN ``ego_speed``), ``speed_bias`` (the σ of one
-relative scale error per sequence, drawn once: a wheel-speed signal's tyre-radius error), and
-``stamp_noise`` (s, the σ of white noise on every recorded timestamp: images, LiDAR and OXTS of one capture
-share it, so sync and extract frames still match by nearest time). The noise has its own random stream,
-so the rendered frames are the same with or without it.
+Odometry noise is off by default: the files then hold the exact analytic values. A real speed signal
+is not exact, and neither are the clocks that stamp it:
+
+- ``speed_noise``, m/s: the σ of white noise on every recorded speed. That is OXTS ``vf``, ``vn`` and
+  ``ve``, and WoodScape's CAN ``ego_speed``;
+- ``speed_bias``: the σ of one relative scale error per sequence, drawn once. It models a wheel-speed
+  signal's tyre-radius error;
+- ``stamp_noise``, s: the σ of white noise on every recorded timestamp. The images, LiDAR and OXTS of
+  one capture share it, so sync and extract frames still match by nearest time.
+
+The noise has its own random stream. So the rendered frames are the same with or without it.
 """
 
 from __future__ import annotations
@@ -112,9 +126,12 @@ def _scale_P(Pm: list[float], sx: float, sy: float) -> list[float]:
 
 @dataclass
 class Setup:
-    """The cameras to render. ``raw``: the (distorted) camera and its mount; ``rect``: KITTI's
-    rectified camera 02 and mount (kitti layout only); ``kitti_cams``: scaled KITTI calibration
-    entries per camera id; ``scale``: (sx, sy) applied to KITTI's numbers."""
+    """The cameras to render.
+
+    ``raw`` is the distorted camera and its mount. ``rect`` is KITTI's rectified camera 02 and its mount,
+    for the kitti layout only. ``kitti_cams`` holds the scaled KITTI calibration entries per camera id.
+    ``scale`` is the ``(sx, sy)`` applied to KITTI's numbers.
+    """
 
     raw: P.Rig
     rect: P.Rig | None
@@ -125,7 +142,7 @@ class Setup:
 
 
 def resolve_camera(camera: str) -> tuple[Camera, str | None]:
-    """A preset name or calibration file -> (Camera at its native size, preset name or None)."""
+    """A preset name or calibration file -> the Camera at its native size, and the preset name or None."""
     if camera == "kitti":
         return P.kitti_raw_camera(), "kitti"
     if camera == "kitti_rect":
@@ -141,8 +158,11 @@ def resolve_camera(camera: str) -> tuple[Camera, str | None]:
 
 
 def make_setup(opts: SynthOptions, layout: str) -> Setup:
-    """The cameras ``urdn synth --layout layout`` renders: KITTI's raw and rectified rigs where its
-    ``Synthesis.rectified`` (kitti, odometry), else one raw rig."""
+    """The cameras ``urdn synth --layout layout`` renders.
+
+    They are KITTI's raw and rectified rigs where the layout's ``Synthesis.rectified`` says so: kitti and
+    odometry. Else they are one raw rig.
+    """
     from ..layouts import synthesis
 
     cam, preset = resolve_camera(opts.camera)
@@ -214,14 +234,14 @@ def make_setup(opts: SynthOptions, layout: str) -> Setup:
 
 # ---------------------------------------------------------------- file formats
 def kitti_cam_to_cam_text(cams: dict) -> str:
-    """``calib_cam_to_cam.txt`` exactly as KITTI writes it (the calibration writer's, ``calib.kitti``)."""
+    """``calib_cam_to_cam.txt`` exactly as KITTI writes it, by ``calib.kitti``'s calibration writer."""
     from ...calib.kitti import write_cam_to_cam
 
     return write_cam_to_cam(cams, P.KITTI_CALIB_TIME, P.KITTI_CORNER_DIST)
 
 
 def kitti_velo_to_cam_text() -> str:
-    """``calib_velo_to_cam.txt`` exactly as KITTI writes it (``calib.kitti``)."""
+    """``calib_velo_to_cam.txt`` exactly as KITTI writes it, by ``calib.kitti``."""
     from ...calib.kitti import write_velo_to_cam
 
     return write_velo_to_cam(P.KITTI_VELO_R, P.KITTI_VELO_T, P.KITTI_VELO_CALIB_TIME)
@@ -240,8 +260,10 @@ RELEASE_ID_STRIDE = 6
 
 
 def look(position, yaw_deg: float, pitch_deg: float) -> np.ndarray:
-    """T_vehicle_from_cam (4, 4) of a camera at ``position`` looking ``yaw_deg`` left of forward and
-    ``pitch_deg`` below the horizon, level (x right, y down, z along the view)."""
+    """``T_vehicle_from_cam`` ``(4, 4)`` of a level camera at ``position``, looking ``yaw_deg`` left of forward.
+
+    It looks ``pitch_deg`` below the horizon. Its frame has x right, y down and z along the view.
+    """
     y, p = np.radians(yaw_deg), np.radians(pitch_deg)
     f = np.array([np.cos(p) * np.cos(y), np.cos(p) * np.sin(y), -np.sin(p)])
     r = np.array([np.sin(y), -np.cos(y), 0.0])
@@ -252,7 +274,10 @@ def look(position, yaw_deg: float, pitch_deg: float) -> np.ndarray:
 
 
 def release_rigs(size: tuple[int, int] | None) -> dict[str, tuple[Camera, np.ndarray]]:
-    """(camera at ``size`` (default 1280×966), T_vehicle_from_cam) of each of the release's four cameras."""
+    """The camera at ``size`` and its ``T_vehicle_from_cam``, for each of the release's four cameras.
+
+    ``size`` is 1280×966 by default.
+    """
     fv = P.woodscape_camera()
     out = {}
     for name, c in RELEASE_CAMERAS.items():
@@ -271,8 +296,10 @@ def release_rigs(size: tuple[int, int] | None) -> dict[str, tuple[Camera, np.nda
 
 def oxts_values(state: dict, i: int, scale: float, mx0: float, my0: float,
                 speed_error: tuple[float, float] = (1.0, 0.0)) -> dict[str, float]:
-    """OXTS fields of sample ``i`` of a trajectory state (world x east, y north, origin at LAT0/LON0).
-    ``speed_error``: (scale, offset m/s) of the recorded speed, ``v·scale + offset``."""
+    """The OXTS fields of sample ``i`` of a trajectory state. World x is east, y north, origin at LAT0/LON0.
+
+    ``speed_error`` is the ``(scale, offset m/s)`` of the recorded speed: ``v·scale + offset``.
+    """
     x, y, _ = state["position"][i]
     lat, lon = KF.mercator_to_latlon(mx0 + x, my0 + y, scale)
     yaw, v, w = state["yaw"][i], state["speed"][i], state["yaw_rate"][i]
@@ -288,8 +315,10 @@ def oxts_values(state: dict, i: int, scale: float, mx0: float, my0: float,
 
 
 def split_sequences(n: int, n_test: int | None = None) -> dict[str, list[int]]:
-    """Whole sequences per split: test is the last ``n_test`` (default 20 %, at least one), val the one
-    before, train the rest (small n share)."""
+    """Whole sequences per split: test is the last ``n_test``, val the one before, train the rest.
+
+    ``n_test`` is 20 % by default, at least one. A small n shares.
+    """
     if n_test is not None and not 1 <= n_test <= n - 2:
         raise UserError(f"--test-sequences must be 1..{max(n - 2, 1)} with {n} sequences (one for validation and "
                         f"one for training stay), got {n_test}")
@@ -303,8 +332,11 @@ def split_sequences(n: int, n_test: int | None = None) -> dict[str, list[int]]:
 
 # ---------------------------------------------------------------- the generator
 class SyntheticSequence:
-    """One sequence: its world, trajectory and capture times (k = first..last); ``pose(i)`` is the true
-    ``(4, 4)`` world-from-vehicle pose at capture ``i`` (public so that experiments can use the true motion)."""
+    """One sequence: its world, trajectory and capture times, for k = first..last.
+
+    ``pose(i)`` is the true ``(4, 4)`` world-from-vehicle pose at capture ``i``. It is public, so that
+    experiments can use the true motion.
+    """
 
     def __init__(self, opts: SynthOptions, s: int, first: int, last: int):
         from . import trajectory, world
@@ -327,16 +359,18 @@ class SyntheticSequence:
         self.t0_ns = int((BASE_TIME - _dt.datetime(1970, 1, 1)).total_seconds()) * 10**9 + s * 600 * 10**9
 
     def ns(self, i: int, delay: float = 0.0) -> int:
-        """The recorded timestamp (ns) of capture ``i`` (``delay`` s later: an extract frame), with the
-        clock's ``stamp_noise``."""
+        """The recorded timestamp in ns of capture ``i``, with the clock's ``stamp_noise``.
+
+        With ``delay`` s it is that much later: an extract frame.
+        """
         return self.t0_ns + int(round((self.times[i] - self.times[0] + 0.05 + delay + self.stamp_error[i]) * 1e9))
 
     def speed_error(self, i: int) -> tuple[float, float]:
-        """(scale, offset m/s) of the speed recorded at capture ``i``."""
+        """The ``(scale, offset m/s)`` of the speed recorded at capture ``i``."""
         return self.speed_scale, float(self.speed_offset[i])
 
     def measured_speed(self, i: int, speed: float) -> float:
-        """``speed`` (m/s, the true speed at capture ``i``) as the odometry records it."""
+        """``speed``, the true speed in m/s at capture ``i``, as the odometry records it."""
         return float(speed * self.speed_scale + self.speed_offset[i])
 
     def pose(self, i: int) -> np.ndarray:
@@ -351,7 +385,7 @@ MAX_CARS = 20
 
 
 def odometry_bounds(opts: SynthOptions) -> None:
-    """UserError unless the moving cars and the odometry noise are within their bounds (finite, >= 0)."""
+    """UserError unless the moving cars and the odometry noise are within their bounds: finite and >= 0."""
     from ...limits import finite
 
     if not 0 <= finite(opts.focal_spread, "--focal-spread") <= 0.3:
@@ -365,9 +399,11 @@ def odometry_bounds(opts: SynthOptions) -> None:
 
 
 def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None = None) -> dict:
-    """``_synthesize`` holding the dataset folder's lock (one writer per folder: a second exits 2
-    naming the first), after removing the ``.OUT.partial-PID`` folders of killed runs; numbers
-    (--fps, --lidar-step) must be finite and sizes within ``limits.MAX_SIDE``."""
+    """``_synthesize`` holding the dataset folder's lock, after removing killed runs' ``.OUT.partial-PID`` folders.
+
+    There is one writer per folder: a second exits 2, naming the first. Numbers such as --fps and
+    --lidar-step must be finite. Sizes must be within ``limits.MAX_SIDE``.
+    """
     from ...fsutil import remove_stale
     from ...limits import check_side, check_synth_memory, finite, synth_threads
     from ...locking import exclusive
@@ -393,7 +429,7 @@ def synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None =
 
 
 def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None = None) -> dict:
-    """Write the dataset under ``opts.out`` (atomically: built beside it, renamed at the end).
+    """Write the dataset under ``opts.out`` atomically: it is built beside it and renamed at the end.
 
     ``progress(done, total)`` is called after each rendered frame. Returns a summary dict.
     """
@@ -456,12 +492,16 @@ def _synthesize(opts: SynthOptions, progress: Callable[[int, int], None] | None 
 
 def perturbed_cameras(kitti_cams: dict, rng: np.random.Generator, focal: float = 0.03,
                       centre: float = 0.015, distortion: float = 0.08) -> dict:
-    """KITTI calibration entries with cameras 02 and 03 perturbed as another recording date's would be:
-    each raw K's focal length scaled by 1 ± ``focal`` (fy with it, ± 0.3 % more), its principal point
-    moved by ± ``centre`` of the image size, each distortion coefficient scaled by 1 ± ``distortion``;
-    the rectified P_rect_02/03 share one perturbed focal length and principal point (they are one
-    rectified camera, 0.54 m apart: P_rect_03[3] = −fx·b scales with fx). Values are rounded to the
-    7 significant digits KITTI's text holds."""
+    """KITTI calibration entries with cameras 02 and 03 perturbed, as another recording date's would be.
+
+    - each raw K's focal length is scaled by 1 ± ``focal``, and fy with it, ± 0.3 % more;
+    - its principal point moves by ± ``centre`` of the image size;
+    - each distortion coefficient is scaled by 1 ± ``distortion``;
+    - the rectified P_rect_02 and P_rect_03 share one perturbed focal length and principal point. They
+      are one rectified camera, 0.54 m apart: ``P_rect_03[3] = −fx·b`` scales with fx.
+
+    Values are rounded to the 7 significant digits KITTI's text holds.
+    """
     out = {cid: {k: list(v) for k, v in e.items()} for cid, e in kitti_cams.items()}
     for cid in ("02", "03"):
         e = out[cid]
@@ -489,8 +529,11 @@ def perturbed_cameras(kitti_cams: dict, rng: np.random.Generator, focal: float =
 
 
 def date_setup(setup: Setup, kitti_cams: dict) -> Setup:
-    """``setup`` (the kitti preset's, with ``--stereo`` or without) with cameras 02 and 03 rebuilt from
-    ``kitti_cams`` (another date's calibration); the mounts are the same."""
+    """``setup`` with cameras 02 and 03 rebuilt from ``kitti_cams``, another date's calibration. The mounts are the
+    same.
+
+    ``setup`` is the kitti preset's, with ``--stereo`` or without.
+    """
     def raw(c, name):
         K, D = c["K"], c["D"]
         return Camera("brown_conrady", dict(fx=K[0], fy=K[4], cx=K[2], cy=K[5], k1=D[0], k2=D[1], p1=D[2],
