@@ -38,6 +38,11 @@ def _eval(
                                        "(default: one per core, at most 8)."),
     device: str = typer.Option("cpu", "--device", help="Device for --checkpoint (cpu, cuda)."),
     batch: int = typer.Option(8, "--batch", min=1, help="Batch size for --checkpoint."),
+    any_camera: bool = typer.Option(False, "--any-camera", help="Run a camera-blind checkpoint on a lens it was "
+                                    "not trained for; a baseline, not a deployment."),
+    luts: Path | None = typer.Option(None, "--luts", help="--checkpoint (camera-conditioned): folder of the ray "
+                                     "tables of the split's cameras, under training's content key (default: "
+                                     "\\[workspace].luts, else luts/ beside urdn.toml, else ./luts)."),
     crop: str | None = typer.Option(None, "--crop", help="WoodScape: the car-body crops the predictions are "
                                     "at (data.crop syntax: default, none, [CarN.]CAM=l,t,r,b); the ground "
                                     "truth is cut to them. (default: a checkpoint's data.crop; whole images "
@@ -83,6 +88,7 @@ def _eval(
         kind=kind, split_file=split_file, cache_dir=cache_dir, use_cache=not no_cache,
         device=device, batch=batch, track=track, rounding=r["rounding"],
         workers=workers, details=plot is not None or per_image is not None, crop=crop, mask=mask,
+        any_camera=any_camera, luts=luts,
     )
     if report_path is not None:
         R.write_report(result.report, report_path)

@@ -14,9 +14,16 @@ def _predict(
     inputs: list[Path] = typer.Argument(..., help="Images, folders of images, or videos.", show_default=False),
     checkpoint: Path = typer.Option(..., "--checkpoint", help="A urdn training checkpoint (.pt)."),
     out: Path = typer.Option(Path("predictions"), "--out", help="Output folder."),
-    calib: Path | None = typer.Option(None, "--calib", help="The images' calibration (default: calib in "
-                                      "urdn.toml): warns how far it is from the training camera."),
+    calib: Path | None = typer.Option(None, "--calib", help="The images' calibration, any format urdn reads "
+                                      "(default: calib in urdn.toml). A camera-conditioned checkpoint runs on its "
+                                      "camera maps (its ray table baked once into --luts); a camera-blind one warns "
+                                      "how far it is from the training camera and refuses another lens family."),
     camera_id: str | None = typer.Option(None, "--camera", help="Camera id inside --calib (KITTI 02, ...)."),
+    any_camera: bool = typer.Option(False, "--any-camera", help="Run a camera-blind checkpoint on a lens it was "
+                                    "not trained for; a baseline, not a deployment."),
+    luts: Path | None = typer.Option(None, "--luts", help="Folder of ray tables for --calib's camera maps, under "
+                                     "training's content key (default: \\[workspace].luts, else luts/ beside "
+                                     "urdn.toml, else ./luts)."),
     batch: int = typer.Option(4, "--batch", min=1, help="Images per forward pass."),
     device: str = typer.Option("cpu", "--device", help="cpu, cuda, cuda:1, ..."),
     max_px: float = typer.Option(0.5, "--warn-px", help="Warn when the calibration moves pixels more than this."),
@@ -83,15 +90,23 @@ def _predict(
     boxes = P.prediction_crops(images, spec)
     cut = sum(b is not None for b in boxes)
     warnings = []
-    diff = given = None
+    diff = given = maps = served = None
     if calib is not None:
         from ..calib import read_camera
+        from ..nets.deploy import check_blind
 
-        given = read_camera(calib, camera=camera_id)
-        if boxes[0] is not None:  # the training camera is the crop's: compare the first image's crop
-            given = given.cropped(*boxes[0])
-        diff, warning = P.calibration_warning(pred.camera, given, calib, max_px)
+        lens = read_camera(calib, camera=camera_id)
+        given = lens.cropped(*boxes[0]) if boxes[0] is not None else lens  # the first image's crop, if any
+        warning = check_blind(pred.checkpoint, given, calib, any_camera)  # a lens it cannot serve: refused here
         warnings += [warning] if warning else []
+        diff, warning = P.calibration_warning(pred.camera, given, calib, max_px)
+        if pred.camera_input == "none":
+            warnings += [warning] if warning else []
+        else:  # camera-conditioned: every image runs on its own (cropped) camera's maps
+            from ..nets.deploy import ServedCameras
+
+            served = ServedCameras(pred, luts)
+            maps = [served.maps(lens if b is None else lens.cropped(*b)) for b in boxes]
     from ..evaluate.outputs import size_warnings
 
     # an image of another shape than its camera's (crops are the training camera's own shape): said once the
@@ -99,6 +114,9 @@ def _predict(
     shapes = size_warnings(pred.camera, images, given) if not cut else []
     for w in warnings:
         typer.echo(f"warning: {w}", err=True)
+    if served is not None:
+        typer.echo(f"note: the camera-conditioned checkpoint runs on the camera maps of {calib}"
+                   + (f" (ray table {', '.join(served.tables)})" if served.tables else " (its own camera)"), err=True)
     if cut:
         typer.echo(f"note: {cut} WoodScape image(s) cut to the car-body crop of their car and camera (data.crop = "
                    f"{spec!r}{'' if crop is not None else ', as the checkpoint trained'}) before resizing", err=True)
@@ -111,14 +129,16 @@ def _predict(
         task = bar.add_task("predicting", total=len(images))
         if extras:
             written = O.predict_outputs(pred, images, out, batch, input_size, side_by, ply, video, fps, given,
-                                        advance=lambda n: bar.advance(task, n), boxes=boxes)
+                                        advance=lambda n: bar.advance(task, n), boxes=boxes, maps=maps)
         else:
-            written = P.predict_images(pred, images, out, batch, advance=lambda n: bar.advance(task, n), boxes=boxes)
+            written = P.predict_images(pred, images, out, batch, advance=lambda n: bar.advance(task, n), boxes=boxes,
+                                       cameras=maps)
     for w in shapes:
         typer.echo(f"warning: {w}", err=True)
     warnings += shapes
     if as_json:
         print_json({"checkpoint": str(checkpoint), "size": list(pred.size), "output": pred.output,
+                    "camera_input": pred.camera_input, "camera_tables": None if served is None else served.tables,
                     "calibration_difference": diff, "warnings": warnings, "files": written,
                     "car_body_crop": {"spec": spec, "images": cut},
                     "video": None if video is None else str(video)})

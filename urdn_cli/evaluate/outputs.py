@@ -173,8 +173,10 @@ def expand_videos(inputs: list[Path]) -> list[Path]:
 def predict_outputs(predictor, images: list[Path], out: Path, batch: int = 4, input_size: bool = False,
                     side: bool = False, ply: bool = False, video: Path | None = None, fps: float = 10.0,
                     camera=None, advance: Callable[[int], None] | None = None,
-                    boxes: list | None = None) -> list[dict]:
-    """Run ``predictor`` on image files and write what the module docstring lists. ``camera``: the
+                    boxes: list | None = None, maps: list | None = None) -> list[dict]:
+    """Run ``predictor`` on image files and write what the module docstring lists. ``maps``: per image,
+    the camera maps a camera-conditioned predictor runs it with (``predict.predict_images``'s
+    ``cameras``), or None. ``camera``: the
     images' own calibration (any size: scaled to each image's) for the point clouds; default the
     checkpoint's camera scaled to each image's size. ``boxes``: per image, the crop (x0, y0, width,
     height) cut before resizing, or None (the outputs are then the crop's). Returns one record per
@@ -183,6 +185,7 @@ def predict_outputs(predictor, images: list[Path], out: Path, batch: int = 4, in
 
     from ..fsutil import atomic_path, new_folder
     from ..limits import check_memory, net_memory
+    from ..nets.deploy import run_batch
     from .pipeline import images_to_batch, read_image
     from .predict import colorize, output_paths
 
@@ -206,7 +209,8 @@ def predict_outputs(predictor, images: list[Path], out: Path, batch: int = 4, in
             cut = list(boxes[s:s + batch]) if boxes is not None else [None] * len(chunk)
             rgbs = [read_image(p) for p in chunk]
             rgbs = [a if b is None else a[b[1]:b[1] + b[3], b[0]:b[0] + b[2]] for a, b in zip(rgbs, cut, strict=True)]
-            metres = predictor(images_to_batch(rgbs, predictor.size))[:, 0].cpu().numpy().astype(np.float32)
+            metres = run_batch(predictor, images_to_batch(rgbs, predictor.size), maps, s)[:, 0]
+            metres = metres.cpu().numpy().astype(np.float32)
             for p, rgb, m in zip(chunk, rgbs, metres, strict=True):
                 h, w = rgb.shape[:2]
                 full = to_input_size(m, (w, h)) if input_size else m

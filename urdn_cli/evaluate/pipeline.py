@@ -78,6 +78,8 @@ class EvalOptions:
     details: bool = False
     crop: str | None = None
     mask: str | None = None
+    any_camera: bool = False
+    luts: str | Path | None = None
 
 
 def check_options(o: EvalOptions) -> None:
@@ -104,7 +106,9 @@ def check_options(o: EvalOptions) -> None:
 class Plan:
     """An evaluation resolved against its data: the split, its layout, the ground truth, what predicts
     and the protocol. ``windows``: per line, the raw camera's Garg crop (H, W) bool, or None;
-    ``boxes``: per line, the car-body crop (x0, y0, width, height) or None, or None for no crops."""
+    ``boxes``: per line, the car-body crop (x0, y0, width, height) or None, or None for no crops.
+    ``maps`` / ``ray_z``: a camera-conditioned checkpoint's per-line camera maps ``[(1, C, h, w)]`` and
+    (H, W) ray z of its own raw camera (``nets/deploy.ServedCameras``), or None (its own camera's)."""
 
     opts: EvalOptions
     root: Path
@@ -123,6 +127,8 @@ class Plan:
     windows: list | None = None
     boxes: list | None = None
     warnings: list[str] = field(default_factory=list)
+    maps: list | None = None
+    ray_z: list | None = None
 
 
 def plan(o: EvalOptions, track: Callable[[list, str], Iterator] | None = None) -> Plan:
@@ -178,6 +184,16 @@ def plan(o: EvalOptions, track: Callable[[list, str], Iterator] | None = None) -
     preds = None
     if o.predictions is not None:
         preds = S.load_predictions(Path(o.predictions), len(lines), o.kind, texts)
+    if predictor is not None and predictor.camera_input == "none" and camera == "raw":
+        # the frames' own lenses, checked before the ground truth is projected (or cached): nothing is written
+        calibs = lay.lidar_calibrations(fps, camera)
+        cams = [c.get("raw_camera") for c in calibs]
+        cut = None
+        if lay.car_body_crops and all(c is not None for c in cams):
+            cut = crop_boxes(lines, [(c.height, c.width) for c in cams],
+                             crop if crop is not None else _cfg_get(cfg, "crop", "default"))
+        said = check_blind_frames(predictor, frame_cameras(cams, cut), calibs, o.any_camera)
+        warnings += [said] if said else []
 
     gtruth = S.build_groundtruth(root, split_path, lines, fps, gt, camera, layout,
                                  None if o.cache_dir is None else Path(o.cache_dir), o.use_cache, track, o.rounding,
@@ -216,8 +232,53 @@ def plan(o: EvalOptions, track: Callable[[list, str], Iterator] | None = None) -
         boxes = crop_boxes(lines, [m.shape for m in gtruth.maps], spec)
         if any(b is not None for b in boxes):
             gtruth.maps = [m if b is None else crop_sparse(m, b) for m, b in zip(gtruth.maps, boxes, strict=True)]
+    maps = rzs = None
+    if predictor is not None and predictor.camera_input != "none":  # every table baked before anything is scored
+        maps, rzs = serve_frames(predictor, frame_cameras(gtruth.cameras, boxes), o.luts)
     return Plan(o, root, split_path, split_name, lines, texts, layout, fps, gtruth, protocol, mask, predictor,
-                preds, scale_aware, windows, boxes, warnings)
+                preds, scale_aware, windows, boxes, warnings, maps, rzs)
+
+
+def frame_cameras(cameras: list | None, boxes: list | None) -> list:
+    """Per line, its raw camera at native size (``GroundTruth.cameras``) cut to its crop box, or None
+    where it has none (rectified frames)."""
+    cameras = cameras or [None] * (len(boxes) if boxes is not None else 0)
+    return [cam if cam is None or boxes is None or boxes[i] is None else cam.cropped(*boxes[i])
+            for i, cam in enumerate(cameras)]
+
+
+def check_blind_frames(predictor, cams: list, calibs: list, any_camera: bool) -> str | None:
+    """A camera-blind checkpoint on the split's own lenses ``cams`` (per line, or None): each distinct
+    one checked by ``nets/deploy.check_blind`` (another lens family or aspect is UserError naming its
+    calibration file, the first of ``calibs[i]["files"]``); with ``any_camera``, one warning line (None
+    when every lens is one it trained on)."""
+    from ..nets.deploy import check_blind
+
+    seen, said = set(), []
+    for cam, c in zip(cams, calibs, strict=True):
+        if cam is None or cam.geometry_sha256() in seen:
+            continue
+        seen.add(cam.geometry_sha256())
+        w = check_blind(predictor.checkpoint, cam, (c.get("files") or [None])[0], any_camera)
+        said += [w] if w else []
+    if not said:
+        return None
+    return said[0] + (f" (and {len(said) - 1} more camera(s) like it)" if len(said) > 1 else "")
+
+
+def serve_frames(predictor, cams: list, luts) -> tuple[list | None, list | None]:
+    """A camera-conditioned checkpoint on the split's own lenses ``cams`` (per line, or None): per line
+    its camera's maps and ray z (``nets/deploy.ServedCameras``), each table baked once into ``luts``
+    (default training's folder); lines without a raw camera (rectified frames) run on the
+    checkpoint's own camera: (None, None) when none has one."""
+    if all(c is None for c in cams):
+        return None, None
+    from ..nets.deploy import ServedCameras
+
+    served = ServedCameras(predictor, luts)
+    own = predictor.camera
+    maps = [served.maps(own if c is None else c) for c in cams]
+    return maps, [served.ray_z(own if c is None else c) for c in cams]
 
 
 @dataclass
@@ -245,7 +306,7 @@ def accumulate(p: Plan, track: Callable[[list, str], Iterator] | None = None) ->
     o, gtruth, protocol, texts = p.opts, p.gtruth, p.protocol, p.texts
     pred_iter = (_predictions_from_file(p.preds) if p.preds is not None
                  else _predictions_from_checkpoint(p.predictor, p.fps, gtruth.value, o.batch, p.boxes,
-                                                   gtruth.cameras))
+                                                   gtruth.cameras, p.maps, p.ray_z))
     edges = np.arange(0.0, protocol.max_depth + DISTANCE_BINS, DISTANCE_BINS)
     nb = len(edges) - 1
     t = Tally(edges, np.zeros(nb), np.zeros(nb), np.zeros(nb, np.int64))
@@ -311,7 +372,8 @@ def build_report(p: Plan, t: Tally) -> EvalResult:
                          "cache": gtruth.cache_file, "from_cache": gtruth.from_cache},
         "prediction_kind": protocol.kind,
         "evaluated": ({"checkpoint": str(o.checkpoint), "output": predictor.output,
-                       "size": list(predictor.size), "camera_model": predictor.camera.model}
+                       "size": list(predictor.size), "camera_model": predictor.camera.model,
+                       "camera_input": predictor.camera_input, "any_camera": bool(o.any_camera)}
                       if predictor is not None else {"predictions": str(o.predictions)}),
         "scale_aware": p.scale_aware,
         "car_body_crop": bool(p.boxes) and any(b is not None for b in p.boxes),
@@ -361,6 +423,8 @@ def evaluate(
     details: bool = False,
     crop: str | None = None,
     mask: str | None = None,
+    any_camera: bool = False,
+    luts: str | Path | None = None,
 ) -> EvalResult:
     """Evaluate one split (see the module docstring): ``run`` of these ``EvalOptions``. Raises UserError
     on any bad input, before any long work where the problem can be seen up front (missing files, wrong
@@ -372,10 +436,12 @@ def evaluate(
     else velodyne). ``mask``: ``kitti_protocol.MASKS`` (default ``kitti_protocol.default_mask``: Garg's
     crop for KITTI LiDAR, every gt > 0 for the improved ground truth; a raw camera's Garg crop is the
     pixels whose rays fall in the rectified camera's). ``track(items, desc)`` wraps the long loops
-    (a progress bar)."""
+    (a progress bar). A checkpoint runs on each frame's own raw camera (``serve_frames``): a
+    camera-conditioned one on its camera maps (tables in ``luts``), a camera-blind one only on the lens
+    families and aspects it trained on unless ``any_camera``."""
     return run(EvalOptions(data_root, split, predictions, checkpoint, gt, camera, median_scaling, min_depth,
                            max_depth, kind, split_file, cache_dir, use_cache, device, batch, rounding, workers,
-                           details, crop, mask), track)
+                           details, crop, mask, any_camera, luts), track)
 
 
 def sequence_keys(lines, layout: str) -> list[str]:
@@ -513,14 +579,20 @@ def frame_ray_z(cameras: list, size: tuple[int, int], fallback, boxes=None) -> l
 
 
 def _predictions_from_checkpoint(predictor, fps: list, want: str, batch: int, boxes=None,
-                                 cameras: list | None = None) -> Iterator[np.ndarray]:
+                                 cameras: list | None = None, maps: list | None = None,
+                                 ray_z: list | None = None) -> Iterator[np.ndarray]:
     """``boxes``: per frame, the crop (x0, y0, width, height) the model sees, or None. ``cameras``: per
     frame, its own raw camera at native size (or None): depth and distance are converted with the
-    frame's own rays, not the first training camera's."""
+    frame's own rays, not the first training camera's. ``maps`` / ``ray_z``: per frame, a
+    camera-conditioned network's camera maps and the ray z of the same table (``Plan``), or None."""
     import torch
 
+    from ..nets.deploy import run_batch
+
     rzs = None
-    if predictor.output != want:
+    if predictor.output != want and ray_z is not None:
+        rzs = ray_z
+    elif predictor.output != want:
         cams = cameras if cameras else [None] * len(fps)
         rzs = frame_ray_z(cams, predictor.size, predictor.camera, boxes)
     batch = max(1, int(batch))
@@ -531,6 +603,6 @@ def _predictions_from_checkpoint(predictor, fps: list, want: str, batch: int, bo
                     for im, b in zip(imgs, boxes[s:s + batch], strict=True)]
         x = images_to_batch(imgs, predictor.size)
         with torch.no_grad():
-            out = predictor(x.to(predictor.device))[:, 0].cpu().numpy()
+            out = run_batch(predictor, x.to(predictor.device), maps, s)[:, 0].cpu().numpy()
         for j, o in enumerate(out):
             yield o if rzs is None else convert_output(o[None], predictor.output, want, rzs[s + j])[0]

@@ -146,13 +146,15 @@ def prediction_crops(images: list[Path], spec: str) -> list[tuple[int, int, int,
 
 def predict_images(predictor, images: list[Path], out: Path, batch: int = 4,
                    advance: Callable[[int], None] | None = None,
-                   boxes: list[tuple[int, int, int, int] | None] | None = None) -> list[dict]:
+                   boxes: list[tuple[int, int, int, int] | None] | None = None,
+                   cameras: list | None = None) -> list[dict]:
     """Run ``predictor`` (``nets.load_predictor``) on image files, ``batch`` at a time, and write
     ``out/<stem>_depth.npy`` (metres ``(H, W)`` float32 at the training size) and a colour map
     ``out/<stem>_depth.png`` for each (``output_paths``). ``advance(n)`` after every batch. ``boxes``: per
     image, the window (x0, y0, width, height) cut out before resizing (``prediction_crops``), or None.
-    Returns one record per image: image, npy, png, output (depth or distance), min, median, max
-    (metres), crop (the box, or None).
+    ``cameras``: per image, the camera maps ``[(1, C, h, w)]`` a camera-conditioned predictor runs it
+    with (``nets/deploy.ServedCameras.maps``, per image), or None (its own camera's). Returns one record per
+    image: image, npy, png, output (depth or distance), min, median, max (metres), crop (the box, or None).
 
     All or nothing: every file goes to a temporary, renamed into place only once every image was
     predicted; on an error (an unreadable image, a full disk) the temporaries are removed, and so is
@@ -163,6 +165,7 @@ def predict_images(predictor, images: list[Path], out: Path, batch: int = 4,
 
     from ..fsutil import atomic_path, new_folder
     from ..limits import check_memory, net_memory
+    from ..nets.deploy import run_batch
     from .pipeline import images_to_batch, read_image
 
     W, H = predictor.size  # what the checkpoint declares: bounded before any image is read or folder made
@@ -177,7 +180,7 @@ def predict_images(predictor, images: list[Path], out: Path, batch: int = 4,
             arrays = [a if b is None else a[b[1]:b[1] + b[3], b[0]:b[0] + b[2]]
                       for a, b in zip(arrays, cut, strict=True)]
             x = images_to_batch(arrays, predictor.size)
-            metres = predictor(x)[:, 0].cpu().numpy().astype(np.float32)
+            metres = run_batch(predictor, x, cameras, s)[:, 0].cpu().numpy().astype(np.float32)
             for p, m, b in zip(chunk, metres, cut, strict=True):
                 npy, png = output_paths(p, out)
                 ok, buf = cv2.imencode(".png", colorize(m))
@@ -191,3 +194,4 @@ def predict_images(predictor, images: list[Path], out: Path, batch: int = 4,
             if advance is not None:
                 advance(len(chunk))
     return written
+

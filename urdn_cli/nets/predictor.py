@@ -16,7 +16,9 @@ __all__ = ["CHECKPOINT_FORMAT", "SCHEMA_VERSION", "Predictor", "load_predictor",
 
 class Predictor:
     """Callable: images ``(B, 3, H, W)`` float32 in [0, 1] at ``.size`` -> metres ``(B, 1, H, W)``
-    (z-depth when ``.output == "depth"``, distance along the ray when ``"distance"``).
+    (z-depth when ``.output == "depth"``, distance along the ray when ``"distance"``). A camera-conditioned
+    one (``.camera_input == "rays"``) also takes ``camera``: the images' camera maps ``[(B or 1, C, h, w)]``
+    per scale (``nets/deploy.ServedCameras``); without them it runs on its own camera's.
 
     ``.camera`` is the Camera at the training size, ``.size`` (W, H), ``.depth_range`` (min, max),
     ``.scale_ambiguous`` True when the run had no odometry (metres are then up to an unknown scale),
@@ -35,16 +37,19 @@ class Predictor:
         self.step = int(get("step", 0))
         self.checkpoint = ckpt
         self.device = torch.device(device)
+        self.camera_input = getattr(net, "camera_input", "none")
 
     @torch.no_grad()
-    def __call__(self, images: torch.Tensor) -> torch.Tensor:
+    def __call__(self, images: torch.Tensor, camera=None) -> torch.Tensor:
         if images.ndim != 4 or images.shape[1] != 3:
             raise ValueError(f"images must be (B, 3, H, W), got {tuple(images.shape)}")
         W, H = self.size
         if tuple(images.shape[-2:]) != (H, W):
             raise ValueError(f"images must be {W}x{H} (the training size), got {images.shape[-1]}x{images.shape[-2]}")
         x = images.to(self.device, torch.float32)
-        return self.net(x)[("metres", 0)].float()
+        if camera is None:
+            return self.net(x)[("metres", 0)].float()
+        return self.net(x, [m.to(self.device) for m in camera])[("metres", 0)].float()
 
 
 def read_checkpoint(path: str | Path, device="cpu") -> dict:
