@@ -83,6 +83,23 @@ def aspect_warning(size: tuple[int, int], native: tuple[int, int] | None) -> str
             f"{b:.2f}{hint}: the lens is stretched by {a / b:.2f}")
 
 
+def aspect_warnings(size: tuple[int, int], native: tuple[int, int] | None,
+                    others: list[tuple[int, int]]) -> list[str]:
+    """``aspect_warning`` of the first camera (``native``), then of each other camera of the run (a lens
+    zoo's, a split's: ``others``, (W, H) each), all scaled to the one training ``size``: one line per
+    aspect ratio not already said (within 1 %)."""
+    out, said = [], []
+    for cam in ([native] if native else []) + list(dict.fromkeys(others)):
+        a = cam[0] / cam[1]
+        w = aspect_warning(size, cam)
+        if any(abs(a / b - 1) <= 0.01 for b in said):
+            continue
+        said.append(a)
+        if w:
+            out.append(w)
+    return out
+
+
 def camera_warning(cfg, data_camera_ids: list[str]) -> str | None:
     """``data.camera`` names another camera than the one the data's frames are (KITTI ``image_02``
     frames calibrated as camera 03); None when they agree or either is unknown."""
@@ -165,18 +182,7 @@ def header(cfg, trainer, run_dir: Path, resume: bool, ws_path: str | None = None
                            else "off (pip install 'urdn[tensorboard]')"),
     ]
     warnings = override_warnings(cfg, ws_path, native)
-    aw = aspect_warning((W, H), native)
-    if aw:
-        warnings.append(aw)
-    # the other cameras of the run (a lens zoo's, or a split's), each scaled to the one training size:
-    # one warning per aspect ratio not already stretched alike
-    said = [native[0] / native[1]] if native else []
-    for other in dict.fromkeys(getattr(train, "native", {}).values()):
-        a = other[0] / other[1]
-        w = aspect_warning((W, H), other)
-        if w and all(abs(a / b - 1) > 0.01 for b in said):
-            warnings.append(w)
-            said.append(a)
+    warnings += aspect_warnings((W, H), native, list(getattr(train, "native", {}).values()))
     cw = camera_warning(cfg, data_camera_ids or [])
     if cw:
         warnings.append(cw)
