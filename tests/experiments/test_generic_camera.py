@@ -227,3 +227,31 @@ def test_perturbed_lens_renders_the_same_frames_through_the_perturbed_calibratio
     test = (folder / "splits" / "eigen" / "test_files.txt").read_text().split()
     assert test and len(test) >= 2
     assert G.ensure_perturbed(tmp_path, zoo, spec, rows, ["nominal", "focal +10%"])[1] == 0.0  # rendered once
+
+
+@pytest.mark.slow
+def test_end_to_end_two_steps_then_reused(G, tmp_path, capsys):
+    out, docs = tmp_path / "out", tmp_path / "docs"
+    argv = ["--steps", "2", "--seeds", "0,1", "--size", "64x64", "--sequences", "3", "--frames", "4",
+            "--test-sequences", "1", "--jobs", "2", "--conditions", "nominal,focal +10%", "--out", str(out),
+            "--docs", str(docs)]
+    assert G.main(argv) == 0
+    js = json.loads((docs / "generic_camera.json").read_text())
+    assert sorted((r["row"], r["seed"]) for r in js["runs"]) == sorted((r, s) for r in G.ROWS for s in (0, 1))
+    assert all(r["cpu_seconds"] > 0 and r["eval_cpu_seconds"] > 0 for r in js["runs"])
+    fam = js["families"]["double_sphere"]
+    assert len(fam["lenses"]) == 2 and all(ln.endswith("double_sphere") for ln in fam["lenses"])
+    n = len(fam["blocks"]["nominal"])
+    assert n > 0 and fam["blocks"]["focal +10%"] == fam["blocks"]["nominal"]
+    for row in G.ROWS:
+        seeds = {c: sorted(v) for c, v in fam["frames"][row].items()}
+        assert seeds == {"nominal": ["0", "1"], "focal +10%": ["0", "1"]}
+        assert all(len(v) == n for v in fam["frames"][row]["nominal"].values())
+    # the camera-blind row trained without camera input; (c) on the held-out family alone
+    settings = {(r["row"], r["seed"]): r["settings"] for r in js["runs"]}
+    assert "model.camera_input=none" in settings[("blind", 0)] and "data.lenses=double_sphere" in settings[("own", 1)]
+    md = (docs / "generic_camera.md").read_text()
+    assert "## Held out: double_sphere" in md and "| focal +10% |" in md and str(tmp_path) not in md
+    capsys.readouterr()
+    assert G.main(argv) == 0  # every run reused: nothing trains again
+    assert "(6 finished)" in capsys.readouterr().out
