@@ -73,9 +73,11 @@ GOAL_OWN = 1.2
 GOAL_BLIND = 0.8
 N_BOOT = 4000
 SPLIT = "eigen"
-#: every row's training settings beside its own (the short-budget schedule of experiments/many_calibrations.py;
-#: each scale's loss at its own size, urdn's fisheye default, for every family alike)
-COMMON = ["optim.batch_size=2", "optim.lr=2e-3", "loss.resolution=native", "run.validate=false",
+#: every row's training settings beside its own: the short-budget schedule of experiments/many_calibrations.py;
+#: each scale's loss at its own size (urdn's fisheye default) for every family alike; the output's start at 4 m,
+#: near the zoo's LiDAR distances (a held-out fisheye's best constant is about 2.6 m, a narrow lens's farther),
+#: not 10 m, from where a few hundred steps barely reach the near field (docs/fisheye_basin.md)
+COMMON = ["optim.batch_size=2", "optim.lr=2e-3", "loss.resolution=native", "model.init_depth=4", "run.validate=false",
           "run.sample_every=1000000", "run.checkpoint_every=50", "data.workers=0"]
 DONE = "done.json"
 READY = ".generic_camera_ready.json"
@@ -602,7 +604,7 @@ def render(res: dict, readings: dict) -> str:
              f"{o['size'][0]}x{o['size'][1]}`, data seed {o['data_seed']}: six families, two lenses each, every lens "
              f"its own WoodScape-layout dataset of one static world, {o['sequences']} drives × {o['frames']} frames, "
              f"{o['test_sequences']} test drives). Every run: `tiny` preset at {o['size'][0]}×{o['size'][1]}, "
-             f"{o['steps']} steps, `{' '.join(COMMON[:3])}`, seeds {', '.join(map(str, o['seeds']))}. "
+             f"{o['steps']} steps, `{' '.join(COMMON[:4])}`, seeds {', '.join(map(str, o['seeds']))}. "
              "Ground truth: the distance along the ray at each LiDAR point; no median scaling (scale from the "
              "vehicle's speed). The best constant (d) is fitted on the frames it is scored on (an oracle).", "",
              f"Statistics: `experiments/stats.py`, the paired hierarchical bootstrap ({N_BOOT} draws, 95 %), "
