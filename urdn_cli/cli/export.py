@@ -18,6 +18,16 @@ def _export(
     verify: bool = typer.Option(True, "--verify/--no-verify",
                                 help="Run the written file once against the PyTorch network."),
     as_json: bool = typer.Option(False, "--json", help="Print the metadata and the check as JSON on stdout."),
+    camera_maps: str | None = typer.Option(None, "--camera-maps", help="A camera-conditioned checkpoint: input "
+                                           "(the camera maps are a second input, camera_maps (B or 1, 5, N), "
+                                           "any camera) or baked (one camera's maps are constants). (default: "
+                                           "baked)"),
+    calib: Path | None = typer.Option(None, "--calib", help="--camera-maps baked: the camera to bake, any "
+                                      "calibration format (default: the checkpoint's own)."),
+    camera_id: str | None = typer.Option(None, "--camera", help="Camera id inside --calib (KITTI 02, ...)."),
+    luts: Path | None = typer.Option(None, "--luts", help="Folder of ray tables for --calib's maps, under "
+                                     "training's content key (default: the workspace's luts folder, as urdn "
+                                     "predict)."),
 ) -> None:
     """Write the depth network of CHECKPOINT: images (B, 3, H, W) RGB in [0, 1] at the training size ->
     metres (B, 1, H, W). The camera, size, output and depth range travel in the file's metadata."""
@@ -27,18 +37,24 @@ def _export(
     from ..nets.checkpoint import load_checkpoint
 
     E.require(fmt)  # before reading anything: a format that is not installed is one line
-    refuse_overwrite({"--out": out}, {"CHECKPOINT": checkpoint})
+    refuse_overwrite({"--out": out}, {"CHECKPOINT": checkpoint, "--calib": calib})
     ckpt = load_checkpoint(checkpoint, "cpu")
-    meta = E.export(ckpt, fmt, out)
+    mode = E.camera_mode(ckpt, camera_maps, calib)  # before the calibration is read or anything written
+    camera = None
+    if calib is not None:
+        from ..calib import read_camera
+
+        camera = read_camera(calib, camera=camera_id)
+    meta = E.export(ckpt, fmt, out, camera_maps=mode, camera=camera, luts=luts)
     check = None
     if verify and (fmt == "torchscript" or E._importable("onnxruntime")):
         import torch
 
-        W, H = meta["size"]
-        x = torch.rand(2, 3, H, W, generator=torch.Generator().manual_seed(1))
+        head, _, inputs = E.build_head(ckpt, mode, camera, luts)  # a fresh eager network
+        args = inputs(2, seed=1)
         with torch.no_grad():
-            ref = E.MetresHead(ckpt.depth_net("cpu"))(x)
-        got = E.run_exported(out, x)
+            ref = head(*args)
+        got = E.run_exported(out, *args)
         rel = float(((got - ref).abs() / ref.abs().clamp(min=1e-6)).max())
         check = {"max_relative_difference": rel, "images": 2}
         if not rel < 1e-3:
@@ -48,7 +64,8 @@ def _export(
         print_json({"out": str(out), "format": fmt, "metadata": meta, "check": check})
         return
     W, H = meta["size"]
-    line = f"wrote {out} ({fmt}, {W}x{H}, {meta['output']} in metres, camera {meta['camera'].get('model')})"
+    maps = {None: "", "baked": ", its camera maps baked in", "input": ", camera maps as a second input"}[mode]
+    line = f"wrote {out} ({fmt}, {W}x{H}, {meta['output']} in metres, camera {meta['camera'].get('model')}{maps})"
     if check is not None:
         line += f"; matches the checkpoint to {check['max_relative_difference']:.1e} (relative)"
     elif verify:
