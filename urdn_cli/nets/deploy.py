@@ -127,6 +127,7 @@ class ServedCameras:
         self.scales = max(predictor.net.scales) + 1
         self._own = predictor.camera.geometry_sha256()
         self._maps: dict[str, list[torch.Tensor]] = {}
+        self._rz: dict[str, np.ndarray] = {}
         self.tables: list[str] = []
 
     def served(self, camera: Camera) -> Camera:
@@ -155,7 +156,10 @@ class ServedCameras:
     def ray_z(self, camera: Camera) -> np.ndarray:
         from .camera_maps import CHANNELS
 
-        return self.maps(camera)[0][0, CHANNELS.index("ray_z")].detach().cpu().numpy().astype(np.float32)
+        sha = self.served(camera).geometry_sha256()
+        if sha not in self._rz:  # one array per camera, however many frames share it
+            self._rz[sha] = self.maps(camera)[0][0, CHANNELS.index("ray_z")].detach().cpu().numpy().astype(np.float32)
+        return self._rz[sha]
 
 
 def batch_maps(per_image: Sequence[Sequence[torch.Tensor]]) -> list[torch.Tensor]:
