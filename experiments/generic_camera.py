@@ -160,19 +160,21 @@ def _synth_options(spec: dict, out: Path, camera: str | None = None):
 
 
 def ensure_zoo(out: Path, spec: dict) -> tuple[Path, float]:
-    """``OUT/zoo-<key>``: the lens zoo of ``spec`` (rendered once); and the CPU seconds spent on it now."""
+    """``OUT/zoo-<key>``: the lens zoo of ``spec`` (rendered once); and the CPU seconds its rendering took
+    (recorded in ``READY`` when it was rendered)."""
     from urdn_cli.data.synthetic.lens_zoo import synthesize_zoo
 
     folder = out / f"zoo-{key_of(spec)}"
     if (folder / READY).is_file():
-        return folder, 0.0
+        return folder, float(json.loads((folder / READY).read_text()).get("cpu_seconds", 0.0))
     shutil.rmtree(folder, ignore_errors=True)
     log(f"rendering the lens zoo: {spec['lenses']} lenses at {spec['size'][0]}×{spec['size'][1]}, "
         f"{spec['sequences']} drives × {spec['frames']} frames")
     c0 = _self_cpu()
     synthesize_zoo(_synth_options(spec, folder), spec["lenses"])
-    (folder / READY).write_text(json.dumps(spec))
-    return folder, _self_cpu() - c0
+    cpu = _self_cpu() - c0
+    (folder / READY).write_text(json.dumps({**spec, "cpu_seconds": cpu}))
+    return folder, cpu
 
 
 def zoo_lenses(zoo: Path) -> list[dict]:
@@ -203,7 +205,7 @@ def ensure_perturbed(out: Path, zoo: Path, spec: dict, lenses: list[dict],
                      conditions: list[str] | None = None) -> tuple[dict, float]:
     """Every held-out lens rendered through each perturbed calibration of ``conditions`` (default: all):
     {condition: {lens: folder}} (the nominal condition is the zoo's own folder); and the CPU seconds
-    spent now."""
+    their rendering took (each recorded in its ``READY``)."""
     from urdn_cli.cameras import Camera
     from urdn_cli.data.synthetic.writer import synthesize
 
@@ -218,6 +220,7 @@ def ensure_perturbed(out: Path, zoo: Path, spec: dict, lenses: list[dict],
             folder = base / f"{ln['name']}__{slug(cond)}"
             sets[cond][ln["name"]] = folder
             if (folder / READY).is_file():
+                cpu += float(json.loads((folder / READY).read_text()).get("cpu_seconds", 0.0))
                 continue
             cam = Camera.from_yaml((zoo / ln["calibration"]).read_text())
             cam = perturbed_camera(cam, *how)
@@ -228,8 +231,10 @@ def ensure_perturbed(out: Path, zoo: Path, spec: dict, lenses: list[dict],
             log(f"rendering {ln['name']} with {cond}")
             c0 = _self_cpu()
             synthesize(_synth_options(spec, folder, camera=str(calib)))
-            cpu += _self_cpu() - c0
-            (folder / READY).write_text(json.dumps({**spec, "condition": cond, "lens": ln["name"]}))
+            took = _self_cpu() - c0
+            cpu += took
+            (folder / READY).write_text(json.dumps({**spec, "condition": cond, "lens": ln["name"],
+                                                    "cpu_seconds": took}))
     return sets, cpu
 
 

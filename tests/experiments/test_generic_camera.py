@@ -226,7 +226,8 @@ def test_perturbed_lens_renders_the_same_frames_through_the_perturbed_calibratio
     assert cam.params["cx"] == lens.camera.params["cx"]
     test = (folder / "splits" / "eigen" / "test_files.txt").read_text().split()
     assert test and len(test) >= 2
-    assert G.ensure_perturbed(tmp_path, zoo, spec, rows, ["nominal", "focal +10%"])[1] == 0.0  # rendered once
+    again, cpu2 = G.ensure_perturbed(tmp_path, zoo, spec, rows, ["nominal", "focal +10%"])
+    assert again == sets and cpu2 == pytest.approx(cpu)  # rendered once; its CPU time recorded
 
 
 @pytest.mark.slow
