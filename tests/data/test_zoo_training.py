@@ -118,9 +118,12 @@ def test_two_steps_on_the_whole_zoo_train_in_distance_and_eval_reads_one_lens(zo
     assert cfg["resolved"]["calibrations"] == 6 and cfg["resolved"]["sampler"] == "camera"
     assert len(cfg["resolved"]["tables"]) == 6
     lens = zoo / "lens_03_polynomial"
+    tables = sorted(p.name for p in (run.parent / "luts").rglob("*.h5"))
     e = CliRunner().invoke(app, ["eval", "--checkpoint", str(run / "checkpoints" / "model.pt"), "--data", str(lens),
-                                 "--json"])
+                                 "--luts", str(run.parent / "luts"), "--json"])
     assert e.exit_code == 0, e.stderr
+    # the lens trained: eval reads training's table (the same content key), bakes nothing new
+    assert sorted(p.name for p in (run.parent / "luts").rglob("*.h5")) == tables
     rep = json.loads(e.stdout)
     assert rep["metrics"]["abs_rel"] > 0 and rep["n_images"] == 2
     if camera_input == "rays":  # the camera-balanced order resumes where it was
