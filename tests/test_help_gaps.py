@@ -92,6 +92,7 @@ def test_eval_prints_the_best_constant_and_the_files_it_wrote(tmp_path, monkeypa
     assert r.exit_code == 0, r.stderr
     out = " ".join(r.stdout.split())
     assert "best constant: 10.00 m everywhere scores abs rel 0.250, a1 0.500 (the model must beat it)" in out
-    assert f"wrote {report}, {rows}" in out
+    # rich wraps a long path anywhere (pytest-xdist's temp paths are longer): compare without whitespace
+    assert f"wrote{report},{rows}" in "".join(r.stdout.split())
     rep = json.loads(report.read_text())
     assert rep["metrics"]["abs_rel"] == pytest.approx(0.25) and rows.is_file()
