@@ -60,3 +60,17 @@ def test_split_lines_read_through_the_datasets_layout(tmp_path):
     (split / "test_files.txt").write_text("00012_FV\n9 0 l\n")
     with pytest.raises(UserError, match="line 2: expected '<id>_<camera>' \\(a woodscape split line\\), got '9 0 l'"):
         L.split_lines(tmp_path, "s", "test")
+
+
+def test_eval_reads_a_named_split_file_through_the_datasets_layout(tmp_path):
+    """``urdn eval --split-file`` on a WoodScape folder: a KITTI line in the file is refused with the
+    WoodScape syntax, naming the file (before, any layout's line was accepted there)."""
+    from urdn_cli.evaluate.sources import resolve_split
+
+    (tmp_path / "rgb_images").mkdir()
+    f = tmp_path / "mine.txt"
+    f.write_text("00012_FV\n2011_09_26/2011_09_26_drive_0002_sync 69 l\n")
+    with pytest.raises(UserError, match=r"mine\.txt: line 2: expected '<id>_<camera>' \(a woodscape split line\)"):
+        resolve_split(tmp_path, "test", f)
+    f.write_text("00012_FV\n00013_RV\n")
+    assert [str(x) for x in resolve_split(tmp_path, "test", f)[1]] == ["00012_FV", "00013_RV"]

@@ -80,7 +80,13 @@ def resolve_split(root: Path, split: str, split_file: Path | None):
         return split_lines(root, split, "test")
     if not path.exists() and not path.is_symlink():
         raise UserError("split file not found", path)
-    lines = data.read_split(path)  # a FIFO, a device or a folder: refused there (inputs.regular_file), never opened
+    from ..data.layouts import detect
+
+    try:  # the dataset's own layout reads its split lines (another layout's syntax is refused by name)
+        layout = detect(root)
+    except UserError:  # not a dataset: the split file's problem (or the data's) is said further on
+        layout = None
+    lines = data.read_split(path, layout)  # a FIFO, device or folder: refused there (inputs.regular_file), never opened
     if not lines:
         raise UserError("split file lists no frames", path)
     return path, lines
