@@ -64,6 +64,10 @@ def _eval(
 
     if task not in ("depth", "pose"):
         raise UserError(f"--task must be depth or pose, got {task!r}")
+    if checkpoint is not None:
+        from ..devices import check_device
+
+        check_device(device)  # before any file is read
     if task == "pose":
         return _eval_pose(data, sequence, predictions, checkpoint, device, batch, report_path, as_json)
     r = workspace.resolve({"data": data, "gt": gt or None, "camera": camera or None, "cache_dir": cache_dir,

@@ -52,10 +52,11 @@ def _predict(
 ) -> None:
     """Predict metric depth (distance for fisheye models) on raw frames at the checkpoint's training size."""
     from .. import workspace
-    from ..errors import UserError
+    from ..devices import check_device
     from ..evaluate import predict as P
     from ..nets import load_predictor
 
+    check_device(device)  # before any file is read
     if poses:
         return _predict_poses(inputs, checkpoint, out, side, fmt, batch, device, as_json, speed)
     from ..limits import MAX_SIDE
@@ -73,11 +74,6 @@ def _predict(
 
     refuse_overwrite([("--out", q) for p in images for q in P.output_paths(p, out)],
                      [*(("IMAGE", p) for p in images), ("--checkpoint", checkpoint), ("--calib", calib)])
-    if device.startswith("cuda"):
-        import torch
-
-        if not torch.cuda.is_available():
-            raise UserError(f"--device {device}: CUDA is not available on this machine")
     extras = input_size or side_by or ply or video is not None  # evaluate/outputs.py writes these
     if extras:
         from ..evaluate import outputs as O

@@ -100,17 +100,12 @@ def pose_inputs(root: Path, sequence: str) -> dict[str, Path]:
 def load_pose_network(checkpoint: Path, device="cpu"):
     """(PoseNet in eval mode on ``device``, Checkpoint) of a training checkpoint. UserError when it holds
     no pose network (``model.pt`` keeps the depth network only)."""
-    import torch
 
+    from ..devices import check_device
     from ..nets import PoseNet
     from ..nets.checkpoint import load_checkpoint, load_weights
 
-    try:
-        torch.device(device)
-    except (RuntimeError, TypeError):
-        raise UserError(f"--device {device!r}: not a device (cpu, cuda, cuda:1, ...)") from None
-    if str(device).startswith("cuda") and not torch.cuda.is_available():
-        raise UserError(f"--device {device}: CUDA is not available on this machine")
+    check_device(str(device))
     ck = load_checkpoint(checkpoint, "cpu")
     if "pose" not in ck.models:
         raise UserError("the checkpoint has no pose network (model.pt keeps only the depth network; use last.pt "
