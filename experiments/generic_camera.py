@@ -1,7 +1,7 @@
 """One network for every camera (issue 29): leave one lens family out of a synthetic lens zoo, train on the
 others, test zero-shot on the held-out family, and regenerate ``docs/generic_camera.md`` (+ ``.json``, ``.png``).
 
-    python experiments/generic_camera.py [--steps 300] [--seeds 0,1] [--holdout double_sphere]
+    python experiments/generic_camera.py [--steps 200] [--seeds 0,1] [--holdout double_sphere]
                                          [--lenses 12] [--size 128x96] [--jobs 2] [--threads 1] [--out OUT]
 
 1. The zoo: ``urdn synth --lens-zoo N --size WxH`` (``data/synthetic/lens_zoo.py``): one world through N
@@ -78,7 +78,7 @@ SPLIT = "eigen"
 #: near the zoo's LiDAR distances (a held-out fisheye's best constant is about 2.6 m, a narrow lens's farther),
 #: not 10 m, from where a few hundred steps barely reach the near field (docs/fisheye_basin.md)
 COMMON = ["optim.batch_size=2", "optim.lr=2e-3", "loss.resolution=native", "model.init_depth=4", "run.validate=false",
-          "run.sample_every=1000000", "run.checkpoint_every=50", "data.workers=0"]
+          "run.sample_every=1000000", "run.checkpoint_every=100", "data.workers=0"]
 DONE = "done.json"
 READY = ".generic_camera_ready.json"
 
@@ -746,7 +746,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv[:1] == ["--eval-worker"]:
         return eval_worker(Path(argv[1]), Path(argv[2]) if len(argv) > 2 else ROOT)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=300, help="training steps of every run")
+    ap.add_argument("--steps", type=int, default=200, help="training steps of every run")
     ap.add_argument("--seeds", default="0,1", help="comma-separated training seeds (at least two)")
     ap.add_argument("--holdout", default="double_sphere", help="comma-separated lens families held out, each in turn")
     ap.add_argument("--lenses", type=int, default=12, help="lenses of the zoo (two per family at 12)")
@@ -803,7 +803,7 @@ def main(argv: list[str] | None = None) -> int:
     jobs = [{**j, "code_stamp": stamp} for j in plan_runs(a.holdout, a.seeds, a.steps, spec, stamp)]
     finished_now = sum((a.out / "train" / j["name"] / DONE).is_file() for j in jobs)
     log(f"plan: {len(jobs)} runs of {a.steps} steps ({finished_now} finished), "
-        f"{len(CONDITIONS)} conditions of the held-out lenses per run, code stamp {stamp}")
+        f"{len(a.conditions)} conditions of the held-out lenses per run, code stamp {stamp}")
 
     def one(job: dict) -> dict:
         fam_sets = {c: {ln: p for ln, p in per.items() if ln in held[job["family"]]} for c, per in sets.items()}
