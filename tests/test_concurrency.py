@@ -17,6 +17,7 @@ import pytest
 from urdn_cli import lut
 from urdn_cli.nets.checkpoint import load_checkpoint
 
+from .disk import NARROW
 from .lut.fixtures import kitti02
 
 pytestmark = pytest.mark.slow
@@ -76,7 +77,7 @@ def dataset(tmp_path_factory) -> Path:
 def _train_cmd(data: Path, run: Path, *extra) -> list[str]:
     return urdn("train", "--preset", "tiny", "--data", data, "--run-dir", run, "--quiet", "--set", "data.size=64x32",
                 "--set", "optim.batch_size=2", "--set", "optim.max_steps=2", "--set", "run.validate=false",
-                "--set", "run.log_every=1", *extra)
+                "--set", "run.log_every=1", "--set", NARROW, *extra)  # a narrow network (tests/disk.py)
 
 
 # ---------------------------------------------------------------- two writers

@@ -1,5 +1,5 @@
-"""A small but real urdn checkpoint (docs/design.md, Checkpoints): an untrained ResNet-18 depth network,
-written through the one ``Checkpoint`` type the trainer's checkpoints are read as."""
+"""A small but real urdn checkpoint (docs/design.md, Checkpoints): an untrained ResNet-18 depth network (of the
+tests' width, tests/disk.py), written through the one ``Checkpoint`` type the trainer's checkpoints are read as."""
 
 from __future__ import annotations
 
@@ -7,17 +7,18 @@ from pathlib import Path
 
 import torch
 
+from tests.disk import TEST_WIDTH
 from urdn_cli.nets import DepthNet
 from urdn_cli.nets.checkpoint import Checkpoint
 from urdn_cli.train.config import build
 
 
 def make_checkpoint(path: Path, camera, size=(128, 64), output="depth", scale_aware=True, seed=0,
-                    width: float | None = None) -> Path:
+                    width: float | None = TEST_WIDTH) -> Path:
     """A light checkpoint (weights, camera, config, arch) for ``camera`` scaled to ``size``; a run without
     odometry (``scale_aware=False``) is marked ``scale_ambiguous``, as the trainer marks it. ``width``: the
-    network's ``model.width``, recorded in ``arch``; None: the full network, with no ``arch.width`` (a file
-    from before the key)."""
+    network's ``model.width``, recorded in ``arch`` (the tests' narrow one by default: 4 MB, not 70 MB); None:
+    the full network, with no ``arch.width`` (a file from before the key)."""
     torch.manual_seed(seed)
     net = DepthNet(18, output=output, depth_range=(0.1, 100.0), width=1.0 if width is None else width)
     cam = camera.scaled(*size)

@@ -15,6 +15,7 @@ import pytest
 import torch
 from typer.testing import CliRunner
 
+from tests.disk import TEST_WIDTH
 from tests.evaluate import monodepth2_pose_reference as M2
 from tests.evaluate.checkpoint_fixture import make_checkpoint
 from urdn_cli.cli.main import app
@@ -49,7 +50,7 @@ def pose_ckpt(odom, tmp_path_factory):
     make_checkpoint(path, KO.camera(odom, 2, "2"), size=(64, 32))
     torch.manual_seed(7)
     ck = load_checkpoint(path)
-    dataclasses.replace(ck, models={**ck.models, "pose": PoseNet(18).state_dict()}).save(path)
+    dataclasses.replace(ck, models={**ck.models, "pose": PoseNet(18, width=TEST_WIDTH).state_dict()}).save(path)
     return path
 
 
@@ -115,7 +116,7 @@ def test_checkpoint_predicted_and_scored_as_monodepth2_scores_it(odom, pose_ckpt
     # the reference: the network's own outputs on each pair at the training size, carried to camera 0,
     # through Monodepth2's loop
     ck = load_checkpoint(pose_ckpt)
-    net = PoseNet(18).eval()
+    net = PoseNet(18, width=TEST_WIDTH).eval()
     net.load_state_dict(ck.models["pose"])
     imgs = [torch.from_numpy(load_image(odom / "sequences" / "02" / "image_2" / f"{i:06d}.png", (64, 32)))
             for i in range(FRAMES)]

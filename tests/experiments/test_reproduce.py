@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.disk import NARROW
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -303,8 +305,11 @@ def test_render_many_calibrations_scores_each_run_on_its_own_frames(rep):
 
 
 @pytest.mark.slow
-def test_a_tiny_pass_end_to_end_reuses_and_verifies_its_runs(rep, tmp_path):
+def test_a_tiny_pass_end_to_end_reuses_and_verifies_its_runs(rep, tmp_path, monkeypatch):
     out, docs = tmp_path / "out", tmp_path / "docs"
+    # the row's networks narrow (tests/disk.py), through its own --set items: its runs train in spawned processes
+    table, data, sets, split = rep.P.ROWS["raw"]
+    monkeypatch.setitem(rep.P.ROWS, "raw", (table, data, (*sets, NARROW), split))
     args = ["--steps", "2", "--sequences", "3", "--test-sequences", "1", "--frames", "7", "--seeds", "0",
             "--rows", "raw", "--jobs", "1", "--world", "static", "--out", str(out), "--docs", str(docs)]
     assert rep.main(args) == 0

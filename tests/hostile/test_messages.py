@@ -51,6 +51,7 @@ def test_refused_pickle_is_named_a_python_object_not_a_torch_file(tmp_path):
         u.assert_unchanged()  # and no PWNED: nothing ran
 
 
+@pytest.mark.full_width  # pretrained ResNet weights fit the full width only (tests/disk.py)
 def test_pretrained_pickle_is_refused_without_torchs_advice_to_load_it_unsafely(tmp_path, tmp_path_factory,
                                                                                  monkeypatch):
     data = kitti_copy(tmp_path_factory, tmp_path / "d")
@@ -64,6 +65,7 @@ def test_pretrained_pickle_is_refused_without_torchs_advice_to_load_it_unsafely(
     u.assert_unchanged()
 
 
+@pytest.mark.full_width  # pretrained ResNet weights fit the full width only (tests/disk.py)
 def test_raw_pickle_as_pretrained_weights_names_the_operand_not_the_advice(tmp_path, tmp_path_factory, monkeypatch):
     import pickle
 

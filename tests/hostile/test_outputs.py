@@ -423,7 +423,8 @@ def test_a_file_size_limit_mid_write_is_one_line_naming_the_file(tmp_path, calib
     ckpt = tmp_path / "m.pt"
     ckpt.write_bytes(ckpt_bytes)
     with Untouched(tmp_path) as u:
-        p = _under_fsize(["export", "m.pt", "--format", "torchscript", "--out", "m.ts"], 2_000_000, tmp_path)
+        # below the ~1.2 MB TorchScript file of the tests' narrow network (tests/disk.py)
+        p = _under_fsize(["export", "m.pt", "--format", "torchscript", "--out", "m.ts"], 500_000, tmp_path)
     line = _one_line(p, "m.ts", "file-size limit")
     assert ".tmp-" not in line
     u.assert_unchanged()

@@ -226,6 +226,7 @@ def test_checkpoint_with_non_finite_weights_is_refused_by_eval(tmp_path, tmp_pat
     u.assert_unchanged()
 
 
+@pytest.mark.full_width  # pretrained ResNet weights fit the full width only (tests/disk.py)
 def test_pretrained_weights_with_nan_are_refused_before_training(tmp_path, tmp_path_factory, monkeypatch):
     from urdn_cli.nets.encoder import ResnetEncoder
 

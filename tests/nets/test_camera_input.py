@@ -176,12 +176,13 @@ def test_checkpoints_with_a_bad_or_mismatched_camera_input_are_one_line(tmp_path
     from urdn_cli.nets.checkpoint import load_checkpoint
 
     cam = camera("rectilinear").scaled(64, 32)
-    blind = DepthNet(18, output="depth", depth_range=(0.1, 100.0), init_depth=None)
+    w = 0.125  # narrow networks (tests/disk.py): the files are 1 MB, not 70 MB
+    blind = DepthNet(18, output="depth", depth_range=(0.1, 100.0), init_depth=None, width=w)
 
     def save(name: str, arch: dict, weights: dict) -> str:
         torch.save({"format": "urdn-checkpoint", "schema_version": 2, "config": {}, "camera": cam.to_dict(),
                     "size": [64, 32], "output": "depth", "depth_range": [0.1, 100.0],
-                    "arch": {"encoder_layers": 18, **arch}, "models": {"depth": weights}}, tmp_path / name)
+                    "arch": {"encoder_layers": 18, "width": w, **arch}, "models": {"depth": weights}}, tmp_path / name)
         return tmp_path / name
 
     assert load_checkpoint(save("old.pt", {}, blind.state_dict())).arch["camera_input"] == "none"  # before the key
@@ -190,7 +191,7 @@ def test_checkpoints_with_a_bad_or_mismatched_camera_input_are_one_line(tmp_path
     with pytest.raises(UserError, match=r"the depth weights do not fit the architecture: .*encoder\.conv1\.weight"):
         load_predictor(save("blind_as_rays.pt", {"camera_input": "rays"}, blind.state_dict()))
     # a rays checkpoint's network comes back with its camera's maps bound, from the camera alone
-    rays = DepthNet(18, output="depth", depth_range=(0.1, 100.0), init_depth=None, camera_input="rays")
+    rays = DepthNet(18, output="depth", depth_range=(0.1, 100.0), init_depth=None, camera_input="rays", width=w)
     pred = load_predictor(save("rays.pt", {"camera_input": "rays"}, rays.state_dict()))
     want = table_maps(bake(cam, (64, 32), scales=4), 4)
     assert all(torch.equal(getattr(pred.net.camera_slot, f"s{s}")[0], want[s]) for s in range(4))

@@ -10,6 +10,7 @@ import torch
 from typer.testing import CliRunner
 
 from tests.analytic import SceneDataset
+from tests.disk import TEST_WIDTH
 from urdn_cli.cameras import create
 from urdn_cli.cli.main import app
 from urdn_cli.errors import UserError
@@ -17,6 +18,7 @@ from urdn_cli.lut import bake, get_or_bake
 from urdn_cli.nets import load_predictor
 from urdn_cli.nets.camera_maps import NUM_CHANNELS, table_maps
 from urdn_cli.nets.checkpoint import load_checkpoint
+from urdn_cli.nets.encoder import scaled
 from urdn_cli.train.camera_input import CameraBank
 from urdn_cli.train.trainer import Trainer
 from urdn_cli.train.training_data import TrainData
@@ -43,9 +45,10 @@ def test_a_rays_run_trains_with_its_tables_maps_and_predict_rebuilds_it(rays_run
     assert summary["validation"]["n_images"] == 2  # validation runs the network on its bound maps
     ck = load_checkpoint(tmp / "run" / "checkpoints" / "model.pt")
     assert ck.arch["camera_input"] == "rays" and ck.config["model"]["camera_input"] == "rays"
-    assert tuple(ck.models["depth"]["encoder.conv1.weight"].shape) == (64, 3 + NUM_CHANNELS, 7, 7)
+    stem = scaled(64, TEST_WIDTH)  # the first conv's 64 channels at the tests' width (tests/disk.py)
+    assert tuple(ck.models["depth"]["encoder.conv1.weight"].shape) == (stem, 3 + NUM_CHANNELS, 7, 7)
     full = load_checkpoint(tmp / "run" / "checkpoints" / "last.pt")
-    assert tuple(full.models["pose"]["encoder.conv1.weight"].shape) == (64, 6 + NUM_CHANNELS, 7, 7)
+    assert tuple(full.models["pose"]["encoder.conv1.weight"].shape) == (stem, 6 + NUM_CHANNELS, 7, 7)
     # the camera channels, zero at the start, were trained: the maps reached both networks
     assert ck.models["depth"]["encoder.conv1.weight"][:, 3:].abs().max() > 0
     assert ck.models["depth"]["decoder.upconv1.4.conv.weight"][:, -NUM_CHANNELS:].abs().max() > 0

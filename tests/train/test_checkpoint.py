@@ -17,6 +17,7 @@ import torch
 from typer.testing import CliRunner
 
 from tests.analytic import SceneDataset
+from tests.disk import TEST_WIDTH
 from urdn_cli.cameras import Camera, create
 from urdn_cli.cli.main import app
 from urdn_cli.errors import UserError
@@ -109,6 +110,7 @@ def test_trainer_writes_plain_checkpoints_and_model_pt(trained):
     assert last.resumable and last.step == 4 and set(last.models) == {"depth", "pose"}
     assert not model.resumable and model.optimizer is None and set(model.models) == {"depth"}
     assert model.step == 4 and model.arch == last.arch and model.config == last.config
+    assert last.arch["width"] == TEST_WIDTH and last.depth_net().encoder.num_ch_enc[-1] == 512 * TEST_WIDTH
     assert (ck_dir / "model.pt").stat().st_size < 0.2 * (ck_dir / "last.pt").stat().st_size
     x = torch.rand(1, 3, 32, 64)
     assert torch.equal(load_predictor(ck_dir / "model.pt")(x), load_predictor(ck_dir / "last.pt")(x))
@@ -269,6 +271,8 @@ def test_resume_checks_before_it_writes(run, tmp_path):
         _train(tmp_path, run, None, True, None, "loss.num_scales=2")
     with pytest.raises(UserError, match="trained with encoder_layers 18 \\(now 34\\)"):
         _train(tmp_path, run, None, True, None, "model.encoder_layers=34")
+    with pytest.raises(UserError, match=rf"trained with width {TEST_WIDTH} \(now 1\.0\)"):
+        _train(tmp_path, run, None, True, None, "model.width=1")
     cfg = build("paper", sets=["batch_size=2", "max_steps=4", "epochs=3", "validate=false", 'pretrained=""',
                                "encoder_layers=18", "num_scales=4", f'luts="{tmp_path / "luts"}"'])
     data = TrainData(SceneDataset(_cam(), n=6, seed=1), _cam())

@@ -19,13 +19,14 @@ SCRIPT = textwrap.dedent(
     import json, os, sys
     import torch
     from tests.analytic import SceneDataset
+    from tests.disk import NARROW
     from tests.train.train_cameras import rect64, tiny_config
     from urdn_cli.train.trainer import Trainer
     from urdn_cli.train.training_data import TrainData
 
     out = sys.argv[1]
     cam = rect64()
-    cfg = tiny_config(f"{out}/luts", "max_steps=2", "epochs=2")
+    cfg = tiny_config(f"{out}/luts", "max_steps=2", "epochs=2", NARROW)  # a narrow network (tests/disk.py)
     tr = Trainer(cfg, out + "/run", TrainData(SceneDataset(cam, n=4, seed=2), cam))
     res = tr.run()
     rank = int(os.environ["RANK"])

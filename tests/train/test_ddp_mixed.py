@@ -20,6 +20,7 @@ SCRIPT = textwrap.dedent(
     import torch
     from urdn_cli.cameras import create
     from tests.analytic import SceneDataset
+    from tests.disk import NARROW
     from urdn_cli.train.config import build
     from urdn_cli.train.trainer import Trainer
     from urdn_cli.train.training_data import TrainData
@@ -41,7 +42,7 @@ SCRIPT = textwrap.dedent(
     b = create("brown_conrady", width=64, height=32, fx=38.0, fy=38.0, cx=32.5, cy=15.0, k1=-0.3, k2=0.1,
                p1=0.0, p2=0.0, k3=0.0, name="bc")
     cfg = build("tiny", sets=["batch_size=2", "max_steps=2", "epochs=2", "log_every=1", "validate=false",
-                              "sample_every=1000", f'luts="{out}/luts"'])
+                              "sample_every=1000", f'luts="{out}/luts"', NARROW])  # narrow: tests/disk.py
     data = Mixed([SceneDataset(a, n=4, seed=2), SceneDataset(b, n=4, seed=3)])
     tr = Trainer(cfg, out + "/run", TrainData(data, a, cameras=[a, b]))
     res = tr.run()

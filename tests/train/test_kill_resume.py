@@ -18,13 +18,14 @@ SCRIPT = textwrap.dedent(
     """
     import sys
     from tests.analytic import SceneDataset
+    from tests.disk import NARROW
     from tests.train.train_cameras import rect64, tiny_config
     from urdn_cli.train.trainer import Trainer
     from urdn_cli.train.training_data import TrainData
 
     out, resume = sys.argv[1], sys.argv[2] == "1"
     cam = rect64()
-    cfg = tiny_config(f"{out}/luts", "checkpoint_every=1")
+    cfg = tiny_config(f"{out}/luts", "checkpoint_every=1", NARROW)  # a narrow network (tests/disk.py)
     Trainer(cfg, out + "/run", TrainData(SceneDataset(cam, n=6, seed=1), cam), resume=resume).run()
     """
 )

@@ -2,7 +2,8 @@
 encoder's 6-channel first layer, the presets, and one-line errors for bad files.
 
 The weights files are written here from a plain ResNet defined in this file (torchvision's module
-names, no torchvision import, no download), so the test knows every tensor the file holds.
+names, no torchvision import, no download), so the test knows every tensor the file holds. Marked
+``full_width``: the tiny preset as it ships (the tests' narrow networks take no pretrained weights).
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ from torch import nn
 from urdn_cli.errors import UserError
 from urdn_cli.nets import DepthNet, PoseNet, ResnetEncoder, load_pretrained
 from urdn_cli.nets.encoder import imagenet_path, pretrained_sources, resnet_depth
+
+pytestmark = pytest.mark.full_width  # ImageNet's ResNets fit the full-width network only (tests/disk.py)
 
 
 class _Basic(nn.Module):
@@ -38,22 +41,23 @@ class _Bottle(nn.Module):
             self.downsample = nn.Sequential(nn.Conv2d(cin, 4 * c, 1, stride, bias=False), nn.BatchNorm2d(4 * c))
 
 
-def plain_resnet_state_dict(depth: int, seed: int = 0, batches_tracked: bool = False) -> dict:
+def plain_resnet_state_dict(depth: int, seed: int = 0, batches_tracked: bool = False, width: int = 64) -> dict:
     """The state dict of a torchvision-layout ResNet-``depth`` with random weights and statistics,
-    ``fc`` included; without ``num_batches_tracked`` (as torchvision's files) unless asked."""
+    ``fc`` included; without ``num_batches_tracked`` (as torchvision's files) unless asked. ``width``: the first
+    stage's channels (64 as torchvision's; fewer: a small file of the same keys and block layout)."""
     torch.manual_seed(seed)
     counts = {18: (2, 2, 2, 2), 34: (3, 4, 6, 3), 50: (3, 4, 6, 3)}[depth]
     block, e = (_Bottle, 4) if depth == 50 else (_Basic, 1)
     net = nn.Module()
-    net.conv1, net.bn1 = nn.Conv2d(3, 64, 7, 2, 3, bias=False), nn.BatchNorm2d(64)
-    cin = 64
-    for i, (n, c) in enumerate(zip(counts, (64, 128, 256, 512), strict=True), 1):
+    net.conv1, net.bn1 = nn.Conv2d(3, width, 7, 2, 3, bias=False), nn.BatchNorm2d(width)
+    cin = width
+    for i, (n, c) in enumerate(zip(counts, (width, 2 * width, 4 * width, 8 * width), strict=True), 1):
         blocks = []
         for j in range(n):
             blocks.append(block(cin, c, 2 if (j == 0 and i > 1) else 1))
             cin = c * e
         setattr(net, f"layer{i}", nn.Sequential(*blocks))
-    net.fc = nn.Linear(512 * e, 1000)
+    net.fc = nn.Linear(8 * width * e, 1000)
     sd = net.state_dict()
     for k, v in sd.items():  # non-trivial statistics, so a load that skipped them would show
         if k.endswith("running_mean"):
@@ -154,13 +158,14 @@ def test_safetensors_without_the_package_says_what_to_install(tmp_path, monkeypa
 
 @pytest.mark.slow  # ResNet-18/34/50 weights files: 2.2 s CPU, 5.8 s wall on the busy 2-core machine
 def test_bad_weights_files_are_one_line_errors(tmp_path):
-    p34 = _save(plain_resnet_state_dict(34), tmp_path / "resnet34.pth")
+    # files of 8-channel stages (their keys and block layouts are ResNets'; a full ResNet-50 file is 100 MB)
+    p34 = _save(plain_resnet_state_dict(34, width=8), tmp_path / "resnet34.pth")
     with pytest.raises(UserError, match=r"resnet34.pth: these are ResNet-34 weights, but the encoder is a ResNet-18"):
         load_pretrained(ResnetEncoder(18), p34)
-    p50 = _save(plain_resnet_state_dict(50), tmp_path / "resnet50.pth")
+    p50 = _save(plain_resnet_state_dict(50, width=8), tmp_path / "resnet50.pth")
     with pytest.raises(UserError, match="ResNet-50 weights, but the encoder is a ResNet-34"):
         load_pretrained(ResnetEncoder(34), p50)
-    whole = _save(plain_resnet_state_dict(18), tmp_path / "whole.pth").read_bytes()
+    whole = _save(plain_resnet_state_dict(18, width=8), tmp_path / "whole.pth").read_bytes()
     (tmp_path / "cut.pth").write_bytes(whole[: len(whole) // 2])
     with pytest.raises(UserError, match="cut.pth: cannot read pretrained weights") as e:
         load_pretrained(ResnetEncoder(18), tmp_path / "cut.pth")
@@ -168,7 +173,7 @@ def test_bad_weights_files_are_one_line_errors(tmp_path):
     (tmp_path / "junk.pth").write_text("not a state dict")
     with pytest.raises(UserError, match="junk.pth: cannot read"):
         load_pretrained(ResnetEncoder(18), tmp_path / "junk.pth")
-    odd = {k: v for k, v in plain_resnet_state_dict(18).items() if k != "layer1.0.bn1.weight"}
+    odd = {k: v for k, v in plain_resnet_state_dict(18, width=8).items() if k != "layer1.0.bn1.weight"}
     with pytest.raises(UserError, match="missing layer1.0.bn1.weight"):
         load_pretrained(ResnetEncoder(18), _save(odd, tmp_path / "odd.pth"))
     with pytest.raises(UserError, match="pretrained weights not found"):

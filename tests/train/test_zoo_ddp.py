@@ -25,6 +25,7 @@ SCRIPT = textwrap.dedent(
     import torch
     from urdn_cli.cameras import create
     from tests.analytic import SceneDataset
+    from tests.disk import NARROW
     from urdn_cli.train.config import build
     from urdn_cli.train.trainer import Trainer
     from urdn_cli.train.training_data import TrainData
@@ -50,7 +51,7 @@ SCRIPT = textwrap.dedent(
                p1=0.0, p2=0.0, k3=0.0, name="bc")
     cfg = build("tiny", sets=["batch_size=2", "max_steps=2", "epochs=2", "log_every=1", "validate=false",
                               "sample_every=1000", "data.workers=0", "data.cache=false", "data.sampler=camera",
-                              f'luts="{out}/luts"'])
+                              f'luts="{out}/luts"', NARROW])  # a narrow network (tests/disk.py)
     data = Unequal(SceneDataset(a, n=6, seed=2), SceneDataset(b, n=2, seed=3))
     tr = Trainer(cfg, out + "/run", TrainData(data, a, cameras=[a, b]))
     res = tr.run()
