@@ -9,6 +9,7 @@ from pathlib import Path
 
 import torch
 
+from tests.disk import TEST_WIDTH
 from urdn_cli.nets import DepthNet
 from urdn_cli.nets.camera_maps import NUM_CHANNELS
 from urdn_cli.nets.checkpoint import Checkpoint
@@ -21,7 +22,7 @@ def make_camera_checkpoint(path: Path, camera, size=(64, 32), camera_input: str 
     ``[camera]``) as its training calibrations. A rays network gets N(0, 0.5²) weights on the camera
     channels of its first convolution and of every decoder level that takes maps."""
     torch.manual_seed(seed)
-    net = DepthNet(18, output=output, depth_range=(0.1, 100.0), camera_input=camera_input)
+    net = DepthNet(18, output=output, depth_range=(0.1, 100.0), camera_input=camera_input, width=TEST_WIDTH)
     if camera_input == "rays":
         g = torch.Generator().manual_seed(seed + 1)
         with torch.no_grad():
@@ -36,6 +37,7 @@ def make_camera_checkpoint(path: Path, camera, size=(64, 32), camera_input: str 
     listed = [camera] if cameras is None else list(cameras)
     return Checkpoint(config=cfg.to_dict(), camera=cam.to_dict(), size=tuple(size), output=output,
                       depth_range=(0.1, 100.0), arch={"encoder_layers": 18, "super_resolution": True,
-                                                      "scales": [0, 1, 2, 3], "camera_input": camera_input},
+                                                      "scales": [0, 1, 2, 3], "camera_input": camera_input,
+                                                      "width": TEST_WIDTH},  # narrow: tests/disk.py
                       models={"depth": net.state_dict()}, camera_sha256=cam.geometry_sha256(),
                       extra={"cameras": [c.scaled(*size).to_dict() for c in listed]}).save(path)

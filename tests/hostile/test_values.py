@@ -18,6 +18,7 @@ import pytest
 import torch
 import typer
 
+from tests.disk import TEST_WIDTH
 from urdn_cli.cameras import create
 from urdn_cli.cli.main import app
 from urdn_cli.nets import DepthNet
@@ -189,14 +190,14 @@ def test_woodscape_ego_speed_that_is_not_finite_is_refused(tmp_path, tmp_path_fa
 
 def _checkpoint(path: Path, poison: float | None) -> Path:
     torch.manual_seed(0)
-    net = DepthNet(18, "distance", (0.1, 80.0))
+    net = DepthNet(18, "distance", (0.1, 80.0), width=TEST_WIDTH)  # narrow (tests/disk.py): 1 MB, not 70 MB
     sd = net.state_dict()
     if poison is not None:
         key = [k for k, v in sd.items() if v.is_floating_point()][-1]  # one number of the last layer
         sd[key].view(-1)[0] = poison
     return Checkpoint(config={"run": {"preset": "tiny"}}, camera=CAM.to_dict(), size=(64, 32), output="distance",
                       depth_range=(0.1, 80.0), arch={"encoder_layers": 18, "super_resolution": True,
-                                                     "scales": [0, 1, 2, 3], "pose_layers": 18},
+                                                     "scales": [0, 1, 2, 3], "pose_layers": 18, "width": TEST_WIDTH},
                       models={"depth": sd}, camera_sha256=CAM.geometry_sha256()).save(path)
 
 

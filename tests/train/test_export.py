@@ -8,6 +8,7 @@ import pytest
 import torch
 from typer.testing import CliRunner
 
+from tests.disk import TEST_WIDTH
 from urdn_cli.cameras import create
 from urdn_cli.cli.main import app
 from urdn_cli.nets import DepthNet, load_predictor
@@ -22,13 +23,14 @@ CAM = create("kannala_brandt", width=96, height=64, fx=40.0, fy=40.0, cx=47.5, c
 def model_pt(tmp_path_factory):
     """A light checkpoint (model.pt) of a ResNet-18 depth network with weights off their start."""
     torch.manual_seed(0)
-    net = DepthNet(18, "distance", (0.1, 80.0))
+    net = DepthNet(18, "distance", (0.1, 80.0), width=TEST_WIDTH)  # narrow (tests/disk.py): export is width-blind
     with torch.no_grad():
         for p in net.decoder.parameters():
             p.add_(0.05 * torch.randn_like(p))  # a depth map that varies over the image
     ck = Checkpoint(config={"run": {"preset": "tiny"}}, camera=CAM.to_dict(), size=(96, 64), output="distance",
                     depth_range=(0.1, 80.0),
-                    arch={"encoder_layers": 18, "super_resolution": True, "scales": [0, 1, 2, 3], "pose_layers": 18},
+                    arch={"encoder_layers": 18, "super_resolution": True, "scales": [0, 1, 2, 3], "pose_layers": 18,
+                          "width": TEST_WIDTH},
                     models={"depth": net.state_dict()}, camera_sha256=CAM.geometry_sha256(), step=7)
     return ck.save(tmp_path_factory.mktemp("export") / "model.pt")
 
