@@ -89,10 +89,12 @@ def _save(sd, path):
 
 @pytest.mark.parametrize("depth", [18, 34, 50])
 def test_torchvision_file_without_num_batches_tracked_loads_exactly(tmp_path, depth):
-    sd = plain_resnet_state_dict(depth, seed=depth)
+    # a file of 8-channel stages into an encoder of width 8/64 (the full ResNet-50 file is 100 MB): the same keys,
+    # block layout and load; full-width files start the networks in test_presets_start_from_imagenet_weights
+    sd = plain_resnet_state_dict(depth, seed=depth, width=8)
     assert not any(k.endswith("num_batches_tracked") for k in sd)
     path = _save(sd, tmp_path / f"resnet{depth}.pth")
-    enc = load_pretrained(ResnetEncoder(depth), path)
+    enc = load_pretrained(ResnetEncoder(depth, width=8 / 64), path)
     own = enc.state_dict()
     for k, v in sd.items():
         if not k.startswith("fc."):
@@ -127,9 +129,9 @@ def test_imagenet_from_the_hub_cache_and_the_missing_message(hub):
     assert "\n" not in msg
     assert "https://download.pytorch.org/models/resnet34-b627a593.pth" in msg
     assert str(hub / "checkpoints" / "resnet34-b627a593.pth") in msg
-    sd = plain_resnet_state_dict(34, seed=1)
+    sd = plain_resnet_state_dict(34, seed=1, width=8)  # 8-channel stages: 1 MB, not 87 MB
     _save(sd, hub / "checkpoints" / "resnet34-b627a593.pth")
-    enc = load_pretrained(ResnetEncoder(34), "imagenet")
+    enc = load_pretrained(ResnetEncoder(34, width=8 / 64), "imagenet")
     assert torch.equal(enc.conv1.weight, sd["conv1.weight"])
     assert torch.equal(enc.layer3[5].bn2.running_var, sd["layer3.5.bn2.running_var"])
 
@@ -253,7 +255,7 @@ def test_paper_preset_without_imagenet_weights_is_one_line_exit_2(tmp_path):
     expect = tmp_path / "torch_home" / "hub" / "checkpoints" / "resnet18-f37072fd.pth"
     assert "https://download.pytorch.org/models/resnet18-f37072fd.pth" in lines[0] and str(expect) in lines[0]
     assert not run_dir.exists()
-    p34 = _save(plain_resnet_state_dict(34), tmp_path / "resnet34.pth")
+    p34 = _save(plain_resnet_state_dict(34, width=8), tmp_path / "resnet34.pth")  # told by its blocks, not its size
     r = subprocess.run([*cmd, "--set", f'model.pretrained="{p34}"'], capture_output=True, text=True, timeout=120,
                        env=env, cwd=tmp_path)
     assert r.returncode == 2, r.stderr
