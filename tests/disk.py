@@ -8,6 +8,9 @@ sees the preset as it ships; a test that runs a training in a subprocess passes 
 (``NARROW``). Width 1 stays tested: tests/nets/test_camera_input.py holds its weights and outputs, and
 ``python -m tests.train.fingerprint`` (outside pytest) trains it.
 
+Nothing in ``$TMPDIR``: torch's compiler cache (``torchinductor_<user>``, made when an export imports it) goes
+in the run's base folder (``TORCHINDUCTOR_CACHE_DIR``), which a passing run removes.
+
 Function level: pyproject.toml's ``tmp_path_retention_policy = "failed"`` makes pytest itself remove a passed
 test's ``tmp_path`` at its teardown, keep a failed test's, and remove the whole base folder at the end of a run
 where every test passed (tests/test_tmp_cleanup.py shows all three).
@@ -65,10 +68,14 @@ def _base(config) -> Path:
     return config._tmp_path_factory.getbasetemp()
 
 
+@pytest.hookimpl(trylast=True)  # after pytest's own tmpdir plugin: its base folder exists
 def pytest_configure(config):
     config.addinivalue_line("markers", "full_width: trains or checks the paper's full-width network (the tiny "
                                        "preset as it ships, model.width = 1)")
     _config.PRESETS["tiny"] = {**SHIPPED_TINY, "model": {**SHIPPED_TINY.get("model", {}), "width": TEST_WIDTH}}
+    factory = getattr(config, "_tmp_path_factory", None)
+    if factory is not None:  # torch's compiler cache (an export imports it) in the base folder, not in $TMPDIR
+        os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str(factory.getbasetemp() / "torchinductor"))
 
 
 def pytest_unconfigure(config):

@@ -75,6 +75,14 @@ def test_the_tests_tiny_preset_is_narrow_and_the_shipped_one_is_not():
     assert "width" not in SHIPPED_TINY.get("model", {}) and config.TrainConfig().model.width == 1.0
 
 
+def test_torchs_compiler_cache_is_in_the_runs_base_folder(tmp_path_factory):
+    """torch._inductor makes its cache folder in $TMPDIR (an empty ``torchinductor_root`` stayed after a run);
+    under pytest it is in the base folder, which a passing run removes."""
+    base = tmp_path_factory.getbasetemp().resolve()
+    cache = Path(os.environ["TORCHINDUCTOR_CACHE_DIR"]).resolve()
+    assert cache.name == "torchinductor" and cache.parent in (base, base.parent), (cache, base)  # xdist: its parent
+
+
 @pytest.mark.full_width
 def test_a_full_width_test_sees_the_preset_as_it_ships():
     assert config.build("tiny").model.width == 1.0
