@@ -431,7 +431,9 @@ def difference(fam: dict, x: str, y: str, cond: str, factor: float = 1.0, n_boot
 
 def change(fam: dict, row: str, cond: str, n_boot: int = N_BOOT) -> S.Difference:
     """The row's abs rel on ``cond`` minus its own on the nominal camera, frame by frame (the same
-    world, frames and seed)."""
+    world, frames and seed; ValueError when the two conditions list other frames)."""
+    if fam["lines"][cond] != fam["lines"]["nominal"]:
+        raise ValueError(f"{cond} is scored on other frames than the nominal camera")
     a = {(r.seed): r for r in runs_of(fam, row, "nominal")}
     pairs = [S.Pair(a[r.seed].values, r.values, r.blocks, r.seed) for r in runs_of(fam, row, cond) if r.seed in a]
     return S.paired_difference(pairs, n_boot)

@@ -95,6 +95,9 @@ def test_change_from_nominal_is_paired_frame_by_frame(G):
     assert ch["blind"].mean == 0.0 and ch["blind"].lo == ch["blind"].hi == 0.0
     assert c["focal +10%"]["goal"]["own"] == "not reached"  # 0.25 > 1.2 × 0.2
     assert "change" in c["nominal"] and c["nominal"]["change"] == {}
+    f["lines"]["focal +10%"] = f["lines"]["focal +10%"][::-1]
+    with pytest.raises(ValueError, match="other frames"):
+        G.change(f, "rays", "focal +10%", N_BOOT)
 
 
 def test_perturbed_camera(G):
