@@ -10,6 +10,8 @@ import json
 import numpy as np
 import pytest
 
+from tests.disk import NARROW
+
 from .scripts import load
 
 
@@ -234,8 +236,11 @@ def test_perturbed_lens_renders_the_same_frames_through_the_perturbed_calibratio
 
 
 @pytest.mark.slow
-def test_end_to_end_two_steps_then_reused(G, tmp_path, capsys):
+def test_end_to_end_two_steps_then_reused(G, tmp_path, capsys, monkeypatch):
     out, docs = tmp_path / "out", tmp_path / "docs"
+    # the runs' networks narrow (tests/disk.py), through their own --set items: they train in `urdn train` processes
+    full = G.run_settings
+    monkeypatch.setattr(G, "run_settings", lambda *a: [*full(*a), NARROW])
     argv = ["--steps", "2", "--seeds", "0,1", "--size", "64x64", "--sequences", "3", "--frames", "4",
             "--test-sequences", "1", "--jobs", "2", "--conditions", "nominal,focal +10%", "--out", str(out),
             "--docs", str(docs)]
