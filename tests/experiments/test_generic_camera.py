@@ -5,6 +5,7 @@ bad input."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 
 import numpy as np
@@ -241,6 +242,10 @@ def test_end_to_end_two_steps_then_reused(G, tmp_path, capsys, monkeypatch):
     # the runs' networks narrow (tests/disk.py), through their own --set items: they train in `urdn train` processes
     full = G.run_settings
     monkeypatch.setattr(G, "run_settings", lambda *a: [*full(*a), NARROW])
+    # and the zoo's LiDAR every 0.72° of azimuth, not 0.09° (its .bin files were 0.5 of the test's 0.75 GB)
+    options = G._synth_options
+    monkeypatch.setattr(G, "_synth_options", lambda *a, **k: dataclasses.replace(options(*a, **k),
+                                                                                  lidar_azimuth_step=0.72))
     argv = ["--steps", "2", "--seeds", "0,1", "--size", "64x64", "--sequences", "3", "--frames", "4",
             "--test-sequences", "1", "--jobs", "2", "--conditions", "nominal,focal +10%", "--out", str(out),
             "--docs", str(docs)]
