@@ -37,7 +37,7 @@ def zoo(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("unseen")
     out = tmp / "zoo"
     r = CliRunner().invoke(app, ["synth", str(out), "--lens-zoo", "3", "--size", "64x48", "--sequences", "3",
-                                 "--frames", "3", "--seed", "0"])
+                                 "--frames", "3", "--seed", "0", "--lidar-step", "0.72"])  # 25 MB written, not 234
     assert r.exit_code == 0, r.output
     own = read_camera(out / "calibrations" / f"{OWN}.yaml")
     return {"tmp": tmp, "zoo": out, "own": own,
