@@ -193,7 +193,8 @@ def test_the_circle_check_finds_a_circle_through_a_function_local_import(tmp_pat
 #: The layers, lowest first (docs/design.md, Package layout): a module imports only from its own layer
 #: or a lower one. A top-level module or package not named here fails the test until it is placed.
 LAYERS = (
-    {"errors", "limits", "numeric", "inputs", "fsutil", "strictjson", "locking", "images", "workspace"},
+    {"errors", "limits", "numeric", "inputs", "fsutil", "strictjson", "locking", "images", "workspace",
+     "devices"},
     {"cameras"},
     {"calib", "lut", "nets", "rectify"},
     {"data"},
