@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from typer.testing import CliRunner
@@ -42,7 +43,10 @@ def test_demo_one_camera_writes_a_report(tmp_path):
     assert f"{m['abs_rel']:.3f}" in text  # the report prints the numbers the JSON gives
     assert "| KITTI-like raw frames" in text and "abs_rel" in text
     assert "a budget of 0.05 minutes (this run took " in text
-    assert "## Time" in text and "Budget 3 s, wall time " in text and "| kitti | 6 |" in text
+    assert "## Time" in text and "Budget 3 s, wall time " in text
+    # 6 frames a sequence, unless rendering ran slower than its probe on a busy machine (said on stderr)
+    frames = int(re.search(r"^\| kitti \| (\d+) \|", text, re.M).group(1))
+    assert frames == 6 or (3 <= frames < 6 and f"slower than the probe: synthesising 4×{frames} frames" in res.stderr)
     assert summary["cameras"][0]["frames"] == 6 and set(summary["cameras"][0]["seconds"]) == {
         "synthesis", "training", "evaluation"}
     # the floor is computed on the same test images and LiDAR points, and the report judges against it

@@ -362,6 +362,8 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
         is_zip = zipfile.is_zipfile(path)
     except OSError as e:
         raise UserError(f"cannot read checkpoint: {e.strerror or e.__class__.__name__}", path) from None
+    except zipfile.BadZipFile as e:  # is_zipfile raises it on some damaged end records (Python 3.11)
+        raise UserError(f"cannot read checkpoint (damaged zip archive): {e}", path) from None
     if not is_zip:
         raise UserError("cannot read checkpoint (truncated or not a torch file): no zip archive", path)
     check_zip(path, "checkpoint", MAX_CHECKPOINT_BYTES, max_ratio=64)
