@@ -3,17 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
-import socket
-import subprocess
-import sys
 import textwrap
-from pathlib import Path
 
 import pytest
 import torch
 
-ROOT = str(Path(__file__).resolve().parents[2])
+from tests.train.torchrun import assert_replicas_equal, run_two_ranks
+
 SCRIPT = textwrap.dedent(
     """
     import json, os, sys
@@ -39,43 +35,13 @@ SCRIPT = textwrap.dedent(
 )
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.slow  # 23 s measured on the busy 2-core machine
 def test_two_process_ddp_keeps_replicas_in_sync(tmp_path):
-    script = tmp_path / "ddp_run.py"
-    script.write_text(SCRIPT)
-    (tmp_path / "tmp").mkdir()  # torchrun's torchelastic_* log folder goes here, not for ever in $TMPDIR
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": ROOT,  # the script imports tests.analytic
-           "TMPDIR": str(tmp_path / "tmp")}
-    cmd = [
-        sys.executable,
-        "-m",
-        "torch.distributed.run",
-        "--nproc_per_node",
-        "2",
-        "--master_port",
-        str(_free_port()),
-        str(script),
-        str(tmp_path),
-    ]
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    s0 = json.loads((tmp_path / "summary_0.json").read_text())
-    s1 = json.loads((tmp_path / "summary_1.json").read_text())
+    s0, s1 = run_two_ranks(SCRIPT, tmp_path, "ddp_run.py")
     # ... and the run destroyed the process group it created (ddp.cleanup)
     assert s0 == {"steps": 2, "world": 2, "main": True, "group_left": False}
     assert s1 == {"steps": 2, "world": 2, "main": False, "group_left": False}
-    w0 = torch.load(tmp_path / "weights_0.pt")
-    w1 = torch.load(tmp_path / "weights_1.pt")
-    for k in w0:
-        if "running" in k or "num_batches" in k:  # BN statistics are per replica (not synchronised)
-            continue
-        torch.testing.assert_close(w0[k], w1[k], rtol=0, atol=1e-6, msg=k)
+    assert_replicas_equal(tmp_path)
     # the replicas trained (not just sat at the initial weights) and rank 0 alone logged
     ck = torch.load(tmp_path / "run" / "checkpoints" / "last.pt", weights_only=True)
     assert ck["step"] == 2

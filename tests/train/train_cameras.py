@@ -49,3 +49,12 @@ def tiny_config(luts, *extra: str):
 
     return build("tiny", sets=["batch_size=2", "max_steps=4", "epochs=3", "checkpoint_every=100", "log_every=1",
                                "sample_every=1000", "validate=false", f'luts="{luts}"', *extra])
+
+
+def pin_and_bc():
+    """Two 64×32 calibrations of two lens models (a pinhole and a barrel-distorted Brown-Conrady), for
+    the runs that mix calibrations in a batch (the DDP tests)."""
+    a = create("rectilinear", width=64, height=32, fx=36.0, fy=36.0, cx=31.5, cy=15.5, name="pin")
+    b = create("brown_conrady", width=64, height=32, fx=38.0, fy=38.0, cx=32.5, cy=15.0, k1=-0.3, k2=0.1,
+               p1=0.0, p2=0.0, k3=0.0, name="bc")
+    return a, b
