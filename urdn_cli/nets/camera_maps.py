@@ -84,3 +84,16 @@ def camera_table_maps(camera, size: Sequence[int], scales: int) -> list[torch.Te
 
     check_memory(bake_memory(size), f"baking the {size[0]}x{size[1]} ray table of the camera maps")
     return table_maps(bake(camera, size, scales), scales)
+
+
+def stored_table_maps(camera, size: Sequence[int], scales: int, folder, device, table=None):
+    """``table_maps`` of ``camera``'s stored ray table, batched and on ``device``, and the table's path.
+
+    The table is ``urdn_cli.lut.get_or_bake``'s at ``size`` (W, H) with ``scales`` scales in ``folder``
+    (or the file ``table``): the one content key training and serving share. Returns
+    ``([(1, C, H_s, W_s)], path or None)``. OSError when the table cannot be written.
+    """
+    from ..lut import get_or_bake
+
+    lut = get_or_bake(camera, size, scales=scales, folder=folder, table=table)
+    return [m.unsqueeze(0).to(device) for m in table_maps(lut, scales)], lut.path

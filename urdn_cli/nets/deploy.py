@@ -140,17 +140,15 @@ class ServedCameras:
             if sha == self._own:
                 self._maps[sha] = self.predictor.net.camera_slot.get()
             else:
-                from ..lut import get_or_bake
-                from .camera_maps import table_maps
+                from .camera_maps import stored_table_maps
 
                 try:
-                    lut = get_or_bake(camera, self.size, scales=self.scales, folder=self.folder)
+                    maps, path = stored_table_maps(camera, self.size, self.scales, self.folder, self.predictor.device)
                 except OSError as e:
                     raise UserError(f"cannot write the ray table: {e.strerror or e}", self.folder) from None
-                if lut.path is not None:
-                    self.tables.append(str(lut.path))
-                dev = self.predictor.device
-                self._maps[sha] = [m.unsqueeze(0).to(dev) for m in table_maps(lut, self.scales)]
+                if path is not None:
+                    self.tables.append(str(path))
+                self._maps[sha] = maps
         return self._maps[sha]
 
     def ray_z(self, camera: Camera) -> np.ndarray:

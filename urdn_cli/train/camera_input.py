@@ -40,18 +40,16 @@ class CameraBank:
 
     def maps(self, camera: Camera) -> list[torch.Tensor]:
         """The maps of ``camera`` (at the training size), its table loaded or baked once."""
-        from ..lut import get_or_bake
-        from ..nets.camera_maps import table_maps
+        from ..nets.camera_maps import stored_table_maps
 
         sha = camera.geometry_sha256()
         if sha not in self._by_sha:
             try:
                 mine = not self.per_sample and sha == self.cameras[0].geometry_sha256()  # data.lut is its table
-                lut = get_or_bake(camera, self.size, scales=self.scales, folder=self.folder,
-                                  table=self.table if mine else None)
+                self._by_sha[sha], _ = stored_table_maps(camera, self.size, self.scales, self.folder, self.device,
+                                                         table=self.table if mine else None)
             except OSError as e:
                 raise UserError(f"cannot write the ray table: {e}", self.folder) from None
-            self._by_sha[sha] = [m.unsqueeze(0).to(self.device) for m in table_maps(lut, self.scales)]
         return self._by_sha[sha]
 
     def for_batch(self, calib) -> list[torch.Tensor]:
