@@ -140,3 +140,13 @@ def test_a_bad_data_lenses_exits_2_with_one_line_and_writes_nothing(zoo, tmp_pat
     r = _train(zoo, run, f"data.lenses={spec}")
     assert r.exit_code == 2 and says in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not run.exists()
+
+
+def test_a_fifo_as_the_zoo_index_is_one_line_never_opened(tmp_path):
+    """``lenses.json`` is read bounded, as every input: a FIFO there is refused by name, not read (it
+    would block for ever)."""
+    import os
+
+    os.mkfifo(tmp_path / "lenses.json")
+    with pytest.raises(UserError, match="lenses.json: .*FIFO"):
+        read_zoo(tmp_path)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import UserError, did_you_mean
+from ..inputs import read_text
 
 INDEX = "lenses.json"
 FORMAT = "urdn-lens-zoo"
@@ -40,7 +41,7 @@ def read_zoo(root: str | Path) -> list[ZooLens]:
     root = Path(root)
     path = root / INDEX
     try:
-        doc = json.loads(path.read_text())
+        doc = json.loads(read_text(path, "lens zoo index"))  # bounded; a FIFO is one line, never opened
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise UserError(f"cannot read the lens zoo index: {e}", path) from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT or doc.get("version") != 1:
