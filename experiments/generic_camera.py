@@ -681,6 +681,7 @@ def _jsonable(x):
 def write_docs(res: dict, docs: Path) -> list[Path]:
     """docs/generic_camera.{md,json,png} (atomically), the readings from ``res``."""
     from urdn_cli.fsutil import write_text_atomic
+    from urdn_cli.strictjson import dumps as strict_dumps
 
     t0 = _self_cpu()
     readings = {fam: read(f) for fam, f in res["families"].items()}
@@ -693,7 +694,7 @@ def write_docs(res: dict, docs: Path) -> list[Path]:
     c["total"] = c["render"] + c["train"] + c["eval"] + c["reading"]
     md = write_text_atomic(docs / "generic_camera.md", render(res, readings))
     js = write_text_atomic(docs / "generic_camera.json",
-                           json.dumps({**res, "readings": _jsonable(readings)}, indent=1, default=str) + "\n")
+                           strict_dumps({**res, "readings": _jsonable(readings)}, indent=1, default=str) + "\n")
     return [md, js, png]
 
 
@@ -851,8 +852,9 @@ def main(argv: list[str] | None = None) -> int:
            "cpu_seconds": {"render": render_cpu, "train": sum(r["cpu_seconds"] for r in records),
                            "eval": sum(r["eval_cpu_seconds"] for r in records), "reading": 0.0}}
     from urdn_cli.fsutil import write_text_atomic
+    from urdn_cli.strictjson import dumps as strict_dumps
 
-    write_text_atomic(a.out / "generic_camera.json", json.dumps(res, indent=1, default=str) + "\n")
+    write_text_atomic(a.out / "generic_camera.json", strict_dumps(res, indent=1, default=str) + "\n")
     if failed:
         log(f"{len(failed)} run(s) failed; the docs are not written (OUT/generic_camera.json holds the rest)")
         return 1
